@@ -1,0 +1,64 @@
+"""Shared helpers for the OpenSim 4.6 fixture scripts.
+
+The committed Lenhart 2015 model uses the Smith2018 contact classes, which the
+OpenSim 4.6 Python package does not register. `stripped_model_path` writes a
+temporary copy without every element whose class OpenSim cannot instantiate,
+so the committed .osim is never touched.
+"""
+import os
+import tempfile
+import xml.etree.ElementTree as ET
+
+import opensim as osim
+
+ROOT = os.path.abspath(os.path.join(os.path.dirname(__file__), "..", ".."))
+MODEL_DIR = os.path.join(ROOT, "models", "lenhart2015", "opensim")
+MODEL = os.path.join(MODEL_DIR, "lenhart2015.osim")
+TRIAL_DIR = os.path.join(ROOT, "trials", "lenhart2015_walk")
+FIXTURES = os.path.join(ROOT, "tests", "fixtures", "opensim")
+
+osim.Logger.setLevelString("error")
+
+
+def fmt(x):
+    """Full-precision float text (round-trips through f64 parsing)."""
+    return "%.17g" % (x + 0.0)  # + 0.0 turns -0 into 0
+
+
+def _registered(tag):
+    try:
+        return osim.OpenSimObject.getDefaultInstanceOfType(tag) is not None
+    except Exception:
+        return False
+
+
+def stripped_model_path(tmpdir=None, drop=()):
+    """Write a copy of the model without the classes OpenSim 4.6 lacks.
+
+    `drop` names extra element classes to remove (e.g. for a pure multibody
+    model). Returns (path of the copy, list of (class, name) removed).
+    """
+    tmpdir = tmpdir or tempfile.mkdtemp(prefix="genu_osim_")
+    tree = ET.parse(MODEL)
+    removed = []
+    cache = {}
+
+    def walk(parent):
+        for child in list(parent):
+            tag = child.tag
+            if isinstance(tag, str) and tag[:1].isupper() and tag != "OpenSimDocument":
+                if tag not in cache:
+                    cache[tag] = _registered(tag)
+                if not cache[tag] or tag in drop:
+                    removed.append((tag, child.get("name")))
+                    parent.remove(child)
+                    continue
+            walk(child)
+
+    walk(tree.getroot())
+    out = os.path.join(tmpdir, "lenhart2015_stripped.osim")
+    tree.write(out, encoding="UTF-8", xml_declaration=True)
+    geo = os.path.join(tmpdir, "Geometry")
+    if not os.path.exists(geo):
+        os.symlink(os.path.join(MODEL_DIR, "Geometry"), geo)
+    return out, removed
