@@ -1,0 +1,54 @@
+//! The classic knee mechanisms of METHOD section 10 as small, exact models.
+//!
+//! * [`davies`]: a generic statics solver by the Davies cut-set method
+//!   (action graph -> cut-set matrix -> unit network action matrix ->
+//!   primary/secondary partition), used by the four-bar and usable by any
+//!   other rigid-body network.
+//! * [`four_bar`]: the sagittal cross four-bar (cruciates as links):
+//!   Freudenstein positions, Davies statics, an independent Newton-Euler
+//!   check and the elastic correction.
+//! * [`sphere_fit`]: least-squares sphere fitting (algebraic start, geometric
+//!   Gauss-Newton refinement).
+//! * [`spatial`]: the one-DOF spatial knee mechanism from the feature points
+//!   (product of exponentials, isometric ACL), ligament lengths, rotation and
+//!   static equilibrium.
+//! * [`six_dof`]: ligament lengths, strains and moment arms about the
+//!   instantaneous helical axis along a six-DOF tibial path.
+//!
+//! SI units inside (m, N, rad); the tables at the edges are in mm and deg.
+
+pub mod data;
+pub mod davies;
+pub mod four_bar;
+pub mod poe;
+pub mod six_dof;
+pub mod spatial;
+pub mod sphere_fit;
+mod table;
+
+pub use table::Table;
+
+/// Everything that can go wrong in this crate, naming the file, line,
+/// mechanism or angle concerned.
+#[derive(Debug, thiserror::Error)]
+pub enum MechError {
+    #[error("{file}:{line}: {msg}")]
+    Data { file: String, line: usize, msg: String },
+    #[error("action graph: {0}")]
+    Graph(String),
+    #[error("{mechanism} does not assemble at {angle_deg:.3} deg: {why}")]
+    Assembly { mechanism: &'static str, angle_deg: f64, why: String },
+    #[error("{mechanism}: no convergence at {angle_deg:.3} deg (residual {residual:.3e})")]
+    NoConvergence { mechanism: &'static str, angle_deg: f64, residual: f64 },
+    #[error("{what}: {why}")]
+    Singular { what: String, why: String },
+    #[error("{path}: {source}")]
+    Csv { path: String, source: csv::Error },
+    #[error("{path}: {source}")]
+    Io { path: String, source: std::io::Error },
+}
+
+pub type Result<T> = std::result::Result<T, MechError>;
+
+/// Millimetres per metre, for the table edges.
+pub const MM: f64 = 1e3;

@@ -1,0 +1,436 @@
+//! Ligament lengths, strains and moment arms along a six-DOF tibial path.
+//!
+//! **Path format** (CSV, one header line, one row per flexion sample, flexion
+//! strictly increasing): `flexion_deg, valgus_deg, internal_deg, tx_mm,
+//! ty_mm, tz_mm`. The tibial pose relative to the femur is
+//! `x' = O + t + R (x - O)` for a tibial point `x` given at the full-extension
+//! pose, with `R = Rot(e1, flexion) Rot(e2, valgus) Rot(e3, internal)` and
+//! `t = tx e1 + ty e2 + tz e3`. Axes and origin are those of the spatial
+//! mechanism's frame: e1 medial flexion axis, e2 = e3 x e1 posterior, e3 the
+//! tibial long axis (proximal), O the midpoint of the condyle centres B and
+//! B'. Attachment points are the feature points (ACL D-C, PCL F-E, MCL M-N,
+//! LCL H-G). Between samples each column is a natural cubic spline in the
+//! flexion column, which also gives the pose derivatives.
+//!
+//! **Default path**: the spatial one-DOF mechanism (isometric ACL, medial
+//! ball, lateral plateau) closed from 0 to 150 deg and written in this format
+//! every degree. Its ACL is isometric by construction, so its ACL moment arm
+//! is zero; another path (e.g. a model's passive flexion) is read with
+//! `--path`.
+//!
+//! **Moment arm**: the tibia's instantaneous twist along the path has angular
+//! rate `|omega|` about the instantaneous helical axis; the moment arm of a
+//! ligament is `dL/dphi = (dL/dflexion) / |omega|` with `dL/dflexion` the
+//! attachment velocity projected on the ligament (positive: the ligament
+//! lengthens as the knee flexes).
+//!
+//! **Restraint**: linear springs (ACL, PCL 100 N/mm; MCL, LCL 65 N/mm),
+//! slack at their full-extension length, tension only; the moment a ligament
+//! exerts about the helical axis is `F r`. Per 30-deg interval the ligaments
+//! are ranked by the mean `|F r|` (ties, e.g. all slack, by the mean
+//! `k r^2`, the stiffness they would add when taut).
+
+use crate::data::FeaturePoints;
+use crate::spatial::Mechanism;
+use crate::{MechError, Result, Table, MM};
+use nalgebra::{Rotation3, Unit, Vector3};
+
+pub const NAMES: [&str; 4] = ["ACL", "PCL", "MCL", "LCL"];
+/// Spring stiffnesses (N/m).
+pub const STIFFNESS: [f64; 4] = [100e3, 100e3, 65e3, 65e3];
+/// Flexion step of the finite-difference check (rad).
+pub const FD_STEP: f64 = 1e-4;
+
+/// Natural cubic spline through (x_i, y_i).
+#[derive(Debug, Clone)]
+struct Spline {
+    x: Vec<f64>,
+    y: Vec<f64>,
+    m: Vec<f64>, // second derivatives
+}
+
+impl Spline {
+    fn new(x: &[f64], y: &[f64]) -> Spline {
+        let n = x.len();
+        let mut m = vec![0.0; n];
+        if n > 2 {
+            // Thomas algorithm for the interior second derivatives.
+            let mut c = vec![0.0; n];
+            let mut d = vec![0.0; n];
+            for i in 1..n - 1 {
+                let h0 = x[i] - x[i - 1];
+                let h1 = x[i + 1] - x[i];
+                let a = h0 / 6.0;
+                let b = (h0 + h1) / 3.0;
+                let cc = h1 / 6.0;
+                let r = (y[i + 1] - y[i]) / h1 - (y[i] - y[i - 1]) / h0;
+                let den = b - a * c[i - 1];
+                c[i] = cc / den;
+                d[i] = (r - a * d[i - 1]) / den;
+            }
+            for i in (1..n - 1).rev() {
+                m[i] = d[i] - c[i] * m[i + 1];
+            }
+        }
+        Spline { x: x.to_vec(), y: y.to_vec(), m }
+    }
+
+    /// Value and first derivative at `t` (clamped to the data range).
+    fn eval(&self, t: f64) -> (f64, f64) {
+        let n = self.x.len();
+        let t = t.clamp(self.x[0], self.x[n - 1]);
+        let mut i = self.x.partition_point(|&v| v <= t).saturating_sub(1);
+        i = i.min(n - 2);
+        let h = self.x[i + 1] - self.x[i];
+        let a = (self.x[i + 1] - t) / h;
+        let b = (t - self.x[i]) / h;
+        let (m0, m1) = (self.m[i], self.m[i + 1]);
+        let v = a * self.y[i] + b * self.y[i + 1] + ((a * a * a - a) * m0 + (b * b * b - b) * m1) * h * h / 6.0;
+        let dv = (self.y[i + 1] - self.y[i]) / h + (-(3.0 * a * a - 1.0) * m0 + (3.0 * b * b - 1.0) * m1) * h / 6.0;
+        (v, dv)
+    }
+}
+
+/// A six-DOF tibial path: rows in SI (rad, m) and their splines.
+#[derive(Debug, Clone)]
+pub struct Path {
+    /// flexion, valgus, internal (rad), tx, ty, tz (m).
+    pub rows: Vec<[f64; 6]>,
+    splines: Vec<Spline>,
+}
+
+/// Frame of the path: axes e1, e2, e3 and origin O.
+#[derive(Debug, Clone, Copy)]
+pub struct Frame {
+    pub axes: [Vector3<f64>; 3],
+    pub origin: Vector3<f64>,
+}
+
+impl Path {
+    pub fn new(rows: Vec<[f64; 6]>, source: &str) -> Result<Path> {
+        if rows.len() < 3 {
+            return Err(MechError::Data { file: source.into(), line: 0, msg: "a path needs at least 3 rows".into() });
+        }
+        for (i, w) in rows.windows(2).enumerate() {
+            if !(w[1][0] > w[0][0]) {
+                return Err(MechError::Data { file: source.into(), line: i + 3, msg: "flexion must increase strictly".into() });
+            }
+        }
+        let x: Vec<f64> = rows.iter().map(|r| r[0]).collect();
+        let splines = (1..6).map(|k| Spline::new(&x, &rows.iter().map(|r| r[k]).collect::<Vec<_>>())).collect();
+        Ok(Path { rows, splines })
+    }
+
+    /// Parses the CSV format of the module doc (degrees and mm).
+    pub fn parse(source: &str, text: &str) -> Result<Path> {
+        let mut rows = Vec::new();
+        for (i, line) in text.lines().enumerate().skip(1) {
+            if line.trim().is_empty() {
+                continue;
+            }
+            let c: Vec<&str> = line.split(',').collect();
+            if c.len() != 6 {
+                return Err(MechError::Data { file: source.into(), line: i + 1, msg: format!("expected 6 columns, found {}", c.len()) });
+            }
+            let mut r = [0.0; 6];
+            for k in 0..6 {
+                let v: f64 = c[k].trim().parse().map_err(|_| MechError::Data { file: source.into(), line: i + 1, msg: format!("not a number: {:?}", c[k]) })?;
+                r[k] = if k < 3 { v.to_radians() } else { v * 1e-3 };
+            }
+            rows.push(r);
+        }
+        Path::new(rows, source)
+    }
+
+    /// The CSV text of this path.
+    pub fn to_csv(&self) -> String {
+        let mut s = String::from("flexion_deg,valgus_deg,internal_deg,tx_mm,ty_mm,tz_mm\n");
+        for r in &self.rows {
+            s.push_str(&format!(
+                "{:.6},{:.9},{:.9},{:.9},{:.9},{:.9}\n",
+                r[0].to_degrees(),
+                r[1].to_degrees(),
+                r[2].to_degrees(),
+                r[3] * MM,
+                r[4] * MM,
+                r[5] * MM
+            ));
+        }
+        s
+    }
+
+    pub fn range(&self) -> (f64, f64) {
+        (self.rows[0][0], self.rows[self.rows.len() - 1][0])
+    }
+
+    /// Coordinates and their flexion derivatives at `flexion`.
+    fn coords(&self, flexion: f64) -> ([f64; 6], [f64; 6]) {
+        let mut q = [flexion, 0.0, 0.0, 0.0, 0.0, 0.0];
+        let mut dq = [1.0, 0.0, 0.0, 0.0, 0.0, 0.0];
+        for (k, s) in self.splines.iter().enumerate() {
+            let (v, d) = s.eval(flexion);
+            q[k + 1] = v;
+            dq[k + 1] = d;
+        }
+        (q, dq)
+    }
+}
+
+fn rot(axis: &Vector3<f64>, a: f64) -> Rotation3<f64> {
+    Rotation3::from_axis_angle(&Unit::new_normalize(*axis), a)
+}
+
+/// Pose at `flexion`: rotation, translation (x' = O + t + R (x - O)), the
+/// spatial angular velocity omega and translation rate per unit flexion.
+pub fn pose(path: &Path, frame: &Frame, flexion: f64) -> (Rotation3<f64>, Vector3<f64>, Vector3<f64>, Vector3<f64>) {
+    let (q, dq) = path.coords(flexion);
+    let [e1, e2, e3] = frame.axes;
+    let r1 = rot(&e1, q[0]);
+    let r2 = rot(&e2, q[1]);
+    let r3 = rot(&e3, q[2]);
+    let r = r1 * r2 * r3;
+    let omega = e1 * dq[0] + r1 * e2 * dq[1] + (r1 * r2) * e3 * dq[2];
+    let t = e1 * q[3] + e2 * q[4] + e3 * q[5];
+    let dt = e1 * dq[3] + e2 * dq[4] + e3 * dq[5];
+    (r, t, omega, dt)
+}
+
+/// Ligament attachments (femoral, tibial at full extension), in NAMES order.
+pub fn attachments(p: &FeaturePoints) -> [(Vector3<f64>, Vector3<f64>); 4] {
+    [(p.d, p.c), (p.f, p.e), (p.m, p.n), (p.h, p.g)]
+}
+
+/// Length of each ligament and its moment arm about the instantaneous
+/// helical axis at `flexion`; also |omega| (rad per rad of flexion).
+pub fn lengths_and_moment_arms(path: &Path, frame: &Frame, att: &[(Vector3<f64>, Vector3<f64>); 4], flexion: f64) -> Result<([f64; 4], [f64; 4], f64)> {
+    let (r, t, omega, dt) = pose(path, frame, flexion);
+    let w = omega.norm();
+    if !(w > 1e-12) {
+        return Err(MechError::Singular { what: format!("six-dof path at {:.2} deg", flexion.to_degrees()), why: "no rotation: moment arm undefined".into() });
+    }
+    let mut l = [0.0; 4];
+    let mut ma = [0.0; 4];
+    for (i, (fem, tib)) in att.iter().enumerate() {
+        let rel = r * (tib - frame.origin);
+        let x = frame.origin + t + rel;
+        let v = omega.cross(&rel) + dt;
+        let d = x - fem;
+        l[i] = d.norm();
+        ma[i] = d.dot(&v) / l[i] / w;
+    }
+    Ok((l, ma, w))
+}
+
+/// Finite-difference moment arms: central change of length over the rotation
+/// angle of the relative motion between flexion -+ h, Richardson-extrapolated
+/// from steps h and 2h (fourth order), so that the nearly isometric ACL's
+/// small arm is resolved without cancellation error.
+pub fn moment_arms_fd(path: &Path, frame: &Frame, att: &[(Vector3<f64>, Vector3<f64>); 4], flexion: f64, h: f64) -> [f64; 4] {
+    let at = |f: f64| {
+        let (r, t, _, _) = pose(path, frame, f);
+        let l: Vec<f64> = att.iter().map(|(fem, tib)| (frame.origin + t + r * (tib - frame.origin) - fem).norm()).collect();
+        (r, l)
+    };
+    let central = |h: f64| {
+        let (ra, la) = at(flexion - h);
+        let (rb, lb) = at(flexion + h);
+        let phi = (rb * ra.inverse()).angle();
+        let mut out = [0.0; 4];
+        for i in 0..4 {
+            out[i] = (lb[i] - la[i]) / phi;
+        }
+        out
+    };
+    let (d1, d2) = (central(h), central(2.0 * h));
+    let mut out = [0.0; 4];
+    for i in 0..4 {
+        out[i] = (4.0 * d1[i] - d2[i]) / 3.0;
+    }
+    out
+}
+
+/// The spatial mechanism's path from 0 to `max_deg`, in the path format.
+pub fn default_path(pts: FeaturePoints, max_deg: f64) -> Result<(Path, Frame)> {
+    let m = Mechanism::new(pts, None)?;
+    let frame = Frame { axes: m.axes, origin: (m.medial.centre + m.lateral.centre) * 0.5 };
+    let poses = m.path(max_deg, 1.0)?;
+    let rows = poses
+        .iter()
+        .map(|p| {
+            // Rotation about B: x' = B + R (x - B) = O + t + R (x - O) with
+            // t = (I - R)(B - O).
+            let r = rot(&m.axes[0], p.flexion) * rot(&m.axes[1], p.valgus) * rot(&m.axes[2], p.internal);
+            let bo = m.medial.centre - frame.origin;
+            let t = bo - r * bo;
+            [p.flexion, p.valgus, p.internal, t.dot(&m.axes[0]), t.dot(&m.axes[1]), t.dot(&m.axes[2])]
+        })
+        .collect();
+    Ok((Path::new(rows, "spatial mechanism path")?, frame))
+}
+
+/// The frame of the default path, for reading a path file in the same frame.
+pub fn default_frame(pts: FeaturePoints) -> Result<Frame> {
+    let m = Mechanism::new(pts, None)?;
+    Ok(Frame { axes: m.axes, origin: (m.medial.centre + m.lateral.centre) * 0.5 })
+}
+
+/// The tables of `genu mechanism six-dof` over 0-150 deg (or the path's range).
+pub fn tables(path: &Path, frame: &Frame, pts: &FeaturePoints) -> Result<Vec<Table>> {
+    let att = attachments(pts);
+    let (lo, hi) = path.range();
+    let (l0, _, _) = lengths_and_moment_arms(path, frame, &att, lo)?;
+    let mut t = Table::new(
+        "six_dof_ligaments",
+        &[
+            "flexion_deg",
+            "acl_mm", "pcl_mm", "mcl_mm", "lcl_mm",
+            "acl_strain", "pcl_strain", "mcl_strain", "lcl_strain",
+            "acl_arm_mm", "pcl_arm_mm", "mcl_arm_mm", "lcl_arm_mm",
+            "acl_N", "pcl_N", "mcl_N", "lcl_N",
+            "max_rel_fd_error",
+        ],
+    );
+    let n = ((hi - lo).to_degrees().round()) as usize;
+    let mut samples = Vec::new();
+    for i in 0..=n {
+        let f = (lo + (i as f64).to_radians()).min(hi);
+        let (l, ma, _) = lengths_and_moment_arms(path, frame, &att, f)?;
+        let fd = moment_arms_fd(path, frame, &att, f.clamp(lo + FD_STEP * 2.0, hi - FD_STEP * 2.0), FD_STEP);
+        let fd_at = if (lo + 2.0 * FD_STEP..=hi - 2.0 * FD_STEP).contains(&f) { Some(fd) } else { None };
+        let force: Vec<f64> = (0..4).map(|k| STIFFNESS[k] * (l[k] - l0[k]).max(0.0)).collect();
+        samples.push((f, ma, force.clone()));
+        if i % 5 == 0 {
+            let mut row = vec![format!("{:.1}", f.to_degrees())];
+            row.extend(l.iter().map(|v| format!("{:.4}", v * MM)));
+            row.extend((0..4).map(|k| format!("{:.5}", (l[k] - l0[k]) / l0[k])));
+            row.extend(ma.iter().map(|v| format!("{:.4}", v * MM)));
+            row.extend(force.iter().map(|v| format!("{v:.2}")));
+            row.push(match fd_at {
+                Some(fd) => format!("{:.1e}", (0..4).map(|k| rel_err(ma[k], fd[k])).fold(0.0, f64::max)),
+                None => "-".into(),
+            });
+            t.push_cells(row);
+        }
+    }
+    let mut rank = Table::new(
+        "six_dof_restraint_ranking",
+        &["interval_deg", "rank1", "rank2", "rank3", "rank4", "acl_mean_moment_Nm", "pcl_mean_moment_Nm", "mcl_mean_moment_Nm", "lcl_mean_moment_Nm", "acl_k_r2_Nm_per_rad", "pcl_k_r2_Nm_per_rad", "mcl_k_r2_Nm_per_rad", "lcl_k_r2_Nm_per_rad"],
+    );
+    let mut a = lo;
+    while a < hi - 1e-9 {
+        let b = (a + 30f64.to_radians()).min(hi);
+        let sel: Vec<_> = samples.iter().filter(|s| s.0 >= a - 1e-12 && s.0 <= b + 1e-12).collect();
+        let cnt = sel.len().max(1) as f64;
+        let mom: Vec<f64> = (0..4).map(|k| sel.iter().map(|s| (s.2[k] * s.1[k]).abs()).sum::<f64>() / cnt).collect();
+        let stiff: Vec<f64> = (0..4).map(|k| sel.iter().map(|s| STIFFNESS[k] * s.1[k] * s.1[k]).sum::<f64>() / cnt).collect();
+        let mut order: Vec<usize> = (0..4).collect();
+        order.sort_by(|&i, &j| mom[j].total_cmp(&mom[i]).then(stiff[j].total_cmp(&stiff[i])));
+        let mut row = vec![format!("{:.0}-{:.0}", a.to_degrees(), b.to_degrees())];
+        row.extend(order.iter().map(|&k| NAMES[k].to_string()));
+        row.extend(mom.iter().map(|v| format!("{v:.4}")));
+        row.extend(stiff.iter().map(|v| format!("{v:.4}")));
+        rank.push_cells(row);
+        a = b;
+    }
+    Ok(vec![t, rank])
+}
+
+/// Moment arms below this (1 um) count as vanishing: the relative check
+/// becomes an absolute one at 1e-6 um. This matters for the ACL on the default
+/// path, which is isometric by construction (its arm, about 0.01 um, is the
+/// spline's interpolation error), where a relative error only measures the
+/// round-off of a length change of 1e-12 m.
+pub const ARM_FLOOR: f64 = 1e-6;
+
+/// Relative error of two moment arms with the [`ARM_FLOOR`].
+pub fn rel_err(a: f64, b: f64) -> f64 {
+    (a - b).abs() / a.abs().max(b.abs()).max(ARM_FLOOR)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::data;
+
+    #[test]
+    fn spline_reproduces_a_cubic() {
+        // A natural spline is exact for a straight line, and its derivative too.
+        let x: Vec<f64> = (0..10).map(|i| i as f64 * 0.3).collect();
+        let y: Vec<f64> = x.iter().map(|v| 2.0 * v - 1.0).collect();
+        let s = Spline::new(&x, &y);
+        let (v, d) = s.eval(1.234);
+        assert!((v - (2.0 * 1.234 - 1.0)).abs() < 1e-12 && (d - 2.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn moment_arms_match_finite_differences() {
+        let pts = data::points().unwrap();
+        let (path, frame) = default_path(pts, 150.0).unwrap();
+        let att = attachments(&pts);
+        // Between and at the path's knots (every degree).
+        for deg in [0.5, 10.3, 33.0, 61.7, 90.0, 120.9, 149.5] {
+            let f = (deg as f64).to_radians();
+            let (_, ma, _) = lengths_and_moment_arms(&path, &frame, &att, f).unwrap();
+            let fd = moment_arms_fd(&path, &frame, &att, f, FD_STEP);
+            for k in 0..4 {
+                assert!(rel_err(ma[k], fd[k]) < 1e-6, "{} at {deg}: {} vs {}", NAMES[k], ma[k], fd[k]);
+            }
+        }
+    }
+
+    #[test]
+    fn moment_arms_match_finite_differences_on_a_coupled_path() {
+        // A path with all six coordinates moving, so that no arm vanishes.
+        let rows: Vec<[f64; 6]> = (0..=75)
+            .map(|i| {
+                let f = (2.0 * i as f64).to_radians();
+                [f, 0.05 * f.sin(), 0.3 * f - 0.1 * f * f, 0.002 * f, -0.01 * f.sin(), 0.003 * (1.0 - f.cos())]
+            })
+            .collect();
+        let path = Path::new(rows, "test").unwrap();
+        let pts = data::points().unwrap();
+        let frame = default_frame(pts).unwrap();
+        let att = attachments(&pts);
+        let mut smallest = f64::INFINITY;
+        for deg in [1.1, 20.0, 47.3, 88.8, 121.0, 148.2] {
+            let f = (deg as f64).to_radians();
+            let (_, ma, _) = lengths_and_moment_arms(&path, &frame, &att, f).unwrap();
+            let fd = moment_arms_fd(&path, &frame, &att, f, FD_STEP);
+            for k in 0..4 {
+                smallest = smallest.min(ma[k].abs());
+                assert!((ma[k] - fd[k]).abs() / ma[k].abs() < 1e-6, "{} at {deg}: {} vs {}", NAMES[k], ma[k], fd[k]);
+            }
+        }
+        assert!(smallest > ARM_FLOOR, "an arm vanished ({smallest}); the check would be vacuous");
+    }
+
+    #[test]
+    fn analytic_screw_path_has_known_arms() {
+        // A pure rotation about x through the origin: the arm of a ligament
+        // from femoral point p to moving tibial point q is
+        // dL/dphi = (p x q).x / L.
+        let frame = Frame { axes: [Vector3::x(), Vector3::y(), Vector3::z()], origin: Vector3::zeros() };
+        let rows: Vec<[f64; 6]> = (0..=30).map(|i| [(i as f64 * 5.0).to_radians(), 0.0, 0.0, 0.0, 0.0, 0.0]).collect();
+        let path = Path::new(rows, "test").unwrap();
+        let fem = Vector3::new(0.0, 0.01, 0.02);
+        let tib = Vector3::new(0.0, 0.0, -0.03);
+        let att = [(fem, tib); 4];
+        let f = 0.7;
+        let (l, ma, w) = lengths_and_moment_arms(&path, &frame, &att, f).unwrap();
+        assert!((w - 1.0).abs() < 1e-12);
+        let q = rot(&Vector3::x(), f) * tib;
+        let expect = fem.cross(&q).x / l[0];
+        assert!((ma[0] - expect).abs() < 1e-12, "{} vs {expect}", ma[0]);
+    }
+
+    #[test]
+    fn path_file_roundtrip_and_errors() {
+        let pts = data::points().unwrap();
+        let (path, _) = default_path(pts, 20.0).unwrap();
+        let back = Path::parse("p.csv", &path.to_csv()).unwrap();
+        assert_eq!(back.rows.len(), path.rows.len());
+        assert!((back.rows[7][2] - path.rows[7][2]).abs() < 1e-10);
+        let e = Path::parse("p.csv", "h\n0,0,0,0,0,0\n0,0,0,0,0,0\n1,0,0,0,0,0\n").unwrap_err();
+        assert!(e.to_string().starts_with("p.csv:3:"), "{e}");
+    }
+}
