@@ -1,0 +1,63 @@
+//! Small CSV writers for results tables (comma-separated, a header line, `.` decimals).
+
+use std::fmt::Write as _;
+use std::path::Path;
+
+use crate::{IoError, MarkerData};
+
+fn quote(s: &str) -> String {
+    if s.contains([',', '"', '\n']) {
+        format!("\"{}\"", s.replace('"', "\"\""))
+    } else {
+        s.to_string()
+    }
+}
+
+/// Write `header` and numeric `rows` (each as long as the header). NaN is written as an empty field.
+pub fn write_csv(path: impl AsRef<Path>, header: &[&str], rows: &[Vec<f64>]) -> Result<(), IoError> {
+    let path = path.as_ref();
+    let mut s = header.iter().map(|h| quote(h)).collect::<Vec<_>>().join(",");
+    s.push('\n');
+    for (r, row) in rows.iter().enumerate() {
+        if row.len() != header.len() {
+            return Err(IoError::format(path, format!("row {}", r + 1), format!("{} values for {} columns", row.len(), header.len())));
+        }
+        for (i, v) in row.iter().enumerate() {
+            if i > 0 {
+                s.push(',');
+            }
+            if v.is_finite() {
+                let _ = write!(s, "{v}");
+            }
+        }
+        s.push('\n');
+    }
+    std::fs::write(path, s).map_err(|e| IoError::io(path, e))
+}
+
+/// Markers as CSV: time, then name_x, name_y, name_z per marker in metres; missing markers empty.
+pub fn write_markers_csv(path: impl AsRef<Path>, markers: &MarkerData) -> Result<(), IoError> {
+    let mut header = vec!["time".to_string()];
+    for n in &markers.names {
+        for a in ["x", "y", "z"] {
+            header.push(format!("{n}_{a}"));
+        }
+    }
+    let rows: Vec<Vec<f64>> = markers
+        .frames
+        .iter()
+        .zip(&markers.times)
+        .map(|(fr, t)| {
+            let mut row = vec![*t];
+            for p in fr {
+                match p {
+                    Some(p) => row.extend(p.iter()),
+                    None => row.extend([f64::NAN; 3]),
+                }
+            }
+            row
+        })
+        .collect();
+    let h: Vec<&str> = header.iter().map(String::as_str).collect();
+    write_csv(path, &h, &rows)
+}

@@ -1,0 +1,177 @@
+use nalgebra::{Matrix3, Matrix6};
+
+/// A 3-D point or vector in the lab frame (m, N or N m).
+pub type Vec3 = nalgebra::Vector3<f64>;
+
+/// Marker trajectories: `frames[f][m]` is marker `names[m]` at `times[f]`, in
+/// metres in the lab frame, `None` where the marker was not seen (occluded,
+/// NaN or a negative C3D residual). Missing is data, not an error: the MKO
+/// gives such a marker weight 0 in that frame.
+#[derive(Clone, Debug, PartialEq)]
+pub struct MarkerData {
+    pub names: Vec<String>,
+    /// Frames per second.
+    pub rate: f64,
+    /// Time of each frame (s).
+    pub times: Vec<f64>,
+    pub frames: Vec<Vec<Option<Vec3>>>,
+}
+
+impl MarkerData {
+    /// Frames at `rate` starting at `t0`, all markers missing.
+    pub fn empty(names: Vec<String>, rate: f64, t0: f64, n_frames: usize) -> Self {
+        let n = names.len();
+        MarkerData {
+            names,
+            rate,
+            times: (0..n_frames).map(|f| t0 + f as f64 / rate).collect(),
+            frames: vec![vec![None; n]; n_frames],
+        }
+    }
+    pub fn n_frames(&self) -> usize {
+        self.frames.len()
+    }
+    pub fn n_markers(&self) -> usize {
+        self.names.len()
+    }
+    /// Index of a marker by its exact name.
+    pub fn index(&self, name: &str) -> Option<usize> {
+        self.names.iter().position(|n| n == name)
+    }
+    /// One marker over all frames.
+    pub fn trajectory(&self, marker: usize) -> Vec<Option<Vec3>> {
+        self.frames.iter().map(|fr| fr.get(marker).copied().flatten()).collect()
+    }
+    /// Replace one marker's trajectory (length must equal the frame count; extra
+    /// entries are ignored, missing ones leave the frame unchanged).
+    pub fn set_trajectory(&mut self, marker: usize, traj: &[Option<Vec3>]) {
+        for (fr, p) in self.frames.iter_mut().zip(traj) {
+            if let Some(slot) = fr.get_mut(marker) {
+                *slot = *p;
+            }
+        }
+    }
+    /// Number of markers seen in each frame.
+    pub fn visible_per_frame(&self) -> Vec<usize> {
+        self.frames.iter().map(|fr| fr.iter().filter(|p| p.is_some()).count()).collect()
+    }
+}
+
+/// Analog channels as stored in a C3D after scale, offset and general scale,
+/// in the units the file gives per channel (`units`, e.g. "N", "Nmm", "V").
+#[derive(Clone, Debug, PartialEq)]
+pub struct AnalogData {
+    pub names: Vec<String>,
+    pub units: Vec<String>,
+    /// Samples per second.
+    pub rate: f64,
+    /// `samples[channel][sample]`.
+    pub samples: Vec<Vec<f64>>,
+}
+
+impl AnalogData {
+    pub fn n_samples(&self) -> usize {
+        self.samples.first().map_or(0, Vec::len)
+    }
+    pub fn index(&self, name: &str) -> Option<usize> {
+        self.names.iter().position(|n| n == name)
+    }
+}
+
+/// Where a plate is and how its channels map to force and moment: the C3D
+/// FORCE_PLATFORM parameters of one plate, converted to metres.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PlateGeometry {
+    /// C3D plate type: 2 (six channels Fx Fy Fz Mx My Mz) or 4 (same, through `cal_matrix`).
+    pub plate_type: u8,
+    /// Corners in the lab (m), numbered as in C3D: the +x+y, -x+y, -x-y, +x-y
+    /// quadrants of the plate's own frame.
+    pub corners: [Vec3; 4],
+    /// FORCE_PLATFORM:ORIGIN (m, plate frame) as stored in the file: the offset
+    /// between the transducer origin and the centre of the working surface.
+    /// Its sign follows the file; see [`PlateGeometry::surface_from_sensor`].
+    pub origin: Vec3,
+    /// Analog channel indices (0-based) of Fx, Fy, Fz, Mx, My, Mz.
+    pub channels: [usize; 6],
+    /// Type 4 only: maps the six raw channels to forces and moments.
+    pub cal_matrix: Option<Matrix6<f64>>,
+}
+
+impl PlateGeometry {
+    /// Plate frame axes in the lab (columns x, y, z), from the corners as ezc3d
+    /// and btk do: x from corner 2 to 1, y from corner 4 to 1, z = x cross y.
+    pub fn rotation(&self) -> Matrix3<f64> {
+        let c = &self.corners;
+        let x = c[0] - c[1];
+        let y0 = c[0] - c[3];
+        let z = x.cross(&y0);
+        let y = z.cross(&x);
+        Matrix3::from_columns(&[x.normalize(), y.normalize(), z.normalize()])
+    }
+    /// Centre of the working surface in the lab (mean of the corners).
+    pub fn centre(&self) -> Vec3 {
+        self.corners.iter().sum::<Vec3>() / 4.0
+    }
+    /// Vector from the transducer origin to the surface centre in plate
+    /// coordinates. Files disagree on the sign of ORIGIN; as in ezc3d and btk the
+    /// surface is taken to lie above the transducer (negative plate z, the plate
+    /// z axis pointing down into the plate), so a positive z flips the vector.
+    pub fn surface_from_sensor(&self) -> Vec3 {
+        if self.origin.z > 0.0 {
+            -self.origin
+        } else {
+            self.origin
+        }
+    }
+    /// Upward unit normal of the surface in the lab: minus the plate z axis.
+    pub fn up(&self) -> Vec3 {
+        -self.rotation().column(2).into_owned()
+    }
+}
+
+/// Ground reaction of one plate per sample, in the lab frame: `force` is the
+/// force the plate exerts on the subject (N; upward when standing, as in an
+/// OpenSim GRF file), applied at `cop` (m, on the plate surface), with the free
+/// moment `free_moment` (N m, along `up`, also acting on the subject).
+/// `cop` is never NaN: where the vertical force is too small to define it, it
+/// is held (see [`crate::signal::guard_cop`]).
+#[derive(Clone, Debug, PartialEq)]
+pub struct ForcePlate {
+    pub name: String,
+    /// Samples per second.
+    pub rate: f64,
+    /// Time of each sample (s).
+    pub times: Vec<f64>,
+    pub force: Vec<Vec3>,
+    pub cop: Vec<Vec3>,
+    pub free_moment: Vec<Vec3>,
+    /// Upward unit normal of the plate surface in the lab.
+    pub up: Vec3,
+    /// A point of the plate surface (its centre for C3D plates).
+    pub centre: Vec3,
+    /// The C3D geometry, when the plate came from a C3D file.
+    pub geometry: Option<PlateGeometry>,
+}
+
+impl ForcePlate {
+    pub fn n_samples(&self) -> usize {
+        self.force.len()
+    }
+    /// Force component along the upward normal (N).
+    pub fn vertical_force(&self) -> Vec<f64> {
+        self.force.iter().map(|f| f.dot(&self.up)).collect()
+    }
+    /// Free moment about the upward normal (N m).
+    pub fn free_moment_vertical(&self) -> Vec<f64> {
+        self.free_moment.iter().map(|t| t.dot(&self.up)).collect()
+    }
+    /// Moment of the whole ground reaction about a lab point `p` (N m).
+    pub fn moment_about(&self, p: &Vec3) -> Vec<Vec3> {
+        self.force
+            .iter()
+            .zip(&self.cop)
+            .zip(&self.free_moment)
+            .map(|((f, c), t)| (c - p).cross(f) + t)
+            .collect()
+    }
+}

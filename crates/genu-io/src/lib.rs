@@ -1,0 +1,17 @@
+//! Trials in: marker trajectories and force plates from C3D and OpenSim files,
+//! out again as C3D, TRC, MOT/STO and CSV, plus the signal tools that sit
+//! between the lab and the MKO (zero-lag Butterworth, smoothed derivatives,
+//! resampling of plate data, centre-of-pressure guard, gap handling).
+//!
+//! Everything in memory is SI (m, N, N m, s) in the lab frame of the file;
+//! millimetres and degrees appear only when a file format says so.
+
+pub mod c3d;
+pub mod csv;
+mod data;
+mod error;
+pub mod opensim;
+pub mod signal;
+
+pub use data::{AnalogData, ForcePlate, MarkerData, PlateGeometry, Vec3};
+pub use error::{IoError, SignalError};
