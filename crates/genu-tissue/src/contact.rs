@@ -1,0 +1,1002 @@
+//! Elastic-foundation articular contact (METHOD.md section 6) with its
+//! analytic stiffness.
+//!
+//! # Model
+//! A [`ContactPair`] couples a *casting* mesh C (the one with fewer
+//! triangles, by METHOD.md's rule; see [`ContactPair::with_fewer_casting`])
+//! and a *target* mesh T, each fixed in its own body frame. Both meshes must
+//! have outward normals. For each casting triangle with centroid c, outward
+//! unit normal n and area A (all moved into the target frame), the
+//! penetration depth d is measured *along the casting normal*: the line
+//! c - s n (s >= 0) is followed back to its first crossing with the target
+//! surface. The triangle is in contact when that first crossing leaves the
+//! target (the target face's outward normal m has n . m < 0), i.e. c lies
+//! inside the target; then d = (c - q) . m / (n . m) > 0 for the hit face's
+//! plane (point q, unit normal m). Depths beyond `max_depth` are not seen.
+//!
+//! Why a ray along the casting normal rather than a signed distance: it is
+//! the elastic-foundation definition (the layer is compressed along the
+//! casting surface's normal; it reproduces the closed-form sphere-on-plane
+//! force), and d is a smooth function of the pose while the hit stays on one
+//! target face (a signed distance switches between face, edge and vertex
+//! regions with different formulas). Across a target edge d is continuous
+//! and its gradient jumps by the dihedral angle.
+//!
+//! # Forces: exactly minus the gradient of the energy
+//! The contact energy is E = sum_i A_i e_i(d_i) with e = integral of p, so
+//! E = sum k_i d_i^2 A_i / 2 for the linear laws here. The generalised force
+//! is Q = -dE/dxi (xi the relative twist below), so the contact is
+//! conservative and the stiffness is the derivative of an exact gradient.
+//! Per triangle this is a force of magnitude p A / |n . m| along the target
+//! face's outward normal m, acting at the hit point x = c - d n on the
+//! target surface (rather than p A n at the centroid, which is not the
+//! gradient of any energy; the two differ to first order in the angle
+//! between n and -m and in d).
+//!
+//! # Conventions (for chaining with joint Jacobians)
+//! * Pose: `x_tc` maps casting-frame coordinates to target-frame ones
+//!   (p_T = x_tc * p_C): the pose of the casting body in the target frame.
+//! * Twist xi = (omega, v), angular part first, in target-frame
+//!   coordinates, of the casting body relative to the target, with v the
+//!   velocity of the casting-body point at the target-frame origin: a
+//!   casting point at p_T moves by omega x p_T + v. (A spatial twist in the
+//!   target frame; perturbed pose exp(xi) * x_tc.)
+//! * Wrench Q = (moment, force), moment first, on the casting body, in
+//!   target-frame coordinates, moment about the target-frame origin. It is
+//!   conjugate to xi: the power is Q . xi. The wrench on the target body is
+//!   -Q (same point, same frame).
+//! * Stiffness K = dQ/dxi (6x6, same orderings), evaluated with the target
+//!   fixed. It is not symmetric in general: Q is a load whose point of
+//!   application moves with the body. With joint coordinates q, xi = J(q) dq
+//!   gives the generalised forces tau = J^T Q and
+//!   dtau/dq = J^T K J + (dJ^T/dq) Q.
+//!   [`change_frame`] re-expresses Q and K in another fixed frame.
+
+use crate::mesh::Mesh;
+use crate::TissueError;
+use nalgebra::{Isometry3, Matrix3, Matrix6, Point3, Vector3, Vector6};
+use parry3d_f64::bounding_volume::Aabb;
+use parry3d_f64::math::Vector as GVec;
+use parry3d_f64::partitioning::{Bvh, BvhBuildStrategy, BvhNode};
+use std::sync::Arc;
+
+fn to_glam(v: &Vector3<f64>) -> GVec {
+    GVec::new(v.x, v.y, v.z)
+}
+
+fn from_glam(v: GVec) -> Vector3<f64> {
+    Vector3::new(v.x, v.y, v.z)
+}
+
+fn skew(v: &Vector3<f64>) -> Matrix3<f64> {
+    Matrix3::new(0.0, -v.z, v.y, v.z, 0.0, -v.x, -v.y, v.x, 0.0)
+}
+
+/// Pressure-depth law of the elastic foundation.
+#[derive(Clone, Debug, PartialEq)]
+pub enum PressureLaw {
+    /// p = k d with pressure module k (N/m^3).
+    Linear { modulus: f64 },
+    /// Bei and Fregly layer: p = K d / h with K = (1 - nu) E / ((1 + nu)(1 - 2 nu))
+    /// (Pa) and one thickness h (m) for every casting triangle.
+    Layer { bulk_modulus: f64, thickness: f64 },
+    /// Layer law with a thickness (m) per casting triangle.
+    LayerPerTriangle {
+        bulk_modulus: f64,
+        thickness: Vec<f64>,
+    },
+}
+
+impl PressureLaw {
+    /// The lunge study's pressure module (N/m^3).
+    pub const DEFAULT_MODULUS: f64 = 9.26e9;
+    /// Lenhart model cartilage: E = 5 MPa, nu = 0.45.
+    pub const LENHART_YOUNG: f64 = 5e6;
+    pub const LENHART_POISSON: f64 = 0.45;
+
+    /// p = 9.26e9 d.
+    pub fn default_linear() -> Self {
+        PressureLaw::Linear {
+            modulus: Self::DEFAULT_MODULUS,
+        }
+    }
+
+    /// Bulk (aggregate) modulus K of a thin bonded layer.
+    pub fn layer_bulk_modulus(young: f64, poisson: f64) -> f64 {
+        (1.0 - poisson) * young / ((1.0 + poisson) * (1.0 - 2.0 * poisson))
+    }
+
+    /// Bei-Fregly layer law with constant thickness.
+    pub fn bei_fregly(young: f64, poisson: f64, thickness: f64) -> Self {
+        PressureLaw::Layer {
+            bulk_modulus: Self::layer_bulk_modulus(young, poisson),
+            thickness,
+        }
+    }
+
+    /// Per-triangle modulus dp/dd (N/m^3) for `n` casting triangles.
+    fn moduli(&self, n: usize) -> Result<Vec<f64>, TissueError> {
+        let check = |name: &str, v: f64| {
+            if v > 0.0 && v.is_finite() {
+                Ok(v)
+            } else {
+                Err(TissueError::Parameter {
+                    name: name.into(),
+                    value: v,
+                    message: "must be positive and finite".into(),
+                })
+            }
+        };
+        match self {
+            PressureLaw::Linear { modulus } => Ok(vec![check("pressure modulus", *modulus)?; n]),
+            PressureLaw::Layer {
+                bulk_modulus,
+                thickness,
+            } => Ok(vec![
+                check("bulk modulus", *bulk_modulus)?
+                    / check("cartilage thickness", *thickness)?;
+                n
+            ]),
+            PressureLaw::LayerPerTriangle {
+                bulk_modulus,
+                thickness,
+            } => {
+                if thickness.len() != n {
+                    return Err(TissueError::Parameter {
+                        name: "thickness count".into(),
+                        value: thickness.len() as f64,
+                        message: format!("expected one per casting triangle ({n})"),
+                    });
+                }
+                let k = check("bulk modulus", *bulk_modulus)?;
+                thickness
+                    .iter()
+                    .map(|&h| Ok(k / check("cartilage thickness", h)?))
+                    .collect()
+            }
+        }
+    }
+}
+
+/// A contact mesh in its body frame with the per-triangle data and the BVH
+/// both built once. Share it between pairs with `Arc`.
+#[derive(Clone, Debug)]
+pub struct ContactMesh {
+    pub name: String,
+    vertices: Vec<Vector3<f64>>,
+    triangles: Vec<[u32; 3]>,
+    centroids: Vec<Vector3<f64>>,
+    normals: Vec<Vector3<f64>>,
+    areas: Vec<f64>,
+    bvh: Bvh,
+}
+
+impl ContactMesh {
+    /// Builds the per-triangle data and the triangle BVH; rejects empty
+    /// meshes, bad indices and zero-area triangles (their normal is
+    /// undefined).
+    pub fn new(name: impl Into<String>, mesh: &Mesh) -> Result<Self, TissueError> {
+        let name = name.into();
+        let bad = |message: String| TissueError::Mesh {
+            mesh: name.clone(),
+            message,
+        };
+        if mesh.triangles.is_empty() {
+            return Err(bad("no triangles".into()));
+        }
+        let vertices: Vec<Vector3<f64>> = mesh.vertices.iter().map(|p| p.coords).collect();
+        let mut centroids = Vec::with_capacity(mesh.triangles.len());
+        let mut normals = Vec::with_capacity(mesh.triangles.len());
+        let mut areas = Vec::with_capacity(mesh.triangles.len());
+        let mut boxes = Vec::with_capacity(mesh.triangles.len());
+        for (t, tri) in mesh.triangles.iter().enumerate() {
+            if tri.iter().any(|&i| i as usize >= vertices.len()) {
+                return Err(bad(format!("triangle {t} indexes a missing vertex")));
+            }
+            let [a, b, c] = tri.map(|i| vertices[i as usize]);
+            let sn = (b - a).cross(&(c - a));
+            let norm = sn.norm();
+            if !(norm > 0.0) {
+                return Err(bad(format!("triangle {t} has zero area")));
+            }
+            centroids.push((a + b + c) / 3.0);
+            normals.push(sn / norm);
+            areas.push(0.5 * norm);
+            let lo = a.inf(&b).inf(&c);
+            let hi = a.sup(&b).sup(&c);
+            boxes.push(Aabb::new(to_glam(&lo), to_glam(&hi)));
+        }
+        let bvh = Bvh::from_leaves(BvhBuildStrategy::Binned, &boxes);
+        Ok(Self {
+            name,
+            vertices,
+            triangles: mesh.triangles.clone(),
+            centroids,
+            normals,
+            areas,
+            bvh,
+        })
+    }
+
+    pub fn triangle_count(&self) -> usize {
+        self.triangles.len()
+    }
+
+    /// Triangle centroids in the body frame (for plotting pressures).
+    pub fn centroids(&self) -> &[Vector3<f64>] {
+        &self.centroids
+    }
+
+    /// Unit outward triangle normals in the body frame.
+    pub fn normals(&self) -> &[Vector3<f64>] {
+        &self.normals
+    }
+
+    pub fn areas(&self) -> &[f64] {
+        &self.areas
+    }
+}
+
+/// A weak 6-DOF spring between the two bodies (translation at the casting
+/// origin, N/m; rotation, N m/rad) towards a reference relative pose, so
+/// that a solver keeps a well-posed problem when the surfaces separate.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Regulariser {
+    pub linear: f64,
+    pub angular: f64,
+    /// Reference pose of the casting body in the target frame.
+    pub reference: Isometry3<f64>,
+    /// Act only when no triangle of the pair is in contact (the default);
+    /// otherwise always.
+    pub only_without_contact: bool,
+}
+
+impl Regulariser {
+    /// About 5e4 N/m (METHOD.md), rotation 5e4 N/m times (20 mm)^2.
+    pub fn weak(reference: Isometry3<f64>) -> Self {
+        Self {
+            linear: 5e4,
+            angular: 5e4 * 0.02 * 0.02,
+            reference,
+            only_without_contact: true,
+        }
+    }
+
+    /// Energy, wrench and stiffness in the pair's conventions. The
+    /// rotational energy is k_a (3 - tr(R R_ref^T)) / 2 (= k_a theta^2 / 2
+    /// for small angles), smooth everywhere.
+    fn load(&self, x_tc: &Isometry3<f64>) -> RegulariserLoad {
+        let t = x_tc.translation.vector;
+        let e = t - self.reference.translation.vector;
+        let k = self.linear;
+        let f = -k * e;
+        let m = (x_tc.rotation * self.reference.rotation.inverse())
+            .to_rotation_matrix()
+            .into_inner();
+        let a = Vector3::new(m[(2, 1)] - m[(1, 2)], m[(0, 2)] - m[(2, 0)], m[(1, 0)] - m[(0, 1)]);
+        let ka = self.angular;
+        let mut wrench = Vector6::zeros();
+        wrench
+            .fixed_rows_mut::<3>(0)
+            .copy_from(&(t.cross(&f) - 0.5 * ka * a));
+        wrench.fixed_rows_mut::<3>(3).copy_from(&f);
+        let (st, sf) = (skew(&t), skew(&f));
+        let mut stiffness = Matrix6::zeros();
+        let rot = -0.5 * ka * (Matrix3::identity() * m.trace() - m);
+        stiffness
+            .fixed_view_mut::<3, 3>(0, 0)
+            .copy_from(&(sf * st + k * st * st + rot));
+        stiffness
+            .fixed_view_mut::<3, 3>(0, 3)
+            .copy_from(&(-sf - k * st));
+        stiffness.fixed_view_mut::<3, 3>(3, 0).copy_from(&(k * st));
+        stiffness
+            .fixed_view_mut::<3, 3>(3, 3)
+            .copy_from(&(-k * Matrix3::identity()));
+        RegulariserLoad {
+            energy: 0.5 * k * e.norm_squared() + 0.5 * ka * (3.0 - m.trace()),
+            wrench,
+            stiffness,
+        }
+    }
+}
+
+/// What the regularising spring carried in one evaluation.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RegulariserLoad {
+    pub energy: f64,
+    pub wrench: Vector6<f64>,
+    pub stiffness: Matrix6<f64>,
+}
+
+/// Options of a contact pair.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ContactOptions {
+    /// Largest penetration depth searched for (m). Deeper casting triangles
+    /// are treated as out of contact.
+    pub max_depth: f64,
+    pub regulariser: Option<Regulariser>,
+}
+
+impl Default for ContactOptions {
+    fn default() -> Self {
+        Self {
+            max_depth: 3e-3,
+            regulariser: None,
+        }
+    }
+}
+
+/// One casting triangle in contact.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TriangleContact {
+    pub casting_triangle: u32,
+    pub target_triangle: u32,
+    pub site: u16,
+    /// Penetration depth (m).
+    pub depth: f64,
+    /// Pressure (Pa).
+    pub pressure: f64,
+}
+
+/// Loads of one contact site (the pair, or one part of it after a split).
+#[derive(Clone, Debug, PartialEq)]
+pub struct SiteResult {
+    pub name: String,
+    /// (moment about the target-frame origin, force) on the casting body,
+    /// target-frame coordinates.
+    pub wrench: Vector6<f64>,
+    /// dQ/dxi (zero when not requested).
+    pub stiffness: Matrix6<f64>,
+    /// Elastic energy sum A e(d) (J).
+    pub energy: f64,
+    /// Summed area of the casting triangles in contact (m^2).
+    pub contact_area: f64,
+    pub peak_pressure: f64,
+    /// Total normal load sum p A over the contact area (Pa).
+    pub mean_pressure: f64,
+    pub triangles_in_contact: usize,
+    /// Pressure-weighted mean of the hit points, target frame.
+    pub centre_of_pressure: Option<Point3<f64>>,
+}
+
+impl SiteResult {
+    fn empty(name: &str) -> Self {
+        Self {
+            name: name.to_string(),
+            wrench: Vector6::zeros(),
+            stiffness: Matrix6::zeros(),
+            energy: 0.0,
+            contact_area: 0.0,
+            peak_pressure: 0.0,
+            mean_pressure: 0.0,
+            triangles_in_contact: 0,
+            centre_of_pressure: None,
+        }
+    }
+
+    /// Force on the casting body, target frame (N).
+    pub fn force(&self) -> Vector3<f64> {
+        self.wrench.fixed_rows::<3>(3).into_owned()
+    }
+
+    /// Moment on the casting body about `point` (target frame, N m).
+    pub fn moment_about(&self, point: &Point3<f64>) -> Vector3<f64> {
+        self.wrench.fixed_rows::<3>(0) - point.coords.cross(&self.force())
+    }
+}
+
+/// All sites of a pair after one evaluation.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PairResult {
+    pub sites: Vec<SiteResult>,
+    /// The regularising spring's load when it acted in this evaluation.
+    pub regulariser: Option<RegulariserLoad>,
+}
+
+impl PairResult {
+    /// Sum of the sites and the regulariser: what a solver applies.
+    pub fn total_wrench(&self) -> Vector6<f64> {
+        let mut w: Vector6<f64> = self.sites.iter().map(|s| s.wrench).sum();
+        if let Some(r) = &self.regulariser {
+            w += r.wrench;
+        }
+        w
+    }
+
+    pub fn total_stiffness(&self) -> Matrix6<f64> {
+        let mut k: Matrix6<f64> = self.sites.iter().map(|s| s.stiffness).sum();
+        if let Some(r) = &self.regulariser {
+            k += r.stiffness;
+        }
+        k
+    }
+
+    pub fn total_energy(&self) -> f64 {
+        self.sites.iter().map(|s| s.energy).sum::<f64>()
+            + self.regulariser.as_ref().map_or(0.0, |r| r.energy)
+    }
+}
+
+/// Re-expresses a wrench and stiffness from the target frame T in another
+/// fixed frame F, given `x_ft` (p_F = x_ft * p_T): moments then act about
+/// F's origin and twists are taken at F's origin in F's axes.
+pub fn change_frame(
+    x_ft: &Isometry3<f64>,
+    wrench: &Vector6<f64>,
+    stiffness: &Matrix6<f64>,
+) -> (Vector6<f64>, Matrix6<f64>) {
+    // xi_F = Ad xi_T with Ad = [[R, 0], [[p] R, R]]; Q_T = Ad^T Q_F.
+    let r = x_ft.rotation.to_rotation_matrix().into_inner();
+    let p = x_ft.translation.vector;
+    let mut ad = Matrix6::zeros();
+    ad.fixed_view_mut::<3, 3>(0, 0).copy_from(&r);
+    ad.fixed_view_mut::<3, 3>(3, 3).copy_from(&r);
+    ad.fixed_view_mut::<3, 3>(3, 0).copy_from(&(skew(&p) * r));
+    let ad_inv = {
+        let mut m = Matrix6::zeros();
+        let rt = r.transpose();
+        m.fixed_view_mut::<3, 3>(0, 0).copy_from(&rt);
+        m.fixed_view_mut::<3, 3>(3, 3).copy_from(&rt);
+        m.fixed_view_mut::<3, 3>(3, 0).copy_from(&(-rt * skew(&p)));
+        m
+    };
+    let q = ad_inv.transpose() * wrench;
+    let k = ad_inv.transpose() * stiffness * ad_inv;
+    (q, k)
+}
+
+/// Möller-Trumbore: distance s >= 0 along `dir` to triangle (a, b, c), or None.
+#[inline]
+fn ray_triangle(
+    o: &Vector3<f64>,
+    dir: &Vector3<f64>,
+    a: &Vector3<f64>,
+    b: &Vector3<f64>,
+    c: &Vector3<f64>,
+    s_max: f64,
+) -> Option<f64> {
+    let e1 = b - a;
+    let e2 = c - a;
+    let p = dir.cross(&e2);
+    let det = e1.dot(&p);
+    if det.abs() < 1e-300 {
+        return None;
+    }
+    let inv = 1.0 / det;
+    let tv = o - a;
+    let u = tv.dot(&p) * inv;
+    if !(0.0..=1.0).contains(&u) {
+        return None;
+    }
+    let q = tv.cross(&e1);
+    let v = dir.dot(&q) * inv;
+    if v < 0.0 || u + v > 1.0 {
+        return None;
+    }
+    let s = e2.dot(&q) * inv;
+    (s >= 0.0 && s <= s_max).then_some(s)
+}
+
+/// Segment (p0 -> p1) against an axis-aligned box, slab test.
+#[inline]
+fn segment_hits_box(p0: &Vector3<f64>, p1: &Vector3<f64>, lo: GVec, hi: GVec) -> bool {
+    let d = p1 - p0;
+    let (mut t0, mut t1) = (0.0f64, 1.0f64);
+    let lo = [lo.x, lo.y, lo.z];
+    let hi = [hi.x, hi.y, hi.z];
+    for k in 0..3 {
+        if d[k].abs() < 1e-300 {
+            if p0[k] < lo[k] || p0[k] > hi[k] {
+                return false;
+            }
+        } else {
+            let inv = 1.0 / d[k];
+            let (mut a, mut b) = ((lo[k] - p0[k]) * inv, (hi[k] - p0[k]) * inv);
+            if a > b {
+                std::mem::swap(&mut a, &mut b);
+            }
+            t0 = t0.max(a);
+            t1 = t1.min(b);
+            if t0 > t1 {
+                return false;
+            }
+        }
+    }
+    true
+}
+
+/// A casting mesh against a target mesh, split into one or more sites.
+#[derive(Clone, Debug)]
+pub struct ContactPair {
+    casting: Arc<ContactMesh>,
+    target: Arc<ContactMesh>,
+    /// Boxes of the search segments c .. c - max_depth n, casting frame.
+    casting_bvh: Bvh,
+    modulus: Vec<f64>,
+    site_of: Vec<u16>,
+    site_names: Vec<String>,
+    options: ContactOptions,
+    // Per-evaluation scratch, kept to avoid allocation.
+    c_t: Vec<Vector3<f64>>,
+    n_t: Vec<Vector3<f64>>,
+    best: Vec<(f64, u32)>,
+    touched: Vec<u32>,
+    contacts: Vec<TriangleContact>,
+}
+
+impl ContactPair {
+    /// A pair with an explicit casting mesh; one site named `name`.
+    pub fn new(
+        name: &str,
+        casting: Arc<ContactMesh>,
+        target: Arc<ContactMesh>,
+        law: &PressureLaw,
+        options: ContactOptions,
+    ) -> Result<Self, TissueError> {
+        if !(options.max_depth > 0.0) {
+            return Err(TissueError::Parameter {
+                name: "max_depth".into(),
+                value: options.max_depth,
+                message: "must be positive".into(),
+            });
+        }
+        let n = casting.triangle_count();
+        let modulus = law.moduli(n)?;
+        let boxes: Vec<Aabb> = (0..n)
+            .map(|i| {
+                let c = casting.centroids[i];
+                let e = c - options.max_depth * casting.normals[i];
+                Aabb::new(to_glam(&c.inf(&e)), to_glam(&c.sup(&e)))
+            })
+            .collect();
+        let casting_bvh = Bvh::from_leaves(BvhBuildStrategy::Binned, &boxes);
+        Ok(Self {
+            casting,
+            target,
+            casting_bvh,
+            modulus,
+            site_of: vec![0; n],
+            site_names: vec![name.to_string()],
+            options,
+            c_t: vec![Vector3::zeros(); n],
+            n_t: vec![Vector3::zeros(); n],
+            best: vec![(f64::INFINITY, u32::MAX); n],
+            touched: Vec::new(),
+            contacts: Vec::new(),
+        })
+    }
+
+    /// METHOD.md's rule: the mesh with fewer triangles casts. Returns the
+    /// pair and whether `a` is the casting mesh (else poses and wrenches
+    /// are those of `b` relative to `a`).
+    pub fn with_fewer_casting(
+        name: &str,
+        a: Arc<ContactMesh>,
+        b: Arc<ContactMesh>,
+        law: &PressureLaw,
+        options: ContactOptions,
+    ) -> Result<(Self, bool), TissueError> {
+        if a.triangle_count() <= b.triangle_count() {
+            Ok((Self::new(name, a, b, law, options)?, true))
+        } else {
+            Ok((Self::new(name, b, a, law, options)?, false))
+        }
+    }
+
+    pub fn casting(&self) -> &ContactMesh {
+        &self.casting
+    }
+
+    pub fn target(&self) -> &ContactMesh {
+        &self.target
+    }
+
+    pub fn site_names(&self) -> &[String] {
+        &self.site_names
+    }
+
+    /// Splits the pair into two sites by a plane fixed in the casting frame
+    /// (point, normal): casting triangles whose centroid lies on the
+    /// negative side go to `names[0]`, the rest to `names[1]`. Fixing the
+    /// plane in the casting body keeps each triangle's site constant, so the
+    /// site loads stay smooth (e.g. the medial/lateral tibiofemoral split by
+    /// the ML plane through the tibial origin, the tibia casting).
+    pub fn split_by_plane(
+        &mut self,
+        point: &Point3<f64>,
+        normal: &Vector3<f64>,
+        names: [&str; 2],
+    ) {
+        for (i, c) in self.casting.centroids.iter().enumerate() {
+            self.site_of[i] = u16::from((c - point.coords).dot(normal) >= 0.0);
+        }
+        self.site_names = names.iter().map(|s| s.to_string()).collect();
+    }
+
+    /// Per casting triangle in contact at the last evaluation (for plots).
+    pub fn triangle_contacts(&self) -> &[TriangleContact] {
+        &self.contacts
+    }
+
+    /// Contact loads at relative pose `x_tc` (casting frame to target
+    /// frame); the stiffness only when `with_stiffness`.
+    pub fn evaluate(&mut self, x_tc: &Isometry3<f64>, with_stiffness: bool) -> PairResult {
+        let rot = x_tc.rotation.to_rotation_matrix().into_inner();
+        let tr = x_tc.translation.vector;
+        let abs_rot = rot.abs();
+        for i in 0..self.casting.centroids.len() {
+            self.c_t[i] = rot * self.casting.centroids[i] + tr;
+            self.n_t[i] = rot * self.casting.normals[i];
+        }
+        let depth_max = self.options.max_depth;
+        {
+            let (c_t, n_t) = (&self.c_t, &self.n_t);
+            let check = |nc: &BvhNode, nt: &BvhNode| -> bool {
+                if let Some(i) = nc.leaf_data() {
+                    let c = &c_t[i as usize];
+                    let e = c - depth_max * n_t[i as usize];
+                    segment_hits_box(c, &e, nt.mins(), nt.maxs())
+                } else {
+                    let lo = from_glam(nc.mins());
+                    let hi = from_glam(nc.maxs());
+                    let centre = rot * (0.5 * (lo + hi)) + tr;
+                    let half = abs_rot * (0.5 * (hi - lo));
+                    let (tlo, thi) = (from_glam(nt.mins()), from_glam(nt.maxs()));
+                    (0..3).all(|k| centre[k] + half[k] >= tlo[k] && centre[k] - half[k] <= thi[k])
+                }
+            };
+            let target = &*self.target;
+            for (i, j) in self.casting_bvh.leaf_pairs(&target.bvh, check) {
+                let (iu, ju) = (i as usize, j as usize);
+                let [a, b, c] = target.triangles[ju].map(|v| &target.vertices[v as usize]);
+                let dir = -n_t[iu];
+                if let Some(s) = ray_triangle(&c_t[iu], &dir, a, b, c, depth_max) {
+                    let slot = &mut self.best[iu];
+                    if slot.1 == u32::MAX {
+                        self.touched.push(i);
+                    }
+                    if s < slot.0 || slot.1 == u32::MAX {
+                        *slot = (s, j);
+                    }
+                }
+            }
+        }
+        let mut sites: Vec<SiteResult> = self.site_names.iter().map(|n| SiteResult::empty(n)).collect();
+        let mut cop: Vec<(Vector3<f64>, f64)> = vec![(Vector3::zeros(), 0.0); sites.len()];
+        self.contacts.clear();
+        self.touched.sort_unstable();
+        for &i in &self.touched {
+            let iu = i as usize;
+            let (_, j) = self.best[iu];
+            self.best[iu] = (f64::INFINITY, u32::MAX);
+            let m = self.target.normals[j as usize];
+            let n = self.n_t[iu];
+            let nm = n.dot(&m);
+            if nm >= 0.0 {
+                continue; // the first crossing enters the target: a gap
+            }
+            let c = self.c_t[iu];
+            let q = self.target.vertices[self.target.triangles[j as usize][0] as usize];
+            let d = (c - q).dot(&m) / nm;
+            if d <= 0.0 {
+                continue;
+            }
+            let k = self.modulus[iu];
+            let area = self.casting.areas[iu];
+            let p = k * d;
+            let x = c - d * n;
+            let a = 1.0 / nm;
+            // w = dd/dxi = a (x cross m, m): a unit force along m at x.
+            let xm = x.cross(&m);
+            let w = Vector6::new(a * xm.x, a * xm.y, a * xm.z, a * m.x, a * m.y, a * m.z);
+            let s = self.site_of[iu] as usize;
+            let site = &mut sites[s];
+            site.wrench -= (p * area) * w;
+            site.energy += 0.5 * k * d * d * area;
+            site.contact_area += area;
+            site.peak_pressure = site.peak_pressure.max(p);
+            site.triangles_in_contact += 1;
+            cop[s].0 += (p * area) * x;
+            cop[s].1 += p * area;
+            if with_stiffness {
+                // dw/dxi = -a w (n x m; 0)^T - a (n x m; 0) w^T
+                //          + a [[x m^T - (m.x) I, -[m]], [0, 0]].
+                let nxm = n.cross(&m);
+                let mut nxm6 = Vector6::zeros();
+                nxm6.fixed_rows_mut::<3>(0).copy_from(&nxm);
+                let mut dw = -a * (w * nxm6.transpose() + nxm6 * w.transpose());
+                let top_left = x * m.transpose() - Matrix3::identity() * m.dot(&x);
+                let mut tl = dw.fixed_view_mut::<3, 3>(0, 0);
+                tl += a * top_left;
+                let mut tr_ = dw.fixed_view_mut::<3, 3>(0, 3);
+                tr_ -= a * skew(&m);
+                site.stiffness -= area * (k * w * w.transpose() + p * dw);
+            }
+            self.contacts.push(TriangleContact {
+                casting_triangle: i,
+                target_triangle: j,
+                site: s as u16,
+                depth: d,
+                pressure: p,
+            });
+        }
+        self.touched.clear();
+        for (site, (num, den)) in sites.iter_mut().zip(cop) {
+            if den > 0.0 {
+                site.centre_of_pressure = Some(Point3::from(num / den));
+                site.mean_pressure = den / site.contact_area;
+            }
+        }
+        let regulariser = self.options.regulariser.as_ref().and_then(|r| {
+            (!r.only_without_contact || self.contacts.is_empty()).then(|| {
+                let mut load = r.load(x_tc);
+                if !with_stiffness {
+                    load.stiffness = Matrix6::zeros();
+                }
+                load
+            })
+        });
+        PairResult { sites, regulariser }
+    }
+}
+
+/// Mesh generators shared by the tests and benchmarks.
+#[doc(hidden)]
+pub mod testing {
+    use crate::mesh::Mesh;
+    use nalgebra::Point3;
+
+    /// Square of side `side` in z = 0 centred at the origin, `n` x `n`
+    /// cells, normals +z.
+    pub fn flat(side: f64, n: usize) -> Mesh {
+        let mut m = Mesh::default();
+        let h = side / n as f64;
+        for j in 0..=n {
+            for i in 0..=n {
+                m.vertices.push(Point3::new(
+                    -0.5 * side + i as f64 * h,
+                    -0.5 * side + j as f64 * h,
+                    0.0,
+                ));
+            }
+        }
+        let id = |i: usize, j: usize| (j * (n + 1) + i) as u32;
+        for j in 0..n {
+            for i in 0..n {
+                m.triangles.push([id(i, j), id(i + 1, j), id(i + 1, j + 1)]);
+                m.triangles.push([id(i, j), id(i + 1, j + 1), id(i, j + 1)]);
+            }
+        }
+        m
+    }
+
+    /// Cap of a sphere of radius `r` centred at the origin around its -z
+    /// pole, polar angles up to `theta_max`, outward normals, `rings` rings
+    /// of `segments` segments.
+    pub fn sphere_cap(r: f64, theta_max: f64, rings: usize, segments: usize) -> Mesh {
+        let mut m = Mesh::default();
+        m.vertices.push(Point3::new(0.0, 0.0, -r));
+        for k in 1..=rings {
+            let th = theta_max * k as f64 / rings as f64;
+            for s in 0..segments {
+                let ph = std::f64::consts::TAU * s as f64 / segments as f64;
+                m.vertices.push(Point3::new(
+                    r * th.sin() * ph.cos(),
+                    r * th.sin() * ph.sin(),
+                    -r * th.cos(),
+                ));
+            }
+        }
+        let id = |k: usize, s: usize| (1 + (k - 1) * segments + s % segments) as u32;
+        for s in 0..segments {
+            // Seen from below (outside), counter-clockwise.
+            m.triangles.push([0, id(1, s + 1), id(1, s)]);
+        }
+        for k in 1..rings {
+            for s in 0..segments {
+                m.triangles.push([id(k, s), id(k, s + 1), id(k + 1, s + 1)]);
+                m.triangles.push([id(k, s), id(k + 1, s + 1), id(k + 1, s)]);
+            }
+        }
+        m
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::testing::*;
+    use super::*;
+    use crate::mesh::check_mesh;
+    use nalgebra::Translation3;
+
+    fn pair(flat_n: usize, rings: usize, segs: usize, law: &PressureLaw) -> ContactPair {
+        let f = Arc::new(ContactMesh::new("flat", &flat(0.012, flat_n)).unwrap());
+        let s = Arc::new(ContactMesh::new("sphere", &sphere_cap(0.02, 0.35, rings, segs)).unwrap());
+        ContactPair::new("site", f, s, law, ContactOptions::default()).unwrap()
+    }
+
+    /// Pose of the flat (casting) in the sphere (target) frame with the
+    /// sphere penetrating by `delta`.
+    fn pressed(delta: f64) -> Isometry3<f64> {
+        Isometry3::from_parts(
+            Translation3::new(0.0, 0.0, -0.02 + delta),
+            nalgebra::UnitQuaternion::identity(),
+        )
+    }
+
+    #[test]
+    fn generated_meshes_are_outward() {
+        let r = check_mesh(&sphere_cap(0.02, 0.35, 10, 24), 0.05);
+        assert_eq!(r.inconsistent_edges, 0);
+        // Outward on the cap means the -z pole's normal points down.
+        let m = sphere_cap(0.02, 0.35, 10, 24);
+        assert!(m.scaled_normal(0).z < 0.0);
+        assert!(flat(1.0, 2).scaled_normal(0).z > 0.0);
+    }
+
+    #[test]
+    fn sphere_on_flat_matches_closed_form_and_converges() {
+        // F = k * integral over the contact disc of the depth along the
+        // flat's normal, delta - (R - sqrt(R^2 - r^2)), r < a with
+        // a^2 = 2 R delta - delta^2: F = k pi (R delta^2 - delta^3 / 3).
+        let (r, delta, k): (f64, f64, f64) = (0.02, 5e-4, PressureLaw::DEFAULT_MODULUS);
+        let exact = k * std::f64::consts::PI * (r * delta * delta - delta.powi(3) / 3.0);
+        // Both meshes are refined together: the flat's centroid sampling of
+        // the kinked depth field at the contact edge and the sphere's
+        // inscribed facets (they under-measure the depth by about a third of
+        // the chord sag) are the two discretisation errors.
+        let mut errors = Vec::new();
+        for (n, rings, segs) in [(30, 40, 120), (60, 80, 240), (120, 160, 480)] {
+            let mut p = pair(n, rings, segs, &PressureLaw::default_linear());
+            let res = p.evaluate(&pressed(delta), false);
+            let f = res.sites[0].force();
+            // The flat is pushed down, away from the sphere; the side load is
+            // only the triangulation's asymmetry.
+            assert!(f.z < 0.0);
+            assert!(f.x.hypot(f.y) < 1e-4 * f.z.abs(), "side load {f:?}");
+            errors.push(((-f.z - exact) / exact).abs());
+        }
+        eprintln!("sphere on flat: closed form {exact:.4} N, relative errors {errors:?}");
+        assert!(errors[2] < 0.01, "{errors:?}");
+        assert!(errors[2] < errors[1] && errors[1] < errors[0], "{errors:?}");
+    }
+
+    fn tilted() -> Isometry3<f64> {
+        Isometry3::new(Vector3::new(4e-4, -3e-4, -0.02 + 4e-4), Vector3::new(0.05, -0.08, 0.3))
+    }
+
+    fn perturbed(x: &Isometry3<f64>, i: usize, h: f64) -> Isometry3<f64> {
+        let mut xi = Vector6::zeros();
+        xi[i] = h;
+        Isometry3::new(xi.fixed_rows::<3>(3).into_owned(), xi.fixed_rows::<3>(0).into_owned()) * x
+    }
+
+    #[test]
+    fn force_is_minus_energy_gradient() {
+        let mut p = pair(60, 40, 120, &PressureLaw::default_linear());
+        let x = tilted();
+        let q = p.evaluate(&x, false).sites[0].wrench;
+        assert!(q.norm() > 1.0);
+        let h = 1e-8;
+        // Units-consistent scale: moments divided by a length of the
+        // contact (10 mm), as in the stiffness comparison.
+        let len = 0.01;
+        let scale = q.fixed_rows::<3>(3).norm().max(q.fixed_rows::<3>(0).norm() / len);
+        for i in 0..6 {
+            let ep = p.evaluate(&perturbed(&x, i, h), false).total_energy();
+            let em = p.evaluate(&perturbed(&x, i, -h), false).total_energy();
+            let g = -(ep - em) / (2.0 * h);
+            let unit = if i < 3 { len } else { 1.0 };
+            assert!((g - q[i]).abs() / unit <= 1e-6 * scale, "component {i}: -dE {g} vs Q {}", q[i]);
+        }
+    }
+
+    /// Relative error of a stiffness against central differences of the
+    /// wrench, with rotations scaled by `length` so that all blocks share
+    /// units (N/m): max |K_fd - K| / max |K|.
+    pub(crate) fn stiffness_error(
+        eval: &mut dyn FnMut(&Isometry3<f64>) -> (Vector6<f64>, Matrix6<f64>),
+        x: &Isometry3<f64>,
+        length: f64,
+        h: f64,
+    ) -> f64 {
+        let (_, k) = eval(x);
+        let mut fd = Matrix6::zeros();
+        for j in 0..6 {
+            let step = if j < 3 { h / length } else { h };
+            let qp = eval(&perturbed(x, j, step)).0;
+            let qm = eval(&perturbed(x, j, -step)).0;
+            fd.set_column(j, &((qp - qm) / (2.0 * step)));
+        }
+        let mut s = Matrix6::identity();
+        for i in 0..3 {
+            s[(i, i)] = 1.0 / length;
+        }
+        let (ks, fds) = (s * k * s, s * fd * s);
+        (ks - fds).abs().max() / ks.abs().max()
+    }
+
+    #[test]
+    fn stiffness_matches_finite_differences_on_sphere() {
+        for law in [PressureLaw::default_linear(), PressureLaw::bei_fregly(5e6, 0.45, 2e-3)] {
+            let mut p = pair(60, 40, 120, &law);
+            let mut eval = |x: &Isometry3<f64>| {
+                let r = p.evaluate(x, true);
+                (r.total_wrench(), r.total_stiffness())
+            };
+            let err = stiffness_error(&mut eval, &tilted(), 0.01, 1e-9);
+            assert!(err < 1e-5, "relative stiffness error {err}");
+        }
+    }
+
+    #[test]
+    fn regulariser_acts_without_contact_and_its_stiffness_is_exact() {
+        let reference = pressed(0.0);
+        let opts = ContactOptions {
+            regulariser: Some(Regulariser::weak(reference)),
+            ..ContactOptions::default()
+        };
+        let f = Arc::new(ContactMesh::new("flat", &flat(0.012, 20)).unwrap());
+        let s = Arc::new(ContactMesh::new("sphere", &sphere_cap(0.02, 0.35, 20, 60)).unwrap());
+        let mut p = ContactPair::new("site", f, s, &PressureLaw::default_linear(), opts).unwrap();
+        // Separated by 1 mm and twisted: only the spring acts.
+        let x = Isometry3::new(Vector3::new(1e-3, 2e-3, -0.021), Vector3::new(0.1, 0.2, -0.3)) ;
+        let r = p.evaluate(&x, true);
+        let load = r.regulariser.clone().expect("spring must act when apart");
+        assert!(r.sites[0].triangles_in_contact == 0);
+        assert!(load.wrench.fixed_rows::<3>(3).norm() > 10.0);
+        let mut eval = |x: &Isometry3<f64>| {
+            let r = p.evaluate(x, true);
+            (r.total_wrench(), r.total_stiffness())
+        };
+        let err = stiffness_error(&mut eval, &x, 0.02, 1e-7);
+        assert!(err < 1e-5, "regulariser stiffness error {err}");
+        // In contact it stands aside.
+        assert!(p.evaluate(&pressed(3e-4), false).regulariser.is_none());
+    }
+
+    #[test]
+    fn split_sites_sum_to_the_whole() {
+        let mut whole = pair(60, 40, 120, &PressureLaw::default_linear());
+        let mut split = pair(60, 40, 120, &PressureLaw::default_linear());
+        split.split_by_plane(&Point3::new(1e-3, 0.0, 0.0), &Vector3::x(), ["medial", "lateral"]);
+        let x = tilted();
+        let a = whole.evaluate(&x, true);
+        let b = split.evaluate(&x, true);
+        assert_eq!(b.sites.len(), 2);
+        assert!(b.sites.iter().all(|s| s.triangles_in_contact > 0));
+        assert!((a.total_wrench() - b.total_wrench()).norm() < 1e-9 * a.total_wrench().norm());
+        assert_eq!(
+            a.sites[0].triangles_in_contact,
+            b.sites[0].triangles_in_contact + b.sites[1].triangles_in_contact
+        );
+        // Centre of pressure of each half lies on its side of the plane.
+        assert!(b.sites[0].centre_of_pressure.unwrap().x < b.sites[1].centre_of_pressure.unwrap().x);
+    }
+
+    #[test]
+    fn change_frame_keeps_power_and_moves_moments() {
+        let mut p = pair(30, 20, 60, &PressureLaw::default_linear());
+        let x = tilted();
+        let r = p.evaluate(&x, true);
+        let (q, k) = (r.total_wrench(), r.total_stiffness());
+        let x_ft = Isometry3::new(Vector3::new(0.01, -0.02, 0.03), Vector3::new(0.3, 0.1, -0.2));
+        let (qf, kf) = change_frame(&x_ft, &q, &k);
+        // Force rotates; moment about F's origin from the shift rule.
+        let f_t = q.fixed_rows::<3>(3).into_owned();
+        assert!((qf.fixed_rows::<3>(3) - x_ft.rotation * f_t).norm() < 1e-9 * f_t.norm());
+        let origin_f_in_t = x_ft.inverse() * Point3::origin();
+        let m_t = r.sites[0].moment_about(&origin_f_in_t);
+        assert!((qf.fixed_rows::<3>(0) - x_ft.rotation * m_t).norm() < 1e-9 * m_t.norm().max(1e-3));
+        // Re-evaluating in frame F (target moved by x_ft) gives kf.
+        let mut eval_f = |x_fc: &Isometry3<f64>| {
+            let r = p.evaluate(&(x_ft.inverse() * x_fc), true);
+            change_frame(&x_ft, &r.total_wrench(), &r.total_stiffness())
+        };
+        let (q2, k2) = eval_f(&(x_ft * x));
+        assert!((q2 - qf).norm() < 1e-9 * qf.norm() && (k2 - kf).norm() < 1e-9 * kf.norm());
+        let err = stiffness_error(&mut eval_f, &(x_ft * x), 0.01, 1e-9);
+        assert!(err < 1e-5, "stiffness in frame F {err}");
+    }
+}

@@ -1,0 +1,49 @@
+//! Knee soft tissues for genu: ligament force laws (METHOD.md section 5),
+//! elastic-foundation articular contact with its analytic stiffness
+//! (section 6), and the hygiene checks the contact meshes must pass.
+//!
+//! Everything works on plain data: triangle meshes as vertex arrays in a
+//! body frame (metres) and rigid transforms (`Isometry3<f64>`) between
+//! bodies. The model crate supplies the meshes and frames; nothing here
+//! knows about joints or coordinates.
+
+pub mod contact;
+pub mod ligament;
+pub mod mesh;
+
+pub use contact::{
+    ContactMesh, ContactOptions, ContactPair, PairResult, PressureLaw, Regulariser,
+    RegulariserLoad, SiteResult, TriangleContact,
+};
+pub use ligament::{
+    read_passive_flexion_fibres, Blankevoort1991, CadaverFibre, FibreRow, LigamentForce,
+    LigamentLaw,
+};
+pub use mesh::{check_mesh, read_stl, Mesh, MeshReport};
+
+use std::path::PathBuf;
+
+/// Errors of this crate; each names the file, line or element at fault.
+#[derive(Debug, thiserror::Error)]
+pub enum TissueError {
+    #[error("{path}: {source}")]
+    Io {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error("{path}: line {line}: {message}")]
+    Parse {
+        path: PathBuf,
+        line: usize,
+        message: String,
+    },
+    #[error("mesh {mesh}: {message}")]
+    Mesh { mesh: String, message: String },
+    #[error("invalid parameter {name} = {value}: {message}")]
+    Parameter {
+        name: String,
+        value: f64,
+        message: String,
+    },
+}
