@@ -465,7 +465,10 @@ pub fn plate_from_table(table: &Table, f: &ExternalForce, path: &Path) -> Result
     }
     let loaded: Vec<&Vec3> = cop.iter().zip(&force).filter(|(c, fo)| c.x.is_finite() && fo.dot(&up) > 1.0).map(|(c, _)| c).collect();
     let centre = if loaded.is_empty() { Vec3::zeros() } else { loaded.iter().copied().sum::<Vec3>() / loaded.len() as f64 };
-    let rate = if table.time.len() > 1 { (table.time.len() - 1) as f64 / (table.time[table.time.len() - 1] - table.time[0]) } else { 0.0 };
+    // The median step: exported files sometimes end on an uneven step.
+    let mut steps: Vec<f64> = table.time.windows(2).map(|w| w[1] - w[0]).collect();
+    steps.sort_by(f64::total_cmp);
+    let rate = steps.get(steps.len() / 2).map_or(0.0, |dt| 1.0 / dt);
     let mut plate = ForcePlate { name: f.name.clone(), rate, times: table.time.clone(), force, cop, free_moment, up, centre, geometry: None };
     crate::signal::hold_nan_cop(&mut plate);
     Ok(plate)
