@@ -1,7 +1,8 @@
 #!/usr/bin/env python3
 """Write the small C3D and filter fixtures of the genu-io tests with independent tools.
 
-C3D files come from ezc3d (pip install ezc3d); the values the Rust tests compare
+C3D files come from ezc3d (pip install ezc3d), one integer-format file from
+the independent pure-Python writer py-c3d (pip install c3d); the values the Rust tests compare
 against are what ezc3d itself reads back (points in the file's units, analog
 after scale/offset, and ezc3d's own force-platform module for force, centre of
 pressure and free moment), stored in a JSON beside each file. The Butterworth
@@ -14,6 +15,7 @@ import json
 import os
 
 import numpy as np
+import c3d as pyc3d
 import ezc3d
 import scipy.signal
 
@@ -185,6 +187,37 @@ def unusual():
     write_json("unusual_m.json", readback(path))
 
 
+def integer_format():
+    """Integer data (positive POINT:SCALE 0.1) in cm, written by py-c3d, with analog
+    offsets, scales and a general scale; marker P2 invalid (residual -1) on frame 3.
+    Expected points are ezc3d's reading. For analog data the two readers
+    disagree on the channel with a negative offset (A2, offset -3): py-c3d
+    applies the C3D manual's (raw - offset) * scale * gen_scale with the signed
+    offset, ezc3d 1.7.2 acts as if the offset were +3. Both readings are stored;
+    the tests follow the manual (py-c3d) and check ezc3d on the other channels."""
+    w = pyc3d.Writer(point_rate=50.0, analog_rate=200.0, point_scale=0.1, point_units="cm  ")
+    w.set_point_labels(["P1", "P2"])
+    w.set_analog_labels(["A1", "A2", "A3"])
+    w.set_analog_scales([0.5, 2.0, 1.0])
+    w.set_analog_offsets([10, -3, 0])
+    w.set_analog_general_scale(0.1)
+    frames = []
+    for f in range(6):
+        pts = np.array([[10.0 + f, 20.5, -3.2, 0.5, 0], [1.0, 2.0, 3.0, -1.0 if f == 2 else 0.2, 0]])
+        an = np.array([[100 + f, 101, 102, 103], [5, 6, 7, 8 + f], [0, 1, 2, 3]], dtype=float)
+        frames.append((pts, an))
+    w.add_frames(frames)
+    path = os.path.join(OUT, "integer_cm.c3d")
+    with open(path, "wb") as fh:
+        w.write(fh)
+    out = readback(path)
+    with open(path, "rb") as fh:
+        r = pyc3d.Reader(fh)
+        per_frame = [a for _, _, a in r.read_frames()]
+    out["analogs_pyc3d"] = np.hstack(per_frame).tolist()
+    write_json("integer_cm.json", out)
+
+
 def butterworth():
     """scipy filtfilt of a 4th-order (2x2nd-order zero lag) low-pass: the signal is
     a step plus two sines, 200 samples at 100 Hz, cut-off 6 Hz."""
@@ -210,5 +243,6 @@ if __name__ == "__main__":
     plate(2)
     plate(4)
     unusual()
+    integer_format()
     butterworth()
     print("fixtures written to", OUT)

@@ -62,6 +62,30 @@ fn ezc3d_unusual_parameters_in_metres() {
     assert!(t.forces.is_empty());
 }
 
+#[test]
+fn py_c3d_integer_format_in_cm() {
+    check_points("integer_cm.c3d", "integer_cm.json", 1e-2);
+    let t = read_c3d(fixture("integer_cm.c3d")).unwrap();
+    assert!(t.parameters.first_number("POINT", "SCALE").unwrap() > 0.0, "integer data");
+    let j = json("integer_cm.json");
+    assert_eq!(t.parameters.numbers("ANALOG", "OFFSET"), vec![10.0, -3.0, 0.0]);
+    // (raw - offset) * scale * gen_scale with the signed offset, as the C3D manual and py-c3d read it.
+    // ezc3d 1.7.2 reads channel A2 (offset -3) as if the offset were +3, so it is
+    // compared on the other channels only (see scripts/io_fixtures.py).
+    assert_eq!(t.analog.samples.len(), 3);
+    for (key, channels) in [("analogs_pyc3d", vec![0, 1, 2]), ("analogs", vec![0, 2])] {
+        let a = j[key].as_array().unwrap();
+        for c in channels {
+            let ch = a[c].as_array().unwrap();
+            assert_eq!(t.analog.samples[c].len(), ch.len());
+            for (s, v) in ch.iter().enumerate() {
+                let v = v.as_f64().unwrap();
+                assert!((t.analog.samples[c][s] - v).abs() < 1e-9, "{key} channel {c} sample {s}: {} vs {v}", t.analog.samples[c][s]);
+            }
+        }
+    }
+}
+
 /// ezc3d's force-platform module gives the load on the plate; ours is the
 /// reaction on the subject: force and free moment of opposite sign, same COP.
 fn check_plate(kind: u8) {
