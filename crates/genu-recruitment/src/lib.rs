@@ -1,0 +1,62 @@
+//! Muscle recruitment (METHOD.md section 7): the polynomial criterion
+//!
+//!     min sum_i V_i (f_i / N_i)^p   s.t.  C f + D w = r,  0 <= f_i <= N_i
+//!
+//! with free variables w (reactions, residuals) and p in 2..=5. Two solvers
+//! implement [`Recruiter`]: [`FastSolver`] (dual Newton, the default) and
+//! [`ReferenceSolver`] (Clarabel with power cones). Overload is detected and
+//! answered with the min/max criterion ([`solve_min_max`]). [`Sensitivity`]
+//! gives the derivatives of a solution with respect to r, C and D for the
+//! force-dependent kinematics (section 8).
+//!
+//! The crate knows nothing of the model: callers assemble C, D, r, N and V.
+
+mod dense;
+mod fast;
+mod problem;
+mod reference;
+mod sensitivity;
+mod solution;
+
+pub use fast::{FastOptions, FastSolver};
+pub use problem::{Problem, RecruitError, DEFAULT_POWER};
+pub use reference::{solve_min_max, ReferenceOptions, ReferenceSolver};
+pub use sensitivity::{Directional, RhsSensitivity, Sensitivity, SensitivityError};
+pub use solution::{kkt_residuals, Kkt, Method, Solution, Status};
+
+/// A recruitment solver.
+pub trait Recruiter {
+    /// Solves `problem` into `out`, reusing `out`'s vectors when their sizes
+    /// already fit. An `Err` means the problem itself is malformed; solver
+    /// outcomes (overload, iteration limit) are in `out.status`.
+    fn solve_into(&mut self, problem: &Problem, out: &mut Solution) -> Result<(), RecruitError>;
+
+    /// As [`Recruiter::solve_into`], into a new [`Solution`].
+    fn solve(&mut self, problem: &Problem) -> Result<Solution, RecruitError> {
+        let mut out = Solution::default();
+        self.solve_into(problem, &mut out)?;
+        Ok(out)
+    }
+}
+
+/// Either solver, chosen at run time (e.g. from a command-line flag).
+#[derive(Debug, Clone)]
+pub enum Solver {
+    Fast(FastSolver),
+    Reference(ReferenceSolver),
+}
+
+impl Default for Solver {
+    fn default() -> Self {
+        Solver::Fast(FastSolver::default())
+    }
+}
+
+impl Recruiter for Solver {
+    fn solve_into(&mut self, problem: &Problem, out: &mut Solution) -> Result<(), RecruitError> {
+        match self {
+            Solver::Fast(s) => s.solve_into(problem, out),
+            Solver::Reference(s) => s.solve_into(problem, out),
+        }
+    }
+}

@@ -1,0 +1,166 @@
+//! The recruitment problem and its validation.
+
+use nalgebra::{DMatrix, DVector};
+
+/// Why a problem or a request cannot be solved at all (as opposed to a solver
+/// outcome such as overload, which is a [`crate::Status`]).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum RecruitError {
+    #[error("{what} has {found} {unit}, expected {expected}")]
+    Dimension {
+        what: &'static str,
+        unit: &'static str,
+        expected: usize,
+        found: usize,
+    },
+    #[error("muscle {index}: strength {value} N must be finite and positive")]
+    Strength { index: usize, value: f64 },
+    #[error("muscle {index}: volume {value} must be finite and positive")]
+    Volume { index: usize, value: f64 },
+    #[error("power {0} is outside 2..=5")]
+    Power(f64),
+    #[error("non-finite entry in {what} at row {row}, column {col}")]
+    NonFinite {
+        what: &'static str,
+        row: usize,
+        col: usize,
+    },
+    #[error("Clarabel refused the problem: {0}")]
+    Clarabel(String),
+}
+
+/// min sum_i V_i (f_i / N_i)^p  s.t.  C f + D w = r,  0 <= f_i <= N_i.
+///
+/// `w` are the free variables (joint reactions, pelvis residuals): unbounded
+/// and not in the cost. Fields are public so that a caller can refill `c`,
+/// `r` (and the rest) frame after frame without reallocating; every solve
+/// validates them again.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Problem {
+    /// m x n: moment arms (or unit force directions) of the n muscles in the m equations.
+    pub c: DMatrix<f64>,
+    /// m x k: columns of the free variables.
+    pub d: DMatrix<f64>,
+    /// m: generalised forces to balance.
+    pub r: DVector<f64>,
+    /// n: strengths N_i > 0 (N).
+    pub strength: DVector<f64>,
+    /// n: volume weights V_i > 0.
+    pub volume: DVector<f64>,
+    /// The polynomial power p, 2 <= p <= 5 (3 by default).
+    pub power: f64,
+}
+
+/// The default polynomial power of the criterion.
+pub const DEFAULT_POWER: f64 = 3.0;
+
+impl Problem {
+    /// A validated problem with power 3. `d` may have zero columns.
+    pub fn new(
+        c: DMatrix<f64>,
+        d: DMatrix<f64>,
+        r: DVector<f64>,
+        strength: DVector<f64>,
+        volume: DVector<f64>,
+    ) -> Result<Self, RecruitError> {
+        let p = Problem {
+            c,
+            d,
+            r,
+            strength,
+            volume,
+            power: DEFAULT_POWER,
+        };
+        p.validate()?;
+        Ok(p)
+    }
+
+    /// The same problem with another power.
+    pub fn with_power(mut self, power: f64) -> Result<Self, RecruitError> {
+        self.power = power;
+        self.validate()?;
+        Ok(self)
+    }
+
+    /// Number of muscles n.
+    pub fn muscles(&self) -> usize {
+        self.c.ncols()
+    }
+
+    /// Number of equations m.
+    pub fn equations(&self) -> usize {
+        self.c.nrows()
+    }
+
+    /// Number of free variables k.
+    pub fn free(&self) -> usize {
+        self.d.ncols()
+    }
+
+    /// Checks shapes, signs and finiteness (O(m (n + k)), cheap next to a solve).
+    pub fn validate(&self) -> Result<(), RecruitError> {
+        let m = self.c.nrows();
+        let n = self.c.ncols();
+        let dim = |what, unit, expected, found| {
+            if expected == found {
+                Ok(())
+            } else {
+                Err(RecruitError::Dimension {
+                    what,
+                    unit,
+                    expected,
+                    found,
+                })
+            }
+        };
+        dim("D", "rows", m, self.d.nrows())?;
+        dim("r", "entries", m, self.r.len())?;
+        dim("strength", "entries", n, self.strength.len())?;
+        dim("volume", "entries", n, self.volume.len())?;
+        if !(2.0..=5.0).contains(&self.power) {
+            return Err(RecruitError::Power(self.power));
+        }
+        for (i, &s) in self.strength.iter().enumerate() {
+            if !(s.is_finite() && s > 0.0) {
+                return Err(RecruitError::Strength { index: i, value: s });
+            }
+        }
+        for (i, &v) in self.volume.iter().enumerate() {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(RecruitError::Volume { index: i, value: v });
+            }
+        }
+        finite("C", &self.c)?;
+        finite("D", &self.d)?;
+        for (row, x) in self.r.iter().enumerate() {
+            if !x.is_finite() {
+                return Err(RecruitError::NonFinite {
+                    what: "r",
+                    row,
+                    col: 0,
+                });
+            }
+        }
+        Ok(())
+    }
+
+    /// The criterion sum V_i (f_i/N_i)^p at the given forces.
+    pub fn objective(&self, forces: &[f64]) -> f64 {
+        forces
+            .iter()
+            .zip(self.strength.iter().zip(self.volume.iter()))
+            .map(|(&f, (&s, &v))| v * (f / s).max(0.0).powf(self.power))
+            .sum()
+    }
+}
+
+fn finite(what: &'static str, a: &DMatrix<f64>) -> Result<(), RecruitError> {
+    for col in 0..a.ncols() {
+        for row in 0..a.nrows() {
+            if !a[(row, col)].is_finite() {
+                return Err(RecruitError::NonFinite { what, row, col });
+            }
+        }
+    }
+    Ok(())
+}

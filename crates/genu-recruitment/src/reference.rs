@@ -1,0 +1,495 @@
+//! The reference: the criterion as a conic programme solved by Clarabel, and
+//! the min/max linear programme used when the problem is overloaded.
+//!
+//! Variables x = [a (n), w (k), t (n)] with a_i = f_i / N_i. The epigraph
+//! t_i >= a_i^p is the 3-D power cone (t_i, 1, a_i) in K_pow(1/p), i.e.
+//! t_i^(1/p) 1^(1 - 1/p) >= |a_i|; the bounds 0 <= a_i <= 1 are a
+//! nonnegative cone and the equations a zero cone. The cost is scaled by
+//! 1 / max V so that Clarabel sees numbers of order one.
+
+use clarabel::algebra::CscMatrix;
+use clarabel::solver::{
+    DefaultSettings, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
+};
+use nalgebra::{DMatrix, DVector};
+
+use crate::dense::PivotedQr;
+use crate::problem::{Problem, RecruitError};
+use crate::solution::{kkt_residuals, Kkt, Method, Solution, Status};
+use crate::Recruiter;
+
+/// Clarabel settings used by the reference and the min/max stage.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ReferenceOptions {
+    /// Clarabel's tol_gap_abs, tol_gap_rel and tol_feas.
+    pub tol: f64,
+    pub max_iter: u32,
+    /// Project the equality residual left by the interior-point method onto
+    /// the unbounded muscles and free variables (a minimum-norm correction).
+    pub polish: bool,
+}
+
+impl Default for ReferenceOptions {
+    fn default() -> Self {
+        ReferenceOptions {
+            tol: 1e-10,
+            max_iter: 300,
+            polish: true,
+        }
+    }
+}
+
+/// Clarabel power-cone recruitment. Builds the conic programme at every
+/// solve (it allocates; it is the reference, not the hot path).
+#[derive(Debug, Clone, Copy, Default)]
+pub struct ReferenceSolver {
+    pub options: ReferenceOptions,
+}
+
+impl ReferenceSolver {
+    pub fn new(options: ReferenceOptions) -> Self {
+        ReferenceSolver { options }
+    }
+}
+
+fn settings(opts: &ReferenceOptions) -> DefaultSettings<f64> {
+    DefaultSettings {
+        verbose: false,
+        max_iter: opts.max_iter,
+        tol_gap_abs: opts.tol,
+        tol_gap_rel: opts.tol,
+        tol_feas: opts.tol,
+        tol_ktratio: 1e-8,
+        ..DefaultSettings::default()
+    }
+}
+
+/// Triplets of the equality block [C diag(N), D] starting at column 0.
+fn equality_triplets(problem: &Problem, rows: &mut Vec<usize>, cols: &mut Vec<usize>, vals: &mut Vec<f64>) {
+    let (n, m, k) = (problem.muscles(), problem.equations(), problem.free());
+    for i in 0..n {
+        for row in 0..m {
+            let v = problem.c[(row, i)] * problem.strength[i];
+            if v != 0.0 {
+                rows.push(row);
+                cols.push(i);
+                vals.push(v);
+            }
+        }
+    }
+    for j in 0..k {
+        for row in 0..m {
+            let v = problem.d[(row, j)];
+            if v != 0.0 {
+                rows.push(row);
+                cols.push(n + j);
+                vals.push(v);
+            }
+        }
+    }
+}
+
+fn map_status(s: SolverStatus) -> Status {
+    match s {
+        SolverStatus::Solved | SolverStatus::AlmostSolved => Status::Solved,
+        SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible => Status::Infeasible,
+        SolverStatus::MaxIterations | SolverStatus::MaxTime => Status::MaxIterations,
+        _ => Status::NumericalError,
+    }
+}
+
+impl Recruiter for ReferenceSolver {
+    fn solve_into(&mut self, problem: &Problem, out: &mut Solution) -> Result<(), RecruitError> {
+        problem.validate()?;
+        out.resize_for(problem);
+        let (n, m, k) = (problem.muscles(), problem.equations(), problem.free());
+        let vmax = problem.volume.iter().copied().fold(0.0, f64::max);
+        let nx = 2 * n + k;
+        let (mut rows, mut cols, mut vals) = (Vec::new(), Vec::new(), Vec::new());
+        equality_triplets(problem, &mut rows, &mut cols, &mut vals);
+        let mut b: Vec<f64> = problem.r.iter().copied().collect();
+        let mut row = m;
+        // 0 <= a_i  and  a_i <= 1.
+        for i in 0..n {
+            rows.push(row);
+            cols.push(i);
+            vals.push(-1.0);
+            b.push(0.0);
+            row += 1;
+        }
+        for i in 0..n {
+            rows.push(row);
+            cols.push(i);
+            vals.push(1.0);
+            b.push(1.0);
+            row += 1;
+        }
+        // (t_i, 1, a_i) in K_pow(1/p).
+        for i in 0..n {
+            rows.push(row);
+            cols.push(n + k + i);
+            vals.push(-1.0);
+            rows.push(row + 2);
+            cols.push(i);
+            vals.push(-1.0);
+            b.extend_from_slice(&[0.0, 1.0, 0.0]);
+            row += 3;
+        }
+        let a = CscMatrix::new_from_triplets(row, nx, rows, cols, vals);
+        let p = CscMatrix::<f64>::zeros((nx, nx));
+        let mut q = vec![0.0; nx];
+        for i in 0..n {
+            q[n + k + i] = problem.volume[i] / vmax;
+        }
+        let mut cones = Vec::with_capacity(n + 2);
+        if m > 0 {
+            cones.push(SupportedConeT::ZeroConeT(m));
+        }
+        cones.push(SupportedConeT::NonnegativeConeT(2 * n));
+        for _ in 0..n {
+            cones.push(SupportedConeT::PowerConeT(1.0 / problem.power));
+        }
+        let mut solver = DefaultSolver::new(&p, &q, &a, &b, &cones, settings(&self.options))
+            .map_err(|e| RecruitError::Clarabel(format!("{e:?}")))?;
+        solver.solve();
+        let sol = &solver.solution;
+        let status = map_status(sol.status);
+        out.iterations = sol.iterations as usize;
+        if status == Status::Infeasible {
+            // No point within the bounds: overload.
+            let ipm = out.iterations;
+            solve_min_max(problem, &self.options, out)?;
+            out.iterations += ipm;
+            return Ok(());
+        }
+        out.status = status;
+        out.method = Method::Clarabel;
+        for i in 0..n {
+            out.activations[i] = sol.x[i].clamp(0.0, 1.0);
+        }
+        for j in 0..k {
+            out.free[j] = sol.x[n + j];
+        }
+        // Clarabel's Lagrangian is q^T x + z^T (A x - b): lambda = -z on the
+        // equality rows, times the cost scale.
+        for row in 0..m {
+            out.multipliers[row] = -sol.z[row] * vmax;
+        }
+        if self.options.polish {
+            polish_kkt(problem, out);
+        }
+        out.finish(problem);
+        Ok(())
+    }
+}
+
+/// Newton on the KKT equations with the active set that Clarabel's
+/// multipliers imply (the polishing step of OSQP and others): Clarabel's
+/// power cones stop near a relative gap of 1e-10, which leaves activations
+/// wrong by about 1e-6 (forces by 1e-3 N); the active-set equations
+///   p v_i a_i^(p-1) - N_i c_i^T l = 0 (i unbounded), D^T l = 0, C N a + D w = r
+/// (l = lambda / max V) converge quadratically from there. The polished point
+/// is kept only if it reduces the KKT residuals and keeps every unbounded
+/// muscle inside (0, 1) and every bounded one with a multiplier of the
+/// right sign; otherwise Clarabel's point stands.
+fn polish_kkt(problem: &Problem, out: &mut Solution) {
+    let (n, m, k) = (problem.muscles(), problem.equations(), problem.free());
+    let p = problem.power;
+    let vmax = problem.volume.iter().copied().fold(0.0, f64::max);
+    let v: Vec<f64> = problem.volume.iter().map(|x| x / vmax).collect();
+    let mut an = problem.c.clone();
+    for i in 0..n {
+        let s = problem.strength[i];
+        an.column_mut(i).scale_mut(s);
+    }
+    let mut lam: DVector<f64> = &out.multipliers / vmax;
+    // Active set from the multipliers: the closed-form minimiser per muscle.
+    let g = an.tr_mul(&lam);
+    let mut a = out.activations.clone();
+    let mut free_idx = Vec::new();
+    for i in 0..n {
+        if g[i] <= 0.0 {
+            a[i] = 0.0;
+        } else if (g[i] / (p * v[i])).powf(1.0 / (p - 1.0)) >= 1.0 {
+            a[i] = 1.0;
+        } else {
+            free_idx.push(i);
+            if a[i] <= 0.0 {
+                a[i] = (g[i] / (p * v[i])).powf(1.0 / (p - 1.0));
+            }
+        }
+    }
+    // Independent free columns; the dependent ones get w = 0.
+    let mut qr = PivotedQr::default();
+    qr.resize(m, k);
+    qr.factor(problem.d.as_slice());
+    let cols: Vec<usize> = qr.perm[..qr.rank].to_vec();
+    let mut w = out.free.clone();
+    for j in 0..k {
+        if !cols.contains(&j) {
+            w[j] = 0.0;
+        }
+    }
+    let before = kkt_residuals(problem, out.forces_of(problem).as_slice(), out.free.as_slice(), out.multipliers.as_slice()).max();
+    let mut settled = false;
+    // A few rounds of active-set correction: Clarabel's multipliers can put a
+    // barely active muscle on the wrong side of its bound.
+    for _round in 0..6 {
+        if !kkt_newton(&an, problem, &v, &free_idx, &cols, &mut a, &mut w, &mut lam) {
+            if std::env::var("DBG").is_ok() { eprintln!("newton failed with {} free", free_idx.len()); }
+            return;
+        }
+        let g = an.tr_mul(&lam);
+        let mut changed = false;
+        let mut next = Vec::with_capacity(n);
+        for i in 0..n {
+            let unbounded = free_idx.contains(&i);
+            let closed = if g[i] > 0.0 {
+                (g[i] / (p * v[i])).powf(1.0 / (p - 1.0))
+            } else {
+                0.0
+            };
+            if unbounded {
+                if a[i] <= 0.0 || g[i] <= 0.0 {
+                    a[i] = 0.0;
+                    changed = true;
+                } else if a[i] >= 1.0 {
+                    a[i] = 1.0;
+                    changed = true;
+                } else {
+                    next.push(i);
+                }
+            } else if (a[i] == 0.0 && g[i] > 1e-12 * p * v[i]) || (a[i] == 1.0 && closed < 1.0 - 1e-12) {
+                a[i] = closed.clamp(1e-12, 1.0 - 1e-12);
+                next.push(i);
+                changed = true;
+            }
+        }
+        free_idx = next;
+        if std::env::var("DBG").is_ok() { eprintln!("round: {} free, changed {changed}", free_idx.len()); }
+        if !changed {
+            settled = true;
+            break;
+        }
+    }
+    if !settled {
+        return;
+    }
+    let lam_full = &lam * vmax;
+    let forces = a.component_mul(&problem.strength);
+    let after = kkt_residuals(problem, forces.as_slice(), w.as_slice(), lam_full.as_slice()).max();
+    if std::env::var("DBG").is_ok() { eprintln!("before {before:e} after {after:e}"); }
+    if after <= before {
+        out.activations = a;
+        out.free = w;
+        out.multipliers = lam_full;
+    }
+}
+
+/// Newton on the active-set KKT equations of [`polish_kkt`] for the
+/// unbounded muscles `set` and the independent free columns `cols` (the
+/// others keep w = 0: they add nothing to the range). Returns false if the
+/// Jacobian is singular or Newton does not reach the rounding floor.
+#[allow(clippy::too_many_arguments)]
+fn kkt_newton(
+    an: &DMatrix<f64>,
+    problem: &Problem,
+    v: &[f64],
+    set: &[usize],
+    cols: &[usize],
+    a: &mut DVector<f64>,
+    w: &mut DVector<f64>,
+    lam: &mut DVector<f64>,
+) -> bool {
+    let m = problem.equations();
+    let p = problem.power;
+    let ni = set.len();
+    let k = cols.len();
+    let dim = ni + k + m;
+    let vmax_p = p * v.iter().copied().fold(0.0, f64::max);
+    let dmax = problem.d.amax().max(f64::MIN_POSITIVE);
+    let scale = 1.0 + problem.r.amax();
+    for _ in 0..20 {
+        let mut f = DVector::<f64>::zeros(dim);
+        let mut jac = DMatrix::<f64>::zeros(dim, dim);
+        let eq = an * &*a + &problem.d * &*w - &problem.r;
+        let gl = an.tr_mul(lam);
+        let lmax = lam.amax();
+        for (row, &i) in set.iter().enumerate() {
+            f[row] = p * v[i] * a[i].powf(p - 1.0) - gl[i];
+            jac[(row, row)] = p * (p - 1.0) * v[i] * a[i].powf(p - 2.0);
+            for e in 0..m {
+                jac[(row, ni + k + e)] = -an[(e, i)];
+                jac[(ni + k + e, row)] = an[(e, i)];
+            }
+        }
+        for (jj, &j) in cols.iter().enumerate() {
+            f[ni + jj] = problem.d.column(j).dot(lam);
+            for e in 0..m {
+                jac[(ni + jj, ni + k + e)] = problem.d[(e, j)];
+                jac[(ni + k + e, ni + jj)] = problem.d[(e, j)];
+            }
+        }
+        for e in 0..m {
+            f[ni + k + e] = eq[e];
+        }
+        let converged = f.rows(0, ni).amax() <= 1e-14 * vmax_p
+            && f.rows(ni, k).amax() <= 1e-14 * dmax * lmax
+            && f.rows(ni + k, m).amax() <= 1e-14 * scale;
+        if converged {
+            return true;
+        }
+        let Some(step) = jac.lu().solve(&f) else { return false };
+        for (row, &i) in set.iter().enumerate() {
+            let next = a[i] - step[row];
+            // Stay positive: a^(p-1) is not defined below zero.
+            a[i] = if next > 0.0 { next } else { 0.1 * a[i] };
+        }
+        for (jj, &j) in cols.iter().enumerate() {
+            w[j] -= step[ni + jj];
+        }
+        for e in 0..m {
+            lam[e] -= step[ni + k + e];
+        }
+        if !a.iter().chain(lam.iter()).all(|x| x.is_finite()) {
+            return false;
+        }
+    }
+    false
+}
+
+/// Minimum-norm correction of (a, w) that removes the equality residual:
+/// min sum_i da_i^2 / omega_i + |dw|^2 s.t. [C N, D] (a + da, w + dw) = r.
+/// omega_i = 0 keeps muscle i fixed (at a bound). Two rounds, dense m x m.
+fn polish(problem: &Problem, weights: &[f64], out: &mut Solution) {
+    let (n, m, k) = (problem.muscles(), problem.equations(), problem.free());
+    if m == 0 {
+        return;
+    }
+    let mut an = problem.c.clone();
+    for i in 0..n {
+        let s = problem.strength[i];
+        an.column_mut(i).scale_mut(s);
+    }
+    let mut mat = DMatrix::<f64>::zeros(m, m);
+    for i in 0..n {
+        if weights[i] > 0.0 {
+            let c = an.column(i);
+            mat.ger(weights[i], &c, &c, 1.0);
+        }
+    }
+    for j in 0..k {
+        let c = problem.d.column(j);
+        mat.ger(1.0, &c, &c, 1.0);
+    }
+    let reg = 1e-14 * mat.diagonal().max().max(f64::MIN_POSITIVE);
+    for l in 0..m {
+        mat[(l, l)] += reg;
+    }
+    let Some(chol) = mat.cholesky() else { return };
+    for _ in 0..2 {
+        let res: DVector<f64> =
+            &problem.r - &an * &out.activations - &problem.d * &out.free;
+        let y = chol.solve(&res);
+        let da = an.tr_mul(&y);
+        let dw = problem.d.tr_mul(&y);
+        for i in 0..n {
+            out.activations[i] = (out.activations[i] + weights[i] * da[i]).max(0.0);
+        }
+        out.free += dw;
+    }
+}
+
+/// The min/max criterion, for overload: min beta s.t. 0 <= a_i <= beta,
+/// [C N, D] (a, w) = r, an LP in Clarabel followed by the equality polish.
+/// Sets `Status::Overloaded` when beta > 1, `Status::Solved` (method
+/// `MinMax`) when the problem turns out to fit within the bounds, and
+/// `Status::Infeasible` when no nonnegative forces balance r.
+///
+/// The KKT measures of the result are those of the LP: `primal` as usual,
+/// `dual` the largest bound violation (negative force), `complementarity`
+/// Clarabel's relative duality gap.
+pub fn solve_min_max(
+    problem: &Problem,
+    options: &ReferenceOptions,
+    out: &mut Solution,
+) -> Result<(), RecruitError> {
+    problem.validate()?;
+    out.resize_for(problem);
+    let (n, m, k) = (problem.muscles(), problem.equations(), problem.free());
+    let nx = n + k + 1;
+    let (mut rows, mut cols, mut vals) = (Vec::new(), Vec::new(), Vec::new());
+    equality_triplets(problem, &mut rows, &mut cols, &mut vals);
+    let mut b: Vec<f64> = problem.r.iter().copied().collect();
+    for i in 0..n {
+        rows.push(m + i);
+        cols.push(i);
+        vals.push(-1.0);
+        b.push(0.0);
+    }
+    for i in 0..n {
+        rows.extend_from_slice(&[m + n + i, m + n + i]);
+        cols.extend_from_slice(&[i, n + k]);
+        vals.extend_from_slice(&[1.0, -1.0]);
+        b.push(0.0);
+    }
+    let a = CscMatrix::new_from_triplets(m + 2 * n, nx, rows, cols, vals);
+    let p = CscMatrix::<f64>::zeros((nx, nx));
+    let mut q = vec![0.0; nx];
+    q[n + k] = 1.0;
+    let mut cones = Vec::with_capacity(2);
+    if m > 0 {
+        cones.push(SupportedConeT::ZeroConeT(m));
+    }
+    cones.push(SupportedConeT::NonnegativeConeT(2 * n));
+    let mut solver = DefaultSolver::new(&p, &q, &a, &b, &cones, settings(options))
+        .map_err(|e| RecruitError::Clarabel(format!("{e:?}")))?;
+    solver.solve();
+    let sol = &solver.solution;
+    out.iterations = sol.iterations as usize;
+    out.method = Method::MinMax;
+    let status = map_status(sol.status);
+    if status != Status::Solved {
+        out.status = status;
+        out.activations.fill(f64::NAN);
+        out.forces.fill(f64::NAN);
+        out.free.fill(f64::NAN);
+        out.multipliers.fill(f64::NAN);
+        out.objective = f64::NAN;
+        out.max_activation = f64::NAN;
+        out.kkt = Kkt {
+            primal: f64::NAN,
+            dual: f64::NAN,
+            complementarity: f64::NAN,
+        };
+        return Ok(());
+    }
+    for i in 0..n {
+        out.activations[i] = sol.x[i].max(0.0);
+    }
+    for j in 0..k {
+        out.free[j] = sol.x[n + j];
+    }
+    for row in 0..m {
+        out.multipliers[row] = -sol.z[row];
+    }
+    if options.polish {
+        let weights: Vec<f64> = out.activations.iter().copied().collect();
+        polish(problem, &weights, out);
+    }
+    out.finish(problem);
+    let beta = out.max_activation;
+    out.status = if beta > 1.0 + 1e-9 {
+        Status::Overloaded
+    } else {
+        Status::Solved
+    };
+    let kkt = kkt_residuals(problem, out.forces.as_slice(), out.free.as_slice(), out.multipliers.as_slice());
+    let neg = out.activations.iter().fold(0.0_f64, |m, &a| m.max(-a));
+    out.kkt = Kkt {
+        primal: kkt.primal,
+        dual: neg,
+        complementarity: (sol.obj_val - sol.obj_val_dual).abs() / (1.0 + sol.obj_val.abs()),
+    };
+    Ok(())
+}

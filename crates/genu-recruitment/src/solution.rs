@@ -1,0 +1,173 @@
+//! The outcome of a recruitment and its optimality measures.
+
+use nalgebra::DVector;
+
+use crate::problem::Problem;
+
+/// What the solver achieved.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Status {
+    /// The polynomial criterion is solved within the bounds.
+    Solved,
+    /// No point satisfies the equations within the bounds: the result is the
+    /// min/max solution (min beta s.t. f_i/N_i <= beta, f >= 0, equations),
+    /// with `max_activation` = beta > 1.
+    Overloaded,
+    /// The iteration limit was reached; the fields hold the last iterate.
+    MaxIterations,
+    /// Not even the min/max problem has a solution: the equations cannot be
+    /// met with nonnegative muscle forces (e.g. r outside the range of [C D]).
+    Infeasible,
+    /// The solver stopped on a numerical failure.
+    NumericalError,
+    /// No solve has filled this value yet.
+    #[default]
+    Unsolved,
+}
+
+/// Which algorithm produced a [`Solution`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Method {
+    /// Dual Newton on the equality multipliers.
+    #[default]
+    DualNewton,
+    /// Clarabel with power cones.
+    Clarabel,
+    /// Clarabel on the min/max linear programme (overload).
+    MinMax,
+}
+
+/// KKT residuals, all measured on the returned (f, w, lambda).
+///
+/// The stationarity condition of muscle i is
+/// p V_i a_i^(p-1) / N_i - c_i^T lambda = z_lo_i - z_up_i with bound
+/// multipliers z_lo, z_up >= 0. It is made dimensionless by writing it in
+/// activation space (multiply by N_i) and dividing by p max V, so the
+/// figures are comparable across models; see [`kkt_residuals`].
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Kkt {
+    /// max |C f + D w - r| in the units of r (N, N m): absolute.
+    pub primal: f64,
+    /// max over free columns j of |d_j^T lambda| (scaled like a muscle of
+    /// strength max N), and over muscles of the bound violations
+    /// max(0, -f_i), max(0, f_i - N_i) divided by N_i.
+    pub dual: f64,
+    /// max over muscles of z_lo_i a_i and z_up_i (1 - a_i), with z_lo, z_up
+    /// the nonnegative parts of the scaled stationarity residual: zero when
+    /// interior muscles are stationary and bound multipliers have the right sign.
+    pub complementarity: f64,
+}
+
+impl Kkt {
+    /// The largest of the three measures.
+    pub fn max(&self) -> f64 {
+        self.primal.max(self.dual).max(self.complementarity)
+    }
+}
+
+/// A recruitment result. Vectors keep their allocation when a solver fills
+/// the same value again (see [`crate::Recruiter::solve_into`]).
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Solution {
+    pub status: Status,
+    pub method: Method,
+    /// n muscle forces (N).
+    pub forces: DVector<f64>,
+    /// k free-variable values (reactions, residuals), in the units of their columns.
+    pub free: DVector<f64>,
+    /// n activations f_i / N_i.
+    pub activations: DVector<f64>,
+    /// sum V_i (f_i/N_i)^p at the returned forces.
+    pub objective: f64,
+    /// max_i f_i / N_i (beta of the min/max criterion when overloaded).
+    pub max_activation: f64,
+    /// m equality multipliers lambda: the criterion's gradient is C^T lambda
+    /// on unbounded muscles. For an overloaded result they belong to the
+    /// min/max programme instead.
+    pub multipliers: DVector<f64>,
+    /// Newton steps (fast solver) or interior-point iterations (Clarabel),
+    /// summed over every stage that ran.
+    pub iterations: usize,
+    pub kkt: Kkt,
+}
+
+impl Solution {
+    /// Sizes every vector for the problem (no allocation when already sized).
+    pub(crate) fn resize_for(&mut self, problem: &Problem) {
+        let (n, m, k) = (problem.muscles(), problem.equations(), problem.free());
+        fn fit(v: &mut DVector<f64>, len: usize) {
+            if v.len() != len {
+                *v = DVector::zeros(len);
+            }
+        }
+        fit(&mut self.forces, n);
+        fit(&mut self.activations, n);
+        fit(&mut self.free, k);
+        fit(&mut self.multipliers, m);
+    }
+
+    /// Forces of the stored activations.
+    pub(crate) fn forces_of(&self, problem: &Problem) -> DVector<f64> {
+        self.activations.component_mul(&problem.strength)
+    }
+
+    /// Fills forces, objective, max activation and KKT from the activations,
+    /// free values and multipliers already stored.
+    pub(crate) fn finish(&mut self, problem: &Problem) {
+        for i in 0..problem.muscles() {
+            self.forces[i] = self.activations[i] * problem.strength[i];
+        }
+        self.objective = problem.objective(self.forces.as_slice());
+        self.max_activation = self.activations.iter().copied().fold(0.0, f64::max);
+        self.kkt = kkt_residuals(
+            problem,
+            self.forces.as_slice(),
+            self.free.as_slice(),
+            self.multipliers.as_slice(),
+        );
+    }
+}
+
+/// KKT residuals of the polynomial criterion at (f, w, lambda), as defined
+/// on [`Kkt`]. O(m (n + k)), no allocation.
+pub fn kkt_residuals(problem: &Problem, forces: &[f64], free: &[f64], lambda: &[f64]) -> Kkt {
+    let (n, m, k) = (problem.muscles(), problem.equations(), problem.free());
+    let p = problem.power;
+    let vmax = problem.volume.iter().copied().fold(0.0, f64::max);
+    let nmax = problem.strength.iter().copied().fold(0.0, f64::max);
+    let scale = 1.0 / (p * vmax);
+    let mut primal: f64 = 0.0;
+    for row in 0..m {
+        let mut s = -problem.r[row];
+        for i in 0..n {
+            s += problem.c[(row, i)] * forces[i];
+        }
+        for j in 0..k {
+            s += problem.d[(row, j)] * free[j];
+        }
+        primal = primal.max(s.abs());
+    }
+    let mut dual: f64 = 0.0;
+    for j in 0..k {
+        let s: f64 = (0..m).map(|row| problem.d[(row, j)] * lambda[row]).sum();
+        dual = dual.max((s * nmax * scale).abs());
+    }
+    let mut comp: f64 = 0.0;
+    for i in 0..n {
+        let ni = problem.strength[i];
+        let a = forces[i] / ni;
+        dual = dual.max(-a).max(a - 1.0);
+        let ac = a.clamp(0.0, 1.0);
+        let g: f64 = (0..m).map(|row| problem.c[(row, i)] * lambda[row]).sum();
+        // d/da_i of the Lagrangian, scaled to be dimensionless.
+        let s = (p * problem.volume[i] * ac.powf(p - 1.0) - ni * g) * scale;
+        let z_lo = s.max(0.0);
+        let z_up = (-s).max(0.0);
+        comp = comp.max(z_lo * ac).max(z_up * (1.0 - ac));
+    }
+    Kkt {
+        primal,
+        dual,
+        complementarity: comp,
+    }
+}

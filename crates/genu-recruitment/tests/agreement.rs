@@ -1,0 +1,73 @@
+//! Acceptance 1: the fast solver agrees with the Clarabel reference on
+//! random model-shaped problems.
+
+mod common;
+
+use genu_recruitment::{FastSolver, Recruiter, ReferenceSolver, Solution, Status};
+use rand::RngExt;
+
+#[test]
+fn fast_and_clarabel_agree_on_1000_random_problems() {
+    let mut g = common::rng(20261213);
+    let mut fast = FastSolver::default();
+    let mut reference = ReferenceSolver::default();
+    let (mut fs, mut rs) = (Solution::default(), Solution::default());
+    let (mut worst_obj, mut worst_f, mut worst_kkt, mut worst_ref_kkt) = (0.0_f64, 0.0_f64, 0.0_f64, 0.0_f64);
+    let mut newton_steps = 0;
+    for case in 0..1000 {
+        let m = g.random_range(6..=30);
+        let k = g.random_range(0..=6.min(m / 2));
+        let amax = g.random_range(0.1..0.9);
+        let p = 3.0;
+        let problem = common::random_problem(&mut g, 44, m, k, amax).with_power(p).unwrap();
+        // Cold start each time: the warm path is exercised by the benchmarks
+        // and the sequence test below.
+        fast.reset();
+        fast.solve_into(&problem, &mut fs).unwrap();
+        reference.solve_into(&problem, &mut rs).unwrap();
+        assert_eq!(fs.status, Status::Solved, "case {case} (m {m}, k {k}, p {p}): fast {:?}", fs.status);
+        assert_eq!(rs.status, Status::Solved, "case {case}: reference {:?}", rs.status);
+        newton_steps += fs.iterations;
+        let obj = (fs.objective - rs.objective).abs() / rs.objective.abs().max(f64::MIN_POSITIVE);
+        let df = (&fs.forces - &rs.forces).amax();
+        worst_obj = worst_obj.max(obj);
+        worst_f = worst_f.max(df);
+        worst_kkt = worst_kkt.max(fs.kkt.max());
+        worst_ref_kkt = worst_ref_kkt.max(rs.kkt.max());
+        assert!(obj <= 1e-6, "case {case} (m {m}, k {k}, p {p}): objective {} vs {} (rel {obj:e})", fs.objective, rs.objective);
+        assert!(df <= 1e-4, "case {case} (m {m}, k {k}, p {p}): forces differ by {df:e} N; fast {:?} {} ref {:?} {} it {}", fs.kkt, fs.objective, rs.kkt, rs.objective, rs.iterations);
+        assert!(fs.kkt.max() <= 1e-8, "case {case} (m {m}, k {k}, p {p}): fast KKT {:?}", fs.kkt);
+        // The fast solver may not be worse than the reference.
+        assert!(fs.objective <= rs.objective * (1.0 + 1e-9), "case {case}: fast objective above the reference");
+    }
+    println!(
+        "1000 problems: worst objective rel {worst_obj:e}, forces {worst_f:e} N, fast KKT {worst_kkt:e}, \
+         reference KKT {worst_ref_kkt:e}, mean Newton steps {:.1}",
+        newton_steps as f64 / 1000.0
+    );
+}
+
+#[test]
+fn warm_start_along_a_smooth_sequence() {
+    // Frames of a motion: r and C change a little from one to the next.
+    let mut g = common::rng(7);
+    let base = common::random_problem(&mut g, 44, 12, 6, 0.5);
+    let mut fast = FastSolver::default();
+    let mut reference = ReferenceSolver::default();
+    let mut total = 0;
+    for frame in 0..50 {
+        let t = frame as f64 * 0.05;
+        let mut problem = base.clone();
+        problem.r *= 1.0 + 0.3 * t.sin();
+        problem.c *= 1.0 + 0.05 * t.cos();
+        let fs = fast.solve(&problem).unwrap();
+        let rs = reference.solve(&problem).unwrap();
+        assert_eq!(fs.status, Status::Solved);
+        assert!((&fs.forces - &rs.forces).amax() <= 1e-4, "frame {frame}");
+        assert!(fs.kkt.max() <= 1e-8, "frame {frame}: {:?}", fs.kkt);
+        total += fs.iterations;
+    }
+    // Warm starts must pay off: a cold start takes several steps.
+    println!("warm sequence: {:.1} Newton steps per frame", total as f64 / 50.0);
+    assert!(total <= 50 * 4, "{total} Newton steps over 50 warm frames");
+}
