@@ -188,13 +188,22 @@ pub fn derivative(x: &[f64], rate_hz: f64) -> Vec<f64> {
     }
 }
 
-/// Smoothed differentiation: [`lowpass`] then central differences twice.
-/// Returns (filtered, first derivative, second derivative).
-pub fn smoothed_derivatives(x: &[f64], rate_hz: f64, cutoff_hz: f64) -> Result<(Vec<f64>, Vec<f64>, Vec<f64>), SignalError> {
-    let y = lowpass(x, rate_hz, cutoff_hz)?;
-    let v = derivative(&y, rate_hz);
-    let a = derivative(&v, rate_hz);
-    Ok((y, v, a))
+/// A signal with its first and second time derivatives.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Derivatives {
+    pub value: Vec<f64>,
+    pub velocity: Vec<f64>,
+    pub acceleration: Vec<f64>,
+}
+
+/// Smoothed differentiation (MKO velocities and accelerations): [`lowpass`],
+/// then central differences twice. The filter's -6 dB point at `cutoff_hz`
+/// bounds the noise that differentiation amplifies by (2 pi f)^2.
+pub fn smoothed_derivatives(x: &[f64], rate_hz: f64, cutoff_hz: f64) -> Result<Derivatives, SignalError> {
+    let value = lowpass(x, rate_hz, cutoff_hz)?;
+    let velocity = derivative(&value, rate_hz);
+    let acceleration = derivative(&velocity, rate_hz);
+    Ok(Derivatives { value, velocity, acceleration })
 }
 
 /// Linear interpolation of `(t_in, x)` at `t_out` (held constant outside the record).
@@ -244,8 +253,8 @@ pub fn guard_cop(plate: &mut ForcePlate, threshold_n: f64, policy: CopPolicy) ->
     let first = loaded.iter().position(|&l| l).map(|i| plate.cop[i]);
     let mut hold = first.unwrap_or(plate.centre);
     let mut below = 0;
-    for i in 0..plate.cop.len() {
-        if loaded[i] {
+    for (i, &is_loaded) in loaded.iter().enumerate() {
+        if is_loaded {
             hold = plate.cop[i];
         } else {
             below += 1;
@@ -277,6 +286,7 @@ pub(crate) fn hold_nan_cop(plate: &mut ForcePlate) {
 /// `min(cutoff_hz, 0.4 x the new rate)` with [`lowpass`], interpolated
 /// linearly, and the COP and free moment are recomputed from them, so the
 /// wrench stays consistent. Below `cop_threshold_n` the COP is held ([`guard_cop`]).
+#[allow(clippy::needless_range_loop)]
 pub fn resample_plate(plate: &ForcePlate, t_out: &[f64], cutoff_hz: f64, cop_threshold_n: f64) -> Result<ForcePlate, SignalError> {
     if t_out.len() < 2 {
         return Err(SignalError::TooShort { what: "resample_plate target times", n: t_out.len(), min: 2 });

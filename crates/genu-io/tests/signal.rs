@@ -1,3 +1,4 @@
+#![allow(clippy::needless_range_loop)]
 //! Signal tools against analytic results and scipy (scripts/io_fixtures.py).
 
 use std::f64::consts::PI;
@@ -108,7 +109,8 @@ fn derivatives() {
     let fs = 100.0;
     let w = 2.0 * PI * 0.5;
     let x: Vec<f64> = (0..800).map(|i| (w * i as f64 / fs).sin()).collect();
-    let (_, v, a) = smoothed_derivatives(&x, fs, 6.0).unwrap();
+    let d = smoothed_derivatives(&x, fs, 6.0).unwrap();
+    let (v, a) = (d.velocity, d.acceleration);
     for i in 100..700 {
         let t = i as f64 / fs;
         assert!((v[i] - w * (w * t).cos()).abs() < 5e-3 * w, "velocity at {i}");

@@ -106,7 +106,7 @@ pub fn write_c3d_bytes(markers: &MarkerData, analog: Option<&AnalogData>, plates
     if np > 65535 {
         return Err(err("POINT:USED", format!("{np} markers is too many")));
     }
-    if !(markers.rate > 0.0) {
+    if markers.rate.is_nan() || markers.rate <= 0.0 {
         return Err(err("POINT:RATE", format!("marker rate {} is not positive", markers.rate)));
     }
     for (f, fr) in markers.frames.iter().enumerate() {
