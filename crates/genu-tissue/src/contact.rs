@@ -273,7 +273,11 @@ impl Regulariser {
         let m = (x_tc.rotation * self.reference.rotation.inverse())
             .to_rotation_matrix()
             .into_inner();
-        let a = Vector3::new(m[(2, 1)] - m[(1, 2)], m[(0, 2)] - m[(2, 0)], m[(1, 0)] - m[(0, 1)]);
+        let a = Vector3::new(
+            m[(2, 1)] - m[(1, 2)],
+            m[(0, 2)] - m[(2, 0)],
+            m[(1, 0)] - m[(0, 1)],
+        );
         let ka = self.angular;
         let mut wrench = Vector6::zeros();
         wrench
@@ -522,6 +526,7 @@ pub struct ContactPair {
     n_t: Vec<Vector3<f64>>,
     best: Vec<(f64, u32)>,
     touched: Vec<u32>,
+    hits: Vec<(u32, u32)>,
     contacts: Vec<TriangleContact>,
 }
 
@@ -563,6 +568,7 @@ impl ContactPair {
             n_t: vec![Vector3::zeros(); n],
             best: vec![(f64::INFINITY, u32::MAX); n],
             touched: Vec::new(),
+            hits: Vec::new(),
             contacts: Vec::new(),
         })
     }
@@ -602,12 +608,7 @@ impl ContactPair {
     /// plane in the casting body keeps each triangle's site constant, so the
     /// site loads stay smooth (e.g. the medial/lateral tibiofemoral split by
     /// the ML plane through the tibial origin, the tibia casting).
-    pub fn split_by_plane(
-        &mut self,
-        point: &Point3<f64>,
-        normal: &Vector3<f64>,
-        names: [&str; 2],
-    ) {
+    pub fn split_by_plane(&mut self, point: &Point3<f64>, normal: &Vector3<f64>, names: [&str; 2]) {
         for (i, c) in self.casting.centroids.iter().enumerate() {
             self.site_of[i] = u16::from((c - point.coords).dot(normal) >= 0.0);
         }
@@ -662,14 +663,54 @@ impl ContactPair {
                 }
             }
         }
-        let mut sites: Vec<SiteResult> = self.site_names.iter().map(|n| SiteResult::empty(n)).collect();
+        self.touched.sort_unstable();
+        self.hits.clear();
+        for &i in &self.touched {
+            let (_, j) = self.best[i as usize];
+            self.best[i as usize] = (f64::INFINITY, u32::MAX);
+            self.hits.push((i, j));
+        }
+        self.touched.clear();
+        self.accumulate(x_tc, with_stiffness)
+    }
+
+    /// Loads at `x_tc` with each casting triangle's target face taken from
+    /// `faces` (e.g. the contacts of an earlier evaluation) instead of
+    /// searched: the smooth branch of the model around that evaluation,
+    /// with each face's plane extended past its edges. Casting triangles not
+    /// listed are out of contact. Used to check the stiffness against
+    /// finite differences without the force jumps that occur where a hit
+    /// point crosses a target edge.
+    pub fn evaluate_on_faces(
+        &mut self,
+        x_tc: &Isometry3<f64>,
+        faces: &[TriangleContact],
+        with_stiffness: bool,
+    ) -> PairResult {
+        let rot = x_tc.rotation.to_rotation_matrix().into_inner();
+        let tr = x_tc.translation.vector;
+        self.hits.clear();
+        for f in faces {
+            let i = f.casting_triangle as usize;
+            self.c_t[i] = rot * self.casting.centroids[i] + tr;
+            self.n_t[i] = rot * self.casting.normals[i];
+            self.hits.push((f.casting_triangle, f.target_triangle));
+        }
+        self.accumulate(x_tc, with_stiffness)
+    }
+
+    /// Sums the loads of the casting triangles in `self.hits` (casting
+    /// triangle, first target face crossed), with `c_t`, `n_t` current.
+    fn accumulate(&mut self, x_tc: &Isometry3<f64>, with_stiffness: bool) -> PairResult {
+        let mut sites: Vec<SiteResult> = self
+            .site_names
+            .iter()
+            .map(|n| SiteResult::empty(n))
+            .collect();
         let mut cop: Vec<(Vector3<f64>, f64)> = vec![(Vector3::zeros(), 0.0); sites.len()];
         self.contacts.clear();
-        self.touched.sort_unstable();
-        for &i in &self.touched {
+        for &(i, j) in &self.hits {
             let iu = i as usize;
-            let (_, j) = self.best[iu];
-            self.best[iu] = (f64::INFINITY, u32::MAX);
             let m = self.target.normals[j as usize];
             let n = self.n_t[iu];
             let nm = n.dot(&m);
@@ -721,7 +762,6 @@ impl ContactPair {
                 pressure: p,
             });
         }
-        self.touched.clear();
         for (site, (num, den)) in sites.iter_mut().zip(cop) {
             if den > 0.0 {
                 site.centre_of_pressure = Some(Point3::from(num / den));
@@ -863,13 +903,19 @@ mod tests {
     }
 
     fn tilted() -> Isometry3<f64> {
-        Isometry3::new(Vector3::new(4e-4, -3e-4, -0.02 + 4e-4), Vector3::new(0.05, -0.08, 0.3))
+        Isometry3::new(
+            Vector3::new(4e-4, -3e-4, -0.02 + 4e-4),
+            Vector3::new(0.05, -0.08, 0.3),
+        )
     }
 
     fn perturbed(x: &Isometry3<f64>, i: usize, h: f64) -> Isometry3<f64> {
         let mut xi = Vector6::zeros();
         xi[i] = h;
-        Isometry3::new(xi.fixed_rows::<3>(3).into_owned(), xi.fixed_rows::<3>(0).into_owned()) * x
+        Isometry3::new(
+            xi.fixed_rows::<3>(3).into_owned(),
+            xi.fixed_rows::<3>(0).into_owned(),
+        ) * x
     }
 
     #[test]
@@ -882,13 +928,20 @@ mod tests {
         // Units-consistent scale: moments divided by a length of the
         // contact (10 mm), as in the stiffness comparison.
         let len = 0.01;
-        let scale = q.fixed_rows::<3>(3).norm().max(q.fixed_rows::<3>(0).norm() / len);
+        let scale = q
+            .fixed_rows::<3>(3)
+            .norm()
+            .max(q.fixed_rows::<3>(0).norm() / len);
         for i in 0..6 {
             let ep = p.evaluate(&perturbed(&x, i, h), false).total_energy();
             let em = p.evaluate(&perturbed(&x, i, -h), false).total_energy();
             let g = -(ep - em) / (2.0 * h);
             let unit = if i < 3 { len } else { 1.0 };
-            assert!((g - q[i]).abs() / unit <= 1e-6 * scale, "component {i}: -dE {g} vs Q {}", q[i]);
+            assert!(
+                (g - q[i]).abs() / unit <= 1e-6 * scale,
+                "component {i}: -dE {g} vs Q {}",
+                q[i]
+            );
         }
     }
 
@@ -919,7 +972,10 @@ mod tests {
 
     #[test]
     fn stiffness_matches_finite_differences_on_sphere() {
-        for law in [PressureLaw::default_linear(), PressureLaw::bei_fregly(5e6, 0.45, 2e-3)] {
+        for law in [
+            PressureLaw::default_linear(),
+            PressureLaw::bei_fregly(5e6, 0.45, 2e-3),
+        ] {
             let mut p = pair(60, 40, 120, &law);
             let mut eval = |x: &Isometry3<f64>| {
                 let r = p.evaluate(x, true);
@@ -941,7 +997,10 @@ mod tests {
         let s = Arc::new(ContactMesh::new("sphere", &sphere_cap(0.02, 0.35, 20, 60)).unwrap());
         let mut p = ContactPair::new("site", f, s, &PressureLaw::default_linear(), opts).unwrap();
         // Separated by 1 mm and twisted: only the spring acts.
-        let x = Isometry3::new(Vector3::new(1e-3, 2e-3, -0.021), Vector3::new(0.1, 0.2, -0.3)) ;
+        let x = Isometry3::new(
+            Vector3::new(1e-3, 2e-3, -0.021),
+            Vector3::new(0.1, 0.2, -0.3),
+        );
         let r = p.evaluate(&x, true);
         let load = r.regulariser.clone().expect("spring must act when apart");
         assert!(r.sites[0].triangles_in_contact == 0);
@@ -960,7 +1019,11 @@ mod tests {
     fn split_sites_sum_to_the_whole() {
         let mut whole = pair(60, 40, 120, &PressureLaw::default_linear());
         let mut split = pair(60, 40, 120, &PressureLaw::default_linear());
-        split.split_by_plane(&Point3::new(1e-3, 0.0, 0.0), &Vector3::x(), ["medial", "lateral"]);
+        split.split_by_plane(
+            &Point3::new(1e-3, 0.0, 0.0),
+            &Vector3::x(),
+            ["medial", "lateral"],
+        );
         let x = tilted();
         let a = whole.evaluate(&x, true);
         let b = split.evaluate(&x, true);
@@ -972,7 +1035,9 @@ mod tests {
             b.sites[0].triangles_in_contact + b.sites[1].triangles_in_contact
         );
         // Centre of pressure of each half lies on its side of the plane.
-        assert!(b.sites[0].centre_of_pressure.unwrap().x < b.sites[1].centre_of_pressure.unwrap().x);
+        assert!(
+            b.sites[0].centre_of_pressure.unwrap().x < b.sites[1].centre_of_pressure.unwrap().x
+        );
     }
 
     #[test]
@@ -981,7 +1046,10 @@ mod tests {
         let x = tilted();
         let r = p.evaluate(&x, true);
         let (q, k) = (r.total_wrench(), r.total_stiffness());
-        let x_ft = Isometry3::new(Vector3::new(0.01, -0.02, 0.03), Vector3::new(0.3, 0.1, -0.2));
+        let x_ft = Isometry3::new(
+            Vector3::new(0.01, -0.02, 0.03),
+            Vector3::new(0.3, 0.1, -0.2),
+        );
         let (qf, kf) = change_frame(&x_ft, &q, &k);
         // Force rotates; moment about F's origin from the shift rule.
         let f_t = q.fixed_rows::<3>(3).into_owned();

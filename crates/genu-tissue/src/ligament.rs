@@ -311,9 +311,12 @@ pub fn read_passive_flexion_fibres(path: &Path) -> Result<Vec<FibreRow>, TissueE
         let rec = rec.map_err(|e| err(line, e.to_string()))?;
         let field = |c: usize| rec.get(c).unwrap_or("").trim();
         let num = |c: usize| -> Result<f64, TissueError> {
-            field(c)
-                .parse::<f64>()
-                .map_err(|e| err(line, format!("column {}: {e}", headers.get(c).unwrap_or("?"))))
+            field(c).parse::<f64>().map_err(|e| {
+                err(
+                    line,
+                    format!("column {}: {e}", headers.get(c).unwrap_or("?")),
+                )
+            })
         };
         let n_text = field(c_n).to_string();
         let n_last = n_text.rsplit('/').next().unwrap_or("");
@@ -410,7 +413,10 @@ mod tests {
         assert!((f - 2000.0 * (e - 0.03)).abs() < 1e-9);
         // C1 at the slack length and at the transition strain, static and
         // while lengthening with damping.
-        let damped = Blankevoort1991 { damping: 5.0, ..law };
+        let damped = Blankevoort1991 {
+            damping: 5.0,
+            ..law
+        };
         for (l, w) in [(damped, 0.0), (damped, 0.01), (law, 0.0)] {
             assert_c1(&l, l0, w, "slack");
             assert_c1(&l, l0 * 1.06, w, "transition");

@@ -115,8 +115,12 @@ pub fn parse_stl(bytes: &[u8], path: &Path) -> Result<Mesh, TissueError> {
             return Ok(mesh);
         }
     }
-    let text = std::str::from_utf8(bytes)
-        .map_err(|_| err(0, "neither binary STL (size mismatch) nor ASCII text".into()))?;
+    let text = std::str::from_utf8(bytes).map_err(|_| {
+        err(
+            0,
+            "neither binary STL (size mismatch) nor ASCII text".into(),
+        )
+    })?;
     if !text.trim_start().starts_with("solid") {
         return Err(err(1, "ASCII STL must start with 'solid'".into()));
     }
@@ -140,7 +144,10 @@ pub fn parse_stl(bytes: &[u8], path: &Path) -> Result<Mesh, TissueError> {
             }
             Some("endloop") => {
                 if corners != 3 {
-                    return Err(err(i + 1, format!("facet with {corners} vertices, expected 3")));
+                    return Err(err(
+                        i + 1,
+                        format!("facet with {corners} vertices, expected 3"),
+                    ));
                 }
                 let n = mesh.vertices.len() as u32;
                 mesh.triangles.push([n - 3, n - 2, n - 1]);
@@ -170,7 +177,9 @@ pub struct MeshReport {
     /// neighbours' normals disagree.
     pub inconsistent_edges: usize,
     /// Signed enclosed volume (m^3) by the divergence theorem; positive for
-    /// a closed mesh with outward normals.
+    /// outward normals. An open mesh is measured about the centroid of its
+    /// boundary vertices, which closes a single hole with a fan of zero
+    /// volume: exact for one boundary loop, an estimate for several.
     pub signed_volume: f64,
     /// Triangles whose quality 4 sqrt(3) A / (sum of squared edges) is below
     /// the threshold given (1 for equilateral, 0 for a needle or cap).
@@ -203,9 +212,17 @@ pub fn check_mesh(mesh: &Mesh, sliver_quality: f64) -> MeshReport {
         let [a, b, c] = tri.map(|i| mesh.vertices[i as usize]);
         let n = (b - a).cross(&(c - a));
         let area = 0.5 * n.norm();
-        let e2 = [(b - a).norm_squared(), (c - b).norm_squared(), (a - c).norm_squared()];
+        let e2 = [
+            (b - a).norm_squared(),
+            (c - b).norm_squared(),
+            (a - c).norm_squared(),
+        ];
         let sum = e2[0] + e2[1] + e2[2];
-        let q = if sum > 0.0 { 4.0 * 3f64.sqrt() * area / sum } else { 0.0 };
+        let q = if sum > 0.0 {
+            4.0 * 3f64.sqrt() * area / sum
+        } else {
+            0.0
+        };
         min_q = min_q.min(q);
         for e in e2 {
             min_e = min_e.min(e.sqrt());
@@ -217,7 +234,6 @@ pub fn check_mesh(mesh: &Mesh, sliver_quality: f64) -> MeshReport {
         if q < sliver_quality {
             slivers.push(t as u32);
         }
-        volume += a.coords.dot(&b.coords.cross(&c.coords)) / 6.0;
         for k in 0..3 {
             let (i, j) = (tri[k], tri[(k + 1) % 3]);
             let entry = edges.entry((i.min(j), i.max(j))).or_insert((0, 0));
@@ -229,9 +245,14 @@ pub fn check_mesh(mesh: &Mesh, sliver_quality: f64) -> MeshReport {
         }
     }
     let (mut boundary, mut non_manifold, mut inconsistent) = (0, 0, 0);
-    for &(f, b) in edges.values() {
+    let (mut o, mut n_o) = (Vector3::zeros(), 0.0);
+    for (&(i, j), &(f, b)) in &edges {
         match f + b {
-            1 => boundary += 1,
+            1 => {
+                boundary += 1;
+                o += mesh.vertices[i as usize].coords + mesh.vertices[j as usize].coords;
+                n_o += 2.0;
+            }
             2 => {
                 if f != 1 {
                     inconsistent += 1
@@ -239,6 +260,13 @@ pub fn check_mesh(mesh: &Mesh, sliver_quality: f64) -> MeshReport {
             }
             _ => non_manifold += 1,
         }
+    }
+    if n_o > 0.0 {
+        o /= n_o;
+    }
+    for tri in &mesh.triangles {
+        let [a, b, c] = tri.map(|i| mesh.vertices[i as usize].coords - o);
+        volume += a.dot(&b.cross(&c)) / 6.0;
     }
     MeshReport {
         vertices: mesh.vertices.len(),
@@ -261,9 +289,7 @@ mod tests {
 
     fn cube_ascii() -> String {
         // Unit cube, two triangles per face, outward winding, as ASCII STL.
-        let v = |i: u32| {
-            Point3::new((i & 1) as f64, ((i >> 1) & 1) as f64, ((i >> 2) & 1) as f64)
-        };
+        let v = |i: u32| Point3::new((i & 1) as f64, ((i >> 1) & 1) as f64, ((i >> 2) & 1) as f64);
         let faces: [[u32; 4]; 6] = [
             [0, 2, 3, 1],
             [4, 5, 7, 6],

@@ -1,0 +1,247 @@
+//! Contact on the Lenhart 2015 knee meshes: hygiene, the four natural-knee
+//! sites, and the analytic stiffness against central finite differences.
+
+use genu_tissue::contact::{ContactMesh, ContactOptions, ContactPair, PressureLaw};
+use genu_tissue::mesh::{check_mesh, read_stl};
+use nalgebra::{Isometry3, Matrix6, Point3, Vector3, Vector6};
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use std::path::PathBuf;
+use std::sync::Arc;
+
+fn geometry(name: &str) -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../../models/lenhart2015/opensim/Geometry")
+        .join(format!("lenhart2015-R-{name}.stl"))
+}
+
+fn load(name: &str) -> Arc<ContactMesh> {
+    let mesh = read_stl(&geometry(name)).unwrap();
+    Arc::new(ContactMesh::new(name, &mesh).unwrap())
+}
+
+#[test]
+fn lenhart_meshes_are_clean() {
+    for name in [
+        "femur-cartilage",
+        "tibia-cartilage",
+        "patella-cartilage",
+        "femur-subchondral-bone",
+    ] {
+        let m = read_stl(&geometry(name)).unwrap();
+        let r = check_mesh(&m, 0.1);
+        // Open surfaces (cartilage rims), but manifold and consistently
+        // wound with outward normals; no slivers on the cartilages.
+        assert_eq!(r.non_manifold_edges, 0, "{name}");
+        assert_eq!(r.inconsistent_edges, 0, "{name}");
+        assert_eq!(r.degenerate, 0, "{name}");
+        assert!(r.signed_volume > 0.0, "{name}: inward normals");
+        if name.ends_with("cartilage") {
+            assert!(r.slivers.is_empty(), "{name}: slivers {:?}", r.slivers);
+        }
+        eprintln!(
+            "{name}: {} vertices, {} triangles, boundary {}, non-manifold {}, inconsistent {}, volume {:.3e} m^3, slivers(q<0.1) {}, min quality {:.3}, edges {:.3}..{:.3} mm",
+            r.vertices, r.triangles, r.boundary_edges, r.non_manifold_edges, r.inconsistent_edges,
+            r.signed_volume, r.slivers.len(), r.min_quality, r.min_edge * 1e3, r.max_edge * 1e3
+        );
+    }
+}
+
+/// The four natural-knee sites on the Lenhart meshes, each body mesh loaded
+/// and its BVH built once (the femoral cartilage is shared).
+struct Knee {
+    tf: ContactPair,
+    pf: ContactPair,
+    pb: ContactPair,
+}
+
+fn knee() -> Knee {
+    let fem = load("femur-cartilage");
+    let tib = load("tibia-cartilage");
+    let pat = load("patella-cartilage");
+    let bone = load("femur-subchondral-bone");
+    let law = PressureLaw::default_linear();
+    let opts = ContactOptions::default;
+    let (mut tf, tib_casts) =
+        ContactPair::with_fewer_casting("tf", tib, fem.clone(), &law, opts()).unwrap();
+    assert!(tib_casts, "tibial cartilage has fewer triangles");
+    // Medial/lateral split by the ML plane through the tibial origin: +z of
+    // tibia_proximal_r points lateral on the right knee.
+    tf.split_by_plane(
+        &Point3::origin(),
+        &Vector3::z(),
+        ["tf_medial", "tf_lateral"],
+    );
+    let pf = ContactPair::new("pf", pat.clone(), fem, &law, opts()).unwrap();
+    let pb = ContactPair::new("patella_bone", pat, bone, &law, opts()).unwrap();
+    Knee { tf, pf, pb }
+}
+
+/// Default patella pose in femur_distal_r (pf_r joint default coordinates:
+/// translations 53, 5, 4 mm, no rotation).
+fn patella_default() -> Isometry3<f64> {
+    Isometry3::translation(0.053, 0.005, 0.004)
+}
+
+fn perturbed(x: &Isometry3<f64>, j: usize, h: f64) -> Isometry3<f64> {
+    let mut xi = Vector6::zeros();
+    xi[j] = h;
+    Isometry3::new(
+        xi.fixed_rows::<3>(3).into_owned(),
+        xi.fixed_rows::<3>(0).into_owned(),
+    ) * x
+}
+
+/// Central-difference check of every site's stiffness at pose `x`.
+///
+/// Error measure: the worst norm-wise relative error over the sites, with
+/// moments and rotations scaled by L = 20 mm (the lever of the knee contacts
+/// about the femoral origin) so that all blocks are in N/m:
+/// max |S (K_fd - K) S| / max |S K S|, S = diag(1/L, 1/L, 1/L, 1, 1, 1).
+///
+/// Step: 1e-9 m and 1e-9 m / L rad; round-off (coordinates near 0.05 m,
+/// depths near 1e-4 m) stays below 1e-8 at this step.
+///
+/// Why two differences: the contact force is exactly minus the gradient of
+/// the energy, and the energy of a faceted target has a kink wherever a hit
+/// point crosses a target edge (the depth gradient turns with the face
+/// normal). So the force itself jumps there, by p A times the dihedral
+/// angle (about 0.05 N for one triangle), and a difference that straddles
+/// such a crossing sees that jump divided by 2h: no step is small enough,
+/// since the chance of a crossing shrinks like h while its error grows like
+/// 1/h (on these meshes about one pose in four has a crossing in some
+/// direction at any step). The analytic stiffness is the derivative on the
+/// smooth branch, so (1) every pose is checked against differences of
+/// `evaluate_on_faces` with the faces of the base evaluation, and (2) every
+/// direction whose +h and -h searches found exactly the base faces is also
+/// checked against differences of the full `evaluate`. Returns (error of
+/// 1, error of 2, directions skipped in 2, fewest triangles in a site).
+fn check_pose(pair: &mut ContactPair, x: &Isometry3<f64>) -> (f64, f64, usize, usize) {
+    const L: f64 = 0.02;
+    const H: f64 = 1e-9;
+    let base = pair.evaluate(x, true);
+    let faces = pair.triangle_contacts().to_vec();
+    let key = |c: &[genu_tissue::TriangleContact]| -> Vec<(u32, u32)> {
+        c.iter()
+            .map(|t| (t.casting_triangle, t.target_triangle))
+            .collect()
+    };
+    let base_key = key(&faces);
+    let n_sites = base.sites.len();
+    let mut frozen = vec![Matrix6::zeros(); n_sites];
+    let mut full = vec![Matrix6::zeros(); n_sites];
+    let mut clean = [true; 6];
+    for j in 0..6 {
+        let step = if j < 3 { H / L } else { H };
+        let (xp, xm) = (perturbed(x, j, step), perturbed(x, j, -step));
+        let p = pair.evaluate(&xp, false);
+        clean[j] &= key(pair.triangle_contacts()) == base_key;
+        let m = pair.evaluate(&xm, false);
+        clean[j] &= key(pair.triangle_contacts()) == base_key;
+        let pf = pair.evaluate_on_faces(&xp, &faces, false);
+        let mf = pair.evaluate_on_faces(&xm, &faces, false);
+        for s in 0..n_sites {
+            full[s].set_column(j, &((p.sites[s].wrench - m.sites[s].wrench) / (2.0 * step)));
+            frozen[s].set_column(
+                j,
+                &((pf.sites[s].wrench - mf.sites[s].wrench) / (2.0 * step)),
+            );
+        }
+    }
+    let mut scale = Matrix6::identity();
+    for i in 0..3 {
+        scale[(i, i)] = 1.0 / L;
+    }
+    let (mut e_frozen, mut e_full) = (0.0f64, 0.0f64);
+    let mut min_n = usize::MAX;
+    for (s, site) in base.sites.iter().enumerate() {
+        let k = scale * site.stiffness * scale;
+        let denom = k.abs().max();
+        e_frozen = e_frozen.max((k - scale * frozen[s] * scale).abs().max() / denom);
+        let diff = k - scale * full[s] * scale;
+        for j in (0..6).filter(|&j| clean[j]) {
+            e_full = e_full.max(diff.column(j).abs().max() / denom);
+        }
+        min_n = min_n.min(site.triangles_in_contact);
+    }
+    (
+        e_frozen,
+        e_full,
+        clean.iter().filter(|c| !**c).count(),
+        min_n,
+    )
+}
+
+fn random_poses(
+    rng: &mut ChaCha8Rng,
+    centre: &Isometry3<f64>,
+    push: Vector3<f64>,
+    n: usize,
+) -> Vec<Isometry3<f64>> {
+    (0..n)
+        .map(|_| {
+            let mut u = || rng.random_range(-1.0..1.0);
+            let t = push * (0.6 + 0.4 * u()) + Vector3::new(u(), u(), u()) * 3e-4;
+            let r = Vector3::new(u(), u(), u()) * 1f64.to_radians();
+            Isometry3::new(t, r) * centre
+        })
+        .collect()
+}
+
+#[test]
+fn analytic_stiffness_matches_central_differences_on_lenhart_sites() {
+    let mut k = knee();
+    let mut rng = ChaCha8Rng::seed_from_u64(4);
+    let cases: [(&str, &mut ContactPair, Isometry3<f64>, Vector3<f64>); 3] = [
+        // Tibia pushed proximally into the femur by 0.2-0.5 mm.
+        (
+            "tibiofemoral",
+            &mut k.tf,
+            Isometry3::identity(),
+            Vector3::new(0.0, 5e-4, 0.0),
+        ),
+        // Patella pushed posteriorly into the trochlea.
+        (
+            "patellofemoral",
+            &mut k.pf,
+            patella_default(),
+            Vector3::new(-7e-4, 0.0, 0.0),
+        ),
+        // Deep enough for the patellar cartilage to reach the femoral bone.
+        (
+            "patella on bone",
+            &mut k.pb,
+            Isometry3::translation(-3.2e-3, 0.0, 0.0) * patella_default(),
+            Vector3::new(-3e-4, 0.0, 0.0),
+        ),
+    ];
+    for (name, pair, centre, push) in cases {
+        let poses = random_poses(&mut rng, &centre, push, 22);
+        let (mut worst, mut worst_full, mut skipped) = (0.0f64, 0.0f64, 0);
+        for (i, x) in poses.iter().enumerate() {
+            let (err, err_full, skip, n) = check_pose(pair, x);
+            assert!(n > 0, "{name} pose {i}: a site is out of contact");
+            assert!(
+                err < 1e-5,
+                "{name} pose {i}: relative stiffness error {err:.2e}"
+            );
+            assert!(
+                err_full < 1e-5,
+                "{name} pose {i}: error against full evaluation {err_full:.2e}"
+            );
+            worst = worst.max(err);
+            worst_full = worst_full.max(err_full);
+            skipped += skip;
+        }
+        // Most directions must be free of edge crossings for check 2 to mean
+        // anything.
+        assert!(
+            skipped * 4 < poses.len() * 6,
+            "{name}: {skipped} directions crossed edges"
+        );
+        eprintln!(
+            "{name}: {} poses in contact, worst relative stiffness error {worst:.2e} (smooth branch), {worst_full:.2e} (full search, {} of {} directions free of edge crossings)",
+            poses.len(), poses.len() * 6 - skipped, poses.len() * 6
+        );
+    }
+}
