@@ -51,6 +51,17 @@ impl MarkerData {
             }
         }
     }
+    /// The same markers in another frame: `p' = rot * p + shift` (e.g. a Z-up lab
+    /// into OpenSim's Y-up ground).
+    pub fn transformed(&self, rot: &Matrix3<f64>, shift: &Vec3) -> MarkerData {
+        let mut out = self.clone();
+        for fr in out.frames.iter_mut() {
+            for p in fr.iter_mut().flatten() {
+                *p = rot * *p + shift;
+            }
+        }
+        out
+    }
     /// Number of markers seen in each frame.
     pub fn visible_per_frame(&self) -> Vec<usize> {
         self.frames.iter().map(|fr| fr.iter().filter(|p| p.is_some()).count()).collect()
@@ -164,6 +175,19 @@ impl ForcePlate {
     /// Free moment about the upward normal (N m).
     pub fn free_moment_vertical(&self) -> Vec<f64> {
         self.free_moment.iter().map(|t| t.dot(&self.up)).collect()
+    }
+    /// The same plate in another frame: points `rot * p + shift`, vectors `rot * v`.
+    /// The C3D geometry is dropped (it describes the file's own lab).
+    pub fn transformed(&self, rot: &Matrix3<f64>, shift: &Vec3) -> ForcePlate {
+        ForcePlate {
+            force: self.force.iter().map(|f| rot * f).collect(),
+            cop: self.cop.iter().map(|c| rot * c + shift).collect(),
+            free_moment: self.free_moment.iter().map(|t| rot * t).collect(),
+            up: rot * self.up,
+            centre: rot * self.centre + shift,
+            geometry: None,
+            ..self.clone()
+        }
     }
     /// Moment of the whole ground reaction about a lab point `p` (N m).
     pub fn moment_about(&self, p: &Vec3) -> Vec<Vec3> {

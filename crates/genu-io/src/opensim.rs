@@ -138,11 +138,11 @@ pub fn write_trc(path: impl AsRef<Path>, markers: &MarkerData) -> Result<(), IoE
     s.push_str("\n\n");
     for (f, fr) in markers.frames.iter().enumerate() {
         let t = markers.times.get(f).copied().unwrap_or(f as f64 / r);
-        let _ = write!(s, "{}\t{}", f + 1, t);
+        let _ = write!(s, "{}\t{:?}", f + 1, t);
         for p in fr {
             match p {
                 Some(p) => {
-                    let _ = write!(s, "\t{}\t{}\t{}", p.x * 1e3, p.y * 1e3, p.z * 1e3);
+                    let _ = write!(s, "\t{:?}\t{:?}\t{:?}", p.x * 1e3, p.y * 1e3, p.z * 1e3);
                 }
                 None => s.push_str("\t\t\t"),
             }
@@ -294,9 +294,10 @@ pub fn write_sto(path: impl AsRef<Path>, table: &Table) -> Result<(), IoError> {
     }
     s.push('\n');
     for (t, row) in table.time.iter().zip(&table.rows) {
-        let _ = write!(s, "{t:.8}");
+        // Shortest representation that reads back to the same f64.
+        let _ = write!(s, "{t:?}");
         for v in row {
-            let _ = write!(s, "\t{v:.10e}");
+            let _ = write!(s, "\t{v:?}");
         }
         s.push('\n');
     }
@@ -472,4 +473,106 @@ pub fn plate_from_table(table: &Table, f: &ExternalForce, path: &Path) -> Result
     let mut plate = ForcePlate { name: f.name.clone(), rate, times: table.time.clone(), force, cop, free_moment, up, centre, geometry: None };
     crate::signal::hold_nan_cop(&mut plate);
     Ok(plate)
+}
+
+/// Ground reactions as an OpenSim GRF table (forces N, points m, torques N m):
+/// columns `{prefix}{i}_v{x,y,z}`, `{prefix}{i}_p{x,y,z}` and
+/// `{torque_prefix}{i}_{x,y,z}` for plate i = 1, 2, ... (OpenSim's
+/// "ground_force_" / "ground_torque_" naming). All plates must share their times.
+pub fn grf_table(plates: &[ForcePlate], force_prefix: &str, torque_prefix: &str) -> Result<Table, String> {
+    let Some(first) = plates.first() else {
+        return Err("no plates".into());
+    };
+    let n = first.n_samples();
+    let mut labels = Vec::new();
+    for i in 1..=plates.len() {
+        for a in ["x", "y", "z"] {
+            labels.push(format!("{force_prefix}{i}_v{a}"));
+        }
+        for a in ["x", "y", "z"] {
+            labels.push(format!("{force_prefix}{i}_p{a}"));
+        }
+        for a in ["x", "y", "z"] {
+            labels.push(format!("{torque_prefix}{i}_{a}"));
+        }
+    }
+    let mut t = Table::new("GRF", labels, Some(false));
+    for p in plates {
+        if p.n_samples() != n || p.times != first.times {
+            return Err(format!("plate '{}' has other times than plate '{}'", p.name, first.name));
+        }
+    }
+    t.time = first.times.clone();
+    for s in 0..n {
+        let mut row = Vec::with_capacity(9 * plates.len());
+        for p in plates {
+            row.extend(p.force[s].iter());
+            row.extend(p.cop[s].iter());
+            row.extend(p.free_moment[s].iter());
+        }
+        t.rows.push(row);
+    }
+    Ok(t)
+}
+
+/// The ExternalLoads entries that go with [`grf_table`]: plate i applied to
+/// `bodies[i]`, everything expressed in ground, data file `datafile`.
+pub fn external_loads_for(bodies: &[&str], force_prefix: &str, torque_prefix: &str, datafile: &str) -> ExternalLoads {
+    ExternalLoads {
+        forces: bodies
+            .iter()
+            .enumerate()
+            .map(|(k, b)| ExternalForce {
+                name: format!("FP{}", k + 1),
+                applied_to_body: b.to_string(),
+                force_expressed_in_body: "ground".into(),
+                point_expressed_in_body: "ground".into(),
+                force_identifier: format!("{force_prefix}{}_v", k + 1),
+                point_identifier: format!("{force_prefix}{}_p", k + 1),
+                torque_identifier: format!("{torque_prefix}{}_", k + 1),
+                data_source_name: None,
+            })
+            .collect(),
+        datafile: Some(datafile.to_string()),
+        external_loads_model_kinematics_file: None,
+        lowpass_cutoff_frequency_for_load_kinematics: Some(-1.0),
+    }
+}
+
+fn xml_escape(s: &str) -> String {
+    s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;").replace('"', "&quot;")
+}
+
+/// Write an ExternalLoads XML in OpenSim 4's layout.
+pub fn write_external_loads(path: impl AsRef<Path>, loads: &ExternalLoads) -> Result<(), IoError> {
+    let path = path.as_ref();
+    let mut s = String::from("<?xml version=\"1.0\" encoding=\"UTF-8\" ?>\n<OpenSimDocument Version=\"40000\">\n\t<ExternalLoads>\n\t\t<objects>\n");
+    for f in &loads.forces {
+        let _ = writeln!(s, "\t\t\t<ExternalForce name=\"{}\">", xml_escape(&f.name));
+        for (tag, v) in [
+            ("applied_to_body", &f.applied_to_body),
+            ("force_expressed_in_body", &f.force_expressed_in_body),
+            ("point_expressed_in_body", &f.point_expressed_in_body),
+            ("force_identifier", &f.force_identifier),
+            ("point_identifier", &f.point_identifier),
+            ("torque_identifier", &f.torque_identifier),
+        ] {
+            let _ = writeln!(s, "\t\t\t\t<{tag}>{}</{tag}>", xml_escape(v));
+        }
+        if let Some(d) = &f.data_source_name {
+            let _ = writeln!(s, "\t\t\t\t<data_source_name>{}</data_source_name>", xml_escape(d));
+        }
+        s.push_str("\t\t\t</ExternalForce>\n");
+    }
+    s.push_str("\t\t</objects>\n\t\t<groups />\n");
+    let _ = writeln!(s, "\t\t<datafile>{}</datafile>", xml_escape(loads.datafile.as_deref().unwrap_or("")));
+    match &loads.external_loads_model_kinematics_file {
+        Some(k) => {
+            let _ = writeln!(s, "\t\t<external_loads_model_kinematics_file>{}</external_loads_model_kinematics_file>", xml_escape(k));
+        }
+        None => s.push_str("\t\t<external_loads_model_kinematics_file />\n"),
+    }
+    let _ = writeln!(s, "\t\t<lowpass_cutoff_frequency_for_load_kinematics>{}</lowpass_cutoff_frequency_for_load_kinematics>", loads.lowpass_cutoff_frequency_for_load_kinematics.unwrap_or(-1.0));
+    s.push_str("\t</ExternalLoads>\n</OpenSimDocument>\n");
+    std::fs::write(path, s).map_err(|e| IoError::io(path, e))
 }

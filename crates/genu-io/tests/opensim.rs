@@ -217,3 +217,36 @@ fn external_loads_entries() {
     assert_eq!(l.datafile.as_deref(), Some("grf.mot"));
     assert_eq!(l.external_loads_model_kinematics_file, None);
 }
+
+#[test]
+fn grf_mot_and_external_loads_round_trip() {
+    // The Lenhart walk plates written as a GRF .mot with its ExternalLoads, then read back.
+    let (_, plates) = read_external_loads_with_data(trial("lenhart2015_walk/overground_17_ext_loads.xml")).unwrap();
+    let t = genu_io::opensim::grf_table(&plates, "ground_force_", "ground_torque_").unwrap();
+    assert_eq!(t.labels.len(), 27);
+    let dir = tmp("grf");
+    std::fs::create_dir_all(&dir).unwrap();
+    write_sto(dir.join("grf.mot"), &t).unwrap();
+    let loads = genu_io::opensim::external_loads_for(&["calcn_l", "calcn_r", "calcn_l"], "ground_force_", "ground_torque_", "grf.mot");
+    genu_io::opensim::write_external_loads(dir.join("el.xml"), &loads).unwrap();
+    let (l2, p2) = read_external_loads_with_data(dir.join("el.xml")).unwrap();
+    assert_eq!(l2, loads);
+    for (a, b) in plates.iter().zip(&p2) {
+        assert_eq!(a.times, b.times);
+        assert_eq!(a.force, b.force);
+        assert_eq!(a.cop, b.cop);
+        assert_eq!(a.free_moment, b.free_moment);
+    }
+}
+
+#[test]
+fn transform_lab_frames() {
+    let s = read_trc(trial("lenhart2015_walk/static1.trc")).unwrap();
+    // Z-up to Y-up: x' = x, y' = z, z' = -y.
+    let rot = nalgebra::Matrix3::new(1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, -1.0, 0.0);
+    let shift = Vec3::new(0.0, 0.0, 1.0);
+    let t = s.transformed(&rot, &shift);
+    let (a, b) = (s.frames[0][0].unwrap(), t.frames[0][0].unwrap());
+    assert!(close(b, Vec3::new(a.x, a.z, -a.y + 1.0)));
+    assert_eq!(s.visible_per_frame(), t.visible_per_frame());
+}
