@@ -270,6 +270,42 @@ mod tests {
         assert_eq!(q[(1, 1)], 1.0);
     }
 
+    /// Spatial use (lambda = 6): a body held by six struts to the ground
+    /// under a known wrench. Every strut is a two-force member, so its force
+    /// is one action along it; the strut forces must balance the wrench.
+    #[test]
+    fn six_strut_platform_balances_a_spatial_wrench() {
+        let unit = |p: [f64; 3], d: [f64; 3]| {
+            let p = nalgebra::Vector3::from(p);
+            let d = nalgebra::Vector3::from(d).normalize();
+            let m = p.cross(&d);
+            DVector::from_vec(vec![m.x, m.y, m.z, d.x, d.y, d.z])
+        };
+        let struts = [
+            ([1.0, 0.0, 0.0], [0.2, 0.5, 1.0]),
+            ([0.0, 1.0, 0.0], [-0.4, 0.1, 1.0]),
+            ([-1.0, 0.0, 0.0], [0.3, -0.6, 1.0]),
+            ([0.0, -1.0, 0.0], [0.5, 0.2, 1.0]),
+            ([0.5, 0.5, 0.0], [1.0, 0.0, 0.1]),
+            ([-0.5, 0.5, 0.0], [0.0, 1.0, 0.2]),
+        ];
+        let mut couplings: Vec<Coupling> = struts
+            .iter()
+            .enumerate()
+            .map(|(i, (p, d))| Coupling { name: format!("s{i}"), from: 0, to: 1, actions: vec![unit(*p, *d)] })
+            .collect();
+        let load = DVector::from_vec(vec![0.3, -0.2, 0.1, 1.0, 2.0, -5.0]);
+        couplings.push(Coupling { name: "load".into(), from: 0, to: 1, actions: vec![load.clone()] });
+        let g = ActionGraph { bodies: 2, lambda: 6, couplings };
+        let s = solve(&g, &[(6, 1.0)]).unwrap();
+        let mut sum = load.clone();
+        for i in 0..6 {
+            sum += unit(struts[i].0, struts[i].1) * s.actions[i];
+        }
+        assert!(sum.amax() < 1e-12, "{sum}");
+        assert!(s.actions[..6].iter().any(|f| f.abs() > 0.1));
+    }
+
     #[test]
     fn indeterminate_network_is_an_error() {
         let g = ActionGraph {

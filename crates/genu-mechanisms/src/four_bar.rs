@@ -308,9 +308,9 @@ pub fn tables(fb: &FourBar) -> Result<Vec<Table>> {
             let el = elastic(fb, f, load, 1e-9)?;
             // Tibia relative to femur: minus the femoral link midpoint's shift.
             let shift = -(((el.pose.b + el.pose.c) - (p.b + p.c)) * 0.5).x;
-            let mut row: Vec<String> = [f.to_degrees(), load, dv.acl, dv.pcl, dv.moment].iter().map(|v| format!("{v:.4}")).collect();
+            let mut row: Vec<String> = [f.to_degrees(), load, dv.acl, dv.pcl, dv.moment].iter().map(|v| crate::table::fixed(*v, 4)).collect();
             row.push(format!("{diff:.2e}"));
-            row.extend([el.forces.acl, el.forces.pcl, el.acl_length * MM, el.pcl_length * MM, shift * MM].iter().map(|v| format!("{v:.4}")));
+            row.extend([el.forces.acl, el.forces.pcl, el.acl_length * MM, el.pcl_length * MM, shift * MM].iter().map(|v| crate::table::fixed(*v, 4)));
             row.push(el.iterations.to_string());
             st.push_cells(row);
         }
@@ -381,6 +381,9 @@ mod tests {
         // the transverse component of the Davies joint force vanishes.
         let p = FourBar::default().assemble(0.5).unwrap();
         let g = action_graph(&p);
+        // METHOD: 3 cuts, 10 actions, 1 primary.
+        assert_eq!(g.cutset_matrix().unwrap().nrows(), 3);
+        assert_eq!(g.action_count(), 10);
         let s = davies::solve(&g, &[(g.action_index("load", 0).unwrap(), 50.0)]).unwrap();
         let f_d = Vector2::new(s.actions[2], s.actions[3]);
         let n = (p.c - p.d).normalize();

@@ -24,7 +24,7 @@ pub mod poe;
 pub mod six_dof;
 pub mod spatial;
 pub mod sphere_fit;
-mod table;
+pub mod table;
 
 pub use table::Table;
 

@@ -41,7 +41,10 @@ pub const STIFFNESS: [f64; 4] = [100e3, 100e3, 65e3, 65e3];
 /// Flexion step of the finite-difference check (rad).
 pub const FD_STEP: f64 = 1e-4;
 
-/// Natural cubic spline through (x_i, y_i).
+/// Cubic spline through (x_i, y_i), clamped at both ends to the slope of the
+/// cubic through the four end points (third-order end slopes; a natural end
+/// condition would force a zero second derivative there and bias the end
+/// derivatives, hence the moment arms at 0 and 150 deg).
 #[derive(Debug, Clone)]
 struct Spline {
     x: Vec<f64>,
@@ -49,28 +52,59 @@ struct Spline {
     m: Vec<f64>, // second derivatives
 }
 
+/// Derivative at `x[k]` of the polynomial interpolating the given points.
+fn lagrange_slope(x: &[f64], y: &[f64], k: usize) -> f64 {
+    let n = x.len();
+    let mut d = 0.0;
+    for j in 0..n {
+        let w = if j == k {
+            (0..n).filter(|&m| m != k).map(|m| 1.0 / (x[k] - x[m])).sum::<f64>()
+        } else {
+            let num: f64 = (0..n).filter(|&m| m != j && m != k).map(|m| x[k] - x[m]).product();
+            let den: f64 = (0..n).filter(|&m| m != j).map(|m| x[j] - x[m]).product();
+            num / den
+        };
+        d += w * y[j];
+    }
+    d
+}
+
 impl Spline {
     fn new(x: &[f64], y: &[f64]) -> Spline {
         let n = x.len();
+        let e = n.min(4);
+        let s0 = lagrange_slope(&x[..e], &y[..e], 0);
+        let s1 = lagrange_slope(&x[n - e..], &y[n - e..], e - 1);
+        // Tridiagonal system a M[i-1] + b M[i] + c M[i+1] = r, Thomas algorithm.
+        let mut a = vec![0.0; n];
+        let mut b = vec![0.0; n];
+        let mut c = vec![0.0; n];
+        let mut r = vec![0.0; n];
+        let h0 = x[1] - x[0];
+        b[0] = h0 / 3.0;
+        c[0] = h0 / 6.0;
+        r[0] = (y[1] - y[0]) / h0 - s0;
+        let hl = x[n - 1] - x[n - 2];
+        a[n - 1] = hl / 6.0;
+        b[n - 1] = hl / 3.0;
+        r[n - 1] = s1 - (y[n - 1] - y[n - 2]) / hl;
+        for i in 1..n - 1 {
+            let ha = x[i] - x[i - 1];
+            let hb = x[i + 1] - x[i];
+            a[i] = ha / 6.0;
+            b[i] = (ha + hb) / 3.0;
+            c[i] = hb / 6.0;
+            r[i] = (y[i + 1] - y[i]) / hb - (y[i] - y[i - 1]) / ha;
+        }
+        for i in 1..n {
+            let w = a[i] / b[i - 1];
+            b[i] -= w * c[i - 1];
+            r[i] -= w * r[i - 1];
+        }
         let mut m = vec![0.0; n];
-        if n > 2 {
-            // Thomas algorithm for the interior second derivatives.
-            let mut c = vec![0.0; n];
-            let mut d = vec![0.0; n];
-            for i in 1..n - 1 {
-                let h0 = x[i] - x[i - 1];
-                let h1 = x[i + 1] - x[i];
-                let a = h0 / 6.0;
-                let b = (h0 + h1) / 3.0;
-                let cc = h1 / 6.0;
-                let r = (y[i + 1] - y[i]) / h1 - (y[i] - y[i - 1]) / h0;
-                let den = b - a * c[i - 1];
-                c[i] = cc / den;
-                d[i] = (r - a * d[i - 1]) / den;
-            }
-            for i in (1..n - 1).rev() {
-                m[i] = d[i] - c[i] * m[i + 1];
-            }
+        m[n - 1] = r[n - 1] / b[n - 1];
+        for i in (0..n - 1).rev() {
+            m[i] = (r[i] - c[i] * m[i + 1]) / b[i];
         }
         Spline { x: x.to_vec(), y: y.to_vec(), m }
     }
@@ -300,11 +334,11 @@ pub fn tables(path: &Path, frame: &Frame, pts: &FeaturePoints) -> Result<Vec<Tab
         let force: Vec<f64> = (0..4).map(|k| STIFFNESS[k] * (l[k] - l0[k]).max(0.0)).collect();
         samples.push((f, ma, force.clone()));
         if i % 5 == 0 {
-            let mut row = vec![format!("{:.1}", f.to_degrees())];
-            row.extend(l.iter().map(|v| format!("{:.4}", v * MM)));
-            row.extend((0..4).map(|k| format!("{:.5}", (l[k] - l0[k]) / l0[k])));
-            row.extend(ma.iter().map(|v| format!("{:.4}", v * MM)));
-            row.extend(force.iter().map(|v| format!("{v:.2}")));
+            let mut row = vec![crate::table::fixed(f.to_degrees(), 1)];
+            row.extend(l.iter().map(|v| crate::table::fixed(v * MM, 4)));
+            row.extend((0..4).map(|k| crate::table::fixed((l[k] - l0[k]) / l0[k], 5)));
+            row.extend(ma.iter().map(|v| crate::table::fixed(v * MM, 4)));
+            row.extend(force.iter().map(|v| crate::table::fixed(*v, 2)));
             row.push(match fd_at {
                 Some(fd) => format!("{:.1e}", (0..4).map(|k| rel_err(ma[k], fd[k])).fold(0.0, f64::max)),
                 None => "-".into(),
@@ -324,11 +358,14 @@ pub fn tables(path: &Path, frame: &Frame, pts: &FeaturePoints) -> Result<Vec<Tab
         let mom: Vec<f64> = (0..4).map(|k| sel.iter().map(|s| (s.2[k] * s.1[k]).abs()).sum::<f64>() / cnt).collect();
         let stiff: Vec<f64> = (0..4).map(|k| sel.iter().map(|s| STIFFNESS[k] * s.1[k] * s.1[k]).sum::<f64>() / cnt).collect();
         let mut order: Vec<usize> = (0..4).collect();
-        order.sort_by(|&i, &j| mom[j].total_cmp(&mom[i]).then(stiff[j].total_cmp(&stiff[i])));
+        // Moments within 1e-9 N m (round-off of an isometric ligament's force)
+        // are ties, broken by the stiffness.
+        let key = |k: usize| (mom[k] * 1e9).round();
+        order.sort_by(|&i, &j| key(j).total_cmp(&key(i)).then(stiff[j].total_cmp(&stiff[i])));
         let mut row = vec![format!("{:.0}-{:.0}", a.to_degrees(), b.to_degrees())];
         row.extend(order.iter().map(|&k| NAMES[k].to_string()));
-        row.extend(mom.iter().map(|v| format!("{v:.4}")));
-        row.extend(stiff.iter().map(|v| format!("{v:.4}")));
+        row.extend(mom.iter().map(|v| crate::table::fixed(*v, 4)));
+        row.extend(stiff.iter().map(|v| crate::table::fixed(*v, 4)));
         rank.push_cells(row);
         a = b;
     }
@@ -354,12 +391,17 @@ mod tests {
 
     #[test]
     fn spline_reproduces_a_cubic() {
-        // A natural spline is exact for a straight line, and its derivative too.
-        let x: Vec<f64> = (0..10).map(|i| i as f64 * 0.3).collect();
-        let y: Vec<f64> = x.iter().map(|v| 2.0 * v - 1.0).collect();
+        // With cubic end slopes the clamped spline reproduces any cubic,
+        // value and derivative, on uneven knots and at the ends.
+        let x: Vec<f64> = (0..10).map(|i| i as f64 * 0.3 + 0.01 * (i * i) as f64).collect();
+        let f = |t: f64| 0.5 * t * t * t - t * t + 2.0 * t - 1.0;
+        let df = |t: f64| 1.5 * t * t - 2.0 * t + 2.0;
+        let y: Vec<f64> = x.iter().map(|&v| f(v)).collect();
         let s = Spline::new(&x, &y);
-        let (v, d) = s.eval(1.234);
-        assert!((v - (2.0 * 1.234 - 1.0)).abs() < 1e-12 && (d - 2.0).abs() < 1e-12);
+        for t in [0.0, 0.05, 1.234, 2.0, x[9]] {
+            let (v, d) = s.eval(t);
+            assert!((v - f(t)).abs() < 1e-12 && (d - df(t)).abs() < 1e-11, "{t}: {v} {d}");
+        }
     }
 
     #[test]

@@ -304,7 +304,7 @@ pub fn tables(pts: FeaturePoints, variants: &[AclVariant]) -> Result<Vec<Table>>
     );
     for (name, given, r, s) in [("medial", pts.b, MEDIAL_RADIUS, base.medial), ("lateral", pts.b_lat, LATERAL_RADIUS, base.lateral)] {
         let mut row = vec![name.to_string()];
-        row.extend([given.x, given.y, given.z, s.centre.x, s.centre.y, s.centre.z, r, s.radius].iter().map(|v| format!("{:.6}", v * MM)));
+        row.extend([given.x, given.y, given.z, s.centre.x, s.centre.y, s.centre.z, r, s.radius].iter().map(|v| crate::table::fixed(v * MM, 6)));
         row.push(format!("{:.1e}", s.rms * MM));
         fit.push_cells(row);
     }
@@ -315,8 +315,8 @@ pub fn tables(pts: FeaturePoints, variants: &[AclVariant]) -> Result<Vec<Table>>
     );
     for p in path.iter().step_by(5) {
         let l = base.lengths(p);
-        let mut row: Vec<String> = [p.flexion.to_degrees(), p.valgus.to_degrees(), p.internal.to_degrees()].iter().map(|v| format!("{v:.4}")).collect();
-        row.extend(l.iter().map(|v| format!("{:.4}", v * MM)));
+        let mut row: Vec<String> = [p.flexion.to_degrees(), p.valgus.to_degrees(), p.internal.to_degrees()].iter().map(|v| crate::table::fixed(*v, 4)).collect();
+        row.extend(l.iter().map(|v| crate::table::fixed(v * MM, 4)));
         row.push(format!("{:.1e}", (l[0] - base.acl_length) * MM));
         row.push(format!("{:.1e}", p.residual * MM));
         kin.push_cells(row);
@@ -332,9 +332,9 @@ pub fn tables(pts: FeaturePoints, variants: &[AclVariant]) -> Result<Vec<Table>>
             let e = equilibrium(&base, &ext_l, p, delta)?;
             let mut row: Vec<String> = [pt, p.flexion.to_degrees(), e.acl, e.springs[0], e.springs[1], e.springs[2], e.lateral_contact, e.medial_contact, e.flexion_moment]
                 .iter()
-                .map(|v| format!("{v:.3}"))
+                .map(|v| crate::table::fixed(*v, 3))
                 .collect();
-            row.push(format!("{:.4}", delta * MM));
+            row.push(crate::table::fixed(delta * MM, 4));
             row.push(format!("{:.1e}", wrench_residual(&base, p, &e)));
             st.push_cells(row);
         }
@@ -358,9 +358,9 @@ pub fn tables(pts: FeaturePoints, variants: &[AclVariant]) -> Result<Vec<Table>>
     let push = |t: &mut Table, name: &str, s: &Summary| {
         let mut row = vec![name.to_string()];
         for (a, b, c) in s.lengths {
-            row.extend([a, b, c].iter().map(|v| format!("{:.4}", v * MM)));
+            row.extend([a, b, c].iter().map(|v| crate::table::fixed(v * MM, 4)));
         }
-        row.extend([s.internal.0, s.internal.1, s.internal.1 - s.internal.0, s.valgus.0, s.valgus.1].iter().map(|v| format!("{:.4}", v.to_degrees())));
+        row.extend([s.internal.0, s.internal.1, s.internal.1 - s.internal.0, s.valgus.0, s.valgus.1].iter().map(|v| crate::table::fixed(v.to_degrees(), 4)));
         row.push(format!("{:.1e}", s.acl_drift * MM));
         t.push_cells(row);
     };
@@ -400,10 +400,10 @@ pub fn tables(pts: FeaturePoints, variants: &[AclVariant]) -> Result<Vec<Table>>
         // entries; the spread of the range itself is printed separately.
         let r = pick(&|s: &Summary| s.internal.1 - s.internal.0);
         if let Some(row) = sum.rows.iter_mut().rev().nth(1) {
-            row[12] = format!("{:.4}", r.0.to_degrees());
+            row[12] = crate::table::fixed(r.0.to_degrees(), 4);
         }
         if let Some(row) = sum.rows.last_mut() {
-            row[12] = format!("{:.4}", r.1.to_degrees());
+            row[12] = crate::table::fixed(r.1.to_degrees(), 4);
         }
     }
     Ok(vec![fit, kin, st, sum])

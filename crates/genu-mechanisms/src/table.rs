@@ -3,6 +3,16 @@
 use crate::{MechError, Result};
 use std::path::Path;
 
+/// `v` with `decimals` places; a value that rounds to zero prints as an
+/// unsigned zero.
+pub fn fixed(v: f64, decimals: usize) -> String {
+    let s = format!("{v:.decimals$}");
+    match s.strip_prefix('-') {
+        Some(rest) if rest.chars().all(|c| c == '0' || c == '.') => rest.to_string(),
+        _ => s,
+    }
+}
+
 /// Named columns of formatted cells; the file name is `<name>.csv`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Table {
@@ -18,7 +28,7 @@ impl Table {
 
     /// Appends a row of numbers, each with `decimals` places.
     pub fn push_numbers(&mut self, cells: &[f64], decimals: usize) {
-        self.rows.push(cells.iter().map(|v| format!("{v:.decimals$}")).collect());
+        self.rows.push(cells.iter().map(|v| fixed(*v, decimals)).collect());
     }
 
     pub fn push_cells(&mut self, cells: Vec<String>) {
@@ -57,5 +67,15 @@ impl Table {
         }
         w.flush().map_err(|source| MechError::Io { path: p.clone(), source })?;
         Ok(path)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn rounded_zero_is_unsigned() {
+        assert_eq!(super::fixed(-1e-9, 4), "0.0000");
+        assert_eq!(super::fixed(-0.5, 1), "-0.5");
+        assert_eq!(super::fixed(-0.0, 0), "0");
     }
 }

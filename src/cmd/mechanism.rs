@@ -1,0 +1,126 @@
+//! `genu mechanism <four-bar|spatial|six-dof>`: the classic knee mechanisms
+//! of METHOD section 10. Each prints its tables and writes them as CSV to
+//! `--out` (default `results/mechanisms`).
+
+use anyhow::{Context, Result};
+use genu_mechanisms::{data, four_bar, six_dof, spatial, Table};
+use std::path::{Path, PathBuf};
+
+#[derive(clap::Args)]
+pub struct Args {
+    #[command(subcommand)]
+    pub which: Which,
+}
+
+#[derive(clap::Subcommand)]
+pub enum Which {
+    /// Sagittal cross four-bar: Freudenstein positions 0-140 deg, Davies statics
+    /// under anterior tibial loads 22-110 N at 0-90 deg, elastic correction.
+    FourBar(Out),
+    /// Spatial one-DOF mechanism from the feature points: sphere fits, PoE
+    /// kinematics with an isometric ACL, ligament lengths, statics, ACL variants.
+    Spatial(SpatialArgs),
+    /// Ligament lengths, strains and moment arms along a six-DOF tibial path,
+    /// 0-150 deg, and the ranking of restraints per 30 deg.
+    SixDof(SixDofArgs),
+}
+
+#[derive(clap::Args)]
+pub struct Out {
+    /// Directory for the CSV tables.
+    #[arg(long, default_value = "results/mechanisms")]
+    pub out: PathBuf,
+}
+
+#[derive(clap::Args)]
+pub struct SpatialArgs {
+    #[command(flatten)]
+    pub out: Out,
+    /// Feature points (point,description,x_mm,y_mm,z_mm); default: the embedded
+    /// trials/reference/spatial_mechanism_points.csv.
+    #[arg(long)]
+    pub points: Option<PathBuf>,
+    /// ACL attachment variants (group,C_x_mm..D_z_mm); default: the embedded
+    /// trials/reference/spatial_mechanism_acl_variants.csv.
+    #[arg(long)]
+    pub acl_variants: Option<PathBuf>,
+}
+
+#[derive(clap::Args)]
+pub struct SixDofArgs {
+    #[command(flatten)]
+    pub out: Out,
+    /// Tibial path CSV: flexion_deg,valgus_deg,internal_deg,tx_mm,ty_mm,tz_mm in
+    /// the spatial mechanism's frame (see genu_mechanisms::six_dof). Default:
+    /// the spatial mechanism's path extended to 150 deg.
+    #[arg(long)]
+    pub path: Option<PathBuf>,
+    /// Feature points for the attachments; default: the embedded table.
+    #[arg(long)]
+    pub points: Option<PathBuf>,
+}
+
+fn read(p: &Path) -> Result<String> {
+    std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))
+}
+
+fn points(p: &Option<PathBuf>) -> Result<data::FeaturePoints> {
+    Ok(match p {
+        Some(p) => data::parse_points(&p.display().to_string(), &read(p)?)?,
+        None => data::points()?,
+    })
+}
+
+fn emit(tables: &[Table], out: &Path) -> Result<()> {
+    for t in tables {
+        print!("{}", t.render());
+        let p = t.write_csv(out)?;
+        println!("-> {}\n", p.display());
+    }
+    Ok(())
+}
+
+pub fn run(args: Args) -> Result<()> {
+    match args.which {
+        Which::FourBar(o) => {
+            let fb = four_bar::FourBar::default();
+            println!(
+                "four-bar: ACL {} mm, PCL {} mm, femoral {} mm, tibial {} mm; tibia = frame, femur = coupler;\n\
+                 flexion = angle(b->c) from a->d minus 130 deg; load parallel to a->d at its midpoint;\n\
+                 elastic: K_ACL {} N/mm, K_PCL {} N/mm, positions converged to 1e-6 mm\n",
+                fb.acl * 1e3,
+                fb.pcl * 1e3,
+                fb.femoral * 1e3,
+                fb.tibial * 1e3,
+                four_bar::K_ACL * 1e-3,
+                four_bar::K_PCL * 1e-3
+            );
+            emit(&four_bar::tables(&fb)?, &o.out)
+        }
+        Which::Spatial(a) => {
+            let pts = points(&a.points)?;
+            let variants = match &a.acl_variants {
+                Some(p) => data::parse_acl_variants(&p.display().to_string(), &read(p)?)?,
+                None => data::acl_variants()?,
+            };
+            emit(&spatial::tables(pts, &variants)?, &a.out.out)
+        }
+        Which::SixDof(a) => {
+            let pts = points(&a.points)?;
+            let (path, frame) = match &a.path {
+                Some(p) => (six_dof::Path::parse(&p.display().to_string(), &read(p)?)?, six_dof::default_frame(pts)?),
+                None => six_dof::default_path(pts, 150.0)?,
+            };
+            let (lo, hi) = path.range();
+            println!("six-dof path: {:.1}-{:.1} deg, {} rows ({})\n", lo.to_degrees(), hi.to_degrees(), path.rows.len(), match &a.path {
+                Some(p) => p.display().to_string(),
+                None => "default: spatial mechanism".into(),
+            });
+            emit(&six_dof::tables(&path, &frame, &pts)?, &a.out.out)?;
+            let p = a.out.out.join("six_dof_path.csv");
+            std::fs::write(&p, path.to_csv()).with_context(|| format!("writing {}", p.display()))?;
+            println!("path used -> {}", p.display());
+            Ok(())
+        }
+    }
+}
