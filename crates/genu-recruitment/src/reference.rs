@@ -155,11 +155,28 @@ impl Recruiter for ReferenceSolver {
         let sol = &solver.solution;
         let status = map_status(sol.status);
         out.iterations = sol.iterations as usize;
-        if status == Status::Infeasible {
-            // No point within the bounds: overload.
+        if status != Status::Solved {
+            // Infeasible within the bounds (overload), or Clarabel could not
+            // decide: an overloaded power-cone programme is sometimes ended
+            // by a numerical error instead of a certificate. The min/max LP
+            // tells which.
             let ipm = out.iterations;
-            solve_min_max(problem, &self.options, out)?;
-            out.iterations += ipm;
+            let mut mm = Solution::default();
+            solve_min_max(problem, &self.options, &mut mm)?;
+            if matches!(mm.status, Status::Overloaded | Status::Infeasible) {
+                *out = mm;
+                out.iterations += ipm;
+                return Ok(());
+            }
+            // It fits within the bounds: report Clarabel's own outcome.
+            out.status = status;
+            out.method = Method::Clarabel;
+            out.activations.fill(f64::NAN);
+            out.forces.fill(f64::NAN);
+            out.free.fill(f64::NAN);
+            out.multipliers.fill(f64::NAN);
+            out.objective = f64::NAN;
+            out.max_activation = f64::NAN;
             return Ok(());
         }
         out.status = status;
@@ -236,7 +253,6 @@ fn polish_kkt(problem: &Problem, out: &mut Solution) {
     // barely active muscle on the wrong side of its bound.
     for _round in 0..6 {
         if !kkt_newton(&an, problem, &v, &free_idx, &cols, &mut a, &mut w, &mut lam) {
-            if std::env::var("DBG").is_ok() { eprintln!("newton failed with {} free", free_idx.len()); }
             return;
         }
         let g = an.tr_mul(&lam);
@@ -266,7 +282,6 @@ fn polish_kkt(problem: &Problem, out: &mut Solution) {
             }
         }
         free_idx = next;
-        if std::env::var("DBG").is_ok() { eprintln!("round: {} free, changed {changed}", free_idx.len()); }
         if !changed {
             settled = true;
             break;
@@ -278,7 +293,6 @@ fn polish_kkt(problem: &Problem, out: &mut Solution) {
     let lam_full = &lam * vmax;
     let forces = a.component_mul(&problem.strength);
     let after = kkt_residuals(problem, forces.as_slice(), w.as_slice(), lam_full.as_slice()).max();
-    if std::env::var("DBG").is_ok() { eprintln!("before {before:e} after {after:e}"); }
     if after <= before {
         out.activations = a;
         out.free = w;
@@ -309,6 +323,7 @@ fn kkt_newton(
     let vmax_p = p * v.iter().copied().fold(0.0, f64::max);
     let dmax = problem.d.amax().max(f64::MIN_POSITIVE);
     let scale = 1.0 + problem.r.amax();
+    let mut extra = 0;
     for _ in 0..20 {
         let mut f = DVector::<f64>::zeros(dim);
         let mut jac = DMatrix::<f64>::zeros(dim, dim);
@@ -336,8 +351,14 @@ fn kkt_newton(
         let converged = f.rows(0, ni).amax() <= 1e-14 * vmax_p
             && f.rows(ni, k).amax() <= 1e-14 * dmax * lmax
             && f.rows(ni + k, m).amax() <= 1e-14 * scale;
+        // Two more steps once the residual is at the floor: the measure is
+        // absolute, and a muscle with a small gradient (p = 5, low
+        // activation) gains relative accuracy from them.
         if converged {
-            return true;
+            extra += 1;
+            if extra > 2 {
+                return true;
+            }
         }
         let Some(step) = jac.lu().solve(&f) else { return false };
         for (row, &i) in set.iter().enumerate() {
@@ -474,6 +495,14 @@ pub fn solve_min_max(
         out.multipliers[row] = -sol.z[row];
     }
     if options.polish {
+        // Interior-point LP solutions leave inactive variables at O(tol)
+        // instead of zero: clear them before restoring the equations.
+        let beta = out.activations.iter().copied().fold(0.0, f64::max);
+        for a in out.activations.iter_mut() {
+            if *a <= 1e-8 * beta.max(1.0) {
+                *a = 0.0;
+            }
+        }
         let weights: Vec<f64> = out.activations.iter().copied().collect();
         polish(problem, &weights, out);
     }

@@ -59,3 +59,35 @@ pub fn model_sized(seed: u64) -> Problem {
     let mut g = rng(seed);
     random_problem(&mut g, 44, 12, 6, 0.5)
 }
+
+/// Activation below which a muscle is at the lower bound to working
+/// precision: its gradient p V a^(p-1) is then below 1e-12 of the gradient
+/// p V at full activation, which is the size of the rounding error of
+/// c_i^T lambda (a sum of terms of that size, amplified by the
+/// conditioning of the reduced Hessian). Since a = (g / (p V))^(1/(p-1)),
+/// the force of such a muscle is fixed only to N a0: 5e-3 N for p = 3 and
+/// N = 5000 N. Two solvers at the rounding floor (KKT ~1e-17) were seen to
+/// differ there, one putting 1e-7 activation where the other puts 0.
+pub fn numerical_zero(p: f64) -> f64 {
+    1e-12_f64.powf(1.0 / (p - 1.0))
+}
+
+/// Largest force difference over the muscles that are not numerically zero
+/// in both solutions, and how many were numerically zero in both but differ
+/// by more than 1e-4 N.
+pub fn force_difference(problem: &Problem, a: &genu_recruitment::Solution, b: &genu_recruitment::Solution) -> (f64, usize) {
+    let a0 = numerical_zero(problem.power);
+    let mut worst: f64 = 0.0;
+    let mut zeros = 0;
+    for i in 0..problem.muscles() {
+        let df = (a.forces[i] - b.forces[i]).abs();
+        if a.activations[i] <= a0 && b.activations[i] <= a0 {
+            if df > 1e-4 {
+                zeros += 1;
+            }
+        } else {
+            worst = worst.max(df);
+        }
+    }
+    (worst, zeros)
+}

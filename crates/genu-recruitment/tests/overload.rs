@@ -1,0 +1,116 @@
+//! Acceptance 2: overload is detected, flagged and solved by min/max, with
+//! the equations met within 1e-8.
+
+mod common;
+
+use genu_recruitment::{solve_min_max, FastSolver, Method, Problem, Recruiter, ReferenceOptions, ReferenceSolver, Solution, Status};
+use nalgebra::{DMatrix, DVector};
+use rand::RngExt;
+
+fn both(problem: &Problem) -> [(&'static str, Solution); 2] {
+    [
+        ("fast", FastSolver::default().solve(problem).unwrap()),
+        ("clarabel", ReferenceSolver::default().solve(problem).unwrap()),
+    ]
+}
+
+#[test]
+fn single_equation_overload_matches_min_max_closed_form() {
+    // sum c_i f_i = r beyond the capacity sum_{c_i > 0} c_i N_i: min/max
+    // puts every muscle with c_i > 0 at the same activation
+    // beta = r / capacity (any lower one would raise another above beta) and
+    // the others at zero.
+    let mut g = common::rng(5);
+    let n = 44;
+    let c: Vec<f64> = (0..n).map(|_| g.random_range(-0.05..0.1)).collect();
+    let s: Vec<f64> = (0..n).map(|_| g.random_range(100.0..5000.0)).collect();
+    let v: Vec<f64> = (0..n).map(|i| s[i] * 0.1 / 2.7e5).collect();
+    let capacity: f64 = (0..n).filter(|&i| c[i] > 0.0).map(|i| c[i] * s[i]).sum();
+    let r = 1.3 * capacity;
+    let problem = Problem::new(
+        DMatrix::from_row_slice(1, n, &c),
+        DMatrix::zeros(1, 0),
+        DVector::from_element(1, r),
+        DVector::from_vec(s.clone()),
+        DVector::from_vec(v),
+    )
+    .unwrap();
+    for (name, sol) in both(&problem) {
+        assert_eq!(sol.status, Status::Overloaded, "{name}");
+        assert_eq!(sol.method, Method::MinMax, "{name}");
+        assert!((sol.max_activation - 1.3).abs() <= 1e-9, "{name}: beta {}", sol.max_activation);
+        assert!(sol.kkt.primal <= 1e-8, "{name}: |C f - r| = {:e}", sol.kkt.primal);
+        for i in 0..n {
+            let expected = if c[i] > 0.0 { 1.3 * s[i] } else { 0.0 };
+            // The LP is solved by Clarabel's interior point to tol 1e-10, so
+            // activations are known to about 1e-10 (1e-9 of N_i here).
+            assert!((sol.forces[i] - expected).abs() <= 1e-9 * s[i], "{name} muscle {i}: {} vs {expected}", sol.forces[i]);
+        }
+    }
+}
+
+#[test]
+fn random_overloaded_problems_are_flagged_and_balanced() {
+    // min/max is positively homogeneous in r: beta(s r) = s beta(r). Scaling
+    // a feasible r by 1.5 / beta(r) gives a problem whose min/max optimum is
+    // exactly 1.5, so it is overloaded by construction; scaling by
+    // 0.97 / beta(r) gives a nearly saturated problem that still fits.
+    let mut g = common::rng(11);
+    for case in 0..40 {
+        let m = g.random_range(6..=30);
+        let k = g.random_range(0..=6.min(m / 2));
+        let base = common::random_problem(&mut g, 44, m, k, 0.6);
+        let mut mm = Solution::default();
+        solve_min_max(&base, &ReferenceOptions::default(), &mut mm).unwrap();
+        let beta0 = mm.max_activation;
+        assert!(beta0 > 0.0 && beta0 <= 1.0, "case {case}: beta {beta0}");
+
+        let mut over = base.clone();
+        over.r *= 1.5 / beta0;
+        for (name, sol) in both(&over) {
+            assert_eq!(sol.status, Status::Overloaded, "case {case} {name}");
+            assert!((sol.max_activation - 1.5).abs() <= 1e-6, "case {case} {name}: beta {}", sol.max_activation);
+            assert!(sol.kkt.primal <= 1e-8, "case {case} {name}: |C f + D w - r| = {:e}", sol.kkt.primal);
+            assert!(sol.forces.iter().all(|&f| f >= 0.0), "case {case} {name}: negative force");
+        }
+
+        let mut tight = base.clone();
+        tight.r *= 0.97 / beta0;
+        let [(_, fs), (_, rs)] = both(&tight);
+        assert_eq!((fs.status, rs.status), (Status::Solved, Status::Solved), "case {case} near saturation");
+        let (df, _) = common::force_difference(&tight, &fs, &rs);
+        assert!(df <= 1e-4, "case {case} near saturation: forces differ by {df:e} N");
+        assert!(fs.kkt.max() <= 1e-8, "case {case} near saturation: {:?}", fs.kkt);
+    }
+}
+
+#[test]
+fn unbalanceable_problems_are_infeasible() {
+    // All moment arms positive but r negative: no nonnegative forces balance it.
+    let n = 5;
+    let p1 = Problem::new(
+        DMatrix::from_element(1, n, 0.05),
+        DMatrix::zeros(1, 0),
+        DVector::from_element(1, -10.0),
+        DVector::from_element(n, 1000.0),
+        DVector::from_element(n, 1e-4),
+    )
+    .unwrap();
+    // A row that no muscle and no free column spans, with a load on it.
+    let mut c = DMatrix::from_element(2, n, 0.05);
+    c.row_mut(1).fill(0.0);
+    let p2 = Problem::new(
+        c,
+        DMatrix::zeros(2, 0),
+        DVector::from_vec(vec![10.0, 3.0]),
+        DVector::from_element(n, 1000.0),
+        DVector::from_element(n, 1e-4),
+    )
+    .unwrap();
+    for (what, problem) in [("negative load", &p1), ("unspanned row", &p2)] {
+        for (name, sol) in both(problem) {
+            assert_eq!(sol.status, Status::Infeasible, "{what} {name}");
+            assert!(sol.forces.iter().all(|f| f.is_nan()), "{what} {name}: forces must not look valid");
+        }
+    }
+}
