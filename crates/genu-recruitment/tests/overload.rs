@@ -42,9 +42,12 @@ fn single_equation_overload_matches_min_max_closed_form() {
         assert!(sol.kkt.primal <= 1e-8, "{name}: |C f - r| = {:e}", sol.kkt.primal);
         for i in 0..n {
             let expected = if c[i] > 0.0 { 1.3 * s[i] } else { 0.0 };
-            // The LP is solved by Clarabel's interior point to tol 1e-10, so
-            // activations are known to about 1e-10 (1e-9 of N_i here).
-            assert!((sol.forces[i] - expected).abs() <= 1e-9 * s[i], "{name} muscle {i}: {} vs {expected}", sol.forces[i]);
+            // Clarabel solves the LP to a gap of 1e-10 in beta. One muscle
+            // may sit below beta by delta only if the others rise by about
+            // delta / (number of them), so each activation is fixed to about
+            // n 1e-10.
+            let tol = n as f64 * 1e-10 * s[i];
+            assert!((sol.forces[i] - expected).abs() <= tol, "{name} muscle {i}: {} vs {expected}", sol.forces[i]);
         }
     }
 }
