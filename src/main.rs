@@ -3,6 +3,11 @@
 use anyhow::Result;
 use clap::{Parser, Subcommand};
 
+mod models;
+#[path = "cmd/import_osim.rs"]
+mod cmd_import_osim;
+#[path = "cmd/info.rs"]
+mod cmd_info;
 #[path = "cmd/mechanism.rs"]
 mod cmd_mechanism;
 
@@ -16,6 +21,10 @@ struct Cli {
 #[derive(Subcommand)]
 enum Command {
     // Subcommands are added here, one variant per command, each handled in src/cmd/<name>.rs.
+    /// Convert an OpenSim 4 model (.osim) to the project's model folder.
+    ImportOsim(cmd_import_osim::Args),
+    /// Print what a model holds (bodies, coordinates, muscles, ligaments, contact meshes, markers).
+    Info(cmd_info::Args),
     /// The classic knee mechanisms (METHOD section 10): four-bar, spatial, six-dof.
     Mechanism(cmd_mechanism::Args),
 }
@@ -27,6 +36,8 @@ fn main() -> Result<()> {
             println!("genu: no command given; see `genu --help`");
             Ok(())
         }
+        Some(Command::ImportOsim(args)) => cmd_import_osim::run(args),
+        Some(Command::Info(args)) => cmd_info::run(args),
         Some(Command::Mechanism(args)) => cmd_mechanism::run(args),
         #[allow(unreachable_patterns)]
         Some(_) => Ok(()),

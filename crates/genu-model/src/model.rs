@@ -1,0 +1,530 @@
+//! The model's data: immutable after loading, shared by reference. Components
+//! refer to each other by name in files; `Model::finish` resolves the names to
+//! indices once, so that algorithms index plain vectors.
+
+use std::collections::HashMap;
+
+use nalgebra::{Isometry3, Matrix3, Point3, Rotation3, Translation3, UnitQuaternion, Vector3};
+use serde::{Deserialize, Serialize};
+
+use crate::function::{Function, FunctionError};
+
+/// Index of a body in `Model::bodies` (0 is ground).
+pub type BodyId = usize;
+/// Index of a coordinate in `Model::coordinates`.
+pub type CoordId = usize;
+
+/// A frame fixed in a body: translation (m) and body-fixed X-Y-Z rotation
+/// angles (rad), as OpenSim's PhysicalOffsetFrame.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
+pub struct Offset {
+    pub translation: [f64; 3],
+    pub orientation: [f64; 3],
+}
+
+impl Offset {
+    pub const IDENTITY: Offset = Offset { translation: [0.0; 3], orientation: [0.0; 3] };
+
+    pub fn isometry(&self) -> Isometry3<f64> {
+        Isometry3::from_parts(Translation3::from(Vector3::from(self.translation)), UnitQuaternion::from_rotation_matrix(&xyz_body_fixed(self.orientation)))
+    }
+
+    /// The offset whose isometry is `iso` (angles recovered as body-fixed X-Y-Z).
+    pub fn from_isometry(iso: &Isometry3<f64>) -> Offset {
+        Offset { translation: iso.translation.vector.into(), orientation: xyz_angles(&iso.rotation.to_rotation_matrix()) }
+    }
+}
+
+/// Rotation for body-fixed X-Y-Z angles: R = Rx(a) Ry(b) Rz(c) (OpenSim's
+/// convention for frame orientations and wrap objects).
+pub fn xyz_body_fixed(a: [f64; 3]) -> Rotation3<f64> {
+    Rotation3::from_axis_angle(&Vector3::x_axis(), a[0]) * Rotation3::from_axis_angle(&Vector3::y_axis(), a[1]) * Rotation3::from_axis_angle(&Vector3::z_axis(), a[2])
+}
+
+/// Inverse of [`xyz_body_fixed`].
+pub fn xyz_angles(r: &Rotation3<f64>) -> [f64; 3] {
+    let m: &Matrix3<f64> = r.matrix();
+    let b = m[(0, 2)].clamp(-1.0, 1.0).asin();
+    let a = (-m[(1, 2)]).atan2(m[(2, 2)]);
+    let c = (-m[(0, 1)]).atan2(m[(0, 0)]);
+    [a, b, c]
+}
+
+/// A frame attached to a body.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct BodyFrame {
+    pub body: String,
+    #[serde(flatten)]
+    pub offset: Offset,
+    #[serde(skip)]
+    pub body_id: BodyId,
+}
+
+impl BodyFrame {
+    pub fn new(body: &str, offset: Offset) -> BodyFrame {
+        BodyFrame { body: body.to_string(), offset, body_id: 0 }
+    }
+}
+
+/// A rigid body: mass (kg), centre of mass (m, body frame), inertia about the
+/// centre of mass in the body frame [Ixx, Iyy, Izz, Ixy, Ixz, Iyz] (kg m^2).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Body {
+    pub name: String,
+    pub mass: f64,
+    pub mass_center: [f64; 3],
+    pub inertia: [f64; 6],
+}
+
+impl Body {
+    pub fn inertia_matrix(&self) -> Matrix3<f64> {
+        let i = self.inertia;
+        Matrix3::new(i[0], i[3], i[4], i[3], i[1], i[5], i[4], i[5], i[2])
+    }
+}
+
+/// Whether a coordinate is an angle (rad) or a length (m).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum MotionType {
+    Rotational,
+    Translational,
+}
+
+/// A generalised coordinate.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Coordinate {
+    pub name: String,
+    /// The joint whose transform it drives.
+    pub joint: String,
+    pub motion: MotionType,
+    pub default_value: f64,
+    pub range: [f64; 2],
+    #[serde(default)]
+    pub clamped: bool,
+    #[serde(default)]
+    pub locked: bool,
+}
+
+/// One of the six axes of a CustomJoint's SpatialTransform: a unit axis and
+/// the function of (at most one) coordinate giving the angle (rad) or the
+/// displacement (m) along it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TransformAxis {
+    pub axis: [f64; 3],
+    /// The driving coordinate; none for a constant axis.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub coordinate: Option<String>,
+    pub function: Function,
+    #[serde(skip)]
+    pub coord_id: Option<CoordId>,
+}
+
+/// How the child moves in the parent frame.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "type", rename_all = "snake_case")]
+pub enum JointKind {
+    /// OpenSim CustomJoint: rotations 1..3 applied body-fixed in order, then
+    /// translations 4..6 along the parent-frame axes.
+    Custom { axes: Vec<TransformAxis> },
+    Weld,
+}
+
+/// A joint: the child body's frame `child_frame` moves relative to the
+/// parent's `parent_frame` by the joint transform.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Joint {
+    pub name: String,
+    pub parent_frame: BodyFrame,
+    pub child_frame: BodyFrame,
+    #[serde(flatten)]
+    pub kind: JointKind,
+}
+
+/// A marker fixed in a body (m).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Marker {
+    pub name: String,
+    pub body: String,
+    pub location: [f64; 3],
+    #[serde(default)]
+    pub fixed: bool,
+    #[serde(skip)]
+    pub body_id: BodyId,
+}
+
+/// Shape of a wrap object (m).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "shape", rename_all = "snake_case")]
+pub enum WrapShape {
+    Ellipsoid { dimensions: [f64; 3] },
+    Cylinder { radius: f64, length: f64 },
+    Sphere { radius: f64 },
+    Torus { inner_radius: f64, outer_radius: f64 },
+}
+
+/// A wrap surface fixed in a body. `quadrant` restricts wrapping to one side
+/// ("all", "x", "-x", "y", ...), as in OpenSim.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct WrapObject {
+    pub name: String,
+    pub frame: BodyFrame,
+    #[serde(flatten)]
+    pub shape: WrapShape,
+    pub quadrant: String,
+    #[serde(default = "yes")]
+    pub active: bool,
+}
+
+fn yes() -> bool {
+    true
+}
+
+/// A point of a muscle or ligament path.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "type", rename_all = "snake_case")]
+pub enum PathPointKind {
+    Fixed,
+    /// Active only while `coordinate` is within `range` (OpenSim ConditionalPathPoint).
+    Conditional { coordinate: String, range: [f64; 2], #[serde(skip)] coord_id: CoordId },
+    /// Location components are functions of coordinates (OpenSim MovingPathPoint);
+    /// a missing component keeps `location`'s value.
+    Moving { x: Option<(String, Function)>, y: Option<(String, Function)>, z: Option<(String, Function)>, #[serde(skip)] coord_ids: [Option<CoordId>; 3] },
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PathPoint {
+    pub body: String,
+    pub location: [f64; 3],
+    #[serde(flatten)]
+    pub kind: PathPointKind,
+    #[serde(skip)]
+    pub body_id: BodyId,
+}
+
+/// A wrap object a path may wrap over, between path points `range` (1-based,
+/// inclusive, as OpenSim; None for the whole path).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PathWrap {
+    pub wrap_object: String,
+    pub method: String,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub range: Option<[i32; 2]>,
+    #[serde(skip)]
+    pub wrap_id: usize,
+}
+
+/// A path through points, wrapping over wrap objects in the order given.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct GeometryPath {
+    pub points: Vec<PathPoint>,
+    #[serde(default)]
+    pub wraps: Vec<PathWrap>,
+}
+
+/// A Hill-type muscle-tendon unit (Millard 2012 parameters, SI).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Muscle {
+    pub name: String,
+    pub max_isometric_force: f64,
+    pub optimal_fiber_length: f64,
+    pub tendon_slack_length: f64,
+    pub pennation_angle_at_optimal: f64,
+    /// Maximum contraction velocity in optimal fibre lengths per second.
+    pub max_contraction_velocity: f64,
+    pub path: GeometryPath,
+}
+
+/// A ligament bundle (Blankevoort 1991 law: stiffness in N per unit strain).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Ligament {
+    pub name: String,
+    pub linear_stiffness: f64,
+    pub slack_length: f64,
+    pub transition_strain: f64,
+    /// Normalised damping (OpenSim-JAM's damping_coefficient, N s per unit strain rate).
+    pub damping_coefficient: f64,
+    pub path: GeometryPath,
+}
+
+/// A cartilage or implant surface for elastic-foundation contact.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ContactMesh {
+    pub name: String,
+    pub frame: BodyFrame,
+    /// Mesh file (binary STL, metres, in `frame`), relative to the model folder.
+    pub mesh_file: String,
+    pub elastic_modulus: f64,
+    pub poissons_ratio: f64,
+    /// Uniform thickness (m), used unless a variable thickness is computed
+    /// from `back_mesh_file`.
+    pub thickness: f64,
+    #[serde(default)]
+    pub use_variable_thickness: bool,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub back_mesh_file: Option<String>,
+    pub min_thickness: f64,
+    pub max_thickness: f64,
+}
+
+/// A contact pair: triangles of `casting` are tested against `target`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ContactPair {
+    pub name: String,
+    pub casting: String,
+    pub target: String,
+    pub min_proximity: f64,
+    pub max_proximity: f64,
+    /// "linear" or "nonlinear" (OpenSim-JAM's elastic_foundation_formulation).
+    pub formulation: String,
+    #[serde(skip)]
+    pub casting_id: usize,
+    #[serde(skip)]
+    pub target_id: usize,
+}
+
+/// A linear spring-damper on a coordinate (OpenSim SpringGeneralizedForce).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CoordinateSpring {
+    pub name: String,
+    pub coordinate: String,
+    pub stiffness: f64,
+    pub rest_length: f64,
+    pub viscosity: f64,
+    #[serde(skip)]
+    pub coord_id: CoordId,
+}
+
+/// A complete model.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Model {
+    pub name: String,
+    pub gravity: [f64; 3],
+    #[serde(default)]
+    pub credits: String,
+    /// Bodies; the first is ground.
+    pub bodies: Vec<Body>,
+    /// Joints, each parent before its children.
+    pub joints: Vec<Joint>,
+    pub coordinates: Vec<Coordinate>,
+    #[serde(default)]
+    pub markers: Vec<Marker>,
+    #[serde(default)]
+    pub wrap_objects: Vec<WrapObject>,
+    #[serde(default)]
+    pub muscles: Vec<Muscle>,
+    #[serde(default)]
+    pub ligaments: Vec<Ligament>,
+    #[serde(default)]
+    pub contact_meshes: Vec<ContactMesh>,
+    #[serde(default)]
+    pub contact_pairs: Vec<ContactPair>,
+    #[serde(default)]
+    pub coordinate_springs: Vec<CoordinateSpring>,
+    #[serde(skip)]
+    pub index: Index,
+}
+
+/// Name lookups and the tree structure, derived by `Model::finish`.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Index {
+    pub bodies: HashMap<String, BodyId>,
+    pub coordinates: HashMap<String, CoordId>,
+    pub markers: HashMap<String, usize>,
+    pub muscles: HashMap<String, usize>,
+    pub ligaments: HashMap<String, usize>,
+    pub wrap_objects: HashMap<String, usize>,
+    pub joints: HashMap<String, usize>,
+    /// For each body, the joint that moves it (None for ground).
+    pub joint_of_body: Vec<Option<usize>>,
+    /// For each body, its parent body (None for ground).
+    pub parent_of_body: Vec<Option<BodyId>>,
+}
+
+/// Why a model is inconsistent.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ModelError {
+    #[error("{what} '{owner}' refers to unknown {kind} '{name}'")]
+    Unknown { what: &'static str, owner: String, kind: &'static str, name: String },
+    #[error("duplicate {kind} name '{name}'")]
+    Duplicate { kind: &'static str, name: String },
+    #[error("joint '{joint}': {message}")]
+    Joint { joint: String, message: String },
+    #[error("body '{body}' is moved by no joint")]
+    Unattached { body: String },
+    #[error("function of {owner}: {source}")]
+    Function { owner: String, source: FunctionError },
+}
+
+fn index_names<'a>(kind: &'static str, names: impl Iterator<Item = &'a str>) -> Result<HashMap<String, usize>, ModelError> {
+    let mut map = HashMap::new();
+    for (i, n) in names.enumerate() {
+        if map.insert(n.to_string(), i).is_some() {
+            return Err(ModelError::Duplicate { kind, name: n.to_string() });
+        }
+    }
+    Ok(map)
+}
+
+fn lookup(map: &HashMap<String, usize>, what: &'static str, owner: &str, kind: &'static str, name: &str) -> Result<usize, ModelError> {
+    map.get(name).copied().ok_or_else(|| ModelError::Unknown { what, owner: owner.to_string(), kind, name: name.to_string() })
+}
+
+impl Model {
+    /// Checks the model, sorts joints parent-first, resolves names to indices
+    /// and prepares functions. Every constructor of a model ends here.
+    pub fn finish(mut self) -> Result<Model, ModelError> {
+        let bodies = index_names("body", self.bodies.iter().map(|b| b.name.as_str()))?;
+        let coordinates = index_names("coordinate", self.coordinates.iter().map(|c| c.name.as_str()))?;
+        let nb = self.bodies.len();
+
+        // Sort joints so that every parent body is placed before its children.
+        let mut placed = vec![false; nb];
+        placed[0] = true;
+        let mut remaining: Vec<Joint> = std::mem::take(&mut self.joints);
+        let mut sorted = Vec::with_capacity(remaining.len());
+        while !remaining.is_empty() {
+            let before = remaining.len();
+            let mut rest = Vec::new();
+            for mut j in remaining {
+                j.parent_frame.body_id = lookup(&bodies, "joint", &j.name, "body", &j.parent_frame.body)?;
+                j.child_frame.body_id = lookup(&bodies, "joint", &j.name, "body", &j.child_frame.body)?;
+                if placed[j.parent_frame.body_id] {
+                    if placed[j.child_frame.body_id] {
+                        return Err(ModelError::Joint { joint: j.name.clone(), message: format!("body '{}' already has a joint (closed loops are not supported)", j.child_frame.body) });
+                    }
+                    placed[j.child_frame.body_id] = true;
+                    sorted.push(j);
+                } else {
+                    rest.push(j);
+                }
+            }
+            if rest.len() == before {
+                return Err(ModelError::Joint { joint: rest[0].name.clone(), message: format!("parent body '{}' is not connected to ground", rest[0].parent_frame.body) });
+            }
+            remaining = rest;
+        }
+        self.joints = sorted;
+        if let Some(b) = placed.iter().position(|p| !p) {
+            return Err(ModelError::Unattached { body: self.bodies[b].name.clone() });
+        }
+        let joints = index_names("joint", self.joints.iter().map(|j| j.name.as_str()))?;
+        let mut joint_of_body = vec![None; nb];
+        let mut parent_of_body = vec![None; nb];
+        for (ji, j) in self.joints.iter_mut().enumerate() {
+            joint_of_body[j.child_frame.body_id] = Some(ji);
+            parent_of_body[j.child_frame.body_id] = Some(j.parent_frame.body_id);
+            if let JointKind::Custom { axes } = &mut j.kind {
+                if axes.len() != 6 {
+                    return Err(ModelError::Joint { joint: j.name.clone(), message: format!("a custom joint needs 6 transform axes, has {}", axes.len()) });
+                }
+                for (k, ax) in axes.iter_mut().enumerate() {
+                    ax.function.prepare().map_err(|source| ModelError::Function { owner: format!("joint '{}' axis {}", j.name, k + 1), source })?;
+                    let n = Vector3::from(ax.axis).norm();
+                    if !(n > 0.0) {
+                        return Err(ModelError::Joint { joint: j.name.clone(), message: format!("axis {} is zero", k + 1) });
+                    }
+                    ax.axis = (Vector3::from(ax.axis) / n).into();
+                    ax.coord_id = match &ax.coordinate {
+                        Some(c) => Some(lookup(&coordinates, "joint", &j.name, "coordinate", c)?),
+                        None => None,
+                    };
+                }
+            }
+        }
+        for c in &self.coordinates {
+            lookup(&joints, "coordinate", &c.name, "joint", &c.joint)?;
+        }
+        for m in &mut self.markers {
+            m.body_id = lookup(&bodies, "marker", &m.name, "body", &m.body)?;
+        }
+        for w in &mut self.wrap_objects {
+            w.frame.body_id = lookup(&bodies, "wrap object", &w.name, "body", &w.frame.body)?;
+        }
+        let wrap_objects = index_names("wrap object", self.wrap_objects.iter().map(|w| w.name.as_str()))?;
+        let resolve_path = |owner: &str, p: &mut GeometryPath| -> Result<(), ModelError> {
+            for pt in &mut p.points {
+                pt.body_id = lookup(&bodies, "path of", owner, "body", &pt.body)?;
+                match &mut pt.kind {
+                    PathPointKind::Fixed => {}
+                    PathPointKind::Conditional { coordinate, coord_id, .. } => *coord_id = lookup(&coordinates, "path of", owner, "coordinate", coordinate)?,
+                    PathPointKind::Moving { x, y, z, coord_ids } => {
+                        for (k, comp) in [x, y, z].into_iter().enumerate() {
+                            if let Some((c, f)) = comp {
+                                f.prepare().map_err(|source| ModelError::Function { owner: format!("moving path point of '{owner}'"), source })?;
+                                coord_ids[k] = Some(lookup(&coordinates, "path of", owner, "coordinate", c)?);
+                            }
+                        }
+                    }
+                }
+            }
+            for w in &mut p.wraps {
+                w.wrap_id = lookup(&wrap_objects, "path of", owner, "wrap object", &w.wrap_object)?;
+            }
+            Ok(())
+        };
+        for m in &mut self.muscles {
+            resolve_path(&m.name, &mut m.path)?;
+        }
+        for l in &mut self.ligaments {
+            resolve_path(&l.name, &mut l.path)?;
+        }
+        for c in &mut self.contact_meshes {
+            c.frame.body_id = lookup(&bodies, "contact mesh", &c.name, "body", &c.frame.body)?;
+        }
+        let meshes = index_names("contact mesh", self.contact_meshes.iter().map(|m| m.name.as_str()))?;
+        for p in &mut self.contact_pairs {
+            p.casting_id = lookup(&meshes, "contact pair", &p.name, "contact mesh", &p.casting)?;
+            p.target_id = lookup(&meshes, "contact pair", &p.name, "contact mesh", &p.target)?;
+        }
+        for s in &mut self.coordinate_springs {
+            s.coord_id = lookup(&coordinates, "spring", &s.name, "coordinate", &s.coordinate)?;
+        }
+        self.index = Index {
+            markers: index_names("marker", self.markers.iter().map(|m| m.name.as_str()))?,
+            muscles: index_names("muscle", self.muscles.iter().map(|m| m.name.as_str()))?,
+            ligaments: index_names("ligament", self.ligaments.iter().map(|m| m.name.as_str()))?,
+            bodies,
+            coordinates,
+            wrap_objects,
+            joints,
+            joint_of_body,
+            parent_of_body,
+        };
+        Ok(self)
+    }
+
+    pub fn body(&self, name: &str) -> Option<BodyId> {
+        self.index.bodies.get(name).copied()
+    }
+    pub fn coordinate(&self, name: &str) -> Option<CoordId> {
+        self.index.coordinates.get(name).copied()
+    }
+    /// The default value of every coordinate.
+    pub fn default_coordinates(&self) -> Vec<f64> {
+        self.coordinates.iter().map(|c| c.default_value).collect()
+    }
+    pub fn total_mass(&self) -> f64 {
+        self.bodies.iter().map(|b| b.mass).sum()
+    }
+}
+
+/// Point helper for body-frame locations.
+pub fn point(a: [f64; 3]) -> Point3<f64> {
+    Point3::from(a)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn xyz_angles_invert_the_rotation() {
+        for a in [[0.1, -0.4, 1.2], [-2.0, 0.3, 0.7], [0.0, 1.4, -3.0]] {
+            let back = xyz_angles(&xyz_body_fixed(a));
+            let r1 = xyz_body_fixed(a);
+            let r2 = xyz_body_fixed(back);
+            assert!((r1.matrix() - r2.matrix()).norm() < 1e-14, "{a:?} -> {back:?}");
+        }
+    }
+}

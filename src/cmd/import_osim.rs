@@ -1,0 +1,43 @@
+//! `genu import-osim`: converts an OpenSim 4 model to the project's format.
+
+use std::path::PathBuf;
+
+use anyhow::{Context, Result};
+
+#[derive(clap::Args)]
+pub struct Args {
+    /// The OpenSim model (.osim); meshes are looked up in its Geometry/ folder.
+    pub osim: PathBuf,
+    /// Output folder (model.toml and meshes/).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Bone surface under a contact mesh, as MESH=FILE (for cartilage
+    /// thickness), where the .osim names none or a missing one.
+    #[arg(long = "back-mesh", value_name = "MESH=FILE")]
+    pub back_mesh: Vec<String>,
+}
+
+pub fn run(args: Args) -> Result<()> {
+    let mut imported = genu_model::osim::import(&args.osim)?;
+    for spec in &args.back_mesh {
+        let (mesh, file) = spec.split_once('=').with_context(|| format!("--back-mesh '{spec}': expected MESH=FILE"))?;
+        imported.set_back_mesh(mesh, std::path::Path::new(file)).map_err(|e| anyhow::anyhow!("--back-mesh {spec}: {e}"))?;
+    }
+    for w in &imported.warnings {
+        eprintln!("warning: {w}");
+    }
+    genu_model::format::write_imported(&imported, &args.out).with_context(|| format!("writing {}", args.out.display()))?;
+    let m = &imported.model;
+    println!(
+        "imported {}: {} bodies, {} coordinates, {} muscles, {} ligaments, {} contact meshes, {} markers -> {}",
+        args.osim.display(),
+        m.bodies.len(),
+        m.coordinates.len(),
+        m.muscles.len(),
+        m.ligaments.len(),
+        m.contact_meshes.len(),
+        m.markers.len(),
+        args.out.display()
+    );
+    Ok(())
+}
