@@ -237,6 +237,31 @@ impl ContactMesh {
     }
 }
 
+/// Cartilage thickness under each triangle of `cartilage`: the distance
+/// along the inward normal from the centroid to the first crossing of
+/// `bone` (both meshes in the same body frame), up to `max` (m); `None`
+/// where nothing is crossed (e.g. the rim, or the bone-side faces). Feeds
+/// [`PressureLaw::LayerPerTriangle`].
+pub fn thickness_along_normals(
+    cartilage: &ContactMesh,
+    bone: &ContactMesh,
+    max: f64,
+) -> Vec<Option<f64>> {
+    (0..cartilage.triangle_count())
+        .map(|i| {
+            let o = cartilage.centroids[i];
+            let dir = -cartilage.normals[i];
+            let ray = parry3d_f64::query::Ray::new(to_glam(&o), to_glam(&dir));
+            bone.bvh
+                .cast_ray(&ray, max, |j, best| {
+                    let [a, b, c] = bone.triangles[j as usize].map(|v| &bone.vertices[v as usize]);
+                    ray_triangle(&o, &dir, a, b, c, best)
+                })
+                .map(|(_, s)| s)
+        })
+        .collect()
+}
+
 /// A weak 6-DOF spring between the two bodies (translation at the casting
 /// origin, N/m; rotation, N m/rad) towards a reference relative pose, so
 /// that a solver keeps a well-posed problem when the surfaces separate.
@@ -1013,6 +1038,25 @@ mod tests {
         assert!(err < 1e-5, "regulariser stiffness error {err}");
         // In contact it stands aside.
         assert!(p.evaluate(&pressed(3e-4), false).regulariser.is_none());
+    }
+
+    #[test]
+    fn thickness_to_a_parallel_bone_surface() {
+        let cart = ContactMesh::new("cart", &flat(0.01, 8)).unwrap();
+        let mut bone_mesh = flat(0.012, 5);
+        for v in &mut bone_mesh.vertices {
+            v.z = -2e-3 + 0.1 * v.x; // tilted: thickness varies with x
+        }
+        let bone = ContactMesh::new("bone", &bone_mesh).unwrap();
+        let h = thickness_along_normals(&cart, &bone, 5e-3);
+        for (i, h) in h.iter().enumerate() {
+            let x = cart.centroids()[i].x;
+            assert!((h.unwrap() - (2e-3 - 0.1 * x)).abs() < 1e-12);
+        }
+        // Beyond the search distance nothing is found.
+        assert!(thickness_along_normals(&cart, &bone, 1e-3)
+            .iter()
+            .all(|h| h.is_none()));
     }
 
     #[test]

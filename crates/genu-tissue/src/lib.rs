@@ -7,13 +7,16 @@
 //! bodies. The model crate supplies the meshes and frames; nothing here
 //! knows about joints or coordinates.
 
+// Negated comparisons (`!(x > 0.0)`) are deliberate: they also reject NaN.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
 pub mod contact;
 pub mod ligament;
 pub mod mesh;
 
 pub use contact::{
-    ContactMesh, ContactOptions, ContactPair, PairResult, PressureLaw, Regulariser,
-    RegulariserLoad, SiteResult, TriangleContact,
+    change_frame, thickness_along_normals, ContactMesh, ContactOptions, ContactPair, PairResult,
+    PressureLaw, Regulariser, RegulariserLoad, SiteResult, TriangleContact,
 };
 pub use ligament::{
     read_passive_flexion_fibres, Blankevoort1991, CadaverFibre, FibreRow, LigamentForce,
