@@ -299,8 +299,8 @@ mod tests {
         let g = ActionGraph { bodies: 2, lambda: 6, couplings };
         let s = solve(&g, &[(6, 1.0)]).unwrap();
         let mut sum = load.clone();
-        for i in 0..6 {
-            sum += unit(struts[i].0, struts[i].1) * s.actions[i];
+        for ((p, d), f) in struts.iter().zip(&s.actions) {
+            sum += unit(*p, *d) * *f;
         }
         assert!(sum.amax() < 1e-12, "{sum}");
         assert!(s.actions[..6].iter().any(|f| f.abs() > 0.1));

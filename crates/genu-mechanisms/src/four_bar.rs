@@ -162,6 +162,20 @@ impl FourBar {
     }
 }
 
+/// Instant centre of the femur relative to the tibia: the crossing of the
+/// lines of the cruciates (tibial frame, m).
+pub fn instant_centre(p: &Pose) -> Result<Vector2<f64>> {
+    let (u, w) = (p.b - p.a, p.c - p.d);
+    let det = u.x * w.y - u.y * w.x;
+    if det.abs() < 1e-15 {
+        return Err(MechError::Singular { what: format!("four-bar at {:.2} deg", p.flexion.to_degrees()), why: "parallel cruciates: no instant centre".into() });
+    }
+    // a + s u = d + r w
+    let dd = p.d - p.a;
+    let s = (dd.x * w.y - dd.y * w.x) / det;
+    Ok(p.a + u * s)
+}
+
 /// Forces of the four-bar under the anterior tibial load.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Statics {
@@ -270,28 +284,31 @@ pub const LOADS: [f64; 5] = [22.0, 44.0, 66.0, 88.0, 110.0];
 pub fn tables(fb: &FourBar) -> Result<Vec<Table>> {
     let mut pos = Table::new(
         "four_bar_positions",
-        &["flexion_deg", "pcl_angle_deg", "acl_angle_deg", "bx_mm", "by_mm", "cx_mm", "cy_mm", "max_length_error_mm"],
+        &["flexion_deg", "pcl_angle_deg", "acl_angle_deg", "bx_mm", "by_mm", "cx_mm", "cy_mm", "instant_centre_x_mm", "instant_centre_y_mm", "max_length_error_mm"],
     );
     for i in 0..=14 {
         let f = (10.0 * i as f64).to_radians();
         let p = fb.assemble(f)?;
+        let ic = instant_centre(&p)?;
         pos.push_numbers(
-            &[p.flexion.to_degrees(), p.beta.to_degrees(), p.alpha.to_degrees(), p.b.x * MM, p.b.y * MM, p.c.x * MM, p.c.y * MM],
+            &[p.flexion.to_degrees(), p.beta.to_degrees(), p.alpha.to_degrees(), p.b.x * MM, p.b.y * MM, p.c.x * MM, p.c.y * MM, ic.x * MM, ic.y * MM],
             4,
         );
-        pos.rows.last_mut().map(|r| r.push(format!("{:.2e}", fb.length_error(&p) * MM)));
+        if let Some(r) = pos.rows.last_mut() {
+            r.push(format!("{:.2e}", fb.length_error(&p) * MM));
+        }
     }
     let mut st = Table::new(
         "four_bar_statics",
         &[
             "flexion_deg",
             "load_N",
-            "acl_N",
-            "pcl_N",
+            "acl_tension_N",
+            "pcl_tension_N",
             "moment_Nm",
             "davies_minus_newton_euler_N",
-            "acl_elastic_N",
-            "pcl_elastic_N",
+            "acl_tension_elastic_N",
+            "pcl_tension_elastic_N",
             "acl_length_mm",
             "pcl_length_mm",
             "anterior_tibial_translation_mm",
@@ -343,6 +360,21 @@ mod tests {
             assert!((p.flexion - f).abs() < 1e-12, "flexion {} vs {}", p.flexion, f);
             let e = fb.length_error(&p) * MM;
             assert!(e < 1e-12, "length error {e:e} mm at {i} deg");
+        }
+    }
+
+    #[test]
+    fn instant_centre_has_no_velocity() {
+        // The femur's points move (relative to the tibia) as a rotation about
+        // the instant centre: velocities of b and c are normal to the rays.
+        let fb = FourBar::default();
+        let h = 1e-7;
+        let (p0, p1) = (fb.assemble(0.6 - h).unwrap(), fb.assemble(0.6 + h).unwrap());
+        let ic = instant_centre(&fb.assemble(0.6).unwrap()).unwrap();
+        for (q0, q1) in [(p0.b, p1.b), (p0.c, p1.c)] {
+            let v = (q1 - q0) / (2.0 * h);
+            let r = (q0 + q1) * 0.5 - ic;
+            assert!(v.dot(&r).abs() < 1e-6 * v.norm() * r.norm(), "{}", v.dot(&r));
         }
     }
 

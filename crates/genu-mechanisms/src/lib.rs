@@ -17,6 +17,9 @@
 //!
 //! SI units inside (m, N, rad); the tables at the edges are in mm and deg.
 
+// `!(x > 0.0)` is used on purpose: it also rejects NaN.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
 pub mod data;
 pub mod davies;
 pub mod four_bar;

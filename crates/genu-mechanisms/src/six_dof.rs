@@ -24,6 +24,9 @@
 //! attachment velocity projected on the ligament (positive: the ligament
 //! lengthens as the knee flexes).
 //!
+//! **Strain** is `(L - L_0) / L_0` with `L_0` the length at the first row
+//! (full extension).
+//!
 //! **Restraint**: linear springs (ACL, PCL 100 N/mm; MCL, LCL 65 N/mm),
 //! slack at their full-extension length, tension only; the moment a ligament
 //! exerts about the helical axis is `F r`. Per 30-deg interval the ligaments
@@ -411,7 +414,7 @@ mod tests {
         let att = attachments(&pts);
         // Between and at the path's knots (every degree).
         for deg in [0.5, 10.3, 33.0, 61.7, 90.0, 120.9, 149.5] {
-            let f = (deg as f64).to_radians();
+            let f = f64::to_radians(deg);
             let (_, ma, _) = lengths_and_moment_arms(&path, &frame, &att, f).unwrap();
             let fd = moment_arms_fd(&path, &frame, &att, f, FD_STEP);
             for k in 0..4 {
@@ -435,7 +438,7 @@ mod tests {
         let att = attachments(&pts);
         let mut smallest = f64::INFINITY;
         for deg in [1.1, 20.0, 47.3, 88.8, 121.0, 148.2] {
-            let f = (deg as f64).to_radians();
+            let f = f64::to_radians(deg);
             let (_, ma, _) = lengths_and_moment_arms(&path, &frame, &att, f).unwrap();
             let fd = moment_arms_fd(&path, &frame, &att, f, FD_STEP);
             for k in 0..4 {

@@ -184,6 +184,13 @@ impl Mechanism {
         [(tp(&pose.tibia, &self.pts.c) - self.pts.d).norm(), (s[0].0 - s[0].1).norm(), (s[1].0 - s[1].1).norm(), (s[2].0 - s[2].1).norm()]
     }
 
+    /// Posterior travel of the lateral contact over the tibial plateau from
+    /// full extension, in tibial (full-extension) coordinates.
+    pub fn lateral_contact_on_tibia(&self, pose: &Pose) -> Vector3<f64> {
+        let (q, _) = self.lateral_contact(pose);
+        (pose.tibia.inverse() * Point3::from(q)).coords - self.lateral_plane_point
+    }
+
     /// Lateral contact point on the tibia (current position) and the plateau
     /// normal.
     fn lateral_contact(&self, pose: &Pose) -> (Vector3<f64>, Vector3<f64>) {
@@ -311,12 +318,24 @@ pub fn tables(pts: FeaturePoints, variants: &[AclVariant]) -> Result<Vec<Table>>
     let path = base.path(90.0, 1.0)?;
     let mut kin = Table::new(
         "spatial_kinematics",
-        &["flexion_deg", "valgus_deg", "internal_rotation_deg", "acl_mm", "pcl_mm", "mcl_mm", "lcl_mm", "acl_error_mm", "closure_residual_mm"],
+        &[
+            "flexion_deg",
+            "valgus_deg",
+            "internal_rotation_deg",
+            "acl_mm",
+            "pcl_mm",
+            "mcl_mm",
+            "lcl_mm",
+            "lateral_contact_posterior_mm",
+            "acl_error_mm",
+            "closure_residual_mm",
+        ],
     );
     for p in path.iter().step_by(5) {
         let l = base.lengths(p);
         let mut row: Vec<String> = [p.flexion.to_degrees(), p.valgus.to_degrees(), p.internal.to_degrees()].iter().map(|v| crate::table::fixed(*v, 4)).collect();
         row.extend(l.iter().map(|v| crate::table::fixed(v * MM, 4)));
+        row.push(crate::table::fixed(base.lateral_contact_on_tibia(p).dot(&base.axes[1]) * MM, 4));
         row.push(format!("{:.1e}", (l[0] - base.acl_length) * MM));
         row.push(format!("{:.1e}", p.residual * MM));
         kin.push_cells(row);
@@ -324,7 +343,7 @@ pub fn tables(pts: FeaturePoints, variants: &[AclVariant]) -> Result<Vec<Table>>
     let ext_l = base.lengths(&path[0]);
     let mut st = Table::new(
         "spatial_statics",
-        &["pretension_N", "flexion_deg", "acl_N", "pcl_N", "mcl_N", "lcl_N", "lateral_contact_N", "medial_contact_N", "flexion_moment_Nm", "spring_pre_elongation_mm", "residual"],
+        &["pretension_N", "flexion_deg", "acl_tension_N", "pcl_N", "mcl_N", "lcl_N", "lateral_contact_N", "medial_contact_N", "flexion_moment_Nm", "spring_pre_elongation_mm", "residual"],
     );
     for &pt in &PRETENSIONS {
         let (delta, _, _) = pretension_balance(&base, &path[0], pt)?;
