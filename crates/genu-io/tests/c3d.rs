@@ -318,3 +318,81 @@ fn writer_rejects_inconsistent_input() {
     let e = message(write_c3d_bytes(&m, Some(&analog), &plates, Path::new("bad.c3d")).unwrap_err());
     assert!(e.contains("bad.c3d") && e.contains("Fz1"), "{e}");
 }
+
+/// Re-encode an Intel float C3D for another processor: 85 (DEC: little-endian
+/// integers, DEC F-floats) or 86 (MIPS: big-endian). Only the header fields the
+/// reader uses are converted.
+fn convert_processor(intel: &[u8], proc: u8) -> Vec<u8> {
+    let mut b = intel.to_vec();
+    let f32_at = |b: &mut Vec<u8>, o: usize| {
+        let v = f32::from_le_bytes([b[o], b[o + 1], b[o + 2], b[o + 3]]);
+        let enc = if proc == 86 {
+            v.to_be_bytes()
+        } else {
+            // DEC F-float: the IEEE pattern of 4 v with its two 16-bit words swapped.
+            let l = (v * 4.0).to_le_bytes();
+            [l[2], l[3], l[0], l[1]]
+        };
+        b[o..o + 4].copy_from_slice(&enc);
+    };
+    let i16_at = |b: &mut Vec<u8>, o: usize| {
+        if proc == 86 {
+            b.swap(o, o + 1);
+        }
+    };
+    for w in [1, 2, 3, 4, 8, 9] {
+        i16_at(&mut b, 2 * w);
+    }
+    f32_at(&mut b, 12);
+    f32_at(&mut b, 20);
+    let ps = (intel[0] as usize - 1) * 512;
+    b[ps + 3] = proc;
+    let mut p = ps + 4;
+    let data_start = u16::from_le_bytes([intel[16], intel[17]]) as usize;
+    loop {
+        let nlen = (intel[p] as i8).unsigned_abs() as usize;
+        if nlen == 0 {
+            break;
+        }
+        let id = intel[p + 1] as i8;
+        let q0 = p + 2 + nlen;
+        let next = i16::from_le_bytes([intel[q0], intel[q0 + 1]]);
+        i16_at(&mut b, q0);
+        if id > 0 {
+            let t = intel[q0 + 2] as i8;
+            let nd = intel[q0 + 3] as usize;
+            let dims: usize = intel[q0 + 4..q0 + 4 + nd].iter().map(|&d| d as usize).product();
+            let d0 = q0 + 4 + nd;
+            for k in 0..dims {
+                match t {
+                    2 => i16_at(&mut b, d0 + 2 * k),
+                    4 => f32_at(&mut b, d0 + 4 * k),
+                    _ => {}
+                }
+            }
+        }
+        if next == 0 {
+            break;
+        }
+        p = q0 + next as usize;
+    }
+    let ds = (data_start - 1) * 512;
+    for o in (ds..intel.len() - 3).step_by(4) {
+        f32_at(&mut b, o);
+    }
+    b
+}
+
+#[test]
+fn dec_and_mips_processors_read_the_same() {
+    let path = fixture("plate_type2.c3d");
+    let intel = std::fs::read(&path).unwrap();
+    let a = read_c3d_bytes(&intel, &path).unwrap();
+    for proc in [85u8, 86] {
+        let b = read_c3d_bytes(&convert_processor(&intel, proc), &path).unwrap_or_else(|e| panic!("processor {proc}: {e}"));
+        assert_eq!(b.markers, a.markers, "processor {proc}");
+        assert_eq!(b.analog, a.analog, "processor {proc}");
+        assert_eq!(b.plates, a.plates, "processor {proc}");
+        assert_eq!(b.forces, a.forces, "processor {proc}");
+    }
+}
