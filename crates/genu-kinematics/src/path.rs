@@ -1,0 +1,1 @@
+//! Muscle and ligament paths (being written).

@@ -1,0 +1,1 @@
+//! Wrapping of paths over ellipsoids, cylinders, spheres and tori (being written).
