@@ -396,3 +396,58 @@ fn dec_and_mips_processors_read_the_same() {
         assert_eq!(b.forces, a.forces, "processor {proc}");
     }
 }
+
+/// Byte offset of the data of parameter `group:name` in an Intel C3D.
+fn param_data_offset(b: &[u8], group: &str, name: &str) -> usize {
+    let mut p = (b[0] as usize - 1) * 512 + 4;
+    let mut gid = 0i8;
+    let mut found = None;
+    loop {
+        let nlen = (b[p] as i8).unsigned_abs() as usize;
+        let id = b[p + 1] as i8;
+        let n = String::from_utf8_lossy(&b[p + 2..p + 2 + nlen]).to_string();
+        let q0 = p + 2 + nlen;
+        let next = i16::from_le_bytes([b[q0], b[q0 + 1]]);
+        if id < 0 && n == group {
+            gid = -id;
+        }
+        if id > 0 && id == gid && n == name {
+            found = Some(q0 + 4 + b[q0 + 3] as usize);
+        }
+        if next == 0 {
+            break;
+        }
+        p = q0 + next as usize;
+    }
+    found.expect("parameter present")
+}
+
+#[test]
+fn unsupported_plate_type_still_reads_markers() {
+    let path = fixture("plate_type2.c3d");
+    let mut b = std::fs::read(&path).unwrap();
+    let o = param_data_offset(&b, "FORCE_PLATFORM", "TYPE");
+    assert_eq!(i16::from_le_bytes([b[o], b[o + 1]]), 2);
+    b[o..o + 2].copy_from_slice(&3i16.to_le_bytes());
+    let t = read_c3d_bytes(&b, &path).unwrap();
+    assert_eq!(t.markers.n_frames(), 8);
+    assert!(t.plates.is_empty() && t.forces.is_empty());
+    assert_eq!(t.plate_errors.len(), 1);
+    let e = &t.plate_errors[0];
+    assert!(e.contains("plate_type2.c3d") && e.contains("plate 1") && e.contains("type 3"), "{e}");
+    // A CHANNEL pointing past the analog channels.
+    let mut b = std::fs::read(&path).unwrap();
+    let o = param_data_offset(&b, "FORCE_PLATFORM", "CHANNEL");
+    b[o + 4..o + 6].copy_from_slice(&40i16.to_le_bytes());
+    let t = read_c3d_bytes(&b, &path).unwrap();
+    let e = &t.plate_errors[0];
+    assert!(e.contains("FORCE_PLATFORM:CHANNEL") && e.contains("40") && e.contains("Fz"), "{e}");
+}
+
+#[test]
+fn read_markers_by_extension() {
+    let m = genu_io::read_markers(fixture("markers_mm.c3d")).unwrap();
+    assert_eq!(m.n_markers(), 3);
+    let e = genu_io::read_markers(fixture("markers_mm.json")).unwrap_err().to_string();
+    assert!(e.contains(".c3d or .trc"), "{e}");
+}

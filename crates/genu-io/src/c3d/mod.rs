@@ -28,6 +28,9 @@ pub struct C3dTrial {
     /// Ground reaction per plate at the analog rate (empty when no plates, or
     /// when writing: the writer takes `plates` and `analog`).
     pub forces: Vec<ForcePlate>,
+    /// Plates of FORCE_PLATFORM that could not be used (unsupported type,
+    /// inconsistent parameters), each naming the plate; the rest of the file is read.
+    pub plate_errors: Vec<String>,
     /// All parameters as read (empty when writing).
     pub parameters: Parameters,
 }

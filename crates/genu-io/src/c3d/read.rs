@@ -221,14 +221,19 @@ pub fn read_c3d_bytes(bytes: &[u8], path: &Path) -> Result<C3dTrial, IoError> {
     aunits.resize(n_analog, String::new());
     let analog = AnalogData { names: anames, units: aunits, rate: analog_rate, samples };
 
-    let plates = plate_geometry(&params, to_m, n_analog, path)?;
-    let at0 = t0;
-    let forces = plates
-        .iter()
-        .enumerate()
-        .map(|(i, g)| plate_reaction(g, &analog, to_m, at0, &format!("FP{}", i + 1)))
-        .collect();
-    Ok(C3dTrial { markers, analog, plates, forces, parameters: params })
+    let mut plates = Vec::new();
+    let mut forces = Vec::new();
+    let mut plate_errors = Vec::new();
+    for (i, g) in plate_geometry(&params, to_m, n_analog, path) {
+        match g {
+            Ok(g) => {
+                forces.push(plate_reaction(&g, &analog, to_m, t0, &format!("FP{}", i + 1)));
+                plates.push(g);
+            }
+            Err(e) => plate_errors.push(e.to_string()),
+        }
+    }
+    Ok(C3dTrial { markers, analog, plates, forces, plate_errors, parameters: params })
 }
 
 fn parse_parameters(bytes: &[u8], pstart: usize, n_blocks: usize, proc: Processor, path: &Path) -> Result<Parameters, IoError> {
@@ -315,9 +320,11 @@ fn parse_parameters(bytes: &[u8], pstart: usize, n_blocks: usize, proc: Processo
     Ok(out)
 }
 
-fn plate_geometry(params: &Parameters, to_m: f64, n_analog: usize, path: &Path) -> Result<Vec<PlateGeometry>, IoError> {
+/// The plates of FORCE_PLATFORM, each either its geometry or why it cannot be
+/// used (unsupported type, parameters too short): one bad plate does not stop
+/// the markers or the other plates from being read.
+fn plate_geometry(params: &Parameters, to_m: f64, n_analog: usize, path: &Path) -> Vec<(usize, Result<PlateGeometry, IoError>)> {
     let used = params.first_unsigned("FORCE_PLATFORM", "USED").unwrap_or(0) as usize;
-    let mut out = Vec::with_capacity(used);
     let err = |i: usize, name: &str, msg: String| IoError::format(path, format!("parameter FORCE_PLATFORM:{name}, plate {}", i + 1), msg);
     let types = params.numbers("FORCE_PLATFORM", "TYPE");
     let corners = params.numbers("FORCE_PLATFORM", "CORNERS");
@@ -326,7 +333,7 @@ fn plate_geometry(params: &Parameters, to_m: f64, n_analog: usize, path: &Path) 
     let chans = chan_p.map(Parameter::numbers).unwrap_or_default();
     let chan_stride = chan_p.and_then(|p| p.dims.first().copied()).unwrap_or(6).max(6);
     let cal_p = params.get("FORCE_PLATFORM", "CAL_MATRIX");
-    for i in 0..used {
+    let one = |i: usize| -> Result<PlateGeometry, IoError> {
         let t = *types.get(i).ok_or_else(|| err(i, "TYPE", format!("{} values for {used} plates", types.len())))? as i64;
         if t != 2 && t != 4 {
             return Err(err(i, "TYPE", format!("plate type {t} is not supported (types 2 and 4 are)")));
@@ -359,9 +366,15 @@ fn plate_geometry(params: &Parameters, to_m: f64, n_analog: usize, path: &Path) 
         } else {
             None
         };
-        out.push(PlateGeometry { plate_type: t as u8, corners: [corner(0), corner(1), corner(2), corner(3)], origin: o, channels, cal_matrix });
-    }
-    Ok(out)
+        let corners = [corner(0), corner(1), corner(2), corner(3)];
+        let g = PlateGeometry { plate_type: t as u8, corners, origin: o, channels, cal_matrix };
+        let r = g.rotation();
+        if !r.iter().all(|v| v.is_finite()) {
+            return Err(err(i, "CORNERS", "corners do not span a plane".into()));
+        }
+        Ok(g)
+    };
+    (0..used).map(|i| (i, one(i))).collect()
 }
 
 /// Conversion factor to N m for a moment channel unit; `None` when unknown.
