@@ -234,6 +234,10 @@ pub fn resample_linear(t_in: &[f64], x: &[f64], t_out: &[f64]) -> Vec<f64> {
         .collect()
 }
 
+/// A usual vertical-force threshold (N) below which the centre of pressure is
+/// not trusted: well above plate noise (a few N), well below body weight.
+pub const DEFAULT_COP_THRESHOLD_N: f64 = 20.0;
+
 /// What to do with a plate's samples whose vertical force is below the threshold.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum CopPolicy {

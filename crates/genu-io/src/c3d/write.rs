@@ -103,8 +103,10 @@ pub fn write_c3d_bytes(markers: &MarkerData, analog: Option<&AnalogData>, plates
     if nf > 65535 {
         return Err(err("POINT:FRAMES", format!("{nf} frames; this writer stops at 65535")));
     }
-    if np > 65535 {
-        return Err(err("POINT:USED", format!("{np} markers is too many")));
+    // Labels of more than 255 markers or channels need LABELS2 continuation
+    // parameters, which this writer does not produce.
+    if np > 255 {
+        return Err(err("POINT:USED", format!("{np} markers; this writer stops at 255")));
     }
     if markers.rate.is_nan() || markers.rate <= 0.0 {
         return Err(err("POINT:RATE", format!("marker rate {} is not positive", markers.rate)));
@@ -117,6 +119,12 @@ pub fn write_c3d_bytes(markers: &MarkerData, analog: Option<&AnalogData>, plates
     let empty = AnalogData { names: vec![], units: vec![], rate: markers.rate, samples: vec![] };
     let analog = analog.unwrap_or(&empty);
     let na = analog.samples.len();
+    if na > 255 {
+        return Err(err("ANALOG:USED", format!("{na} analog channels; this writer stops at 255")));
+    }
+    if analog.names.len() != na {
+        return Err(err("ANALOG:LABELS", format!("{} names for {na} channels", analog.names.len())));
+    }
     let spf = if na == 0 {
         0
     } else {
@@ -220,6 +228,9 @@ pub fn write_c3d_bytes(markers: &MarkerData, analog: Option<&AnalogData>, plates
     };
     let sec = build(0);
     let nblocks = (4 + sec.len()).div_ceil(512);
+    if nblocks > 255 {
+        return Err(err("parameter section", format!("{nblocks} blocks; at most 255 fit the header byte")));
+    }
     let data_start = 2 + nblocks;
     let sec = build(data_start as u16);
 
