@@ -103,7 +103,13 @@ pub fn run(args: Args) -> Result<()> {
                 Some(p) => data::parse_acl_variants(&p.display().to_string(), &read(p)?)?,
                 None => data::acl_variants()?,
             };
-            emit(&spatial::tables(pts, &variants)?, &a.out.out)
+            let (tables, note) = spatial::tables(pts, &variants)?;
+            emit(&tables, &a.out.out)?;
+            print!("{note}");
+            let p = a.out.out.join("spatial_closing_note.txt");
+            std::fs::write(&p, &note).with_context(|| format!("writing {}", p.display()))?;
+            println!("-> {}", p.display());
+            Ok(())
         }
         Which::SixDof(a) => {
             let pts = points(&a.points)?;

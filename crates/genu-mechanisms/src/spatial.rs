@@ -302,8 +302,55 @@ pub fn summarise(m: &Mechanism, path: &[Pose]) -> Summary {
     Summary { lengths: [stats(&col(1)), stats(&col(2)), stats(&col(3))], internal: (imin, imax), valgus: (vmin, vmax), acl_drift: amax - amin }
 }
 
-/// The tables of `genu mechanism spatial`.
-pub fn tables(pts: FeaturePoints, variants: &[AclVariant]) -> Result<Vec<Table>> {
+/// The closing note: min, max and full-extension lengths of PCL, MCL, LCL and
+/// the rotation range, for the base ACL and the spread over the variants.
+fn closing_note(base: &Summary, lo: &Summary, hi: &Summary, range: (f64, f64), n: usize) -> String {
+    let mm = |v: f64| format!("{:.2}", v * MM);
+    let deg = |v: f64| crate::table::fixed(v.to_degrees(), 2);
+    let mut s = String::from("Closing note (0-90 deg, lengths in mm, rotation in deg, internal positive):\n");
+    for (k, name) in ["PCL", "MCL", "LCL"].iter().enumerate() {
+        let (a, b, c) = base.lengths[k];
+        s.push_str(&format!("  {name}: base min {} max {} extension {}", mm(a), mm(b), mm(c)));
+        if n > 0 {
+            s.push_str(&format!(
+                "; over {n} ACL variants min {}..{}, max {}..{}, extension {}..{}",
+                mm(lo.lengths[k].0),
+                mm(hi.lengths[k].0),
+                mm(lo.lengths[k].1),
+                mm(hi.lengths[k].1),
+                mm(lo.lengths[k].2),
+                mm(hi.lengths[k].2)
+            ));
+        }
+        s.push('\n');
+    }
+    s.push_str(&format!(
+        "  tibial rotation: base {} to {} (range {})",
+        deg(base.internal.0),
+        deg(base.internal.1),
+        deg(base.internal.1 - base.internal.0)
+    ));
+    if n > 0 {
+        s.push_str(&format!(
+            "; over the variants min {}..{}, max {}..{}, range {}..{}",
+            deg(lo.internal.0),
+            deg(hi.internal.0),
+            deg(lo.internal.1),
+            deg(hi.internal.1),
+            deg(range.0),
+            deg(range.1)
+        ));
+    }
+    s.push_str(&format!("\n  ACL length drift: base {:.1e} mm", base.acl_drift * MM));
+    if n > 0 {
+        s.push_str(&format!(", variants at most {:.1e} mm", hi.acl_drift * MM));
+    }
+    s.push('\n');
+    s
+}
+
+/// The tables of `genu mechanism spatial` and its closing note.
+pub fn tables(pts: FeaturePoints, variants: &[AclVariant]) -> Result<(Vec<Table>, String)> {
     let base = Mechanism::new(pts, None)?;
     let mut fit = Table::new(
         "spatial_sphere_fit",
@@ -369,6 +416,7 @@ pub fn tables(pts: FeaturePoints, variants: &[AclVariant]) -> Result<Vec<Table>>
         ],
     );
     let mut all = vec![("base".to_string(), summarise(&base, &path))];
+    let mut note = closing_note(&all[0].1, &all[0].1, &all[0].1, (0.0, 0.0), 0);
     for v in variants {
         let m = Mechanism::new(pts, Some(*v))?;
         let p = m.path(90.0, 1.0)?;
@@ -415,9 +463,10 @@ pub fn tables(pts: FeaturePoints, variants: &[AclVariant]) -> Result<Vec<Table>>
         hi.acl_drift = d.1;
         push(&mut sum, "variants_min", &lo);
         push(&mut sum, "variants_max", &hi);
-        // The range column of these two rows is max - min of the row's own
-        // entries; the spread of the range itself is printed separately.
+        // The range column of these two rows holds the smallest and largest
+        // of the variants' own rotation ranges.
         let r = pick(&|s: &Summary| s.internal.1 - s.internal.0);
+        note = closing_note(&all[0].1, &lo, &hi, r, vs.len());
         if let Some(row) = sum.rows.iter_mut().rev().nth(1) {
             row[12] = crate::table::fixed(r.0.to_degrees(), 4);
         }
@@ -425,7 +474,7 @@ pub fn tables(pts: FeaturePoints, variants: &[AclVariant]) -> Result<Vec<Table>>
             row[12] = crate::table::fixed(r.1.to_degrees(), 4);
         }
     }
-    Ok(vec![fit, kin, st, sum])
+    Ok((vec![fit, kin, st, sum], note))
 }
 
 #[cfg(test)]
