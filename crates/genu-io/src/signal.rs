@@ -228,8 +228,12 @@ pub fn resample_linear(t_in: &[f64], x: &[f64], t_out: &[f64]) -> Vec<f64> {
             while j > 0 && t_in[j] > t {
                 j -= 1;
             }
-            let w = (t - t_in[j]) / (t_in[j + 1] - t_in[j]);
-            x[j] + w * (x[j + 1] - x[j])
+            let dt = t_in[j + 1] - t_in[j];
+            if dt <= 0.0 {
+                // Repeated time stamps: take the later sample.
+                return x[j + 1];
+            }
+            x[j] + (t - t_in[j]) / dt * (x[j + 1] - x[j])
         })
         .collect()
 }

@@ -158,6 +158,9 @@ pub fn read_c3d_bytes(bytes: &[u8], path: &Path) -> Result<C3dTrial, IoError> {
             ));
         }
     }
+    if frame_bytes == 0 && n_frames > 1 << 24 {
+        return Err(err("header", format!("{n_frames} frames without any point or analog data")));
+    }
     let rd = |off: usize| -> f64 {
         if is_float {
             proc.f32([bytes[off], bytes[off + 1], bytes[off + 2], bytes[off + 3]]) as f64
