@@ -19,8 +19,8 @@ pub use contact::{
     PressureLaw, Regulariser, RegulariserLoad, SiteResult, TriangleContact,
 };
 pub use ligament::{
-    read_passive_flexion_fibres, Blankevoort1991, CadaverFibre, FibreRow, LigamentForce,
-    LigamentLaw,
+    path_point_forces, read_passive_flexion_fibres, Blankevoort1991, CadaverFibre, FibreRow,
+    LigamentForce, LigamentLaw,
 };
 pub use mesh::{check_mesh, read_stl, Mesh, MeshReport};
 

@@ -7,7 +7,31 @@
 //! contact points.
 
 use crate::TissueError;
+use nalgebra::{Point3, Vector3};
 use std::path::Path;
+
+/// Length of a piecewise-straight ligament path through `points` (origin,
+/// via or wrap contact points, insertion; one frame), and the forces a
+/// tension `tension` applies at each point: at an end, `tension` along the
+/// segment towards its neighbour; at an inner point, the sum of the two
+/// segment pulls. The forces are minus the gradient of tension x length, so
+/// they sum to zero and do the virtual work -tension * dl. Coincident
+/// points give an undefined direction: such a segment contributes no force.
+pub fn path_point_forces(points: &[Point3<f64>], tension: f64) -> (f64, Vec<Vector3<f64>>) {
+    let mut forces = vec![Vector3::zeros(); points.len()];
+    let mut length = 0.0;
+    for k in 1..points.len() {
+        let d = points[k] - points[k - 1];
+        let l = d.norm();
+        length += l;
+        if l > 0.0 {
+            let u = d / l;
+            forces[k - 1] += tension * u;
+            forces[k] -= tension * u;
+        }
+    }
+    (length, forces)
+}
 
 /// Tension of one ligament bundle and its derivatives.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -396,6 +420,27 @@ mod tests {
                 "{what}: dF/dv {anv} vs {fdv}"
             );
         }
+    }
+
+    #[test]
+    fn path_forces_balance_and_do_the_virtual_work() {
+        let pts = [
+            Point3::new(0.0, 0.0, 0.0),
+            Point3::new(0.01, 0.02, 0.0),
+            Point3::new(0.015, 0.04, 0.005),
+        ];
+        let (l, f) = path_point_forces(&pts, 50.0);
+        let expect = (pts[1] - pts[0]).norm() + (pts[2] - pts[1]).norm();
+        assert!((l - expect).abs() < 1e-15);
+        assert!(f.iter().sum::<Vector3<f64>>().norm() < 1e-12);
+        // Moving the via point along x changes the length by dl; the work of
+        // its force is -tension * dl.
+        let h = 1e-7;
+        let (mut plus, mut minus) = (pts, pts);
+        plus[1].x += h;
+        minus[1].x -= h;
+        let dl = 0.5 * (path_point_forces(&plus, 0.0).0 - path_point_forces(&minus, 0.0).0);
+        assert!((f[1].x * h + 50.0 * dl).abs() < 1e-6 * 50.0 * h);
     }
 
     #[test]

@@ -245,3 +245,66 @@ fn analytic_stiffness_matches_central_differences_on_lenhart_sites() {
         );
     }
 }
+
+/// Tibial cartilage thickness from its bone, and the Bei-Fregly layer law
+/// with that per-triangle thickness (Lenhart: E = 5 MPa, nu = 0.45).
+#[test]
+fn layer_law_with_measured_thickness() {
+    let tib = load("tibia-cartilage");
+    let tib_bone = load("tibia-bone");
+    let fem = load("femur-cartilage");
+    let h = genu_tissue::thickness_along_normals(&tib, &tib_bone, 6e-3);
+    let mut found: Vec<f64> = h.iter().flatten().copied().collect();
+    found.sort_by(f64::total_cmp);
+    let coverage = found.len() as f64 / h.len() as f64;
+    let median = found[found.len() / 2];
+    eprintln!(
+        "tibial cartilage thickness: {:.0}% of triangles over bone, median {:.2} mm, 5-95% {:.2}..{:.2} mm",
+        100.0 * coverage,
+        median * 1e3,
+        found[found.len() / 20] * 1e3,
+        found[found.len() * 19 / 20] * 1e3
+    );
+    // An articular sheet over its bone: nearly every triangle sees the bone,
+    // at a thickness typical of tibial cartilage.
+    assert!(coverage > 0.9, "coverage {coverage}");
+    assert!((1e-3..4e-3).contains(&median), "median {median}");
+    // Where no bone is found (the rim) the median stands in.
+    let thickness: Vec<f64> = h.iter().map(|h| h.unwrap_or(median).max(2e-4)).collect();
+    let law = PressureLaw::LayerPerTriangle {
+        bulk_modulus: PressureLaw::layer_bulk_modulus(
+            PressureLaw::LENHART_YOUNG,
+            PressureLaw::LENHART_POISSON,
+        ),
+        thickness,
+    };
+    let mut tf = ContactPair::new("tf", tib, fem, &law, ContactOptions::default()).unwrap();
+    tf.split_by_plane(
+        &Point3::origin(),
+        &Vector3::z(),
+        ["tf_medial", "tf_lateral"],
+    );
+    let mut rng = ChaCha8Rng::seed_from_u64(7);
+    for (i, x) in random_poses(
+        &mut rng,
+        &Isometry3::identity(),
+        Vector3::new(0.0, 5e-4, 0.0),
+        5,
+    )
+    .iter()
+    .enumerate()
+    {
+        let (err, err_full, _, n) = check_pose(&mut tf, x);
+        assert!(
+            n > 0 && err < 1e-5 && err_full < 1e-5,
+            "pose {i}: {err:.2e} {err_full:.2e}"
+        );
+    }
+    let r = tf.evaluate(&Isometry3::translation(0.0, 3e-4, 0.0), false);
+    for s in &r.sites {
+        eprintln!(
+            "layer law, tibia 0.3 mm up: {} force {:.0} N, area {:.0} mm^2, peak {:.2} MPa, mean {:.2} MPa",
+            s.name, s.force().norm(), s.contact_area * 1e6, s.peak_pressure * 1e-6, s.mean_pressure * 1e-6
+        );
+    }
+}
