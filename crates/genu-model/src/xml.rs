@@ -125,9 +125,12 @@ pub fn parse(text: &str) -> Result<Element, XmlError> {
             }
             Event::Eof => {
                 if let Some(open) = stack.last() {
+                    // Name the innermost open element and its nearest named ancestor.
+                    let named = stack.iter().rev().skip(1).find(|e| e.name.is_some());
+                    let within = named.map(|e| format!(" within {} opened at line {}", e.label(), e.line)).unwrap_or_default();
                     return Err(XmlError {
                         line: line_of(text, text.len()),
-                        message: format!("the document ends inside {} opened at line {} (truncated file?)", open.label(), open.line),
+                        message: format!("the document ends inside {} opened at line {}{within} (truncated file?)", open.label(), open.line),
                     });
                 }
                 return root.ok_or_else(|| XmlError { line: 1, message: "no root element".into() });

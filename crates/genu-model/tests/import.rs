@@ -35,3 +35,86 @@ fn grand_challenge_model_imports() {
         eprintln!("{w}");
     }
 }
+
+fn lenhart_text() -> String {
+    std::fs::read_to_string(project("models/lenhart2015/opensim/lenhart2015.osim")).unwrap()
+}
+
+fn import_text(text: &str) -> String {
+    // The damaged copy claims to live beside the real one so that meshes resolve.
+    let file = project("models/lenhart2015/opensim/damaged.osim");
+    match genu_model::osim::import_str(text, &file) {
+        Ok(_) => panic!("a damaged model was accepted"),
+        Err(e) => e.to_string(),
+    }
+}
+
+fn line_of(text: &str, needle: &str) -> usize {
+    text[..text.find(needle).unwrap()].matches('\n').count() + 1
+}
+
+#[test]
+fn truncated_xml_names_the_open_element() {
+    let text = lenhart_text();
+    let cut = &text[..text.find("<CustomJoint name=\"knee_r\">").unwrap() + 200];
+    let msg = import_text(cut);
+    assert!(msg.contains("damaged.osim"), "{msg}");
+    assert!(msg.contains("truncated"), "{msg}");
+    assert!(msg.contains("<CustomJoint name=\"knee_r\">") || msg.contains("<TransformAxis") || msg.contains("<Coordinate"), "{msg}");
+}
+
+#[test]
+fn unknown_joint_type_names_element_and_line() {
+    let text = lenhart_text().replacen("<CustomJoint name=\"knee_r\">", "<HingeJoint name=\"knee_r\">", 1);
+    let i = text.find("<HingeJoint").unwrap();
+    let j = i + text[i..].find("</CustomJoint>").unwrap();
+    let text = format!("{}</HingeJoint>{}", &text[..j], &text[j + "</CustomJoint>".len()..]);
+    let msg = import_text(&text);
+    let line = line_of(&text, "<HingeJoint name=\"knee_r\">");
+    assert!(msg.contains("HingeJoint name=\"knee_r\""), "{msg}");
+    assert!(msg.contains(&format!(":{line}:")), "expected line {line}: {msg}");
+    assert!(msg.contains("unsupported joint type"), "{msg}");
+}
+
+#[test]
+fn spline_with_mismatched_lengths_names_element_and_line() {
+    let text = lenhart_text();
+    let at = text.find("<SimmSpline").unwrap();
+    let x_end = at + text[at..].find("</x>").unwrap();
+    // Drop the last x value of the first spline.
+    let x_start = at + text[at..].find("<x>").unwrap();
+    let xs = &text[x_start + 3..x_end];
+    let shorter = xs.trim_end().rsplit_once(' ').unwrap().0.to_string();
+    let damaged = format!("{}{}{}", &text[..x_start + 3], shorter, &text[x_end..]);
+    let msg = import_text(&damaged);
+    let line = line_of(&damaged, "<SimmSpline");
+    assert!(msg.contains("SimmSpline"), "{msg}");
+    assert!(msg.contains(&format!(":{line}:")), "expected line {line}: {msg}");
+    assert!(msg.contains("x has 13 values but y has 14"), "{msg}");
+}
+
+#[test]
+fn missing_contact_mesh_is_an_error_naming_the_file() {
+    let text = lenhart_text().replace("lenhart2015-R-tibia-cartilage.stl", "no-such-tibia.stl");
+    let msg = import_text(&text);
+    assert!(msg.contains("no-such-tibia.stl") && msg.contains("tibia_cartilage"), "{msg}");
+}
+
+#[test]
+fn unknown_force_components_are_listed_in_a_warning() {
+    let text = lenhart_text().replacen(
+        "<SpringGeneralizedForce name=\"knee_flex_r\">",
+        "<CoordinateLimitForce name=\"knee_limit\"><coordinate>knee_flex_r</coordinate></CoordinateLimitForce>\n<SpringGeneralizedForce name=\"knee_flex_r\">",
+        1,
+    );
+    let imp = genu_model::osim::import_str(&text, &project("models/lenhart2015/opensim/x.osim")).unwrap();
+    assert!(imp.warnings.iter().any(|w| w.contains("CoordinateLimitForce 'knee_limit'")), "{:?}", imp.warnings);
+}
+
+#[test]
+fn converted_model_round_trips_through_toml() {
+    let imp = genu_model::osim::import(&project("models/lenhart2015/opensim/lenhart2015.osim")).unwrap();
+    let text = genu_model::format::to_toml_string(&imp.model).unwrap();
+    let back = genu_model::format::from_toml_str(&text, Path::new("memory")).unwrap();
+    assert_eq!(back, imp.model);
+}
