@@ -67,6 +67,10 @@ pub fn read_trc(path: impl AsRef<Path>) -> Result<MarkerData, IoError> {
         }
     }
     let nm = names.len();
+    let axes = fields(lines[4]).into_iter().filter(|s| !s.is_empty()).count();
+    if axes != 3 * nm {
+        return Err(err(5, format!("{axes} coordinate labels (X1 Y1 Z1 ...) for {nm} marker names")));
+    }
     let want = 2 + 3 * nm;
     let mut times = Vec::new();
     let mut frames = Vec::new();

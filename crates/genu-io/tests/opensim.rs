@@ -185,6 +185,10 @@ fn trc_missing_column_names_line_frame_and_marker() {
     std::fs::write(&p, bad).unwrap();
     let e = read_trc(&p).unwrap_err().to_string();
     assert!(e.contains("NumMarkers is 3"), "{e}");
+    // The coordinate label row short of one marker.
+    std::fs::write(&p, text.replace("\tX2\tY2\tZ2", "")).unwrap();
+    let e = read_trc(&p).unwrap_err().to_string();
+    assert!(e.contains("line 5") && e.contains("3 coordinate labels") && e.contains("2 marker names"), "{e}");
 }
 
 #[test]
