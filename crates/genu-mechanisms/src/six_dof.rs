@@ -468,6 +468,59 @@ mod tests {
         assert!((ma[0] - expect).abs() < 1e-12, "{} vs {expect}", ma[0]);
     }
 
+    /// Equilibrium along the path: the spring forces' wrench on the tibia,
+    /// paired with the unit twist about the helical axis, is the moment that
+    /// must hold the tibia on the path; it equals minus the sum of the
+    /// ligament moments F r. The wrench is summed here from the forces and
+    /// attachment points directly, independent of the moment arms.
+    #[test]
+    fn spring_wrench_balances_the_sum_of_ligament_moments() {
+        let pts = data::points().unwrap();
+        let (path, frame) = default_path(pts, 150.0).unwrap();
+        let att = attachments(&pts);
+        let (l0, _, _) = lengths_and_moment_arms(&path, &frame, &att, 0.0).unwrap();
+        for deg in [12.5, 45.0, 77.7, 133.3] {
+            let f = f64::to_radians(deg);
+            let (l, ma, w) = lengths_and_moment_arms(&path, &frame, &att, f).unwrap();
+            let (r, t, omega, dt) = pose(&path, &frame, f);
+            // Twist as (omega, velocity of the point at the femoral origin).
+            let v0 = dt - omega.cross(&(frame.origin + t));
+            let (mut force, mut moment) = (Vector3::zeros(), Vector3::zeros());
+            let mut sum_fr = 0.0;
+            for k in 0..4 {
+                let x = frame.origin + t + r * (att[k].1 - frame.origin);
+                let fk = STIFFNESS[k] * (l[k] - l0[k]).max(0.0);
+                let on_tibia = (att[k].0 - x).normalize() * fk;
+                force += on_tibia;
+                moment += x.cross(&on_tibia);
+                sum_fr += fk * ma[k];
+            }
+            let power_per_rad = (force.dot(&v0) + moment.dot(&omega)) / w;
+            assert!(sum_fr.abs() > 1e-3, "vacuous at {deg}");
+            assert!((power_per_rad + sum_fr).abs() < 1e-12 * sum_fr.abs().max(1.0), "{deg}: {power_per_rad} vs {sum_fr}");
+        }
+    }
+
+    /// Closure of the default path: the medial centre B stays fixed (the
+    /// mechanism's ball joint) and the ACL stays isometric between the 1-deg
+    /// knots to within the spline's interpolation error (of order
+    /// h^4 max|q^(4)| / 384 with h = 1 deg, far below 1 nm on the attachments).
+    #[test]
+    fn default_path_keeps_the_mechanism_closed_between_knots() {
+        let pts = data::points().unwrap();
+        let (path, frame) = default_path(pts, 150.0).unwrap();
+        let att = attachments(&pts);
+        let (l0, _, _) = lengths_and_moment_arms(&path, &frame, &att, 0.0).unwrap();
+        for i in 0..150 {
+            let f = f64::to_radians(i as f64 + 0.5);
+            let (r, t, _, _) = pose(&path, &frame, f);
+            let b = frame.origin + t + r * (pts.b - frame.origin);
+            assert!((b - pts.b).norm() < 1e-9, "B moved {} m at {}", (b - pts.b).norm(), i);
+            let (l, _, _) = lengths_and_moment_arms(&path, &frame, &att, f).unwrap();
+            assert!((l[0] - l0[0]).abs() < 1e-9, "ACL drift {} m at {} deg", l[0] - l0[0], i as f64 + 0.5);
+        }
+    }
+
     #[test]
     fn path_file_roundtrip_and_errors() {
         let pts = data::points().unwrap();
