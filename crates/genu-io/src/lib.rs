@@ -5,6 +5,22 @@
 //!
 //! Everything in memory is SI (m, N, N m, s) in the lab frame of the file;
 //! millimetres and degrees appear only when a file format says so.
+//!
+//! A trial as the MKO and inverse dynamics take it:
+//!
+//! ```no_run
+//! use genu_io::{c3d, signal};
+//! # fn main() -> Result<(), Box<dyn std::error::Error>> {
+//! let trial = c3d::read_c3d("trials/synthetic_lunges/lunge_45.c3d")?;
+//! let mut markers = trial.markers;
+//! // Short gaps (here up to 10 frames) filled; longer ones stay missing (weight 0).
+//! signal::fill_marker_gaps(&mut markers, 10);
+//! let cut = signal::CutOffs::default();
+//! let smooth = signal::lowpass_markers(&markers, cut.markers_hz)?;
+//! // The plate at the marker frames, anti-aliased, COP held below 20 N.
+//! let grf = signal::resample_plate(&trial.forces[0], &smooth.times, cut.forces_hz, signal::DEFAULT_COP_THRESHOLD_N)?;
+//! # let _ = grf; Ok(()) }
+//! ```
 
 pub mod c3d;
 pub mod csv;
