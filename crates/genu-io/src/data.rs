@@ -109,6 +109,25 @@ pub struct PlateGeometry {
 }
 
 impl PlateGeometry {
+    /// A level type-2 plate with its surface centre at `centre`, its own x axis
+    /// along `forward` (projected onto the floor), z down (against `up`),
+    /// `length` along x and `width` along y (m), the transducer `thickness` (m)
+    /// below the surface, channels `first_channel..first_channel + 6`.
+    pub fn level(centre: Vec3, up: Vec3, forward: Vec3, length: f64, width: f64, thickness: f64, first_channel: usize) -> PlateGeometry {
+        let z = -up.normalize();
+        let x = (forward - z * forward.dot(&z)).normalize();
+        let y = z.cross(&x);
+        let rot = Matrix3::from_columns(&[x, y, z]);
+        let (a, b) = (length / 2.0, width / 2.0);
+        let c = |sx: f64, sy: f64| centre + rot * Vec3::new(sx * a, sy * b, 0.0);
+        PlateGeometry {
+            plate_type: 2,
+            corners: [c(1.0, 1.0), c(-1.0, 1.0), c(-1.0, -1.0), c(1.0, -1.0)],
+            origin: Vec3::new(0.0, 0.0, -thickness),
+            channels: std::array::from_fn(|k| first_channel + k),
+            cal_matrix: None,
+        }
+    }
     /// Plate frame axes in the lab (columns x, y, z), from the corners as ezc3d
     /// and btk do: x from corner 2 to 1, y from corner 4 to 1, z = x cross y.
     pub fn rotation(&self) -> Matrix3<f64> {

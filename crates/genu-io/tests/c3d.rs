@@ -451,3 +451,23 @@ fn read_markers_by_extension() {
     let e = genu_io::read_markers(fixture("markers_mm.json")).unwrap_err().to_string();
     assert!(e.contains(".c3d or .trc"), "{e}");
 }
+
+#[test]
+fn level_plate_geometry() {
+    // OpenSim's Y-up ground, plate x along the walking direction +X.
+    let g = PlateGeometry::level(Vec3::new(0.5, 0.0, 0.2), Vec3::y(), Vec3::new(1.0, 0.3, 0.0), 0.6, 0.4, 0.035, 6);
+    assert!((g.up() - Vec3::y()).norm() < 1e-15);
+    let r = g.rotation();
+    assert!((r.column(0) - Vec3::x()).norm() < 1e-15);
+    assert!((r.column(2) + Vec3::y()).norm() < 1e-15);
+    assert!((r.determinant() - 1.0).abs() < 1e-15);
+    assert!((g.centre() - Vec3::new(0.5, 0.0, 0.2)).norm() < 1e-15);
+    assert!(((g.corners[0] - g.corners[1]).norm() - 0.6).abs() < 1e-15);
+    assert!(((g.corners[0] - g.corners[3]).norm() - 0.4).abs() < 1e-15);
+    assert_eq!(g.channels, [6, 7, 8, 9, 10, 11]);
+    assert_eq!(g.surface_from_sensor(), Vec3::new(0.0, 0.0, -0.035));
+    // Standing on it: the reaction read back points up.
+    let (ch, units) = plate_channels_from_reaction(&g, &[Vec3::new(0.0, 700.0, 0.0)], &[Vec3::new(0.55, 0.0, 0.25)], &[Vec3::zeros()]);
+    assert_eq!(units[2], "N");
+    assert!(ch[2][0] > 699.0, "plate z is down: Fz measured positive, {}", ch[2][0]);
+}
