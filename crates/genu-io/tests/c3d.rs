@@ -471,3 +471,17 @@ fn level_plate_geometry() {
     assert_eq!(units[2], "N");
     assert!(ch[2][0] > 699.0, "plate z is down: Fz measured positive, {}", ch[2][0]);
 }
+
+#[test]
+fn more_than_65535_frames() {
+    let nf = 70_001;
+    let mut m = MarkerData::empty(vec!["A".into()], 1000.0, 0.0, nf);
+    for f in 0..nf {
+        m.frames[f][0] = Some(Vec3::new(f as f64 * 1e-5, 0.0, 1.0));
+    }
+    let bytes = write_c3d_bytes(&m, None, &[], Path::new("long.c3d")).unwrap();
+    let t = read_c3d_bytes(&bytes, Path::new("long.c3d")).unwrap();
+    assert_eq!(t.markers.n_frames(), nf);
+    assert!((t.markers.frames[nf - 1][0].unwrap().x - (nf - 1) as f64 * 1e-5).abs() < 1e-7);
+    assert!((t.markers.times[nf - 1] - (nf - 1) as f64 / 1000.0).abs() < 1e-12);
+}

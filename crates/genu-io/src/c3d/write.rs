@@ -100,8 +100,8 @@ pub fn write_c3d_bytes(markers: &MarkerData, analog: Option<&AnalogData>, plates
     let err = |loc: &str, msg: String| IoError::format(path, loc, msg);
     let nf = markers.n_frames();
     let np = markers.n_markers();
-    if nf > 65535 {
-        return Err(err("POINT:FRAMES", format!("{nf} frames; this writer stops at 65535")));
+    if nf > u32::MAX as usize {
+        return Err(err("POINT:FRAMES", format!("{nf} frames is too many")));
     }
     // Labels of more than 255 markers or channels need LABELS2 continuation
     // parameters, which this writer does not produce.
@@ -205,6 +205,15 @@ pub fn write_c3d_bytes(markers: &MarkerData, analog: Option<&AnalogData>, plates
         fp.push(("CAL_MATRIX", Data::FloatsOwned(vec![6, 6, npl], v)));
     }
     groups.push(Group { name: "FORCE_PLATFORM", params: fp });
+    // The header counts frames in 16 bits; longer trials give the range in TRIAL
+    // (two words, low first), as Vicon and ezc3d do.
+    if nf > 65535 {
+        let words = |v: usize| vec![(v & 0xFFFF) as u16 as i16, (v >> 16) as u16 as i16];
+        groups.push(Group {
+            name: "TRIAL",
+            params: vec![("ACTUAL_START_FIELD", Data::Ints(vec![2], words(1))), ("ACTUAL_END_FIELD", Data::Ints(vec![2], words(nf)))],
+        });
+    }
 
     let build = |data_start: u16| -> Vec<u8> {
         let mut sec = Vec::new();
@@ -241,7 +250,7 @@ pub fn write_c3d_bytes(markers: &MarkerData, analog: Option<&AnalogData>, plates
     put_u16(&mut out, 1, np as u16);
     put_u16(&mut out, 2, (na * spf) as u16);
     put_u16(&mut out, 3, 1);
-    put_u16(&mut out, 4, nf.max(1) as u16);
+    put_u16(&mut out, 4, nf.clamp(1, 65535) as u16);
     put_u16(&mut out, 5, 10);
     out[12..16].copy_from_slice(&(-0.01f32).to_le_bytes());
     put_u16(&mut out, 8, data_start as u16);
