@@ -89,4 +89,7 @@ if ezc3d is not None:
     pf = c["data"]["platform"][0]
     check("ezc3d: plate units", pf["unit_moment"] == "Nmm" and pf["unit_position"] == "mm")
     compare_c3d("ezc3d", pts[:3, k, :].T.tolist(), pf["force"].T.tolist(), pf["center_of_pressure"].T.tolist(), pf["Tz"].T.tolist())
+    long = ezc3d.c3d(p("long.c3d"))["data"]["points"]
+    n = long.shape[2]
+    check("ezc3d: 70001-frame C3D", n == 70001 and abs(long[0, 0, n - 1] - (n - 1) * 0.01) < 1e-3, f"{n} frames read, x at the last {long[0, 0, n - 1]:.4f} mm")
 sys.exit(1 if fails else 0)

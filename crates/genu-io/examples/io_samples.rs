@@ -61,6 +61,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     }
     write_sto(out.join("trial_coordinates.mot"), &q)?;
     genu_io::csv::write_markers_csv(out.join("trial_markers.csv"), &m)?;
-    println!("wrote trial.c3d, trial.trc, trial_grf.mot, trial_ext_loads.xml, trial_coordinates.mot, trial_markers.csv to {}", out.display());
+    // A trial longer than the 16-bit header frame count.
+    let nl = 70_001;
+    let mut long = MarkerData::empty(vec!["A".into()], 1000.0, 0.0, nl);
+    for f in 0..nl {
+        long.frames[f][0] = Some(Vec3::new(f as f64 * 1e-5, 0.0, 1.0));
+    }
+    write_c3d(out.join("long.c3d"), &long, None, &[])?;
+    println!("wrote long.c3d, trial.c3d, trial.trc, trial_grf.mot, trial_ext_loads.xml, trial_coordinates.mot, trial_markers.csv to {}", out.display());
     Ok(())
 }

@@ -90,9 +90,11 @@ pub fn read_c3d_bytes(bytes: &[u8], path: &Path) -> Result<C3dTrial, IoError> {
         return Err(err("parameter POINT:DATA_START", "data start block is 0".into()));
     }
     let mut n_frames = (hdr_last + 1).saturating_sub(hdr_first.max(1));
-    if let Some(f) = params.first_unsigned("POINT", "FRAMES") {
-        if f as usize > n_frames {
-            n_frames = f as usize;
+    for name in ["FRAMES", "LONG_FRAMES"] {
+        if let Some(f) = params.first_unsigned("POINT", name) {
+            if f as usize > n_frames {
+                n_frames = f as usize;
+            }
         }
     }
     // Files longer than 65535 frames carry the true range in TRIAL (two words, low first).

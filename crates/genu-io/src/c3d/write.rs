@@ -159,7 +159,8 @@ pub fn write_c3d_bytes(markers: &MarkerData, analog: Option<&AnalogData>, plates
         name: "POINT",
         params: vec![
             ("USED", Data::Ints(vec![], vec![np as u16 as i16])),
-            ("FRAMES", Data::Ints(vec![], vec![nf as u16 as i16])),
+            // Saturated past 16 bits; LONG_FRAMES and TRIAL then carry the count.
+            ("FRAMES", Data::Ints(vec![], vec![nf.min(65535) as u16 as i16])),
             ("SCALE", Data::FloatsOwned(vec![], vec![-0.01])),
             ("RATE", Data::FloatsOwned(vec![], vec![markers.rate as f32])),
             ("DATA_START", Data::Ints(vec![], vec![0])), // patched below
@@ -168,6 +169,9 @@ pub fn write_c3d_bytes(markers: &MarkerData, analog: Option<&AnalogData>, plates
             ("DESCRIPTIONS", strings(&vec![String::new(); np])),
         ],
     }];
+    if nf > 65535 {
+        groups[0].params.push(("LONG_FRAMES", Data::FloatsOwned(vec![], vec![nf as f32])));
+    }
     let mut aunits = analog.units.clone();
     aunits.resize(na, String::new());
     groups.push(Group {
@@ -283,7 +287,11 @@ pub fn write_c3d_bytes(markers: &MarkerData, analog: Option<&AnalogData>, plates
             }
         }
     }
-    let len = out.len().div_ceil(512) * 512;
-    out.resize(len, 0);
+    // Pad to whole blocks, except past 65535 frames: there ezc3d counts frames
+    // from the file length, and padding would read as extra empty frames.
+    if nf <= 65535 {
+        let len = out.len().div_ceil(512) * 512;
+        out.resize(len, 0);
+    }
     Ok(out)
 }
