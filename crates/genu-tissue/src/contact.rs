@@ -50,22 +50,36 @@
 //!   application moves with the body. With joint coordinates q, xi = J(q) dq
 //!   gives the generalised forces tau = J^T Q and
 //!   dtau/dq = J^T K J + (dJ^T/dq) Q.
-//!   [`change_frame`] re-expresses Q and K in another fixed frame.
+//!   [`change_frame`] re-expresses Q and K in another fixed frame;
+//!   [`target_stiffness`] gives dQ/dxi for a twist of the target body.
+//!
+//! # Search
+//! Each mesh's triangle BVH (parry3d) is built once. The casting mesh also
+//! gets, once, a BVH over its search segments c .. c - max_depth n (body
+//! frame). An evaluation runs one simultaneous traversal of the two trees
+//! (casting boxes carried into the target frame and re-boxed; at casting
+//! leaves the segment itself is slab-tested), then one ray-triangle test per
+//! surviving (casting triangle, target triangle) pair, keeping the nearest
+//! crossing. The result is a function of the pose alone: no state from
+//! earlier evaluations changes it. A per-ray warm start (test last
+//! evaluation's hit face first) does not pay here, because the traversal
+//! that proves the other triangles out of contact dominates the cost and is
+//! needed anyway; the reuse that does help is
+//! [`ContactPair::evaluate_on_faces`], which skips the search and evaluates
+//! the smooth branch through the faces of an earlier evaluation (for
+//! Jacobian differences, or inner iterations of a solver that re-searches
+//! once per outer step).
 
 use crate::mesh::Mesh;
 use crate::TissueError;
 use nalgebra::{Isometry3, Matrix3, Matrix6, Point3, Vector3, Vector6};
 use parry3d_f64::bounding_volume::Aabb;
-use parry3d_f64::math::Vector as GVec;
+use parry3d_f64::math::{Mat3 as GMat, Vector as GVec};
 use parry3d_f64::partitioning::{Bvh, BvhBuildStrategy, BvhNode};
 use std::sync::Arc;
 
 fn to_glam(v: &Vector3<f64>) -> GVec {
     GVec::new(v.x, v.y, v.z)
-}
-
-fn from_glam(v: GVec) -> Vector3<f64> {
-    Vector3::new(v.x, v.y, v.z)
 }
 
 fn skew(v: &Vector3<f64>) -> Matrix3<f64> {
@@ -475,6 +489,24 @@ pub fn change_frame(
     (q, k)
 }
 
+/// Derivative of the casting body's wrench `wrench` (target frame, as
+/// returned) with respect to a twist of the *target* body (same convention:
+/// angular part first, target-frame axes, velocity at the target-frame
+/// origin; the frame is held where the target was), the casting body held
+/// fixed. Loads depend only on the relative pose, and a common rigid motion
+/// of both bodies carries the wrench along with it, so
+/// dQ/dxi_target = D(Q) - K with D(Q) = [[-[M], -[F]], [-[F], 0]].
+/// With both bodies driven by coordinates, dQ = K xi_casting + dQ/dxi_target xi_target.
+pub fn target_stiffness(wrench: &Vector6<f64>, stiffness: &Matrix6<f64>) -> Matrix6<f64> {
+    let m = skew(&wrench.fixed_rows::<3>(0).into_owned());
+    let f = skew(&wrench.fixed_rows::<3>(3).into_owned());
+    let mut d = Matrix6::zeros();
+    d.fixed_view_mut::<3, 3>(0, 0).copy_from(&(-m));
+    d.fixed_view_mut::<3, 3>(0, 3).copy_from(&(-f));
+    d.fixed_view_mut::<3, 3>(3, 0).copy_from(&(-f));
+    d - stiffness
+}
+
 /// Möller-Trumbore: distance s >= 0 along `dir` to triangle (a, b, c), or None.
 #[inline]
 fn ray_triangle(
@@ -507,34 +539,6 @@ fn ray_triangle(
     (s >= 0.0 && s <= s_max).then_some(s)
 }
 
-/// Segment (p0 -> p1) against an axis-aligned box, slab test.
-#[inline]
-fn segment_hits_box(p0: &Vector3<f64>, p1: &Vector3<f64>, lo: GVec, hi: GVec) -> bool {
-    let d = p1 - p0;
-    let (mut t0, mut t1) = (0.0f64, 1.0f64);
-    let lo = [lo.x, lo.y, lo.z];
-    let hi = [hi.x, hi.y, hi.z];
-    for k in 0..3 {
-        if d[k].abs() < 1e-300 {
-            if p0[k] < lo[k] || p0[k] > hi[k] {
-                return false;
-            }
-        } else {
-            let inv = 1.0 / d[k];
-            let (mut a, mut b) = ((lo[k] - p0[k]) * inv, (hi[k] - p0[k]) * inv);
-            if a > b {
-                std::mem::swap(&mut a, &mut b);
-            }
-            t0 = t0.max(a);
-            t1 = t1.min(b);
-            if t0 > t1 {
-                return false;
-            }
-        }
-    }
-    true
-}
-
 /// A casting mesh against a target mesh, split into one or more sites.
 #[derive(Clone, Debug)]
 pub struct ContactPair {
@@ -549,6 +553,7 @@ pub struct ContactPair {
     // Per-evaluation scratch, kept to avoid allocation.
     c_t: Vec<Vector3<f64>>,
     n_t: Vec<Vector3<f64>>,
+    seg: Vec<(GVec, GVec)>,
     best: Vec<(f64, u32)>,
     touched: Vec<u32>,
     hits: Vec<(u32, u32)>,
@@ -590,6 +595,7 @@ impl ContactPair {
             site_names: vec![name.to_string()],
             options,
             c_t: vec![Vector3::zeros(); n],
+            seg: vec![(GVec::ZERO, GVec::ZERO); n],
             n_t: vec![Vector3::zeros(); n],
             best: vec![(f64::INFINITY, u32::MAX); n],
             touched: Vec::new(),
@@ -650,26 +656,45 @@ impl ContactPair {
     pub fn evaluate(&mut self, x_tc: &Isometry3<f64>, with_stiffness: bool) -> PairResult {
         let rot = x_tc.rotation.to_rotation_matrix().into_inner();
         let tr = x_tc.translation.vector;
-        let abs_rot = rot.abs();
-        for i in 0..self.casting.centroids.len() {
-            self.c_t[i] = rot * self.casting.centroids[i] + tr;
-            self.n_t[i] = rot * self.casting.normals[i];
-        }
         let depth_max = self.options.max_depth;
+        for i in 0..self.casting.centroids.len() {
+            let c = rot * self.casting.centroids[i] + tr;
+            let n = rot * self.casting.normals[i];
+            self.c_t[i] = c;
+            self.n_t[i] = n;
+            // Search segment c + s (e - c), s in [0, 1], as origin and
+            // reciprocal direction for the slab test (no division per test;
+            // a zero component becomes a huge reciprocal, which keeps the
+            // test conservative).
+            let d = -depth_max * n;
+            let inv = d.map(|x| if x.abs() < 1e-300 { 1e300 } else { 1.0 / x });
+            self.seg[i] = (to_glam(&c), to_glam(&inv));
+        }
         {
-            let (c_t, n_t) = (&self.c_t, &self.n_t);
+            let (seg, c_t, n_t) = (&self.seg, &self.c_t, &self.n_t);
+            let g_rot = GMat::from_cols(
+                to_glam(&rot.column(0).into_owned()),
+                to_glam(&rot.column(1).into_owned()),
+                to_glam(&rot.column(2).into_owned()),
+            );
+            let g_abs = GMat::from_cols(g_rot.x_axis.abs(), g_rot.y_axis.abs(), g_rot.z_axis.abs());
+            let g_tr = to_glam(&tr);
             let check = |nc: &BvhNode, nt: &BvhNode| -> bool {
                 if let Some(i) = nc.leaf_data() {
-                    let c = &c_t[i as usize];
-                    let e = c - depth_max * n_t[i as usize];
-                    segment_hits_box(c, &e, nt.mins(), nt.maxs())
+                    // The casting leaf is a segment: slab test against nt.
+                    let (o, inv) = seg[i as usize];
+                    let a = (nt.mins() - o) * inv;
+                    let b = (nt.maxs() - o) * inv;
+                    let t0 = a.min(b).max_element().max(0.0);
+                    let t1 = a.max(b).min_element().min(1.0);
+                    t0 <= t1
                 } else {
-                    let lo = from_glam(nc.mins());
-                    let hi = from_glam(nc.maxs());
-                    let centre = rot * (0.5 * (lo + hi)) + tr;
-                    let half = abs_rot * (0.5 * (hi - lo));
-                    let (tlo, thi) = (from_glam(nt.mins()), from_glam(nt.maxs()));
-                    (0..3).all(|k| centre[k] + half[k] >= tlo[k] && centre[k] - half[k] <= thi[k])
+                    // Casting box moved into the target frame, enclosed in
+                    // an axis-aligned box.
+                    let (lo, hi) = (nc.mins(), nc.maxs());
+                    let centre = g_rot * ((lo + hi) * 0.5) + g_tr;
+                    let half = g_abs * ((hi - lo) * 0.5);
+                    (centre + half).cmpge(nt.mins()).all() && (centre - half).cmple(nt.maxs()).all()
                 }
             };
             let target = &*self.target;
@@ -1038,6 +1063,25 @@ mod tests {
         assert!(err < 1e-5, "regulariser stiffness error {err}");
         // In contact it stands aside.
         assert!(p.evaluate(&pressed(3e-4), false).regulariser.is_none());
+    }
+
+    #[test]
+    fn target_stiffness_matches_moving_the_target() {
+        let mut p = pair(60, 40, 120, &PressureLaw::default_linear());
+        let x = tilted();
+        let r = p.evaluate(&x, true);
+        let kt = target_stiffness(&r.total_wrench(), &r.total_stiffness());
+        // Move the target by exp(zeta) in its own (then fixed) frame: the
+        // relative pose becomes exp(zeta)^-1 x, and the wrench comes back in
+        // the moved frame, so carry it into the fixed one.
+        let mut eval = |x_moved: &Isometry3<f64>| {
+            let g = x_moved * x.inverse(); // exp(zeta) as built by `perturbed`
+            let r = p.evaluate(&(g.inverse() * x), true);
+            let (q, _) = change_frame(&g, &r.total_wrench(), &Matrix6::zeros());
+            (q, kt)
+        };
+        let err = stiffness_error(&mut eval, &x, 0.01, 1e-9);
+        assert!(err < 1e-5, "target stiffness error {err}");
     }
 
     #[test]

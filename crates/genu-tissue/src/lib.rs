@@ -11,13 +11,16 @@
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 pub mod contact;
+pub mod knee;
 pub mod ligament;
 pub mod mesh;
 
 pub use contact::{
-    change_frame, thickness_along_normals, ContactMesh, ContactOptions, ContactPair, PairResult,
-    PressureLaw, Regulariser, RegulariserLoad, SiteResult, TriangleContact,
+    change_frame, target_stiffness, thickness_along_normals, ContactMesh, ContactOptions,
+    ContactPair, PairResult, PressureLaw, Regulariser, RegulariserLoad, SiteResult,
+    TriangleContact,
 };
+pub use knee::{KneeContact, KneeContactResult};
 pub use ligament::{
     path_point_forces, read_passive_flexion_fibres, Blankevoort1991, CadaverFibre, FibreRow,
     LigamentForce, LigamentLaw,
