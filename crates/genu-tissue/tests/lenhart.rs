@@ -109,8 +109,8 @@ fn perturbed(x: &Isometry3<f64>, j: usize, h: f64) -> Isometry3<f64> {
 /// angle (about 0.05 N for one triangle), and a difference that straddles
 /// such a crossing sees that jump divided by 2h: no step is small enough,
 /// since the chance of a crossing shrinks like h while its error grows like
-/// 1/h (on these meshes about one pose in four has a crossing in some
-/// direction at any step). The analytic stiffness is the derivative on the
+/// 1/h (with the seed below, 2 of the 132 tibiofemoral differences crossed
+/// an edge, and the error there was of order 1). The analytic stiffness is the derivative on the
 /// smooth branch, so (1) every pose is checked against differences of
 /// `evaluate_on_faces` with the faces of the base evaluation, and (2) every
 /// direction whose +h and -h searches found exactly the base faces is also
@@ -307,4 +307,31 @@ fn layer_law_with_measured_thickness() {
             s.name, s.force().norm(), s.contact_area * 1e6, s.peak_pressure * 1e-6, s.mean_pressure * 1e-6
         );
     }
+}
+
+/// The frames agree with the data's provenance: with femur_distal_r and
+/// tibia_proximal_r coincident (the knee_r joint's frames at zero
+/// coordinates), the closest pair of femoral and tibial cartilage vertices is
+/// 0.06 mm apart. The surfaces then already overlap slightly (the elastic
+/// foundation finds a few tenths of a millimetre of penetration on both
+/// plateaus), which a vertex-to-vertex gap does not show.
+#[test]
+fn default_pose_vertex_gap_matches_provenance() {
+    let fem = read_stl(&geometry("femur-cartilage")).unwrap();
+    let tib = read_stl(&geometry("tibia-cartilage")).unwrap();
+    let mut best = f64::INFINITY;
+    for p in &tib.vertices {
+        for q in &fem.vertices {
+            best = best.min((p - q).norm_squared());
+        }
+    }
+    let gap = best.sqrt();
+    eprintln!(
+        "closest femoral-tibial cartilage vertex gap at the default pose: {:.4} mm",
+        gap * 1e3
+    );
+    assert!((gap - 6e-5).abs() < 5e-6, "gap {gap}");
+    let mut k = knee();
+    let r = k.tf.evaluate(&Isometry3::identity(), false);
+    assert!(r.sites.iter().all(|s| s.triangles_in_contact > 0));
 }
