@@ -16,7 +16,8 @@ pub use write::{plate_channels_from_reaction, write_c3d, write_c3d_bytes};
 
 use crate::{AnalogData, ForcePlate, MarkerData, PlateGeometry};
 
-/// Everything a trial's C3D holds that the pipeline uses.
+/// Everything a trial's C3D holds that the pipeline uses, as [`read_c3d`] returns it
+/// ([`write_c3d`] takes the markers, analog channels and plate geometry).
 #[derive(Clone, Debug)]
 pub struct C3dTrial {
     /// Markers in metres (POINT:UNITS and POINT:SCALE applied).
@@ -25,12 +26,12 @@ pub struct C3dTrial {
     pub analog: AnalogData,
     /// FORCE_PLATFORM geometry per plate (m).
     pub plates: Vec<PlateGeometry>,
-    /// Ground reaction per plate at the analog rate (empty when no plates, or
-    /// when writing: the writer takes `plates` and `analog`).
+    /// Ground reaction on the subject per plate of `plates`, at the analog rate,
+    /// COP held where the vertical force is zero (named FP1, FP2, ... by plate number).
     pub forces: Vec<ForcePlate>,
     /// Plates of FORCE_PLATFORM that could not be used (unsupported type,
     /// inconsistent parameters), each naming the plate; the rest of the file is read.
     pub plate_errors: Vec<String>,
-    /// All parameters as read (empty when writing).
+    /// All parameters as read.
     pub parameters: Parameters,
 }
