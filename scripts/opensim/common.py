@@ -17,7 +17,7 @@ MODEL = os.path.join(MODEL_DIR, "lenhart2015.osim")
 TRIAL_DIR = os.path.join(ROOT, "trials", "lenhart2015_walk")
 FIXTURES = os.path.join(ROOT, "tests", "fixtures", "opensim")
 
-osim.Logger.setLevelString("error")
+osim.Logger.setLevelString(os.environ.get("GENU_OSIM_LOG", "error"))
 
 
 def fmt(x):
@@ -32,11 +32,23 @@ def _registered(tag):
         return False
 
 
-def stripped_model_path(tmpdir=None, drop=()):
+# Coordinates the IK/ID/SO fixtures lock at their defaults: the knee_r
+# secondary coordinates, all pf_r coordinates (issues 3 and 5), and the left
+# patella's pf_l coordinates (no marker or load sees them).
+LOCKED = [
+    "knee_add_r", "knee_rot_r", "knee_tx_r", "knee_ty_r", "knee_tz_r",
+    "pf_flex_r", "pf_rot_r", "pf_tilt_r", "pf_tx_r", "pf_ty_r", "pf_tz_r",
+    "pf_l_r3", "pf_l_tx", "pf_l_ty",
+]
+
+
+def stripped_model_path(tmpdir=None, drop=(), lock=(), disable=()):
     """Write a copy of the model without the classes OpenSim 4.6 lacks.
 
-    `drop` names extra element classes to remove (e.g. for a pure multibody
-    model). Returns (path of the copy, list of (class, name) removed).
+    `drop` names extra element classes to remove; `lock` names coordinates to
+    lock at their default values; `disable` names force classes whose
+    appliesForce is set false. Returns (path of the copy, list of
+    (class, name) removed).
     """
     tmpdir = tmpdir or tempfile.mkdtemp(prefix="genu_osim_")
     tree = ET.parse(MODEL)
@@ -56,6 +68,19 @@ def stripped_model_path(tmpdir=None, drop=()):
             walk(child)
 
     walk(tree.getroot())
+    found = set()
+    for c in tree.getroot().iter("Coordinate"):
+        if c.get("name") in lock:
+            c.find("locked").text = "true"
+            found.add(c.get("name"))
+    if set(lock) - found:
+        raise ValueError(f"coordinates to lock not in the model: {set(lock) - found}")
+    for cls in disable:
+        for f in tree.getroot().iter(cls):
+            el = f.find("appliesForce")
+            if el is None:
+                el = ET.SubElement(f, "appliesForce")
+            el.text = "false"
     out = os.path.join(tmpdir, "lenhart2015_stripped.osim")
     tree.write(out, encoding="UTF-8", xml_declaration=True)
     geo = os.path.join(tmpdir, "Geometry")
