@@ -145,11 +145,24 @@ mod tests {
             .map(|p| p + Vector3::new(noise.gauss(), noise.gauss(), noise.gauss()) * sigma)
             .collect();
         let s = fit_sphere(&pts).unwrap();
-        // Residual rms equals the radial part of the noise (sigma), and the
-        // centre of a 70-deg cap is fixed to a small multiple of sigma/sqrt(n).
+        // Residual rms equals the radial part of the noise (sigma).
         assert!((s.rms / sigma - 1.0).abs() < 0.1, "rms {}", s.rms);
-        assert!((s.centre - c).norm() < 10.0 * sigma / (2000f64).sqrt() * 4.0, "centre off by {}", (s.centre - c).norm());
-        assert!((s.radius - r).abs() < 10.0 * sigma / (2000f64).sqrt() * 4.0);
+        // Errors within 4 standard errors of the Gauss-Newton covariance
+        // sigma^2 (J^T J)^-1 at the fit (a cap fixes its centre worse than
+        // a whole sphere, by about 10x here).
+        let mut jtj = Matrix4::zeros();
+        for p in &pts {
+            let u = (p - s.centre).normalize();
+            let j = Vector4::new(-u.x, -u.y, -u.z, -1.0);
+            jtj += j * j.transpose();
+        }
+        let cov = jtj.try_inverse().unwrap() * sigma * sigma;
+        let se_c = (cov[(0, 0)] + cov[(1, 1)] + cov[(2, 2)]).sqrt();
+        let se_r = cov[(3, 3)].sqrt();
+        assert!((s.centre - c).norm() < 4.0 * se_c, "centre off by {} (se {se_c})", (s.centre - c).norm());
+        assert!((s.radius - r).abs() < 4.0 * se_r, "radius off by {} (se {se_r})", s.radius - r);
+        // A partial cap fixes the centre worse than points all round would.
+        assert!(se_c > 3.0 * sigma / (2000f64).sqrt());
     }
 
     #[test]
