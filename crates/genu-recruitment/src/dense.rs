@@ -148,7 +148,7 @@ pub(crate) fn cholesky(a: &mut [f64], d: usize) -> bool {
         for l in 0..j {
             s -= a[l * d + j] * a[l * d + j];
         }
-        if !(s > 0.0) || !s.is_finite() {
+        if s.is_nan() || s <= 0.0 || s.is_infinite() {
             return false;
         }
         let ljj = s.sqrt();

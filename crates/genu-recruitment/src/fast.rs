@@ -87,6 +87,12 @@ struct Workspace {
     ap_try: Vec<f64>,
     h: Vec<f64>,
     hfac: Vec<f64>,
+    zl: Vec<f64>,
+    zu: Vec<f64>,
+    dzl: Vec<f64>,
+    dzu: Vec<f64>,
+    sig: Vec<f64>,
+    rho: Vec<f64>,
     tmp: Vec<f64>,
     tmp2: Vec<f64>,
 }
@@ -120,6 +126,12 @@ impl Workspace {
             &mut self.a_try,
             &mut self.ap,
             &mut self.ap_try,
+            &mut self.zl,
+            &mut self.zu,
+            &mut self.dzl,
+            &mut self.dzu,
+            &mut self.sig,
+            &mut self.rho,
         ] {
             v.resize(n, 0.0);
         }
@@ -288,112 +300,22 @@ impl FastSolver {
             cold_start(ws, pw);
         }
 
-        let mut phi = evaluate(
-            &ws.b, d, &ws.v, pw, &ws.rt, &ws.mu, &mut ws.a, &mut ws.ap, &mut ws.res,
-        );
-        let mut delta = 1e-6;
-        let mut outcome = Outcome::Failed;
-        let mut iterations = 0;
-        for _ in 0..opts.max_iter {
-            let rn = norm_inf(&ws.res[..d]);
-            if rn <= tol_abs {
+        let max_first = opts.max_iter.min(NEWTON_BEFORE_IPM);
+        let (mut outcome, mut iterations) = newton(ws, pw, vsum, tol_abs, max_first);
+        if matches!(outcome, Outcome::Failed) && opts.max_iter > max_first {
+            // Slow progress (muscles switching on and off across many
+            // steps): an interior-point phase finds the neighbourhood of the
+            // solution, from which Newton converges fast.
+            iterations += interior_point(ws, pw, tol_abs);
+            let (finished, it) = active_set_newton(ws, pw, tol_abs);
+            iterations += it;
+            if finished {
                 outcome = Outcome::Converged;
-                break;
-            }
-            let mr = dot(&ws.mu[..d], &ws.rt[..d]).abs();
-            if phi > vsum + 1e-9 * (vsum + mr + phi.abs()) {
-                outcome = Outcome::Overloaded;
-                break;
-            }
-            iterations += 1;
-            // Negative Hessian (lower triangle) of the unbounded muscles.
-            ws.h[..d * d].fill(0.0);
-            for i in 0..n {
-                let api = ws.ap[i];
-                if api == 0.0 {
-                    continue;
-                }
-                let bi = &ws.b[i * d..(i + 1) * d];
-                for c in 0..d {
-                    let s = api * bi[c];
-                    let hc = &mut ws.h[c * d..(c + 1) * d];
-                    for row in c..d {
-                        hc[row] += s * bi[row];
-                    }
-                }
-            }
-            // Levenberg term, enlarged until the factorisation succeeds.
-            let mut factored = false;
-            for _ in 0..20 {
-                ws.hfac[..d * d].copy_from_slice(&ws.h[..d * d]);
-                for l in 0..d {
-                    ws.hfac[l * d + l] += delta * ws.dreg[l].max(f64::MIN_POSITIVE);
-                }
-                if cholesky(&mut ws.hfac[..d * d], d) {
-                    factored = true;
-                    break;
-                }
-                delta *= 100.0;
-            }
-            if !factored {
-                break;
-            }
-            ws.dmu[..d].copy_from_slice(&ws.res[..d]);
-            cholesky_solve(&ws.hfac[..d * d], d, &mut ws.dmu[..d]);
-            let slope = dot(&ws.res[..d], &ws.dmu[..d]);
-            // Backtracking on phi, with quadratic interpolation.
-            let mut t = 1.0;
-            let mut accepted = false;
-            let tiny_slope = slope <= 1e-13 * (1.0 + phi.abs());
-            for _ in 0..60 {
-                for l in 0..d {
-                    ws.mu_try[l] = ws.mu[l] + t * ws.dmu[l];
-                }
-                let phi_t = evaluate(
-                    &ws.b,
-                    d,
-                    &ws.v,
-                    pw,
-                    &ws.rt,
-                    &ws.mu_try,
-                    &mut ws.a_try,
-                    &mut ws.ap_try,
-                    &mut ws.res_try,
-                );
-                let armijo = phi_t >= phi + 1e-4 * t * slope;
-                // At the rounding floor of phi, a smaller residual is the only
-                // usable sign of progress.
-                let smaller = tiny_slope && norm_inf(&ws.res_try[..d]) < 0.5 * rn;
-                if phi_t.is_finite() && (armijo || smaller) {
-                    phi = phi_t;
-                    std::mem::swap(&mut ws.mu, &mut ws.mu_try);
-                    std::mem::swap(&mut ws.a, &mut ws.a_try);
-                    std::mem::swap(&mut ws.ap, &mut ws.ap_try);
-                    std::mem::swap(&mut ws.res, &mut ws.res_try);
-                    accepted = true;
-                    break;
-                }
-                // Maximiser of the parabola through phi(0), phi'(0), phi(t).
-                let dec = phi - phi_t + slope * t;
-                let t_q = if dec > 0.0 && dec.is_finite() {
-                    0.5 * slope * t * t / dec
-                } else {
-                    0.1 * t
-                };
-                t = t_q.clamp(0.1 * t, 0.5 * t);
-            }
-            if !accepted {
-                // No progress possible: accept as converged only near the floor.
-                if rn <= 1e3 * tol_abs {
-                    outcome = Outcome::Converged;
-                }
-                break;
-            }
-            delta = if t == 1.0 {
-                (delta * 0.1).max(1e-14)
             } else {
-                (delta * 10.0).min(1e4)
-            };
+                let (o, it) = newton(ws, pw, vsum, tol_abs, opts.max_iter - max_first);
+                outcome = o;
+                iterations += it;
+            }
         }
         out.iterations = iterations;
         // Recover f, w, lambda from the last iterate (the solution when converged).
@@ -418,6 +340,334 @@ impl FastSolver {
         out.multipliers.as_mut_slice().copy_from_slice(&ws.tmp[..m]);
         outcome
     }
+}
+
+/// Newton steps allowed before the interior-point phase takes over.
+const NEWTON_BEFORE_IPM: usize = 25;
+
+/// Safeguarded Newton ascent on the dual from `ws.mu`; leaves the last
+/// iterate (and its activations and residual) in the workspace.
+fn newton(ws: &mut Workspace, pw: Power, vsum: f64, tol_abs: f64, max_iter: usize) -> (Outcome, usize) {
+    let (n, d) = (ws.n, ws.d);
+    let opts_max_iter = max_iter;
+    let mut phi = evaluate(
+        &ws.b, d, &ws.v, pw, &ws.rt, &ws.mu, &mut ws.a, &mut ws.ap, &mut ws.res,
+    );
+    let mut delta = 1e-6;
+    let mut outcome = Outcome::Failed;
+    let mut iterations = 0;
+    for _ in 0..opts_max_iter {
+        let rn = norm_inf(&ws.res[..d]);
+        if rn <= tol_abs {
+            outcome = Outcome::Converged;
+            break;
+        }
+        let mr = dot(&ws.mu[..d], &ws.rt[..d]).abs();
+        if phi > vsum + 1e-9 * (vsum + mr + phi.abs()) {
+            outcome = Outcome::Overloaded;
+            break;
+        }
+        iterations += 1;
+        // Negative Hessian (lower triangle) of the unbounded muscles.
+        ws.h[..d * d].fill(0.0);
+        for i in 0..n {
+            let api = ws.ap[i];
+            if api == 0.0 {
+                continue;
+            }
+            let bi = &ws.b[i * d..(i + 1) * d];
+            for c in 0..d {
+                let s = api * bi[c];
+                let hc = &mut ws.h[c * d..(c + 1) * d];
+                for row in c..d {
+                    hc[row] += s * bi[row];
+                }
+            }
+        }
+        // Levenberg term, enlarged until the factorisation succeeds.
+        let mut factored = false;
+        for _ in 0..20 {
+            ws.hfac[..d * d].copy_from_slice(&ws.h[..d * d]);
+            for l in 0..d {
+                ws.hfac[l * d + l] += delta * ws.dreg[l].max(f64::MIN_POSITIVE);
+            }
+            if cholesky(&mut ws.hfac[..d * d], d) {
+                factored = true;
+                break;
+            }
+            delta *= 100.0;
+        }
+        if !factored {
+            break;
+        }
+        ws.dmu[..d].copy_from_slice(&ws.res[..d]);
+        cholesky_solve(&ws.hfac[..d * d], d, &mut ws.dmu[..d]);
+        let slope = dot(&ws.res[..d], &ws.dmu[..d]);
+        // Backtracking on phi, with quadratic interpolation.
+        let mut t = 1.0;
+        let mut accepted = false;
+        let tiny_slope = slope <= 1e-13 * (1.0 + phi.abs());
+        for _ in 0..60 {
+            for l in 0..d {
+                ws.mu_try[l] = ws.mu[l] + t * ws.dmu[l];
+            }
+            let phi_t = evaluate(
+                &ws.b,
+                d,
+                &ws.v,
+                pw,
+                &ws.rt,
+                &ws.mu_try,
+                &mut ws.a_try,
+                &mut ws.ap_try,
+                &mut ws.res_try,
+            );
+            let armijo = phi_t >= phi + 1e-4 * t * slope;
+            // At the rounding floor of phi, a smaller residual is the only
+            // usable sign of progress.
+            let smaller = tiny_slope && norm_inf(&ws.res_try[..d]) < 0.5 * rn;
+            if phi_t.is_finite() && (armijo || smaller) {
+                phi = phi_t;
+                std::mem::swap(&mut ws.mu, &mut ws.mu_try);
+                std::mem::swap(&mut ws.a, &mut ws.a_try);
+                std::mem::swap(&mut ws.ap, &mut ws.ap_try);
+                std::mem::swap(&mut ws.res, &mut ws.res_try);
+                accepted = true;
+                break;
+            }
+            // Maximiser of the parabola through phi(0), phi'(0), phi(t).
+            let dec = phi - phi_t + slope * t;
+            let t_q = if dec > 0.0 && dec.is_finite() {
+                0.5 * slope * t * t / dec
+            } else {
+                0.1 * t
+            };
+            t = t_q.clamp(0.1 * t, 0.5 * t);
+        }
+        if !accepted {
+            // No progress possible: accept as converged only near the floor.
+            if rn <= 1e3 * tol_abs {
+                outcome = Outcome::Converged;
+            }
+            break;
+        }
+        delta = if t == 1.0 {
+            (delta * 0.1).max(1e-14)
+        } else {
+            (delta * 10.0).min(1e4)
+        };
+    }
+    if matches!(outcome, Outcome::Failed) && norm_inf(&ws.res[..d]) <= tol_abs {
+        outcome = Outcome::Converged;
+    }
+    (outcome, iterations)
+}
+
+/// Primal-dual interior point on the reduced problem
+/// min sum v_i a_i^p, B a = r~, 0 <= a <= 1, from the current multipliers
+/// and clamped activations. Each step eliminates the bound multipliers per
+/// muscle and solves the d x d system (sum b_i b_i^T / S_i) dmu = ..., with
+/// S_i = p (p-1) v_i a_i^(p-2) + z_lo/a + z_up/(1-a). It stops in the
+/// neighbourhood of the solution (complementarity 1e-10) and leaves mu there
+/// for Newton to finish; returns the number of steps.
+fn interior_point(ws: &mut Workspace, pw: Power, tol_abs: f64) -> usize {
+    let (n, d) = (ws.n, ws.d);
+    let p = pw.p;
+    for i in 0..n {
+        ws.a[i] = ws.a[i].clamp(0.02, 0.98);
+        ws.zl[i] = 1.0;
+        ws.zu[i] = 1.0;
+    }
+    let sigma = 0.1;
+    let mut steps = 0;
+    for _ in 0..100 {
+        // Residuals and the barrier parameter.
+        ws.res[..d].copy_from_slice(&ws.rt[..d]);
+        let mut tau = 0.0;
+        let mut rd_max: f64 = 0.0;
+        for i in 0..n {
+            let bi = &ws.b[i * d..(i + 1) * d];
+            for (r, bk) in ws.res[..d].iter_mut().zip(bi) {
+                *r -= ws.a[i] * bk;
+            }
+            let g = dot(bi, &ws.mu[..d]);
+            let grad = p * ws.v[i] * ws.a[i].powf(p - 1.0);
+            ws.rho[i] = grad - g; // stationarity without the bound multipliers
+            rd_max = rd_max.max((grad - g - ws.zl[i] + ws.zu[i]).abs());
+            tau += ws.zl[i] * ws.a[i] + ws.zu[i] * (1.0 - ws.a[i]);
+        }
+        tau /= 2.0 * n as f64;
+        let rp = norm_inf(&ws.res[..d]);
+        if tau <= 1e-10 && rd_max <= 1e-9 && rp <= 1e3 * tol_abs {
+            break;
+        }
+        steps += 1;
+        let st = sigma * tau;
+        ws.h[..d * d].fill(0.0);
+        ws.tmp[..d].copy_from_slice(&ws.res[..d]);
+        for i in 0..n {
+            let a = ws.a[i];
+            let s = p * (p - 1.0) * ws.v[i] * a.powf(p - 2.0) + ws.zl[i] / a + ws.zu[i] / (1.0 - a);
+            ws.sig[i] = s;
+            let rho = -ws.rho[i] + st / a - st / (1.0 - a);
+            ws.rho[i] = rho;
+            let bi = &ws.b[i * d..(i + 1) * d];
+            let w = 1.0 / s;
+            for c in 0..d {
+                let wc = w * bi[c];
+                ws.tmp[c] -= wc * rho;
+                let hc = &mut ws.h[c * d..(c + 1) * d];
+                for row in c..d {
+                    hc[row] += wc * bi[row];
+                }
+            }
+        }
+        let trace: f64 = (0..d).map(|l| ws.h[l * d + l]).sum();
+        for l in 0..d {
+            ws.h[l * d + l] += 1e-14 * trace / d as f64 + f64::MIN_POSITIVE;
+        }
+        if !cholesky(&mut ws.h[..d * d], d) {
+            break;
+        }
+        cholesky_solve(&ws.h[..d * d], d, &mut ws.tmp[..d]);
+        // Directions and the step to the boundary.
+        let mut alpha: f64 = 1.0;
+        for i in 0..n {
+            let (a, zl, zu) = (ws.a[i], ws.zl[i], ws.zu[i]);
+            let da = (ws.rho[i] + dot(&ws.b[i * d..(i + 1) * d], &ws.tmp[..d])) / ws.sig[i];
+            let dzl = (st - zl * a - zl * da) / a;
+            let dzu = (st - zu * (1.0 - a) + zu * da) / (1.0 - a);
+            ws.rho[i] = da;
+            ws.dzl[i] = dzl;
+            ws.dzu[i] = dzu;
+            if da < 0.0 {
+                alpha = alpha.min(-a / da);
+            } else if da > 0.0 {
+                alpha = alpha.min((1.0 - a) / da);
+            }
+            if dzl < 0.0 {
+                alpha = alpha.min(-zl / dzl);
+            }
+            if dzu < 0.0 {
+                alpha = alpha.min(-zu / dzu);
+            }
+        }
+        let alpha = (0.995 * alpha).min(1.0);
+        for i in 0..n {
+            ws.a[i] += alpha * ws.rho[i];
+            ws.zl[i] += alpha * ws.dzl[i];
+            ws.zu[i] += alpha * ws.dzu[i];
+        }
+        for l in 0..d {
+            ws.mu[l] += alpha * ws.tmp[l];
+        }
+    }
+    steps
+}
+
+/// Finishes from the interior-point iterate with the active set it implies
+/// (a muscle is unbounded when its activation exceeds both bound
+/// multipliers' complementary slack): primal-dual Newton on
+///   p v_i a_i^(p-1) - b_i^T mu = 0 (i unbounded),  B a = r~
+/// in Schur form (sum over unbounded b_i b_i^T / H_i) dmu = ..., H_i the
+/// curvature. Unlike the dual map a(mu), a_i is a variable here, so a muscle
+/// with a barely positive gradient is not switched off by rounding. Returns
+/// whether it converged to an optimal point (signs checked) and its steps.
+fn active_set_newton(ws: &mut Workspace, pw: Power, tol_abs: f64) -> (bool, usize) {
+    let (n, d) = (ws.n, ws.d);
+    let p = pw.p;
+    // ap > 0 marks the unbounded muscles; bounded ones snap to their bound.
+    for i in 0..n {
+        let a = ws.a[i];
+        if ws.zl[i] >= a {
+            ws.a[i] = 0.0;
+            ws.ap[i] = 0.0;
+        } else if ws.zu[i] >= 1.0 - a {
+            ws.a[i] = 1.0;
+            ws.ap[i] = 0.0;
+        } else {
+            ws.ap[i] = 1.0;
+        }
+    }
+    let mut steps = 0;
+    let mut converged = false;
+    for _ in 0..20 {
+        ws.res[..d].copy_from_slice(&ws.rt[..d]);
+        let mut stat: f64 = 0.0;
+        for i in 0..n {
+            let bi = &ws.b[i * d..(i + 1) * d];
+            for (r, bk) in ws.res[..d].iter_mut().zip(bi) {
+                *r -= ws.a[i] * bk;
+            }
+            if ws.ap[i] > 0.0 {
+                let g = dot(bi, &ws.mu[..d]);
+                let e = p * ws.v[i] * ws.a[i].powf(p - 1.0) - g;
+                ws.rho[i] = e;
+                stat = stat.max(e.abs());
+            }
+        }
+        let rp = norm_inf(&ws.res[..d]);
+        if rp <= tol_abs && stat <= 1e-15 * p {
+            converged = true;
+            break;
+        }
+        steps += 1;
+        // (B_I H^-1 B_I^T) dmu = rp + B_I H^-1 e,  da = (b^T dmu - e) / H.
+        ws.h[..d * d].fill(0.0);
+        ws.tmp[..d].copy_from_slice(&ws.res[..d]);
+        for i in 0..n {
+            if ws.ap[i] == 0.0 {
+                continue;
+            }
+            let hi = p * (p - 1.0) * ws.v[i] * ws.a[i].powf(p - 2.0);
+            ws.sig[i] = hi;
+            let w = 1.0 / hi;
+            let bi = &ws.b[i * d..(i + 1) * d];
+            for c in 0..d {
+                let wc = w * bi[c];
+                ws.tmp[c] += wc * ws.rho[i];
+                let hc = &mut ws.h[c * d..(c + 1) * d];
+                for row in c..d {
+                    hc[row] += wc * bi[row];
+                }
+            }
+        }
+        if !cholesky(&mut ws.h[..d * d], d) {
+            return (false, steps);
+        }
+        cholesky_solve(&ws.h[..d * d], d, &mut ws.tmp[..d]);
+        for i in 0..n {
+            if ws.ap[i] == 0.0 {
+                continue;
+            }
+            let da = (dot(&ws.b[i * d..(i + 1) * d], &ws.tmp[..d]) - ws.rho[i]) / ws.sig[i];
+            let next = ws.a[i] + da;
+            // a^(p-1) needs a > 0: approach zero geometrically instead.
+            ws.a[i] = if next > 0.0 { next } else { 0.1 * ws.a[i] };
+        }
+        for l in 0..d {
+            ws.mu[l] += ws.tmp[l];
+        }
+    }
+    if !converged {
+        return (false, steps);
+    }
+    // Optimal only if every muscle is on the right side of its bound.
+    for i in 0..n {
+        let g = dot(&ws.b[i * d..(i + 1) * d], &ws.mu[..d]);
+        let pv = p * ws.v[i];
+        let ok = if ws.ap[i] > 0.0 {
+            ws.a[i] > 0.0 && ws.a[i] < 1.0
+        } else if ws.a[i] == 0.0 {
+            g <= 1e-12 * pv
+        } else {
+            g >= pv * (1.0 - 1e-12)
+        };
+        if !ok {
+            return (false, steps);
+        }
+    }
+    (true, steps)
 }
 
 /// Cold start: the multipliers of the unbounded, sign-free p = 2 problem

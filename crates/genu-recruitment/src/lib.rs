@@ -11,6 +11,10 @@
 //!
 //! The crate knows nothing of the model: callers assemble C, D, r, N and V.
 
+// Dense numeric kernels index several arrays in step; iterator chains would
+// hide that.
+#![allow(clippy::needless_range_loop)]
+
 mod dense;
 mod fast;
 mod problem;
@@ -40,6 +44,8 @@ pub trait Recruiter {
 }
 
 /// Either solver, chosen at run time (e.g. from a command-line flag).
+// The fast variant carries its workspace inline on purpose: one per thread.
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone)]
 pub enum Solver {
     Fast(FastSolver),

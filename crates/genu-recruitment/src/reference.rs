@@ -249,12 +249,13 @@ fn polish_kkt(problem: &Problem, out: &mut Solution) {
     }
     let before = kkt_residuals(problem, out.forces_of(problem).as_slice(), out.free.as_slice(), out.multipliers.as_slice()).max();
     let mut settled = false;
+    let a_zero = 1e-12_f64.powf(1.0 / (p - 1.0));
     // A few rounds of active-set correction: Clarabel's multipliers can put a
     // barely active muscle on the wrong side of its bound.
     for _round in 0..6 {
-        if !kkt_newton(&an, problem, &v, &free_idx, &cols, &mut a, &mut w, &mut lam) {
+        let Some(converged) = kkt_newton(&an, problem, &v, &free_idx, &cols, &mut a, &mut w, &mut lam) else {
             return;
-        }
+        };
         let g = an.tr_mul(&lam);
         let mut changed = false;
         let mut next = Vec::with_capacity(n);
@@ -266,7 +267,10 @@ fn polish_kkt(problem: &Problem, out: &mut Solution) {
                 0.0
             };
             if unbounded {
-                if a[i] <= 0.0 || g[i] <= 0.0 {
+                // When Newton stalls, a muscle at the numerical zero
+                // (gradient below rounding, a^(p-1) <= 1e-12) is taken to be
+                // at its bound: double precision cannot tell.
+                if a[i] <= 0.0 || g[i] <= 0.0 || (!converged && a[i] <= a_zero) {
                     a[i] = 0.0;
                     changed = true;
                 } else if a[i] >= 1.0 {
@@ -275,7 +279,9 @@ fn polish_kkt(problem: &Problem, out: &mut Solution) {
                 } else {
                     next.push(i);
                 }
-            } else if (a[i] == 0.0 && g[i] > 1e-12 * p * v[i]) || (a[i] == 1.0 && closed < 1.0 - 1e-12) {
+            } else if (a[i] == 0.0 && g[i] > 1e-12 * p * v[i] && (converged || closed > a_zero))
+                || (a[i] == 1.0 && closed < 1.0 - 1e-12)
+            {
                 a[i] = closed.clamp(1e-12, 1.0 - 1e-12);
                 next.push(i);
                 changed = true;
@@ -283,7 +289,8 @@ fn polish_kkt(problem: &Problem, out: &mut Solution) {
         }
         free_idx = next;
         if !changed {
-            settled = true;
+            // Newton may stall only because a muscle had to leave the set.
+            settled = converged;
             break;
         }
     }
@@ -302,8 +309,9 @@ fn polish_kkt(problem: &Problem, out: &mut Solution) {
 
 /// Newton on the active-set KKT equations of [`polish_kkt`] for the
 /// unbounded muscles `set` and the independent free columns `cols` (the
-/// others keep w = 0: they add nothing to the range). Returns false if the
-/// Jacobian is singular or Newton does not reach the rounding floor.
+/// others keep w = 0: they add nothing to the range). None if the Jacobian
+/// is singular or the iterate breaks down, else whether Newton reached the
+/// rounding floor (it cannot while a muscle in `set` belongs at a bound).
 #[allow(clippy::too_many_arguments)]
 fn kkt_newton(
     an: &DMatrix<f64>,
@@ -314,7 +322,7 @@ fn kkt_newton(
     a: &mut DVector<f64>,
     w: &mut DVector<f64>,
     lam: &mut DVector<f64>,
-) -> bool {
+) -> Option<bool> {
     let m = problem.equations();
     let p = problem.power;
     let ni = set.len();
@@ -357,10 +365,10 @@ fn kkt_newton(
         if converged {
             extra += 1;
             if extra > 2 {
-                return true;
+                return Some(true);
             }
         }
-        let Some(step) = jac.lu().solve(&f) else { return false };
+        let step = jac.lu().solve(&f)?;
         for (row, &i) in set.iter().enumerate() {
             let next = a[i] - step[row];
             // Stay positive: a^(p-1) is not defined below zero.
@@ -373,10 +381,10 @@ fn kkt_newton(
             lam[e] -= step[ni + k + e];
         }
         if !a.iter().chain(lam.iter()).all(|x| x.is_finite()) {
-            return false;
+            return None;
         }
     }
-    false
+    Some(extra > 0)
 }
 
 /// Minimum-norm correction of (a, w) that removes the equality residual:

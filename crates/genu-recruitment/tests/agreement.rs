@@ -3,7 +3,7 @@
 
 mod common;
 
-use genu_recruitment::{FastSolver, Recruiter, ReferenceSolver, Solution, Status};
+use genu_recruitment::{FastSolver, Method, Recruiter, ReferenceSolver, Solution, Status};
 use rand::RngExt;
 
 #[test]
@@ -15,6 +15,7 @@ fn fast_and_clarabel_agree_on_1000_random_problems() {
     let (mut worst_obj, mut worst_f, mut worst_kkt, mut worst_ref_kkt) = (0.0_f64, 0.0_f64, 0.0_f64, 0.0_f64);
     let mut newton_steps = 0;
     let mut numerically_zero = 0;
+    let mut interior_phase = 0;
     for case in 0..1000 {
         let m = g.random_range(6..=30);
         let k = g.random_range(0..=6.min(m / 2));
@@ -28,7 +29,13 @@ fn fast_and_clarabel_agree_on_1000_random_problems() {
         reference.solve_into(&problem, &mut rs).unwrap();
         assert_eq!(fs.status, Status::Solved, "case {case} (m {m}, k {k}, p {p}): fast {:?}", fs.status);
         assert_eq!(rs.status, Status::Solved, "case {case}: reference {:?}", rs.status);
+        // The fast figures must be the dual Newton's own, not a fallback.
+        assert_eq!(fs.method, Method::DualNewton, "case {case}: fast solver fell back to {:?}", fs.method);
+        assert_eq!(rs.method, Method::Clarabel);
         newton_steps += fs.iterations;
+        if fs.iterations > 25 {
+            interior_phase += 1;
+        }
         let obj = (fs.objective - rs.objective).abs() / rs.objective.abs().max(f64::MIN_POSITIVE);
         let (df, zeros) = common::force_difference(&problem, &fs, &rs);
         numerically_zero += zeros;
@@ -45,7 +52,8 @@ fn fast_and_clarabel_agree_on_1000_random_problems() {
     println!(
         "1000 problems: worst objective rel {worst_obj:e}, forces {worst_f:e} N, fast KKT {worst_kkt:e}, \
          reference KKT {worst_ref_kkt:e}, mean Newton steps {:.1}, \
-         {numerically_zero} numerically-zero muscles differing by more than 1e-4 N",
+         {numerically_zero} numerically-zero muscles differing by more than 1e-4 N, \
+         {interior_phase} solves needed the interior-point phase",
         newton_steps as f64 / 1000.0
     );
 }
@@ -66,6 +74,7 @@ fn warm_start_along_a_smooth_sequence() {
         let fs = fast.solve(&problem).unwrap();
         let rs = reference.solve(&problem).unwrap();
         assert_eq!(fs.status, Status::Solved);
+        assert_eq!(fs.method, Method::DualNewton);
         assert!(common::force_difference(&problem, &fs, &rs).0 <= 1e-4, "frame {frame}");
         assert!(fs.kkt.max() <= 1e-8, "frame {frame}: {:?}", fs.kkt);
         total += fs.iterations;
@@ -82,6 +91,7 @@ fn other_powers_agree() {
     let mut reference = ReferenceSolver::default();
     for &p in &[2.0, 2.5, 4.0, 5.0] {
         let mut zeros = 0;
+        let mut worst_plain: f64 = 0.0;
         for case in 0..100 {
             let m = g.random_range(6..=30);
             let k = g.random_range(0..=6.min(m / 2));
@@ -91,13 +101,18 @@ fn other_powers_agree() {
             let fs = fast.solve(&problem).unwrap();
             let rs = reference.solve(&problem).unwrap();
             assert_eq!((fs.status, rs.status), (Status::Solved, Status::Solved), "p {p} case {case}");
+            assert_eq!(fs.method, Method::DualNewton, "p {p} case {case}: fell back");
             let obj = (fs.objective - rs.objective).abs() / rs.objective;
             let (df, z) = common::force_difference(&problem, &fs, &rs);
             zeros += z;
+            worst_plain = worst_plain.max(df);
             assert!(obj <= 1e-6, "p {p} case {case}: objective rel {obj:e}");
             assert!(df <= 1e-4, "p {p} case {case}: forces differ by {df:e} N");
             assert!(fs.kkt.max() <= 1e-8, "p {p} case {case}: {:?}", fs.kkt);
         }
-        println!("p {p}: 100 problems agree; {zeros} numerically-zero muscles differ by more than 1e-4 N");
+        println!(
+            "p {p}: 100 problems agree; largest force difference {worst_plain:e} N; \
+             {zeros} numerically-zero muscles differ by more than 1e-4 N"
+        );
     }
 }

@@ -9,7 +9,7 @@
 
 mod common;
 
-use genu_recruitment::{FastSolver, Problem, Recruiter, ReferenceSolver, Solution, Status};
+use genu_recruitment::{FastSolver, Method, Problem, Recruiter, ReferenceSolver, Solution, Status};
 use nalgebra::{DMatrix, DVector};
 use rand::RngExt;
 
@@ -68,12 +68,14 @@ fn check(problem: &Problem, expected: &[f64], tol: f64, what: &str) {
     for (name, solver) in solvers.iter_mut() {
         let s: Solution = solver.solve(problem).unwrap();
         assert_eq!(s.status, Status::Solved, "{what} {name}");
-        for i in 0..expected.len() {
+        let expected_method = if *name == "fast" { Method::DualNewton } else { Method::Clarabel };
+        assert_eq!(s.method, expected_method, "{what} {name}: fell back");
+        for (i, &e) in expected.iter().enumerate() {
             assert!(
-                (s.forces[i] - expected[i]).abs() <= tol,
+                (s.forces[i] - e).abs() <= tol,
                 "{what} {name}: muscle {i} {} N vs closed form {} N",
                 s.forces[i],
-                expected[i]
+                e
             );
         }
     }

@@ -91,3 +91,4 @@ pub fn force_difference(problem: &Problem, a: &genu_recruitment::Solution, b: &g
     }
     (worst, zeros)
 }
+

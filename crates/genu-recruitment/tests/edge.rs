@@ -1,0 +1,44 @@
+//! Shapes at the edges: every equation free, no free columns, invalid data.
+
+use genu_recruitment::{FastSolver, Problem, RecruitError, Recruiter, ReferenceSolver, Status};
+use nalgebra::{DMatrix, DVector};
+
+#[test]
+fn all_equations_taken_by_free_columns() {
+    // D = I: the free variables balance everything and no muscle is needed.
+    let c = DMatrix::from_fn(3, 4, |r, c| 0.01 * (r as f64 + 1.0) * (c as f64 - 1.5));
+    let r = DVector::from_vec(vec![5.0, -2.0, 1.0]);
+    let problem = Problem::new(c, DMatrix::identity(3, 3), r.clone(), DVector::from_element(4, 500.0), DVector::from_element(4, 1e-4)).unwrap();
+    for s in [FastSolver::default().solve(&problem).unwrap(), ReferenceSolver::default().solve(&problem).unwrap()] {
+        assert_eq!(s.status, Status::Solved);
+        assert!(s.forces.amax() <= 1e-6, "{:?}", s.forces);
+        assert!((&s.free - &r).amax() <= 1e-6, "{:?}", s.free);
+    }
+}
+
+#[test]
+fn invalid_problems_are_errors_naming_the_element() {
+    let ok = || {
+        Problem::new(
+            DMatrix::from_element(2, 3, 0.05),
+            DMatrix::zeros(2, 0),
+            DVector::from_element(2, 1.0),
+            DVector::from_element(3, 100.0),
+            DVector::from_element(3, 1e-4),
+        )
+        .unwrap()
+    };
+    let mut p = ok();
+    p.strength[1] = 0.0;
+    assert_eq!(FastSolver::default().solve(&p).unwrap_err(), RecruitError::Strength { index: 1, value: 0.0 });
+    let mut p = ok();
+    p.volume[2] = -1.0;
+    assert_eq!(ReferenceSolver::default().solve(&p).unwrap_err(), RecruitError::Volume { index: 2, value: -1.0 });
+    let mut p = ok();
+    p.c[(1, 2)] = f64::NAN;
+    assert_eq!(p.validate().unwrap_err(), RecruitError::NonFinite { what: "C", row: 1, col: 2 });
+    assert_eq!(ok().with_power(6.0).unwrap_err(), RecruitError::Power(6.0));
+    let mut p = ok();
+    p.r = DVector::from_element(3, 1.0);
+    assert!(matches!(p.validate(), Err(RecruitError::Dimension { what: "r", .. })));
+}
