@@ -114,17 +114,27 @@ pub fn run(args: Args) -> Result<()> {
         Which::SixDof(a) => {
             let pts = points(&a.points)?;
             let (path, frame) = match &a.path {
-                Some(p) => (six_dof::Path::parse(&p.display().to_string(), &read(p)?)?, six_dof::default_frame(pts)?),
+                Some(p) => (
+                    six_dof::Path::parse(&p.display().to_string(), &read(p)?)?,
+                    six_dof::default_frame(pts)?,
+                ),
                 None => six_dof::default_path(pts, 150.0)?,
             };
             let (lo, hi) = path.range();
-            println!("six-dof path: {:.1}-{:.1} deg, {} rows ({})\n", lo.to_degrees(), hi.to_degrees(), path.rows.len(), match &a.path {
-                Some(p) => p.display().to_string(),
-                None => "default: spatial mechanism".into(),
-            });
+            println!(
+                "six-dof path: {:.1}-{:.1} deg, {} rows ({})\n",
+                lo.to_degrees(),
+                hi.to_degrees(),
+                path.rows.len(),
+                match &a.path {
+                    Some(p) => p.display().to_string(),
+                    None => "default: spatial mechanism".into(),
+                }
+            );
             emit(&six_dof::tables(&path, &frame, &pts)?, &a.out.out)?;
             let p = a.out.out.join("six_dof_path.csv");
-            std::fs::write(&p, path.to_csv()).with_context(|| format!("writing {}", p.display()))?;
+            std::fs::write(&p, path.to_csv())
+                .with_context(|| format!("writing {}", p.display()))?;
             println!("path used -> {}", p.display());
             Ok(())
         }

@@ -13,7 +13,8 @@ use crate::{MechError, Result};
 use nalgebra::Vector3;
 
 pub const POINTS_CSV: &str = include_str!("../../../trials/reference/spatial_mechanism_points.csv");
-pub const ACL_VARIANTS_CSV: &str = include_str!("../../../trials/reference/spatial_mechanism_acl_variants.csv");
+pub const ACL_VARIANTS_CSV: &str =
+    include_str!("../../../trials/reference/spatial_mechanism_acl_variants.csv");
 
 /// The feature points (m).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -46,7 +47,11 @@ pub struct AclVariant {
 }
 
 fn num(file: &str, line: usize, s: &str) -> Result<f64> {
-    s.trim().parse::<f64>().map_err(|_| MechError::Data { file: file.into(), line, msg: format!("not a number: {s:?}") })
+    s.trim().parse::<f64>().map_err(|_| MechError::Data {
+        file: file.into(),
+        line,
+        msg: format!("not a number: {s:?}"),
+    })
 }
 
 /// Parses the points table `point,description,x_mm,y_mm,z_mm`.
@@ -58,13 +63,29 @@ pub fn parse_points(file: &str, text: &str) -> Result<FeaturePoints> {
         }
         let cells: Vec<&str> = line.split(',').collect();
         if cells.len() != 5 {
-            return Err(MechError::Data { file: file.into(), line: i + 1, msg: format!("expected 5 columns, found {}", cells.len()) });
+            return Err(MechError::Data {
+                file: file.into(),
+                line: i + 1,
+                msg: format!("expected 5 columns, found {}", cells.len()),
+            });
         }
-        let p = Vector3::new(num(file, i + 1, cells[2])?, num(file, i + 1, cells[3])?, num(file, i + 1, cells[4])?) * 1e-3;
+        let p = Vector3::new(
+            num(file, i + 1, cells[2])?,
+            num(file, i + 1, cells[3])?,
+            num(file, i + 1, cells[4])?,
+        ) * 1e-3;
         found.push((cells[0].trim().to_string(), p));
     }
     let get = |name: &str| {
-        found.iter().find(|(n, _)| n == name).map(|(_, p)| *p).ok_or_else(|| MechError::Data { file: file.into(), line: 0, msg: format!("point {name} missing") })
+        found
+            .iter()
+            .find(|(n, _)| n == name)
+            .map(|(_, p)| *p)
+            .ok_or_else(|| MechError::Data {
+                file: file.into(),
+                line: 0,
+                msg: format!("point {name} missing"),
+            })
     };
     Ok(FeaturePoints {
         d: get("D")?,
@@ -90,11 +111,26 @@ pub fn parse_acl_variants(file: &str, text: &str) -> Result<Vec<AclVariant>> {
         }
         let c: Vec<&str> = line.split(',').collect();
         if c.len() != 7 {
-            return Err(MechError::Data { file: file.into(), line: i + 1, msg: format!("expected 7 columns, found {}", c.len()) });
+            return Err(MechError::Data {
+                file: file.into(),
+                line: i + 1,
+                msg: format!("expected 7 columns, found {}", c.len()),
+            });
         }
-        let v: Vec<f64> = c[1..].iter().map(|s| num(file, i + 1, s)).collect::<Result<_>>()?;
-        let group = c[0].trim().parse::<u32>().map_err(|_| MechError::Data { file: file.into(), line: i + 1, msg: format!("bad group {:?}", c[0]) })?;
-        out.push(AclVariant { group, c: Vector3::new(v[0], v[1], v[2]) * 1e-3, d: Vector3::new(v[3], v[4], v[5]) * 1e-3 });
+        let v: Vec<f64> = c[1..]
+            .iter()
+            .map(|s| num(file, i + 1, s))
+            .collect::<Result<_>>()?;
+        let group = c[0].trim().parse::<u32>().map_err(|_| MechError::Data {
+            file: file.into(),
+            line: i + 1,
+            msg: format!("bad group {:?}", c[0]),
+        })?;
+        out.push(AclVariant {
+            group,
+            c: Vector3::new(v[0], v[1], v[2]) * 1e-3,
+            d: Vector3::new(v[3], v[4], v[5]) * 1e-3,
+        });
     }
     Ok(out)
 }
@@ -125,7 +161,8 @@ mod tests {
 
     #[test]
     fn bad_number_names_file_and_line() {
-        let e = parse_points("x.csv", "point,description,x_mm,y_mm,z_mm\nD,o,1,zz,3\n").unwrap_err();
+        let e =
+            parse_points("x.csv", "point,description,x_mm,y_mm,z_mm\nD,o,1,zz,3\n").unwrap_err();
         assert!(e.to_string().starts_with("x.csv:2:"), "{e}");
     }
 }

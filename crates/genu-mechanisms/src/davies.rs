@@ -75,10 +75,18 @@ impl ActionGraph {
         }
         for c in &self.couplings {
             if c.from >= self.bodies || c.to >= self.bodies || c.from == c.to {
-                return Err(MechError::Graph(format!("coupling {} joins {} -> {} (bodies 0..{})", c.name, c.from, c.to, self.bodies)));
+                return Err(MechError::Graph(format!(
+                    "coupling {} joins {} -> {} (bodies 0..{})",
+                    c.name, c.from, c.to, self.bodies
+                )));
             }
             if let Some(a) = c.actions.iter().find(|a| a.len() != self.lambda) {
-                return Err(MechError::Graph(format!("coupling {}: action of dimension {} (lambda {})", c.name, a.len(), self.lambda)));
+                return Err(MechError::Graph(format!(
+                    "coupling {}: action of dimension {} (lambda {})",
+                    c.name,
+                    a.len(),
+                    self.lambda
+                )));
             }
         }
         Ok(())
@@ -103,7 +111,13 @@ impl ActionGraph {
             let u = order[head];
             head += 1;
             for (k, c) in self.couplings.iter().enumerate() {
-                let v = if c.from == u { c.to } else if c.to == u { c.from } else { continue };
+                let v = if c.from == u {
+                    c.to
+                } else if c.to == u {
+                    c.from
+                } else {
+                    continue;
+                };
                 if !seen[v] {
                     seen[v] = true;
                     parent_edge[v] = k;
@@ -112,7 +126,11 @@ impl ActionGraph {
             }
         }
         if order.len() != n {
-            return Err(MechError::Graph(format!("action graph is not connected ({} of {} bodies reachable)", order.len(), n)));
+            return Err(MechError::Graph(format!(
+                "action graph is not connected ({} of {} bodies reachable)",
+                order.len(),
+                n
+            )));
         }
         let mut q = DMatrix::zeros(n - 1, e);
         for (row, &v) in order.iter().skip(1).enumerate() {
@@ -170,7 +188,9 @@ pub fn solve(graph: &ActionGraph, primary: &[(usize, f64)]) -> Result<Solution> 
     let mut is_primary = vec![false; c];
     for &(j, _) in primary {
         if j >= c || is_primary[j] {
-            return Err(MechError::Graph(format!("primary action {j} out of range or repeated (C = {c})")));
+            return Err(MechError::Graph(format!(
+                "primary action {j} out of range or repeated (C = {c})"
+            )));
         }
         is_primary[j] = true;
     }
@@ -197,7 +217,10 @@ pub fn solve(graph: &ActionGraph, primary: &[(usize, f64)]) -> Result<Solution> 
         });
     }
     let lu = ans.lu();
-    let xs = lu.solve(&rhs).ok_or_else(|| MechError::Singular { what: "secondary network matrix".into(), why: "LU failed".into() })?;
+    let xs = lu.solve(&rhs).ok_or_else(|| MechError::Singular {
+        what: "secondary network matrix".into(),
+        why: "LU failed".into(),
+    })?;
     let mut psi = DVector::zeros(c);
     for &(j, v) in primary {
         psi[j] = v;
@@ -206,7 +229,12 @@ pub fn solve(graph: &ActionGraph, primary: &[(usize, f64)]) -> Result<Solution> 
         psi[j] = xs[k];
     }
     let residual = (&an * &psi).amax();
-    Ok(Solution { actions: psi.iter().copied().collect(), cutset: q, network: an, residual })
+    Ok(Solution {
+        actions: psi.iter().copied().collect(),
+        cutset: q,
+        network: an,
+        residual,
+    })
 }
 
 /// Planar unit wrench `(m_z, f_x, f_y)` of a unit force along `dir` through `p`.
@@ -232,9 +260,27 @@ mod tests {
             bodies: 2,
             lambda: 3,
             couplings: vec![
-                Coupling { name: "pin".into(), from: 0, to: 1, actions: vec![planar_force([0.0, 0.0], [1.0, 0.0]), planar_force([0.0, 0.0], [0.0, 1.0])] },
-                Coupling { name: "roller".into(), from: 0, to: 1, actions: vec![planar_force([2.0, 0.0], [0.0, 1.0])] },
-                Coupling { name: "load".into(), from: 0, to: 1, actions: vec![planar_force([0.5, 0.0], [0.0, -1.0])] },
+                Coupling {
+                    name: "pin".into(),
+                    from: 0,
+                    to: 1,
+                    actions: vec![
+                        planar_force([0.0, 0.0], [1.0, 0.0]),
+                        planar_force([0.0, 0.0], [0.0, 1.0]),
+                    ],
+                },
+                Coupling {
+                    name: "roller".into(),
+                    from: 0,
+                    to: 1,
+                    actions: vec![planar_force([2.0, 0.0], [0.0, 1.0])],
+                },
+                Coupling {
+                    name: "load".into(),
+                    from: 0,
+                    to: 1,
+                    actions: vec![planar_force([0.5, 0.0], [0.0, -1.0])],
+                },
             ],
         };
         let s = solve(&g, &[(3, 10.0)]).unwrap();
@@ -255,9 +301,24 @@ mod tests {
             bodies: 3,
             lambda: 3,
             couplings: vec![
-                Coupling { name: "01".into(), from: 0, to: 1, actions: w() },
-                Coupling { name: "12".into(), from: 1, to: 2, actions: w() },
-                Coupling { name: "20".into(), from: 2, to: 0, actions: w() },
+                Coupling {
+                    name: "01".into(),
+                    from: 0,
+                    to: 1,
+                    actions: w(),
+                },
+                Coupling {
+                    name: "12".into(),
+                    from: 1,
+                    to: 2,
+                    actions: w(),
+                },
+                Coupling {
+                    name: "20".into(),
+                    from: 2,
+                    to: 0,
+                    actions: w(),
+                },
             ],
         };
         let q = g.cutset_matrix().unwrap();
@@ -292,11 +353,25 @@ mod tests {
         let mut couplings: Vec<Coupling> = struts
             .iter()
             .enumerate()
-            .map(|(i, (p, d))| Coupling { name: format!("s{i}"), from: 0, to: 1, actions: vec![unit(*p, *d)] })
+            .map(|(i, (p, d))| Coupling {
+                name: format!("s{i}"),
+                from: 0,
+                to: 1,
+                actions: vec![unit(*p, *d)],
+            })
             .collect();
         let load = DVector::from_vec(vec![0.3, -0.2, 0.1, 1.0, 2.0, -5.0]);
-        couplings.push(Coupling { name: "load".into(), from: 0, to: 1, actions: vec![load.clone()] });
-        let g = ActionGraph { bodies: 2, lambda: 6, couplings };
+        couplings.push(Coupling {
+            name: "load".into(),
+            from: 0,
+            to: 1,
+            actions: vec![load.clone()],
+        });
+        let g = ActionGraph {
+            bodies: 2,
+            lambda: 6,
+            couplings,
+        };
         let s = solve(&g, &[(6, 1.0)]).unwrap();
         let mut sum = load.clone();
         for ((p, d), f) in struts.iter().zip(&s.actions) {
@@ -311,7 +386,12 @@ mod tests {
         let g = ActionGraph {
             bodies: 2,
             lambda: 3,
-            couplings: vec![Coupling { name: "weld".into(), from: 0, to: 1, actions: vec![planar_moment(); 4] }],
+            couplings: vec![Coupling {
+                name: "weld".into(),
+                from: 0,
+                to: 1,
+                actions: vec![planar_moment(); 4],
+            }],
         };
         assert!(matches!(solve(&g, &[]), Err(MechError::Graph(_))));
     }

@@ -58,7 +58,13 @@ pub struct FourBar {
 impl Default for FourBar {
     /// METHOD section 10: cd 24.6, ab 25.7, bc 13, ad 22 mm.
     fn default() -> Self {
-        FourBar { acl: 24.6e-3, pcl: 25.7e-3, femoral: 13.0e-3, tibial: 22.0e-3, extension_coupler_angle: 130f64.to_radians() }
+        FourBar {
+            acl: 24.6e-3,
+            pcl: 25.7e-3,
+            femoral: 13.0e-3,
+            tibial: 22.0e-3,
+            extension_coupler_angle: 130f64.to_radians(),
+        }
     }
 }
 
@@ -86,7 +92,11 @@ impl Pose {
 /// Wraps to (-pi, pi].
 fn wrap(x: f64) -> f64 {
     let y = (x + PI).rem_euclid(2.0 * PI) - PI;
-    if y <= -PI { y + 2.0 * PI } else { y }
+    if y <= -PI {
+        y + 2.0 * PI
+    } else {
+        y
+    }
 }
 
 impl FourBar {
@@ -117,13 +127,25 @@ impl FourBar {
         let b = Vector2::new(beta.cos(), beta.sin()) * self.pcl;
         let c = d + Vector2::new(alpha.cos(), alpha.sin()) * self.acl;
         let coupler = (c.y - b.y).atan2(c.x - b.x);
-        Some(Pose { flexion: wrap(coupler - self.extension_coupler_angle), beta, alpha, a, b, c, d })
+        Some(Pose {
+            flexion: wrap(coupler - self.extension_coupler_angle),
+            beta,
+            alpha,
+            a,
+            b,
+            c,
+            d,
+        })
     }
 
     /// Positions at a flexion angle (rad), by bisection on the PCL angle over
     /// the crossed branch.
     pub fn assemble(&self, flexion: f64) -> Result<Pose> {
-        let err = |why: String| MechError::Assembly { mechanism: "four-bar", angle_deg: flexion.to_degrees(), why };
+        let err = |why: String| MechError::Assembly {
+            mechanism: "four-bar",
+            angle_deg: flexion.to_degrees(),
+            why,
+        };
         let g = |beta: f64| self.pose_at_beta(beta).map(|p| wrap(p.flexion - flexion));
         let n = 720;
         let mut prev: Option<(f64, f64)> = None;
@@ -144,21 +166,33 @@ impl FourBar {
                             None => return Err(err("lost assembly inside a bracket".into())),
                         }
                     }
-                    let (glo, ghi) = (g(lo).unwrap_or(f64::MAX).abs(), g(hi).unwrap_or(f64::MAX).abs());
+                    let (glo, ghi) = (
+                        g(lo).unwrap_or(f64::MAX).abs(),
+                        g(hi).unwrap_or(f64::MAX).abs(),
+                    );
                     let beta = if glo <= ghi { lo } else { hi };
-                    return self.pose_at_beta(beta).ok_or_else(|| err("no assembly at the root".into()));
+                    return self
+                        .pose_at_beta(beta)
+                        .ok_or_else(|| err("no assembly at the root".into()));
                 }
             }
             prev = gi.map(|v| (beta, v));
         }
-        Err(err("no crossed-branch configuration reaches this flexion".into()))
+        Err(err(
+            "no crossed-branch configuration reaches this flexion".into()
+        ))
     }
 
     /// Largest deviation (m) of the four link lengths from their nominal values.
     pub fn length_error(&self, p: &Pose) -> f64 {
-        [((p.d - p.a).norm() - self.tibial), ((p.b - p.a).norm() - self.pcl), ((p.c - p.b).norm() - self.femoral), ((p.c - p.d).norm() - self.acl)]
-            .iter()
-            .fold(0.0f64, |m, e| m.max(e.abs()))
+        [
+            ((p.d - p.a).norm() - self.tibial),
+            ((p.b - p.a).norm() - self.pcl),
+            ((p.c - p.b).norm() - self.femoral),
+            ((p.c - p.d).norm() - self.acl),
+        ]
+        .iter()
+        .fold(0.0f64, |m, e| m.max(e.abs()))
     }
 }
 
@@ -168,7 +202,10 @@ pub fn instant_centre(p: &Pose) -> Result<Vector2<f64>> {
     let (u, w) = (p.b - p.a, p.c - p.d);
     let det = u.x * w.y - u.y * w.x;
     if det.abs() < 1e-15 {
-        return Err(MechError::Singular { what: format!("four-bar at {:.2} deg", p.flexion.to_degrees()), why: "parallel cruciates: no instant centre".into() });
+        return Err(MechError::Singular {
+            what: format!("four-bar at {:.2} deg", p.flexion.to_degrees()),
+            why: "parallel cruciates: no instant centre".into(),
+        });
     }
     // a + s u = d + r w
     let dd = p.d - p.a;
@@ -189,9 +226,19 @@ pub struct Statics {
 
 /// The four-bar's action graph at a pose (tibial-frame coordinates).
 pub fn action_graph(p: &Pose) -> ActionGraph {
-    let pin = |q: Vector2<f64>| vec![davies::planar_force([q.x, q.y], [1.0, 0.0]), davies::planar_force([q.x, q.y], [0.0, 1.0])];
+    let pin = |q: Vector2<f64>| {
+        vec![
+            davies::planar_force([q.x, q.y], [1.0, 0.0]),
+            davies::planar_force([q.x, q.y], [0.0, 1.0]),
+        ]
+    };
     let l = p.load_point();
-    let cp = |name: &str, from, to, actions| Coupling { name: name.into(), from, to, actions };
+    let cp = |name: &str, from, to, actions| Coupling {
+        name: name.into(),
+        from,
+        to,
+        actions,
+    };
     ActionGraph {
         bodies: 4,
         lambda: 3,
@@ -200,7 +247,12 @@ pub fn action_graph(p: &Pose) -> ActionGraph {
             cp("d", 1, 3, pin(p.d)),
             cp("b", 0, 2, pin(p.b)),
             cp("a", 2, 3, pin(p.a)),
-            cp("load", 0, 3, vec![davies::planar_force([l.x, l.y], [1.0, 0.0])]),
+            cp(
+                "load",
+                0,
+                3,
+                vec![davies::planar_force([l.x, l.y], [1.0, 0.0])],
+            ),
             cp("moment", 0, 3, vec![davies::planar_moment()]),
         ],
     }
@@ -210,13 +262,23 @@ pub fn action_graph(p: &Pose) -> ActionGraph {
 /// residual.
 pub fn statics_davies(p: &Pose, load: f64) -> Result<(Statics, f64)> {
     let g = action_graph(p);
-    let idx = |n: &str, k| g.action_index(n, k).ok_or_else(|| MechError::Graph(format!("no action {n}[{k}]")));
+    let idx = |n: &str, k| {
+        g.action_index(n, k)
+            .ok_or_else(|| MechError::Graph(format!("no action {n}[{k}]")))
+    };
     let s = davies::solve(&g, &[(idx("load", 0)?, load)])?;
     let f_d = Vector2::new(s.actions[idx("d", 0)?], s.actions[idx("d", 1)?]);
     let f_a = Vector2::new(s.actions[idx("a", 0)?], s.actions[idx("a", 1)?]);
     let acl = f_d.dot(&(p.c - p.d).normalize());
     let pcl = f_a.dot(&(p.b - p.a).normalize());
-    Ok((Statics { acl, pcl, moment: s.actions[idx("moment", 0)?] }, s.residual))
+    Ok((
+        Statics {
+            acl,
+            pcl,
+            moment: s.actions[idx("moment", 0)?],
+        },
+        s.residual,
+    ))
 }
 
 /// Independent Newton-Euler solution: ACL and PCL are two-force members, so
@@ -229,7 +291,10 @@ pub fn statics_newton_euler(p: &Pose, load: f64) -> Result<Statics> {
     // x: ua.x T_A + up.x T_P = -F ; y: ua.y T_A + up.y T_P = 0
     let det = ua.x * up.y - up.x * ua.y;
     if det.abs() < 1e-12 {
-        return Err(MechError::Singular { what: "four-bar tibia free body".into(), why: "cruciates parallel".into() });
+        return Err(MechError::Singular {
+            what: "four-bar tibia free body".into(),
+            why: "cruciates parallel".into(),
+        });
     }
     let acl = (-load * up.y) / det;
     let pcl = (ua.x * 0.0 - ua.y * -load) / det;
@@ -266,14 +331,27 @@ pub fn elastic(fb: &FourBar, flexion: f64, load: f64, tol: f64) -> Result<Elasti
         cur.acl = fb.acl + f.acl / K_ACL;
         cur.pcl = fb.pcl + f.pcl / K_PCL;
         let next = cur.assemble(flexion)?;
-        let step = [(next.b - pose.b).norm(), (next.c - pose.c).norm()].iter().fold(0.0f64, |m, v| m.max(*v));
+        let step = [(next.b - pose.b).norm(), (next.c - pose.c).norm()]
+            .iter()
+            .fold(0.0f64, |m, v| m.max(*v));
         pose = next;
         if step < tol {
             let (forces, _) = statics_davies(&pose, load)?;
-            return Ok(Elastic { pose, forces, acl_length: cur.acl, pcl_length: cur.pcl, iterations: it, last_step: step });
+            return Ok(Elastic {
+                pose,
+                forces,
+                acl_length: cur.acl,
+                pcl_length: cur.pcl,
+                iterations: it,
+                last_step: step,
+            });
         }
     }
-    Err(MechError::NoConvergence { mechanism: "four-bar elastic correction", angle_deg: flexion.to_degrees(), residual: f64::NAN })
+    Err(MechError::NoConvergence {
+        mechanism: "four-bar elastic correction",
+        angle_deg: flexion.to_degrees(),
+        residual: f64::NAN,
+    })
 }
 
 /// Anterior tibial loads of the in situ analysis (N).
@@ -284,14 +362,35 @@ pub const LOADS: [f64; 5] = [22.0, 44.0, 66.0, 88.0, 110.0];
 pub fn tables(fb: &FourBar) -> Result<Vec<Table>> {
     let mut pos = Table::new(
         "four_bar_positions",
-        &["flexion_deg", "pcl_angle_deg", "acl_angle_deg", "bx_mm", "by_mm", "cx_mm", "cy_mm", "instant_centre_x_mm", "instant_centre_y_mm", "max_length_error_mm"],
+        &[
+            "flexion_deg",
+            "pcl_angle_deg",
+            "acl_angle_deg",
+            "bx_mm",
+            "by_mm",
+            "cx_mm",
+            "cy_mm",
+            "instant_centre_x_mm",
+            "instant_centre_y_mm",
+            "max_length_error_mm",
+        ],
     );
     for i in 0..=14 {
         let f = (10.0 * i as f64).to_radians();
         let p = fb.assemble(f)?;
         let ic = instant_centre(&p)?;
         pos.push_numbers(
-            &[p.flexion.to_degrees(), p.beta.to_degrees(), p.alpha.to_degrees(), p.b.x * MM, p.b.y * MM, p.c.x * MM, p.c.y * MM, ic.x * MM, ic.y * MM],
+            &[
+                p.flexion.to_degrees(),
+                p.beta.to_degrees(),
+                p.alpha.to_degrees(),
+                p.b.x * MM,
+                p.b.y * MM,
+                p.c.x * MM,
+                p.c.y * MM,
+                ic.x * MM,
+                ic.y * MM,
+            ],
             4,
         );
         if let Some(r) = pos.rows.last_mut() {
@@ -325,9 +424,22 @@ pub fn tables(fb: &FourBar) -> Result<Vec<Table>> {
             let el = elastic(fb, f, load, 1e-9)?;
             // Tibia relative to femur: minus the femoral link midpoint's shift.
             let shift = -(((el.pose.b + el.pose.c) - (p.b + p.c)) * 0.5).x;
-            let mut row: Vec<String> = [f.to_degrees(), load, dv.acl, dv.pcl, dv.moment].iter().map(|v| crate::table::fixed(*v, 4)).collect();
+            let mut row: Vec<String> = [f.to_degrees(), load, dv.acl, dv.pcl, dv.moment]
+                .iter()
+                .map(|v| crate::table::fixed(*v, 4))
+                .collect();
             row.push(format!("{diff:.2e}"));
-            row.extend([el.forces.acl, el.forces.pcl, el.acl_length * MM, el.pcl_length * MM, shift * MM].iter().map(|v| crate::table::fixed(*v, 4)));
+            row.extend(
+                [
+                    el.forces.acl,
+                    el.forces.pcl,
+                    el.acl_length * MM,
+                    el.pcl_length * MM,
+                    shift * MM,
+                ]
+                .iter()
+                .map(|v| crate::table::fixed(*v, 4)),
+            );
             row.push(el.iterations.to_string());
             st.push_cells(row);
         }
@@ -343,7 +455,9 @@ pub fn tibia_residual(p: &Pose, load: f64, s: &Statics) -> f64 {
     let l = p.load_point();
     let f = ua * s.acl + up * s.pcl + Vector2::new(load, 0.0);
     let to3 = |v: Vector2<f64>| Vector3::new(v.x, v.y, 0.0);
-    let m = to3(p.d).cross(&to3(ua * s.acl)) + to3(p.a).cross(&to3(up * s.pcl)) + to3(l).cross(&Vector3::new(load, 0.0, 0.0));
+    let m = to3(p.d).cross(&to3(ua * s.acl))
+        + to3(p.a).cross(&to3(up * s.pcl))
+        + to3(l).cross(&Vector3::new(load, 0.0, 0.0));
     f.norm().max((m.z + s.moment).abs())
 }
 
@@ -357,7 +471,12 @@ mod tests {
         for i in 0..=140 {
             let f = (i as f64).to_radians();
             let p = fb.assemble(f).unwrap();
-            assert!((p.flexion - f).abs() < 1e-12, "flexion {} vs {}", p.flexion, f);
+            assert!(
+                (p.flexion - f).abs() < 1e-12,
+                "flexion {} vs {}",
+                p.flexion,
+                f
+            );
             let e = fb.length_error(&p) * MM;
             assert!(e < 1e-12, "length error {e:e} mm at {i} deg");
         }
@@ -374,7 +493,11 @@ mod tests {
         for (q0, q1) in [(p0.b, p1.b), (p0.c, p1.c)] {
             let v = (q1 - q0) / (2.0 * h);
             let r = (q0 + q1) * 0.5 - ic;
-            assert!(v.dot(&r).abs() < 1e-6 * v.norm() * r.norm(), "{}", v.dot(&r));
+            assert!(
+                v.dot(&r).abs() < 1e-6 * v.norm() * r.norm(),
+                "{}",
+                v.dot(&r)
+            );
         }
     }
 
@@ -429,7 +552,11 @@ mod tests {
         assert!(e.last_step < 1e-9);
         // Fixed point: the forces at the converged pose give back its link
         // lengths to within the position tolerance.
-        assert!((e.acl_length - fb.acl - e.forces.acl / K_ACL).abs() < 1e-9, "{:e}", e.acl_length - fb.acl - e.forces.acl / K_ACL);
+        assert!(
+            (e.acl_length - fb.acl - e.forces.acl / K_ACL).abs() < 1e-9,
+            "{:e}",
+            e.acl_length - fb.acl - e.forces.acl / K_ACL
+        );
         assert!((e.pcl_length - fb.pcl - e.forces.pcl / K_PCL).abs() < 1e-9);
         assert!(e.acl_length > fb.acl);
     }

@@ -36,19 +36,34 @@ pub use table::Table;
 #[derive(Debug, thiserror::Error)]
 pub enum MechError {
     #[error("{file}:{line}: {msg}")]
-    Data { file: String, line: usize, msg: String },
+    Data {
+        file: String,
+        line: usize,
+        msg: String,
+    },
     #[error("action graph: {0}")]
     Graph(String),
     #[error("{mechanism} does not assemble at {angle_deg:.3} deg: {why}")]
-    Assembly { mechanism: &'static str, angle_deg: f64, why: String },
+    Assembly {
+        mechanism: &'static str,
+        angle_deg: f64,
+        why: String,
+    },
     #[error("{mechanism}: no convergence at {angle_deg:.3} deg (residual {residual:.3e})")]
-    NoConvergence { mechanism: &'static str, angle_deg: f64, residual: f64 },
+    NoConvergence {
+        mechanism: &'static str,
+        angle_deg: f64,
+        residual: f64,
+    },
     #[error("{what}: {why}")]
     Singular { what: String, why: String },
     #[error("{path}: {source}")]
     Csv { path: String, source: csv::Error },
     #[error("{path}: {source}")]
-    Io { path: String, source: std::io::Error },
+    Io {
+        path: String,
+        source: std::io::Error,
+    },
 }
 
 pub type Result<T> = std::result::Result<T, MechError>;

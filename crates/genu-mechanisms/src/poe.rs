@@ -15,7 +15,10 @@ impl Twist {
     /// Unit revolute twist about `axis` (normalised) through `point`.
     pub fn revolute(axis: Vector3<f64>, point: Vector3<f64>) -> Twist {
         let w = axis.normalize();
-        Twist { omega: w, v: -w.cross(&point) }
+        Twist {
+            omega: w,
+            v: -w.cross(&point),
+        }
     }
 
     /// Velocity of the point `p` under this twist.
@@ -26,7 +29,10 @@ impl Twist {
     /// The twist carried by the rigid motion `g` (adjoint map).
     pub fn transformed(&self, g: &Isometry3<f64>) -> Twist {
         let w = g.rotation * self.omega;
-        Twist { omega: w, v: g.rotation * self.v + g.translation.vector.cross(&w) }
+        Twist {
+            omega: w,
+            v: g.rotation * self.v + g.translation.vector.cross(&w),
+        }
     }
 
     /// `exp(xi theta)` for a unit rotational twist (|omega| = 1) or a pure
@@ -34,11 +40,16 @@ impl Twist {
     pub fn exp(&self, theta: f64) -> Isometry3<f64> {
         let n = self.omega.norm();
         if n == 0.0 {
-            return Isometry3::from_parts(Translation3::from(self.v * theta), UnitQuaternion::identity());
+            return Isometry3::from_parts(
+                Translation3::from(self.v * theta),
+                UnitQuaternion::identity(),
+            );
         }
         let w = self.omega / n;
         let r = UnitQuaternion::from_scaled_axis(w * theta);
-        let p = (nalgebra::Matrix3::identity() - r.to_rotation_matrix().into_inner()) * w.cross(&self.v) + w * w.dot(&self.v) * theta;
+        let p = (nalgebra::Matrix3::identity() - r.to_rotation_matrix().into_inner())
+            * w.cross(&self.v)
+            + w * w.dot(&self.v) * theta;
         Isometry3::from_parts(Translation3::from(p), r)
     }
 }
@@ -66,7 +77,10 @@ mod tests {
         let t = Twist::revolute(Vector3::new(1.0, 2.0, -0.5), q);
         let g = t.exp(0.7);
         assert!((g * nalgebra::Point3::from(q) - nalgebra::Point3::from(q)).norm() < 1e-15);
-        let twists = [t, Twist::revolute(Vector3::z(), Vector3::new(0.0, 0.05, 0.0))];
+        let twists = [
+            t,
+            Twist::revolute(Vector3::z(), Vector3::new(0.0, 0.05, 0.0)),
+        ];
         let th = [0.3, -0.4];
         let p = nalgebra::Point3::new(0.02, 0.01, -0.04);
         let (_, cols) = product(&twists, &th);

@@ -61,9 +61,15 @@ fn lagrange_slope(x: &[f64], y: &[f64], k: usize) -> f64 {
     let mut d = 0.0;
     for j in 0..n {
         let w = if j == k {
-            (0..n).filter(|&m| m != k).map(|m| 1.0 / (x[k] - x[m])).sum::<f64>()
+            (0..n)
+                .filter(|&m| m != k)
+                .map(|m| 1.0 / (x[k] - x[m]))
+                .sum::<f64>()
         } else {
-            let num: f64 = (0..n).filter(|&m| m != j && m != k).map(|m| x[k] - x[m]).product();
+            let num: f64 = (0..n)
+                .filter(|&m| m != j && m != k)
+                .map(|m| x[k] - x[m])
+                .product();
             let den: f64 = (0..n).filter(|&m| m != j).map(|m| x[j] - x[m]).product();
             num / den
         };
@@ -109,7 +115,11 @@ impl Spline {
         for i in (0..n - 1).rev() {
             m[i] = (r[i] - c[i] * m[i + 1]) / b[i];
         }
-        Spline { x: x.to_vec(), y: y.to_vec(), m }
+        Spline {
+            x: x.to_vec(),
+            y: y.to_vec(),
+            m,
+        }
     }
 
     /// Value and first derivative at `t` (clamped to the data range).
@@ -122,8 +132,11 @@ impl Spline {
         let a = (self.x[i + 1] - t) / h;
         let b = (t - self.x[i]) / h;
         let (m0, m1) = (self.m[i], self.m[i + 1]);
-        let v = a * self.y[i] + b * self.y[i + 1] + ((a * a * a - a) * m0 + (b * b * b - b) * m1) * h * h / 6.0;
-        let dv = (self.y[i + 1] - self.y[i]) / h + (-(3.0 * a * a - 1.0) * m0 + (3.0 * b * b - 1.0) * m1) * h / 6.0;
+        let v = a * self.y[i]
+            + b * self.y[i + 1]
+            + ((a * a * a - a) * m0 + (b * b * b - b) * m1) * h * h / 6.0;
+        let dv = (self.y[i + 1] - self.y[i]) / h
+            + (-(3.0 * a * a - 1.0) * m0 + (3.0 * b * b - 1.0) * m1) * h / 6.0;
         (v, dv)
     }
 }
@@ -146,15 +159,25 @@ pub struct Frame {
 impl Path {
     pub fn new(rows: Vec<[f64; 6]>, source: &str) -> Result<Path> {
         if rows.len() < 3 {
-            return Err(MechError::Data { file: source.into(), line: 0, msg: "a path needs at least 3 rows".into() });
+            return Err(MechError::Data {
+                file: source.into(),
+                line: 0,
+                msg: "a path needs at least 3 rows".into(),
+            });
         }
         for (i, w) in rows.windows(2).enumerate() {
             if !(w[1][0] > w[0][0]) {
-                return Err(MechError::Data { file: source.into(), line: i + 3, msg: "flexion must increase strictly".into() });
+                return Err(MechError::Data {
+                    file: source.into(),
+                    line: i + 3,
+                    msg: "flexion must increase strictly".into(),
+                });
             }
         }
         let x: Vec<f64> = rows.iter().map(|r| r[0]).collect();
-        let splines = (1..6).map(|k| Spline::new(&x, &rows.iter().map(|r| r[k]).collect::<Vec<_>>())).collect();
+        let splines = (1..6)
+            .map(|k| Spline::new(&x, &rows.iter().map(|r| r[k]).collect::<Vec<_>>()))
+            .collect();
         Ok(Path { rows, splines })
     }
 
@@ -167,11 +190,19 @@ impl Path {
             }
             let c: Vec<&str> = line.split(',').collect();
             if c.len() != 6 {
-                return Err(MechError::Data { file: source.into(), line: i + 1, msg: format!("expected 6 columns, found {}", c.len()) });
+                return Err(MechError::Data {
+                    file: source.into(),
+                    line: i + 1,
+                    msg: format!("expected 6 columns, found {}", c.len()),
+                });
             }
             let mut r = [0.0; 6];
             for k in 0..6 {
-                let v: f64 = c[k].trim().parse().map_err(|_| MechError::Data { file: source.into(), line: i + 1, msg: format!("not a number: {:?}", c[k]) })?;
+                let v: f64 = c[k].trim().parse().map_err(|_| MechError::Data {
+                    file: source.into(),
+                    line: i + 1,
+                    msg: format!("not a number: {:?}", c[k]),
+                })?;
                 r[k] = if k < 3 { v.to_radians() } else { v * 1e-3 };
             }
             rows.push(r);
@@ -219,7 +250,11 @@ fn rot(axis: &Vector3<f64>, a: f64) -> Rotation3<f64> {
 
 /// Pose at `flexion`: rotation, translation (x' = O + t + R (x - O)), the
 /// spatial angular velocity omega and translation rate per unit flexion.
-pub fn pose(path: &Path, frame: &Frame, flexion: f64) -> (Rotation3<f64>, Vector3<f64>, Vector3<f64>, Vector3<f64>) {
+pub fn pose(
+    path: &Path,
+    frame: &Frame,
+    flexion: f64,
+) -> (Rotation3<f64>, Vector3<f64>, Vector3<f64>, Vector3<f64>) {
     let (q, dq) = path.coords(flexion);
     let [e1, e2, e3] = frame.axes;
     let r1 = rot(&e1, q[0]);
@@ -239,11 +274,19 @@ pub fn attachments(p: &FeaturePoints) -> [(Vector3<f64>, Vector3<f64>); 4] {
 
 /// Length of each ligament and its moment arm about the instantaneous
 /// helical axis at `flexion`; also |omega| (rad per rad of flexion).
-pub fn lengths_and_moment_arms(path: &Path, frame: &Frame, att: &[(Vector3<f64>, Vector3<f64>); 4], flexion: f64) -> Result<([f64; 4], [f64; 4], f64)> {
+pub fn lengths_and_moment_arms(
+    path: &Path,
+    frame: &Frame,
+    att: &[(Vector3<f64>, Vector3<f64>); 4],
+    flexion: f64,
+) -> Result<([f64; 4], [f64; 4], f64)> {
     let (r, t, omega, dt) = pose(path, frame, flexion);
     let w = omega.norm();
     if !(w > 1e-12) {
-        return Err(MechError::Singular { what: format!("six-dof path at {:.2} deg", flexion.to_degrees()), why: "no rotation: moment arm undefined".into() });
+        return Err(MechError::Singular {
+            what: format!("six-dof path at {:.2} deg", flexion.to_degrees()),
+            why: "no rotation: moment arm undefined".into(),
+        });
     }
     let mut l = [0.0; 4];
     let mut ma = [0.0; 4];
@@ -262,10 +305,19 @@ pub fn lengths_and_moment_arms(path: &Path, frame: &Frame, att: &[(Vector3<f64>,
 /// angle of the relative motion between flexion -+ h, Richardson-extrapolated
 /// from steps h and 2h (fourth order), so that the nearly isometric ACL's
 /// small arm is resolved without cancellation error.
-pub fn moment_arms_fd(path: &Path, frame: &Frame, att: &[(Vector3<f64>, Vector3<f64>); 4], flexion: f64, h: f64) -> [f64; 4] {
+pub fn moment_arms_fd(
+    path: &Path,
+    frame: &Frame,
+    att: &[(Vector3<f64>, Vector3<f64>); 4],
+    flexion: f64,
+    h: f64,
+) -> [f64; 4] {
     let at = |f: f64| {
         let (r, t, _, _) = pose(path, frame, f);
-        let l: Vec<f64> = att.iter().map(|(fem, tib)| (frame.origin + t + r * (tib - frame.origin) - fem).norm()).collect();
+        let l: Vec<f64> = att
+            .iter()
+            .map(|(fem, tib)| (frame.origin + t + r * (tib - frame.origin) - fem).norm())
+            .collect();
         (r, l)
     };
     let central = |h: f64| {
@@ -289,17 +341,29 @@ pub fn moment_arms_fd(path: &Path, frame: &Frame, att: &[(Vector3<f64>, Vector3<
 /// The spatial mechanism's path from 0 to `max_deg`, in the path format.
 pub fn default_path(pts: FeaturePoints, max_deg: f64) -> Result<(Path, Frame)> {
     let m = Mechanism::new(pts, None)?;
-    let frame = Frame { axes: m.axes, origin: (m.medial.centre + m.lateral.centre) * 0.5 };
+    let frame = Frame {
+        axes: m.axes,
+        origin: (m.medial.centre + m.lateral.centre) * 0.5,
+    };
     let poses = m.path(max_deg, 1.0)?;
     let rows = poses
         .iter()
         .map(|p| {
             // Rotation about B: x' = B + R (x - B) = O + t + R (x - O) with
             // t = (I - R)(B - O).
-            let r = rot(&m.axes[0], p.flexion) * rot(&m.axes[1], p.valgus) * rot(&m.axes[2], p.internal);
+            let r = rot(&m.axes[0], p.flexion)
+                * rot(&m.axes[1], p.valgus)
+                * rot(&m.axes[2], p.internal);
             let bo = m.medial.centre - frame.origin;
             let t = bo - r * bo;
-            [p.flexion, p.valgus, p.internal, t.dot(&m.axes[0]), t.dot(&m.axes[1]), t.dot(&m.axes[2])]
+            [
+                p.flexion,
+                p.valgus,
+                p.internal,
+                t.dot(&m.axes[0]),
+                t.dot(&m.axes[1]),
+                t.dot(&m.axes[2]),
+            ]
         })
         .collect();
     Ok((Path::new(rows, "spatial mechanism path")?, frame))
@@ -308,7 +372,10 @@ pub fn default_path(pts: FeaturePoints, max_deg: f64) -> Result<(Path, Frame)> {
 /// The frame of the default path, for reading a path file in the same frame.
 pub fn default_frame(pts: FeaturePoints) -> Result<Frame> {
     let m = Mechanism::new(pts, None)?;
-    Ok(Frame { axes: m.axes, origin: (m.medial.centre + m.lateral.centre) * 0.5 })
+    Ok(Frame {
+        axes: m.axes,
+        origin: (m.medial.centre + m.lateral.centre) * 0.5,
+    })
 }
 
 /// The tables of `genu mechanism six-dof` over 0-150 deg (or the path's range).
@@ -320,10 +387,22 @@ pub fn tables(path: &Path, frame: &Frame, pts: &FeaturePoints) -> Result<Vec<Tab
         "six_dof_ligaments",
         &[
             "flexion_deg",
-            "acl_mm", "pcl_mm", "mcl_mm", "lcl_mm",
-            "acl_strain", "pcl_strain", "mcl_strain", "lcl_strain",
-            "acl_arm_mm", "pcl_arm_mm", "mcl_arm_mm", "lcl_arm_mm",
-            "acl_N", "pcl_N", "mcl_N", "lcl_N",
+            "acl_mm",
+            "pcl_mm",
+            "mcl_mm",
+            "lcl_mm",
+            "acl_strain",
+            "pcl_strain",
+            "mcl_strain",
+            "lcl_strain",
+            "acl_arm_mm",
+            "pcl_arm_mm",
+            "mcl_arm_mm",
+            "lcl_arm_mm",
+            "acl_N",
+            "pcl_N",
+            "mcl_N",
+            "lcl_N",
             "max_rel_fd_error",
         ],
     );
@@ -332,9 +411,21 @@ pub fn tables(path: &Path, frame: &Frame, pts: &FeaturePoints) -> Result<Vec<Tab
     for i in 0..=n {
         let f = (lo + (i as f64).to_radians()).min(hi);
         let (l, ma, _) = lengths_and_moment_arms(path, frame, &att, f)?;
-        let fd = moment_arms_fd(path, frame, &att, f.clamp(lo + FD_STEP * 2.0, hi - FD_STEP * 2.0), FD_STEP);
-        let fd_at = if (lo + 2.0 * FD_STEP..=hi - 2.0 * FD_STEP).contains(&f) { Some(fd) } else { None };
-        let force: Vec<f64> = (0..4).map(|k| STIFFNESS[k] * (l[k] - l0[k]).max(0.0)).collect();
+        let fd = moment_arms_fd(
+            path,
+            frame,
+            &att,
+            f.clamp(lo + FD_STEP * 2.0, hi - FD_STEP * 2.0),
+            FD_STEP,
+        );
+        let fd_at = if (lo + 2.0 * FD_STEP..=hi - 2.0 * FD_STEP).contains(&f) {
+            Some(fd)
+        } else {
+            None
+        };
+        let force: Vec<f64> = (0..4)
+            .map(|k| STIFFNESS[k] * (l[k] - l0[k]).max(0.0))
+            .collect();
         samples.push((f, ma, force.clone()));
         if i % 5 == 0 {
             let mut row = vec![crate::table::fixed(f.to_degrees(), 1)];
@@ -343,7 +434,10 @@ pub fn tables(path: &Path, frame: &Frame, pts: &FeaturePoints) -> Result<Vec<Tab
             row.extend(ma.iter().map(|v| crate::table::fixed(v * MM, 4)));
             row.extend(force.iter().map(|v| crate::table::fixed(*v, 2)));
             row.push(match fd_at {
-                Some(fd) => format!("{:.1e}", (0..4).map(|k| rel_err(ma[k], fd[k])).fold(0.0, f64::max)),
+                Some(fd) => format!(
+                    "{:.1e}",
+                    (0..4).map(|k| rel_err(ma[k], fd[k])).fold(0.0, f64::max)
+                ),
                 None => "-".into(),
             });
             t.push_cells(row);
@@ -351,20 +445,50 @@ pub fn tables(path: &Path, frame: &Frame, pts: &FeaturePoints) -> Result<Vec<Tab
     }
     let mut rank = Table::new(
         "six_dof_restraint_ranking",
-        &["interval_deg", "rank1", "rank2", "rank3", "rank4", "acl_mean_moment_Nm", "pcl_mean_moment_Nm", "mcl_mean_moment_Nm", "lcl_mean_moment_Nm", "acl_k_r2_Nm_per_rad", "pcl_k_r2_Nm_per_rad", "mcl_k_r2_Nm_per_rad", "lcl_k_r2_Nm_per_rad"],
+        &[
+            "interval_deg",
+            "rank1",
+            "rank2",
+            "rank3",
+            "rank4",
+            "acl_mean_moment_Nm",
+            "pcl_mean_moment_Nm",
+            "mcl_mean_moment_Nm",
+            "lcl_mean_moment_Nm",
+            "acl_k_r2_Nm_per_rad",
+            "pcl_k_r2_Nm_per_rad",
+            "mcl_k_r2_Nm_per_rad",
+            "lcl_k_r2_Nm_per_rad",
+        ],
     );
     let mut a = lo;
     while a < hi - 1e-9 {
         let b = (a + 30f64.to_radians()).min(hi);
-        let sel: Vec<_> = samples.iter().filter(|s| s.0 >= a - 1e-12 && s.0 <= b + 1e-12).collect();
+        let sel: Vec<_> = samples
+            .iter()
+            .filter(|s| s.0 >= a - 1e-12 && s.0 <= b + 1e-12)
+            .collect();
         let cnt = sel.len().max(1) as f64;
-        let mom: Vec<f64> = (0..4).map(|k| sel.iter().map(|s| (s.2[k] * s.1[k]).abs()).sum::<f64>() / cnt).collect();
-        let stiff: Vec<f64> = (0..4).map(|k| sel.iter().map(|s| STIFFNESS[k] * s.1[k] * s.1[k]).sum::<f64>() / cnt).collect();
+        let mom: Vec<f64> = (0..4)
+            .map(|k| sel.iter().map(|s| (s.2[k] * s.1[k]).abs()).sum::<f64>() / cnt)
+            .collect();
+        let stiff: Vec<f64> = (0..4)
+            .map(|k| {
+                sel.iter()
+                    .map(|s| STIFFNESS[k] * s.1[k] * s.1[k])
+                    .sum::<f64>()
+                    / cnt
+            })
+            .collect();
         let mut order: Vec<usize> = (0..4).collect();
         // Moments within 1e-9 N m (round-off of an isometric ligament's force)
         // are ties, broken by the stiffness.
         let key = |k: usize| (mom[k] * 1e9).round();
-        order.sort_by(|&i, &j| key(j).total_cmp(&key(i)).then(stiff[j].total_cmp(&stiff[i])));
+        order.sort_by(|&i, &j| {
+            key(j)
+                .total_cmp(&key(i))
+                .then(stiff[j].total_cmp(&stiff[i]))
+        });
         let mut row = vec![format!("{:.0}-{:.0}", a.to_degrees(), b.to_degrees())];
         row.extend(order.iter().map(|&k| NAMES[k].to_string()));
         row.extend(mom.iter().map(|v| crate::table::fixed(*v, 4)));
@@ -396,14 +520,19 @@ mod tests {
     fn spline_reproduces_a_cubic() {
         // With cubic end slopes the clamped spline reproduces any cubic,
         // value and derivative, on uneven knots and at the ends.
-        let x: Vec<f64> = (0..10).map(|i| i as f64 * 0.3 + 0.01 * (i * i) as f64).collect();
+        let x: Vec<f64> = (0..10)
+            .map(|i| i as f64 * 0.3 + 0.01 * (i * i) as f64)
+            .collect();
         let f = |t: f64| 0.5 * t * t * t - t * t + 2.0 * t - 1.0;
         let df = |t: f64| 1.5 * t * t - 2.0 * t + 2.0;
         let y: Vec<f64> = x.iter().map(|&v| f(v)).collect();
         let s = Spline::new(&x, &y);
         for t in [0.0, 0.05, 1.234, 2.0, x[9]] {
             let (v, d) = s.eval(t);
-            assert!((v - f(t)).abs() < 1e-12 && (d - df(t)).abs() < 1e-11, "{t}: {v} {d}");
+            assert!(
+                (v - f(t)).abs() < 1e-12 && (d - df(t)).abs() < 1e-11,
+                "{t}: {v} {d}"
+            );
         }
     }
 
@@ -418,7 +547,13 @@ mod tests {
             let (_, ma, _) = lengths_and_moment_arms(&path, &frame, &att, f).unwrap();
             let fd = moment_arms_fd(&path, &frame, &att, f, FD_STEP);
             for k in 0..4 {
-                assert!(rel_err(ma[k], fd[k]) < 1e-6, "{} at {deg}: {} vs {}", NAMES[k], ma[k], fd[k]);
+                assert!(
+                    rel_err(ma[k], fd[k]) < 1e-6,
+                    "{} at {deg}: {} vs {}",
+                    NAMES[k],
+                    ma[k],
+                    fd[k]
+                );
             }
         }
     }
@@ -429,7 +564,14 @@ mod tests {
         let rows: Vec<[f64; 6]> = (0..=75)
             .map(|i| {
                 let f = (2.0 * i as f64).to_radians();
-                [f, 0.05 * f.sin(), 0.3 * f - 0.1 * f * f, 0.002 * f, -0.01 * f.sin(), 0.003 * (1.0 - f.cos())]
+                [
+                    f,
+                    0.05 * f.sin(),
+                    0.3 * f - 0.1 * f * f,
+                    0.002 * f,
+                    -0.01 * f.sin(),
+                    0.003 * (1.0 - f.cos()),
+                ]
             })
             .collect();
         let path = Path::new(rows, "test").unwrap();
@@ -443,10 +585,19 @@ mod tests {
             let fd = moment_arms_fd(&path, &frame, &att, f, FD_STEP);
             for k in 0..4 {
                 smallest = smallest.min(ma[k].abs());
-                assert!((ma[k] - fd[k]).abs() / ma[k].abs() < 1e-6, "{} at {deg}: {} vs {}", NAMES[k], ma[k], fd[k]);
+                assert!(
+                    (ma[k] - fd[k]).abs() / ma[k].abs() < 1e-6,
+                    "{} at {deg}: {} vs {}",
+                    NAMES[k],
+                    ma[k],
+                    fd[k]
+                );
             }
         }
-        assert!(smallest > ARM_FLOOR, "an arm vanished ({smallest}); the check would be vacuous");
+        assert!(
+            smallest > ARM_FLOOR,
+            "an arm vanished ({smallest}); the check would be vacuous"
+        );
     }
 
     #[test]
@@ -454,8 +605,13 @@ mod tests {
         // A pure rotation about x through the origin: the arm of a ligament
         // from femoral point p to moving tibial point q is
         // dL/dphi = (p x q).x / L.
-        let frame = Frame { axes: [Vector3::x(), Vector3::y(), Vector3::z()], origin: Vector3::zeros() };
-        let rows: Vec<[f64; 6]> = (0..=30).map(|i| [(i as f64 * 5.0).to_radians(), 0.0, 0.0, 0.0, 0.0, 0.0]).collect();
+        let frame = Frame {
+            axes: [Vector3::x(), Vector3::y(), Vector3::z()],
+            origin: Vector3::zeros(),
+        };
+        let rows: Vec<[f64; 6]> = (0..=30)
+            .map(|i| [(i as f64 * 5.0).to_radians(), 0.0, 0.0, 0.0, 0.0, 0.0])
+            .collect();
         let path = Path::new(rows, "test").unwrap();
         let fem = Vector3::new(0.0, 0.01, 0.02);
         let tib = Vector3::new(0.0, 0.0, -0.03);
@@ -497,7 +653,10 @@ mod tests {
             }
             let power_per_rad = (force.dot(&v0) + moment.dot(&omega)) / w;
             assert!(sum_fr.abs() > 1e-3, "vacuous at {deg}");
-            assert!((power_per_rad + sum_fr).abs() < 1e-12 * sum_fr.abs().max(1.0), "{deg}: {power_per_rad} vs {sum_fr}");
+            assert!(
+                (power_per_rad + sum_fr).abs() < 1e-12 * sum_fr.abs().max(1.0),
+                "{deg}: {power_per_rad} vs {sum_fr}"
+            );
         }
     }
 
@@ -515,9 +674,19 @@ mod tests {
             let f = f64::to_radians(i as f64 + 0.5);
             let (r, t, _, _) = pose(&path, &frame, f);
             let b = frame.origin + t + r * (pts.b - frame.origin);
-            assert!((b - pts.b).norm() < 1e-9, "B moved {} m at {}", (b - pts.b).norm(), i);
+            assert!(
+                (b - pts.b).norm() < 1e-9,
+                "B moved {} m at {}",
+                (b - pts.b).norm(),
+                i
+            );
             let (l, _, _) = lengths_and_moment_arms(&path, &frame, &att, f).unwrap();
-            assert!((l[0] - l0[0]).abs() < 1e-9, "ACL drift {} m at {} deg", l[0] - l0[0], i as f64 + 0.5);
+            assert!(
+                (l[0] - l0[0]).abs() < 1e-9,
+                "ACL drift {} m at {} deg",
+                l[0] - l0[0],
+                i as f64 + 0.5
+            );
         }
     }
 

@@ -111,10 +111,23 @@ impl Mechanism {
         let e1 = (ml - e3 * e3.dot(&ml)).normalize();
         let e2 = e3.cross(&e1);
         let b = medial.centre;
-        let twists = [Twist::revolute(e1, b), Twist::revolute(e2, b), Twist::revolute(e3, b)];
+        let twists = [
+            Twist::revolute(e1, b),
+            Twist::revolute(e2, b),
+            Twist::revolute(e3, b),
+        ];
         let normal = (medial.centre - pts.a).normalize();
         let lateral_plane_point = lateral.centre - normal * lateral.radius;
-        Ok(Mechanism { acl_length: (pts.c - pts.d).norm(), pts, medial, lateral, axes: [e1, e2, e3], twists, normal, lateral_plane_point })
+        Ok(Mechanism {
+            acl_length: (pts.c - pts.d).norm(),
+            pts,
+            medial,
+            lateral,
+            axes: [e1, e2, e3],
+            twists,
+            normal,
+            lateral_plane_point,
+        })
     }
 
     /// Constraint residuals (ACL length error, lateral height error) and
@@ -128,7 +141,10 @@ impl Mechanism {
         let n = g.rotation * self.normal;
         let q = tp(&g, &self.lateral_plane_point);
         let bl = self.lateral.centre;
-        let r = Vector2::new(len - self.acl_length, n.dot(&(bl - q)) - self.lateral.radius);
+        let r = Vector2::new(
+            len - self.acl_length,
+            n.dot(&(bl - q)) - self.lateral.radius,
+        );
         let mut j = Matrix2::zeros();
         for k in 0..2 {
             let t = &cols[k + 1];
@@ -147,16 +163,29 @@ impl Mechanism {
             let (g, r, j) = self.closure([flexion, x[0], x[1]]);
             let res = r.amax();
             if res < 1e-14 {
-                return Ok(Pose { flexion, valgus: x[0], internal: x[1], tibia: g, residual: res });
+                return Ok(Pose {
+                    flexion,
+                    valgus: x[0],
+                    internal: x[1],
+                    tibia: g,
+                    residual: res,
+                });
             }
             last = res;
             let step = j.lu().solve(&(-r)).ok_or_else(|| MechError::Singular {
-                what: format!("spatial closure Jacobian at {:.2} deg", flexion.to_degrees()),
+                what: format!(
+                    "spatial closure Jacobian at {:.2} deg",
+                    flexion.to_degrees()
+                ),
                 why: "the two closing constraints are dependent".into(),
             })?;
             x += step;
         }
-        Err(MechError::NoConvergence { mechanism: "spatial", angle_deg: flexion.to_degrees(), residual: last })
+        Err(MechError::NoConvergence {
+            mechanism: "spatial",
+            angle_deg: flexion.to_degrees(),
+            residual: last,
+        })
     }
 
     /// The path from 0 to `max_deg` in `step_deg` steps by continuation.
@@ -175,13 +204,22 @@ impl Mechanism {
     /// Current femoral and tibial attachments of the springs PCL, MCL, LCL.
     fn springs(&self, pose: &Pose) -> [(Vector3<f64>, Vector3<f64>, f64); 3] {
         let g = &pose.tibia;
-        [(self.pts.f, tp(g, &self.pts.e), K_PCL), (self.pts.m, tp(g, &self.pts.n), K_MCL), (self.pts.h, tp(g, &self.pts.g), K_LCL)]
+        [
+            (self.pts.f, tp(g, &self.pts.e), K_PCL),
+            (self.pts.m, tp(g, &self.pts.n), K_MCL),
+            (self.pts.h, tp(g, &self.pts.g), K_LCL),
+        ]
     }
 
     /// Lengths (m) of ACL, PCL, MCL, LCL at a pose.
     pub fn lengths(&self, pose: &Pose) -> [f64; 4] {
         let s = self.springs(pose);
-        [(tp(&pose.tibia, &self.pts.c) - self.pts.d).norm(), (s[0].0 - s[0].1).norm(), (s[1].0 - s[1].1).norm(), (s[2].0 - s[2].1).norm()]
+        [
+            (tp(&pose.tibia, &self.pts.c) - self.pts.d).norm(),
+            (s[0].0 - s[0].1).norm(),
+            (s[1].0 - s[1].1).norm(),
+            (s[2].0 - s[2].1).norm(),
+        ]
     }
 
     /// Posterior travel of the lateral contact over the tibial plateau from
@@ -230,12 +268,20 @@ pub fn pretension_balance(m: &Mechanism, ext: &Pose, pretension: f64) -> Result<
     }
     let a = Matrix3::from_columns(&[spring_unit, moment_about(&b, &q, &(-n)), m.axes[0]]);
     let rhs = -moment_about(&b, &c, &ua) * pretension;
-    let x = a.lu().solve(&rhs).ok_or_else(|| MechError::Singular { what: "spatial pretension balance".into(), why: "singular moment system".into() })?;
+    let x = a.lu().solve(&rhs).ok_or_else(|| MechError::Singular {
+        what: "spatial pretension balance".into(),
+        why: "singular moment system".into(),
+    })?;
     Ok((x[0], x[1], x[2]))
 }
 
 /// Equilibrium of the tibia at `pose` with spring pre-elongation `delta`.
-pub fn equilibrium(m: &Mechanism, ext_lengths: &[f64; 4], pose: &Pose, delta: f64) -> Result<Equilibrium> {
+pub fn equilibrium(
+    m: &Mechanism,
+    ext_lengths: &[f64; 4],
+    pose: &Pose,
+    delta: f64,
+) -> Result<Equilibrium> {
     let b = m.medial.centre;
     let c = tp(&pose.tibia, &m.pts.c);
     let ua = (m.pts.d - c).normalize();
@@ -251,13 +297,30 @@ pub fn equilibrium(m: &Mechanism, ext_lengths: &[f64; 4], pose: &Pose, delta: f6
         known_m += moment_about(&b, &tib, &u) * f;
         known_f += u * f;
     }
-    let a = Matrix3::from_columns(&[moment_about(&b, &c, &ua), moment_about(&b, &q, &(-n)), m.axes[0]]);
-    let x = a.lu().solve(&(-known_m)).ok_or_else(|| MechError::Singular {
-        what: format!("spatial equilibrium at {:.2} deg", pose.flexion.to_degrees()),
-        why: "singular moment system".into(),
-    })?;
+    let a = Matrix3::from_columns(&[
+        moment_about(&b, &c, &ua),
+        moment_about(&b, &q, &(-n)),
+        m.axes[0],
+    ]);
+    let x = a
+        .lu()
+        .solve(&(-known_m))
+        .ok_or_else(|| MechError::Singular {
+            what: format!(
+                "spatial equilibrium at {:.2} deg",
+                pose.flexion.to_degrees()
+            ),
+            why: "singular moment system".into(),
+        })?;
     let medial_force = -(known_f + ua * x[0] - n * x[1]);
-    Ok(Equilibrium { acl: x[0], springs, lateral_contact: x[1], medial_force, medial_contact: -medial_force.dot(&n), flexion_moment: x[2] })
+    Ok(Equilibrium {
+        acl: x[0],
+        springs,
+        lateral_contact: x[1],
+        medial_force,
+        medial_contact: -medial_force.dot(&n),
+        flexion_moment: x[2],
+    })
 }
 
 /// Full six-component wrench residual on the tibia about the origin (N and
@@ -266,18 +329,27 @@ pub fn wrench_residual(m: &Mechanism, pose: &Pose, e: &Equilibrium) -> f64 {
     let c = tp(&pose.tibia, &m.pts.c);
     let ua = (m.pts.d - c).normalize();
     let (q, n) = m.lateral_contact(pose);
-    let mut forces: Vec<(Vector3<f64>, Vector3<f64>)> = vec![(c, ua * e.acl), (q, -n * e.lateral_contact), (m.medial.centre, e.medial_force)];
+    let mut forces: Vec<(Vector3<f64>, Vector3<f64>)> = vec![
+        (c, ua * e.acl),
+        (q, -n * e.lateral_contact),
+        (m.medial.centre, e.medial_force),
+    ];
     for (i, (fem, tib, _)) in m.springs(pose).into_iter().enumerate() {
         forces.push((tib, (fem - tib).normalize() * e.springs[i]));
     }
     let f: Vector3<f64> = forces.iter().map(|(_, f)| f).sum();
-    let mo: Vector3<f64> = forces.iter().map(|(p, f)| p.cross(f)).sum::<Vector3<f64>>() + m.axes[0] * e.flexion_moment;
+    let mo: Vector3<f64> =
+        forces.iter().map(|(p, f)| p.cross(f)).sum::<Vector3<f64>>() + m.axes[0] * e.flexion_moment;
     f.norm().max(mo.norm())
 }
 
 /// Min, max and full-extension value of a series.
 fn stats(v: &[f64]) -> (f64, f64, f64) {
-    (v.iter().cloned().fold(f64::INFINITY, f64::min), v.iter().cloned().fold(f64::NEG_INFINITY, f64::max), v[0])
+    (
+        v.iter().cloned().fold(f64::INFINITY, f64::min),
+        v.iter().cloned().fold(f64::NEG_INFINITY, f64::max),
+        v[0],
+    )
 }
 
 /// Summary of one variant: (min, max, extension) lengths of PCL, MCL, LCL (m)
@@ -299,7 +371,12 @@ pub fn summarise(m: &Mechanism, path: &[Pose]) -> Summary {
     let (amin, amax, _) = stats(&acl);
     let (imin, imax, _) = stats(&ie);
     let (vmin, vmax, _) = stats(&va);
-    Summary { lengths: [stats(&col(1)), stats(&col(2)), stats(&col(3))], internal: (imin, imax), valgus: (vmin, vmax), acl_drift: amax - amin }
+    Summary {
+        lengths: [stats(&col(1)), stats(&col(2)), stats(&col(3))],
+        internal: (imin, imax),
+        valgus: (vmin, vmax),
+        acl_drift: amax - amin,
+    }
 }
 
 /// The closing note: min, max and full-extension lengths of PCL, MCL, LCL and
@@ -307,10 +384,17 @@ pub fn summarise(m: &Mechanism, path: &[Pose]) -> Summary {
 fn closing_note(base: &Summary, lo: &Summary, hi: &Summary, range: (f64, f64), n: usize) -> String {
     let mm = |v: f64| format!("{:.2}", v * MM);
     let deg = |v: f64| crate::table::fixed(v.to_degrees(), 2);
-    let mut s = String::from("Closing note (0-90 deg, lengths in mm, rotation in deg, internal positive):\n");
+    let mut s = String::from(
+        "Closing note (0-90 deg, lengths in mm, rotation in deg, internal positive):\n",
+    );
     for (k, name) in ["PCL", "MCL", "LCL"].iter().enumerate() {
         let (a, b, c) = base.lengths[k];
-        s.push_str(&format!("  {name}: base min {} max {} extension {}", mm(a), mm(b), mm(c)));
+        s.push_str(&format!(
+            "  {name}: base min {} max {} extension {}",
+            mm(a),
+            mm(b),
+            mm(c)
+        ));
         if n > 0 {
             s.push_str(&format!(
                 "; over {n} ACL variants min {}..{}, max {}..{}, extension {}..{}",
@@ -341,7 +425,10 @@ fn closing_note(base: &Summary, lo: &Summary, hi: &Summary, range: (f64, f64), n
             deg(range.1)
         ));
     }
-    s.push_str(&format!("\n  ACL length drift: base {:.1e} mm", base.acl_drift * MM));
+    s.push_str(&format!(
+        "\n  ACL length drift: base {:.1e} mm",
+        base.acl_drift * MM
+    ));
     if n > 0 {
         s.push_str(&format!(", variants at most {:.1e} mm", hi.acl_drift * MM));
     }
@@ -354,11 +441,31 @@ pub fn tables(pts: FeaturePoints, variants: &[AclVariant]) -> Result<(Vec<Table>
     let base = Mechanism::new(pts, None)?;
     let mut fit = Table::new(
         "spatial_sphere_fit",
-        &["condyle", "given_x_mm", "given_y_mm", "given_z_mm", "fit_x_mm", "fit_y_mm", "fit_z_mm", "sampled_radius_mm", "fit_radius_mm", "rms_mm"],
+        &[
+            "condyle",
+            "given_x_mm",
+            "given_y_mm",
+            "given_z_mm",
+            "fit_x_mm",
+            "fit_y_mm",
+            "fit_z_mm",
+            "sampled_radius_mm",
+            "fit_radius_mm",
+            "rms_mm",
+        ],
     );
-    for (name, given, r, s) in [("medial", pts.b, MEDIAL_RADIUS, base.medial), ("lateral", pts.b_lat, LATERAL_RADIUS, base.lateral)] {
+    for (name, given, r, s) in [
+        ("medial", pts.b, MEDIAL_RADIUS, base.medial),
+        ("lateral", pts.b_lat, LATERAL_RADIUS, base.lateral),
+    ] {
         let mut row = vec![name.to_string()];
-        row.extend([given.x, given.y, given.z, s.centre.x, s.centre.y, s.centre.z, r, s.radius].iter().map(|v| crate::table::fixed(v * MM, 6)));
+        row.extend(
+            [
+                given.x, given.y, given.z, s.centre.x, s.centre.y, s.centre.z, r, s.radius,
+            ]
+            .iter()
+            .map(|v| crate::table::fixed(v * MM, 6)),
+        );
         row.push(format!("{:.1e}", s.rms * MM));
         fit.push_cells(row);
     }
@@ -380,9 +487,19 @@ pub fn tables(pts: FeaturePoints, variants: &[AclVariant]) -> Result<(Vec<Table>
     );
     for p in path.iter().step_by(5) {
         let l = base.lengths(p);
-        let mut row: Vec<String> = [p.flexion.to_degrees(), p.valgus.to_degrees(), p.internal.to_degrees()].iter().map(|v| crate::table::fixed(*v, 4)).collect();
+        let mut row: Vec<String> = [
+            p.flexion.to_degrees(),
+            p.valgus.to_degrees(),
+            p.internal.to_degrees(),
+        ]
+        .iter()
+        .map(|v| crate::table::fixed(*v, 4))
+        .collect();
         row.extend(l.iter().map(|v| crate::table::fixed(v * MM, 4)));
-        row.push(crate::table::fixed(base.lateral_contact_on_tibia(p).dot(&base.axes[1]) * MM, 4));
+        row.push(crate::table::fixed(
+            base.lateral_contact_on_tibia(p).dot(&base.axes[1]) * MM,
+            4,
+        ));
         row.push(format!("{:.1e}", (l[0] - base.acl_length) * MM));
         row.push(format!("{:.1e}", p.residual * MM));
         kin.push_cells(row);
@@ -390,16 +507,38 @@ pub fn tables(pts: FeaturePoints, variants: &[AclVariant]) -> Result<(Vec<Table>
     let ext_l = base.lengths(&path[0]);
     let mut st = Table::new(
         "spatial_statics",
-        &["pretension_N", "flexion_deg", "acl_tension_N", "pcl_N", "mcl_N", "lcl_N", "lateral_contact_N", "medial_contact_N", "flexion_moment_Nm", "spring_pre_elongation_mm", "residual"],
+        &[
+            "pretension_N",
+            "flexion_deg",
+            "acl_tension_N",
+            "pcl_N",
+            "mcl_N",
+            "lcl_N",
+            "lateral_contact_N",
+            "medial_contact_N",
+            "flexion_moment_Nm",
+            "spring_pre_elongation_mm",
+            "residual",
+        ],
     );
     for &pt in &PRETENSIONS {
         let (delta, _, _) = pretension_balance(&base, &path[0], pt)?;
         for p in path.iter().step_by(10) {
             let e = equilibrium(&base, &ext_l, p, delta)?;
-            let mut row: Vec<String> = [pt, p.flexion.to_degrees(), e.acl, e.springs[0], e.springs[1], e.springs[2], e.lateral_contact, e.medial_contact, e.flexion_moment]
-                .iter()
-                .map(|v| crate::table::fixed(*v, 3))
-                .collect();
+            let mut row: Vec<String> = [
+                pt,
+                p.flexion.to_degrees(),
+                e.acl,
+                e.springs[0],
+                e.springs[1],
+                e.springs[2],
+                e.lateral_contact,
+                e.medial_contact,
+                e.flexion_moment,
+            ]
+            .iter()
+            .map(|v| crate::table::fixed(*v, 3))
+            .collect();
             row.push(crate::table::fixed(delta * MM, 4));
             row.push(format!("{:.1e}", wrench_residual(&base, p, &e)));
             st.push_cells(row);
@@ -409,10 +548,21 @@ pub fn tables(pts: FeaturePoints, variants: &[AclVariant]) -> Result<(Vec<Table>
         "spatial_summary",
         &[
             "acl_variant",
-            "pcl_min_mm", "pcl_max_mm", "pcl_ext_mm",
-            "mcl_min_mm", "mcl_max_mm", "mcl_ext_mm",
-            "lcl_min_mm", "lcl_max_mm", "lcl_ext_mm",
-            "internal_min_deg", "internal_max_deg", "internal_range_deg", "valgus_min_deg", "valgus_max_deg", "acl_drift_mm",
+            "pcl_min_mm",
+            "pcl_max_mm",
+            "pcl_ext_mm",
+            "mcl_min_mm",
+            "mcl_max_mm",
+            "mcl_ext_mm",
+            "lcl_min_mm",
+            "lcl_max_mm",
+            "lcl_ext_mm",
+            "internal_min_deg",
+            "internal_max_deg",
+            "internal_range_deg",
+            "valgus_min_deg",
+            "valgus_max_deg",
+            "acl_drift_mm",
         ],
     );
     let mut all = vec![("base".to_string(), summarise(&base, &path))];
@@ -427,7 +577,17 @@ pub fn tables(pts: FeaturePoints, variants: &[AclVariant]) -> Result<(Vec<Table>
         for (a, b, c) in s.lengths {
             row.extend([a, b, c].iter().map(|v| crate::table::fixed(v * MM, 4)));
         }
-        row.extend([s.internal.0, s.internal.1, s.internal.1 - s.internal.0, s.valgus.0, s.valgus.1].iter().map(|v| crate::table::fixed(v.to_degrees(), 4)));
+        row.extend(
+            [
+                s.internal.0,
+                s.internal.1,
+                s.internal.1 - s.internal.0,
+                s.valgus.0,
+                s.valgus.1,
+            ]
+            .iter()
+            .map(|v| crate::table::fixed(v.to_degrees(), 4)),
+        );
         row.push(format!("{:.1e}", s.acl_drift * MM));
         t.push_cells(row);
     };
@@ -439,7 +599,10 @@ pub fn tables(pts: FeaturePoints, variants: &[AclVariant]) -> Result<(Vec<Table>
     if !vs.is_empty() {
         let pick = |f: &dyn Fn(&Summary) -> f64| {
             let v: Vec<f64> = vs.iter().map(|s| f(s)).collect();
-            (v.iter().cloned().fold(f64::INFINITY, f64::min), v.iter().cloned().fold(f64::NEG_INFINITY, f64::max))
+            (
+                v.iter().cloned().fold(f64::INFINITY, f64::min),
+                v.iter().cloned().fold(f64::NEG_INFINITY, f64::max),
+            )
         };
         let mut lo = Summary { ..*vs[0] };
         let mut hi = Summary { ..*vs[0] };
@@ -501,7 +664,12 @@ mod tests {
         let path = m.path(90.0, 1.0).unwrap();
         for p in &path {
             let l = m.lengths(p);
-            assert!(((l[0] - m.acl_length) * MM).abs() < 1e-9, "ACL drift {} mm at {} deg", (l[0] - m.acl_length) * MM, p.flexion.to_degrees());
+            assert!(
+                ((l[0] - m.acl_length) * MM).abs() < 1e-9,
+                "ACL drift {} mm at {} deg",
+                (l[0] - m.acl_length) * MM,
+                p.flexion.to_degrees()
+            );
             assert!(p.residual < 1e-12);
             // Medial pair: B is fixed by both bones.
             assert!((tp(&p.tibia, &m.medial.centre) - m.medial.centre).norm() < 1e-15);
@@ -525,7 +693,11 @@ mod tests {
             assert!((e0.acl - pt).abs() < 1e-9 * pt, "{} vs {pt}", e0.acl);
             for p in &path {
                 let e = equilibrium(&m, &ext, p, delta).unwrap();
-                assert!(wrench_residual(&m, p, &e) < 1e-9, "{}", wrench_residual(&m, p, &e));
+                assert!(
+                    wrench_residual(&m, p, &e) < 1e-9,
+                    "{}",
+                    wrench_residual(&m, p, &e)
+                );
             }
         }
     }

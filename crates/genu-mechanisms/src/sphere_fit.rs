@@ -17,7 +17,10 @@ pub struct Sphere {
 /// Fits a sphere to at least four non-coplanar points.
 pub fn fit_sphere(points: &[Vector3<f64>]) -> Result<Sphere> {
     let n = points.len();
-    let err = |why: String| MechError::Singular { what: format!("sphere fit of {n} points"), why };
+    let err = |why: String| MechError::Singular {
+        what: format!("sphere fit of {n} points"),
+        why,
+    };
     if n < 4 {
         return Err(err("need at least 4 points".into()));
     }
@@ -66,7 +69,10 @@ pub fn fit_sphere(points: &[Vector3<f64>]) -> Result<Sphere> {
             jtj += j * j.transpose();
             jtr += j * res;
         }
-        let step = jtj.lu().solve(&(-jtr)).ok_or_else(|| err("singular Gauss-Newton step".into()))?;
+        let step = jtj
+            .lu()
+            .solve(&(-jtr))
+            .ok_or_else(|| err("singular Gauss-Newton step".into()))?;
         c += Vector3::new(step[0], step[1], step[2]);
         r += step[3];
         if step.norm() < 1e-15 {
@@ -75,16 +81,35 @@ pub fn fit_sphere(points: &[Vector3<f64>]) -> Result<Sphere> {
     }
     let centre = mean + c * scale;
     let radius = r * scale;
-    let rms = (points.iter().map(|p| ((p - centre).norm() - radius).powi(2)).sum::<f64>() / n as f64).sqrt();
-    Ok(Sphere { centre, radius, rms })
+    let rms = (points
+        .iter()
+        .map(|p| ((p - centre).norm() - radius).powi(2))
+        .sum::<f64>()
+        / n as f64)
+        .sqrt();
+    Ok(Sphere {
+        centre,
+        radius,
+        rms,
+    })
 }
 
 /// Deterministic points on a spherical cap of half-angle `half_angle` about
 /// the direction `axis`: a Fibonacci spiral, the stand-in for a condyle's
 /// articular surface when only its centre is known.
-pub fn sample_cap(centre: Vector3<f64>, radius: f64, axis: Vector3<f64>, half_angle: f64, count: usize) -> Vec<Vector3<f64>> {
+pub fn sample_cap(
+    centre: Vector3<f64>,
+    radius: f64,
+    axis: Vector3<f64>,
+    half_angle: f64,
+    count: usize,
+) -> Vec<Vector3<f64>> {
     let w = axis.normalize();
-    let t = if w.x.abs() < 0.9 { Vector3::x() } else { Vector3::y() };
+    let t = if w.x.abs() < 0.9 {
+        Vector3::x()
+    } else {
+        Vector3::y()
+    };
     let u = w.cross(&t).normalize();
     let v = w.cross(&u);
     let golden = std::f64::consts::PI * (3.0 - 5f64.sqrt());
@@ -122,8 +147,18 @@ mod tests {
     #[test]
     fn recovers_known_spheres_without_noise() {
         for (c, r, ax, half) in [
-            (Vector3::new(0.116, 0.089, -0.004), 0.0215, Vector3::new(0.0, 1.0, -0.3), 1.0),
-            (Vector3::new(0.064, 0.098, -0.003), 0.0235, Vector3::new(0.0, 0.7, -0.7), 0.6),
+            (
+                Vector3::new(0.116, 0.089, -0.004),
+                0.0215,
+                Vector3::new(0.0, 1.0, -0.3),
+                1.0,
+            ),
+            (
+                Vector3::new(0.064, 0.098, -0.003),
+                0.0235,
+                Vector3::new(0.0, 0.7, -0.7),
+                0.6,
+            ),
             (Vector3::new(-1.0, 2.0, 3.0), 5.0, Vector3::x(), 3.0),
         ] {
             let pts = sample_cap(c, r, ax, half, 200);
@@ -159,15 +194,25 @@ mod tests {
         let cov = jtj.try_inverse().unwrap() * sigma * sigma;
         let se_c = (cov[(0, 0)] + cov[(1, 1)] + cov[(2, 2)]).sqrt();
         let se_r = cov[(3, 3)].sqrt();
-        assert!((s.centre - c).norm() < 4.0 * se_c, "centre off by {} (se {se_c})", (s.centre - c).norm());
-        assert!((s.radius - r).abs() < 4.0 * se_r, "radius off by {} (se {se_r})", s.radius - r);
+        assert!(
+            (s.centre - c).norm() < 4.0 * se_c,
+            "centre off by {} (se {se_c})",
+            (s.centre - c).norm()
+        );
+        assert!(
+            (s.radius - r).abs() < 4.0 * se_r,
+            "radius off by {} (se {se_r})",
+            s.radius - r
+        );
         // A partial cap fixes the centre worse than points all round would.
         assert!(se_c > 3.0 * sigma / (2000f64).sqrt());
     }
 
     #[test]
     fn coplanar_points_are_rejected() {
-        let pts: Vec<_> = (0..10).map(|i| Vector3::new(i as f64, (i * i) as f64, 0.0)).collect();
+        let pts: Vec<_> = (0..10)
+            .map(|i| Vector3::new(i as f64, (i * i) as f64, 0.0))
+            .collect();
         assert!(fit_sphere(&pts).is_err());
     }
 }

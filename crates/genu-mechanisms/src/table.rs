@@ -23,12 +23,17 @@ pub struct Table {
 
 impl Table {
     pub fn new(name: &str, headers: &[&str]) -> Self {
-        Table { name: name.to_string(), headers: headers.iter().map(|h| h.to_string()).collect(), rows: Vec::new() }
+        Table {
+            name: name.to_string(),
+            headers: headers.iter().map(|h| h.to_string()).collect(),
+            rows: Vec::new(),
+        }
     }
 
     /// Appends a row of numbers, each with `decimals` places.
     pub fn push_numbers(&mut self, cells: &[f64], decimals: usize) {
-        self.rows.push(cells.iter().map(|v| fixed(*v, decimals)).collect());
+        self.rows
+            .push(cells.iter().map(|v| fixed(*v, decimals)).collect());
     }
 
     pub fn push_cells(&mut self, cells: Vec<String>) {
@@ -45,7 +50,12 @@ impl Table {
             }
         }
         let line = |cells: &[String]| {
-            cells.iter().enumerate().map(|(i, c)| format!("{:>w$}", c, w = width[i.min(n - 1)])).collect::<Vec<_>>().join("  ")
+            cells
+                .iter()
+                .enumerate()
+                .map(|(i, c)| format!("{:>w$}", c, w = width[i.min(n - 1)]))
+                .collect::<Vec<_>>()
+                .join("  ")
         };
         let mut s = format!("== {} ==\n{}\n", self.name, line(&self.headers));
         for r in &self.rows {
@@ -57,15 +67,31 @@ impl Table {
 
     /// Writes `<dir>/<name>.csv`, creating `dir` if needed.
     pub fn write_csv(&self, dir: &Path) -> Result<std::path::PathBuf> {
-        std::fs::create_dir_all(dir).map_err(|source| MechError::Io { path: dir.display().to_string(), source })?;
+        std::fs::create_dir_all(dir).map_err(|source| MechError::Io {
+            path: dir.display().to_string(),
+            source,
+        })?;
         let path = dir.join(format!("{}.csv", self.name));
         let p = path.display().to_string();
-        let mut w = csv::Writer::from_path(&path).map_err(|source| MechError::Csv { path: p.clone(), source })?;
-        w.write_record(&self.headers).map_err(|source| MechError::Csv { path: p.clone(), source })?;
+        let mut w = csv::Writer::from_path(&path).map_err(|source| MechError::Csv {
+            path: p.clone(),
+            source,
+        })?;
+        w.write_record(&self.headers)
+            .map_err(|source| MechError::Csv {
+                path: p.clone(),
+                source,
+            })?;
         for r in &self.rows {
-            w.write_record(r).map_err(|source| MechError::Csv { path: p.clone(), source })?;
+            w.write_record(r).map_err(|source| MechError::Csv {
+                path: p.clone(),
+                source,
+            })?;
         }
-        w.flush().map_err(|source| MechError::Io { path: p.clone(), source })?;
+        w.flush().map_err(|source| MechError::Io {
+            path: p.clone(),
+            source,
+        })?;
         Ok(path)
     }
 }
