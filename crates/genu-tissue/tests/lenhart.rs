@@ -335,3 +335,80 @@ fn default_pose_vertex_gap_matches_provenance() {
     let r = k.tf.evaluate(&Isometry3::identity(), false);
     assert!(r.sites.iter().all(|s| s.triangles_in_contact > 0));
 }
+
+/// On the knee too the wrench is minus the energy gradient (on the smooth
+/// branch through the base faces). It is compared with the OpenSim-JAM-style
+/// sum of p A n at the casting centroids (not the gradient of any energy):
+/// they differ by at most sum p A tan(theta). At these poses that is about
+/// 0.1% at the tibiofemoral sites (surfaces about 6 deg apart) and about 4%
+/// at the patellofemoral site (11-14 deg: the default patella pose does not
+/// seat the patella conformingly in the trochlea).
+#[test]
+fn knee_wrench_is_energy_gradient_and_bounded_against_centroid_forces() {
+    let mut k = knee();
+    let mut rng = ChaCha8Rng::seed_from_u64(11);
+    const L: f64 = 0.02;
+    for (pair, centre, push) in [
+        (
+            &mut k.tf,
+            Isometry3::identity(),
+            Vector3::new(0.0, 5e-4, 0.0),
+        ),
+        (&mut k.pf, patella_default(), Vector3::new(-7e-4, 0.0, 0.0)),
+    ] {
+        for x in random_poses(&mut rng, &centre, push, 5) {
+            let r = pair.evaluate(&x, false);
+            let faces = pair.triangle_contacts().to_vec();
+            let q = r.total_wrench();
+            let scale = q
+                .fixed_rows::<3>(3)
+                .norm()
+                .max(q.fixed_rows::<3>(0).norm() / L);
+            for j in 0..6 {
+                let step = if j < 3 { 1e-9 / L } else { 1e-9 };
+                let ep = pair
+                    .evaluate_on_faces(&perturbed(&x, j, step), &faces, false)
+                    .total_energy();
+                let em = pair
+                    .evaluate_on_faces(&perturbed(&x, j, -step), &faces, false)
+                    .total_energy();
+                let g = -(ep - em) / (2.0 * step);
+                let unit = if j < 3 { L } else { 1.0 };
+                assert!(
+                    (g - q[j]).abs() / unit < 1e-6 * scale,
+                    "component {j}: {g} vs {}",
+                    q[j]
+                );
+            }
+            // Centroid forces -p A n (n the casting normal in the target
+            // frame). Per triangle the two forces differ by p A tan(theta),
+            // theta the angle between -n and the target face normal m, so
+            // the sums differ by at most sum p A tan(theta).
+            let casting = pair.casting();
+            let target = pair.target();
+            let (mut f_centroid, mut bound, mut angle, mut load) =
+                (Vector3::zeros(), 0.0, 0.0, 0.0);
+            for t in &faces {
+                let i = t.casting_triangle as usize;
+                let n = x.rotation * casting.normals()[i];
+                let m = target.normals()[t.target_triangle as usize];
+                let pa = t.pressure * casting.areas()[i];
+                let theta = (-n.dot(&m)).clamp(-1.0, 1.0).acos();
+                f_centroid -= pa * n;
+                bound += pa * theta.tan();
+                angle += pa * theta;
+                load += pa;
+            }
+            let f = q.fixed_rows::<3>(3).into_owned();
+            let diff = (f - f_centroid).norm();
+            eprintln!(
+                "{}: |F| {:.1} N, centroid-force sum differs by {:.2}% (load-weighted angle between the surfaces {:.1} deg)",
+                pair.site_names().join("+"),
+                f.norm(),
+                100.0 * diff / f.norm(),
+                (angle / load).to_degrees()
+            );
+            assert!(diff <= bound * (1.0 + 1e-9), "{diff} > {bound}");
+        }
+    }
+}
