@@ -14,12 +14,22 @@
 //! line search on phi converges globally; near the solution the active set
 //! is fixed and convergence is quadratic.
 //!
+//! The dual is only once differentiable where a muscle switches on (for
+//! p > 2 its curvature jumps from 0 to infinity at g = 0), and on problems
+//! with nearly as many unbounded muscles as equations Newton can crawl,
+//! switching muscles on and off. After 25 steps without convergence a
+//! primal-dual interior-point phase (same d x d systems) finds the
+//! neighbourhood of the solution, and a primal-dual Newton with the active
+//! set it implies finishes to full accuracy; dual Newton takes over again if
+//! that set proves wrong. About 5 % of random 44 x 30 problems need it,
+//! few model-sized ones.
+//!
 //! Overload certificate: every feasible a has cost <= sum v_i (since a <= 1),
 //! so by weak duality phi(mu) > sum v_i proves that no point within the
 //! bounds satisfies the equations. The min/max programme then runs.
 
 use crate::dense::{cholesky, cholesky_solve, dot, norm_inf, PivotedQr};
-use crate::problem::{Problem, RecruitError};
+use crate::problem::{pow, Problem, RecruitError};
 use crate::reference::{solve_min_max, ReferenceOptions, ReferenceSolver};
 use crate::solution::{Method, Solution, Status};
 use crate::Recruiter;
@@ -491,7 +501,7 @@ fn interior_point(ws: &mut Workspace, pw: Power, tol_abs: f64) -> usize {
                 *r -= ws.a[i] * bk;
             }
             let g = dot(bi, &ws.mu[..d]);
-            let grad = p * ws.v[i] * ws.a[i].powf(p - 1.0);
+            let grad = p * ws.v[i] * pow(ws.a[i], p - 1.0);
             ws.rho[i] = grad - g; // stationarity without the bound multipliers
             rd_max = rd_max.max((grad - g - ws.zl[i] + ws.zu[i]).abs());
             tau += ws.zl[i] * ws.a[i] + ws.zu[i] * (1.0 - ws.a[i]);
@@ -507,7 +517,7 @@ fn interior_point(ws: &mut Workspace, pw: Power, tol_abs: f64) -> usize {
         ws.tmp[..d].copy_from_slice(&ws.res[..d]);
         for i in 0..n {
             let a = ws.a[i];
-            let s = p * (p - 1.0) * ws.v[i] * a.powf(p - 2.0) + ws.zl[i] / a + ws.zu[i] / (1.0 - a);
+            let s = p * (p - 1.0) * ws.v[i] * pow(a, p - 2.0) + ws.zl[i] / a + ws.zu[i] / (1.0 - a);
             ws.sig[i] = s;
             let rho = -ws.rho[i] + st / a - st / (1.0 - a);
             ws.rho[i] = rho;
@@ -601,7 +611,7 @@ fn active_set_newton(ws: &mut Workspace, pw: Power, tol_abs: f64) -> (bool, usiz
             }
             if ws.ap[i] > 0.0 {
                 let g = dot(bi, &ws.mu[..d]);
-                let e = p * ws.v[i] * ws.a[i].powf(p - 1.0) - g;
+                let e = p * ws.v[i] * pow(ws.a[i], p - 1.0) - g;
                 ws.rho[i] = e;
                 stat = stat.max(e.abs());
             }
@@ -619,7 +629,7 @@ fn active_set_newton(ws: &mut Workspace, pw: Power, tol_abs: f64) -> (bool, usiz
             if ws.ap[i] == 0.0 {
                 continue;
             }
-            let hi = p * (p - 1.0) * ws.v[i] * ws.a[i].powf(p - 2.0);
+            let hi = p * (p - 1.0) * ws.v[i] * pow(ws.a[i], p - 2.0);
             ws.sig[i] = hi;
             let w = 1.0 / hi;
             let bi = &ws.b[i * d..(i + 1) * d];

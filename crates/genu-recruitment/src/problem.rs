@@ -149,8 +149,19 @@ impl Problem {
         forces
             .iter()
             .zip(self.strength.iter().zip(self.volume.iter()))
-            .map(|(&f, (&s, &v))| v * (f / s).max(0.0).powf(self.power))
+            .map(|(&f, (&s, &v))| v * pow((f / s).max(0.0), self.power))
             .sum()
+    }
+}
+
+/// x^p with the integer powers of the criterion done by multiplication
+/// (powf is several times slower and this sits in every solve).
+#[inline]
+pub(crate) fn pow(x: f64, p: f64) -> f64 {
+    if p == p.trunc() && (0.0..=8.0).contains(&p) {
+        x.powi(p as i32)
+    } else {
+        x.powf(p)
     }
 }
 

@@ -2,7 +2,7 @@
 
 use nalgebra::DVector;
 
-use crate::problem::Problem;
+use crate::problem::{pow, Problem};
 
 /// What the solver achieved.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -160,7 +160,7 @@ pub fn kkt_residuals(problem: &Problem, forces: &[f64], free: &[f64], lambda: &[
         let ac = a.clamp(0.0, 1.0);
         let g: f64 = (0..m).map(|row| problem.c[(row, i)] * lambda[row]).sum();
         // d/da_i of the Lagrangian, scaled to be dimensionless.
-        let s = (p * problem.volume[i] * ac.powf(p - 1.0) - ni * g) * scale;
+        let s = (p * problem.volume[i] * pow(ac, p - 1.0) - ni * g) * scale;
         let z_lo = s.max(0.0);
         let z_up = (-s).max(0.0);
         comp = comp.max(z_lo * ac).max(z_up * (1.0 - ac));
