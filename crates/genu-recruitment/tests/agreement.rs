@@ -46,6 +46,7 @@ fn fast_and_clarabel_agree_on_1000_random_problems() {
         assert!(obj <= 1e-6, "case {case} (m {m}, k {k}, p {p}): objective {} vs {} (rel {obj:e})", fs.objective, rs.objective);
         assert!(df <= 1e-4, "case {case} (m {m}, k {k}, p {p}): forces differ by {df:e} N");
         assert!(fs.kkt.max() <= 1e-8, "case {case} (m {m}, k {k}, p {p}): fast KKT {:?}", fs.kkt);
+        assert!(rs.kkt.max() <= 1e-8, "case {case} (m {m}, k {k}, p {p}): reference KKT {:?}", rs.kkt);
         // The fast solver may not be worse than the reference.
         assert!(fs.objective <= rs.objective * (1.0 + 1e-9), "case {case}: fast objective above the reference");
     }

@@ -1,6 +1,6 @@
 //! Shapes at the edges: every equation free, no free columns, invalid data.
 
-use genu_recruitment::{FastSolver, Problem, RecruitError, Recruiter, ReferenceSolver, Status};
+use genu_recruitment::{FastOptions, FastSolver, Method, Problem, RecruitError, Recruiter, ReferenceSolver, Status};
 use nalgebra::{DMatrix, DVector};
 
 #[test]
@@ -41,4 +41,21 @@ fn invalid_problems_are_errors_naming_the_element() {
     let mut p = ok();
     p.r = DVector::from_element(3, 1.0);
     assert!(matches!(p.validate(), Err(RecruitError::Dimension { what: "r", .. })));
+}
+
+#[test]
+fn iteration_limit_is_reported_not_hidden() {
+    // Without the fallback, a Newton budget of one step ends in
+    // MaxIterations with the last iterate; with it, the reference solves.
+    let c = DMatrix::from_fn(3, 6, |r, c| 0.02 * ((r * 7 + c * 3) % 5) as f64 + 0.01);
+    let r = DVector::from_vec(vec![20.0, 15.0, 30.0]);
+    let problem = Problem::new(c, DMatrix::zeros(3, 0), r, DVector::from_element(6, 1000.0), DVector::from_element(6, 1e-4)).unwrap();
+    let tight = FastOptions { max_iter: 1, fallback: false, warm_start: false, ..FastOptions::default() };
+    let s = FastSolver::new(tight).solve(&problem).unwrap();
+    assert_eq!((s.status, s.method), (Status::MaxIterations, Method::DualNewton));
+    assert!(s.forces.iter().all(|f| f.is_finite()) && s.kkt.primal > 1e-8);
+    let s = FastSolver::new(FastOptions { fallback: true, ..tight }).solve(&problem).unwrap();
+    assert_eq!((s.status, s.method), (Status::Solved, Method::Clarabel));
+    let s = FastSolver::default().solve(&problem).unwrap();
+    assert_eq!((s.status, s.method), (Status::Solved, Method::DualNewton));
 }
