@@ -2,7 +2,8 @@
 //! lateral tibiofemoral, patellofemoral cartilage, patella on femoral
 //! subchondral bone) with stiffness, on the full Lenhart 2015 meshes.
 
-use criterion::{criterion_group, criterion_main, Criterion};
+use criterion::measurement::{Measurement, ValueFormatter};
+use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use genu_tissue::contact::{ContactOptions, PressureLaw};
 use genu_tissue::mesh::read_stl;
 use genu_tissue::KneeContact;
@@ -17,8 +18,68 @@ fn load(name: &str) -> genu_tissue::Mesh {
     read_stl(&path).expect("Lenhart mesh")
 }
 
-fn four_sites(c: &mut Criterion) {
-    let mut knee = KneeContact::new(
+/// CPU time of every thread of this process (Linux schedstat, ns): on a
+/// machine shared with other jobs, wall time also counts waiting for a core.
+struct CpuTime;
+
+fn process_cpu_ns() -> f64 {
+    let Ok(tasks) = std::fs::read_dir("/proc/self/task") else {
+        return f64::NAN;
+    };
+    tasks
+        .flatten()
+        .filter_map(|t| std::fs::read_to_string(t.path().join("schedstat")).ok())
+        .filter_map(|s| s.split_whitespace().next()?.parse::<f64>().ok())
+        .sum()
+}
+
+struct NsFormatter;
+
+impl ValueFormatter for NsFormatter {
+    fn scale_values(&self, typical: f64, values: &mut [f64]) -> &'static str {
+        let (factor, unit) = if typical >= 1e6 {
+            (1e-6, "ms (CPU)")
+        } else if typical >= 1e3 {
+            (1e-3, "us (CPU)")
+        } else {
+            (1.0, "ns (CPU)")
+        };
+        values.iter_mut().for_each(|v| *v *= factor);
+        unit
+    }
+    fn scale_throughputs(&self, _: f64, _: &Throughput, _: &mut [f64]) -> &'static str {
+        "ns (CPU)"
+    }
+    fn scale_for_machines(&self, _: &mut [f64]) -> &'static str {
+        "ns"
+    }
+}
+
+impl Measurement for CpuTime {
+    type Intermediate = f64;
+    type Value = f64;
+    fn start(&self) -> f64 {
+        process_cpu_ns()
+    }
+    fn end(&self, start: f64) -> f64 {
+        process_cpu_ns() - start
+    }
+    fn add(&self, a: &f64, b: &f64) -> f64 {
+        a + b
+    }
+    fn zero(&self) -> f64 {
+        0.0
+    }
+    fn to_f64(&self, v: &f64) -> f64 {
+        *v
+    }
+    fn formatter(&self) -> &dyn ValueFormatter {
+        &NsFormatter
+    }
+}
+
+fn knee() -> KneeContact {
+    KneeContact::new(
         &load("femur-cartilage"),
         &load("femur-subchondral-bone"),
         &load("tibia-cartilage"),
@@ -27,25 +88,50 @@ fn four_sites(c: &mut Criterion) {
         &PressureLaw::default_linear(),
         ContactOptions::default(),
     )
-    .expect("knee contact");
-    // Tibia 0.3 mm into the femur, patella 0.5 mm into the trochlea.
-    let x_tf = Isometry3::new(Vector3::new(0.0, 3e-4, 0.0), Vector3::new(0.0, 0.01, 0.0));
-    let x_pf = Isometry3::translation(0.053 - 5e-4, 0.005, 0.004);
-    let r = knee.evaluate(&x_tf, &x_pf, true);
-    let n: Vec<usize> = r.sites().iter().map(|s| s.triangles_in_contact).collect();
-    eprintln!("triangles in contact (medial, lateral, pf, patella-bone): {n:?}");
+    .expect("knee contact")
+}
+
+/// Tibia 0.3 mm into the femur and patella 0.5 mm into the trochlea; and the
+/// patella 3.1 mm in, deep enough to reach the femoral bone.
+fn poses() -> (Isometry3<f64>, Isometry3<f64>, Isometry3<f64>) {
+    (
+        Isometry3::new(Vector3::new(0.0, 3e-4, 0.0), Vector3::new(0.0, 0.01, 0.0)),
+        Isometry3::translation(0.053 - 5e-4, 0.005, 0.004),
+        Isometry3::translation(0.053 - 3.1e-3, 0.005, 0.004),
+    )
+}
+
+fn four_sites(c: &mut Criterion) {
+    let mut knee = knee();
+    let (x_tf, x_pf, x_deep) = poses();
+    for (what, x_p) in [("", &x_pf), ("deep patella, ", &x_deep)] {
+        let r = knee.evaluate(&x_tf, x_p, true);
+        let n: Vec<usize> = r.sites().iter().map(|s| s.triangles_in_contact).collect();
+        eprintln!("{what}triangles in contact (medial, lateral, pf, patella-bone): {n:?}");
+    }
     c.bench_function("four knee contact sites with stiffness", |b| {
         b.iter(|| black_box(knee.evaluate(black_box(&x_tf), black_box(&x_pf), true)))
     });
-    // Patella deep enough to reach the femoral bone: all four sites loaded.
-    let x_deep = Isometry3::translation(0.053 - 3.1e-3, 0.005, 0.004);
-    let r = knee.evaluate(&x_tf, &x_deep, true);
-    let n: Vec<usize> = r.sites().iter().map(|s| s.triangles_in_contact).collect();
-    eprintln!("deep patella, triangles in contact: {n:?}");
     c.bench_function("four knee contact sites, all loaded", |b| {
         b.iter(|| black_box(knee.evaluate(black_box(&x_tf), black_box(&x_deep), true)))
     });
 }
 
+fn four_sites_cpu(c: &mut Criterion<CpuTime>) {
+    let mut knee = knee();
+    let (x_tf, x_pf, x_deep) = poses();
+    c.bench_function("four knee contact sites with stiffness, CPU time", |b| {
+        b.iter(|| black_box(knee.evaluate(black_box(&x_tf), black_box(&x_pf), true)))
+    });
+    c.bench_function("four knee contact sites, all loaded, CPU time", |b| {
+        b.iter(|| black_box(knee.evaluate(black_box(&x_tf), black_box(&x_deep), true)))
+    });
+}
+
 criterion_group!(benches, four_sites);
-criterion_main!(benches);
+criterion_group! {
+    name = cpu;
+    config = Criterion::default().with_measurement(CpuTime);
+    targets = four_sites_cpu
+}
+criterion_main!(benches, cpu);
