@@ -27,7 +27,25 @@ pub fn run(args: Args) -> Result<()> {
         eprintln!("warning: {w}");
     }
     genu_model::format::write_imported(&imported, &args.out).with_context(|| format!("writing {}", args.out.display()))?;
-    let m = &imported.model;
+    // The knee definition needs the written meshes: derive it, then write the model again.
+    let mut model = genu_model::format::load(&args.out)?;
+    if model.index.joints.contains_key("knee_r") && model.index.joints.contains_key("pf_r") {
+        let spec = genu_kinematics::anatomy::KneeSpec::right(&model);
+        let knee = genu_kinematics::anatomy::derive_knee(&model, &args.out, &spec).context("deriving the knee's anatomical frames")?;
+        println!(
+            "right knee: anatomical frames of {}, {}, {}; rigid patellar tendon from {} bundles, {:.2} mm",
+            knee.femur.body,
+            knee.tibia.body,
+            knee.patella.body,
+            knee.patellar_tendon.bundles.len(),
+            knee.patellar_tendon.length * 1e3
+        );
+        model.knee = Some(knee);
+        genu_model::format::save(&model, &args.out)?;
+    } else {
+        eprintln!("warning: no joints knee_r and pf_r: no knee definition derived");
+    }
+    let m = &model;
     println!(
         "imported {}: {} bodies, {} coordinates, {} muscles, {} ligaments, {} contact meshes, {} markers -> {}",
         args.osim.display(),

@@ -47,6 +47,12 @@ pub fn load(dir: &Path) -> Result<Model, FormatError> {
     from_toml_str(&text, &file)
 }
 
+/// Writes `dir/model.toml` (meshes are left as they are).
+pub fn save(model: &Model, dir: &Path) -> Result<(), FormatError> {
+    let file = dir.join(MODEL_FILE);
+    std::fs::write(&file, to_toml_string(model)?).map_err(|source| FormatError::Io { file, source })
+}
+
 /// Loads a contact mesh file named in the model, relative to the model folder.
 pub fn load_mesh(dir: &Path, mesh_file: &str) -> Result<TriangleMesh, FormatError> {
     Ok(TriangleMesh::read_stl(&dir.join(mesh_file))?)

@@ -321,8 +321,69 @@ pub struct Model {
     pub contact_pairs: Vec<ContactPair>,
     #[serde(default)]
     pub coordinate_springs: Vec<CoordinateSpring>,
+    /// The knee the pipeline studies (anatomical frames, patellar tendon);
+    /// derived at import, see `genu_kinematics::anatomy`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub knee: Option<Knee>,
     #[serde(skip)]
     pub index: Index,
+}
+
+/// Which leg.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Side {
+    Right,
+    Left,
+}
+
+impl Side {
+    /// +1 when the model's +z axis points lateral (right leg), -1 otherwise.
+    pub fn lateral_sign(self) -> f64 {
+        match self {
+            Side::Right => 1.0,
+            Side::Left => -1.0,
+        }
+    }
+}
+
+/// A named anatomical point in a body, with the rule that placed it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Landmark {
+    pub name: String,
+    pub body: String,
+    pub location: [f64; 3],
+    pub rule: String,
+}
+
+/// The rigid patellar tendon of the 11-DOF knee: one distance constraint
+/// between the mean tibial and the mean patellar attachment of `bundles`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PatellarTendon {
+    pub bundles: Vec<String>,
+    /// Mean attachment on the tibia, in the tibia body frame (m).
+    pub tibia_point: [f64; 3],
+    /// Mean attachment on the patella, in the patella body frame (m).
+    pub patella_point: [f64; 3],
+    /// Distance between the two at the model's default pose (m).
+    pub length: f64,
+}
+
+/// The knee of interest: its joints, bodies, anatomical frames and tendon.
+///
+/// Anatomical frames keep the model's axis directions (x anterior, y
+/// superior, z to the right), so they are proper rotations on either side;
+/// clinical measures turn z into "lateral" with `side.lateral_sign()`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Knee {
+    pub side: Side,
+    pub tibiofemoral_joint: String,
+    pub patellofemoral_joint: String,
+    pub femur: BodyFrame,
+    pub tibia: BodyFrame,
+    pub patella: BodyFrame,
+    pub landmarks: Vec<Landmark>,
+    pub patellar_tendon: PatellarTendon,
 }
 
 /// Name lookups and the tree structure, derived by `Model::finish`.
@@ -479,6 +540,14 @@ impl Model {
         }
         for s in &mut self.coordinate_springs {
             s.coord_id = lookup(&coordinates, "spring", &s.name, "coordinate", &s.coordinate)?;
+        }
+        if let Some(k) = &mut self.knee {
+            for f in [&mut k.femur, &mut k.tibia, &mut k.patella] {
+                f.body_id = lookup(&bodies, "knee", "anatomical frame", "body", &f.body)?;
+            }
+            for j in [&k.tibiofemoral_joint, &k.patellofemoral_joint] {
+                lookup(&joints, "knee", "definition", "joint", j)?;
+            }
         }
         self.index = Index {
             markers: index_names("marker", self.markers.iter().map(|m| m.name.as_str()))?,

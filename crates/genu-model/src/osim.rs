@@ -632,6 +632,7 @@ pub fn import_str(text: &str, file: &Path) -> Result<Imported, ImportError> {
         contact_meshes,
         contact_pairs,
         coordinate_springs,
+        knee: None,
         index: Default::default(),
     }
     .finish()
