@@ -55,9 +55,18 @@ pub struct SixDofArgs {
     /// the spatial mechanism's path extended to 150 deg.
     #[arg(long)]
     pub path: Option<PathBuf>,
-    /// Feature points for the attachments; default: the embedded table.
+    /// Feature points for the attachments and the default frame; default:
+    /// the embedded table.
     #[arg(long)]
     pub points: Option<PathBuf>,
+    /// Frame of the path (rows rot1..3, trans1..3, origin_mm; see
+    /// genu_mechanisms::six_dof::Frame); default: the spatial mechanism's frame.
+    #[arg(long)]
+    pub frame: Option<PathBuf>,
+    /// Ligament attachments (ligament,femur_x_mm..tibia_z_mm for ACL, PCL, MCL,
+    /// LCL) in the frame's coordinates; default: the feature points.
+    #[arg(long)]
+    pub attachments: Option<PathBuf>,
 }
 
 fn read(p: &Path) -> Result<String> {
@@ -113,12 +122,19 @@ pub fn run(args: Args) -> Result<()> {
         }
         Which::SixDof(a) => {
             let pts = points(&a.points)?;
-            let (path, frame) = match &a.path {
+            let (path, mut frame) = match &a.path {
                 Some(p) => (
                     six_dof::Path::parse(&p.display().to_string(), &read(p)?)?,
                     six_dof::default_frame(pts)?,
                 ),
                 None => six_dof::default_path(pts, 150.0)?,
+            };
+            if let Some(f) = &a.frame {
+                frame = six_dof::Frame::parse(&f.display().to_string(), &read(f)?)?;
+            }
+            let att = match &a.attachments {
+                Some(f) => six_dof::parse_attachments(&f.display().to_string(), &read(f)?)?,
+                None => six_dof::attachments(&pts),
             };
             let (lo, hi) = path.range();
             println!(
@@ -131,7 +147,7 @@ pub fn run(args: Args) -> Result<()> {
                     None => "default: spatial mechanism".into(),
                 }
             );
-            emit(&six_dof::tables(&path, &frame, &pts)?, &a.out.out)?;
+            emit(&six_dof::tables(&path, &frame, &att)?, &a.out.out)?;
             let p = a.out.out.join("six_dof_path.csv");
             std::fs::write(&p, path.to_csv())
                 .with_context(|| format!("writing {}", p.display()))?;

@@ -5,12 +5,16 @@
 //! ty_mm, tz_mm`. The tibial pose relative to the femur is
 //! `x' = O + t + R (x - O)` for a tibial point `x` given at the full-extension
 //! pose, with `R = Rot(e1, flexion) Rot(e2, valgus) Rot(e3, internal)` and
-//! `t = tx e1 + ty e2 + tz e3`. Axes and origin are those of the spatial
-//! mechanism's frame: e1 medial flexion axis, e2 = e3 x e1 posterior, e3 the
-//! tibial long axis (proximal), O the midpoint of the condyle centres B and
-//! B'. Attachment points are the feature points (ACL D-C, PCL F-E, MCL M-N,
-//! LCL H-G). Between samples each column is a natural cubic spline in the
-//! flexion column, which also gives the pose derivatives.
+//! `t = tx f1 + ty f2 + tz f3` along the translation axes f (f = e in the
+//! default frame). By default axes and origin are those of the
+//! spatial mechanism's frame: e1 medial flexion axis, e2 = e3 x e1
+//! posterior, e3 the tibial long axis (proximal), O the midpoint of the
+//! condyle centres B and B', and the attachment points are the feature
+//! points (ACL D-C, PCL F-E, MCL M-N, LCL H-G). Another model's path comes
+//! with its own [`Frame`] file (rotation and translation axes may then
+//! differ, e.g. an OpenSim knee) and [`parse_attachments`] file. Between
+//! samples each column is a cubic spline in the flexion column (clamped to
+//! third-order end slopes), which also gives the pose derivatives.
 //!
 //! **Default path**: the spatial one-DOF mechanism (isometric ACL, medial
 //! ball, lateral plateau) closed from 0 to 150 deg and written in this format
@@ -149,11 +153,126 @@ pub struct Path {
     splines: Vec<Spline>,
 }
 
-/// Frame of the path: axes e1, e2, e3 and origin O.
+/// Frame of a path: rotation axes e1, e2, e3 (applied as a body-fixed
+/// sequence), translation axes (fixed in the femur) and the origin O, all in
+/// the femoral coordinates of the attachment points.
 #[derive(Debug, Clone, Copy)]
 pub struct Frame {
     pub axes: [Vector3<f64>; 3],
+    pub translation_axes: [Vector3<f64>; 3],
     pub origin: Vector3<f64>,
+}
+
+impl Frame {
+    /// Parses a frame file: header, then rows `name,x,y,z` named `rot1`,
+    /// `rot2`, `rot3` (rotation axes, normalised here), `trans1`, `trans2`,
+    /// `trans3` (translation axes) and `origin_mm` (mm). An OpenSim
+    /// CustomJoint such as the Lenhart knee_r (rotations about z, x, y;
+    /// translations along x, y, z) is written this way with the origin at the
+    /// joint centre and the points in the joint's parent and child frames.
+    pub fn parse(source: &str, text: &str) -> Result<Frame> {
+        let mut rows: Vec<(String, Vector3<f64>, usize)> = Vec::new();
+        for (i, line) in text.lines().enumerate().skip(1) {
+            if line.trim().is_empty() {
+                continue;
+            }
+            let c: Vec<&str> = line.split(',').map(str::trim).collect();
+            if c.len() != 4 {
+                return Err(data_err(
+                    source,
+                    i + 1,
+                    format!("expected 4 columns, found {}", c.len()),
+                ));
+            }
+            let v = parse3(source, i + 1, &c[1..])?;
+            rows.push((c[0].to_string(), v, i + 1));
+        }
+        let get = |name: &str| {
+            rows.iter()
+                .find(|r| r.0 == name)
+                .map(|r| (r.1, r.2))
+                .ok_or_else(|| data_err(source, 0, format!("row {name} missing")))
+        };
+        let mut axes = [Vector3::zeros(); 3];
+        let mut translation_axes = [Vector3::zeros(); 3];
+        for k in 0..3 {
+            for (name, out) in [("rot", &mut axes[k]), ("trans", &mut translation_axes[k])] {
+                let (v, line) = get(&format!("{name}{}", k + 1))?;
+                if !(v.norm() > 0.0) {
+                    return Err(data_err(
+                        source,
+                        line,
+                        format!("{name}{} is a zero axis", k + 1),
+                    ));
+                }
+                *out = v.normalize();
+            }
+        }
+        let origin = get("origin_mm")?.0 * 1e-3;
+        Ok(Frame {
+            axes,
+            translation_axes,
+            origin,
+        })
+    }
+}
+
+fn data_err(file: &str, line: usize, msg: String) -> MechError {
+    MechError::Data {
+        file: file.into(),
+        line,
+        msg,
+    }
+}
+
+fn parse3(file: &str, line: usize, c: &[&str]) -> Result<Vector3<f64>> {
+    let mut v = [0.0; 3];
+    for k in 0..3 {
+        v[k] = c[k]
+            .parse()
+            .map_err(|_| data_err(file, line, format!("not a number: {:?}", c[k])))?;
+    }
+    Ok(Vector3::from(v))
+}
+
+/// Parses an attachments file: header, then rows
+/// `ligament,femur_x_mm,femur_y_mm,femur_z_mm,tibia_x_mm,tibia_y_mm,tibia_z_mm`
+/// for ACL, PCL, MCL and LCL (any order; tibial points at the zero pose of
+/// the path).
+pub fn parse_attachments(source: &str, text: &str) -> Result<[(Vector3<f64>, Vector3<f64>); 4]> {
+    let mut out: [Option<(Vector3<f64>, Vector3<f64>)>; 4] = [None; 4];
+    for (i, line) in text.lines().enumerate().skip(1) {
+        if line.trim().is_empty() {
+            continue;
+        }
+        let c: Vec<&str> = line.split(',').map(str::trim).collect();
+        if c.len() != 7 {
+            return Err(data_err(
+                source,
+                i + 1,
+                format!("expected 7 columns, found {}", c.len()),
+            ));
+        }
+        let k = NAMES
+            .iter()
+            .position(|n| n.eq_ignore_ascii_case(c[0]))
+            .ok_or_else(|| {
+                data_err(
+                    source,
+                    i + 1,
+                    format!("unknown ligament {:?} (ACL, PCL, MCL, LCL)", c[0]),
+                )
+            })?;
+        out[k] = Some((
+            parse3(source, i + 1, &c[1..4])? * 1e-3,
+            parse3(source, i + 1, &c[4..7])? * 1e-3,
+        ));
+    }
+    let mut att = [(Vector3::zeros(), Vector3::zeros()); 4];
+    for k in 0..4 {
+        att[k] = out[k].ok_or_else(|| data_err(source, 0, format!("{} missing", NAMES[k])))?;
+    }
+    Ok(att)
 }
 
 impl Path {
@@ -262,8 +381,9 @@ pub fn pose(
     let r3 = rot(&e3, q[2]);
     let r = r1 * r2 * r3;
     let omega = e1 * dq[0] + r1 * e2 * dq[1] + (r1 * r2) * e3 * dq[2];
-    let t = e1 * q[3] + e2 * q[4] + e3 * q[5];
-    let dt = e1 * dq[3] + e2 * dq[4] + e3 * dq[5];
+    let [t1, t2, t3] = frame.translation_axes;
+    let t = t1 * q[3] + t2 * q[4] + t3 * q[5];
+    let dt = t1 * dq[3] + t2 * dq[4] + t3 * dq[5];
     (r, t, omega, dt)
 }
 
@@ -343,6 +463,7 @@ pub fn default_path(pts: FeaturePoints, max_deg: f64) -> Result<(Path, Frame)> {
     let m = Mechanism::new(pts, None)?;
     let frame = Frame {
         axes: m.axes,
+        translation_axes: m.axes,
         origin: (m.medial.centre + m.lateral.centre) * 0.5,
     };
     let poses = m.path(max_deg, 1.0)?;
@@ -374,13 +495,18 @@ pub fn default_frame(pts: FeaturePoints) -> Result<Frame> {
     let m = Mechanism::new(pts, None)?;
     Ok(Frame {
         axes: m.axes,
+        translation_axes: m.axes,
         origin: (m.medial.centre + m.lateral.centre) * 0.5,
     })
 }
 
 /// The tables of `genu mechanism six-dof` over 0-150 deg (or the path's range).
-pub fn tables(path: &Path, frame: &Frame, pts: &FeaturePoints) -> Result<Vec<Table>> {
-    let att = attachments(pts);
+pub fn tables(
+    path: &Path,
+    frame: &Frame,
+    att: &[(Vector3<f64>, Vector3<f64>); 4],
+) -> Result<Vec<Table>> {
+    let att = *att;
     let (lo, hi) = path.range();
     let (l0, _, _) = lengths_and_moment_arms(path, frame, &att, lo)?;
     let mut t = Table::new(
@@ -605,8 +731,10 @@ mod tests {
         // A pure rotation about x through the origin: the arm of a ligament
         // from femoral point p to moving tibial point q is
         // dL/dphi = (p x q).x / L.
+        let xyz = [Vector3::x(), Vector3::y(), Vector3::z()];
         let frame = Frame {
-            axes: [Vector3::x(), Vector3::y(), Vector3::z()],
+            axes: xyz,
+            translation_axes: xyz,
             origin: Vector3::zeros(),
         };
         let rows: Vec<[f64; 6]> = (0..=30)
@@ -688,6 +816,91 @@ mod tests {
                 i as f64 + 0.5
             );
         }
+    }
+
+    #[test]
+    fn frame_and_attachment_files() {
+        let f = Frame::parse(
+            "f.csv",
+            "name,x,y,z\nrot1,0,0,2\nrot2,1,0,0\nrot3,0,1,0\ntrans1,1,0,0\ntrans2,0,1,0\ntrans3,0,0,1\norigin_mm,1,2,3\n",
+        )
+        .unwrap();
+        assert_eq!(f.axes[0], Vector3::z());
+        assert_eq!(f.translation_axes[2], Vector3::z());
+        assert!((f.origin - Vector3::new(1e-3, 2e-3, 3e-3)).norm() < 1e-15);
+        let e = Frame::parse("f.csv", "name,x,y,z\nrot1,0,0,0\n").unwrap_err();
+        assert!(e.to_string().starts_with("f.csv:2:"), "{e}");
+        let att = parse_attachments(
+            "a.csv",
+            "ligament,fx,fy,fz,tx,ty,tz\nLCL,1,2,3,4,5,6\nacl,0,0,1,0,0,0\nPCL,0,0,2,0,0,0\nMCL,0,0,3,0,0,0\n",
+        )
+        .unwrap();
+        assert!((att[3].1 - Vector3::new(4e-3, 5e-3, 6e-3)).norm() < 1e-15);
+        assert!(parse_attachments("a.csv", "h\nACL,0,0,1,0,0,0\n").is_err());
+    }
+
+    /// The translation axes are used as given: permuting them together with
+    /// the path's translation columns changes nothing.
+    #[test]
+    fn permuted_translation_axes_give_the_same_mechanics() {
+        let pts = data::points().unwrap();
+        let (path, frame) = default_path(pts, 60.0).unwrap();
+        let rows: Vec<[f64; 6]> = path
+            .rows
+            .iter()
+            .map(|r| [r[0], r[1], r[2], r[5], r[3], r[4]])
+            .collect();
+        let moved = Path::new(rows, "permuted").unwrap();
+        let a = frame.axes;
+        let permuted = Frame {
+            translation_axes: [a[2], a[0], a[1]],
+            ..frame
+        };
+        let att = attachments(&pts);
+        for deg in [7.3, 30.0, 52.1] {
+            let f = f64::to_radians(deg);
+            let (l1, m1, _) = lengths_and_moment_arms(&path, &frame, &att, f).unwrap();
+            let (l2, m2, _) = lengths_and_moment_arms(&moved, &permuted, &att, f).unwrap();
+            for k in 0..4 {
+                assert!((l1[k] - l2[k]).abs() < 1e-15 && (m1[k] - m2[k]).abs() < 1e-15);
+            }
+        }
+    }
+
+    #[test]
+    fn fixture_files_parse_and_agree_with_finite_differences() {
+        let path = Path::parse(
+            "example_path.csv",
+            include_str!("../../../tests/fixtures/mechanisms/example_path.csv"),
+        )
+        .unwrap();
+        let frame = Frame::parse(
+            "example_frame.csv",
+            include_str!("../../../tests/fixtures/mechanisms/example_frame.csv"),
+        )
+        .unwrap();
+        let att = parse_attachments(
+            "example_attachments.csv",
+            include_str!("../../../tests/fixtures/mechanisms/example_attachments.csv"),
+        )
+        .unwrap();
+        assert_eq!(path.range().1.to_degrees().round(), 90.0);
+        for deg in [12.0, 44.4, 71.0] {
+            let f = f64::to_radians(deg);
+            let (_, ma, _) = lengths_and_moment_arms(&path, &frame, &att, f).unwrap();
+            let fd = moment_arms_fd(&path, &frame, &att, f, FD_STEP);
+            for k in 0..4 {
+                assert!(
+                    ma[k].abs() > ARM_FLOOR && rel_err(ma[k], fd[k]) < 1e-6,
+                    "{} at {deg}: {} vs {}",
+                    NAMES[k],
+                    ma[k],
+                    fd[k]
+                );
+            }
+        }
+        let t = tables(&path, &frame, &att).unwrap();
+        assert_eq!(t[1].rows.len(), 3);
     }
 
     #[test]
