@@ -1,26 +1,76 @@
 //! Where the command line finds models: a folder, or the embedded default.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
-use anyhow::{Context, Result};
-use genu_model::Model;
+use anyhow::{anyhow, Context, Result};
+use genu_model::{Model, TriangleMesh};
 
 /// A loaded model and where it came from.
 pub struct LoadedModel {
     pub model: Model,
+    /// A folder, or "embedded default".
     pub source: String,
+    /// The model folder; None for the embedded default.
+    pub dir: Option<PathBuf>,
+}
+
+impl LoadedModel {
+    /// A mesh file named in the model (relative to the model folder).
+    pub fn mesh(&self, file: &str) -> Result<TriangleMesh> {
+        match &self.dir {
+            Some(d) => Ok(genu_model::format::load_mesh(d, file)?),
+            None => {
+                let bytes = DEFAULT_MESHES.iter().find(|(n, _)| *n == file).map(|(_, b)| *b).ok_or_else(|| anyhow!("the embedded model has no mesh '{file}'"))?;
+                TriangleMesh::from_stl_bytes(bytes).map_err(|e| anyhow!("embedded mesh {file}: {e}"))
+            }
+        }
+    }
 }
 
 /// The model in `dir`, or the embedded default (Lenhart 2015) when `None`.
 pub fn load(dir: Option<&Path>) -> Result<LoadedModel> {
     match dir {
-        Some(d) => Ok(LoadedModel { model: genu_model::format::load(d).with_context(|| format!("loading the model in {}", d.display()))?, source: d.display().to_string() }),
+        Some(d) => Ok(LoadedModel {
+            model: genu_model::format::load(d).with_context(|| format!("loading the model in {}", d.display()))?,
+            source: d.display().to_string(),
+            dir: Some(d.to_path_buf()),
+        }),
         None => {
             let model = genu_model::format::from_toml_str(DEFAULT_MODEL_TOML, Path::new("embedded:lenhart2015/model.toml"))?;
-            Ok(LoadedModel { model, source: "embedded default".into() })
+            Ok(LoadedModel { model, source: "embedded default (lenhart2015)".into(), dir: None })
         }
     }
 }
 
 /// The default model, embedded so that the binary works from any folder.
-pub const DEFAULT_MODEL_TOML: &str = include_str!("../models/lenhart2015/model.toml");
+const DEFAULT_MODEL_TOML: &str = include_str!("../models/lenhart2015/model.toml");
+
+macro_rules! mesh {
+    ($name:literal) => {
+        (concat!("meshes/", $name), include_bytes!(concat!("../models/lenhart2015/meshes/", $name)) as &[u8])
+    };
+}
+
+const DEFAULT_MESHES: &[(&str, &[u8])] = &[
+    mesh!("lenhart2015-R-femur-cartilage.stl"),
+    mesh!("lenhart2015-R-femur-subchondral-bone.stl"),
+    mesh!("lenhart2015-R-patella-bone.stl"),
+    mesh!("lenhart2015-R-patella-cartilage.stl"),
+    mesh!("lenhart2015-R-tibia-bone.stl"),
+    mesh!("lenhart2015-R-tibia-cartilage.stl"),
+];
+
+#[cfg(test)]
+mod tests {
+    /// Every mesh the embedded model names is embedded.
+    #[test]
+    fn embedded_model_has_its_meshes() {
+        let m = super::load(None).unwrap();
+        for c in &m.model.contact_meshes {
+            for f in std::iter::once(&c.mesh_file).chain(c.back_mesh_file.iter()) {
+                let mesh = m.mesh(f).unwrap();
+                assert!(mesh.triangles.len() > 1000, "{f}");
+            }
+        }
+    }
+}
