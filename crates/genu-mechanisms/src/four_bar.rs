@@ -513,10 +513,16 @@ mod tests {
 
     #[test]
     fn davies_equals_newton_euler_and_balances_the_tibia() {
+        // Every degree 0-90, rigid and elastically corrected geometry.
         let fb = FourBar::default();
-        for i in 0..=9 {
-            let p = fb.assemble((10.0 * i as f64).to_radians()).unwrap();
-            for &load in &LOADS {
+        for i in 0..=90 {
+            let f = (i as f64).to_radians();
+            let rigid = fb.assemble(f).unwrap();
+            let stretched = elastic(&fb, f, 110.0, 1e-9).unwrap().pose;
+            for (p, &load) in [rigid, stretched]
+                .iter()
+                .flat_map(|p| LOADS.iter().map(move |l| (p, l)))
+            {
                 let (dv, res) = statics_davies(&p, load).unwrap();
                 let ne = statics_newton_euler(&p, load).unwrap();
                 assert!(res < 1e-9);

@@ -659,6 +659,18 @@ mod tests {
     }
 
     #[test]
+    fn acl_variants_are_isometric_too() {
+        let pts = data::points().unwrap();
+        for v in data::acl_variants().unwrap() {
+            let m = Mechanism::new(pts, Some(v)).unwrap();
+            for p in m.path(90.0, 1.0).unwrap() {
+                let drift = (m.lengths(&p)[0] - m.acl_length) * MM;
+                assert!(drift.abs() < 1e-9, "group {}: {drift} mm", v.group);
+            }
+        }
+    }
+
+    #[test]
     fn acl_is_isometric_and_the_mechanism_closes() {
         let m = base();
         let path = m.path(90.0, 1.0).unwrap();
