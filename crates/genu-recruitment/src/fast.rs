@@ -464,7 +464,7 @@ fn newton(ws: &mut Workspace, pw: Power, vsum: f64, tol_abs: f64, max_iter: usiz
         delta = if t == 1.0 {
             (delta * 0.1).max(1e-14)
         } else {
-            (delta * 10.0).min(1e4)
+            (delta * 2.0).min(1.0)
         };
     }
     if matches!(outcome, Outcome::Failed) && norm_inf(&ws.res[..d]) <= tol_abs {
