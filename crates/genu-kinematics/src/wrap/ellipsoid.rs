@@ -1,0 +1,555 @@
+//! Wrapping over an ellipsoid with semi-axes a along x, y, z.
+//!
+//! OpenSim's WrapEllipsoid decides that a segment wraps when both end points
+//! are outside (to a tolerance of 1e-4 on the normalised level) and the
+//! straight segment enters and leaves the ellipsoid between them; it then
+//! picks a surface point c1 (by the path's method: "midpoint", "axial" or the
+//! blended "hybrid"), flips it to the active half for a quadrant, and wraps
+//! in the plane through p1, p2 and c1. A plane section is not a geodesic of
+//! an ellipsoid, so OpenSim's path is longer than the shortest one and its
+//! tangent points are only tangent within that plane.
+//!
+//! Here the decision and c1 follow OpenSim, and the plane section gives the
+//! initial guess; the path is then the true shortest one near it: tangent
+//! line from p1 to T1, geodesic T1 -> T2, tangent line T2 -> p2, continuous
+//! in direction at T1 and T2. T1 is parameterised on the horizon of p1 (the
+//! points whose tangent planes contain p1: a plane section), the geodesic is
+//! shot from T1 along T1 - p1 for an arc length s, and (horizon angle, s) are
+//! solved by Newton's method so that p2 lies on the geodesic's tangent line
+//! at its end. Being a stationary path, its length has the exact gradient
+//! unit(p - T) at each end point.
+
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use nalgebra::{Matrix2, Point3, Vector2, Vector3};
+
+use super::{dsign, Method, Quadrant, Status, WarmStart, Wrap, DISPLAY_POINTS};
+
+/// RK4 steps of the geodesic: fixed, so that the computed length is a smooth
+/// function of the end points (its integration error is below 1e-10 m for
+/// the wrap angles of the shipped models; see the tests).
+const STEPS: usize = 128;
+const MAX_NEWTON: usize = 60;
+
+/// OpenSim's blending constants of the hybrid method (WrapEllipsoid.cpp).
+const MU_BLEND_MIN: f64 = 0.7073;
+const MU_BLEND_MAX: f64 = 0.9;
+const NUM_FAN_SAMPLES: usize = 300;
+const SV_BOUNDARY_BLEND: f64 = 0.3;
+
+static UNCONVERGED: AtomicUsize = AtomicUsize::new(0);
+
+/// How many geodesic solves have ended without meeting their tolerance
+/// (process-wide; the tests check it stays zero).
+pub fn unconverged_count() -> usize {
+    UNCONVERGED.load(Ordering::Relaxed)
+}
+
+pub fn wrap(dims: &[f64; 3], quadrant: Quadrant, method: Method, p1: &Point3<f64>, p2: &Point3<f64>, warm: &mut WarmStart) -> Wrap {
+    let e = Ellipsoid::new(dims);
+    let p1e = e.level(&p1.coords);
+    let p2e = e.level(&p2.coords);
+    if p1e < -1e-4 || p2e < -1e-4 {
+        warm.valid = false;
+        return Wrap::none(Status::InsideRadius);
+    }
+    // Points within OpenSim's tolerance but not strictly outside have no
+    // horizon to start a tangent line from.
+    if p1e <= 1e-12 || p2e <= 1e-12 {
+        warm.valid = false;
+        return Wrap::none(Status::InsideRadius);
+    }
+    if (p1.coords.normalize().dot(&p2.coords.normalize()) - 1.0).abs() < 1e-4 {
+        warm.valid = false;
+        return Wrap::none(Status::NoWrap);
+    }
+    // Intersections of the segment (p2 + l (p1 - p2)) with the surface.
+    let d = p1 - p2;
+    let f1 = d.component_div(&e.a);
+    let f2 = p2.coords.component_div(&e.a);
+    let aa = f1.dot(&f1);
+    let bb = 2.0 * f1.dot(&f2);
+    let cc = f2.dot(&f2) - 1.0;
+    let disc = bb * bb - 4.0 * aa * cc;
+    if disc < 0.0 {
+        warm.valid = false;
+        return Wrap::none(Status::NoWrap);
+    }
+    let l1 = (-bb + disc.sqrt()) / (2.0 * aa);
+    let l2 = (-bb - disc.sqrt()) / (2.0 * aa);
+    if !(0.0 < l1 && l1 < 1.0) || !(0.0 < l2 && l2 < 1.0) {
+        warm.valid = false;
+        return Wrap::none(Status::NoWrap);
+    }
+    let r1 = p2.coords + d * l1;
+    let r2 = p2.coords + d * l2;
+    let c1 = e.side_point(method, quadrant, &d, &r1, &r2);
+
+    // Which side of the line p1p2 the path must pass, within the wrap plane.
+    let vs = d.cross(&(p1.coords - c1)).normalize();
+    let side = |x: &Vector3<f64>| (x - p1.coords).cross(&(p2 - p1)).dot(&vs);
+    let want = side(&c1).signum();
+
+    // Warm start from the previous solution if it lands on the same side.
+    if warm.valid {
+        if let Some(sol) = e.solve(p1, p2, warm.angle, warm.length) {
+            if side(&sol.mid).signum() == want && (sol.mid - warm.side).norm() < 0.5 * e.mean {
+                return e.finish(sol, p1, p2, warm);
+            }
+        }
+    }
+    // Plane-section guess: tangent points within the wrap plane, on c1's side.
+    let plane_d = vs.dot(&c1);
+    let t1 = e.plane_tangent(&p1.coords, &vs, plane_d, |x| side(x).signum() == want);
+    let t2 = e.plane_tangent(&p2.coords, &vs, plane_d, |x| side(x).signum() == want);
+    let (Some(t1), Some(t2)) = (t1, t2) else {
+        warm.valid = false;
+        return Wrap::none(Status::NoWrap);
+    };
+    let phi = e.horizon_angle(&p1.coords, &t1);
+    // Arc-length guess: circular arc between the tangent points' normals.
+    let psi = e.normal(&t1).dot(&e.normal(&t2)).clamp(-1.0, 1.0).acos();
+    let chord = (t2 - t1).norm();
+    let s0 = if psi > 1e-6 { chord * (0.5 * psi) / (0.5 * psi).sin() } else { chord };
+    match e.solve(p1, p2, phi, s0.max(1e-6 * e.mean)) {
+        Some(sol) => e.finish(sol, p1, p2, warm),
+        None => {
+            warm.valid = false;
+            Wrap::none(Status::NoWrap)
+        }
+    }
+}
+
+struct Ellipsoid {
+    a: Vector3<f64>,
+    /// 1 / a^2 per axis (the surface is x' diag(inv2) x = 1).
+    inv2: Vector3<f64>,
+    mean: f64,
+}
+
+/// A converged (or best) geodesic shot.
+struct Solution {
+    angle: f64,
+    length: f64,
+    t1: Vector3<f64>,
+    t2: Vector3<f64>,
+    mid: Vector3<f64>,
+    display: [Point3<f64>; DISPLAY_POINTS],
+}
+
+impl Ellipsoid {
+    fn new(dims: &[f64; 3]) -> Ellipsoid {
+        let a = Vector3::from(*dims);
+        Ellipsoid { a, inv2: a.map(|x| 1.0 / (x * x)), mean: (a.x + a.y + a.z) / 3.0 }
+    }
+
+    fn level(&self, p: &Vector3<f64>) -> f64 {
+        p.component_mul(p).dot(&self.inv2) - 1.0
+    }
+
+    fn normal(&self, x: &Vector3<f64>) -> Vector3<f64> {
+        x.component_mul(&self.inv2).normalize()
+    }
+
+    /// Closest surface point to `s`; with `plane = Some(i)` the problem is
+    /// reduced to the section x_i = s_i (OpenSim's special case for points
+    /// on a coordinate plane).
+    fn closest(&self, s: &Vector3<f64>, plane: Option<usize>) -> Vector3<f64> {
+        let a2 = self.a.component_mul(&self.a);
+        let axes: Vec<usize> = (0..3).filter(|&i| Some(i) != plane).collect();
+        // Within a section x_i = s_i the remaining ellipse has the semi-axes
+        // scaled by sqrt(1 - (s_i/a_i)^2).
+        let scale = match plane {
+            Some(i) => (1.0 - s[i] * s[i] * self.inv2[i]).max(0.0),
+            None => 1.0,
+        };
+        let b2: Vec<f64> = axes.iter().map(|&i| a2[i] * scale).collect();
+        let sv: Vec<f64> = axes.iter().map(|&i| s[i]).collect();
+        // x_k = b2_k s_k / (b2_k + t); g(t) = sum (sqrt(b2_k) s_k / (b2_k + t))^2 - 1 decreases in t.
+        let g = |t: f64| -> (f64, f64) {
+            let mut v = -1.0;
+            let mut dv = 0.0;
+            for k in 0..sv.len() {
+                let q = b2[k] + t;
+                let term = b2[k] * sv[k] * sv[k] / (q * q);
+                v += term;
+                dv -= 2.0 * term / q;
+            }
+            (v, dv)
+        };
+        let bmin = b2.iter().cloned().fold(f64::INFINITY, f64::min);
+        let smax = sv.iter().map(|x| x.abs()).fold(0.0, f64::max);
+        let bmax = b2.iter().cloned().fold(0.0, f64::max);
+        let mut lo = -bmin;
+        let mut hi = (bmax.sqrt() * smax).max(bmax);
+        if g(lo + 1e-300_f64.max(bmin * 1e-15)).0 < 0.0 {
+            // Degenerate interior point (on the plane of the shortest axis):
+            // the nearest point is on that axis' side.
+            let kmin = (0..b2.len()).min_by(|&i, &j| b2[i].partial_cmp(&b2[j]).unwrap()).unwrap_or(0);
+            let mut out = *s;
+            let mut rest = 1.0;
+            for (k, &i) in axes.iter().enumerate() {
+                if k != kmin {
+                    let x = b2[k] * sv[k] / (b2[k] - bmin);
+                    out[i] = x;
+                    rest -= x * x / b2[k];
+                }
+            }
+            out[axes[kmin]] = b2[kmin].sqrt() * rest.max(0.0).sqrt() * if sv[kmin] < 0.0 { -1.0 } else { 1.0 };
+            return out;
+        }
+        let mut t = if self.level(s) < 0.0 { 0.5 * lo } else { 0.5 * hi };
+        if self.level(s) < 0.0 {
+            hi = 0.0;
+        } else {
+            lo = 0.0;
+        }
+        for _ in 0..200 {
+            let (v, dv) = g(t);
+            if v > 0.0 {
+                lo = t;
+            } else {
+                hi = t;
+            }
+            let mut tn = t - v / dv;
+            if !(tn > lo && tn < hi) {
+                tn = 0.5 * (lo + hi);
+            }
+            if (tn - t).abs() <= 1e-16 * (bmax + t.abs()) {
+                t = tn;
+                break;
+            }
+            t = tn;
+        }
+        let mut out = *s;
+        for (k, &i) in axes.iter().enumerate() {
+            out[i] = b2[k] * sv[k] / (b2[k] + t);
+        }
+        out
+    }
+
+    /// OpenSim's c1: the surface point whose side of the segment the path
+    /// takes (r1, r2: where the segment enters and leaves the surface).
+    fn side_point(&self, method: Method, quadrant: Quadrant, p1p2: &Vector3<f64>, r1: &Vector3<f64>, r2: &Vector3<f64>) -> Vector3<f64> {
+        let r1r2 = r2 - r1;
+        let mid = r1 + 0.5 * r1r2;
+        let mut mu = p1p2.normalize().abs();
+        let mut fan_weight = f64::NEG_INFINITY;
+        let mut c1;
+        if method == Method::Midpoint {
+            c1 = self.closest(&mid, None);
+        } else {
+            // Frans' technique: where the segment crosses the coordinate plane
+            // normal to the axis it is most parallel to.
+            let best = mu.imax();
+            let t = -r1[best] / r1r2[best];
+            let sv = r1 + t * r1r2;
+            let frans = self.closest(&sv, Some(best));
+            c1 = frans;
+            if method == Method::Hybrid {
+                if mu[best] > MU_BLEND_MIN {
+                    let s = if !(0.0..=1.0).contains(&t) {
+                        0.0
+                    } else if t < SV_BOUNDARY_BLEND {
+                        t / SV_BOUNDARY_BLEND
+                    } else if t > 1.0 - SV_BOUNDARY_BLEND {
+                        (1.0 - t) / SV_BOUNDARY_BLEND
+                    } else {
+                        1.0
+                    };
+                    if s < 1.0 {
+                        mu[best] = MU_BLEND_MIN + s * (mu[best] - MU_BLEND_MIN);
+                    }
+                }
+                if mu[best] < MU_BLEND_MAX {
+                    // Fan technique: average direction from points of the
+                    // chord to their nearest surface points.
+                    let mut v_sum = Vector3::zeros();
+                    for i in 1..NUM_FAN_SAMPLES - 1 {
+                        let sv = r1 + (i as f64 / NUM_FAN_SAMPLES as f64) * r1r2;
+                        let v = self.closest(&sv, None) - sv;
+                        let n = v.norm();
+                        if n > 0.0 {
+                            v_sum += v / n;
+                        }
+                    }
+                    let target = mid + v_sum.normalize();
+                    if mu[best] <= MU_BLEND_MIN {
+                        c1 = self.closest(&target, None);
+                        fan_weight = 1.0;
+                    } else {
+                        let tt = (mu[best] - MU_BLEND_MIN) / (MU_BLEND_MAX - MU_BLEND_MIN);
+                        let fan = self.closest(&target, None);
+                        c1 = self.closest(&(tt * frans + (1.0 - tt) * fan), None);
+                        fan_weight = 1.0 - tt;
+                    }
+                }
+            }
+        }
+        if quadrant.constrained() && dsign(c1[quadrant.axis]) != quadrant.sign {
+            let ax = quadrant.axis;
+            c1[ax] = -c1[ax];
+            if fan_weight == f64::NEG_INFINITY {
+                let best = mu.imax();
+                fan_weight = 1.0 - (mu[best] - MU_BLEND_MIN) / (MU_BLEND_MAX - MU_BLEND_MIN);
+            }
+            fan_weight = fan_weight.min(1.0);
+            if fan_weight > 0.0 {
+                c1[ax] *= 1.0 - fan_weight;
+                c1 = self.closest(&c1, None);
+            }
+        }
+        c1
+    }
+
+    /// The tangent point from `p` within the plane vs.x = plane_d that
+    /// satisfies `pick`: the surface meets the plane and p's polar plane
+    /// (p' diag(inv2) x = 1) in two points.
+    fn plane_tangent(&self, p: &Vector3<f64>, vs: &Vector3<f64>, plane_d: f64, pick: impl Fn(&Vector3<f64>) -> bool) -> Option<Vector3<f64>> {
+        let n2 = p.component_mul(&self.inv2);
+        let dir = vs.cross(&n2);
+        if dir.norm_squared() == 0.0 {
+            return None;
+        }
+        // Point on both planes: x0 = alpha vs + beta n2.
+        let g = Matrix2::new(vs.dot(vs), vs.dot(&n2), vs.dot(&n2), n2.dot(&n2));
+        let ab = g.try_inverse()? * Vector2::new(plane_d, 1.0);
+        let x0 = ab[0] * vs + ab[1] * n2;
+        let qa = dir.component_mul(&dir).dot(&self.inv2);
+        let qb = 2.0 * dir.component_mul(&x0).dot(&self.inv2);
+        let qc = x0.component_mul(&x0).dot(&self.inv2) - 1.0;
+        let disc = qb * qb - 4.0 * qa * qc;
+        if disc < 0.0 {
+            return None;
+        }
+        let xa = x0 + dir * ((-qb + disc.sqrt()) / (2.0 * qa));
+        let xb = x0 + dir * ((-qb - disc.sqrt()) / (2.0 * qa));
+        if pick(&xa) {
+            Some(xa)
+        } else if pick(&xb) {
+            Some(xb)
+        } else {
+            None
+        }
+    }
+
+    /// The horizon of p: in coordinates y = x / a it is the circle
+    /// y = c + rho (cos(phi) e1 + sin(phi) e2), c = u / |u|^2, u = p / a.
+    fn horizon(&self, p: &Vector3<f64>) -> (Vector3<f64>, f64, Vector3<f64>, Vector3<f64>) {
+        let u = p.component_div(&self.a);
+        let uu = u.norm_squared();
+        let c = u / uu;
+        let rho = (1.0 - 1.0 / uu).max(0.0).sqrt();
+        let un = u / uu.sqrt();
+        let helper = if un.x.abs() < 0.6 { Vector3::x() } else if un.y.abs() < 0.6 { Vector3::y() } else { Vector3::z() };
+        let e1 = helper.cross(&un).normalize();
+        let e2 = un.cross(&e1);
+        (c, rho, e1, e2)
+    }
+
+    fn horizon_point(&self, p: &Vector3<f64>, phi: f64) -> Vector3<f64> {
+        let (c, rho, e1, e2) = self.horizon(p);
+        (c + rho * (phi.cos() * e1 + phi.sin() * e2)).component_mul(&self.a)
+    }
+
+    fn horizon_angle(&self, p: &Vector3<f64>, x: &Vector3<f64>) -> f64 {
+        let (c, _, e1, e2) = self.horizon(p);
+        let y = x.component_div(&self.a) - c;
+        y.dot(&e2).atan2(y.dot(&e1))
+    }
+
+    /// Geodesic acceleration: x'' = -(v' D v) / |D x|^2 D x, D = diag(inv2).
+    fn accel(&self, x: &Vector3<f64>, v: &Vector3<f64>) -> Vector3<f64> {
+        let dx = x.component_mul(&self.inv2);
+        -(v.component_mul(v).dot(&self.inv2) / dx.norm_squared()) * dx
+    }
+
+    /// Shoots the geodesic from the horizon point at `phi` along the tangent
+    /// line from p1, for arc length `s`: end point, end direction and the
+    /// display samples.
+    fn shoot(&self, p1: &Vector3<f64>, phi: f64, s: f64, display: Option<&mut [Point3<f64>; DISPLAY_POINTS]>) -> (Vector3<f64>, Vector3<f64>, Vector3<f64>) {
+        let mut x = self.horizon_point(p1, phi);
+        let mut v = (x - p1).normalize();
+        let h = s / STEPS as f64;
+        let mut disp = display;
+        if let Some(d) = disp.as_deref_mut() {
+            d[0] = Point3::from(x);
+        }
+        let mut mid = x;
+        for k in 0..STEPS {
+            let k1x = v;
+            let k1v = self.accel(&x, &v);
+            let k2x = v + 0.5 * h * k1v;
+            let k2v = self.accel(&(x + 0.5 * h * k1x), &k2x);
+            let k3x = v + 0.5 * h * k2v;
+            let k3v = self.accel(&(x + 0.5 * h * k2x), &k3x);
+            let k4x = v + h * k3v;
+            let k4v = self.accel(&(x + h * k3x), &k4x);
+            x += h / 6.0 * (k1x + 2.0 * k2x + 2.0 * k3x + k4x);
+            v += h / 6.0 * (k1v + 2.0 * k2v + 2.0 * k3v + k4v);
+            if k + 1 == STEPS / 2 {
+                mid = x;
+            }
+            if let Some(d) = disp.as_deref_mut() {
+                let per = STEPS / (DISPLAY_POINTS - 1);
+                if (k + 1) % per == 0 {
+                    d[(k + 1) / per] = Point3::from(x);
+                }
+            }
+        }
+        (x, v, mid)
+    }
+
+    /// End condition: p2 on the tangent line of the geodesic's end, i.e.
+    /// p2 - x has no component along the normal nor across the direction.
+    fn residual(&self, p2: &Vector3<f64>, x: &Vector3<f64>, v: &Vector3<f64>) -> Vector2<f64> {
+        let n = self.normal(x);
+        let e = p2 - x;
+        Vector2::new(e.dot(&n), e.dot(&n.cross(v)))
+    }
+
+    /// Newton's method on (horizon angle, arc length).
+    fn solve(&self, p1: &Point3<f64>, p2: &Point3<f64>, phi0: f64, s0: f64) -> Option<Solution> {
+        let (p1, p2) = (p1.coords, p2.coords);
+        let mut phi = phi0;
+        let mut s = s0;
+        let eval = |phi: f64, s: f64| {
+            let (x, v, _) = self.shoot(&p1, phi, s, None);
+            (self.residual(&p2, &x, &v), x, v)
+        };
+        let (mut r, mut x, mut v) = eval(phi, s);
+        let tol = 1e-12 * self.mean;
+        let mut converged = false;
+        for _ in 0..MAX_NEWTON {
+            if r.norm() < tol {
+                converged = true;
+                break;
+            }
+            // d r / d s analytically from the end state; d r / d phi by a difference.
+            let n_raw = x.component_mul(&self.inv2);
+            let nn = n_raw.norm();
+            let n = n_raw / nn;
+            let acc = self.accel(&x, &v);
+            let dv_n = v.component_mul(&self.inv2);
+            let dn = (dv_n - n * n.dot(&dv_n)) / nn;
+            let e = p2 - x;
+            let dr_ds = Vector2::new(-v.dot(&n) + e.dot(&dn), e.dot(&(dn.cross(&v) + n.cross(&acc))));
+            let hphi = 1e-7;
+            let (rp, _, _) = eval(phi + hphi, s);
+            let (rm, _, _) = eval(phi - hphi, s);
+            let dr_dphi = (rp - rm) / (2.0 * hphi);
+            let jac = Matrix2::from_columns(&[dr_dphi, dr_ds]);
+            let step = jac.try_inverse().map(|ji| -(ji * r))?;
+            // Damped step: keep s positive and the residual decreasing.
+            let mut lambda = 1.0;
+            let mut accepted = false;
+            for _ in 0..30 {
+                let (np, ns) = (phi + lambda * step[0], s + lambda * step[1]);
+                if ns > 0.0 {
+                    let (nr, nx, nv) = eval(np, ns);
+                    if nr.norm() < r.norm() {
+                        phi = np;
+                        s = ns;
+                        r = nr;
+                        x = nx;
+                        v = nv;
+                        accepted = true;
+                        break;
+                    }
+                }
+                lambda *= 0.5;
+            }
+            if !accepted {
+                converged = r.norm() < 1e3 * tol;
+                break;
+            }
+        }
+        if !converged {
+            UNCONVERGED.fetch_add(1, Ordering::Relaxed);
+        }
+        // p2 must lie ahead of the geodesic's end, not behind it.
+        if (p2 - x).dot(&v) <= 0.0 || !converged {
+            return None;
+        }
+        let mut display = [Point3::origin(); DISPLAY_POINTS];
+        let (x_end, _, mid) = self.shoot(&p1, phi, s, Some(&mut display));
+        Some(Solution { angle: phi, length: s, t1: self.horizon_point(&p1, phi), t2: x_end, mid, display })
+    }
+
+    fn finish(&self, sol: Solution, p1: &Point3<f64>, p2: &Point3<f64>, warm: &mut WarmStart) -> Wrap {
+        *warm = WarmStart { valid: true, angle: sol.angle, length: sol.length, side: sol.mid };
+        Wrap {
+            status: Status::Mandatory,
+            r1: Point3::from(sol.t1),
+            r2: Point3::from(sol.t2),
+            surface_length: sol.length,
+            grad1: Vector3::zeros(),
+            grad2: Vector3::zeros(),
+            display: sol.display,
+            n_display: DISPLAY_POINTS,
+        }
+        .finish(p1, p2)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn total(dims: &[f64; 3], p1: &Point3<f64>, p2: &Point3<f64>) -> Wrap {
+        wrap(dims, Quadrant::ALL, Method::Hybrid, p1, p2, &mut WarmStart::default())
+    }
+
+    #[test]
+    fn sphere_as_ellipsoid_gives_the_great_circle() {
+        let r = 0.03;
+        let p1 = Point3::new(-0.09, 0.01, 0.02);
+        let p2 = Point3::new(0.07, 0.004, -0.03);
+        let w = total(&[r, r, r], &p1, &p2);
+        let s = super::super::sphere::wrap(r, Quadrant::ALL, &p1, &p2);
+        assert_eq!(w.status, Status::Mandatory);
+        let (lw, ls) = (w.total_length(&p1, &p2), s.total_length(&p1, &p2));
+        assert!((lw - ls).abs() < 1e-11, "ellipsoid {lw} sphere {ls}");
+        assert!((w.r1 - s.r1).norm() < 1e-9 && (w.r2 - s.r2).norm() < 1e-9);
+    }
+
+    #[test]
+    fn path_is_tangent_and_shorter_than_the_plane_section() {
+        let dims = [0.03, 0.018, 0.012];
+        let p1 = Point3::new(-0.05, 0.012, 0.01);
+        let p2 = Point3::new(0.045, 0.006, -0.012);
+        let w = total(&dims, &p1, &p2);
+        assert_eq!(w.status, Status::Mandatory);
+        let e = Ellipsoid::new(&dims);
+        for (p, t) in [(p1, w.r1), (p2, w.r2)] {
+            assert!(e.level(&t.coords).abs() < 1e-9);
+            assert!((p - t).normalize().dot(&e.normal(&t.coords)).abs() < 1e-9);
+        }
+        assert_eq!(unconverged_count(), 0);
+    }
+
+    #[test]
+    fn length_gradient_matches_central_differences() {
+        let dims = [0.03, 0.018, 0.012];
+        let p1 = Point3::new(-0.05, 0.012, 0.01);
+        let p2 = Point3::new(0.045, 0.006, -0.012);
+        let w = total(&dims, &p1, &p2);
+        let f = |a: Point3<f64>, b: Point3<f64>| total(&dims, &a, &b).total_length(&a, &b);
+        let h = 1e-6;
+        for k in 0..3 {
+            let mut e = Vector3::zeros();
+            e[k] = h;
+            let g1 = (f(p1 + e, p2) - f(p1 - e, p2)) / (2.0 * h);
+            let g2 = (f(p1, p2 + e) - f(p1, p2 - e)) / (2.0 * h);
+            assert!((g1 - w.grad1[k]).abs() < 1e-7, "p1[{k}] {g1} vs {}", w.grad1[k]);
+            assert!((g2 - w.grad2[k]).abs() < 1e-7, "p2[{k}] {g2} vs {}", w.grad2[k]);
+        }
+    }
+
+    #[test]
+    fn segment_missing_or_point_inside_does_not_wrap() {
+        let dims = [0.03, 0.018, 0.012];
+        assert_eq!(total(&dims, &Point3::new(-0.05, 0.03, 0.0), &Point3::new(0.05, 0.03, 0.0)).status, Status::NoWrap);
+        assert_eq!(total(&dims, &Point3::new(0.0, 0.0, 0.0), &Point3::new(0.05, 0.03, 0.0)).status, Status::InsideRadius);
+    }
+}
