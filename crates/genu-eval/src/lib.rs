@@ -1,0 +1,6 @@
+//! Evaluation: the clinical measures of the knee from body poses, and their
+//! comparison with imaging references.
+
+pub mod measures;
+
+pub use measures::{clinical_measures, ClinicalMeasures, Patellar, Tibiofemoral};

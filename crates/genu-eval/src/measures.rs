@@ -1,0 +1,211 @@
+//! Clinical measures of the knee (METHOD section 9), from the anatomical
+//! frames stored in the model (x anterior, y superior, z to the right).
+//!
+//! Tibiofemoral (Grood and Suntay): e1 = femoral ML axis, e3 = tibial SI
+//! axis, e2 = e3 x e1 (floating, anterior). Flexion is positive when the
+//! knee flexes; adduction (AA, about e2) and internal rotation (IE, about e3)
+//! are positive by the right-hand rule for a right knee. ML and AP are the
+//! tibial origin relative to the femoral origin along e1 (lateral positive)
+//! and e2 (anterior positive); SI is the femoral origin's height above the
+//! tibial origin along e3 (positive when the femur sits on the tibia).
+//!
+//! Patellofemoral and patellotibial: the patellar origin in the femoral and
+//! in the tibial frame (ML lateral, AP anterior, SI superior), and the
+//! Cardan angles of the patella in that frame in the sequence FE (about ML,
+//! right-hand rule: patellar flexion in the femur is negative), AA (floating
+//! axis), IE (patellar long axis).
+//!
+//! A left knee is mirrored through the sagittal plane: ML, AA and IE change
+//! sign so that every measure keeps its clinical meaning on both sides.
+
+use genu_kinematics::Poses;
+use genu_model::{BodyFrame, Knee};
+use nalgebra::{Isometry3, Point3, Vector3};
+
+/// Tibiofemoral measures (m, rad).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Tibiofemoral {
+    pub flexion: f64,
+    pub ml: f64,
+    pub ap: f64,
+    pub si: f64,
+    pub aa: f64,
+    pub ie: f64,
+}
+
+/// Patellar origin translations (m) and Cardan angles (rad) in a bone frame.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Patellar {
+    pub ml: f64,
+    pub ap: f64,
+    pub si: f64,
+    pub fe: f64,
+    pub aa: f64,
+    pub ie: f64,
+}
+
+/// The 17 clinical measures (plus flexion) at one pose.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ClinicalMeasures {
+    pub tf: Tibiofemoral,
+    /// Patella in the femoral frame.
+    pub pf: Patellar,
+    /// Patella in the tibial frame.
+    pub pt: Patellar,
+}
+
+fn frame_in_ground(poses: &Poses, f: &BodyFrame) -> Isometry3<f64> {
+    poses.body[f.body_id] * f.offset.isometry()
+}
+
+/// The floating-axis (Cardan z-x-y) angles of frame `b` relative to frame
+/// `a`: about a's z, then the floating axis, then b's y.
+fn floating_angles(a: &Isometry3<f64>, b: &Isometry3<f64>) -> (f64, f64, f64, Vector3<f64>, Vector3<f64>) {
+    let (xa, za) = (a.rotation * Vector3::x(), a.rotation * Vector3::z());
+    let (xb, yb) = (b.rotation * Vector3::x(), b.rotation * Vector3::y());
+    let e1 = za;
+    let e3 = yb;
+    let e2 = e3.cross(&e1).normalize();
+    let about = |from: Vector3<f64>, to: Vector3<f64>, axis: Vector3<f64>| from.cross(&to).dot(&axis).atan2(from.dot(&to));
+    let first = about(xa, e2, e1);
+    let second = about(e1.cross(&e2), e3, e2);
+    let third = about(e2, xb, e3);
+    (first, second, third, e2, e1)
+}
+
+fn patellar(bone: &Isometry3<f64>, patella: &Isometry3<f64>, s: f64) -> Patellar {
+    let p = bone.inverse() * Point3::from(patella.translation.vector);
+    let (fe, aa, ie, _, _) = floating_angles(bone, patella);
+    Patellar { ml: s * p.z, ap: p.x, si: p.y, fe, aa: s * aa, ie: s * ie }
+}
+
+/// The clinical measures of `knee` at `poses`.
+pub fn clinical_measures(knee: &Knee, poses: &Poses) -> ClinicalMeasures {
+    let s = knee.side.lateral_sign();
+    let f = frame_in_ground(poses, &knee.femur);
+    let t = frame_in_ground(poses, &knee.tibia);
+    let p = frame_in_ground(poses, &knee.patella);
+    let (a, b, c, e2, e1) = floating_angles(&f, &t);
+    let e3 = t.rotation * Vector3::y();
+    let d = t.translation.vector - f.translation.vector;
+    let tf = Tibiofemoral { flexion: -a, ml: s * d.dot(&e1), ap: d.dot(&e2), si: -d.dot(&e3), aa: s * b, ie: s * c };
+    ClinicalMeasures { tf, pf: patellar(&f, &p, s), pt: patellar(&t, &p, s) }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use genu_model::{Offset, PatellarTendon, Side};
+    use nalgebra::{Matrix3, Rotation3, Translation3, UnitQuaternion};
+
+    fn model() -> genu_model::Model {
+        genu_model::format::load(&std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models/lenhart2015")).unwrap()
+    }
+
+    /// A knee whose anatomical frames are the body frames of three bodies.
+    fn knee(m: &genu_model::Model, side: Side) -> Knee {
+        let bf = |n: &str| BodyFrame { body: n.into(), offset: Offset::IDENTITY, body_id: m.body(n).unwrap() };
+        Knee {
+            side,
+            tibiofemoral_joint: "knee_r".into(),
+            patellofemoral_joint: "pf_r".into(),
+            femur: bf("femur_distal_r"),
+            tibia: bf("tibia_proximal_r"),
+            patella: bf("patella_r"),
+            landmarks: vec![],
+            patellar_tendon: PatellarTendon { bundles: vec![], tibia_point: [0.0; 3], patella_point: [0.0; 3], length: 0.0 },
+        }
+    }
+
+    fn rzxy(a: f64, b: f64, c: f64) -> UnitQuaternion<f64> {
+        UnitQuaternion::from_axis_angle(&Vector3::z_axis(), a) * UnitQuaternion::from_axis_angle(&Vector3::x_axis(), b) * UnitQuaternion::from_axis_angle(&Vector3::y_axis(), c)
+    }
+
+    struct Truth {
+        tf: Tibiofemoral,
+        pf: Patellar,
+    }
+
+    /// Poses of a right knee built from known measures, femur frame `f`.
+    fn build(m: &genu_model::Model, k: &Knee, f: Isometry3<f64>, truth: &Truth) -> Poses {
+        let mut poses = Poses::new(m);
+        let tf = truth.tf;
+        let rt = f.rotation * rzxy(-tf.flexion, tf.aa, tf.ie);
+        let (e1, e3) = (f.rotation * Vector3::z(), rt * Vector3::y());
+        let e2 = e3.cross(&e1).normalize();
+        // Solve d . e1 = ML, d . e2 = AP, d . e3 = -SI.
+        let a = Matrix3::from_rows(&[e1.transpose(), e2.transpose(), e3.transpose()]);
+        let d = a.try_inverse().unwrap() * Vector3::new(tf.ml, tf.ap, -tf.si);
+        let t = Isometry3::from_parts(Translation3::from(f.translation.vector + d), rt);
+        let pf = truth.pf;
+        let p = f * Isometry3::from_parts(Translation3::new(pf.ap, pf.si, pf.ml), rzxy(pf.fe, pf.aa, pf.ie));
+        poses.body[k.femur.body_id] = f;
+        poses.body[k.tibia.body_id] = t;
+        poses.body[k.patella.body_id] = p;
+        poses
+    }
+
+    fn truth() -> Truth {
+        Truth {
+            tf: Tibiofemoral { flexion: 0.9, ml: 0.0023, ap: 0.011, si: 0.037, aa: -0.04, ie: 0.15 },
+            pf: Patellar { ml: 0.004, ap: 0.035, si: -0.03, fe: -0.5, aa: -0.05, ie: 0.06 },
+        }
+    }
+
+    fn femur_pose() -> Isometry3<f64> {
+        Isometry3::from_parts(Translation3::new(0.1, 0.5, 0.08), UnitQuaternion::from_euler_angles(0.2, -0.3, 0.4))
+    }
+
+    fn assert_close(a: &[f64], b: &[f64], what: &str) {
+        for (x, y) in a.iter().zip(b) {
+            assert!((x - y).abs() < 1e-9, "{what}: {a:?} vs {b:?}");
+        }
+    }
+
+    fn tf_vec(t: &Tibiofemoral) -> [f64; 6] {
+        [t.flexion, t.ml, t.ap, t.si, t.aa, t.ie]
+    }
+    fn p_vec(p: &Patellar) -> [f64; 6] {
+        [p.ml, p.ap, p.si, p.fe, p.aa, p.ie]
+    }
+
+    #[test]
+    fn known_measures_are_recovered() {
+        let m = model();
+        let k = knee(&m, Side::Right);
+        let truth = truth();
+        let poses = build(&m, &k, femur_pose(), &truth);
+        let cm = clinical_measures(&k, &poses);
+        assert_close(&tf_vec(&cm.tf), &tf_vec(&truth.tf), "tibiofemoral");
+        assert_close(&p_vec(&cm.pf), &p_vec(&truth.pf), "patellofemoral");
+        // Patellotibial: the patella in the tibial frame, from the same poses.
+        let t = poses.body[k.tibia.body_id];
+        let rel = t.inverse() * poses.body[k.patella.body_id];
+        assert_close(&[cm.pt.ap, cm.pt.si, cm.pt.ml], &[rel.translation.x, rel.translation.y, rel.translation.z], "patellotibial translations");
+    }
+
+    #[test]
+    fn mirrored_left_knee_keeps_the_clinical_values() {
+        let m = model();
+        let right = knee(&m, Side::Right);
+        let left = knee(&m, Side::Left);
+        let truth = truth();
+        let poses = build(&m, &right, femur_pose(), &truth);
+        // Mirror every body through the sagittal plane z = 0.
+        let mirror = Matrix3::from_diagonal(&Vector3::new(1.0, 1.0, -1.0));
+        let mut mirrored = poses.clone();
+        for b in [right.femur.body_id, right.tibia.body_id, right.patella.body_id] {
+            let iso = poses.body[b];
+            let r = mirror * iso.rotation.to_rotation_matrix().matrix() * mirror;
+            mirrored.body[b] = Isometry3::from_parts(Translation3::from(mirror * iso.translation.vector), UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(r)));
+        }
+        let r = clinical_measures(&right, &poses);
+        let l = clinical_measures(&left, &mirrored);
+        assert_close(&tf_vec(&l.tf), &tf_vec(&r.tf), "left tibiofemoral");
+        assert_close(&p_vec(&l.pf), &p_vec(&r.pf), "left patellofemoral");
+        assert_close(&p_vec(&l.pt), &p_vec(&r.pt), "left patellotibial");
+        // Read as a right knee, the mirrored pose flips exactly ML, AA and IE.
+        let wrong = clinical_measures(&right, &mirrored);
+        assert_close(&tf_vec(&wrong.tf), &[r.tf.flexion, -r.tf.ml, r.tf.ap, r.tf.si, -r.tf.aa, -r.tf.ie], "mirror read as right");
+    }
+}
