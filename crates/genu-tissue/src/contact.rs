@@ -33,6 +33,14 @@
 //! gradient of any energy; the two differ to first order in the angle
 //! between n and -m and in d).
 //!
+//! Consequences for a solver: the energy is a merit function for line
+//! searches; the stiffness is the exact derivative on the smooth branch
+//! where every contacting triangle keeps its hit face. On a faceted target
+//! the energy has a kink where a hit point crosses a target edge, so the
+//! wrench jumps there by about p A times the dihedral angle for that one
+//! triangle (about 1e-4 of the load on the Lenhart meshes); a triangle
+//! entering or leaving contact does so at zero pressure, continuously.
+//!
 //! # Conventions (for chaining with joint Jacobians)
 //! * Pose: `x_tc` maps casting-frame coordinates to target-frame ones
 //!   (p_T = x_tc * p_C): the pose of the casting body in the target frame.
@@ -495,7 +503,8 @@ pub fn change_frame(
 /// origin; the frame is held where the target was), the casting body held
 /// fixed. Loads depend only on the relative pose, and a common rigid motion
 /// of both bodies carries the wrench along with it, so
-/// dQ/dxi_target = D(Q) - K with D(Q) = [[-[M], -[F]], [-[F], 0]].
+/// `dQ/dxi_target = D(Q) - K` with `D(Q) = [[-M^, -F^], [-F^, 0]]`, where
+/// `v^` is the cross-product matrix of v and Q = (M, F).
 /// With both bodies driven by coordinates, dQ = K xi_casting + dQ/dxi_target xi_target.
 pub fn target_stiffness(wrench: &Vector6<f64>, stiffness: &Matrix6<f64>) -> Matrix6<f64> {
     let m = skew(&wrench.fixed_rows::<3>(0).into_owned());
