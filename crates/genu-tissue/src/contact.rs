@@ -294,7 +294,10 @@ pub struct Regulariser {
     /// Reference pose of the casting body in the target frame.
     pub reference: Isometry3<f64>,
     /// Act only when no triangle of the pair is in contact (the default);
-    /// otherwise always.
+    /// otherwise always. The switch makes the load jump by the spring's
+    /// force at first contact (small when the reference pose is near
+    /// contact); with `false` the loads stay continuous and the spring's
+    /// share, always reported, biases the equilibrium by that much.
     pub only_without_contact: bool,
 }
 
