@@ -1,0 +1,271 @@
+//! Trial folders: `trial.toml` and the files it names (see the crate docs for
+//! the convention), read into the model's ground frame.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use genu_io::opensim::Table;
+use genu_io::{ForcePlate, MarkerData};
+use genu_model::Model;
+use nalgebra::Matrix3;
+use serde::{Deserialize, Serialize};
+
+use crate::markerset::{self, MarkerDef};
+use crate::solver::{Coupling, CoordinateSpec, SolverSettings};
+use crate::MkoError;
+
+/// The file name of a trial folder's description.
+pub const TRIAL_FILE: &str = "trial.toml";
+
+/// How the lab's axes sit relative to the model's ground (Y up).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum LabFrame {
+    /// Already the model's ground (OpenSim TRC and MOT files).
+    #[default]
+    YUp,
+    /// Z up, X forward (most C3D labs): model x = lab x, y = lab z, z = -lab y.
+    ZUp,
+}
+
+impl LabFrame {
+    /// Rotation taking lab vectors into the model's ground.
+    pub fn rotation(self) -> Matrix3<f64> {
+        match self {
+            LabFrame::YUp => Matrix3::identity(),
+            LabFrame::ZUp => Matrix3::new(1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, -1.0, 0.0),
+        }
+    }
+}
+
+/// One recorded trial of the folder.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TrialEntry {
+    pub name: String,
+    /// Marker file, .c3d or .trc (a C3D's force plates are read too).
+    pub markers: String,
+    /// OpenSim ground reaction table (.mot) and its ExternalLoads XML, for
+    /// trials whose plates are not in a C3D.
+    #[serde(default)]
+    pub grf: Option<String>,
+    #[serde(default)]
+    pub external_loads: Option<String>,
+    /// Known true coordinates (.mot), for synthetic trials.
+    #[serde(default)]
+    pub truth: Option<String>,
+}
+
+/// `[calibration]` of trial.toml.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct CalibrationConfig {
+    /// Calibrate the technical markers on the standing trial.
+    pub enabled: bool,
+    /// Weight factor of the technical markers in the standing pose solve.
+    pub technical_weight: f64,
+}
+
+impl Default for CalibrationConfig {
+    fn default() -> Self {
+        CalibrationConfig { enabled: true, technical_weight: 1.0 }
+    }
+}
+
+/// `[mko]` of trial.toml.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct MkoConfig {
+    /// Low-pass cut-off of the coordinates before differentiation (Hz).
+    pub cutoff_hz: f64,
+    /// The knee and patellofemoral joints made ideal (only the knee joint's
+    /// first rotation, flexion, stays free; its other coordinates and all the
+    /// patellar ones are held at their defaults unless `coupling` gives them a
+    /// curve). Empty strings disable this; absent joints are skipped.
+    pub knee_joint: String,
+    pub patella_joint: String,
+    /// More coordinates held at their defaults.
+    pub hold: Vec<String>,
+    /// Coupling curves (e.g. from the FDK passive sweep).
+    pub coupling: Vec<Coupling>,
+    #[serde(flatten)]
+    pub solver: SolverSettings,
+}
+
+impl Default for MkoConfig {
+    fn default() -> Self {
+        MkoConfig { cutoff_hz: 6.0, knee_joint: "knee_r".into(), patella_joint: "pf_r".into(), hold: Vec::new(), coupling: Vec::new(), solver: SolverSettings::default() }
+    }
+}
+
+impl MkoConfig {
+    /// The coordinate roles for `model`: `hold` plus the ideal-knee rule, and
+    /// the couplings.
+    pub fn coordinate_spec(&self, model: &Model) -> CoordinateSpec {
+        let mut hold = self.hold.clone();
+        let coupled: Vec<&str> = self.coupling.iter().map(|c| c.coordinate.as_str()).collect();
+        for (jname, keep_first) in [(&self.knee_joint, true), (&self.patella_joint, false)] {
+            let Some(&ji) = model.index.joints.get(jname.as_str()) else { continue };
+            if let genu_model::JointKind::Custom { axes } = &model.joints[ji].kind {
+                let first = axes[0].coordinate.clone();
+                for ax in axes {
+                    if let Some(c) = &ax.coordinate {
+                        let is_flexion = keep_first && Some(c) == first.as_ref();
+                        if !is_flexion && !coupled.contains(&c.as_str()) && !hold.contains(c) {
+                            hold.push(c.clone());
+                        }
+                    }
+                }
+            }
+        }
+        CoordinateSpec { hold, couplings: self.coupling.clone() }
+    }
+}
+
+/// trial.toml.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TrialConfig {
+    #[serde(default)]
+    pub description: String,
+    /// Model folder relative to the trial folder (the command line's --model wins).
+    #[serde(default)]
+    pub model: Option<String>,
+    #[serde(default)]
+    pub lab_frame: LabFrame,
+    /// Marker set file (TOML) relative to the trial folder; default: the model's markers.
+    #[serde(default)]
+    pub marker_set: Option<String>,
+    /// File labels that are not model markers and are to be skipped.
+    #[serde(default)]
+    pub ignore_markers: Vec<String>,
+    /// File label -> marker set name.
+    #[serde(default)]
+    pub rename: BTreeMap<String, String>,
+    /// Marker weights by marker set name (default 1).
+    #[serde(default)]
+    pub weights: BTreeMap<String, f64>,
+    #[serde(default)]
+    pub standing: Option<TrialEntry>,
+    #[serde(default)]
+    pub dynamic: Vec<TrialEntry>,
+    #[serde(default)]
+    pub calibration: CalibrationConfig,
+    #[serde(default)]
+    pub mko: MkoConfig,
+}
+
+impl TrialConfig {
+    /// Reads `dir/trial.toml`.
+    pub fn read(dir: &Path) -> Result<TrialConfig, MkoError> {
+        let file = dir.join(TRIAL_FILE);
+        let text = std::fs::read_to_string(&file).map_err(|e| MkoError::Config { file: file.clone(), message: e.to_string() })?;
+        let cfg: TrialConfig = toml::from_str(&text).map_err(|e| MkoError::Config { file: file.clone(), message: e.to_string() })?;
+        if cfg.dynamic.is_empty() && cfg.standing.is_none() {
+            return Err(MkoError::Config { file, message: "no [standing] and no [[dynamic]] trial".into() });
+        }
+        Ok(cfg)
+    }
+
+    /// The marker set: the file named by `marker_set`, or the model's markers.
+    pub fn marker_set(&self, model: &Model, dir: &Path) -> Result<Vec<MarkerDef>, MkoError> {
+        match &self.marker_set {
+            Some(f) => markerset::read(model, &dir.join(f)),
+            None => Ok(markerset::from_model(model)),
+        }
+    }
+
+    /// Weights per marker of `set`; names in `weights` must be in the set.
+    pub fn weights_for(&self, set: &[MarkerDef], file_names: &[String]) -> Result<Vec<f64>, MkoError> {
+        let missing: Vec<String> = self.weights.keys().filter(|n| !set.iter().any(|m| &m.name == *n)).cloned().collect();
+        if !missing.is_empty() {
+            return Err(unknown("[weights] of trial.toml", missing, set, file_names));
+        }
+        for (n, w) in &self.weights {
+            if !(w.is_finite() && *w >= 0.0) {
+                return Err(MkoError::Config { file: TRIAL_FILE.into(), message: format!("weight of '{n}' is {w}; it must be finite and not negative") });
+            }
+        }
+        Ok(set.iter().map(|m| self.weights.get(&m.name).copied().unwrap_or(1.0)).collect())
+    }
+}
+
+fn unknown(context: &str, missing: Vec<String>, set: &[MarkerDef], file: &[String]) -> MkoError {
+    MkoError::UnknownMarkers { context: context.to_string(), missing, set: set.iter().map(|m| m.name.clone()).collect(), file: file.to_vec() }
+}
+
+/// One trial read from the folder, in the model's ground frame, with marker
+/// labels renamed to the marker set's names.
+#[derive(Debug, Clone)]
+pub struct TrialData {
+    pub name: String,
+    pub file: PathBuf,
+    pub markers: MarkerData,
+    /// File labels skipped (`ignore_markers`).
+    pub ignored: Vec<String>,
+    pub plates: Vec<ForcePlate>,
+    /// Plates of the C3D that could not be used.
+    pub plate_errors: Vec<String>,
+    pub truth: Option<Table>,
+}
+
+/// Reads one trial of the folder: markers (renamed, checked against the marker
+/// set, rotated into the model's ground), its plates and its truth table.
+pub fn load_trial(cfg: &TrialConfig, dir: &Path, entry: &TrialEntry, set: &[MarkerDef]) -> Result<TrialData, MkoError> {
+    let file = dir.join(&entry.markers);
+    let is_c3d = file.extension().and_then(|e| e.to_str()).is_some_and(|e| e.eq_ignore_ascii_case("c3d"));
+    let rot = cfg.lab_frame.rotation();
+    let zero = genu_io::Vec3::zeros();
+    let (raw, mut plates, plate_errors) = if is_c3d {
+        let t = genu_io::c3d::read_c3d(&file)?;
+        (t.markers, t.forces.iter().map(|p| p.transformed(&rot, &zero)).collect(), t.plate_errors)
+    } else {
+        (genu_io::read_markers(&file)?, Vec::new(), Vec::new())
+    };
+    if let Some(xml) = &entry.external_loads {
+        let (_, p) = genu_io::opensim::read_external_loads_with_data(dir.join(xml))?;
+        plates.extend(p);
+    } else if entry.grf.is_some() {
+        return Err(MkoError::Config { file: dir.join(TRIAL_FILE), message: format!("trial '{}': grf needs external_loads (the XML that says which columns act on which body)", entry.name) });
+    }
+    let file_names = raw.names.clone();
+    let mut keep = Vec::new();
+    let mut names = Vec::new();
+    let mut ignored = Vec::new();
+    let mut missing = Vec::new();
+    for (i, label) in raw.names.iter().enumerate() {
+        if cfg.ignore_markers.contains(label) {
+            ignored.push(label.clone());
+            continue;
+        }
+        let name = cfg.rename.get(label).cloned().unwrap_or_else(|| label.clone());
+        if set.iter().any(|m| m.name == name) {
+            keep.push(i);
+            names.push(name);
+        } else {
+            missing.push(label.clone());
+        }
+    }
+    if !missing.is_empty() {
+        return Err(unknown(&format!("trial '{}' ({})", entry.name, file.display()), missing, set, &file_names));
+    }
+    let bad_rename: Vec<String> = cfg.rename.values().filter(|n| !set.iter().any(|m| &m.name == *n)).cloned().collect();
+    if !bad_rename.is_empty() {
+        return Err(unknown("[rename] of trial.toml", bad_rename, set, &file_names));
+    }
+    let mut markers = MarkerData { names, rate: raw.rate, times: raw.times.clone(), frames: raw.frames.iter().map(|fr| keep.iter().map(|&i| fr[i]).collect()).collect() };
+    if cfg.lab_frame != LabFrame::YUp {
+        markers = markers.transformed(&rot, &zero);
+    }
+    let truth = match &entry.truth {
+        Some(t) => Some(genu_io::opensim::read_sto(dir.join(t))?),
+        None => None,
+    };
+    Ok(TrialData { name: entry.name.clone(), file, markers, ignored, plates, plate_errors, truth })
+}
+
+/// The frames of `data` in the order of `set` (missing where the trial lacks a marker).
+pub fn frames_in_set_order(data: &MarkerData, set: &[MarkerDef]) -> Vec<Vec<Option<crate::Vec3>>> {
+    let idx: Vec<Option<usize>> = set.iter().map(|m| data.index(&m.name)).collect();
+    data.frames.iter().map(|fr| idx.iter().map(|i| i.and_then(|i| fr[i])).collect()).collect()
+}
