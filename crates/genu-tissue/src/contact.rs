@@ -740,7 +740,8 @@ impl ContactPair {
     /// `faces` (e.g. the contacts of an earlier evaluation) instead of
     /// searched: the smooth branch of the model around that evaluation,
     /// with each face's plane extended past its edges. Casting triangles not
-    /// listed are out of contact. Used to check the stiffness against
+    /// listed are out of contact; entries naming triangles these meshes do
+    /// not have are ignored. Used to check the stiffness against
     /// finite differences without the force jumps that occur where a hit
     /// point crosses a target edge.
     pub fn evaluate_on_faces(
@@ -752,8 +753,12 @@ impl ContactPair {
         let rot = x_tc.rotation.to_rotation_matrix().into_inner();
         let tr = x_tc.translation.vector;
         self.hits.clear();
+        let (n_cast, n_target) = (self.casting.triangle_count(), self.target.triangle_count());
         for f in faces {
             let i = f.casting_triangle as usize;
+            if i >= n_cast || f.target_triangle as usize >= n_target {
+                continue; // not a face pair of this pair's meshes
+            }
             self.c_t[i] = rot * self.casting.centroids[i] + tr;
             self.n_t[i] = rot * self.casting.normals[i];
             self.hits.push((f.casting_triangle, f.target_triangle));
@@ -933,8 +938,8 @@ mod tests {
         assert_eq!(r.inconsistent_edges, 0);
         // Outward on the cap means the -z pole's normal points down.
         let m = sphere_cap(0.02, 0.35, 10, 24);
-        assert!(m.scaled_normal(0).z < 0.0);
-        assert!(flat(1.0, 2).scaled_normal(0).z > 0.0);
+        assert!(m.scaled_normal(0).unwrap().z < 0.0);
+        assert!(flat(1.0, 2).scaled_normal(0).unwrap().z > 0.0);
     }
 
     #[test]

@@ -16,17 +16,26 @@ pub struct Mesh {
 }
 
 impl Mesh {
-    /// Area-weighted normal of triangle `t` (length = twice its area).
-    pub fn scaled_normal(&self, t: usize) -> Vector3<f64> {
-        let [a, b, c] = self.triangles[t].map(|i| self.vertices[i as usize]);
-        (b - a).cross(&(c - a))
+    /// Area-weighted normal of triangle `t` (length = twice its area);
+    /// `None` if `t` or one of its vertex indices is out of range.
+    pub fn scaled_normal(&self, t: usize) -> Option<Vector3<f64>> {
+        let [a, b, c] = self.corners(t)?;
+        Some((b - a).cross(&(c - a)))
+    }
+
+    /// The three corners of triangle `t`, if it and its indices exist.
+    pub fn corners(&self, t: usize) -> Option<[Point3<f64>; 3]> {
+        let tri = self.triangles.get(t)?;
+        let v = |k: usize| self.vertices.get(tri[k] as usize).copied();
+        Some([v(0)?, v(1)?, v(2)?])
     }
 
     /// Merges vertices closer than `tolerance` (m) on a grid of that
-    /// spacing, and drops triangles that collapse. STL stores every
-    /// triangle's corners separately; contact needs shared vertices to judge
-    /// edges and orientation.
-    pub fn merge_duplicate_vertices(&mut self, tolerance: f64) {
+    /// spacing, and drops triangles that collapse or index missing
+    /// vertices; returns how many were dropped. STL stores every triangle's
+    /// corners separately; contact needs shared vertices to judge edges and
+    /// orientation.
+    pub fn merge_duplicate_vertices(&mut self, tolerance: f64) -> usize {
         let inv = 1.0 / tolerance;
         let key = |p: &Point3<f64>| {
             [
@@ -46,12 +55,15 @@ impl Mesh {
             remap.push(id);
         }
         self.vertices = new_vertices;
+        let before = self.triangles.len();
         self.triangles = self
             .triangles
             .iter()
+            .filter(|t| t.iter().all(|&i| (i as usize) < remap.len()))
             .map(|t| t.map(|i| remap[i as usize]))
             .filter(|t| t[0] != t[1] && t[1] != t[2] && t[0] != t[2])
             .collect();
+        before - self.triangles.len()
     }
 
     /// Reverses every triangle's winding (flips all normals).
@@ -64,7 +76,8 @@ impl Mesh {
     /// Total surface area (m^2).
     pub fn area(&self) -> f64 {
         (0..self.triangles.len())
-            .map(|t| 0.5 * self.scaled_normal(t).norm())
+            .filter_map(|t| self.scaled_normal(t))
+            .map(|n| 0.5 * n.norm())
             .sum()
     }
 }
@@ -81,7 +94,7 @@ pub fn read_stl(path: &Path) -> Result<Mesh, TissueError> {
         source,
     })?;
     let mut mesh = parse_stl(&bytes, path)?;
-    mesh.merge_duplicate_vertices(STL_MERGE_TOLERANCE);
+    let _collapsed = mesh.merge_duplicate_vertices(STL_MERGE_TOLERANCE);
     Ok(mesh)
 }
 
@@ -167,6 +180,8 @@ pub fn parse_stl(bytes: &[u8], path: &Path) -> Result<Mesh, TissueError> {
 pub struct MeshReport {
     pub vertices: usize,
     pub triangles: usize,
+    /// Triangles indexing a missing vertex (skipped by the other checks).
+    pub bad_indices: usize,
     /// Triangles of (near) zero area.
     pub degenerate: usize,
     /// Edges used by one triangle only (an open surface has some).
@@ -192,7 +207,8 @@ pub struct MeshReport {
 impl MeshReport {
     /// Closed, manifold, consistently wound, outward, no degenerate faces.
     pub fn is_clean_closed(&self) -> bool {
-        self.boundary_edges == 0
+        self.bad_indices == 0
+            && self.boundary_edges == 0
             && self.non_manifold_edges == 0
             && self.inconsistent_edges == 0
             && self.degenerate == 0
@@ -206,10 +222,13 @@ impl MeshReport {
 pub fn check_mesh(mesh: &Mesh, sliver_quality: f64) -> MeshReport {
     let mut edges: HashMap<(u32, u32), (u32, u32)> = HashMap::new(); // (forward, backward)
     let mut slivers = Vec::new();
-    let (mut degenerate, mut volume) = (0, 0.0);
+    let (mut degenerate, mut volume, mut bad_indices) = (0, 0.0, 0);
     let (mut min_q, mut min_e, mut max_e) = (f64::INFINITY, f64::INFINITY, 0.0f64);
     for (t, tri) in mesh.triangles.iter().enumerate() {
-        let [a, b, c] = tri.map(|i| mesh.vertices[i as usize]);
+        let Some([a, b, c]) = mesh.corners(t) else {
+            bad_indices += 1;
+            continue;
+        };
         let n = (b - a).cross(&(c - a));
         let area = 0.5 * n.norm();
         let e2 = [
@@ -264,13 +283,16 @@ pub fn check_mesh(mesh: &Mesh, sliver_quality: f64) -> MeshReport {
     if n_o > 0.0 {
         o /= n_o;
     }
-    for tri in &mesh.triangles {
-        let [a, b, c] = tri.map(|i| mesh.vertices[i as usize].coords - o);
-        volume += a.dot(&b.cross(&c)) / 6.0;
+    for t in 0..mesh.triangles.len() {
+        if let Some([a, b, c]) = mesh.corners(t) {
+            let (a, b, c) = (a.coords - o, b.coords - o, c.coords - o);
+            volume += a.dot(&b.cross(&c)) / 6.0;
+        }
     }
     MeshReport {
         vertices: mesh.vertices.len(),
         triangles: mesh.triangles.len(),
+        bad_indices,
         degenerate,
         boundary_edges: boundary,
         non_manifold_edges: non_manifold,
@@ -369,6 +391,11 @@ mod tests {
         assert_eq!(r.slivers, vec![0]);
         assert_eq!(r.boundary_edges, 4);
         assert_eq!(r.inconsistent_edges, 1);
+        // A triangle pointing at a missing vertex is counted, not a panic.
+        let mut broken = m.clone();
+        broken.triangles.push([0, 1, 9]);
+        assert_eq!(check_mesh(&broken, 0.1).bad_indices, 1);
+        assert_eq!(broken.merge_duplicate_vertices(1e-9), 1);
     }
 
     #[test]
