@@ -86,6 +86,7 @@ fn knee() -> KneeContact {
         &load("patella-cartilage"),
         &Vector3::z(),
         &PressureLaw::default_linear(),
+        &PressureLaw::default_linear(),
         ContactOptions::default(),
     )
     .expect("knee contact")

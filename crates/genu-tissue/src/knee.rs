@@ -57,24 +57,35 @@ impl KneeContact {
     /// the femur frame, tibial cartilage in the tibia frame, patellar
     /// cartilage in the patella frame). `ml_axis` is the tibia frame's
     /// medial-to-lateral direction (+z for a right knee in OpenSim models).
+    /// `tibia_law` applies to the tibial cartilage's triangles, `patella_law`
+    /// to the patellar cartilage's (in both patellar pairs), so per-triangle
+    /// layer thicknesses can differ between the two.
+    #[allow(clippy::too_many_arguments)]
     pub fn new(
         femur_cartilage: &Mesh,
         femur_bone: &Mesh,
         tibia_cartilage: &Mesh,
         patella_cartilage: &Mesh,
         ml_axis: &Vector3<f64>,
-        law: &PressureLaw,
+        tibia_law: &PressureLaw,
+        patella_law: &PressureLaw,
         options: ContactOptions,
     ) -> Result<Self, TissueError> {
         let fem = Arc::new(ContactMesh::new("femur cartilage", femur_cartilage)?);
         let bone = Arc::new(ContactMesh::new("femur subchondral bone", femur_bone)?);
         let tib = Arc::new(ContactMesh::new("tibia cartilage", tibia_cartilage)?);
         let pat = Arc::new(ContactMesh::new("patella cartilage", patella_cartilage)?);
-        let mut tibiofemoral = ContactPair::new("tf", tib, fem.clone(), law, options.clone())?;
+        let mut tibiofemoral =
+            ContactPair::new("tf", tib, fem.clone(), tibia_law, options.clone())?;
         tibiofemoral.split_by_plane(&Point3::origin(), ml_axis, [SITE_NAMES[0], SITE_NAMES[1]]);
-        let patellofemoral =
-            ContactPair::new(SITE_NAMES[2], pat.clone(), fem, law, options.clone())?;
-        let patella_bone = ContactPair::new(SITE_NAMES[3], pat, bone, law, options)?;
+        let patellofemoral = ContactPair::new(
+            SITE_NAMES[2],
+            pat.clone(),
+            fem,
+            patella_law,
+            options.clone(),
+        )?;
+        let patella_bone = ContactPair::new(SITE_NAMES[3], pat, bone, patella_law, options)?;
         Ok(Self {
             tibiofemoral,
             patellofemoral,

@@ -412,3 +412,41 @@ fn knee_wrench_is_energy_gradient_and_bounded_against_centroid_forces() {
         }
     }
 }
+
+/// The four-site knee evaluation gives what its pairs give on their own.
+#[test]
+fn knee_contact_matches_its_pairs() {
+    let law = PressureLaw::default_linear();
+    let mesh = |n: &str| read_stl(&geometry(n)).unwrap();
+    let mut all = genu_tissue::KneeContact::new(
+        &mesh("femur-cartilage"),
+        &mesh("femur-subchondral-bone"),
+        &mesh("tibia-cartilage"),
+        &mesh("patella-cartilage"),
+        &Vector3::z(),
+        &law,
+        &law,
+        ContactOptions::default(),
+    )
+    .unwrap();
+    let mut k = knee();
+    let x_t = Isometry3::new(Vector3::new(1e-4, 3e-4, 0.0), Vector3::new(0.0, 0.01, 0.0));
+    let x_p = Isometry3::translation(-3.1e-3, 0.0, 0.0) * patella_default();
+    let r = all.evaluate(&x_t, &x_p, true);
+    let sites = r.sites();
+    let alone = [
+        k.tf.evaluate(&x_t, true).sites,
+        k.pf.evaluate(&x_p, true).sites,
+        k.pb.evaluate(&x_p, true).sites,
+    ]
+    .concat();
+    for (a, b) in sites.iter().zip(&alone) {
+        assert!(a.triangles_in_contact > 0, "{}", a.name);
+        assert_eq!(a.wrench, b.wrench, "{}", a.name);
+        assert_eq!(a.stiffness, b.stiffness, "{}", a.name);
+    }
+    assert_eq!(
+        sites.map(|s| s.name.as_str()),
+        genu_tissue::knee::SITE_NAMES
+    );
+}
