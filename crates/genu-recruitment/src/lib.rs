@@ -1,6 +1,8 @@
 //! Muscle recruitment (METHOD.md section 7): the polynomial criterion
 //!
-//!     min sum_i V_i (f_i / N_i)^p   s.t.  C f + D w = r,  0 <= f_i <= N_i
+//! ```text
+//! min sum_i V_i (f_i / N_i)^p   s.t.  C f + D w = r,  0 <= f_i <= N_i
+//! ```
 //!
 //! with free variables w (reactions, residuals) and p in 2..=5. Two solvers
 //! implement [`Recruiter`]: [`FastSolver`] (dual Newton, the default) and
@@ -10,6 +12,32 @@
 //! force-dependent kinematics (section 8).
 //!
 //! The crate knows nothing of the model: callers assemble C, D, r, N and V.
+//!
+//! ```
+//! use genu_recruitment::{FastSolver, Problem, Recruiter, Sensitivity, Solution, Status};
+//! use nalgebra::{DMatrix, DVector};
+//!
+//! // Two muscles across one joint (moment arms in m) and a residual moment
+//! // that is free in the second equation only.
+//! let c = DMatrix::from_row_slice(2, 2, &[0.04, 0.02, 0.01, -0.03]);
+//! let d = DMatrix::from_row_slice(2, 1, &[0.0, 1.0]);
+//! let r = DVector::from_vec(vec![12.0, 0.0]);
+//! let strength = DVector::from_vec(vec![1500.0, 800.0]);
+//! let volume = DVector::from_vec(vec![4e-4, 2e-4]);
+//! let problem = Problem::new(c, d, r, strength, volume)?;
+//!
+//! let mut solver = FastSolver::default(); // keep one per thread: it holds the workspace
+//! let mut out = Solution::default();
+//! solver.solve_into(&problem, &mut out)?; // warm-starts from the previous solve
+//! assert_eq!(out.status, Status::Solved);
+//! assert!(out.kkt.primal < 1e-9);
+//!
+//! // d(forces, free)/dr for force-dependent kinematics.
+//! let sens = Sensitivity::new(&problem, &out)?;
+//! let jac = sens.wrt_rhs();
+//! assert_eq!(jac.forces.shape(), (2, 2));
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
 
 // Dense numeric kernels index several arrays in step; iterator chains would
 // hide that.
