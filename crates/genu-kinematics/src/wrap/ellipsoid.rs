@@ -98,27 +98,48 @@ pub fn wrap(dims: &[f64; 3], quadrant: Quadrant, method: Method, p1: &Point3<f64
             }
         }
     }
-    // Plane-section guess: tangent points within the wrap plane, on c1's side.
+    // Two starting guesses; the shorter of the paths they lead to is kept.
+    // First: OpenSim's plane section (the tangent points from p1 and p2
+    // within the plane through p1, p2 and c1, on c1's side). Second: the
+    // segment with its inside part pushed out onto c1's side, shortened as a
+    // string around the surface.
+    let total = |sol: &Solution| (p1.coords - sol.t1).norm() + sol.length + (p2.coords - sol.t2).norm();
+    let mut best: Option<Solution> = None;
+    let consider = |sol: Solution, best: &mut Option<Solution>| {
+        if side(&sol.mid).signum() == want && best.as_ref().is_none_or(|b| total(&sol) < total(b)) {
+            *best = Some(sol);
+        }
+    };
     let plane_d = vs.dot(&c1);
     let t1 = e.plane_tangent(&p1.coords, &vs, plane_d, |x| side(x).signum() == want);
     let t2 = e.plane_tangent(&p2.coords, &vs, plane_d, |x| side(x).signum() == want);
-    let (Some(t1), Some(t2)) = (t1, t2) else {
-        warm.valid = false;
-        return Wrap::none(Status::NoWrap);
-    };
-    let phi = e.horizon_angle(&p1.coords, &t1);
-    // Arc-length guess: circular arc between the tangent points' normals.
-    let psi = e.normal(&t1).dot(&e.normal(&t2)).clamp(-1.0, 1.0).acos();
-    let chord = (t2 - t1).norm();
-    let s0 = if psi > 1e-6 { chord * (0.5 * psi) / (0.5 * psi).sin() } else { chord };
-    match e.solve(p1, p2, phi, s0.max(1e-6 * e.mean)) {
+    if let (Some(t1), Some(t2)) = (t1, t2) {
+        let phi = e.horizon_angle(&p1.coords, &t1);
+        // Arc-length guess: circular arc between the tangent points' normals.
+        let psi = e.normal(&t1).dot(&e.normal(&t2)).clamp(-1.0, 1.0).acos();
+        let chord = (t2 - t1).norm();
+        let s0 = if psi > 1e-6 { chord * (0.5 * psi) / (0.5 * psi).sin() } else { chord };
+        if let Some(sol) = e.solve(p1, p2, phi, s0.max(1e-6 * e.mean)) {
+            consider(sol, &mut best);
+        }
+    }
+    if let Some((phi, s0)) = e.string_guess(p1, p2, &r1, &r2, &c1) {
+        if let Some(sol) = e.solve(p1, p2, phi, s0.max(1e-6 * e.mean)) {
+            consider(sol, &mut best);
+        }
+    }
+    match best {
         Some(sol) => e.finish(sol, p1, p2, warm),
         None => {
             warm.valid = false;
+            UNCONVERGED.fetch_add(1, Ordering::Relaxed);
             Wrap::none(Status::NoWrap)
         }
     }
 }
+
+/// Points of the string used for the initial guess.
+const STRING_POINTS: usize = 24;
 
 struct Ellipsoid {
     a: Vector3<f64>,
@@ -333,6 +354,58 @@ impl Ellipsoid {
         }
     }
 
+    /// A polyline p1 -> x_1 .. x_K -> p2 kept outside the surface and
+    /// relaxed towards its shortest form (each point moved to the midpoint
+    /// of its neighbours, and back onto the surface if that is inside). It
+    /// starts from the segment with the points between the entry r1 and the
+    /// exit r2 moved out to the surface in the direction of c1, so it stays
+    /// on c1's side. Returns the horizon angle of the first contact point
+    /// and the string length between the first and last contacts.
+    fn string_guess(&self, p1: &Point3<f64>, p2: &Point3<f64>, r1: &Vector3<f64>, r2: &Vector3<f64>, c1: &Vector3<f64>) -> Option<(f64, f64)> {
+        let mut x = [Vector3::zeros(); STRING_POINTS + 2];
+        x[0] = p1.coords;
+        x[STRING_POINTS + 1] = p2.coords;
+        let sv = 0.5 * (r1 + r2);
+        let push = (c1 - sv).normalize();
+        for (i, xi) in x.iter_mut().enumerate().take(STRING_POINTS + 1).skip(1) {
+            let t = i as f64 / (STRING_POINTS + 1) as f64;
+            let m = p1.coords + t * (p2 - p1);
+            *xi = if self.level(&m) < 0.0 { self.ray_exit(&m, &push)? } else { m };
+        }
+        let tol = 1e-7 * self.mean;
+        for _sweep in 0..20000 {
+            let mut moved = 0.0f64;
+            for i in 1..=STRING_POINTS {
+                let m = 0.5 * (x[i - 1] + x[i + 1]);
+                let l = self.level(&m);
+                let new = if l < 0.0 { m / (l + 1.0).sqrt() } else { m };
+                moved = moved.max((new - x[i]).norm());
+                x[i] = new;
+            }
+            if moved < tol {
+                break;
+            }
+        }
+        let touching = |v: &Vector3<f64>| self.level(v) < 1e-6;
+        // A short contact may fall between the points: then take the point
+        // nearest the surface.
+        let nearest = (1..=STRING_POINTS).min_by(|&i, &j| self.level(&x[i]).total_cmp(&self.level(&x[j])))?;
+        let first = (1..=STRING_POINTS).find(|&i| touching(&x[i])).unwrap_or(nearest);
+        let last = (1..=STRING_POINTS).rev().find(|&i| touching(&x[i])).unwrap_or(nearest);
+        let s: f64 = (first..last).map(|i| (x[i + 1] - x[i]).norm()).sum();
+        // The contact point projected onto p1's horizon.
+        Some((self.horizon_angle(&p1.coords, &x[first]), s))
+    }
+
+    /// Where the ray from the inside point `m` along `dir` leaves the surface.
+    fn ray_exit(&self, m: &Vector3<f64>, dir: &Vector3<f64>) -> Option<Vector3<f64>> {
+        let qa = dir.component_mul(dir).dot(&self.inv2);
+        let qb = 2.0 * dir.component_mul(m).dot(&self.inv2);
+        let qc = self.level(m);
+        let disc = qb * qb - 4.0 * qa * qc;
+        (disc >= 0.0 && qa > 0.0).then(|| m + dir * ((-qb + disc.sqrt()) / (2.0 * qa)))
+    }
+
     /// The horizon of p: in coordinates y = x / a it is the circle
     /// y = c + rho (cos(phi) e1 + sin(phi) e2), c = u / |u|^2, u = p / a.
     fn horizon(&self, p: &Vector3<f64>) -> (Vector3<f64>, f64, Vector3<f64>, Vector3<f64>) {
@@ -463,9 +536,6 @@ impl Ellipsoid {
                 converged = r.norm() < 1e3 * tol;
                 break;
             }
-        }
-        if !converged {
-            UNCONVERGED.fetch_add(1, Ordering::Relaxed);
         }
         // p2 must lie ahead of the geodesic's end, not behind it.
         if (p2 - x).dot(&v) <= 0.0 || !converged {
