@@ -4,6 +4,8 @@
 mod common;
 
 use genu_recruitment::{FastSolver, Method, Recruiter, ReferenceSolver, Solution, Status};
+use genu_recruitment::Problem;
+use nalgebra::{DMatrix, DVector};
 use rand::RngExt;
 
 #[test]
@@ -115,5 +117,45 @@ fn other_powers_agree() {
             "p {p}: 100 problems agree; largest force difference {worst_plain:e} N; \
              {zeros} numerically-zero muscles differ by more than 1e-4 N"
         );
+    }
+}
+
+#[test]
+fn mixed_row_scales_and_reserve_actuators_agree() {
+    // Model rows mix forces (direction cosines, ~1) with moments (~0.05 m),
+    // and reserve actuators (unit arm on one row, 5 N m, volume weight ten
+    // times the largest muscle's) sit beside 5000 N muscles.
+    let mut g = common::rng(77);
+    let mut fast = FastSolver::default();
+    let mut reference = ReferenceSolver::default();
+    for case in 0..100 {
+        let m = g.random_range(6..=30);
+        let k = g.random_range(0..=6.min(m / 2));
+        let base = common::random_problem(&mut g, 44, m, k, 0.6);
+        let n = base.muscles();
+        let mut c = DMatrix::zeros(m, n + m);
+        c.columns_mut(0, n).copy_from(&base.c);
+        for row in 0..g.random_range(0..=m / 2) {
+            for i in 0..n {
+                c[(row, i)] *= 10.0;
+            }
+        }
+        for row in 0..m {
+            c[(row, n + row)] = 1.0;
+        }
+        let a = DVector::from_fn(n, |_, _| g.random_range(0.0..0.6));
+        let r = c.columns(0, n) * a.component_mul(&base.strength) + &base.d * DVector::from_element(k, 30.0);
+        let strength = DVector::from_fn(n + m, |i, _| if i < n { base.strength[i] } else { 5.0 });
+        let vmax = base.volume.max();
+        let volume = DVector::from_fn(n + m, |i, _| if i < n { base.volume[i] } else { 10.0 * vmax });
+        let problem = Problem::new(c, base.d.clone(), r, strength, volume).unwrap();
+        fast.reset();
+        let fs = fast.solve(&problem).unwrap();
+        let rs = reference.solve(&problem).unwrap();
+        assert_eq!((fs.status, fs.method, rs.status), (Status::Solved, Method::DualNewton, Status::Solved), "case {case}");
+        let (df, _) = common::force_difference(&problem, &fs, &rs);
+        assert!(df <= 1e-4, "case {case}: forces differ by {df:e} N");
+        assert!((fs.objective - rs.objective).abs() <= 1e-6 * rs.objective, "case {case}");
+        assert!(fs.kkt.max() <= 1e-8, "case {case}: {:?}", fs.kkt);
     }
 }
