@@ -1,6 +1,7 @@
 //! Evaluation: the clinical measures of the knee from body poses, and their
 //! comparison with imaging references.
 
+pub mod evaluation;
 pub mod measures;
 
 pub use measures::{clinical_measures, ClinicalMeasures, Patellar, Tibiofemoral};

@@ -1,0 +1,284 @@
+//! Evaluation against an imaging reference (METHOD section 9): the clinical
+//! measures at fixed tibiofemoral flexion conditions on the downward phase,
+//! model mean against reference mean, with the standard error of the
+//! difference and ranges of motion.
+//!
+//! Each trial contributes, per condition it reaches, the measures linearly
+//! interpolated where its flexion first rises through the condition angle.
+//! Difference = model mean - reference mean; its standard error combines
+//! both spreads: sqrt(s_model^2 / n_model + sd_ref^2 / n_ref). ROM is the
+//! range of the condition means over the conditions.
+
+use std::path::Path;
+
+use crate::measures::{ClinicalMeasures, Patellar};
+
+/// One reference row: joint (TF, PF, PT), measure (e.g. `AP_mm`), condition
+/// (flexion in degrees, or ROM), mean and SD in the measure's unit.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ReferenceRow {
+    pub joint: String,
+    pub measure: String,
+    pub condition: Condition,
+    pub mean: f64,
+    pub sd: f64,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Condition {
+    FlexionDeg(f64),
+    Rom,
+}
+
+impl std::fmt::Display for Condition {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Condition::FlexionDeg(d) => write!(f, "{d}"),
+            Condition::Rom => write!(f, "ROM"),
+        }
+    }
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum EvaluationError {
+    #[error("{file}: {source}")]
+    Io { file: String, source: std::io::Error },
+    #[error("{file}:{line}: {message}")]
+    Format { file: String, line: usize, message: String },
+}
+
+/// Reads a reference table (`joint,measure,condition,mean,sd`).
+pub fn read_reference(path: &Path) -> Result<Vec<ReferenceRow>, EvaluationError> {
+    let file = path.display().to_string();
+    let text = std::fs::read_to_string(path).map_err(|source| EvaluationError::Io { file: file.clone(), source })?;
+    parse_reference(&text, &file)
+}
+
+pub fn parse_reference(text: &str, file: &str) -> Result<Vec<ReferenceRow>, EvaluationError> {
+    let mut rows = Vec::new();
+    let mut lines = text.lines().enumerate();
+    let header = lines.next().map(|(_, l)| l.trim()).unwrap_or("");
+    if header != "joint,measure,condition,mean,sd" {
+        return Err(EvaluationError::Format { file: file.into(), line: 1, message: format!("expected the header joint,measure,condition,mean,sd, found '{header}'") });
+    }
+    for (i, line) in lines {
+        if line.trim().is_empty() {
+            continue;
+        }
+        let f: Vec<&str> = line.split(',').map(str::trim).collect();
+        let bad = |m: String| EvaluationError::Format { file: file.into(), line: i + 1, message: m };
+        if f.len() != 5 {
+            return Err(bad(format!("expected 5 fields, found {}", f.len())));
+        }
+        if measure_value(f[0], f[1], &ClinicalMeasures::default()).is_none() {
+            return Err(bad(format!("unknown measure {} {}", f[0], f[1])));
+        }
+        let condition = if f[2].eq_ignore_ascii_case("ROM") { Condition::Rom } else { Condition::FlexionDeg(f[2].parse().map_err(|_| bad(format!("condition '{}' is neither a flexion angle nor ROM", f[2])))?) };
+        let num = |s: &str| s.parse::<f64>().map_err(|_| bad(format!("'{s}' is not a number")));
+        rows.push(ReferenceRow { joint: f[0].into(), measure: f[1].into(), condition, mean: num(f[3])?, sd: num(f[4])? });
+    }
+    Ok(rows)
+}
+
+/// The value of a named measure in report units (mm, deg).
+pub fn measure_value(joint: &str, measure: &str, m: &ClinicalMeasures) -> Option<f64> {
+    let patellar = |p: &Patellar| match measure {
+        "ML_mm" => Some(p.ml * 1e3),
+        "AP_mm" => Some(p.ap * 1e3),
+        "SI_mm" => Some(p.si * 1e3),
+        "FE_deg" => Some(p.fe.to_degrees()),
+        "AA_deg" => Some(p.aa.to_degrees()),
+        "IE_deg" => Some(p.ie.to_degrees()),
+        _ => None,
+    };
+    match joint {
+        "TF" => match measure {
+            "flexion_deg" => Some(m.tf.flexion.to_degrees()),
+            "ML_mm" => Some(m.tf.ml * 1e3),
+            "AP_mm" => Some(m.tf.ap * 1e3),
+            "SI_mm" => Some(m.tf.si * 1e3),
+            "AA_deg" => Some(m.tf.aa.to_degrees()),
+            "IE_deg" => Some(m.tf.ie.to_degrees()),
+            _ => None,
+        },
+        "PF" => patellar(&m.pf),
+        "PT" => patellar(&m.pt),
+        _ => None,
+    }
+}
+
+/// The measures where flexion (rad) first rises through `angle` (rad),
+/// linearly interpolated between frames; None if the trial never gets there.
+pub fn at_flexion(series: &[ClinicalMeasures], angle: f64) -> Option<ClinicalMeasures> {
+    let w = series.windows(2).find(|w| w[0].tf.flexion <= angle && w[1].tf.flexion > angle)?;
+    let s = (angle - w[0].tf.flexion) / (w[1].tf.flexion - w[0].tf.flexion);
+    let lerp = |a: f64, b: f64| a + s * (b - a);
+    let lp = |a: &Patellar, b: &Patellar| Patellar { ml: lerp(a.ml, b.ml), ap: lerp(a.ap, b.ap), si: lerp(a.si, b.si), fe: lerp(a.fe, b.fe), aa: lerp(a.aa, b.aa), ie: lerp(a.ie, b.ie) };
+    let (a, b) = (&w[0], &w[1]);
+    Some(ClinicalMeasures {
+        tf: crate::measures::Tibiofemoral { flexion: angle, ml: lerp(a.tf.ml, b.tf.ml), ap: lerp(a.tf.ap, b.tf.ap), si: lerp(a.tf.si, b.tf.si), aa: lerp(a.tf.aa, b.tf.aa), ie: lerp(a.tf.ie, b.tf.ie) },
+        pf: lp(&a.pf, &b.pf),
+        pt: lp(&a.pt, &b.pt),
+    })
+}
+
+/// One row of the evaluation table.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EvaluationRow {
+    pub joint: String,
+    pub measure: String,
+    pub condition: Condition,
+    /// Trials that reached the condition.
+    pub n_model: usize,
+    pub model_mean: f64,
+    pub model_sd: f64,
+    pub reference_mean: f64,
+    pub reference_sd: f64,
+    pub difference: f64,
+    /// Standard error of the difference (NaN when neither spread is known).
+    pub standard_error: f64,
+}
+
+fn mean_sd(v: &[f64]) -> (f64, f64) {
+    let n = v.len() as f64;
+    let mean = v.iter().sum::<f64>() / n;
+    let sd = if v.len() > 1 { (v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt() } else { f64::NAN };
+    (mean, sd)
+}
+
+/// Evaluates trials (each a series of measures over its frames) against the
+/// reference; `n_reference` is the number of subjects behind the reference.
+pub fn evaluate(trials: &[Vec<ClinicalMeasures>], reference: &[ReferenceRow], n_reference: usize) -> Vec<EvaluationRow> {
+    let mut rows = Vec::new();
+    let conditions: Vec<f64> = {
+        let mut c: Vec<f64> = reference.iter().filter_map(|r| if let Condition::FlexionDeg(d) = r.condition { Some(d) } else { None }).collect();
+        c.sort_by(f64::total_cmp);
+        c.dedup();
+        c
+    };
+    let at: Vec<Vec<Option<ClinicalMeasures>>> = trials.iter().map(|t| conditions.iter().map(|&c| at_flexion(t, c.to_radians())).collect()).collect();
+    let se = |s_m: f64, n_m: usize, s_r: f64| {
+        let a = if s_m.is_finite() { s_m * s_m / n_m as f64 } else { 0.0 };
+        let b = s_r * s_r / n_reference.max(1) as f64;
+        if s_m.is_finite() || s_r > 0.0 { (a + b).sqrt() } else { f64::NAN }
+    };
+    for r in reference {
+        let (values, rom_means): (Vec<f64>, Vec<f64>) = match r.condition {
+            Condition::FlexionDeg(d) => {
+                let k = conditions.iter().position(|&c| c == d).expect("condition listed");
+                (at.iter().filter_map(|t| t[k].as_ref()).filter_map(|m| measure_value(&r.joint, &r.measure, m)).collect(), vec![])
+            }
+            Condition::Rom => {
+                // Range of the condition means over the conditions.
+                let means: Vec<f64> = (0..conditions.len())
+                    .filter_map(|k| {
+                        let v: Vec<f64> = at.iter().filter_map(|t| t[k].as_ref()).filter_map(|m| measure_value(&r.joint, &r.measure, m)).collect();
+                        (!v.is_empty()).then(|| mean_sd(&v).0)
+                    })
+                    .collect();
+                (vec![], means)
+            }
+        };
+        let (n, mean, sd) = match r.condition {
+            Condition::Rom if rom_means.len() >= 2 => {
+                let (lo, hi) = rom_means.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), &v| (l.min(v), h.max(v)));
+                (rom_means.len(), hi - lo, f64::NAN)
+            }
+            Condition::FlexionDeg(_) if !values.is_empty() => {
+                let (m, s) = mean_sd(&values);
+                (values.len(), m, s)
+            }
+            _ => (0, f64::NAN, f64::NAN),
+        };
+        rows.push(EvaluationRow {
+            joint: r.joint.clone(),
+            measure: r.measure.clone(),
+            condition: r.condition,
+            n_model: n,
+            model_mean: mean,
+            model_sd: sd,
+            reference_mean: r.mean,
+            reference_sd: r.sd,
+            difference: mean - r.mean,
+            standard_error: if n == 0 { f64::NAN } else { se(sd, n, r.sd) },
+        });
+    }
+    rows
+}
+
+/// The table as CSV text.
+pub fn to_csv(rows: &[EvaluationRow]) -> String {
+    let mut s = String::from("joint,measure,condition,n_model,model_mean,model_sd,reference_mean,reference_sd,difference,standard_error\n");
+    let f = |v: f64| if v.is_finite() { format!("{v:.4}") } else { String::new() };
+    for r in rows {
+        s.push_str(&format!(
+            "{},{},{},{},{},{},{},{},{},{}\n",
+            r.joint,
+            r.measure,
+            r.condition,
+            r.n_model,
+            f(r.model_mean),
+            f(r.model_sd),
+            f(r.reference_mean),
+            f(r.reference_sd),
+            f(r.difference),
+            f(r.standard_error)
+        ));
+    }
+    s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::measures::Tibiofemoral;
+
+    const REFERENCE: &str = "joint,measure,condition,mean,sd\nTF,AP_mm,20,1.3,2.57\nTF,AP_mm,45,6.86,3.94\nTF,AP_mm,ROM,12.75,2.43\nPF,FE_deg,45,-16.75,6.74\n";
+
+    /// A lunge to `depth` degrees and back, with AP = 0.2 mm per degree + offset.
+    fn lunge(depth: f64, offset_mm: f64) -> Vec<ClinicalMeasures> {
+        let n = 101;
+        (0..n)
+            .map(|i| {
+                let phase = i as f64 / (n - 1) as f64;
+                let flex = depth * (std::f64::consts::PI * phase).sin();
+                ClinicalMeasures {
+                    tf: Tibiofemoral { flexion: flex.to_radians(), ap: (0.2 * flex + offset_mm) * 1e-3, ..Default::default() },
+                    pf: Patellar { fe: (-0.4 * flex).to_radians(), ..Default::default() },
+                    ..Default::default()
+                }
+            })
+            .collect()
+    }
+
+    #[test]
+    fn table_follows_the_outputs() {
+        let reference = parse_reference(REFERENCE, "ref.csv").unwrap();
+        let trials = vec![lunge(50.0, 0.0), lunge(90.0, 1.0)];
+        let rows = evaluate(&trials, &reference, 4);
+        let ap20 = &rows[0];
+        assert_eq!(ap20.n_model, 2);
+        assert!((ap20.model_mean - 4.5).abs() < 1e-3, "{}", ap20.model_mean);
+        assert!((ap20.difference - 3.2).abs() < 1e-3);
+        let se = ((0.5f64.powi(2) * 2.0) / 2.0 + 2.57f64.powi(2) / 4.0).sqrt();
+        assert!((ap20.standard_error - se).abs() < 1e-3, "{} vs {se}", ap20.standard_error);
+        // ROM over the condition means (20 and 45 deg): 45*0.2+0.5 - (20*0.2+0.5) = 5.
+        assert!((rows[2].model_mean - 5.0).abs() < 1e-3, "{}", rows[2].model_mean);
+        assert!((rows[3].model_mean - -18.0).abs() < 1e-3);
+
+        // Change one output value: the frame where the second trial passes 20 deg.
+        let mut changed = trials.clone();
+        let k = changed[1].windows(2).position(|w| w[0].tf.flexion <= 20f64.to_radians() && w[1].tf.flexion > 20f64.to_radians()).unwrap();
+        changed[1][k].tf.ap += 0.01;
+        changed[1][k + 1].tf.ap += 0.01;
+        let rows2 = evaluate(&changed, &reference, 4);
+        assert!((rows2[0].model_mean - (ap20.model_mean + 5.0)).abs() < 1e-6, "the table must follow the outputs");
+        assert_eq!(rows2[1], rows[1], "other conditions unchanged");
+    }
+
+    #[test]
+    fn unknown_measure_is_rejected_with_its_line() {
+        let err = parse_reference("joint,measure,condition,mean,sd\nTF,XX_mm,20,1,1\n", "r.csv").unwrap_err().to_string();
+        assert!(err.contains("r.csv:2") && err.contains("XX_mm"), "{err}");
+    }
+}
