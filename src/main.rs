@@ -6,6 +6,8 @@ use clap::{Parser, Subcommand};
 mod models;
 #[path = "cmd/import_osim.rs"]
 mod cmd_import_osim;
+#[path = "cmd/analyze.rs"]
+mod cmd_analyze;
 #[path = "cmd/info.rs"]
 mod cmd_info;
 #[path = "cmd/mechanism.rs"]
@@ -25,6 +27,8 @@ enum Command {
     ImportOsim(cmd_import_osim::Args),
     /// Print what a model holds (bodies, coordinates, muscles, ligaments, contact meshes, markers).
     Info(cmd_info::Args),
+    /// Body poses, marker positions, muscle and ligament lengths and moment arms along a coordinate file.
+    Analyze(cmd_analyze::Args),
     /// The classic knee mechanisms (METHOD section 10): four-bar, spatial, six-dof.
     Mechanism(cmd_mechanism::Args),
 }
@@ -38,6 +42,7 @@ fn main() -> Result<()> {
         }
         Some(Command::ImportOsim(args)) => cmd_import_osim::run(args),
         Some(Command::Info(args)) => cmd_info::run(args),
+        Some(Command::Analyze(args)) => cmd_analyze::run(args),
         Some(Command::Mechanism(args)) => cmd_mechanism::run(args),
         #[allow(unreachable_patterns)]
         Some(_) => Ok(()),
