@@ -84,6 +84,7 @@ fn lengths_and_moment_arms_match_opensim() {
     let mut ell: HashMap<String, (Worst, Vec<Worst>, usize, usize)> = HashMap::new();
     let mut state_mismatch: Vec<(usize, String, String)> = Vec::new();
     let mut over_bound: Vec<(usize, String, f64)> = Vec::new();
+    let mut over_bound_all: Vec<(usize, String, f64)> = Vec::new();
     let mut checked = 0;
     let (mut cyl_len, mut cyl_ma, mut cyl_longer, mut cyl_os_inconsistency) = (Worst::default(), Worst::default(), f64::NEG_INFINITY, 0.0f64);
     let (_, fdrow) = csv("moment_arms_fd.csv");
@@ -107,6 +108,7 @@ fn lengths_and_moment_arms_match_opensim() {
             if types.contains("WrapEllipsoid") {
                 let e = ell.entry(r[1].clone()).or_insert((Worst::default(), vec![Worst::default(); ma_coords.len()], 0, 0));
                 e.0.see(dl, i);
+                over_bound_all.push((i, r[1].clone(), dl));
                 if dl.abs() >= 5e-4 {
                     over_bound.push((i, r[1].clone(), dl));
                 }
@@ -166,6 +168,8 @@ fn lengths_and_moment_arms_match_opensim() {
         );
     }
     println!("worst ellipsoid length difference {worst_ell:.3e} m");
+    let worst_other = over_bound_all.iter().filter(|(p, n, _)| !(*p == 15 && n.starts_with("MCLp"))).map(|x| x.2.abs()).fold(0.0, f64::max);
+    println!("worst ellipsoid length difference outside pose 15's MCLp3-5: {worst_other:.3e} m");
     for s in state_mismatch.iter().take(20) {
         println!("wrap state differs: {s:?}");
     }

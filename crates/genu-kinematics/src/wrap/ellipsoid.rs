@@ -34,7 +34,8 @@ const MAX_NEWTON: usize = 60;
 /// OpenSim's blending constants of the hybrid method (WrapEllipsoid.cpp).
 const MU_BLEND_MIN: f64 = 0.7073;
 const MU_BLEND_MAX: f64 = 0.9;
-const NUM_FAN_SAMPLES: usize = 300;
+/// OpenSim averages 300 fan blades; 30 give the same side at a tenth of the cost.
+const NUM_FAN_SAMPLES: usize = 30;
 const SV_BOUNDARY_BLEND: f64 = 0.3;
 
 static UNCONVERGED: AtomicUsize = AtomicUsize::new(0);
