@@ -10,6 +10,10 @@ mod cmd_import_osim;
 mod cmd_analyze;
 #[path = "cmd/info.rs"]
 mod cmd_info;
+#[path = "cmd/mko.rs"]
+mod cmd_mko;
+#[path = "cmd/synth.rs"]
+mod cmd_synth;
 #[path = "cmd/mechanism.rs"]
 mod cmd_mechanism;
 
@@ -29,6 +33,10 @@ enum Command {
     Info(cmd_info::Args),
     /// Body poses, marker positions, muscle and ligament lengths and moment arms along a coordinate file.
     Analyze(cmd_analyze::Args),
+    /// Multibody kinematics optimisation of a trial folder (trial.toml): coordinates, marker errors, derivatives.
+    Mko(cmd_mko::Args),
+    /// The virtual lab: synthetic trials with known truth (`genu synth lunge --out DIR`).
+    Synth(cmd_synth::Args),
     /// The classic knee mechanisms (METHOD section 10): four-bar, spatial, six-dof.
     Mechanism(cmd_mechanism::Args),
 }
@@ -44,6 +52,8 @@ fn main() -> Result<()> {
         Some(Command::Info(args)) => cmd_info::run(args),
         Some(Command::Analyze(args)) => cmd_analyze::run(args),
         Some(Command::Mechanism(args)) => cmd_mechanism::run(args),
+        Some(Command::Mko(args)) => cmd_mko::run(args),
+        Some(Command::Synth(args)) => cmd_synth::run(args),
         #[allow(unreachable_patterns)]
         Some(_) => Ok(()),
     }

@@ -16,9 +16,10 @@ pub struct Calibration {
     /// trial saw them (fixed markers and markers absent from the standing trial
     /// keep their nominal location).
     pub markers: Vec<MarkerDef>,
-    /// The standing pose (full coordinate vector).
+    /// The mean standing pose (full coordinate vector).
     pub q: Vec<f64>,
-    /// Fit of the pose solve on the mean standing frame (nominal locations).
+    /// Fit of the standing pose solves (nominal locations): RMS over all
+    /// frames, largest error of any frame; the other fields of the first frame.
     pub pose_fit: FrameFit,
     /// Distance each technical marker moved (name, m).
     pub moved: Vec<(String, f64)>,
@@ -42,35 +43,58 @@ pub fn mean_frame(frames: &[Vec<Option<Vec3>>], n_markers: usize) -> Vec<Option<
 }
 
 /// Calibrates `markers` on the standing frames `frames` (problem marker order,
-/// model ground). The pose is solved with the fixed (anatomical) markers at
-/// their weight and the technical markers at `technical_weight` times theirs
-/// (1: every marker as in OpenSim's marker placer; 0: anatomical calibration,
-/// the pose from the landmarks alone); then each technical marker seen in the
-/// standing trial is placed at its mean position, expressed in its body.
+/// model ground). The pose of every standing frame is solved (warm-started)
+/// with the fixed (anatomical) markers at their weight and the technical
+/// markers at `technical_weight` times theirs (1: every marker, as OpenSim's
+/// marker placer; 0: anatomical calibration, the pose from the landmarks
+/// alone); each technical marker seen in the standing trial is then placed at
+/// the mean, over the frames, of its measured position expressed in its body
+/// frame, which is its least-squares location given the poses (the subject may
+/// sway).
 pub fn calibrate(model: &Model, trial: &str, markers: &[MarkerDef], weights: &[f64], spec: &CoordinateSpec, frames: &[Vec<Option<Vec3>>], technical_weight: f64, settings: &SolverSettings) -> Result<Calibration, MkoError> {
-    let mean = mean_frame(frames, markers.len());
+    if frames.is_empty() {
+        return Err(MkoError::Calibration { trial: trial.to_string(), message: "no frames".into() });
+    }
     let w: Vec<f64> = markers.iter().zip(weights).map(|(m, &w)| if m.fixed { w } else { w * technical_weight }).collect();
     let problem = Problem::new(model, markers.to_vec(), w, spec)?;
     let mut ws = Workspace::new(model, &problem);
     let mut x = problem.initial_x();
-    let fit = problem.solve_frame(model, &mean, &mut x, &mut ws, settings, settings.first_frame_iterations);
-    if let Some(f) = &fit.flag {
-        return Err(MkoError::Calibration { trial: trial.to_string(), message: format!("the standing pose is not determined: {f}") });
-    }
+    let mut sum = vec![Vec3::zeros(); markers.len()];
+    let mut count = vec![0usize; markers.len()];
     let mut q = vec![0.0; model.coordinates.len()];
-    problem.full_q(&x, &mut q);
-    let poses = ws.poses();
+    let mut q_sum = vec![0.0; model.coordinates.len()];
+    let mut fits = Vec::with_capacity(frames.len());
+    for (f, meas) in frames.iter().enumerate() {
+        let iters = if f == 0 { settings.first_frame_iterations } else { settings.max_iterations };
+        let fit = problem.solve_frame(model, meas, &mut x, &mut ws, settings, iters);
+        if let Some(flag) = &fit.flag {
+            return Err(MkoError::Calibration { trial: trial.to_string(), message: format!("frame {}: the standing pose is not determined: {flag}", f + 1) });
+        }
+        problem.full_q(&x, &mut q);
+        for (s, v) in q_sum.iter_mut().zip(&q) {
+            *s += v;
+        }
+        let poses = ws.poses();
+        for (k, m) in markers.iter().enumerate() {
+            if let (false, Some(p)) = (m.fixed, meas[k]) {
+                sum[k] += poses.body[m.body_id].inverse_transform_point(&Point3::from(p)).coords;
+                count[k] += 1;
+            }
+        }
+        fits.push(fit);
+    }
     let mut out = markers.to_vec();
     let mut moved = Vec::new();
     for (k, m) in out.iter_mut().enumerate() {
-        if m.fixed {
-            continue;
-        }
-        if let Some(p) = mean[k] {
-            let local = poses.body[m.body_id].inverse_transform_point(&Point3::from(p));
-            moved.push((m.name.clone(), (local.coords - Vec3::from(m.location)).norm()));
-            m.location = local.coords.into();
+        if count[k] > 0 {
+            let local = sum[k] / count[k] as f64;
+            moved.push((m.name.clone(), (local - Vec3::from(m.location)).norm()));
+            m.location = local.into();
         }
     }
-    Ok(Calibration { markers: out, q, pose_fit: fit, moved })
+    let n = frames.len() as f64;
+    let mut pose_fit = fits[0].clone();
+    pose_fit.rms = (fits.iter().map(|f| f.rms * f.rms).sum::<f64>() / n).sqrt();
+    pose_fit.max = fits.iter().map(|f| f.max).fold(0.0, f64::max);
+    Ok(Calibration { markers: out, q: q_sum.iter().map(|v| v / n).collect(), pose_fit, moved })
 }
