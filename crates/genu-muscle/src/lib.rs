@@ -1,0 +1,27 @@
+//! Muscles for recruitment (METHOD section 7): strength with a rigid tendon
+//! and volume weights ([`strength`]), the coordinates a muscle spans and the
+//! pipeline's layouts ([`layout`]), and the per-frame problem for
+//! genu-recruitment: moment arms and free reaction directions in C and D,
+//! reserves, and the generalised forces r ([`assembly`]).
+//!
+//! Moment arms are an input (model coordinates x muscles, OpenSim's sign
+//! -dl/dq), so any path model can supply them.
+
+pub mod assembly;
+pub mod layout;
+pub mod strength;
+
+pub use assembly::{assemble, recruit, unpack, FrameInput, Layout, Recruited, Reserve};
+pub use layout::{joint_coordinates, layout_with_held, spanned_coordinates};
+pub use strength::{strength, volume, Fibre, Strength, StrengthModel, SPECIFIC_TENSION};
+
+/// Why a frame's problem cannot be built or solved.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum MuscleError {
+    #[error("{what}: {found} given, {expected} expected")]
+    Dimension { what: &'static str, expected: usize, found: usize },
+    #[error("layout: {0}")]
+    Layout(String),
+    #[error(transparent)]
+    Recruit(#[from] genu_recruitment::RecruitError),
+}
