@@ -97,6 +97,8 @@ struct Workspace {
     ap_try: Vec<f64>,
     h: Vec<f64>,
     hfac: Vec<f64>,
+    /// m x d: orthonormal basis of the null space of D^T.
+    q2: Vec<f64>,
     zl: Vec<f64>,
     zu: Vec<f64>,
     dzl: Vec<f64>,
@@ -147,6 +149,7 @@ impl Workspace {
         }
         self.h.resize(m * m, 0.0);
         self.hfac.resize(m * m, 0.0);
+        self.q2.resize(m * m, 0.0);
     }
 }
 
@@ -272,19 +275,24 @@ impl FastSolver {
             ws.v[i] = problem.volume[i] / vmax;
             vsum += ws.v[i];
         }
+        // The null-space basis Q2 (m x d) explicitly: the reduced columns are
+        // then short dot products, cheaper than m reflections per muscle.
+        for l in 0..d {
+            let q = &mut ws.q2[l * m..(l + 1) * m];
+            q.fill(0.0);
+            q[rank + l] = 1.0;
+            ws.qr.apply_q(q);
+        }
         // Reduced, strength-scaled columns b_i and right-hand side r~.
         let mut floor: f64 = 0.0;
         ws.dreg[..d].fill(0.0);
+        let cs = problem.c.as_slice();
         for i in 0..n {
             let ni = problem.strength[i];
-            let col = problem.c.column(i);
-            for row in 0..m {
-                ws.tmp[row] = col[row] * ni;
-            }
-            ws.qr.apply_qt(&mut ws.tmp[..m]);
+            let col = &cs[i * m..(i + 1) * m];
             let s = 1.0 / ((pw.p - 1.0) * pw.p * ws.v[i]);
             for l in 0..d {
-                let bl = ws.tmp[rank + l];
+                let bl = if rank == 0 { col[l] * ni } else { ni * dot(&ws.q2[l * m..(l + 1) * m], col) };
                 ws.b[i * d + l] = bl;
                 ws.dreg[l] += s * bl * bl;
             }
@@ -293,24 +301,22 @@ impl FastSolver {
             let s: f64 = (0..n).map(|i| ws.b[i * d + l].abs()).sum();
             floor = floor.max(s);
         }
-        ws.tmp[..m].copy_from_slice(problem.r.as_slice());
-        ws.qr.apply_qt(&mut ws.tmp[..m]);
-        ws.rt[..d].copy_from_slice(&ws.tmp[rank..m]);
+        for l in 0..d {
+            ws.rt[l] = dot(&ws.q2[l * m..(l + 1) * m], problem.r.as_slice());
+        }
         let rnorm = norm_inf(problem.r.as_slice());
         let tol_abs = (opts.tol * (1.0 + rnorm)).max(16.0 * f64::EPSILON * (floor + rnorm));
 
         // Starting multipliers.
         if warm {
-            ws.tmp[..m].copy_from_slice(&self.last_lambda);
-            ws.qr.apply_qt(&mut ws.tmp[..m]);
             for l in 0..d {
-                ws.mu[l] = ws.tmp[rank + l] / vmax;
+                ws.mu[l] = dot(&ws.q2[l * m..(l + 1) * m], &self.last_lambda) / vmax;
             }
         } else {
             cold_start(ws, pw);
         }
 
-        let max_first = opts.max_iter.min(NEWTON_BEFORE_IPM);
+        let max_first = opts.max_iter.min(newton_budget(pw.p));
         let (mut outcome, mut iterations) = newton(ws, pw, vsum, tol_abs, max_first);
         if matches!(outcome, Outcome::Failed) && opts.max_iter > max_first {
             // Slow progress (muscles switching on and off across many
@@ -342,18 +348,29 @@ impl FastSolver {
         ws.qr.apply_qt(&mut ws.tmp[..m]);
         ws.qr
             .solve_r(&ws.tmp[..m], out.free.as_mut_slice(), &mut ws.tmp2[..m]);
-        ws.tmp[..rank].fill(0.0);
+        let lam = out.multipliers.as_mut_slice();
+        lam.fill(0.0);
         for l in 0..d {
-            ws.tmp[rank + l] = ws.mu[l] * vmax;
+            let s = ws.mu[l] * vmax;
+            for (x, q) in lam.iter_mut().zip(&ws.q2[l * m..(l + 1) * m]) {
+                *x += s * q;
+            }
         }
-        ws.qr.apply_q(&mut ws.tmp[..m]);
-        out.multipliers.as_mut_slice().copy_from_slice(&ws.tmp[..m]);
         outcome
     }
 }
 
-/// Newton steps allowed before the interior-point phase takes over.
-const NEWTON_BEFORE_IPM: usize = 25;
+/// Newton steps allowed before the interior-point phase takes over. Above
+/// p = 3 the dual map a = (g / (p v))^(1/(p-1)) bends so sharply near zero
+/// that slow Newton runs are common (a third of random 44-muscle problems at
+/// p = 4 and 5 against 3 % at p = 3): hand over sooner there.
+fn newton_budget(p: f64) -> usize {
+    if p > 3.0 {
+        12
+    } else {
+        25
+    }
+}
 
 /// Safeguarded Newton ascent on the dual from `ws.mu`; leaves the last
 /// iterate (and its activations and residual) in the workspace.
@@ -581,8 +598,10 @@ fn interior_point(ws: &mut Workspace, pw: Power, tol_abs: f64) -> usize {
 ///   p v_i a_i^(p-1) - b_i^T mu = 0 (i unbounded),  B a = r~
 /// in Schur form (sum over unbounded b_i b_i^T / H_i) dmu = ..., H_i the
 /// curvature. Unlike the dual map a(mu), a_i is a variable here, so a muscle
-/// with a barely positive gradient is not switched off by rounding. Returns
-/// whether it converged to an optimal point (signs checked) and its steps.
+/// with a barely positive gradient is not switched off by rounding. A muscle
+/// whose step crosses a bound is fixed there; one whose multiplier has the
+/// wrong sign at convergence is freed again (a few rounds). Returns whether
+/// it converged to an optimal point and its steps.
 fn active_set_newton(ws: &mut Workspace, pw: Power, tol_abs: f64) -> (bool, usize) {
     let (n, d) = (ws.n, ws.d);
     let p = pw.p;
@@ -600,84 +619,98 @@ fn active_set_newton(ws: &mut Workspace, pw: Power, tol_abs: f64) -> (bool, usiz
         }
     }
     let mut steps = 0;
-    let mut converged = false;
-    for _ in 0..20 {
-        ws.res[..d].copy_from_slice(&ws.rt[..d]);
-        let mut stat: f64 = 0.0;
-        for i in 0..n {
-            let bi = &ws.b[i * d..(i + 1) * d];
-            for (r, bk) in ws.res[..d].iter_mut().zip(bi) {
-                *r -= ws.a[i] * bk;
-            }
-            if ws.ap[i] > 0.0 {
-                let g = dot(bi, &ws.mu[..d]);
-                let e = p * ws.v[i] * pow(ws.a[i], p - 1.0) - g;
-                ws.rho[i] = e;
-                stat = stat.max(e.abs());
-            }
-        }
-        let rp = norm_inf(&ws.res[..d]);
-        if rp <= tol_abs && stat <= 1e-15 * p {
-            converged = true;
-            break;
-        }
-        steps += 1;
-        // (B_I H^-1 B_I^T) dmu = rp + B_I H^-1 e,  da = (b^T dmu - e) / H.
-        ws.h[..d * d].fill(0.0);
-        ws.tmp[..d].copy_from_slice(&ws.res[..d]);
-        for i in 0..n {
-            if ws.ap[i] == 0.0 {
-                continue;
-            }
-            let hi = p * (p - 1.0) * ws.v[i] * pow(ws.a[i], p - 2.0);
-            ws.sig[i] = hi;
-            let w = 1.0 / hi;
-            let bi = &ws.b[i * d..(i + 1) * d];
-            for c in 0..d {
-                let wc = w * bi[c];
-                ws.tmp[c] += wc * ws.rho[i];
-                let hc = &mut ws.h[c * d..(c + 1) * d];
-                for row in c..d {
-                    hc[row] += wc * bi[row];
+    for _round in 0..6 {
+        let mut converged = false;
+        for _ in 0..20 {
+            ws.res[..d].copy_from_slice(&ws.rt[..d]);
+            let mut stat: f64 = 0.0;
+            for i in 0..n {
+                let bi = &ws.b[i * d..(i + 1) * d];
+                for (r, bk) in ws.res[..d].iter_mut().zip(bi) {
+                    *r -= ws.a[i] * bk;
+                }
+                if ws.ap[i] > 0.0 {
+                    let g = dot(bi, &ws.mu[..d]);
+                    let e = p * ws.v[i] * pow(ws.a[i], p - 1.0) - g;
+                    ws.rho[i] = e;
+                    stat = stat.max(e.abs());
                 }
             }
+            let rp = norm_inf(&ws.res[..d]);
+            if rp <= tol_abs && stat <= 1e-15 * p {
+                converged = true;
+                break;
+            }
+            steps += 1;
+            // (B_I H^-1 B_I^T) dmu = rp + B_I H^-1 e,  da = (b^T dmu - e) / H.
+            ws.h[..d * d].fill(0.0);
+            ws.tmp[..d].copy_from_slice(&ws.res[..d]);
+            for i in 0..n {
+                if ws.ap[i] == 0.0 {
+                    continue;
+                }
+                let hi = p * (p - 1.0) * ws.v[i] * pow(ws.a[i], p - 2.0);
+                ws.sig[i] = hi;
+                let w = 1.0 / hi;
+                let bi = &ws.b[i * d..(i + 1) * d];
+                for c in 0..d {
+                    let wc = w * bi[c];
+                    ws.tmp[c] += wc * ws.rho[i];
+                    let hc = &mut ws.h[c * d..(c + 1) * d];
+                    for row in c..d {
+                        hc[row] += wc * bi[row];
+                    }
+                }
+            }
+            if !cholesky(&mut ws.h[..d * d], d) {
+                return (false, steps);
+            }
+            cholesky_solve(&ws.h[..d * d], d, &mut ws.tmp[..d]);
+            for i in 0..n {
+                if ws.ap[i] == 0.0 {
+                    continue;
+                }
+                let da = (dot(&ws.b[i * d..(i + 1) * d], &ws.tmp[..d]) - ws.rho[i]) / ws.sig[i];
+                let next = ws.a[i] + da;
+                if next <= 0.0 {
+                    ws.a[i] = 0.0;
+                    ws.ap[i] = 0.0;
+                } else if next >= 1.0 {
+                    ws.a[i] = 1.0;
+                    ws.ap[i] = 0.0;
+                } else {
+                    ws.a[i] = next;
+                }
+            }
+            for l in 0..d {
+                ws.mu[l] += ws.tmp[l];
+            }
         }
-        if !cholesky(&mut ws.h[..d * d], d) {
+        if !converged {
             return (false, steps);
         }
-        cholesky_solve(&ws.h[..d * d], d, &mut ws.tmp[..d]);
+        // Optimal only if every bounded muscle's multiplier has the right
+        // sign; free the ones that do not and go on.
+        let mut changed = false;
         for i in 0..n {
-            if ws.ap[i] == 0.0 {
+            if ws.ap[i] > 0.0 {
                 continue;
             }
-            let da = (dot(&ws.b[i * d..(i + 1) * d], &ws.tmp[..d]) - ws.rho[i]) / ws.sig[i];
-            let next = ws.a[i] + da;
-            // a^(p-1) needs a > 0: approach zero geometrically instead.
-            ws.a[i] = if next > 0.0 { next } else { 0.1 * ws.a[i] };
+            let g = dot(&ws.b[i * d..(i + 1) * d], &ws.mu[..d]);
+            let pv = p * ws.v[i];
+            let wrong = if ws.a[i] == 0.0 { g > 1e-12 * pv } else { g < pv * (1.0 - 1e-12) };
+            if wrong {
+                let (a, _, _) = pw.muscle(g.max(0.0), ws.v[i]);
+                ws.a[i] = a.clamp(1e-9, 1.0 - 1e-9);
+                ws.ap[i] = 1.0;
+                changed = true;
+            }
         }
-        for l in 0..d {
-            ws.mu[l] += ws.tmp[l];
-        }
-    }
-    if !converged {
-        return (false, steps);
-    }
-    // Optimal only if every muscle is on the right side of its bound.
-    for i in 0..n {
-        let g = dot(&ws.b[i * d..(i + 1) * d], &ws.mu[..d]);
-        let pv = p * ws.v[i];
-        let ok = if ws.ap[i] > 0.0 {
-            ws.a[i] > 0.0 && ws.a[i] < 1.0
-        } else if ws.a[i] == 0.0 {
-            g <= 1e-12 * pv
-        } else {
-            g >= pv * (1.0 - 1e-12)
-        };
-        if !ok {
-            return (false, steps);
+        if !changed {
+            return (true, steps);
         }
     }
-    (true, steps)
+    (false, steps)
 }
 
 /// Cold start: the multipliers of the unbounded, sign-free p = 2 problem

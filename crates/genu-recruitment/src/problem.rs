@@ -166,6 +166,10 @@ pub(crate) fn pow(x: f64, p: f64) -> f64 {
 }
 
 fn finite(what: &'static str, a: &DMatrix<f64>) -> Result<(), RecruitError> {
+    // The common case in one pass; locate the entry only on failure.
+    if a.as_slice().iter().all(|x| x.is_finite()) {
+        return Ok(());
+    }
     for col in 0..a.ncols() {
         for row in 0..a.nrows() {
             if !a[(row, col)].is_finite() {

@@ -136,20 +136,23 @@ pub fn kkt_residuals(problem: &Problem, forces: &[f64], free: &[f64], lambda: &[
     let vmax = problem.volume.iter().copied().fold(0.0, f64::max);
     let nmax = problem.strength.iter().copied().fold(0.0, f64::max);
     let scale = 1.0 / (p * vmax);
+    let (cs, ds) = (problem.c.as_slice(), problem.d.as_slice());
+    // Row maxima of C f + D w - r, accumulated column by column; the row
+    // sums are formed one row at a time to stay allocation-free.
     let mut primal: f64 = 0.0;
     for row in 0..m {
         let mut s = -problem.r[row];
         for i in 0..n {
-            s += problem.c[(row, i)] * forces[i];
+            s += cs[i * m + row] * forces[i];
         }
         for j in 0..k {
-            s += problem.d[(row, j)] * free[j];
+            s += ds[j * m + row] * free[j];
         }
         primal = primal.max(s.abs());
     }
     let mut dual: f64 = 0.0;
     for j in 0..k {
-        let s: f64 = (0..m).map(|row| problem.d[(row, j)] * lambda[row]).sum();
+        let s: f64 = ds[j * m..(j + 1) * m].iter().zip(lambda).map(|(d, l)| d * l).sum();
         dual = dual.max((s * nmax * scale).abs());
     }
     let mut comp: f64 = 0.0;
@@ -158,7 +161,7 @@ pub fn kkt_residuals(problem: &Problem, forces: &[f64], free: &[f64], lambda: &[
         let a = forces[i] / ni;
         dual = dual.max(-a).max(a - 1.0);
         let ac = a.clamp(0.0, 1.0);
-        let g: f64 = (0..m).map(|row| problem.c[(row, i)] * lambda[row]).sum();
+        let g: f64 = cs[i * m..(i + 1) * m].iter().zip(lambda).map(|(c, l)| c * l).sum();
         // d/da_i of the Lagrangian, scaled to be dimensionless.
         let s = (p * problem.volume[i] * pow(ac, p - 1.0) - ni * g) * scale;
         let z_lo = s.max(0.0);

@@ -3,7 +3,7 @@
 
 mod common;
 
-use genu_recruitment::{FastSolver, Method, Recruiter, ReferenceSolver, Solution, Status};
+use genu_recruitment::{FastOptions, FastSolver, Method, Recruiter, ReferenceSolver, Solution, Status};
 use genu_recruitment::Problem;
 use nalgebra::{DMatrix, DVector};
 use rand::RngExt;
@@ -158,4 +158,26 @@ fn mixed_row_scales_and_reserve_actuators_agree() {
         assert!((fs.objective - rs.objective).abs() <= 1e-6 * rs.objective, "case {case}");
         assert!(fs.kkt.max() <= 1e-8, "case {case}: {:?}", fs.kkt);
     }
+}
+
+#[test]
+fn dual_newton_alone_solves_2000_random_problems() {
+    // With the Clarabel fallback off, the fast solver by itself (dual
+    // Newton, interior-point phase, active-set finish) must solve every
+    // problem to the KKT tolerance, at every power.
+    let mut g = common::rng(123456);
+    let mut fast = FastSolver::new(FastOptions { fallback: false, warm_start: false, ..FastOptions::default() });
+    let mut steps = [0usize; 4];
+    for case in 0..2000 {
+        let p = [2.0, 3.0, 4.0, 5.0][case % 4];
+        let m = g.random_range(6..=30);
+        let k = g.random_range(0..=6.min(m / 2));
+        let amax = g.random_range(0.1..0.95);
+        let problem = common::random_problem(&mut g, 44, m, k, amax).with_power(p).unwrap();
+        let s = fast.solve(&problem).unwrap();
+        assert_eq!(s.status, Status::Solved, "case {case} p {p} m {m} k {k}: {:?} after {} steps", s.kkt, s.iterations);
+        assert!(s.kkt.max() <= 1e-8, "case {case} p {p}: {:?}", s.kkt);
+        steps[case % 4] += s.iterations;
+    }
+    println!("mean steps at p = 2, 3, 4, 5: {:?}", steps.map(|s| s as f64 / 500.0));
 }
