@@ -9,9 +9,11 @@
 
 pub mod assembly;
 pub mod layout;
+pub mod paths;
 pub mod strength;
 
 pub use assembly::{assemble, recruit, unpack, FrameInput, Layout, Recruited, Reserve};
+pub use paths::{muscle_state, MuscleState};
 pub use layout::{joint_coordinates, layout_with_held, spanned_coordinates};
 pub use strength::{strength, volume, Fibre, Strength, StrengthModel, SPECIFIC_TENSION};
 

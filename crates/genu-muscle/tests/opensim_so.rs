@@ -27,7 +27,8 @@ use std::path::{Path, PathBuf};
 
 use genu_dynamics::{bind_loads, loads_at, InverseDynamics};
 use genu_model::Model;
-use genu_muscle::{assemble, unpack, FrameInput, Layout, Reserve};
+use genu_kinematics::path::ModelPaths;
+use genu_muscle::{assemble, muscle_state, unpack, FrameInput, Layout, Reserve, StrengthModel};
 use genu_recruitment::{FastSolver, Recruiter, ReferenceSolver, Status};
 use nalgebra::DMatrix;
 
@@ -82,6 +83,95 @@ fn opensim_forces(m: &Model) -> (Vec<f64>, Vec<Vec<f64>>) {
     let sto = genu_io::opensim::read_sto(fixture("overground_17_so_force.sto")).expect("so force");
     let cols: Vec<usize> = m.muscles.iter().map(|mu| sto.index(&mu.name).unwrap_or_else(|| panic!("force lacks {}", mu.name))).collect();
     (sto.time.clone(), sto.rows.iter().map(|r| cols.iter().map(|&k| r[k]).collect()).collect())
+}
+
+/// genu's kinematics and inverse dynamics in place of the fixture's moment
+/// arms and generalised forces: moment arms from genu-kinematics' paths at
+/// the fixture's q, r from genu-dynamics with its q, u, udot and the trial's
+/// ground reactions.
+#[test]
+fn static_optimisation_with_genu_moment_arms_and_dynamics() {
+    let m = model();
+    let (nc, nm) = (m.coordinates.len(), m.muscles.len());
+    let frames = problem_frames(&m);
+    let (_, theirs) = opensim_forces(&m);
+    let kin = so_kinematics(&m);
+    let xml = project("trials/lenhart2015_walk/overground_17_ext_loads.xml");
+    let (ext, plates) = genu_io::opensim::read_external_loads_with_data(&xml).expect("loads");
+    let bound = bind_loads(&m, &ext, plates, &xml).expect("bind");
+    let loads = loads_at(&bound, &kin.0);
+    let mut id = InverseDynamics::new(&m);
+    let mut paths = ModelPaths::new(&m).expect("paths");
+    let strength: Vec<f64> = m.muscles.iter().map(|mu| mu.max_isometric_force).collect();
+    let volume = vec![1.0; nm];
+    let mut solver = FastSolver::default();
+    let mut diffs = vec![Vec::new(); nm];
+    let mut worst_arm = (0.0, String::new());
+    for (k, fr) in frames.iter().enumerate() {
+        let (q, u, a) = (&kin.1[k], &kin.2[k], &kin.3[k]);
+        let tau = id.solve(&m, q, u, a, &loads[k]).expect("id").to_vec();
+        paths.evaluate(&m, q, &id.poses, true);
+        let state = muscle_state(&m, &paths, u, StrengthModel::MaxIsometric);
+        let mut layout = Layout { muscles: (0..nm).collect(), ..Default::default() };
+        for (c, _, opt, arms) in &fr.rows {
+            layout.equations.push(*c);
+            layout.reserves.push(Reserve { coordinate: *c, optimal_force: *opt, volume: 1.0 });
+            for i in 0..nm {
+                let d = (state.moment_arms[(*c, i)] - arms[i]).abs();
+                if d > worst_arm.0 {
+                    worst_arm = (d, format!("{} about {} at {:.3} s", m.muscles[i].name, m.coordinates[*c].name, fr.time));
+                }
+            }
+        }
+        assert_eq!(state.moment_arms.nrows(), nc);
+        let input = FrameInput { moment_arms: &state.moment_arms, generalised_forces: &tau, applied: &[], strength: &strength, passive: &[], volume: &volume };
+        let problem = assemble(&m, &layout, &input, 3.0).expect("problem");
+        let sol = solver.solve(&problem).expect("solve");
+        assert_eq!(sol.status, Status::Solved, "frame {k}");
+        let rec = unpack(&layout, &problem, &sol);
+        for i in 0..nm {
+            diffs[i].push((rec.forces[i] - theirs[k][i]) / strength[i]);
+        }
+    }
+    println!("largest moment-arm difference genu vs OpenSim: {:.2e} m ({})", worst_arm.0, worst_arm.1);
+    let worst = print_rms(&m, &[("genu paths + ID", &diffs)]);
+    println!("worst muscle with genu's moment arms and dynamics: {} at {:.4} % of F_max RMS", worst.1, worst.0);
+    assert!(worst.0 < 1.0, "{} differs by {:.3} % of F_max RMS", worst.1, worst.0);
+}
+
+/// RMS per muscle (% of F_max) of each set of differences; prints a table
+/// and returns the worst (value, muscle).
+fn print_rms(m: &Model, sets: &[(&str, &Vec<Vec<f64>>)]) -> (f64, String) {
+    let rms = |d: &Vec<f64>| (d.iter().map(|x| x * x).sum::<f64>() / d.len() as f64).sqrt() * 100.0;
+    print!("{:<14}", "muscle");
+    for (name, _) in sets {
+        print!(" {name:>16}");
+    }
+    println!("   (RMS over the frames of genu - OpenSim, % of F_max)");
+    let mut worst = (0.0, String::new());
+    for (i, mu) in m.muscles.iter().enumerate() {
+        print!("{:<14}", mu.name);
+        for (_, d) in sets {
+            let v = rms(&d[i]);
+            print!(" {v:>16.4}");
+            if v > worst.0 {
+                worst = (v, mu.name.clone());
+            }
+        }
+        println!();
+    }
+    worst
+}
+
+/// The fixture's kinematics: (times, q, u, udot), model order.
+#[allow(clippy::type_complexity)]
+fn so_kinematics(m: &Model) -> (Vec<f64>, Vec<Vec<f64>>, Vec<Vec<f64>>, Vec<Vec<f64>>) {
+    let rows = lines(&fixture("overground_17_so_kinematics.csv"));
+    let header = &rows[0];
+    let col = |p: &str, c: &str| header.iter().position(|h| h == &format!("{p}_{c}")).unwrap_or_else(|| panic!("kinematics lacks {p}_{c}"));
+    let times = rows[1..].iter().map(|r| num(&r[0])).collect();
+    let get = |p: &str| rows[1..].iter().map(|r| m.coordinates.iter().map(|c| num(&r[col(p, &c.name)])).collect()).collect();
+    (times, get("q"), get("u"), get("udot"))
 }
 
 #[test]
@@ -153,17 +243,8 @@ fn static_optimisation_forces_agree_with_opensim() {
             }
         }
     }
-    let rms = |d: &Vec<f64>| (d.iter().map(|x| x * x).sum::<f64>() / d.len() as f64).sqrt() * 100.0;
-    println!("{:<14} {:>12} {:>12}   (RMS over 5 frames of genu - OpenSim, % of F_max)", "muscle", "fast", "Clarabel");
-    let mut worst = (0.0, "");
-    for (i, mu) in m.muscles.iter().enumerate() {
-        let (a, b) = (rms(&diff_fast[i]), rms(&diff_ref[i]));
-        println!("{:<14} {:>12.4} {:>12.4}", mu.name, a, b);
-        if a.max(b) > worst.0 {
-            worst = (a.max(b), mu.name.as_str());
-        }
-    }
-    println!("worst muscle: {} at {:.4} % of F_max RMS; largest equation residual {:.2e}", worst.1, worst.0, worst_eq);
+    let worst = print_rms(&m, &[("fast", &diff_fast), ("Clarabel", &diff_ref)]);
+    println!("worst muscle with the fixture's moment arms: {} at {:.4} % of F_max RMS; largest equation residual {:.2e}", worst.1, worst.0, worst_eq);
     println!("genu objective relative to the fixture's SciPy re-solve, worst frame: {worst_objective_excess:+.3e}");
     println!("OpenSim's own point misses the equations by up to {worst_opensim_eq:.2e} N m");
     assert!(worst_eq < 1e-6, "equations: {worst_eq:e}");
@@ -177,10 +258,7 @@ fn static_optimisation_forces_agree_with_opensim() {
 #[test]
 fn generalised_forces_of_the_problem_agree_with_genu_inverse_dynamics() {
     let m = model();
-    let rows = lines(&fixture("overground_17_so_kinematics.csv"));
-    let header = &rows[0];
-    let col = |p: &str, c: &str| header.iter().position(|h| h == &format!("{p}_{c}")).unwrap_or_else(|| panic!("kinematics lacks {p}_{c}"));
-    let times: Vec<f64> = rows[1..].iter().map(|r| num(&r[0])).collect();
+    let (times, qs, us, acc) = so_kinematics(&m);
     let xml = project("trials/lenhart2015_walk/overground_17_ext_loads.xml");
     let (ext, plates) = genu_io::opensim::read_external_loads_with_data(&xml).expect("loads");
     let bound = bind_loads(&m, &ext, plates, &xml).expect("bind");
@@ -188,10 +266,8 @@ fn generalised_forces_of_the_problem_agree_with_genu_inverse_dynamics() {
     let frames = problem_frames(&m);
     let mut id = InverseDynamics::new(&m);
     let mut worst: f64 = 0.0;
-    for (k, r) in rows[1..].iter().enumerate() {
-        let get = |p: &str| m.coordinates.iter().map(|c| num(&r[col(p, &c.name)])).collect::<Vec<f64>>();
-        let (q, u, a) = (get("q"), get("u"), get("udot"));
-        let tau = id.solve(&m, &q, &u, &a, &loads[k]).expect("solve");
+    for k in 0..times.len() {
+        let tau = id.solve(&m, &qs[k], &us[k], &acc[k], &loads[k]).expect("solve");
         assert!((frames[k].time - times[k]).abs() < 1e-12);
         for (c, t, _, _) in &frames[k].rows {
             worst = worst.max((tau[*c] - t).abs());
