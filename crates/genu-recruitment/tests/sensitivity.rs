@@ -141,3 +141,27 @@ fn overloaded_solutions_have_no_derivative() {
     assert_eq!(s.status, Status::Overloaded);
     assert_eq!(Sensitivity::new(&problem, &s).unwrap_err(), SensitivityError::NotSolved(Status::Overloaded));
 }
+
+#[test]
+fn reference_solutions_and_dependent_free_columns() {
+    // The derivative depends only on the solution, not on which solver found
+    // it; with a free column repeated (D rank-deficient) the forces' derivative
+    // is unchanged and the free values' derivative is the basic one, whose
+    // image D dw is the same.
+    let mut g = common::rng(4242);
+    let problem = common::random_problem(&mut g, 44, 12, 3, 0.7);
+    let mut doubled = problem.clone();
+    doubled.d = DMatrix::from_fn(12, 4, |r, c| problem.d[(r, c.min(2))]);
+    let fast = solver().solve(&problem).unwrap();
+    let reference = genu_recruitment::ReferenceSolver::default().solve(&problem).unwrap();
+    let from_fast = Sensitivity::new(&problem, &fast).unwrap().wrt_rhs();
+    let from_reference = Sensitivity::new(&problem, &reference).unwrap().wrt_rhs();
+    let scale = from_fast.forces.amax();
+    assert!((&from_fast.forces - &from_reference.forces).amax() <= 1e-6 * scale);
+    let sd = solver().solve(&doubled).unwrap();
+    let from_doubled = Sensitivity::new(&doubled, &sd).unwrap().wrt_rhs();
+    assert!((&from_fast.forces - &from_doubled.forces).amax() <= 1e-9 * scale);
+    let image = &problem.d * &from_fast.free;
+    let image_doubled = &doubled.d * &from_doubled.free;
+    assert!((&image - &image_doubled).amax() <= 1e-9 * (1.0 + image.amax()));
+}
