@@ -18,7 +18,11 @@ fn bench(c: &mut Criterion) {
     let mut fast = FastSolver::default();
     fast.solve_into(&problem, &mut out).unwrap();
     assert_eq!(out.status, Status::Solved);
-    println!("cold start: {} Newton steps, active muscles {}", out.iterations, out.activations.iter().filter(|&&a| a > 0.0).count());
+    println!(
+        "cold start: {} Newton steps, active muscles {}",
+        out.iterations,
+        out.activations.iter().filter(|&&a| a > 0.0).count()
+    );
 
     c.bench_function("fast cold (44 muscles, 12 equations, 6 free)", |b| {
         b.iter(|| {
@@ -32,7 +36,10 @@ fn bench(c: &mut Criterion) {
     };
     fast.set_warm_start(lambda.as_slice());
     fast.solve_into(&next, &mut out).unwrap();
-    println!("warm start from the previous frame: {} Newton steps", out.iterations);
+    println!(
+        "warm start from the previous frame: {} Newton steps",
+        out.iterations
+    );
     c.bench_function("fast warm from the previous frame", |b| {
         b.iter(|| {
             fast.set_warm_start(lambda.as_slice());

@@ -292,7 +292,11 @@ impl FastSolver {
             let col = &cs[i * m..(i + 1) * m];
             let s = 1.0 / ((pw.p - 1.0) * pw.p * ws.v[i]);
             for l in 0..d {
-                let bl = if rank == 0 { col[l] * ni } else { ni * dot(&ws.q2[l * m..(l + 1) * m], col) };
+                let bl = if rank == 0 {
+                    col[l] * ni
+                } else {
+                    ni * dot(&ws.q2[l * m..(l + 1) * m], col)
+                };
                 ws.b[i * d + l] = bl;
                 ws.dreg[l] += s * bl * bl;
             }
@@ -374,11 +378,25 @@ fn newton_budget(p: f64) -> usize {
 
 /// Safeguarded Newton ascent on the dual from `ws.mu`; leaves the last
 /// iterate (and its activations and residual) in the workspace.
-fn newton(ws: &mut Workspace, pw: Power, vsum: f64, tol_abs: f64, max_iter: usize) -> (Outcome, usize) {
+fn newton(
+    ws: &mut Workspace,
+    pw: Power,
+    vsum: f64,
+    tol_abs: f64,
+    max_iter: usize,
+) -> (Outcome, usize) {
     let (n, d) = (ws.n, ws.d);
     let opts_max_iter = max_iter;
     let mut phi = evaluate(
-        &ws.b, d, &ws.v, pw, &ws.rt, &ws.mu, &mut ws.a, &mut ws.ap, &mut ws.res,
+        &ws.b,
+        d,
+        &ws.v,
+        pw,
+        &ws.rt,
+        &ws.mu,
+        &mut ws.a,
+        &mut ws.ap,
+        &mut ws.res,
     );
     let mut delta = 1e-6;
     let mut outcome = Outcome::Failed;
@@ -698,7 +716,11 @@ fn active_set_newton(ws: &mut Workspace, pw: Power, tol_abs: f64) -> (bool, usiz
             }
             let g = dot(&ws.b[i * d..(i + 1) * d], &ws.mu[..d]);
             let pv = p * ws.v[i];
-            let wrong = if ws.a[i] == 0.0 { g > 1e-12 * pv } else { g < pv * (1.0 - 1e-12) };
+            let wrong = if ws.a[i] == 0.0 {
+                g > 1e-12 * pv
+            } else {
+                g < pv * (1.0 - 1e-12)
+            };
             if wrong {
                 let (a, _, _) = pw.muscle(g.max(0.0), ws.v[i]);
                 ws.a[i] = a.clamp(1e-9, 1.0 - 1e-9);
@@ -773,7 +795,8 @@ impl Recruiter for FastSolver {
                 out.method = Method::DualNewton;
                 out.finish(problem);
                 self.last_lambda.clear();
-                self.last_lambda.extend_from_slice(out.multipliers.as_slice());
+                self.last_lambda
+                    .extend_from_slice(out.multipliers.as_slice());
                 self.have_last = true;
                 Ok(())
             }

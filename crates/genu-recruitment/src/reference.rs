@@ -8,9 +8,7 @@
 //! 1 / max V so that Clarabel sees numbers of order one.
 
 use clarabel::algebra::CscMatrix;
-use clarabel::solver::{
-    DefaultSettings, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
-};
+use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
 use nalgebra::{DMatrix, DVector};
 
 use crate::dense::PivotedQr;
@@ -65,7 +63,12 @@ fn settings(opts: &ReferenceOptions) -> DefaultSettings<f64> {
 }
 
 /// Triplets of the equality block [C diag(N), D] starting at column 0.
-fn equality_triplets(problem: &Problem, rows: &mut Vec<usize>, cols: &mut Vec<usize>, vals: &mut Vec<f64>) {
+fn equality_triplets(
+    problem: &Problem,
+    rows: &mut Vec<usize>,
+    cols: &mut Vec<usize>,
+    vals: &mut Vec<f64>,
+) {
     let (n, m, k) = (problem.muscles(), problem.equations(), problem.free());
     for i in 0..n {
         for row in 0..m {
@@ -247,13 +250,21 @@ fn polish_kkt(problem: &Problem, out: &mut Solution) {
             w[j] = 0.0;
         }
     }
-    let before = kkt_residuals(problem, out.forces_of(problem).as_slice(), out.free.as_slice(), out.multipliers.as_slice()).max();
+    let before = kkt_residuals(
+        problem,
+        out.forces_of(problem).as_slice(),
+        out.free.as_slice(),
+        out.multipliers.as_slice(),
+    )
+    .max();
     let mut settled = false;
     let a_zero = 1e-12_f64.powf(1.0 / (p - 1.0));
     // A few rounds of active-set correction: Clarabel's multipliers can put a
     // barely active muscle on the wrong side of its bound.
     for _round in 0..6 {
-        let Some(converged) = kkt_newton(&an, problem, &v, &free_idx, &cols, &mut a, &mut w, &mut lam) else {
+        let Some(converged) =
+            kkt_newton(&an, problem, &v, &free_idx, &cols, &mut a, &mut w, &mut lam)
+        else {
             return;
         };
         let g = an.tr_mul(&lam);
@@ -299,7 +310,13 @@ fn polish_kkt(problem: &Problem, out: &mut Solution) {
     }
     let lam_full = &lam * vmax;
     let forces = a.component_mul(&problem.strength);
-    let after = kkt_residuals(problem, forces.as_slice(), w.as_slice(), lam_full.as_slice()).max();
+    let after = kkt_residuals(
+        problem,
+        forces.as_slice(),
+        w.as_slice(),
+        lam_full.as_slice(),
+    )
+    .max();
     if after <= before {
         out.activations = a;
         out.free = w;
@@ -417,8 +434,7 @@ fn polish(problem: &Problem, weights: &[f64], out: &mut Solution) {
     }
     let Some(chol) = mat.cholesky() else { return };
     for _ in 0..2 {
-        let res: DVector<f64> =
-            &problem.r - &an * &out.activations - &problem.d * &out.free;
+        let res: DVector<f64> = &problem.r - &an * &out.activations - &problem.d * &out.free;
         let y = chol.solve(&res);
         let da = an.tr_mul(&y);
         let dw = problem.d.tr_mul(&y);
@@ -521,7 +537,12 @@ pub fn solve_min_max(
     } else {
         Status::Solved
     };
-    let kkt = kkt_residuals(problem, out.forces.as_slice(), out.free.as_slice(), out.multipliers.as_slice());
+    let kkt = kkt_residuals(
+        problem,
+        out.forces.as_slice(),
+        out.free.as_slice(),
+        out.multipliers.as_slice(),
+    );
     let neg = out.activations.iter().fold(0.0_f64, |m, &a| m.max(-a));
     out.kkt = Kkt {
         primal: kkt.primal,

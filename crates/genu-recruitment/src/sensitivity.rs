@@ -28,7 +28,9 @@ use crate::solution::{Solution, Status};
 pub enum SensitivityError {
     #[error("the solution is {0:?}: derivatives exist only for a solved polynomial criterion")]
     NotSolved(Status),
-    #[error("the reduced KKT matrix is singular: fewer unbounded muscles than independent equations")]
+    #[error(
+        "the reduced KKT matrix is singular: fewer unbounded muscles than independent equations"
+    )]
     Singular,
     #[error(transparent)]
     Problem(#[from] RecruitError),
@@ -208,7 +210,11 @@ impl Sensitivity {
     pub fn along_rhs(&self, dr: &DVector<f64>) -> Result<Directional, SensitivityError> {
         let m = self.c.nrows();
         shape("dr", dr.nrows(), 1, m, 1)?;
-        Ok(self.linear(dr, &DVector::zeros(self.c.ncols()), &DVector::zeros(self.q1.ncols())))
+        Ok(self.linear(
+            dr,
+            &DVector::zeros(self.c.ncols()),
+            &DVector::zeros(self.q1.ncols()),
+        ))
     }
 
     /// The derivative along a change `dc` (m x n) of the muscle matrix C and,
@@ -237,7 +243,13 @@ impl Sensitivity {
     }
 }
 
-fn shape(what: &'static str, rows: usize, cols: usize, er: usize, ec: usize) -> Result<(), SensitivityError> {
+fn shape(
+    what: &'static str,
+    rows: usize,
+    cols: usize,
+    er: usize,
+    ec: usize,
+) -> Result<(), SensitivityError> {
     if (rows, cols) == (er, ec) {
         Ok(())
     } else {

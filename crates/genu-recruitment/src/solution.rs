@@ -152,7 +152,11 @@ pub fn kkt_residuals(problem: &Problem, forces: &[f64], free: &[f64], lambda: &[
     }
     let mut dual: f64 = 0.0;
     for j in 0..k {
-        let s: f64 = ds[j * m..(j + 1) * m].iter().zip(lambda).map(|(d, l)| d * l).sum();
+        let s: f64 = ds[j * m..(j + 1) * m]
+            .iter()
+            .zip(lambda)
+            .map(|(d, l)| d * l)
+            .sum();
         dual = dual.max((s * nmax * scale).abs());
     }
     let mut comp: f64 = 0.0;
@@ -161,7 +165,11 @@ pub fn kkt_residuals(problem: &Problem, forces: &[f64], free: &[f64], lambda: &[
         let a = forces[i] / ni;
         dual = dual.max(-a).max(a - 1.0);
         let ac = a.clamp(0.0, 1.0);
-        let g: f64 = cs[i * m..(i + 1) * m].iter().zip(lambda).map(|(c, l)| c * l).sum();
+        let g: f64 = cs[i * m..(i + 1) * m]
+            .iter()
+            .zip(lambda)
+            .map(|(c, l)| c * l)
+            .sum();
         // d/da_i of the Lagrangian, scaled to be dimensionless.
         let s = (p * problem.volume[i] * pow(ac, p - 1.0) - ni * g) * scale;
         let z_lo = s.max(0.0);

@@ -43,5 +43,10 @@ fn warm_and_cold_solves_do_not_allocate() {
     fast.solve_into(&problem, &mut out).unwrap(); // cold
     let after = ALLOCATIONS.load(Ordering::SeqCst);
     assert_eq!(out.status, Status::Solved);
-    assert_eq!(after - before, 0, "{} heap allocations in two solves", after - before);
+    assert_eq!(
+        after - before,
+        0,
+        "{} heap allocations in two solves",
+        after - before
+    );
 }

@@ -3,14 +3,20 @@
 
 mod common;
 
-use genu_recruitment::{solve_min_max, FastSolver, Method, Problem, Recruiter, ReferenceOptions, ReferenceSolver, Solution, Status};
+use genu_recruitment::{
+    solve_min_max, FastSolver, Method, Problem, Recruiter, ReferenceOptions, ReferenceSolver,
+    Solution, Status,
+};
 use nalgebra::{DMatrix, DVector};
 use rand::RngExt;
 
 fn both(problem: &Problem) -> [(&'static str, Solution); 2] {
     [
         ("fast", FastSolver::default().solve(problem).unwrap()),
-        ("clarabel", ReferenceSolver::default().solve(problem).unwrap()),
+        (
+            "clarabel",
+            ReferenceSolver::default().solve(problem).unwrap(),
+        ),
     ]
 }
 
@@ -38,8 +44,16 @@ fn single_equation_overload_matches_min_max_closed_form() {
     for (name, sol) in both(&problem) {
         assert_eq!(sol.status, Status::Overloaded, "{name}");
         assert_eq!(sol.method, Method::MinMax, "{name}");
-        assert!((sol.max_activation - 1.3).abs() <= 1e-9, "{name}: beta {}", sol.max_activation);
-        assert!(sol.kkt.primal <= 1e-8, "{name}: |C f - r| = {:e}", sol.kkt.primal);
+        assert!(
+            (sol.max_activation - 1.3).abs() <= 1e-9,
+            "{name}: beta {}",
+            sol.max_activation
+        );
+        assert!(
+            sol.kkt.primal <= 1e-8,
+            "{name}: |C f - r| = {:e}",
+            sol.kkt.primal
+        );
         for i in 0..n {
             let expected = if c[i] > 0.0 { 1.3 * s[i] } else { 0.0 };
             // Clarabel solves the LP to a gap of 1e-10 in beta. One muscle
@@ -47,7 +61,11 @@ fn single_equation_overload_matches_min_max_closed_form() {
             // delta / (number of them), so each activation is fixed to about
             // n 1e-10.
             let tol = n as f64 * 1e-10 * s[i];
-            assert!((sol.forces[i] - expected).abs() <= tol, "{name} muscle {i}: {} vs {expected}", sol.forces[i]);
+            assert!(
+                (sol.forces[i] - expected).abs() <= tol,
+                "{name} muscle {i}: {} vs {expected}",
+                sol.forces[i]
+            );
         }
     }
 }
@@ -72,18 +90,40 @@ fn random_overloaded_problems_are_flagged_and_balanced() {
         over.r *= 1.5 / beta0;
         for (name, sol) in both(&over) {
             assert_eq!(sol.status, Status::Overloaded, "case {case} {name}");
-            assert!((sol.max_activation - 1.5).abs() <= 1e-6, "case {case} {name}: beta {}", sol.max_activation);
-            assert!(sol.kkt.primal <= 1e-8, "case {case} {name}: |C f + D w - r| = {:e}", sol.kkt.primal);
-            assert!(sol.forces.iter().all(|&f| f >= 0.0), "case {case} {name}: negative force");
+            assert!(
+                (sol.max_activation - 1.5).abs() <= 1e-6,
+                "case {case} {name}: beta {}",
+                sol.max_activation
+            );
+            assert!(
+                sol.kkt.primal <= 1e-8,
+                "case {case} {name}: |C f + D w - r| = {:e}",
+                sol.kkt.primal
+            );
+            assert!(
+                sol.forces.iter().all(|&f| f >= 0.0),
+                "case {case} {name}: negative force"
+            );
         }
 
         let mut tight = base.clone();
         tight.r *= 0.97 / beta0;
         let [(_, fs), (_, rs)] = both(&tight);
-        assert_eq!((fs.status, rs.status), (Status::Solved, Status::Solved), "case {case} near saturation");
+        assert_eq!(
+            (fs.status, rs.status),
+            (Status::Solved, Status::Solved),
+            "case {case} near saturation"
+        );
         let (df, _) = common::force_difference(&tight, &fs, &rs);
-        assert!(df <= 1e-4, "case {case} near saturation: forces differ by {df:e} N");
-        assert!(fs.kkt.max() <= 1e-8, "case {case} near saturation: {:?}", fs.kkt);
+        assert!(
+            df <= 1e-4,
+            "case {case} near saturation: forces differ by {df:e} N"
+        );
+        assert!(
+            fs.kkt.max() <= 1e-8,
+            "case {case} near saturation: {:?}",
+            fs.kkt
+        );
     }
 }
 
@@ -113,7 +153,10 @@ fn unbalanceable_problems_are_infeasible() {
     for (what, problem) in [("negative load", &p1), ("unspanned row", &p2)] {
         for (name, sol) in both(problem) {
             assert_eq!(sol.status, Status::Infeasible, "{what} {name}");
-            assert!(sol.forces.iter().all(|f| f.is_nan()), "{what} {name}: forces must not look valid");
+            assert!(
+                sol.forces.iter().all(|f| f.is_nan()),
+                "{what} {name}: forces must not look valid"
+            );
         }
     }
 }

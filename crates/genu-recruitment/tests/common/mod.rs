@@ -19,7 +19,13 @@ pub fn rng(seed: u64) -> ChaCha8Rng {
 /// strengths 100-5000 N, r made from activations in [0, `max_activation`]
 /// (a quarter of them zero) and free values of +-100, so it is feasible by
 /// construction.
-pub fn random_problem(rng: &mut ChaCha8Rng, n: usize, m: usize, k: usize, max_activation: f64) -> Problem {
+pub fn random_problem(
+    rng: &mut ChaCha8Rng,
+    n: usize,
+    m: usize,
+    k: usize,
+    max_activation: f64,
+) -> Problem {
     let mut c = DMatrix::zeros(m, n);
     for i in 0..n {
         for row in 0..m {
@@ -75,7 +81,11 @@ pub fn numerical_zero(p: f64) -> f64 {
 /// Largest force difference over the muscles that are not numerically zero
 /// in both solutions, and how many were numerically zero in both but differ
 /// by more than 1e-4 N.
-pub fn force_difference(problem: &Problem, a: &genu_recruitment::Solution, b: &genu_recruitment::Solution) -> (f64, usize) {
+pub fn force_difference(
+    problem: &Problem,
+    a: &genu_recruitment::Solution,
+    b: &genu_recruitment::Solution,
+) -> (f64, usize) {
     let a0 = numerical_zero(problem.power);
     let mut worst: f64 = 0.0;
     let mut zeros = 0;
@@ -91,4 +101,3 @@ pub fn force_difference(problem: &Problem, a: &genu_recruitment::Solution, b: &g
     }
     (worst, zeros)
 }
-
