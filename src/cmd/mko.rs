@@ -48,6 +48,10 @@ pub fn run(args: Args) -> Result<()> {
         let used_min = fit.frames.iter().map(|f| f.used).min().unwrap_or(0);
         let flagged = fit.flagged();
         println!("{}: {} frames, markers used {}..{} of {}, marker RMS mean {:.2} mm (worst frame {:.2} mm), max error {:.2} mm, {} flagged frame(s)", fit.name, fit.q.len(), used_min, fit.frames.iter().map(|f| f.used).max().unwrap_or(0), fit.marker_names.len(), mean * 1e3, max_rms * 1e3, max * 1e3, flagged.len());
+        if args.timings {
+            let it: Vec<usize> = fit.frames.iter().map(|f| f.iterations).collect();
+            println!("  solver: {:.0} frames/s, iterations per frame mean {:.1}, max {}", fit.frames_per_second(), it.iter().sum::<usize>() as f64 / it.len().max(1) as f64, it.iter().max().unwrap_or(&0));
+        }
         for &f in flagged.iter().take(5) {
             println!("  flagged frame {} (t = {:.3} s): {}", f + 1, fit.times[f], fit.frames[f].flag.as_deref().unwrap_or(""));
         }
