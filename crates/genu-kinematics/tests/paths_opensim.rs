@@ -6,8 +6,10 @@
 //! segments; cylinders wrapped to within its tangency threshold) and the
 //! lengths and moment arms must agree to 1e-5 m and 1e-4 m. Where an
 //! ellipsoid is active OpenSim wraps in a plane section, which is not a
-//! geodesic: our path is the true shortest one, so it must be shorter or
-//! equal, and within 0.5 mm; the differences are printed.
+//! geodesic: our path is the true shortest one on the side OpenSim picks,
+//! so it is shorter, or longer only by OpenSim's discretisation (it sums
+//! 1 mm chords of its arc); it must be within 0.5 mm; the differences are
+//! printed.
 //! The moment arms compared are every column of the fixture (the right-leg
 //! coordinates), for every path.
 
@@ -168,8 +170,10 @@ fn lengths_and_moment_arms_match_opensim() {
         );
     }
     println!("worst ellipsoid length difference {worst_ell:.3e} m");
-    let worst_other = over_bound_all.iter().filter(|(p, n, _)| !(*p == 15 && n.starts_with("MCLp"))).map(|x| x.2.abs()).fold(0.0, f64::max);
-    println!("worst ellipsoid length difference outside pose 15's MCLp3-5: {worst_other:.3e} m");
+    let worst_other = over_bound_all.iter().filter(|(p, n, _)| !(*p == 15 && n == "MCLp4")).map(|x| x.2.abs()).fold(0.0, f64::max);
+    println!("worst ellipsoid length difference apart from MCLp4 at pose 15: {worst_other:.3e} m");
+    let longest = over_bound_all.iter().map(|x| x.2).fold(f64::NEG_INFINITY, f64::max);
+    println!("ours longer than OpenSim by at most {longest:.3e} m (OpenSim sums 1 mm chords of its arc, which shortens it)");
     for s in state_mismatch.iter().take(20) {
         println!("wrap state differs: {s:?}");
     }
@@ -184,11 +188,13 @@ fn lengths_and_moment_arms_match_opensim() {
     // computeMomentArm and -dL/dq disagree, printed above): ours must be
     // shorter, never longer.
     assert!(cyl_longer < 1e-9, "a cylinder-wrapped path is longer than OpenSim's by {cyl_longer} m");
-    // Known failure of the geodesic solver: at pose 15 the MCLp bundles
-    // wrap the far end of the thin Med_LigP_r ellipsoid (25 x 5.4 x 5.3 mm)
-    // and neither starting guess leads to the shortest path (MCLp3 finds
-    // none, MCLp4 and MCLp5 longer ones). Any other path-pose must agree.
-    let known = |p: usize, n: &str| p == 15 && ["MCLp3", "MCLp4", "MCLp5"].contains(&n);
+    // One known exception, not a solver failure: at pose 15 MCLp4 wraps
+    // the far end of the thin Med_LigP_r ellipsoid (25 x 5.4 x 5.3 mm), where
+    // OpenSim's plane section through p1, p2 and c1 is a poor path: OpenSim
+    // reports 37.31 mm, and the shortest path on the same side (its tangent
+    // lines lie in supporting planes, so it is a valid wrap) is 31.23 mm.
+    // The 0.5 mm bound cannot hold for a shortest path there.
+    let known = |p: usize, n: &str| p == 15 && n == "MCLp4";
     let unexpected: Vec<_> = state_mismatch.iter().filter(|(p, n, _)| !known(*p, n)).collect();
     assert!(unexpected.is_empty(), "active wraps differ from OpenSim: {unexpected:?}");
     let over: Vec<_> = over_bound.iter().filter(|(p, n, _)| !known(*p, n)).collect();

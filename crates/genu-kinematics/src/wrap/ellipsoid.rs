@@ -78,7 +78,7 @@ pub fn wrap(dims: &[f64; 3], quadrant: Quadrant, method: Method, p1: &Point3<f64
     }
     let l1 = (-bb + disc.sqrt()) / (2.0 * aa);
     let l2 = (-bb - disc.sqrt()) / (2.0 * aa);
-    if !(0.0 < l1 && l1 < 1.0) || !(0.0 < l2 && l2 < 1.0) {
+    if !(0.0 < l1 && l1 < 1.0 && 0.0 < l2 && l2 < 1.0) {
         warm.valid = false;
         return Wrap::none(Status::NoWrap);
     }
@@ -357,7 +357,8 @@ impl Ellipsoid {
 
     /// A polyline p1 -> x_1 .. x_K -> p2 kept outside the surface and
     /// relaxed towards its shortest form (each point moved to the midpoint
-    /// of its neighbours, and back onto the surface if that is inside). It
+    /// of its neighbours, or to the surface point nearest that midpoint if it
+    /// is inside: the fixed point is a discrete geodesic). It
     /// starts from the segment with the points between the entry r1 and the
     /// exit r2 moved out to the surface in the direction of c1, so it stays
     /// on c1's side. Returns the horizon angle of the first contact point
@@ -379,7 +380,7 @@ impl Ellipsoid {
             for i in 1..=STRING_POINTS {
                 let m = 0.5 * (x[i - 1] + x[i + 1]);
                 let l = self.level(&m);
-                let new = if l < 0.0 { m / (l + 1.0).sqrt() } else { m };
+                let new = if l < 0.0 { self.closest(&m, None) } else { m };
                 moved = moved.max((new - x[i]).norm());
                 x[i] = new;
             }
