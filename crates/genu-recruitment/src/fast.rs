@@ -403,6 +403,9 @@ fn newton(
     let mut iterations = 0;
     for _ in 0..opts_max_iter {
         let rn = norm_inf(&ws.res[..d]);
+        if rn.is_nan() {
+            break;
+        }
         if rn <= tol_abs {
             outcome = Outcome::Converged;
             break;
@@ -599,9 +602,13 @@ fn interior_point(ws: &mut Workspace, pw: Power, tol_abs: f64) -> usize {
         }
         let alpha = (0.995 * alpha).min(1.0);
         for i in 0..n {
-            ws.a[i] += alpha * ws.rho[i];
+            // Keep 1 - a representable: an overloaded problem drives a to 1.
+            ws.a[i] = (ws.a[i] + alpha * ws.rho[i]).clamp(f64::MIN_POSITIVE, 1.0 - f64::EPSILON);
             ws.zl[i] += alpha * ws.dzl[i];
             ws.zu[i] += alpha * ws.dzu[i];
+        }
+        if !alpha.is_finite() || ws.mu[..d].iter().any(|x| !x.is_finite()) {
+            break;
         }
         for l in 0..d {
             ws.mu[l] += alpha * ws.tmp[l];
@@ -789,7 +796,18 @@ impl Recruiter for FastSolver {
     fn solve_into(&mut self, problem: &Problem, out: &mut Solution) -> Result<(), RecruitError> {
         problem.validate()?;
         out.resize_for(problem);
-        match self.run(problem, out) {
+        let mut outcome = self.run(problem, out);
+        if matches!(outcome, Outcome::Converged)
+            && !(out
+                .activations
+                .iter()
+                .chain(out.free.iter())
+                .chain(out.multipliers.iter())
+                .all(|x| x.is_finite()))
+        {
+            outcome = Outcome::Failed;
+        }
+        match outcome {
             Outcome::Converged => {
                 out.status = Status::Solved;
                 out.method = Method::DualNewton;

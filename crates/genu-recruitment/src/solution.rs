@@ -60,8 +60,9 @@ pub struct Kkt {
 
 impl Kkt {
     /// The largest of the three measures.
+    /// NaN if any measure is NaN.
     pub fn max(&self) -> f64 {
-        self.primal.max(self.dual).max(self.complementarity)
+        nan_max(nan_max(self.primal, self.dual), self.complementarity)
     }
 }
 
@@ -118,7 +119,7 @@ impl Solution {
             self.forces[i] = self.activations[i] * problem.strength[i];
         }
         self.objective = problem.objective(self.forces.as_slice());
-        self.max_activation = self.activations.iter().copied().fold(0.0, f64::max);
+        self.max_activation = self.activations.iter().copied().fold(0.0, nan_max);
         self.kkt = kkt_residuals(
             problem,
             self.forces.as_slice(),
@@ -148,7 +149,7 @@ pub fn kkt_residuals(problem: &Problem, forces: &[f64], free: &[f64], lambda: &[
         for j in 0..k {
             s += ds[j * m + row] * free[j];
         }
-        primal = primal.max(s.abs());
+        primal = nan_max(primal, s.abs());
     }
     let mut dual: f64 = 0.0;
     for j in 0..k {
@@ -157,13 +158,13 @@ pub fn kkt_residuals(problem: &Problem, forces: &[f64], free: &[f64], lambda: &[
             .zip(lambda)
             .map(|(d, l)| d * l)
             .sum();
-        dual = dual.max((s * nmax * scale).abs());
+        dual = nan_max(dual, (s * nmax * scale).abs());
     }
     let mut comp: f64 = 0.0;
     for i in 0..n {
         let ni = problem.strength[i];
         let a = forces[i] / ni;
-        dual = dual.max(-a).max(a - 1.0);
+        dual = nan_max(nan_max(dual, -a), a - 1.0);
         let ac = a.clamp(0.0, 1.0);
         let g: f64 = cs[i * m..(i + 1) * m]
             .iter()
@@ -172,13 +173,27 @@ pub fn kkt_residuals(problem: &Problem, forces: &[f64], free: &[f64], lambda: &[
             .sum();
         // d/da_i of the Lagrangian, scaled to be dimensionless.
         let s = (p * problem.volume[i] * pow(ac, p - 1.0) - ni * g) * scale;
+        if s.is_nan() {
+            comp = f64::NAN;
+        }
         let z_lo = s.max(0.0);
         let z_up = (-s).max(0.0);
-        comp = comp.max(z_lo * ac).max(z_up * (1.0 - ac));
+        comp = nan_max(nan_max(comp, z_lo * ac), z_up * (1.0 - ac));
     }
     Kkt {
         primal,
         dual,
         complementarity: comp,
+    }
+}
+
+/// max that lets NaN through (f64::max drops it), so that a broken result
+/// never reports small residuals.
+#[inline]
+pub(crate) fn nan_max(a: f64, b: f64) -> f64 {
+    if a.is_nan() || b.is_nan() {
+        f64::NAN
+    } else {
+        a.max(b)
     }
 }

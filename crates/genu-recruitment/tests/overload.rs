@@ -86,44 +86,53 @@ fn random_overloaded_problems_are_flagged_and_balanced() {
         let beta0 = mm.max_activation;
         assert!(beta0 > 0.0 && beta0 <= 1.0, "case {case}: beta {beta0}");
 
-        let mut over = base.clone();
-        over.r *= 1.5 / beta0;
-        for (name, sol) in both(&over) {
-            assert_eq!(sol.status, Status::Overloaded, "case {case} {name}");
-            assert!(
-                (sol.max_activation - 1.5).abs() <= 1e-6,
-                "case {case} {name}: beta {}",
-                sol.max_activation
-            );
-            assert!(
-                sol.kkt.primal <= 1e-8,
-                "case {case} {name}: |C f + D w - r| = {:e}",
-                sol.kkt.primal
-            );
-            assert!(
-                sol.forces.iter().all(|&f| f >= 0.0),
-                "case {case} {name}: negative force"
-            );
+        // Just over (where the dual ascent is slowest to prove it) and well over.
+        for beta in [1.001, 1.01, 1.5] {
+            let mut over = base.clone();
+            over.r *= beta / beta0;
+            for (name, sol) in both(&over) {
+                assert_eq!(
+                    sol.status,
+                    Status::Overloaded,
+                    "case {case} {name} beta {beta}"
+                );
+                assert!(
+                    (sol.max_activation - beta).abs() <= 1e-6,
+                    "case {case} {name}: beta {} instead of {beta}",
+                    sol.max_activation
+                );
+                assert!(
+                    sol.kkt.primal <= 1e-8,
+                    "case {case} {name}: |C f + D w - r| = {:e}",
+                    sol.kkt.primal
+                );
+                assert!(
+                    sol.forces.iter().all(|&f| f >= 0.0),
+                    "case {case} {name}: negative force"
+                );
+            }
         }
 
-        let mut tight = base.clone();
-        tight.r *= 0.97 / beta0;
-        let [(_, fs), (_, rs)] = both(&tight);
-        assert_eq!(
-            (fs.status, rs.status),
-            (Status::Solved, Status::Solved),
-            "case {case} near saturation"
-        );
-        let (df, _) = common::force_difference(&tight, &fs, &rs);
-        assert!(
-            df <= 1e-4,
-            "case {case} near saturation: forces differ by {df:e} N"
-        );
-        assert!(
-            fs.kkt.max() <= 1e-8,
-            "case {case} near saturation: {:?}",
-            fs.kkt
-        );
+        for fraction in [0.97, 0.999] {
+            let mut tight = base.clone();
+            tight.r *= fraction / beta0;
+            let [(_, fs), (_, rs)] = both(&tight);
+            assert_eq!(
+                (fs.status, rs.status),
+                (Status::Solved, Status::Solved),
+                "case {case} at {fraction} of saturation"
+            );
+            let (df, _) = common::force_difference(&tight, &fs, &rs);
+            assert!(
+                df <= 1e-4,
+                "case {case} at {fraction}: forces differ by {df:e} N"
+            );
+            assert!(
+                fs.kkt.max() <= 1e-8,
+                "case {case} at {fraction}: {:?}",
+                fs.kkt
+            );
+        }
     }
 }
 
