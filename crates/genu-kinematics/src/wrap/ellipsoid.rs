@@ -139,8 +139,8 @@ pub fn wrap(dims: &[f64; 3], quadrant: Quadrant, method: Method, p1: &Point3<f64
     }
 }
 
-/// Points of the string used for the initial guess.
-const STRING_POINTS: usize = 24;
+/// Intervals of the string used for the initial guess (3 times a power of 2).
+const STRING_INTERVALS: usize = 24;
 
 struct Ellipsoid {
     a: Vector3<f64>,
@@ -178,15 +178,29 @@ impl Ellipsoid {
     /// on a coordinate plane).
     fn closest(&self, s: &Vector3<f64>, plane: Option<usize>) -> Vector3<f64> {
         let a2 = self.a.component_mul(&self.a);
-        let axes: Vec<usize> = (0..3).filter(|&i| Some(i) != plane).collect();
+        // The axes that take part (all three, or the two of the section).
+        let mut axes = [0usize; 3];
+        let mut n = 0;
+        for i in 0..3 {
+            if Some(i) != plane {
+                axes[n] = i;
+                n += 1;
+            }
+        }
+        let axes = &axes[..n];
         // Within a section x_i = s_i the remaining ellipse has the semi-axes
         // scaled by sqrt(1 - (s_i/a_i)^2).
         let scale = match plane {
             Some(i) => (1.0 - s[i] * s[i] * self.inv2[i]).max(0.0),
             None => 1.0,
         };
-        let b2: Vec<f64> = axes.iter().map(|&i| a2[i] * scale).collect();
-        let sv: Vec<f64> = axes.iter().map(|&i| s[i]).collect();
+        let mut b2 = [0.0; 3];
+        let mut sv = [0.0; 3];
+        for (k, &i) in axes.iter().enumerate() {
+            b2[k] = a2[i] * scale;
+            sv[k] = s[i];
+        }
+        let (b2, sv) = (&b2[..n], &sv[..n]);
         // x_k = b2_k s_k / (b2_k + t); g(t) = sum (sqrt(b2_k) s_k / (b2_k + t))^2 - 1 decreases in t.
         let g = |t: f64| -> (f64, f64) {
             let mut v = -1.0;
@@ -207,7 +221,7 @@ impl Ellipsoid {
         if g(lo + 1e-300_f64.max(bmin * 1e-15)).0 < 0.0 {
             // Degenerate interior point (on the plane of the shortest axis):
             // the nearest point is on that axis' side.
-            let kmin = (0..b2.len()).min_by(|&i, &j| b2[i].partial_cmp(&b2[j]).unwrap()).unwrap_or(0);
+            let kmin = (0..b2.len()).min_by(|&i, &j| b2[i].total_cmp(&b2[j])).unwrap_or(0);
             let mut out = *s;
             let mut rest = 1.0;
             for (k, &i) in axes.iter().enumerate() {
@@ -364,30 +378,45 @@ impl Ellipsoid {
     /// on c1's side. Returns the horizon angle of the first contact point
     /// and the string length between the first and last contacts.
     fn string_guess(&self, p1: &Point3<f64>, p2: &Point3<f64>, r1: &Vector3<f64>, r2: &Vector3<f64>, c1: &Vector3<f64>) -> Option<(f64, f64)> {
-        let mut x = [Vector3::zeros(); STRING_POINTS + 2];
-        x[0] = p1.coords;
-        x[STRING_POINTS + 1] = p2.coords;
+        // Coarse to fine: 3 intervals, relaxed, then each interval halved
+        // (the new point moved out to the surface if inside), up to
+        // STRING_INTERVALS; relaxing a good start takes few sweeps.
+        let mut x = [Vector3::zeros(); STRING_INTERVALS + 1];
+        let mut m_int = 3;
         let sv = 0.5 * (r1 + r2);
         let push = (c1 - sv).normalize();
-        for (i, xi) in x.iter_mut().enumerate().take(STRING_POINTS + 1).skip(1) {
-            let t = i as f64 / (STRING_POINTS + 1) as f64;
+        for (i, xi) in x.iter_mut().enumerate().take(m_int + 1) {
+            let t = i as f64 / m_int as f64;
             let m = p1.coords + t * (p2 - p1);
             *xi = if self.level(&m) < 0.0 { self.ray_exit(&m, &push)? } else { m };
         }
-        let tol = 1e-7 * self.mean;
-        for _sweep in 0..20000 {
-            let mut moved = 0.0f64;
-            for i in 1..=STRING_POINTS {
-                let m = 0.5 * (x[i - 1] + x[i + 1]);
-                let l = self.level(&m);
-                let new = if l < 0.0 { self.closest(&m, None) } else { m };
-                moved = moved.max((new - x[i]).norm());
-                x[i] = new;
+        loop {
+            let tol = if m_int == STRING_INTERVALS { 1e-7 } else { 1e-5 } * self.mean;
+            for _sweep in 0..5000 {
+                let mut moved = 0.0f64;
+                for i in 1..m_int {
+                    let m = 0.5 * (x[i - 1] + x[i + 1]);
+                    let new = if self.level(&m) < 0.0 { self.closest(&m, None) } else { m };
+                    moved = moved.max((new - x[i]).norm());
+                    x[i] = new;
+                }
+                if moved < tol {
+                    break;
+                }
             }
-            if moved < tol {
+            if m_int == STRING_INTERVALS {
                 break;
             }
+            for i in (0..=m_int).rev() {
+                x[2 * i] = x[i];
+            }
+            for i in 0..m_int {
+                let m = 0.5 * (x[2 * i] + x[2 * i + 2]);
+                x[2 * i + 1] = if self.level(&m) < 0.0 { self.closest(&m, None) } else { m };
+            }
+            m_int *= 2;
         }
+        const STRING_POINTS: usize = STRING_INTERVALS - 1;
         let touching = |v: &Vector3<f64>| self.level(v) < 1e-6;
         // A short contact may fall between the points: then take the point
         // nearest the surface.
