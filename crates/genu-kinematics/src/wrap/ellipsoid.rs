@@ -28,7 +28,7 @@ use super::{dsign, Method, Quadrant, Status, WarmStart, Wrap, DISPLAY_POINTS};
 /// RK4 steps of the geodesic: fixed, so that the computed length is a smooth
 /// function of the end points (its integration error is below 1e-10 m for
 /// the wrap angles of the shipped models; see the tests).
-const STEPS: usize = 128;
+const STEPS: usize = 48;
 const MAX_NEWTON: usize = 60;
 
 /// OpenSim's blending constants of the hybrid method (WrapEllipsoid.cpp).
@@ -47,7 +47,10 @@ pub fn unconverged_count() -> usize {
 }
 
 pub fn wrap(dims: &[f64; 3], quadrant: Quadrant, method: Method, p1: &Point3<f64>, p2: &Point3<f64>, warm: &mut WarmStart) -> Wrap {
-    let e = Ellipsoid::new(dims);
+    wrap_with(&Ellipsoid::new(dims, STEPS), quadrant, method, p1, p2, warm)
+}
+
+fn wrap_with(e: &Ellipsoid, quadrant: Quadrant, method: Method, p1: &Point3<f64>, p2: &Point3<f64>, warm: &mut WarmStart) -> Wrap {
     let p1e = e.level(&p1.coords);
     let p2e = e.level(&p2.coords);
     if p1e < -1e-4 || p2e < -1e-4 {
@@ -147,6 +150,8 @@ struct Ellipsoid {
     /// 1 / a^2 per axis (the surface is x' diag(inv2) x = 1).
     inv2: Vector3<f64>,
     mean: f64,
+    /// RK4 steps per geodesic.
+    steps: usize,
 }
 
 /// A converged (or best) geodesic shot.
@@ -160,9 +165,9 @@ struct Solution {
 }
 
 impl Ellipsoid {
-    fn new(dims: &[f64; 3]) -> Ellipsoid {
+    fn new(dims: &[f64; 3], steps: usize) -> Ellipsoid {
         let a = Vector3::from(*dims);
-        Ellipsoid { a, inv2: a.map(|x| 1.0 / (x * x)), mean: (a.x + a.y + a.z) / 3.0 }
+        Ellipsoid { a, inv2: a.map(|x| 1.0 / (x * x)), mean: (a.x + a.y + a.z) / 3.0, steps }
     }
 
     fn level(&self, p: &Vector3<f64>) -> f64 {
@@ -474,13 +479,13 @@ impl Ellipsoid {
     fn shoot(&self, p1: &Vector3<f64>, phi: f64, s: f64, display: Option<&mut [Point3<f64>; DISPLAY_POINTS]>) -> (Vector3<f64>, Vector3<f64>, Vector3<f64>) {
         let mut x = self.horizon_point(p1, phi);
         let mut v = (x - p1).normalize();
-        let h = s / STEPS as f64;
+        let h = s / self.steps as f64;
         let mut disp = display;
         if let Some(d) = disp.as_deref_mut() {
             d[0] = Point3::from(x);
         }
         let mut mid = x;
-        for k in 0..STEPS {
+        for k in 0..self.steps {
             let k1x = v;
             let k1v = self.accel(&x, &v);
             let k2x = v + 0.5 * h * k1v;
@@ -491,11 +496,11 @@ impl Ellipsoid {
             let k4v = self.accel(&(x + h * k3x), &k4x);
             x += h / 6.0 * (k1x + 2.0 * k2x + 2.0 * k3x + k4x);
             v += h / 6.0 * (k1v + 2.0 * k2v + 2.0 * k3v + k4v);
-            if k + 1 == STEPS / 2 {
+            if k + 1 == self.steps / 2 {
                 mid = x;
             }
             if let Some(d) = disp.as_deref_mut() {
-                let per = STEPS / (DISPLAY_POINTS - 1);
+                let per = self.steps / (DISPLAY_POINTS - 1);
                 if (k + 1) % per == 0 {
                     d[(k + 1) / per] = Point3::from(x);
                 }
@@ -517,11 +522,18 @@ impl Ellipsoid {
         let (p1, p2) = (p1.coords, p2.coords);
         let mut phi = phi0;
         let mut s = s0;
+        let mut display = [Point3::origin(); DISPLAY_POINTS];
+        let mut mid = Vector3::zeros();
+        let eval_shot = |phi: f64, s: f64, disp: Option<&mut [Point3<f64>; DISPLAY_POINTS]>, mid: &mut Vector3<f64>| {
+            let (x, v, m) = self.shoot(&p1, phi, s, disp);
+            *mid = m;
+            (self.residual(&p2, &x, &v), x, v)
+        };
         let eval = |phi: f64, s: f64| {
             let (x, v, _) = self.shoot(&p1, phi, s, None);
             (self.residual(&p2, &x, &v), x, v)
         };
-        let (mut r, mut x, mut v) = eval(phi, s);
+        let (mut r, mut x, mut v) = eval_shot(phi, s, Some(&mut display), &mut mid);
         let tol = 1e-12 * self.mean;
         let mut converged = false;
         for _ in 0..MAX_NEWTON {
@@ -550,13 +562,17 @@ impl Ellipsoid {
             for _ in 0..30 {
                 let (np, ns) = (phi + lambda * step[0], s + lambda * step[1]);
                 if ns > 0.0 {
-                    let (nr, nx, nv) = eval(np, ns);
+                    let mut trial = [Point3::origin(); DISPLAY_POINTS];
+                    let mut trial_mid = Vector3::zeros();
+                    let (nr, nx, nv) = eval_shot(np, ns, Some(&mut trial), &mut trial_mid);
                     if nr.norm() < r.norm() {
                         phi = np;
                         s = ns;
                         r = nr;
                         x = nx;
                         v = nv;
+                        display = trial;
+                        mid = trial_mid;
                         accepted = true;
                         break;
                     }
@@ -572,9 +588,7 @@ impl Ellipsoid {
         if (p2 - x).dot(&v) <= 0.0 || !converged {
             return None;
         }
-        let mut display = [Point3::origin(); DISPLAY_POINTS];
-        let (x_end, _, mid) = self.shoot(&p1, phi, s, Some(&mut display));
-        Some(Solution { angle: phi, length: s, t1: self.horizon_point(&p1, phi), t2: x_end, mid, display })
+        Some(Solution { angle: phi, length: s, t1: self.horizon_point(&p1, phi), t2: x, mid, display })
     }
 
     fn finish(&self, sol: Solution, p1: &Point3<f64>, p2: &Point3<f64>, warm: &mut WarmStart) -> Wrap {
@@ -621,7 +635,7 @@ mod tests {
         let p2 = Point3::new(0.045, 0.006, -0.012);
         let w = total(&dims, &p1, &p2);
         assert_eq!(w.status, Status::Mandatory);
-        let e = Ellipsoid::new(&dims);
+        let e = Ellipsoid::new(&dims, STEPS);
         for (p, t) in [(p1, w.r1), (p2, w.r2)] {
             assert!(e.level(&t.coords).abs() < 1e-9);
             assert!((p - t).normalize().dot(&e.normal(&t.coords)).abs() < 1e-9);
@@ -644,6 +658,27 @@ mod tests {
             let g2 = (f(p1, p2 + e) - f(p1, p2 - e)) / (2.0 * h);
             assert!((g1 - w.grad1[k]).abs() < 1e-7, "p1[{k}] {g1} vs {}", w.grad1[k]);
             assert!((g2 - w.grad2[k]).abs() < 1e-7, "p2[{k}] {g2} vs {}", w.grad2[k]);
+        }
+    }
+
+    #[test]
+    fn integration_error_is_negligible() {
+        // The thin Med_LigP_r ellipsoid with MCLp3 and MCLp4 at fixture pose
+        // 15 (long wraps round 5 mm radii) and a PatTen_r-sized one.
+        let thin = [0.025, 0.0054, 0.0053];
+        let cases = [
+            (thin, [0.019722936530900625, 0.005095080991083245, 0.007401051297994676], [-0.004434448369144306, -0.004870997620556428, -0.004304534799711324]),
+            (thin, [0.021953324916487715, 0.006722793635973612, 0.007478618592019648], [-0.0016443743250851295, -0.0049517423974647645, -0.005410892838353887]),
+            ([0.005, 0.008, 0.012], [-0.012, 0.002, 0.004], [0.011, 0.003, -0.006]),
+        ];
+        for (dims, a, b) in cases {
+            let (p1, p2) = (Point3::from(a), Point3::from(b));
+            let coarse = wrap_with(&Ellipsoid::new(&dims, STEPS), Quadrant::ALL, Method::Hybrid, &p1, &p2, &mut WarmStart::default());
+            let fine = wrap_with(&Ellipsoid::new(&dims, 8 * STEPS), Quadrant::ALL, Method::Hybrid, &p1, &p2, &mut WarmStart::default());
+            assert_eq!(coarse.status, Status::Mandatory);
+            let d = coarse.total_length(&p1, &p2) - fine.total_length(&p1, &p2);
+            println!("{dims:?}: length {} m, {STEPS} vs {} steps differ by {d:.3e} m", fine.total_length(&p1, &p2), 8 * STEPS);
+            assert!(d.abs() < 1e-10, "{d}");
         }
     }
 
