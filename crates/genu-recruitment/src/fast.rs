@@ -662,7 +662,9 @@ fn active_set_newton(ws: &mut Workspace, pw: Power, tol_abs: f64) -> (bool, usiz
                 }
             }
             let rp = norm_inf(&ws.res[..d]);
-            if rp <= tol_abs && stat <= 1e-15 * p {
+            // Gradients are at most p (v <= 1): 1e-13 p is their rounding
+            // floor with a margin; a tighter test can stall near saturation.
+            if rp <= tol_abs && stat <= 1e-13 * p {
                 converged = true;
                 break;
             }

@@ -195,8 +195,11 @@ impl Recruiter for ReferenceSolver {
         for row in 0..m {
             out.multipliers[row] = -sol.z[row] * vmax;
         }
-        if self.options.polish {
-            polish_kkt(problem, out);
+        if self.options.polish && !polish_kkt(problem, out) {
+            // Without a trusted active set, at least meet the equations:
+            // a minimum-norm correction on the unbounded muscles.
+            let weights: Vec<f64> = out.activations.iter().map(|&a| a * (1.0 - a)).collect();
+            polish(problem, &weights, out);
         }
         out.finish(problem);
         Ok(())
@@ -211,8 +214,8 @@ impl Recruiter for ReferenceSolver {
 /// (l = lambda / max V) converge quadratically from there. The polished point
 /// is kept only if it reduces the KKT residuals and keeps every unbounded
 /// muscle inside (0, 1) and every bounded one with a multiplier of the
-/// right sign; otherwise Clarabel's point stands.
-fn polish_kkt(problem: &Problem, out: &mut Solution) {
+/// right sign; otherwise Clarabel's point stands and false is returned.
+fn polish_kkt(problem: &Problem, out: &mut Solution) -> bool {
     let (n, m, k) = (problem.muscles(), problem.equations(), problem.free());
     let p = problem.power;
     let vmax = problem.volume.iter().copied().fold(0.0, f64::max);
@@ -265,7 +268,7 @@ fn polish_kkt(problem: &Problem, out: &mut Solution) {
         let Some(converged) =
             kkt_newton(&an, problem, &v, &free_idx, &cols, &mut a, &mut w, &mut lam)
         else {
-            return;
+            return false;
         };
         let g = an.tr_mul(&lam);
         let mut changed = false;
@@ -306,7 +309,7 @@ fn polish_kkt(problem: &Problem, out: &mut Solution) {
         }
     }
     if !settled {
-        return;
+        return false;
     }
     let lam_full = &lam * vmax;
     let forces = a.component_mul(&problem.strength);
@@ -321,7 +324,9 @@ fn polish_kkt(problem: &Problem, out: &mut Solution) {
         out.activations = a;
         out.free = w;
         out.multipliers = lam_full;
+        return true;
     }
+    false
 }
 
 /// Newton on the active-set KKT equations of [`polish_kkt`] for the
@@ -373,7 +378,7 @@ fn kkt_newton(
         for e in 0..m {
             f[ni + k + e] = eq[e];
         }
-        let converged = f.rows(0, ni).amax() <= 1e-14 * vmax_p
+        let converged = f.rows(0, ni).amax() <= 1e-13 * vmax_p
             && f.rows(ni, k).amax() <= 1e-14 * dmax * lmax
             && f.rows(ni + k, m).amax() <= 1e-14 * scale;
         // Two more steps once the residual is at the floor: the measure is

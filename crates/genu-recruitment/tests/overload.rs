@@ -169,3 +169,45 @@ fn unbalanceable_problems_are_infeasible() {
         }
     }
 }
+
+#[test]
+fn fast_solver_at_the_edge_of_saturation_for_every_power() {
+    // beta(r) = 1.0005, 1.02 (overloaded) and 0.9995 (fits, nearly every
+    // muscle close to its bound) at p = 2..5, the fast solver alone.
+    let mut g = common::rng(99);
+    for case in 0..100 {
+        let p = [2.0, 3.0, 4.0, 5.0][case % 4];
+        let m = g.random_range(6..=30);
+        let k = g.random_range(0..=6.min(m / 2));
+        let base = common::random_problem(&mut g, 44, m, k, 0.6)
+            .with_power(p)
+            .unwrap();
+        let mut mm = Solution::default();
+        solve_min_max(&base, &ReferenceOptions::default(), &mut mm).unwrap();
+        for beta in [1.0005, 1.02, 0.9995] {
+            let mut q = base.clone();
+            q.r *= beta / mm.max_activation;
+            let s = FastSolver::default().solve(&q).unwrap();
+            let what = format!(
+                "case {case} p {p} beta {beta}: {:?} {:?} {:?}",
+                s.status, s.method, s.kkt
+            );
+            assert!(s.kkt.primal <= 1e-8, "{what}");
+            if beta > 1.0 {
+                assert_eq!(s.status, Status::Overloaded, "{what}");
+                assert!(
+                    (s.max_activation - beta).abs() <= 1e-6,
+                    "{what}: beta {}",
+                    s.max_activation
+                );
+            } else {
+                assert_eq!(
+                    (s.status, s.method),
+                    (Status::Solved, Method::DualNewton),
+                    "{what}"
+                );
+                assert!(s.kkt.max() <= 1e-8, "{what}");
+            }
+        }
+    }
+}
