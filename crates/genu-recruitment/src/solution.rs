@@ -13,10 +13,13 @@ pub enum Status {
     /// min/max solution (min beta s.t. f_i/N_i <= beta, f >= 0, equations),
     /// with `max_activation` = beta > 1.
     Overloaded,
-    /// The iteration limit was reached; the fields hold the last iterate.
+    /// The iteration limit was reached (and the fallback to the reference
+    /// was off or failed); the fields hold the last iterate.
     MaxIterations,
     /// Not even the min/max problem has a solution: the equations cannot be
     /// met with nonnegative muscle forces (e.g. r outside the range of [C D]).
+    /// Forces, free values and multipliers are NaN so that they cannot be
+    /// mistaken for a result.
     Infeasible,
     /// The solver stopped on a numerical failure.
     NumericalError,
