@@ -17,12 +17,13 @@
 //! The dual is only once differentiable where a muscle switches on (for
 //! p > 2 its curvature jumps from 0 to infinity at g = 0), and on problems
 //! with nearly as many unbounded muscles as equations Newton can crawl,
-//! switching muscles on and off. After 25 steps without convergence a
-//! primal-dual interior-point phase (same d x d systems) finds the
-//! neighbourhood of the solution, and a primal-dual Newton with the active
-//! set it implies finishes to full accuracy; dual Newton takes over again if
-//! that set proves wrong. About 5 % of random 44 x 30 problems need it,
-//! few model-sized ones.
+//! switching muscles on and off. After 25 steps without convergence (12
+//! above p = 3) a primal-dual interior-point phase (same d x d systems)
+//! finds the neighbourhood of the solution, and a primal-dual Newton with
+//! the active set it implies finishes to full accuracy; dual Newton takes
+//! over again if that set proves wrong. About 3 % of random 44-muscle
+//! problems with 6 to 30 equations need it at p = 3, a third at p = 4 and
+//! 5, almost none of the model-sized ones (12 equations, 6 free).
 //!
 //! Overload certificate: every feasible a has cost <= sum v_i (since a <= 1),
 //! so by weak duality phi(mu) > sum v_i proves that no point within the
@@ -386,7 +387,6 @@ fn newton(
     max_iter: usize,
 ) -> (Outcome, usize) {
     let (n, d) = (ws.n, ws.d);
-    let opts_max_iter = max_iter;
     let mut phi = evaluate(
         &ws.b,
         d,
@@ -401,7 +401,7 @@ fn newton(
     let mut delta = 1e-6;
     let mut outcome = Outcome::Failed;
     let mut iterations = 0;
-    for _ in 0..opts_max_iter {
+    for _ in 0..max_iter {
         let rn = norm_inf(&ws.res[..d]);
         if rn.is_nan() {
             break;
