@@ -88,6 +88,7 @@ fn lengths_and_moment_arms_match_opensim() {
     let mut over_bound: Vec<(usize, String, f64)> = Vec::new();
     let mut over_bound_all: Vec<(usize, String, f64)> = Vec::new();
     let mut checked = 0;
+    let mut warm_vs_cold = 0.0f64;
     let (mut cyl_len, mut cyl_ma, mut cyl_longer, mut cyl_os_inconsistency) = (Worst::default(), Worst::default(), f64::NEG_INFINITY, 0.0f64);
     let (_, fdrow) = csv("moment_arms_fd.csv");
     let fd_os: HashMap<(usize, usize), f64> = fdrow.iter().map(|r| ((r[0].parse().unwrap(), index[&r[1]]), r[2].parse().unwrap())).collect();
@@ -95,6 +96,13 @@ fn lengths_and_moment_arms_match_opensim() {
     for (i, q) in qs.iter().enumerate() {
         forward_kinematics(&model, q, &mut poses);
         paths.evaluate(&model, q, &poses, true);
+        // The ellipsoid solver starts from the previous pose's solution when
+        // it can: the result must not depend on it.
+        let mut cold = ModelPaths::new(&model).unwrap();
+        cold.evaluate(&model, q, &poses, false);
+        for (a, b) in paths.lengths.iter().zip(&cold.lengths) {
+            warm_vs_cold = warm_vs_cold.max((a - b).abs());
+        }
         for r in &by_pose[i] {
             let k = index[&r[1]];
             let l_os: f64 = r[3].parse().unwrap();
@@ -178,6 +186,8 @@ fn lengths_and_moment_arms_match_opensim() {
         println!("wrap state differs: {s:?}");
     }
     println!("{} path-poses where the active wraps differ", state_mismatch.len());
+    println!("largest length difference between warm-started and fresh evaluation: {warm_vs_cold:.3e} m");
+    assert!(warm_vs_cold < 1e-9, "lengths depend on the solver's warm start by {warm_vs_cold} m");
     println!("geodesic solves without a solution: {}", genu_kinematics::wrap::ellipsoid::unconverged_count());
     assert!(plain_len.value.abs() < 1e-5, "length differs by {} m at pose {}", plain_len.value, plain_len.pose);
     for ((name, _), w) in ma_coords.iter().zip(&plain_ma) {

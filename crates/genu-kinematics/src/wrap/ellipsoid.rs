@@ -396,7 +396,7 @@ impl Ellipsoid {
             *xi = if self.level(&m) < 0.0 { self.ray_exit(&m, &push)? } else { m };
         }
         loop {
-            let tol = if m_int == STRING_INTERVALS { 1e-7 } else { 1e-5 } * self.mean;
+            let tol = if m_int == STRING_INTERVALS { 1e-6 } else { 1e-4 } * self.mean;
             for _sweep in 0..5000 {
                 let mut moved = 0.0f64;
                 for i in 1..m_int {
