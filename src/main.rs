@@ -16,6 +16,8 @@ mod cmd_mko;
 mod cmd_synth;
 #[path = "cmd/mechanism.rs"]
 mod cmd_mechanism;
+#[path = "cmd/recruit.rs"]
+mod cmd_recruit;
 
 #[derive(Parser)]
 #[command(name = "genu", version, about = "Knee musculoskeletal inverse dynamics: MKO, FDK, recruitment, evaluation")]
@@ -39,6 +41,8 @@ enum Command {
     Synth(cmd_synth::Args),
     /// The classic knee mechanisms (METHOD section 10): four-bar, spatial, six-dof.
     Mechanism(cmd_mechanism::Args),
+    /// Inverse dynamics and cubic muscle recruitment per frame, revolute knee (MKO results or --coordinates with --loads).
+    Recruit(cmd_recruit::Args),
 }
 
 fn main() -> Result<()> {
@@ -52,6 +56,7 @@ fn main() -> Result<()> {
         Some(Command::Info(args)) => cmd_info::run(args),
         Some(Command::Analyze(args)) => cmd_analyze::run(args),
         Some(Command::Mechanism(args)) => cmd_mechanism::run(args),
+        Some(Command::Recruit(args)) => cmd_recruit::run(args),
         Some(Command::Mko(args)) => cmd_mko::run(args),
         Some(Command::Synth(args)) => cmd_synth::run(args),
         #[allow(unreachable_patterns)]

@@ -1,0 +1,293 @@
+//! `genu recruit TRIAL_DIR`: inverse dynamics and cubic muscle recruitment
+//! per frame with a revolute knee (METHOD sections 4 and 7).
+//!
+//! Input: the MKO results of the trial folder (`<trial>_mko_filtered.mot`,
+//! `_speeds.sto`, `_accelerations.sto` in TRIAL_DIR/mko, as `genu mko`
+//! writes them) with the trial's ground reactions, or any OpenSim
+//! coordinates file with `--coordinates FILE.mot --loads EXTERNAL_LOADS.xml`
+//! (low-passed at `--cutoff` Hz and differentiated). The knee flexes about
+//! its flexion coordinate only: the tibiofemoral joint's other coordinates
+//! and the patellofemoral ones are held by free reactions, as are the six
+//! pelvis coordinates (the residuals). Every coordinate a muscle spans has an
+//! equation. Optional reserves (`--reserve-force`) add priced actuators to
+//! the equations that have no free reaction.
+//!
+//! Output per trial in `--out` (default TRIAL_DIR/recruit):
+//! `<trial>_muscle_forces.sto` (N, active plus passive), `<trial>_activations.sto`,
+//! `<trial>_reactions.sto` (free reactions and reserves, N m or N, by
+//! coordinate), `<trial>_residuals.sto` (pelvis: the six generalised forces
+//! and the residual force (N) and moment (N m, about the pelvis origin) in
+//! ground), `<trial>_inverse_dynamics.sto` (every coordinate, as OpenSim's
+//! InverseDynamicsTool), `<trial>_recruitment.sto` (per frame: status
+//! 0 solved, 1 overloaded (min/max), 2 infeasible, 3 other; the largest
+//! activation, the criterion and the largest equation residual).
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{bail, Context, Result};
+use genu_dynamics::{bind_loads, kinematics_from_table, loads_at, residuals, root_joint, ExternalLoad, InverseDynamics, Kinematics};
+use genu_io::opensim::{read_sto, write_sto, Table};
+use genu_kinematics::path::ModelPaths;
+use genu_model::{CoordId, JointKind, Model, MotionType};
+use genu_muscle::{assemble, joint_coordinates, layout_with_held, muscle_state, unpack, FrameInput, Reserve, StrengthModel};
+use genu_recruitment::{FastSolver, Recruiter, ReferenceSolver, Solver, Status};
+
+#[derive(clap::Args)]
+pub struct Args {
+    /// Trial folder with trial.toml (and its MKO results in TRIAL_DIR/mko).
+    pub trial_dir: PathBuf,
+    /// Model folder; else trial.toml's `model`, else the embedded default.
+    #[arg(long)]
+    pub model: Option<PathBuf>,
+    /// Folder of the MKO results; default TRIAL_DIR/mko.
+    #[arg(long)]
+    pub mko: Option<PathBuf>,
+    /// An OpenSim coordinates file to use instead of the MKO results.
+    #[arg(long, requires = "loads")]
+    pub coordinates: Option<PathBuf>,
+    /// The ExternalLoads XML for `--coordinates` (its data file next to it).
+    #[arg(long)]
+    pub loads: Option<PathBuf>,
+    /// Low-pass cut-off (Hz) for `--coordinates` before differentiation; 0 to use the values as they are.
+    #[arg(long, default_value_t = genu_dynamics::DEFAULT_CUTOFF_HZ)]
+    pub cutoff: f64,
+    /// Output folder; default TRIAL_DIR/recruit.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Polynomial power of the criterion (2 to 5).
+    #[arg(long, default_value_t = 3.0)]
+    pub power: f64,
+    /// Recruitment solver: fast (dual Newton) or clarabel (the power-cone reference).
+    #[arg(long, default_value = "fast")]
+    pub solver: String,
+    /// Strength N = F_max and unit volumes (the comparison with OpenSim's
+    /// static optimisation, muscle physiology off) instead of
+    /// F_max f_L f_V cos(alpha) and V = F_max l_opt / sigma.
+    #[arg(long)]
+    pub unit_strength: bool,
+    /// Reserve actuators of this optimal force (N m or N) on every equation
+    /// without a free reaction, priced like a muscle of average volume.
+    #[arg(long)]
+    pub reserve_force: Option<f64>,
+    /// Body the force plates of a C3D trial act on; default the studied knee's calcaneus.
+    #[arg(long)]
+    pub plate_body: Option<String>,
+}
+
+/// One trial's inputs.
+struct TrialInput {
+    name: String,
+    kin: Kinematics,
+    loads: Vec<Vec<ExternalLoad>>,
+}
+
+pub fn run(args: Args) -> Result<()> {
+    let cfg = if args.coordinates.is_none() { Some(genu_mko::TrialConfig::read(&args.trial_dir)?) } else { None };
+    let model_dir = args.model.clone().or_else(|| cfg.as_ref().and_then(|c| c.model.as_ref()).map(|m| args.trial_dir.join(m)).filter(|d| d.join("model.toml").exists()));
+    let loaded = crate::models::load(model_dir.as_deref())?;
+    let model = &loaded.model;
+    let trials = match (&args.coordinates, &cfg) {
+        (Some(coords), _) => vec![from_coordinates(model, coords, args.loads.as_deref(), args.cutoff)?],
+        (None, Some(cfg)) => from_mko(model, &args, cfg)?,
+        (None, None) => unreachable!("a trial config is read whenever no coordinates file is given"),
+    };
+    let mut solver = match args.solver.as_str() {
+        "fast" => Solver::Fast(FastSolver::default()),
+        "clarabel" => Solver::Reference(ReferenceSolver::default()),
+        other => bail!("unknown solver '{other}' (fast or clarabel)"),
+    };
+    let out = args.out.clone().unwrap_or_else(|| args.trial_dir.join("recruit"));
+    std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
+    println!("model: {}", loaded.source);
+    for t in &trials {
+        recruit_trial(model, t, &args, &mut solver, &out)?;
+    }
+    println!("wrote {}", out.display());
+    Ok(())
+}
+
+fn from_coordinates(model: &Model, coords: &Path, loads: Option<&Path>, cutoff: f64) -> Result<TrialInput> {
+    let table = read_sto(coords)?;
+    let kin = kinematics_from_table(model, &table, coords, (cutoff > 0.0).then_some(cutoff))?;
+    let per_frame = match loads {
+        Some(xml) => {
+            let (ext, plates) = genu_io::opensim::read_external_loads_with_data(xml)?;
+            loads_at(&bind_loads(model, &ext, plates, xml)?, &kin.times)
+        }
+        None => vec![Vec::new(); kin.times.len()],
+    };
+    let name = coords.file_stem().and_then(|s| s.to_str()).unwrap_or("trial").to_string();
+    Ok(TrialInput { name, kin, loads: per_frame })
+}
+
+/// The MKO results of every dynamic trial of the folder, with its plates.
+fn from_mko(model: &Model, args: &Args, cfg: &genu_mko::TrialConfig) -> Result<Vec<TrialInput>> {
+    let dir = &args.trial_dir;
+    let mko = args.mko.clone().unwrap_or_else(|| dir.join("mko"));
+    let mut out = Vec::new();
+    for entry in &cfg.dynamic {
+        let read = |suffix: &str| -> Result<Vec<Vec<f64>>> {
+            let path = mko.join(format!("{}_mko_{suffix}", entry.name));
+            let table = read_sto(&path).with_context(|| format!("reading the MKO result {} (run `genu mko` first)", path.display()))?;
+            per_frame_si(model, &table, &path)
+        };
+        let q = read("filtered.mot")?;
+        let qd = read("speeds.sto")?;
+        let qdd = read("accelerations.sto")?;
+        let times = read_sto(mko.join(format!("{}_mko_filtered.mot", entry.name)))?.time;
+        if qd.len() != q.len() || qdd.len() != q.len() {
+            bail!("trial '{}': the MKO coordinate, speed and acceleration files have different frame counts", entry.name);
+        }
+        let kin = Kinematics { times, q, qd, qdd, missing: Vec::new() };
+        let loads = if let Some(xml) = &entry.external_loads {
+            let xml = dir.join(xml);
+            let (ext, plates) = genu_io::opensim::read_external_loads_with_data(&xml)?;
+            loads_at(&bind_loads(model, &ext, plates, &xml)?, &kin.times)
+        } else {
+            let set = cfg.marker_set(model, dir)?;
+            let data = genu_mko::load_trial(cfg, dir, entry, &set)?;
+            let body_name = match &args.plate_body {
+                Some(b) => b.clone(),
+                None => match model.knee.as_ref().map(|k| k.side) {
+                    Some(genu_model::Side::Left) => "calcn_l".to_string(),
+                    _ => "calcn_r".to_string(),
+                },
+            };
+            let body = model.body(&body_name).with_context(|| format!("plate body '{body_name}' is not in the model"))?;
+            let mut bound = Vec::new();
+            for p in &data.plates {
+                // Plate data at the frames: low-passed at the kinematics' cut-off, then interpolated.
+                let plate = genu_io::signal::resample_plate(p, &kin.times, cfg.mko.cutoff_hz, genu_io::signal::DEFAULT_COP_THRESHOLD_N)?;
+                bound.push(genu_dynamics::BoundLoad { name: p.name.clone(), body, plate });
+            }
+            loads_at(&bound, &kin.times)
+        };
+        out.push(TrialInput { name: entry.name.clone(), kin, loads });
+    }
+    if out.is_empty() {
+        bail!("{}: trial.toml lists no dynamic trial", dir.display());
+    }
+    Ok(out)
+}
+
+/// Rows of a coordinate table in model order, SI (degrees converted for
+/// rotational coordinates when the header says so); every model coordinate
+/// must be a column.
+fn per_frame_si(model: &Model, table: &Table, path: &Path) -> Result<Vec<Vec<f64>>> {
+    let deg = table.in_degrees == Some(true);
+    let cols: Vec<(usize, f64)> = model
+        .coordinates
+        .iter()
+        .map(|c| {
+            let k = table.index(&c.name).with_context(|| format!("{}: no column '{}'", path.display(), c.name))?;
+            Ok((k, if deg && c.motion == MotionType::Rotational { std::f64::consts::PI / 180.0 } else { 1.0 }))
+        })
+        .collect::<Result<_>>()?;
+    Ok(table.rows.iter().map(|r| cols.iter().map(|&(k, s)| r[k] * s).collect()).collect())
+}
+
+/// The knee's flexion coordinate and the coordinates held by reactions.
+fn knee_coordinates(model: &Model) -> Result<(CoordId, Vec<CoordId>)> {
+    let knee = model.knee.as_ref().context("the model defines no studied knee ([knee] in model.toml)")?;
+    let tf = *model.index.joints.get(&knee.tibiofemoral_joint).with_context(|| format!("tibiofemoral joint '{}' not in the model", knee.tibiofemoral_joint))?;
+    let pf = *model.index.joints.get(&knee.patellofemoral_joint).with_context(|| format!("patellofemoral joint '{}' not in the model", knee.patellofemoral_joint))?;
+    let JointKind::Custom { axes } = &model.joints[tf].kind else { bail!("tibiofemoral joint '{}' is not a custom joint", knee.tibiofemoral_joint) };
+    let flexion = axes[0].coord_id.with_context(|| format!("the first rotation of '{}' has no coordinate", knee.tibiofemoral_joint))?;
+    let mut held: Vec<CoordId> = joint_coordinates(model, tf).into_iter().filter(|&c| c != flexion).collect();
+    held.extend(joint_coordinates(model, pf));
+    Ok((flexion, held))
+}
+
+fn status_code(s: Status) -> f64 {
+    match s {
+        Status::Solved => 0.0,
+        Status::Overloaded => 1.0,
+        Status::Infeasible => 2.0,
+        _ => 3.0,
+    }
+}
+
+fn recruit_trial(model: &Model, t: &TrialInput, args: &Args, solver: &mut Solver, out: &Path) -> Result<()> {
+    let nm = model.muscles.len();
+    let root = root_joint(model)?;
+    let (flexion, held) = knee_coordinates(model)?;
+    let strength_model = if args.unit_strength { StrengthModel::MaxIsometric } else { StrengthModel::ForceLengthVelocity };
+    let volume: Vec<f64> = if args.unit_strength { vec![1.0; nm] } else { model.muscles.iter().map(genu_muscle::volume).collect() };
+    let mut layout = layout_with_held(model, &root.coordinates, &held, Vec::new());
+    if let Some(f) = args.reserve_force {
+        let v = volume.iter().sum::<f64>() / nm.max(1) as f64;
+        layout.reserves = layout.equations.iter().filter(|c| !layout.free.contains(c)).map(|&c| Reserve { coordinate: c, optimal_force: f, volume: v }).collect();
+    }
+    layout.validate(model)?;
+    let mut id = InverseDynamics::new(model);
+    let mut paths = ModelPaths::new(model)?;
+    let n_frames = t.kin.times.len();
+    let name = |c: CoordId| model.coordinates[c].name.clone();
+    let muscle_names: Vec<String> = model.muscles.iter().map(|m| m.name.clone()).collect();
+    let mut forces = Table::new(&format!("{}_muscle_forces", t.name), muscle_names.clone(), Some(false));
+    let mut activations = Table::new(&format!("{}_activations", t.name), muscle_names, Some(false));
+    let reaction_labels: Vec<String> = layout.free.iter().map(|&c| format!("{}_reaction", name(c))).chain(layout.reserves.iter().map(|r| format!("{}_reserve", name(r.coordinate)))).collect();
+    let mut reactions = Table::new(&format!("{}_reactions", t.name), reaction_labels, Some(false));
+    let res_labels: Vec<String> = root.coordinates.iter().map(|&c| name(c)).chain(["force_x", "force_y", "force_z", "moment_x", "moment_y", "moment_z"].map(String::from)).collect();
+    let mut res_table = Table::new(&format!("{}_residuals", t.name), res_labels, Some(false));
+    let id_labels: Vec<String> = model.coordinates.iter().map(|c| format!("{}_{}", c.name, if c.motion == MotionType::Rotational { "moment" } else { "force" })).collect();
+    let mut id_table = Table::new(&format!("{}_inverse_dynamics", t.name), id_labels, Some(false));
+    let mut summary = Table::new(&format!("{}_recruitment", t.name), ["status", "max_activation", "criterion", "equation_residual"].map(String::from).to_vec(), Some(false));
+    let (mut solved, mut overloaded, mut failed) = (0, 0, 0);
+    let (mut worst_eq, mut worst_act, mut worst_res_f, mut worst_res_m) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
+    let mut knee_moment_rms = 0.0;
+    for f in 0..n_frames {
+        let (q, qd, qdd) = (&t.kin.q[f], &t.kin.qd[f], &t.kin.qdd[f]);
+        let tau = id.solve(model, q, qd, qdd, &t.loads[f]).with_context(|| format!("trial '{}', frame {} (t = {} s)", t.name, f + 1, t.kin.times[f]))?.to_vec();
+        let res = residuals(model, &root, q, &id.poses, &tau).with_context(|| format!("trial '{}', frame {}", t.name, f + 1))?;
+        paths.evaluate(model, q, &id.poses, true);
+        let state = muscle_state(model, &paths, qd, strength_model);
+        let input = FrameInput { moment_arms: &state.moment_arms, generalised_forces: &tau, applied: &[], strength: &state.strength, passive: &state.passive, volume: &volume };
+        let problem = assemble(model, &layout, &input, args.power).with_context(|| format!("trial '{}', frame {}", t.name, f + 1))?;
+        let sol = solver.solve(&problem).with_context(|| format!("trial '{}', frame {}", t.name, f + 1))?;
+        let rec = unpack(&layout, &problem, &sol);
+        match rec.status {
+            Status::Solved => solved += 1,
+            Status::Overloaded => overloaded += 1,
+            _ => failed += 1,
+        }
+        let max_act = rec.activations.iter().copied().fold(0.0, f64::max);
+        worst_act = worst_act.max(max_act);
+        worst_eq = worst_eq.max(rec.equation_residual);
+        worst_res_f = worst_res_f.max(res.force.norm());
+        worst_res_m = worst_res_m.max(res.moment.norm());
+        knee_moment_rms += tau[flexion] * tau[flexion];
+        let time = t.kin.times[f];
+        // Muscle forces include the passive part, which acts whatever the activation.
+        let total: Vec<f64> = (0..nm).map(|i| rec.forces[i] + state.passive[i]).collect();
+        for (table, row) in [
+            (&mut forces, total),
+            (&mut activations, rec.activations.clone()),
+            (&mut reactions, rec.free.iter().chain(&rec.reserves).copied().collect()),
+            (&mut res_table, res.generalised.iter().copied().chain(res.force.iter().copied()).chain(res.moment.iter().copied()).collect()),
+            (&mut id_table, tau.clone()),
+            (&mut summary, vec![status_code(rec.status), max_act, rec.objective, rec.equation_residual]),
+        ] {
+            table.time.push(time);
+            table.rows.push(row);
+        }
+    }
+    for (suffix, table) in [("muscle_forces", &forces), ("activations", &activations), ("reactions", &reactions), ("residuals", &res_table), ("inverse_dynamics", &id_table), ("recruitment", &summary)] {
+        let p = out.join(format!("{}_{suffix}.sto", t.name));
+        write_sto(&p, table).with_context(|| format!("writing {}", p.display()))?;
+    }
+    println!(
+        "{}: {} frames, {} solved, {} overloaded (min/max), {} not solved; largest activation {:.3}; largest equation residual {:.1e}; knee flexion moment RMS {:.1} N m; pelvis residual up to {:.0} N, {:.0} N m",
+        t.name,
+        n_frames,
+        solved,
+        overloaded,
+        failed,
+        worst_act,
+        worst_eq,
+        (knee_moment_rms / n_frames.max(1) as f64).sqrt(),
+        worst_res_f,
+        worst_res_m
+    );
+    Ok(())
+}
