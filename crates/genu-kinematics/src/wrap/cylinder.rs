@@ -84,7 +84,7 @@ pub fn wrap(radius: f64, length: f64, quadrant: Quadrant, p1: &Point3<f64>, p2: 
     }
 
     let c = Candidates { phi1: p1.y.atan2(p1.x), beta1: (radius / rho1).acos(), phi2: p2.y.atan2(p2.x), beta2: (radius / rho2).acos() };
-    let sense = if quadrant.constrained() { constrained_sense(&c, radius, quadrant, p1, p2) } else if c.arc(1.0) <= c.arc(-1.0) { 1.0 } else { -1.0 };
+    let (sense, far_side) = if quadrant.constrained() { constrained_sense(&c, radius, quadrant, p1, p2) } else if c.arc(1.0) <= c.arc(-1.0) { (1.0, false) } else { (-1.0, false) };
 
     let theta = c.arc(sense);
     let d1 = (rho1 * rho1 - r2).max(0.0).sqrt();
@@ -93,8 +93,10 @@ pub fn wrap(radius: f64, length: f64, quadrant: Quadrant, p1: &Point3<f64>, p2: 
     let h = d1 + arc + d2;
     let dz = p2.z - p1.z;
     let (z1, z2) = if h > 0.0 { (p1.z + dz * d1 / h, p1.z + dz * (d1 + arc) / h) } else { (p1.z, p2.z) };
+    // OpenSim's length check, on its own tangent points.
+    let (c1z, c2z) = opensim_check_z(radius, p1, p2, &at_angle(radius, c.t1(sense), p1.z), &at_angle(radius, c.t2(sense), p2.z), far_side);
     let half = 0.5 * length;
-    if (z1 < -half || z1 > half) && (z2 < -half || z2 > half) {
+    if (c1z < -half || c1z > half) && (c2z < -half || c2z > half) {
         return Wrap::none(Status::NoWrap);
     }
     let a1 = c.t1(sense);
@@ -112,10 +114,11 @@ pub fn wrap(radius: f64, length: f64, quadrant: Quadrant, p1: &Point3<f64>, p2: 
     .finish(p1, p2)
 }
 
-/// The sense OpenSim's WrapCylinder picks when a quadrant is set: the
+/// The sense OpenSim's WrapCylinder picks when a quadrant is set, and its
+/// `far_side_wrap` flag (which apex its length check uses): the
 /// tangent-point candidates lying on the active side decide, the first end
 /// point's before the second's.
-fn constrained_sense(c: &Candidates, radius: f64, q: Quadrant, p1: &Point3<f64>, p2: &Point3<f64>) -> f64 {
+fn constrained_sense(c: &Candidates, radius: f64, q: Quadrant, p1: &Point3<f64>, p2: &Point3<f64>) -> (f64, bool) {
     // OpenSim's candidates: r1a/r2a are the counter-clockwise offsets from
     // each end point's direction, r1b/r2b the clockwise ones; (r1a, r2b) is
     // the counter-clockwise path, (r1b, r2a) the clockwise one.
@@ -124,7 +127,11 @@ fn constrained_sense(c: &Candidates, radius: f64, q: Quadrant, p1: &Point3<f64>,
     let r2a = at_angle(radius, c.phi2 + c.beta2, p2.z);
     let r2b = at_angle(radius, c.phi2 - c.beta2, p2.z);
     let on = |p: &Point3<f64>| q.on_side(p[q.axis]);
-    let (ccw, cw) = (1.0, -1.0);
+    let v = |p: &Point3<f64>| Vector3::new(p.x, p.y, 0.0).normalize();
+    let alpha = v(&r1a).dot(&v(&r2b)).clamp(-1.0, 1.0).acos();
+    let beta = v(&r1b).dot(&v(&r2a)).clamp(-1.0, 1.0).acos();
+    let ccw = (1.0, alpha > beta);
+    let cw = (-1.0, alpha <= beta);
     match (on(&r1a), on(&r1b)) {
         (true, true) => {
             if on(&r2a) {
@@ -140,20 +147,51 @@ fn constrained_sense(c: &Candidates, radius: f64, q: Quadrant, p1: &Point3<f64>,
                 cw
             } else if on(&r2b) {
                 ccw
+            } else if alpha > beta {
+                // No candidate on the active side: OpenSim takes the pair whose
+                // radial directions subtend the larger angle, far side.
+                (1.0, true)
             } else {
-                // No candidate on the active side: OpenSim takes the pair
-                // whose radial directions subtend the larger angle.
-                let v = |p: &Point3<f64>| Vector3::new(p.x, p.y, 0.0).normalize();
-                let alpha = v(&r1a).dot(&v(&r2b)).clamp(-1.0, 1.0).acos();
-                let beta = v(&r1b).dot(&v(&r2a)).clamp(-1.0, 1.0).acos();
-                if alpha > beta {
-                    ccw
-                } else {
-                    cw
-                }
+                (-1.0, true)
             }
         }
     }
+}
+
+/// The axial positions OpenSim's WrapCylinder gives the tangent points for
+/// its check against the cylinder's length (it slides the first-guess
+/// tangent points along the surface lines to the plane through p1, p2 and
+/// an apex point on the surface; `far_side` picks the apex away from the
+/// segment). Only the decision uses them; the path uses the exact points.
+fn opensim_check_z(radius: f64, p1: &Point3<f64>, p2: &Point3<f64>, r1: &Point3<f64>, r2: &Point3<f64>, far_side: bool) -> (f64, f64) {
+    let n1 = p1.x.hypot(p1.y);
+    let n2 = p2.x.hypot(p2.y);
+    let mpt = p1 + (n1 / (n1 + n2)) * (p2 - p1);
+    let axispt = Point3::new(0.0, 0.0, mpt.z);
+    let l1 = (p1 - axispt).normalize();
+    let l2 = (p2 - axispt).normalize();
+    let normal = l1.cross(&l2).normalize();
+    let vert = Vector3::z().cross(&normal).normalize();
+    let (apex1, apex2) = (axispt + radius * vert, axispt - radius * vert);
+    let near_first = (mpt - apex1).norm_squared() < (mpt - apex2).norm_squared();
+    let apex = if near_first != far_side { apex1 } else { apex2 };
+    let plane = (p1 - apex).normalize().cross(&(p2 - apex).normalize()).normalize();
+    let d = -p1.coords.dot(&plane);
+    let (p11, p22) = (Point3::new(0.0, 0.0, p1.z), Point3::new(0.0, 0.0, p2.z));
+    let slide = |r: &Point3<f64>, own: &Point3<f64>, other: &Point3<f64>| -> f64 {
+        // The surface line through r (parallel to the axis) meets the plane at z.
+        if plane.z.abs() < 1e-300 {
+            return r.z;
+        }
+        let z = -(plane.x * r.x + plane.y * r.y + d) / plane.z;
+        // OpenSim keeps the slid point only if it moves towards the other end.
+        if (z - other.z).powi(2) < (own.z - other.z).powi(2) && (z - r.z).abs() <= 10.0 {
+            z
+        } else {
+            r.z
+        }
+    };
+    (slide(r1, &p11, &p22), slide(r2, &p22, &p11))
 }
 
 #[cfg(test)]

@@ -36,8 +36,9 @@ pub fn wrap(radius: f64, quadrant: Quadrant, p1: &Point3<f64>, p2: &Point3<f64>)
         let l2 = (-b - disc.sqrt()) / (2.0 * a);
         0.0 < l1 && l1 < 1.0 && 0.0 < l2 && l2 < 1.0 && l1 > l2
     };
+    // OpenSim returns before looking at the quadrant if the segment misses.
     let mut status = Status::Wrapped;
-    if !crosses && !quadrant.constrained() {
+    if !crosses {
         return Wrap::none(Status::NoWrap);
     }
     // Plane of the great circle: through the centre and both end points.
@@ -86,8 +87,6 @@ pub fn wrap(radius: f64, quadrant: Quadrant, p1: &Point3<f64>, p2: &Point3<f64>)
                 sense = -sense;
             }
         }
-    } else if !crosses {
-        return Wrap::none(Status::NoWrap);
     }
     let theta = arc(sense);
     let a1 = t1(sense);
