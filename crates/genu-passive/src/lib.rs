@@ -1,0 +1,798 @@
+//! The passive knee (METHOD.md sections 5, 6 and 10, last item): the
+//! knee-only quasi-static equilibrium under ligaments, cartilage contact and
+//! an external load on the tibia, the passive-flexion sweep of the cadaver
+//! protocol built on it, and the slack-length calibration of ligament groups.
+//!
+//! # The problem
+//! Knee flexion is prescribed (the femur flexed about the model's flexion
+//! axis, the transepicondylar axis in the Lenhart knee); every other body
+//! outside the knee stays at its default pose and muscles are absent. The
+//! free coordinates z are the five other tibiofemoral coordinates (add, rot,
+//! tx, ty, tz) and, unless the patella is held out, the five parameters of
+//! the patella under its rigid tendon
+//! ([`genu_kinematics::knee::PatellarParameterisation`]). The residual is the
+//! generalised force in z of
+//! * every ligament bundle spanning only knee bodies (tension times the
+//!   path's moment arms; the patellar tendon bundles are the rigid tendon
+//!   and carry its reaction instead, see [`Equilibrium::tendon_force`]),
+//! * the four contact sites (site wrenches chained through the Jacobians of
+//!   the tibia and patella relative to the femur),
+//! * the external load: a compression of given magnitude along the tibial
+//!   anatomical axis (a follower force on the tibia at its anatomical
+//!   origin, pushing it towards the femur).
+//!
+//! With q(z) the full coordinate vector and G = dq/dz (identity on the
+//! tibiofemoral and patellar rotation coordinates, the tendon's closed form
+//! on the patellar translations), tau_z = G^T tau_q.
+//!
+//! # Newton's method
+//! The stiffness H = d tau_z / dz has two parts. The force part is analytic:
+//! sum_k (dF_k/dl) (G^T r_k)(G^T r_k)^T with the sign of r = -dl/dq, plus
+//! (J G)^T K (J G) for each contact pair (K the pair's analytic stiffness).
+//! The geometric part (changes of moment arms, of the body Jacobians and of
+//! G at frozen forces, and of the follower load) is taken by central
+//! differences of the frozen-force residual, which needs kinematics and the
+//! taut bundles' paths only, never a contact search. So H is the exact
+//! derivative to finite-difference precision of the geometric term, and
+//! Newton converges quadratically on a smooth contact branch. Steps are
+//! clipped to [`SolveOptions::max_step`] (m or rad per component), then a
+//! backtracking line search on the scaled residual norm; a step that finds
+//! no decrease is retried with Levenberg-Marquardt damping.
+//!
+//! # Tolerance
+//! Converged when every force component of tau_z (the tibiofemoral
+//! translations) is below [`SolveOptions::force_tolerance`] (default 1e-3 N)
+//! and every moment component (tibiofemoral rotations, patellar parameters,
+//! all angles) below [`SolveOptions::moment_tolerance`] (default 1e-4 N m).
+//! These sit just above the jump of the contact force where a triangle's
+//! hit point crosses a femoral edge (about 1e-4 of the 10 N load, see
+//! genu_tissue::contact), which bounds what any solver can reach on faceted
+//! meshes.
+
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
+pub mod calibrate;
+pub mod sweep;
+
+use genu_eval::ClinicalMeasures;
+use genu_kinematics::knee::PatellarParameterisation;
+use genu_kinematics::path::{BodyJacobians, PathEvaluator};
+use genu_kinematics::{forward_kinematics, frame_jacobian, Poses};
+use genu_model::{BodyId, CoordId, Knee, Model, TriangleMesh};
+use genu_tissue::{
+    path_point_forces, Blankevoort1991, ContactMesh, ContactOptions, KneeContact, LigamentLaw,
+    PressureLaw,
+};
+use nalgebra::{DMatrix, DVector, Isometry3, Matrix6xX, Point3, Vector3, Vector6};
+
+/// Why the passive knee cannot be built or solved.
+#[derive(Debug, thiserror::Error)]
+pub enum PassiveError {
+    #[error("model: {0}")]
+    Model(String),
+    #[error("mesh {file}: {message}")]
+    Mesh { file: String, message: String },
+    #[error(transparent)]
+    Tissue(#[from] genu_tissue::TissueError),
+    #[error("equilibrium at knee flexion {flexion_deg:.2} deg not reached in {iterations} iterations: largest force residual {force:.3e} N, largest moment residual {moment:.3e} N m")]
+    NotConverged {
+        flexion_deg: f64,
+        iterations: usize,
+        force: f64,
+        moment: f64,
+    },
+}
+
+/// Options of one equilibrium solve.
+#[derive(Debug, Clone)]
+pub struct SolveOptions {
+    /// Largest force residual accepted (N).
+    pub force_tolerance: f64,
+    /// Largest moment residual accepted (N m).
+    pub moment_tolerance: f64,
+    pub max_iterations: usize,
+    /// Largest change of one free coordinate per Newton step (m or rad).
+    pub max_step: f64,
+    /// Include the geometric stiffness (central differences at frozen
+    /// forces); without it the method is a quasi-Newton one.
+    pub geometric_stiffness: bool,
+}
+
+impl Default for SolveOptions {
+    fn default() -> Self {
+        Self {
+            force_tolerance: 1e-2,
+            moment_tolerance: 1e-3,
+            max_iterations: 60,
+            max_step: 1e-2,
+            geometric_stiffness: true,
+        }
+    }
+}
+
+/// One ligament bundle of the knee.
+#[derive(Debug, Clone)]
+pub struct Bundle {
+    /// Bundle name in the model (e.g. "MCLd3").
+    pub name: String,
+    /// Its ligament: the name without trailing digits (e.g. "MCLd").
+    pub group: String,
+    /// Index in `model.ligaments`.
+    pub ligament: usize,
+    pub law: Blankevoort1991,
+    /// Whether a path point lies on the patella.
+    pub on_patella: bool,
+    path: PathEvaluator,
+}
+
+/// The name of the ligament a bundle belongs to: its name without the
+/// trailing bundle number.
+pub fn group_of(name: &str) -> String {
+    name.trim_end_matches(|c: char| c.is_ascii_digit()).to_string()
+}
+
+/// Loads of one contact site at an equilibrium, in the femur's anatomical
+/// frame (x anterior, y superior, z right).
+#[derive(Debug, Clone, PartialEq)]
+pub struct SiteLoad {
+    pub name: &'static str,
+    /// Force on the tibia or patella (N).
+    pub force: Vector3<f64>,
+    pub contact_area: f64,
+    pub peak_pressure: f64,
+    pub triangles_in_contact: usize,
+}
+
+/// A solved equilibrium.
+#[derive(Debug, Clone)]
+pub struct Equilibrium {
+    /// Prescribed knee flexion coordinate (rad).
+    pub flexion: f64,
+    /// Full coordinate vector (model order).
+    pub q: Vec<f64>,
+    /// Free coordinates: tibiofemoral add, rot, tx, ty, tz, then the five
+    /// patellar parameters when the patella is free.
+    pub z: Vec<f64>,
+    /// Patellar parameters used (free or held).
+    pub patella: [f64; 5],
+    pub iterations: usize,
+    /// Residual evaluations (each with a contact search).
+    pub evaluations: usize,
+    /// Largest force and moment residuals at the solution (N, N m).
+    pub residual_force: f64,
+    pub residual_moment: f64,
+    /// Tension per bundle, in [`PassiveKnee::bundles`] order (N).
+    pub bundle_forces: Vec<f64>,
+    /// Bundle lengths (m).
+    pub bundle_lengths: Vec<f64>,
+    /// Contact sites in genu_tissue's order (tf medial, tf lateral,
+    /// patellofemoral cartilage, patella on femoral bone).
+    pub sites: Vec<SiteLoad>,
+    /// Tension of the rigid patellar tendon (N): the reaction that keeps
+    /// the patella in equilibrium along the tendon (0 when the patella is
+    /// held out).
+    pub tendon_force: f64,
+    pub measures: ClinicalMeasures,
+}
+
+/// Residual, stiffness and loads of one evaluation.
+struct Evaluation {
+    tau: DVector<f64>,
+    stiffness: Option<DMatrix<f64>>,
+    forces: Vec<f64>,
+    lengths: Vec<f64>,
+    contact: genu_tissue::KneeContactResult,
+    tendon_force: f64,
+}
+
+/// A body-fixed frame: its body and its pose in the body.
+#[derive(Debug, Clone, Copy)]
+struct Frame {
+    body: BodyId,
+    offset: Isometry3<f64>,
+}
+
+impl Frame {
+    fn in_ground(&self, poses: &Poses) -> Isometry3<f64> {
+        poses.body[self.body] * self.offset
+    }
+}
+
+/// The knee-only problem of one model.
+pub struct PassiveKnee {
+    pub model: Model,
+    knee: Knee,
+    pub flexion: CoordId,
+    /// Tibiofemoral coordinates solved for (add, rot, tx, ty, tz).
+    pub tibiofemoral: [CoordId; 5],
+    param: PatellarParameterisation,
+    /// Patellar parameters at the model's default pose.
+    pub patella_reference: [f64; 5],
+    /// Whether the patella is solved for; when not, it is held out: its
+    /// contact and the ligaments on it do not act, and it follows the
+    /// tendon with its reference parameters.
+    pub free_patella: bool,
+    pub bundles: Vec<Bundle>,
+    /// Compression along the tibial axis (N).
+    pub compression: f64,
+    contact: KneeContact,
+    femur_mesh: Frame,
+    tibia_mesh: Frame,
+    patella_mesh: Frame,
+    tibia_anatomical: Frame,
+    femur_anatomical: Frame,
+    jac: BodyJacobians,
+    q: Vec<f64>,
+    poses: Poses,
+    moment_arms: Vec<f64>,
+}
+
+/// A contact-mesh description by name.
+fn contact_mesh<'a>(model: &'a Model, name: &str) -> Result<&'a genu_model::ContactMesh, PassiveError> {
+    model
+        .contact_meshes
+        .iter()
+        .find(|c| c.name == name)
+        .ok_or_else(|| PassiveError::Model(format!("no contact mesh '{name}'")))
+}
+
+/// The one conversion from the model's mesh to the tissue crate's, with
+/// genu_tissue's duplicate-vertex merge.
+fn tissue_mesh(m: TriangleMesh) -> genu_tissue::Mesh {
+    let mut mesh = genu_tissue::Mesh { vertices: m.vertices, triangles: m.triangles };
+    mesh.merge_duplicate_vertices(genu_tissue::mesh::STL_MERGE_TOLERANCE);
+    mesh
+}
+
+/// Bei-Fregly layer law of a cartilage with its thickness per triangle
+/// measured to its bone (clamped to the model's limits; the median where no
+/// bone lies under a triangle, e.g. the rim).
+fn layer_law(
+    desc: &genu_model::ContactMesh,
+    cartilage: &genu_tissue::Mesh,
+    bone: Option<&genu_tissue::Mesh>,
+) -> Result<PressureLaw, PassiveError> {
+    let k = PressureLaw::layer_bulk_modulus(desc.elastic_modulus, desc.poissons_ratio);
+    let Some(bone) = bone.filter(|_| desc.use_variable_thickness) else {
+        return Ok(PressureLaw::Layer { bulk_modulus: k, thickness: desc.thickness });
+    };
+    let c = ContactMesh::new(desc.name.clone(), cartilage)?;
+    let b = ContactMesh::new(format!("{} bone", desc.name), bone)?;
+    let h = genu_tissue::thickness_along_normals(&c, &b, desc.max_thickness);
+    let mut found: Vec<f64> = h.iter().flatten().copied().collect();
+    found.sort_by(f64::total_cmp);
+    let median = found.get(found.len() / 2).copied().unwrap_or(desc.thickness);
+    let thickness = h
+        .iter()
+        .map(|h| h.unwrap_or(median).clamp(desc.min_thickness, desc.max_thickness))
+        .collect();
+    Ok(PressureLaw::LayerPerTriangle { bulk_modulus: k, thickness })
+}
+
+impl PassiveKnee {
+    /// Builds the problem. `mesh` reads a mesh file named in the model
+    /// (relative to the model folder). Contact: the model's femoral,
+    /// tibial and patellar cartilages ("femur_cartilage", "tibia_cartilage",
+    /// "patella_cartilage"), the femoral cartilage's back mesh as the
+    /// femoral bone, and the Bei-Fregly layer law of the casting cartilage
+    /// with its measured thickness. OpenSim-JAM's "nonlinear" formulation is
+    /// replaced by that linear layer law (genu_tissue has no other).
+    pub fn new(
+        model: &Model,
+        mut mesh: impl FnMut(&str) -> Result<TriangleMesh, String>,
+        compression: f64,
+        free_patella: bool,
+    ) -> Result<PassiveKnee, PassiveError> {
+        let model = model.clone();
+        let knee = model.knee.clone().ok_or_else(|| PassiveError::Model("the model defines no knee".into()))?;
+        let coord = |n: &str| model.index.coordinates.get(n).copied().ok_or_else(|| PassiveError::Model(format!("no coordinate '{n}'")));
+        // The tibiofemoral joint's six coordinates, flexion first.
+        let ji = *model.index.joints.get(&knee.tibiofemoral_joint).ok_or_else(|| PassiveError::Model(format!("no joint '{}'", knee.tibiofemoral_joint)))?;
+        let genu_model::JointKind::Custom { axes } = &model.joints[ji].kind else {
+            return Err(PassiveError::Model(format!("joint '{}' is not a custom joint", knee.tibiofemoral_joint)));
+        };
+        let mut tf = Vec::new();
+        for ax in axes.iter() {
+            let name = ax.coordinate.as_deref().ok_or_else(|| PassiveError::Model(format!("an axis of '{}' has no coordinate", knee.tibiofemoral_joint)))?;
+            tf.push(coord(name)?);
+        }
+        let flexion = tf[0];
+        let tibiofemoral = [tf[1], tf[2], tf[3], tf[4], tf[5]];
+        let param = PatellarParameterisation::new(&model, &knee).map_err(|e| PassiveError::Model(e.to_string()))?;
+
+        // Ligaments spanning knee bodies only; the patellar tendon is rigid.
+        let knee_bodies: Vec<BodyId> = [&knee.femur.body, &knee.tibia.body, &knee.patella.body]
+            .iter()
+            .filter_map(|b| model.body(b))
+            .collect();
+        let femur_side = model.index.parent_of_body[knee_bodies[0]];
+        let tibia_side: Vec<BodyId> = (0..model.bodies.len())
+            .filter(|&b| model.index.parent_of_body[b] == Some(knee_bodies[1]))
+            .collect();
+        let in_knee = |b: BodyId| knee_bodies.contains(&b) || Some(b) == femur_side || tibia_side.contains(&b);
+        let patella_body = knee_bodies[2];
+        let mut bundles = Vec::new();
+        for (i, l) in model.ligaments.iter().enumerate() {
+            if knee.patellar_tendon.bundles.contains(&l.name) || !l.path.points.iter().all(|p| in_knee(p.body_id)) {
+                continue;
+            }
+            let path = PathEvaluator::new(&model, &l.name, &l.path).map_err(|e| PassiveError::Model(e.to_string()))?;
+            bundles.push(Bundle {
+                name: l.name.clone(),
+                group: group_of(&l.name),
+                ligament: i,
+                law: Blankevoort1991 {
+                    stiffness: l.linear_stiffness,
+                    transition_strain: l.transition_strain,
+                    slack_length: l.slack_length,
+                    damping: 0.0,
+                },
+                on_patella: l.path.points.iter().any(|p| p.body_id == patella_body),
+                path,
+            });
+        }
+
+        // Contact.
+        let load = |file: &str, mesh: &mut dyn FnMut(&str) -> Result<TriangleMesh, String>| {
+            mesh(file).map(tissue_mesh).map_err(|message| PassiveError::Mesh { file: file.to_string(), message })
+        };
+        let fem = contact_mesh(&model, "femur_cartilage")?;
+        let tib = contact_mesh(&model, "tibia_cartilage")?;
+        let pat = contact_mesh(&model, "patella_cartilage")?;
+        let fem_bone_file = fem.back_mesh_file.clone().ok_or_else(|| PassiveError::Model("femur_cartilage has no back (bone) mesh".into()))?;
+        let fem_mesh = load(&fem.mesh_file, &mut mesh)?;
+        let fem_bone = load(&fem_bone_file, &mut mesh)?;
+        let tib_mesh = load(&tib.mesh_file, &mut mesh)?;
+        let pat_mesh = load(&pat.mesh_file, &mut mesh)?;
+        let tib_bone = tib.back_mesh_file.as_deref().map(|f| load(f, &mut mesh)).transpose()?;
+        let pat_bone = pat.back_mesh_file.as_deref().map(|f| load(f, &mut mesh)).transpose()?;
+        let tibia_law = layer_law(tib, &tib_mesh, tib_bone.as_ref())?;
+        let patella_law = layer_law(pat, &pat_mesh, pat_bone.as_ref())?;
+        let frame = |f: &genu_model::BodyFrame| Frame { body: f.body_id, offset: f.offset.isometry() };
+        let (femur_mesh, tibia_mesh, patella_mesh) = (frame(&fem.frame), frame(&tib.frame), frame(&pat.frame));
+        // The ML plane through the tibial origin, in the tibial mesh frame.
+        let ml = tibia_mesh.offset.rotation.inverse() * (Vector3::z() * knee.side.lateral_sign());
+        let mut contact = KneeContact::new(&fem_mesh, &fem_bone, &tib_mesh, &pat_mesh, &ml, &tibia_law, &patella_law, ContactOptions::default())?;
+        // Tibial origin in the mesh frame for the split plane: KneeContact
+        // splits through the mesh frame's origin; the two coincide in the
+        // Lenhart model (checked here rather than assumed).
+        if tibia_mesh.offset.translation.vector.norm() > 1e-9 {
+            contact.tibiofemoral.split_by_plane(&Point3::from(-(tibia_mesh.offset.inverse().translation.vector)), &ml, ["tf_medial", "tf_lateral"]);
+        }
+
+        let mut q: Vec<f64> = model.coordinates.iter().map(|c| c.default_value).collect();
+        let mut poses = Poses::new(&model);
+        forward_kinematics(&model, &q, &mut poses);
+        let (patella_reference, _) = param.parameters_of(&poses, &q);
+        param.apply(&poses, &patella_reference, &mut q);
+        let jac = BodyJacobians::new(&model);
+        let nc = model.coordinates.len();
+        Ok(PassiveKnee {
+            tibia_anatomical: frame(&knee.tibia),
+            femur_anatomical: frame(&knee.femur),
+            knee,
+            flexion,
+            tibiofemoral,
+            param,
+            patella_reference,
+            free_patella,
+            bundles,
+            compression,
+            contact,
+            femur_mesh,
+            tibia_mesh,
+            patella_mesh,
+            jac,
+            q,
+            poses,
+            moment_arms: vec![0.0; nc],
+            model,
+        })
+    }
+
+    /// The patellofemoral joint's coordinates (rotations, translations).
+    pub fn patellar_coordinates(&self) -> Vec<CoordId> {
+        self.param.rotations.iter().chain(self.param.translations.iter()).copied().collect()
+    }
+
+    /// Number of free coordinates.
+    pub fn free_count(&self) -> usize {
+        if self.free_patella { 10 } else { 5 }
+    }
+
+    /// Whether free coordinate i is a translation (its residual a force).
+    fn is_force(i: usize) -> bool {
+        (2..5).contains(&i)
+    }
+
+    /// The free coordinates of the model's default pose.
+    pub fn default_free(&self) -> Vec<f64> {
+        let mut z: Vec<f64> = self.tibiofemoral.iter().map(|&c| self.model.coordinates[c].default_value).collect();
+        if self.free_patella {
+            z.extend_from_slice(&self.patella_reference);
+        }
+        z
+    }
+
+    fn patella_of(&self, z: &[f64]) -> [f64; 5] {
+        if self.free_patella {
+            [z[5], z[6], z[7], z[8], z[9]]
+        } else {
+            self.patella_reference
+        }
+    }
+
+    /// Sets q and the poses for flexion and free coordinates z.
+    fn place(&mut self, flexion: f64, z: &[f64]) {
+        self.q[self.flexion] = flexion;
+        for (k, &c) in self.tibiofemoral.iter().enumerate() {
+            self.q[c] = z[k];
+        }
+        let s = self.patella_of(z);
+        forward_kinematics(&self.model, &self.q, &mut self.poses);
+        self.param.apply(&self.poses, &s, &mut self.q);
+        forward_kinematics(&self.model, &self.q, &mut self.poses);
+    }
+
+    /// G = dq/dz (ncoords x nz) at the current pose.
+    fn coordinate_map(&self, z: &[f64]) -> DMatrix<f64> {
+        let nz = self.free_count();
+        let s = self.patella_of(z);
+        let mut g = DMatrix::zeros(self.model.coordinates.len(), nz);
+        let (ds, dq) = self.param.jacobians(&self.model, &self.q, &self.poses, &s, &self.tibiofemoral);
+        for i in 0..5 {
+            g[(self.tibiofemoral[i], i)] = 1.0;
+            for j in 0..3 {
+                g[(self.param.translations[j], i)] = dq[(j, i)];
+            }
+        }
+        if self.free_patella {
+            for k in 0..5 {
+                if k < 3 {
+                    g[(self.param.rotations[k], 5 + k)] = 1.0;
+                }
+                for j in 0..3 {
+                    g[(self.param.translations[j], 5 + k)] = ds[(j, k)];
+                }
+            }
+        }
+        g
+    }
+
+    /// Twist Jacobian (6 x ncoords) of `body` relative to the femoral
+    /// mesh frame, in that frame's axes at its origin (genu_tissue's
+    /// conventions with the femur as target).
+    fn relative_jacobian(&self, body: BodyId) -> Matrix6xX<f64> {
+        let x_gf = self.femur_mesh.in_ground(&self.poses);
+        let o = Point3::from(x_gf.translation.vector);
+        let jb = frame_jacobian(&self.model, &self.q, &self.poses, body, &o);
+        let jf = frame_jacobian(&self.model, &self.q, &self.poses, self.femur_mesh.body, &o);
+        let r = x_gf.rotation.inverse().to_rotation_matrix();
+        let mut j = jb - jf;
+        for mut col in j.column_iter_mut() {
+            let w = r * Vector3::new(col[0], col[1], col[2]);
+            let v = r * Vector3::new(col[3], col[4], col[5]);
+            col.copy_from_slice(&[w.x, w.y, w.z, v.x, v.y, v.z]);
+        }
+        j
+    }
+
+    /// The follower compression on the tibia as a wrench in the femoral
+    /// mesh frame (moment about its origin, force).
+    fn external_wrench(&self) -> Vector6<f64> {
+        let x_f = self.femur_mesh.in_ground(&self.poses).inverse();
+        let x_t = x_f * self.tibia_anatomical.in_ground(&self.poses);
+        let f = x_t.rotation * Vector3::y() * self.compression;
+        let p = x_t.translation.vector;
+        let m = p.cross(&f);
+        Vector6::new(m.x, m.y, m.z, f.x, f.y, f.z)
+    }
+
+    /// Generalised force in z at frozen bundle tensions and contact
+    /// wrenches (`forces`, tibial and patellar wrenches): the geometric part.
+    fn frozen_residual(&mut self, flexion: f64, z: &[f64], forces: &[f64], q_tibia: &Vector6<f64>, q_patella: &Vector6<f64>) -> DVector<f64> {
+        self.place(flexion, z);
+        let nc = self.model.coordinates.len();
+        let mut tau = DVector::zeros(nc);
+        if forces.iter().any(|&f| f > 0.0) {
+            self.jac.update(&self.model, &self.q, &self.poses);
+        }
+        for (k, b) in self.bundles.iter_mut().enumerate() {
+            if forces[k] > 0.0 {
+                let path = &self.model.ligaments[b.ligament].path;
+                b.path.evaluate(&self.model, path, &self.q, &self.poses);
+                b.path.moment_arms(&self.model, path, &self.q, &self.poses, &self.jac, &mut self.moment_arms);
+                for c in 0..nc {
+                    tau[c] += forces[k] * self.moment_arms[c];
+                }
+            }
+        }
+        let jt = self.relative_jacobian(self.tibia_mesh.body);
+        tau += jt.transpose() * (q_tibia + self.external_wrench());
+        if self.free_patella {
+            let jp = self.relative_jacobian(self.patella_mesh.body);
+            tau += jp.transpose() * q_patella;
+        }
+        self.coordinate_map(z).transpose() * tau
+    }
+
+    fn evaluate(&mut self, flexion: f64, z: &[f64], with_stiffness: bool, geometric: bool) -> Evaluation {
+        self.place(flexion, z);
+        let nc = self.model.coordinates.len();
+        let nz = self.free_count();
+        self.jac.update(&self.model, &self.q, &self.poses);
+        let g = self.coordinate_map(z);
+        let mut tau_q = DVector::zeros(nc);
+        let mut h = DMatrix::zeros(nz, nz);
+        let mut forces = vec![0.0; self.bundles.len()];
+        let mut lengths = vec![0.0; self.bundles.len()];
+        let x_gp = self.poses.body[self.patella_mesh.body];
+        let mut patella_force = Vector3::zeros();
+        for (k, b) in self.bundles.iter_mut().enumerate() {
+            let path = &self.model.ligaments[b.ligament].path;
+            let l = b.path.evaluate(&self.model, path, &self.q, &self.poses);
+            lengths[k] = l;
+            if b.on_patella && !self.free_patella {
+                continue;
+            }
+            let f = b.law.evaluate(l, 0.0);
+            forces[k] = f.force;
+            if f.force <= 0.0 && f.df_dl == 0.0 {
+                continue;
+            }
+            b.path.moment_arms(&self.model, path, &self.q, &self.poses, &self.jac, &mut self.moment_arms);
+            let r = DVector::from_column_slice(&self.moment_arms);
+            tau_q.axpy(f.force, &r, 1.0);
+            if with_stiffness {
+                let rz = g.transpose() * &r;
+                h.ger(-f.df_dl, &rz, &rz, 1.0);
+            }
+            if b.on_patella && f.force > 0.0 {
+                // Force on the patella from this bundle (for the tendon's reaction).
+                let points: Vec<_> = b.path.current_points().iter().map(|p| (p.body, p.ground)).collect();
+                let pts: Vec<Point3<f64>> = points.iter().map(|p| p.1).collect();
+                let (_, pf) = path_point_forces(&pts, f.force);
+                for (i, (body, _)) in points.iter().enumerate() {
+                    if *body == self.patella_mesh.body {
+                        patella_force += pf[i];
+                    }
+                }
+            }
+        }
+        let x_f = self.femur_mesh.in_ground(&self.poses).inverse();
+        let x_ft = x_f * self.tibia_mesh.in_ground(&self.poses);
+        let x_fp = x_f * self.patella_mesh.in_ground(&self.poses);
+        let tf = self.contact.tibiofemoral.evaluate(&x_ft, with_stiffness);
+        let (pf, pb) = if self.free_patella {
+            (self.contact.patellofemoral.evaluate(&x_fp, with_stiffness), self.contact.patella_bone.evaluate(&x_fp, with_stiffness))
+        } else {
+            let empty = |p: &genu_tissue::ContactPair| genu_tissue::PairResult {
+                sites: p.site_names().iter().map(|n| empty_site(n)).collect(),
+                regulariser: None,
+            };
+            (empty(&self.contact.patellofemoral), empty(&self.contact.patella_bone))
+        };
+        let q_tibia = tf.total_wrench();
+        let q_patella = pf.total_wrench() + pb.total_wrench();
+        let jt = self.relative_jacobian(self.tibia_mesh.body);
+        tau_q += jt.transpose() * (q_tibia + self.external_wrench());
+        let jp = self.relative_jacobian(self.patella_mesh.body);
+        if self.free_patella {
+            tau_q += jp.transpose() * q_patella;
+        }
+        if with_stiffness {
+            let jtz = &jt * &g;
+            h += jtz.transpose() * tf.total_stiffness() * &jtz;
+            if self.free_patella {
+                let jpz = &jp * &g;
+                h += jpz.transpose() * (pf.total_stiffness() + pb.total_stiffness()) * &jpz;
+            }
+        }
+        let tau = g.transpose() * &tau_q;
+        // Tendon reaction: the patella's net force along the tendon.
+        let mut tendon_force = 0.0;
+        if self.free_patella {
+            let r_gf = self.femur_mesh.in_ground(&self.poses).rotation;
+            patella_force += r_gf * (q_patella.fixed_rows::<3>(3).into_owned());
+            let a = self.poses.body[self.knee_tibia()] * Point3::from(self.knee.patellar_tendon.tibia_point);
+            let p = x_gp * Point3::from(self.knee.patellar_tendon.patella_point);
+            tendon_force = patella_force.dot(&(p - a).normalize());
+        }
+        let contact = genu_tissue::KneeContactResult { tibiofemoral: tf, patellofemoral: pf, patella_bone: pb };
+        let stiffness = with_stiffness.then(|| {
+            if geometric {
+                let step = 1e-6;
+                let mut zp = z.to_vec();
+                for i in 0..nz {
+                    zp[i] = z[i] + step;
+                    let plus = self.frozen_residual(flexion, &zp, &forces, &q_tibia, &q_patella);
+                    zp[i] = z[i] - step;
+                    let minus = self.frozen_residual(flexion, &zp, &forces, &q_tibia, &q_patella);
+                    zp[i] = z[i];
+                    h.set_column(i, &(h.column(i) + (plus - minus) / (2.0 * step)));
+                }
+                self.place(flexion, z);
+            }
+            h
+        });
+        Evaluation { tau, stiffness, forces, lengths, contact, tendon_force }
+    }
+
+    fn knee_tibia(&self) -> BodyId {
+        self.tibia_anatomical.body
+    }
+
+    /// Largest force and moment components of a residual.
+    fn residual_norms(&self, tau: &DVector<f64>) -> (f64, f64) {
+        let mut f: f64 = 0.0;
+        let mut m: f64 = 0.0;
+        for (i, t) in tau.iter().enumerate() {
+            if Self::is_force(i) {
+                f = f.max(t.abs());
+            } else {
+                m = m.max(t.abs());
+            }
+        }
+        (f, m)
+    }
+
+    /// Scaled merit: moments over 10 mm make them comparable with forces
+    /// at the tolerances' ratio.
+    fn merit(&self, tau: &DVector<f64>, options: &SolveOptions) -> f64 {
+        let ratio = options.force_tolerance / options.moment_tolerance;
+        tau.iter()
+            .enumerate()
+            .map(|(i, t)| if Self::is_force(i) { t * t } else { (t * ratio).powi(2) })
+            .sum()
+    }
+
+    /// Solves the equilibrium at knee flexion `flexion` (rad) from the free
+    /// coordinates `start` (e.g. the previous degree's solution).
+    pub fn solve(&mut self, flexion: f64, start: &[f64], options: &SolveOptions) -> Result<Equilibrium, PassiveError> {
+        let nz = self.free_count();
+        if start.len() != nz {
+            return Err(PassiveError::Model(format!("{} free coordinates given, {} expected", start.len(), nz)));
+        }
+        let mut z = DVector::from_column_slice(start);
+        let ratio = options.force_tolerance / options.moment_tolerance;
+        let weights = DVector::from_fn(nz, |i, _| if Self::is_force(i) { 1.0 } else { ratio });
+        let mut evaluations = 0;
+        let mut e = self.evaluate(flexion, z.as_slice(), true, options.geometric_stiffness);
+        evaluations += 1;
+        let mut iterations = 0;
+        loop {
+            let (fr, mr) = self.residual_norms(&e.tau);
+            if fr <= options.force_tolerance && mr <= options.moment_tolerance {
+                return Ok(self.equilibrium(flexion, z.as_slice(), e, iterations, evaluations, fr, mr));
+            }
+            if iterations >= options.max_iterations {
+                return Err(PassiveError::NotConverged { flexion_deg: flexion.to_degrees(), iterations, force: fr, moment: mr });
+            }
+            iterations += 1;
+            let h = e.stiffness.clone().unwrap_or_else(|| DMatrix::zeros(nz, nz));
+            let m0 = self.merit(&e.tau, options);
+            // Newton step, then Levenberg-Marquardt steps of growing damping
+            // on the weighted system when it finds no decrease.
+            let wh = DMatrix::from_fn(nz, nz, |i, j| weights[i] * h[(i, j)]);
+            let wt = e.tau.component_mul(&weights);
+            let scale = wh.norm_squared() / nz as f64;
+            let mut accepted = None;
+            for attempt in 0..6 {
+                let dz = if attempt == 0 {
+                    h.clone().lu().solve(&(-&e.tau))
+                } else {
+                    let mu = scale * 10f64.powi(2 * attempt as i32 - 8);
+                    let a = wh.transpose() * &wh + DMatrix::identity(nz, nz) * mu.max(1e-300);
+                    a.cholesky().map(|c| c.solve(&(-(wh.transpose() * &wt))))
+                };
+                let Some(mut dz) = dz.filter(|d| d.iter().all(|x| x.is_finite())) else { continue };
+                let big = dz.amax();
+                if big > options.max_step {
+                    dz *= options.max_step / big;
+                }
+                let mut alpha = 1.0;
+                for _ in 0..8 {
+                    let zt = &z + &dz * alpha;
+                    let et = self.evaluate(flexion, zt.as_slice(), false, false);
+                    evaluations += 1;
+                    if self.merit(&et.tau, options) < (1.0 - 1e-4 * alpha) * m0 {
+                        accepted = Some(zt);
+                        break;
+                    }
+                    alpha *= 0.5;
+                }
+                if accepted.is_some() {
+                    break;
+                }
+            }
+            let Some(zn) = accepted else {
+                let (fr, mr) = self.residual_norms(&e.tau);
+                return Err(PassiveError::NotConverged { flexion_deg: flexion.to_degrees(), iterations, force: fr, moment: mr });
+            };
+            z = zn;
+            e = self.evaluate(flexion, z.as_slice(), true, options.geometric_stiffness);
+            evaluations += 1;
+        }
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn equilibrium(&mut self, flexion: f64, z: &[f64], e: Evaluation, iterations: usize, evaluations: usize, fr: f64, mr: f64) -> Equilibrium {
+        self.place(flexion, z);
+        let r_fa = (self.femur_mesh.in_ground(&self.poses).inverse() * self.femur_anatomical.in_ground(&self.poses)).rotation;
+        let sites = e
+            .contact
+            .sites()
+            .iter()
+            .zip(genu_tissue::knee::SITE_NAMES)
+            .map(|(s, name)| SiteLoad {
+                name,
+                force: r_fa.inverse() * s.force(),
+                contact_area: s.contact_area,
+                peak_pressure: s.peak_pressure,
+                triangles_in_contact: s.triangles_in_contact,
+            })
+            .collect();
+        Equilibrium {
+            flexion,
+            q: self.q.clone(),
+            z: z.to_vec(),
+            patella: self.patella_of(z),
+            iterations,
+            evaluations,
+            residual_force: fr,
+            residual_moment: mr,
+            bundle_forces: e.forces,
+            bundle_lengths: e.lengths,
+            sites,
+            tendon_force: e.tendon_force,
+            measures: genu_eval::clinical_measures(&self.knee, &self.poses),
+        }
+    }
+
+    /// Residual and stiffness at (flexion, z), for tests of the Jacobian.
+    pub fn residual_and_stiffness(&mut self, flexion: f64, z: &[f64], geometric: bool) -> (DVector<f64>, DMatrix<f64>) {
+        let e = self.evaluate(flexion, z, true, geometric);
+        (e.tau, e.stiffness.unwrap_or_else(|| DMatrix::zeros(0, 0)))
+    }
+
+    /// Bundle lengths at the pose (flexion, z).
+    pub fn bundle_lengths(&mut self, flexion: f64, z: &[f64]) -> Vec<f64> {
+        self.place(flexion, z);
+        let (model, q, poses) = (&self.model, &self.q, &self.poses);
+        self.bundles
+            .iter_mut()
+            .map(|b| b.path.evaluate(model, &model.ligaments[b.ligament].path, q, poses))
+            .collect()
+    }
+
+    /// The unit direction (ground) of each bundle's pull on the body of its
+    /// last path point, at the pose (flexion, z).
+    pub fn bundle_directions(&mut self, flexion: f64, z: &[f64]) -> Vec<Vector3<f64>> {
+        self.place(flexion, z);
+        let (model, q, poses) = (&self.model, &self.q, &self.poses);
+        self.bundles
+            .iter_mut()
+            .map(|b| {
+                b.path.evaluate(model, &model.ligaments[b.ligament].path, q, poses);
+                let p = b.path.current_points();
+                let n = p.len();
+                if n < 2 { Vector3::zeros() } else { (p[n - 2].ground - p[n - 1].ground).try_normalize(0.0).unwrap_or_else(Vector3::zeros) }
+            })
+            .collect()
+    }
+}
+
+/// A site that carries nothing (the patella held out).
+fn empty_site(name: &str) -> genu_tissue::SiteResult {
+    genu_tissue::SiteResult {
+        name: name.to_string(),
+        wrench: Vector6::zeros(),
+        stiffness: nalgebra::Matrix6::zeros(),
+        energy: 0.0,
+        contact_area: 0.0,
+        peak_pressure: 0.0,
+        mean_pressure: 0.0,
+        triangles_in_contact: 0,
+        centre_of_pressure: None,
+    }
+}
