@@ -18,6 +18,16 @@
 //! solved by Newton's method so that p2 lies on the geodesic's tangent line
 //! at its end. Being a stationary path, its length has the exact gradient
 //! unit(p - T) at each end point.
+//!
+//! Two starting guesses are tried and the shorter path kept: the plane
+//! section, and a string (polyline) pushed out of the ellipsoid on c1's side
+//! and relaxed to a discrete geodesic. The plane section alone can lead to a
+//! longer geodesic over the end of a thin ellipsoid.
+//!
+//! Limitation: with a quadrant, when the shortest path would cross to the
+//! inactive half, no shortest path exists on the active half (the constraint
+//! would be active) and no wrap is reported, where OpenSim wraps its plane
+//! section. No shipped model constrains an ellipsoid.
 
 use std::sync::atomic::{AtomicUsize, Ordering};
 
