@@ -127,7 +127,14 @@ fn wrap_with(e: &Ellipsoid, quadrant: Quadrant, method: Method, p1: &Point3<f64>
     let plane_d = vs.dot(&c1);
     let t1 = e.plane_tangent(&p1.coords, &vs, plane_d, |x| side(x).signum() == want);
     let t2 = e.plane_tangent(&p2.coords, &vs, plane_d, |x| side(x).signum() == want);
+    // Length of the plane-section path (OpenSim's): the shortest path cannot
+    // be longer, so a geodesic from the plane guess within it is kept
+    // without trying the (costlier) string guess.
+    let mut plane_bound = f64::INFINITY;
     if let (Some(t1), Some(t2)) = (t1, t2) {
+        if let Some(arc) = e.section_arc(&vs, plane_d, &t1, &t2, &c1) {
+            plane_bound = (p1.coords - t1).norm() + arc + (p2.coords - t2).norm();
+        }
         let phi = e.horizon_angle(&p1.coords, &t1);
         // Arc-length guess: circular arc between the tangent points' normals.
         let psi = e.normal(&t1).dot(&e.normal(&t2)).clamp(-1.0, 1.0).acos();
@@ -137,9 +144,12 @@ fn wrap_with(e: &Ellipsoid, quadrant: Quadrant, method: Method, p1: &Point3<f64>
             consider(sol, &mut best);
         }
     }
-    if let Some((phi, s0)) = e.string_guess(p1, p2, &r1, &r2, &c1) {
-        if let Some(sol) = e.solve(p1, p2, phi, s0.max(1e-6 * e.mean)) {
-            consider(sol, &mut best);
+    let planar_ok = best.as_ref().is_some_and(|b| total(b) <= plane_bound + 1e-12 * e.mean);
+    if !planar_ok {
+        if let Some((phi, s0)) = e.string_guess(p1, p2, &r1, &r2, &c1) {
+            if let Some(sol) = e.solve(p1, p2, phi, s0.max(1e-6 * e.mean)) {
+                consider(sol, &mut best);
+            }
         }
     }
     match best {
@@ -450,6 +460,34 @@ impl Ellipsoid {
         let qc = self.level(m);
         let disc = qb * qb - 4.0 * qa * qc;
         (disc >= 0.0 && qa > 0.0).then(|| m + dir * ((-qb + disc.sqrt()) / (2.0 * qa)))
+    }
+
+    /// Length of the plane section's arc from t1 to t2 through c1's side
+    /// (chords between 64 points: slightly short of the arc).
+    fn section_arc(&self, vs: &Vector3<f64>, plane_d: f64, t1: &Vector3<f64>, t2: &Vector3<f64>, c1: &Vector3<f64>) -> Option<f64> {
+        // Centre of the section ellipse: the plane point where x' D x is least.
+        let dinv_vs = vs.component_div(&self.inv2);
+        let c0 = dinv_vs * (plane_d / vs.dot(&dinv_vs));
+        let u = (t1 - c0).try_normalize(0.0)?;
+        let v = vs.cross(&u);
+        let ang = |x: &Vector3<f64>| {
+            let r = x - c0;
+            r.dot(&v).atan2(r.dot(&u)).rem_euclid(2.0 * std::f64::consts::PI)
+        };
+        let (a2, ac) = (ang(t2), ang(c1));
+        // Go from t1 (angle 0) to t2 the way that passes c1.
+        let end = if ac <= a2 { a2 } else { a2 - 2.0 * std::f64::consts::PI };
+        let n = 64;
+        let mut prev = *t1;
+        let mut len = 0.0;
+        for k in 1..=n {
+            let phi = end * k as f64 / n as f64;
+            let dir = phi.cos() * u + phi.sin() * v;
+            let x = if k == n { *t2 } else { self.ray_exit(&c0, &dir)? };
+            len += (x - prev).norm();
+            prev = x;
+        }
+        Some(len)
     }
 
     /// The horizon of p: in coordinates y = x / a it is the circle
