@@ -81,7 +81,7 @@ fn moment_arms_match_central_differences_of_length() {
             }
             // Per path: skip if a wrap switches on or off within the step.
             let mut offset = 0;
-            for k in 0..paths.len() {
+            for (k, &fd) in lp.iter().enumerate() {
                 let nw = paths.evaluators[k].wrap_states().len();
                 let same = (offset..offset + nw).all(|j| states[0][j] == state[j] && states[1][j] == state[j]);
                 offset += nw;
@@ -90,7 +90,6 @@ fn moment_arms_match_central_differences_of_length() {
                     continue;
                 }
                 let ma = paths.moment_arm(k, c);
-                let fd = lp[k];
                 let err = (ma - fd).abs();
                 let rel = err / ma.abs().max(1e-3);
                 compared += 1;
