@@ -110,11 +110,13 @@ fn point_location(pt: &genu_model::PathPoint, q: &[f64]) -> Point3<f64> {
     p
 }
 
+/// OpenSim's ConditionalPathPoint: active within its range widened by 1e-5
+/// (of the coordinate's unit) at both ends.
 fn point_active(pt: &genu_model::PathPoint, q: &[f64]) -> bool {
     match &pt.kind {
         PathPointKind::Conditional { range, coord_id, .. } => {
             let v = q[*coord_id];
-            v >= range[0] && v <= range[1]
+            v >= range[0] - 1e-5 && v <= range[1] + 1e-5
         }
         _ => true,
     }
