@@ -291,3 +291,55 @@ fn recruit_trial(model: &Model, t: &TrialInput, args: &Args, solver: &mut Solver
     );
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn project(rel: &str) -> PathBuf {
+        Path::new(env!("CARGO_MANIFEST_DIR")).join(rel)
+    }
+
+    /// The walking trial from OpenSim's IK result and its ExternalLoads, with
+    /// unit strengths and reserves: every frame solves, forces are
+    /// activations times F_max, the equations hold, and the residual file
+    /// repeats the pelvis columns of the inverse dynamics.
+    #[test]
+    fn recruits_the_walking_trial_from_a_coordinates_file() {
+        let out = std::env::temp_dir().join(format!("genu_recruit_test_{}", std::process::id()));
+        let args = Args {
+            trial_dir: project("trials/lenhart2015_walk"),
+            model: Some(project("models/lenhart2015")),
+            mko: None,
+            coordinates: Some(project("tests/fixtures/opensim/ik/overground_17_ik.mot")),
+            loads: Some(project("trials/lenhart2015_walk/overground_17_ext_loads.xml")),
+            cutoff: genu_dynamics::DEFAULT_CUTOFF_HZ,
+            out: Some(out.clone()),
+            power: 3.0,
+            solver: "fast".into(),
+            unit_strength: true,
+            reserve_force: Some(1.0),
+            plate_body: None,
+        };
+        run(args).expect("recruit");
+        let read = |s: &str| read_sto(out.join(format!("overground_17_ik_{s}.sto"))).expect(s);
+        let (summary, forces, act, res, id) = (read("recruitment"), read("muscle_forces"), read("activations"), read("residuals"), read("inverse_dynamics"));
+        assert_eq!(summary.rows.len(), 515);
+        let status = summary.index("status").expect("status");
+        let eq = summary.index("equation_residual").expect("residual");
+        assert!(summary.rows.iter().all(|r| r[status] == 0.0), "every frame solved");
+        assert!(summary.rows.iter().all(|r| r[eq] < 1e-6), "equations hold");
+        let model = genu_model::format::load(&project("models/lenhart2015")).expect("model");
+        for (rf, ra) in forces.rows.iter().zip(&act.rows) {
+            for (i, m) in model.muscles.iter().enumerate() {
+                assert!((rf[i] - ra[i] * m.max_isometric_force).abs() < 1e-9 * m.max_isometric_force);
+            }
+        }
+        for name in ["pelvis_tilt", "pelvis_ty"] {
+            let c = &model.coordinates[model.coordinate(name).expect("coordinate")];
+            let label = format!("{name}_{}", if c.motion == MotionType::Rotational { "moment" } else { "force" });
+            assert_eq!(res.column(name), id.column(&label), "{name}");
+        }
+        let _ = std::fs::remove_dir_all(&out);
+    }
+}

@@ -91,7 +91,7 @@ pub fn kinematics_from_table(model: &Model, table: &Table, path: &Path, cutoff_h
 /// 1 / step when the steps agree to 1e-6 relative.
 fn uniform_rate(t: &[f64]) -> Option<f64> {
     let dt = (t[t.len() - 1] - t[0]) / (t.len() - 1) as f64;
-    if !(dt > 0.0) {
+    if dt.is_nan() || dt <= 0.0 {
         return None;
     }
     t.windows(2).all(|w| ((w[1] - w[0]) - dt).abs() <= 1e-6 * dt).then_some(1.0 / dt)

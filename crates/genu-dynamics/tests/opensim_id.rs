@@ -4,6 +4,9 @@
 //! with the knee secondary, pf_r and pf_l coordinates locked, muscles,
 //! ligaments and springs off, coordinates low-passed at 6 Hz.
 
+// Frames and coordinates index several per-frame tables in step.
+#![allow(clippy::needless_range_loop)]
+
 use std::path::{Path, PathBuf};
 
 use genu_dynamics::{bind_loads, kinematics_from_table, loads_at, residuals, root_joint, ExternalLoad, InverseDynamics, DEFAULT_CUTOFF_HZ};

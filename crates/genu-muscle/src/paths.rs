@@ -31,10 +31,10 @@ pub fn muscle_state(model: &Model, paths: &ModelPaths, qd: &[f64], strength_mode
         }
         out.lengths[i] = paths.lengths[k];
         let mut v = 0.0;
-        for c in 0..nc {
+        for (c, &rate) in qd.iter().enumerate().take(nc) {
             let r = paths.moment_arm(k, c);
             out.moment_arms[(c, i)] = r;
-            v -= r * qd[c];
+            v -= r * rate;
         }
         out.velocities[i] = v;
         let s = strength(&model.muscles[i], strength_model, out.lengths[i], v);

@@ -22,6 +22,9 @@
 //! to 2e-6, is within what that miss allows of genu's, and the test checks
 //! that genu's objective is no higher than that one's less the allowance.
 
+// Frames and coordinates index several per-frame tables in step.
+#![allow(clippy::needless_range_loop)]
+
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 

@@ -44,7 +44,8 @@ fn fibre_is_optimal_at_the_optimal_muscle_tendon_length() {
         assert!((f.cos_pennation - mu.pennation_angle_at_optimal.cos()).abs() < 1e-12, "{}", mu.name);
         let s = strength(mu, StrengthModel::ForceLengthVelocity, l_mt, 0.0);
         assert!((s.strength - mu.max_isometric_force * mu.pennation_angle_at_optimal.cos()).abs() < 1e-9 * mu.max_isometric_force);
-        assert_eq!(s.passive, 0.0);
+        // At l~ = 1 up to rounding: no passive force to speak of.
+        assert!(s.passive.abs() < 1e-9 * mu.max_isometric_force, "{}", s.passive);
         // Fibre velocity is the path velocity projected on the tendon: check by differences.
         let (v, h) = (0.05, 1e-7);
         let d = (rigid_tendon_fibre(mu, l_mt + v * h, 0.0).length - rigid_tendon_fibre(mu, l_mt - v * h, 0.0).length) / (2.0 * h);
@@ -61,10 +62,10 @@ fn fibre_is_optimal_at_the_optimal_muscle_tendon_length() {
 fn volume_is_pcsa_times_optimal_fibre_length() {
     let m = model();
     let mut mu = m.muscles[0].clone();
-    // 270 N at 27 N/cm^2 is 1 cm^2; times 0.1 m is 1e-5 m^3.
-    mu.max_isometric_force = 270.0;
+    // 27 N at 27 N/cm^2 is 1 cm^2; times 0.1 m is 1e-5 m^3.
+    mu.max_isometric_force = 27.0;
     mu.optimal_fiber_length = 0.1;
-    assert!((volume(&mu) - 1e-5).abs() < 1e-18);
+    assert!((volume(&mu) - 1e-5).abs() < 1e-12 * 1e-5, "{}", volume(&mu));
 }
 
 /// Every coordinate on which OpenSim gives a muscle a moment arm is among the
