@@ -51,6 +51,7 @@ pub fn mean_frame(frames: &[Vec<Option<Vec3>>], n_markers: usize) -> Vec<Option<
 /// the mean, over the frames, of its measured position expressed in its body
 /// frame, which is its least-squares location given the poses (the subject may
 /// sway).
+#[allow(clippy::too_many_arguments)]
 pub fn calibrate(model: &Model, trial: &str, markers: &[MarkerDef], weights: &[f64], spec: &CoordinateSpec, frames: &[Vec<Option<Vec3>>], technical_weight: f64, settings: &SolverSettings) -> Result<Calibration, MkoError> {
     if frames.is_empty() {
         return Err(MkoError::Calibration { trial: trial.to_string(), message: "no frames".into() });

@@ -56,6 +56,7 @@
 //! max_iterations = 100
 //! first_frame_iterations = 1000
 //! step_tolerance = 1e-10
+//! cost_tolerance = 0.0                 # e.g. 1e-12: stop on a tiny relative cost decrease
 //!
 //! [[mko.coupling]]                     # a coordinate as a function of another (rad, m)
 //! coordinate = "knee_add_r"

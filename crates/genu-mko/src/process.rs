@@ -49,7 +49,9 @@ impl TrialFit {
 }
 
 /// Solves every frame of `frames` (problem marker order, model ground), each
-/// warm-started from the one before; the first from the model's default pose.
+/// warm-started from the two before (linear extrapolation, which saves a few
+/// iterations at motion-capture rates; from the one before when that was
+/// flagged); the first from the model's default pose.
 pub fn solve_frames(model: &Model, problem: &Problem, name: &str, times: &[f64], rate: f64, frames: &[Vec<Option<crate::Vec3>>], settings: &SolverSettings) -> TrialFit {
     let mut ws = Workspace::new(model, problem);
     let mut x = problem.initial_x();
@@ -57,9 +59,18 @@ pub fn solve_frames(model: &Model, problem: &Problem, name: &str, times: &[f64],
     let mut out_q = Vec::with_capacity(frames.len());
     let mut fits = Vec::with_capacity(frames.len());
     let t0 = Instant::now();
+    let mut x_prev: Option<Vec<f64>> = None;
     for (f, meas) in frames.iter().enumerate() {
         let iters = if f == 0 { settings.first_frame_iterations } else { settings.max_iterations };
+        let x_now = x.clone();
+        if let Some(p) = &x_prev {
+            for (v, (a, b)) in x.iter_mut().zip(x_now.iter().zip(p)) {
+                *v = 2.0 * a - b;
+            }
+            problem.clamp(&mut x);
+        }
         let fit = problem.solve_frame(model, meas, &mut x, &mut ws, settings, iters);
+        x_prev = if fit.flag.is_none() { Some(x_now) } else { None };
         problem.full_q(&x, &mut q);
         out_q.push(q.clone());
         fits.push(fit);

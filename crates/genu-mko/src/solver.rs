@@ -51,13 +51,20 @@ pub struct SolverSettings {
     pub first_frame_iterations: usize,
     /// Converged when no coordinate moves more than this in a step (rad or m).
     pub step_tolerance: f64,
+    /// Also converged when a step lowers the cost by less than this fraction
+    /// of it. 0 (the default) waits for the step criterion; weakly seen
+    /// coordinates (forearm rotation under a wrist marker near its axis)
+    /// converge linearly in this large-residual problem, so 1e-12 saves about
+    /// half the iterations of a full-body trial at the price of their last
+    /// digits (around 1e-3 rad for pronation; the legs are unaffected).
+    pub cost_tolerance: f64,
     /// A frame with fewer markers than this is flagged (it is still solved).
     pub min_markers: usize,
 }
 
 impl Default for SolverSettings {
     fn default() -> Self {
-        SolverSettings { max_iterations: 100, first_frame_iterations: 1000, step_tolerance: 1e-10, min_markers: 4 }
+        SolverSettings { max_iterations: 100, first_frame_iterations: 1000, step_tolerance: 1e-10, cost_tolerance: 0.0, min_markers: 4 }
     }
 }
 
@@ -88,6 +95,9 @@ pub struct Problem {
     coupled: Vec<(CoordId, CoordId, Function)>,
     /// Per free coordinate: indices into `coupled` that it drives.
     driven: Vec<Vec<usize>>,
+    /// Per marker: the free coordinates that can move it (its Jacobian's
+    /// non-zero columns), so that J^T J is built marker by marker.
+    marker_cols: Vec<Vec<usize>>,
 }
 
 /// Result of one frame.
@@ -112,28 +122,27 @@ pub struct Workspace {
     poses: Poses,
     q: Vec<f64>,
     dcoup: Vec<f64>,
-    jac: DMatrix<f64>,
-    res: DVector<f64>,
-    jac_try: DMatrix<f64>,
-    res_try: DVector<f64>,
-    rows: usize,
-    rows_try: usize,
+    /// Gauss-Newton matrix J^T J and gradient J^T r at the current point and
+    /// at the trial point.
+    h: DMatrix<f64>,
+    g: DVector<f64>,
+    h_try: DMatrix<f64>,
+    g_try: DVector<f64>,
+    cols: Vec<nalgebra::Vector3<f64>>,
 }
 
 impl Workspace {
     pub fn new(model: &Model, problem: &Problem) -> Workspace {
-        let nr = 3 * problem.markers.len();
         let nf = problem.free.len();
         Workspace {
             poses: Poses::new(model),
             q: problem.base.clone(),
             dcoup: vec![0.0; problem.coupled.len()],
-            jac: DMatrix::zeros(nr, nf),
-            res: DVector::zeros(nr),
-            jac_try: DMatrix::zeros(nr, nf),
-            res_try: DVector::zeros(nr),
-            rows: 0,
-            rows_try: 0,
+            h: DMatrix::zeros(nf, nf),
+            g: DVector::zeros(nf),
+            h_try: DMatrix::zeros(nf, nf),
+            g_try: DVector::zeros(nf),
+            cols: Vec::with_capacity(nf),
         }
     }
     /// The poses of the last evaluation.
@@ -231,7 +240,16 @@ impl Problem {
         if weights.len() != markers.len() {
             return Err(MkoError::Config { file: "marker weights".into(), message: format!("{} weights for {} markers", weights.len(), markers.len()) });
         }
-        Ok(Problem { markers, weights, free, roles, lower, upper, base, coupled, driven })
+        // Free coordinates moving each marker: those on its body's chain, and
+        // the drivers of coupled coordinates on it.
+        let marker_cols = markers
+            .iter()
+            .map(|m| {
+                let on_chain = seen_coordinates(model, std::slice::from_ref(m), &[1.0]);
+                (0..free.len()).filter(|&i| on_chain[free[i]] || driven[i].iter().any(|&k| on_chain[coupled[k].0])).collect()
+            })
+            .collect();
+        Ok(Problem { markers, weights, free, roles, lower, upper, base, coupled, driven, marker_cols })
     }
 
     /// Names of the free coordinates.
@@ -247,6 +265,13 @@ impl Problem {
     /// The free vector taken from a full coordinate vector.
     pub fn x_from_q(&self, q: &[f64]) -> Vec<f64> {
         self.free.iter().enumerate().map(|(i, &c)| q[c].clamp(self.lower[i], self.upper[i])).collect()
+    }
+
+    /// Clamps a free vector into the bounds.
+    pub fn clamp(&self, x: &mut [f64]) {
+        for (i, v) in x.iter_mut().enumerate() {
+            *v = v.clamp(self.lower[i], self.upper[i]);
+        }
     }
 
     /// The full coordinate vector for a free vector.
@@ -265,15 +290,18 @@ impl Problem {
         self.markers.iter().position(|m| m.name == name)
     }
 
-    /// Residuals sqrt(w)(x - x_meas) (and the Jacobian when `jac`) at `x` into
-    /// the `try` buffers; returns the weighted cost.
+    /// The weighted cost at `x` and, when `jac`, the Gauss-Newton matrix and
+    /// gradient there (into the `try` buffers).
     fn evaluate(&self, model: &Model, x: &[f64], meas: &[Option<Vec3>], ws: &mut Workspace, jac: bool) -> f64 {
         self.full_q(x, &mut ws.q);
         forward_kinematics(model, &ws.q, &mut ws.poses);
         for (k, (_, d, f)) in self.coupled.iter().enumerate() {
             ws.dcoup[k] = f.eval(ws.q[*d])[1];
         }
-        let mut row = 0;
+        if jac {
+            ws.h_try.fill(0.0);
+            ws.g_try.fill(0.0);
+        }
         let mut cost = 0.0;
         for (k, m) in self.markers.iter().enumerate() {
             let w = self.weights[k];
@@ -283,33 +311,36 @@ impl Problem {
             }
             let p = ws.poses.point(m.body_id, &Point3::from(m.location));
             let e = p.coords - target;
-            let sw = w.sqrt();
             cost += w * e.norm_squared();
-            for a in 0..3 {
-                ws.res_try[row + a] = sw * e[a];
-            }
             if jac {
                 let jf = point_jacobian(model, &ws.q, &ws.poses, m.body_id, &p);
-                for (i, &c) in self.free.iter().enumerate() {
-                    let mut col = jf.column(c).into_owned();
-                    for &k in &self.driven[i] {
-                        col += jf.column(self.coupled[k].0) * ws.dcoup[k];
+                let idx = &self.marker_cols[k];
+                ws.cols.clear();
+                for &i in idx {
+                    let mut col = jf.column(self.free[i]).into_owned();
+                    for &d in &self.driven[i] {
+                        col += jf.column(self.coupled[d].0) * ws.dcoup[d];
                     }
-                    for a in 0..3 {
-                        ws.jac_try[(row + a, i)] = sw * col[a];
+                    ws.cols.push(col);
+                }
+                for (a, &ia) in idx.iter().enumerate() {
+                    ws.g_try[ia] += w * ws.cols[a].dot(&e);
+                    for (b, &ib) in idx.iter().enumerate().skip(a) {
+                        let v = w * ws.cols[a].dot(&ws.cols[b]);
+                        ws.h_try[(ia, ib)] += v;
+                        if ib != ia {
+                            ws.h_try[(ib, ia)] += v;
+                        }
                     }
                 }
             }
-            row += 3;
         }
-        ws.rows_try = row;
         cost
     }
 
     fn accept(ws: &mut Workspace) {
-        std::mem::swap(&mut ws.jac, &mut ws.jac_try);
-        std::mem::swap(&mut ws.res, &mut ws.res_try);
-        ws.rows = ws.rows_try;
+        std::mem::swap(&mut ws.h, &mut ws.h_try);
+        std::mem::swap(&mut ws.g, &mut ws.g_try);
     }
 
     /// Solves one frame, starting from (and updating) `x`. `meas[k]` is the
@@ -331,10 +362,8 @@ impl Problem {
         if used > 0 && nf > 0 {
             for it in 0..max_iterations {
                 iterations = it + 1;
-                let j = ws.jac.rows(0, ws.rows);
-                let r = ws.res.rows(0, ws.rows);
-                let h = j.tr_mul(&j);
-                let g = j.tr_mul(&r);
+                let h = ws.h.clone();
+                let g = ws.g.clone();
                 if it == 0 && flag.is_none() {
                     let unseen: Vec<usize> = (0..nf).filter(|&i| h[(i, i)] <= 1e-24).collect();
                     if !unseen.is_empty() {
@@ -378,6 +407,9 @@ impl Problem {
                     if c_try <= cost {
                         Self::accept(ws);
                         x.copy_from_slice(&x_try);
+                        if cost - c_try <= settings.cost_tolerance * cost {
+                            step = 0.0;
+                        }
                         cost = c_try;
                         lambda = (lambda * 0.1).max(1e-12);
                         accepted = true;
@@ -393,8 +425,7 @@ impl Problem {
                 }
             }
         }
-        // Errors at the solution (the accepted buffers hold its residuals, but
-        // recompute plainly, unweighted).
+        // Unweighted errors at the solution.
         self.full_q(x, &mut ws.q);
         forward_kinematics(model, &ws.q, &mut ws.poses);
         let mut errors = vec![None; self.markers.len()];

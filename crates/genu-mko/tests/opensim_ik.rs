@@ -53,13 +53,19 @@ fn walking_trial_matches_opensim_ik() {
         let c = model.coordinate(name).unwrap();
         assert!(matches!(problem.roles[c], Role::Held(_)), "{name} should be held");
     }
-    let settings = SolverSettings::default();
-    let fit = solve_trial(&model, &problem, "overground_17", &data.markers, &settings);
+    // The default (converged to a 1e-10 step) and the faster cost criterion.
+    for settings in [SolverSettings::default(), SolverSettings { cost_tolerance: 1e-12, ..Default::default() }] {
+        compare(&model, &problem, &data.markers, &settings, &summary);
+    }
+}
+
+fn compare(model: &genu_model::Model, problem: &Problem, markers: &genu_io::MarkerData, settings: &SolverSettings, summary: &serde_json::Value) {
+    let fit = solve_trial(model, problem, "overground_17", markers, settings);
 
     let reference = read_reference(&root().join("tests/fixtures/opensim/ik/overground_17_ik_q.csv"));
     assert_eq!(reference.q.len(), fit.q.len());
     let compared = ["pelvis_tilt", "pelvis_list", "pelvis_rot", "pelvis_tx", "pelvis_ty", "pelvis_tz", "hip_flex_r", "hip_add_r", "hip_rot_r", "hip_flex_l", "hip_add_l", "hip_rot_l", "knee_flex_r", "knee_flex_l", "ankle_flex_r", "ankle_flex_l"];
-    println!("overground_17: {} frames, genu vs OpenSim 4.6 IK (accuracy 1e-8)", fit.q.len());
+    println!("overground_17: {} frames, genu (step tolerance {:e}, cost tolerance {:e}) vs OpenSim 4.6 IK (accuracy 1e-8)", fit.q.len(), settings.step_tolerance, settings.cost_tolerance);
     let mut worst_deg: f64 = 0.0;
     for name in compared {
         let c = model.coordinate(name).unwrap();
