@@ -42,6 +42,8 @@ fn walking_trial_matches_opensim_ik() {
     let set = markerset::from_model(&model);
     let data = trial::load_trial(&cfg, &dir, &cfg.dynamic[0], &set).unwrap();
     assert_eq!(data.ignored, vec!["L.Scapula".to_string()]);
+    // The three ExternalForces of the MOT + ExternalLoads pair come with the trial.
+    assert_eq!(data.plates.len(), 3);
 
     // The coordinates OpenSim had locked are exactly the ones genu holds:
     // the ideal knee (knee_r secondary, pf_r) and pf_l, which no marker sees.

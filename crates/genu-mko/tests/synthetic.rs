@@ -79,6 +79,10 @@ fn shipped_lunges_give_knee_flexion_within_two_degrees() {
         let (mean, _) = fit.rms_summary();
         println!("{}: peak {:.1} deg, {} frames ({} with a marker missing), knee flexion RMS error {:.3} deg (filtered {:.3} deg), marker RMS {:.2} mm", fit.name, peak, fit.q.len(), short, rms, rms_f, mean * 1e3);
         assert!(fit.flagged().is_empty(), "{}: flagged {:?}", fit.name, fit.flagged());
+        // The C3D plate, turned into the model's ground (Y up), pushes up on the foot.
+        assert_eq!(data.plates.len(), 1);
+        assert!((data.plates[0].up - genu_io::Vec3::y()).norm() < 1e-9);
+        assert!(data.plates[0].force.iter().all(|f| f.y > 200.0));
         assert!(rms < 2.0, "{}: knee flexion RMS error {rms} deg", fit.name);
     }
     // The gap is there and its frames were solved.
@@ -153,4 +157,25 @@ fn a_frame_with_too_few_markers_is_flagged_and_the_trial_goes_on() {
     // Derivatives bridge the flagged frames instead of failing.
     let kin = genu_mko::kinematics(&fit, 6.0).unwrap();
     assert!(kin.qdot.iter().flatten().all(|v| v.is_finite()));
+}
+
+#[test]
+fn file_labels_are_renamed_and_weighted() {
+    let model = model();
+    let dir = std::env::temp_dir().join(format!("genu_mko_rename_{}", std::process::id()));
+    write_trial_dir(&dir, &["R_ASIS", "LASI", "NOISE"], &[("RASI", "pelvis"), ("LASI", "pelvis")]);
+    let toml = "marker_set = \"markers.toml\"\nignore_markers = [\"NOISE\"]\n[rename]\nR_ASIS = \"RASI\"\n[weights]\nLASI = 2.5\n[[dynamic]]\nname = \"walk\"\nmarkers = \"walk.trc\"\n";
+    std::fs::write(dir.join("trial.toml"), toml).unwrap();
+    let cfg = TrialConfig::read(&dir).unwrap();
+    let set = cfg.marker_set(&model, &dir).unwrap();
+    let data = trial::load_trial(&cfg, &dir, &cfg.dynamic[0], &set).unwrap();
+    assert_eq!(data.markers.names, vec!["RASI".to_string(), "LASI".to_string()]);
+    assert_eq!(data.ignored, vec!["NOISE".to_string()]);
+    assert_eq!(cfg.weights_for(&set, &data.markers.names).unwrap(), vec![1.0, 2.5]);
+    // A weight for a marker the set lacks is refused, naming both sets.
+    std::fs::write(dir.join("trial.toml"), toml.replace("LASI = 2.5", "LASIS = 2.5")).unwrap();
+    let cfg = TrialConfig::read(&dir).unwrap();
+    let err = cfg.weights_for(&set, &data.markers.names).unwrap_err().to_string();
+    assert!(err.contains("LASIS") && err.contains("marker set (2)"), "{err}");
+    std::fs::remove_dir_all(&dir).ok();
 }
