@@ -53,6 +53,7 @@
 //! patella_joint = "pf_r"
 //! hold = []                            # more coordinates held at their defaults
 //! min_markers = 4                      # fewer: the frame is flagged (and still solved)
+//! fill_gaps = 0                        # spline-fill gaps up to this many frames first
 //! max_iterations = 100
 //! first_frame_iterations = 1000
 //! step_tolerance = 1e-10

@@ -189,7 +189,10 @@ pub fn process_folder(model: &Model, dir: &Path, cfg: &TrialConfig) -> Result<Pr
     }
     let mut trials = Vec::new();
     for entry in &cfg.dynamic {
-        let data = load_trial(cfg, dir, entry, &set)?;
+        let mut data = load_trial(cfg, dir, entry, &set)?;
+        if cfg.mko.fill_gaps > 0 {
+            genu_io::signal::fill_marker_gaps(&mut data.markers, cfg.mko.fill_gaps);
+        }
         let weights = cfg.weights_for(&markers, &data.markers.names)?;
         let problem = Problem::new(model, markers.clone(), weights, &spec)?;
         let fit = solve_trial(model, &problem, &entry.name, &data.markers, &settings);

@@ -88,13 +88,16 @@ pub struct MkoConfig {
     pub hold: Vec<String>,
     /// Coupling curves (e.g. from the FDK passive sweep).
     pub coupling: Vec<Coupling>,
+    /// Interior marker gaps of at most this many frames are filled by a
+    /// natural cubic spline before solving (0: none); longer gaps keep weight 0.
+    pub fill_gaps: usize,
     #[serde(flatten)]
     pub solver: SolverSettings,
 }
 
 impl Default for MkoConfig {
     fn default() -> Self {
-        MkoConfig { cutoff_hz: 6.0, knee_joint: "knee_r".into(), patella_joint: "pf_r".into(), hold: Vec::new(), coupling: Vec::new(), solver: SolverSettings::default() }
+        MkoConfig { cutoff_hz: 6.0, knee_joint: "knee_r".into(), patella_joint: "pf_r".into(), hold: Vec::new(), coupling: Vec::new(), fill_gaps: 0, solver: SolverSettings::default() }
     }
 }
 

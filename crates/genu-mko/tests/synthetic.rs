@@ -179,3 +179,19 @@ fn file_labels_are_renamed_and_weighted() {
     assert!(err.contains("LASIS") && err.contains("marker set (2)"), "{err}");
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn short_gaps_can_be_filled_before_solving() {
+    let model = model();
+    let dir = root().join("trials/synthetic_lunges");
+    let mut cfg = TrialConfig::read(&dir).unwrap();
+    cfg.dynamic.retain(|d| d.name == "lunge_60");
+    // The shipped gap is 40 frames: a limit of 50 fills it, so every frame sees all 15 markers.
+    cfg.mko.fill_gaps = 50;
+    let p = process_folder(&model, &dir, &cfg).unwrap();
+    let (_, fit, _) = &p.trials[0];
+    assert!(fit.frames.iter().all(|f| f.used == 15));
+    cfg.mko.fill_gaps = 39;
+    let p = process_folder(&model, &dir, &cfg).unwrap();
+    assert_eq!(p.trials[0].1.frames.iter().filter(|f| f.used == 14).count(), 40);
+}
