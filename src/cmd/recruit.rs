@@ -25,7 +25,7 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context, Result};
-use genu_dynamics::{bind_loads, kinematics_from_table, loads_at, residuals, root_joint, ExternalLoad, InverseDynamics, Kinematics};
+use genu_dynamics::{bind_loads, kinematics_from_table, loads_at, residuals, root_joint, ExternalLoad, InverseDynamics, Kinematics, Smoothing};
 use genu_io::opensim::{read_sto, write_sto, Table};
 use genu_kinematics::path::ModelPaths;
 use genu_model::{CoordId, JointKind, Model, MotionType};
@@ -51,6 +51,10 @@ pub struct Args {
     /// Low-pass cut-off (Hz) for `--coordinates` before differentiation; 0 to use the values as they are.
     #[arg(long, default_value_t = genu_dynamics::DEFAULT_CUTOFF_HZ)]
     pub cutoff: f64,
+    /// Smooth `--coordinates` as OpenSim's InverseDynamicsTool does (half-length
+    /// padding, 3rd-order Butterworth both ways) instead of genu-io's 4th-order zero-lag Butterworth.
+    #[arg(long)]
+    pub opensim_filter: bool,
     /// Output folder; default TRIAL_DIR/recruit.
     #[arg(long)]
     pub out: Option<PathBuf>,
@@ -87,7 +91,7 @@ pub fn run(args: Args) -> Result<()> {
     let loaded = crate::models::load(model_dir.as_deref())?;
     let model = &loaded.model;
     let trials = match (&args.coordinates, &cfg) {
-        (Some(coords), _) => vec![from_coordinates(model, coords, args.loads.as_deref(), args.cutoff)?],
+        (Some(coords), _) => vec![from_coordinates(model, coords, args.loads.as_deref(), args.cutoff, args.opensim_filter)?],
         (None, Some(cfg)) => from_mko(model, &args, cfg)?,
         (None, None) => unreachable!("a trial config is read whenever no coordinates file is given"),
     };
@@ -106,9 +110,14 @@ pub fn run(args: Args) -> Result<()> {
     Ok(())
 }
 
-fn from_coordinates(model: &Model, coords: &Path, loads: Option<&Path>, cutoff: f64) -> Result<TrialInput> {
+fn from_coordinates(model: &Model, coords: &Path, loads: Option<&Path>, cutoff: f64, opensim_filter: bool) -> Result<TrialInput> {
     let table = read_sto(coords)?;
-    let kin = kinematics_from_table(model, &table, coords, (cutoff > 0.0).then_some(cutoff))?;
+    let smoothing = match (cutoff > 0.0, opensim_filter) {
+        (false, _) => Smoothing::None,
+        (true, false) => Smoothing::Butterworth { cutoff_hz: cutoff },
+        (true, true) => Smoothing::OpenSim { cutoff_hz: cutoff },
+    };
+    let kin = kinematics_from_table(model, &table, coords, smoothing)?;
     let per_frame = match loads {
         Some(xml) => {
             let (ext, plates) = genu_io::opensim::read_external_loads_with_data(xml)?;
@@ -314,6 +323,7 @@ mod tests {
             coordinates: Some(project("tests/fixtures/opensim/ik/overground_17_ik.mot")),
             loads: Some(project("trials/lenhart2015_walk/overground_17_ext_loads.xml")),
             cutoff: genu_dynamics::DEFAULT_CUTOFF_HZ,
+            opensim_filter: false,
             out: Some(out.clone()),
             power: 3.0,
             solver: "fast".into(),

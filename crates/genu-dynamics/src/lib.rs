@@ -16,7 +16,7 @@ use std::path::{Path, PathBuf};
 
 pub use inverse::{inverse_dynamics, residuals, root_joint, ExternalLoad, InverseDynamics, Residuals, RootJoint};
 pub use motion::{body_motions, BodyMotion};
-pub use trial::{bind_loads, kinematics_from_table, loads_at, BoundLoad, Kinematics, DEFAULT_CUTOFF_HZ};
+pub use trial::{bind_loads, kinematics_from_table, loads_at, BoundLoad, Kinematics, Smoothing, DEFAULT_CUTOFF_HZ};
 
 /// Why inverse dynamics cannot be computed.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]

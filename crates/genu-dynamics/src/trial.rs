@@ -10,6 +10,13 @@
 //! METHOD section 3's value for lunges. OpenSim itself filters with a
 //! 3rd-order IIR run both ways and differentiates quintic splines, so the two
 //! agree only up to the filters' difference (see the crate tests).
+//! [`Smoothing::OpenSim`] reproduces OpenSim's filter instead: the record
+//! padded by half its length at each end by point reflection
+//! (x(t0 - k dt) = 2 x(t0) - x(t0 + k dt), OpenSim's `Storage::pad`), a
+//! 3rd-order Butterworth low-pass (bilinear transform with pre-warping, as
+//! `Signal::LowpassIIR`) run forward and backward, central differences on
+//! the padded result, then the padding cut off. Its values agree with
+//! OpenSim's filtered coordinates to round-off (crate tests).
 //!
 //! Ground reactions are not filtered: force, centre of pressure and free
 //! moment are interpolated linearly at the frame times, as OpenSim's
@@ -18,7 +25,7 @@
 use std::path::Path;
 
 use genu_io::opensim::{ExternalLoads, Table};
-use genu_io::signal::{resample_linear, smoothed_derivatives};
+use genu_io::signal::{derivative, resample_linear, smoothed_derivatives, Derivatives};
 use genu_io::ForcePlate;
 use genu_model::{BodyId, Model, MotionType};
 use nalgebra::Point3;
@@ -28,6 +35,17 @@ use crate::DynamicsError;
 
 /// Cut-off of the coordinate low-pass before differentiation (Hz).
 pub const DEFAULT_CUTOFF_HZ: f64 = 6.0;
+
+/// How coordinates are smoothed before differentiation.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Smoothing {
+    /// The table's values as they are (already smooth data), central differences.
+    None,
+    /// genu-io's zero-lag 4th-order Butterworth at the cut-off (Hz), the pipeline's default.
+    Butterworth { cutoff_hz: f64 },
+    /// OpenSim's InverseDynamicsTool recipe at the cut-off (Hz), for comparisons with it.
+    OpenSim { cutoff_hz: f64 },
+}
 
 /// Coordinates of a trial per frame in model order (SI): values, rates and
 /// second rates.
@@ -43,10 +61,9 @@ pub struct Kinematics {
 
 /// Coordinates from a MOT/STO table (columns named as the model's
 /// coordinates; degrees converted when the header says `inDegrees=yes`).
-/// With `cutoff_hz` the values are low-passed before differentiation and the
-/// filtered values are returned; with `None` the table's values are used as
-/// they are (already smooth data). `path` only names the file in errors.
-pub fn kinematics_from_table(model: &Model, table: &Table, path: &Path, cutoff_hz: Option<f64>) -> Result<Kinematics, DynamicsError> {
+/// The values are smoothed as `smoothing` says before differentiation, and
+/// the smoothed values are returned. `path` only names the file in errors.
+pub fn kinematics_from_table(model: &Model, table: &Table, path: &Path, smoothing: Smoothing) -> Result<Kinematics, DynamicsError> {
     let n_frames = table.time.len();
     if n_frames < 3 {
         return Err(DynamicsError::trial(path, "table", format!("{n_frames} frames; at least 3 are needed to differentiate")));
@@ -68,14 +85,19 @@ pub fn kinematics_from_table(model: &Model, table: &Table, path: &Path, cutoff_h
         if let Some(f) = x.iter().position(|v| !v.is_finite()) {
             return Err(DynamicsError::trial(path, format!("frame {f}, column '{}'", coord.name), "not a finite number"));
         }
-        let (value, velocity, acceleration) = match cutoff_hz {
-            Some(fc) => {
-                let d = smoothed_derivatives(&x, rate, fc).map_err(|e| DynamicsError::trial(path, format!("column '{}'", coord.name), e.to_string()))?;
+        let bad = |e: String| DynamicsError::trial(path, format!("column '{}'", coord.name), e);
+        let (value, velocity, acceleration) = match smoothing {
+            Smoothing::Butterworth { cutoff_hz } => {
+                let d = smoothed_derivatives(&x, rate, cutoff_hz).map_err(|e| bad(e.to_string()))?;
                 (d.value, d.velocity, d.acceleration)
             }
-            None => {
-                let v = genu_io::signal::derivative(&x, rate);
-                let a = genu_io::signal::derivative(&v, rate);
+            Smoothing::OpenSim { cutoff_hz } => {
+                let d = opensim_derivatives(&x, rate, cutoff_hz).map_err(bad)?;
+                (d.value, d.velocity, d.acceleration)
+            }
+            Smoothing::None => {
+                let v = derivative(&x, rate);
+                let a = derivative(&v, rate);
                 (x, v, a)
             }
         };
@@ -86,6 +108,72 @@ pub fn kinematics_from_table(model: &Model, table: &Table, path: &Path, cutoff_h
         }
     }
     Ok(Kinematics { times: table.time.clone(), q, qd, qdd, missing })
+}
+
+/// A section of a recursive filter in transposed direct form II, at most
+/// second order (`a[0] == 1`).
+#[derive(Debug, Clone, Copy)]
+struct Section {
+    b: [f64; 3],
+    a: [f64; 3],
+}
+
+impl Section {
+    /// Filters `x` in place, started in the steady state of its first
+    /// sample (the sections have unit gain at zero frequency).
+    fn run(&self, x: &mut [f64]) {
+        let Some(&c) = x.first() else { return };
+        let [b0, b1, b2] = self.b;
+        let [_, a1, a2] = self.a;
+        let mut z2 = (b2 - a2) * c;
+        let mut z1 = (b1 - a1) * c + z2;
+        for xi in x.iter_mut() {
+            let u = *xi;
+            let y = b0 * u + z1;
+            z1 = b1 * u - a1 * y + z2;
+            z2 = b2 * u - a2 * y;
+            *xi = y;
+        }
+    }
+}
+
+/// The 3rd-order Butterworth low-pass, H(s) = 1 / ((s + 1)(s^2 + s + 1)),
+/// by the bilinear transform pre-warped to `cutoff_hz`: a first-order and a
+/// second-order section.
+fn butterworth3(cutoff_hz: f64, rate_hz: f64) -> Result<[Section; 2], String> {
+    if !(rate_hz.is_finite() && rate_hz > 0.0 && cutoff_hz > 0.0 && cutoff_hz < rate_hz / 2.0) {
+        return Err(format!("cut-off {cutoff_hz} Hz must be positive and below half the rate {rate_hz} Hz"));
+    }
+    let k = (std::f64::consts::PI * cutoff_hz / rate_hz).tan();
+    let g1 = k / (k + 1.0);
+    let first = Section { b: [g1, g1, 0.0], a: [1.0, (k - 1.0) / (k + 1.0), 0.0] };
+    let n2 = 1.0 + k + k * k;
+    let g2 = k * k / n2;
+    let second = Section { b: [g2, 2.0 * g2, g2], a: [1.0, 2.0 * (k * k - 1.0) / n2, (1.0 - k + k * k) / n2] };
+    Ok([first, second])
+}
+
+/// OpenSim's smoothing (module docs) with central differences.
+fn opensim_derivatives(x: &[f64], rate_hz: f64, cutoff_hz: f64) -> Result<Derivatives, String> {
+    let sections = butterworth3(cutoff_hz, rate_hz)?;
+    let n = x.len();
+    let p = (n / 2).min(n.saturating_sub(1));
+    let mut ext = Vec::with_capacity(n + 2 * p);
+    ext.extend((1..=p).rev().map(|i| 2.0 * x[0] - x[i]));
+    ext.extend_from_slice(x);
+    ext.extend((1..=p).map(|i| 2.0 * x[n - 1] - x[n - 1 - i]));
+    for s in &sections {
+        s.run(&mut ext);
+    }
+    ext.reverse();
+    for s in &sections {
+        s.run(&mut ext);
+    }
+    ext.reverse();
+    let v = derivative(&ext, rate_hz);
+    let a = derivative(&v, rate_hz);
+    let cut = |y: &[f64]| y[p..p + n].to_vec();
+    Ok(Derivatives { value: cut(&ext), velocity: cut(&v), acceleration: cut(&a) })
 }
 
 /// 1 / step when the steps agree to 1e-6 relative.

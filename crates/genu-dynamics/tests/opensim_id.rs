@@ -9,7 +9,7 @@
 
 use std::path::{Path, PathBuf};
 
-use genu_dynamics::{bind_loads, kinematics_from_table, loads_at, residuals, root_joint, ExternalLoad, InverseDynamics, DEFAULT_CUTOFF_HZ};
+use genu_dynamics::{bind_loads, kinematics_from_table, loads_at, residuals, root_joint, ExternalLoad, InverseDynamics, Smoothing, DEFAULT_CUTOFF_HZ};
 use genu_model::{Function, JointKind, Model, MotionType};
 use nalgebra::{Point3, Vector3};
 
@@ -206,7 +206,7 @@ fn central_differences_of_opensim_filtered_coordinates() {
     let mut table = genu_io::opensim::Table::new("q", h[1..].to_vec(), Some(false));
     table.time = rows.iter().map(|r| r[0]).collect();
     table.rows = rows.iter().map(|r| r[1..].to_vec()).collect();
-    let kin = kinematics_from_table(&m, &table, Path::new("overground_17_id_q.csv"), None).expect("kinematics");
+    let kin = kinematics_from_table(&m, &table, Path::new("overground_17_id_q.csv"), Smoothing::None).expect("kinematics");
     assert_eq!(kin.q, q);
     let loads = fixture_loads(&m);
     let (h, rows) = csv(&fixture("overground_17_id_full_precision.csv"));
@@ -225,12 +225,16 @@ fn central_differences_of_opensim_filtered_coordinates() {
     assert!(worst.0 < 1.0, "{} {:.3}", worst.1, worst.0);
 }
 
-#[test]
-fn own_filtering_agrees_with_the_inverse_dynamics_tool() {
+/// genu's whole path from OpenSim's IK file and the trial's ExternalLoads:
+/// smoothing, differentiation, loads, inverse dynamics. Returns the RMS per
+/// coordinate against the tool's output and the worst (RMS, label) of the
+/// right leg's and of all joint moments (every rotational coordinate but
+/// the pelvis).
+fn own_pipeline(smoothing: Smoothing, title: &str) -> (Vec<f64>, (f64, String), (f64, String)) {
     let m = model();
     let mot = project("tests/fixtures/opensim/ik/overground_17_ik.mot");
     let table = genu_io::opensim::read_sto(&mot).expect("ik mot");
-    let kin = kinematics_from_table(&m, &table, &mot, Some(DEFAULT_CUTOFF_HZ)).expect("kinematics");
+    let kin = kinematics_from_table(&m, &table, &mot, smoothing).expect("kinematics");
     assert!(kin.missing.is_empty(), "the IK file holds every coordinate: {:?}", kin.missing);
     let xml = project("trials/lenhart2015_walk/overground_17_ext_loads.xml");
     let (ext, plates) = genu_io::opensim::read_external_loads_with_data(&xml).expect("loads");
@@ -276,7 +280,7 @@ fn own_filtering_agrees_with_the_inverse_dynamics_tool() {
     }
     let rms = rms_per_coordinate(&ours, &theirs);
     let max = max_per_coordinate(&ours, &theirs);
-    print_table(&m, &format!("genu ({DEFAULT_CUTOFF_HZ} Hz Butterworth, central differences) vs OpenSim InverseDynamicsTool (N m, N):"), &rms, &max);
+    print_table(&m, title, &rms, &max);
     println!("largest pelvis residual force: {worst_residual_force:.1} N; residual wrench vs whole-body momentum balance: {worst_balance:.2e}");
     assert!(worst_balance < 1e-8, "residuals against Newton-Euler of the whole body: {worst_balance:e}");
     let root = root_joint(&m).expect("root");
@@ -295,11 +299,37 @@ fn own_filtering_agrees_with_the_inverse_dynamics_tool() {
     let all = worst_of(&joints);
     println!("worst right-leg joint-moment RMS: {:.3} N m ({})", right.0, right.1);
     println!("worst joint-moment RMS of any joint: {:.3} N m ({})", all.0, all.1);
-    // The right leg is the one the pipeline studies. Elsewhere the 4th-order
-    // Butterworth and central differences differ from OpenSim's 3rd-order
-    // IIR run both ways and quintic-spline derivatives by more (left hip
-    // about 1.5 N m RMS): central_differences_of_opensim_filtered_coordinates
-    // shows that with OpenSim's filtered q every joint moment is within
-    // 0.35 N m RMS, so the filter, not the dynamics, makes the difference.
+    (rms, right, all)
+}
+
+/// genu-io's 4th-order zero-lag Butterworth at 6 Hz (the pipeline's
+/// smoothing) against the tool.
+#[test]
+fn own_filtering_agrees_with_the_inverse_dynamics_tool() {
+    let (_, right, all) = own_pipeline(Smoothing::Butterworth { cutoff_hz: DEFAULT_CUTOFF_HZ }, &format!("genu ({DEFAULT_CUTOFF_HZ} Hz genu-io Butterworth, central differences) vs OpenSim InverseDynamicsTool (N m, N):"));
+    // The right leg is the one the pipeline studies. Elsewhere genu-io's
+    // 4th-order Butterworth differs from OpenSim's 3rd-order filter run both
+    // ways by more (left hip about 1.5 N m RMS); with OpenSim's filter
+    // (next test) every joint is within 1 N m, so the filter, not the
+    // dynamics, makes the difference.
     assert!(right.0 < 1.0, "right-leg joint moments within 1 N m RMS: {} has {:.3}", right.1, right.0);
+    assert!(all.0 < 2.0, "{} {:.3}", all.1, all.0);
+}
+
+/// OpenSim's smoothing recipe (padding, 3rd-order Butterworth both ways) at
+/// 6 Hz: the coordinates are OpenSim's to round-off, and every joint moment
+/// agrees with the tool within 1 N m RMS (the rest is central differences
+/// against quintic-spline derivatives, worst at the record's ends).
+#[test]
+fn opensim_smoothing_agrees_with_the_inverse_dynamics_tool_at_every_joint() {
+    let m = model();
+    let mot = project("tests/fixtures/opensim/ik/overground_17_ik.mot");
+    let table = genu_io::opensim::read_sto(&mot).expect("ik mot");
+    let kin = kinematics_from_table(&m, &table, &mot, Smoothing::OpenSim { cutoff_hz: DEFAULT_CUTOFF_HZ }).expect("kinematics");
+    let q = per_frame(&m, "overground_17_id_q.csv");
+    let worst_q = kin.q.iter().zip(&q).flat_map(|(a, b)| a.iter().zip(b).map(|(x, y)| (x - y).abs())).fold(0.0, f64::max);
+    println!("OpenSim smoothing: largest coordinate difference from OpenSim's filtered q {worst_q:.2e} (rad or m)");
+    assert!(worst_q < 1e-9, "{worst_q:e}");
+    let (_, right, all) = own_pipeline(Smoothing::OpenSim { cutoff_hz: DEFAULT_CUTOFF_HZ }, &format!("genu ({DEFAULT_CUTOFF_HZ} Hz OpenSim smoothing, central differences) vs OpenSim InverseDynamicsTool (N m, N):"));
+    assert!(right.0 < 1.0 && all.0 < 1.0, "joint moments within 1 N m RMS: {} has {:.3}", all.1, all.0);
 }
