@@ -16,6 +16,8 @@ mod cmd_mko;
 mod cmd_synth;
 #[path = "cmd/mechanism.rs"]
 mod cmd_mechanism;
+#[path = "cmd/passive_flexion.rs"]
+mod cmd_passive_flexion;
 #[path = "cmd/recruit.rs"]
 mod cmd_recruit;
 
@@ -41,6 +43,8 @@ enum Command {
     Synth(cmd_synth::Args),
     /// The classic knee mechanisms (METHOD section 10): four-bar, spatial, six-dof.
     Mechanism(cmd_mechanism::Args),
+    /// Passive knee flexion (cadaver protocol): knee-only equilibrium per degree, ligament and contact forces, coupling curves.
+    PassiveFlexion(cmd_passive_flexion::Args),
     /// Inverse dynamics and cubic muscle recruitment per frame, revolute knee (MKO results or --coordinates with --loads).
     Recruit(cmd_recruit::Args),
 }
@@ -56,6 +60,7 @@ fn main() -> Result<()> {
         Some(Command::Info(args)) => cmd_info::run(args),
         Some(Command::Analyze(args)) => cmd_analyze::run(args),
         Some(Command::Mechanism(args)) => cmd_mechanism::run(args),
+        Some(Command::PassiveFlexion(args)) => cmd_passive_flexion::run(args),
         Some(Command::Recruit(args)) => cmd_recruit::run(args),
         Some(Command::Mko(args)) => cmd_mko::run(args),
         Some(Command::Synth(args)) => cmd_synth::run(args),

@@ -34,20 +34,24 @@
 //! differences of the frozen-force residual, which needs kinematics and the
 //! taut bundles' paths only, never a contact search. So H is the exact
 //! derivative to finite-difference precision of the geometric term, and
-//! Newton converges quadratically on a smooth contact branch. Steps are
+//! Newton converges quadratically on a smooth contact branch; it is optional
+//! ([`SolveOptions::geometric_stiffness`]) because it does not pay. Steps are
 //! clipped to [`SolveOptions::max_step`] (m or rad per component), then a
 //! backtracking line search on the scaled residual norm; a step that finds
 //! no decrease is retried with Levenberg-Marquardt damping.
 //!
 //! # Tolerance
 //! Converged when every force component of tau_z (the tibiofemoral
-//! translations) is below [`SolveOptions::force_tolerance`] (default 1e-3 N)
-//! and every moment component (tibiofemoral rotations, patellar parameters,
-//! all angles) below [`SolveOptions::moment_tolerance`] (default 1e-4 N m).
-//! These sit just above the jump of the contact force where a triangle's
-//! hit point crosses a femoral edge (about 1e-4 of the 10 N load, see
-//! genu_tissue::contact), which bounds what any solver can reach on faceted
-//! meshes.
+//! translations) is below [`SolveOptions::force_tolerance`] (default 1e-2 N,
+//! 0.1% of the cadaver protocol's 10 N) and every moment component
+//! (tibiofemoral rotations, patellar parameters, all angles) below
+//! [`SolveOptions::moment_tolerance`] (default 1e-3 N m), both raised in
+//! proportion to the contact load beyond 2e-4 of it
+//! ([`SolveOptions::relative_tolerance`]). The contact force jumps by about
+//! 1e-4 of the load where a triangle's hit point crosses a femoral edge (see
+//! genu_tissue::contact), and the Lenhart knee carries 100-300 N of contact
+//! under 10 N compression because its ligaments are pretensioned, so no
+//! tighter equilibrium exists on the faceted meshes.
 
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
@@ -90,11 +94,23 @@ pub struct SolveOptions {
     pub force_tolerance: f64,
     /// Largest moment residual accepted (N m).
     pub moment_tolerance: f64,
+    /// The tolerances grow with the contact load: force tolerance =
+    /// max(force_tolerance, relative_tolerance * sum of site force
+    /// magnitudes), the moment tolerance in the same proportion. The
+    /// contact force jumps by about 1e-4 of the load where a hit point
+    /// crosses a femoral edge, so no tighter equilibrium exists on the
+    /// faceted meshes.
+    pub relative_tolerance: f64,
     pub max_iterations: usize,
     /// Largest change of one free coordinate per Newton step (m or rad).
     pub max_step: f64,
     /// Include the geometric stiffness (central differences at frozen
-    /// forces); without it the method is a quasi-Newton one.
+    /// forces); without it (the default) the method is a quasi-Newton one.
+    /// On the Lenhart sweep both take the same number of iterations (about
+    /// 2.5 per degree: the faceting tolerance is reached before the missing
+    /// term matters, the geometric part being small against the contact
+    /// and ligament stiffness) and the exact one costs three times as much
+    /// per iteration.
     pub geometric_stiffness: bool,
 }
 
@@ -103,9 +119,10 @@ impl Default for SolveOptions {
         Self {
             force_tolerance: 1e-2,
             moment_tolerance: 1e-3,
+            relative_tolerance: 2e-4,
             max_iterations: 60,
             max_step: 1e-2,
-            geometric_stiffness: true,
+            geometric_stiffness: false,
         }
     }
 }
@@ -662,7 +679,9 @@ impl PassiveKnee {
         let mut iterations = 0;
         loop {
             let (fr, mr) = self.residual_norms(&e.tau);
-            if fr <= options.force_tolerance && mr <= options.moment_tolerance {
+            let load: f64 = e.contact.sites().iter().map(|s| s.force().norm()).sum();
+            let grow = (options.relative_tolerance * load / options.force_tolerance).max(1.0);
+            if fr <= options.force_tolerance * grow && mr <= options.moment_tolerance * grow {
                 return Ok(self.equilibrium(flexion, z.as_slice(), e, iterations, evaluations, fr, mr));
             }
             if iterations >= options.max_iterations {
@@ -690,13 +709,16 @@ impl PassiveKnee {
                 if big > options.max_step {
                     dz *= options.max_step / big;
                 }
+                // The full step is tried with the stiffness (it is usually
+                // accepted, and then serves the next iteration as is).
                 let mut alpha = 1.0;
-                for _ in 0..8 {
+                for trial in 0..8 {
                     let zt = &z + &dz * alpha;
-                    let et = self.evaluate(flexion, zt.as_slice(), false, false);
+                    let full = trial == 0;
+                    let et = self.evaluate(flexion, zt.as_slice(), full, full && options.geometric_stiffness);
                     evaluations += 1;
                     if self.merit(&et.tau, options) < (1.0 - 1e-4 * alpha) * m0 {
-                        accepted = Some(zt);
+                        accepted = Some((zt, full.then_some(et)));
                         break;
                     }
                     alpha *= 0.5;
@@ -705,13 +727,18 @@ impl PassiveKnee {
                     break;
                 }
             }
-            let Some(zn) = accepted else {
+            let Some((zn, en)) = accepted else {
                 let (fr, mr) = self.residual_norms(&e.tau);
                 return Err(PassiveError::NotConverged { flexion_deg: flexion.to_degrees(), iterations, force: fr, moment: mr });
             };
             z = zn;
-            e = self.evaluate(flexion, z.as_slice(), true, options.geometric_stiffness);
-            evaluations += 1;
+            e = match en {
+                Some(en) => en,
+                None => {
+                    evaluations += 1;
+                    self.evaluate(flexion, z.as_slice(), true, options.geometric_stiffness)
+                }
+            };
         }
     }
 

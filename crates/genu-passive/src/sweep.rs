@@ -9,14 +9,27 @@
 use crate::{Equilibrium, PassiveError, PassiveKnee, SolveOptions};
 use std::fmt::Write as _;
 
+/// A sweep's solved poses, and why it stopped early if it did.
+#[derive(Debug)]
+pub struct Sweep {
+    pub poses: Vec<Equilibrium>,
+    pub failure: Option<PassiveError>,
+}
+
 /// Solves every flexion angle from `from_deg` to `to_deg` (inclusive) by
-/// `step_deg`, starting at the model's default pose.
-pub fn sweep(knee: &mut PassiveKnee, from_deg: f64, to_deg: f64, step_deg: f64, options: &SolveOptions) -> Result<Vec<Equilibrium>, PassiveError> {
+/// `step_deg`, starting at the model's default pose; stops at the first
+/// angle that does not converge and keeps what it solved.
+pub fn sweep(knee: &mut PassiveKnee, from_deg: f64, to_deg: f64, step_deg: f64, options: &SolveOptions) -> Sweep {
+    let mut poses = Vec::new();
+    let failure = sweep_into(knee, from_deg, to_deg, step_deg, options, &mut poses).err();
+    Sweep { poses, failure }
+}
+
+fn sweep_into(knee: &mut PassiveKnee, from_deg: f64, to_deg: f64, step_deg: f64, options: &SolveOptions, out: &mut Vec<Equilibrium>) -> Result<(), PassiveError> {
     if !(step_deg > 0.0) || !(to_deg >= from_deg) {
         return Err(PassiveError::Model(format!("sweep {from_deg}..{to_deg} by {step_deg}: the step must be positive and the range increasing")));
     }
     let n = ((to_deg - from_deg) / step_deg + 1e-9).floor() as usize + 1;
-    let mut out: Vec<Equilibrium> = Vec::with_capacity(n);
     let start = knee.default_free();
     for i in 0..n {
         let flexion = (from_deg + step_deg * i as f64).to_radians();
@@ -42,7 +55,7 @@ pub fn sweep(knee: &mut PassiveKnee, from_deg: f64, to_deg: f64, step_deg: f64, 
         };
         out.push(eq);
     }
-    Ok(out)
+    Ok(())
 }
 
 /// Halved flexion steps from a solved pose to `target`.

@@ -15,7 +15,7 @@ fn knee(free_patella: bool) -> PassiveKnee {
 
 #[test]
 fn explore() {
-    let mut k = knee(true);
+    let mut k = knee(std::env::var("FIXED").is_err());
     let t = std::time::Instant::now();
     let z0 = k.default_free();
     let e = k.solve(0.0, &z0, &SolveOptions::default());
@@ -32,10 +32,8 @@ fn explore() {
     for _ in 0..20 { let _ = k.residual_and_stiffness(0.0, &z0, true); }
     eprintln!("eval+stiffness geo {:?}", t1.elapsed() / 20);
     o.geometric_stiffness = std::env::var("GEO").is_ok();
-    let s = sweep::sweep(&mut k, 0.0, 130.0, 1.0, &o);
+    let s = sweep::sweep(&mut k, 0.0, std::env::var("TO").map(|s| s.parse().unwrap()).unwrap_or(130.0), 1.0, &o);
     eprintln!("{:?}", t.elapsed());
-    match s {
-        Ok(s) => { eprintln!("{}", sweep::summary(&k, &s)); std::fs::write("/tmp/passive_kin.csv", sweep::kinematics_table(&k, &s)).unwrap(); }
-        Err(e) => eprintln!("{e}"),
-    }
+    eprintln!("{:?}", s.failure);
+    eprintln!("{}", sweep::summary(&k, &s.poses)); std::fs::write("/tmp/passive_kin.csv", sweep::kinematics_table(&k, &s.poses)).unwrap();
 }
