@@ -7,6 +7,18 @@
 //!
 //! Sign convention: tau is the generalised force actuators must apply for the
 //! given motion (OpenSim's InverseDynamicsTool output).
+//!
+//! Agreement with OpenSim 4.6 (tests/opensim_id.rs): on OpenSim's own
+//! filtered q, u, udot and loads, every coordinate agrees to 1e-12 N m except
+//! those the left knee's motion reaches. The Lenhart model's knee_l turns
+//! about two axes by splines of knee_flex_l, and Simbody's angular
+//! acceleration of the tibia there is not the time derivative of its own
+//! angular velocity (it misses a term quadratic in the knee rate; genu's
+//! matches OpenSim's own finite differences), which puts up to 0.5 N m into
+//! the pelvis and left-leg coordinates. From the IK file with
+//! [`Smoothing::OpenSim`] every joint moment is within 0.12 N m RMS of the
+//! tool; with genu-io's Butterworth ([`Smoothing::Butterworth`]) the right
+//! leg is within 0.71 N m RMS and the left hip 1.46 N m (the filters differ).
 
 pub mod inverse;
 pub mod motion;
