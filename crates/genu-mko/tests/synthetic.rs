@@ -52,6 +52,20 @@ fn exact_markers_are_recovered() {
         println!("{}: {} frames, largest coordinate error {:.2e} ({} frame {})", t.name, fit.q.len(), worst.0, worst.1, worst.2);
         assert!(fit.flagged().is_empty());
         assert!(worst.0 < 1e-6, "{}: {:?}", t.name, worst);
+        // Smoothed derivatives of a slow motion (under 1 Hz) through the 6 Hz
+        // filter match central differences of the truth.
+        let knee = model.coordinate("knee_flex_r").unwrap();
+        let kin = genu_mko::kinematics(&fit, 6.0).unwrap();
+        let truth: Vec<f64> = t.q.iter().map(|q| q[knee]).collect();
+        let v = genu_io::signal::derivative(&truth, t.markers.rate);
+        let a = genu_io::signal::derivative(&v, t.markers.rate);
+        let rel = |x: &[f64], y: &[f64]| {
+            let e = (x.iter().zip(y).map(|(a, b)| (a - b).powi(2)).sum::<f64>() / x.len() as f64).sqrt();
+            e / y.iter().map(|v| v.abs()).fold(0.0, f64::max)
+        };
+        let (ev, ea) = (rel(&kin.qdot[knee], &v), rel(&kin.qddot[knee], &a));
+        println!("  knee flexion velocity RMS error {:.2}% of its peak, acceleration {:.2}%", ev * 100.0, ea * 100.0);
+        assert!(ev < 0.01 && ea < 0.05, "{ev} {ea}");
     }
 }
 

@@ -5,8 +5,8 @@
 //! # What is made
 //! * A standing trial (2 s) and single-leg (right) lunges to about 20, 45, 60
 //!   and 90 degrees of knee flexion and back: 0.5 s still, a descent of
-//!   1.5 s + 1 s x peak/90 deg (a half-cosine), 0.5 s hold, the same ascent,
-//!   0.5 s still.
+//!   1.5 s + 1 s x peak/90 deg (a minimum-jerk profile, so that velocity and
+//!   acceleration are continuous), 0.5 s hold, the same ascent, 0.5 s still.
 //! * The right foot stays planted: leg angles are prescribed (knee flexion
 //!   theta, hip flexion 0.75 theta, ankle dorsiflexion 0.4 theta, hip adduction
 //!   0.04 theta, hip rotation 0.05 theta, subtalar 0.03 theta, plus slow sway of
@@ -193,17 +193,19 @@ fn ids(model: &Model) -> Result<Ids, SynthError> {
     })
 }
 
-/// Knee flexion over time: still, half-cosine descent, hold, ascent, still.
+/// Knee flexion over time: still, descent, hold, ascent, still.
 fn flexion(t: f64, peak: f64, still: f64, ramp: f64, hold: f64) -> f64 {
     let base = 3f64.to_radians();
+    // Minimum-jerk ramps: position, velocity and acceleration continuous.
+    let mj = |u: f64| u * u * u * (10.0 - 15.0 * u + 6.0 * u * u);
     let s = if t < still {
         0.0
     } else if t < still + ramp {
-        0.5 * (1.0 - (PI * (t - still) / ramp).cos())
+        mj((t - still) / ramp)
     } else if t < still + ramp + hold {
         1.0
     } else if t < still + 2.0 * ramp + hold {
-        0.5 * (1.0 + (PI * (t - still - ramp - hold) / ramp).cos())
+        1.0 - mj((t - still - ramp - hold) / ramp)
     } else {
         0.0
     };
