@@ -147,3 +147,25 @@ impl PassiveKnee {
             .collect()
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Three bundles pulling in different directions: the calibrated x
+    /// reproduces the target, and a target beyond reach stops at the bound.
+    #[test]
+    fn one_group_root_and_bound() {
+        let law = Blankevoort1991 { stiffness: 800.0, transition_strain: 0.06, slack_length: 0.03, damping: 0.0 };
+        let bundles: Vec<BundleAtPose> = [(0.030, Vector3::x()), (0.032, Vector3::new(0.6, 0.8, 0.0)), (0.028, Vector3::y())]
+            .iter()
+            .map(|&(length, direction)| BundleAtPose { law, length, direction })
+            .collect();
+        let target = resultant(&bundles, 4.2);
+        let c = calibrate_group(&bundles, target);
+        assert!((c.x_percent - 4.2).abs() < 1e-9, "{}", c.x_percent);
+        let far = resultant(&bundles, X_LIMIT) * 2.0;
+        let c = calibrate_group(&bundles, far);
+        assert!((c.x_percent - X_LIMIT).abs() < 1e-6, "{}", c.x_percent);
+    }
+}

@@ -242,6 +242,9 @@ pub struct PassiveKnee {
     q: Vec<f64>,
     poses: Poses,
     moment_arms: Vec<f64>,
+    /// Contact faces held from one evaluation (the smooth branch), or
+    /// None to search at every evaluation.
+    faces: Option<[Vec<genu_tissue::TriangleContact>; 3]>,
 }
 
 /// A contact-mesh description by name.
@@ -403,6 +406,7 @@ impl PassiveKnee {
             q,
             poses,
             moment_arms: vec![0.0; nc],
+            faces: None,
             model,
         })
     }
@@ -579,9 +583,15 @@ impl PassiveKnee {
         let x_f = self.femur_mesh.in_ground(&self.poses).inverse();
         let x_ft = x_f * self.tibia_mesh.in_ground(&self.poses);
         let x_fp = x_f * self.patella_mesh.in_ground(&self.poses);
-        let tf = self.contact.tibiofemoral.evaluate(&x_ft, with_stiffness);
+        let tf = match &self.faces {
+            Some(f) => self.contact.tibiofemoral.evaluate_on_faces(&x_ft, &f[0], with_stiffness),
+            None => self.contact.tibiofemoral.evaluate(&x_ft, with_stiffness),
+        };
         let (pf, pb) = if self.free_patella {
-            (self.contact.patellofemoral.evaluate(&x_fp, with_stiffness), self.contact.patella_bone.evaluate(&x_fp, with_stiffness))
+            match &self.faces {
+                Some(f) => (self.contact.patellofemoral.evaluate_on_faces(&x_fp, &f[1], with_stiffness), self.contact.patella_bone.evaluate_on_faces(&x_fp, &f[2], with_stiffness)),
+                None => (self.contact.patellofemoral.evaluate(&x_fp, with_stiffness), self.contact.patella_bone.evaluate(&x_fp, with_stiffness)),
+            }
         } else {
             let empty = |p: &genu_tissue::ContactPair| genu_tissue::PairResult {
                 sites: p.site_names().iter().map(|n| empty_site(n)).collect(),
@@ -780,6 +790,24 @@ impl PassiveKnee {
     pub fn residual_and_stiffness(&mut self, flexion: f64, z: &[f64], geometric: bool) -> (DVector<f64>, DMatrix<f64>) {
         let e = self.evaluate(flexion, z, true, geometric);
         (e.tau, e.stiffness.unwrap_or_else(|| DMatrix::zeros(0, 0)))
+    }
+
+    /// Holds the contact faces of an evaluation at (flexion, z) for the
+    /// evaluations that follow (each casting triangle keeps its target
+    /// face, planes extended past their edges: the smooth branch there),
+    /// or with `None` searches again at every evaluation. For checking the
+    /// stiffness against finite differences without the force jumps where
+    /// a hit point crosses a femoral edge.
+    pub fn hold_contact_faces(&mut self, at: Option<(f64, &[f64])>) {
+        self.faces = None;
+        if let Some((flexion, z)) = at {
+            self.evaluate(flexion, z, false, false);
+            self.faces = Some([
+                self.contact.tibiofemoral.triangle_contacts().to_vec(),
+                self.contact.patellofemoral.triangle_contacts().to_vec(),
+                self.contact.patella_bone.triangle_contacts().to_vec(),
+            ]);
+        }
     }
 
     /// Bundle lengths at the pose (flexion, z).

@@ -1,4 +1,6 @@
-//! The passive knee on the Lenhart 2015 model.
+//! The passive knee on the Lenhart 2015 model: stiffness against central
+//! differences, slack-length calibration (issue 4, acceptance 4), and the
+//! passive-flexion sweep (acceptance 3).
 
 use genu_passive::{sweep, PassiveKnee, SolveOptions};
 use std::path::PathBuf;
@@ -13,27 +15,123 @@ fn knee(free_patella: bool) -> PassiveKnee {
     PassiveKnee::new(&model, |f| genu_model::format::load_mesh(&dir, f).map_err(|e| e.to_string()), 10.0, free_patella).unwrap()
 }
 
+/// The analytic force stiffness plus the differenced geometric part is the
+/// derivative of the residual: compared with central differences of the
+/// full residual (contact searched anew) at solved poses, shifted off
+/// equilibrium so that ligaments and contact are loaded unevenly.
 #[test]
-fn explore() {
-    let mut k = knee(std::env::var("FIXED").is_err());
-    let t = std::time::Instant::now();
-    let z0 = k.default_free();
-    let e = k.solve(0.0, &z0, &SolveOptions::default());
-    match &e {
-        Ok(e) => eprintln!("0 deg: {} it {} ev z {:?} forces f {:.2e} m {:.2e} {:?}", e.iterations, e.evaluations, e.z, e.residual_force, e.residual_moment, e.sites),
-        Err(err) => eprintln!("{err}"),
+fn stiffness_matches_central_differences() {
+    let mut k = knee(true);
+    let s = sweep::sweep(&mut k, 0.0, 120.0, 2.0, &SolveOptions::default());
+    assert!(s.failure.is_none(), "{:?}", s.failure);
+    let mut worst_exact: f64 = 0.0;
+    let mut worst_quasi: f64 = 0.0;
+    let mut worst_searched: f64 = 0.0;
+    for (i, deg) in [0usize, 15, 30, 45, 60].iter().enumerate() {
+        let eq = &s.poses[*deg];
+        let mut zt = eq.z.clone();
+        // Small off-equilibrium shifts (0.05 mm, 0.05 deg scale).
+        for (j, v) in zt.iter_mut().enumerate() {
+            *v += 5e-5 * (((i * 7 + j * 3) % 5) as f64 - 2.0) / 2.0;
+        }
+        let (_, h) = k.residual_and_stiffness(eq.flexion, &zt, true);
+        let (_, hq) = k.residual_and_stiffness(eq.flexion, &zt, false);
+        // Small: a triangle whose depth is below the step enters or leaves
+        // contact within it (1e-6 m bias the differences by 1e-3).
+        let step = 1e-8;
+        let differences = |k: &mut PassiveKnee| {
+            let mut fd = h.clone();
+            for c in 0..zt.len() {
+                let mut p = zt.clone();
+                p[c] += step;
+                let (tp, _) = k.residual_and_stiffness(eq.flexion, &p, false);
+                p[c] -= 2.0 * step;
+                let (tm, _) = k.residual_and_stiffness(eq.flexion, &p, false);
+                fd.set_column(c, &((tp - tm) / (2.0 * step)));
+            }
+            fd
+        };
+        let searched = differences(&mut k);
+        k.hold_contact_faces(Some((eq.flexion, &zt)));
+        let fd = differences(&mut k);
+        k.hold_contact_faces(None);
+        let e = (&h - &fd).norm() / fd.norm();
+        let eq_ = (&hq - &fd).norm() / fd.norm();
+        let es = (&h - &searched).norm() / searched.norm();
+        eprintln!("{deg} deg: relative error of the stiffness {e:.2e} on the smooth branch (without the geometric part {eq_:.2e}); {es:.2e} against differences with the contact searched anew");
+        worst_exact = worst_exact.max(e);
+        worst_quasi = worst_quasi.max(eq_);
+        worst_searched = worst_searched.max(es);
     }
-    eprintln!("{:?}", t.elapsed());
-    let mut o = SolveOptions::default();
-    let t1 = std::time::Instant::now();
-    for _ in 0..20 { let _ = k.residual_and_stiffness(0.0, &z0, false); }
-    eprintln!("eval+stiffness no geo {:?}", t1.elapsed() / 20);
-    let t1 = std::time::Instant::now();
-    for _ in 0..20 { let _ = k.residual_and_stiffness(0.0, &z0, true); }
-    eprintln!("eval+stiffness geo {:?}", t1.elapsed() / 20);
-    o.geometric_stiffness = std::env::var("GEO").is_ok();
-    let s = sweep::sweep(&mut k, 0.0, std::env::var("TO").map(|s| s.parse().unwrap()).unwrap_or(130.0), 1.0, &o);
-    eprintln!("{:?}", t.elapsed());
-    eprintln!("{:?}", s.failure);
-    eprintln!("{}", sweep::summary(&k, &s.poses)); std::fs::write("/tmp/passive_kin.csv", sweep::kinematics_table(&k, &s.poses)).unwrap();
+    // Issue 4's criterion (relative 1e-5), on the smooth branch and with
+    // the contact searched anew alike.
+    assert!(worst_exact < 1e-5, "stiffness error {worst_exact}");
+    assert!(worst_searched < 1e-5, "stiffness error, contact searched {worst_searched}");
+    // The geometric part is small but not nothing.
+    assert!(worst_quasi > worst_exact, "quasi {worst_quasi} exact {worst_exact}");
+}
+
+/// Acceptance 4: set known slack lengths (a different x per ligament),
+/// compute the group resultants, perturb every slack length by 5%, and
+/// calibrate: the known slack lengths come back within 0.1%.
+#[test]
+fn slack_calibration_recovers_known_slack_lengths() {
+    let mut k = knee(true);
+    let z = k.default_free();
+    let lengths = k.bundle_lengths(0.0, &z);
+    let groups = sweep::groups(&k);
+    let names: Vec<&str> = groups.iter().map(|(g, _)| g.as_str()).collect();
+    // Known x per group in [-10, 10] with every group taut (x > 0 means
+    // l0 < l_e): 1.5%, 2.5%, ... cycling to 8.5%.
+    let known: Vec<f64> = (0..groups.len()).map(|i| 1.5 + (i % 8) as f64).collect();
+    for ((_, members), x) in groups.iter().zip(&known) {
+        for &m in members {
+            k.bundles[m].law.slack_length = lengths[m] * (1.0 - x / 100.0);
+        }
+    }
+    let truth: Vec<f64> = k.bundles.iter().map(|b| b.law.slack_length).collect();
+    let targets = k.group_resultants(0.0, &z, &names);
+    assert!(targets.iter().all(|&t| t > 1.0), "every group taut: {targets:?}");
+    for b in k.bundles.iter_mut() {
+        b.law.slack_length *= 1.05;
+    }
+    let pairs: Vec<(&str, f64)> = names.iter().copied().zip(targets.iter().copied()).collect();
+    let result = k.calibrate_slack_lengths(0.0, &z, &pairs).unwrap();
+    let mut worst: f64 = 0.0;
+    for (b, t) in k.bundles.iter().zip(&truth) {
+        let rel = (b.law.slack_length - t).abs() / t;
+        worst = worst.max(rel);
+        assert!(rel < 1e-3, "{}: {} vs {}", b.name, b.law.slack_length, t);
+    }
+    for ((c, x), g) in result.iter().zip(&known).zip(&names) {
+        assert!((c.x_percent - x).abs() < 1e-6, "{g}: x {} vs {x}", c.x_percent);
+        assert!((c.force - c.target).abs() < 1e-6 * c.target.max(1.0), "{g}: {} vs {}", c.force, c.target);
+    }
+    eprintln!("calibrated {} groups; worst slack-length error {worst:.2e}", names.len());
+}
+
+/// Acceptance 3: the sweep converges at every degree from 0 to 130, and
+/// the tibia rotates internally with early flexion (screw home reversed).
+/// The tables it writes agree with the committed ones.
+#[test]
+fn passive_flexion_sweep_converges_every_degree() {
+    let mut k = knee(true);
+    let opts = SolveOptions::default();
+    let s = sweep::sweep(&mut k, 0.0, 130.0, 1.0, &opts);
+    assert!(s.failure.is_none(), "{:?}", s.failure);
+    assert_eq!(s.poses.len(), 131);
+    let ie = |d: usize| s.poses[d].measures.tf.ie.to_degrees();
+    assert!(ie(35) - ie(0) > 5.0, "internal rotation with flexion: {} -> {}", ie(0), ie(35));
+    for e in &s.poses {
+        assert!(e.residual_force.is_finite() && e.iterations <= opts.max_iterations);
+    }
+    // Against the committed coupling table (tests/fixtures/passive): the
+    // same code gives the same solutions to well within the tolerance.
+    let committed = std::fs::read_to_string(PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../tests/fixtures/passive/coupling.csv")).unwrap();
+    let now = sweep::coupling_table(&k, &s.poses);
+    let parse = |t: &str| -> Vec<Vec<f64>> { t.lines().skip(1).map(|l| l.split(',').map(|v| v.parse().unwrap()).collect()).collect() };
+    let (a, b) = (parse(&committed), parse(&now));
+    assert_eq!(a.len(), b.len());
+    let worst = a.iter().flatten().zip(b.iter().flatten()).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max);
+    assert!(worst < 2e-4, "coupling table differs from the committed one by {worst} (rad or m)");
 }
