@@ -24,7 +24,7 @@ use genu_model::{BodyId, GeometryPath, Model, PathPointKind};
 use nalgebra::{Isometry3, Matrix6xX, Point3, Vector3};
 
 use crate::pose::{frame_jacobian, Poses};
-use crate::wrap::{self, Method, Quadrant, Status, WarmStart, Wrap, WrapError};
+use crate::wrap::{self, Method, Quadrant, Status, WarmStart, Wrap, WrapError, WrapFidelity};
 
 /// Why a path cannot be evaluated.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -96,6 +96,7 @@ pub struct PathEvaluator {
     bodies: Vec<BodyId>,
     loads: Vec<(Vector3<f64>, Vector3<f64>)>,
     length: f64,
+    fidelity: WrapFidelity,
 }
 
 fn point_location(pt: &genu_model::PathPoint, q: &[f64]) -> Point3<f64> {
@@ -154,7 +155,20 @@ impl PathEvaluator {
             loads: vec![(Vector3::zeros(), Vector3::zeros()); bodies.len()],
             bodies,
             length: 0.0,
+            fidelity: WrapFidelity::Exact,
         })
+    }
+
+    /// Chooses the wrap construction for later evaluations ([`WrapFidelity`]).
+    pub fn set_fidelity(&mut self, fidelity: WrapFidelity) {
+        self.fidelity = fidelity;
+        for st in &mut self.states {
+            st.warm.valid = false;
+        }
+    }
+
+    pub fn fidelity(&self) -> WrapFidelity {
+        self.fidelity
     }
 
     /// The length after the last [`evaluate`](Self::evaluate) (m).
@@ -261,7 +275,7 @@ impl PathEvaluator {
                     let segment = (a.origin, b.origin);
                     let st = &self.states[w];
                     let mut warm = if st.warm_segment == segment { st.warm } else { WarmStart::default() };
-                    let wr = wrap::wrap_segment(&obj.shape, pw.quadrant, pw.method, &p1, &p2, &mut warm);
+                    let wr = wrap::wrap_segment_with(self.fidelity, &obj.shape, pw.quadrant, pw.method, &p1, &p2, &mut warm);
                     self.results[i] = wr.status;
                     match wr.status {
                         Status::Mandatory => {
@@ -311,8 +325,13 @@ impl PathEvaluator {
         }
     }
 
-    /// Moment arms -dL/dq for every coordinate, into `out` (one per
-    /// coordinate), at the state of the last [`evaluate`](Self::evaluate);
+    /// Moment arms for every coordinate, into `out` (one per coordinate), at
+    /// the state of the last [`evaluate`](Self::evaluate): the generalised
+    /// force of a unit tension along the current path with the tangent
+    /// points fixed in their wrap bodies, negated (OpenSim's
+    /// computeMomentArm). For exact wraps this is -dL/dq; in
+    /// [`WrapFidelity::OpenSim`] mode it is OpenSim's value, not the
+    /// derivative of its length;
     /// `jac` must hold the frame Jacobians at the same poses.
     pub fn moment_arms(&mut self, model: &Model, path: &GeometryPath, q: &[f64], poses: &Poses, jac: &BodyJacobians, out: &mut [f64]) {
         let m = self.current.len();
@@ -450,6 +469,14 @@ impl ModelPaths {
 
     pub fn len(&self) -> usize {
         self.evaluators.len()
+    }
+
+    /// Chooses the wrap construction of every path ([`WrapFidelity`]; the
+    /// default is `Exact`).
+    pub fn set_fidelity(&mut self, fidelity: WrapFidelity) {
+        for e in &mut self.evaluators {
+            e.set_fidelity(fidelity);
+        }
     }
 
     pub fn is_empty(&self) -> bool {

@@ -50,12 +50,13 @@ fn at_angle(radius: f64, a: f64, z: f64) -> Point3<f64> {
     Point3::new(radius * a.cos(), radius * a.sin(), z)
 }
 
-pub fn wrap(radius: f64, length: f64, quadrant: Quadrant, p1: &Point3<f64>, p2: &Point3<f64>) -> Wrap {
+/// OpenSim's decision: the status if the segment wraps, else the no-wrap status.
+fn decide(radius: f64, quadrant: Quadrant, p1: &Point3<f64>, p2: &Point3<f64>) -> Result<Status, Status> {
     let r2 = radius * radius;
     let rho1 = p1.x.hypot(p1.y);
     let rho2 = p2.x.hypot(p2.y);
     if rho1 * rho1 < r2 || rho2 * rho2 < r2 {
-        return Wrap::none(Status::InsideRadius);
+        return Err(Status::InsideRadius);
     }
     // Closest approach of the segment's line to the axis: the common
     // perpendicular is horizontal, so only the xy projection matters.
@@ -72,17 +73,27 @@ pub fn wrap(radius: f64, length: f64, quadrant: Quadrant, p1: &Point3<f64>, p2: 
     let mut status = Status::Wrapped;
     if !quadrant.constrained() {
         if !crosses {
-            return Wrap::none(Status::NoWrap);
+            return Err(Status::NoWrap);
         }
         status = Status::Mandatory;
     } else if quadrant.on_side(p1[ax]) || quadrant.on_side(p2[ax]) {
         if crosses {
             status = Status::Mandatory;
         } else if !(dsign(p1[ax]) != dsign(p2[ax]) && dsign(near12[ax]) != quadrant.sign) {
-            return Wrap::none(Status::NoWrap);
+            return Err(Status::NoWrap);
         }
     }
+    Ok(status)
+}
 
+pub fn wrap(radius: f64, length: f64, quadrant: Quadrant, p1: &Point3<f64>, p2: &Point3<f64>) -> Wrap {
+    let status = match decide(radius, quadrant, p1, p2) {
+        Ok(s) => s,
+        Err(s) => return Wrap::none(s),
+    };
+    let r2 = radius * radius;
+    let rho1 = p1.x.hypot(p1.y);
+    let rho2 = p2.x.hypot(p2.y);
     let c = Candidates { phi1: p1.y.atan2(p1.x), beta1: (radius / rho1).acos(), phi2: p2.y.atan2(p2.x), beta2: (radius / rho2).acos() };
     let (sense, far_side) = if quadrant.constrained() { constrained_sense(&c, radius, quadrant, p1, p2) } else if c.arc(1.0) <= c.arc(-1.0) { (1.0, false) } else { (-1.0, false) };
 
@@ -112,6 +123,159 @@ pub fn wrap(radius: f64, length: f64, quadrant: Quadrant, p1: &Point3<f64>, p2: 
         n_display,
     }
     .finish(p1, p2)
+}
+
+/// OpenSim's limit on restarts of its tangent-point adjustment, and its
+/// tangency threshold (0.1 degree between the tangent line and the helix).
+const OPENSIM_MAX_ITERATIONS: usize = 100;
+const OPENSIM_TANGENCY: f64 = 0.1 * PI / 180.0;
+/// OpenSim samples its helix in pieces of about 2 mm; the adjustment looks
+/// at the first and last sample.
+const OPENSIM_SAMPLE: f64 = 0.002;
+
+/// OpenSim 4.6's WrapCylinder path (same decision as [`wrap`]).
+///
+/// Its tangent points are not the exact ones: the first guesses are the
+/// tangent points in the horizontal planes of p1 and p2, chosen among the
+/// four candidates (unconstrained: the pair whose radial directions are
+/// closest; constrained: by the active side), each slid along its surface
+/// line to the plane through p1, p2 and an apex point of the cylinder (if
+/// that moves it towards the other end). The surface path is the helix
+/// between them (length from the unrolled right triangle, the long way
+/// round when the constrained choice says so). When OpenSim samples the
+/// helix (`adjust`), it then moves each tangent point axially, by 1.5 times
+/// the step to the closest approach of the line from the end point through
+/// the second helix sample, until both lines meet the helix within 0.1
+/// degree of the same slope (at most 100 restarts).
+///
+/// OpenSim skips that adjustment when its wrap result is flagged as a
+/// single wrap and the visualizer is off (the helix is then one chord);
+/// `wrap_opensim` follows that case: it reproduces the OpenSim 4.6 fixture
+/// lengths of the capsule ligaments to 1e-15 m, where the adjusted variant
+/// ([`wrap_opensim_adjusted`]) differs by up to 0.14 mm. Either way the
+/// surface length is the unrolled helix, sqrt((r theta)^2 + dz^2).
+pub fn wrap_opensim(radius: f64, length: f64, quadrant: Quadrant, p1: &Point3<f64>, p2: &Point3<f64>) -> Wrap {
+    opensim_path(radius, length, quadrant, p1, p2, false)
+}
+
+/// [`wrap_opensim`] with OpenSim's tangent-point adjustment, as OpenSim
+/// runs it when it samples the helix finely (visualizer on, or a path
+/// without its single-wrap shortcut).
+pub fn wrap_opensim_adjusted(radius: f64, length: f64, quadrant: Quadrant, p1: &Point3<f64>, p2: &Point3<f64>) -> Wrap {
+    opensim_path(radius, length, quadrant, p1, p2, true)
+}
+
+fn opensim_path(radius: f64, length: f64, quadrant: Quadrant, p1: &Point3<f64>, p2: &Point3<f64>, adjust: bool) -> Wrap {
+    let status = match decide(radius, quadrant, p1, p2) {
+        Ok(s) => s,
+        Err(s) => return Wrap::none(s),
+    };
+    let rho1 = p1.x.hypot(p1.y);
+    let rho2 = p2.x.hypot(p2.y);
+    let c = Candidates { phi1: p1.y.atan2(p1.x), beta1: (radius / rho1).acos(), phi2: p2.y.atan2(p2.x), beta2: (radius / rho2).acos() };
+    let r1a = at_angle(radius, c.phi1 + c.beta1, p1.z);
+    let r1b = at_angle(radius, c.phi1 - c.beta1, p1.z);
+    let r2a = at_angle(radius, c.phi2 + c.beta2, p2.z);
+    let r2b = at_angle(radius, c.phi2 - c.beta2, p2.z);
+    let radial = |p: &Point3<f64>| Vector3::new(p.x, p.y, 0.0) / radius;
+    let (p11, p22) = (Point3::new(0.0, 0.0, p1.z), Point3::new(0.0, 0.0, p2.z));
+    let (mut r1, mut r2, far_side, long_wrap) = if quadrant.constrained() {
+        let (sense, far_side) = constrained_sense(&c, radius, quadrant, p1, p2);
+        let (r1, r2) = if sense > 0.0 { (r1a, r2b) } else { (r1b, r2a) };
+        // OpenSim's long-wrap test: the tangent points' radial directions
+        // against the directions from the end points to them.
+        let sum_musc = (r1 - p1) + (r2 - p2);
+        let sum_r = (r1 - p11) + (r2 - p22);
+        (r1, r2, far_side, sum_r.dot(&sum_musc) < 0.0)
+    } else {
+        let (u1a, u1b, u2a, u2b) = (radial(&r1a), radial(&r1b), radial(&r2a), radial(&r2b));
+        let (d1, d2, d3, d4) = (u1a.dot(&u2a), u1a.dot(&u2b), u1b.dot(&u2a), u1b.dot(&u2b));
+        let (r1, r2) = if d1 > d2 && d1 > d3 && d1 > d4 {
+            (r1a, r2a)
+        } else if d2 > d3 && d2 > d4 {
+            (r1a, r2b)
+        } else if d3 > d4 {
+            (r1b, r2a)
+        } else {
+            (r1b, r2b)
+        };
+        (r1, r2, false, false)
+    };
+    let (z1, z2) = opensim_check_z(radius, p1, p2, &r1, &r2, far_side);
+    r1.z = z1;
+    r2.z = z2;
+    let half = 0.5 * length;
+    if (r1.z < -half || r1.z > half) && (r2.z < -half || r2.z > half) {
+        return Wrap::none(Status::NoWrap);
+    }
+    let sense = if long_wrap { -1.0 } else { 1.0 };
+    let mut iterations = 0;
+    loop {
+        let (u, v) = (radial(&r1), radial(&r2));
+        let mut theta = (u.dot(&v) / (u.norm() * v.norm())).clamp(-1.0, 1.0).acos();
+        if long_wrap {
+            theta = 2.0 * PI - theta;
+        }
+        let axial = r2.z - r1.z;
+        let surface = (radius * theta).hypot(axial);
+        let axis = unit_or(u.cross(&v), Vector3::z());
+        let z_start = r1.z;
+        // Point of the helix at fraction t: r1's radial direction turned by
+        // sense * t * theta about `axis`, raised by t * axial.
+        let helix = |t: f64| {
+            let rot = nalgebra::Rotation3::from_axis_angle(&nalgebra::Unit::new_unchecked(axis), sense * t * theta);
+            let w = rot * (radius * u);
+            Point3::new(w.x, w.y, z_start + t * axial)
+        };
+        let n = (surface / OPENSIM_SAMPLE) as usize;
+        if adjust && n >= 2 && iterations < OPENSIM_MAX_ITERATIONS {
+            let t = 1.0 / n as f64;
+            let (w1, w2) = (helix(t), helix(1.0 - t));
+            let moved1 = adjust_tangent_point(p1, &mut r1, &w1);
+            let moved2 = adjust_tangent_point(p2, &mut r2, &w2);
+            if moved1 || moved2 {
+                iterations += 1;
+                continue;
+            }
+        }
+        let (display, n_display) = sample_display(helix);
+        return Wrap { status, r1, r2, surface_length: surface, grad1: Vector3::zeros(), grad2: Vector3::zeros(), display, n_display }.finish(p1, p2);
+    }
+}
+
+fn unit_or(v: Vector3<f64>, fallback: Vector3<f64>) -> Vector3<f64> {
+    let n = v.norm();
+    if n > 0.0 {
+        v / n
+    } else {
+        fallback
+    }
+}
+
+/// OpenSim's tangent-point adjustment: if the line from `p` to `r` and the
+/// chord from `r` to the helix sample `w` differ in slope by more than the
+/// threshold, move `r` along its surface line by 1.5 times the step to the
+/// point of that line closest to the line through `p` and `w`.
+fn adjust_tangent_point(p: &Point3<f64>, r: &mut Point3<f64>, w: &Point3<f64>) -> bool {
+    let z = Vector3::z();
+    let pr = unit_or(*r - p, Vector3::zeros());
+    let rw = unit_or(w - *r, Vector3::zeros());
+    let alpha = pr.dot(&z).clamp(-1.0, 1.0).acos();
+    let omega = rw.dot(&z).clamp(-1.0, 1.0).acos();
+    if (alpha - omega).abs() <= OPENSIM_TANGENCY {
+        return false;
+    }
+    // Closest approach of the line p + s (w - p) to the surface line through r.
+    let d1 = w - p;
+    let off = p - Point3::new(r.x, r.y, p.z);
+    let (a, b, dd, e) = (d1.dot(&d1), d1.z, d1.dot(&off), off.z);
+    let denom = a - b * b;
+    if denom.abs() > 1e-300 {
+        let t = (a * e - b * dd) / denom;
+        let z_int = p.z + t;
+        r.z += 1.5 * (z_int - r.z);
+    }
+    true
 }
 
 /// The sense OpenSim's WrapCylinder picks when a quadrant is set, and its
@@ -242,6 +406,31 @@ mod tests {
         assert!(free.display[DISPLAY_POINTS / 2].y > 0.0);
         assert!(neg.display[DISPLAY_POINTS / 2].y < 0.0);
         assert!(neg.total_length(&p1, &p2) > free.total_length(&p1, &p2));
+    }
+
+    #[test]
+    fn opensim_mode_is_longer_and_its_adjustment_approaches_the_exact_path() {
+        let r = 0.018;
+        let p1 = Point3::new(-0.03, 0.01, -0.02);
+        let p2 = Point3::new(0.025, 0.012, 0.035);
+        let exact = wrap(r, 0.5, Quadrant::ALL, &p1, &p2);
+        let slid = wrap_opensim(r, 0.5, Quadrant::ALL, &p1, &p2);
+        let adjusted = wrap_opensim_adjusted(r, 0.5, Quadrant::ALL, &p1, &p2);
+        assert_eq!(slid.status, Status::Mandatory);
+        let (le, ls, la) = (exact.total_length(&p1, &p2), slid.total_length(&p1, &p2), adjusted.total_length(&p1, &p2));
+        // The exact path is the shortest; OpenSim's points lie on the same
+        // surface lines (same angles about the axis), only their heights differ.
+        assert!(ls > le && la >= le, "{le} {ls} {la}");
+        for (a, b) in [(slid.r1, exact.r1), (slid.r2, exact.r2), (adjusted.r1, exact.r1)] {
+            assert!((a.x - b.x).abs() < 1e-15 && (a.y - b.y).abs() < 1e-15);
+        }
+        // The adjustment stops within OpenSim's 0.1 degree of tangency, which
+        // leaves it within a small fraction of the slid path's excess.
+        assert!(la - le < 0.2 * (ls - le), "{le} {ls} {la}");
+        // The surface length is the unrolled helix between its tangent points.
+        let theta = (slid.r1.y.atan2(slid.r1.x) - slid.r2.y.atan2(slid.r2.x)).rem_euclid(2.0 * PI);
+        let theta = theta.min(2.0 * PI - theta);
+        assert!((slid.surface_length - (r * theta).hypot(slid.r2.z - slid.r1.z)).abs() < 1e-15);
     }
 
     #[test]

@@ -177,6 +177,23 @@ fn unit_or_zero(v: Vector3<f64>) -> Vector3<f64> {
     }
 }
 
+/// Which path a wrap object gives a segment.
+///
+/// `Exact` (the default) is the shortest path on the side OpenSim's rules
+/// pick, whose moment arms are exact derivatives -dL/dq. `OpenSim` reproduces
+/// OpenSim 4.6's own construction where it differs from the shortest path,
+/// so that lengths and moment arms can be compared with OpenSim's: for a
+/// cylinder its slid tangent points and helix (see [`cylinder`]); the other
+/// shapes give the same path in both modes. In `OpenSim` mode the moment
+/// arms are OpenSim's (the tension's generalised force with the tangent
+/// points fixed in the wrap body), which are not -dL/dq of its length.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum WrapFidelity {
+    #[default]
+    Exact,
+    OpenSim,
+}
+
 /// Solver state an ellipsoid wrap keeps between evaluations (warm start).
 #[derive(Debug, Clone, Copy, Default)]
 pub struct WarmStart {
@@ -188,8 +205,16 @@ pub struct WarmStart {
 
 /// Wraps the segment p1-p2 (wrap frame) over `shape`.
 pub fn wrap_segment(shape: &WrapShape, quadrant: Quadrant, method: Method, p1: &Point3<f64>, p2: &Point3<f64>, warm: &mut WarmStart) -> Wrap {
+    wrap_segment_with(WrapFidelity::Exact, shape, quadrant, method, p1, p2, warm)
+}
+
+/// [`wrap_segment`] with the path construction chosen by `fidelity`.
+pub fn wrap_segment_with(fidelity: WrapFidelity, shape: &WrapShape, quadrant: Quadrant, method: Method, p1: &Point3<f64>, p2: &Point3<f64>, warm: &mut WarmStart) -> Wrap {
     match *shape {
-        WrapShape::Cylinder { radius, length } => cylinder::wrap(radius, length, quadrant, p1, p2),
+        WrapShape::Cylinder { radius, length } => match fidelity {
+            WrapFidelity::Exact => cylinder::wrap(radius, length, quadrant, p1, p2),
+            WrapFidelity::OpenSim => cylinder::wrap_opensim(radius, length, quadrant, p1, p2),
+        },
         WrapShape::Sphere { radius } => sphere::wrap(radius, quadrant, p1, p2),
         WrapShape::Ellipsoid { dimensions } => ellipsoid::wrap(&dimensions, quadrant, method, p1, p2, warm),
         WrapShape::Torus { inner_radius, outer_radius } => torus::wrap(inner_radius, outer_radius, quadrant, p1, p2),
