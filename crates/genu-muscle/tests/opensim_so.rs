@@ -1,5 +1,5 @@
 //! Recruitment against OpenSim 4.6 StaticOptimization (issue 5, acceptance 4)
-//! on five frames (1.50 to 1.52 s) of the walking trial overground_17.
+//! on the fixture's frames of the walking trial overground_17.
 //! Fixtures: tests/fixtures/opensim/so, written by scripts/opensim/gen_so.py:
 //! activation exponent 3, muscle physiology off (muscle force = a F_max),
 //! minimum activation 0, knee secondary and pf coordinates locked, ligaments
@@ -11,16 +11,8 @@
 //! coordinates muscles cross; every other unlocked coordinate is carried by
 //! its reserve alone, whatever its price, so it does not change the muscles.
 //! With the patella locked to the femur the quadriceps span only the locked
-//! pf_r coordinates: no knee moment arm in either tool, and no moment arm in
-//! any equation. genu's solvers then give them exactly zero force; OpenSim's
-//! IPOPT (and the fixture's own SciPy re-solve) leave them at small
-//! activations (up to 0.012) because the cost a^3 is flat near zero, and
-//! that is most of the difference below (about 0.85 % of F_max RMS for the
-//! vasti). OpenSim's objective is lower than genu's by up to 5e-7
-//! (relative) because its point misses the equations by up to about 1e-3 N m
-//! (computed and printed below); the fixture's SciPy re-solve, which meets them
-//! to 2e-6, is within what that miss allows of genu's, and the test checks
-//! that genu's objective is no higher than that one's less the allowance.
+//! pf_r coordinates: no knee moment arm in either tool, and (the vasti) no
+//! moment arm in any equation, so their force is not compared.
 
 // Frames and coordinates index several per-frame tables in step.
 #![allow(clippy::needless_range_loop)]
@@ -109,6 +101,11 @@ fn static_optimisation_with_genu_moment_arms_and_dynamics() {
     let volume = vec![1.0; nm];
     let mut solver = FastSolver::default();
     let mut diffs = vec![Vec::new(); nm];
+    let mut diffs_conv = vec![Vec::new(); nm];
+    let mut diffs_scipy = vec![Vec::new(); nm];
+    let (converged, _) = opensim_converged(&m, &frames, &theirs);
+    let reference_rows = lines(&fixture("overground_17_so_reference.csv"));
+    let ref_cols: Vec<usize> = m.muscles.iter().map(|mu| reference_rows[0].iter().position(|h| h == &mu.name).expect("reference muscle")).collect();
     let mut worst_arm = (0.0, String::new());
     for (k, fr) in frames.iter().enumerate() {
         let (q, u, a) = (&kin.1[k], &kin.2[k], &kin.3[k]);
@@ -133,13 +130,81 @@ fn static_optimisation_with_genu_moment_arms_and_dynamics() {
         assert_eq!(sol.status, Status::Solved, "frame {k}");
         let rec = unpack(&layout, &problem, &sol);
         for i in 0..nm {
-            diffs[i].push((rec.forces[i] - theirs[k][i]) / strength[i]);
+            let d = (rec.forces[i] - theirs[k][i]) / strength[i];
+            diffs[i].push(d);
+            if converged[k] {
+                diffs_conv[i].push(d);
+            }
+            diffs_scipy[i].push(rec.activations[i] - num(&reference_rows[k + 1][ref_cols[i]]));
         }
     }
     println!("largest moment-arm difference genu vs OpenSim: {:.2e} m ({})", worst_arm.0, worst_arm.1);
-    let worst = print_rms(&m, &[("genu paths + ID", &diffs)]);
-    println!("worst muscle with genu's moment arms and dynamics: {} at {:.4} % of F_max RMS", worst.1, worst.0);
-    assert!(worst.0 < 1.0, "{} differs by {:.3} % of F_max RMS", worst.1, worst.0);
+    let worst_all = print_rms(&m, &[("vs SciPy", &diffs_scipy), ("vs OpenSim", &diffs), ("vs OpenSim conv", &diffs_conv)]);
+    let acting = acting_muscles(&frames, nm);
+    let w_scipy = worst_acting(&m, &acting, &[&diffs_scipy]);
+    let w_conv = worst_acting(&m, &acting, &[&diffs_conv]);
+    println!("with genu's moment arms and dynamics: worst of any column {} at {:.4} %; worst acting muscle vs the SciPy re-solve {} at {:.4} %, vs OpenSim on its {} converged frames {} at {:.4} % of F_max RMS", worst_all.1, worst_all.0, w_scipy.1, w_scipy.0, converged.iter().filter(|c| **c).count(), w_conv.1, w_conv.0);
+    assert!(w_scipy.0 < 1.0, "{} differs from the re-solve by {:.3} % of F_max RMS", w_scipy.1, w_scipy.0);
+    assert!(w_conv.0 < 1.0, "{} differs from OpenSim by {:.3} % of F_max RMS", w_conv.1, w_conv.0);
+}
+
+/// Muscles with a moment arm in some equation of some frame of the fixture
+/// (with the patella locked the vasti have none: their force is arbitrary
+/// to within the flat cost in either tool and is not compared).
+fn acting_muscles(frames: &[Frame], nm: usize) -> Vec<bool> {
+    let mut acting = vec![false; nm];
+    for fr in frames {
+        for (_, _, _, arms) in &fr.rows {
+            for (i, a) in arms.iter().enumerate() {
+                if a.abs() > 1e-12 {
+                    acting[i] = true;
+                }
+            }
+        }
+    }
+    acting
+}
+
+/// Per frame: whether OpenSim's IPOPT converged (objective within 1e-6 of the
+/// fixture's SciPy re-solve, its point meeting the equations within 1e-4 N m).
+fn opensim_converged(m: &Model, frames: &[Frame], theirs: &[Vec<f64>]) -> (Vec<bool>, f64) {
+    let reference_rows = lines(&fixture("overground_17_so_reference.csv"));
+    let rh = &reference_rows[0];
+    let col = |name: &str| rh.iter().position(|h| h == name).unwrap_or_else(|| panic!("reference lacks {name}"));
+    let (obj_ref_col, obj_os_col) = (col("objective_reference"), col("objective_opensim"));
+    let force_sto = genu_io::opensim::read_sto(fixture("overground_17_so_force.sto")).expect("so force");
+    let mut worst_miss: f64 = 0.0;
+    let flags = frames
+        .iter()
+        .enumerate()
+        .map(|(k, fr)| {
+            let mut miss: f64 = 0.0;
+            for (c, t, _, arms) in &fr.rows {
+                let reserve = force_sto.rows[k][force_sto.index(&format!("{}_reserve", m.coordinates[*c].name)).expect("reserve column")];
+                let lhs: f64 = arms.iter().zip(&theirs[k]).map(|(a, f)| a * f).sum::<f64>() + reserve;
+                miss = miss.max((lhs - t).abs());
+            }
+            worst_miss = worst_miss.max(miss);
+            let rr = &reference_rows[k + 1];
+            let (obj_ref, obj_os) = (num(&rr[obj_ref_col]), num(&rr[obj_os_col]));
+            miss < 1e-4 && (obj_os - obj_ref).abs() <= 1e-6 * obj_ref.abs().max(1e-12)
+        })
+        .collect();
+    (flags, worst_miss)
+}
+
+/// The worst RMS (% of F_max) over acting muscles.
+fn worst_acting(m: &Model, acting: &[bool], sets: &[&Vec<Vec<f64>>]) -> (f64, String) {
+    let mut w = (0.0, String::new());
+    for set in sets {
+        for (i, d) in set.iter().enumerate() {
+            let v = (d.iter().map(|x| x * x).sum::<f64>() / d.len().max(1) as f64).sqrt() * 100.0;
+            if acting[i] && v > w.0 {
+                w = (v, m.muscles[i].name.clone());
+            }
+        }
+    }
+    w
 }
 
 /// RMS per muscle (% of F_max) of each set of differences; prints a table
@@ -150,7 +215,7 @@ fn print_rms(m: &Model, sets: &[(&str, &Vec<Vec<f64>>)]) -> (f64, String) {
     for (name, _) in sets {
         print!(" {name:>16}");
     }
-    println!("   (RMS over the frames of genu - OpenSim, % of F_max)");
+    println!("   (RMS over the frames of genu - the named result, % of F_max)");
     let mut worst = (0.0, String::new());
     for (i, mu) in m.muscles.iter().enumerate() {
         print!("{:<14}", mu.name);
@@ -177,6 +242,18 @@ fn so_kinematics(m: &Model) -> (Vec<f64>, Vec<Vec<f64>>, Vec<Vec<f64>>, Vec<Vec<
     (times, get("q"), get("u"), get("udot"))
 }
 
+/// genu on the fixture's own problem (OpenSim's moment arms and generalised
+/// forces) against OpenSim's result and against the fixture's independent
+/// SciPy re-solve of the same problem (scripts/opensim/gen_so.py).
+///
+/// OpenSim's IPOPT does not reach the optimum in every frame: in some its
+/// objective is well above the re-solve's, in others its point misses the
+/// equations (both printed). The comparison with OpenSim is therefore made
+/// on the frames where it converged: objective within 1e-6 (relative) of the
+/// re-solve and equations met within 1e-4 N m. With the patella locked the
+/// vasti span no equation, so genu's fast solver gives them exactly zero;
+/// OpenSim, and genu's own Clarabel reference (an interior-point method, like
+/// IPOPT), leave them at small activations where the cost a^3 is flat.
 #[test]
 fn static_optimisation_forces_agree_with_opensim() {
     let m = model();
@@ -192,30 +269,35 @@ fn static_optimisation_forces_agree_with_opensim() {
     }
     let frames = problem_frames(&m);
     let (times, theirs) = opensim_forces(&m);
-    assert_eq!(frames.len(), 5);
+    assert!(frames.len() >= 5, "{} frames", frames.len());
     assert_eq!(times.len(), frames.len());
     let strength: Vec<f64> = m.muscles.iter().map(|mu| mu.max_isometric_force).collect();
     let volume = vec![1.0; nm];
-    let mut fast = FastSolver::default();
-    let mut reference = ReferenceSolver::default();
-    let mut diff_fast = vec![Vec::new(); nm];
-    let mut diff_ref = vec![Vec::new(); nm];
-    let mut worst_eq: f64 = 0.0;
     let reference_rows = lines(&fixture("overground_17_so_reference.csv"));
-    let objective_col = reference_rows[0].iter().position(|h| h == "objective_reference").expect("objective_reference");
-    let residual_col = reference_rows[0].iter().position(|h| h == "max_constraint_residual").expect("max_constraint_residual");
+    let rh = &reference_rows[0];
+    let rcol = |name: &str| rh.iter().position(|h| h == name).unwrap_or_else(|| panic!("reference lacks {name}"));
+    let (obj_ref_col, obj_os_col, res_col) = (rcol("objective_reference"), rcol("objective_opensim"), rcol("max_constraint_residual"));
+    let ref_cols: Vec<usize> = m.muscles.iter().map(|mu| rcol(&mu.name)).collect();
     let force_sto = genu_io::opensim::read_sto(fixture("overground_17_so_force.sto")).expect("so force");
-    let mut worst_opensim_eq: f64 = 0.0;
-    let mut worst_objective_excess = f64::NEG_INFINITY;
+    let mut fast = FastSolver::default();
+    let mut clarabel = ReferenceSolver::default();
+    // [solver][muscle] -> per-frame differences / F_max
+    let mut vs_scipy = [vec![Vec::new(); nm], vec![Vec::new(); nm]];
+    let mut vs_opensim = [vec![Vec::new(); nm], vec![Vec::new(); nm]];
+    let mut vs_opensim_converged = [vec![Vec::new(); nm], vec![Vec::new(); nm]];
+    let (mut worst_eq, mut worst_opensim_eq, mut worst_objective_excess) = (0.0f64, 0.0f64, f64::NEG_INFINITY);
+    let mut converged = 0;
     for (k, fr) in frames.iter().enumerate() {
         assert!((times[k] - fr.time).abs() < 1e-9);
+        let rr = &reference_rows[k + 1];
+        assert!((num(&rr[0]) - fr.time).abs() < 1e-9);
         let mut ma = DMatrix::zeros(nc, nm);
         let mut tau = vec![0.0; nc];
         let mut layout = Layout { muscles: (0..nm).collect(), ..Default::default() };
         for (c, t, opt, arms) in &fr.rows {
             tau[*c] = *t;
-            for i in 0..nm {
-                ma[(*c, i)] = arms[i];
+            for (i, &arm) in arms.iter().enumerate() {
+                ma[(*c, i)] = arm;
             }
             layout.equations.push(*c);
             layout.reserves.push(Reserve { coordinate: *c, optimal_force: *opt, volume: 1.0 });
@@ -223,36 +305,58 @@ fn static_optimisation_forces_agree_with_opensim() {
         layout.validate(&m).expect("layout");
         let input = FrameInput { moment_arms: &ma, generalised_forces: &tau, applied: &[], strength: &strength, passive: &[], volume: &volume };
         let problem = assemble(&m, &layout, &input, 3.0).expect("problem");
-        // How well OpenSim's own point meets these equations.
+        // How well OpenSim's own point meets these equations, and whether it is optimal.
+        let mut miss: f64 = 0.0;
         for (row, (c, t, _, _)) in fr.rows.iter().enumerate() {
             let reserve = force_sto.rows[k][force_sto.index(&format!("{}_reserve", m.coordinates[*c].name)).expect("reserve column")];
             let lhs: f64 = (0..nm).map(|i| problem.c[(row, i)] * theirs[k][i]).sum::<f64>() + reserve;
-            worst_opensim_eq = worst_opensim_eq.max((lhs - t).abs());
+            miss = miss.max((lhs - t).abs());
         }
-        for (solver, diffs) in [(&mut fast as &mut dyn Recruiter, &mut diff_fast), (&mut reference as &mut dyn Recruiter, &mut diff_ref)] {
+        worst_opensim_eq = worst_opensim_eq.max(miss);
+        let (obj_ref, obj_os) = (num(&rr[obj_ref_col]), num(&rr[obj_os_col]));
+        let opensim_converged = miss < 1e-4 && (obj_os - obj_ref).abs() <= 1e-6 * obj_ref.abs().max(1e-12);
+        converged += usize::from(opensim_converged);
+        for (s, solver) in [&mut fast as &mut dyn Recruiter, &mut clarabel as &mut dyn Recruiter].into_iter().enumerate() {
             let sol = solver.solve(&problem).expect("solve");
             assert_eq!(sol.status, Status::Solved, "frame {k}");
             let rec = unpack(&layout, &problem, &sol);
             worst_eq = worst_eq.max(rec.equation_residual);
-            // The SciPy re-solve's objective over the same actuators (muscles and these reserves).
-            // Its point misses the equations by up to e; a point that far off
-            // can be cheaper than the optimum by up to sum_j |lambda_j| e
-            // (lambda: genu's multipliers, the objective's sensitivity to r).
-            let theirs_objective = num(&reference_rows[k + 1][objective_col]);
-            let slack = sol.multipliers.iter().map(|l| l.abs()).sum::<f64>() * num(&reference_rows[k + 1][residual_col]);
-            worst_objective_excess = worst_objective_excess.max((rec.objective - theirs_objective - slack) / theirs_objective);
+            if s == 0 {
+                // The re-solve's point misses the equations by up to e; a point
+                // that far off can be cheaper than the optimum by up to
+                // sum_j |lambda_j| e (lambda: the objective's sensitivity to r).
+                let slack = sol.multipliers.iter().map(|l| l.abs()).sum::<f64>() * num(&rr[res_col]);
+                worst_objective_excess = worst_objective_excess.max((rec.objective - obj_ref - slack) / obj_ref.abs().max(1e-12));
+            }
             for i in 0..nm {
-                diffs[i].push((rec.forces[i] - theirs[k][i]) / strength[i]);
+                vs_scipy[s][i].push(rec.activations[i] - num(&rr[ref_cols[i]]));
+                let d = (rec.forces[i] - theirs[k][i]) / strength[i];
+                vs_opensim[s][i].push(d);
+                if opensim_converged {
+                    vs_opensim_converged[s][i].push(d);
+                }
             }
         }
     }
-    let worst = print_rms(&m, &[("fast", &diff_fast), ("Clarabel", &diff_ref)]);
-    println!("worst muscle with the fixture's moment arms: {} at {:.4} % of F_max RMS; largest equation residual {:.2e}", worst.1, worst.0, worst_eq);
-    println!("genu objective relative to the fixture's SciPy re-solve, worst frame: {worst_objective_excess:+.3e}");
-    println!("OpenSim's own point misses the equations by up to {worst_opensim_eq:.2e} N m");
+    println!("{} frames; OpenSim converged in {converged} (objective within 1e-6 of the re-solve, equations within 1e-4 N m); its point misses the equations by up to {worst_opensim_eq:.2e} N m", frames.len());
+    let w_scipy = print_rms(&m, &[("fast-SciPy", &vs_scipy[0]), ("Clarabel-SciPy", &vs_scipy[1])]);
+    let w_all = print_rms(&m, &[("fast-OpenSim", &vs_opensim[0]), ("Clarabel-OpenSim", &vs_opensim[1])]);
+    let w_conv = print_rms(&m, &[("fast-OpenSim conv", &vs_opensim_converged[0]), ("Clarabel-OpenSim conv", &vs_opensim_converged[1])]);
+    println!("worst muscle, genu vs the SciPy re-solve (all frames): {} at {:.4} % of F_max RMS", w_scipy.1, w_scipy.0);
+    println!("worst muscle, genu vs OpenSim (all frames): {} at {:.4} % of F_max RMS", w_all.1, w_all.0);
+    println!("worst muscle, genu vs OpenSim (its {converged} converged frames): {} at {:.4} % of F_max RMS", w_conv.1, w_conv.0);
+    let acting = acting_muscles(&frames, nm);
+    let idle: Vec<&str> = (0..nm).filter(|&i| !acting[i]).map(|i| m.muscles[i].name.as_str()).collect();
+    let w_conv_acting = worst_acting(&m, &acting, &[&vs_opensim_converged[0], &vs_opensim_converged[1]]);
+    println!("muscles with no moment arm in any equation (not compared): {idle:?}");
+    println!("worst acting muscle, genu vs OpenSim (converged frames): {} at {:.4} % of F_max RMS", w_conv_acting.1, w_conv_acting.0);
+    println!("largest equation residual {worst_eq:.2e}; fast solver's objective relative to the re-solve's, worst frame: {worst_objective_excess:+.3e}");
     assert!(worst_eq < 1e-6, "equations: {worst_eq:e}");
-    assert!(worst_objective_excess < 1e-9, "genu's optimum is worse than OpenSim's by {worst_objective_excess:e}");
-    assert!(worst.0 < 1.0, "{} differs by {:.3} % of F_max RMS", worst.1, worst.0);
+    assert!(worst_objective_excess < 1e-9, "genu's optimum is worse than the re-solve's by {worst_objective_excess:e}");
+    assert!(w_scipy.0 < 1.0, "{} differs from the re-solve by {:.3} % of F_max RMS", w_scipy.1, w_scipy.0);
+    assert!(2 * converged >= frames.len(), "OpenSim converged in only {converged} of {} frames", frames.len());
+    assert!(idle.iter().all(|n| n.starts_with("vas")), "only the vasti span no equation: {idle:?}");
+    assert!(w_conv_acting.0 < 1.0, "{} differs from OpenSim by {:.3} % of F_max RMS on its converged frames", w_conv_acting.1, w_conv_acting.0);
 }
 
 /// The right-hand side r of the fixture (OpenSim's inverse dynamics with the
