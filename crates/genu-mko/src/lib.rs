@@ -52,6 +52,7 @@
 //! knee_joint = "knee_r"                # "" disables the ideal knee
 //! patella_joint = "pf_r"
 //! hold = []                            # more coordinates held at their defaults
+//! coupling_table = "coupling.csv"      # optional: flexion_deg, then coordinate columns (rad, m)
 //! min_markers = 4                      # fewer: the frame is flagged (and still solved)
 //! fill_gaps = 0                        # spline-fill gaps up to this many frames first
 //! max_iterations = 100

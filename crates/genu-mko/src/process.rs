@@ -173,7 +173,7 @@ pub struct Processed {
 /// trial (when configured), solves every dynamic trial and differentiates.
 pub fn process_folder(model: &Model, dir: &Path, cfg: &TrialConfig) -> Result<Processed, MkoError> {
     let set = cfg.marker_set(model, dir)?;
-    let spec = cfg.mko.coordinate_spec(model);
+    let spec = cfg.mko.with_coupling_table(model, dir)?.coordinate_spec(model);
     let settings = cfg.mko.solver;
     let mut markers = set.clone();
     let mut calibration = None;

@@ -88,6 +88,13 @@ pub struct MkoConfig {
     pub hold: Vec<String>,
     /// Coupling curves (e.g. from the FDK passive sweep).
     pub coupling: Vec<Coupling>,
+    /// A CSV table of coupling curves relative to the trial folder, as the
+    /// passive-flexion sweep writes it: a first column `flexion_deg` (degrees of
+    /// the knee joint's flexion) or named after the driver coordinate (rad),
+    /// then one column per coupled coordinate (rad, m). Straight segments
+    /// between the rows (a sweep's rows are too close and too noisy for a
+    /// spline's derivative); `coupling` entries win over its columns.
+    pub coupling_table: Option<String>,
     /// Interior marker gaps of at most this many frames are filled by a
     /// natural cubic spline before solving (0: none); longer gaps keep weight 0.
     pub fill_gaps: usize,
@@ -97,11 +104,64 @@ pub struct MkoConfig {
 
 impl Default for MkoConfig {
     fn default() -> Self {
-        MkoConfig { cutoff_hz: 6.0, knee_joint: "knee_r".into(), patella_joint: "pf_r".into(), hold: Vec::new(), coupling: Vec::new(), fill_gaps: 0, solver: SolverSettings::default() }
+        MkoConfig { cutoff_hz: 6.0, knee_joint: "knee_r".into(), patella_joint: "pf_r".into(), hold: Vec::new(), coupling: Vec::new(), coupling_table: None, fill_gaps: 0, solver: SolverSettings::default() }
     }
 }
 
 impl MkoConfig {
+    /// The knee flexion coordinate: the first rotation of `knee_joint`.
+    pub fn flexion_coordinate(&self, model: &Model) -> Option<String> {
+        let &ji = model.index.joints.get(self.knee_joint.as_str())?;
+        match &model.joints[ji].kind {
+            genu_model::JointKind::Custom { axes } => axes[0].coordinate.clone(),
+            genu_model::JointKind::Weld => None,
+        }
+    }
+
+    /// The couplings of `coupling_table` (resolved in `dir`) added to
+    /// `coupling`, so that [`MkoConfig::coordinate_spec`] sees them.
+    pub fn with_coupling_table(&self, model: &Model, dir: &Path) -> Result<MkoConfig, MkoError> {
+        let Some(file) = &self.coupling_table else { return Ok(self.clone()) };
+        let path = dir.join(file);
+        let err = |line: usize, m: String| MkoError::Config { file: path.clone(), message: format!("line {line}: {m}") };
+        let text = std::fs::read_to_string(&path).map_err(|e| MkoError::Config { file: path.clone(), message: e.to_string() })?;
+        let mut lines = text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty() && !l.starts_with('#'));
+        let (_, header) = lines.next().ok_or_else(|| err(1, "empty table".into()))?;
+        let labels: Vec<&str> = header.split(',').map(str::trim).collect();
+        let driver = match labels[0] {
+            "flexion_deg" => self.flexion_coordinate(model).ok_or_else(|| err(1, format!("flexion_deg needs the knee joint '{}' in the model", self.knee_joint)))?,
+            name => name.to_string(),
+        };
+        let scale = if labels[0] == "flexion_deg" { std::f64::consts::PI / 180.0 } else { 1.0 };
+        if model.coordinate(&driver).is_none() {
+            return Err(MkoError::UnknownCoordinate { context: format!("coupling table {}", path.display()), name: driver });
+        }
+        let mut cols: Vec<Vec<f64>> = vec![Vec::new(); labels.len()];
+        for (i, line) in lines {
+            let v: Vec<&str> = line.split(',').map(str::trim).collect();
+            if v.len() != labels.len() {
+                return Err(err(i + 1, format!("{} values for {} columns", v.len(), labels.len())));
+            }
+            for (c, s) in v.iter().enumerate() {
+                let x: f64 = s.parse().map_err(|_| err(i + 1, format!("'{s}' in column '{}' is not a number", labels[c])))?;
+                cols[c].push(if c == 0 { x * scale } else { x });
+            }
+        }
+        let mut out = self.clone();
+        for (c, name) in labels.iter().enumerate().skip(1) {
+            if model.coordinate(name).is_none() {
+                return Err(MkoError::UnknownCoordinate { context: format!("coupling table {}", path.display()), name: name.to_string() });
+            }
+            if self.coupling.iter().any(|cp| cp.coordinate == *name) {
+                continue;
+            }
+            let mut function = genu_model::Function::PiecewiseLinear { x: cols[0].clone(), y: cols[c].clone() };
+            function.prepare().map_err(|e| MkoError::Coupling { coordinate: name.to_string(), message: format!("{}: {e}", path.display()) })?;
+            out.coupling.push(Coupling { coordinate: name.to_string(), driver: driver.clone(), function });
+        }
+        Ok(out)
+    }
+
     /// The coordinate roles for `model`: `hold` plus the ideal-knee rule, and
     /// the couplings.
     pub fn coordinate_spec(&self, model: &Model) -> CoordinateSpec {

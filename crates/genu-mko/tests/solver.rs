@@ -133,3 +133,34 @@ fn missing_markers_have_no_weight_and_unseen_coordinates_are_held() {
     assert_eq!(fit.used, n_weighted - 1);
     assert!(fit.flag.is_none());
 }
+
+#[test]
+fn a_coupling_table_drives_the_secondary_coordinates() {
+    let model = model();
+    let dir = std::env::temp_dir().join(format!("genu_mko_coupling_{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::write(dir.join("coupling.csv"), "flexion_deg,knee_add_r,knee_tx_r,pf_flex_r\n0,0.0,0.001,0.02\n60,0.03,0.004,0.6\n120,0.05,0.002,1.1\n").unwrap();
+    let cfg = MkoConfig { coupling_table: Some("coupling.csv".into()), ..Default::default() };
+    let cfg = cfg.with_coupling_table(&model, &dir).unwrap();
+    assert_eq!(cfg.coupling.len(), 3);
+    let spec = cfg.coordinate_spec(&model);
+    let set = markerset::from_model(&model);
+    let problem = Problem::new(&model, set.clone(), vec![1.0; set.len()], &spec).unwrap();
+    let flex = model.coordinate("knee_flex_r").unwrap();
+    for name in ["knee_add_r", "knee_tx_r", "pf_flex_r"] {
+        assert!(matches!(problem.roles[model.coordinate(name).unwrap()], Role::Coupled { driver, .. } if driver == flex), "{name}");
+    }
+    assert!(matches!(problem.roles[model.coordinate("knee_rot_r").unwrap()], Role::Held(_)));
+    // 30 deg of flexion: halfway along the first segment.
+    let mut q = walking_pose(&model);
+    q[flex] = 30f64.to_radians();
+    let mut full = vec![0.0; q.len()];
+    problem.full_q(&problem.x_from_q(&q), &mut full);
+    assert!((full[model.coordinate("knee_add_r").unwrap()] - 0.015).abs() < 1e-12);
+    assert!((full[model.coordinate("pf_flex_r").unwrap()] - 0.31).abs() < 1e-12);
+    // A column that is no coordinate of the model is refused, naming it.
+    std::fs::write(dir.join("coupling.csv"), "flexion_deg,knee_bogus\n0,0\n10,1\n").unwrap();
+    let err = MkoConfig { coupling_table: Some("coupling.csv".into()), ..Default::default() }.with_coupling_table(&model, &dir).unwrap_err();
+    assert!(err.to_string().contains("knee_bogus"), "{err}");
+    std::fs::remove_dir_all(&dir).ok();
+}
