@@ -158,6 +158,8 @@ pub struct SiteLoad {
     pub contact_area: f64,
     pub peak_pressure: f64,
     pub triangles_in_contact: usize,
+    /// Centre of pressure relative to the femur's anatomical origin (m).
+    pub centre_of_pressure: Option<Vector3<f64>>,
 }
 
 /// A solved equilibrium.
@@ -755,7 +757,8 @@ impl PassiveKnee {
     #[allow(clippy::too_many_arguments)]
     fn equilibrium(&mut self, flexion: f64, z: &[f64], e: Evaluation, iterations: usize, evaluations: usize, fr: f64, mr: f64) -> Equilibrium {
         self.place(flexion, z);
-        let r_fa = (self.femur_mesh.in_ground(&self.poses).inverse() * self.femur_anatomical.in_ground(&self.poses)).rotation;
+        let x_fa = self.femur_mesh.in_ground(&self.poses).inverse() * self.femur_anatomical.in_ground(&self.poses);
+        let r_fa = x_fa.rotation;
         let sites = e
             .contact
             .sites()
@@ -767,6 +770,7 @@ impl PassiveKnee {
                 contact_area: s.contact_area,
                 peak_pressure: s.peak_pressure,
                 triangles_in_contact: s.triangles_in_contact,
+                centre_of_pressure: s.centre_of_pressure.map(|p| (x_fa.inverse() * p).coords),
             })
             .collect();
         Equilibrium {
