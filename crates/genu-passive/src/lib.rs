@@ -258,10 +258,10 @@ fn contact_mesh<'a>(model: &'a Model, name: &str) -> Result<&'a genu_model::Cont
         .ok_or_else(|| PassiveError::Model(format!("no contact mesh '{name}'")))
 }
 
-/// The one conversion from the model's mesh to the tissue crate's, with
-/// genu_tissue's duplicate-vertex merge.
+/// The model's mesh for contact, with genu_tissue's duplicate-vertex merge
+/// (as genu_tissue::read_stl does).
 fn tissue_mesh(m: TriangleMesh) -> genu_tissue::Mesh {
-    let mut mesh = genu_tissue::Mesh { vertices: m.vertices, triangles: m.triangles };
+    let mut mesh = genu_tissue::Mesh::from(m);
     mesh.merge_duplicate_vertices(genu_tissue::mesh::STL_MERGE_TOLERANCE);
     mesh
 }

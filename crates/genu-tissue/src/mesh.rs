@@ -1,6 +1,7 @@
-//! Triangle meshes for contact: STL input (binary and ASCII), duplicate
-//! vertex merging, and the hygiene report the contact model relies on
-//! (METHOD.md section 6: consistent normals, no slivers).
+//! Triangle meshes for contact: conversion from the model's meshes (the
+//! project's one STL reader, genu_model), duplicate vertex merging, and the
+//! hygiene report the contact model relies on (METHOD.md section 6:
+//! consistent normals, no slivers).
 
 use crate::TissueError;
 use nalgebra::{Point3, Vector3};
@@ -86,93 +87,46 @@ impl Mesh {
 /// knee meshes (0.1 mm and more), above single-precision round-off at 0.1 m.
 pub const STL_MERGE_TOLERANCE: f64 = 1e-8;
 
-/// Reads a binary or ASCII STL file (coordinates taken as metres) and merges
-/// its duplicate vertices.
+/// The model's mesh as a contact mesh: the one conversion between the two
+/// (the project's STL reader is genu_model's `TriangleMesh`).
+impl From<genu_model::TriangleMesh> for Mesh {
+    fn from(m: genu_model::TriangleMesh) -> Self {
+        Mesh {
+            vertices: m.vertices,
+            triangles: m.triangles,
+        }
+    }
+}
+
+/// Reads a binary or ASCII STL file (coordinates taken as metres) with the
+/// project's reader (genu_model, which merges bit-identical corners and
+/// drops triangles with a repeated corner), then merges vertices closer
+/// than [`STL_MERGE_TOLERANCE`].
 pub fn read_stl(path: &Path) -> Result<Mesh, TissueError> {
-    let bytes = std::fs::read(path).map_err(|source| TissueError::Io {
-        path: path.to_path_buf(),
-        source,
+    let mesh = genu_model::TriangleMesh::read_stl(path).map_err(|e| match e {
+        genu_model::mesh::MeshError::Io { source, .. } => TissueError::Io {
+            path: path.to_path_buf(),
+            source,
+        },
+        genu_model::mesh::MeshError::Format { message, .. } => TissueError::Mesh {
+            mesh: path.display().to_string(),
+            message,
+        },
     })?;
-    let mut mesh = parse_stl(&bytes, path)?;
+    let mut mesh = Mesh::from(mesh);
     let _collapsed = mesh.merge_duplicate_vertices(STL_MERGE_TOLERANCE);
     Ok(mesh)
 }
 
-/// Parses STL bytes; `path` only names the source in errors. A file whose
-/// size matches the binary layout is binary, even if it starts with "solid".
+/// Parses STL bytes with the project's reader; `path` only names the
+/// source in errors (which give the line for ASCII files).
 pub fn parse_stl(bytes: &[u8], path: &Path) -> Result<Mesh, TissueError> {
-    let err = |line: usize, message: String| TissueError::Parse {
-        path: path.to_path_buf(),
-        line,
-        message,
-    };
-    if bytes.len() >= 84 {
-        let n = u32::from_le_bytes([bytes[80], bytes[81], bytes[82], bytes[83]]) as usize;
-        if bytes.len() == 84 + 50 * n {
-            let mut mesh = Mesh {
-                vertices: Vec::with_capacity(3 * n),
-                triangles: Vec::with_capacity(n),
-            };
-            let f = |o: usize| {
-                f32::from_le_bytes([bytes[o], bytes[o + 1], bytes[o + 2], bytes[o + 3]]) as f64
-            };
-            for t in 0..n {
-                let base = 84 + 50 * t + 12;
-                for v in 0..3 {
-                    let o = base + 12 * v;
-                    mesh.vertices.push(Point3::new(f(o), f(o + 4), f(o + 8)));
-                }
-                let i = (3 * t) as u32;
-                mesh.triangles.push([i, i + 1, i + 2]);
-            }
-            return Ok(mesh);
-        }
-    }
-    let text = std::str::from_utf8(bytes).map_err(|_| {
-        err(
-            0,
-            "neither binary STL (size mismatch) nor ASCII text".into(),
-        )
-    })?;
-    if !text.trim_start().starts_with("solid") {
-        return Err(err(1, "ASCII STL must start with 'solid'".into()));
-    }
-    let mut mesh = Mesh::default();
-    let mut corners = 0usize;
-    for (i, line) in text.lines().enumerate() {
-        let mut words = line.split_whitespace();
-        match words.next() {
-            Some("vertex") => {
-                let mut c = [0.0; 3];
-                for x in &mut c {
-                    let w = words
-                        .next()
-                        .ok_or_else(|| err(i + 1, "vertex with fewer than 3 coordinates".into()))?;
-                    *x = w
-                        .parse()
-                        .map_err(|e| err(i + 1, format!("bad coordinate {w:?}: {e}")))?;
-                }
-                mesh.vertices.push(Point3::new(c[0], c[1], c[2]));
-                corners += 1;
-            }
-            Some("endloop") => {
-                if corners != 3 {
-                    return Err(err(
-                        i + 1,
-                        format!("facet with {corners} vertices, expected 3"),
-                    ));
-                }
-                let n = mesh.vertices.len() as u32;
-                mesh.triangles.push([n - 3, n - 2, n - 1]);
-                corners = 0;
-            }
-            _ => {}
-        }
-    }
-    if mesh.triangles.is_empty() {
-        return Err(err(0, "no facets".into()));
-    }
-    Ok(mesh)
+    genu_model::TriangleMesh::from_stl_bytes(bytes)
+        .map(Mesh::from)
+        .map_err(|message| TissueError::Mesh {
+            mesh: path.display().to_string(),
+            message,
+        })
 }
 
 /// What the hygiene check found.
@@ -355,8 +309,9 @@ mod tests {
     fn ascii_and_binary_cube_merge_and_check() {
         let p = Path::new("cube.stl");
         let mut m = parse_stl(cube_ascii().as_bytes(), p).unwrap();
-        assert_eq!(m.vertices.len(), 36);
-        m.merge_duplicate_vertices(STL_MERGE_TOLERANCE);
+        // The reader shares bit-identical corners already.
+        assert_eq!(m.vertices.len(), 8);
+        assert_eq!(m.merge_duplicate_vertices(STL_MERGE_TOLERANCE), 0);
         assert_eq!(m.vertices.len(), 8);
         assert_eq!(m.triangles.len(), 12);
         let r = check_mesh(&m, 0.1);
@@ -402,7 +357,10 @@ mod tests {
     fn truncated_ascii_is_an_error_with_line() {
         let text = "solid x\n facet normal 0 0 1\n outer loop\n vertex 0 0 0\n vertex 1 0\n";
         match parse_stl(text.as_bytes(), Path::new("bad.stl")) {
-            Err(TissueError::Parse { line, .. }) => assert_eq!(line, 5),
+            Err(TissueError::Mesh { mesh, message }) => {
+                assert_eq!(mesh, "bad.stl");
+                assert!(message.contains("line 5"), "{message}");
+            }
             other => panic!("expected a parse error, got {other:?}"),
         }
     }
