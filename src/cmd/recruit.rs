@@ -9,7 +9,10 @@
 //! its flexion coordinate only: the tibiofemoral joint's other coordinates
 //! and the patellofemoral ones are held by free reactions, as are the six
 //! pelvis coordinates (the residuals). Every coordinate a muscle spans has an
-//! equation. Optional reserves (`--reserve-force`) add priced actuators to
+//! equation, except those the trial's MKO couples to another coordinate
+//! (`[mko] coupling` of trial.toml, e.g. the patella following flexion): they
+//! are eliminated into their driver's equation by the chain rule, so muscles
+//! acting on them act on the driver. Optional reserves (`--reserve-force`) add priced actuators to
 //! the equations that have no free reaction.
 //!
 //! Output per trial in `--out` (default TRIAL_DIR/recruit):
@@ -83,6 +86,8 @@ struct TrialInput {
     name: String,
     kin: Kinematics,
     loads: Vec<Vec<ExternalLoad>>,
+    /// Coupled coordinate, its driver and the curve (the MKO's couplings).
+    couplings: Vec<(CoordId, CoordId, genu_model::Function)>,
 }
 
 pub fn run(args: Args) -> Result<()> {
@@ -126,7 +131,7 @@ fn from_coordinates(model: &Model, coords: &Path, loads: Option<&Path>, cutoff: 
         None => vec![Vec::new(); kin.times.len()],
     };
     let name = coords.file_stem().and_then(|s| s.to_str()).unwrap_or("trial").to_string();
-    Ok(TrialInput { name, kin, loads: per_frame })
+    Ok(TrialInput { name, kin, loads: per_frame, couplings: Vec::new() })
 }
 
 /// The MKO results of every dynamic trial of the folder, with its plates.
@@ -171,7 +176,15 @@ fn from_mko(model: &Model, args: &Args, cfg: &genu_mko::TrialConfig) -> Result<V
             }
             loads_at(&bound, &kin.times)
         };
-        out.push(TrialInput { name: entry.name.clone(), kin, loads });
+        let mut couplings = Vec::new();
+        for c in &cfg.mko.coupling {
+            let coupled = model.coordinate(&c.coordinate).with_context(|| format!("coupling of unknown coordinate '{}'", c.coordinate))?;
+            let driver = model.coordinate(&c.driver).with_context(|| format!("coupling driven by unknown coordinate '{}'", c.driver))?;
+            let mut f = c.function.clone();
+            f.prepare().with_context(|| format!("coupling curve of '{}'", c.coordinate))?;
+            couplings.push((coupled, driver, f));
+        }
+        out.push(TrialInput { name: entry.name.clone(), kin, loads, couplings });
     }
     if out.is_empty() {
         bail!("{}: trial.toml lists no dynamic trial", dir.display());
@@ -222,7 +235,18 @@ fn recruit_trial(model: &Model, t: &TrialInput, args: &Args, solver: &mut Solver
     let (flexion, held) = knee_coordinates(model)?;
     let strength_model = if args.unit_strength { StrengthModel::MaxIsometric } else { StrengthModel::ForceLengthVelocity };
     let volume: Vec<f64> = if args.unit_strength { vec![1.0; nm] } else { model.muscles.iter().map(genu_muscle::volume).collect() };
+    let coupled: Vec<CoordId> = t.couplings.iter().map(|c| c.0).collect();
+    let held: Vec<CoordId> = held.into_iter().filter(|c| !coupled.contains(c)).collect();
     let mut layout = layout_with_held(model, &root.coordinates, &held, Vec::new());
+    // Coupled coordinates (e.g. the patella following flexion) are eliminated
+    // into their driver's equation.
+    layout.equations.retain(|c| !coupled.contains(c));
+    for &(c, d, _) in &t.couplings {
+        if !layout.equations.contains(&d) {
+            layout.equations.push(d);
+        }
+        layout.couplings.push(genu_muscle::Coupled { coordinate: c, driver: d });
+    }
     if let Some(f) = args.reserve_force {
         let v = volume.iter().sum::<f64>() / nm.max(1) as f64;
         layout.reserves = layout.equations.iter().filter(|c| !layout.free.contains(c)).map(|&c| Reserve { coordinate: c, optimal_force: f, volume: v }).collect();
@@ -251,7 +275,8 @@ fn recruit_trial(model: &Model, t: &TrialInput, args: &Args, solver: &mut Solver
         let res = residuals(model, &root, q, &id.poses, &tau).with_context(|| format!("trial '{}', frame {}", t.name, f + 1))?;
         paths.evaluate(model, q, &id.poses, true);
         let state = muscle_state(model, &paths, qd, strength_model);
-        let input = FrameInput { moment_arms: &state.moment_arms, generalised_forces: &tau, applied: &[], strength: &state.strength, passive: &state.passive, volume: &volume };
+        let slopes: Vec<f64> = t.couplings.iter().map(|(_, d, f)| f.eval(q[*d])[1]).collect();
+        let input = FrameInput { moment_arms: &state.moment_arms, generalised_forces: &tau, applied: &[], strength: &state.strength, passive: &state.passive, volume: &volume, coupling_slopes: &slopes };
         let problem = assemble(model, &layout, &input, args.power).with_context(|| format!("trial '{}', frame {}", t.name, f + 1))?;
         let sol = solver.solve(&problem).with_context(|| format!("trial '{}', frame {}", t.name, f + 1))?;
         let rec = unpack(&layout, &problem, &sol);

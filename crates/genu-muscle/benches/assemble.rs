@@ -24,7 +24,7 @@ fn bench(c: &mut Criterion) {
     let f0 = nalgebra::DVector::from_iterator(nm, strength.iter().map(|s| 0.2 * s));
     let tau: Vec<f64> = (&ma * f0).iter().copied().collect();
     let volume: Vec<f64> = model.muscles.iter().map(genu_muscle::volume).collect();
-    let input = FrameInput { moment_arms: &ma, generalised_forces: &tau, applied: &[], strength: &strength, passive: &[], volume: &volume };
+    let input = FrameInput { moment_arms: &ma, generalised_forces: &tau, applied: &[], strength: &strength, passive: &[], volume: &volume, coupling_slopes: &[] };
     c.bench_function("assemble_frame", |b| b.iter(|| assemble(&model, &layout, &input, 3.0).map(|p| p.r[0]).unwrap_or(0.0)));
     let problem = assemble(&model, &layout, &input, 3.0).expect("problem");
     let mut solver = FastSolver::default();

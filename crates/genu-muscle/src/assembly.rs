@@ -49,6 +49,20 @@ pub struct Layout {
     pub free: Vec<CoordId>,
     /// Reserve actuators (at most one per coordinate, each on an equation).
     pub reserves: Vec<Reserve>,
+    /// Coordinates that follow a function of another one (a kinematic
+    /// coupling, e.g. the patella following knee flexion): eliminated by the
+    /// chain rule. With q_k = f(q_d), virtual work puts f'(q_d) times the
+    /// coupled coordinate's generalised forces (moment arms, tau, known
+    /// forces) into the driver's equation; the coupled coordinate has no
+    /// equation of its own. Slopes f' per frame are in [`FrameInput`].
+    pub couplings: Vec<Coupled>,
+}
+
+/// A coupled coordinate and the coordinate that drives it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Coupled {
+    pub coordinate: CoordId,
+    pub driver: CoordId,
 }
 
 impl Layout {
@@ -72,6 +86,14 @@ impl Layout {
         for &c in &self.free {
             if c >= nc || row_of[c].is_none() {
                 return Err(MuscleError::Layout(format!("free reaction on coordinate {c}, which has no equation")));
+            }
+        }
+        for k in &self.couplings {
+            if k.coordinate >= nc || k.driver >= nc || row_of[k.driver].is_none() {
+                return Err(MuscleError::Layout(format!("coupling {} -> {}: the driver needs an equation", k.driver, k.coordinate)));
+            }
+            if row_of[k.coordinate].is_some() || self.free.contains(&k.coordinate) || self.couplings.iter().any(|o| o.driver == k.coordinate) {
+                return Err(MuscleError::Layout(format!("coupled coordinate '{}' must have no equation, reaction or coupling of its own", model.coordinates[k.coordinate].name)));
             }
         }
         let mut has_reserve = vec![false; nc];
@@ -111,6 +133,8 @@ pub struct FrameInput<'a> {
     pub passive: &'a [f64],
     /// V_i per model muscle.
     pub volume: &'a [f64],
+    /// d q_coupled / d q_driver per layout coupling at this frame; empty when there are none.
+    pub coupling_slopes: &'a [f64],
 }
 
 /// The recruitment problem of one frame (`power` p in 2..=5).
@@ -129,6 +153,7 @@ pub fn assemble(model: &Model, layout: &Layout, input: &FrameInput, power: f64) 
     if !input.passive.is_empty() {
         dim("passive forces", input.passive.len(), nm)?;
     }
+    dim("coupling slopes", input.coupling_slopes.len(), layout.couplings.len())?;
     let rows = layout.equations.len();
     let n = layout.muscles.len();
     let mut c = DMatrix::zeros(rows, layout.columns());
@@ -137,8 +162,8 @@ pub fn assemble(model: &Model, layout: &Layout, input: &FrameInput, power: f64) 
     let mut strength = DVector::zeros(layout.columns());
     let mut volume = DVector::zeros(layout.columns());
     let mut row_of = vec![usize::MAX; nc];
-    for (k, &coord) in layout.equations.iter().enumerate() {
-        row_of[coord] = k;
+    // The generalised force still to be supplied on a coordinate.
+    let rhs_of = |coord: usize| {
         let mut rhs = input.generalised_forces[coord];
         if !input.applied.is_empty() {
             rhs -= input.applied[coord];
@@ -148,9 +173,20 @@ pub fn assemble(model: &Model, layout: &Layout, input: &FrameInput, power: f64) 
                 rhs -= input.moment_arms[(coord, i)] * input.passive[i];
             }
         }
-        r[k] = rhs;
+        rhs
+    };
+    for (k, &coord) in layout.equations.iter().enumerate() {
+        row_of[coord] = k;
+        r[k] = rhs_of(coord);
         for (col, &i) in layout.muscles.iter().enumerate() {
             c[(k, col)] = input.moment_arms[(coord, i)];
+        }
+    }
+    for (kc, cp) in layout.couplings.iter().enumerate() {
+        let (row, slope) = (row_of[cp.driver], input.coupling_slopes[kc]);
+        r[row] += slope * rhs_of(cp.coordinate);
+        for (col, &i) in layout.muscles.iter().enumerate() {
+            c[(row, col)] += slope * input.moment_arms[(cp.coordinate, i)];
         }
     }
     for (col, &i) in layout.muscles.iter().enumerate() {

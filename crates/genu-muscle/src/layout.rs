@@ -62,5 +62,5 @@ pub fn layout_with_held(model: &Model, root: &[CoordId], held: &[CoordId], reser
     let mut free: Vec<CoordId> = root.iter().chain(held).copied().collect();
     free.sort_unstable();
     free.dedup();
-    Layout { equations: eq, muscles: (0..model.muscles.len()).collect(), free, reserves }
+    Layout { equations: eq, muscles: (0..model.muscles.len()).collect(), free, reserves, couplings: vec![] }
 }

@@ -12,7 +12,7 @@ pub mod layout;
 pub mod paths;
 pub mod strength;
 
-pub use assembly::{assemble, recruit, unpack, FrameInput, Layout, Recruited, Reserve};
+pub use assembly::{assemble, recruit, unpack, Coupled, FrameInput, Layout, Recruited, Reserve};
 pub use paths::{muscle_state, MuscleState};
 pub use layout::{joint_coordinates, layout_with_held, spanned_coordinates};
 pub use strength::{strength, volume, Fibre, Strength, StrengthModel, SPECIFIC_TENSION};

@@ -4,7 +4,7 @@
 use std::path::Path;
 
 use genu_model::Model;
-use genu_muscle::{assemble, recruit, FrameInput, Layout, MuscleError, Reserve};
+use genu_muscle::{assemble, recruit, Coupled, FrameInput, Layout, MuscleError, Reserve};
 use genu_recruitment::{FastSolver, ReferenceSolver, Status};
 use nalgebra::DMatrix;
 
@@ -28,12 +28,12 @@ fn a_reserve_is_priced_like_an_unbounded_muscle() {
     ma[(knee, i)] = r;
     let strength = vec![n_i; nm];
     let volume = vec![1.0; nm];
-    let layout = Layout { equations: vec![knee], muscles: vec![i], free: vec![], reserves: vec![Reserve { coordinate: knee, optimal_force: f_opt, volume: 1.0 }] };
+    let layout = Layout { equations: vec![knee], muscles: vec![i], free: vec![], reserves: vec![Reserve { coordinate: knee, optimal_force: f_opt, volume: 1.0 }], couplings: vec![] };
     layout.validate(&m).expect("layout");
     for tau in [5.0, 20.0, 31.0, -12.0] {
         let mut gf = vec![0.0; nc];
         gf[knee] = tau;
-        let input = FrameInput { moment_arms: &ma, generalised_forces: &gf, applied: &[], strength: &strength, passive: &[], volume: &volume };
+        let input = FrameInput { moment_arms: &ma, generalised_forces: &gf, applied: &[], strength: &strength, passive: &[], volume: &volume, coupling_slopes: &[] };
         let (f, g) = if tau > 0.0 {
             let k = (f_opt.powi(3) / (r * n_i.powi(3))).sqrt();
             let f = tau / (r + k);
@@ -73,8 +73,8 @@ fn free_reactions_and_known_forces_enter_the_equations() {
     let mut gf = vec![0.0; nc];
     gf[knee] = 25.0;
     gf[add] = -4.0;
-    let layout = Layout { equations: vec![knee, add], muscles: vec![i], free: vec![add], reserves: vec![] };
-    let input = FrameInput { moment_arms: &ma, generalised_forces: &gf, applied: &applied, strength: &strength, passive: &passive, volume: &volume };
+    let layout = Layout { equations: vec![knee, add], muscles: vec![i], free: vec![add], reserves: vec![], couplings: vec![] };
+    let input = FrameInput { moment_arms: &ma, generalised_forces: &gf, applied: &applied, strength: &strength, passive: &passive, volume: &volume, coupling_slopes: &[] };
     let p = assemble(&m, &layout, &input, 3.0).expect("problem");
     assert_eq!((p.equations(), p.muscles(), p.free()), (2, 1, 1));
     // r = tau - Q - R f_passive.
@@ -85,8 +85,41 @@ fn free_reactions_and_known_forces_enter_the_equations() {
     assert!((rec.forces[0] - f).abs() < 1e-6, "{}", rec.forces[0]);
     assert!((rec.free[0] - (-4.4 - 0.01 * f)).abs() < 1e-6, "{}", rec.free[0]);
     // Malformed layouts are errors, not panics.
-    let bad = Layout { equations: vec![knee], muscles: vec![i], free: vec![add], reserves: vec![] };
+    let bad = Layout { equations: vec![knee], muscles: vec![i], free: vec![add], reserves: vec![], couplings: vec![] };
     assert!(matches!(bad.validate(&m), Err(MuscleError::Layout(_))));
     let short = FrameInput { generalised_forces: &gf[..3], ..input };
     assert!(matches!(assemble(&m, &layout, &short, 3.0), Err(MuscleError::Dimension { .. })));
+}
+
+/// A muscle acting only on a coupled coordinate (a quadriceps on the patella
+/// whose pf_flex_r follows knee flexion with slope s) gets the moment arm
+/// s r about the driver, and the coupled coordinate's generalised force
+/// joins the driver's: f = (tau_d + s tau_c) / (s r).
+#[test]
+fn a_coupled_coordinate_is_eliminated_by_the_chain_rule() {
+    let m = model();
+    let (nc, nm) = (m.coordinates.len(), m.muscles.len());
+    let knee = m.coordinate("knee_flex_r").expect("knee");
+    let pf = m.coordinate("pf_flex_r").expect("pf");
+    let i = m.index.muscles["vasmed_r"];
+    let (r_c, s) = (-0.04, -0.7);
+    let mut ma = DMatrix::zeros(nc, nm);
+    ma[(pf, i)] = r_c;
+    let mut gf = vec![0.0; nc];
+    gf[knee] = 20.0;
+    gf[pf] = 3.0;
+    let strength = vec![2000.0; nm];
+    let volume = vec![1.0; nm];
+    let layout = Layout { equations: vec![knee], muscles: vec![i], free: vec![], reserves: vec![], couplings: vec![Coupled { coordinate: pf, driver: knee }] };
+    layout.validate(&m).expect("layout");
+    let slopes = [s];
+    let input = FrameInput { moment_arms: &ma, generalised_forces: &gf, applied: &[], strength: &strength, passive: &[], volume: &volume, coupling_slopes: &slopes };
+    let rec = recruit(&m, &layout, &input, 3.0, &mut FastSolver::default()).expect("solve");
+    let f = (20.0 + s * 3.0) / (s * r_c);
+    assert!((rec.forces[0] - f).abs() < 1e-6, "{} vs {f}", rec.forces[0]);
+    // A coupled coordinate cannot also have an equation.
+    let both = Layout { equations: vec![knee, pf], ..layout.clone() };
+    assert!(matches!(both.validate(&m), Err(MuscleError::Layout(_))));
+    let wrong = FrameInput { coupling_slopes: &[], ..input };
+    assert!(matches!(assemble(&m, &layout, &wrong, 3.0), Err(MuscleError::Dimension { .. })));
 }

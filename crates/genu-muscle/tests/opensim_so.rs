@@ -124,7 +124,7 @@ fn static_optimisation_with_genu_moment_arms_and_dynamics() {
             }
         }
         assert_eq!(state.moment_arms.nrows(), nc);
-        let input = FrameInput { moment_arms: &state.moment_arms, generalised_forces: &tau, applied: &[], strength: &strength, passive: &[], volume: &volume };
+        let input = FrameInput { moment_arms: &state.moment_arms, generalised_forces: &tau, applied: &[], strength: &strength, passive: &[], volume: &volume, coupling_slopes: &[] };
         let problem = assemble(&m, &layout, &input, 3.0).expect("problem");
         let sol = solver.solve(&problem).expect("solve");
         assert_eq!(sol.status, Status::Solved, "frame {k}");
@@ -303,7 +303,7 @@ fn static_optimisation_forces_agree_with_opensim() {
             layout.reserves.push(Reserve { coordinate: *c, optimal_force: *opt, volume: 1.0 });
         }
         layout.validate(&m).expect("layout");
-        let input = FrameInput { moment_arms: &ma, generalised_forces: &tau, applied: &[], strength: &strength, passive: &[], volume: &volume };
+        let input = FrameInput { moment_arms: &ma, generalised_forces: &tau, applied: &[], strength: &strength, passive: &[], volume: &volume, coupling_slopes: &[] };
         let problem = assemble(&m, &layout, &input, 3.0).expect("problem");
         // How well OpenSim's own point meets these equations, and whether it is optimal.
         let mut miss: f64 = 0.0;
