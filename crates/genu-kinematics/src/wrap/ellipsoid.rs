@@ -24,6 +24,20 @@
 //! and relaxed to a discrete geodesic. The plane section alone can lead to a
 //! longer geodesic over the end of a thin ellipsoid.
 //!
+//! In [`WrapFidelity::OpenSim`](super::WrapFidelity) mode ([`wrap_opensim`])
+//! the path is OpenSim's own plane section instead, with its arc measured
+//! as OpenSim measures it; it reproduces OpenSim 4.6's lengths, and (with
+//! the tangent points fixed in the ellipsoid's body) its moment arms. The
+//! two differ most over the thin Med_LigP_r (25 x 5.4 x 5.3 mm): at one
+//! fixture pose OpenSim's plane passes near the ellipsoid's tip and its
+//! path is 6.1 mm longer than the shortest path on the same side of the
+//! segment; the geodesic that follows OpenSim's route over the tip is not
+//! a shortest path and is itself 1.5 mm longer than OpenSim's plane path,
+//! so no geodesic agrees with OpenSim there to 0.5 mm.
+//!
+//! OpenSim computes c1 in coordinates scaled by 3 / (a + b + c): its fan
+//! step of one unit is the mean semi-axis in metres, used here likewise.
+//!
 //! Limitation: with a quadrant, when the shortest path would cross to the
 //! inactive half, no shortest path exists on the active half (the constraint
 //! would be active) and no wrap is reported, where OpenSim wraps its plane
@@ -44,8 +58,12 @@ const MAX_NEWTON: usize = 60;
 /// OpenSim's blending constants of the hybrid method (WrapEllipsoid.cpp).
 const MU_BLEND_MIN: f64 = 0.7073;
 const MU_BLEND_MAX: f64 = 0.9;
-/// OpenSim averages 300 fan blades; 30 give the same side at a tenth of the cost.
+/// OpenSim averages 300 fan blades; 30 give the same side at a tenth of the
+/// cost (Exact mode, where c1 only picks the side and the first guess).
 const NUM_FAN_SAMPLES: usize = 30;
+const OPENSIM_FAN_SAMPLES: usize = 300;
+/// OpenSim's arc on the surface: chords of about 1 mm (at most 499).
+const OPENSIM_SEGMENT: f64 = 0.001;
 const SV_BOUNDARY_BLEND: f64 = 0.3;
 
 static UNCONVERGED: AtomicUsize = AtomicUsize::new(0);
@@ -60,22 +78,62 @@ pub fn wrap(dims: &[f64; 3], quadrant: Quadrant, method: Method, p1: &Point3<f64
     wrap_with(&Ellipsoid::new(dims, STEPS), quadrant, method, p1, p2, warm)
 }
 
-fn wrap_with(e: &Ellipsoid, quadrant: Quadrant, method: Method, p1: &Point3<f64>, p2: &Point3<f64>, warm: &mut WarmStart) -> Wrap {
+/// OpenSim 4.6's WrapEllipsoid path (same decision as [`wrap`]): the plane
+/// through p1, p2 and c1 (c1 from 300 fan blades, as OpenSim), the tangent
+/// points from p1 and p2 within that plane on c1's side, and the section
+/// arc between them the short way round (the long way when a quadrant is
+/// set and the short one starts back towards the end point), measured as
+/// OpenSim measures it: chords between points cast from the plane's point
+/// on the axis most normal to it, about 1 mm apart (at most 499; one chord
+/// under 1 mm). Not a geodesic: see the module notes.
+pub fn wrap_opensim(dims: &[f64; 3], quadrant: Quadrant, method: Method, p1: &Point3<f64>, p2: &Point3<f64>) -> Wrap {
+    let e = Ellipsoid::new(dims, STEPS);
+    let (_, _, c1) = match decide(&e, quadrant, method, p1, p2, OPENSIM_FAN_SAMPLES) {
+        Ok(x) => x,
+        Err(status) => return Wrap::none(status),
+    };
+    let d = p1 - p2;
+    let vs = d.cross(&(p1.coords - c1)).normalize();
+    let side = |x: &Vector3<f64>| (x - p1.coords).cross(&(p2 - p1)).dot(&vs);
+    let want = side(&c1).signum();
+    let plane_d = vs.dot(&c1);
+    let (Some(t1), Some(t2)) = (
+        e.plane_tangent(&p1.coords, &vs, plane_d, |x| side(x).signum() == want),
+        e.plane_tangent(&p2.coords, &vs, plane_d, |x| side(x).signum() == want),
+    ) else {
+        UNCONVERGED.fetch_add(1, Ordering::Relaxed);
+        return Wrap::none(Status::NoWrap);
+    };
+    let mut arc = e.opensim_arc(&vs, plane_d, &t1, &t2, false);
+    if quadrant.constrained() && arc.1 > 2 {
+        // OpenSim's wrong-way test on the first and last chords.
+        let (w1, w2) = (arc.2[0], arc.2[1]);
+        if (p1.coords - t1).dot(&(w1 - t1)) > 0.0 || (p2.coords - t2).dot(&(w2 - t2)) > 0.0 {
+            arc = e.opensim_arc(&vs, plane_d, &t1, &t2, true);
+        }
+    }
+    let (length, _, _, display) = arc;
+    Wrap { status: Status::Mandatory, r1: Point3::from(t1), r2: Point3::from(t2), surface_length: length, grad1: Vector3::zeros(), grad2: Vector3::zeros(), display, n_display: DISPLAY_POINTS }.finish(p1, p2)
+}
+
+/// Where a wrapping segment enters and leaves the surface (r1, r2), and
+/// OpenSim's side point c1.
+type Crossing = (Vector3<f64>, Vector3<f64>, Vector3<f64>);
+
+/// OpenSim's decision: whether the segment wraps, and if so its [`Crossing`].
+fn decide(e: &Ellipsoid, quadrant: Quadrant, method: Method, p1: &Point3<f64>, p2: &Point3<f64>, fan_samples: usize) -> Result<Crossing, Status> {
     let p1e = e.level(&p1.coords);
     let p2e = e.level(&p2.coords);
     if p1e < -1e-4 || p2e < -1e-4 {
-        warm.valid = false;
-        return Wrap::none(Status::InsideRadius);
+        return Err(Status::InsideRadius);
     }
     // Points within OpenSim's tolerance but not strictly outside have no
     // horizon to start a tangent line from.
     if p1e <= 1e-12 || p2e <= 1e-12 {
-        warm.valid = false;
-        return Wrap::none(Status::InsideRadius);
+        return Err(Status::InsideRadius);
     }
     if (p1.coords.normalize().dot(&p2.coords.normalize()) - 1.0).abs() < 1e-4 {
-        warm.valid = false;
-        return Wrap::none(Status::NoWrap);
+        return Err(Status::NoWrap);
     }
     // Intersections of the segment (p2 + l (p1 - p2)) with the surface.
     let d = p1 - p2;
@@ -86,19 +144,28 @@ fn wrap_with(e: &Ellipsoid, quadrant: Quadrant, method: Method, p1: &Point3<f64>
     let cc = f2.dot(&f2) - 1.0;
     let disc = bb * bb - 4.0 * aa * cc;
     if disc < 0.0 {
-        warm.valid = false;
-        return Wrap::none(Status::NoWrap);
+        return Err(Status::NoWrap);
     }
     let l1 = (-bb + disc.sqrt()) / (2.0 * aa);
     let l2 = (-bb - disc.sqrt()) / (2.0 * aa);
     if !(0.0 < l1 && l1 < 1.0 && 0.0 < l2 && l2 < 1.0) {
-        warm.valid = false;
-        return Wrap::none(Status::NoWrap);
+        return Err(Status::NoWrap);
     }
     let r1 = p2.coords + d * l1;
     let r2 = p2.coords + d * l2;
-    let c1 = e.side_point(method, quadrant, &d, &r1, &r2);
+    let c1 = e.side_point(method, quadrant, &d, &r1, &r2, fan_samples);
+    Ok((r1, r2, c1))
+}
 
+fn wrap_with(e: &Ellipsoid, quadrant: Quadrant, method: Method, p1: &Point3<f64>, p2: &Point3<f64>, warm: &mut WarmStart) -> Wrap {
+    let (r1, r2, c1) = match decide(e, quadrant, method, p1, p2, NUM_FAN_SAMPLES) {
+        Ok(x) => x,
+        Err(status) => {
+            warm.valid = false;
+            return Wrap::none(status);
+        }
+    };
+    let d = p1 - p2;
     // Which side of the line p1p2 the path must pass, within the wrap plane.
     let vs = d.cross(&(p1.coords - c1)).normalize();
     let side = |x: &Vector3<f64>| (x - p1.coords).cross(&(p2 - p1)).dot(&vs);
@@ -291,7 +358,7 @@ impl Ellipsoid {
 
     /// OpenSim's c1: the surface point whose side of the segment the path
     /// takes (r1, r2: where the segment enters and leaves the surface).
-    fn side_point(&self, method: Method, quadrant: Quadrant, p1p2: &Vector3<f64>, r1: &Vector3<f64>, r2: &Vector3<f64>) -> Vector3<f64> {
+    fn side_point(&self, method: Method, quadrant: Quadrant, p1p2: &Vector3<f64>, r1: &Vector3<f64>, r2: &Vector3<f64>, fan_samples: usize) -> Vector3<f64> {
         let r1r2 = r2 - r1;
         let mid = r1 + 0.5 * r1r2;
         let mut mu = p1p2.normalize().abs();
@@ -326,15 +393,18 @@ impl Ellipsoid {
                     // Fan technique: average direction from points of the
                     // chord to their nearest surface points.
                     let mut v_sum = Vector3::zeros();
-                    for i in 1..NUM_FAN_SAMPLES - 1 {
-                        let sv = r1 + (i as f64 / NUM_FAN_SAMPLES as f64) * r1r2;
+                    for i in 1..fan_samples - 1 {
+                        let sv = r1 + (i as f64 / fan_samples as f64) * r1r2;
                         let v = self.closest(&sv, None) - sv;
                         let n = v.norm();
                         if n > 0.0 {
                             v_sum += v / n;
                         }
                     }
-                    let target = mid + v_sum.normalize();
+                    // OpenSim works in coordinates scaled by 3 / (a + b + c)
+                    // (WrapResult::factor), where this step is one unit: in
+                    // metres it is the mean semi-axis.
+                    let target = mid + self.mean * v_sum.normalize();
                     if mu[best] <= MU_BLEND_MIN {
                         c1 = self.closest(&target, None);
                         fan_weight = 1.0;
@@ -488,6 +558,41 @@ impl Ellipsoid {
             prev = x;
         }
         Some(len)
+    }
+
+    /// OpenSim's CalcDistanceOnEllipsoid: (length, chords, second and
+    /// next-to-last points, display samples) of the section arc from t1 to
+    /// t2, turning by the angle between them seen from the plane's point
+    /// on the coordinate axis most normal to the plane (or by its
+    /// complement the other way, `far_side`).
+    fn opensim_arc(&self, vs: &Vector3<f64>, plane_d: f64, t1: &Vector3<f64>, t2: &Vector3<f64>, far_side: bool) -> (f64, usize, [Vector3<f64>; 2], [Point3<f64>; DISPLAY_POINTS]) {
+        let chord = (t2 - t1).norm();
+        let n = ((chord / OPENSIM_SEGMENT) as usize).min(499);
+        if n <= 1 {
+            let (display, _) = super::sample_display(|t| Point3::from(t1 + t * (t2 - t1)));
+            return (chord, 1, [*t2, *t1], display);
+        }
+        let imax = vs.iamax();
+        let a0 = Vector3::ith(imax, plane_d / vs[imax]);
+        let ar1 = (t1 - a0).normalize();
+        let ar2 = (t2 - a0).normalize();
+        let phi0 = ar1.dot(&ar2).clamp(-1.0, 1.0).acos();
+        let dphi = if far_side { -(2.0 * std::f64::consts::PI - phi0) } else { phi0 } / n as f64;
+        let z = ar1.cross(&ar2).normalize();
+        let y = z.cross(&ar1);
+        let at = |phi: f64| {
+            let dir = phi.cos() * ar1 + phi.sin() * y;
+            self.ray_exit(&a0, &dir).unwrap_or(a0)
+        };
+        let mut prev = *t1;
+        let mut length = 0.0;
+        for k in 1..=n {
+            let x = if k == n { *t2 } else { at(k as f64 * dphi) };
+            length += (x - prev).norm();
+            prev = x;
+        }
+        let (display, _) = super::sample_display(|t| if t >= 1.0 { Point3::from(*t2) } else if t <= 0.0 { Point3::from(*t1) } else { Point3::from(at(t * n as f64 * dphi)) });
+        (length, n, [at(dphi), at((n - 1) as f64 * dphi)], display)
     }
 
     /// The horizon of p: in coordinates y = x / a it is the circle

@@ -183,8 +183,9 @@ fn unit_or_zero(v: Vector3<f64>) -> Vector3<f64> {
 /// pick, whose moment arms are exact derivatives -dL/dq. `OpenSim` reproduces
 /// OpenSim 4.6's own construction where it differs from the shortest path,
 /// so that lengths and moment arms can be compared with OpenSim's: for a
-/// cylinder its slid tangent points and helix (see [`cylinder`]); the other
-/// shapes give the same path in both modes. In `OpenSim` mode the moment
+/// cylinder its slid tangent points and helix (see [`cylinder`]), for an
+/// ellipsoid its plane-section path (see [`ellipsoid`]); spheres give the
+/// same (great-circle) path in both modes. In `OpenSim` mode the moment
 /// arms are OpenSim's (the tension's generalised force with the tangent
 /// points fixed in the wrap body), which are not -dL/dq of its length.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -216,7 +217,10 @@ pub fn wrap_segment_with(fidelity: WrapFidelity, shape: &WrapShape, quadrant: Qu
             WrapFidelity::OpenSim => cylinder::wrap_opensim(radius, length, quadrant, p1, p2),
         },
         WrapShape::Sphere { radius } => sphere::wrap(radius, quadrant, p1, p2),
-        WrapShape::Ellipsoid { dimensions } => ellipsoid::wrap(&dimensions, quadrant, method, p1, p2, warm),
+        WrapShape::Ellipsoid { dimensions } => match fidelity {
+            WrapFidelity::Exact => ellipsoid::wrap(&dimensions, quadrant, method, p1, p2, warm),
+            WrapFidelity::OpenSim => ellipsoid::wrap_opensim(&dimensions, quadrant, method, p1, p2),
+        },
         WrapShape::Torus { inner_radius, outer_radius } => torus::wrap(inner_radius, outer_radius, quadrant, p1, p2),
     }
 }
