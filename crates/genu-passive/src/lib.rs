@@ -192,6 +192,14 @@ pub struct Equilibrium {
     /// held out).
     pub tendon_force: f64,
     pub measures: ClinicalMeasures,
+    /// Where the tibiofemoral joint's moving frame sits relative to pure
+    /// rotation about the joint (its translation coordinates' vector),
+    /// in the moving frame's own axes (tibia: x anterior, y superior, z
+    /// right) (m). Unlike the clinical AP, which also carries the offset of
+    /// the anatomical origins from the flexion axis (11.8 mm in the Lenhart
+    /// femur), its x is the tibia's anterior translation in the sense of
+    /// the cadaver study.
+    pub tibia_translation: Vector3<f64>,
 }
 
 /// Residual, stiffness and loads of one evaluation.
@@ -222,6 +230,7 @@ pub struct PassiveKnee {
     pub model: Model,
     knee: Knee,
     pub flexion: CoordId,
+    tf_joint: usize,
     /// Tibiofemoral coordinates solved for (add, rot, tx, ty, tz).
     pub tibiofemoral: [CoordId; 5],
     param: PatellarParameterisation,
@@ -394,6 +403,7 @@ impl PassiveKnee {
             femur_anatomical: frame(&knee.femur),
             knee,
             flexion,
+            tf_joint: ji,
             tibiofemoral,
             param,
             patella_reference,
@@ -712,7 +722,7 @@ impl PassiveKnee {
                 let dz = if attempt == 0 {
                     h.clone().lu().solve(&(-&e.tau))
                 } else {
-                    let mu = scale * 10f64.powi(2 * attempt as i32 - 8);
+                    let mu = scale * 10f64.powi(2 * attempt - 8);
                     let a = wh.transpose() * &wh + DMatrix::identity(nz, nz) * mu.max(1e-300);
                     a.cholesky().map(|c| c.solve(&(-(wh.transpose() * &wt))))
                 };
@@ -787,6 +797,11 @@ impl PassiveKnee {
             sites,
             tendon_force: e.tendon_force,
             measures: genu_eval::clinical_measures(&self.knee, &self.poses),
+            tibia_translation: {
+                let j = &self.model.joints[self.tf_joint];
+                let x_fm = self.poses.joint_frame[self.tf_joint].inverse() * self.poses.body[j.child_frame.body_id] * j.child_frame.offset.isometry();
+                x_fm.rotation.inverse() * x_fm.translation.vector
+            },
         }
     }
 

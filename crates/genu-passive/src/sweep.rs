@@ -110,7 +110,7 @@ pub fn group_forces(knee: &PassiveKnee, eq: &Equilibrium) -> Vec<f64> {
 /// deg), solver figures, the rigid tendon's tension, contact forces per
 /// site, and the tension of each ligament (sum over its bundles).
 pub fn kinematics_table(knee: &PassiveKnee, sweep: &[Equilibrium]) -> String {
-    let mut s = String::from("flexion_deg,tf_flexion_deg,tf_ml_mm,tf_ap_mm,tf_si_mm,tf_adduction_deg,tf_internal_rotation_deg,pf_ml_mm,pf_ap_mm,pf_si_mm,pf_flexion_deg,pf_tilt_deg,pf_rotation_deg,iterations,evaluations,residual_force_N,residual_moment_Nm,tendon_N");
+    let mut s = String::from("flexion_deg,tf_flexion_deg,tf_ml_mm,tf_ap_mm,tf_si_mm,tf_adduction_deg,tf_internal_rotation_deg,pf_ml_mm,pf_ap_mm,pf_si_mm,pf_flexion_deg,pf_tilt_deg,pf_rotation_deg,tibia_anterior_mm,tibia_superior_mm,tibia_right_mm,iterations,evaluations,residual_force_N,residual_moment_Nm,tendon_N");
     for name in genu_tissue::knee::SITE_NAMES {
         let _ = write!(s, ",{name}_N,{name}_area_mm2,{name}_peak_MPa");
     }
@@ -123,7 +123,7 @@ pub fn kinematics_table(knee: &PassiveKnee, sweep: &[Equilibrium]) -> String {
         let (t, p) = (&e.measures.tf, &e.measures.pf);
         let _ = write!(
             s,
-            "{:.3},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{},{},{:.2e},{:.2e},{:.3}",
+            "{:.3},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{},{},{:.2e},{:.2e},{:.3}",
             e.flexion.to_degrees(),
             t.flexion.to_degrees(),
             t.ml * 1e3,
@@ -137,6 +137,9 @@ pub fn kinematics_table(knee: &PassiveKnee, sweep: &[Equilibrium]) -> String {
             p.fe.to_degrees(),
             p.aa.to_degrees(),
             p.ie.to_degrees(),
+            e.tibia_translation.x * 1e3,
+            e.tibia_translation.y * 1e3,
+            e.tibia_translation.z * 1e3,
             e.iterations,
             e.evaluations,
             e.residual_force,
@@ -217,7 +220,8 @@ pub fn range_of(sweep: &[Equilibrium], f: impl Fn(&Equilibrium) -> f64) -> (f64,
 }
 
 /// A short text summary: tibial internal rotation and anterior translation
-/// over the range (relative to the first pose, too), and the largest
+/// (clinical, and from the flexion axis) over the range (relative to the
+/// first pose, too), and the largest
 /// tension of each ligament and of its strongest bundle.
 pub fn summary(knee: &PassiveKnee, sweep: &[Equilibrium]) -> String {
     let mut s = String::new();
@@ -231,6 +235,8 @@ pub fn summary(knee: &PassiveKnee, sweep: &[Equilibrium]) -> String {
     let ap = range_of(sweep, |e| e.measures.tf.ap * 1e3);
     let _ = writeln!(s, "tibial internal rotation: {:.2} deg at {:.0} deg flexion .. {:.2} deg at {:.0}; {:.2} at the start, {:.2} at the end (change {:+.2} deg)", ie.0, ie.1, ie.2, ie.3, first.measures.tf.ie.to_degrees(), last.measures.tf.ie.to_degrees(), (last.measures.tf.ie - first.measures.tf.ie).to_degrees());
     let _ = writeln!(s, "tibial anterior translation: {:.2} mm at {:.0} deg .. {:.2} mm at {:.0}; {:.2} at the start, {:.2} at the end (change {:+.2} mm)", ap.0, ap.1, ap.2, ap.3, first.measures.tf.ap * 1e3, last.measures.tf.ap * 1e3, (last.measures.tf.ap - first.measures.tf.ap) * 1e3);
+    let at = range_of(sweep, |e| e.tibia_translation.x * 1e3);
+    let _ = writeln!(s, "tibial anterior translation from the flexion axis (joint translation in tibial axes): {:.2} mm at {:.0} deg .. {:.2} mm at {:.0}; {:.2} at the start, {:.2} at the end (change {:+.2} mm)", at.0, at.1, at.2, at.3, first.tibia_translation.x * 1e3, last.tibia_translation.x * 1e3, (last.tibia_translation.x - first.tibia_translation.x) * 1e3);
     let _ = writeln!(s, "largest tension per ligament (sum of bundles), at flexion; strongest bundle:");
     for (gi, (g, ks)) in groups(knee).iter().enumerate() {
         let (f, at) = sweep.iter().map(|e| (group_forces(knee, e)[gi], e.flexion.to_degrees())).fold((0.0, 0.0), |a, b| if b.0 > a.0 { b } else { a });

@@ -110,8 +110,9 @@ fn slack_calibration_recovers_known_slack_lengths() {
     eprintln!("calibrated {} groups; worst slack-length error {worst:.2e}", names.len());
 }
 
-/// Acceptance 3: the sweep converges at every degree from 0 to 130, and
-/// the tibia rotates internally with early flexion (screw home reversed).
+/// Acceptance 3: the sweep converges at every degree from 0 to 130, the
+/// tibia rotates internally with early flexion (screw home reversed) and
+/// translates anteriorly with flexion.
 /// The tables it writes agree with the committed ones.
 #[test]
 fn passive_flexion_sweep_converges_every_degree() {
@@ -122,6 +123,12 @@ fn passive_flexion_sweep_converges_every_degree() {
     assert_eq!(s.poses.len(), 131);
     let ie = |d: usize| s.poses[d].measures.tf.ie.to_degrees();
     assert!(ie(35) - ie(0) > 5.0, "internal rotation with flexion: {} -> {}", ie(0), ie(35));
+    // Anterior translation of the tibia from the flexion axis grows with
+    // flexion at every step of 10 degrees.
+    let ant = |d: usize| s.poses[d].tibia_translation.x;
+    for d in (10..=130).step_by(10) {
+        assert!(ant(d) > ant(d - 10), "anterior translation {} at {} deg, {} at {d}", ant(d - 10), d - 10, ant(d));
+    }
     for e in &s.poses {
         assert!(e.residual_force.is_finite() && e.iterations <= opts.max_iterations);
     }
