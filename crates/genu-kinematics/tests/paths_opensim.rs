@@ -277,4 +277,10 @@ fn lengths_and_moment_arms_match_opensim() {
     // being the shortest path's.
     assert_common(&ex, &coords);
     assert!(ex.cyl_longer < 1e-9, "Exact mode: a cylinder-wrapped path is longer than OpenSim's by {} m", ex.cyl_longer);
+    // Over an ellipsoid the geodesic may be longer than OpenSim's path only
+    // by OpenSim's chord discretisation; where they differ by 0.5 mm or
+    // more (MCLp4 at pose 15, explained above) it must be the shorter one.
+    let far: Vec<_> = ex.ell_all.iter().filter(|x| x.2.abs() >= 5e-4).collect();
+    println!("Exact mode: ellipsoid-wrapped path-poses 0.5 mm or more from OpenSim: {far:?}");
+    assert!(far.iter().all(|x| x.2 < 0.0), "Exact mode: a geodesic is 0.5 mm or more longer than OpenSim's path: {far:?}");
 }

@@ -199,7 +199,7 @@ fn wrap_with(e: &Ellipsoid, quadrant: Quadrant, method: Method, p1: &Point3<f64>
     // without trying the (costlier) string guess.
     let mut plane_bound = f64::INFINITY;
     if let (Some(t1), Some(t2)) = (t1, t2) {
-        if let Some(arc) = e.section_arc(&vs, plane_d, &t1, &t2, &c1) {
+        if let Some(arc) = e.section_arc(&vs, plane_d, &t1, &t2) {
             plane_bound = (p1.coords - t1).norm() + arc + (p2.coords - t2).norm();
         }
         let phi = e.horizon_angle(&p1.coords, &t1);
@@ -532,9 +532,9 @@ impl Ellipsoid {
         (disc >= 0.0 && qa > 0.0).then(|| m + dir * ((-qb + disc.sqrt()) / (2.0 * qa)))
     }
 
-    /// Length of the plane section's arc from t1 to t2 through c1's side
-    /// (chords between 64 points: slightly short of the arc).
-    fn section_arc(&self, vs: &Vector3<f64>, plane_d: f64, t1: &Vector3<f64>, t2: &Vector3<f64>, c1: &Vector3<f64>) -> Option<f64> {
+    /// Length of the plane section's shorter arc from t1 to t2 (chords
+    /// between 64 points: slightly short of the arc).
+    fn section_arc(&self, vs: &Vector3<f64>, plane_d: f64, t1: &Vector3<f64>, t2: &Vector3<f64>) -> Option<f64> {
         // Centre of the section ellipse: the plane point where x' D x is least.
         let dinv_vs = vs.component_div(&self.inv2);
         let c0 = dinv_vs * (plane_d / vs.dot(&dinv_vs));
@@ -544,9 +544,10 @@ impl Ellipsoid {
             let r = x - c0;
             r.dot(&v).atan2(r.dot(&u)).rem_euclid(2.0 * std::f64::consts::PI)
         };
-        let (a2, ac) = (ang(t2), ang(c1));
-        // Go from t1 (angle 0) to t2 the way that passes c1.
-        let end = if ac <= a2 { a2 } else { a2 - 2.0 * std::f64::consts::PI };
+        // Go from t1 (angle 0) to t2 the short way, as OpenSim does without
+        // a quadrant (c1 itself may lie just beyond the arc).
+        let a2 = ang(t2);
+        let end = if a2 <= std::f64::consts::PI { a2 } else { a2 - 2.0 * std::f64::consts::PI };
         let n = 64;
         let mut prev = *t1;
         let mut len = 0.0;
@@ -766,6 +767,38 @@ mod tests {
 
     fn total(dims: &[f64; 3], p1: &Point3<f64>, p2: &Point3<f64>) -> Wrap {
         wrap(dims, Quadrant::ALL, Method::Hybrid, p1, p2, &mut WarmStart::default())
+    }
+
+    #[test]
+    fn opensim_mode_sums_chords_of_its_plane_section() {
+        // On a sphere the plane through p1, p2 and c1 holds the centre: the
+        // section is the great circle, and OpenSim's chords of about 1 mm
+        // fall short of its arc by about n h^3 / (24 r^2).
+        let r = 0.03;
+        let p1 = Point3::new(-0.09, 0.01, 0.02);
+        let p2 = Point3::new(0.07, 0.004, -0.03);
+        let s = super::super::sphere::wrap(r, Quadrant::ALL, &p1, &p2);
+        let o = wrap_opensim(&[r, r, r], Quadrant::ALL, Method::Hybrid, &p1, &p2);
+        assert_eq!(o.status, Status::Mandatory);
+        assert!((o.r1 - s.r1).norm() < 1e-9 && (o.r2 - s.r2).norm() < 1e-9);
+        let n = ((o.r2 - o.r1).norm() / OPENSIM_SEGMENT) as usize;
+        let h = s.surface_length / n as f64;
+        let shortfall = s.surface_length - o.surface_length;
+        let expected = n as f64 * h.powi(3) / (24.0 * r * r);
+        assert!(shortfall > 0.0 && (shortfall - expected).abs() < 0.01 * expected, "{shortfall} vs {expected}");
+        // On a thin ellipsoid the plane path is never shorter than the geodesic
+        // by more than its chord shortfall, and tangent within its plane.
+        let dims = [0.025, 0.0054, 0.0053];
+        let (p1, p2) = (Point3::new(0.02, 0.007, 0.006), Point3::new(-0.004, -0.006, -0.005));
+        let g = total(&dims, &p1, &p2);
+        let o = wrap_opensim(&dims, Quadrant::ALL, Method::Hybrid, &p1, &p2);
+        assert!(g.status.wraps() && o.status.wraps(), "{:?} {:?}", g.status, o.status);
+        assert!(o.total_length(&p1, &p2) > g.total_length(&p1, &p2) - 1e-5, "plane {} (surface {}) geodesic {} (surface {})", o.total_length(&p1, &p2), o.surface_length, g.total_length(&p1, &p2), g.surface_length);
+        let e = Ellipsoid::new(&dims, STEPS);
+        for (p, t) in [(p1, o.r1), (p2, o.r2)] {
+            assert!(e.level(&t.coords).abs() < 1e-12);
+            assert!(e.normal(&t.coords).dot(&(p - t).normalize()).abs() < 1e-9);
+        }
     }
 
     #[test]
