@@ -8,6 +8,8 @@ mod models;
 mod cmd_import_osim;
 #[path = "cmd/analyze.rs"]
 mod cmd_analyze;
+#[path = "cmd/run_all.rs"]
+mod cmd_run_all;
 #[path = "cmd/info.rs"]
 mod cmd_info;
 #[path = "cmd/mko.rs"]
@@ -35,6 +37,8 @@ enum Command {
     ImportOsim(cmd_import_osim::Args),
     /// Print what a model holds (bodies, coordinates, muscles, ligaments, contact meshes, markers).
     Info(cmd_info::Args),
+    /// The main job: every trial folder through the pipeline into results/ (the default without a command).
+    RunAll(cmd_run_all::Args),
     /// Body poses, marker positions, muscle and ligament lengths and moment arms along a coordinate file.
     Analyze(cmd_analyze::Args),
     /// Multibody kinematics optimisation of a trial folder (trial.toml): coordinates, marker errors, derivatives.
@@ -50,21 +54,20 @@ enum Command {
 }
 
 fn main() -> Result<()> {
-    let cli = Cli::parse();
-    match cli.command {
-        None => {
-            println!("genu: no command given; see `genu --help`");
-            Ok(())
-        }
-        Some(Command::ImportOsim(args)) => cmd_import_osim::run(args),
-        Some(Command::Info(args)) => cmd_info::run(args),
-        Some(Command::Analyze(args)) => cmd_analyze::run(args),
-        Some(Command::Mechanism(args)) => cmd_mechanism::run(args),
-        Some(Command::PassiveFlexion(args)) => cmd_passive_flexion::run(args),
-        Some(Command::Recruit(args)) => cmd_recruit::run(args),
-        Some(Command::Mko(args)) => cmd_mko::run(args),
-        Some(Command::Synth(args)) => cmd_synth::run(args),
-        #[allow(unreachable_patterns)]
-        Some(_) => Ok(()),
+    // Without a command, the main job runs with its default arguments.
+    let command = match Cli::parse().command {
+        Some(c) => c,
+        None => Cli::parse_from(["genu", "run-all"]).command.expect("run-all parses"),
+    };
+    match command {
+        Command::ImportOsim(args) => cmd_import_osim::run(args),
+        Command::Info(args) => cmd_info::run(args),
+        Command::RunAll(args) => cmd_run_all::run(args),
+        Command::Analyze(args) => cmd_analyze::run(args),
+        Command::Mechanism(args) => cmd_mechanism::run(args),
+        Command::PassiveFlexion(args) => cmd_passive_flexion::run(args),
+        Command::Recruit(args) => cmd_recruit::run(args),
+        Command::Mko(args) => cmd_mko::run(args),
+        Command::Synth(args) => cmd_synth::run(args),
     }
 }
