@@ -19,6 +19,12 @@
 //! their functions' derivatives. Per body these gradients reduce to a force
 //! and a moment, applied to the body's frame Jacobian ([`BodyJacobians`],
 //! computed once per pose and shared by all paths).
+//!
+//! With [`WrapFidelity::OpenSim`] (see [`PathEvaluator::set_fidelity`]) the
+//! wraps are OpenSim's own constructions, not shortest paths; the same sum
+//! then gives OpenSim's computeMomentArm (a unit tension's generalised
+//! force with the tangent points fixed in the wrap body), which is not the
+//! derivative of that length.
 
 use genu_model::{BodyId, GeometryPath, Model, PathPointKind};
 use nalgebra::{Isometry3, Matrix6xX, Point3, Vector3};

@@ -11,6 +11,9 @@
 //! with respect to an end point is the unit vector from the tangent point to
 //! that end point (the tangent points' own motion does not change the length
 //! to first order), which is what makes the moment arms exact.
+//!
+//! [`WrapFidelity::OpenSim`] instead reproduces OpenSim 4.6's own paths over
+//! cylinders and ellipsoids, for comparison with OpenSim.
 
 pub mod cylinder;
 pub mod ellipsoid;
