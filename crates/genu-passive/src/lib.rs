@@ -327,15 +327,17 @@ impl PassiveKnee {
             let name = ax.coordinate.as_deref().ok_or_else(|| PassiveError::Model(format!("an axis of '{}' has no coordinate", knee.tibiofemoral_joint)))?;
             tf.push(coord(name)?);
         }
+        if tf.len() != 6 {
+            return Err(PassiveError::Model(format!("joint '{}' has {} coordinates, 6 expected", knee.tibiofemoral_joint, tf.len())));
+        }
         let flexion = tf[0];
         let tibiofemoral = [tf[1], tf[2], tf[3], tf[4], tf[5]];
         let param = PatellarParameterisation::new(&model, &knee).map_err(|e| PassiveError::Model(e.to_string()))?;
 
         // Ligaments spanning knee bodies only; the patellar tendon is rigid.
-        let knee_bodies: Vec<BodyId> = [&knee.femur.body, &knee.tibia.body, &knee.patella.body]
-            .iter()
-            .filter_map(|b| model.body(b))
-            .collect();
+        let knee_bodies = [&knee.femur.body, &knee.tibia.body, &knee.patella.body]
+            .map(|b| model.body(b).ok_or_else(|| PassiveError::Model(format!("the knee names an unknown body '{b}'"))));
+        let knee_bodies: Vec<BodyId> = knee_bodies.into_iter().collect::<Result<_, _>>()?;
         let femur_side = model.index.parent_of_body[knee_bodies[0]];
         let tibia_side: Vec<BodyId> = (0..model.bodies.len())
             .filter(|&b| model.index.parent_of_body[b] == Some(knee_bodies[1]))
