@@ -40,8 +40,14 @@ RESERVES = os.path.join(MODEL_DIR, "lenhart2015_reserve_actuators.xml")
 MUSCLE_COORDS = ["hip_flex_r", "hip_add_r", "hip_rot_r", "knee_flex_r",
                  "ankle_flex_r", "subt_angle_r", "mtp_angle_r"]
 RESERVE_ONLY_OPTIMAL_FORCE = float(os.environ.get("GENU_RESERVE_ONLY_FORCE", "10000"))
-# Optimal force of the reserves on MUSCLE_COORDS (the file has 1).
-MUSCLE_COORD_RESERVE_FORCE = float(os.environ.get("GENU_MUSCLE_RESERVE_FORCE", "1"))
+# Optimal force of the reserves on MUSCLE_COORDS. The file has 1, which
+# makes the problem useless for a solver comparison: with the patella locked
+# the knee extension moment (up to 30 N m here) falls to knee_flex_r_reserve,
+# its cubic cost (up to 27000) dwarfs the muscles' and the muscle allocation
+# becomes so flat that OpenSim and an independent solver differ by up to 80 %
+# of F_max in single frames with objectives equal to 1e-4 relative (see the
+# README). 100 N m keeps the reserves comparable to a strong muscle.
+MUSCLE_COORD_RESERVE_FORCE = float(os.environ.get("GENU_MUSCLE_RESERVE_FORCE", "100"))
 
 
 def write_reserves(path):
@@ -100,6 +106,41 @@ def tree_order(model):
                   key=lambda c: (int(c.getBodyIndex()), int(c.getMobilizerQIndex())))
 
 
+def solve_dual(C, r, lb, ub, tol=1e-11, max_iter=200):
+    """min sum |x|^3 s.t. C x = r, lb <= x <= ub by Newton on the equality
+    multipliers: for multipliers l the minimiser of the Lagrangian is, per
+    unknown, x = clip(sign(g) sqrt(|g|/3), lb, ub) with g = C^T l, so only
+    C x(l) = r is left to solve; the dual is concave, so a backtracking line
+    search on it makes Newton converge. Returns x and the final residual."""
+    m = C.shape[0]
+    lam = np.zeros(m)
+
+    def x_of(lam):
+        g = C.T @ lam
+        return np.clip(np.sign(g) * np.sqrt(np.abs(g) / 3.0), lb, ub), g
+
+    def dual(lam):
+        x, g = x_of(lam)
+        return np.sum(np.abs(x) ** 3) - g @ x + lam @ r
+
+    scale = 1.0 + np.abs(r).max()
+    for _ in range(max_iter):
+        x, _ = x_of(lam)
+        res = r - C @ x
+        if np.abs(res).max() < tol * scale:
+            break
+        free = (x > lb) & (x < ub)
+        d = np.where(free, 1.0 / (6.0 * np.maximum(np.abs(x), 1e-12)), 0.0)
+        H = (C * d) @ C.T + 1e-14 * np.eye(m)
+        step = np.linalg.solve(H, res)
+        t, d0, slope = 1.0, dual(lam), res @ step
+        while dual(lam + t * step) < d0 + 1e-4 * t * slope and t > 1e-12:
+            t *= 0.5
+        lam = lam + t * step
+    x, _ = x_of(lam)
+    return x, float(np.abs(r - C @ x).max())
+
+
 def solve_cubic(C, r, lb, ub, x0):
     """min sum |x|^3 s.t. C x = r, lb <= x <= ub, to tight tolerance."""
     from scipy.optimize import minimize
@@ -156,6 +197,7 @@ def check_and_refine(model_path, id_path, mot, loads, reserves, out_dir, fcols, 
     worst_other_ma = 0.0
     res_id, res_so = [], []
     diffs = []
+    slsqp_vs_dual = []
     for k, t in enumerate(times):
         tv = osim.Vector(1, float(t))
         q = [splines.get(n).calcValue(tv) for n in names]
@@ -191,8 +233,11 @@ def check_and_refine(model_path, id_path, mot, loads, reserves, out_dir, fcols, 
         res_so.append(np.abs(C @ x_os - taus["so"]).max())
         lb = np.concatenate([lbm, np.full(len(fres), -np.inf)])
         ub = np.concatenate([ubm, np.full(len(fres), np.inf)])
-        # Independent start (zeros), not OpenSim's answer.
-        x, info = solve_cubic(C, taus["so"], lb, ub, np.zeros(len(x_os)))
+        # Independent of OpenSim's answer: exact dual Newton, and SLSQP from
+        # zero as a cross-check of the reference itself.
+        x, _ = solve_dual(C, taus["so"], lb, ub)
+        x_sq, _ = solve_cubic(C, taus["so"], lb, ub, np.zeros(len(x_os)))
+        slsqp_vs_dual.append(float(np.abs(x_sq - x)[:len(mnames)].max()))
         diffs.append((x[:len(mnames)] - act))
         rows_ref.append(list(x) + [float(np.sum(np.abs(x_os) ** 3)), float(np.sum(np.abs(x) ** 3)),
                                    float(np.abs(C @ x - taus["so"]).max())])
@@ -222,6 +267,7 @@ def check_and_refine(model_path, id_path, mot, loads, reserves, out_dir, fcols, 
         "opensim_residual_median_with_id_accelerations": float(np.median(res_id)),
         "opensim_residual_median_with_so_accelerations": float(np.median(res_so)),
         "reference_max_constraint_residual": float(ref[:, -1].max()),
+        "reference_slsqp_vs_dual_newton_max_activation_diff": float(np.max(slsqp_vs_dual)),
         "frames_reference_objective_lower": int(np.sum(ref[:, -2] < ref[:, -3] - 1e-12)),
         "objective_opensim_minus_reference_max": float(np.max(ref[:, -3] - ref[:, -2])),
         "activation_rms_diff_opensim_vs_reference_pct_fmax_max": float(rms_pct.max()),
@@ -283,6 +329,9 @@ def main():
     if not skip:
         osim.AnalyzeTool(setup).run()
     wall = time.perf_counter() - tic
+    if skip:
+        with open(os.path.join(out_dir, "so_summary.json")) as f:
+            wall = json.load(f)["analyze_tool_wall_s"]
     for kind in ("force", "activation") if not skip else ():
         src = os.path.join(tmp, f"{TRIAL}_StaticOptimization_{kind}.sto")
         shutil.copy(src, os.path.join(out_dir, f"{TRIAL}_so_{kind}.sto"))
