@@ -5,6 +5,7 @@ use std::path::PathBuf;
 
 use anyhow::{Context, Result};
 use genu_kinematics::path::{ModelPaths, PathKind};
+use genu_kinematics::wrap::WrapFidelity;
 use genu_kinematics::{forward_kinematics, marker_positions, Poses};
 use genu_model::xyz_angles;
 
@@ -18,6 +19,16 @@ pub struct Args {
     /// Output folder for the CSV files.
     #[arg(long, default_value = "results/analyze")]
     pub out: PathBuf,
+    /// Wrapping: `exact` shortest paths (moment arms are -dL/dq), or `opensim`
+    /// to reproduce OpenSim 4.6's approximate cylinder and ellipsoid paths.
+    #[arg(long, default_value = "exact")]
+    pub wrap: Wrap,
+}
+
+#[derive(Clone, Copy, clap::ValueEnum)]
+pub enum Wrap {
+    Exact,
+    Opensim,
 }
 
 pub fn run(args: Args) -> Result<()> {
@@ -29,6 +40,10 @@ pub fn run(args: Args) -> Result<()> {
     let nc = m.coordinates.len();
     let mut poses = Poses::new(m);
     let mut paths = ModelPaths::new(m)?;
+    paths.set_fidelity(match args.wrap {
+        Wrap::Exact => WrapFidelity::Exact,
+        Wrap::Opensim => WrapFidelity::OpenSim,
+    });
     let (mut bodies, mut markers, mut muscles, mut ligaments, mut measures) = (vec![], vec![], vec![], vec![], vec![]);
     let mut arms: Vec<Vec<Vec<f64>>> = vec![Vec::new(); nc];
     for (t, q) in table.time.iter().zip(&qs) {
