@@ -4,25 +4,16 @@
 
 use std::path::Path;
 
-use genu_model::{BodyId, Model};
+use genu_model::Model;
 use serde::{Deserialize, Serialize};
 
 use crate::MkoError;
 
-/// One marker of the set (m, body frame). `fixed` markers are anatomical
-/// landmarks: calibration solves the standing pose with them at full weight and
-/// never moves them; the others (technical markers, e.g. clusters) get their
-/// location from the standing trial.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct MarkerDef {
-    pub name: String,
-    pub body: String,
-    pub location: [f64; 3],
-    #[serde(default)]
-    pub fixed: bool,
-    #[serde(skip)]
-    pub body_id: BodyId,
-}
+/// One marker of the set (m, body frame): the model's own marker type.
+/// `fixed` markers are anatomical landmarks: calibration solves the standing
+/// pose with them at full weight and never moves them; the others (technical
+/// markers, e.g. clusters) get their location from the standing trial.
+pub type MarkerDef = genu_model::Marker;
 
 /// A marker set file: `[[markers]]` tables with name, body, location, fixed.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
@@ -34,7 +25,7 @@ pub struct MarkerSetFile {
 
 /// The model's markers as a marker set.
 pub fn from_model(model: &Model) -> Vec<MarkerDef> {
-    model.markers.iter().map(|m| MarkerDef { name: m.name.clone(), body: m.body.clone(), location: m.location, fixed: m.fixed, body_id: m.body_id }).collect()
+    model.markers.clone()
 }
 
 /// Resolves body names against the model.
