@@ -118,3 +118,16 @@ fn converted_model_round_trips_through_toml() {
     let back = genu_model::format::from_toml_str(&text, Path::new("memory")).unwrap();
     assert_eq!(back, imp.model);
 }
+
+#[test]
+fn converted_model_folders_load() {
+    for (dir, ligaments) in [("models/lenhart2015", 76), ("models/grand_challenge_dm", 149)] {
+        let m = genu_model::format::load(&project(dir)).unwrap_or_else(|e| panic!("{dir}: {e}"));
+        assert_eq!(m.ligaments.len(), ligaments, "{dir}");
+        assert!(m.knee.is_some(), "{dir} has its knee definition");
+        for c in &m.contact_meshes {
+            let mesh = genu_model::format::load_mesh(&project(dir), &c.mesh_file).unwrap();
+            assert!(!mesh.triangles.is_empty(), "{dir}: {}", c.mesh_file);
+        }
+    }
+}
