@@ -6,7 +6,8 @@
 //! PathActuator, the joints' translations set to the end points; each row
 //! is (shape, quadrant, dimensions (cylinder: radius, length; sphere:
 //! radius; ellipsoid: semi-axes), p1, p2, OpenSim's path length, whether
-//! OpenSim's current path holds wrap points).
+//! OpenSim's current path holds wrap points). The rows are printed by
+//! scripts/opensim/gen_wrap_segments.py.
 //!
 //! The decisions (wraps or not) must be OpenSim's. The lengths: the sphere
 //! and the unconstrained cylinder are exact in both (to OpenSim's cylinder
