@@ -608,7 +608,7 @@ impl PassiveKnee {
             }
         } else {
             let empty = |p: &genu_tissue::ContactPair| genu_tissue::PairResult {
-                sites: p.site_names().iter().map(|n| empty_site(n)).collect(),
+                sites: p.site_names().iter().map(|n| genu_tissue::SiteResult::empty(n)).collect(),
                 regulariser: None,
             };
             (empty(&self.contact.patellofemoral), empty(&self.contact.patella_bone))
@@ -858,17 +858,3 @@ impl PassiveKnee {
     }
 }
 
-/// A site that carries nothing (the patella held out).
-fn empty_site(name: &str) -> genu_tissue::SiteResult {
-    genu_tissue::SiteResult {
-        name: name.to_string(),
-        wrench: Vector6::zeros(),
-        stiffness: nalgebra::Matrix6::zeros(),
-        energy: 0.0,
-        contact_area: 0.0,
-        peak_pressure: 0.0,
-        mean_pressure: 0.0,
-        triangles_in_contact: 0,
-        centre_of_pressure: None,
-    }
-}

@@ -415,7 +415,8 @@ pub struct SiteResult {
 }
 
 impl SiteResult {
-    fn empty(name: &str) -> Self {
+    /// A site that carries nothing.
+    pub fn empty(name: &str) -> Self {
         Self {
             name: name.to_string(),
             wrench: Vector6::zeros(),
