@@ -42,6 +42,23 @@ pub fn load(dir: Option<&Path>) -> Result<LoadedModel> {
     }
 }
 
+/// The model for a trial folder: `explicit` (--model) if given, else the
+/// folder named by the trial's `model` entry (relative to the trial folder),
+/// else the embedded default.
+pub fn load_for_trial(explicit: Option<&Path>, trial_dir: &Path, trial_model: Option<&str>) -> Result<LoadedModel> {
+    if explicit.is_some() {
+        return load(explicit);
+    }
+    match trial_model.map(|m| trial_dir.join(m)) {
+        Some(d) if d.join(genu_model::format::MODEL_FILE).is_file() => load(Some(&d)),
+        Some(d) => {
+            eprintln!("warning: {} names the model folder {}, which has no {}; using the embedded default", trial_dir.join("trial.toml").display(), d.display(), genu_model::format::MODEL_FILE);
+            load(None)
+        }
+        None => load(None),
+    }
+}
+
 /// The default model, embedded so that the binary works from any folder.
 const DEFAULT_MODEL_TOML: &str = include_str!("../models/lenhart2015/model.toml");
 

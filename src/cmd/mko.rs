@@ -24,8 +24,7 @@ pub struct Args {
 pub fn run(args: Args) -> Result<()> {
     let t_start = Instant::now();
     let cfg = genu_mko::TrialConfig::read(&args.trial_dir)?;
-    let model_dir = args.model.clone().or_else(|| cfg.model.as_ref().map(|m| args.trial_dir.join(m)).filter(|d| d.join("model.toml").exists()));
-    let loaded = crate::models::load(model_dir.as_deref())?;
+    let loaded = crate::models::load_for_trial(args.model.as_deref(), &args.trial_dir, cfg.model.as_deref())?;
     let model = &loaded.model;
     let t_model = t_start.elapsed().as_secs_f64();
     let t0 = Instant::now();

@@ -92,8 +92,7 @@ struct TrialInput {
 
 pub fn run(args: Args) -> Result<()> {
     let cfg = if args.coordinates.is_none() { Some(genu_mko::TrialConfig::read(&args.trial_dir)?) } else { None };
-    let model_dir = args.model.clone().or_else(|| cfg.as_ref().and_then(|c| c.model.as_ref()).map(|m| args.trial_dir.join(m)).filter(|d| d.join("model.toml").exists()));
-    let loaded = crate::models::load(model_dir.as_deref())?;
+    let loaded = crate::models::load_for_trial(args.model.as_deref(), &args.trial_dir, cfg.as_ref().and_then(|c| c.model.as_deref()))?;
     let model = &loaded.model;
     let trials = match (&args.coordinates, &cfg) {
         (Some(coords), _) => vec![from_coordinates(model, coords, args.loads.as_deref(), args.cutoff, args.opensim_filter)?],

@@ -49,8 +49,7 @@ pub fn run(args: Args) -> Result<()> {
         let t0 = Instant::now();
         println!("[{}/{}] {name}", i + 1, dirs.len());
         let cfg = genu_mko::TrialConfig::read(dir)?;
-        let model_dir = cfg.model.as_ref().map(|m| dir.join(m)).filter(|d| d.join("model.toml").exists());
-        let loaded = crate::models::load(model_dir.as_deref())?;
+        let loaded = crate::models::load_for_trial(None, dir, cfg.model.as_deref())?;
         let model = &loaded.model;
         let processed = genu_mko::process_folder(model, dir, &cfg).with_context(|| format!("trial folder {}", dir.display()))?;
         let out = args.out.join(&name);
