@@ -22,6 +22,8 @@ mod cmd_mechanism;
 mod cmd_passive_flexion;
 #[path = "cmd/recruit.rs"]
 mod cmd_recruit;
+#[path = "cmd/report.rs"]
+mod cmd_report;
 
 #[derive(Parser)]
 #[command(name = "genu", version, about = "Knee musculoskeletal inverse dynamics: MKO, FDK, recruitment, evaluation")]
@@ -51,6 +53,8 @@ enum Command {
     PassiveFlexion(cmd_passive_flexion::Args),
     /// Inverse dynamics and cubic muscle recruitment per frame, revolute knee (MKO results or --coordinates with --loads).
     Recruit(cmd_recruit::Args),
+    /// Rebuild results/report.html from existing results without recomputing.
+    Report(cmd_report::Args),
 }
 
 fn main() -> Result<()> {
@@ -67,6 +71,7 @@ fn main() -> Result<()> {
         Command::Mechanism(args) => cmd_mechanism::run(args),
         Command::PassiveFlexion(args) => cmd_passive_flexion::run(args),
         Command::Recruit(args) => cmd_recruit::run(args),
+        Command::Report(args) => cmd_report::run(args),
         Command::Mko(args) => cmd_mko::run(args),
         Command::Synth(args) => cmd_synth::run(args),
     }

@@ -12,6 +12,7 @@ use std::time::Instant;
 
 use anyhow::{Context, Result};
 use genu_kinematics::{forward_kinematics, Poses};
+use genu_report::write_report;
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -84,6 +85,7 @@ pub fn run(args: Args) -> Result<()> {
         std::fs::write(&file, genu_eval::evaluation::to_csv(&rows)).with_context(|| format!("writing {}", file.display()))?;
         println!("evaluation of {} lunge trials against {} -> {}", lunges.len(), args.reference.display(), file.display());
     }
+    println!("report -> {}", write_report(&args.out, args.reference.is_file().then_some(args.reference.as_path()))?.display());
     println!("done in {:.1} s -> {}", t_all.elapsed().as_secs_f64(), args.out.display());
     Ok(())
 }
