@@ -364,14 +364,16 @@ pub fn render(inputs: &Inputs) -> String {
     match &inputs.evaluation {
         None => h.push_str("<p class=\"missing\">evaluation.csv: not yet computed.</p>"),
         Some(rows) => {
-            h.push_str("<p>From evaluation.csv. Difference = model mean − reference mean; standard error of the difference over trials and reference subjects. Conditions in degrees of TF flexion on the downward phase.</p>");
+            h.push_str("<p>From evaluation.csv. A dash: not defined (the SD of a single trial). Difference = model mean − reference mean; standard error of the difference over trials and reference subjects. Conditions in degrees of TF flexion on the downward phase.</p>");
             h.push_str("<table id=\"evaluation-table\"><tr><th>joint</th><th>measure</th><th>unit</th><th>condition</th><th>n model</th><th>model mean</th><th>model SD</th><th>reference mean</th><th>reference SD</th><th>difference</th><th>standard error</th></tr>");
             for r in rows {
                 let name = r.measure.split('_').next().unwrap_or(&r.measure);
                 let cond = if r.condition.parse::<f64>().is_ok() { format!("{} deg", r.condition) } else { r.condition.clone() };
                 let _ = write!(h, "<tr class=\"eval\" data-key=\"{}_{}_{}\"><td class=\"l\">{}</td><td class=\"l\">{}</td><td class=\"l\">{}</td><td>{}</td>", escape(&r.joint), escape(&r.measure), escape(&r.condition), escape(&r.joint), escape(name), unit_of(&r.measure), escape(&cond));
                 for f in &r.fields {
-                    let _ = write!(h, "<td>{}</td>", escape(f));
+                    // An empty or NaN field (e.g. the SD of a single trial) shows as a dash.
+                    let shown = if f.is_empty() || f.eq_ignore_ascii_case("nan") { "–" } else { f.as_str() };
+                    let _ = write!(h, "<td>{}</td>", escape(shown));
                 }
                 h.push_str("</tr>");
             }

@@ -142,7 +142,7 @@ pub fn render(plot: &Plot) -> String {
                         pen_down = false;
                     }
                 }
-                let _ = write!(o, r#"<path class="data" data-series="{}" d="{}" fill="none" stroke="{c}" stroke-width="1.4"/>"#, escape(&s.label), d.trim_end());
+                let _ = write!(o, r#"<path class="data" data-series="{}" d="{}" fill="none" stroke="{c}" stroke-width="1.4" stroke-opacity="0.85"/>"#, escape(&s.label), d.trim_end());
             }
             SeriesKind::PointsSd(p) => {
                 let _ = write!(o, r#"<g class="ref" data-series="{}">"#, escape(&s.label));

@@ -16,7 +16,7 @@ fn temp_dir(tag: &str) -> PathBuf {
 
 const EVAL: &str = "joint,measure,condition,n_model,model_mean,model_sd,reference_mean,reference_sd,difference,standard_error
 TF,ML_mm,20,2,2.8607,0.0100,2.2900,1.1800,0.5707,0.5900
-TF,AP_mm,45,2,3.8760,0.0200,1.3000,2.5700,2.5760,1.2850
+TF,AP_mm,45,1,3.8760,,1.3000,2.5700,2.5760,1.2850
 PF,FE_deg,ROM,2,40.0000,1.0000,45.0000,5.0000,-5.0000,2.5000
 ";
 
@@ -125,6 +125,8 @@ fn every_measure_has_a_plot_with_data_and_the_table_has_every_row() {
     assert_eq!(keys, ["TF_ML_mm_20", "TF_AP_mm_45", "PF_FE_deg_ROM"]);
     assert_eq!(rows[0].1, ["TF", "ML", "mm", "20 deg", "2", "2.8607", "0.0100", "2.2900", "1.1800", "0.5707", "0.5900"]);
     assert_eq!(rows[2].1[2], "deg");
+    // A single trial has no SD: the empty field shows as a dash.
+    assert_eq!(rows[1].1[6], "–");
 
     // Metadata: the three trials with their frame counts; FDK not yet computed.
     assert_eq!(html.matches(r#"<tr class="trial">"#).count(), 3);
@@ -166,7 +168,7 @@ fn fdk_sections_appear_when_their_files_exist() {
 #[test]
 fn a_malformed_evaluation_file_is_an_error_naming_the_line() {
     let root = synthetic_results("bad");
-    std::fs::write(root.join("evaluation.csv"), EVAL.replace("TF,AP_mm,45,2,", "TF,AP_mm,45,")).unwrap();
+    std::fs::write(root.join("evaluation.csv"), EVAL.replace("TF,AP_mm,45,1,", "TF,AP_mm,45,")).unwrap();
     let e = write_report(&root, None).unwrap_err().to_string();
     assert!(e.contains("evaluation.csv:3"), "{e}");
     std::fs::remove_dir_all(&root).unwrap();
