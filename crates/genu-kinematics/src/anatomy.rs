@@ -4,7 +4,14 @@
 //!
 //! Rules (side-aware: "lateral" is +z for a right knee, -z for a left one):
 //! - femoral epicondyles: the most medial and most lateral vertices along
-//!   the femur body's z axis of its cartilage and back (bone) meshes;
+//!   the femur body's z axis of its cartilage and back (bone) meshes (kept
+//!   as landmarks; the shipped meshes end below the true epicondyles);
+//! - femoral condyle centres: centres of the spheres fitted (algebraic
+//!   least squares) to the posterior half (x below the median) of the
+//!   femoral contact mesh, medial and lateral of the midpoint of the
+//!   epicondyles. Their line (the geometric centre axis) is the femur's ML
+//!   axis and their midpoint its origin: it lies on the flexion axis far more
+//!   closely than the widest condylar points do;
 //! - hip centre: the origin of the first non-weld joint above the femur;
 //! - tibial plateau edges: the most medial and most lateral vertices of the
 //!   tibial cartilage mesh;
@@ -141,6 +148,8 @@ pub fn derive_knee(model: &Model, dir: &Path, spec: &KneeSpec) -> Result<Knee, A
     let (pv, pfiles) = body_vertices(model, dir, patella, true)?;
     let epi_l = extreme(&fv, |p| s * p.z);
     let epi_m = extreme(&fv, |p| -s * p.z);
+    let (cv, _) = body_vertices(model, dir, femur, false)?;
+    let (cond_l, cond_m) = condyle_centres(&cv, 0.5 * (epi_l.z + epi_m.z), s)?;
     let plat_l = extreme(&tv, |p| s * p.z);
     let plat_m = extreme(&tv, |p| -s * p.z);
     let pat_l = extreme(&pv, |p| s * p.z);
@@ -151,9 +160,9 @@ pub fn derive_knee(model: &Model, dir: &Path, spec: &KneeSpec) -> Result<Knee, A
     let g = |b: BodyId, p: &Point3<f64>| to_ground(b, p);
     let right = |v: Vector3<f64>| v * s; // lateral direction -> model +z
     let femur_frame = {
-        let o = nalgebra::center(&g(femur, &epi_m), &g(femur, &epi_l));
+        let o = nalgebra::center(&g(femur, &cond_m), &g(femur, &cond_l));
         let y = (hip - o).normalize();
-        let ml = right(g(femur, &epi_l) - g(femur, &epi_m));
+        let ml = right(g(femur, &cond_l) - g(femur, &cond_m));
         let z = (ml - y * ml.dot(&y)).normalize();
         frame(o, y.cross(&z), y, z)
     };
@@ -179,6 +188,8 @@ pub fn derive_knee(model: &Model, dir: &Path, spec: &KneeSpec) -> Result<Knee, A
     let landmarks = vec![
         lm("lateral_epicondyle", femur, epi_l, format!("vertex furthest to {lat} of {}", ffiles.join(" + "))),
         lm("medial_epicondyle", femur, epi_m, format!("vertex furthest to {med} of {}", ffiles.join(" + "))),
+        lm("lateral_condyle_centre", femur, cond_l, "centre of the sphere fitted to the posterior lateral half of the femoral contact mesh".into()),
+        lm("medial_condyle_centre", femur, cond_m, "centre of the sphere fitted to the posterior medial half of the femoral contact mesh".into()),
         lm("hip_centre", femur, hip_b, "origin of the first non-weld joint above the femur".into()),
         lm("lateral_plateau_edge", tibia, plat_l, format!("vertex furthest to {lat} of {}", tfiles.join(" + "))),
         lm("medial_plateau_edge", tibia, plat_m, format!("vertex furthest to {med} of {}", tfiles.join(" + "))),
@@ -199,6 +210,30 @@ pub fn derive_knee(model: &Model, dir: &Path, spec: &KneeSpec) -> Result<Knee, A
         landmarks,
         patellar_tendon,
     })
+}
+
+/// Centres of the spheres fitted to the posterior condyles (vertices behind
+/// the median x), lateral and medial of `z_mid`: (lateral, medial).
+fn condyle_centres(pts: &[Point3<f64>], z_mid: f64, s: f64) -> Result<(Point3<f64>, Point3<f64>), AnatomyError> {
+    let mut xs: Vec<f64> = pts.iter().map(|p| p.x).collect();
+    xs.sort_by(f64::total_cmp);
+    let x_median = xs[xs.len() / 2];
+    let side = |lateral: bool| -> Result<Point3<f64>, AnatomyError> {
+        let part: Vec<&Point3<f64>> = pts.iter().filter(|p| p.x < x_median && ((s * (p.z - z_mid) > 0.0) == lateral)).collect();
+        fit_sphere(&part).ok_or_else(|| AnatomyError::Definition(format!("no sphere fits the {} posterior condyle ({} vertices)", if lateral { "lateral" } else { "medial" }, part.len())))
+    };
+    Ok((side(true)?, side(false)?))
+}
+
+/// Algebraic least-squares sphere centre: |p|^2 = 2 c.p + k for all points.
+fn fit_sphere(pts: &[&Point3<f64>]) -> Option<Point3<f64>> {
+    if pts.len() < 4 {
+        return None;
+    }
+    let a = nalgebra::DMatrix::from_fn(pts.len(), 4, |i, j| if j < 3 { 2.0 * pts[i][j] } else { 1.0 });
+    let b = nalgebra::DVector::from_fn(pts.len(), |i, _| pts[i].coords.norm_squared());
+    let x = a.svd(true, true).solve(&b, 1e-12).ok()?;
+    Some(Point3::new(x[0], x[1], x[2]))
 }
 
 /// Mean tibial and patellar attachments of the tendon bundles (their first

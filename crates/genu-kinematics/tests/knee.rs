@@ -35,13 +35,20 @@ fn anatomical_frames_follow_their_rules() {
         poses.point(m.body(&l.body).unwrap(), &Point3::from(l.location))
     };
     let frame = |f: &genu_model::BodyFrame| poses.body[f.body_id] * f.offset.isometry();
-    // Femur: origin midway between the epicondyles, y towards the hip, z lateral.
+    // Femur: origin midway between the condyle centres, y towards the hip, z lateral.
     let fe = frame(&k.femur);
-    let mid = nalgebra::center(&lm("medial_epicondyle"), &lm("lateral_epicondyle"));
+    let mid = nalgebra::center(&lm("medial_condyle_centre"), &lm("lateral_condyle_centre"));
     assert!((fe.translation.vector - mid.coords).norm() < 1e-12);
     let y = fe.rotation * Vector3::y();
     assert!((y - (lm("hip_centre") - mid).normalize()).norm() < 1e-12);
-    assert!((fe.rotation * Vector3::z()).dot(&(lm("lateral_epicondyle") - lm("medial_epicondyle"))) > 0.0);
+    assert!((fe.rotation * Vector3::z()).dot(&(lm("lateral_condyle_centre") - lm("medial_condyle_centre"))) > 0.0);
+    // The condyle centres lie inside the condyles, between the widest points.
+    for c in ["medial_condyle_centre", "lateral_condyle_centre"] {
+        let p = lm(c) - lm("medial_epicondyle");
+        let w = lm("lateral_epicondyle") - lm("medial_epicondyle");
+        let t = p.dot(&w) / w.norm_squared();
+        assert!((0.0..1.0).contains(&t), "{c} at {t} of the condylar width");
+    }
     // Tibia: y from the ankle centre to the origin.
     let ti = frame(&k.tibia);
     let o = nalgebra::center(&lm("medial_plateau_edge"), &lm("lateral_plateau_edge"));
