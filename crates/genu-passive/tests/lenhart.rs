@@ -17,8 +17,8 @@ fn knee(free_patella: bool) -> PassiveKnee {
 
 /// The analytic force stiffness plus the differenced geometric part is the
 /// derivative of the residual: compared with central differences of the
-/// full residual (contact searched anew) at solved poses, shifted off
-/// equilibrium so that ligaments and contact are loaded unevenly.
+/// full residual (contact searched anew) at 20 solved poses (0 to 114 deg),
+/// shifted off equilibrium so that ligaments and contact are loaded unevenly.
 #[test]
 fn stiffness_matches_central_differences() {
     let mut k = knee(true);
@@ -27,8 +27,8 @@ fn stiffness_matches_central_differences() {
     let mut worst_exact: f64 = 0.0;
     let mut worst_quasi: f64 = 0.0;
     let mut worst_searched: f64 = 0.0;
-    for (i, deg) in [0usize, 15, 30, 45, 60].iter().enumerate() {
-        let eq = &s.poses[*deg];
+    for (i, deg) in (0..20usize).map(|i| i * 3).enumerate() {
+        let eq = &s.poses[deg];
         let mut zt = eq.z.clone();
         // Small off-equilibrium shifts (0.05 mm, 0.05 deg scale).
         for (j, v) in zt.iter_mut().enumerate() {
@@ -37,8 +37,11 @@ fn stiffness_matches_central_differences() {
         let (_, h) = k.residual_and_stiffness(eq.flexion, &zt, true);
         let (_, hq) = k.residual_and_stiffness(eq.flexion, &zt, false);
         // Small: a triangle whose depth is below the step enters or leaves
-        // contact within it (1e-6 m bias the differences by 1e-3).
-        let step = 1e-8;
+        // contact within it, and the force's slope jumps by that triangle's
+        // stiffness (1e-6 m bias the differences by 1e-3; with 1e-8 m one
+        // triangle crossed at 18 and at 90 deg, 9e-5 and 5e-4 off). At 1e-10
+        // m the rounding noise of the differences stays near 1e-7.
+        let step = 1e-10;
         let differences = |k: &mut PassiveKnee| {
             let mut fd = h.clone();
             for c in 0..zt.len() {
@@ -58,7 +61,7 @@ fn stiffness_matches_central_differences() {
         let e = (&h - &fd).norm() / fd.norm();
         let eq_ = (&hq - &fd).norm() / fd.norm();
         let es = (&h - &searched).norm() / searched.norm();
-        eprintln!("{deg} deg: relative error of the stiffness {e:.2e} on the smooth branch (without the geometric part {eq_:.2e}); {es:.2e} against differences with the contact searched anew");
+        eprintln!("{} deg: relative error of the stiffness {e:.2e} on the smooth branch (without the geometric part {eq_:.2e}); {es:.2e} against differences with the contact searched anew", eq.flexion.to_degrees());
         worst_exact = worst_exact.max(e);
         worst_quasi = worst_quasi.max(eq_);
         worst_searched = worst_searched.max(es);
