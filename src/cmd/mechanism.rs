@@ -50,11 +50,15 @@ pub struct SpatialArgs {
 pub struct SixDofArgs {
     #[command(flatten)]
     pub out: Out,
-    /// Tibial path CSV: flexion_deg,valgus_deg,internal_deg,tx_mm,ty_mm,tz_mm in
-    /// the spatial mechanism's frame (see genu_mechanisms::six_dof). Default:
-    /// the spatial mechanism's path extended to 150 deg.
+    /// Tibial path CSV: flexion_deg,valgus_deg,internal_deg,tx_mm,ty_mm,tz_mm
+    /// (see genu_mechanisms::six_dof). Default: the Lenhart knee's passive
+    /// flexion 0-130 deg with its knee_r frame and ligament attachments.
     #[arg(long)]
     pub path: Option<PathBuf>,
+    /// Use the spatial mechanism's path (extended to 150 deg), frame and
+    /// feature-point attachments instead of the Lenhart knee.
+    #[arg(long, conflicts_with = "path")]
+    pub spatial: bool,
     /// Feature points for the attachments and the default frame; default:
     /// the embedded table.
     #[arg(long)]
@@ -122,10 +126,15 @@ pub fn run(args: Args) -> Result<()> {
         }
         Which::SixDof(a) => {
             let pts = points(&a.points)?;
+            let lenhart = a.path.is_none() && !a.spatial;
             let (path, mut frame) = match &a.path {
                 Some(p) => (
                     six_dof::Path::parse(&p.display().to_string(), &read(p)?)?,
                     six_dof::default_frame(pts)?,
+                ),
+                None if lenhart => (
+                    six_dof::Path::parse("models/lenhart2015/six_dof/path.csv", data::LENHART_PATH_CSV)?,
+                    six_dof::Frame::parse("models/lenhart2015/six_dof/frame.csv", data::LENHART_FRAME_CSV)?,
                 ),
                 None => six_dof::default_path(pts, 150.0)?,
             };
@@ -134,6 +143,7 @@ pub fn run(args: Args) -> Result<()> {
             }
             let att = match &a.attachments {
                 Some(f) => six_dof::parse_attachments(&f.display().to_string(), &read(f)?)?,
+                None if lenhart => six_dof::parse_attachments("models/lenhart2015/six_dof/attachments.csv", data::LENHART_ATTACHMENTS_CSV)?,
                 None => six_dof::attachments(&pts),
             };
             let (lo, hi) = path.range();
@@ -144,7 +154,8 @@ pub fn run(args: Args) -> Result<()> {
                 path.rows.len(),
                 match &a.path {
                     Some(p) => p.display().to_string(),
-                    None => "default: spatial mechanism".into(),
+                    None if lenhart => "default: the Lenhart 2015 knee's passive flexion".into(),
+                    None => "spatial mechanism".into(),
                 }
             );
             emit(&six_dof::tables(&path, &frame, &att)?, &a.out.out)?;

@@ -16,6 +16,14 @@ pub const POINTS_CSV: &str = include_str!("../../../trials/reference/spatial_mec
 pub const ACL_VARIANTS_CSV: &str =
     include_str!("../../../trials/reference/spatial_mechanism_acl_variants.csv");
 
+/// The Lenhart 2015 knee's passive-flexion path (genu passive-flexion), its
+/// knee_r joint frame and its mean ACL, PCL, MCL and LCL attachments: the
+/// default inputs of the six-dof analysis (made by scripts/lenhart_six_dof.py).
+pub const LENHART_PATH_CSV: &str = include_str!("../../../models/lenhart2015/six_dof/path.csv");
+pub const LENHART_FRAME_CSV: &str = include_str!("../../../models/lenhart2015/six_dof/frame.csv");
+pub const LENHART_ATTACHMENTS_CSV: &str =
+    include_str!("../../../models/lenhart2015/six_dof/attachments.csv");
+
 /// The feature points (m).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct FeaturePoints {

@@ -867,6 +867,33 @@ mod tests {
         }
     }
 
+    /// The default inputs: the Lenhart knee's passive-flexion path.
+    #[test]
+    fn lenhart_passive_path_moment_arms_agree_with_finite_differences() {
+        use crate::data::{LENHART_ATTACHMENTS_CSV, LENHART_FRAME_CSV, LENHART_PATH_CSV};
+        let path = Path::parse("path.csv", LENHART_PATH_CSV).unwrap();
+        let frame = Frame::parse("frame.csv", LENHART_FRAME_CSV).unwrap();
+        let att = parse_attachments("attachments.csv", LENHART_ATTACHMENTS_CSV).unwrap();
+        assert_eq!(path.range().1.to_degrees().round(), 130.0);
+        let mut checked = 0;
+        for deg in [10.5, 33.3, 61.0, 88.8, 117.2] {
+            let f = f64::to_radians(deg);
+            let (_, ma, _) = lengths_and_moment_arms(&path, &frame, &att, f).unwrap();
+            let fd = moment_arms_fd(&path, &frame, &att, f, FD_STEP);
+            for k in 0..4 {
+                if ma[k].abs() > ARM_FLOOR {
+                    assert!(rel_err(ma[k], fd[k]) < 1e-6, "{} at {deg}: {} vs {}", NAMES[k], ma[k], fd[k]);
+                    checked += 1;
+                } else {
+                    assert!((ma[k] - fd[k]).abs() < 1e-12, "{} at {deg}", NAMES[k]);
+                }
+            }
+        }
+        assert!(checked >= 16, "{checked} moment arms above the floor");
+        let t = tables(&path, &frame, &att).unwrap();
+        assert_eq!(t[1].rows.len(), 5, "five 30-degree intervals up to 130 deg");
+    }
+
     #[test]
     fn fixture_files_parse_and_agree_with_finite_differences() {
         let path = Path::parse(
