@@ -9,6 +9,7 @@ import os
 import tempfile
 import xml.etree.ElementTree as ET
 
+import numpy as np
 import opensim as osim
 
 ROOT = os.path.abspath(os.path.join(os.path.dirname(__file__), "..", ".."))
@@ -87,3 +88,32 @@ def stripped_model_path(tmpdir=None, drop=(), lock=(), disable=()):
     if not os.path.exists(geo):
         os.symlink(os.path.join(MODEL_DIR, "Geometry"), geo)
     return out, removed
+
+
+def filtered_splines(mot_path, model, cutoff_hz):
+    """The coordinates as InverseDynamicsTool and AnalyzeTool (4.x) filter
+    them: pad by half the length, lowpassIIR at the cut-off, degrees to
+    radians, then quintic GCV splines (smoothing 0: interpolating)."""
+    st = osim.Storage(mot_path)
+    st.pad(st.getSize() // 2)
+    st.lowpassIIR(cutoff_hz)
+    if st.isInDegrees():
+        model.getSimbodyEngine().convertDegreesToRadians(st)
+    return osim.GCVSplineSet(5, st)
+
+
+def write_table(path, times, names, rows):
+    """A full-precision CSV: time, then one column per name."""
+    with open(path, "w") as f:
+        f.write("time," + ",".join(names) + "\n")
+        for t, r in zip(times, rows):
+            f.write(fmt(t) + "," + ",".join(fmt(v) for v in r) + "\n")
+
+
+def read_sto(path):
+    """Column labels and the numbers of an OpenSim .sto/.mot file."""
+    lines = open(path).read().splitlines()
+    h = next(i for i, l in enumerate(lines) if l.strip() == "endheader")
+    cols = [c.strip() for c in lines[h + 1].split("\t")]
+    data = np.array([[float(v) for v in l.split("\t")] for l in lines[h + 2:] if l.strip()])
+    return cols, data

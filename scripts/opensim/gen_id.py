@@ -12,40 +12,13 @@ import tempfile
 
 import numpy as np
 
-from common import FIXTURES, LOCKED, TRIAL_DIR, fmt, osim, stripped_model_path
+from common import FIXTURES, filtered_splines, read_sto, write_table, LOCKED, TRIAL_DIR, fmt, osim, stripped_model_path
 
 CUTOFF_HZ = 6.0
 TRIAL = "overground_17"
 # Pure multibody inverse dynamics: no muscle, ligament or spring forces.
 DISABLED_FORCES = ["Millard2012EquilibriumMuscle", "Blankevoort1991Ligament",
                    "SpringGeneralizedForce"]
-
-
-def filtered_splines(mot_path, model):
-    """What InverseDynamicsTool (4.x) does to the coordinates file: pad by
-    half its length, lowpassIIR at the cut-off, degrees to radians, then
-    quintic GCV splines (smoothing 0: interpolating)."""
-    st = osim.Storage(mot_path)
-    st.pad(st.getSize() // 2)
-    st.lowpassIIR(CUTOFF_HZ)
-    if st.isInDegrees():
-        model.getSimbodyEngine().convertDegreesToRadians(st)
-    return osim.GCVSplineSet(5, st)
-
-
-def write_table(path, times, names, rows):
-    with open(path, "w") as f:
-        f.write("time," + ",".join(names) + "\n")
-        for t, r in zip(times, rows):
-            f.write(fmt(t) + "," + ",".join(fmt(v) for v in r) + "\n")
-
-
-def read_sto(path):
-    lines = open(path).read().splitlines()
-    h = next(i for i, l in enumerate(lines) if l.strip() == "endheader")
-    cols = [c.strip() for c in lines[h + 1].split("\t")]
-    data = np.array([[float(v) for v in l.split("\t")] for l in lines[h + 2:] if l.strip()])
-    return cols, data
 
 
 def main():
@@ -87,7 +60,7 @@ def main():
     coords = sorted((cs.get(i) for i in range(cs.getSize())),
                     key=lambda c: (int(c.getBodyIndex()), int(c.getMobilizerQIndex())))
     names = [c.getName() for c in coords]
-    splines = filtered_splines(mot, model)
+    splines = filtered_splines(mot, model, CUTOFF_HZ)
     times = [st.getStateVector(i).getTime() for i in range(st.getSize())]
     q = np.array([[splines.get(n).calcValue(osim.Vector(1, t)) for n in names] for t in times])
     d1 = osim.StdVectorInt()

@@ -15,7 +15,7 @@ import xml.etree.ElementTree as ET
 
 import numpy as np
 
-from common import FIXTURES, LOCKED, MODEL_DIR, TRIAL_DIR, fmt, osim, stripped_model_path
+from common import FIXTURES, filtered_splines, read_sto, write_table, LOCKED, MODEL_DIR, TRIAL_DIR, fmt, osim, stripped_model_path
 
 CUTOFF_HZ = 6.0
 TRIAL = "overground_17"
@@ -72,32 +72,6 @@ def write_reserves(path):
         changed.append((act.get("name"), force))
     tree.write(path, encoding="UTF-8", xml_declaration=True)
     return changed
-
-
-def write_table(path, times, names, rows):
-    with open(path, "w") as f:
-        f.write("time," + ",".join(names) + "\n")
-        for t, r in zip(times, rows):
-            f.write(fmt(t) + "," + ",".join(fmt(v) for v in r) + "\n")
-
-
-def read_sto(path):
-    lines = open(path).read().splitlines()
-    h = next(i for i, l in enumerate(lines) if l.strip() == "endheader")
-    cols = [c.strip() for c in lines[h + 1].split("\t")]
-    data = np.array([[float(v) for v in l.split("\t")] for l in lines[h + 2:] if l.strip()])
-    return cols, data
-
-
-def filtered_splines(mot_path, model):
-    """The coordinates as AnalyzeTool and InverseDynamicsTool filter them:
-    pad by half the length, lowpassIIR, degrees to radians, quintic GCV."""
-    st = osim.Storage(mot_path)
-    st.pad(st.getSize() // 2)
-    st.lowpassIIR(CUTOFF_HZ)
-    if st.isInDegrees():
-        model.getSimbodyEngine().convertDegreesToRadians(st)
-    return osim.GCVSplineSet(5, st)
 
 
 def tree_order(model):
@@ -182,7 +156,7 @@ def check_and_refine(model_path, id_path, mot, loads, reserves, out_dir, fcols, 
     rforce = {a.find("coordinate").text.strip(): float(a.find("optimal_force").text) for a in racts}
     rname = {a.find("coordinate").text.strip(): a.get("name") for a in racts}
 
-    splines = filtered_splines(mot, idm)
+    splines = filtered_splines(mot, idm, CUTOFF_HZ)
     ustore = splines.constructStorage(1)
     usplines = osim.GCVSplineSet(5, ustore)
     d1 = osim.StdVectorInt()
