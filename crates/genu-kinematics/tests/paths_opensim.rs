@@ -28,37 +28,17 @@
 //! No geodesic comes within 0.5 mm of OpenSim there, so the 0.5 mm
 //! acceptance bound is asserted in OpenSim mode only.
 
+mod common;
+use common::*;
 use std::collections::HashMap;
-use std::path::{Path, PathBuf};
 
 use genu_kinematics::path::ModelPaths;
 use genu_kinematics::wrap::WrapFidelity;
 use genu_kinematics::{forward_kinematics, Poses};
 use genu_model::Model;
 
-fn project(rel: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..").join(rel)
-}
 
-fn csv(name: &str) -> (Vec<String>, Vec<Vec<String>>) {
-    let text = std::fs::read_to_string(project("tests/fixtures/opensim/kinematics").join(name)).unwrap();
-    let mut lines = text.lines();
-    let header = lines.next().unwrap().split(',').map(str::to_string).collect();
-    (header, lines.map(|l| l.split(',').map(str::to_string).collect()).collect())
-}
 
-fn poses_q(model: &Model) -> Vec<Vec<f64>> {
-    let (header, rows) = csv("poses.csv");
-    rows.iter()
-        .map(|r| {
-            let mut q = model.default_coordinates();
-            for (h, v) in header.iter().zip(r).skip(1) {
-                q[model.coordinate(h).unwrap()] = v.parse().unwrap();
-            }
-            q
-        })
-        .collect()
-}
 
 #[derive(Default, Clone, Copy)]
 struct Worst {

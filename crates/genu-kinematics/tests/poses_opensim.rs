@@ -1,42 +1,16 @@
 //! Body poses, markers and Jacobians against OpenSim 4.6 and finite
 //! differences. Fixtures: tests/fixtures/opensim/kinematics (scripts/opensim).
 
+mod common;
+use common::*;
 use std::collections::HashMap;
-use std::path::{Path, PathBuf};
 
 use genu_kinematics::{forward_kinematics, frame_jacobian, marker_positions, point_jacobian, Poses};
-use genu_model::Model;
 use nalgebra::{Matrix3, Point3};
 
-fn project(rel: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..").join(rel)
-}
 
-fn model() -> Model {
-    genu_model::format::load(&project("models/lenhart2015")).unwrap()
-}
 
-/// Rows of a CSV fixture as (header, rows of strings).
-fn csv(name: &str) -> (Vec<String>, Vec<Vec<String>>) {
-    let text = std::fs::read_to_string(project("tests/fixtures/opensim/kinematics").join(name)).unwrap();
-    let mut lines = text.lines();
-    let header = lines.next().unwrap().split(',').map(str::to_string).collect();
-    (header, lines.map(|l| l.split(',').map(str::to_string).collect()).collect())
-}
 
-/// Coordinate vectors per pose, in model order.
-fn poses_q(model: &Model) -> Vec<Vec<f64>> {
-    let (header, rows) = csv("poses.csv");
-    rows.iter()
-        .map(|r| {
-            let mut q = model.default_coordinates();
-            for (h, v) in header.iter().zip(r).skip(1) {
-                q[model.coordinate(h).unwrap_or_else(|| panic!("fixture coordinate {h} not in model"))] = v.parse().unwrap();
-            }
-            q
-        })
-        .collect()
-}
 
 #[test]
 fn body_poses_and_markers_match_opensim() {
