@@ -225,6 +225,39 @@ impl Frame {
     }
 }
 
+/// How the patella moves.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PatellaMode {
+    /// Held out: it follows the rigid tendon with its reference parameters;
+    /// its contact and ligaments do not act.
+    Held,
+    /// Five parameters under the rigid patellar tendon (the 11-DOF knee).
+    RigidTendon,
+    /// Its six patellofemoral coordinates free, the tendon's bundles elastic
+    /// ligaments (the 12-DOF knee).
+    ElasticTendon,
+}
+
+/// The knee's generalised forces at one pose, over all model coordinates.
+#[derive(Debug, Clone)]
+pub struct KneeForces {
+    /// Q (one per model coordinate): ligaments, contact and the follower
+    /// compression (N m or N).
+    pub generalised: DVector<f64>,
+    /// dQ/dz at frozen geometry (coordinates x free): the analytic ligament
+    /// (dF/dl) and contact (K) stiffness; None when not asked for.
+    pub elastic: Option<DMatrix<f64>>,
+    /// Tension per bundle (N).
+    pub forces: Vec<f64>,
+    pub lengths: Vec<f64>,
+    pub contact: genu_tissue::KneeContactResult,
+    /// Contact wrenches on the tibia and the patella in the femoral mesh
+    /// frame (moment, force): what [`PassiveKnee::frozen_generalised`] holds.
+    pub wrenches: (Vector6<f64>, Vector6<f64>),
+    /// Rigid tendon's reaction (N); with the elastic tendon, its bundles' sum.
+    pub tendon_force: f64,
+}
+
 /// The knee-only problem of one model.
 pub struct PassiveKnee {
     pub model: Model,
@@ -240,6 +273,9 @@ pub struct PassiveKnee {
     /// contact and the ligaments on it do not act, and it follows the
     /// tendon with its reference parameters.
     pub free_patella: bool,
+    /// The 12-DOF knee: the patella's six coordinates free and its tendon
+    /// elastic (then `free_patella` is true too).
+    pub elastic_tendon: bool,
     pub bundles: Vec<Bundle>,
     /// Compression along the tibial axis (N).
     pub compression: f64,
@@ -310,10 +346,22 @@ impl PassiveKnee {
     /// replaced by that linear layer law (genu_tissue has no other).
     pub fn new(
         model: &Model,
-        mut mesh: impl FnMut(&str) -> Result<TriangleMesh, String>,
+        mesh: impl FnMut(&str) -> Result<TriangleMesh, String>,
         compression: f64,
         free_patella: bool,
     ) -> Result<PassiveKnee, PassiveError> {
+        Self::with_patella(model, mesh, compression, if free_patella { PatellaMode::RigidTendon } else { PatellaMode::Held })
+    }
+
+    /// As [`PassiveKnee::new`], with the patella's mode.
+    pub fn with_patella(
+        model: &Model,
+        mut mesh: impl FnMut(&str) -> Result<TriangleMesh, String>,
+        compression: f64,
+        mode: PatellaMode,
+    ) -> Result<PassiveKnee, PassiveError> {
+        let free_patella = mode != PatellaMode::Held;
+        let elastic_tendon = mode == PatellaMode::ElasticTendon;
         let model = model.clone();
         let knee = model.knee.clone().ok_or_else(|| PassiveError::Model("the model defines no knee".into()))?;
         let coord = |n: &str| model.index.coordinates.get(n).copied().ok_or_else(|| PassiveError::Model(format!("no coordinate '{n}'")));
@@ -346,7 +394,8 @@ impl PassiveKnee {
         let patella_body = knee_bodies[2];
         let mut bundles = Vec::new();
         for (i, l) in model.ligaments.iter().enumerate() {
-            if knee.patellar_tendon.bundles.contains(&l.name) || !l.path.points.iter().all(|p| in_knee(p.body_id)) {
+            let tendon = knee.patellar_tendon.bundles.contains(&l.name);
+            if (tendon && !elastic_tendon) || !l.path.points.iter().all(|p| in_knee(p.body_id)) {
                 continue;
             }
             let path = PathEvaluator::new(&model, &l.name, &l.path).map_err(|e| PassiveError::Model(e.to_string()))?;
@@ -410,6 +459,7 @@ impl PassiveKnee {
             param,
             patella_reference,
             free_patella,
+            elastic_tendon,
             bundles,
             compression,
             contact,
@@ -432,36 +482,62 @@ impl PassiveKnee {
 
     /// Number of free coordinates.
     pub fn free_count(&self) -> usize {
-        if self.free_patella { 10 } else { 5 }
+        match (self.free_patella, self.elastic_tendon) {
+            (false, _) => 5,
+            (true, false) => 10,
+            (true, true) => 11,
+        }
     }
 
     /// Whether free coordinate i is a translation (its residual a force).
-    fn is_force(i: usize) -> bool {
-        (2..5).contains(&i)
+    pub fn is_force(&self, i: usize) -> bool {
+        (2..5).contains(&i) || (self.elastic_tendon && (8..11).contains(&i))
     }
 
     /// The free coordinates of the model's default pose.
     pub fn default_free(&self) -> Vec<f64> {
         let mut z: Vec<f64> = self.tibiofemoral.iter().map(|&c| self.model.coordinates[c].default_value).collect();
-        if self.free_patella {
+        if self.elastic_tendon {
+            z.extend(self.patellar_coordinates().iter().map(|&c| self.q[c]));
+        } else if self.free_patella {
             z.extend_from_slice(&self.patella_reference);
         }
         z
     }
 
     fn patella_of(&self, z: &[f64]) -> [f64; 5] {
-        if self.free_patella {
+        if self.free_patella && !self.elastic_tendon {
             [z[5], z[6], z[7], z[8], z[9]]
         } else {
             self.patella_reference
         }
     }
 
+    /// Sets every coordinate outside the knee's free and flexion ones (the
+    /// driven pose of a trial frame: pelvis, hip, ankle, ...); the knee's
+    /// own coordinates are set by each evaluation.
+    pub fn set_base_pose(&mut self, q: &[f64]) {
+        self.q.copy_from_slice(q);
+    }
+
+    /// The coordinate vector and body poses of the last evaluation or
+    /// [`PassiveKnee::place`].
+    pub fn state(&self) -> (&[f64], &Poses) {
+        (&self.q, &self.poses)
+    }
+
     /// Sets q and the poses for flexion and free coordinates z.
-    fn place(&mut self, flexion: f64, z: &[f64]) {
+    pub fn place(&mut self, flexion: f64, z: &[f64]) {
         self.q[self.flexion] = flexion;
         for (k, &c) in self.tibiofemoral.iter().enumerate() {
             self.q[c] = z[k];
+        }
+        if self.elastic_tendon {
+            for (k, c) in self.patellar_coordinates().into_iter().enumerate() {
+                self.q[c] = z[5 + k];
+            }
+            forward_kinematics(&self.model, &self.q, &mut self.poses);
+            return;
         }
         let s = self.patella_of(z);
         forward_kinematics(&self.model, &self.q, &mut self.poses);
@@ -469,14 +545,23 @@ impl PassiveKnee {
         forward_kinematics(&self.model, &self.q, &mut self.poses);
     }
 
-    /// G = dq/dz (ncoords x nz) at the current pose.
-    fn coordinate_map(&self, z: &[f64]) -> DMatrix<f64> {
+    /// G = dq/dz (coordinates x free) at the pose of the last
+    /// [`PassiveKnee::place`] with the same z.
+    pub fn coordinate_map(&self, z: &[f64]) -> DMatrix<f64> {
         let nz = self.free_count();
-        let s = self.patella_of(z);
         let mut g = DMatrix::zeros(self.model.coordinates.len(), nz);
-        let (ds, dq) = self.param.jacobians(&self.model, &self.q, &self.poses, &s, &self.tibiofemoral);
         for i in 0..5 {
             g[(self.tibiofemoral[i], i)] = 1.0;
+        }
+        if self.elastic_tendon {
+            for (k, c) in self.patellar_coordinates().into_iter().enumerate() {
+                g[(c, 5 + k)] = 1.0;
+            }
+            return g;
+        }
+        let s = self.patella_of(z);
+        let (ds, dq) = self.param.jacobians(&self.model, &self.q, &self.poses, &s, &self.tibiofemoral);
+        for i in 0..5 {
             for j in 0..3 {
                 g[(self.param.translations[j], i)] = dq[(j, i)];
             }
@@ -489,6 +574,22 @@ impl PassiveKnee {
                 for j in 0..3 {
                     g[(self.param.translations[j], 5 + k)] = ds[(j, k)];
                 }
+            }
+        }
+        g
+    }
+
+    /// dq/d(flexion) at fixed z (one per model coordinate): the flexion
+    /// coordinate and, under the rigid tendon, the patellar translations
+    /// that keep the tendon's length. The direction of the flexion equation.
+    pub fn flexion_map(&self, z: &[f64]) -> DVector<f64> {
+        let mut g = DVector::zeros(self.model.coordinates.len());
+        g[self.flexion] = 1.0;
+        if !self.elastic_tendon {
+            let s = self.patella_of(z);
+            let (_, dq) = self.param.jacobians(&self.model, &self.q, &self.poses, &s, &[self.flexion]);
+            for j in 0..3 {
+                g[self.param.translations[j]] += dq[(j, 0)];
             }
         }
         g
@@ -523,9 +624,11 @@ impl PassiveKnee {
         Vector6::new(m.x, m.y, m.z, f.x, f.y, f.z)
     }
 
-    /// Generalised force in z at frozen bundle tensions and contact
-    /// wrenches (`forces`, tibial and patellar wrenches): the geometric part.
-    fn frozen_residual(&mut self, flexion: f64, z: &[f64], forces: &[f64], q_tibia: &Vector6<f64>, q_patella: &Vector6<f64>) -> DVector<f64> {
+    /// Generalised forces (one per model coordinate) at (flexion, z) of
+    /// frozen bundle tensions `forces` and contact wrenches (tibia,
+    /// patella): the geometric part of the stiffness is its derivative.
+    /// Needs kinematics and the taut bundles' paths only, no contact search.
+    pub fn frozen_generalised(&mut self, flexion: f64, z: &[f64], forces: &[f64], wrenches: &(Vector6<f64>, Vector6<f64>)) -> DVector<f64> {
         self.place(flexion, z);
         let nc = self.model.coordinates.len();
         let mut tau = DVector::zeros(nc);
@@ -543,26 +646,29 @@ impl PassiveKnee {
             }
         }
         let jt = self.relative_jacobian(self.tibia_mesh.body);
-        tau += jt.transpose() * (q_tibia + self.external_wrench());
+        tau += jt.transpose() * (wrenches.0 + self.external_wrench());
         if self.free_patella {
             let jp = self.relative_jacobian(self.patella_mesh.body);
-            tau += jp.transpose() * q_patella;
+            tau += jp.transpose() * wrenches.1;
         }
-        self.coordinate_map(z).transpose() * tau
+        tau
     }
 
-    fn evaluate(&mut self, flexion: f64, z: &[f64], with_stiffness: bool, geometric: bool) -> Evaluation {
+    /// The knee's generalised forces at (flexion, z), with the analytic
+    /// elastic stiffness when `with_stiffness`.
+    pub fn knee_forces(&mut self, flexion: f64, z: &[f64], with_stiffness: bool) -> KneeForces {
         self.place(flexion, z);
         let nc = self.model.coordinates.len();
         let nz = self.free_count();
         self.jac.update(&self.model, &self.q, &self.poses);
         let g = self.coordinate_map(z);
         let mut tau_q = DVector::zeros(nc);
-        let mut h = DMatrix::zeros(nz, nz);
+        let mut elastic = DMatrix::zeros(nc, nz);
         let mut forces = vec![0.0; self.bundles.len()];
         let mut lengths = vec![0.0; self.bundles.len()];
         let x_gp = self.poses.body[self.patella_mesh.body];
         let mut patella_force = Vector3::zeros();
+        let mut tendon_bundles = 0.0;
         for (k, b) in self.bundles.iter_mut().enumerate() {
             let path = &self.model.ligaments[b.ligament].path;
             let l = b.path.evaluate(&self.model, path, &self.q, &self.poses);
@@ -572,6 +678,9 @@ impl PassiveKnee {
             }
             let f = b.law.evaluate(l, 0.0);
             forces[k] = f.force;
+            if self.knee.patellar_tendon.bundles.contains(&b.name) {
+                tendon_bundles += f.force;
+            }
             if f.force <= 0.0 && f.df_dl == 0.0 {
                 continue;
             }
@@ -579,10 +688,11 @@ impl PassiveKnee {
             let r = DVector::from_column_slice(&self.moment_arms);
             tau_q.axpy(f.force, &r, 1.0);
             if with_stiffness {
+                // dF/dz = dF/dl dl/dz, dl/dz = -(G^T r).
                 let rz = g.transpose() * &r;
-                h.ger(-f.df_dl, &rz, &rz, 1.0);
+                elastic.ger(-f.df_dl, &r, &rz, 1.0);
             }
-            if b.on_patella && f.force > 0.0 {
+            if b.on_patella && f.force > 0.0 && !self.elastic_tendon {
                 // Force on the patella from this bundle (for the tendon's reaction).
                 let points: Vec<_> = b.path.current_points().iter().map(|p| (p.body, p.ground)).collect();
                 let pts: Vec<Point3<f64>> = points.iter().map(|p| p.1).collect();
@@ -623,16 +733,15 @@ impl PassiveKnee {
         }
         if with_stiffness {
             let jtz = &jt * &g;
-            h += jtz.transpose() * tf.total_stiffness() * &jtz;
+            elastic += jt.transpose() * (tf.total_stiffness() * &jtz);
             if self.free_patella {
                 let jpz = &jp * &g;
-                h += jpz.transpose() * (pf.total_stiffness() + pb.total_stiffness()) * &jpz;
+                elastic += jp.transpose() * ((pf.total_stiffness() + pb.total_stiffness()) * &jpz);
             }
         }
-        let tau = g.transpose() * &tau_q;
         // Tendon reaction: the patella's net force along the tendon.
-        let mut tendon_force = 0.0;
-        if self.free_patella {
+        let mut tendon_force = tendon_bundles;
+        if self.free_patella && !self.elastic_tendon {
             let r_gf = self.femur_mesh.in_ground(&self.poses).rotation;
             patella_force += r_gf * (q_patella.fixed_rows::<3>(3).into_owned());
             let a = self.poses.body[self.knee_tibia()] * Point3::from(self.knee.patellar_tendon.tibia_point);
@@ -640,23 +749,33 @@ impl PassiveKnee {
             tendon_force = patella_force.dot(&(p - a).normalize());
         }
         let contact = genu_tissue::KneeContactResult { tibiofemoral: tf, patellofemoral: pf, patella_bone: pb };
-        let stiffness = with_stiffness.then(|| {
+        KneeForces { generalised: tau_q, elastic: with_stiffness.then_some(elastic), forces, lengths, contact, wrenches: (q_tibia, q_patella), tendon_force }
+    }
+
+    fn evaluate(&mut self, flexion: f64, z: &[f64], with_stiffness: bool, geometric: bool) -> Evaluation {
+        let k = self.knee_forces(flexion, z, with_stiffness);
+        let g = self.coordinate_map(z);
+        let tau = g.transpose() * &k.generalised;
+        let stiffness = k.elastic.as_ref().map(|e| {
+            let mut h = g.transpose() * e;
             if geometric {
                 let step = 1e-6;
                 let mut zp = z.to_vec();
-                for i in 0..nz {
+                for i in 0..z.len() {
                     zp[i] = z[i] + step;
-                    let plus = self.frozen_residual(flexion, &zp, &forces, &q_tibia, &q_patella);
+                    let plus = self.frozen_generalised(flexion, &zp, &k.forces, &k.wrenches);
+                    let gp = self.coordinate_map(&zp);
                     zp[i] = z[i] - step;
-                    let minus = self.frozen_residual(flexion, &zp, &forces, &q_tibia, &q_patella);
+                    let minus = self.frozen_generalised(flexion, &zp, &k.forces, &k.wrenches);
+                    let gm = self.coordinate_map(&zp);
                     zp[i] = z[i];
-                    h.set_column(i, &(h.column(i) + (plus - minus) / (2.0 * step)));
+                    h.set_column(i, &(h.column(i) + (gp.transpose() * plus - gm.transpose() * minus) / (2.0 * step)));
                 }
                 self.place(flexion, z);
             }
             h
         });
-        Evaluation { tau, stiffness, forces, lengths, contact, tendon_force }
+        Evaluation { tau, stiffness, forces: k.forces, lengths: k.lengths, contact: k.contact, tendon_force: k.tendon_force }
     }
 
     fn knee_tibia(&self) -> BodyId {
@@ -668,7 +787,7 @@ impl PassiveKnee {
         let mut f: f64 = 0.0;
         let mut m: f64 = 0.0;
         for (i, t) in tau.iter().enumerate() {
-            if Self::is_force(i) {
+            if self.is_force(i) {
                 f = f.max(t.abs());
             } else {
                 m = m.max(t.abs());
@@ -683,7 +802,7 @@ impl PassiveKnee {
         let ratio = options.force_tolerance / options.moment_tolerance;
         tau.iter()
             .enumerate()
-            .map(|(i, t)| if Self::is_force(i) { t * t } else { (t * ratio).powi(2) })
+            .map(|(i, t)| if self.is_force(i) { t * t } else { (t * ratio).powi(2) })
             .sum()
     }
 
@@ -696,7 +815,7 @@ impl PassiveKnee {
         }
         let mut z = DVector::from_column_slice(start);
         let ratio = options.force_tolerance / options.moment_tolerance;
-        let weights = DVector::from_fn(nz, |i, _| if Self::is_force(i) { 1.0 } else { ratio });
+        let weights = DVector::from_fn(nz, |i, _| if self.is_force(i) { 1.0 } else { ratio });
         let mut evaluations = 0;
         let mut e = self.evaluate(flexion, z.as_slice(), true, options.geometric_stiffness);
         evaluations += 1;
