@@ -56,6 +56,7 @@
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 pub mod calibrate;
+pub mod newton;
 pub mod sweep;
 
 use genu_eval::ClinicalMeasures;
@@ -112,6 +113,8 @@ pub struct SolveOptions {
     /// and ligament stiffness) and the exact one costs three times as much
     /// per iteration.
     pub geometric_stiffness: bool,
+    /// Wall-time limit of one solve; None for none.
+    pub time_limit: Option<std::time::Duration>,
 }
 
 impl Default for SolveOptions {
@@ -123,6 +126,7 @@ impl Default for SolveOptions {
             max_iterations: 60,
             max_step: 1e-2,
             geometric_stiffness: false,
+            time_limit: None,
         }
     }
 }
@@ -200,6 +204,18 @@ pub struct Equilibrium {
     /// femur), its x is the tibia's anterior translation in the sense of
     /// the cadaver study.
     pub tibia_translation: Vector3<f64>,
+}
+
+impl newton::NewtonPoint for Evaluation {
+    fn residual(&self) -> &DVector<f64> {
+        &self.tau
+    }
+    fn jacobian(&self) -> Option<&DMatrix<f64>> {
+        self.stiffness.as_ref()
+    }
+    fn load(&self) -> f64 {
+        self.contact.sites().iter().map(|s| s.force().norm()).sum()
+    }
 }
 
 /// Residual, stiffness and loads of one evaluation.
@@ -292,6 +308,12 @@ pub struct PassiveKnee {
     /// Contact faces held from one evaluation (the smooth branch), or
     /// None to search at every evaluation.
     faces: Option<[Vec<genu_tissue::TriangleContact>; 3]>,
+}
+
+/// Whether free coordinate i is a translation: the tibiofemoral ones and,
+/// in the 12-DOF knee, the patellar ones.
+fn force_component(elastic_tendon: bool, i: usize) -> bool {
+    (2..5).contains(&i) || (elastic_tendon && (8..11).contains(&i))
 }
 
 /// A contact-mesh description by name.
@@ -491,7 +513,7 @@ impl PassiveKnee {
 
     /// Whether free coordinate i is a translation (its residual a force).
     pub fn is_force(&self, i: usize) -> bool {
-        (2..5).contains(&i) || (self.elastic_tendon && (8..11).contains(&i))
+        force_component(self.elastic_tendon, i)
     }
 
     /// The free coordinates of the model's default pose.
@@ -782,30 +804,6 @@ impl PassiveKnee {
         self.tibia_anatomical.body
     }
 
-    /// Largest force and moment components of a residual.
-    fn residual_norms(&self, tau: &DVector<f64>) -> (f64, f64) {
-        let mut f: f64 = 0.0;
-        let mut m: f64 = 0.0;
-        for (i, t) in tau.iter().enumerate() {
-            if self.is_force(i) {
-                f = f.max(t.abs());
-            } else {
-                m = m.max(t.abs());
-            }
-        }
-        (f, m)
-    }
-
-    /// Scaled merit: moments over 10 mm make them comparable with forces
-    /// at the tolerances' ratio.
-    fn merit(&self, tau: &DVector<f64>, options: &SolveOptions) -> f64 {
-        let ratio = options.force_tolerance / options.moment_tolerance;
-        tau.iter()
-            .enumerate()
-            .map(|(i, t)| if self.is_force(i) { t * t } else { (t * ratio).powi(2) })
-            .sum()
-    }
-
     /// Solves the equilibrium at knee flexion `flexion` (rad) from the free
     /// coordinates `start` (e.g. the previous degree's solution).
     pub fn solve(&mut self, flexion: f64, start: &[f64], options: &SolveOptions) -> Result<Equilibrium, PassiveError> {
@@ -813,76 +811,14 @@ impl PassiveKnee {
         if start.len() != nz {
             return Err(PassiveError::Model(format!("{} free coordinates given, {} expected", start.len(), nz)));
         }
-        let mut z = DVector::from_column_slice(start);
-        let ratio = options.force_tolerance / options.moment_tolerance;
-        let weights = DVector::from_fn(nz, |i, _| if self.is_force(i) { 1.0 } else { ratio });
-        let mut evaluations = 0;
-        let mut e = self.evaluate(flexion, z.as_slice(), true, options.geometric_stiffness);
-        evaluations += 1;
-        let mut iterations = 0;
-        loop {
-            let (fr, mr) = self.residual_norms(&e.tau);
-            let load: f64 = e.contact.sites().iter().map(|s| s.force().norm()).sum();
-            let grow = (options.relative_tolerance * load / options.force_tolerance).max(1.0);
-            if fr <= options.force_tolerance * grow && mr <= options.moment_tolerance * grow {
-                return Ok(self.equilibrium(flexion, z.as_slice(), e, iterations, evaluations, fr, mr));
-            }
-            if iterations >= options.max_iterations {
-                return Err(PassiveError::NotConverged { flexion_deg: flexion.to_degrees(), iterations, force: fr, moment: mr });
-            }
-            iterations += 1;
-            let h = e.stiffness.clone().unwrap_or_else(|| DMatrix::zeros(nz, nz));
-            let m0 = self.merit(&e.tau, options);
-            // Newton step, then Levenberg-Marquardt steps of growing damping
-            // on the weighted system when it finds no decrease.
-            let wh = DMatrix::from_fn(nz, nz, |i, j| weights[i] * h[(i, j)]);
-            let wt = e.tau.component_mul(&weights);
-            let scale = wh.norm_squared() / nz as f64;
-            let mut accepted = None;
-            for attempt in 0..6 {
-                let dz = if attempt == 0 {
-                    h.clone().lu().solve(&(-&e.tau))
-                } else {
-                    let mu = scale * 10f64.powi(2 * attempt - 8);
-                    let a = wh.transpose() * &wh + DMatrix::identity(nz, nz) * mu.max(1e-300);
-                    a.cholesky().map(|c| c.solve(&(-(wh.transpose() * &wt))))
-                };
-                let Some(mut dz) = dz.filter(|d| d.iter().all(|x| x.is_finite())) else { continue };
-                let big = dz.amax();
-                if big > options.max_step {
-                    dz *= options.max_step / big;
-                }
-                // The full step is tried with the stiffness (it is usually
-                // accepted, and then serves the next iteration as is).
-                let mut alpha = 1.0;
-                for trial in 0..8 {
-                    let zt = &z + &dz * alpha;
-                    let full = trial == 0;
-                    let et = self.evaluate(flexion, zt.as_slice(), full, full && options.geometric_stiffness);
-                    evaluations += 1;
-                    if self.merit(&et.tau, options) < (1.0 - 1e-4 * alpha) * m0 {
-                        accepted = Some((zt, full.then_some(et)));
-                        break;
-                    }
-                    alpha *= 0.5;
-                }
-                if accepted.is_some() {
-                    break;
-                }
-            }
-            let Some((zn, en)) = accepted else {
-                let (fr, mr) = self.residual_norms(&e.tau);
-                return Err(PassiveError::NotConverged { flexion_deg: flexion.to_degrees(), iterations, force: fr, moment: mr });
-            };
-            z = zn;
-            e = match en {
-                Some(en) => en,
-                None => {
-                    evaluations += 1;
-                    self.evaluate(flexion, z.as_slice(), true, options.geometric_stiffness)
-                }
-            };
+        let elastic = self.elastic_tendon;
+        let is_force = move |i: usize| force_component(elastic, i);
+        let geometric = options.geometric_stiffness;
+        let o = newton::solve(start, &is_force, options, |z, jac| self.evaluate(flexion, z, jac, jac && geometric));
+        if !o.converged {
+            return Err(PassiveError::NotConverged { flexion_deg: flexion.to_degrees(), iterations: o.iterations, force: o.force, moment: o.moment });
         }
+        Ok(self.equilibrium(flexion, o.z.as_slice(), o.point, o.iterations, o.evaluations, o.force, o.moment))
     }
 
     #[allow(clippy::too_many_arguments)]
