@@ -1,6 +1,7 @@
 //! Evaluation: the clinical measures of the knee from body poses, and their
 //! comparison with imaging references.
 
+pub mod dynamic_mri;
 pub mod evaluation;
 pub mod measures;
 
