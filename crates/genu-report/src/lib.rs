@@ -3,19 +3,25 @@
 //! files on disk, so `genu report` rebuilds it without recomputing, and the
 //! table shown is the one in `evaluation.csv`, not a copy held elsewhere.
 //!
-//! Layout read from the results folder:
+//! Layout read from the results folder (any of it may be missing: its
+//! section then says "Not yet computed"; a file that cannot be read shows its
+//! error in its section and in the list of problems at the top, and the rest
+//! of the report is still built):
+//! - `run.toml` (run metadata and per-trial timings)
 //! - `<trial folder>/<trial>_clinical_measures.csv` (time_s, TF_flexion_deg, ...)
 //! - `<trial folder>/mko/<trial>_mko_marker_errors.sto`
 //! - `evaluation.csv` (from genu-eval)
-//! - FDK outputs `<trial folder>/<trial>_{contact,ligament,muscle}_forces.csv`:
-//!   their sections appear when the files exist.
+//! - FDK outputs `<trial folder>/<trial>_{contact_forces,ligament_forces,muscle_forces,fdk_status}.csv`
+//! - `dynamic_mri/<condition>_measures.csv` and `dynamic_mri/rms.csv`
 
+pub mod curves;
+pub mod sections;
 pub mod svg;
 
 use std::fmt::Write;
 use std::path::{Path, PathBuf};
 
-use svg::{escape, Plot, Series, SeriesKind};
+use svg::{escape, LineStyle, Plot, Series, SeriesKind};
 
 #[derive(Debug, thiserror::Error)]
 pub enum ReportError {
@@ -53,15 +59,20 @@ pub const MEASURES: [(&str, &str, &str, &str); 17] = [
     ("PT", "IE_deg", "deg", "internal-external rotation"),
 ];
 
-/// FDK outputs per trial, by file-name suffix, with their section titles.
-pub const FDK_OUTPUTS: [(&str, &str); 3] = [
-    ("_contact_forces.csv", "Contact forces"),
-    ("_ligament_forces.csv", "Ligament forces"),
-    ("_muscle_forces.csv", "Muscle forces"),
-];
+/// Per-trial files by name suffix; a trial is any `<trial><suffix>` found.
+pub const CLINICAL_MEASURES: &str = "_clinical_measures.csv";
+pub const CONTACT_FORCES: &str = "_contact_forces.csv";
+pub const LIGAMENT_FORCES: &str = "_ligament_forces.csv";
+pub const MUSCLE_FORCES: &str = "_muscle_forces.csv";
+pub const FDK_STATUS: &str = "_fdk_status.csv";
+pub const TRIAL_FILES: [&str; 5] = [CLINICAL_MEASURES, CONTACT_FORCES, LIGAMENT_FORCES, MUSCLE_FORCES, FDK_STATUS];
 
-const PALETTE: [&str; 8] = ["#1f77b4", "#ff7f0e", "#2ca02c", "#9467bd", "#8c564b", "#e377c2", "#17becf", "#7f7f7f"];
-const REFERENCE_COLOR: &str = "#d62728";
+pub(crate) const PALETTE: [&str; 8] = ["#1f77b4", "#ff7f0e", "#2ca02c", "#9467bd", "#8c564b", "#e377c2", "#17becf", "#7f7f7f"];
+/// Ten distinguishable colours for the ten largest muscle forces.
+pub(crate) const PALETTE10: [&str; 10] = ["#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2", "#7f7f7f", "#bcbd22", "#17becf"];
+pub(crate) const REFERENCE_COLOR: &str = "#d62728";
+pub(crate) const MODEL_COLOR: &str = "#1f77b4";
+pub(crate) const TRIAL_COLOR: &str = "#555555";
 
 /// A numeric CSV table with a header line.
 #[derive(Debug, Clone, PartialEq)]
@@ -105,10 +116,11 @@ pub struct TrialResults {
     pub folder: String,
     /// The trial name (e.g. `lunge_45`).
     pub name: String,
-    pub measures: NumTable,
+    /// The trial folder inside the results folder.
+    pub dir: PathBuf,
+    /// The clinical measures, or why they are not there (missing or unreadable).
+    pub measures: Result<NumTable, String>,
     pub marker_errors: Option<PathBuf>,
-    /// FDK output files that exist, by suffix.
-    pub fdk: Vec<(&'static str, PathBuf)>,
 }
 
 impl TrialResults {
@@ -116,24 +128,39 @@ impl TrialResults {
     pub fn is_lunge(&self) -> bool {
         self.name.starts_with("lunge")
     }
+
+    /// The trial's `<trial><suffix>` file when it exists.
+    pub fn file(&self, suffix: &str) -> Option<PathBuf> {
+        let p = self.dir.join(format!("{}{suffix}", self.name));
+        p.is_file().then_some(p)
+    }
+
+    /// A short key for plot ids: `<folder>_<trial>`.
+    pub fn key(&self) -> String {
+        format!("{}_{}", self.folder, self.name)
+    }
 }
 
-/// Every `<folder>/<trial>_clinical_measures.csv` in the results folder, sorted.
+/// Every trial with at least one of the per-trial files in a sub-folder of
+/// the results folder, sorted by folder and name.
 pub fn find_trials(results: &Path) -> Result<Vec<TrialResults>, ReportError> {
     let mut folders: Vec<PathBuf> = std::fs::read_dir(results).map_err(io_err(results))?.filter_map(|e| e.ok().map(|e| e.path())).filter(|p| p.is_dir()).collect();
     folders.sort();
     let mut out = Vec::new();
     for dir in folders {
         let folder = dir.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-        let mut files: Vec<PathBuf> = std::fs::read_dir(&dir).map_err(io_err(&dir))?.filter_map(|e| e.ok().map(|e| e.path())).collect();
-        files.sort();
-        for f in files {
-            let Some(fname) = f.file_name().map(|n| n.to_string_lossy().into_owned()) else { continue };
-            let Some(name) = fname.strip_suffix("_clinical_measures.csv") else { continue };
-            let measures = read_num_csv(&f)?;
+        let mut names: Vec<String> = std::fs::read_dir(&dir)
+            .map_err(io_err(&dir))?
+            .filter_map(|e| e.ok().map(|e| e.file_name().to_string_lossy().into_owned()))
+            .filter_map(|f| TRIAL_FILES.iter().find_map(|s| f.strip_suffix(s).map(str::to_string)))
+            .collect();
+        names.sort();
+        names.dedup();
+        for name in names {
+            let cm = dir.join(format!("{name}{CLINICAL_MEASURES}"));
+            let measures = if cm.is_file() { read_num_csv(&cm).map_err(|e| e.to_string()) } else { Err(format!("{}: not yet computed", cm.display())) };
             let me = dir.join("mko").join(format!("{name}_mko_marker_errors.sto"));
-            let fdk = FDK_OUTPUTS.iter().map(|(suffix, _)| (*suffix, dir.join(format!("{name}{suffix}")))).filter(|(_, p)| p.is_file()).collect();
-            out.push(TrialResults { folder: folder.clone(), name: name.to_string(), measures, marker_errors: me.is_file().then_some(me), fdk });
+            out.push(TrialResults { folder: folder.clone(), name, dir: dir.clone(), measures, marker_errors: me.is_file().then_some(me) });
         }
     }
     Ok(out)
@@ -213,28 +240,28 @@ pub fn downward_phase(flexion: &[f64]) -> usize {
     best + 1
 }
 
-/// What the report is built from.
+/// What the report is built from. Files other than the clinical measures,
+/// the evaluation and the reference are read by their sections.
 #[derive(Debug, Clone)]
 pub struct Inputs {
     pub results: PathBuf,
     pub trials: Vec<TrialResults>,
-    pub evaluation: Option<Vec<EvalRow>>,
-    pub reference: Option<(PathBuf, Vec<RefRow>)>,
+    /// `evaluation.csv`, if present: its rows or why they could not be read.
+    pub evaluation: Option<Result<Vec<EvalRow>, String>>,
+    pub reference: Option<(PathBuf, Result<Vec<RefRow>, String>)>,
 }
 
-/// Reads everything the report shows from `results` and the optional reference table.
+/// Reads everything the report shows from `results` and the optional
+/// reference table. Fails only when the results folder itself cannot be read.
 pub fn gather(results: &Path, reference: Option<&Path>) -> Result<Inputs, ReportError> {
     let trials = find_trials(results)?;
     let ev = results.join("evaluation.csv");
-    let evaluation = if ev.is_file() { Some(read_evaluation(&ev)?) } else { None };
-    let reference = match reference {
-        Some(p) => Some((p.to_path_buf(), read_reference(p)?)),
-        None => None,
-    };
+    let evaluation = ev.is_file().then(|| read_evaluation(&ev).map_err(|e| e.to_string()));
+    let reference = reference.map(|p| (p.to_path_buf(), read_reference(p).map_err(|e| e.to_string())));
     Ok(Inputs { results: results.to_path_buf(), trials, evaluation, reference })
 }
 
-fn unit_of(measure: &str) -> &str {
+pub(crate) fn unit_of(measure: &str) -> &str {
     if measure.ends_with("_mm") {
         "mm"
     } else if measure.ends_with("_deg") {
@@ -265,23 +292,13 @@ pub fn utc_now() -> String {
     format!("{y:04}-{m:02}-{d:02} {:02}:{:02} UTC", s / 3600, (s % 3600) / 60)
 }
 
-const STYLE: &str = "body{font-family:sans-serif;margin:1.5em auto;max-width:1200px;color:#222}
-h1{font-size:1.5em}h2{font-size:1.2em;border-bottom:1px solid #ccc;margin-top:1.6em}
-.plots{display:flex;flex-wrap:wrap;gap:8px}
-svg.plot{background:#fff;border:1px solid #ddd}
-svg .title{font-size:12px;font-weight:bold}svg .axis{font-size:11px}svg .tick{font-size:10px;fill:#444}
-table{border-collapse:collapse;font-size:12px}td,th{border:1px solid #ccc;padding:2px 6px;text-align:right}
-th{background:#f3f3f3}td.l{text-align:left}.note{background:#fff8e0;border-left:4px solid #e0b000;padding:6px 10px}
-.legend span{display:inline-block;margin-right:12px;font-size:12px}.legend i{display:inline-block;width:14px;height:3px;vertical-align:middle;margin-right:4px}
-.missing{color:#888;font-style:italic}";
-
 /// The sign conventions, as in the README's "Units and conventions".
 const CONVENTIONS: &str = "<p>SI inside (m, kg, N, rad, s); millimetres and degrees only in reports and where a file format says so.</p>
 <p>Clinical measures (right knee; a left knee is mirrored so that every sign keeps its clinical meaning). Anatomical frames: x anterior, y superior, z lateral for a right knee.</p>
 <ul><li>Tibiofemoral (Grood and Suntay): e1 femoral ML axis, e3 tibial SI axis, e2 = e3 &times; e1. Flexion positive in flexion; AA (about e2) positive in adduction (varus); IE (about e3) positive in internal rotation. ML and AP: the tibial origin relative to the femoral origin along e1 (lateral positive) and e2 (anterior positive); SI: the femoral origin's height above the tibial origin along e3.</li>
 <li>Patellofemoral and patellotibial: the patellar origin in the femoral and tibial frames (ML lateral, AP anterior, SI superior positive) and Cardan angles FE (about ML, right-hand rule: patellar flexion relative to the femur is negative), AA (floating axis), IE (patellar long axis).</li></ul>";
 
-fn legend(items: &[(String, String)]) -> String {
+pub(crate) fn legend(items: &[(String, String)]) -> String {
     let mut o = String::from(r#"<p class="legend">"#);
     for (label, color) in items {
         let _ = write!(o, r#"<span><i style="background:{}"></i>{}</span>"#, escape(color), escape(label));
@@ -290,64 +307,117 @@ fn legend(items: &[(String, String)]) -> String {
     o
 }
 
-/// The plot of one measure against TF flexion: every lunge trial's downward
-/// phase, and the reference means with SD bars at the flexion conditions.
-pub fn measure_plot(inputs: &Inputs, joint: &str, measure: &str, unit: &str, what: &str) -> Plot {
-    let mut series = Vec::new();
-    for (k, t) in inputs.trials.iter().filter(|t| t.is_lunge()).enumerate() {
-        let (Some(flex), Some(y)) = (t.measures.column("TF_flexion_deg"), t.measures.column(&format!("{joint}_{measure}"))) else { continue };
-        let n = downward_phase(&flex);
-        series.push(Series { label: t.name.clone(), color: PALETTE[k % PALETTE.len()].into(), kind: SeriesKind::Line(flex[..n].iter().copied().zip(y[..n].iter().copied()).collect()) });
+/// Problems met while building the report: (section id, message). Each is
+/// shown in its section and listed at the top.
+#[derive(Debug, Default)]
+pub struct Problems(pub Vec<(String, String)>);
+
+impl Problems {
+    /// Records the problem and returns its HTML for the section.
+    pub fn note(&mut self, section: &str, message: impl Into<String>) -> String {
+        let m = message.into();
+        let html = format!("<p class=\"error\">{}</p>", escape(&m));
+        self.0.push((section.to_string(), m));
+        html
     }
-    if let Some((_, rows)) = &inputs.reference {
+}
+
+/// The lunge trials' clinical measures that could be read.
+fn lunge_measures(inputs: &Inputs) -> Vec<(&TrialResults, &NumTable)> {
+    inputs.trials.iter().filter(|t| t.is_lunge()).filter_map(|t| t.measures.as_ref().ok().map(|m| (t, m))).collect()
+}
+
+/// The plot of one measure against TF flexion: the model mean over lunge
+/// trials with a +-SD band at whole degrees of the downward phase, each
+/// trial's downward phase as a thin line, and the reference means with SD
+/// bars at the flexion conditions.
+pub fn measure_plot(inputs: &Inputs, joint: &str, measure: &str, unit: &str, what: &str) -> Plot {
+    let column = format!("{joint}_{measure}");
+    let mut trials: Vec<(Vec<f64>, Vec<f64>)> = Vec::new();
+    let mut series = Vec::new();
+    for (t, m) in lunge_measures(inputs) {
+        let (Some(flex), Some(y)) = (m.column("TF_flexion_deg"), m.column(&column)) else { continue };
+        let n = downward_phase(&flex).min(y.len());
+        series.push(Series::line(t.name.clone(), TRIAL_COLOR, flex[..n].iter().copied().zip(y[..n].iter().copied()).collect()).with_style(LineStyle::Thin));
+        trials.push((flex, y));
+    }
+    let views: Vec<(&[f64], &[f64])> = trials.iter().map(|(f, y)| (f.as_slice(), y.as_slice())).collect();
+    series.extend(curves::band_series(&curves::mean_band(&views), "model", MODEL_COLOR));
+    if let Some((_, Ok(rows))) = &inputs.reference {
         let pts: Vec<(f64, f64, f64)> = rows.iter().filter(|r| r.joint == joint && r.measure == measure).filter_map(|r| r.condition.parse::<f64>().ok().map(|c| (c, r.mean, r.sd))).collect();
         if !pts.is_empty() {
-            series.push(Series { label: "reference mean ± SD".into(), color: REFERENCE_COLOR.into(), kind: SeriesKind::PointsSd(pts) });
+            series.push(Series { label: "reference mean ± SD".into(), color: REFERENCE_COLOR.into(), kind: SeriesKind::PointsSd(pts), style: LineStyle::Normal });
         }
     }
     let short = measure.split('_').next().unwrap_or(measure);
-    Plot { id: format!("{joint}_{measure}"), title: format!("{joint} {short}: {what}"), x_label: "TF flexion (deg)".into(), y_label: format!("{joint} {short} ({unit})"), series }
+    Plot::new(column.clone(), format!("{joint} {short}: {what}"), "TF flexion (deg)", format!("{joint} {short} ({unit})"), series)
 }
+
+const STYLE: &str = "body{font-family:sans-serif;margin:1.5em auto;max-width:1200px;color:#222}
+h1{font-size:1.5em}h2{font-size:1.2em;border-bottom:1px solid #ccc;margin-top:1.6em}h3{font-size:1em;margin:1em 0 .3em}
+.plots{display:flex;flex-wrap:wrap;gap:8px}
+figure{margin:0;width:382px}figcaption{font-size:11px}figcaption .legend{margin:2px 0}
+svg.plot{background:#fff;border:1px solid #ddd}
+svg .title{font-size:12px;font-weight:bold}svg .axis{font-size:11px}svg .tick{font-size:10px;fill:#444}
+table{border-collapse:collapse;font-size:12px;margin:.4em 0}td,th{border:1px solid #ccc;padding:2px 6px;text-align:right}
+th{background:#f3f3f3}td.l,th.l{text-align:left}.note{background:#fff8e0;border-left:4px solid #e0b000;padding:6px 10px}
+.error{background:#fdecea;border-left:4px solid #d62728;padding:6px 10px;font-family:monospace;font-size:12px;white-space:pre-wrap}
+.legend span{display:inline-block;margin-right:12px;font-size:12px}.legend i{display:inline-block;width:14px;height:3px;vertical-align:middle;margin-right:4px}
+.missing{color:#888;font-style:italic}nav a{margin-right:10px;font-size:13px}";
 
 /// The whole report as one HTML string.
 pub fn render(inputs: &Inputs) -> String {
+    let mut p = Problems::default();
+    let mut body = String::new();
+    body.push_str(&sections::run_section(inputs, &mut p));
+    body.push_str("<h2 id=\"conventions\">Units and sign conventions</h2>");
+    body.push_str(CONVENTIONS);
+    body.push_str(&measures_section(inputs, &mut p));
+    body.push_str(&evaluation_section(inputs, &mut p));
+    body.push_str(&mko_section(inputs, &mut p));
+    body.push_str(&sections::contact_section(inputs, &mut p));
+    body.push_str(&sections::ligament_section(inputs, &mut p));
+    body.push_str(&sections::muscle_section(inputs, &mut p));
+    body.push_str(&sections::status_section(inputs, &mut p));
+    body.push_str(&sections::mri_section(inputs, &mut p));
+
     let mut h = String::new();
     h.push_str("<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>genu evaluation report</title><style>");
     h.push_str(STYLE);
-    h.push_str("</style></head><body>\n<h1>genu evaluation report</h1>\n");
-
-    // Run metadata.
-    h.push_str("<h2 id=\"metadata\">Run</h2><table>");
-    let _ = write!(h, "<tr><th>report built</th><td class=\"l\">{}</td></tr>", utc_now());
-    let _ = write!(h, "<tr><th>genu version</th><td class=\"l\">{}</td></tr>", env!("CARGO_PKG_VERSION"));
-    let _ = write!(h, "<tr><th>results folder</th><td class=\"l\">{}</td></tr>", escape(&inputs.results.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default()));
-    let reference = inputs.reference.as_ref().map(|(p, _)| p.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default()).unwrap_or_else(|| "none".into());
-    let _ = write!(h, "<tr><th>reference</th><td class=\"l\">{}</td></tr></table>", escape(&reference));
-    h.push_str("<table id=\"trials\"><tr><th>folder</th><th>trial</th><th>frames</th><th>time (s)</th><th>max TF flexion (deg)</th><th>evaluated against the lunge reference</th></tr>");
-    for t in &inputs.trials {
-        let time = t.measures.column("time_s").unwrap_or_default();
-        let span = match (time.first(), time.last()) {
-            (Some(a), Some(b)) => format!("{a:.2} – {b:.2}"),
-            _ => "–".into(),
-        };
-        let maxf = t.measures.column("TF_flexion_deg").unwrap_or_default().iter().cloned().filter(|v| v.is_finite()).fold(f64::NAN, f64::max);
-        let _ = write!(h, "<tr class=\"trial\"><td class=\"l\">{}</td><td class=\"l\">{}</td><td>{}</td><td>{span}</td><td>{maxf:.1}</td><td class=\"l\">{}</td></tr>", escape(&t.folder), escape(&t.name), t.measures.rows.len(), if t.is_lunge() { "yes" } else { "no" });
+    h.push_str("</style></head><body>\n<h1>genu evaluation report</h1>\n<nav>");
+    for (id, title) in [("metadata", "Run"), ("conventions", "Conventions"), ("measures", "Clinical measures"), ("evaluation", "Evaluation"), ("mko", "MKO"), ("contact_forces", "Contact forces"), ("ligament_forces", "Ligament forces"), ("muscle_forces", "Muscle forces"), ("fdk_status", "Residuals and convergence"), ("dynamic_mri", "Dynamic MRI")] {
+        let _ = write!(h, "<a href=\"#{id}\">{title}</a>");
     }
-    h.push_str("</table>\n");
-    h.push_str("<p class=\"note\">Until the force-dependent kinematics (FDK) stage lands, the secondary tibiofemoral and patellar coordinates follow the MKO coupling curves (defaults): the secondary kinematics below are not yet predictions of the model.</p>\n");
+    h.push_str("</nav>\n");
+    if !p.0.is_empty() {
+        let _ = write!(h, "<div class=\"note\" id=\"problems\"><b>{} file(s) could not be read</b>; their sections show the error, the rest of the report is complete:<ul>", p.0.len());
+        for (section, m) in &p.0 {
+            let _ = write!(h, "<li><a href=\"#{}\">{}</a>: {}</li>", escape(section), escape(section), escape(m));
+        }
+        h.push_str("</ul></div>\n");
+    }
+    h.push_str(&body);
+    h.push_str("</body></html>\n");
+    h
+}
 
-    // Conventions.
-    h.push_str("<h2 id=\"conventions\">Units and sign conventions</h2>");
-    h.push_str(CONVENTIONS);
-
-    // Measure plots.
-    h.push_str("\n<h2 id=\"measures\">Clinical measures against TF flexion (downward phase)</h2>");
-    let lunges: Vec<&TrialResults> = inputs.trials.iter().filter(|t| t.is_lunge()).collect();
+fn measures_section(inputs: &Inputs, p: &mut Problems) -> String {
+    let mut h = String::from("\n<h2 id=\"measures\">Clinical measures against TF flexion (downward phase)</h2>");
+    let lunges = lunge_measures(inputs);
+    for t in inputs.trials.iter().filter(|t| t.is_lunge()) {
+        if let Err(e) = &t.measures {
+            h.push_str(&p.note("measures", e.clone()));
+        }
+    }
     if lunges.is_empty() {
-        h.push_str("<p class=\"missing\">No lunge trials in this results folder.</p>");
+        h.push_str("<p class=\"missing\">Not yet computed: no lunge trial with clinical measures in this results folder.</p>");
     }
-    let mut items: Vec<(String, String)> = lunges.iter().enumerate().map(|(k, t)| (t.name.clone(), PALETTE[k % PALETTE.len()].to_string())).collect();
-    if inputs.reference.is_some() {
+    if let Some((_, Err(e))) = &inputs.reference {
+        h.push_str(&p.note("measures", e.clone()));
+    }
+    let _ = write!(h, "<p>Model: mean over the {} lunge trials at each whole degree of TF flexion they reach on the way down (sampled where flexion first rises through it, as in the evaluation), with a band of ± one SD across the trials where two or more reach that degree; thin grey lines: the single trials. The mean steps where a trial drops out (its peak flexion).</p>", lunges.len());
+    let mut items: Vec<(String, String)> = vec![("model mean".into(), MODEL_COLOR.into()), ("model ± SD across trials".into(), "rgba(31,119,180,0.3)".into()), ("single lunge trials".into(), TRIAL_COLOR.into())];
+    if matches!(inputs.reference, Some((_, Ok(_)))) {
         items.push(("reference mean ± SD".into(), REFERENCE_COLOR.into()));
     }
     h.push_str(&legend(&items));
@@ -358,12 +428,15 @@ pub fn render(inputs: &Inputs) -> String {
         }
         h.push_str("</div>\n");
     }
+    h
+}
 
-    // Evaluation table.
-    h.push_str("<h2 id=\"evaluation\">Evaluation against the reference</h2>");
+fn evaluation_section(inputs: &Inputs, p: &mut Problems) -> String {
+    let mut h = String::from("<h2 id=\"evaluation\">Evaluation against the reference</h2>");
     match &inputs.evaluation {
-        None => h.push_str("<p class=\"missing\">evaluation.csv: not yet computed.</p>"),
-        Some(rows) => {
+        None => h.push_str("<p class=\"missing\">evaluation.csv: Not yet computed.</p>"),
+        Some(Err(e)) => h.push_str(&p.note("evaluation", e.clone())),
+        Some(Ok(rows)) => {
             h.push_str("<p>From evaluation.csv. A dash: not defined (the SD of a single trial). Difference = model mean − reference mean; standard error of the difference over trials and reference subjects. Conditions in degrees of TF flexion on the downward phase.</p>");
             h.push_str("<table id=\"evaluation-table\"><tr><th>joint</th><th>measure</th><th>unit</th><th>condition</th><th>n model</th><th>model mean</th><th>model SD</th><th>reference mean</th><th>reference SD</th><th>difference</th><th>standard error</th></tr>");
             for r in rows {
@@ -380,60 +453,40 @@ pub fn render(inputs: &Inputs) -> String {
             h.push_str("</table>\n");
         }
     }
-
-    // MKO marker errors.
-    h.push_str("<h2 id=\"mko\">MKO marker RMS error per frame</h2><div class=\"plots\">");
-    for t in &inputs.trials {
-        let plot_id = format!("mko_{}_{}", t.folder, t.name);
-        let series = match &t.marker_errors {
-            Some(p) => match genu_io::opensim::read_sto(p) {
-                Ok(tab) => match tab.column("marker_error_RMS") {
-                    Some(rms) => vec![Series { label: t.name.clone(), color: PALETTE[0].into(), kind: SeriesKind::Line(tab.time.iter().copied().zip(rms.iter().map(|v| v * 1e3)).collect()) }],
-                    None => Vec::new(),
-                },
-                Err(e) => {
-                    let _ = write!(h, "<p class=\"missing\">{}</p>", escape(&e.to_string()));
-                    Vec::new()
-                }
-            },
-            None => Vec::new(),
-        };
-        h.push_str(&svg::render(&Plot { id: plot_id, title: format!("{} / {}", t.folder, t.name), x_label: "time (s)".into(), y_label: "marker RMS error (mm)".into(), series }));
-    }
-    h.push_str("</div>\n");
-
-    // FDK outputs.
-    for (suffix, title) in FDK_OUTPUTS {
-        let _ = write!(h, "<h2 id=\"{}\">{title}</h2>", suffix.trim_start_matches('_').trim_end_matches(".csv"));
-        let found: Vec<(&TrialResults, &PathBuf)> = inputs.trials.iter().filter_map(|t| t.fdk.iter().find(|(s, _)| *s == suffix).map(|(_, p)| (t, p))).collect();
-        if found.is_empty() {
-            h.push_str("<p class=\"missing\">Not yet computed (needs the FDK stage).</p>");
-            continue;
-        }
-        h.push_str("<div class=\"plots\">");
-        for (t, p) in found {
-            h.push_str(&fdk_plot(t, p, title));
-        }
-        h.push_str("</div>\n");
-    }
-    h.push_str("</body></html>\n");
     h
 }
 
-/// An FDK output against time: every column after `time_s`. The columns are
-/// whatever the FDK stage writes; the plot names them from the header.
-fn fdk_plot(t: &TrialResults, path: &Path, title: &str) -> String {
-    match read_num_csv(path) {
-        Ok(tab) => {
-            let time = tab.column("time_s").unwrap_or_else(|| (0..tab.rows.len()).map(|i| i as f64).collect());
-            let series = tab.header.iter().enumerate().filter(|(_, c)| c.as_str() != "time_s").map(|(k, c)| Series { label: c.clone(), color: PALETTE[k % PALETTE.len()].into(), kind: SeriesKind::Line(time.iter().copied().zip(tab.rows.iter().map(|r| r[k])).collect()) }).collect();
-            svg::render(&Plot { id: format!("{}_{}", title.to_lowercase().replace(' ', "_"), t.name), title: format!("{title}: {}", t.name), x_label: "time (s)".into(), y_label: "force (as in file)".into(), series })
-        }
-        Err(e) => format!("<p class=\"missing\">{}</p>", escape(&e.to_string())),
+fn mko_section(inputs: &Inputs, p: &mut Problems) -> String {
+    let mut h = String::from("<h2 id=\"mko\">MKO marker RMS error per frame</h2>");
+    if inputs.trials.iter().all(|t| t.marker_errors.is_none()) {
+        h.push_str("<p class=\"missing\">Not yet computed: no mko/&lt;trial&gt;_mko_marker_errors.sto.</p>");
+        return h;
     }
+    h.push_str("<div class=\"plots\">");
+    for t in inputs.trials.iter() {
+        let Some(path) = &t.marker_errors else { continue };
+        let series = match genu_io::opensim::read_sto(path) {
+            Ok(tab) => match tab.column("marker_error_RMS") {
+                Some(rms) => vec![Series::line(t.name.clone(), MODEL_COLOR, tab.time.iter().copied().zip(rms.iter().map(|v| v * 1e3)).collect())],
+                None => {
+                    h.push_str(&p.note("mko", format!("{}: no column marker_error_RMS", path.display())));
+                    Vec::new()
+                }
+            },
+            Err(e) => {
+                h.push_str(&p.note("mko", e.to_string()));
+                Vec::new()
+            }
+        };
+        h.push_str(&svg::render(&Plot::new(format!("mko_{}", t.key()), format!("{} / {}", t.folder, t.name), "time (s)", "marker RMS error (mm)", series)));
+    }
+    h.push_str("</div>\n");
+    h
 }
 
-/// Builds `results/report.html` from the files in `results`; returns its path.
+/// Builds `results/report.html` from the files in `results`; returns its
+/// path. Unreadable result files show as errors inside the report; this
+/// fails only when the results folder cannot be listed or the report written.
 pub fn write_report(results: &Path, reference: Option<&Path>) -> Result<PathBuf, ReportError> {
     let inputs = gather(results, reference)?;
     let out = results.join("report.html");

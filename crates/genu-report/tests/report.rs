@@ -1,10 +1,15 @@
-//! The report built from a small synthetic results folder: one plot per
-//! clinical measure with data, the evaluation table taken from the file, and
-//! FDK sections that appear only when their outputs exist.
+//! The report built from a small synthetic results folder written by the
+//! tests: one plot per clinical measure with the model band, the evaluation
+//! table taken from the file, the FDK sections (contact, ligament and muscle
+//! forces, residuals and convergence), run metadata and the dynamic-MRI
+//! validation when their files exist, "Not yet computed" when they do not,
+//! and a broken file shown in its own section without stopping the rest.
 
+use std::f64::consts::PI;
 use std::path::{Path, PathBuf};
 
-use genu_report::{write_report, MEASURES};
+use genu_report::sections::{group_sum, largest_muscles, CONTACT_SITES, MRI_CONDITIONS};
+use genu_report::{write_report, NumTable, MEASURES};
 
 /// A fresh folder under the system temp dir, unique per test.
 fn temp_dir(tag: &str) -> PathBuf {
@@ -20,29 +25,177 @@ TF,AP_mm,45,1,3.8760,,1.3000,2.5700,2.5760,1.2850
 PF,FE_deg,ROM,2,40.0000,1.0000,45.0000,5.0000,-5.0000,2.5000
 ";
 
-/// Two lunges (down to a peak, then up) and a walk, with marker errors.
-fn synthetic_results(tag: &str) -> PathBuf {
+/// The trials: (folder, name, peak flexion (deg), frames, offset added to
+/// every measure). Peaks between whole degrees so that the number of whole
+/// degrees reached is unambiguous (0..=95 and 0..=70).
+const TRIALS: [(&str, &str, f64, usize, f64); 3] = [("lunges", "lunge_a", 95.5, 21, 0.0), ("lunges", "lunge_b", 70.5, 15, 1.0), ("walk", "overground", 60.0, 11, 0.0)];
+
+/// Twelve muscles; muscle k has peak force proportional to k + 1, so the
+/// ten largest are m12 down to m3.
+const MUSCLES: usize = 12;
+
+fn write_csv(path: &Path, header: &[String], rows: &[Vec<f64>]) {
+    let mut s = header.join(",") + "\n";
+    for r in rows {
+        s += &(r.iter().map(|v| v.to_string()).collect::<Vec<_>>().join(",") + "\n");
+    }
+    std::fs::write(path, s).unwrap();
+}
+
+fn flexion(peak: f64, n: usize, i: usize) -> f64 {
+    peak * (PI * i as f64 / (n - 1) as f64).sin()
+}
+
+fn strings(v: &[&str]) -> Vec<String> {
+    v.iter().map(|s| s.to_string()).collect()
+}
+
+/// The FDK outputs of one trial in the formats the FDK stage writes.
+fn write_fdk(dir: &Path, name: &str, peak: f64, n: usize) {
+    let frames: Vec<(f64, f64)> = (0..n).map(|i| (i as f64 * 0.01, flexion(peak, n, i))).collect();
+    let base = strings(&["time_s", "TF_flexion_deg"]);
+
+    let mut header = base.clone();
+    for (s, ..) in CONTACT_SITES {
+        for c in ["AP_N", "SI_N", "ML_N", "AP_BW", "SI_BW", "ML_BW", "total_BW", "COP_AP_mm", "COP_SI_mm", "COP_ML_mm", "area_mm2"] {
+            header.push(format!("{s}_{c}"));
+        }
+    }
+    let rows: Vec<Vec<f64>> = frames
+        .iter()
+        .map(|(t, f)| {
+            let mut r = vec![*t, *f];
+            for k in 0..CONTACT_SITES.len() {
+                let (ap, si, ml) = (0.1 * f / 90.0, (1.0 + k as f64) * f / 90.0, -0.05 * f / 90.0);
+                r.extend([ap * 700.0, si * 700.0, ml * 700.0, ap, si, ml, (ap * ap + si * si + ml * ml).sqrt(), f64::NAN, f64::NAN, f64::NAN, 100.0]);
+            }
+            r
+        })
+        .collect();
+    write_csv(&dir.join(format!("{name}_contact_forces.csv")), &header, &rows);
+
+    // MCLp absent: the MCL group sums the two bundles that exist.
+    let ligaments = ["ACLam", "ACLpl", "PCLal", "PCLpm", "MCLs", "MCLd", "LCL", "PFL", "pCAP", "mPFL", "lPFL"];
+    let mut header = base.clone();
+    header.extend(ligaments.iter().map(|l| format!("{l}_N")));
+    header.push("patellar_tendon_N".into());
+    let rows: Vec<Vec<f64>> = frames.iter().map(|(t, f)| [*t, *f].into_iter().chain((0..ligaments.len()).map(|k| (k + 1) as f64 * (1.0 + f))).chain([1000.0 + f]).collect()).collect();
+    write_csv(&dir.join(format!("{name}_ligament_forces.csv")), &header, &rows);
+
+    let mut header = base.clone();
+    header.extend((1..=MUSCLES).map(|k| format!("m{k}_N")));
+    let rows: Vec<Vec<f64>> = frames.iter().map(|(t, f)| [*t, *f].into_iter().chain((1..=MUSCLES).map(|k| k as f64 * 10.0 * (1.0 + f / 100.0))).collect()).collect();
+    write_csv(&dir.join(format!("{name}_muscle_forces.csv")), &header, &rows);
+
+    let mut header = base;
+    header.extend(strings(&["converged", "iterations", "residual_force_N", "residual_moment_Nm", "tolerance_force_N", "tolerance_moment_Nm", "recruitment_status", "max_activation", "pelvis_Fx_N", "pelvis_Fy_N", "pelvis_Fz_N", "pelvis_Mx_Nm", "pelvis_My_Nm", "pelvis_Mz_Nm"]));
+    // Frame 5 does not converge (and its recruitment is overloaded).
+    let rows: Vec<Vec<f64>> = frames
+        .iter()
+        .enumerate()
+        .map(|(i, (t, f))| {
+            let bad = i == 5;
+            vec![*t, *f, if bad { 0.0 } else { 1.0 }, if bad { 20.0 } else { 3.0 + (i % 3) as f64 }, if bad { 2.0 } else { 1e-3 * (1.0 + i as f64) }, if bad { 0.3 } else { 1e-4 }, 0.5, 0.05, if bad { 1.0 } else { 0.0 }, 0.2 + f / 200.0, 3.0, 4.0, 0.0, 1.0, 2.0, 2.0]
+        })
+        .collect();
+    write_csv(&dir.join(format!("{name}_fdk_status.csv")), &header, &rows);
+}
+
+const RUN_TOML: &str = r#"[run]
+genu_version = "0.1.0-test"
+started_utc = "2026-12-13T22:00:00Z"
+wall_time_s = 123.456
+threads = 2
+model = "lenhart2015"
+
+[[trial]]
+folder = "lunges"
+name = "lunge_a"
+frames = 21
+converged = 20
+mko_s = 1.5
+fdk_s = 30.25
+
+[[trial]]
+folder = "lunges"
+name = "lunge_b"
+frames = 15
+converged = 14
+mko_s = 1.0
+fdk_s = 20.0
+
+[[trial]]
+folder = "walk"
+name = "overground"
+frames = 11
+converged = 10
+mko_s = 0.5
+fdk_s = 10.0
+"#;
+
+/// Dynamic-MRI predictions and measurements for two of the three conditions
+/// (inertia missing) and their RMS table.
+fn write_mri(root: &Path) {
+    let dir = root.join("dynamic_mri");
+    std::fs::create_dir_all(&dir).unwrap();
+    let measures: Vec<String> = MEASURES.iter().filter(|(j, ..)| *j != "PT").map(|(j, m, ..)| format!("{j}_{m}")).collect();
+    let mut header = strings(&["frame", "TF_flexion_deg"]);
+    for m in &measures {
+        header.push(format!("{m}_predicted"));
+        header.push(format!("{m}_measured"));
+    }
+    for c in ["passive", "elastic"] {
+        let rows: Vec<Vec<f64>> = (0..12)
+            .map(|i| {
+                let f = 5.0 + 40.0 * (PI * i as f64 / 11.0).sin();
+                let mut r = vec![i as f64, f];
+                for k in 0..measures.len() {
+                    r.push(0.1 * k as f64 * f);
+                    r.push(0.1 * k as f64 * f + 0.5);
+                }
+                r
+            })
+            .collect();
+        write_csv(&dir.join(format!("{c}_measures.csv")), &header, &rows);
+    }
+    let mut rms = String::from("condition,joint,measure,unit,rms,mean_difference,frames\n");
+    for c in ["passive", "elastic"] {
+        for m in &measures {
+            let (j, rest) = m.split_once('_').unwrap();
+            let (name, unit) = rest.split_once('_').unwrap();
+            rms += &format!("{c},{j},{name},{unit},0.5000,-0.5000,12\n");
+        }
+    }
+    std::fs::write(dir.join("rms.csv"), rms).unwrap();
+}
+
+/// Two lunges (down to a peak, then up) and a walk, with marker errors; with
+/// `fdk`, also every FDK output, run.toml and the dynamic-MRI files.
+fn synthetic_results(tag: &str, fdk: bool) -> PathBuf {
     let root = temp_dir(tag);
     let header: Vec<String> = std::iter::once("time_s".to_string()).chain(std::iter::once("TF_flexion_deg".to_string())).chain(MEASURES.iter().map(|(j, m, ..)| format!("{j}_{m}"))).collect();
-    let write_trial = |folder: &str, name: &str, peak: f64, n: usize| {
+    for (folder, name, peak, n, offset) in TRIALS {
         let dir = root.join(folder);
         std::fs::create_dir_all(dir.join("mko")).unwrap();
-        let mut csv = header.join(",") + "\n";
         let mut sto = format!("{name}_mko_marker_errors\nversion=1\nnRows={n}\nnColumns=5\ninDegrees=no\nendheader\ntime\tmarker_error_RMS\tmarker_error_max\tmarkers_used\tflagged\n");
+        let mut rows = Vec::new();
         for i in 0..n {
             let t = i as f64 * 0.01;
-            let flex = peak * (std::f64::consts::PI * i as f64 / (n - 1) as f64).sin();
-            let row: Vec<String> = [t, flex].into_iter().chain((0..MEASURES.len()).map(|k| 0.1 * (k + 1) as f64 * flex)).map(|v| v.to_string()).collect();
-            csv += &(row.join(",") + "\n");
+            let flex = flexion(peak, n, i);
+            rows.push([t, flex].into_iter().chain((0..MEASURES.len()).map(|k| 0.1 * (k + 1) as f64 * flex + offset)).collect::<Vec<f64>>());
             sto += &format!("{t}\t{}\t{}\t15\t0\n", 0.0005 + 1e-5 * i as f64, 0.001);
         }
-        std::fs::write(dir.join(format!("{name}_clinical_measures.csv")), csv).unwrap();
+        write_csv(&dir.join(format!("{name}_clinical_measures.csv")), &header, &rows);
         std::fs::write(dir.join("mko").join(format!("{name}_mko_marker_errors.sto")), sto).unwrap();
-    };
-    write_trial("lunges", "lunge_a", 95.0, 21);
-    write_trial("lunges", "lunge_b", 70.0, 15);
-    write_trial("walk", "overground", 60.0, 11);
+        if fdk {
+            write_fdk(&dir, name, peak, n);
+        }
+    }
     std::fs::write(root.join("evaluation.csv"), EVAL).unwrap();
+    if fdk {
+        std::fs::write(root.join("run.toml"), RUN_TOML).unwrap();
+        write_mri(&root);
+    }
     root
 }
 
@@ -67,11 +220,43 @@ fn svg_of<'a>(html: &'a str, id: &str) -> Option<&'a str> {
     Some(&html[open..end])
 }
 
-/// The number of points in each data path of an SVG.
-fn path_points(svg: &str) -> Vec<usize> {
-    svg.split(r#"<path class="data""#).skip(1).map(|p| {
+/// Every SVG plot's id.
+fn plot_ids(html: &str) -> Vec<String> {
+    html.split(r#"<svg class="plot" data-plot=""#).skip(1).map(|s| s.split('"').next().unwrap().to_string()).collect()
+}
+
+/// The number of points in each path of an SVG whose class is `class`.
+fn paths(svg: &str, class: &str) -> Vec<usize> {
+    svg.split(&format!(r#"<path class="{class}""#)).skip(1).map(|p| {
         let d = p.split(r#" d=""#).nth(1).unwrap_or("").split('"').next().unwrap_or("");
         d.split_whitespace().filter(|s| s.starts_with('M') || s.starts_with('L')).count()
+    }).collect()
+}
+
+/// The `d` attribute of the first path of `class` in an SVG.
+fn path_d<'a>(svg: &'a str, class: &str) -> &'a str {
+    svg.split(&format!(r#"<path class="{class}""#)).nth(1).unwrap().split(r#" d=""#).nth(1).unwrap().split('"').next().unwrap()
+}
+
+/// A plot has data: a path with at least two points or at least one marker.
+fn has_data(svg: &str) -> bool {
+    let any_path = ["data", "data mean", "data thin", "data limit", "band"].iter().any(|c| paths(svg, c).iter().any(|n| *n >= 2));
+    any_path || svg.contains("<circle")
+}
+
+/// The HTML of the section whose `<h2>` has `id`, up to the next `<h2`.
+fn section<'a>(html: &'a str, id: &str) -> &'a str {
+    let start = html.find(&format!(r#"<h2 id="{id}""#)).unwrap_or_else(|| panic!("no section {id}"));
+    let rest = &html[start + 4..];
+    let end = rest.find("<h2").map(|e| start + 4 + e).unwrap_or(html.len());
+    &html[start..end]
+}
+
+/// Table rows `<tr class="{class}"...>` as cell texts.
+fn table_rows(html: &str, class: &str) -> Vec<Vec<String>> {
+    html.split(&format!(r#"<tr class="{class}""#)).skip(1).map(|r| {
+        let row = r.split("</tr>").next().unwrap();
+        row.split("<td").skip(1).map(|c| c.split_once('>').unwrap().1.split("</td>").next().unwrap().to_string()).collect()
     }).collect()
 }
 
@@ -85,26 +270,33 @@ fn eval_rows(html: &str) -> Vec<(String, Vec<String>)> {
     }).collect()
 }
 
-#[test]
-fn every_measure_has_a_plot_with_data_and_the_table_has_every_row() {
-    let root = synthetic_results("plots");
-    let reference = reference_file(&root);
-    let out = write_report(&root, Some(&reference)).unwrap();
-    let html = std::fs::read_to_string(&out).unwrap();
+fn assert_self_contained(html: &str) {
     assert!(html.starts_with("<!DOCTYPE html>") && html.trim_end().ends_with("</html>"));
-    // Self-contained: no scripts, no external resources.
     assert!(!html.contains("<script"));
     let without_ns = html.replace(r#"xmlns="http://www.w3.org/2000/svg""#, "");
     assert!(!without_ns.contains("http:") && !without_ns.contains("https:"), "the report links to the network");
+}
+
+#[test]
+fn every_measure_has_a_plot_with_a_model_band_and_the_table_has_every_row() {
+    let root = synthetic_results("plots", false);
+    let reference = reference_file(&root);
+    let out = write_report(&root, Some(&reference)).unwrap();
+    let html = std::fs::read_to_string(&out).unwrap();
+    assert_self_contained(&html);
 
     assert_eq!(MEASURES.len(), 17);
     for (j, m, ..) in MEASURES {
         let id = format!("{j}_{m}");
         let svg = svg_of(&html, &id).unwrap_or_else(|| panic!("no plot {id}"));
-        let pts = path_points(svg);
-        // Two lunge trials, not the walk; the downward phase only: up to the peak
-        // frame of a 21- and a 15-frame half sine (frames 0..=10 and 0..=7).
-        assert_eq!(pts, vec![11, 8], "{id}");
+        // Two lunge trials as thin lines, not the walk; the downward phase
+        // only: up to the peak frame of a 21- and a 15-frame half sine
+        // (frames 0..=10 and 0..=7).
+        assert_eq!(paths(svg, "data thin"), vec![11, 8], "{id}");
+        // The mean at every whole degree either trial reaches (0..=95).
+        assert_eq!(paths(svg, "data mean"), vec![96], "{id}");
+        // The band where both trials contribute (0..=70): along the top and back.
+        assert_eq!(paths(svg, "band"), vec![2 * 71], "{id}");
         // Reference means with SD bars at 20/45/60/90 deg (ROM is not a point).
         let refs = svg.split(r#"<g class="ref""#).nth(1).expect("reference group");
         assert_eq!(refs.split("</g>").next().unwrap().matches("<circle").count(), 4, "{id}");
@@ -115,7 +307,7 @@ fn every_measure_has_a_plot_with_data_and_the_table_has_every_row() {
     // One SVG per measure plus one marker-error plot per trial, nothing else.
     assert_eq!(html.matches("<svg").count(), 17 + 3);
     for t in ["mko_lunges_lunge_a", "mko_lunges_lunge_b", "mko_walk_overground"] {
-        let pts = path_points(svg_of(&html, t).unwrap());
+        let pts = paths(svg_of(&html, t).unwrap(), "data");
         assert_eq!(pts.len(), 1, "{t}");
         assert!(pts[0] > 1, "{t}");
     }
@@ -128,17 +320,23 @@ fn every_measure_has_a_plot_with_data_and_the_table_has_every_row() {
     // A single trial has no SD: the empty field shows as a dash.
     assert_eq!(rows[1].1[6], "–");
 
-    // Metadata: the three trials with their frame counts; FDK not yet computed.
+    // Metadata: the three trials with their frame counts.
     assert_eq!(html.matches(r#"<tr class="trial">"#).count(), 3);
     assert!(html.contains("<td>21</td>") && html.contains("<td>15</td>") && html.contains("<td>11</td>"));
-    assert_eq!(html.matches("Not yet computed").count(), 3);
     assert!(html.contains("positive in adduction (varus)"));
+    // Without FDK outputs: run.toml, contact, ligament and muscle forces,
+    // residuals and dynamic MRI are each not yet computed, in their own section.
+    for id in ["metadata", "contact_forces", "ligament_forces", "muscle_forces", "fdk_status", "dynamic_mri"] {
+        assert_eq!(section(&html, id).matches("Not yet computed").count(), 1, "{id}");
+    }
+    assert_eq!(html.matches("Not yet computed").count(), 6);
+    assert!(!html.contains(r#"class="error""#));
     std::fs::remove_dir_all(&root).unwrap();
 }
 
 #[test]
 fn changing_one_value_in_evaluation_csv_changes_the_table() {
-    let root = synthetic_results("edit");
+    let root = synthetic_results("edit", false);
     let before = std::fs::read_to_string(write_report(&root, None).unwrap()).unwrap();
     let edited = EVAL.replace("2.5760,1.2850", "9.8765,1.2850");
     assert_ne!(edited, EVAL);
@@ -154,22 +352,179 @@ fn changing_one_value_in_evaluation_csv_changes_the_table() {
 }
 
 #[test]
-fn fdk_sections_appear_when_their_files_exist() {
-    let root = synthetic_results("fdk");
-    std::fs::write(root.join("lunges").join("lunge_a_contact_forces.csv"), "time_s,TF_medial_SI_BW,TF_lateral_SI_BW\n0,1.0,0.8\n0.01,1.5,1.1\n0.02,2.0,1.3\n").unwrap();
-    let html = std::fs::read_to_string(write_report(&root, None).unwrap()).unwrap();
-    let svg = svg_of(&html, "contact_forces_lunge_a").expect("contact forces plot");
-    assert_eq!(path_points(svg), vec![3, 3]);
-    // Ligament and muscle forces still missing.
-    assert_eq!(html.matches("Not yet computed").count(), 2);
+fn the_model_band_follows_a_change_in_one_trial() {
+    let root = synthetic_results("band", false);
+    let file = root.join("lunges").join("lunge_b_clinical_measures.csv");
+    let html_before = std::fs::read_to_string(write_report(&root, None).unwrap()).unwrap();
+    // Raise TF_AP_mm (third measure column) of lunge_b at frame 3 by 5 mm.
+    let text = std::fs::read_to_string(&file).unwrap();
+    let mut lines: Vec<String> = text.lines().map(str::to_string).collect();
+    let col = lines[0].split(',').position(|c| c == "TF_AP_mm").unwrap();
+    let mut f: Vec<f64> = lines[4].split(',').map(|v| v.parse().unwrap()).collect();
+    f[col] += 5.0;
+    lines[4] = f.iter().map(|v| v.to_string()).collect::<Vec<_>>().join(",");
+    std::fs::write(&file, lines.join("\n") + "\n").unwrap();
+    let html_after = std::fs::read_to_string(write_report(&root, None).unwrap()).unwrap();
+
+    let (b, a) = (svg_of(&html_before, "TF_AP_mm").unwrap(), svg_of(&html_after, "TF_AP_mm").unwrap());
+    assert_ne!(path_d(b, "band"), path_d(a, "band"), "the band ignores the edited trial");
+    assert_ne!(path_d(b, "data mean"), path_d(a, "data mean"));
+    // The same number of degrees: only values moved.
+    assert_eq!(paths(b, "band"), paths(a, "band"));
+    // Other measures are untouched.
+    let (b, a) = (svg_of(&html_before, "TF_ML_mm").unwrap(), svg_of(&html_after, "TF_ML_mm").unwrap());
+    assert_eq!(b, a);
     std::fs::remove_dir_all(&root).unwrap();
 }
 
 #[test]
-fn a_malformed_evaluation_file_is_an_error_naming_the_line() {
-    let root = synthetic_results("bad");
-    std::fs::write(root.join("evaluation.csv"), EVAL.replace("TF,AP_mm,45,1,", "TF,AP_mm,45,")).unwrap();
-    let e = write_report(&root, None).unwrap_err().to_string();
-    assert!(e.contains("evaluation.csv:3"), "{e}");
+fn fdk_outputs_run_metadata_and_dynamic_mri_render_plots_with_data() {
+    let root = synthetic_results("fdk", true);
+    let reference = reference_file(&root);
+    let html = std::fs::read_to_string(write_report(&root, Some(&reference)).unwrap()).unwrap();
+    assert_self_contained(&html);
+    assert!(!html.contains(r#"class="error""#), "unexpected error in the report");
+
+    let mut expected: Vec<String> = MEASURES.iter().map(|(j, m, ..)| format!("{j}_{m}")).collect();
+    let keys = ["lunges_lunge_a", "lunges_lunge_b", "walk_overground"];
+    expected.extend(keys.iter().map(|k| format!("mko_{k}")));
+    expected.extend(CONTACT_SITES.iter().map(|(s, ..)| format!("contact_{s}")));
+    expected.push("contact_walk_overground".into());
+    expected.extend(["ligaments_tf", "ligaments_pf", "ligaments_walk_overground"].map(String::from));
+    expected.extend(keys.iter().map(|k| format!("muscles_{k}")));
+    for k in keys {
+        expected.extend(["fdk_force", "fdk_moment", "fdk_iterations", "pelvis_force", "pelvis_moment"].iter().map(|p| format!("{p}_{k}")));
+    }
+    for c in ["passive", "elastic"] {
+        expected.push(format!("mri_{c}_TF_flexion"));
+        expected.extend(MEASURES.iter().filter(|(j, ..)| *j != "PT").map(|(j, m, ..)| format!("mri_{c}_{j}_{m}")));
+    }
+    let mut found = plot_ids(&html);
+    found.sort();
+    expected.sort();
+    assert_eq!(found, expected);
+    for id in &found {
+        let svg = svg_of(&html, id).unwrap();
+        assert!(has_data(svg), "plot {id} has no data");
+        assert!(!svg.contains(">no data<"), "plot {id} says no data");
+    }
+
+    // Contact: per site the three components as mean lines over 0..=95 deg with bands over 0..=70.
+    for (s, ..) in CONTACT_SITES {
+        let svg = svg_of(&html, &format!("contact_{s}")).unwrap();
+        assert_eq!(paths(svg, "data mean"), vec![96; 3], "{s}");
+        assert_eq!(paths(svg, "band"), vec![2 * 71; 3], "{s}");
+        assert!(svg.contains("(BW)"));
+    }
+    // Ligaments: four tibiofemoral groups (MCL from the two bundles present), two patellofemoral.
+    assert_eq!(paths(svg_of(&html, "ligaments_tf").unwrap(), "data mean").len(), 4);
+    assert_eq!(paths(svg_of(&html, "ligaments_pf").unwrap(), "data mean").len(), 2);
+    assert_eq!(paths(svg_of(&html, "ligaments_walk_overground").unwrap(), "data").len(), 6);
+    assert!(section(&html, "ligament_forces").contains("Not plotted here: PFL, pCAP."));
+    // Muscles: the ten largest, m12 down to m3, lunges against flexion on the way down.
+    let svg = svg_of(&html, "muscles_lunges_lunge_a").unwrap();
+    assert_eq!(paths(svg, "data"), vec![11; 10]);
+    assert!(svg.contains("TF flexion (deg)") && svg.contains("muscle force (N)"));
+    assert_eq!(paths(svg_of(&html, "muscles_walk_overground").unwrap(), "data"), vec![11; 10]);
+    let muscles = section(&html, "muscle_forces");
+    for k in 3..=MUSCLES {
+        assert!(muscles.contains(&format!("data-series=\"m{k}\"")), "m{k} missing");
+    }
+    assert!(!muscles.contains("data-series=\"m1\"") && !muscles.contains("data-series=\"m2\""));
+
+    // Residuals: log axis (every residual positive), the tolerance dashed, the failed frame marked.
+    let svg = svg_of(&html, "fdk_force_lunges_lunge_a").unwrap();
+    assert!(svg.contains("residual force (N) [log]"));
+    assert_eq!(paths(svg, "data limit"), vec![21]);
+    assert_eq!(svg.split(r#"<g class="points""#).nth(1).unwrap().split("</g>").next().unwrap().matches("<circle").count(), 1);
+    let conv = table_rows(&html, "convergence");
+    assert_eq!(conv.len(), 3);
+    // folder, trial, frames, converged, not converged, mean and max iterations, ...
+    assert_eq!(conv[0][..5], ["lunges", "lunge_a", "21", "20", "1"]);
+    assert_eq!(conv[0][6], "20");
+    assert_eq!(conv[0][9..13], ["20", "1", "0", "0"]);
+    assert_eq!(conv[2][..5], ["walk", "overground", "11", "10", "1"]);
+
+    // Run metadata from run.toml.
+    let run = section(&html, "metadata");
+    for text in ["0.1.0-test", "2026-12-13T22:00:00Z", "123.46", "lenhart2015"] {
+        assert!(run.contains(&format!(">{text}<")), "run table lacks {text}");
+    }
+    let trials = table_rows(run, "run-trial");
+    assert_eq!(trials.len(), 3);
+    assert_eq!(trials[0], ["lunges", "lunge_a", "21", "20", "1.50", "30.25"]);
+    assert!(!run.contains("Not yet computed"));
+    assert!(!run.contains("No FDK outputs"));
+
+    // Dynamic MRI: the RMS table as written, inertia not yet computed.
+    let mri = section(&html, "dynamic_mri");
+    let rms = table_rows(mri, "mri-rms");
+    assert_eq!(rms.len(), 22);
+    assert_eq!(rms[0], ["passive", "TF", "ML", "mm", "0.5000", "-0.5000", "12"]);
+    assert_eq!(MRI_CONDITIONS.len(), 3);
+    assert_eq!(mri.matches("Not yet computed").count(), 1);
+    assert!(mri.contains("inertia_measures.csv"));
+    let svg = svg_of(&html, "mri_elastic_PF_FE_deg").unwrap();
+    assert_eq!(paths(svg, "data"), vec![12]);
+    assert_eq!(svg.matches("<circle").count(), 12);
+    assert!(svg.contains("imaging frame") && svg.contains("(deg)"));
     std::fs::remove_dir_all(&root).unwrap();
+}
+
+#[test]
+fn a_broken_file_shows_its_error_in_its_section_while_the_rest_renders() {
+    let root = synthetic_results("broken", true);
+    let lunges = root.join("lunges");
+    let contact = lunges.join("lunge_b_contact_forces.csv");
+    let text = std::fs::read_to_string(&contact).unwrap();
+    let mut lines: Vec<&str> = text.lines().collect();
+    lines[3] = "0.02,not-a-number";
+    std::fs::write(&contact, lines.join("\n")).unwrap();
+    std::fs::write(root.join("run.toml"), "[run\ngenu_version = 1").unwrap();
+    std::fs::write(root.join("evaluation.csv"), EVAL.replace("TF,AP_mm,45,1,", "TF,AP_mm,45,")).unwrap();
+    std::fs::write(root.join("dynamic_mri").join("rms.csv"), "condition,joint\npassive\n").unwrap();
+
+    let html = std::fs::read_to_string(write_report(&root, None).unwrap()).unwrap();
+    // Each error sits in its section, naming the file and line.
+    let contact_section = section(&html, "contact_forces");
+    assert!(contact_section.contains("lunge_b_contact_forces.csv:4"), "{contact_section}");
+    assert!(section(&html, "evaluation").contains("evaluation.csv:3"));
+    assert!(section(&html, "metadata").contains("run.toml"));
+    assert!(section(&html, "metadata").matches(r#"class="error""#).count() == 1);
+    assert!(section(&html, "dynamic_mri").contains("rms.csv:2"));
+    assert_eq!(html.matches(r#"class="error""#).count(), 4);
+    // ... and in the list of problems at the top.
+    assert_eq!(html.split(r#"id="problems""#).nth(1).unwrap().split("</div>").next().unwrap().matches("<li>").count(), 4);
+    // The rest renders: contact plots from lunge_a alone (no band with one
+    // trial), the other sections complete.
+    let svg = svg_of(&html, "contact_tf_medial").unwrap();
+    assert_eq!(paths(svg, "data mean"), vec![96; 3]);
+    assert!(paths(svg, "band").is_empty());
+    assert_eq!(paths(svg_of(&html, "contact_walk_overground").unwrap(), "data").len(), 4);
+    for id in ["TF_AP_mm", "ligaments_tf", "muscles_lunges_lunge_b", "fdk_force_lunges_lunge_b", "mri_passive_TF_AP_mm"] {
+        assert!(has_data(svg_of(&html, id).unwrap_or_else(|| panic!("no plot {id}"))), "{id}");
+    }
+    assert_eq!(table_rows(&html, "convergence").len(), 3);
+    std::fs::remove_dir_all(&root).unwrap();
+}
+
+fn table(header: &[&str], rows: Vec<Vec<f64>>) -> NumTable {
+    NumTable { header: strings(header), rows }
+}
+
+#[test]
+fn ligament_groups_sum_the_columns_that_exist() {
+    let t = table(&["time_s", "MCLs_N", "MCLp_N", "LCL_N"], vec![vec![0.0, 1.0, 2.0, 5.0], vec![0.1, 3.0, f64::NAN, 6.0]]);
+    let mcl = group_sum(&t, &["MCLs", "MCLd", "MCLp"]).unwrap();
+    assert_eq!(mcl[0], 3.0);
+    assert!(mcl[1].is_nan(), "a NaN bundle makes its frame's sum unknown");
+    assert_eq!(group_sum(&t, &["LCL"]).unwrap(), vec![5.0, 6.0]);
+    assert!(group_sum(&t, &["ACLam", "ACLpl"]).is_none());
+}
+
+#[test]
+fn the_largest_muscles_are_ranked_by_their_peak() {
+    let t = table(&["time_s", "TF_flexion_deg", "a_N", "b_N", "c_N"], vec![vec![0.0, 5.0, 10.0, 1.0, f64::NAN], vec![0.1, 50.0, 2.0, 30.0, 20.0]]);
+    assert_eq!(largest_muscles(&t, 2), vec![("b_N".to_string(), 30.0), ("c_N".to_string(), 20.0)]);
+    assert_eq!(largest_muscles(&t, 10).len(), 3);
 }

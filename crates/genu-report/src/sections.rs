@@ -1,0 +1,560 @@
+//! The report's sections that read their own files: run metadata
+//! (`run.toml`), the FDK outputs (contact, ligament and muscle forces,
+//! residuals and convergence) and the dynamic-MRI validation. Each returns
+//! its HTML; a missing file makes the section say "Not yet computed", an
+//! unreadable one shows its error there and the section goes on without it.
+
+use std::fmt::Write;
+use std::path::{Path, PathBuf};
+
+use crate::curves::{band_series, mean_band};
+use crate::svg::{self, escape, LineStyle, Plot, Series, SeriesKind};
+use crate::{downward_phase, legend, read_num_csv, Inputs, NumTable, Problems, TrialResults, CONTACT_FORCES, FDK_STATUS, LIGAMENT_FORCES, MEASURES, MODEL_COLOR, MUSCLE_FORCES, PALETTE, PALETTE10, REFERENCE_COLOR, TRIAL_COLOR};
+
+const FLEXION: &str = "TF_flexion_deg";
+const FLEXION_LABEL: &str = "TF flexion (deg)";
+
+/// Contact sites as the FDK stage names them, with a readable name and the
+/// body the force acts on.
+pub const CONTACT_SITES: [(&str, &str, &str); 4] = [("tf_medial", "TF medial", "tibia"), ("tf_lateral", "TF lateral", "tibia"), ("patellofemoral", "patellofemoral", "patella"), ("patella_bone", "patella bone", "patella")];
+/// Force components in the tibial anatomical frame, with their colours.
+pub const COMPONENTS: [(&str, &str, &str); 3] = [("SI", "SI (+ superior)", "#1f77b4"), ("AP", "AP (+ anterior)", "#ff7f0e"), ("ML", "ML (+ lateral)", "#2ca02c")];
+
+/// Ligament groups plotted (METHOD section 9): name and the ligaments summed.
+pub const TF_LIGAMENT_GROUPS: [(&str, &[&str]); 4] = [("ACL", &["ACLam", "ACLpl"]), ("PCL", &["PCLal", "PCLpm"]), ("MCL", &["MCLs", "MCLd", "MCLp"]), ("LCL", &["LCL"])];
+pub const PF_LIGAMENT_GROUPS: [(&str, &[&str]); 2] = [("MPFL", &["mPFL"]), ("lateral PF", &["lPFL"])];
+
+/// Dynamic-MRI conditions, in the order shown.
+pub const MRI_CONDITIONS: [&str; 3] = ["passive", "elastic", "inertia"];
+
+/// The trials whose `<trial><suffix>` exists.
+fn trial_files<'a>(inputs: &'a Inputs, suffix: &str) -> Vec<(&'a TrialResults, PathBuf)> {
+    inputs.trials.iter().filter_map(|t| t.file(suffix).map(|p| (t, p))).collect()
+}
+
+/// Reads every file; an unreadable one is noted in the section and left out.
+fn load_all<'a>(files: Vec<(&'a TrialResults, PathBuf)>, section: &str, p: &mut Problems, h: &mut String) -> Vec<(&'a TrialResults, NumTable)> {
+    let mut out = Vec::new();
+    for (t, path) in files {
+        match read_num_csv(&path) {
+            Ok(tab) if tab.column(FLEXION).is_none() => h.push_str(&p.note(section, format!("{}: no {FLEXION} column", path.display()))),
+            Ok(tab) => out.push((t, tab)),
+            Err(e) => h.push_str(&p.note(section, e.to_string())),
+        }
+    }
+    out
+}
+
+/// A plot with its legend underneath.
+fn figure(plot: &Plot, items: &[(String, String)]) -> String {
+    format!("<figure>{}<figcaption>{}</figcaption></figure>", svg::render(plot), legend(items))
+}
+
+fn missing(what: &str) -> String {
+    format!("<p class=\"missing\">Not yet computed: {}.</p>", escape(what))
+}
+
+/// One quantity over the lunge trials as a mean band against flexion;
+/// `value` picks the quantity from a trial's table.
+fn lunge_band(tables: &[(&TrialResults, NumTable)], value: impl Fn(&NumTable) -> Option<Vec<f64>>, label: &str, color: &str) -> Vec<Series> {
+    let data: Vec<(Vec<f64>, Vec<f64>)> = tables.iter().filter(|(t, _)| t.is_lunge()).filter_map(|(_, tab)| Some((tab.column(FLEXION)?, value(tab)?))).collect();
+    if data.is_empty() {
+        return Vec::new();
+    }
+    let views: Vec<(&[f64], &[f64])> = data.iter().map(|(f, y)| (f.as_slice(), y.as_slice())).collect();
+    band_series(&mean_band(&views), label, color)
+}
+
+fn n_lunges(tables: &[(&TrialResults, NumTable)]) -> usize {
+    tables.iter().filter(|(t, _)| t.is_lunge()).count()
+}
+
+const BAND_NOTE: &str = "Lunge trials: mean over the trials at each whole degree of TF flexion on the downward phase (line) with ± one SD across them (band, where two or more trials reach that degree).";
+
+fn time_of(tab: &NumTable) -> Vec<f64> {
+    tab.column("time_s").unwrap_or_else(|| (0..tab.rows.len()).map(|i| i as f64).collect())
+}
+
+pub fn contact_section(inputs: &Inputs, p: &mut Problems) -> String {
+    let id = "contact_forces";
+    let mut h = format!("<h2 id=\"{id}\">Contact forces</h2>");
+    let files = trial_files(inputs, CONTACT_FORCES);
+    if files.is_empty() {
+        h.push_str(&missing("no <trial>_contact_forces.csv (needs the FDK stage)"));
+        return h;
+    }
+    let tables = load_all(files, id, p, &mut h);
+    let _ = write!(h, "<p>Force of the femur on the tibia (tibiofemoral sites) or on the patella (patellofemoral sites), components in the tibial anatomical frame, in body weights. {BAND_NOTE} ({} lunge trials.) Other trials: the magnitude per site against time.</p>", n_lunges(&tables));
+    let items: Vec<(String, String)> = COMPONENTS.iter().map(|(_, l, c)| (l.to_string(), c.to_string())).collect();
+    if n_lunges(&tables) > 0 {
+        h.push_str(&legend(&items));
+        h.push_str("<div class=\"plots\">");
+        for (site, name, body) in CONTACT_SITES {
+            let series: Vec<Series> = COMPONENTS.iter().flat_map(|(c, label, color)| lunge_band(&tables, |t| t.column(&format!("{site}_{c}_BW")), label, color)).collect();
+            if series.is_empty() {
+                continue;
+            }
+            h.push_str(&svg::render(&Plot::new(format!("contact_{site}"), format!("{name}: force on the {body}"), FLEXION_LABEL, "contact force (BW)", series)));
+        }
+        h.push_str("</div>");
+    }
+    let others: Vec<&(&TrialResults, NumTable)> = tables.iter().filter(|(t, _)| !t.is_lunge()).collect();
+    if !others.is_empty() {
+        h.push_str("<div class=\"plots\">");
+        for (t, tab) in others {
+            let time = time_of(tab);
+            let mut items = Vec::new();
+            let series = CONTACT_SITES
+                .iter()
+                .enumerate()
+                .filter_map(|(k, (site, name, _))| {
+                    let y = tab.column(&format!("{site}_total_BW"))?;
+                    items.push((name.to_string(), PALETTE[k].to_string()));
+                    Some(Series::line(*name, PALETTE[k], time.iter().copied().zip(y).collect()))
+                })
+                .collect();
+            h.push_str(&figure(&Plot::new(format!("contact_{}", t.key()), format!("contact forces: {}", t.name), "time (s)", "contact force magnitude (BW)", series), &items));
+        }
+        h.push_str("</div>");
+    }
+    h.push('\n');
+    h
+}
+
+/// The sum of the `<ligament>_N` columns of a group that exist; None if none does.
+pub fn group_sum(tab: &NumTable, ligaments: &[&str]) -> Option<Vec<f64>> {
+    let cols: Vec<Vec<f64>> = ligaments.iter().filter_map(|l| tab.column(&format!("{l}_N"))).collect();
+    let first = cols.first()?;
+    Some((0..first.len()).map(|i| cols.iter().map(|c| c[i]).sum()).collect())
+}
+
+pub fn ligament_section(inputs: &Inputs, p: &mut Problems) -> String {
+    let id = "ligament_forces";
+    let mut h = format!("<h2 id=\"{id}\">Ligament forces</h2>");
+    let files = trial_files(inputs, LIGAMENT_FORCES);
+    if files.is_empty() {
+        h.push_str(&missing("no <trial>_ligament_forces.csv (needs the FDK stage)"));
+        return h;
+    }
+    let tables = load_all(files, id, p, &mut h);
+    let groups: Vec<(&str, &[&str])> = TF_LIGAMENT_GROUPS.iter().chain(PF_LIGAMENT_GROUPS.iter()).copied().collect();
+    let described: Vec<String> = groups.iter().map(|(g, ls)| format!("{g} = {}", ls.join(" + "))).collect();
+    let mut ungrouped: Vec<String> = tables
+        .iter()
+        .flat_map(|(_, t)| t.header.iter())
+        .filter_map(|c| c.strip_suffix("_N"))
+        .filter(|c| *c != "patellar_tendon" && !groups.iter().any(|(_, ls)| ls.contains(c)))
+        .map(str::to_string)
+        .collect();
+    ungrouped.sort();
+    ungrouped.dedup();
+    let _ = write!(
+        h,
+        "<p>Tension summed over the bundles of each ligament and over the ligaments of each group ({}; a ligament missing from a file is left out of its sum). Not plotted here: {}. {BAND_NOTE} ({} lunge trials.)</p>",
+        escape(&described.join(", ")),
+        if ungrouped.is_empty() { "none".to_string() } else { escape(&ungrouped.join(", ")) },
+        n_lunges(&tables)
+    );
+    if n_lunges(&tables) > 0 {
+        h.push_str("<div class=\"plots\">");
+        for (pid, title, set) in [("ligaments_tf", "tibiofemoral ligaments", &TF_LIGAMENT_GROUPS[..]), ("ligaments_pf", "patellofemoral ligaments", &PF_LIGAMENT_GROUPS[..])] {
+            let mut items = Vec::new();
+            let mut series = Vec::new();
+            for (k, (g, ls)) in set.iter().enumerate() {
+                let s = lunge_band(&tables, |t| group_sum(t, ls), g, PALETTE[k]);
+                if !s.is_empty() {
+                    items.push((g.to_string(), PALETTE[k].to_string()));
+                    series.extend(s);
+                }
+            }
+            h.push_str(&figure(&Plot::new(pid, title, FLEXION_LABEL, "ligament force (N)", series), &items));
+        }
+        h.push_str("</div>");
+    }
+    let others: Vec<&(&TrialResults, NumTable)> = tables.iter().filter(|(t, _)| !t.is_lunge()).collect();
+    if !others.is_empty() {
+        h.push_str("<div class=\"plots\">");
+        for (t, tab) in others {
+            let time = time_of(tab);
+            let mut items = Vec::new();
+            let series = groups
+                .iter()
+                .enumerate()
+                .filter_map(|(k, (g, ls))| {
+                    let y = group_sum(tab, ls)?;
+                    items.push((g.to_string(), PALETTE[k].to_string()));
+                    Some(Series::line(*g, PALETTE[k], time.iter().copied().zip(y).collect()))
+                })
+                .collect();
+            h.push_str(&figure(&Plot::new(format!("ligaments_{}", t.key()), format!("ligament forces: {}", t.name), "time (s)", "ligament force (N)", series), &items));
+        }
+        h.push_str("</div>");
+    }
+    h.push('\n');
+    h
+}
+
+/// The `count` muscles with the largest peak force over the trial: (column, peak), largest first.
+pub fn largest_muscles(tab: &NumTable, count: usize) -> Vec<(String, f64)> {
+    let mut peaks: Vec<(String, f64)> = tab
+        .header
+        .iter()
+        .filter(|c| c.ends_with("_N"))
+        .filter_map(|c| {
+            let peak = tab.column(c)?.into_iter().filter(|v| v.is_finite()).fold(f64::NEG_INFINITY, f64::max);
+            peak.is_finite().then(|| (c.clone(), peak))
+        })
+        .collect();
+    peaks.sort_by(|a, b| b.1.total_cmp(&a.1).then_with(|| a.0.cmp(&b.0)));
+    peaks.truncate(count);
+    peaks
+}
+
+pub fn muscle_section(inputs: &Inputs, p: &mut Problems) -> String {
+    let id = "muscle_forces";
+    let mut h = format!("<h2 id=\"{id}\">Muscle forces</h2>");
+    let files = trial_files(inputs, MUSCLE_FORCES);
+    if files.is_empty() {
+        h.push_str(&missing("no <trial>_muscle_forces.csv (needs the FDK stage)"));
+        return h;
+    }
+    let tables = load_all(files, id, p, &mut h);
+    h.push_str("<p>Per trial, the ten muscles with the largest peak force over the trial (active + passive). Lunge trials against TF flexion on the downward phase, other trials against time. The legend gives each muscle's peak.</p><div class=\"plots\">");
+    for (t, tab) in &tables {
+        let top = largest_muscles(tab, 10);
+        let flex = tab.column(FLEXION).unwrap_or_default();
+        let (x, n, x_label) = if t.is_lunge() { (flex.clone(), downward_phase(&flex).min(flex.len()), FLEXION_LABEL) } else { (time_of(tab), tab.rows.len(), "time (s)") };
+        let mut items = Vec::new();
+        let series = top
+            .iter()
+            .enumerate()
+            .filter_map(|(k, (c, peak))| {
+                let y = tab.column(c)?;
+                let name = c.trim_end_matches("_N");
+                items.push((format!("{name} ({peak:.0} N)"), PALETTE10[k].to_string()));
+                Some(Series::line(name, PALETTE10[k], x[..n].iter().copied().zip(y[..n].iter().copied()).collect()))
+            })
+            .collect();
+        h.push_str(&figure(&Plot::new(format!("muscles_{}", t.key()), format!("ten largest muscle forces: {}", t.name), x_label, "muscle force (N)", series), &items));
+    }
+    h.push_str("</div>\n");
+    h
+}
+
+/// Per-frame counts and extremes of one trial's FDK status.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StatusSummary {
+    pub frames: usize,
+    pub converged: usize,
+    pub mean_iterations: f64,
+    pub max_iterations: f64,
+    pub max_residual_force_n: f64,
+    pub max_residual_moment_nm: f64,
+    /// Frames per recruitment status 0 solved, 1 overloaded, 2 infeasible, 3 other.
+    pub recruitment: [usize; 4],
+    pub peak_activation: f64,
+}
+
+fn finite_max(v: &[f64]) -> f64 {
+    v.iter().copied().filter(|x| x.is_finite()).fold(f64::NAN, f64::max)
+}
+
+pub fn summarize_status(tab: &NumTable) -> StatusSummary {
+    let col = |c: &str| tab.column(c).unwrap_or_else(|| vec![f64::NAN; tab.rows.len()]);
+    let it: Vec<f64> = col("iterations").into_iter().filter(|v| v.is_finite()).collect();
+    let mut recruitment = [0; 4];
+    for s in col("recruitment_status") {
+        if s.is_finite() {
+            recruitment[(s.round().clamp(0.0, 3.0)) as usize] += 1;
+        }
+    }
+    StatusSummary {
+        frames: tab.rows.len(),
+        converged: col("converged").iter().filter(|v| **v == 1.0).count(),
+        mean_iterations: if it.is_empty() { f64::NAN } else { it.iter().sum::<f64>() / it.len() as f64 },
+        max_iterations: finite_max(&it),
+        max_residual_force_n: finite_max(&col("residual_force_N")),
+        max_residual_moment_nm: finite_max(&col("residual_moment_Nm")),
+        recruitment,
+        peak_activation: finite_max(&col("max_activation")),
+    }
+}
+
+fn num(v: f64, decimals: usize) -> String {
+    if v.is_finite() { format!("{v:.decimals$}") } else { "–".into() }
+}
+
+/// Residual against time with its tolerance dashed and the frames that did
+/// not converge marked; log axis when every residual is positive.
+fn residual_plot(id: String, title: String, y_label: &str, tab: &NumTable, value: &str, tolerance: &str) -> Plot {
+    let time = time_of(tab);
+    let y = tab.column(value).unwrap_or_default();
+    let conv = tab.column("converged").unwrap_or_default();
+    let mut series = vec![Series::line(value, MODEL_COLOR, time.iter().copied().zip(y.iter().copied()).collect())];
+    if let Some(tol) = tab.column(tolerance) {
+        series.push(Series::line("tolerance", TRIAL_COLOR, time.iter().copied().zip(tol).collect()).with_style(LineStyle::Dashed));
+    }
+    let bad: Vec<(f64, f64)> = time.iter().zip(&y).zip(&conv).filter(|(_, c)| **c != 1.0).map(|((t, v), _)| (*t, *v)).collect();
+    if !bad.is_empty() {
+        series.push(Series { label: "not converged".into(), color: REFERENCE_COLOR.into(), kind: SeriesKind::Points(bad), style: LineStyle::Normal });
+    }
+    let finite: Vec<f64> = y.iter().copied().filter(|v| v.is_finite()).collect();
+    let log_y = !finite.is_empty() && finite.iter().all(|v| *v > 0.0);
+    Plot { log_y, ..Plot::new(id, title, "time (s)", y_label, series) }
+}
+
+fn magnitude(tab: &NumTable, cols: [&str; 3]) -> Option<Vec<f64>> {
+    let c: Vec<Vec<f64>> = cols.iter().map(|n| tab.column(n)).collect::<Option<_>>()?;
+    Some((0..tab.rows.len()).map(|i| (c[0][i].powi(2) + c[1][i].powi(2) + c[2][i].powi(2)).sqrt()).collect())
+}
+
+pub fn status_section(inputs: &Inputs, p: &mut Problems) -> String {
+    let id = "fdk_status";
+    let mut h = format!("<h2 id=\"{id}\">Residuals and convergence per frame</h2>");
+    let files = trial_files(inputs, FDK_STATUS);
+    if files.is_empty() {
+        h.push_str(&missing("no <trial>_fdk_status.csv (needs the FDK stage)"));
+        return h;
+    }
+    let tables = load_all(files, id, p, &mut h);
+    h.push_str("<table id=\"convergence-table\"><tr><th class=\"l\">folder</th><th class=\"l\">trial</th><th>frames</th><th>converged</th><th>not converged</th><th>iterations mean</th><th>iterations max</th><th>max residual force (N)</th><th>max residual moment (N·m)</th><th>recruitment solved</th><th>overloaded</th><th>infeasible</th><th>other</th><th>peak activation</th></tr>");
+    for (t, tab) in &tables {
+        let s = summarize_status(tab);
+        let _ = write!(
+            h,
+            "<tr class=\"convergence\" data-key=\"{}\"><td class=\"l\">{}</td><td class=\"l\">{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>",
+            escape(&t.key()),
+            escape(&t.folder),
+            escape(&t.name),
+            s.frames,
+            s.converged,
+            s.frames - s.converged,
+            num(s.mean_iterations, 1),
+            num(s.max_iterations, 0),
+            num(s.max_residual_force_n, 3),
+            num(s.max_residual_moment_nm, 4),
+            s.recruitment[0],
+            s.recruitment[1],
+            s.recruitment[2],
+            s.recruitment[3],
+            num(s.peak_activation, 3)
+        );
+    }
+    h.push_str("</table>");
+    h.push_str("<p>Per trial: the FDK residual force and moment at the end of each frame's iterations (tolerance dashed, frames that did not converge in red), the iterations per frame, and the pelvis residual (the force and moment the ground would have to apply to the pelvis; its size measures how far the motion is from dynamic consistency).</p>");
+    for (t, tab) in &tables {
+        let _ = write!(h, "<h3>{} / {}</h3><div class=\"plots\">", escape(&t.folder), escape(&t.name));
+        let k = t.key();
+        h.push_str(&svg::render(&residual_plot(format!("fdk_force_{k}"), format!("FDK residual force: {}", t.name), "residual force (N)", tab, "residual_force_N", "tolerance_force_N")));
+        h.push_str(&svg::render(&residual_plot(format!("fdk_moment_{k}"), format!("FDK residual moment: {}", t.name), "residual moment (N·m)", tab, "residual_moment_Nm", "tolerance_moment_Nm")));
+        let time = time_of(tab);
+        let it = tab.column("iterations").unwrap_or_default();
+        h.push_str(&svg::render(&Plot::new(format!("fdk_iterations_{k}"), format!("FDK iterations: {}", t.name), "time (s)", "iterations per frame", vec![Series::line("iterations", MODEL_COLOR, time.iter().copied().zip(it).collect())])));
+        let f = magnitude(tab, ["pelvis_Fx_N", "pelvis_Fy_N", "pelvis_Fz_N"]).unwrap_or_default();
+        h.push_str(&svg::render(&Plot::new(format!("pelvis_force_{k}"), format!("pelvis residual force: {}", t.name), "time (s)", "|pelvis residual force| (N)", vec![Series::line("|F|", MODEL_COLOR, time.iter().copied().zip(f).collect())])));
+        let m = magnitude(tab, ["pelvis_Mx_Nm", "pelvis_My_Nm", "pelvis_Mz_Nm"]).unwrap_or_default();
+        h.push_str(&svg::render(&Plot::new(format!("pelvis_moment_{k}"), format!("pelvis residual moment: {}", t.name), "time (s)", "|pelvis residual moment| (N·m)", vec![Series::line("|M|", MODEL_COLOR, time.iter().copied().zip(m).collect())])));
+        h.push_str("</div>\n");
+    }
+    h
+}
+
+/// A TOML value as plain text (strings without quotes; seconds to 0.01 s).
+fn toml_text(key: &str, v: &toml::Value) -> String {
+    match v {
+        toml::Value::String(s) => s.clone(),
+        toml::Value::Float(f) if key.ends_with("_s") => format!("{f:.2}"),
+        other => other.to_string(),
+    }
+}
+
+/// `run.toml` as two tables: the `[run]` keys and one row per `[[trial]]`.
+fn run_toml_tables(path: &Path) -> Result<String, String> {
+    let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    let doc: toml::Table = text.parse().map_err(|e: toml::de::Error| format!("{}: {e}", path.display()))?;
+    let mut h = String::from("<table id=\"run-table\">");
+    let run = match doc.get("run") {
+        Some(toml::Value::Table(t)) => t.clone(),
+        Some(_) => return Err(format!("{}: [run] is not a table", path.display())),
+        None => toml::Table::new(),
+    };
+    let known = ["genu_version", "started_utc", "wall_time_s", "threads", "model"];
+    let keys: Vec<&String> = known.iter().filter_map(|k| run.get_key_value(*k).map(|(k, _)| k)).chain(run.keys().filter(|k| !known.contains(&k.as_str()))).collect();
+    for k in keys {
+        let _ = write!(h, "<tr><th class=\"l\">{}</th><td class=\"l\">{}</td></tr>", escape(k), escape(&toml_text(k, &run[k.as_str()])));
+    }
+    h.push_str("</table>");
+    let trials: Vec<&toml::Table> = match doc.get("trial") {
+        Some(toml::Value::Array(a)) => a.iter().filter_map(|v| v.as_table()).collect(),
+        Some(_) => return Err(format!("{}: trial is not an array of tables", path.display())),
+        None => Vec::new(),
+    };
+    if !trials.is_empty() {
+        let mut cols: Vec<String> = ["folder", "name", "frames", "converged", "mko_s", "fdk_s"].iter().map(|s| s.to_string()).collect();
+        for t in &trials {
+            for k in t.keys() {
+                if !cols.contains(k) {
+                    cols.push(k.clone());
+                }
+            }
+        }
+        h.push_str("<table id=\"run-trials-table\"><tr>");
+        for c in &cols {
+            let _ = write!(h, "<th>{}</th>", escape(c));
+        }
+        h.push_str("</tr>");
+        for t in trials {
+            h.push_str("<tr class=\"run-trial\">");
+            for c in &cols {
+                let cell = t.get(c).map(|v| toml_text(c, v)).unwrap_or_else(|| "–".into());
+                let _ = write!(h, "<td class=\"l\">{}</td>", escape(&cell));
+            }
+            h.push_str("</tr>");
+        }
+        h.push_str("</table>");
+    }
+    Ok(h)
+}
+
+pub fn run_section(inputs: &Inputs, p: &mut Problems) -> String {
+    let id = "metadata";
+    let mut h = format!("<h2 id=\"{id}\">Run</h2><table>");
+    let _ = write!(h, "<tr><th>report built</th><td class=\"l\">{}</td></tr>", crate::utc_now());
+    let _ = write!(h, "<tr><th>report by genu-report</th><td class=\"l\">{}</td></tr>", env!("CARGO_PKG_VERSION"));
+    let _ = write!(h, "<tr><th>results folder</th><td class=\"l\">{}</td></tr>", escape(&inputs.results.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default()));
+    let reference = inputs.reference.as_ref().map(|(p, _)| p.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default()).unwrap_or_else(|| "none".into());
+    let _ = write!(h, "<tr><th>reference</th><td class=\"l\">{}</td></tr></table>", escape(&reference));
+    h.push_str("<h3>run.toml</h3>");
+    let run = inputs.results.join("run.toml");
+    if run.is_file() {
+        match run_toml_tables(&run) {
+            Ok(t) => h.push_str(&t),
+            Err(e) => h.push_str(&p.note(id, e)),
+        }
+    } else {
+        h.push_str(&missing("no run.toml in the results folder"));
+    }
+    h.push_str("<h3>Trials found</h3><table id=\"trials\"><tr><th>folder</th><th>trial</th><th>frames</th><th>time (s)</th><th>max TF flexion (deg)</th><th>evaluated against the lunge reference</th></tr>");
+    for t in &inputs.trials {
+        let (frames, span, maxf) = match &t.measures {
+            Ok(m) => {
+                let time = m.column("time_s").unwrap_or_default();
+                let span = match (time.first(), time.last()) {
+                    (Some(a), Some(b)) => format!("{a:.2} – {b:.2}"),
+                    _ => "–".into(),
+                };
+                (m.rows.len().to_string(), span, num(finite_max(&m.column(FLEXION).unwrap_or_default()), 1))
+            }
+            Err(_) => ("–".into(), "–".into(), "–".into()),
+        };
+        let _ = write!(h, "<tr class=\"trial\"><td class=\"l\">{}</td><td class=\"l\">{}</td><td>{frames}</td><td>{span}</td><td>{maxf}</td><td class=\"l\">{}</td></tr>", escape(&t.folder), escape(&t.name), if t.is_lunge() { "yes" } else { "no" });
+    }
+    h.push_str("</table>\n");
+    if trial_files(inputs, FDK_STATUS).is_empty() {
+        h.push_str("<p class=\"note\">No FDK outputs in this results folder: the secondary tibiofemoral and patellar coordinates follow the MKO coupling curves (defaults), so the secondary kinematics below are not predictions of the model.</p>\n");
+    }
+    h
+}
+
+/// A text CSV (header and fields as written), each row checked for its field count.
+fn read_text_csv(path: &Path) -> Result<(Vec<String>, Vec<Vec<String>>), String> {
+    let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    let mut lines = text.lines();
+    let header: Vec<String> = lines.next().unwrap_or("").split(',').map(|s| s.trim().to_string()).collect();
+    let mut rows = Vec::new();
+    for (i, l) in lines.enumerate() {
+        if l.trim().is_empty() {
+            continue;
+        }
+        let f: Vec<String> = l.split(',').map(|s| s.trim().to_string()).collect();
+        if f.len() != header.len() {
+            return Err(format!("{}:{}: {} fields, header has {}", path.display(), i + 2, f.len(), header.len()));
+        }
+        rows.push(f);
+    }
+    Ok((header, rows))
+}
+
+pub fn mri_section(inputs: &Inputs, p: &mut Problems) -> String {
+    let id = "dynamic_mri";
+    let mut h = format!("<h2 id=\"{id}\">Dynamic MRI validation</h2>");
+    let dir = inputs.results.join("dynamic_mri");
+    if !dir.is_dir() {
+        h.push_str(&missing("no dynamic_mri folder in the results"));
+        return h;
+    }
+    h.push_str("<p>The Lenhart subject's knee flexed cyclically (about 5 to 45 deg) while lying supine, imaged by dynamic MRI: passive, against an elastic load and against an inertial load. Model predictions (line) and the measured poses (points) per imaging frame.</p>");
+    h.push_str(&legend(&[("predicted".into(), MODEL_COLOR.into()), ("measured".into(), REFERENCE_COLOR.into())]));
+    h.push_str("<h3>RMS differences</h3>");
+    let rms = dir.join("rms.csv");
+    if rms.is_file() {
+        match read_text_csv(&rms) {
+            Ok((header, rows)) => {
+                h.push_str("<table id=\"mri-rms-table\"><tr>");
+                for c in &header {
+                    let _ = write!(h, "<th>{}</th>", escape(c));
+                }
+                h.push_str("</tr>");
+                for r in rows {
+                    h.push_str("<tr class=\"mri-rms\">");
+                    for (c, v) in header.iter().zip(&r) {
+                        let class = if v.parse::<f64>().is_ok() && c != "frames" { "" } else { " class=\"l\"" };
+                        let _ = write!(h, "<td{class}>{}</td>", escape(v));
+                    }
+                    h.push_str("</tr>");
+                }
+                h.push_str("</table>");
+            }
+            Err(e) => h.push_str(&p.note(id, e)),
+        }
+    } else {
+        h.push_str(&missing("no dynamic_mri/rms.csv"));
+    }
+    for condition in MRI_CONDITIONS {
+        let _ = write!(h, "<h3>{condition}</h3>");
+        let path = dir.join(format!("{condition}_measures.csv"));
+        if !path.is_file() {
+            h.push_str(&missing(&format!("no dynamic_mri/{condition}_measures.csv")));
+            continue;
+        }
+        let tab = match read_num_csv(&path) {
+            Ok(t) => t,
+            Err(e) => {
+                h.push_str(&p.note(id, e.to_string()));
+                continue;
+            }
+        };
+        let frame = tab.column("frame").unwrap_or_else(|| (0..tab.rows.len()).map(|i| i as f64).collect());
+        let xy = |y: Vec<f64>| frame.iter().copied().zip(y).collect::<Vec<_>>();
+        h.push_str("<div class=\"plots\">");
+        if let Some(f) = tab.column(FLEXION) {
+            h.push_str(&svg::render(&Plot::new(format!("mri_{condition}_TF_flexion"), format!("{condition}: TF flexion"), "imaging frame", FLEXION_LABEL, vec![Series::line("TF flexion", MODEL_COLOR, xy(f))])));
+        }
+        let mut absent = Vec::new();
+        for (joint, measure, unit, what) in MEASURES.iter().filter(|(j, ..)| *j != "PT") {
+            let c = format!("{joint}_{measure}");
+            let (pred, meas) = (tab.column(&format!("{c}_predicted")), tab.column(&format!("{c}_measured")));
+            if pred.is_none() && meas.is_none() {
+                absent.push(c);
+                continue;
+            }
+            let mut series = Vec::new();
+            if let Some(y) = pred {
+                series.push(Series::line("predicted", MODEL_COLOR, xy(y)));
+            }
+            if let Some(y) = meas {
+                let pts = xy(y);
+                series.push(Series::line("measured", REFERENCE_COLOR, pts.clone()).with_style(LineStyle::Thin));
+                series.push(Series { label: "measured".into(), color: REFERENCE_COLOR.into(), kind: SeriesKind::Points(pts), style: LineStyle::Normal });
+            }
+            let short = measure.split('_').next().unwrap_or(measure);
+            h.push_str(&svg::render(&Plot::new(format!("mri_{condition}_{c}"), format!("{condition}: {joint} {short} {what}"), "imaging frame", format!("{joint} {short} ({unit})"), series)));
+        }
+        h.push_str("</div>");
+        if !absent.is_empty() {
+            h.push_str(&p.note(id, format!("{}: no columns for {}", path.display(), absent.join(", "))));
+        }
+    }
+    h.push('\n');
+    h
+}
