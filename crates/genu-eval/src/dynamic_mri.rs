@@ -233,6 +233,11 @@ pub struct MriFrame {
     pub tibia_force: Vector3<f64>,
     pub tibia_point: Point3<f64>,
     pub tibia_torque: Vector3<f64>,
+    /// Distance between the model's patellar-tendon attachments (its
+    /// [`genu_model::PatellarTendon`] points) at the measured poses (m). The
+    /// model's rigid tendon is its default-pose length (47.3 mm in the
+    /// Lenhart model); the passive and inertia frames measure 57-62 mm.
+    pub patellar_tendon_length: f64,
 }
 
 /// One condition of the experiment.
@@ -479,11 +484,17 @@ pub fn load_condition_with(model: &Model, dir: &Path, name: &str, settings: &Mat
             tibia_force: kfec.vec_at(&kfec.force, t),
             tibia_point: Point3::from(kfec.vec_at(&kfec.point, t)),
             tibia_torque: kfec.vec_at(&kfec.torque, t),
+            patellar_tendon_length: tendon_length(knee, p),
         });
     }
     let nf = n as f64;
     let matching = PhaseMatch { phase, frame_interval: step, rms_error: (se / nf).sqrt(), max_error: max_e, mean_error: sum_e / nf, same_phase: same, phase_checked: checked };
     Ok(MriCondition { name: name.to_string(), frames, matching, flexion_offset: offsets / nf })
+}
+
+fn tendon_length(knee: &Knee, p: &MeasuredPoses) -> f64 {
+    let pt = &knee.patellar_tendon;
+    (p.tibia * Point3::from(pt.tibia_point) - p.patella * Point3::from(pt.patella_point)).norm()
 }
 
 /// All three conditions from `dir`.
@@ -513,6 +524,15 @@ pub fn external_load(model: &Model, poses: &Poses, frame: &MriFrame) -> Result<E
     let body = body_id(model, LOADED_BODY)?;
     let x = poses.body[body];
     Ok(ExternalLoad { body, force: x.rotation * frame.tibia_force, point: x * frame.tibia_point, torque: x.rotation * frame.tibia_torque })
+}
+
+/// The rigid transform that takes the model's ground to the imaging frame
+/// so that the model's femur (at `poses`) lies on the measured femur of
+/// `frame`: imaging = X * ground. Only relative poses enter the measures;
+/// this places a simulated knee in the images, or the images in the model.
+pub fn femur_registration(model: &Model, poses: &Poses, frame: &MriFrame) -> Result<Isometry3<f64>, MriError> {
+    let knee = knee_of(model)?;
+    Ok(frame.poses.femur * poses.body[knee.femur.body_id].inverse())
 }
 
 /// The compared measures: (joint, measure, unit) as in the output tables.
@@ -622,4 +642,123 @@ pub fn write_tables(dir: &Path, results: &[(&MriCondition, Vec<ClinicalMeasures>
     let path = dir.join("rms.csv");
     std::fs::write(&path, rms_csv(&rows)).map_err(|e| werr(&path, e))?;
     Ok(rows)
+}
+
+/// A measured patella further than this from the femoral cartilage (closest
+/// vertices of the two cartilage meshes) is not on the femur: the passive
+/// and inertia frames stay within 2.1 mm, vertex spacing included.
+pub const PATELLA_GAP_LIMIT: f64 = 3e-3;
+/// Patellar tilt and spin (PF AA, IE) beyond this are not a tracked
+/// patella: healthy knees stay within about 10 deg, the passive and inertia
+/// frames within 10 deg too.
+pub const PATELLA_ANGLE_LIMIT: f64 = 15.0 * std::f64::consts::PI / 180.0;
+
+/// Whether the measured patella of a frame is plausible.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PatellaCheck {
+    /// Smallest distance between the patellar and the femoral cartilage
+    /// mesh vertices at the measured poses (m).
+    pub gap: f64,
+    /// Gap within [`PATELLA_GAP_LIMIT`] and |PF AA|, |PF IE| within
+    /// [`PATELLA_ANGLE_LIMIT`].
+    pub tracked: bool,
+}
+
+/// Vertices of points in a uniform grid, for nearest-vertex queries.
+struct Grid {
+    cell: f64,
+    cells: std::collections::HashMap<[i64; 3], Vec<Point3<f64>>>,
+}
+
+impl Grid {
+    fn new(points: &[Point3<f64>], cell: f64) -> Grid {
+        let mut cells: std::collections::HashMap<[i64; 3], Vec<Point3<f64>>> = std::collections::HashMap::new();
+        for p in points {
+            cells.entry(Self::key(p, cell)).or_default().push(*p);
+        }
+        Grid { cell, cells }
+    }
+    fn key(p: &Point3<f64>, cell: f64) -> [i64; 3] {
+        [(p.x / cell).floor() as i64, (p.y / cell).floor() as i64, (p.z / cell).floor() as i64]
+    }
+    /// Distance from `p` to the nearest vertex, if one lies within `limit`.
+    fn nearest_within(&self, p: &Point3<f64>, limit: f64) -> Option<f64> {
+        let k = Self::key(p, self.cell);
+        let r = (limit / self.cell).ceil() as i64;
+        let mut best = f64::INFINITY;
+        for i in -r..=r {
+            for j in -r..=r {
+                for l in -r..=r {
+                    if let Some(v) = self.cells.get(&[k[0] + i, k[1] + j, k[2] + l]) {
+                        for q in v {
+                            best = best.min((q - p).norm());
+                        }
+                    }
+                }
+            }
+        }
+        (best <= limit).then_some(best)
+    }
+}
+
+fn mesh_vertices_in_body(model: &Model, model_dir: &Path, body: &str) -> Result<Vec<Point3<f64>>, MriError> {
+    let meshes: Vec<_> = model.contact_meshes.iter().filter(|m| m.frame.body == body).collect();
+    if meshes.is_empty() {
+        return Err(model_err(model, format!("no contact mesh on body '{body}'")));
+    }
+    let mut out = Vec::new();
+    for m in meshes {
+        let mesh = genu_model::format::load_mesh(model_dir, &m.mesh_file).map_err(|e| model_err(model, e.to_string()))?;
+        let x = m.frame.offset.isometry();
+        out.extend(mesh.vertices.iter().map(|v| x * v));
+    }
+    Ok(out)
+}
+
+/// Checks the measured patella of every frame of `condition` against the
+/// model's cartilage meshes (read from `model_dir`, the model's folder).
+/// In the shipped elastic condition the patella leaves the femur from
+/// frame 6 on (tilt 44 deg at frame 7, 13-47 mm off the cartilage from
+/// frame 14); its PF measures there are not a measurement of the knee.
+pub fn patella_tracking(model: &Model, model_dir: &Path, condition: &MriCondition) -> Result<Vec<PatellaCheck>, MriError> {
+    let knee = knee_of(model)?;
+    let femur = mesh_vertices_in_body(model, model_dir, &knee.femur.body)?;
+    let patella = mesh_vertices_in_body(model, model_dir, &knee.patella.body)?;
+    // Gaps up to the grid cell (5 mm) exactly; larger ones from every 20th
+    // patellar vertex against all femoral ones (over-estimated by at most
+    // the vertex spacing, about 1 mm).
+    let cell = 0.005;
+    let grid = Grid::new(&femur, cell);
+    Ok(condition
+        .frames
+        .iter()
+        .map(|f| {
+            let x = f.poses.femur.inverse() * f.poses.patella;
+            let mut gap = f64::INFINITY;
+            for v in &patella {
+                if let Some(d) = grid.nearest_within(&(x * v), gap.min(cell)) {
+                    gap = gap.min(d);
+                }
+            }
+            if !gap.is_finite() {
+                for v in patella.iter().step_by(20) {
+                    let p = x * v;
+                    for q in &femur {
+                        gap = gap.min((q - p).norm());
+                    }
+                }
+            }
+            let pf = f.measured.pf;
+            let tracked = gap <= PATELLA_GAP_LIMIT && pf.aa.abs() <= PATELLA_ANGLE_LIMIT && pf.ie.abs() <= PATELLA_ANGLE_LIMIT;
+            PatellaCheck { gap, tracked }
+        })
+        .collect())
+}
+
+/// The measures with the patellofemoral and patellotibial values of the
+/// frames whose patella is not tracked set to NaN, so that [`rms_table`]
+/// leaves them out (and its `frames` column says how many remain).
+pub fn without_untracked_patella(measured: &[ClinicalMeasures], checks: &[PatellaCheck]) -> Vec<ClinicalMeasures> {
+    let nan = crate::measures::Patellar { ml: f64::NAN, ap: f64::NAN, si: f64::NAN, fe: f64::NAN, aa: f64::NAN, ie: f64::NAN };
+    measured.iter().zip(checks).map(|(m, c)| if c.tracked { *m } else { ClinicalMeasures { pf: nan, pt: nan, ..*m } }).collect()
 }

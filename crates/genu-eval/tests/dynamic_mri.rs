@@ -283,6 +283,26 @@ fn supine_posture_and_tibial_load() {
     assert!(((load.point - tibia.translation.vector).coords.norm() - 0.35).abs() < 1e-9);
     assert!((tibia.inverse() * load.point - f.tibia_point).norm() < 1e-12);
     assert!(load.force.norm() > 30.0, "the largest inertia load, {} N", load.force.norm());
+
+    // Registered on the measured femur, the supine model's ground axes fall
+    // within a few degrees of the imaging axes (model up = imaging -x): the
+    // posture matches the scanner's (worst frame 9.4 deg; with the hip at
+    // 0 or 30 deg instead of 20 the worst frame is 15 or 18 deg off, and the
+    // best fit is near 10 deg: the subject's femur was a little flatter).
+    for c in load_all(&m, &data_dir()).unwrap() {
+        let mut worst = 0.0f64;
+        for f in &c.frames {
+            let q = driven_coordinates(&m, f).unwrap();
+            forward_kinematics(&m, &q, &mut poses);
+            let r = femur_registration(&m, &poses, f).unwrap().rotation.to_rotation_matrix();
+            let perm = r.matrix().map(|v| v.round());
+            let off = nalgebra::Rotation3::from_matrix_unchecked(r.matrix() * perm.transpose()).angle();
+            worst = worst.max(off);
+            assert!((r * Vector3::y() + Vector3::x()).norm() < 0.2, "{} frame {}", c.name, f.frame);
+        }
+        println!("{}: supine model femur within {:.1} deg of a scanner-aligned pose", c.name, worst.to_degrees());
+        assert!(worst < 10f64.to_radians(), "{}: {:.1} deg", c.name, worst.to_degrees());
+    }
 }
 
 #[test]
@@ -383,4 +403,36 @@ fn measured_ranges_and_default_pose_baseline() {
     }
     assert_eq!(std::fs::read_to_string(dir.join("rms.csv")).unwrap(), rms_csv(&rows));
     std::fs::remove_dir_all(&dir).ok();
+}
+
+/// The measured patella sits on the femoral cartilage in every passive and
+/// inertia frame; in the elastic condition it leaves the femur after the
+/// first frames, and those frames drop out of the PF comparison.
+#[test]
+fn measured_patella_is_checked_against_the_cartilage() {
+    let m = model();
+    let model_dir = root().join("models/lenhart2015");
+    for c in load_all(&m, &data_dir()).unwrap() {
+        let checks = patella_tracking(&m, &model_dir, &c).unwrap();
+        let tracked: Vec<usize> = c.frames.iter().zip(&checks).filter(|(_, k)| k.tracked).map(|(f, _)| f.frame).collect();
+        let max_gap = checks.iter().map(|k| k.gap).fold(0.0, f64::max);
+        let (lo, hi) = c.frames.iter().map(|f| f.patellar_tendon_length).fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), v| (l.min(v), h.max(v)));
+        println!("{}: patella tracked in {} of {} frames, largest gap {:.1} mm; measured tendon length {:.1}-{:.1} mm (model rigid tendon {:.1} mm)", c.name, tracked.len(), c.frames.len(), max_gap * 1e3, lo * 1e3, hi * 1e3, m.knee.as_ref().unwrap().patellar_tendon.length * 1e3);
+        match c.name.as_str() {
+            "elastic" => {
+                assert_eq!(tracked, [1, 2, 3, 4, 5], "elastic");
+                assert!(checks[20].gap > 0.015, "frame 21 is {} m off the femur", checks[20].gap);
+            }
+            _ => {
+                assert_eq!(tracked.len(), 60, "{}", c.name);
+                assert!(max_gap < PATELLA_GAP_LIMIT && hi - lo < 0.005);
+            }
+        }
+        let masked = without_untracked_patella(&c.frames.iter().map(|f| f.measured).collect::<Vec<_>>(), &checks);
+        let rows = rms_table(&[(c.name.clone(), masked.clone(), masked)]);
+        for r in &rows {
+            let expected = if r.joint == "PF" { tracked.len() } else { 60 };
+            assert_eq!(r.frames, expected, "{} {} {}", c.name, r.joint, r.measure);
+        }
+    }
 }
