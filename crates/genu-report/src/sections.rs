@@ -86,38 +86,31 @@ pub fn contact_section(inputs: &Inputs, p: &mut Problems) -> String {
     let tables = load_all(files, id, p, &mut h);
     let _ = write!(h, "<p>Force of the femur on the tibia (tibiofemoral sites) or on the patella (patellofemoral sites), components in the tibial anatomical frame, in body weights. {BAND_NOTE} ({} lunge trials.) Other trials: the magnitude per site against time.</p>", n_lunges(&tables));
     let items: Vec<(String, String)> = COMPONENTS.iter().map(|(_, l, c)| (l.to_string(), c.to_string())).collect();
+    h.push_str("<div class=\"plots\">");
     if n_lunges(&tables) > 0 {
-        h.push_str(&legend(&items));
-        h.push_str("<div class=\"plots\">");
         for (site, name, body) in CONTACT_SITES {
             let series: Vec<Series> = COMPONENTS.iter().flat_map(|(c, label, color)| lunge_band(&tables, |t| t.column(&format!("{site}_{c}_BW")), label, color)).collect();
             if series.is_empty() {
                 continue;
             }
-            h.push_str(&svg::render(&Plot::new(format!("contact_{site}"), format!("{name}: force on the {body}"), FLEXION_LABEL, "contact force (BW)", series)));
+            h.push_str(&figure(&Plot::new(format!("contact_{site}"), format!("{name}: force on the {body}"), FLEXION_LABEL, "contact force (BW)", series), &items));
         }
-        h.push_str("</div>");
     }
-    let others: Vec<&(&TrialResults, NumTable)> = tables.iter().filter(|(t, _)| !t.is_lunge()).collect();
-    if !others.is_empty() {
-        h.push_str("<div class=\"plots\">");
-        for (t, tab) in others {
-            let time = time_of(tab);
-            let mut items = Vec::new();
-            let series = CONTACT_SITES
-                .iter()
-                .enumerate()
-                .filter_map(|(k, (site, name, _))| {
-                    let y = tab.column(&format!("{site}_total_BW"))?;
-                    items.push((name.to_string(), PALETTE[k].to_string()));
-                    Some(Series::line(*name, PALETTE[k], time.iter().copied().zip(y).collect()))
-                })
-                .collect();
-            h.push_str(&figure(&Plot::new(format!("contact_{}", t.key()), format!("contact forces: {}", t.name), "time (s)", "contact force magnitude (BW)", series), &items));
-        }
-        h.push_str("</div>");
+    for (t, tab) in tables.iter().filter(|(t, _)| !t.is_lunge()) {
+        let time = time_of(tab);
+        let mut items = Vec::new();
+        let series = CONTACT_SITES
+            .iter()
+            .enumerate()
+            .filter_map(|(k, (site, name, _))| {
+                let y = tab.column(&format!("{site}_total_BW"))?;
+                items.push((name.to_string(), PALETTE[k].to_string()));
+                Some(Series::line(*name, PALETTE[k], time.iter().copied().zip(y).collect()))
+            })
+            .collect();
+        h.push_str(&figure(&Plot::new(format!("contact_{}", t.key()), format!("contact forces: {}", t.name), "time (s)", "contact force magnitude (BW)", series), &items));
     }
-    h.push('\n');
+    h.push_str("</div>\n");
     h
 }
 
@@ -155,8 +148,8 @@ pub fn ligament_section(inputs: &Inputs, p: &mut Problems) -> String {
         if ungrouped.is_empty() { "none".to_string() } else { escape(&ungrouped.join(", ")) },
         n_lunges(&tables)
     );
+    h.push_str("<div class=\"plots\">");
     if n_lunges(&tables) > 0 {
-        h.push_str("<div class=\"plots\">");
         for (pid, title, set) in [("ligaments_tf", "tibiofemoral ligaments", &TF_LIGAMENT_GROUPS[..]), ("ligaments_pf", "patellofemoral ligaments", &PF_LIGAMENT_GROUPS[..])] {
             let mut items = Vec::new();
             let mut series = Vec::new();
@@ -169,28 +162,22 @@ pub fn ligament_section(inputs: &Inputs, p: &mut Problems) -> String {
             }
             h.push_str(&figure(&Plot::new(pid, title, FLEXION_LABEL, "ligament force (N)", series), &items));
         }
-        h.push_str("</div>");
     }
-    let others: Vec<&(&TrialResults, NumTable)> = tables.iter().filter(|(t, _)| !t.is_lunge()).collect();
-    if !others.is_empty() {
-        h.push_str("<div class=\"plots\">");
-        for (t, tab) in others {
-            let time = time_of(tab);
-            let mut items = Vec::new();
-            let series = groups
-                .iter()
-                .enumerate()
-                .filter_map(|(k, (g, ls))| {
-                    let y = group_sum(tab, ls)?;
-                    items.push((g.to_string(), PALETTE[k].to_string()));
-                    Some(Series::line(*g, PALETTE[k], time.iter().copied().zip(y).collect()))
-                })
-                .collect();
-            h.push_str(&figure(&Plot::new(format!("ligaments_{}", t.key()), format!("ligament forces: {}", t.name), "time (s)", "ligament force (N)", series), &items));
-        }
-        h.push_str("</div>");
+    for (t, tab) in tables.iter().filter(|(t, _)| !t.is_lunge()) {
+        let time = time_of(tab);
+        let mut items = Vec::new();
+        let series = groups
+            .iter()
+            .enumerate()
+            .filter_map(|(k, (g, ls))| {
+                let y = group_sum(tab, ls)?;
+                items.push((g.to_string(), PALETTE[k].to_string()));
+                Some(Series::line(*g, PALETTE[k], time.iter().copied().zip(y).collect()))
+            })
+            .collect();
+        h.push_str(&figure(&Plot::new(format!("ligaments_{}", t.key()), format!("ligament forces: {}", t.name), "time (s)", "ligament force (N)", series), &items));
     }
-    h.push('\n');
+    h.push_str("</div>\n");
     h
 }
 
@@ -342,6 +329,7 @@ pub fn status_section(inputs: &Inputs, p: &mut Problems) -> String {
     }
     h.push_str("</table>");
     h.push_str("<p>Per trial: the FDK residual force and moment at the end of each frame's iterations (tolerance dashed, frames that did not converge in red), the iterations per frame, and the pelvis residual (the force and moment the ground would have to apply to the pelvis; its size measures how far the motion is from dynamic consistency).</p>");
+    h.push_str(&legend(&[("residual".into(), MODEL_COLOR.into()), ("tolerance (dashed)".into(), TRIAL_COLOR.into()), ("frame not converged".into(), REFERENCE_COLOR.into())]));
     for (t, tab) in &tables {
         let _ = write!(h, "<h3>{} / {}</h3><div class=\"plots\">", escape(&t.folder), escape(&t.name));
         let k = t.key();
@@ -398,16 +386,19 @@ fn run_toml_tables(path: &Path) -> Result<String, String> {
                 }
             }
         }
+        // Text left, numbers right, headers as their column.
+        let text_col = |c: &str| trials.iter().find_map(|t| t.get(c)).is_none_or(|v| v.is_str());
+        let align = |text: bool| if text { " class=\"l\"" } else { "" };
         h.push_str("<table id=\"run-trials-table\"><tr>");
         for c in &cols {
-            let _ = write!(h, "<th>{}</th>", escape(c));
+            let _ = write!(h, "<th{}>{}</th>", align(text_col(c)), escape(c));
         }
         h.push_str("</tr>");
-        for t in trials {
+        for t in &trials {
             h.push_str("<tr class=\"run-trial\">");
             for c in &cols {
                 let cell = t.get(c).map(|v| toml_text(c, v)).unwrap_or_else(|| "–".into());
-                let _ = write!(h, "<td class=\"l\">{}</td>", escape(&cell));
+                let _ = write!(h, "<td{}>{}</td>", align(text_col(c)), escape(&cell));
             }
             h.push_str("</tr>");
         }
@@ -434,7 +425,7 @@ pub fn run_section(inputs: &Inputs, p: &mut Problems) -> String {
     } else {
         h.push_str(&missing("no run.toml in the results folder"));
     }
-    h.push_str("<h3>Trials found</h3><table id=\"trials\"><tr><th>folder</th><th>trial</th><th>frames</th><th>time (s)</th><th>max TF flexion (deg)</th><th>evaluated against the lunge reference</th></tr>");
+    h.push_str("<h3>Trials found</h3><table id=\"trials\"><tr><th class=\"l\">folder</th><th class=\"l\">trial</th><th>frames</th><th>time (s)</th><th>max TF flexion (deg)</th><th class=\"l\">evaluated against the lunge reference</th></tr>");
     for t in &inputs.trials {
         let (frames, span, maxf) = match &t.measures {
             Ok(m) => {
@@ -454,6 +445,51 @@ pub fn run_section(inputs: &Inputs, p: &mut Problems) -> String {
         h.push_str("<p class=\"note\">No FDK outputs in this results folder: the secondary tibiofemoral and patellar coordinates follow the MKO coupling curves (defaults), so the secondary kinematics below are not predictions of the model.</p>\n");
     }
     h
+}
+
+/// rms.csv (condition, joint, measure, unit, rms, mean_difference, frames)
+/// as one row per measure and a column pair per condition, values as written.
+fn rms_table(header: &[String], rows: &[Vec<String>]) -> Result<String, String> {
+    let col = |name: &str| header.iter().position(|h| h == name).ok_or_else(|| format!("no column {name}"));
+    let (ic, ij, im, iu, ir, id, iframes) = (col("condition")?, col("joint")?, col("measure")?, col("unit")?, col("rms")?, col("mean_difference")?, col("frames")?);
+    let mut conditions: Vec<&str> = MRI_CONDITIONS.iter().copied().filter(|c| rows.iter().any(|r| r[ic] == *c)).collect();
+    for r in rows {
+        if !conditions.contains(&r[ic].as_str()) {
+            conditions.push(&r[ic]);
+        }
+    }
+    let mut keys: Vec<(&str, &str, &str)> = Vec::new();
+    for r in rows {
+        let k = (r[ij].as_str(), r[im].as_str(), r[iu].as_str());
+        if !keys.contains(&k) {
+            keys.push(k);
+        }
+    }
+    let mut h = String::from("<table id=\"mri-rms-table\"><tr><th class=\"l\" rowspan=\"2\">joint</th><th class=\"l\" rowspan=\"2\">measure</th><th class=\"l\" rowspan=\"2\">unit</th>");
+    for c in &conditions {
+        let mut frames: Vec<&str> = rows.iter().filter(|r| r[ic] == *c).map(|r| r[iframes].as_str()).collect();
+        frames.dedup();
+        let _ = write!(h, "<th colspan=\"2\">{} ({} frames)</th>", escape(c), escape(&frames.join("/")));
+    }
+    h.push_str("</tr><tr>");
+    for _ in &conditions {
+        h.push_str("<th>RMS</th><th>mean difference</th>");
+    }
+    h.push_str("</tr>");
+    for (j, m, u) in keys {
+        let _ = write!(h, "<tr class=\"mri-rms\" data-key=\"{}_{}\"><td class=\"l\">{}</td><td class=\"l\">{}</td><td class=\"l\">{}</td>", escape(j), escape(m), escape(j), escape(m), escape(u));
+        for c in &conditions {
+            match rows.iter().find(|r| r[ic] == *c && r[ij] == j && r[im] == m && r[iu] == u) {
+                Some(r) => {
+                    let _ = write!(h, "<td>{}</td><td>{}</td>", escape(&r[ir]), escape(&r[id]));
+                }
+                None => h.push_str("<td>–</td><td>–</td>"),
+            }
+        }
+        h.push_str("</tr>");
+    }
+    h.push_str("</table>");
+    Ok(h)
 }
 
 /// A text CSV (header and fields as written), each row checked for its field count.
@@ -488,23 +524,8 @@ pub fn mri_section(inputs: &Inputs, p: &mut Problems) -> String {
     h.push_str("<h3>RMS differences</h3>");
     let rms = dir.join("rms.csv");
     if rms.is_file() {
-        match read_text_csv(&rms) {
-            Ok((header, rows)) => {
-                h.push_str("<table id=\"mri-rms-table\"><tr>");
-                for c in &header {
-                    let _ = write!(h, "<th>{}</th>", escape(c));
-                }
-                h.push_str("</tr>");
-                for r in rows {
-                    h.push_str("<tr class=\"mri-rms\">");
-                    for (c, v) in header.iter().zip(&r) {
-                        let class = if v.parse::<f64>().is_ok() && c != "frames" { "" } else { " class=\"l\"" };
-                        let _ = write!(h, "<td{class}>{}</td>", escape(v));
-                    }
-                    h.push_str("</tr>");
-                }
-                h.push_str("</table>");
-            }
+        match read_text_csv(&rms).and_then(|(header, rows)| rms_table(&header, &rows).map_err(|e| format!("{}: {e}", rms.display()))) {
+            Ok(t) => h.push_str(&t),
             Err(e) => h.push_str(&p.note(id, e)),
         }
     } else {

@@ -169,8 +169,8 @@ fn extent(series: &[Series]) -> Option<(f64, f64, f64, f64)> {
         y0 -= d;
         y1 += d;
     }
-    let py = 0.05 * (y1 - y0);
-    Some((x0, x1, y0 - py, y1 + py))
+    let (px, py) = (0.02 * (x1 - x0), 0.05 * (y1 - y0));
+    Some((x0 - px, x1 + px, y0 - py, y1 + py))
 }
 
 /// Renders the plot as an inline `<svg>` element. A plot without finite data

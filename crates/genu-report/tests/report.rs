@@ -163,7 +163,8 @@ fn write_mri(root: &Path) {
         for m in &measures {
             let (j, rest) = m.split_once('_').unwrap();
             let (name, unit) = rest.split_once('_').unwrap();
-            rms += &format!("{c},{j},{name},{unit},0.5000,-0.5000,12\n");
+            let v = if c == "passive" { 0.5 } else { 0.6 };
+            rms += &format!("{c},{j},{name},{unit},{v:.4},{:.4},12\n", -v);
         }
     }
     std::fs::write(dir.join("rms.csv"), rms).unwrap();
@@ -459,8 +460,10 @@ fn fdk_outputs_run_metadata_and_dynamic_mri_render_plots_with_data() {
     // Dynamic MRI: the RMS table as written, inertia not yet computed.
     let mri = section(&html, "dynamic_mri");
     let rms = table_rows(mri, "mri-rms");
-    assert_eq!(rms.len(), 22);
-    assert_eq!(rms[0], ["passive", "TF", "ML", "mm", "0.5000", "-0.5000", "12"]);
+    // One row per measure, RMS and mean difference per condition in the file.
+    assert_eq!(rms.len(), 11);
+    assert_eq!(rms[0], ["TF", "ML", "mm", "0.5000", "-0.5000", "0.6000", "-0.6000"]);
+    assert!(mri.contains("passive (12 frames)") && !mri.contains("inertia (12 frames)"));
     assert_eq!(MRI_CONDITIONS.len(), 3);
     assert_eq!(mri.matches("Not yet computed").count(), 1);
     assert!(mri.contains("inertia_measures.csv"));
