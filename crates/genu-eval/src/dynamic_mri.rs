@@ -238,6 +238,9 @@ pub struct MriFrame {
     /// model's rigid tendon is its default-pose length (47.3 mm in the
     /// Lenhart model); the passive and inertia frames measure 57-62 mm.
     pub patellar_tendon_length: f64,
+    /// The check of the measured patella against the cartilage meshes, once
+    /// [`check_patella`] has run (None before).
+    pub patella: Option<PatellaCheck>,
 }
 
 /// One condition of the experiment.
@@ -485,6 +488,7 @@ pub fn load_condition_with(model: &Model, dir: &Path, name: &str, settings: &Mat
             tibia_point: Point3::from(kfec.vec_at(&kfec.point, t)),
             tibia_torque: kfec.vec_at(&kfec.torque, t),
             patellar_tendon_length: tendon_length(knee, p),
+            patella: None,
         });
     }
     let nf = n as f64;
@@ -495,6 +499,14 @@ pub fn load_condition_with(model: &Model, dir: &Path, name: &str, settings: &Mat
 fn tendon_length(knee: &Knee, p: &MeasuredPoses) -> f64 {
     let pt = &knee.patellar_tendon;
     (p.tibia * Point3::from(pt.tibia_point) - p.patella * Point3::from(pt.patella_point)).norm()
+}
+
+impl MriCondition {
+    /// The measured measures frame by frame, with the patellar ones NaN in
+    /// frames whose patella failed [`check_patella`].
+    pub fn measured(&self) -> Vec<ClinicalMeasures> {
+        self.frames.iter().map(|f| if f.patella.is_some_and(|c| !c.tracked) { mask_patella(&f.measured) } else { f.measured }).collect()
+    }
 }
 
 /// All three conditions from `dir`.
@@ -622,8 +634,10 @@ pub fn measures_csv(frames: &[usize], predicted: &[ClinicalMeasures], measured: 
 }
 
 /// Writes `<condition>_measures.csv` per condition and `rms.csv` into
-/// `dir` (created if missing). Each entry: condition name, its frames
-/// (with the measured measures), and the predicted measures frame by frame.
+/// `dir` (created if missing). Each entry: a condition (its frames and
+/// measured measures, see [`MriCondition::measured`]: frames whose patella
+/// failed [`check_patella`] carry NaN measured PF values and drop out of
+/// the PF rows), and the predicted measures frame by frame.
 pub fn write_tables(dir: &Path, results: &[(&MriCondition, Vec<ClinicalMeasures>)]) -> Result<Vec<RmsRow>, MriError> {
     let werr = |p: &Path, e: std::io::Error| format_err(p, "write", e.to_string());
     std::fs::create_dir_all(dir).map_err(|e| werr(dir, e))?;
@@ -633,7 +647,7 @@ pub fn write_tables(dir: &Path, results: &[(&MriCondition, Vec<ClinicalMeasures>
             return Err(format_err(dir, format!("condition {}", c.name), format!("{} predicted frames for {} imaging frames", predicted.len(), c.frames.len())));
         }
         let frames: Vec<usize> = c.frames.iter().map(|f| f.frame).collect();
-        let measured: Vec<ClinicalMeasures> = c.frames.iter().map(|f| f.measured).collect();
+        let measured = c.measured();
         let path = dir.join(format!("{}_measures.csv", c.name));
         std::fs::write(&path, measures_csv(&frames, predicted, &measured)).map_err(|e| werr(&path, e))?;
         series.push((c.name.clone(), predicted.clone(), measured));
@@ -755,10 +769,25 @@ pub fn patella_tracking(model: &Model, model_dir: &Path, condition: &MriConditio
         .collect())
 }
 
+/// Runs [`patella_tracking`] and keeps the result in each frame, so that
+/// [`MriCondition::measured`] and [`write_tables`] leave the untracked
+/// patellar frames out.
+pub fn check_patella(model: &Model, model_dir: &Path, condition: &mut MriCondition) -> Result<(), MriError> {
+    let checks = patella_tracking(model, model_dir, condition)?;
+    for (f, c) in condition.frames.iter_mut().zip(checks) {
+        f.patella = Some(c);
+    }
+    Ok(())
+}
+
+fn mask_patella(m: &ClinicalMeasures) -> ClinicalMeasures {
+    let nan = crate::measures::Patellar { ml: f64::NAN, ap: f64::NAN, si: f64::NAN, fe: f64::NAN, aa: f64::NAN, ie: f64::NAN };
+    ClinicalMeasures { pf: nan, pt: nan, ..*m }
+}
+
 /// The measures with the patellofemoral and patellotibial values of the
 /// frames whose patella is not tracked set to NaN, so that [`rms_table`]
 /// leaves them out (and its `frames` column says how many remain).
 pub fn without_untracked_patella(measured: &[ClinicalMeasures], checks: &[PatellaCheck]) -> Vec<ClinicalMeasures> {
-    let nan = crate::measures::Patellar { ml: f64::NAN, ap: f64::NAN, si: f64::NAN, fe: f64::NAN, aa: f64::NAN, ie: f64::NAN };
-    measured.iter().zip(checks).map(|(m, c)| if c.tracked { *m } else { ClinicalMeasures { pf: nan, pt: nan, ..*m } }).collect()
+    measured.iter().zip(checks).map(|(m, c)| if c.tracked { *m } else { mask_patella(m) }).collect()
 }

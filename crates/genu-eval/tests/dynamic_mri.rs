@@ -361,7 +361,10 @@ fn rms_table_and_csv() {
 fn measured_ranges_and_default_pose_baseline() {
     let m = model();
     let dir = scratch("baseline");
-    let conditions = load_all(&m, &data_dir()).unwrap();
+    let mut conditions = load_all(&m, &data_dir()).unwrap();
+    for c in conditions.iter_mut() {
+        check_patella(&m, &root().join("models/lenhart2015"), c).unwrap();
+    }
     let mut results = Vec::new();
     for c in &conditions {
         let range = |f: &dyn Fn(&ClinicalMeasures) -> f64| c.frames.iter().map(|x| f(&x.measured)).fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), v| (l.min(v), h.max(v)));
@@ -396,7 +399,8 @@ fn measured_ranges_and_default_pose_baseline() {
         println!("  {c}: {}", line.join(", "));
     }
     assert_eq!(rows.len(), 33);
-    assert!(rows.iter().all(|r| r.frames == 60 && r.rms.is_finite()));
+    // Elastic PF: the 5 frames whose patella is on the femur.
+    assert!(rows.iter().all(|r| r.frames == if r.condition == "elastic" && r.joint == "PF" { 5 } else { 60 } && r.rms.is_finite()));
     for c in CONDITIONS {
         let text = std::fs::read_to_string(dir.join(format!("{c}_measures.csv"))).unwrap();
         assert_eq!(text.lines().count(), 61);
