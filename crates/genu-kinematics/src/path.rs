@@ -473,6 +473,18 @@ impl ModelPaths {
         Ok(ModelPaths { evaluators, kinds, jac: BodyJacobians::new(model), lengths: vec![0.0; n], moment_arms: vec![0.0; n * nc], ncoords: nc })
     }
 
+    /// The muscles' paths only (in model order), for callers that know the
+    /// ligaments' forces otherwise.
+    pub fn muscles(model: &Model) -> Result<ModelPaths, PathError> {
+        let mut p = ModelPaths::new(model)?;
+        let n = model.muscles.len();
+        p.evaluators.truncate(n);
+        p.kinds.truncate(n);
+        p.lengths.truncate(n);
+        p.moment_arms.truncate(n * p.ncoords);
+        Ok(p)
+    }
+
     pub fn len(&self) -> usize {
         self.evaluators.len()
     }
@@ -509,6 +521,17 @@ impl ModelPaths {
                 let nc = self.ncoords;
                 self.evaluators[k].moment_arms(model, path, q, poses, &self.jac, &mut self.moment_arms[k * nc..(k + 1) * nc]);
             }
+        }
+    }
+
+    /// Evaluates the paths `which` only, with their moment arms.
+    pub fn evaluate_some(&mut self, model: &Model, q: &[f64], poses: &Poses, which: &[usize]) {
+        self.jac.update(model, q, poses);
+        let nc = self.ncoords;
+        for &k in which {
+            let (_, path) = self.path(model, k);
+            self.lengths[k] = self.evaluators[k].evaluate(model, path, q, poses);
+            self.evaluators[k].moment_arms(model, path, q, poses, &self.jac, &mut self.moment_arms[k * nc..(k + 1) * nc]);
         }
     }
 

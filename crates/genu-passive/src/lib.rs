@@ -305,6 +305,9 @@ pub struct PassiveKnee {
     q: Vec<f64>,
     poses: Poses,
     moment_arms: Vec<f64>,
+    /// Whether cartilage contact acts (off only to test a knee that cannot
+    /// reach equilibrium).
+    contact_active: bool,
     /// Contact faces held from one evaluation (the smooth branch), or
     /// None to search at every evaluation.
     faces: Option<[Vec<genu_tissue::TriangleContact>; 3]>,
@@ -493,6 +496,7 @@ impl PassiveKnee {
             poses,
             moment_arms: vec![0.0; nc],
             faces: None,
+            contact_active: true,
             model,
         })
     }
@@ -729,20 +733,21 @@ impl PassiveKnee {
         let x_f = self.femur_mesh.in_ground(&self.poses).inverse();
         let x_ft = x_f * self.tibia_mesh.in_ground(&self.poses);
         let x_fp = x_f * self.patella_mesh.in_ground(&self.poses);
+        let empty = |p: &genu_tissue::ContactPair| genu_tissue::PairResult {
+            sites: p.site_names().iter().map(|n| genu_tissue::SiteResult::empty(n)).collect(),
+            regulariser: None,
+        };
         let tf = match &self.faces {
+            _ if !self.contact_active => empty(&self.contact.tibiofemoral),
             Some(f) => self.contact.tibiofemoral.evaluate_on_faces(&x_ft, &f[0], with_stiffness),
             None => self.contact.tibiofemoral.evaluate(&x_ft, with_stiffness),
         };
-        let (pf, pb) = if self.free_patella {
+        let (pf, pb) = if self.free_patella && self.contact_active {
             match &self.faces {
                 Some(f) => (self.contact.patellofemoral.evaluate_on_faces(&x_fp, &f[1], with_stiffness), self.contact.patella_bone.evaluate_on_faces(&x_fp, &f[2], with_stiffness)),
                 None => (self.contact.patellofemoral.evaluate(&x_fp, with_stiffness), self.contact.patella_bone.evaluate(&x_fp, with_stiffness)),
             }
         } else {
-            let empty = |p: &genu_tissue::ContactPair| genu_tissue::PairResult {
-                sites: p.site_names().iter().map(|n| genu_tissue::SiteResult::empty(n)).collect(),
-                regulariser: None,
-            };
             (empty(&self.contact.patellofemoral), empty(&self.contact.patella_bone))
         };
         let q_tibia = tf.total_wrench();
@@ -860,6 +865,37 @@ impl PassiveKnee {
                 x_fm.rotation.inverse() * x_fm.translation.vector
             },
         }
+    }
+
+    /// The contact sites at the current pose in the tibial anatomical frame
+    /// (x anterior, y superior, z right): forces on the tibia or patella,
+    /// centres of pressure from the tibial origin (m).
+    pub fn sites_in_tibia(&self, contact: &genu_tissue::KneeContactResult) -> Vec<SiteLoad> {
+        let x_ta = self.femur_mesh.in_ground(&self.poses).inverse() * self.tibia_anatomical.in_ground(&self.poses);
+        contact
+            .sites()
+            .iter()
+            .zip(genu_tissue::knee::SITE_NAMES)
+            .map(|(s, name)| SiteLoad {
+                name,
+                force: x_ta.rotation.inverse() * s.force(),
+                contact_area: s.contact_area,
+                peak_pressure: s.peak_pressure,
+                triangles_in_contact: s.triangles_in_contact,
+                centre_of_pressure: s.centre_of_pressure.map(|p| (x_ta.inverse() * p).coords),
+            })
+            .collect()
+    }
+
+    /// Turns the cartilage contact off: with the ligaments removed, a knee
+    /// that cannot reach equilibrium (tests of the solver's limits).
+    pub fn disable_contact(&mut self) {
+        self.contact_active = false;
+    }
+
+    /// The knee's anatomical description (frames, landmarks, tendon).
+    pub fn knee(&self) -> &Knee {
+        &self.knee
     }
 
     /// Residual and stiffness at (flexion, z), for tests of the Jacobian.

@@ -1,0 +1,523 @@
+//! Force-dependent kinematics of the knee (METHOD.md section 8).
+//!
+//! Per frame, knee flexion and every driven coordinate (pelvis, hips,
+//! ankles, ...) come from MKO; the knee's other coordinates z are solved so
+//! that the generalised force left in their directions after muscle
+//! recruitment vanishes. z holds the five tibiofemoral coordinates (add,
+//! rot, tx, ty, tz) and the patella: its five parameters under the rigid
+//! patellar tendon (the 11-DOF knee, [`genu_kinematics::knee`]) or, with
+//! [`genu_passive::PatellaMode::ElasticTendon`], its six coordinates with
+//! the tendon's bundles as elastic ligaments (12-DOF).
+//!
+//! # Equations
+//! U is the matrix of generalised directions (one column per model
+//! coordinate): e_c for each driven equation, dq/d(flexion) at fixed z for
+//! knee flexion (the patella follows through the tendon, which is how the
+//! quadriceps extend the knee), and G = dq/dz for z. With R the muscles'
+//! moment arms (-dl/dq), Q the knee's ligament and contact generalised
+//! forces ([`genu_passive::KneeForces`]) and tau the inverse dynamics at
+//! (q, qdot, qddot) with the knee's secondary velocities and accelerations
+//! zero (quasi-static):
+//!
+//!   A = U^T R,  P = U^T Q,  T = U^T tau;  rows d (driven), z (FDK).
+//!   recruitment: min sum V_i (f_i/N_i)^3,  A_d f + D w = T_d - P_d - A_d f_p,
+//!   residual:    R(z) = A_z (f + f_p) + P_z - T_z,
+//!
+//! with D the pelvis residuals (free, not in the cost) and f_p the passive
+//! muscle forces. Muscle strength N and passive force f_p are evaluated at
+//! the MKO pose of the frame and held while z moves (mm and a few degrees
+//! change fibre lengths by well under 1 %); this keeps the solution
+//! independent of the start (acceptance 3).
+//!
+//! # Jacobian
+//! dR/dz_i = dA_z/dz_i (f + f_p) + A_z df/dz_i + dP_z/dz_i - dT_z/dz_i, where
+//! * dP/dz = U^T E (E: the analytic ligament dF/dl and contact stiffness of
+//!   genu_passive) plus the geometric part at frozen tensions and contact
+//!   wrenches,
+//! * df/dz_i comes from the recruitment's sensitivity (implicit
+//!   differentiation of its KKT system, genu_recruitment::Sensitivity)
+//!   along dA_d/dz_i and dr_d/dz_i,
+//! * the geometric parts (dA/dz: moment arms; U, the body Jacobians and
+//!   dT/dz: inverse dynamics at fixed loads) are central differences of
+//!   kinematic quantities only: no contact search and no recruitment.
+//!
+//! # Tolerance
+//! A frame converges when every force component of R (tibiofemoral and, in
+//! the 12-DOF knee, patellar translations) is below
+//! `newton.force_tolerance` (default 0.01 N) and every moment component
+//! below `newton.moment_tolerance` (default 0.001 N m), both raised in
+//! proportion to the contact load beyond 2e-4 of it (the faceted meshes
+//! make the contact force jump by about 1e-4 of the load at face edges; see
+//! genu_passive). The tolerances reached are reported per frame.
+
+pub mod output;
+pub mod trial;
+
+use std::time::{Duration, Instant};
+
+use genu_dynamics::{residuals, root_joint, ExternalLoad, InverseDynamics, Residuals, RootJoint};
+use genu_kinematics::path::ModelPaths;
+use genu_kinematics::{forward_kinematics, Poses};
+use genu_model::{CoordId, Model, TriangleMesh};
+use genu_muscle::{joint_coordinates, muscle_state, spanned_coordinates, StrengthModel};
+use genu_passive::newton::{self, NewtonPoint};
+use genu_passive::{KneeForces, PassiveKnee, PatellaMode, SiteLoad, SolveOptions};
+use genu_recruitment::{FastSolver, Problem, Recruiter, Sensitivity, Solution, Status};
+use nalgebra::{DMatrix, DVector};
+
+/// Why FDK cannot be set up or a frame cannot be evaluated.
+#[derive(Debug, thiserror::Error)]
+pub enum FdkError {
+    #[error("model: {0}")]
+    Model(String),
+    #[error(transparent)]
+    Knee(#[from] genu_passive::PassiveError),
+    #[error(transparent)]
+    Dynamics(#[from] genu_dynamics::DynamicsError),
+    #[error(transparent)]
+    Recruitment(#[from] genu_recruitment::RecruitError),
+    #[error("frame input: {0}")]
+    Input(String),
+}
+
+/// Options of the per-frame solve.
+#[derive(Debug, Clone)]
+pub struct FdkOptions {
+    /// Tolerances, iteration and time limits, step clipping (m or rad).
+    pub newton: SolveOptions,
+    /// Polynomial power of the recruitment criterion.
+    pub power: f64,
+    pub strength: StrengthModel,
+    pub patella: PatellaMode,
+    /// Central-difference step of the geometric Jacobian terms (m or rad).
+    pub difference_step: f64,
+}
+
+impl Default for FdkOptions {
+    fn default() -> Self {
+        FdkOptions {
+            newton: SolveOptions { max_iterations: 50, time_limit: Some(Duration::from_secs(20)), ..SolveOptions::default() },
+            power: 3.0,
+            strength: StrengthModel::ForceLengthVelocity,
+            patella: PatellaMode::RigidTendon,
+            difference_step: 1e-6,
+        }
+    }
+}
+
+/// One frame's driven motion and loads (model coordinate order, SI).
+#[derive(Debug, Clone, Copy)]
+pub struct FrameData<'a> {
+    pub q: &'a [f64],
+    pub qd: &'a [f64],
+    pub qdd: &'a [f64],
+    pub loads: &'a [ExternalLoad],
+}
+
+/// A solved (or flagged) frame.
+#[derive(Debug, Clone)]
+pub struct FrameResult {
+    pub converged: bool,
+    /// Why the solve stopped when it did not converge.
+    pub stop: Option<&'static str>,
+    pub iterations: usize,
+    pub evaluations: usize,
+    pub z: Vec<f64>,
+    /// Every model coordinate at the solution.
+    pub q: Vec<f64>,
+    /// Largest force and moment components of the FDK residual (N, N m).
+    pub residual_force: f64,
+    pub residual_moment: f64,
+    pub tolerance_force: f64,
+    pub tolerance_moment: f64,
+    pub recruitment: Status,
+    /// Per model muscle: total force (active + passive, N) and activation.
+    pub muscle_forces: Vec<f64>,
+    pub activations: Vec<f64>,
+    pub max_activation: f64,
+    /// Pelvis residuals of the frame (from the driven equations' free reactions).
+    pub pelvis: Residuals,
+    /// Per bundle of [`Fdk::bundle_names`] (N).
+    pub bundle_forces: Vec<f64>,
+    pub tendon_force: f64,
+    /// Contact sites in the tibial anatomical frame.
+    pub sites: Vec<SiteLoad>,
+    pub measures: genu_eval::ClinicalMeasures,
+    pub elapsed: Duration,
+}
+
+/// One evaluation of the residual.
+#[derive(Clone)]
+struct Point {
+    residual: DVector<f64>,
+    jacobian: Option<DMatrix<f64>>,
+    load: f64,
+    knee: KneeForces,
+    solution: Solution,
+}
+
+impl NewtonPoint for Point {
+    fn residual(&self) -> &DVector<f64> {
+        &self.residual
+    }
+    fn jacobian(&self) -> Option<&DMatrix<f64>> {
+        self.jacobian.as_ref()
+    }
+    fn load(&self) -> f64 {
+        self.load
+    }
+}
+
+/// The frame's held quantities: driven motion with quasi-static knee, strengths.
+struct Held {
+    flexion: f64,
+    qd: Vec<f64>,
+    qdd: Vec<f64>,
+    strength: DVector<f64>,
+    passive: DVector<f64>,
+}
+
+/// The FDK knee of one model.
+pub struct Fdk {
+    knee: PassiveKnee,
+    options: FdkOptions,
+    root: RootJoint,
+    /// Driven equations (model coordinates; knee flexion among them).
+    rows: Vec<CoordId>,
+    /// Coordinates whose velocity and acceleration are zero (the knee's
+    /// secondary and patellofemoral ones).
+    quasi_static: Vec<CoordId>,
+    /// Muscles whose moment arms depend on z (they span the knee).
+    knee_muscles: Vec<usize>,
+    paths: ModelPaths,
+    id: InverseDynamics,
+    volume: DVector<f64>,
+    solver: FastSolver,
+    d: DMatrix<f64>,
+}
+
+impl Fdk {
+    /// Builds the FDK knee; `mesh` reads a mesh file named in the model.
+    pub fn new(model: &Model, mesh: impl FnMut(&str) -> Result<TriangleMesh, String>, options: FdkOptions) -> Result<Fdk, FdkError> {
+        if options.patella == PatellaMode::Held {
+            return Err(FdkError::Model("FDK needs the patella free (rigid or elastic tendon)".into()));
+        }
+        let knee = PassiveKnee::with_patella(model, mesh, 0.0, options.patella)?;
+        let model = &knee.model;
+        let root = root_joint(model)?;
+        let k = model.knee.as_ref().ok_or_else(|| FdkError::Model("the model defines no knee".into()))?;
+        let joint = |name: &str| model.index.joints.get(name).copied().ok_or_else(|| FdkError::Model(format!("no joint '{name}'")));
+        let mut quasi_static: Vec<CoordId> = joint_coordinates(model, joint(&k.tibiofemoral_joint)?).into_iter().filter(|&c| c != knee.flexion).collect();
+        quasi_static.extend(joint_coordinates(model, joint(&k.patellofemoral_joint)?));
+        let mut rows: Vec<CoordId> = (0..model.muscles.len()).flat_map(|m| spanned_coordinates(model, m)).collect();
+        rows.extend_from_slice(&root.coordinates);
+        rows.push(knee.flexion);
+        rows.sort_unstable();
+        rows.dedup();
+        rows.retain(|c| !quasi_static.contains(c));
+        let knee_muscles = (0..model.muscles.len())
+            .filter(|&m| spanned_coordinates(model, m).iter().any(|c| quasi_static.contains(c) || *c == knee.flexion))
+            .collect();
+        let mut d = DMatrix::zeros(rows.len(), 6);
+        for (j, c) in root.coordinates.iter().enumerate() {
+            let r = rows.iter().position(|x| x == c).ok_or_else(|| FdkError::Model("a pelvis coordinate has no equation".into()))?;
+            d[(r, j)] = 1.0;
+        }
+        let paths = ModelPaths::muscles(model).map_err(|e| FdkError::Model(e.to_string()))?;
+        let volume = DVector::from_iterator(model.muscles.len(), model.muscles.iter().map(genu_muscle::volume));
+        let id = InverseDynamics::new(model);
+        Ok(Fdk { root, rows, quasi_static, knee_muscles, paths, id, volume, solver: FastSolver::default(), d, options, knee })
+    }
+
+    pub fn model(&self) -> &Model {
+        &self.knee.model
+    }
+
+    pub fn options(&self) -> &FdkOptions {
+        &self.options
+    }
+
+    /// Number of FDK coordinates (10, or 11 with the elastic tendon).
+    pub fn free_count(&self) -> usize {
+        self.knee.free_count()
+    }
+
+    /// The FDK coordinates of the model's default pose (a first frame's start).
+    pub fn default_free(&self) -> Vec<f64> {
+        self.knee.default_free()
+    }
+
+    /// Ligament bundle names, in the order of [`FrameResult::bundle_forces`].
+    pub fn bundle_names(&self) -> Vec<String> {
+        self.knee.bundles.iter().map(|b| b.name.clone()).collect()
+    }
+
+    /// Whether FDK coordinate i is a translation (its residual a force).
+    pub fn is_force(&self, i: usize) -> bool {
+        self.knee.is_force(i)
+    }
+
+    /// Removes every ligament bundle and the cartilage contact: a model that
+    /// cannot reach equilibrium (for tests of the limits).
+    pub fn without_ligaments_and_contact(&mut self) {
+        self.knee.bundles.clear();
+        self.knee.disable_contact();
+    }
+
+    /// The frame's held quantities.
+    fn hold(&mut self, frame: &FrameData) -> Result<Held, FdkError> {
+        let model = &self.knee.model;
+        let nc = model.coordinates.len();
+        for (what, v) in [("q", frame.q), ("qdot", frame.qd), ("qddot", frame.qdd)] {
+            if v.len() != nc {
+                return Err(FdkError::Input(format!("{what} has {} values for {nc} coordinates", v.len())));
+            }
+            if let Some(i) = v.iter().position(|x| !x.is_finite()) {
+                return Err(FdkError::Input(format!("{what} of coordinate '{}' is not finite", model.coordinates[i].name)));
+            }
+        }
+        let mut poses = Poses::new(model);
+        forward_kinematics(model, frame.q, &mut poses);
+        self.paths.evaluate(model, frame.q, &poses, true);
+        let state = muscle_state(model, &self.paths, frame.qd, self.options.strength);
+        let (mut qd, mut qdd) = (frame.qd.to_vec(), frame.qdd.to_vec());
+        for &c in &self.quasi_static {
+            qd[c] = 0.0;
+            qdd[c] = 0.0;
+        }
+        self.knee.set_base_pose(frame.q);
+        Ok(Held {
+            flexion: frame.q[self.knee.flexion],
+            qd,
+            qdd,
+            strength: DVector::from_vec(state.strength),
+            passive: DVector::from_vec(state.passive),
+        })
+    }
+
+    /// U (coordinates x (driven rows + z)) at the knee's current pose.
+    fn directions(&self, z: &[f64]) -> DMatrix<f64> {
+        let nc = self.knee.model.coordinates.len();
+        let nd = self.rows.len();
+        let g = self.knee.coordinate_map(z);
+        let mut u = DMatrix::zeros(nc, nd + g.ncols());
+        for (k, &c) in self.rows.iter().enumerate() {
+            if c == self.knee.flexion {
+                u.set_column(k, &self.knee.flexion_map(z));
+            } else {
+                u[(c, k)] = 1.0;
+            }
+        }
+        u.columns_mut(nd, g.ncols()).copy_from(&g);
+        u
+    }
+
+    /// Muscle moment arms (coordinates x muscles) at the knee's current pose;
+    /// only the knee-spanning muscles when `knee_only` (the others' do not
+    /// depend on z, and are left zero).
+    fn moment_arms(&mut self, knee_only: bool) -> DMatrix<f64> {
+        let (q, poses) = self.knee.state();
+        let model = &self.knee.model;
+        let nc = model.coordinates.len();
+        let mut r = DMatrix::zeros(nc, model.muscles.len());
+        if knee_only {
+            self.paths.evaluate_some(model, q, poses, &self.knee_muscles);
+        } else {
+            self.paths.evaluate(model, q, poses, true);
+        }
+        for m in 0..model.muscles.len() {
+            if knee_only && !self.knee_muscles.contains(&m) {
+                continue;
+            }
+            for c in 0..nc {
+                r[(c, m)] = self.paths.moment_arm(m, c);
+            }
+        }
+        r
+    }
+
+    /// Inverse dynamics at the knee's current pose.
+    fn inverse_dynamics(&mut self, held: &Held, loads: &[ExternalLoad]) -> Result<DVector<f64>, FdkError> {
+        let (q, _) = self.knee.state();
+        let q = q.to_vec();
+        let tau = self.id.solve(&self.knee.model, &q, &held.qd, &held.qdd, loads)?;
+        Ok(DVector::from_column_slice(tau))
+    }
+
+    /// The recruitment problem of the driven rows.
+    fn problem(&self, a: &DMatrix<f64>, rhs: &DVector<f64>, held: &Held) -> Result<Problem, FdkError> {
+        let nd = self.rows.len();
+        let c = a.rows(0, nd).into_owned();
+        let r = rhs.rows(0, nd) - &c * &held.passive;
+        let p = Problem::new(c, self.d.clone(), r, held.strength.clone(), self.volume.clone())?.with_power(self.options.power)?;
+        Ok(p)
+    }
+
+    /// The residual at z (and its Jacobian when asked).
+    fn evaluate(&mut self, held: &Held, loads: &[ExternalLoad], z: &[f64], with_jacobian: bool) -> Result<Point, FdkError> {
+        let nd = self.rows.len();
+        let nz = z.len();
+        let kf = self.knee.knee_forces(held.flexion, z, with_jacobian);
+        let u = self.directions(z);
+        let r_m = self.moment_arms(false);
+        let tau = self.inverse_dynamics(held, loads)?;
+        let a = u.tr_mul(&r_m);
+        let p = u.tr_mul(&kf.generalised);
+        let t = u.tr_mul(&tau);
+        let problem = self.problem(&a, &(&t - &p), held)?;
+        let solution = self.solver.solve(&problem)?;
+        let f_total = &solution.forces + &held.passive;
+        let a_z = a.rows(nd, nz);
+        let residual = &a_z * &f_total + p.rows(nd, nz) - t.rows(nd, nz);
+        let load = kf.contact.sites().iter().map(|s| s.force().norm()).sum();
+        let jacobian = match (with_jacobian, &kf.elastic) {
+            (true, Some(e)) => Some(self.jacobian(held, loads, z, &kf, &u.tr_mul(e), &a, &problem, &solution)?),
+            _ => None,
+        };
+        Ok(Point { residual, jacobian, load, knee: kf, solution })
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn jacobian(&mut self, held: &Held, loads: &[ExternalLoad], z: &[f64], kf: &KneeForces, elastic: &DMatrix<f64>, a: &DMatrix<f64>, problem: &Problem, solution: &Solution) -> Result<DMatrix<f64>, FdkError> {
+        let nd = self.rows.len();
+        let nz = z.len();
+        let h = self.options.difference_step;
+        // Only a solved recruitment has a smooth solution map; an
+        // overloaded (min/max) frame is solved with the forces frozen.
+        let sens = if solution.status == Status::Solved { Sensitivity::new(problem, solution).ok() } else { None };
+        let f_total = &solution.forces + &held.passive;
+        let a_z = a.rows(nd, nz).into_owned();
+        let mut jac = DMatrix::zeros(nz, nz);
+        let mut zp = z.to_vec();
+        for i in 0..nz {
+            let mut side = |x: f64, this: &mut Fdk| -> Result<(DMatrix<f64>, DVector<f64>, DVector<f64>), FdkError> {
+                zp[i] = z[i] + x;
+                let frozen = this.knee.frozen_generalised(held.flexion, &zp, &kf.forces, &kf.wrenches);
+                let u = this.directions(&zp);
+                let r_m = this.moment_arms(true);
+                let tau = this.inverse_dynamics(held, loads)?;
+                Ok((u.tr_mul(&r_m), u.tr_mul(&frozen), u.tr_mul(&tau)))
+            };
+            let (ap, php, tp) = side(h, self)?;
+            let (am, phm, tm) = side(-h, self)?;
+            zp[i] = z[i];
+            let da = (ap - am) / (2.0 * h);
+            let dp = (php - phm) / (2.0 * h) + elastic.column(i);
+            let dt = (tp - tm) / (2.0 * h);
+            let mut col = da.rows(nd, nz) * &f_total + dp.rows(nd, nz) - dt.rows(nd, nz);
+            let da_d = da.rows(0, nd).into_owned();
+            let dr = (dt.rows(0, nd) - dp.rows(0, nd) - &da_d * &held.passive).into_owned();
+            let df = match &sens {
+                Some(s) => s.along_matrix(&da_d, None).map_err(|e| FdkError::Model(e.to_string()))?.forces + s.along_rhs(&dr).map_err(|e| FdkError::Model(e.to_string()))?.forces,
+                // No smooth KKT system (overload: min/max, or a degenerate
+                // active set): central differences of the recruitment
+                // itself along the same changes of C and r.
+                None => {
+                    let solve = |x: f64| -> Result<DVector<f64>, FdkError> {
+                        let mut p = problem.clone();
+                        p.c += &da_d * x;
+                        p.r += &dr * x;
+                        let mut solver = self.solver.clone();
+                        Ok(solver.solve(&p)?.forces)
+                    };
+                    (solve(h)? - solve(-h)?) / (2.0 * h)
+                }
+            };
+            col += &a_z * df;
+            jac.set_column(i, &col);
+        }
+        self.knee.place(held.flexion, z);
+        Ok(jac)
+    }
+
+    /// The residual R(z) of a frame (for tests).
+    pub fn residual(&mut self, frame: &FrameData, z: &[f64]) -> Result<DVector<f64>, FdkError> {
+        let held = self.hold(frame)?;
+        Ok(self.evaluate(&held, frame.loads, z, false)?.residual)
+    }
+
+    /// The residual and the assembled Jacobian at z (for tests).
+    pub fn residual_and_jacobian(&mut self, frame: &FrameData, z: &[f64]) -> Result<(DVector<f64>, DMatrix<f64>), FdkError> {
+        let held = self.hold(frame)?;
+        let p = self.evaluate(&held, frame.loads, z, true)?;
+        Ok((p.residual, p.jacobian.unwrap_or_else(|| DMatrix::zeros(0, 0))))
+    }
+
+    /// Holds the contact faces at (frame, z) for the evaluations that follow
+    /// (the smooth branch, for finite-difference checks), or releases them.
+    pub fn hold_contact_faces(&mut self, at: Option<(&FrameData, &[f64])>) -> Result<(), FdkError> {
+        match at {
+            Some((frame, z)) => {
+                let held = self.hold(frame)?;
+                self.knee.hold_contact_faces(Some((held.flexion, z)));
+            }
+            None => self.knee.hold_contact_faces(None),
+        }
+        Ok(())
+    }
+
+    /// Solves one frame from `start` (e.g. the previous frame's z). A frame
+    /// that does not converge is returned flagged with its residual.
+    pub fn solve_frame(&mut self, frame: &FrameData, start: &[f64]) -> Result<FrameResult, FdkError> {
+        let t0 = Instant::now();
+        if start.len() != self.free_count() {
+            return Err(FdkError::Input(format!("{} FDK coordinates given, {} expected", start.len(), self.free_count())));
+        }
+        let held = self.hold(frame)?;
+        let options = self.options.newton.clone();
+        let knee = &self.knee;
+        let is_force: Vec<bool> = (0..start.len()).map(|i| knee.is_force(i)).collect();
+        let mut failure = None;
+        let outcome = newton::solve(start, &|i| is_force[i], &options, |z, jac| match self.evaluate(&held, frame.loads, z, jac) {
+            Ok(p) => p,
+            Err(e) => {
+                failure.get_or_insert(e);
+                Point { residual: DVector::from_element(z.len(), f64::NAN), jacobian: None, load: 0.0, knee: self.knee.knee_forces(held.flexion, z, false), solution: Solution::default() }
+            }
+        });
+        if let Some(e) = failure {
+            return Err(e);
+        }
+        let z = outcome.z.as_slice().to_vec();
+        self.knee.place(held.flexion, &z);
+        let (q, poses) = self.knee.state();
+        let q = q.to_vec();
+        let model = &self.knee.model;
+        let p = &outcome.point;
+        let sol = &p.solution;
+        let nm = model.muscles.len();
+        let muscle_forces: Vec<f64> = (0..nm).map(|i| sol.forces.get(i).copied().unwrap_or(f64::NAN) + held.passive[i]).collect();
+        let activations: Vec<f64> = (0..nm).map(|i| sol.activations.get(i).copied().unwrap_or(f64::NAN)).collect();
+        // Pelvis residuals: the free reactions as the generalised forces of
+        // the six root coordinates, turned into a force and moment.
+        let mut tau_root = vec![0.0; model.coordinates.len()];
+        for (j, &c) in self.root.coordinates.iter().enumerate() {
+            tau_root[c] = sol.free.get(j).copied().unwrap_or(f64::NAN);
+        }
+        let pelvis = residuals(model, &self.root, &q, poses, &tau_root)?;
+        let measures = genu_eval::clinical_measures(self.knee.knee(), poses);
+        let sites = self.knee.sites_in_tibia(&p.knee.contact);
+        Ok(FrameResult {
+            converged: outcome.converged,
+            stop: outcome.stop,
+            iterations: outcome.iterations,
+            evaluations: outcome.evaluations,
+            z,
+            q,
+            residual_force: outcome.force,
+            residual_moment: outcome.moment,
+            tolerance_force: outcome.force_tolerance,
+            tolerance_moment: outcome.moment_tolerance,
+            recruitment: sol.status,
+            max_activation: sol.max_activation,
+            muscle_forces,
+            activations,
+            pelvis,
+            bundle_forces: p.knee.forces.clone(),
+            tendon_force: p.knee.tendon_force,
+            sites,
+            measures,
+            elapsed: t0.elapsed(),
+        })
+    }
+}

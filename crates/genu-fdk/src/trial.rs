@@ -1,0 +1,73 @@
+//! Whole trials: the frames of an MKO result with their ground reactions,
+//! solved in order with warm starts.
+
+use genu_dynamics::{loads_at, BoundLoad, ExternalLoad};
+use genu_model::{Model, Side};
+
+use crate::{Fdk, FdkError, FrameData, FrameResult};
+
+/// One trial's driven motion and loads, per frame (model order, SI).
+#[derive(Debug, Clone)]
+pub struct TrialInput {
+    pub name: String,
+    pub times: Vec<f64>,
+    pub q: Vec<Vec<f64>>,
+    pub qd: Vec<Vec<f64>>,
+    pub qdd: Vec<Vec<f64>>,
+    pub loads: Vec<Vec<ExternalLoad>>,
+}
+
+impl TrialInput {
+    pub fn frames(&self) -> usize {
+        self.times.len()
+    }
+
+    pub fn frame(&self, k: usize) -> FrameData<'_> {
+        FrameData { q: &self.q[k], qd: &self.qd[k], qdd: &self.qdd[k], loads: &self.loads[k] }
+    }
+}
+
+/// The body a trial's force plates act on: the studied knee's calcaneus.
+pub fn plate_body(model: &Model) -> &'static str {
+    match model.knee.as_ref().map(|k| k.side) {
+        Some(Side::Left) => "calcn_l",
+        _ => "calcn_r",
+    }
+}
+
+/// A trial's input from its MKO result (coordinates and their smoothed
+/// derivatives) and force plates (low-passed at `cutoff_hz`, as the
+/// kinematics, then taken at the frames' times).
+pub fn trial_input(model: &Model, data: &genu_mko::TrialData, fit: &genu_mko::TrialFit, kin: &genu_mko::Kinematics, cutoff_hz: f64) -> Result<TrialInput, FdkError> {
+    let body_name = plate_body(model);
+    let body = model.body(body_name).ok_or_else(|| FdkError::Model(format!("plate body '{body_name}' is not in the model")))?;
+    let mut bound = Vec::new();
+    for p in &data.plates {
+        let plate = genu_io::signal::resample_plate(p, &fit.times, cutoff_hz, genu_io::signal::DEFAULT_COP_THRESHOLD_N)
+            .map_err(|e| FdkError::Input(format!("{}: plate {}: {e}", data.file.display(), p.name)))?;
+        bound.push(BoundLoad { name: p.name.clone(), body, plate });
+    }
+    // genu_mko keeps [coordinate][frame]; frames are rows here.
+    let rows = |c: &[Vec<f64>]| (0..fit.times.len()).map(|k| c.iter().map(|x| x[k]).collect()).collect();
+    Ok(TrialInput { name: fit.name.clone(), times: fit.times.clone(), q: rows(&kin.q), qd: rows(&kin.qdot), qdd: rows(&kin.qddot), loads: loads_at(&bound, &fit.times) })
+}
+
+/// Solves every frame in order, each from the last converged frame's
+/// solution (the first from `start`, default the model's pose). A frame
+/// whose input is bad is an `Err` in its slot; the trial goes on.
+/// `progress` is called after each frame.
+pub fn solve_trial(fdk: &mut Fdk, input: &TrialInput, start: Option<&[f64]>, mut progress: impl FnMut(usize)) -> Vec<Result<FrameResult, FdkError>> {
+    let mut z = start.map(<[f64]>::to_vec).unwrap_or_else(|| fdk.default_free());
+    let mut out = Vec::with_capacity(input.frames());
+    for k in 0..input.frames() {
+        let r = fdk.solve_frame(&input.frame(k), &z);
+        if let Ok(f) = &r {
+            if f.converged {
+                z.clone_from(&f.z);
+            }
+        }
+        out.push(r);
+        progress(k);
+    }
+    out
+}
