@@ -308,19 +308,32 @@ pub(crate) fn legend(items: &[(String, String)]) -> String {
 }
 
 /// Problems met while building the report: (section id, message). Each is
-/// shown in its section and listed at the top.
+/// shown in its section and listed at the top; file names are shown relative
+/// to the results folder.
 #[derive(Debug, Default)]
-pub struct Problems(pub Vec<(String, String)>);
+pub struct Problems {
+    pub list: Vec<(String, String)>,
+    /// The results folder as text with a trailing separator, cut from messages.
+    prefix: String,
+}
 
 impl Problems {
+    pub fn new(results: &Path) -> Self {
+        Problems { list: Vec::new(), prefix: format!("{}{}", results.display(), std::path::MAIN_SEPARATOR) }
+    }
+
     /// Records the problem and returns its HTML for the section.
     pub fn note(&mut self, section: &str, message: impl Into<String>) -> String {
         let m = message.into();
+        let m = if self.prefix.len() > 1 { m.replace(&self.prefix, "") } else { m };
         let html = format!("<p class=\"error\">{}</p>", escape(&m));
-        self.0.push((section.to_string(), m));
+        self.list.push((section.to_string(), m));
         html
     }
 }
+
+/// Section ids and titles, in report order (the navigation bar).
+const SECTIONS: [(&str, &str); 10] = [("metadata", "Run"), ("conventions", "Conventions"), ("measures", "Clinical measures"), ("evaluation", "Evaluation"), ("mko", "MKO"), ("contact_forces", "Contact forces"), ("ligament_forces", "Ligament forces"), ("muscle_forces", "Muscle forces"), ("fdk_status", "Residuals and convergence"), ("dynamic_mri", "Dynamic MRI")];
 
 /// The lunge trials' clinical measures that could be read.
 fn lunge_measures(inputs: &Inputs) -> Vec<(&TrialResults, &NumTable)> {
@@ -363,11 +376,11 @@ table{border-collapse:collapse;font-size:12px;margin:.4em 0}td,th{border:1px sol
 th{background:#f3f3f3}td.l,th.l{text-align:left}.note{background:#fff8e0;border-left:4px solid #e0b000;padding:6px 10px}
 .error{background:#fdecea;border-left:4px solid #d62728;padding:6px 10px;font-family:monospace;font-size:12px;white-space:pre-wrap}
 .legend span{display:inline-block;margin-right:12px;font-size:12px}.legend i{display:inline-block;width:14px;height:3px;vertical-align:middle;margin-right:4px}
-.missing{color:#888;font-style:italic}nav a{margin-right:10px;font-size:13px}";
+.missing{color:#888;font-style:italic}nav{margin-bottom:1em}nav a{margin-right:10px;font-size:13px}";
 
 /// The whole report as one HTML string.
 pub fn render(inputs: &Inputs) -> String {
-    let mut p = Problems::default();
+    let mut p = Problems::new(&inputs.results);
     let mut body = String::new();
     body.push_str(&sections::run_section(inputs, &mut p));
     body.push_str("<h2 id=\"conventions\">Units and sign conventions</h2>");
@@ -385,14 +398,15 @@ pub fn render(inputs: &Inputs) -> String {
     h.push_str("<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>genu evaluation report</title><style>");
     h.push_str(STYLE);
     h.push_str("</style></head><body>\n<h1>genu evaluation report</h1>\n<nav>");
-    for (id, title) in [("metadata", "Run"), ("conventions", "Conventions"), ("measures", "Clinical measures"), ("evaluation", "Evaluation"), ("mko", "MKO"), ("contact_forces", "Contact forces"), ("ligament_forces", "Ligament forces"), ("muscle_forces", "Muscle forces"), ("fdk_status", "Residuals and convergence"), ("dynamic_mri", "Dynamic MRI")] {
+    for (id, title) in SECTIONS {
         let _ = write!(h, "<a href=\"#{id}\">{title}</a>");
     }
     h.push_str("</nav>\n");
-    if !p.0.is_empty() {
-        let _ = write!(h, "<div class=\"note\" id=\"problems\"><b>{} file(s) could not be read</b>; their sections show the error, the rest of the report is complete:<ul>", p.0.len());
-        for (section, m) in &p.0 {
-            let _ = write!(h, "<li><a href=\"#{}\">{}</a>: {}</li>", escape(section), escape(section), escape(m));
+    if !p.list.is_empty() {
+        let _ = write!(h, "<div class=\"note\" id=\"problems\"><b>{} file(s) could not be read</b>; their sections show the error, the rest of the report is complete:<ul>", p.list.len());
+        for (section, m) in &p.list {
+            let title = SECTIONS.iter().find(|(id, _)| id == section).map(|(_, t)| *t).unwrap_or(section);
+            let _ = write!(h, "<li><a href=\"#{}\">{}</a>: {}</li>", escape(section), escape(title), escape(m.lines().next().unwrap_or("")));
         }
         h.push_str("</ul></div>\n");
     }

@@ -496,8 +496,12 @@ fn a_broken_file_shows_its_error_in_its_section_while_the_rest_renders() {
     assert!(section(&html, "metadata").matches(r#"class="error""#).count() == 1);
     assert!(section(&html, "dynamic_mri").contains("rms.csv:2"));
     assert_eq!(html.matches(r#"class="error""#).count(), 4);
-    // ... and in the list of problems at the top.
-    assert_eq!(html.split(r#"id="problems""#).nth(1).unwrap().split("</div>").next().unwrap().matches("<li>").count(), 4);
+    // ... and in the list of problems at the top, linked to the section.
+    let problems = html.split(r#"id="problems""#).nth(1).unwrap().split("</div>").next().unwrap();
+    assert_eq!(problems.matches("<li>").count(), 4);
+    assert!(problems.contains(r##"<a href="#contact_forces">Contact forces</a>: lunges/lunge_b_contact_forces.csv:4: not a number"##), "{problems}");
+    // File names relative to the results folder, not machine paths.
+    assert!(!html.contains(&root.display().to_string()));
     // The rest renders: contact plots from lunge_a alone (no band with one
     // trial), the other sections complete.
     let svg = svg_of(&html, "contact_tf_medial").unwrap();
