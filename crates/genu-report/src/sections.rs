@@ -240,6 +240,8 @@ pub struct StatusSummary {
     /// Frames per recruitment status 0 solved, 1 overloaded, 2 infeasible, 3 other.
     pub recruitment: [usize; 4],
     pub peak_activation: f64,
+    /// Mean wall time per frame (ms), when the file has `elapsed_ms`.
+    pub mean_elapsed_ms: f64,
 }
 
 fn finite_max(v: &[f64]) -> f64 {
@@ -264,6 +266,10 @@ pub fn summarize_status(tab: &NumTable) -> StatusSummary {
         max_residual_moment_nm: finite_max(&col("residual_moment_Nm")),
         recruitment,
         peak_activation: finite_max(&col("max_activation")),
+        mean_elapsed_ms: {
+            let e: Vec<f64> = col("elapsed_ms").into_iter().filter(|v| v.is_finite()).collect();
+            if e.is_empty() { f64::NAN } else { e.iter().sum::<f64>() / e.len() as f64 }
+        },
     }
 }
 
@@ -304,12 +310,12 @@ pub fn status_section(inputs: &Inputs, p: &mut Problems) -> String {
         return h;
     }
     let tables = load_all(files, id, p, &mut h);
-    h.push_str("<table id=\"convergence-table\"><tr><th class=\"l\">folder</th><th class=\"l\">trial</th><th>frames</th><th>converged</th><th>not converged</th><th>iterations mean</th><th>iterations max</th><th>max residual force (N)</th><th>max residual moment (N·m)</th><th>recruitment solved</th><th>overloaded</th><th>infeasible</th><th>other</th><th>peak activation</th></tr>");
+    h.push_str("<table id=\"convergence-table\"><tr><th class=\"l\">folder</th><th class=\"l\">trial</th><th>frames</th><th>converged</th><th>not converged</th><th>iterations mean</th><th>iterations max</th><th>max residual force (N)</th><th>max residual moment (N·m)</th><th>recruitment solved</th><th>overloaded</th><th>infeasible</th><th>other</th><th>peak activation</th><th>mean time per frame (ms)</th></tr>");
     for (t, tab) in &tables {
         let s = summarize_status(tab);
         let _ = write!(
             h,
-            "<tr class=\"convergence\" data-key=\"{}\"><td class=\"l\">{}</td><td class=\"l\">{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>",
+            "<tr class=\"convergence\" data-key=\"{}\"><td class=\"l\">{}</td><td class=\"l\">{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>",
             escape(&t.key()),
             escape(&t.folder),
             escape(&t.name),
@@ -324,7 +330,8 @@ pub fn status_section(inputs: &Inputs, p: &mut Problems) -> String {
             s.recruitment[1],
             s.recruitment[2],
             s.recruitment[3],
-            num(s.peak_activation, 3)
+            num(s.peak_activation, 3),
+            num(s.mean_elapsed_ms, 1)
         );
     }
     h.push_str("</table>");
@@ -448,7 +455,8 @@ pub fn run_section(inputs: &Inputs, p: &mut Problems) -> String {
 }
 
 /// rms.csv (condition, joint, measure, unit, rms, mean_difference, frames)
-/// as one row per measure and a column pair per condition, values as written.
+/// as one row per measure and RMS, mean difference and frames per condition,
+/// values as written (frames differ where measured values are missing).
 fn rms_table(header: &[String], rows: &[Vec<String>]) -> Result<String, String> {
     let col = |name: &str| header.iter().position(|h| h == name).ok_or_else(|| format!("no column {name}"));
     let (ic, ij, im, iu, ir, id, iframes) = (col("condition")?, col("joint")?, col("measure")?, col("unit")?, col("rms")?, col("mean_difference")?, col("frames")?);
@@ -467,23 +475,22 @@ fn rms_table(header: &[String], rows: &[Vec<String>]) -> Result<String, String> 
     }
     let mut h = String::from("<table id=\"mri-rms-table\"><tr><th class=\"l\" rowspan=\"2\">joint</th><th class=\"l\" rowspan=\"2\">measure</th><th class=\"l\" rowspan=\"2\">unit</th>");
     for c in &conditions {
-        let mut frames: Vec<&str> = rows.iter().filter(|r| r[ic] == *c).map(|r| r[iframes].as_str()).collect();
-        frames.dedup();
-        let _ = write!(h, "<th colspan=\"2\">{} ({} frames)</th>", escape(c), escape(&frames.join("/")));
+        let _ = write!(h, "<th colspan=\"3\">{}</th>", escape(c));
     }
     h.push_str("</tr><tr>");
     for _ in &conditions {
-        h.push_str("<th>RMS</th><th>mean difference</th>");
+        h.push_str("<th>RMS</th><th>mean difference</th><th>frames</th>");
     }
     h.push_str("</tr>");
+    let shown = |v: &str| if v.is_empty() || v.eq_ignore_ascii_case("nan") { "–".to_string() } else { escape(v) };
     for (j, m, u) in keys {
         let _ = write!(h, "<tr class=\"mri-rms\" data-key=\"{}_{}\"><td class=\"l\">{}</td><td class=\"l\">{}</td><td class=\"l\">{}</td>", escape(j), escape(m), escape(j), escape(m), escape(u));
         for c in &conditions {
             match rows.iter().find(|r| r[ic] == *c && r[ij] == j && r[im] == m && r[iu] == u) {
                 Some(r) => {
-                    let _ = write!(h, "<td>{}</td><td>{}</td>", escape(&r[ir]), escape(&r[id]));
+                    let _ = write!(h, "<td>{}</td><td>{}</td><td>{}</td>", shown(&r[ir]), shown(&r[id]), shown(&r[iframes]));
                 }
-                None => h.push_str("<td>–</td><td>–</td>"),
+                None => h.push_str("<td>–</td><td>–</td><td>–</td>"),
             }
         }
         h.push_str("</tr>");
@@ -549,7 +556,7 @@ pub fn mri_section(inputs: &Inputs, p: &mut Problems) -> String {
         let xy = |y: Vec<f64>| frame.iter().copied().zip(y).collect::<Vec<_>>();
         h.push_str("<div class=\"plots\">");
         if let Some(f) = tab.column(FLEXION) {
-            h.push_str(&svg::render(&Plot::new(format!("mri_{condition}_TF_flexion"), format!("{condition}: TF flexion"), "imaging frame", FLEXION_LABEL, vec![Series::line("TF flexion", MODEL_COLOR, xy(f))])));
+            h.push_str(&svg::render(&Plot::new(format!("mri_{condition}_TF_flexion"), format!("{condition}: measured TF flexion (drives the model)"), "imaging frame", FLEXION_LABEL, vec![Series::line("TF flexion", REFERENCE_COLOR, xy(f))])));
         }
         let mut absent = Vec::new();
         for (joint, measure, unit, what) in MEASURES.iter().filter(|(j, ..)| *j != "PT") {

@@ -88,14 +88,14 @@ fn write_fdk(dir: &Path, name: &str, peak: f64, n: usize) {
     write_csv(&dir.join(format!("{name}_muscle_forces.csv")), &header, &rows);
 
     let mut header = base;
-    header.extend(strings(&["converged", "iterations", "residual_force_N", "residual_moment_Nm", "tolerance_force_N", "tolerance_moment_Nm", "recruitment_status", "max_activation", "pelvis_Fx_N", "pelvis_Fy_N", "pelvis_Fz_N", "pelvis_Mx_Nm", "pelvis_My_Nm", "pelvis_Mz_Nm"]));
+    header.extend(strings(&["converged", "iterations", "residual_force_N", "residual_moment_Nm", "tolerance_force_N", "tolerance_moment_Nm", "recruitment_status", "max_activation", "pelvis_Fx_N", "pelvis_Fy_N", "pelvis_Fz_N", "pelvis_Mx_Nm", "pelvis_My_Nm", "pelvis_Mz_Nm", "elapsed_ms"]));
     // Frame 5 does not converge (and its recruitment is overloaded).
     let rows: Vec<Vec<f64>> = frames
         .iter()
         .enumerate()
         .map(|(i, (t, f))| {
             let bad = i == 5;
-            vec![*t, *f, if bad { 0.0 } else { 1.0 }, if bad { 20.0 } else { 3.0 + (i % 3) as f64 }, if bad { 2.0 } else { 1e-3 * (1.0 + i as f64) }, if bad { 0.3 } else { 1e-4 }, 0.5, 0.05, if bad { 1.0 } else { 0.0 }, 0.2 + f / 200.0, 3.0, 4.0, 0.0, 1.0, 2.0, 2.0]
+            vec![*t, *f, if bad { 0.0 } else { 1.0 }, if bad { 20.0 } else { 3.0 + (i % 3) as f64 }, if bad { 2.0 } else { 1e-3 * (1.0 + i as f64) }, if bad { 0.3 } else { 1e-4 }, 0.5, 0.05, if bad { 1.0 } else { 0.0 }, 0.2 + f / 200.0, 3.0, 4.0, 0.0, 1.0, 2.0, 2.0, 10.0 + i as f64]
         })
         .collect();
     write_csv(&dir.join(format!("{name}_fdk_status.csv")), &header, &rows);
@@ -163,6 +163,10 @@ fn write_mri(root: &Path) {
         for m in &measures {
             let (j, rest) = m.split_once('_').unwrap();
             let (name, unit) = rest.split_once('_').unwrap();
+            if c == "passive" && m == "PF_IE_deg" {
+                rms += &format!("{c},{j},{name},{unit},NaN,NaN,0\n");
+                continue;
+            }
             let v = if c == "passive" { 0.5 } else { 0.6 };
             rms += &format!("{c},{j},{name},{unit},{v:.4},{:.4},12\n", -v);
         }
@@ -445,6 +449,9 @@ fn fdk_outputs_run_metadata_and_dynamic_mri_render_plots_with_data() {
     assert_eq!(conv[0][6], "20");
     assert_eq!(conv[0][9..13], ["20", "1", "0", "0"]);
     assert_eq!(conv[2][..5], ["walk", "overground", "11", "10", "1"]);
+    // Mean of 10 + i ms over frames 0..=20 and 0..=10.
+    assert_eq!(conv[0][14], "20.0");
+    assert_eq!(conv[2][14], "15.0");
 
     // Run metadata from run.toml.
     let run = section(&html, "metadata");
@@ -462,8 +469,10 @@ fn fdk_outputs_run_metadata_and_dynamic_mri_render_plots_with_data() {
     let rms = table_rows(mri, "mri-rms");
     // One row per measure, RMS and mean difference per condition in the file.
     assert_eq!(rms.len(), 11);
-    assert_eq!(rms[0], ["TF", "ML", "mm", "0.5000", "-0.5000", "0.6000", "-0.6000"]);
-    assert!(mri.contains("passive (12 frames)") && !mri.contains("inertia (12 frames)"));
+    assert_eq!(rms[0], ["TF", "ML", "mm", "0.5000", "-0.5000", "12", "0.6000", "-0.6000", "12"]);
+    // A measure without finite differences shows dashes.
+    assert_eq!(rms[10][3..6], ["–", "–", "0"]);
+    assert!(!section(&html, "dynamic_mri").contains(">inertia</th>"));
     assert_eq!(MRI_CONDITIONS.len(), 3);
     assert_eq!(mri.matches("Not yet computed").count(), 1);
     assert!(mri.contains("inertia_measures.csv"));
