@@ -442,6 +442,50 @@ fn measures_section(inputs: &Inputs, p: &mut Problems) -> String {
         }
         h.push_str("</div>\n");
     }
+    h.push_str(&other_trials_measures(inputs, p));
+    h
+}
+
+/// The clinical measures of trials that are not lunges (walking, crouch
+/// gait: no reference here) against time, one plot per joint and unit.
+fn other_trials_measures(inputs: &Inputs, p: &mut Problems) -> String {
+    let others: Vec<&TrialResults> = inputs.trials.iter().filter(|t| !t.is_lunge()).collect();
+    if others.is_empty() {
+        return String::new();
+    }
+    let mut h = String::from("<h3>Other trials (not evaluated against the lunge reference)</h3><p>Clinical measures against time, per joint: translations (mm) and rotations (deg, with TF flexion among the TF rotations).</p>");
+    for t in others {
+        let m = match &t.measures {
+            Ok(m) => m,
+            Err(e) => {
+                h.push_str(&p.note("measures", e.clone()));
+                continue;
+            }
+        };
+        let time = m.column("time_s").unwrap_or_else(|| (0..m.rows.len()).map(|i| i as f64).collect());
+        let _ = write!(h, "<p><b>{} / {}</b></p><div class=\"plots\">", escape(&t.folder), escape(&t.name));
+        for joint in ["TF", "PF", "PT"] {
+            for (unit, kind) in [("mm", "translations"), ("deg", "rotations")] {
+                let mut columns: Vec<(String, String)> = MEASURES.iter().filter(|(j, _, u, _)| *j == joint && *u == unit).map(|(j, c, ..)| (format!("{j}_{c}"), c.split('_').next().unwrap_or(c).to_string())).collect();
+                if joint == "TF" && unit == "deg" {
+                    columns.insert(0, ("TF_flexion_deg".into(), "flexion".into()));
+                }
+                let mut items = Vec::new();
+                let series = columns
+                    .iter()
+                    .enumerate()
+                    .filter_map(|(k, (c, label))| {
+                        let y = m.column(c)?;
+                        items.push((label.clone(), PALETTE[k % PALETTE.len()].to_string()));
+                        Some(Series::line(label.clone(), PALETTE[k % PALETTE.len()], time.iter().copied().zip(y).collect()))
+                    })
+                    .collect();
+                let plot = Plot::new(format!("measures_{}_{joint}_{unit}", t.key()), format!("{joint} {kind}: {}", t.name), "time (s)", format!("{joint} {kind} ({unit})"), series);
+                let _ = write!(h, "<figure>{}<figcaption>{}</figcaption></figure>", svg::render(&plot), legend(&items));
+            }
+        }
+        h.push_str("</div>\n");
+    }
     h
 }
 

@@ -309,8 +309,18 @@ fn every_measure_has_a_plot_with_a_model_band_and_the_table_has_every_row() {
         let unit = if m.ends_with("_mm") { "(mm)" } else { "(deg)" };
         assert!(svg.contains(unit), "{id} has no unit");
     }
-    // One SVG per measure plus one marker-error plot per trial, nothing else.
-    assert_eq!(html.matches("<svg").count(), 17 + 3);
+    // The walk: its measures against time, per joint translations and rotations.
+    for (joint, n_mm, n_deg) in [("TF", 3, 3), ("PF", 3, 3), ("PT", 3, 3)] {
+        let mm = svg_of(&html, &format!("measures_walk_overground_{joint}_mm")).unwrap();
+        assert_eq!(paths(mm, "data"), vec![11; n_mm], "{joint}");
+        assert!(mm.contains("time (s)") && mm.contains("(mm)"));
+        // TF rotations: flexion, AA, IE.
+        let deg = svg_of(&html, &format!("measures_walk_overground_{joint}_deg")).unwrap();
+        assert_eq!(paths(deg, "data"), vec![11; n_deg], "{joint}");
+    }
+    assert!(svg_of(&html, "measures_walk_overground_TF_deg").unwrap().contains(r#"data-series="flexion""#));
+    // One SVG per measure, six for the walk and one marker-error plot per trial, nothing else.
+    assert_eq!(html.matches("<svg").count(), 17 + 6 + 3);
     for t in ["mko_lunges_lunge_a", "mko_lunges_lunge_b", "mko_walk_overground"] {
         let pts = paths(svg_of(&html, t).unwrap(), "data");
         assert_eq!(pts.len(), 1, "{t}");
@@ -391,6 +401,7 @@ fn fdk_outputs_run_metadata_and_dynamic_mri_render_plots_with_data() {
     assert!(!html.contains(r#"class="error""#), "unexpected error in the report");
 
     let mut expected: Vec<String> = MEASURES.iter().map(|(j, m, ..)| format!("{j}_{m}")).collect();
+    expected.extend(["TF", "PF", "PT"].iter().flat_map(|j| ["mm", "deg"].map(|u| format!("measures_walk_overground_{j}_{u}"))));
     let keys = ["lunges_lunge_a", "lunges_lunge_b", "walk_overground"];
     expected.extend(keys.iter().map(|k| format!("mko_{k}")));
     expected.extend(CONTACT_SITES.iter().map(|(s, ..)| format!("contact_{s}")));
