@@ -75,6 +75,8 @@ fn time_of(tab: &NumTable) -> Vec<f64> {
     tab.column("time_s").unwrap_or_else(|| (0..tab.rows.len()).map(|i| i as f64).collect())
 }
 
+/// Contact forces per site in body weights: lunge bands against flexion
+/// (SI, AP, ML), other trials' magnitudes against time.
 pub fn contact_section(inputs: &Inputs, p: &mut Problems) -> String {
     let id = "contact_forces";
     let mut h = format!("<h2 id=\"{id}\">Contact forces</h2>");
@@ -121,6 +123,8 @@ pub fn group_sum(tab: &NumTable, ligaments: &[&str]) -> Option<Vec<f64>> {
     Some((0..first.len()).map(|i| cols.iter().map(|c| c[i]).sum()).collect())
 }
 
+/// Tibiofemoral (ACL, PCL, MCL, LCL) and patellofemoral (MPFL, lateral)
+/// ligament group forces: lunge bands against flexion, others against time.
 pub fn ligament_section(inputs: &Inputs, p: &mut Problems) -> String {
     let id = "ligament_forces";
     let mut h = format!("<h2 id=\"{id}\">Ligament forces</h2>");
@@ -197,6 +201,7 @@ pub fn largest_muscles(tab: &NumTable, count: usize) -> Vec<(String, f64)> {
     peaks
 }
 
+/// The ten largest muscle forces of each trial.
 pub fn muscle_section(inputs: &Inputs, p: &mut Problems) -> String {
     let id = "muscle_forces";
     let mut h = format!("<h2 id=\"{id}\">Muscle forces</h2>");
@@ -248,6 +253,7 @@ fn finite_max(v: &[f64]) -> f64 {
     v.iter().copied().filter(|x| x.is_finite()).fold(f64::NAN, f64::max)
 }
 
+/// Counts and extremes of one `<trial>_fdk_status.csv`; missing columns give NaN.
 pub fn summarize_status(tab: &NumTable) -> StatusSummary {
     let col = |c: &str| tab.column(c).unwrap_or_else(|| vec![f64::NAN; tab.rows.len()]);
     let it: Vec<f64> = col("iterations").into_iter().filter(|v| v.is_finite()).collect();
@@ -301,6 +307,7 @@ fn magnitude(tab: &NumTable, cols: [&str; 3]) -> Option<Vec<f64>> {
     Some((0..tab.rows.len()).map(|i| (c[0][i].powi(2) + c[1][i].powi(2) + c[2][i].powi(2)).sqrt()).collect())
 }
 
+/// The convergence table and per-trial residual, iteration and pelvis plots.
 pub fn status_section(inputs: &Inputs, p: &mut Problems) -> String {
     let id = "fdk_status";
     let mut h = format!("<h2 id=\"{id}\">Residuals and convergence per frame</h2>");
@@ -414,6 +421,7 @@ fn run_toml_tables(path: &Path) -> Result<String, String> {
     Ok(h)
 }
 
+/// The run metadata: report facts, `run.toml` and the trials found.
 pub fn run_section(inputs: &Inputs, p: &mut Problems) -> String {
     let id = "metadata";
     let mut h = format!("<h2 id=\"{id}\">Run</h2><table>");
@@ -518,6 +526,8 @@ fn read_text_csv(path: &Path) -> Result<(Vec<String>, Vec<Vec<String>>), String>
     Ok((header, rows))
 }
 
+/// The dynamic-MRI validation: the RMS table and predicted against measured
+/// curves per condition and measure.
 pub fn mri_section(inputs: &Inputs, p: &mut Problems) -> String {
     let id = "dynamic_mri";
     let mut h = format!("<h2 id=\"{id}\">Dynamic MRI validation</h2>");
