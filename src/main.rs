@@ -24,6 +24,10 @@ mod cmd_passive_flexion;
 mod cmd_recruit;
 #[path = "cmd/report.rs"]
 mod cmd_report;
+#[path = "cmd/fdk.rs"]
+mod cmd_fdk;
+#[path = "cmd/validate.rs"]
+mod cmd_validate;
 
 #[derive(Parser)]
 #[command(name = "genu", version, about = "Knee musculoskeletal inverse dynamics: MKO, FDK, recruitment, evaluation")]
@@ -55,6 +59,12 @@ enum Command {
     Recruit(cmd_recruit::Args),
     /// Rebuild results/report.html from existing results without recomputing.
     Report(cmd_report::Args),
+    /// FDK (the 11-DOF knee in equilibrium with recruitment inside) from the MKO results in TRIAL_DIR/mko.
+    Fdk(cmd_fdk::Args),
+    /// A trial folder end to end: standing calibration, MKO, FDK with recruitment inside.
+    Run(cmd_fdk::Args),
+    /// Validation cases against measurements (`genu validate dynamic-mri`).
+    Validate(cmd_validate::Args),
 }
 
 fn main() -> Result<()> {
@@ -72,6 +82,9 @@ fn main() -> Result<()> {
         Command::PassiveFlexion(args) => cmd_passive_flexion::run(args),
         Command::Recruit(args) => cmd_recruit::run(args),
         Command::Report(args) => cmd_report::run(args),
+        Command::Fdk(args) => cmd_fdk::run_fdk(args),
+        Command::Run(args) => cmd_fdk::run(args),
+        Command::Validate(args) => cmd_validate::run(args),
         Command::Mko(args) => cmd_mko::run(args),
         Command::Synth(args) => cmd_synth::run(args),
     }

@@ -82,10 +82,10 @@ pub struct Args {
 }
 
 /// One trial's inputs.
-struct TrialInput {
-    name: String,
-    kin: Kinematics,
-    loads: Vec<Vec<ExternalLoad>>,
+pub(crate) struct TrialInput {
+    pub(crate) name: String,
+    pub(crate) kin: Kinematics,
+    pub(crate) loads: Vec<Vec<ExternalLoad>>,
     /// Coupled coordinate, its driver and the curve (the MKO's couplings).
     couplings: Vec<(CoordId, CoordId, genu_model::Function)>,
 }
@@ -96,7 +96,7 @@ pub fn run(args: Args) -> Result<()> {
     let model = &loaded.model;
     let trials = match (&args.coordinates, &cfg) {
         (Some(coords), _) => vec![from_coordinates(model, coords, args.loads.as_deref(), args.cutoff, args.opensim_filter)?],
-        (None, Some(cfg)) => from_mko(model, &args, cfg)?,
+        (None, Some(cfg)) => from_mko(model, &args.trial_dir, args.mko.as_deref(), args.plate_body.as_deref(), cfg)?,
         (None, None) => unreachable!("a trial config is read whenever no coordinates file is given"),
     };
     let mut solver = match args.solver.as_str() {
@@ -133,10 +133,10 @@ fn from_coordinates(model: &Model, coords: &Path, loads: Option<&Path>, cutoff: 
     Ok(TrialInput { name, kin, loads: per_frame, couplings: Vec::new() })
 }
 
-/// The MKO results of every dynamic trial of the folder, with its plates.
-fn from_mko(model: &Model, args: &Args, cfg: &genu_mko::TrialConfig) -> Result<Vec<TrialInput>> {
-    let dir = &args.trial_dir;
-    let mko = args.mko.clone().unwrap_or_else(|| dir.join("mko"));
+/// The MKO results of every dynamic trial of the folder (in `mko`, default
+/// DIR/mko), with its plates (on `plate_body`, default the knee's calcaneus).
+pub(crate) fn from_mko(model: &Model, dir: &Path, mko: Option<&Path>, plate_body: Option<&str>, cfg: &genu_mko::TrialConfig) -> Result<Vec<TrialInput>> {
+    let mko = mko.map(Path::to_path_buf).unwrap_or_else(|| dir.join("mko"));
     let mut out = Vec::new();
     for entry in &cfg.dynamic {
         let read = |suffix: &str| -> Result<Vec<Vec<f64>>> {
@@ -159,13 +159,7 @@ fn from_mko(model: &Model, args: &Args, cfg: &genu_mko::TrialConfig) -> Result<V
         } else {
             let set = cfg.marker_set(model, dir)?;
             let data = genu_mko::load_trial(cfg, dir, entry, &set)?;
-            let body_name = match &args.plate_body {
-                Some(b) => b.clone(),
-                None => match model.knee.as_ref().map(|k| k.side) {
-                    Some(genu_model::Side::Left) => "calcn_l".to_string(),
-                    _ => "calcn_r".to_string(),
-                },
-            };
+            let body_name = plate_body.unwrap_or(genu_fdk::trial::plate_body(model));
             let body = model.body(&body_name).with_context(|| format!("plate body '{body_name}' is not in the model"))?;
             let mut bound = Vec::new();
             for p in &data.plates {

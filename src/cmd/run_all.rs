@@ -1,18 +1,19 @@
 //! The main job (`genu` with no command): every shipped trial folder through
-//! the pipeline stages that exist, into `results/`.
-//!
-//! Stages today: standing calibration and MKO per trial folder, then the
-//! clinical knee measures per frame, and the evaluation of the lunge trials
-//! against the biplanar X-ray reference. Until the FDK stage lands, the
-//! secondary knee and patellar coordinates follow the MKO coupling curves
-//! (defaults), so the secondary kinematics are not yet predictions.
+//! the whole pipeline into `results/`: standing calibration and MKO per
+//! folder, then FDK with recruitment inside for every dynamic trial (all
+//! trials in parallel, a progress bar over all frames), the per-trial files
+//! of `genu run`, the evaluation of the lunge trials against the biplanar
+//! X-ray reference (`evaluation.csv`, converged frames only), the run's
+//! metadata (`run.toml`) and `report.html`.
 
+use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use anyhow::{Context, Result};
-use genu_kinematics::{forward_kinematics, Poses};
 use genu_report::write_report;
+
+use crate::cmd_fdk::{mko_jobs, run_jobs, write_run, FdkArgs};
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -25,6 +26,8 @@ pub struct Args {
     /// Reference table for the lunge trials (joint,measure,condition,mean,sd).
     #[arg(long, default_value = "trials/reference/biplanar_lunge_reference.csv")]
     pub reference: PathBuf,
+    #[command(flatten)]
+    pub fdk: FdkArgs,
 }
 
 fn trial_folders(root: &Path) -> Result<Vec<PathBuf>> {
@@ -37,46 +40,64 @@ fn trial_folders(root: &Path) -> Result<Vec<PathBuf>> {
     Ok(dirs)
 }
 
+/// Seconds since 1970 as an RFC 3339 UTC time.
+fn utc_now() -> String {
+    let s = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_secs()).unwrap_or(0);
+    let (days, rem) = (s / 86_400, s % 86_400);
+    // Civil date from days since 1970-01-01 (proleptic Gregorian).
+    let z = days as i64 + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z - era * 146_097;
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let d = doy - (153 * mp + 2) / 5 + 1;
+    let m = if mp < 10 { mp + 3 } else { mp - 9 };
+    let y = yoe + era * 400 + i64::from(m <= 2);
+    format!("{y:04}-{m:02}-{d:02}T{:02}:{:02}:{:02}Z", rem / 3600, rem % 3600 / 60, rem % 60)
+}
+
 pub fn run(args: Args) -> Result<()> {
     let t_all = Instant::now();
+    let started = utc_now();
     let dirs = trial_folders(&args.trials)?;
     if dirs.is_empty() {
         anyhow::bail!("no trial folders (with trial.toml) in {}", args.trials.display());
     }
     std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
-    let mut lunges = Vec::new();
-    for (i, dir) in dirs.iter().enumerate() {
+    // Models first (jobs borrow them), then calibration and MKO per folder.
+    let mut folders = Vec::new();
+    for dir in &dirs {
         let name = dir.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-        let t0 = Instant::now();
-        println!("[{}/{}] {name}", i + 1, dirs.len());
         let cfg = genu_mko::TrialConfig::read(dir)?;
         let loaded = crate::models::load_for_trial(None, dir, cfg.model.as_deref())?;
-        let model = &loaded.model;
-        let processed = genu_mko::process_folder(model, dir, &cfg).with_context(|| format!("trial folder {}", dir.display()))?;
-        let out = args.out.join(&name);
-        genu_mko::write_processed(model, &processed, &out.join("mko"))?;
-        let mut poses = Poses::new(model);
+        folders.push((dir.clone(), name, cfg, loaded));
+    }
+    let mut jobs = Vec::new();
+    for (i, (dir, name, cfg, loaded)) in folders.iter().enumerate() {
+        println!("[{}/{}] {name}: calibration and MKO ({})", i + 1, folders.len(), loaded.source);
+        let (j, processed) = mko_jobs(loaded, dir, cfg, name, &args.out.join(name))?;
         for (_, fit, _) in &processed.trials {
             let (mean, _) = fit.rms_summary();
             println!("      {}: {} frames, marker RMS {:.2} mm, {} flagged, MKO {:.0} frames/s", fit.name, fit.q.len(), mean * 1e3, fit.flagged().len(), fit.frames_per_second());
-            let Some(knee) = &model.knee else { continue };
-            let series: Vec<genu_eval::ClinicalMeasures> = fit
-                .q
-                .iter()
-                .map(|q| {
-                    forward_kinematics(model, q, &mut poses);
-                    genu_eval::clinical_measures(knee, &poses)
-                })
-                .collect();
-            let rows: Vec<Vec<f64>> = fit.times.iter().zip(&series).map(|(t, m)| std::iter::once(*t).chain(MEASURES.iter().map(|(j, ms)| genu_eval::evaluation::measure_value(j, ms, m).unwrap_or(f64::NAN))).collect()).collect();
-            let header: Vec<String> = std::iter::once("time_s".to_string()).chain(MEASURES.iter().map(|(j, m)| format!("{j}_{m}"))).collect();
-            let h: Vec<&str> = header.iter().map(String::as_str).collect();
-            genu_io::csv::write_csv(out.join(format!("{}_clinical_measures.csv", fit.name)), &h, &rows)?;
-            if fit.name.starts_with("lunge") {
-                lunges.push(series);
-            }
         }
-        println!("      -> {} ({:.1} s)", out.display(), t0.elapsed().as_secs_f64());
+        jobs.extend(j);
+    }
+    let frames: usize = jobs.iter().map(|j| j.input.frames()).sum();
+    println!("FDK: {} trials, {frames} frames, {} threads", jobs.len(), args.fdk.threads.unwrap_or_else(rayon::current_num_threads));
+    let t_fdk = Instant::now();
+    let runs = run_jobs(jobs, &args.fdk)?;
+    let fdk_wall = t_fdk.elapsed().as_secs_f64();
+    let mut lunges = Vec::new();
+    let mut meta = String::new();
+    let threads = args.fdk.threads.unwrap_or_else(rayon::current_num_threads);
+    for run in &runs {
+        let (_, _, _, loaded) = folders.iter().find(|f| f.1 == run.folder).context("folder of a run")?;
+        write_run(run, loaded, &args.out.join(&run.folder))?;
+        if run.input.name.starts_with("lunge") {
+            lunges.push(run.results.iter().flatten().filter(|r| r.converged).map(|r| r.measures).collect::<Vec<_>>());
+        }
+        let _ = write!(meta, "\n[[trial]]\nfolder = \"{}\"\nname = \"{}\"\nframes = {}\nconverged = {}\nmko_s = {:.3}\nfdk_s = {:.3}\n", run.folder, run.input.name, run.results.len(), run.converged(), run.mko_seconds, run.fdk_seconds);
     }
     if !lunges.is_empty() && args.reference.is_file() {
         let reference = genu_eval::evaluation::read_reference(&args.reference)?;
@@ -85,29 +106,18 @@ pub fn run(args: Args) -> Result<()> {
         std::fs::write(&file, genu_eval::evaluation::to_csv(&rows)).with_context(|| format!("writing {}", file.display()))?;
         println!("evaluation of {} lunge trials against {} -> {}", lunges.len(), args.reference.display(), file.display());
     }
+    let cpu: f64 = runs.iter().map(|r| r.fdk_seconds).sum();
+    let models: Vec<&str> = folders.iter().map(|f| f.3.source.as_str()).collect();
+    let head = format!(
+        "# genu run metadata (written by the main job)\n[run]\ngenu_version = \"{}\"\nstarted_utc = \"{started}\"\nwall_time_s = {:.3}\nfdk_wall_time_s = {fdk_wall:.3}\nfdk_thread_time_s = {cpu:.3}\nthreads = {threads}\nmodel = \"{}\"\nframes = {frames}\n",
+        env!("CARGO_PKG_VERSION"),
+        t_all.elapsed().as_secs_f64(),
+        models.join(", ")
+    );
+    let file = args.out.join("run.toml");
+    std::fs::write(&file, head + &meta).with_context(|| format!("writing {}", file.display()))?;
+    println!("FDK: {fdk_wall:.1} s wall, {cpu:.1} s summed over trials (speed-up {:.2} on {threads} threads)", cpu / fdk_wall.max(1e-9));
     println!("report -> {}", write_report(&args.out, args.reference.is_file().then_some(args.reference.as_path()))?.display());
     println!("done in {:.1} s -> {}", t_all.elapsed().as_secs_f64(), args.out.display());
     Ok(())
 }
-
-/// The clinical measures written per frame, in report units.
-const MEASURES: [(&str, &str); 18] = [
-    ("TF", "flexion_deg"),
-    ("TF", "ML_mm"),
-    ("TF", "AP_mm"),
-    ("TF", "SI_mm"),
-    ("TF", "AA_deg"),
-    ("TF", "IE_deg"),
-    ("PF", "ML_mm"),
-    ("PF", "AP_mm"),
-    ("PF", "SI_mm"),
-    ("PF", "FE_deg"),
-    ("PF", "AA_deg"),
-    ("PF", "IE_deg"),
-    ("PT", "ML_mm"),
-    ("PT", "AP_mm"),
-    ("PT", "SI_mm"),
-    ("PT", "FE_deg"),
-    ("PT", "AA_deg"),
-    ("PT", "IE_deg"),
-];

@@ -237,6 +237,11 @@ impl Fdk {
         &self.options
     }
 
+    /// The knee flexion coordinate (driven).
+    pub fn flexion_coordinate(&self) -> CoordId {
+        self.knee.flexion
+    }
+
     /// Number of FDK coordinates (10, or 11 with the elastic tendon).
     pub fn free_count(&self) -> usize {
         self.knee.free_count()

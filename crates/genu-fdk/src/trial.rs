@@ -1,6 +1,8 @@
 //! Whole trials: the frames of an MKO result with their ground reactions,
 //! solved in order with warm starts.
 
+use std::path::Path;
+
 use genu_dynamics::{loads_at, BoundLoad, ExternalLoad};
 use genu_model::{Model, Side};
 
@@ -36,17 +38,28 @@ pub fn plate_body(model: &Model) -> &'static str {
 }
 
 /// A trial's input from its MKO result (coordinates and their smoothed
-/// derivatives) and force plates (low-passed at `cutoff_hz`, as the
-/// kinematics, then taken at the frames' times).
-pub fn trial_input(model: &Model, data: &genu_mko::TrialData, fit: &genu_mko::TrialFit, kin: &genu_mko::Kinematics, cutoff_hz: f64) -> Result<TrialInput, FdkError> {
-    let body_name = plate_body(model);
-    let body = model.body(body_name).ok_or_else(|| FdkError::Model(format!("plate body '{body_name}' is not in the model")))?;
-    let mut bound = Vec::new();
-    for p in &data.plates {
-        let plate = genu_io::signal::resample_plate(p, &fit.times, cutoff_hz, genu_io::signal::DEFAULT_COP_THRESHOLD_N)
-            .map_err(|e| FdkError::Input(format!("{}: plate {}: {e}", data.file.display(), p.name)))?;
-        bound.push(BoundLoad { name: p.name.clone(), body, plate });
-    }
+/// derivatives) and its ground reactions: the OpenSim ExternalLoads file
+/// `external_loads` when given, else the trial's force plates (low-passed
+/// at `cutoff_hz`, as the kinematics, on the studied knee's calcaneus);
+/// both are taken at the frames' times.
+pub fn trial_input(model: &Model, data: &genu_mko::TrialData, fit: &genu_mko::TrialFit, kin: &genu_mko::Kinematics, cutoff_hz: f64, external_loads: Option<&Path>) -> Result<TrialInput, FdkError> {
+    let bound = match external_loads {
+        Some(xml) => {
+            let (ext, plates) = genu_io::opensim::read_external_loads_with_data(xml).map_err(|e| FdkError::Input(e.to_string()))?;
+            genu_dynamics::bind_loads(model, &ext, plates, xml)?
+        }
+        None => {
+            let body_name = plate_body(model);
+            let body = model.body(body_name).ok_or_else(|| FdkError::Model(format!("plate body '{body_name}' is not in the model")))?;
+            let mut bound = Vec::new();
+            for p in &data.plates {
+                let plate = genu_io::signal::resample_plate(p, &fit.times, cutoff_hz, genu_io::signal::DEFAULT_COP_THRESHOLD_N)
+                    .map_err(|e| FdkError::Input(format!("{}: plate {}: {e}", data.file.display(), p.name)))?;
+                bound.push(BoundLoad { name: p.name.clone(), body, plate });
+            }
+            bound
+        }
+    };
     // genu_mko keeps [coordinate][frame]; frames are rows here.
     let rows = |c: &[Vec<f64>]| (0..fit.times.len()).map(|k| c.iter().map(|x| x[k]).collect()).collect();
     Ok(TrialInput { name: fit.name.clone(), times: fit.times.clone(), q: rows(&kin.q), qd: rows(&kin.qdot), qdd: rows(&kin.qddot), loads: loads_at(&bound, &fit.times) })

@@ -23,12 +23,18 @@ pub fn fdk(model: &Model, options: FdkOptions) -> Fdk {
 
 /// The synthetic lunges after calibration and MKO.
 pub fn lunges(model: &Model) -> Vec<TrialInput> {
-    let dir = project("trials/synthetic_lunges");
+    folder(model, "trials/synthetic_lunges")
+}
+
+/// A shipped trial folder after calibration and MKO.
+pub fn folder(model: &Model, rel: &str) -> Vec<TrialInput> {
+    let dir = project(rel);
     let cfg = genu_mko::TrialConfig::read(&dir).expect("trial.toml");
     let processed = genu_mko::process_folder(model, &dir, &cfg).expect("MKO");
     processed
         .trials
         .iter()
-        .map(|(data, fit, kin)| trial_input(model, data, fit, kin, cfg.mko.cutoff_hz).expect("trial input"))
+        .zip(&cfg.dynamic)
+        .map(|((data, fit, kin), entry)| trial_input(model, data, fit, kin, cfg.mko.cutoff_hz, entry.external_loads.as_ref().map(|x| dir.join(x)).as_deref()).expect("trial input"))
         .collect()
 }

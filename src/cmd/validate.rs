@@ -1,0 +1,121 @@
+//! `genu validate dynamic-mri`: the Lenhart subject's dynamic-MRI
+//! experiments (METHOD section 9: passive, elastic and inertial loads while
+//! the supine subject flexes the knee) simulated with the FDK knee, and the
+//! predicted TF and PF measures against the measured poses.
+//!
+//! Per imaging frame: knee flexion is the coordinate that reproduces the
+//! measured Grood-Suntay flexion, its speed and acceleration come from the
+//! prescribed kfec curve at the frame's matched time, pelvis tilt 90 deg,
+//! hip flexion 20 deg, ankle from the kfec file (genu_eval::dynamic_mri);
+//! the kfec load acts on the tibia, mapped to ground with the tibia's pose
+//! at the driven pose. Frames are solved in imaging order, each from the
+//! previous one's solution. Output in `--out` (default
+//! results/dynamic_mri): `<condition>_measures.csv`, `rms.csv`, and per
+//! condition the FDK files of genu_fdk::output (`<condition>_fdk_status.csv`, ...).
+
+use std::path::PathBuf;
+
+use anyhow::{Context, Result};
+use genu_fdk::trial::{solve_trial, TrialInput};
+use genu_kinematics::{forward_kinematics, Poses};
+
+use crate::cmd_fdk::{fdk_for, FdkArgs};
+use crate::models::LoadedModel;
+
+#[derive(clap::Args)]
+pub struct Args {
+    #[command(subcommand)]
+    pub case: Case,
+}
+
+#[derive(clap::Subcommand)]
+pub enum Case {
+    /// The dynamic-MRI experiments of the Lenhart subject (passive, elastic, inertia).
+    DynamicMri(MriArgs),
+}
+
+#[derive(clap::Args)]
+pub struct MriArgs {
+    /// Folder of the experiment's files.
+    #[arg(long, default_value = "trials/lenhart2015_dynamic_mri")]
+    pub data: PathBuf,
+    /// Model folder (the Lenhart knee); default models/lenhart2015 when present, else the embedded default.
+    #[arg(long)]
+    pub model: Option<PathBuf>,
+    #[arg(long, default_value = "results/dynamic_mri")]
+    pub out: PathBuf,
+    #[command(flatten)]
+    pub fdk: FdkArgs,
+}
+
+pub fn run(args: Args) -> Result<()> {
+    match args.case {
+        Case::DynamicMri(a) => {
+            let dir = a.model.clone().or_else(|| Some(PathBuf::from("models/lenhart2015")).filter(|p| p.join("model.toml").is_file()));
+            let loaded = crate::models::load(dir.as_deref())?;
+            println!("model: {}", loaded.source);
+            let rows = dynamic_mri(&loaded, &a)?;
+            println!("{:<8} {:<3} {:<7} {:>9} {:>9} {:>7}", "cond.", "jt", "measure", "RMS", "mean diff", "frames");
+            for r in &rows {
+                println!("{:<8} {:<3} {:<7} {:>6.2} {:<2} {:>9.2} {:>7}", r.condition, r.joint, r.measure, r.rms, r.unit, r.mean_difference, r.frames);
+            }
+            println!("wrote {}", a.out.display());
+            Ok(())
+        }
+    }
+}
+
+/// Simulates the three conditions and writes the tables; returns the RMS rows.
+pub fn dynamic_mri(loaded: &LoadedModel, args: &MriArgs) -> Result<Vec<genu_eval::dynamic_mri::RmsRow>> {
+    let model = &loaded.model;
+    let mut conditions = genu_eval::dynamic_mri::load_all(model, &args.data).with_context(|| format!("dynamic MRI data in {}", args.data.display()))?;
+    if let Some(dir) = &loaded.dir {
+        for c in &mut conditions {
+            genu_eval::dynamic_mri::check_patella(model, dir, c)?;
+        }
+    } else {
+        println!("      (embedded model: the measured patella is not checked against the femoral cartilage)");
+    }
+    let mut fdk = fdk_for(loaded, args.fdk.options())?;
+    let mut poses = Poses::new(model);
+    let mut results = Vec::new();
+    std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
+    let names = fdk.bundle_names();
+    let knee = fdk.flexion_coordinate();
+    for c in &conditions {
+        let n = c.frames.len();
+        let mut input = TrialInput { name: c.name.clone(), times: Vec::with_capacity(n), q: Vec::new(), qd: Vec::new(), qdd: Vec::new(), loads: Vec::new() };
+        for f in &c.frames {
+            let q = genu_eval::dynamic_mri::driven_coordinates(model, f)?;
+            forward_kinematics(model, &q, &mut poses);
+            let load = genu_eval::dynamic_mri::external_load(model, &poses, f)?;
+            let (mut qd, mut qdd) = (vec![0.0; q.len()], vec![0.0; q.len()]);
+            qd[knee] = f.knee_flexion_speed;
+            qdd[knee] = f.knee_flexion_acceleration;
+            input.times.push(f.frame as f64);
+            input.q.push(q);
+            input.qd.push(qd);
+            input.qdd.push(qdd);
+            input.loads.push(vec![load]);
+        }
+        let t0 = std::time::Instant::now();
+        let solved = solve_trial(&mut fdk, &input, None, |_| {});
+        let conv = solved.iter().filter(|r| r.as_ref().is_ok_and(|f| f.converged)).count();
+        println!("      {}: {n} frames, {conv} converged, {:.1} s", c.name, t0.elapsed().as_secs_f64());
+        genu_fdk::output::write_trial(&args.out, model, &names, &input, &solved)?;
+        // Flagged frames are left out of the comparison (NaN).
+        let predicted = solved.iter().map(|r| match r {
+            Ok(f) if f.converged => f.measures,
+            _ => nan_measures(),
+        }).collect();
+        results.push((c, predicted));
+    }
+    let refs: Vec<(&genu_eval::dynamic_mri::MriCondition, Vec<genu_eval::ClinicalMeasures>)> = results;
+    Ok(genu_eval::dynamic_mri::write_tables(&args.out, &refs)?)
+}
+
+fn nan_measures() -> genu_eval::ClinicalMeasures {
+    let nan = f64::NAN;
+    let p = genu_eval::measures::Patellar { ml: nan, ap: nan, si: nan, fe: nan, aa: nan, ie: nan };
+    genu_eval::ClinicalMeasures { tf: genu_eval::measures::Tibiofemoral { flexion: nan, ml: nan, ap: nan, si: nan, aa: nan, ie: nan }, pf: p, pt: p }
+}
