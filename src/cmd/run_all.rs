@@ -106,6 +106,21 @@ pub fn run(args: Args) -> Result<()> {
         std::fs::write(&file, genu_eval::evaluation::to_csv(&rows)).with_context(|| format!("writing {}", file.display()))?;
         println!("evaluation of {} lunge trials against {} -> {}", lunges.len(), args.reference.display(), file.display());
     }
+    // The dynamic-MRI validation of the default (Lenhart) knee, when its data are shipped.
+    let mri = args.trials.join("lenhart2015_dynamic_mri");
+    if mri.join("kfec_halfhz.mot").is_file() {
+        let t0 = Instant::now();
+        println!("dynamic MRI validation ({})", mri.display());
+        let margs = crate::cmd_validate::MriArgs { data: mri, model: None, out: args.out.join("dynamic_mri"), fdk: args.fdk.clone() };
+        let dir = Some(PathBuf::from("models/lenhart2015")).filter(|p| p.join("model.toml").is_file());
+        let loaded = crate::models::load(dir.as_deref())?;
+        let rows = crate::cmd_validate::dynamic_mri(&loaded, &margs)?;
+        for c in ["passive", "elastic", "inertia"] {
+            let pick = |j: &str, m: &str| rows.iter().find(|r| r.condition == c && r.joint == j && r.measure == m).map_or(f64::NAN, |r| r.rms);
+            println!("      {c}: TF RMS ML {:.2} AP {:.2} SI {:.2} mm, AA {:.2} IE {:.2} deg", pick("TF", "ML"), pick("TF", "AP"), pick("TF", "SI"), pick("TF", "AA"), pick("TF", "IE"));
+        }
+        let _ = write!(meta, "\n[dynamic_mri]\nwall_s = {:.3}\n", t0.elapsed().as_secs_f64());
+    }
     let cpu: f64 = runs.iter().map(|r| r.fdk_seconds).sum();
     let models: Vec<&str> = folders.iter().map(|f| f.3.source.as_str()).collect();
     let head = format!(

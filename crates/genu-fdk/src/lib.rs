@@ -91,16 +91,26 @@ pub struct FdkOptions {
     pub patella: PatellaMode,
     /// Central-difference step of the geometric Jacobian terms (m or rad).
     pub difference_step: f64,
+    /// Contact forces along each casting triangle's normal (the default):
+    /// continuous where a hit point crosses a femoral face edge, so that
+    /// Newton is not stalled there. Along the target normal (the energy's
+    /// gradient) the force jumps there by up to about 2e-4 of the contact
+    /// load on the Lenhart meshes, as large as the tolerance.
+    pub contact_force: genu_tissue::ForceDirection,
 }
 
 impl Default for FdkOptions {
     fn default() -> Self {
         FdkOptions {
-            newton: SolveOptions { max_iterations: 50, time_limit: Some(Duration::from_secs(20)), ..SolveOptions::default() },
+            // Rotations and patellar angles often need several degrees
+            // between frames of fast motion: 0.1 rad per step, translations
+            // 1 cm (METHOD section 8).
+            newton: SolveOptions { max_iterations: 50, max_angle_step: 0.1, time_limit: Some(Duration::from_secs(20)), ..SolveOptions::default() },
             power: 3.0,
             strength: StrengthModel::ForceLengthVelocity,
             patella: PatellaMode::RigidTendon,
             difference_step: 1e-6,
+            contact_force: genu_tissue::ForceDirection::CastingNormal,
         }
     }
 }
@@ -202,7 +212,8 @@ impl Fdk {
         if options.patella == PatellaMode::Held {
             return Err(FdkError::Model("FDK needs the patella free (rigid or elastic tendon)".into()));
         }
-        let knee = PassiveKnee::with_patella(model, mesh, 0.0, options.patella)?;
+        let mut knee = PassiveKnee::with_patella(model, mesh, 0.0, options.patella)?;
+        knee.set_contact_force_direction(options.contact_force);
         let model = &knee.model;
         let root = root_joint(model)?;
         let k = model.knee.as_ref().ok_or_else(|| FdkError::Model("the model defines no knee".into()))?;
@@ -461,6 +472,50 @@ impl Fdk {
         Ok(())
     }
 
+    /// A solve that stalled near the faceted contact's noise floor (a hit
+    /// point crossing a face edge makes the contact force jump by about
+    /// 1e-4 of the load) is finished on the smooth branch of its last
+    /// contact faces (planes extended past their edges); the polished point
+    /// is then evaluated with a fresh contact search, and only that
+    /// residual decides convergence. Returns the better of the two.
+    fn polish(&mut self, held: &Held, loads: &[ExternalLoad], outcome: newton::Outcome<Point>, is_force: &[bool], options: &SolveOptions) -> Result<newton::Outcome<Point>, FdkError> {
+        self.knee.hold_contact_faces(Some((held.flexion, outcome.z.as_slice())));
+        let mut failure = None;
+        let branch = newton::solve(outcome.z.as_slice(), &|i| is_force[i], options, |z, jac| match self.evaluate(held, loads, z, jac) {
+            Ok(p) => p,
+            Err(e) => {
+                failure.get_or_insert(e);
+                Point { residual: DVector::from_element(z.len(), f64::NAN), jacobian: None, load: 0.0, knee: self.knee.knee_forces(held.flexion, z, false), solution: Solution::default() }
+            }
+        });
+        self.knee.hold_contact_faces(None);
+        if let Some(e) = failure {
+            return Err(e);
+        }
+        if !branch.converged {
+            return Ok(outcome);
+        }
+        let fresh = self.evaluate(held, loads, branch.z.as_slice(), false)?;
+        let (force, moment) = newton::residual_norms(&fresh.residual, &|i| is_force[i]);
+        let (ft, mt) = newton::tolerances(options, fresh.load);
+        let converged = force <= ft && moment <= mt;
+        if !converged && force.max(moment * ft / mt) >= outcome.force.max(outcome.moment * ft / mt) {
+            return Ok(outcome);
+        }
+        Ok(newton::Outcome {
+            z: branch.z,
+            point: fresh,
+            converged,
+            iterations: outcome.iterations + branch.iterations,
+            evaluations: outcome.evaluations + branch.evaluations + 1,
+            force,
+            moment,
+            force_tolerance: ft,
+            moment_tolerance: mt,
+            stop: if converged { None } else { outcome.stop },
+        })
+    }
+
     /// Solves one frame from `start` (e.g. the previous frame's z). A frame
     /// that does not converge is returned flagged with its residual.
     pub fn solve_frame(&mut self, frame: &FrameData, start: &[f64]) -> Result<FrameResult, FdkError> {
@@ -483,6 +538,7 @@ impl Fdk {
         if let Some(e) = failure {
             return Err(e);
         }
+        let outcome = if outcome.converged { outcome } else { self.polish(&held, frame.loads, outcome, &is_force, &options)? };
         let z = outcome.z.as_slice().to_vec();
         self.knee.place(held.flexion, &z);
         let (q, poses) = self.knee.state();

@@ -103,8 +103,10 @@ pub struct SolveOptions {
     /// faceted meshes.
     pub relative_tolerance: f64,
     pub max_iterations: usize,
-    /// Largest change of one free coordinate per Newton step (m or rad).
+    /// Largest change of one free translation per Newton step (m).
     pub max_step: f64,
+    /// Largest change of one free angle per Newton step (rad).
+    pub max_angle_step: f64,
     /// Include the geometric stiffness (central differences at frozen
     /// forces); without it (the default) the method is a quasi-Newton one.
     /// On the Lenhart sweep both take the same number of iterations (about
@@ -125,6 +127,7 @@ impl Default for SolveOptions {
             relative_tolerance: 2e-4,
             max_iterations: 60,
             max_step: 1e-2,
+            max_angle_step: 1e-2,
             geometric_stiffness: false,
             time_limit: None,
         }
@@ -885,6 +888,14 @@ impl PassiveKnee {
                 centre_of_pressure: s.centre_of_pressure.map(|p| (x_ta.inverse() * p).coords),
             })
             .collect()
+    }
+
+    /// Chooses the direction of the contact forces of every pair
+    /// (genu_tissue::ForceDirection; the default is the energy's gradient).
+    pub fn set_contact_force_direction(&mut self, direction: genu_tissue::ForceDirection) {
+        for p in [&mut self.contact.tibiofemoral, &mut self.contact.patellofemoral, &mut self.contact.patella_bone] {
+            p.set_force_direction(direction);
+        }
     }
 
     /// Turns the cartilage contact off: with the ligaments removed, a knee

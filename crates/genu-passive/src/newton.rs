@@ -1,7 +1,7 @@
 //! The damped Newton method shared by the passive knee and FDK.
 //!
-//! Steps are clipped to [`SolveOptions::max_step`] (m or rad per
-//! component), then a backtracking line search on the scaled residual norm
+//! Steps are clipped to [`SolveOptions::max_step`] (m, translations) and
+//! [`SolveOptions::max_angle_step`] (rad, angles), then a backtracking line search on the scaled residual norm
 //! (moments scaled by force tolerance over moment tolerance, so that both
 //! weigh as their tolerances); a step that finds no decrease is retried with
 //! Levenberg-Marquardt damping of growing weight. Iteration and wall-time
@@ -116,10 +116,12 @@ pub fn solve<E: NewtonPoint>(
                 a.cholesky().map(|c| c.solve(&(-(wh.transpose() * &wt))))
             };
             let Some(mut dz) = dz.filter(|d| d.iter().all(|x| x.is_finite())) else { continue };
-            let big = dz.amax();
-            if big > options.max_step {
-                dz *= options.max_step / big;
-            }
+            // Scaled so that no translation moves more than max_step and no
+            // angle more than max_angle_step.
+            let scale = (0..nz)
+                .map(|i| if is_force(i) { options.max_step } else { options.max_angle_step } / dz[i].abs())
+                .fold(1.0f64, f64::min);
+            dz *= scale;
             // The full step is tried with the Jacobian (it is usually
             // accepted, and then serves the next iteration as is).
             let mut alpha = 1.0;

@@ -370,6 +370,7 @@ pub struct ContactOptions {
     /// are treated as out of contact.
     pub max_depth: f64,
     pub regulariser: Option<Regulariser>,
+    pub force_direction: ForceDirection,
 }
 
 impl Default for ContactOptions {
@@ -377,8 +378,24 @@ impl Default for ContactOptions {
         Self {
             max_depth: 3e-3,
             regulariser: None,
+            force_direction: ForceDirection::TargetNormal,
         }
     }
+}
+
+/// The direction of each casting triangle's contact force.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ForceDirection {
+    /// p A / |n . m| along the target face's normal m at the hit point: the
+    /// exact gradient of the contact energy (conservative, symmetric
+    /// stiffness), but it jumps where a hit point crosses a target edge.
+    TargetNormal,
+    /// p A along the casting triangle's own normal -n at its centroid
+    /// (METHOD section 6): continuous across target edges (only its
+    /// derivative jumps there), so an equilibrium solver is not stalled by
+    /// the faceting; not the gradient of an energy, and its stiffness is
+    /// not symmetric.
+    CastingNormal,
 }
 
 /// One casting triangle in contact.
@@ -767,6 +784,12 @@ impl ContactPair {
         self.accumulate(x_tc, with_stiffness)
     }
 
+    /// Chooses the direction of the triangles' forces (default: the target
+    /// normal, the energy's gradient).
+    pub fn set_force_direction(&mut self, direction: ForceDirection) {
+        self.options.force_direction = direction;
+    }
+
     /// Sums the loads of the casting triangles in `self.hits` (casting
     /// triangle, first target face crossed), with `c_t`, `n_t` current.
     fn accumulate(&mut self, x_tc: &Isometry3<f64>, with_stiffness: bool) -> PairResult {
@@ -801,6 +824,36 @@ impl ContactPair {
             let w = Vector6::new(a * xm.x, a * xm.y, a * xm.z, a * m.x, a * m.y, a * m.z);
             let s = self.site_of[iu] as usize;
             let site = &mut sites[s];
+            if self.options.force_direction == ForceDirection::CastingNormal {
+                // F = -p A n at the centroid c; with dd/dxi = w (as above),
+                // dc/dxi = [-[c], I], dn/dxi = [-[n], 0]:
+                // dF/dxi = -k A n w^T + p A [[n], 0] and
+                // d(c x F)/dxi = -[F] dc/dxi + [c] dF/dxi.
+                let f = -(p * area) * n;
+                let cf = c.cross(&f);
+                site.wrench += Vector6::new(cf.x, cf.y, cf.z, f.x, f.y, f.z);
+                site.energy += 0.5 * k * d * d * area;
+                site.contact_area += area;
+                site.peak_pressure = site.peak_pressure.max(p);
+                site.triangles_in_contact += 1;
+                cop[s].0 += (p * area) * c;
+                cop[s].1 += p * area;
+                if with_stiffness {
+                    let mut df = -(k * area) * n * w.transpose();
+                    let mut ang = df.fixed_view_mut::<3, 3>(0, 0);
+                    ang += (p * area) * skew(&n);
+                    let mut dc = nalgebra::Matrix3x6::zeros();
+                    dc.fixed_view_mut::<3, 3>(0, 0).copy_from(&(-skew(&c)));
+                    dc.fixed_view_mut::<3, 3>(0, 3).copy_from(&Matrix3::identity());
+                    let dm = -skew(&f) * dc + skew(&c) * df;
+                    let mut k6 = Matrix6::zeros();
+                    k6.fixed_view_mut::<3, 6>(0, 0).copy_from(&dm);
+                    k6.fixed_view_mut::<3, 6>(3, 0).copy_from(&df);
+                    site.stiffness += k6;
+                }
+                self.contacts.push(TriangleContact { casting_triangle: i, target_triangle: j, site: s as u16, depth: d, pressure: p });
+                continue;
+            }
             site.wrench -= (p * area) * w;
             site.energy += 0.5 * k * d * d * area;
             site.contact_area += area;

@@ -16,7 +16,7 @@ pub mod ligament;
 pub mod mesh;
 
 pub use contact::{
-    change_frame, target_stiffness, thickness_along_normals, ContactMesh, ContactOptions,
+    change_frame, target_stiffness, thickness_along_normals, ContactMesh, ContactOptions, ForceDirection,
     ContactPair, PairResult, PressureLaw, Regulariser, RegulariserLoad, SiteResult,
     TriangleContact,
 };

@@ -188,9 +188,20 @@ fn random_poses(
         .collect()
 }
 
+/// Both force directions: along the target normal (the energy's gradient)
+/// and along the casting normal (continuous across target edges, FDK's).
 #[test]
 fn analytic_stiffness_matches_central_differences_on_lenhart_sites() {
+    for direction in [genu_tissue::ForceDirection::TargetNormal, genu_tissue::ForceDirection::CastingNormal] {
+        stiffness_check(direction);
+    }
+}
+
+fn stiffness_check(direction: genu_tissue::ForceDirection) {
     let mut k = knee();
+    for p in [&mut k.tf, &mut k.pf, &mut k.pb] {
+        p.set_force_direction(direction);
+    }
     let mut rng = ChaCha8Rng::seed_from_u64(4);
     let cases: [(&str, &mut ContactPair, Isometry3<f64>, Vector3<f64>); 3] = [
         // Tibia pushed proximally into the femur by 0.2-0.5 mm.
@@ -240,7 +251,7 @@ fn analytic_stiffness_matches_central_differences_on_lenhart_sites() {
             "{name}: {skipped} directions crossed edges"
         );
         eprintln!(
-            "{name}: {} poses in contact, worst relative stiffness error {worst:.2e} (smooth branch), {worst_full:.2e} (full search, {} of {} directions free of edge crossings)",
+            "{direction:?} {name}: {} poses in contact, worst relative stiffness error {worst:.2e} (smooth branch), {worst_full:.2e} (full search, {} of {} directions free of edge crossings)",
             poses.len(), poses.len() * 6 - skipped, poses.len() * 6
         );
     }
