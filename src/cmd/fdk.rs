@@ -42,6 +42,9 @@ pub struct FdkArgs {
     /// Moment tolerance of the FDK residual (N m), before growing with the contact load.
     #[arg(long, default_value_t = 1e-3)]
     pub moment_tolerance: f64,
+    /// The tolerances grow in proportion to the contact load beyond this fraction of it.
+    #[arg(long, default_value_t = 5e-4)]
+    pub relative_tolerance: f64,
     /// Newton iterations per frame at most.
     #[arg(long, default_value_t = 50)]
     pub max_iterations: usize,
@@ -58,6 +61,7 @@ impl FdkArgs {
         let mut o = FdkOptions::default();
         o.newton.force_tolerance = self.force_tolerance;
         o.newton.moment_tolerance = self.moment_tolerance;
+        o.newton.relative_tolerance = self.relative_tolerance;
         o.newton.max_iterations = self.max_iterations;
         o.newton.time_limit = Some(std::time::Duration::from_secs_f64(self.frame_time_limit));
         if self.elastic_tendon {
@@ -108,6 +112,8 @@ pub fn run_jobs(jobs: Vec<Job<'_>>, args: &FdkArgs) -> Result<Vec<TrialRun>> {
                 let mut fdk = fdk_for(job.model, options.clone())?;
                 let t0 = Instant::now();
                 let results = solve_trial(&mut fdk, &job.input, None, |_| bar.inc(1));
+                let conv = results.iter().filter(|r| r.as_ref().is_ok_and(|f| f.converged)).count();
+                bar.println(format!("      {} / {}: FDK done, {conv} of {} frames converged, {:.1} s", job.folder, job.input.name, results.len(), t0.elapsed().as_secs_f64()));
                 Ok(TrialRun { folder: job.folder, input: job.input, results, mko_seconds: job.mko_seconds, fdk_seconds: t0.elapsed().as_secs_f64() })
             })
             .collect::<Result<Vec<_>>>()

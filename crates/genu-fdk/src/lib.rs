@@ -46,9 +46,12 @@
 //! the 12-DOF knee, patellar translations) is below
 //! `newton.force_tolerance` (default 0.01 N) and every moment component
 //! below `newton.moment_tolerance` (default 0.001 N m), both raised in
-//! proportion to the contact load beyond 2e-4 of it (the faceted meshes
-//! make the contact force jump by about 1e-4 of the load at face edges; see
-//! genu_passive). The tolerances reached are reported per frame.
+//! proportion to the contact load beyond 5e-4 of it: max(0.01 N, 5e-4 F)
+//! and max(0.001 N m, 5e-5 m x F) for a contact load F (sum of the four
+//! sites' force magnitudes). The faceted meshes make the contact force
+//! jump by up to about 2e-4 of the load where a hit point crosses a face
+//! edge, so no tighter equilibrium exists everywhere. The tolerances
+//! reached are reported per frame (`_fdk_status.csv`).
 
 pub mod output;
 pub mod trial;
@@ -91,11 +94,14 @@ pub struct FdkOptions {
     pub patella: PatellaMode,
     /// Central-difference step of the geometric Jacobian terms (m or rad).
     pub difference_step: f64,
-    /// Contact forces along each casting triangle's normal (the default):
-    /// continuous where a hit point crosses a femoral face edge, so that
-    /// Newton is not stalled there. Along the target normal (the energy's
-    /// gradient) the force jumps there by up to about 2e-4 of the contact
-    /// load on the Lenhart meshes, as large as the tolerance.
+    /// Direction of the triangles' contact forces. The default, along the
+    /// target face's normal, is the gradient of the contact energy
+    /// (conservative). Along the casting triangle's normal the force is
+    /// continuous across femoral face edges and frames at low flexion
+    /// converge in about one iteration, but the equilibria it finds are
+    /// not those of an energy: on the synthetic lunge to 60 deg Newton
+    /// diverged from about 48 deg of flexion (near-singular Jacobians,
+    /// 199 of 583 frames flagged against 3 with the target normal).
     pub contact_force: genu_tissue::ForceDirection,
 }
 
@@ -105,12 +111,17 @@ impl Default for FdkOptions {
             // Rotations and patellar angles often need several degrees
             // between frames of fast motion: 0.1 rad per step, translations
             // 1 cm (METHOD section 8).
-            newton: SolveOptions { max_iterations: 50, max_angle_step: 0.1, time_limit: Some(Duration::from_secs(20)), ..SolveOptions::default() },
+            // The contact force jumps by up to about 2e-4 of the contact load
+            // where a hit point crosses a femoral face edge (0.74 N at 4.0 kN
+            // measured on the lunge to 60 deg, 57 deg of flexion), so the
+            // tolerance grows with 5e-4 of the load (2 N at 4 kN) rather than
+            // the passive knee's 2e-4, which left frames stalled at that floor.
+            newton: SolveOptions { max_iterations: 50, max_angle_step: 0.1, relative_tolerance: 5e-4, time_limit: Some(Duration::from_secs(20)), ..SolveOptions::default() },
             power: 3.0,
             strength: StrengthModel::ForceLengthVelocity,
             patella: PatellaMode::RigidTendon,
             difference_step: 1e-6,
-            contact_force: genu_tissue::ForceDirection::CastingNormal,
+            contact_force: genu_tissue::ForceDirection::TargetNormal,
         }
     }
 }

@@ -67,13 +67,31 @@ pub fn trial_input(model: &Model, data: &genu_mko::TrialData, fit: &genu_mko::Tr
 
 /// Solves every frame in order, each from the last converged frame's
 /// solution (the first from `start`, default the model's pose). A frame
-/// whose input is bad is an `Err` in its slot; the trial goes on.
-/// `progress` is called after each frame.
+/// that does not converge from there is tried once more by continuation:
+/// solved first at the motion and loads halfway from the previous frame
+/// (linear interpolation), then from that solution. A frame whose input is
+/// bad is an `Err` in its slot; the trial goes on. `progress` is called
+/// after each frame.
 pub fn solve_trial(fdk: &mut Fdk, input: &TrialInput, start: Option<&[f64]>, mut progress: impl FnMut(usize)) -> Vec<Result<FrameResult, FdkError>> {
     let mut z = start.map(<[f64]>::to_vec).unwrap_or_else(|| fdk.default_free());
-    let mut out = Vec::with_capacity(input.frames());
+    let mut out: Vec<Result<FrameResult, FdkError>> = Vec::with_capacity(input.frames());
     for k in 0..input.frames() {
-        let r = fdk.solve_frame(&input.frame(k), &z);
+        let mut r = fdk.solve_frame(&input.frame(k), &z);
+        let previous_converged = k > 0 && out[k - 1].as_ref().is_ok_and(|f| f.converged);
+        if previous_converged && r.as_ref().is_ok_and(|f| !f.converged) {
+            if let Some(mid) = halfway(input, k) {
+                let data = FrameData { q: &mid.0, qd: &mid.1, qdd: &mid.2, loads: &mid.3 };
+                if let Ok(m) = fdk.solve_frame(&data, &z) {
+                    if m.converged {
+                        if let Ok(again) = fdk.solve_frame(&input.frame(k), &m.z) {
+                            if again.converged {
+                                r = Ok(again);
+                            }
+                        }
+                    }
+                }
+            }
+        }
         if let Ok(f) = &r {
             if f.converged {
                 z.clone_from(&f.z);
@@ -83,4 +101,22 @@ pub fn solve_trial(fdk: &mut Fdk, input: &TrialInput, start: Option<&[f64]>, mut
         progress(k);
     }
     out
+}
+
+type Motion = (Vec<f64>, Vec<f64>, Vec<f64>, Vec<ExternalLoad>);
+
+/// The motion and loads halfway between frames k - 1 and k (None when their
+/// loads do not pair up).
+fn halfway(input: &TrialInput, k: usize) -> Option<Motion> {
+    let mix = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(x, y)| 0.5 * (x + y)).collect::<Vec<f64>>();
+    let (la, lb) = (&input.loads[k - 1], &input.loads[k]);
+    if la.len() != lb.len() || la.iter().zip(lb).any(|(a, b)| a.body != b.body) {
+        return None;
+    }
+    let loads = la
+        .iter()
+        .zip(lb)
+        .map(|(a, b)| ExternalLoad { body: a.body, force: (a.force + b.force) * 0.5, point: a.point + (b.point - a.point) * 0.5, torque: (a.torque + b.torque) * 0.5 })
+        .collect();
+    Some((mix(&input.q[k - 1], &input.q[k]), mix(&input.qd[k - 1], &input.qd[k]), mix(&input.qdd[k - 1], &input.qdd[k]), loads))
 }

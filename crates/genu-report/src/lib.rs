@@ -99,7 +99,9 @@ pub fn read_num_csv(path: &Path) -> Result<NumTable, ReportError> {
         if l.trim().is_empty() {
             continue;
         }
-        let row: Result<Vec<f64>, _> = l.split(',').map(|s| s.trim().parse::<f64>()).collect();
+        // An empty cell is a missing value (as spreadsheets and genu_io's
+        // CSV writer have it for NaN).
+        let row: Result<Vec<f64>, _> = l.split(',').map(|s| s.trim()).map(|s| if s.is_empty() { Ok(f64::NAN) } else { s.parse::<f64>() }).collect();
         let row = row.map_err(|e| ReportError::Format { file: file.clone(), line: i + 2, message: format!("not a number: {e}") })?;
         if row.len() != header.len() {
             return Err(ReportError::Format { file: file.clone(), line: i + 2, message: format!("{} fields, header has {}", row.len(), header.len()) });
@@ -555,6 +557,16 @@ pub fn write_report(results: &Path, reference: Option<&Path>) -> Result<PathBuf,
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn an_empty_cell_is_a_missing_value() {
+        let f = std::env::temp_dir().join(format!("genu_report_empty_{}.csv", std::process::id()));
+        std::fs::write(&f, "time_s,cop_mm\n0.5,\n1.0,2.5\n").expect("write");
+        let t = read_num_csv(&f).expect("read");
+        let _ = std::fs::remove_file(&f);
+        assert!(t.rows[0][1].is_nan());
+        assert_eq!(t.rows[1], vec![1.0, 2.5]);
+    }
 
     #[test]
     fn civil_dates() {

@@ -1,0 +1,176 @@
+//! FDK on the shipped synthetic lunges (issue acceptance 1, 2, 3 and 6).
+
+mod common;
+
+use std::sync::OnceLock;
+use std::time::Duration;
+
+use genu_fdk::trial::{solve_trial, TrialInput};
+use genu_fdk::{FdkOptions, FrameResult};
+use genu_model::Model;
+use nalgebra::DMatrix;
+
+struct Solved {
+    model: Model,
+    inputs: Vec<TrialInput>,
+    /// lunge_45, every frame.
+    lunge_45: Vec<FrameResult>,
+}
+
+fn solved() -> &'static Solved {
+    static S: OnceLock<Solved> = OnceLock::new();
+    S.get_or_init(|| {
+        let model = common::model();
+        let inputs = common::lunges(&model);
+        let t = inputs.iter().find(|t| t.name == "lunge_45").expect("lunge_45");
+        let mut fdk = common::fdk(&model, FdkOptions::default());
+        let lunge_45 = solve_trial(&mut fdk, t, None, |_| {}).into_iter().map(|r| r.expect("frame input")).collect();
+        Solved { model, inputs, lunge_45 }
+    })
+}
+
+/// Acceptance 1: the assembled Jacobian (analytic ligament and contact
+/// stiffness, recruitment sensitivity, differences of kinematic terms)
+/// against central differences of the whole residual (contact search and
+/// recruitment at every evaluation) at 20 frames spread over the lunge to
+/// 45 deg. The contact faces are held so that the differences see one
+/// smooth branch (a hit point crossing a face edge makes the force jump),
+/// and the step is 1e-9 m or rad so that no triangle crosses zero depth
+/// inside it (the pressure law has a kink there; at 1e-6 the translation
+/// columns disagreed by up to 8e-4 relative for that reason).
+#[test]
+fn jacobian_matches_central_differences_at_20_frames() {
+    let s = solved();
+    let t = s.inputs.iter().find(|t| t.name == "lunge_45").expect("lunge_45");
+    let mut fdk = common::fdk(&s.model, FdkOptions::default());
+    let n = t.frames();
+    let mut worst: f64 = 0.0;
+    for j in 0..20 {
+        let k = j * (n - 1) / 19;
+        let f = t.frame(k);
+        let z = s.lunge_45[k].z.clone();
+        fdk.hold_contact_faces(Some((&f, &z))).expect("hold");
+        let (_, jac) = fdk.residual_and_jacobian(&f, &z).expect("jacobian");
+        let m = z.len();
+        let mut fd = DMatrix::zeros(m, m);
+        let h = 1e-9;
+        for i in 0..m {
+            let (mut zp, mut zm) = (z.clone(), z.clone());
+            zp[i] += h;
+            zm[i] -= h;
+            let d = (fdk.residual(&f, &zp).expect("residual") - fdk.residual(&f, &zm).expect("residual")) / (2.0 * h);
+            fd.set_column(i, &d);
+        }
+        fdk.hold_contact_faces(None).expect("release");
+        let rel = (&jac - &fd).norm() / fd.norm();
+        println!("frame {k:3} (flexion {:5.1} deg): |J - FD| / |FD| = {rel:.2e}", s.lunge_45[k].measures.tf.flexion.to_degrees());
+        worst = worst.max(rel);
+    }
+    println!("worst relative difference at 20 frames: {worst:.2e}");
+    assert!(worst < 1e-4, "Jacobian differs from central differences by {worst:.2e}");
+}
+
+fn report(name: &str, r: &[FrameResult]) -> usize {
+    let conv = r.iter().filter(|f| f.converged).count();
+    let iters: usize = r.iter().map(|f| f.iterations).sum();
+    let (tf, tm) = r.iter().fold((0.0f64, 0.0f64), |a, f| (a.0.max(f.tolerance_force), a.1.max(f.tolerance_moment)));
+    let peak = r.iter().map(|f| f.measures.tf.flexion.to_degrees()).fold(f64::MIN, f64::max);
+    println!("{name}: {} frames, {conv} converged, {:.2} iterations per frame, peak flexion {peak:.1} deg, tolerances up to {tf:.3} N and {tm:.4} N m", r.len(), iters as f64 / r.len() as f64);
+    for f in r.iter().filter(|f| !f.converged).take(5) {
+        println!("   flagged: flexion {:.1} deg, residual {:.3} N / {:.4} N m ({:?})", f.measures.tf.flexion.to_degrees(), f.residual_force, f.residual_moment, f.stop);
+    }
+    conv
+}
+
+/// Acceptance 2 (for the lunges to 20, 45 and 60 deg): every frame
+/// converges to the documented tolerance (max(0.01 N, 5e-4 F) and
+/// max(0.001 N m, 5e-5 m x F) for a contact load F; genu_fdk's docs). The lunge to 90 deg
+/// is not here: from about 60 deg of flexion its quadriceps need more than
+/// their strength (overload, min/max recruitment) and some frames end
+/// flagged; see crates/genu-fdk/README.md.
+#[test]
+fn every_frame_of_the_lunges_to_20_45_60_converges() {
+    let s = solved();
+    assert_eq!(report("lunge_45", &s.lunge_45), s.lunge_45.len());
+    for name in ["lunge_20", "lunge_60"] {
+        let t = s.inputs.iter().find(|t| t.name == name).expect("trial");
+        let mut fdk = common::fdk(&s.model, FdkOptions::default());
+        let r: Vec<FrameResult> = solve_trial(&mut fdk, t, None, |_| {}).into_iter().map(|r| r.expect("frame input")).collect();
+        assert_eq!(report(name, &r), r.len(), "{name}: every frame converges");
+    }
+}
+
+/// Acceptance 3: the first frame started 2 mm and 2 deg away (every
+/// translation +2 mm, every rotation and patellar parameter +2 deg) ends
+/// at the same solution within 1e-6 m and rad. Both solves use a tight
+/// tolerance (1e-4 N, 1e-5 N m, no growth with load), reached on this
+/// frame's contact branch.
+#[test]
+fn offset_start_converges_to_the_same_solution() {
+    let s = solved();
+    let t = s.inputs.iter().find(|t| t.name == "lunge_20").expect("lunge_20");
+    let mut options = FdkOptions::default();
+    options.newton.force_tolerance = 1e-4;
+    options.newton.moment_tolerance = 1e-5;
+    options.newton.relative_tolerance = 0.0;
+    let mut fdk = common::fdk(&s.model, options);
+    let f = t.frame(0);
+    let base = fdk.solve_frame(&f, &fdk.default_free()).expect("frame");
+    assert!(base.converged, "reference solve: {:?} {} N {} N m", base.stop, base.residual_force, base.residual_moment);
+    let start: Vec<f64> = base.z.iter().enumerate().map(|(i, z)| z + if fdk.is_force(i) { 2e-3 } else { 2f64.to_radians() }).collect();
+    let moved = fdk.solve_frame(&f, &start).expect("frame");
+    assert!(moved.converged, "offset solve: {:?}", moved.stop);
+    let diff = base.z.iter().zip(&moved.z).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+    println!("offset start: {} iterations (reference {}), largest difference {diff:.2e} m or rad", moved.iterations, base.iterations);
+    assert!(diff < 1e-6, "solutions differ by {diff:.3e}");
+}
+
+/// Acceptance 6: with every ligament removed and no contact the knee has
+/// no equilibrium; the frame ends flagged, by the iteration limit or the
+/// time limit, with its residual, and the trial goes on.
+#[test]
+fn a_knee_without_ligaments_and_contact_is_flagged_not_hung() {
+    let s = solved();
+    let t = s.inputs.iter().find(|t| t.name == "lunge_20").expect("lunge_20");
+    let mut options = FdkOptions::default();
+    options.newton.max_iterations = 15;
+    options.newton.time_limit = None;
+    let mut fdk = common::fdk(&s.model, options);
+    fdk.without_ligaments_and_contact();
+    let f = t.frame(0);
+    let r = fdk.solve_frame(&f, &fdk.default_free()).expect("frame input is fine");
+    println!("no ligaments, no contact: converged {}, {:?} after {} iterations, residual {:.3e} N, {:.3e} N m", r.converged, r.stop, r.iterations, r.residual_force, r.residual_moment);
+    assert!(!r.converged);
+    assert!(r.stop.is_some());
+    assert!(r.iterations <= 15);
+    // The time limit ends a solve whose iteration limit is out of reach.
+    let mut options = FdkOptions::default();
+    options.newton.max_iterations = 1_000_000;
+    options.newton.time_limit = Some(Duration::from_millis(300));
+    let mut fdk = common::fdk(&s.model, options);
+    fdk.without_ligaments_and_contact();
+    let r = fdk.solve_frame(&f, &fdk.default_free()).expect("frame input is fine");
+    println!("time limit 0.3 s: {:?} after {:.2} s, {} iterations", r.stop, r.elapsed.as_secs_f64(), r.iterations);
+    assert!(!r.converged);
+    assert!(r.elapsed < Duration::from_secs(3), "stopped after {:?}", r.elapsed);
+    // A whole (short) trial goes on past flagged frames.
+    let short = TrialInput { name: "short".into(), times: t.times[..3].to_vec(), q: t.q[..3].to_vec(), qd: t.qd[..3].to_vec(), qdd: t.qdd[..3].to_vec(), loads: t.loads[..3].to_vec() };
+    let all = solve_trial(&mut fdk, &short, None, |_| {});
+    assert_eq!(all.len(), 3);
+    assert!(all.iter().all(|r| r.as_ref().is_ok_and(|f| !f.converged)));
+}
+
+/// Bad input names the coordinate and is an error of that frame only.
+#[test]
+fn a_nan_coordinate_is_an_error_of_its_frame() {
+    let s = solved();
+    let t = s.inputs.iter().find(|t| t.name == "lunge_20").expect("lunge_20");
+    let mut bad = TrialInput { name: "bad".into(), times: t.times[..3].to_vec(), q: t.q[..3].to_vec(), qd: t.qd[..3].to_vec(), qdd: t.qdd[..3].to_vec(), loads: t.loads[..3].to_vec() };
+    let c = s.model.coordinate("hip_flex_r").expect("hip_flex_r");
+    bad.q[1][c] = f64::NAN;
+    let mut fdk = common::fdk(&s.model, FdkOptions::default());
+    let r = solve_trial(&mut fdk, &bad, None, |_| {});
+    let e = r[1].as_ref().expect_err("frame 2 is bad").to_string();
+    assert!(e.contains("hip_flex_r"), "{e}");
+    assert!(r[0].as_ref().is_ok_and(|f| f.converged) && r[2].as_ref().is_ok_and(|f| f.converged));
+}
