@@ -6,11 +6,12 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 cargo build --release --quiet
+bin="${CARGO_TARGET_DIR:-target}/release/genu"
 out=$(mktemp -d)
 echo "== synthetic lunges, one thread"
-/usr/bin/time -f "wall %e s, peak memory %M KiB" target/release/genu run trials/synthetic_lunges --threads 1 --out "$out/one"
+/usr/bin/time -f "wall %e s, peak memory %M KiB" "$bin" run trials/synthetic_lunges --threads 1 --out "$out/one"
 for n in 1 2; do
   echo "== main job, $n thread(s)"
-  /usr/bin/time -f "wall %e s, peak memory %M KiB" target/release/genu run-all --threads "$n" --out "$out/all$n" | grep -E "FDK|done|converged"
+  /usr/bin/time -f "wall %e s, peak memory %M KiB" "$bin" run-all --threads "$n" --out "$out/all$n" | grep -E "FDK|done|converged"
 done
 rm -rf "$out"

@@ -38,8 +38,9 @@
 //!   differentiation of its KKT system, genu_recruitment::Sensitivity)
 //!   along dA_d/dz_i and dr_d/dz_i,
 //! * the geometric parts (dA/dz: moment arms; U, the body Jacobians and
-//!   dT/dz: inverse dynamics at fixed loads) are central differences of
-//!   kinematic quantities only: no contact search and no recruitment.
+//!   dT/dz: inverse dynamics at fixed loads) are forward differences
+//!   (step 1e-6) of kinematic quantities only: no contact search and no
+//!   recruitment.
 //!
 //! # Tolerance
 //! A frame converges when every force component of R (tibiofemoral and, in
@@ -398,14 +399,15 @@ impl Fdk {
         let residual = &a_z * &f_total + p.rows(nd, nz) - t.rows(nd, nz);
         let load = kf.contact.sites().iter().map(|s| s.force().norm()).sum();
         let jacobian = match (with_jacobian, &kf.elastic) {
-            (true, Some(e)) => Some(self.jacobian(held, loads, z, &kf, &u.tr_mul(e), &a, &problem, &solution)?),
+            (true, Some(e)) => Some(self.jacobian(held, loads, z, &kf, &u.tr_mul(e), (&a, &p, &t), &problem, &solution)?),
             _ => None,
         };
         Ok(Point { residual, jacobian, load, knee: kf, solution })
     }
 
     #[allow(clippy::too_many_arguments)]
-    fn jacobian(&mut self, held: &Held, loads: &[ExternalLoad], z: &[f64], kf: &KneeForces, elastic: &DMatrix<f64>, a: &DMatrix<f64>, problem: &Problem, solution: &Solution) -> Result<DMatrix<f64>, FdkError> {
+    fn jacobian(&mut self, held: &Held, loads: &[ExternalLoad], z: &[f64], kf: &KneeForces, elastic: &DMatrix<f64>, base: (&DMatrix<f64>, &DVector<f64>, &DVector<f64>), problem: &Problem, solution: &Solution) -> Result<DMatrix<f64>, FdkError> {
+        let (a, p0, t0) = base;
         let nd = self.rows.len();
         let nz = z.len();
         let h = self.options.difference_step;
@@ -414,6 +416,12 @@ impl Fdk {
         let sens = if solution.status == Status::Solved { Sensitivity::new(problem, solution).ok() } else { None };
         let f_total = &solution.forces + &held.passive;
         let a_z = a.rows(nd, nz).into_owned();
+        let mut a_knee = a.clone();
+        for m in 0..a.ncols() {
+            if !self.knee_muscles.contains(&m) {
+                a_knee.column_mut(m).fill(0.0);
+            }
+        }
         let mut jac = DMatrix::zeros(nz, nz);
         let mut zp = z.to_vec();
         for i in 0..nz {
@@ -425,12 +433,14 @@ impl Fdk {
                 let tau = this.inverse_dynamics(held, loads)?;
                 Ok((u.tr_mul(&r_m), u.tr_mul(&frozen), u.tr_mul(&tau)))
             };
+            // Forward differences from the evaluation at z (its frozen
+            // generalised forces are its own, and only the knee-spanning
+            // muscles' moment arms move): truncation error of order h.
             let (ap, php, tp) = side(h, self)?;
-            let (am, phm, tm) = side(-h, self)?;
             zp[i] = z[i];
-            let da = (ap - am) / (2.0 * h);
-            let dp = (php - phm) / (2.0 * h) + elastic.column(i);
-            let dt = (tp - tm) / (2.0 * h);
+            let da = (ap - &a_knee) / h;
+            let dp = (php - p0) / h + elastic.column(i);
+            let dt = (tp - t0) / h;
             let mut col = da.rows(nd, nz) * &f_total + dp.rows(nd, nz) - dt.rows(nd, nz);
             let da_d = da.rows(0, nd).into_owned();
             let dr = (dt.rows(0, nd) - dp.rows(0, nd) - &da_d * &held.passive).into_owned();
@@ -438,7 +448,8 @@ impl Fdk {
                 Some(s) => s.along_matrix(&da_d, None).map_err(|e| FdkError::Model(e.to_string()))?.forces + s.along_rhs(&dr).map_err(|e| FdkError::Model(e.to_string()))?.forces,
                 // No smooth KKT system (overload: min/max, or a degenerate
                 // active set): central differences of the recruitment
-                // itself along the same changes of C and r.
+                // itself along the same changes of C and r (central: the
+                // solver's own tolerance would spoil a forward difference).
                 None => {
                     let solve = |x: f64| -> Result<DVector<f64>, FdkError> {
                         let mut p = problem.clone();
