@@ -100,7 +100,9 @@ pub fn fdk_for(model: &LoadedModel, options: FdkOptions) -> Result<Fdk> {
 }
 
 /// Runs FDK on every job in parallel with one progress bar over all frames.
-pub fn run_jobs(jobs: Vec<Job<'_>>, args: &FdkArgs) -> Result<Vec<TrialRun>> {
+pub fn run_jobs(mut jobs: Vec<Job<'_>>, args: &FdkArgs) -> Result<Vec<TrialRun>> {
+    // Longest trials first, so that the last one to start is a short one.
+    jobs.sort_by_key(|j| std::cmp::Reverse(j.input.frames()));
     let total: usize = jobs.iter().map(|j| j.input.frames()).sum();
     let bar = indicatif::ProgressBar::new(total as u64);
     bar.set_style(indicatif::ProgressStyle::with_template("FDK {bar:40} {pos}/{len} frames  {elapsed_precise} (eta {eta})").unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()));

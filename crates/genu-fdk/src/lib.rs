@@ -216,6 +216,8 @@ pub struct Fdk {
     volume: DVector<f64>,
     solver: FastSolver,
     d: DMatrix<f64>,
+    /// The Jacobian of the frame's first overloaded evaluation.
+    overload_jacobian: Option<DMatrix<f64>>,
 }
 
 impl Fdk {
@@ -249,7 +251,7 @@ impl Fdk {
         let paths = ModelPaths::muscles(model).map_err(|e| FdkError::Model(e.to_string()))?;
         let volume = DVector::from_iterator(model.muscles.len(), model.muscles.iter().map(genu_muscle::volume));
         let id = InverseDynamics::new(model);
-        Ok(Fdk { root, rows, quasi_static, knee_muscles, paths, id, volume, solver: FastSolver::default(), d, options, knee })
+        Ok(Fdk { root, rows, quasi_static, knee_muscles, paths, id, volume, solver: FastSolver::default(), d, overload_jacobian: None, options, knee })
     }
 
     pub fn model(&self) -> &Model {
@@ -398,8 +400,20 @@ impl Fdk {
         let a_z = a.rows(nd, nz);
         let residual = &a_z * &f_total + p.rows(nd, nz) - t.rows(nd, nz);
         let load = kf.contact.sites().iter().map(|s| s.force().norm()).sum();
+        // An overloaded recruitment's derivative costs two min/max solves
+        // per FDK coordinate: within a frame, the first one is kept for the
+        // iterations that follow while overloaded (a chord method; kept
+        // across frames it cost more iterations than it saved).
+        let overloaded = solution.status != Status::Solved;
         let jacobian = match (with_jacobian, &kf.elastic) {
-            (true, Some(e)) => Some(self.jacobian(held, loads, z, &kf, &u.tr_mul(e), (&a, &p, &t), &problem, &solution)?),
+            (true, _) if overloaded && self.overload_jacobian.is_some() => self.overload_jacobian.clone(),
+            (true, Some(e)) => {
+                let j = self.jacobian(held, loads, z, &kf, &u.tr_mul(e), (&a, &p, &t), &problem, &solution)?;
+                if overloaded {
+                    self.overload_jacobian = Some(j.clone());
+                }
+                Some(j)
+            }
             _ => None,
         };
         Ok(Point { residual, jacobian, load, knee: kf, solution })
@@ -477,6 +491,7 @@ impl Fdk {
     /// The residual and the assembled Jacobian at z (for tests).
     pub fn residual_and_jacobian(&mut self, frame: &FrameData, z: &[f64]) -> Result<(DVector<f64>, DMatrix<f64>), FdkError> {
         let held = self.hold(frame)?;
+        self.overload_jacobian = None;
         let p = self.evaluate(&held, frame.loads, z, true)?;
         Ok((p.residual, p.jacobian.unwrap_or_else(|| DMatrix::zeros(0, 0))))
     }
@@ -546,6 +561,7 @@ impl Fdk {
             return Err(FdkError::Input(format!("{} FDK coordinates given, {} expected", start.len(), self.free_count())));
         }
         let held = self.hold(frame)?;
+        self.overload_jacobian = None;
         let options = self.options.newton.clone();
         let knee = &self.knee;
         let is_force: Vec<bool> = (0..start.len()).map(|i| knee.is_force(i)).collect();
