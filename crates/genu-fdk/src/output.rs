@@ -28,6 +28,10 @@ use genu_recruitment::Status;
 use crate::trial::TrialInput;
 use crate::{FdkError, FrameResult};
 
+/// Column prefixes of the four contact sites, in genu_tissue's order
+/// (tf_medial, tf_lateral, pf_cartilage, patella_femoral_bone).
+pub const SITE_COLUMNS: [&str; 4] = ["tf_medial", "tf_lateral", "patellofemoral", "patella_bone"];
+
 /// Standard gravity (m/s^2) for body weight.
 pub const GRAVITY: f64 = 9.80665;
 
@@ -89,7 +93,8 @@ pub fn write_trial(dir: &Path, model: &Model, bundle_names: &[String], input: &T
     std::fs::create_dir_all(dir).map_err(|e| FdkError::Input(format!("creating {}: {e}", dir.display())))?;
     let bw = body_weight(model);
     let nan = f64::NAN;
-    let sites = genu_tissue::knee::SITE_NAMES;
+    // genu_tissue's sites in its order, under the names of the file format.
+    let sites = SITE_COLUMNS;
     let groups: Vec<String> = {
         let mut g: Vec<String> = bundle_names.iter().map(|b| genu_passive::group_of(b)).collect();
         g.dedup();

@@ -191,3 +191,47 @@ fn a_nan_coordinate_is_an_error_of_its_frame() {
     assert!(e.contains("hip_flex_r"), "{e}");
     assert!(r[0].as_ref().is_ok_and(|f| f.converged) && r[2].as_ref().is_ok_and(|f| f.converged));
 }
+
+/// The per-trial files: every file is written with one row per frame, the
+/// column names of genu_fdk::output, and the values of the frame results
+/// (contact in the tibial frame and body weights, convergence flags).
+#[test]
+fn output_files_hold_the_frame_results() {
+    let s = solved();
+    let t = s.inputs.iter().find(|t| t.name == "lunge_45").expect("lunge_45");
+    let n = 5;
+    let input = TrialInput { name: "probe".into(), times: t.times[..n].to_vec(), q: t.q[..n].to_vec(), qd: t.qd[..n].to_vec(), qdd: t.qdd[..n].to_vec(), loads: t.loads[..n].to_vec() };
+    let results: Vec<Result<FrameResult, genu_fdk::FdkError>> = s.lunge_45[..n].iter().cloned().map(Ok).collect();
+    let fdk = common::fdk(&s.model, FdkOptions::default());
+    let dir = std::env::temp_dir().join(format!("genu_fdk_out_{}", std::process::id()));
+    let files = genu_fdk::output::write_trial(&dir, &s.model, &fdk.bundle_names(), &input, &results).expect("write");
+    assert_eq!(files.len(), 8);
+    let read = |suffix: &str| {
+        let text = std::fs::read_to_string(dir.join(format!("probe_{suffix}"))).expect(suffix);
+        let mut lines = text.lines();
+        let header: Vec<String> = lines.next().expect("header").split(',').map(String::from).collect();
+        let rows: Vec<Vec<f64>> = lines.map(|l| l.split(',').map(|x| if x.is_empty() { f64::NAN } else { x.parse().expect("number") }).collect()).collect();
+        (header, rows)
+    };
+    let bw = genu_fdk::output::body_weight(&s.model);
+    let (h, rows) = read("contact_forces.csv");
+    assert_eq!(rows.len(), n);
+    let col = |name: &str| h.iter().position(|c| c == name).unwrap_or_else(|| panic!("no column {name}"));
+    for (k, r) in s.lunge_45[..n].iter().enumerate() {
+        assert!((rows[k][col("tf_medial_SI_BW")] - r.sites[0].force.y / bw).abs() < 1e-12);
+        assert!((rows[k][col("patellofemoral_AP_N")] - r.sites[2].force.x).abs() < 1e-9);
+        assert!((rows[k][col("TF_flexion_deg")] - r.measures.tf.flexion.to_degrees()).abs() < 1e-9);
+    }
+    let (h, rows) = read("fdk_status.csv");
+    let c = h.iter().position(|c| c == "converged").expect("converged");
+    assert!(rows.iter().all(|r| r[c] == 1.0));
+    let (h, rows) = read("muscle_forces.csv");
+    assert_eq!(h.len(), 2 + s.model.muscles.len());
+    let v = h.iter().position(|c| c == "vaslat_r_N").expect("vaslat_r_N");
+    let i = s.model.muscles.iter().position(|m| m.name == "vaslat_r").expect("vaslat_r");
+    assert!((rows[3][v] - s.lunge_45[3].muscle_forces[i]).abs() < 1e-9);
+    let (h, _) = read("ligament_forces.csv");
+    assert!(h.iter().any(|c| c == "ACLam_N") && h.iter().any(|c| c == "patellar_tendon_N"));
+    assert!(dir.join("probe_coordinates.sto").is_file());
+    let _ = std::fs::remove_dir_all(&dir);
+}
