@@ -213,15 +213,6 @@ fn knee_coordinates(model: &Model) -> Result<(CoordId, Vec<CoordId>)> {
     Ok((flexion, held))
 }
 
-fn status_code(s: Status) -> f64 {
-    match s {
-        Status::Solved => 0.0,
-        Status::Overloaded => 1.0,
-        Status::Infeasible => 2.0,
-        _ => 3.0,
-    }
-}
-
 fn recruit_trial(model: &Model, t: &TrialInput, args: &Args, solver: &mut Solver, out: &Path) -> Result<()> {
     let nm = model.muscles.len();
     let root = root_joint(model)?;
@@ -293,7 +284,7 @@ fn recruit_trial(model: &Model, t: &TrialInput, args: &Args, solver: &mut Solver
             (&mut reactions, rec.free.iter().chain(&rec.reserves).copied().collect()),
             (&mut res_table, res.generalised.iter().copied().chain(res.force.iter().copied()).chain(res.moment.iter().copied()).collect()),
             (&mut id_table, tau.clone()),
-            (&mut summary, vec![status_code(rec.status), max_act, rec.objective, rec.equation_residual]),
+            (&mut summary, vec![genu_fdk::output::status_code(rec.status), max_act, rec.objective, rec.equation_residual]),
         ] {
             table.time.push(time);
             table.rows.push(row);

@@ -40,7 +40,9 @@ pub fn body_weight(model: &Model) -> f64 {
     model.bodies.iter().map(|b| b.mass).sum::<f64>() * GRAVITY
 }
 
-fn status_code(s: Status) -> f64 {
+/// A recruitment status as a number for tables: 0 solved, 1 overloaded
+/// (min/max), 2 infeasible, 3 other.
+pub fn status_code(s: Status) -> f64 {
     match s {
         Status::Solved => 0.0,
         Status::Overloaded => 1.0,

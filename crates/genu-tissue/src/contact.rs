@@ -824,44 +824,39 @@ impl ContactPair {
             let w = Vector6::new(a * xm.x, a * xm.y, a * xm.z, a * m.x, a * m.y, a * m.z);
             let s = self.site_of[iu] as usize;
             let site = &mut sites[s];
-            if self.options.force_direction == ForceDirection::CastingNormal {
-                // F = -p A n at the centroid c; with dd/dxi = w (as above),
-                // dc/dxi = [-[c], I], dn/dxi = [-[n], 0]:
-                // dF/dxi = -k A n w^T + p A [[n], 0] and
-                // d(c x F)/dxi = -[F] dc/dxi + [c] dF/dxi.
-                let f = -(p * area) * n;
+            let casting_normal = self.options.force_direction == ForceDirection::CastingNormal;
+            // F = -p A n at the centroid c (casting normal), or the energy's
+            // gradient -p A w: p A / |n.m| along m at the hit point x.
+            let f = -(p * area) * n;
+            let (load, at) = if casting_normal {
                 let cf = c.cross(&f);
-                site.wrench += Vector6::new(cf.x, cf.y, cf.z, f.x, f.y, f.z);
-                site.energy += 0.5 * k * d * d * area;
-                site.contact_area += area;
-                site.peak_pressure = site.peak_pressure.max(p);
-                site.triangles_in_contact += 1;
-                cop[s].0 += (p * area) * c;
-                cop[s].1 += p * area;
-                if with_stiffness {
-                    let mut df = -(k * area) * n * w.transpose();
-                    let mut ang = df.fixed_view_mut::<3, 3>(0, 0);
-                    ang += (p * area) * skew(&n);
-                    let mut dc = nalgebra::Matrix3x6::zeros();
-                    dc.fixed_view_mut::<3, 3>(0, 0).copy_from(&(-skew(&c)));
-                    dc.fixed_view_mut::<3, 3>(0, 3).copy_from(&Matrix3::identity());
-                    let dm = -skew(&f) * dc + skew(&c) * df;
-                    let mut k6 = Matrix6::zeros();
-                    k6.fixed_view_mut::<3, 6>(0, 0).copy_from(&dm);
-                    k6.fixed_view_mut::<3, 6>(3, 0).copy_from(&df);
-                    site.stiffness += k6;
-                }
-                self.contacts.push(TriangleContact { casting_triangle: i, target_triangle: j, site: s as u16, depth: d, pressure: p });
-                continue;
-            }
-            site.wrench -= (p * area) * w;
+                (Vector6::new(cf.x, cf.y, cf.z, f.x, f.y, f.z), c)
+            } else {
+                (-(p * area) * w, x)
+            };
+            site.wrench += load;
             site.energy += 0.5 * k * d * d * area;
             site.contact_area += area;
             site.peak_pressure = site.peak_pressure.max(p);
             site.triangles_in_contact += 1;
-            cop[s].0 += (p * area) * x;
+            cop[s].0 += (p * area) * at;
             cop[s].1 += p * area;
-            if with_stiffness {
+            if with_stiffness && casting_normal {
+                // With dd/dxi = w (as above), dc/dxi = [-[c], I] and
+                // dn/dxi = [-[n], 0]: dF/dxi = -k A n w^T + p A [[n], 0] and
+                // d(c x F)/dxi = -[F] dc/dxi + [c] dF/dxi.
+                let mut df = -(k * area) * n * w.transpose();
+                let mut ang = df.fixed_view_mut::<3, 3>(0, 0);
+                ang += (p * area) * skew(&n);
+                let mut dc = nalgebra::Matrix3x6::zeros();
+                dc.fixed_view_mut::<3, 3>(0, 0).copy_from(&(-skew(&c)));
+                dc.fixed_view_mut::<3, 3>(0, 3).copy_from(&Matrix3::identity());
+                let dm = -skew(&f) * dc + skew(&c) * df;
+                let mut k6 = Matrix6::zeros();
+                k6.fixed_view_mut::<3, 6>(0, 0).copy_from(&dm);
+                k6.fixed_view_mut::<3, 6>(3, 0).copy_from(&df);
+                site.stiffness += k6;
+            } else if with_stiffness {
                 // dw/dxi = -a w (n x m; 0)^T - a (n x m; 0) w^T
                 //          + a [[x m^T - (m.x) I, -[m]], [0, 0]].
                 let nxm = n.cross(&m);
