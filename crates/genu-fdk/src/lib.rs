@@ -67,7 +67,7 @@ use genu_muscle::{joint_coordinates, muscle_state, spanned_coordinates, Strength
 use genu_passive::newton::{self, NewtonPoint};
 use genu_passive::{KneeForces, PassiveKnee, PatellaMode, SiteLoad, SolveOptions};
 use genu_recruitment::{FastSolver, Problem, Recruiter, Sensitivity, Solution, Status};
-use nalgebra::{DMatrix, DVector};
+use nalgebra::{DMatrix, DVector, Point3, Vector3};
 
 /// Why FDK cannot be set up or a frame cannot be evaluated.
 #[derive(Debug, thiserror::Error)]
@@ -482,6 +482,33 @@ impl Fdk {
         Ok(jac)
     }
 
+    /// The muscles' pull on the patella along the rigid tendon at the
+    /// knee's current pose (N): the part of the tendon's tension that
+    /// genu_passive, which has no muscles, does not see. Zero with the
+    /// elastic tendon, whose tension is its bundles' (genu_passive).
+    fn muscle_pull_along_tendon(&mut self, forces: &[f64]) -> f64 {
+        if self.knee.elastic_tendon {
+            return 0.0;
+        }
+        let (patella, dir) = self.knee.tendon_direction();
+        let _ = self.moment_arms(true);
+        let mut pull = Vector3::zeros();
+        for &m in &self.knee_muscles {
+            let pts = self.paths.evaluators[m].current_points();
+            if !pts.iter().any(|p| p.body == patella) || !forces[m].is_finite() {
+                continue;
+            }
+            let ground: Vec<Point3<f64>> = pts.iter().map(|p| p.ground).collect();
+            let (_, f) = genu_tissue::path_point_forces(&ground, forces[m]);
+            for (p, fp) in pts.iter().zip(f) {
+                if p.body == patella {
+                    pull += fp;
+                }
+            }
+        }
+        pull.dot(&dir)
+    }
+
     /// The residual R(z) of a frame (for tests).
     pub fn residual(&mut self, frame: &FrameData, z: &[f64]) -> Result<DVector<f64>, FdkError> {
         let held = self.hold(frame)?;
@@ -596,6 +623,7 @@ impl Fdk {
         let pelvis = residuals(model, &self.root, &q, poses, &tau_root)?;
         let measures = genu_eval::clinical_measures(self.knee.knee(), poses);
         let sites = self.knee.sites_in_tibia(&p.knee.contact);
+        let tendon_force = p.knee.tendon_force + self.muscle_pull_along_tendon(&muscle_forces);
         Ok(FrameResult {
             converged: outcome.converged,
             stop: outcome.stop,
@@ -613,7 +641,7 @@ impl Fdk {
             activations,
             pelvis,
             bundle_forces: p.knee.forces.clone(),
-            tendon_force: p.knee.tendon_force,
+            tendon_force,
             sites,
             measures,
             elapsed: t0.elapsed(),

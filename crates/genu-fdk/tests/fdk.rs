@@ -235,3 +235,43 @@ fn output_files_hold_the_frame_results() {
     assert!(dir.join("probe_coordinates.sto").is_file());
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// The 12-DOF knee (`--elastic-tendon`: the patella's six coordinates free,
+/// the six tendon bundles elastic): every frame of the lunge to 45 deg
+/// converges, its Jacobian agrees with central differences at 5 frames,
+/// and the elastic tendon's tension agrees with the 11-DOF knee's rigid
+/// tendon reaction (quadriceps, ligaments and contact on the patella along
+/// the tendon) within 3 % at 5 frames: two formulations of one equilibrium.
+#[test]
+fn the_12_dof_knee_solves_the_lunge_to_45() {
+    let s = solved();
+    let t = s.inputs.iter().find(|t| t.name == "lunge_45").expect("lunge_45");
+    let options = FdkOptions { patella: genu_passive::PatellaMode::ElasticTendon, ..FdkOptions::default() };
+    let mut fdk = common::fdk(&s.model, options);
+    assert_eq!(fdk.free_count(), 11);
+    let r: Vec<FrameResult> = solve_trial(&mut fdk, t, None, |_| {}).into_iter().map(|r| r.expect("frame input")).collect();
+    let conv = report("lunge_45, 12 DOF", &r);
+    for k in [0, 150, 250, 350, 500] {
+        println!("frame {k}: flexion {:5.1} deg, tendon {:6.1} N (12 DOF) vs {:6.1} N (rigid, 11 DOF)", r[k].measures.tf.flexion.to_degrees(), r[k].tendon_force, s.lunge_45[k].tendon_force);
+        assert!((r[k].tendon_force - s.lunge_45[k].tendon_force).abs() < 0.03 * s.lunge_45[k].tendon_force, "frame {k}");
+    }
+    assert_eq!(conv, r.len());
+    let mut worst: f64 = 0.0;
+    for k in [0, 150, 250, 350, 500] {
+        let f = t.frame(k);
+        let z = r[k].z.clone();
+        fdk.hold_contact_faces(Some((&f, &z))).expect("hold");
+        let (_, jac) = fdk.residual_and_jacobian(&f, &z).expect("jacobian");
+        let mut fd = DMatrix::zeros(z.len(), z.len());
+        for i in 0..z.len() {
+            let (mut zp, mut zm) = (z.clone(), z.clone());
+            zp[i] += 1e-9;
+            zm[i] -= 1e-9;
+            fd.set_column(i, &((fdk.residual(&f, &zp).expect("residual") - fdk.residual(&f, &zm).expect("residual")) / 2e-9));
+        }
+        fdk.hold_contact_faces(None).expect("release");
+        worst = worst.max((&jac - &fd).norm() / fd.norm());
+    }
+    println!("12 DOF: worst relative Jacobian difference at 5 frames {worst:.2e}");
+    assert!(worst < 1e-4);
+}

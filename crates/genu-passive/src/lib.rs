@@ -608,18 +608,21 @@ impl PassiveKnee {
         g
     }
 
-    /// dq/d(flexion) at fixed z (one per model coordinate): the flexion
-    /// coordinate and, under the rigid tendon, the patellar translations
-    /// that keep the tendon's length. The direction of the flexion equation.
+    /// The direction of the flexion equation (one entry per model
+    /// coordinate): the flexion coordinate and the patellar translations
+    /// that keep the patella's five tendon parameters, so that the
+    /// quadriceps, which pull on the patella, act on knee flexion. Under the
+    /// rigid tendon this is dq/d(flexion) at fixed z; with the elastic
+    /// tendon the patella's coordinates are free, and the parameters are
+    /// those of its current pose (the equilibrium is the same: the
+    /// patellar equations, added in with these weights, vanish there).
     pub fn flexion_map(&self, z: &[f64]) -> DVector<f64> {
         let mut g = DVector::zeros(self.model.coordinates.len());
         g[self.flexion] = 1.0;
-        if !self.elastic_tendon {
-            let s = self.patella_of(z);
-            let (_, dq) = self.param.jacobians(&self.model, &self.q, &self.poses, &s, &[self.flexion]);
-            for j in 0..3 {
-                g[self.param.translations[j]] += dq[(j, 0)];
-            }
+        let s = if self.elastic_tendon { self.param.parameters_of(&self.poses, &self.q).0 } else { self.patella_of(z) };
+        let (_, dq) = self.param.jacobians(&self.model, &self.q, &self.poses, &s, &[self.flexion]);
+        for j in 0..3 {
+            g[self.param.translations[j]] += dq[(j, 0)];
         }
         g
     }
@@ -806,6 +809,15 @@ impl PassiveKnee {
             h
         });
         Evaluation { tau, stiffness, forces: k.forces, lengths: k.lengths, contact: k.contact, tendon_force: k.tendon_force }
+    }
+
+    /// The patella's body and the unit direction (ground) from the tendon's
+    /// tibial to its patellar attachment at the current pose: a force on the
+    /// patella along it is held by the rigid tendon's tension.
+    pub fn tendon_direction(&self) -> (BodyId, Vector3<f64>) {
+        let a = self.poses.body[self.knee_tibia()] * Point3::from(self.knee.patellar_tendon.tibia_point);
+        let p = self.poses.body[self.patella_mesh.body] * Point3::from(self.knee.patellar_tendon.patella_point);
+        (self.patella_mesh.body, (p - a).normalize())
     }
 
     fn knee_tibia(&self) -> BodyId {
