@@ -176,6 +176,9 @@ struct Point {
     load: f64,
     knee: KneeForces,
     solution: Solution,
+    /// beta (largest activation allowed) when the recruitment is overloaded
+    /// and solved in the relaxed box (see [`Fdk::recruit`]).
+    overload: Option<f64>,
 }
 
 impl NewtonPoint for Point {
@@ -395,7 +398,7 @@ impl Fdk {
         let p = u.tr_mul(&kf.generalised);
         let t = u.tr_mul(&tau);
         let problem = self.problem(&a, &(&t - &p), held)?;
-        let solution = self.solver.solve(&problem)?;
+        let (problem, solution, overload) = self.recruit(problem)?;
         let f_total = &solution.forces + &held.passive;
         let a_z = a.rows(nd, nz);
         let residual = &a_z * &f_total + p.rows(nd, nz) - t.rows(nd, nz);
@@ -416,7 +419,33 @@ impl Fdk {
             }
             _ => None,
         };
-        Ok(Point { residual, jacobian, load, knee: kf, solution })
+        Ok(Point { residual, jacobian, load, knee: kf, solution, overload })
+    }
+
+    /// The recruitment of the driven rows. In overload the min/max criterion
+    /// gives beta*, the least largest activation; the forces are then the
+    /// cubic criterion's optimum among those with f_i <= beta* (1 + 1e-3) N_i:
+    /// a min/max solution (within 0.1 % of beta*) picked uniquely, which
+    /// meets the feasible recruitment continuously where overload begins
+    /// (the min/max optimum itself is usually not unique, and its interior-
+    /// point choice jumps there), and whose KKT sensitivity is that of a
+    /// smooth problem. Returns the problem solved, its solution, and beta*
+    /// (1 + 1e-3) when overloaded; a relaxed problem that does not solve
+    /// leaves the min/max solution.
+    fn recruit(&mut self, problem: Problem) -> Result<(Problem, Solution, Option<f64>), FdkError> {
+        let solution = self.solver.solve(&problem)?;
+        if solution.status != Status::Overloaded || !(solution.max_activation.is_finite() && solution.max_activation > 1.0) {
+            return Ok((problem, solution, None));
+        }
+        let beta = solution.max_activation * (1.0 + 1e-3);
+        let mut relaxed = problem.clone();
+        relaxed.strength *= beta;
+        let cubic = self.solver.solve(&relaxed)?;
+        if cubic.status == Status::Solved {
+            Ok((relaxed, cubic, Some(beta)))
+        } else {
+            Ok((problem, solution, None))
+        }
     }
 
     #[allow(clippy::too_many_arguments)]
@@ -549,7 +578,7 @@ impl Fdk {
             Ok(p) => p,
             Err(e) => {
                 failure.get_or_insert(e);
-                Point { residual: DVector::from_element(z.len(), f64::NAN), jacobian: None, load: 0.0, knee: self.knee.knee_forces(held.flexion, z, false), solution: Solution::default() }
+                Point { residual: DVector::from_element(z.len(), f64::NAN), jacobian: None, load: 0.0, knee: self.knee.knee_forces(held.flexion, z, false), solution: Solution::default(), overload: None }
             }
         });
         self.knee.hold_contact_faces(None);
@@ -597,7 +626,7 @@ impl Fdk {
             Ok(p) => p,
             Err(e) => {
                 failure.get_or_insert(e);
-                Point { residual: DVector::from_element(z.len(), f64::NAN), jacobian: None, load: 0.0, knee: self.knee.knee_forces(held.flexion, z, false), solution: Solution::default() }
+                Point { residual: DVector::from_element(z.len(), f64::NAN), jacobian: None, load: 0.0, knee: self.knee.knee_forces(held.flexion, z, false), solution: Solution::default(), overload: None }
             }
         });
         if let Some(e) = failure {
@@ -613,7 +642,10 @@ impl Fdk {
         let sol = &p.solution;
         let nm = model.muscles.len();
         let muscle_forces: Vec<f64> = (0..nm).map(|i| sol.forces.get(i).copied().unwrap_or(f64::NAN) + held.passive[i]).collect();
-        let activations: Vec<f64> = (0..nm).map(|i| sol.activations.get(i).copied().unwrap_or(f64::NAN)).collect();
+        // Activations relative to the muscles' own strength (a relaxed
+        // overload solution's are relative to beta times it).
+        let scale = p.overload.unwrap_or(1.0);
+        let activations: Vec<f64> = (0..nm).map(|i| sol.activations.get(i).copied().unwrap_or(f64::NAN) * scale).collect();
         // Pelvis residuals: the free reactions as the generalised forces of
         // the six root coordinates, turned into a force and moment.
         let mut tau_root = vec![0.0; model.coordinates.len()];
@@ -635,8 +667,8 @@ impl Fdk {
             residual_moment: outcome.moment,
             tolerance_force: outcome.force_tolerance,
             tolerance_moment: outcome.moment_tolerance,
-            recruitment: sol.status,
-            max_activation: sol.max_activation,
+            recruitment: if p.overload.is_some() { Status::Overloaded } else { sol.status },
+            max_activation: sol.max_activation * scale,
             muscle_forces,
             activations,
             pelvis,

@@ -67,9 +67,9 @@ pub fn trial_input(model: &Model, data: &genu_mko::TrialData, fit: &genu_mko::Tr
 
 /// Solves every frame in order, each from the last converged frame's
 /// solution (the first from `start`, default the model's pose). A frame
-/// that does not converge from there is tried once more by continuation:
-/// solved first at the motion and loads halfway from the previous frame
-/// (linear interpolation), then from that solution. A frame whose input is
+/// that does not converge from there is tried again by continuation from
+/// the previous frame: through the motion and loads halfway (linear
+/// interpolation), then through quarters. A frame whose input is
 /// bad is an `Err` in its slot; the trial goes on. `progress` is called
 /// after each frame.
 pub fn solve_trial(fdk: &mut Fdk, input: &TrialInput, start: Option<&[f64]>, mut progress: impl FnMut(usize)) -> Vec<Result<FrameResult, FdkError>> {
@@ -79,16 +79,11 @@ pub fn solve_trial(fdk: &mut Fdk, input: &TrialInput, start: Option<&[f64]>, mut
         let mut r = fdk.solve_frame(&input.frame(k), &z);
         let previous_converged = k > 0 && out[k - 1].as_ref().is_ok_and(|f| f.converged);
         if previous_converged && r.as_ref().is_ok_and(|f| !f.converged) {
-            if let Some(mid) = halfway(input, k) {
-                let data = FrameData { q: &mid.0, qd: &mid.1, qdd: &mid.2, loads: &mid.3 };
-                if let Ok(m) = fdk.solve_frame(&data, &z) {
-                    if m.converged {
-                        if let Ok(again) = fdk.solve_frame(&input.frame(k), &m.z) {
-                            if again.converged {
-                                r = Ok(again);
-                            }
-                        }
-                    }
+            // Continuation from the previous frame: halfway, then in quarters.
+            for steps in [2usize, 4] {
+                if let Some(f) = continuation(fdk, input, k, &z, steps) {
+                    r = Ok(f);
+                    break;
                 }
             }
         }
@@ -105,10 +100,25 @@ pub fn solve_trial(fdk: &mut Fdk, input: &TrialInput, start: Option<&[f64]>, mut
 
 type Motion = (Vec<f64>, Vec<f64>, Vec<f64>, Vec<ExternalLoad>);
 
-/// The motion and loads halfway between frames k - 1 and k (None when their
-/// loads do not pair up).
-fn halfway(input: &TrialInput, k: usize) -> Option<Motion> {
-    let mix = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(x, y)| 0.5 * (x + y)).collect::<Vec<f64>>();
+/// Solves frame k from `z` (frame k - 1's solution) through `steps` - 1
+/// intermediate motions; the converged result, or None.
+fn continuation(fdk: &mut Fdk, input: &TrialInput, k: usize, z: &[f64], steps: usize) -> Option<FrameResult> {
+    let mut z = z.to_vec();
+    for j in 1..steps {
+        let m = between(input, k, j as f64 / steps as f64)?;
+        let f = fdk.solve_frame(&FrameData { q: &m.0, qd: &m.1, qdd: &m.2, loads: &m.3 }, &z).ok()?;
+        if !f.converged {
+            return None;
+        }
+        z = f.z;
+    }
+    fdk.solve_frame(&input.frame(k), &z).ok().filter(|f| f.converged)
+}
+
+/// The motion and loads a fraction `t` of the way from frame k - 1 to k
+/// (linear interpolation; None when their loads do not pair up).
+fn between(input: &TrialInput, k: usize, t: f64) -> Option<Motion> {
+    let mix = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(x, y)| x + t * (y - x)).collect::<Vec<f64>>();
     let (la, lb) = (&input.loads[k - 1], &input.loads[k]);
     if la.len() != lb.len() || la.iter().zip(lb).any(|(a, b)| a.body != b.body) {
         return None;
@@ -116,7 +126,7 @@ fn halfway(input: &TrialInput, k: usize) -> Option<Motion> {
     let loads = la
         .iter()
         .zip(lb)
-        .map(|(a, b)| ExternalLoad { body: a.body, force: (a.force + b.force) * 0.5, point: a.point + (b.point - a.point) * 0.5, torque: (a.torque + b.torque) * 0.5 })
+        .map(|(a, b)| ExternalLoad { body: a.body, force: a.force + (b.force - a.force) * t, point: a.point + (b.point - a.point) * t, torque: a.torque + (b.torque - a.torque) * t })
         .collect();
     Some((mix(&input.q[k - 1], &input.q[k]), mix(&input.qd[k - 1], &input.qd[k]), mix(&input.qdd[k - 1], &input.qdd[k]), loads))
 }
