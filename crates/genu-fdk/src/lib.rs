@@ -104,6 +104,11 @@ pub struct FdkOptions {
     /// diverged from about 48 deg of flexion (near-singular Jacobians,
     /// 199 of 583 frames flagged against 3 with the target normal).
     pub contact_force: genu_tissue::ForceDirection,
+    /// A solution farther than this from the model's default pose in any
+    /// FDK translation (m) or angle (rad) is flagged, whatever its residual:
+    /// without ligaments or contact, muscles alone can balance a dislocated
+    /// knee (found 0.32 m away), which is no answer.
+    pub range: (f64, f64),
 }
 
 impl Default for FdkOptions {
@@ -123,6 +128,7 @@ impl Default for FdkOptions {
             patella: PatellaMode::RigidTendon,
             difference_step: 1e-6,
             contact_force: genu_tissue::ForceDirection::TargetNormal,
+            range: (0.03, 1.6),
         }
     }
 }
@@ -632,7 +638,13 @@ impl Fdk {
         if let Some(e) = failure {
             return Err(e);
         }
-        let outcome = if outcome.converged { outcome } else { self.polish(&held, frame.loads, outcome, &is_force, &options)? };
+        let mut outcome = if outcome.converged { outcome } else { self.polish(&held, frame.loads, outcome, &is_force, &options)? };
+        let home = self.knee.default_free();
+        let (dt, da) = self.options.range;
+        if outcome.z.iter().zip(&home).enumerate().any(|(i, (z, h))| (z - h).abs() > if is_force[i] { dt } else { da }) {
+            outcome.converged = false;
+            outcome.stop = Some("outside the FDK range of the model's pose");
+        }
         let z = outcome.z.as_slice().to_vec();
         self.knee.place(held.flexion, &z);
         let (q, poses) = self.knee.state();

@@ -75,24 +75,23 @@ fn report(name: &str, r: &[FrameResult]) -> usize {
     let iters: usize = r.iter().map(|f| f.iterations).sum();
     let (tf, tm) = r.iter().fold((0.0f64, 0.0f64), |a, f| (a.0.max(f.tolerance_force), a.1.max(f.tolerance_moment)));
     let peak = r.iter().map(|f| f.measures.tf.flexion.to_degrees()).fold(f64::MIN, f64::max);
-    println!("{name}: {} frames, {conv} converged, {:.2} iterations per frame, peak flexion {peak:.1} deg, tolerances up to {tf:.3} N and {tm:.4} N m", r.len(), iters as f64 / r.len() as f64);
+    let overloaded = r.iter().filter(|f| f.recruitment == genu_recruitment::Status::Overloaded).count();
+    println!("{name}: {} frames, {conv} converged, {:.2} iterations per frame, peak flexion {peak:.1} deg, tolerances up to {tf:.3} N and {tm:.4} N m, {overloaded} overloaded", r.len(), iters as f64 / r.len() as f64);
     for f in r.iter().filter(|f| !f.converged).take(5) {
         println!("   flagged: flexion {:.1} deg, residual {:.3} N / {:.4} N m ({:?})", f.measures.tf.flexion.to_degrees(), f.residual_force, f.residual_moment, f.stop);
     }
     conv
 }
 
-/// Acceptance 2 (for the lunges to 20, 45 and 60 deg): every frame
-/// converges to the documented tolerance (max(0.01 N, 5e-4 F) and
-/// max(0.001 N m, 5e-5 m x F) for a contact load F; genu_fdk's docs). The lunge to 90 deg
-/// is not here: from about 60 deg of flexion its quadriceps need more than
-/// their strength (overload, min/max recruitment) and some frames end
-/// flagged; see crates/genu-fdk/README.md.
+/// Acceptance 2: every frame of every shipped synthetic lunge (to 20, 45,
+/// 60 and 90 deg) converges to the documented tolerance (max(0.01 N,
+/// 5e-4 F) and max(0.001 N m, 5e-5 m x F) for a contact load F;
+/// genu_fdk's docs), the lunge to 90 deg through 204 overloaded frames.
 #[test]
-fn every_frame_of_the_lunges_to_20_45_60_converges() {
+fn every_frame_of_every_lunge_converges() {
     let s = solved();
     assert_eq!(report("lunge_45", &s.lunge_45), s.lunge_45.len());
-    for name in ["lunge_20", "lunge_60"] {
+    for name in ["lunge_20", "lunge_60", "lunge_90"] {
         let t = s.inputs.iter().find(|t| t.name == name).expect("trial");
         let mut fdk = common::fdk(&s.model, FdkOptions::default());
         let r: Vec<FrameResult> = solve_trial(&mut fdk, t, None, |_| {}).into_iter().map(|r| r.expect("frame input")).collect();
@@ -144,7 +143,9 @@ fn offset_start_converges_to_the_same_solution() {
 
 /// Acceptance 6: with every ligament removed and no contact the knee has
 /// no equilibrium; the frame ends flagged, by the iteration limit or the
-/// time limit, with its residual, and the trial goes on.
+/// time limit, with its residual, and the trial goes on. (Muscles alone can
+/// balance a dislocated knee, tibia 0.32 m away: such a point is flagged as
+/// outside the FDK range, FdkOptions::range.)
 #[test]
 fn a_knee_without_ligaments_and_contact_is_flagged_not_hung() {
     let s = solved();
@@ -174,6 +175,9 @@ fn a_knee_without_ligaments_and_contact_is_flagged_not_hung() {
     let short = TrialInput { name: "short".into(), times: t.times[..3].to_vec(), q: t.q[..3].to_vec(), qd: t.qd[..3].to_vec(), qdd: t.qdd[..3].to_vec(), loads: t.loads[..3].to_vec() };
     let all = solve_trial(&mut fdk, &short, None, |_| {});
     assert_eq!(all.len(), 3);
+    for r in all.iter().flatten() {
+        println!("short trial: converged {}, {:?}", r.converged, r.stop);
+    }
     assert!(all.iter().all(|r| r.as_ref().is_ok_and(|f| !f.converged)));
 }
 
