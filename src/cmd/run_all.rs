@@ -136,3 +136,55 @@ pub fn run(args: Args) -> Result<()> {
     println!("done in {:.1} s -> {}", t_all.elapsed().as_secs_f64(), args.out.display());
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn project(rel: &str) -> PathBuf {
+        Path::new(env!("CARGO_MANIFEST_DIR")).join(rel)
+    }
+
+    /// The main job end to end on a trial folder with the standing trial
+    /// and the lunge to 20 deg of the shipped synthetic lunges: calibration,
+    /// MKO, FDK, evaluation, run.toml and a report whose FDK sections are
+    /// plotted from the real output files (contact per site, ligaments,
+    /// muscles, residuals).
+    #[test]
+    fn main_job_writes_every_output_and_the_report_plots_them() {
+        let root = std::env::temp_dir().join(format!("genu_main_job_{}", std::process::id()));
+        let trials = root.join("trials");
+        let dir = trials.join("lunge_folder");
+        std::fs::create_dir_all(&dir).expect("folder");
+        let src = project("trials/synthetic_lunges");
+        let abs = |f: &str| src.join(f).display().to_string().replace('\\', "/");
+        let toml = format!(
+            "model = \"{}\"\nlab_frame = \"z_up\"\nmarker_set = \"{}\"\n[standing]\nname = \"standing\"\nmarkers = \"{}\"\n[[dynamic]]\nname = \"lunge_20\"\nmarkers = \"{}\"\n[calibration]\nenabled = true\ntechnical_weight = 0.0\n[mko]\ncutoff_hz = 6.0\n",
+            project("models/lenhart2015").display().to_string().replace('\\', "/"),
+            abs("markers.toml"),
+            abs("standing.c3d"),
+            abs("lunge_20.c3d")
+        );
+        std::fs::write(dir.join("trial.toml"), toml).expect("trial.toml");
+        let out = root.join("results");
+        let fdk = FdkArgs { elastic_tendon: false, force_tolerance: 1e-2, moment_tolerance: 1e-3, relative_tolerance: 5e-4, max_iterations: 50, frame_time_limit: 5.0, threads: Some(1) };
+        let args = Args { trials: trials.clone(), out: out.clone(), reference: project("trials/reference/biplanar_lunge_reference.csv"), fdk };
+        run(args).expect("main job");
+        for f in ["clinical_measures.csv", "contact_forces.csv", "ligament_forces.csv", "ligament_bundle_forces.csv", "muscle_forces.csv", "activations.csv", "fdk_status.csv", "coordinates.sto"] {
+            let p = out.join("lunge_folder").join(format!("lunge_20_{f}"));
+            assert!(p.metadata().map(|m| m.len() > 1000).unwrap_or(false), "{} missing or empty", p.display());
+        }
+        let html = std::fs::read_to_string(out.join("report.html")).expect("report");
+        assert!(!html.contains("could not be read"), "a results file was not read by the report");
+        for id in ["contact_tf_medial", "contact_tf_lateral", "contact_patellofemoral", "ligaments_tf", "ligaments_pf"] {
+            let at = html.find(&format!("data-plot=\"{id}\"")).unwrap_or_else(|| panic!("no plot {id}"));
+            let svg = &html[at..at + html[at..].find("</svg>").expect("svg end")];
+            assert!(svg.contains("<path") || svg.contains("<polyline"), "plot {id} has no data");
+        }
+        assert!(out.join("run.toml").is_file());
+        // One lunge to 20 deg: the evaluation has its 20 deg rows.
+        let ev = std::fs::read_to_string(out.join("evaluation.csv")).expect("evaluation");
+        assert!(ev.lines().count() > 10);
+        let _ = std::fs::remove_dir_all(&root);
+    }
+}
