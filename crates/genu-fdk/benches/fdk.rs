@@ -25,7 +25,8 @@ fn setup() -> (Fdk, TrialInput) {
 
 fn bench(c: &mut Criterion) {
     let (mut fdk, input) = setup();
-    let flex = |k: usize| input.q[k][fdk.flexion_coordinate()].to_degrees();
+    let fc = fdk.flexion_coordinate();
+    let flex = |k: usize| input.q[k][fc].to_degrees();
     let mut prev = None;
     let mut targets = vec![20.0, 45.0, 60.0];
     let head = TrialInput { name: "head".into(), times: input.times[..200].to_vec(), q: input.q[..200].to_vec(), qd: input.qd[..200].to_vec(), qdd: input.qdd[..200].to_vec(), loads: input.loads[..200].to_vec() };
