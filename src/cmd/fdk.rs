@@ -25,6 +25,11 @@ pub struct Args {
     /// Output folder; default results/<trial folder name>.
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// `genu fdk` only: the MKO results to read; default TRIAL_DIR/mko (as
+    /// `genu mko` writes them; `genu run` and the main job write them to
+    /// results/<trial folder name>/mko).
+    #[arg(long)]
+    pub mko: Option<PathBuf>,
     #[command(flatten)]
     pub fdk: FdkArgs,
 }
@@ -202,7 +207,7 @@ pub fn run_fdk(args: Args) -> Result<()> {
     let folder = folder_name(&args.trial_dir);
     let out = args.out.clone().unwrap_or_else(|| PathBuf::from("results").join(&folder));
     println!("model: {}", loaded.source);
-    let trials = crate::cmd_recruit::from_mko(&loaded.model, &args.trial_dir, None, None, &cfg)?;
+    let trials = crate::cmd_recruit::from_mko(&loaded.model, &args.trial_dir, args.mko.as_deref(), None, &cfg)?;
     let jobs = trials
         .into_iter()
         .map(|t| Job { folder: folder.clone(), model: &loaded, input: TrialInput { name: t.name, times: t.kin.times, q: t.kin.q, qd: t.kin.qd, qdd: t.kin.qdd, loads: t.loads }, mko_seconds: 0.0 })
