@@ -11,8 +11,9 @@
 //!
 //! # Equations
 //! U is the matrix of generalised directions (one column per model
-//! coordinate): e_c for each driven equation, dq/d(flexion) at fixed z for
-//! knee flexion (the patella follows through the tendon, which is how the
+//! coordinate): e_c for each driven equation, for knee flexion the flexion
+//! coordinate with the patella following through its tendon parameters
+//! (dq/d(flexion) at fixed z in the 11-DOF knee; which is how the
 //! quadriceps extend the knee), and G = dq/dz for z. With R the muscles'
 //! moment arms (-dl/dq), Q the knee's ligament and contact generalised
 //! forces ([`genu_passive::KneeForces`]) and tau the inverse dynamics at
@@ -26,8 +27,18 @@
 //! with D the pelvis residuals (free, not in the cost) and f_p the passive
 //! muscle forces. Muscle strength N and passive force f_p are evaluated at
 //! the MKO pose of the frame and held while z moves (mm and a few degrees
-//! change fibre lengths by well under 1 %); this keeps the solution
-//! independent of the start (acceptance 3).
+//! change fibre lengths by well under 1 %), so that the residual does not
+//! depend on the start. An overloaded recruitment is solved as described at
+//! [`Fdk::recruit`] (private): min/max, then the cubic optimum within it.
+//!
+//! # Newton
+//! genu_passive::newton: steps clipped to 1 cm and 0.1 rad, backtracking
+//! line search, Levenberg-Marquardt fallback, iteration (50) and time
+//! (20 s) limits; a stalled frame is finished on its contact faces' smooth
+//! branch and judged by a fresh search; whole trials warm-start from the
+//! last converged frame and retry a failed frame by continuation
+//! ([`trial::solve_trial`]). A solution farther than 3 cm or 1.6 rad from
+//! the model's pose is flagged ([`FdkOptions::range`]).
 //!
 //! # Jacobian
 //! dR/dz_i = dA_z/dz_i (f + f_p) + A_z df/dz_i + dP_z/dz_i - dT_z/dz_i, where
