@@ -29,7 +29,7 @@
 //! the MKO pose of the frame and held while z moves (mm and a few degrees
 //! change fibre lengths by well under 1 %), so that the residual does not
 //! depend on the start. An overloaded recruitment is solved as described at
-//! [`Fdk::recruit`] (private): min/max, then the cubic optimum within it.
+//! `Fdk::recruit` (private): min/max, then the cubic optimum within it.
 //!
 //! # Newton
 //! genu_passive::newton: steps clipped to 1 cm and 0.1 rad, backtracking
