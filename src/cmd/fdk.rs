@@ -81,6 +81,8 @@ pub struct TrialRun {
     pub folder: String,
     pub input: TrialInput,
     pub results: Vec<std::result::Result<FrameResult, genu_fdk::FdkError>>,
+    /// The FDK knee's ligament bundles, in the order of the results' forces.
+    pub bundle_names: Vec<String>,
     pub mko_seconds: f64,
     pub fdk_seconds: f64,
 }
@@ -121,7 +123,7 @@ pub fn run_jobs(mut jobs: Vec<Job<'_>>, args: &FdkArgs) -> Result<Vec<TrialRun>>
                 let results = solve_trial(&mut fdk, &job.input, None, |_| bar.inc(1));
                 let conv = results.iter().filter(|r| r.as_ref().is_ok_and(|f| f.converged)).count();
                 bar.println(format!("      {} / {}: FDK done, {conv} of {} frames converged, {:.1} s", job.folder, job.input.name, results.len(), t0.elapsed().as_secs_f64()));
-                Ok(TrialRun { folder: job.folder, input: job.input, results, mko_seconds: job.mko_seconds, fdk_seconds: t0.elapsed().as_secs_f64() })
+                Ok(TrialRun { folder: job.folder, input: job.input, results, bundle_names: fdk.bundle_names(), mko_seconds: job.mko_seconds, fdk_seconds: t0.elapsed().as_secs_f64() })
             })
             .collect::<Result<Vec<_>>>()
     });
@@ -131,14 +133,7 @@ pub fn run_jobs(mut jobs: Vec<Job<'_>>, args: &FdkArgs) -> Result<Vec<TrialRun>>
 
 /// Writes a run's files and prints its summary line.
 pub fn write_run(run: &TrialRun, model: &LoadedModel, out: &Path) -> Result<Vec<PathBuf>> {
-    let fdk = fdk_for(model, FdkOptions::default())?;
-    let names = if run.results.iter().flatten().next().is_some_and(|r| r.bundle_forces.len() != fdk.bundle_names().len()) {
-        // The 12-DOF knee has the tendon bundles too.
-        fdk_for(model, FdkOptions { patella: PatellaMode::ElasticTendon, ..FdkOptions::default() })?.bundle_names()
-    } else {
-        fdk.bundle_names()
-    };
-    let files = genu_fdk::output::write_trial(out, &model.model, &names, &run.input, &run.results)?;
+    let files = genu_fdk::output::write_trial(out, &model.model, &run.bundle_names, &run.input, &run.results)?;
     let n = run.results.len();
     let errors: Vec<String> = run.results.iter().enumerate().filter_map(|(k, r)| r.as_ref().err().map(|e| format!("frame {}: {e}", k + 1))).take(3).collect();
     let iters: usize = run.results.iter().flatten().map(|r| r.iterations).sum();

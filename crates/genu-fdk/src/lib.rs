@@ -217,6 +217,9 @@ struct Held {
     qdd: Vec<f64>,
     strength: DVector<f64>,
     passive: DVector<f64>,
+    /// Moment arms at the MKO pose: those of the muscles that do not span
+    /// the knee do not depend on z.
+    moment_arms: DMatrix<f64>,
 }
 
 /// The FDK knee of one model.
@@ -232,6 +235,8 @@ pub struct Fdk {
     /// Muscles whose moment arms depend on z (they span the knee).
     knee_muscles: Vec<usize>,
     paths: ModelPaths,
+    /// Body poses of the frame's MKO pose.
+    poses: Poses,
     id: InverseDynamics,
     volume: DVector<f64>,
     solver: FastSolver,
@@ -271,7 +276,7 @@ impl Fdk {
         let paths = ModelPaths::muscles(model).map_err(|e| FdkError::Model(e.to_string()))?;
         let volume = DVector::from_iterator(model.muscles.len(), model.muscles.iter().map(genu_muscle::volume));
         let id = InverseDynamics::new(model);
-        Ok(Fdk { root, rows, quasi_static, knee_muscles, paths, id, volume, solver: FastSolver::default(), d, overload_jacobian: None, options, knee })
+        Ok(Fdk { root, rows, quasi_static, knee_muscles, paths, poses: Poses::new(model), id, volume, solver: FastSolver::default(), d, overload_jacobian: None, options, knee })
     }
 
     pub fn model(&self) -> &Model {
@@ -326,9 +331,8 @@ impl Fdk {
                 return Err(FdkError::Input(format!("{what} of coordinate '{}' is not finite", model.coordinates[i].name)));
             }
         }
-        let mut poses = Poses::new(model);
-        forward_kinematics(model, frame.q, &mut poses);
-        self.paths.evaluate(model, frame.q, &poses, true);
+        forward_kinematics(model, frame.q, &mut self.poses);
+        self.paths.evaluate(model, frame.q, &self.poses, true);
         let state = muscle_state(model, &self.paths, frame.qd, self.options.strength);
         let (mut qd, mut qdd) = (frame.qd.to_vec(), frame.qdd.to_vec());
         for &c in &self.quasi_static {
@@ -342,6 +346,7 @@ impl Fdk {
             qdd,
             strength: DVector::from_vec(state.strength),
             passive: DVector::from_vec(state.passive),
+            moment_arms: state.moment_arms,
         })
     }
 
@@ -362,24 +367,16 @@ impl Fdk {
         u
     }
 
-    /// Muscle moment arms (coordinates x muscles) at the knee's current pose;
-    /// only the knee-spanning muscles when `knee_only` (the others' do not
-    /// depend on z, and are left zero).
-    fn moment_arms(&mut self, knee_only: bool) -> DMatrix<f64> {
+    /// Muscle moment arms (coordinates x muscles) at the knee's current
+    /// pose: the knee-spanning muscles' evaluated there, the others' taken
+    /// from `base` (they do not depend on z).
+    fn moment_arms(&mut self, base: DMatrix<f64>) -> DMatrix<f64> {
         let (q, poses) = self.knee.state();
         let model = &self.knee.model;
-        let nc = model.coordinates.len();
-        let mut r = DMatrix::zeros(nc, model.muscles.len());
-        if knee_only {
-            self.paths.evaluate_some(model, q, poses, &self.knee_muscles);
-        } else {
-            self.paths.evaluate(model, q, poses, true);
-        }
-        for m in 0..model.muscles.len() {
-            if knee_only && !self.knee_muscles.contains(&m) {
-                continue;
-            }
-            for c in 0..nc {
+        self.paths.evaluate_some(model, q, poses, &self.knee_muscles);
+        let mut r = base;
+        for &m in &self.knee_muscles {
+            for c in 0..r.nrows() {
                 r[(c, m)] = self.paths.moment_arm(m, c);
             }
         }
@@ -409,7 +406,7 @@ impl Fdk {
         let nz = z.len();
         let kf = self.knee.knee_forces(held.flexion, z, with_jacobian);
         let u = self.directions(z);
-        let r_m = self.moment_arms(false);
+        let r_m = self.moment_arms(held.moment_arms.clone());
         let tau = self.inverse_dynamics(held, loads)?;
         let a = u.tr_mul(&r_m);
         let p = u.tr_mul(&kf.generalised);
@@ -476,29 +473,20 @@ impl Fdk {
         let sens = if solution.status == Status::Solved { Sensitivity::new(problem, solution).ok() } else { None };
         let f_total = &solution.forces + &held.passive;
         let a_z = a.rows(nd, nz).into_owned();
-        let mut a_knee = a.clone();
-        for m in 0..a.ncols() {
-            if !self.knee_muscles.contains(&m) {
-                a_knee.column_mut(m).fill(0.0);
-            }
-        }
         let mut jac = DMatrix::zeros(nz, nz);
         let mut zp = z.to_vec();
         for i in 0..nz {
-            let mut side = |x: f64, this: &mut Fdk| -> Result<(DMatrix<f64>, DVector<f64>, DVector<f64>), FdkError> {
-                zp[i] = z[i] + x;
-                let frozen = this.knee.frozen_generalised(held.flexion, &zp, &kf.forces, &kf.wrenches);
-                let u = this.directions(&zp);
-                let r_m = this.moment_arms(true);
-                let tau = this.inverse_dynamics(held, loads)?;
-                Ok((u.tr_mul(&r_m), u.tr_mul(&frozen), u.tr_mul(&tau)))
-            };
             // Forward differences from the evaluation at z (its frozen
             // generalised forces are its own, and only the knee-spanning
             // muscles' moment arms move): truncation error of order h.
-            let (ap, php, tp) = side(h, self)?;
+            zp[i] = z[i] + h;
+            let frozen = self.knee.frozen_generalised(held.flexion, &zp, &kf.forces, &kf.wrenches);
+            let u = self.directions(&zp);
+            let r_m = self.moment_arms(held.moment_arms.clone());
+            let tau = self.inverse_dynamics(held, loads)?;
+            let (ap, php, tp) = (u.tr_mul(&r_m), u.tr_mul(&frozen), u.tr_mul(&tau));
             zp[i] = z[i];
-            let da = (ap - &a_knee) / h;
+            let da = (ap - a) / h;
             let dp = (php - p0) / h + elastic.column(i);
             let dt = (tp - t0) / h;
             let mut col = da.rows(nd, nz) * &f_total + dp.rows(nd, nz) - dt.rows(nd, nz);
@@ -537,7 +525,8 @@ impl Fdk {
             return 0.0;
         }
         let (patella, dir) = self.knee.tendon_direction();
-        let _ = self.moment_arms(true);
+        let (q, poses) = self.knee.state();
+        self.paths.evaluate_some(&self.knee.model, q, poses, &self.knee_muscles);
         let mut pull = Vector3::zeros();
         for &m in &self.knee_muscles {
             let pts = self.paths.evaluators[m].current_points();
@@ -582,6 +571,23 @@ impl Fdk {
         Ok(())
     }
 
+    /// Newton's method on the frame's residual from `start`; an evaluation
+    /// that fails (bad input) ends it with that error.
+    fn newton(&mut self, held: &Held, loads: &[ExternalLoad], start: &[f64], is_force: &[bool], options: &SolveOptions) -> Result<newton::Outcome<Point>, FdkError> {
+        let mut failure = None;
+        let outcome = newton::solve(start, &|i| is_force[i], options, |z, jac| match self.evaluate(held, loads, z, jac) {
+            Ok(p) => p,
+            Err(e) => {
+                failure.get_or_insert(e);
+                Point { residual: DVector::from_element(z.len(), f64::NAN), jacobian: None, load: 0.0, knee: self.knee.knee_forces(held.flexion, z, false), solution: Solution::default(), overload: None }
+            }
+        });
+        match failure {
+            Some(e) => Err(e),
+            None => Ok(outcome),
+        }
+    }
+
     /// A solve that stalled near the faceted contact's noise floor (a hit
     /// point crossing a face edge makes the contact force jump by about
     /// 1e-4 of the load) is finished on the smooth branch of its last
@@ -590,18 +596,9 @@ impl Fdk {
     /// residual decides convergence. Returns the better of the two.
     fn polish(&mut self, held: &Held, loads: &[ExternalLoad], outcome: newton::Outcome<Point>, is_force: &[bool], options: &SolveOptions) -> Result<newton::Outcome<Point>, FdkError> {
         self.knee.hold_contact_faces(Some((held.flexion, outcome.z.as_slice())));
-        let mut failure = None;
-        let branch = newton::solve(outcome.z.as_slice(), &|i| is_force[i], options, |z, jac| match self.evaluate(held, loads, z, jac) {
-            Ok(p) => p,
-            Err(e) => {
-                failure.get_or_insert(e);
-                Point { residual: DVector::from_element(z.len(), f64::NAN), jacobian: None, load: 0.0, knee: self.knee.knee_forces(held.flexion, z, false), solution: Solution::default(), overload: None }
-            }
-        });
+        let branch = self.newton(held, loads, outcome.z.as_slice(), is_force, options);
         self.knee.hold_contact_faces(None);
-        if let Some(e) = failure {
-            return Err(e);
-        }
+        let branch = branch?;
         if !branch.converged {
             return Ok(outcome);
         }
@@ -638,17 +635,7 @@ impl Fdk {
         let options = self.options.newton.clone();
         let knee = &self.knee;
         let is_force: Vec<bool> = (0..start.len()).map(|i| knee.is_force(i)).collect();
-        let mut failure = None;
-        let outcome = newton::solve(start, &|i| is_force[i], &options, |z, jac| match self.evaluate(&held, frame.loads, z, jac) {
-            Ok(p) => p,
-            Err(e) => {
-                failure.get_or_insert(e);
-                Point { residual: DVector::from_element(z.len(), f64::NAN), jacobian: None, load: 0.0, knee: self.knee.knee_forces(held.flexion, z, false), solution: Solution::default(), overload: None }
-            }
-        });
-        if let Some(e) = failure {
-            return Err(e);
-        }
+        let outcome = self.newton(&held, frame.loads, start, &is_force, &options)?;
         let mut outcome = if outcome.converged { outcome } else { self.polish(&held, frame.loads, outcome, &is_force, &options)? };
         let home = self.knee.default_free();
         let (dt, da) = self.options.range;

@@ -97,13 +97,13 @@ pub fn write_trial(dir: &Path, model: &Model, bundle_names: &[String], input: &T
     let nan = f64::NAN;
     // genu_tissue's sites in its order, under the names of the file format.
     let sites = SITE_COLUMNS;
-    let groups: Vec<String> = {
-        let mut g: Vec<String> = bundle_names.iter().map(|b| genu_passive::group_of(b)).collect();
-        g.dedup();
-        let mut seen = Vec::new();
-        g.retain(|x| if seen.contains(x) { false } else { seen.push(x.clone()); true });
-        g
-    };
+    // Ligaments in the order of their first bundle.
+    let mut groups: Vec<String> = Vec::new();
+    for g in bundle_names.iter().map(|b| genu_passive::group_of(b)) {
+        if !groups.contains(&g) {
+            groups.push(g);
+        }
+    }
     let muscles: Vec<String> = model.muscles.iter().map(|m| m.name.clone()).collect();
     let mut measures = Csv::new(MEASURE_COLUMNS[1..].iter().map(|s| s.to_string()));
     let contact_cols = sites.iter().flat_map(|s| {
