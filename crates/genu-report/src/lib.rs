@@ -21,6 +21,7 @@ pub mod svg;
 use std::fmt::Write;
 use std::path::{Path, PathBuf};
 
+use genu_eval::evaluation::{Condition, ReferenceRow};
 use svg::{escape, LineStyle, Plot, Series, SeriesKind};
 
 #[derive(Debug, thiserror::Error)]
@@ -88,23 +89,32 @@ impl NumTable {
     }
 }
 
+/// A CSV text split into its header and its non-empty records, each with
+/// its line number (fields trimmed; no quoting, as genu writes them).
+pub(crate) fn csv_records(text: &str) -> (Vec<String>, Vec<(usize, Vec<String>)>) {
+    let mut lines = text.lines();
+    let header = lines.next().unwrap_or("").split(',').map(|s| s.trim().to_string()).collect();
+    let records = lines
+        .enumerate()
+        .filter(|(_, l)| !l.trim().is_empty())
+        .map(|(i, l)| (i + 2, l.split(',').map(|s| s.trim().to_string()).collect()))
+        .collect();
+    (header, records)
+}
+
 /// Reads a numeric CSV (header, then numbers; `NaN` allowed).
 pub fn read_num_csv(path: &Path) -> Result<NumTable, ReportError> {
     let text = std::fs::read_to_string(path).map_err(io_err(path))?;
     let file = path.display().to_string();
-    let mut lines = text.lines();
-    let header: Vec<String> = lines.next().unwrap_or("").split(',').map(|s| s.trim().to_string()).collect();
+    let (header, records) = csv_records(&text);
     let mut rows = Vec::new();
-    for (i, l) in lines.enumerate() {
-        if l.trim().is_empty() {
-            continue;
-        }
+    for (line, fields) in records {
         // An empty cell is a missing value (as spreadsheets and genu_io's
         // CSV writer have it for NaN).
-        let row: Result<Vec<f64>, _> = l.split(',').map(|s| s.trim()).map(|s| if s.is_empty() { Ok(f64::NAN) } else { s.parse::<f64>() }).collect();
-        let row = row.map_err(|e| ReportError::Format { file: file.clone(), line: i + 2, message: format!("not a number: {e}") })?;
+        let row: Result<Vec<f64>, _> = fields.iter().map(|s| if s.is_empty() { Ok(f64::NAN) } else { s.parse::<f64>() }).collect();
+        let row = row.map_err(|e| ReportError::Format { file: file.clone(), line, message: format!("not a number: {e}") })?;
         if row.len() != header.len() {
-            return Err(ReportError::Format { file: file.clone(), line: i + 2, message: format!("{} fields, header has {}", row.len(), header.len()) });
+            return Err(ReportError::Format { file: file.clone(), line, message: format!("{} fields, header has {}", row.len(), header.len()) });
         }
         rows.push(row);
     }
@@ -183,52 +193,20 @@ pub const EVAL_HEADER: [&str; 10] = ["joint", "measure", "condition", "n_model",
 pub fn read_evaluation(path: &Path) -> Result<Vec<EvalRow>, ReportError> {
     let text = std::fs::read_to_string(path).map_err(io_err(path))?;
     let file = path.display().to_string();
-    let mut lines = text.lines();
-    let header: Vec<&str> = lines.next().unwrap_or("").split(',').map(str::trim).collect();
+    let (header, records) = csv_records(&text);
     if header != EVAL_HEADER {
         return Err(ReportError::Format { file, line: 1, message: format!("expected header {}", EVAL_HEADER.join(",")) });
     }
     let mut rows = Vec::new();
-    for (i, l) in lines.enumerate() {
-        if l.trim().is_empty() {
-            continue;
-        }
-        let f: Vec<String> = l.split(',').map(|s| s.trim().to_string()).collect();
+    for (line, f) in records {
         if f.len() != EVAL_HEADER.len() {
-            return Err(ReportError::Format { file: file.clone(), line: i + 2, message: format!("{} fields, expected {}", f.len(), EVAL_HEADER.len()) });
+            return Err(ReportError::Format { file: file.clone(), line, message: format!("{} fields, expected {}", f.len(), EVAL_HEADER.len()) });
         }
         rows.push(EvalRow { joint: f[0].clone(), measure: f[1].clone(), condition: f[2].clone(), fields: f[3..].to_vec() });
     }
     Ok(rows)
 }
 
-/// A reference row: joint, measure, condition (text: degrees or ROM), mean, sd.
-#[derive(Debug, Clone, PartialEq)]
-pub struct RefRow {
-    pub joint: String,
-    pub measure: String,
-    pub condition: String,
-    pub mean: f64,
-    pub sd: f64,
-}
-
-pub fn read_reference(path: &Path) -> Result<Vec<RefRow>, ReportError> {
-    let text = std::fs::read_to_string(path).map_err(io_err(path))?;
-    let file = path.display().to_string();
-    let mut rows = Vec::new();
-    for (i, l) in text.lines().enumerate().skip(1) {
-        if l.trim().is_empty() {
-            continue;
-        }
-        let f: Vec<&str> = l.split(',').map(str::trim).collect();
-        let num = |s: &str| s.parse::<f64>().map_err(|e| ReportError::Format { file: file.clone(), line: i + 1, message: format!("{s:?}: {e}") });
-        if f.len() != 5 {
-            return Err(ReportError::Format { file: file.clone(), line: i + 1, message: format!("{} fields, expected 5", f.len()) });
-        }
-        rows.push(RefRow { joint: f[0].into(), measure: f[1].into(), condition: f[2].into(), mean: num(f[3])?, sd: num(f[4])? });
-    }
-    Ok(rows)
-}
 
 /// Frames of the downward phase: from the start to the first frame of
 /// maximum flexion (the evaluation also samples flexion on its way up).
@@ -250,7 +228,7 @@ pub struct Inputs {
     pub trials: Vec<TrialResults>,
     /// `evaluation.csv`, if present: its rows or why they could not be read.
     pub evaluation: Option<Result<Vec<EvalRow>, String>>,
-    pub reference: Option<(PathBuf, Result<Vec<RefRow>, String>)>,
+    pub reference: Option<(PathBuf, Result<Vec<ReferenceRow>, String>)>,
 }
 
 /// Reads everything the report shows from `results` and the optional
@@ -259,7 +237,7 @@ pub fn gather(results: &Path, reference: Option<&Path>) -> Result<Inputs, Report
     let trials = find_trials(results)?;
     let ev = results.join("evaluation.csv");
     let evaluation = ev.is_file().then(|| read_evaluation(&ev).map_err(|e| e.to_string()));
-    let reference = reference.map(|p| (p.to_path_buf(), read_reference(p).map_err(|e| e.to_string())));
+    let reference = reference.map(|p| (p.to_path_buf(), genu_eval::evaluation::read_reference(p).map_err(|e| e.to_string())));
     Ok(Inputs { results: results.to_path_buf(), trials, evaluation, reference })
 }
 
@@ -359,7 +337,7 @@ pub fn measure_plot(inputs: &Inputs, joint: &str, measure: &str, unit: &str, wha
     let views: Vec<(&[f64], &[f64])> = trials.iter().map(|(f, y)| (f.as_slice(), y.as_slice())).collect();
     series.extend(curves::band_series(&curves::mean_band(&views), "model", MODEL_COLOR));
     if let Some((_, Ok(rows))) = &inputs.reference {
-        let pts: Vec<(f64, f64, f64)> = rows.iter().filter(|r| r.joint == joint && r.measure == measure).filter_map(|r| r.condition.parse::<f64>().ok().map(|c| (c, r.mean, r.sd))).collect();
+        let pts: Vec<(f64, f64, f64)> = rows.iter().filter(|r| r.joint == joint && r.measure == measure).filter_map(|r| match r.condition { Condition::FlexionDeg(c) => Some((c, r.mean, r.sd)), Condition::Rom => None }).collect();
         if !pts.is_empty() {
             series.push(Series { label: "reference mean ± SD".into(), color: REFERENCE_COLOR.into(), kind: SeriesKind::PointsSd(pts), style: LineStyle::Normal });
         }

@@ -510,16 +510,11 @@ fn rms_table(header: &[String], rows: &[Vec<String>]) -> Result<String, String> 
 /// A text CSV (header and fields as written), each row checked for its field count.
 fn read_text_csv(path: &Path) -> Result<(Vec<String>, Vec<Vec<String>>), String> {
     let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
-    let mut lines = text.lines();
-    let header: Vec<String> = lines.next().unwrap_or("").split(',').map(|s| s.trim().to_string()).collect();
+    let (header, records) = crate::csv_records(&text);
     let mut rows = Vec::new();
-    for (i, l) in lines.enumerate() {
-        if l.trim().is_empty() {
-            continue;
-        }
-        let f: Vec<String> = l.split(',').map(|s| s.trim().to_string()).collect();
+    for (line, f) in records {
         if f.len() != header.len() {
-            return Err(format!("{}:{}: {} fields, header has {}", path.display(), i + 2, f.len(), header.len()));
+            return Err(format!("{}:{line}: {} fields, header has {}", path.display(), f.len(), header.len()));
         }
         rows.push(f);
     }
