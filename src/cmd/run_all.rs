@@ -40,26 +40,9 @@ fn trial_folders(root: &Path) -> Result<Vec<PathBuf>> {
     Ok(dirs)
 }
 
-/// Seconds since 1970 as an RFC 3339 UTC time.
-fn utc_now() -> String {
-    let s = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_secs()).unwrap_or(0);
-    let (days, rem) = (s / 86_400, s % 86_400);
-    // Civil date from days since 1970-01-01 (proleptic Gregorian).
-    let z = days as i64 + 719_468;
-    let era = z.div_euclid(146_097);
-    let doe = z - era * 146_097;
-    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
-    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
-    let mp = (5 * doy + 2) / 153;
-    let d = doy - (153 * mp + 2) / 5 + 1;
-    let m = if mp < 10 { mp + 3 } else { mp - 9 };
-    let y = yoe + era * 400 + i64::from(m <= 2);
-    format!("{y:04}-{m:02}-{d:02}T{:02}:{:02}:{:02}Z", rem / 3600, rem % 3600 / 60, rem % 60)
-}
-
 pub fn run(args: Args) -> Result<()> {
     let t_all = Instant::now();
-    let started = utc_now();
+    let started = genu_report::utc_rfc3339();
     let dirs = trial_folders(&args.trials)?;
     if dirs.is_empty() {
         anyhow::bail!("no trial folders (with trial.toml) in {}", args.trials.display());

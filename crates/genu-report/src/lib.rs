@@ -264,12 +264,22 @@ fn civil_from_days(z: i64) -> (i64, u32, u32) {
     (yoe + era * 400 + if m <= 2 { 1 } else { 0 }, m, d)
 }
 
+/// The current UTC date and seconds of the day.
+fn utc_parts() -> ((i64, u32, u32), i64) {
+    let secs = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_secs() as i64).unwrap_or(0);
+    (civil_from_days(secs.div_euclid(86_400)), secs.rem_euclid(86_400))
+}
+
 /// The current UTC time as `YYYY-MM-DD HH:MM UTC`.
 pub fn utc_now() -> String {
-    let secs = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_secs() as i64).unwrap_or(0);
-    let (y, m, d) = civil_from_days(secs.div_euclid(86_400));
-    let s = secs.rem_euclid(86_400);
+    let ((y, m, d), s) = utc_parts();
     format!("{y:04}-{m:02}-{d:02} {:02}:{:02} UTC", s / 3600, (s % 3600) / 60)
+}
+
+/// The current UTC time in RFC 3339 (`YYYY-MM-DDTHH:MM:SSZ`).
+pub fn utc_rfc3339() -> String {
+    let ((y, m, d), s) = utc_parts();
+    format!("{y:04}-{m:02}-{d:02}T{:02}:{:02}:{:02}Z", s / 3600, (s % 3600) / 60, s % 60)
 }
 
 /// The sign conventions, as in the README's "Units and conventions".
