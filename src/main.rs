@@ -3,34 +3,38 @@
 use anyhow::Result;
 use clap::{Parser, Subcommand};
 
-mod models;
-#[path = "cmd/import_osim.rs"]
-mod cmd_import_osim;
 #[path = "cmd/analyze.rs"]
 mod cmd_analyze;
-#[path = "cmd/run_all.rs"]
-mod cmd_run_all;
+#[path = "cmd/fdk.rs"]
+mod cmd_fdk;
+#[path = "cmd/import_osim.rs"]
+mod cmd_import_osim;
 #[path = "cmd/info.rs"]
 mod cmd_info;
-#[path = "cmd/mko.rs"]
-mod cmd_mko;
-#[path = "cmd/synth.rs"]
-mod cmd_synth;
 #[path = "cmd/mechanism.rs"]
 mod cmd_mechanism;
+#[path = "cmd/mko.rs"]
+mod cmd_mko;
 #[path = "cmd/passive_flexion.rs"]
 mod cmd_passive_flexion;
 #[path = "cmd/recruit.rs"]
 mod cmd_recruit;
 #[path = "cmd/report.rs"]
 mod cmd_report;
-#[path = "cmd/fdk.rs"]
-mod cmd_fdk;
+#[path = "cmd/run_all.rs"]
+mod cmd_run_all;
+#[path = "cmd/synth.rs"]
+mod cmd_synth;
 #[path = "cmd/validate.rs"]
 mod cmd_validate;
+mod models;
 
 #[derive(Parser)]
-#[command(name = "genu", version, about = "Knee musculoskeletal inverse dynamics: MKO, FDK, recruitment, evaluation")]
+#[command(
+    name = "genu",
+    version,
+    about = "Knee musculoskeletal inverse dynamics: MKO, FDK, recruitment, evaluation"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Option<Command>,
@@ -71,7 +75,9 @@ fn main() -> Result<()> {
     // Without a command, the main job runs with its default arguments.
     let command = match Cli::parse().command {
         Some(c) => c,
-        None => Cli::parse_from(["genu", "run-all"]).command.expect("run-all parses"),
+        None => Cli::parse_from(["genu", "run-all"])
+            .command
+            .expect("run-all parses"),
     };
     match command {
         Command::ImportOsim(args) => cmd_import_osim::run(args),

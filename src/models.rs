@@ -20,8 +20,13 @@ impl LoadedModel {
         match &self.dir {
             Some(d) => Ok(genu_model::format::load_mesh(d, file)?),
             None => {
-                let bytes = DEFAULT_MESHES.iter().find(|(n, _)| *n == file).map(|(_, b)| *b).ok_or_else(|| anyhow!("the embedded model has no mesh '{file}'"))?;
-                TriangleMesh::from_stl_bytes(bytes).map_err(|e| anyhow!("embedded mesh {file}: {e}"))
+                let bytes = DEFAULT_MESHES
+                    .iter()
+                    .find(|(n, _)| *n == file)
+                    .map(|(_, b)| *b)
+                    .ok_or_else(|| anyhow!("the embedded model has no mesh '{file}'"))?;
+                TriangleMesh::from_stl_bytes(bytes)
+                    .map_err(|e| anyhow!("embedded mesh {file}: {e}"))
             }
         }
     }
@@ -31,13 +36,21 @@ impl LoadedModel {
 pub fn load(dir: Option<&Path>) -> Result<LoadedModel> {
     match dir {
         Some(d) => Ok(LoadedModel {
-            model: genu_model::format::load(d).with_context(|| format!("loading the model in {}", d.display()))?,
+            model: genu_model::format::load(d)
+                .with_context(|| format!("loading the model in {}", d.display()))?,
             source: d.display().to_string(),
             dir: Some(d.to_path_buf()),
         }),
         None => {
-            let model = genu_model::format::from_toml_str(DEFAULT_MODEL_TOML, Path::new("embedded:lenhart2015/model.toml"))?;
-            Ok(LoadedModel { model, source: "embedded default (lenhart2015)".into(), dir: None })
+            let model = genu_model::format::from_toml_str(
+                DEFAULT_MODEL_TOML,
+                Path::new("embedded:lenhart2015/model.toml"),
+            )?;
+            Ok(LoadedModel {
+                model,
+                source: "embedded default (lenhart2015)".into(),
+                dir: None,
+            })
         }
     }
 }
@@ -45,7 +58,11 @@ pub fn load(dir: Option<&Path>) -> Result<LoadedModel> {
 /// The model for a trial folder: `explicit` (--model) if given, else the
 /// folder named by the trial's `model` entry (relative to the trial folder),
 /// else the embedded default.
-pub fn load_for_trial(explicit: Option<&Path>, trial_dir: &Path, trial_model: Option<&str>) -> Result<LoadedModel> {
+pub fn load_for_trial(
+    explicit: Option<&Path>,
+    trial_dir: &Path,
+    trial_model: Option<&str>,
+) -> Result<LoadedModel> {
     if explicit.is_some() {
         return load(explicit);
     }
@@ -64,7 +81,10 @@ const DEFAULT_MODEL_TOML: &str = include_str!("../models/lenhart2015/model.toml"
 
 macro_rules! mesh {
     ($name:literal) => {
-        (concat!("meshes/", $name), include_bytes!(concat!("../models/lenhart2015/meshes/", $name)) as &[u8])
+        (
+            concat!("meshes/", $name),
+            include_bytes!(concat!("../models/lenhart2015/meshes/", $name)) as &[u8],
+        )
     };
 }
 

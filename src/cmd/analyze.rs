@@ -35,8 +35,13 @@ pub fn run(args: Args) -> Result<()> {
     let loaded = crate::models::load(args.model.as_deref())?;
     let m = &loaded.model;
     let table = genu_io::opensim::read_sto(&args.motion)?;
-    let qs = genu_kinematics::motion::coordinates_from_table(m, &table, &args.motion.display().to_string())?;
-    std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
+    let qs = genu_kinematics::motion::coordinates_from_table(
+        m,
+        &table,
+        &args.motion.display().to_string(),
+    )?;
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("creating {}", args.out.display()))?;
     let nc = m.coordinates.len();
     let mut poses = Poses::new(m);
     let mut paths = ModelPaths::new(m)?;
@@ -44,14 +49,19 @@ pub fn run(args: Args) -> Result<()> {
         Wrap::Exact => WrapFidelity::Exact,
         Wrap::Opensim => WrapFidelity::OpenSim,
     });
-    let (mut bodies, mut markers, mut muscles, mut ligaments, mut measures) = (vec![], vec![], vec![], vec![], vec![]);
+    let (mut bodies, mut markers, mut muscles, mut ligaments, mut measures) =
+        (vec![], vec![], vec![], vec![], vec![]);
     let mut arms: Vec<Vec<Vec<f64>>> = vec![Vec::new(); nc];
     for (t, q) in table.time.iter().zip(&qs) {
         forward_kinematics(m, q, &mut poses);
         let mut row = vec![*t];
         for iso in &poses.body[1..] {
             row.extend(iso.translation.vector.iter());
-            row.extend(xyz_angles(&iso.rotation.to_rotation_matrix()).iter().map(|a| a.to_degrees()));
+            row.extend(
+                xyz_angles(&iso.rotation.to_rotation_matrix())
+                    .iter()
+                    .map(|a| a.to_degrees()),
+            );
         }
         bodies.push(row);
         let mut row = vec![*t];
@@ -60,20 +70,48 @@ pub fn run(args: Args) -> Result<()> {
         }
         markers.push(row);
         paths.evaluate(m, q, &poses, true);
-        let lengths = |kind: PathKind| std::iter::once(*t).chain((0..paths.len()).filter(|&k| paths.kinds[k].0 == kind).map(|k| paths.lengths[k])).collect::<Vec<f64>>();
+        let lengths = |kind: PathKind| {
+            std::iter::once(*t)
+                .chain(
+                    (0..paths.len())
+                        .filter(|&k| paths.kinds[k].0 == kind)
+                        .map(|k| paths.lengths[k]),
+                )
+                .collect::<Vec<f64>>()
+        };
         muscles.push(lengths(PathKind::Muscle));
         ligaments.push(lengths(PathKind::Ligament));
         for (c, rows) in arms.iter_mut().enumerate() {
-            rows.push(std::iter::once(*t).chain((0..paths.len()).map(|k| paths.moment_arm(k, c))).collect());
+            rows.push(
+                std::iter::once(*t)
+                    .chain((0..paths.len()).map(|k| paths.moment_arm(k, c)))
+                    .collect(),
+            );
         }
         if let Some(k) = &m.knee {
             let cm = genu_eval::clinical_measures(k, &poses);
             let (tf, pf, pt) = (cm.tf, cm.pf, cm.pt);
             let mm = 1e3;
             measures.push(vec![
-                *t, tf.flexion.to_degrees(), tf.ml * mm, tf.ap * mm, tf.si * mm, tf.aa.to_degrees(), tf.ie.to_degrees(),
-                pf.ml * mm, pf.ap * mm, pf.si * mm, pf.fe.to_degrees(), pf.aa.to_degrees(), pf.ie.to_degrees(),
-                pt.ml * mm, pt.ap * mm, pt.si * mm, pt.fe.to_degrees(), pt.aa.to_degrees(), pt.ie.to_degrees(),
+                *t,
+                tf.flexion.to_degrees(),
+                tf.ml * mm,
+                tf.ap * mm,
+                tf.si * mm,
+                tf.aa.to_degrees(),
+                tf.ie.to_degrees(),
+                pf.ml * mm,
+                pf.ap * mm,
+                pf.si * mm,
+                pf.fe.to_degrees(),
+                pf.aa.to_degrees(),
+                pf.ie.to_degrees(),
+                pt.ml * mm,
+                pt.ap * mm,
+                pt.si * mm,
+                pt.fe.to_degrees(),
+                pt.aa.to_degrees(),
+                pt.ie.to_degrees(),
             ]);
         }
     }
@@ -97,23 +135,68 @@ pub fn run(args: Args) -> Result<()> {
         }
     }
     write("marker_positions.csv", h, &markers)?;
-    let names = |kind: PathKind| time().into_iter().chain((0..paths.len()).filter(|&k| paths.kinds[k].0 == kind).map(|k| format!("{}_m", paths.path(m, k).0))).collect::<Vec<_>>();
-    write("muscle_tendon_lengths.csv", names(PathKind::Muscle), &muscles)?;
-    write("ligament_lengths.csv", names(PathKind::Ligament), &ligaments)?;
+    let names = |kind: PathKind| {
+        time()
+            .into_iter()
+            .chain(
+                (0..paths.len())
+                    .filter(|&k| paths.kinds[k].0 == kind)
+                    .map(|k| format!("{}_m", paths.path(m, k).0)),
+            )
+            .collect::<Vec<_>>()
+    };
+    write(
+        "muscle_tendon_lengths.csv",
+        names(PathKind::Muscle),
+        &muscles,
+    )?;
+    write(
+        "ligament_lengths.csv",
+        names(PathKind::Ligament),
+        &ligaments,
+    )?;
     let mut arm_files = 0;
     for (c, rows) in arms.iter().enumerate() {
         if rows.iter().any(|r| r[1..].iter().any(|v| v.abs() > 1e-12)) {
-            let h = time().into_iter().chain((0..paths.len()).map(|k| format!("{}_m", paths.path(m, k).0))).collect();
-            write(&format!("moment_arms_{}.csv", m.coordinates[c].name), h, rows)?;
+            let h = time()
+                .into_iter()
+                .chain((0..paths.len()).map(|k| format!("{}_m", paths.path(m, k).0)))
+                .collect();
+            write(
+                &format!("moment_arms_{}.csv", m.coordinates[c].name),
+                h,
+                rows,
+            )?;
             arm_files += 1;
         }
     }
     if !measures.is_empty() {
         let h = [
-            "time_s", "tf_flexion_deg", "tf_ml_mm", "tf_ap_mm", "tf_si_mm", "tf_aa_deg", "tf_ie_deg", "pf_ml_mm", "pf_ap_mm", "pf_si_mm", "pf_fe_deg", "pf_aa_deg", "pf_ie_deg", "pt_ml_mm", "pt_ap_mm", "pt_si_mm", "pt_fe_deg",
-            "pt_aa_deg", "pt_ie_deg",
+            "time_s",
+            "tf_flexion_deg",
+            "tf_ml_mm",
+            "tf_ap_mm",
+            "tf_si_mm",
+            "tf_aa_deg",
+            "tf_ie_deg",
+            "pf_ml_mm",
+            "pf_ap_mm",
+            "pf_si_mm",
+            "pf_fe_deg",
+            "pf_aa_deg",
+            "pf_ie_deg",
+            "pt_ml_mm",
+            "pt_ap_mm",
+            "pt_si_mm",
+            "pt_fe_deg",
+            "pt_aa_deg",
+            "pt_ie_deg",
         ];
-        write("clinical_measures.csv", h.iter().map(|s| s.to_string()).collect(), &measures)?;
+        write(
+            "clinical_measures.csv",
+            h.iter().map(|s| s.to_string()).collect(),
+            &measures,
+        )?;
     }
     println!(
         "{} rows of {} on {}: body poses, {} markers, {} muscle-tendon and {} ligament lengths, moment arms for {} coordinates -> {}",

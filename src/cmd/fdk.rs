@@ -93,7 +93,10 @@ pub struct TrialRun {
 
 impl TrialRun {
     pub fn converged(&self) -> usize {
-        self.results.iter().filter(|r| r.as_ref().is_ok_and(|f| f.converged)).count()
+        self.results
+            .iter()
+            .filter(|r| r.as_ref().is_ok_and(|f| f.converged))
+            .count()
     }
 }
 
@@ -107,7 +110,12 @@ pub struct Job<'a> {
 
 /// Builds the FDK knee of a model.
 pub fn fdk_for(model: &LoadedModel, options: FdkOptions) -> Result<Fdk> {
-    Fdk::new(&model.model, |f| model.mesh(f).map_err(|e| e.to_string()), options).with_context(|| format!("FDK knee of {}", model.source))
+    Fdk::new(
+        &model.model,
+        |f| model.mesh(f).map_err(|e| e.to_string()),
+        options,
+    )
+    .with_context(|| format!("FDK knee of {}", model.source))
 }
 
 /// Runs FDK on every job in parallel with one progress bar over all frames.
@@ -116,17 +124,39 @@ pub fn run_jobs(mut jobs: Vec<Job<'_>>, args: &FdkArgs) -> Result<Vec<TrialRun>>
     jobs.sort_by_key(|j| std::cmp::Reverse(j.input.frames()));
     let total: usize = jobs.iter().map(|j| j.input.frames()).sum();
     let bar = indicatif::ProgressBar::new(total as u64);
-    bar.set_style(indicatif::ProgressStyle::with_template("FDK {bar:40} {pos}/{len} frames  {elapsed_precise} (eta {eta})").unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()));
+    bar.set_style(
+        indicatif::ProgressStyle::with_template(
+            "FDK {bar:40} {pos}/{len} frames  {elapsed_precise} (eta {eta})",
+        )
+        .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+    );
     let options = args.options();
-    let pool = rayon::ThreadPoolBuilder::new().num_threads(args.threads.unwrap_or(0)).build().context("thread pool")?;
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(args.threads.unwrap_or(0))
+        .build()
+        .context("thread pool")?;
     let runs = pool.install(|| {
         jobs.into_par_iter()
             .map(|job| -> Result<TrialRun> {
                 let mut fdk = fdk_for(job.model, options.clone())?;
                 let t0 = Instant::now();
                 let results = solve_trial(&mut fdk, &job.input, None, |_| bar.inc(1));
-                let run = TrialRun { folder: job.folder, input: job.input, results, bundle_names: fdk.bundle_names(), mko_seconds: job.mko_seconds, fdk_seconds: t0.elapsed().as_secs_f64() };
-                bar.println(format!("      {} / {}: FDK done, {} of {} frames converged, {:.1} s", run.folder, run.input.name, run.converged(), run.results.len(), run.fdk_seconds));
+                let run = TrialRun {
+                    folder: job.folder,
+                    input: job.input,
+                    results,
+                    bundle_names: fdk.bundle_names(),
+                    mko_seconds: job.mko_seconds,
+                    fdk_seconds: t0.elapsed().as_secs_f64(),
+                };
+                bar.println(format!(
+                    "      {} / {}: FDK done, {} of {} frames converged, {:.1} s",
+                    run.folder,
+                    run.input.name,
+                    run.converged(),
+                    run.results.len(),
+                    run.fdk_seconds
+                ));
                 Ok(run)
             })
             .collect::<Result<Vec<_>>>()
@@ -137,11 +167,29 @@ pub fn run_jobs(mut jobs: Vec<Job<'_>>, args: &FdkArgs) -> Result<Vec<TrialRun>>
 
 /// Writes a run's files and prints its summary line.
 pub fn write_run(run: &TrialRun, model: &LoadedModel, out: &Path) -> Result<Vec<PathBuf>> {
-    let files = genu_fdk::output::write_trial(out, &model.model, &run.bundle_names, &run.input, &run.results)?;
+    let files = genu_fdk::output::write_trial(
+        out,
+        &model.model,
+        &run.bundle_names,
+        &run.input,
+        &run.results,
+    )?;
     let n = run.results.len();
-    let errors: Vec<String> = run.results.iter().enumerate().filter_map(|(k, r)| r.as_ref().err().map(|e| format!("frame {}: {e}", k + 1))).take(3).collect();
+    let errors: Vec<String> = run
+        .results
+        .iter()
+        .enumerate()
+        .filter_map(|(k, r)| r.as_ref().err().map(|e| format!("frame {}: {e}", k + 1)))
+        .take(3)
+        .collect();
     let iters: usize = run.results.iter().flatten().map(|r| r.iterations).sum();
-    let worst = run.results.iter().flatten().filter(|r| !r.converged).map(|r| (r.residual_force, r.residual_moment)).fold((0.0f64, 0.0f64), |a, b| (a.0.max(b.0), a.1.max(b.1)));
+    let worst = run
+        .results
+        .iter()
+        .flatten()
+        .filter(|r| !r.converged)
+        .map(|r| (r.residual_force, r.residual_moment))
+        .fold((0.0f64, 0.0f64), |a, b| (a.0.max(b.0), a.1.max(b.1)));
     println!(
         "      {}: {} frames, {} converged, {} flagged (largest flagged residual {:.3} N, {:.3} N m), {:.1} iterations/frame, MKO {:.1} s, FDK {:.1} s ({:.0} ms/frame)",
         run.input.name,
@@ -162,31 +210,61 @@ pub fn write_run(run: &TrialRun, model: &LoadedModel, out: &Path) -> Result<Vec<
 }
 
 /// Calibration and MKO of a trial folder, into `out/mko`; the FDK jobs.
-pub fn mko_jobs<'a>(model: &'a LoadedModel, dir: &Path, cfg: &genu_mko::TrialConfig, folder: &str, out: &Path) -> Result<(Vec<Job<'a>>, genu_mko::Processed)> {
+pub fn mko_jobs<'a>(
+    model: &'a LoadedModel,
+    dir: &Path,
+    cfg: &genu_mko::TrialConfig,
+    folder: &str,
+    out: &Path,
+) -> Result<(Vec<Job<'a>>, genu_mko::Processed)> {
     let t0 = Instant::now();
-    let processed = genu_mko::process_folder(&model.model, dir, cfg).with_context(|| format!("trial folder {}", dir.display()))?;
+    let processed = genu_mko::process_folder(&model.model, dir, cfg)
+        .with_context(|| format!("trial folder {}", dir.display()))?;
     genu_mko::write_processed(&model.model, &processed, &out.join("mko"))?;
     let per = t0.elapsed().as_secs_f64() / processed.trials.len().max(1) as f64;
     let mut jobs = Vec::new();
     for ((data, fit, kin), entry) in processed.trials.iter().zip(&cfg.dynamic) {
         let xml = entry.external_loads.as_ref().map(|x| dir.join(x));
-        let input = genu_fdk::trial::trial_input(&model.model, data, fit, kin, cfg.mko.cutoff_hz, xml.as_deref()).with_context(|| format!("trial '{}'", fit.name))?;
-        jobs.push(Job { folder: folder.to_string(), model, input, mko_seconds: per });
+        let input = genu_fdk::trial::trial_input(
+            &model.model,
+            data,
+            fit,
+            kin,
+            cfg.mko.cutoff_hz,
+            xml.as_deref(),
+        )
+        .with_context(|| format!("trial '{}'", fit.name))?;
+        jobs.push(Job {
+            folder: folder.to_string(),
+            model,
+            input,
+            mko_seconds: per,
+        });
     }
     Ok((jobs, processed))
 }
 
 fn folder_name(dir: &Path) -> String {
-    dir.canonicalize().ok().and_then(|d| d.file_name().map(|n| n.to_string_lossy().into_owned())).unwrap_or_else(|| "trial".into())
+    dir.canonicalize()
+        .ok()
+        .and_then(|d| d.file_name().map(|n| n.to_string_lossy().into_owned()))
+        .unwrap_or_else(|| "trial".into())
 }
 
 /// What `genu run` and `genu fdk` start from: trial.toml (with only the
 /// dynamic trials named), the model, the folder's name and the output folder.
 fn open(args: &Args) -> Result<(genu_mko::TrialConfig, LoadedModel, String, PathBuf)> {
     let cfg = read_config(args)?;
-    let loaded = crate::models::load_for_trial(args.model.as_deref(), &args.trial_dir, cfg.model.as_deref())?;
+    let loaded = crate::models::load_for_trial(
+        args.model.as_deref(),
+        &args.trial_dir,
+        cfg.model.as_deref(),
+    )?;
     let folder = folder_name(&args.trial_dir);
-    let out = args.out.clone().unwrap_or_else(|| PathBuf::from("results").join(&folder));
+    let out = args
+        .out
+        .clone()
+        .unwrap_or_else(|| PathBuf::from("results").join(&folder));
     println!("model: {}", loaded.source);
     Ok((cfg, loaded, folder, out))
 }
@@ -194,9 +272,17 @@ fn open(args: &Args) -> Result<(genu_mko::TrialConfig, LoadedModel, String, Path
 /// trial.toml with only the dynamic trials named (all when none is).
 fn read_config(args: &Args) -> Result<genu_mko::TrialConfig> {
     let mut cfg = genu_mko::TrialConfig::read(&args.trial_dir)?;
-    if let Some(unknown) = args.trials.iter().find(|n| !cfg.dynamic.iter().any(|d| &d.name == *n)) {
+    if let Some(unknown) = args
+        .trials
+        .iter()
+        .find(|n| !cfg.dynamic.iter().any(|d| &d.name == *n))
+    {
         let known: Vec<&str> = cfg.dynamic.iter().map(|d| d.name.as_str()).collect();
-        anyhow::bail!("{}: no dynamic trial '{unknown}' (it has: {})", args.trial_dir.join("trial.toml").display(), known.join(", "));
+        anyhow::bail!(
+            "{}: no dynamic trial '{unknown}' (it has: {})",
+            args.trial_dir.join("trial.toml").display(),
+            known.join(", ")
+        );
     }
     if !args.trials.is_empty() {
         cfg.dynamic.retain(|d| args.trials.contains(&d.name));
@@ -223,10 +309,28 @@ fn finish(jobs: Vec<Job<'_>>, fdk: &FdkArgs, loaded: &LoadedModel, out: &Path) -
 /// `genu fdk`: from the MKO results in TRIAL_DIR/mko.
 pub fn run_fdk(args: Args) -> Result<()> {
     let (cfg, loaded, folder, out) = open(&args)?;
-    let trials = crate::cmd_recruit::from_mko(&loaded.model, &args.trial_dir, args.mko.as_deref(), None, &cfg)?;
+    let trials = crate::cmd_recruit::from_mko(
+        &loaded.model,
+        &args.trial_dir,
+        args.mko.as_deref(),
+        None,
+        &cfg,
+    )?;
     let jobs = trials
         .into_iter()
-        .map(|t| Job { folder: folder.clone(), model: &loaded, input: TrialInput { name: t.name, times: t.kin.times, q: t.kin.q, qd: t.kin.qd, qdd: t.kin.qdd, loads: t.loads }, mko_seconds: 0.0 })
+        .map(|t| Job {
+            folder: folder.clone(),
+            model: &loaded,
+            input: TrialInput {
+                name: t.name,
+                times: t.kin.times,
+                q: t.kin.q,
+                qd: t.kin.qd,
+                qdd: t.kin.qdd,
+                loads: t.loads,
+            },
+            mko_seconds: 0.0,
+        })
         .collect();
     finish(jobs, &args.fdk, &loaded, &out)
 }

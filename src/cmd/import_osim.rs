@@ -20,18 +20,24 @@ pub struct Args {
 pub fn run(args: Args) -> Result<()> {
     let mut imported = genu_model::osim::import(&args.osim)?;
     for spec in &args.back_mesh {
-        let (mesh, file) = spec.split_once('=').with_context(|| format!("--back-mesh '{spec}': expected MESH=FILE"))?;
-        imported.set_back_mesh(mesh, std::path::Path::new(file)).map_err(|e| anyhow::anyhow!("--back-mesh {spec}: {e}"))?;
+        let (mesh, file) = spec
+            .split_once('=')
+            .with_context(|| format!("--back-mesh '{spec}': expected MESH=FILE"))?;
+        imported
+            .set_back_mesh(mesh, std::path::Path::new(file))
+            .map_err(|e| anyhow::anyhow!("--back-mesh {spec}: {e}"))?;
     }
     for w in &imported.warnings {
         eprintln!("warning: {w}");
     }
-    genu_model::format::write_imported(&imported, &args.out).with_context(|| format!("writing {}", args.out.display()))?;
+    genu_model::format::write_imported(&imported, &args.out)
+        .with_context(|| format!("writing {}", args.out.display()))?;
     // The knee definition needs the written meshes: derive it, then write the model again.
     let mut model = genu_model::format::load(&args.out)?;
     if model.index.joints.contains_key("knee_r") && model.index.joints.contains_key("pf_r") {
         let spec = genu_kinematics::anatomy::KneeSpec::right(&model);
-        let knee = genu_kinematics::anatomy::derive_knee(&model, &args.out, &spec).context("deriving the knee's anatomical frames")?;
+        let knee = genu_kinematics::anatomy::derive_knee(&model, &args.out, &spec)
+            .context("deriving the knee's anatomical frames")?;
         println!(
             "right knee: anatomical frames of {}, {}, {}; rigid patellar tendon from {} bundles, {:.2} mm",
             knee.femur.body,

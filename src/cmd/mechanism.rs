@@ -133,8 +133,14 @@ pub fn run(args: Args) -> Result<()> {
                     six_dof::default_frame(pts)?,
                 ),
                 None if lenhart => (
-                    six_dof::Path::parse("models/lenhart2015/six_dof/path.csv", data::LENHART_PATH_CSV)?,
-                    six_dof::Frame::parse("models/lenhart2015/six_dof/frame.csv", data::LENHART_FRAME_CSV)?,
+                    six_dof::Path::parse(
+                        "models/lenhart2015/six_dof/path.csv",
+                        data::LENHART_PATH_CSV,
+                    )?,
+                    six_dof::Frame::parse(
+                        "models/lenhart2015/six_dof/frame.csv",
+                        data::LENHART_FRAME_CSV,
+                    )?,
                 ),
                 None => six_dof::default_path(pts, 150.0)?,
             };
@@ -143,7 +149,10 @@ pub fn run(args: Args) -> Result<()> {
             }
             let att = match &a.attachments {
                 Some(f) => six_dof::parse_attachments(&f.display().to_string(), &read(f)?)?,
-                None if lenhart => six_dof::parse_attachments("models/lenhart2015/six_dof/attachments.csv", data::LENHART_ATTACHMENTS_CSV)?,
+                None if lenhart => six_dof::parse_attachments(
+                    "models/lenhart2015/six_dof/attachments.csv",
+                    data::LENHART_ATTACHMENTS_CSV,
+                )?,
                 None => six_dof::attachments(&pts),
             };
             let (lo, hi) = path.range();

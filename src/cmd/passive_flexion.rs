@@ -35,20 +35,49 @@ pub struct Args {
 
 pub fn run(args: Args) -> Result<()> {
     let loaded = crate::models::load(args.model.as_deref())?;
-    let mut knee = PassiveKnee::new(&loaded.model, |f| loaded.mesh(f).map_err(|e| e.to_string()), args.compression, !args.fixed_patella)
-        .with_context(|| format!("building the passive knee of {}", loaded.source))?;
+    let mut knee = PassiveKnee::new(
+        &loaded.model,
+        |f| loaded.mesh(f).map_err(|e| e.to_string()),
+        args.compression,
+        !args.fixed_patella,
+    )
+    .with_context(|| format!("building the passive knee of {}", loaded.source))?;
     let start = std::time::Instant::now();
-    let result = sweep::sweep(&mut knee, args.from, args.to, args.step, &SolveOptions::default());
+    let result = sweep::sweep(
+        &mut knee,
+        args.from,
+        args.to,
+        args.step,
+        &SolveOptions::default(),
+    );
     let elapsed = start.elapsed();
-    println!("model: {}; compression {} N; patella {}", loaded.source, args.compression, if args.fixed_patella { "held out" } else { "free" });
+    println!(
+        "model: {}; compression {} N; patella {}",
+        loaded.source,
+        args.compression,
+        if args.fixed_patella {
+            "held out"
+        } else {
+            "free"
+        }
+    );
     let summary = sweep::summary(&knee, &result.poses);
     print!("{summary}");
     println!("sweep time {:.3} s", elapsed.as_secs_f64());
     if let Some(dir) = &args.out {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-        let write = |name: &str, text: String| std::fs::write(dir.join(name), text).with_context(|| format!("writing {}", dir.join(name).display()));
-        write("passive_flexion.csv", sweep::kinematics_table(&knee, &result.poses))?;
-        write("ligament_bundles.csv", sweep::bundle_table(&knee, &result.poses))?;
+        let write = |name: &str, text: String| {
+            std::fs::write(dir.join(name), text)
+                .with_context(|| format!("writing {}", dir.join(name).display()))
+        };
+        write(
+            "passive_flexion.csv",
+            sweep::kinematics_table(&knee, &result.poses),
+        )?;
+        write(
+            "ligament_bundles.csv",
+            sweep::bundle_table(&knee, &result.poses),
+        )?;
         write("coupling.csv", sweep::coupling_table(&knee, &result.poses))?;
         write("summary.txt", summary)?;
         println!("tables written to {}", dir.display());

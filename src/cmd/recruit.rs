@@ -28,11 +28,17 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context, Result};
-use genu_dynamics::{bind_loads, kinematics_from_table, loads_at, residuals, root_joint, ExternalLoad, InverseDynamics, Kinematics, Smoothing};
+use genu_dynamics::{
+    bind_loads, kinematics_from_table, loads_at, residuals, root_joint, ExternalLoad,
+    InverseDynamics, Kinematics, Smoothing,
+};
 use genu_io::opensim::{read_sto, write_sto, Table};
 use genu_kinematics::path::ModelPaths;
 use genu_model::{CoordId, JointKind, Model, MotionType};
-use genu_muscle::{assemble, joint_coordinates, layout_with_held, muscle_state, unpack, FrameInput, Reserve, StrengthModel};
+use genu_muscle::{
+    assemble, joint_coordinates, layout_with_held, muscle_state, unpack, FrameInput, Reserve,
+    StrengthModel,
+};
 use genu_recruitment::{FastSolver, Recruiter, ReferenceSolver, Solver, Status};
 
 #[derive(clap::Args)]
@@ -91,20 +97,45 @@ pub(crate) struct TrialInput {
 }
 
 pub fn run(args: Args) -> Result<()> {
-    let cfg = if args.coordinates.is_none() { Some(genu_mko::TrialConfig::read(&args.trial_dir)?) } else { None };
-    let loaded = crate::models::load_for_trial(args.model.as_deref(), &args.trial_dir, cfg.as_ref().and_then(|c| c.model.as_deref()))?;
+    let cfg = if args.coordinates.is_none() {
+        Some(genu_mko::TrialConfig::read(&args.trial_dir)?)
+    } else {
+        None
+    };
+    let loaded = crate::models::load_for_trial(
+        args.model.as_deref(),
+        &args.trial_dir,
+        cfg.as_ref().and_then(|c| c.model.as_deref()),
+    )?;
     let model = &loaded.model;
     let trials = match (&args.coordinates, &cfg) {
-        (Some(coords), _) => vec![from_coordinates(model, coords, args.loads.as_deref(), args.cutoff, args.opensim_filter)?],
-        (None, Some(cfg)) => from_mko(model, &args.trial_dir, args.mko.as_deref(), args.plate_body.as_deref(), cfg)?,
-        (None, None) => unreachable!("a trial config is read whenever no coordinates file is given"),
+        (Some(coords), _) => vec![from_coordinates(
+            model,
+            coords,
+            args.loads.as_deref(),
+            args.cutoff,
+            args.opensim_filter,
+        )?],
+        (None, Some(cfg)) => from_mko(
+            model,
+            &args.trial_dir,
+            args.mko.as_deref(),
+            args.plate_body.as_deref(),
+            cfg,
+        )?,
+        (None, None) => {
+            unreachable!("a trial config is read whenever no coordinates file is given")
+        }
     };
     let mut solver = match args.solver.as_str() {
         "fast" => Solver::Fast(FastSolver::default()),
         "clarabel" => Solver::Reference(ReferenceSolver::default()),
         other => bail!("unknown solver '{other}' (fast or clarabel)"),
     };
-    let out = args.out.clone().unwrap_or_else(|| args.trial_dir.join("recruit"));
+    let out = args
+        .out
+        .clone()
+        .unwrap_or_else(|| args.trial_dir.join("recruit"));
     std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
     println!("model: {}", loaded.source);
     for t in &trials {
@@ -114,7 +145,13 @@ pub fn run(args: Args) -> Result<()> {
     Ok(())
 }
 
-fn from_coordinates(model: &Model, coords: &Path, loads: Option<&Path>, cutoff: f64, opensim_filter: bool) -> Result<TrialInput> {
+fn from_coordinates(
+    model: &Model,
+    coords: &Path,
+    loads: Option<&Path>,
+    cutoff: f64,
+    opensim_filter: bool,
+) -> Result<TrialInput> {
     let table = read_sto(coords)?;
     let smoothing = match (cutoff > 0.0, opensim_filter) {
         (false, _) => Smoothing::None,
@@ -129,19 +166,41 @@ fn from_coordinates(model: &Model, coords: &Path, loads: Option<&Path>, cutoff: 
         }
         None => vec![Vec::new(); kin.times.len()],
     };
-    let name = coords.file_stem().and_then(|s| s.to_str()).unwrap_or("trial").to_string();
-    Ok(TrialInput { name, kin, loads: per_frame, couplings: Vec::new() })
+    let name = coords
+        .file_stem()
+        .and_then(|s| s.to_str())
+        .unwrap_or("trial")
+        .to_string();
+    Ok(TrialInput {
+        name,
+        kin,
+        loads: per_frame,
+        couplings: Vec::new(),
+    })
 }
 
 /// The MKO results of every dynamic trial of the folder (in `mko`, default
 /// DIR/mko), with its plates (on `plate_body`, default the knee's calcaneus).
-pub(crate) fn from_mko(model: &Model, dir: &Path, mko: Option<&Path>, plate_body: Option<&str>, cfg: &genu_mko::TrialConfig) -> Result<Vec<TrialInput>> {
-    let mko = mko.map(Path::to_path_buf).unwrap_or_else(|| dir.join("mko"));
+pub(crate) fn from_mko(
+    model: &Model,
+    dir: &Path,
+    mko: Option<&Path>,
+    plate_body: Option<&str>,
+    cfg: &genu_mko::TrialConfig,
+) -> Result<Vec<TrialInput>> {
+    let mko = mko
+        .map(Path::to_path_buf)
+        .unwrap_or_else(|| dir.join("mko"));
     let mut out = Vec::new();
     for entry in &cfg.dynamic {
         let read = |suffix: &str| -> Result<Vec<Vec<f64>>> {
             let path = mko.join(format!("{}_mko_{suffix}", entry.name));
-            let table = read_sto(&path).with_context(|| format!("reading the MKO result {} (run `genu mko` first)", path.display()))?;
+            let table = read_sto(&path).with_context(|| {
+                format!(
+                    "reading the MKO result {} (run `genu mko` first)",
+                    path.display()
+                )
+            })?;
             per_frame_si(model, &table, &path)
         };
         let q = read("filtered.mot")?;
@@ -151,7 +210,13 @@ pub(crate) fn from_mko(model: &Model, dir: &Path, mko: Option<&Path>, plate_body
         if qd.len() != q.len() || qdd.len() != q.len() {
             bail!("trial '{}': the MKO coordinate, speed and acceleration files have different frame counts", entry.name);
         }
-        let kin = Kinematics { times, q, qd, qdd, missing: Vec::new() };
+        let kin = Kinematics {
+            times,
+            q,
+            qd,
+            qdd,
+            missing: Vec::new(),
+        };
         let loads = if let Some(xml) = &entry.external_loads {
             let xml = dir.join(xml);
             let (ext, plates) = genu_io::opensim::read_external_loads_with_data(&xml)?;
@@ -160,24 +225,45 @@ pub(crate) fn from_mko(model: &Model, dir: &Path, mko: Option<&Path>, plate_body
             let set = cfg.marker_set(model, dir)?;
             let data = genu_mko::load_trial(cfg, dir, entry, &set)?;
             let body_name = plate_body.unwrap_or(genu_fdk::trial::plate_body(model));
-            let body = model.body(&body_name).with_context(|| format!("plate body '{body_name}' is not in the model"))?;
+            let body = model
+                .body(&body_name)
+                .with_context(|| format!("plate body '{body_name}' is not in the model"))?;
             let mut bound = Vec::new();
             for p in &data.plates {
                 // Plate data at the frames: low-passed at the kinematics' cut-off, then interpolated.
-                let plate = genu_io::signal::resample_plate(p, &kin.times, cfg.mko.cutoff_hz, genu_io::signal::DEFAULT_COP_THRESHOLD_N)?;
-                bound.push(genu_dynamics::BoundLoad { name: p.name.clone(), body, plate });
+                let plate = genu_io::signal::resample_plate(
+                    p,
+                    &kin.times,
+                    cfg.mko.cutoff_hz,
+                    genu_io::signal::DEFAULT_COP_THRESHOLD_N,
+                )?;
+                bound.push(genu_dynamics::BoundLoad {
+                    name: p.name.clone(),
+                    body,
+                    plate,
+                });
             }
             loads_at(&bound, &kin.times)
         };
         let mut couplings = Vec::new();
         for c in &cfg.mko.coupling {
-            let coupled = model.coordinate(&c.coordinate).with_context(|| format!("coupling of unknown coordinate '{}'", c.coordinate))?;
-            let driver = model.coordinate(&c.driver).with_context(|| format!("coupling driven by unknown coordinate '{}'", c.driver))?;
+            let coupled = model
+                .coordinate(&c.coordinate)
+                .with_context(|| format!("coupling of unknown coordinate '{}'", c.coordinate))?;
+            let driver = model
+                .coordinate(&c.driver)
+                .with_context(|| format!("coupling driven by unknown coordinate '{}'", c.driver))?;
             let mut f = c.function.clone();
-            f.prepare().with_context(|| format!("coupling curve of '{}'", c.coordinate))?;
+            f.prepare()
+                .with_context(|| format!("coupling curve of '{}'", c.coordinate))?;
             couplings.push((coupled, driver, f));
         }
-        out.push(TrialInput { name: entry.name.clone(), kin, loads, couplings });
+        out.push(TrialInput {
+            name: entry.name.clone(),
+            kin,
+            loads,
+            couplings,
+        });
     }
     if out.is_empty() {
         bail!("{}: trial.toml lists no dynamic trial", dir.display());
@@ -194,31 +280,92 @@ fn per_frame_si(model: &Model, table: &Table, path: &Path) -> Result<Vec<Vec<f64
         .coordinates
         .iter()
         .map(|c| {
-            let k = table.index(&c.name).with_context(|| format!("{}: no column '{}'", path.display(), c.name))?;
-            Ok((k, if deg && c.motion == MotionType::Rotational { std::f64::consts::PI / 180.0 } else { 1.0 }))
+            let k = table
+                .index(&c.name)
+                .with_context(|| format!("{}: no column '{}'", path.display(), c.name))?;
+            Ok((
+                k,
+                if deg && c.motion == MotionType::Rotational {
+                    std::f64::consts::PI / 180.0
+                } else {
+                    1.0
+                },
+            ))
         })
         .collect::<Result<_>>()?;
-    Ok(table.rows.iter().map(|r| cols.iter().map(|&(k, s)| r[k] * s).collect()).collect())
+    Ok(table
+        .rows
+        .iter()
+        .map(|r| cols.iter().map(|&(k, s)| r[k] * s).collect())
+        .collect())
 }
 
 /// The knee's flexion coordinate and the coordinates held by reactions.
 fn knee_coordinates(model: &Model) -> Result<(CoordId, Vec<CoordId>)> {
-    let knee = model.knee.as_ref().context("the model defines no studied knee ([knee] in model.toml)")?;
-    let tf = *model.index.joints.get(&knee.tibiofemoral_joint).with_context(|| format!("tibiofemoral joint '{}' not in the model", knee.tibiofemoral_joint))?;
-    let pf = *model.index.joints.get(&knee.patellofemoral_joint).with_context(|| format!("patellofemoral joint '{}' not in the model", knee.patellofemoral_joint))?;
-    let JointKind::Custom { axes } = &model.joints[tf].kind else { bail!("tibiofemoral joint '{}' is not a custom joint", knee.tibiofemoral_joint) };
-    let flexion = axes[0].coord_id.with_context(|| format!("the first rotation of '{}' has no coordinate", knee.tibiofemoral_joint))?;
-    let mut held: Vec<CoordId> = joint_coordinates(model, tf).into_iter().filter(|&c| c != flexion).collect();
+    let knee = model
+        .knee
+        .as_ref()
+        .context("the model defines no studied knee ([knee] in model.toml)")?;
+    let tf = *model
+        .index
+        .joints
+        .get(&knee.tibiofemoral_joint)
+        .with_context(|| {
+            format!(
+                "tibiofemoral joint '{}' not in the model",
+                knee.tibiofemoral_joint
+            )
+        })?;
+    let pf = *model
+        .index
+        .joints
+        .get(&knee.patellofemoral_joint)
+        .with_context(|| {
+            format!(
+                "patellofemoral joint '{}' not in the model",
+                knee.patellofemoral_joint
+            )
+        })?;
+    let JointKind::Custom { axes } = &model.joints[tf].kind else {
+        bail!(
+            "tibiofemoral joint '{}' is not a custom joint",
+            knee.tibiofemoral_joint
+        )
+    };
+    let flexion = axes[0].coord_id.with_context(|| {
+        format!(
+            "the first rotation of '{}' has no coordinate",
+            knee.tibiofemoral_joint
+        )
+    })?;
+    let mut held: Vec<CoordId> = joint_coordinates(model, tf)
+        .into_iter()
+        .filter(|&c| c != flexion)
+        .collect();
     held.extend(joint_coordinates(model, pf));
     Ok((flexion, held))
 }
 
-fn recruit_trial(model: &Model, t: &TrialInput, args: &Args, solver: &mut Solver, out: &Path) -> Result<()> {
+fn recruit_trial(
+    model: &Model,
+    t: &TrialInput,
+    args: &Args,
+    solver: &mut Solver,
+    out: &Path,
+) -> Result<()> {
     let nm = model.muscles.len();
     let root = root_joint(model)?;
     let (flexion, held) = knee_coordinates(model)?;
-    let strength_model = if args.unit_strength { StrengthModel::MaxIsometric } else { StrengthModel::ForceLengthVelocity };
-    let volume: Vec<f64> = if args.unit_strength { vec![1.0; nm] } else { model.muscles.iter().map(genu_muscle::volume).collect() };
+    let strength_model = if args.unit_strength {
+        StrengthModel::MaxIsometric
+    } else {
+        StrengthModel::ForceLengthVelocity
+    };
+    let volume: Vec<f64> = if args.unit_strength {
+        vec![1.0; nm]
+    } else {
+        model.muscles.iter().map(genu_muscle::volume).collect()
+    };
     let coupled: Vec<CoordId> = t.couplings.iter().map(|c| c.0).collect();
     let held: Vec<CoordId> = held.into_iter().filter(|c| !coupled.contains(c)).collect();
     let mut layout = layout_with_held(model, &root.coordinates, &held, Vec::new());
@@ -229,11 +376,23 @@ fn recruit_trial(model: &Model, t: &TrialInput, args: &Args, solver: &mut Solver
         if !layout.equations.contains(&d) {
             layout.equations.push(d);
         }
-        layout.couplings.push(genu_muscle::Coupled { coordinate: c, driver: d });
+        layout.couplings.push(genu_muscle::Coupled {
+            coordinate: c,
+            driver: d,
+        });
     }
     if let Some(f) = args.reserve_force {
         let v = volume.iter().sum::<f64>() / nm.max(1) as f64;
-        layout.reserves = layout.equations.iter().filter(|c| !layout.free.contains(c)).map(|&c| Reserve { coordinate: c, optimal_force: f, volume: v }).collect();
+        layout.reserves = layout
+            .equations
+            .iter()
+            .filter(|c| !layout.free.contains(c))
+            .map(|&c| Reserve {
+                coordinate: c,
+                optimal_force: f,
+                volume: v,
+            })
+            .collect();
     }
     layout.validate(model)?;
     let mut id = InverseDynamics::new(model);
@@ -241,28 +400,111 @@ fn recruit_trial(model: &Model, t: &TrialInput, args: &Args, solver: &mut Solver
     let n_frames = t.kin.times.len();
     let name = |c: CoordId| model.coordinates[c].name.clone();
     let muscle_names: Vec<String> = model.muscles.iter().map(|m| m.name.clone()).collect();
-    let mut forces = Table::new(&format!("{}_muscle_forces", t.name), muscle_names.clone(), Some(false));
-    let mut activations = Table::new(&format!("{}_activations", t.name), muscle_names, Some(false));
-    let reaction_labels: Vec<String> = layout.free.iter().map(|&c| format!("{}_reaction", name(c))).chain(layout.reserves.iter().map(|r| format!("{}_reserve", name(r.coordinate)))).collect();
-    let mut reactions = Table::new(&format!("{}_reactions", t.name), reaction_labels, Some(false));
-    let res_labels: Vec<String> = root.coordinates.iter().map(|&c| name(c)).chain(["force_x", "force_y", "force_z", "moment_x", "moment_y", "moment_z"].map(String::from)).collect();
+    let mut forces = Table::new(
+        &format!("{}_muscle_forces", t.name),
+        muscle_names.clone(),
+        Some(false),
+    );
+    let mut activations = Table::new(
+        &format!("{}_activations", t.name),
+        muscle_names,
+        Some(false),
+    );
+    let reaction_labels: Vec<String> = layout
+        .free
+        .iter()
+        .map(|&c| format!("{}_reaction", name(c)))
+        .chain(
+            layout
+                .reserves
+                .iter()
+                .map(|r| format!("{}_reserve", name(r.coordinate))),
+        )
+        .collect();
+    let mut reactions = Table::new(
+        &format!("{}_reactions", t.name),
+        reaction_labels,
+        Some(false),
+    );
+    let res_labels: Vec<String> = root
+        .coordinates
+        .iter()
+        .map(|&c| name(c))
+        .chain(
+            [
+                "force_x", "force_y", "force_z", "moment_x", "moment_y", "moment_z",
+            ]
+            .map(String::from),
+        )
+        .collect();
     let mut res_table = Table::new(&format!("{}_residuals", t.name), res_labels, Some(false));
-    let id_labels: Vec<String> = model.coordinates.iter().map(|c| format!("{}_{}", c.name, if c.motion == MotionType::Rotational { "moment" } else { "force" })).collect();
-    let mut id_table = Table::new(&format!("{}_inverse_dynamics", t.name), id_labels, Some(false));
-    let mut summary = Table::new(&format!("{}_recruitment", t.name), ["status", "max_activation", "criterion", "equation_residual"].map(String::from).to_vec(), Some(false));
+    let id_labels: Vec<String> = model
+        .coordinates
+        .iter()
+        .map(|c| {
+            format!(
+                "{}_{}",
+                c.name,
+                if c.motion == MotionType::Rotational {
+                    "moment"
+                } else {
+                    "force"
+                }
+            )
+        })
+        .collect();
+    let mut id_table = Table::new(
+        &format!("{}_inverse_dynamics", t.name),
+        id_labels,
+        Some(false),
+    );
+    let mut summary = Table::new(
+        &format!("{}_recruitment", t.name),
+        ["status", "max_activation", "criterion", "equation_residual"]
+            .map(String::from)
+            .to_vec(),
+        Some(false),
+    );
     let (mut solved, mut overloaded, mut failed) = (0, 0, 0);
-    let (mut worst_eq, mut worst_act, mut worst_res_f, mut worst_res_m) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
+    let (mut worst_eq, mut worst_act, mut worst_res_f, mut worst_res_m) =
+        (0.0f64, 0.0f64, 0.0f64, 0.0f64);
     let mut knee_moment_rms = 0.0;
     for f in 0..n_frames {
         let (q, qd, qdd) = (&t.kin.q[f], &t.kin.qd[f], &t.kin.qdd[f]);
-        let tau = id.solve(model, q, qd, qdd, &t.loads[f]).with_context(|| format!("trial '{}', frame {} (t = {} s)", t.name, f + 1, t.kin.times[f]))?.to_vec();
-        let res = residuals(model, &root, q, &id.poses, &tau).with_context(|| format!("trial '{}', frame {}", t.name, f + 1))?;
+        let tau = id
+            .solve(model, q, qd, qdd, &t.loads[f])
+            .with_context(|| {
+                format!(
+                    "trial '{}', frame {} (t = {} s)",
+                    t.name,
+                    f + 1,
+                    t.kin.times[f]
+                )
+            })?
+            .to_vec();
+        let res = residuals(model, &root, q, &id.poses, &tau)
+            .with_context(|| format!("trial '{}', frame {}", t.name, f + 1))?;
         paths.evaluate(model, q, &id.poses, true);
         let state = muscle_state(model, &paths, qd, strength_model);
-        let slopes: Vec<f64> = t.couplings.iter().map(|(_, d, f)| f.eval(q[*d])[1]).collect();
-        let input = FrameInput { moment_arms: &state.moment_arms, generalised_forces: &tau, applied: &[], strength: &state.strength, passive: &state.passive, volume: &volume, coupling_slopes: &slopes };
-        let problem = assemble(model, &layout, &input, args.power).with_context(|| format!("trial '{}', frame {}", t.name, f + 1))?;
-        let sol = solver.solve(&problem).with_context(|| format!("trial '{}', frame {}", t.name, f + 1))?;
+        let slopes: Vec<f64> = t
+            .couplings
+            .iter()
+            .map(|(_, d, f)| f.eval(q[*d])[1])
+            .collect();
+        let input = FrameInput {
+            moment_arms: &state.moment_arms,
+            generalised_forces: &tau,
+            applied: &[],
+            strength: &state.strength,
+            passive: &state.passive,
+            volume: &volume,
+            coupling_slopes: &slopes,
+        };
+        let problem = assemble(model, &layout, &input, args.power)
+            .with_context(|| format!("trial '{}', frame {}", t.name, f + 1))?;
+        let sol = solver
+            .solve(&problem)
+            .with_context(|| format!("trial '{}', frame {}", t.name, f + 1))?;
         let rec = unpack(&layout, &problem, &sol);
         match rec.status {
             Status::Solved => solved += 1,
@@ -281,16 +523,42 @@ fn recruit_trial(model: &Model, t: &TrialInput, args: &Args, solver: &mut Solver
         for (table, row) in [
             (&mut forces, total),
             (&mut activations, rec.activations.clone()),
-            (&mut reactions, rec.free.iter().chain(&rec.reserves).copied().collect()),
-            (&mut res_table, res.generalised.iter().copied().chain(res.force.iter().copied()).chain(res.moment.iter().copied()).collect()),
+            (
+                &mut reactions,
+                rec.free.iter().chain(&rec.reserves).copied().collect(),
+            ),
+            (
+                &mut res_table,
+                res.generalised
+                    .iter()
+                    .copied()
+                    .chain(res.force.iter().copied())
+                    .chain(res.moment.iter().copied())
+                    .collect(),
+            ),
             (&mut id_table, tau.clone()),
-            (&mut summary, vec![genu_fdk::output::status_code(rec.status), max_act, rec.objective, rec.equation_residual]),
+            (
+                &mut summary,
+                vec![
+                    genu_fdk::output::status_code(rec.status),
+                    max_act,
+                    rec.objective,
+                    rec.equation_residual,
+                ],
+            ),
         ] {
             table.time.push(time);
             table.rows.push(row);
         }
     }
-    for (suffix, table) in [("muscle_forces", &forces), ("activations", &activations), ("reactions", &reactions), ("residuals", &res_table), ("inverse_dynamics", &id_table), ("recruitment", &summary)] {
+    for (suffix, table) in [
+        ("muscle_forces", &forces),
+        ("activations", &activations),
+        ("reactions", &reactions),
+        ("residuals", &res_table),
+        ("inverse_dynamics", &id_table),
+        ("recruitment", &summary),
+    ] {
         let p = out.join(format!("{}_{suffix}.sto", t.name));
         write_sto(&p, table).with_context(|| format!("writing {}", p.display()))?;
     }
@@ -330,7 +598,9 @@ mod tests {
             model: Some(project("models/lenhart2015")),
             mko: None,
             coordinates: Some(project("tests/fixtures/opensim/ik/overground_17_ik.mot")),
-            loads: Some(project("trials/lenhart2015_walk/overground_17_ext_loads.xml")),
+            loads: Some(project(
+                "trials/lenhart2015_walk/overground_17_ext_loads.xml",
+            )),
             cutoff: genu_dynamics::DEFAULT_CUTOFF_HZ,
             opensim_filter: false,
             out: Some(out.clone()),
@@ -342,21 +612,39 @@ mod tests {
         };
         run(args).expect("recruit");
         let read = |s: &str| read_sto(out.join(format!("overground_17_ik_{s}.sto"))).expect(s);
-        let (summary, forces, act, res, id) = (read("recruitment"), read("muscle_forces"), read("activations"), read("residuals"), read("inverse_dynamics"));
+        let (summary, forces, act, res, id) = (
+            read("recruitment"),
+            read("muscle_forces"),
+            read("activations"),
+            read("residuals"),
+            read("inverse_dynamics"),
+        );
         assert_eq!(summary.rows.len(), 515);
         let status = summary.index("status").expect("status");
         let eq = summary.index("equation_residual").expect("residual");
-        assert!(summary.rows.iter().all(|r| r[status] == 0.0), "every frame solved");
+        assert!(
+            summary.rows.iter().all(|r| r[status] == 0.0),
+            "every frame solved"
+        );
         assert!(summary.rows.iter().all(|r| r[eq] < 1e-6), "equations hold");
         let model = genu_model::format::load(&project("models/lenhart2015")).expect("model");
         for (rf, ra) in forces.rows.iter().zip(&act.rows) {
             for (i, m) in model.muscles.iter().enumerate() {
-                assert!((rf[i] - ra[i] * m.max_isometric_force).abs() < 1e-9 * m.max_isometric_force);
+                assert!(
+                    (rf[i] - ra[i] * m.max_isometric_force).abs() < 1e-9 * m.max_isometric_force
+                );
             }
         }
         for name in ["pelvis_tilt", "pelvis_ty"] {
             let c = &model.coordinates[model.coordinate(name).expect("coordinate")];
-            let label = format!("{name}_{}", if c.motion == MotionType::Rotational { "moment" } else { "force" });
+            let label = format!(
+                "{name}_{}",
+                if c.motion == MotionType::Rotational {
+                    "moment"
+                } else {
+                    "force"
+                }
+            );
             assert_eq!(res.column(name), id.column(&label), "{name}");
         }
         let _ = std::fs::remove_dir_all(&out);

@@ -17,9 +17,13 @@ pub struct Args {
 pub fn run(args: Args) -> Result<()> {
     let reference = args.reference.is_file().then_some(args.reference.as_path());
     if reference.is_none() {
-        eprintln!("warning: reference table {} not found; plots without reference points", args.reference.display());
+        eprintln!(
+            "warning: reference table {} not found; plots without reference points",
+            args.reference.display()
+        );
     }
-    let out = genu_report::write_report(&args.results, reference).with_context(|| format!("building the report from {}", args.results.display()))?;
+    let out = genu_report::write_report(&args.results, reference)
+        .with_context(|| format!("building the report from {}", args.results.display()))?;
     println!("report -> {}", out.display());
     Ok(())
 }

@@ -45,29 +45,52 @@ pub fn run(args: Args) -> Result<()> {
     let started = genu_report::utc_rfc3339();
     let dirs = trial_folders(&args.trials)?;
     if dirs.is_empty() {
-        anyhow::bail!("no trial folders (with trial.toml) in {}", args.trials.display());
+        anyhow::bail!(
+            "no trial folders (with trial.toml) in {}",
+            args.trials.display()
+        );
     }
-    std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("creating {}", args.out.display()))?;
     // Models first (jobs borrow them), then calibration and MKO per folder.
     let mut folders = Vec::new();
     for dir in &dirs {
-        let name = dir.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+        let name = dir
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_default();
         let cfg = genu_mko::TrialConfig::read(dir)?;
         let loaded = crate::models::load_for_trial(None, dir, cfg.model.as_deref())?;
         folders.push((dir.clone(), name, cfg, loaded));
     }
     let mut jobs = Vec::new();
     for (i, (dir, name, cfg, loaded)) in folders.iter().enumerate() {
-        println!("[{}/{}] {name}: calibration and MKO ({})", i + 1, folders.len(), loaded.source);
+        println!(
+            "[{}/{}] {name}: calibration and MKO ({})",
+            i + 1,
+            folders.len(),
+            loaded.source
+        );
         let (j, processed) = mko_jobs(loaded, dir, cfg, name, &args.out.join(name))?;
         for (_, fit, _) in &processed.trials {
             let (mean, _) = fit.rms_summary();
-            println!("      {}: {} frames, marker RMS {:.2} mm, {} flagged, MKO {:.0} frames/s", fit.name, fit.q.len(), mean * 1e3, fit.flagged().len(), fit.frames_per_second());
+            println!(
+                "      {}: {} frames, marker RMS {:.2} mm, {} flagged, MKO {:.0} frames/s",
+                fit.name,
+                fit.q.len(),
+                mean * 1e3,
+                fit.flagged().len(),
+                fit.frames_per_second()
+            );
         }
         jobs.extend(j);
     }
     let frames: usize = jobs.iter().map(|j| j.input.frames()).sum();
-    println!("FDK: {} trials, {frames} frames, {} threads", jobs.len(), args.fdk.threads.unwrap_or_else(rayon::current_num_threads));
+    println!(
+        "FDK: {} trials, {frames} frames, {} threads",
+        jobs.len(),
+        args.fdk.threads.unwrap_or_else(rayon::current_num_threads)
+    );
     let t_fdk = Instant::now();
     let runs = run_jobs(jobs, &args.fdk)?;
     let fdk_wall = t_fdk.elapsed().as_secs_f64();
@@ -75,10 +98,20 @@ pub fn run(args: Args) -> Result<()> {
     let mut meta = String::new();
     let threads = args.fdk.threads.unwrap_or_else(rayon::current_num_threads);
     for run in &runs {
-        let (_, _, _, loaded) = folders.iter().find(|f| f.1 == run.folder).context("folder of a run")?;
+        let (_, _, _, loaded) = folders
+            .iter()
+            .find(|f| f.1 == run.folder)
+            .context("folder of a run")?;
         write_run(run, loaded, &args.out.join(&run.folder))?;
         if run.input.name.starts_with("lunge") {
-            lunges.push(run.results.iter().flatten().filter(|r| r.converged).map(|r| r.measures).collect::<Vec<_>>());
+            lunges.push(
+                run.results
+                    .iter()
+                    .flatten()
+                    .filter(|r| r.converged)
+                    .map(|r| r.measures)
+                    .collect::<Vec<_>>(),
+            );
         }
         let _ = write!(meta, "\n[[trial]]\nfolder = \"{}\"\nname = \"{}\"\nframes = {}\nconverged = {}\nmko_s = {:.3}\nfdk_s = {:.3}\n", run.folder, run.input.name, run.results.len(), run.converged(), run.mko_seconds, run.fdk_seconds);
     }
@@ -86,23 +119,50 @@ pub fn run(args: Args) -> Result<()> {
         let reference = genu_eval::evaluation::read_reference(&args.reference)?;
         let rows = genu_eval::evaluation::evaluate(&lunges, &reference, 4);
         let file = args.out.join("evaluation.csv");
-        std::fs::write(&file, genu_eval::evaluation::to_csv(&rows)).with_context(|| format!("writing {}", file.display()))?;
-        println!("evaluation of {} lunge trials against {} -> {}", lunges.len(), args.reference.display(), file.display());
+        std::fs::write(&file, genu_eval::evaluation::to_csv(&rows))
+            .with_context(|| format!("writing {}", file.display()))?;
+        println!(
+            "evaluation of {} lunge trials against {} -> {}",
+            lunges.len(),
+            args.reference.display(),
+            file.display()
+        );
     }
     // The dynamic-MRI validation of the default (Lenhart) knee, when its data are shipped.
     let mri = args.trials.join("lenhart2015_dynamic_mri");
     if mri.join("kfec_halfhz.mot").is_file() {
         let t0 = Instant::now();
         println!("dynamic MRI validation ({})", mri.display());
-        let margs = crate::cmd_validate::MriArgs { data: mri, model: None, out: args.out.join("dynamic_mri"), fdk: args.fdk.clone() };
-        let dir = Some(PathBuf::from("models/lenhart2015")).filter(|p| p.join("model.toml").is_file());
+        let margs = crate::cmd_validate::MriArgs {
+            data: mri,
+            model: None,
+            out: args.out.join("dynamic_mri"),
+            fdk: args.fdk.clone(),
+        };
+        let dir =
+            Some(PathBuf::from("models/lenhart2015")).filter(|p| p.join("model.toml").is_file());
         let loaded = crate::models::load(dir.as_deref())?;
         let rows = crate::cmd_validate::dynamic_mri(&loaded, &margs)?;
         for c in ["passive", "elastic", "inertia"] {
-            let pick = |j: &str, m: &str| rows.iter().find(|r| r.condition == c && r.joint == j && r.measure == m).map_or(f64::NAN, |r| r.rms);
-            println!("      {c}: TF RMS ML {:.2} AP {:.2} SI {:.2} mm, AA {:.2} IE {:.2} deg", pick("TF", "ML"), pick("TF", "AP"), pick("TF", "SI"), pick("TF", "AA"), pick("TF", "IE"));
+            let pick = |j: &str, m: &str| {
+                rows.iter()
+                    .find(|r| r.condition == c && r.joint == j && r.measure == m)
+                    .map_or(f64::NAN, |r| r.rms)
+            };
+            println!(
+                "      {c}: TF RMS ML {:.2} AP {:.2} SI {:.2} mm, AA {:.2} IE {:.2} deg",
+                pick("TF", "ML"),
+                pick("TF", "AP"),
+                pick("TF", "SI"),
+                pick("TF", "AA"),
+                pick("TF", "IE")
+            );
         }
-        let _ = write!(meta, "\n[dynamic_mri]\nwall_s = {:.3}\n", t0.elapsed().as_secs_f64());
+        let _ = write!(
+            meta,
+            "\n[dynamic_mri]\nwall_s = {:.3}\n",
+            t0.elapsed().as_secs_f64()
+        );
     }
     let cpu: f64 = runs.iter().map(|r| r.fdk_seconds).sum();
     let models: Vec<&str> = folders.iter().map(|f| f.3.source.as_str()).collect();
@@ -115,8 +175,19 @@ pub fn run(args: Args) -> Result<()> {
     let file = args.out.join("run.toml");
     std::fs::write(&file, head + &meta).with_context(|| format!("writing {}", file.display()))?;
     println!("FDK: {fdk_wall:.1} s wall, {cpu:.1} s summed over trials (speed-up {:.2} on {threads} threads)", cpu / fdk_wall.max(1e-9));
-    println!("report -> {}", write_report(&args.out, args.reference.is_file().then_some(args.reference.as_path()))?.display());
-    println!("done in {:.1} s -> {}", t_all.elapsed().as_secs_f64(), args.out.display());
+    println!(
+        "report -> {}",
+        write_report(
+            &args.out,
+            args.reference.is_file().then_some(args.reference.as_path())
+        )?
+        .display()
+    );
+    println!(
+        "done in {:.1} s -> {}",
+        t_all.elapsed().as_secs_f64(),
+        args.out.display()
+    );
     Ok(())
 }
 
@@ -150,19 +221,59 @@ mod tests {
         );
         std::fs::write(dir.join("trial.toml"), toml).expect("trial.toml");
         let out = root.join("results");
-        let fdk = FdkArgs { elastic_tendon: false, force_tolerance: 1e-2, moment_tolerance: 1e-3, relative_tolerance: 5e-4, max_iterations: 50, frame_time_limit: 5.0, threads: Some(1) };
-        let args = Args { trials: trials.clone(), out: out.clone(), reference: project("trials/reference/biplanar_lunge_reference.csv"), fdk };
+        let fdk = FdkArgs {
+            elastic_tendon: false,
+            force_tolerance: 1e-2,
+            moment_tolerance: 1e-3,
+            relative_tolerance: 5e-4,
+            max_iterations: 50,
+            frame_time_limit: 5.0,
+            threads: Some(1),
+        };
+        let args = Args {
+            trials: trials.clone(),
+            out: out.clone(),
+            reference: project("trials/reference/biplanar_lunge_reference.csv"),
+            fdk,
+        };
         run(args).expect("main job");
-        for f in ["clinical_measures.csv", "contact_forces.csv", "ligament_forces.csv", "ligament_bundle_forces.csv", "muscle_forces.csv", "activations.csv", "fdk_status.csv", "coordinates.sto"] {
+        for f in [
+            "clinical_measures.csv",
+            "contact_forces.csv",
+            "ligament_forces.csv",
+            "ligament_bundle_forces.csv",
+            "muscle_forces.csv",
+            "activations.csv",
+            "fdk_status.csv",
+            "coordinates.sto",
+        ] {
             let p = out.join("lunge_folder").join(format!("lunge_20_{f}"));
-            assert!(p.metadata().map(|m| m.len() > 1000).unwrap_or(false), "{} missing or empty", p.display());
+            assert!(
+                p.metadata().map(|m| m.len() > 1000).unwrap_or(false),
+                "{} missing or empty",
+                p.display()
+            );
         }
         let html = std::fs::read_to_string(out.join("report.html")).expect("report");
-        assert!(!html.contains("could not be read"), "a results file was not read by the report");
-        for id in ["contact_tf_medial", "contact_tf_lateral", "contact_patellofemoral", "ligaments_tf", "ligaments_pf"] {
-            let at = html.find(&format!("data-plot=\"{id}\"")).unwrap_or_else(|| panic!("no plot {id}"));
+        assert!(
+            !html.contains("could not be read"),
+            "a results file was not read by the report"
+        );
+        for id in [
+            "contact_tf_medial",
+            "contact_tf_lateral",
+            "contact_patellofemoral",
+            "ligaments_tf",
+            "ligaments_pf",
+        ] {
+            let at = html
+                .find(&format!("data-plot=\"{id}\""))
+                .unwrap_or_else(|| panic!("no plot {id}"));
             let svg = &html[at..at + html[at..].find("</svg>").expect("svg end")];
-            assert!(svg.contains("<path") || svg.contains("<polyline"), "plot {id} has no data");
+            assert!(
+                svg.contains("<path") || svg.contains("<polyline"),
+                "plot {id} has no data"
+            );
         }
         assert!(out.join("run.toml").is_file());
         // One lunge to 20 deg: the evaluation has its 20 deg rows.

@@ -36,14 +36,27 @@ pub fn run(args: Args) -> Result<()> {
     match args.what {
         What::Lunge(a) => {
             let model = crate::models::load(a.model.as_deref())?;
-            let cfg = genu_synth::SynthConfig { seed: a.seed, ..if a.exact { genu_synth::SynthConfig::exact() } else { Default::default() } };
+            let cfg = genu_synth::SynthConfig {
+                seed: a.seed,
+                ..if a.exact {
+                    genu_synth::SynthConfig::exact()
+                } else {
+                    Default::default()
+                }
+            };
             let lab = genu_synth::generate(&model.model, &cfg)?;
-            genu_synth::write(&model.model, &lab, &a.out).with_context(|| format!("writing {}", a.out.display()))?;
+            genu_synth::write(&model.model, &lab, &a.out)
+                .with_context(|| format!("writing {}", a.out.display()))?;
             for t in &lab.trials {
                 let fz: f64 = t.force.iter().map(|f| f.z).fold(0.0, f64::max);
                 println!("{:<10} {:>4} frames at {} Hz, {} markers, plate peak vertical force {:.0} N ({:.0}% of body weight)", t.name, t.markers.n_frames(), t.markers.rate, t.markers.n_markers(), fz, 100.0 * fz / (model.model.total_mass() * 9.80665));
             }
-            println!("wrote {} (model {}, seed {})", a.out.display(), model.source, cfg.seed);
+            println!(
+                "wrote {} (model {}, seed {})",
+                a.out.display(),
+                model.source,
+                cfg.seed
+            );
             Ok(())
         }
     }

@@ -20,9 +20,9 @@
 use std::path::PathBuf;
 
 use anyhow::{Context, Result};
-use rayon::prelude::*;
 use genu_fdk::trial::{solve_trial, TrialInput};
 use genu_kinematics::{forward_kinematics, Poses};
+use rayon::prelude::*;
 
 use crate::cmd_fdk::{fdk_for, FdkArgs};
 use crate::models::LoadedModel;
@@ -56,13 +56,21 @@ pub struct MriArgs {
 pub fn run(args: Args) -> Result<()> {
     match args.case {
         Case::DynamicMri(a) => {
-            let dir = a.model.clone().or_else(|| Some(PathBuf::from("models/lenhart2015")).filter(|p| p.join("model.toml").is_file()));
+            let dir = a.model.clone().or_else(|| {
+                Some(PathBuf::from("models/lenhart2015")).filter(|p| p.join("model.toml").is_file())
+            });
             let loaded = crate::models::load(dir.as_deref())?;
             println!("model: {}", loaded.source);
             let rows = dynamic_mri(&loaded, &a)?;
-            println!("{:<8} {:<3} {:<7} {:>9} {:>9} {:>7}", "cond.", "jt", "measure", "RMS", "mean diff", "frames");
+            println!(
+                "{:<8} {:<3} {:<7} {:>9} {:>9} {:>7}",
+                "cond.", "jt", "measure", "RMS", "mean diff", "frames"
+            );
             for r in &rows {
-                println!("{:<8} {:<3} {:<7} {:>6.2} {:<2} {:>9.2} {:>7}", r.condition, r.joint, r.measure, r.rms, r.unit, r.mean_difference, r.frames);
+                println!(
+                    "{:<8} {:<3} {:<7} {:>6.2} {:<2} {:>9.2} {:>7}",
+                    r.condition, r.joint, r.measure, r.rms, r.unit, r.mean_difference, r.frames
+                );
             }
             println!("wrote {}", a.out.display());
             Ok(())
@@ -71,9 +79,13 @@ pub fn run(args: Args) -> Result<()> {
 }
 
 /// Simulates the three conditions and writes the tables; returns the RMS rows.
-pub fn dynamic_mri(loaded: &LoadedModel, args: &MriArgs) -> Result<Vec<genu_eval::dynamic_mri::RmsRow>> {
+pub fn dynamic_mri(
+    loaded: &LoadedModel,
+    args: &MriArgs,
+) -> Result<Vec<genu_eval::dynamic_mri::RmsRow>> {
     let model = &loaded.model;
-    let mut conditions = genu_eval::dynamic_mri::load_all(model, &args.data).with_context(|| format!("dynamic MRI data in {}", args.data.display()))?;
+    let mut conditions = genu_eval::dynamic_mri::load_all(model, &args.data)
+        .with_context(|| format!("dynamic MRI data in {}", args.data.display()))?;
     if let Some(dir) = &loaded.dir {
         for c in &mut conditions {
             genu_eval::dynamic_mri::check_patella(model, dir, c)?;
@@ -81,28 +93,56 @@ pub fn dynamic_mri(loaded: &LoadedModel, args: &MriArgs) -> Result<Vec<genu_eval
     } else {
         println!("      (embedded model: the measured patella is not checked against the femoral cartilage)");
     }
-    std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("creating {}", args.out.display()))?;
     // The conditions in parallel, one FDK knee each.
-    let pool = rayon::ThreadPoolBuilder::new().num_threads(args.fdk.threads.unwrap_or(0)).build().context("thread pool")?;
-    let predicted = pool.install(|| conditions.par_iter().map(|c| simulate(loaded, args, c)).collect::<Result<Vec<_>>>())?;
-    let refs: Vec<(&genu_eval::dynamic_mri::MriCondition, Vec<genu_eval::ClinicalMeasures>)> = conditions.iter().zip(predicted).collect();
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(args.fdk.threads.unwrap_or(0))
+        .build()
+        .context("thread pool")?;
+    let predicted = pool.install(|| {
+        conditions
+            .par_iter()
+            .map(|c| simulate(loaded, args, c))
+            .collect::<Result<Vec<_>>>()
+    })?;
+    let refs: Vec<(
+        &genu_eval::dynamic_mri::MriCondition,
+        Vec<genu_eval::ClinicalMeasures>,
+    )> = conditions.iter().zip(predicted).collect();
     Ok(genu_eval::dynamic_mri::write_tables(&args.out, &refs)?)
 }
 
 /// One condition simulated frame by frame; its FDK files written to
 /// `args.out`; the predicted measures per imaging frame (NaN where flagged).
-fn simulate(loaded: &LoadedModel, args: &MriArgs, c: &genu_eval::dynamic_mri::MriCondition) -> Result<Vec<genu_eval::ClinicalMeasures>> {
+fn simulate(
+    loaded: &LoadedModel,
+    args: &MriArgs,
+    c: &genu_eval::dynamic_mri::MriCondition,
+) -> Result<Vec<genu_eval::ClinicalMeasures>> {
     let model = &loaded.model;
     // The scanner's device holds what the subject's muscles do not.
     let mut options = args.fdk.options();
-    options.recruited = Some(genu_eval::dynamic_mri::recruited_coordinates(&c.name).iter().map(|s| s.to_string()).collect());
+    options.recruited = Some(
+        genu_eval::dynamic_mri::recruited_coordinates(&c.name)
+            .iter()
+            .map(|s| s.to_string())
+            .collect(),
+    );
     options.tone = genu_eval::dynamic_mri::muscle_tone(&c.name);
     let mut fdk = fdk_for(loaded, options)?;
     let names = fdk.bundle_names();
     let knee = fdk.flexion_coordinate();
     let mut poses = Poses::new(model);
     let n = c.frames.len();
-    let mut input = TrialInput { name: c.name.clone(), times: Vec::with_capacity(n), q: Vec::new(), qd: Vec::new(), qdd: Vec::new(), loads: Vec::new() };
+    let mut input = TrialInput {
+        name: c.name.clone(),
+        times: Vec::with_capacity(n),
+        q: Vec::new(),
+        qd: Vec::new(),
+        qdd: Vec::new(),
+        loads: Vec::new(),
+    };
     for f in &c.frames {
         let q = genu_eval::dynamic_mri::driven_coordinates(model, f)?;
         forward_kinematics(model, &q, &mut poses);
@@ -118,20 +158,48 @@ fn simulate(loaded: &LoadedModel, args: &MriArgs, c: &genu_eval::dynamic_mri::Mr
     }
     let t0 = std::time::Instant::now();
     let solved = solve_trial(&mut fdk, &input, None, |_| {});
-    let conv = solved.iter().filter(|r| r.as_ref().is_ok_and(|f| f.converged)).count();
-    println!("      {}: {n} frames, {conv} converged, {:.1} s", c.name, t0.elapsed().as_secs_f64());
+    let conv = solved
+        .iter()
+        .filter(|r| r.as_ref().is_ok_and(|f| f.converged))
+        .count();
+    println!(
+        "      {}: {n} frames, {conv} converged, {:.1} s",
+        c.name,
+        t0.elapsed().as_secs_f64()
+    );
     genu_fdk::output::write_trial(&args.out, model, &names, &input, &solved)?;
     // Flagged frames are left out of the comparison (NaN).
-    Ok(solved.iter().map(|r| match r {
-        Ok(f) if f.converged => f.measures,
-        _ => nan_measures(),
-    }).collect())
+    Ok(solved
+        .iter()
+        .map(|r| match r {
+            Ok(f) if f.converged => f.measures,
+            _ => nan_measures(),
+        })
+        .collect())
 }
 
 fn nan_measures() -> genu_eval::ClinicalMeasures {
     let nan = f64::NAN;
-    let p = genu_eval::measures::Patellar { ml: nan, ap: nan, si: nan, fe: nan, aa: nan, ie: nan };
-    genu_eval::ClinicalMeasures { tf: genu_eval::measures::Tibiofemoral { flexion: nan, ml: nan, ap: nan, si: nan, aa: nan, ie: nan }, pf: p, pt: p }
+    let p = genu_eval::measures::Patellar {
+        ml: nan,
+        ap: nan,
+        si: nan,
+        fe: nan,
+        aa: nan,
+        ie: nan,
+    };
+    genu_eval::ClinicalMeasures {
+        tf: genu_eval::measures::Tibiofemoral {
+            flexion: nan,
+            ml: nan,
+            ap: nan,
+            si: nan,
+            aa: nan,
+            ie: nan,
+        },
+        pf: p,
+        pt: p,
+    }
 }
 
 #[cfg(test)]
@@ -157,22 +225,55 @@ mod tests {
         let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
         let loaded = crate::models::load(Some(&root.join("models/lenhart2015"))).expect("model");
         let out = std::env::temp_dir().join(format!("genu_mri_{}", std::process::id()));
-        let args = MriArgs { data: root.join("trials/lenhart2015_dynamic_mri"), model: None, out: out.clone(), fdk: Defaults::parse_from(["test"]).fdk };
+        let args = MriArgs {
+            data: root.join("trials/lenhart2015_dynamic_mri"),
+            model: None,
+            out: out.clone(),
+            fdk: Defaults::parse_from(["test"]).fdk,
+        };
         let rows = dynamic_mri(&loaded, &args).expect("dynamic MRI");
         let status = std::fs::read_to_string(out.join("passive_fdk_status.csv")).expect("status");
-        assert_eq!(status.lines().skip(1).filter(|l| l.split(',').nth(2) != Some("1")).count(), 0, "a passive frame is flagged");
+        assert_eq!(
+            status
+                .lines()
+                .skip(1)
+                .filter(|l| l.split(',').nth(2) != Some("1"))
+                .count(),
+            0,
+            "a passive frame is flagged"
+        );
         // The passive condition's boundary conditions: no muscle recruited,
         // every activation the 2 % tone.
-        let activations = std::fs::read_to_string(out.join("passive_activations.csv")).expect("activations");
+        let activations =
+            std::fs::read_to_string(out.join("passive_activations.csv")).expect("activations");
         for line in activations.lines().skip(1) {
-            assert!(line.split(',').skip(2).all(|a| a.parse::<f64>().is_ok_and(|a| (a - 0.02).abs() < 1e-12)), "passive activations: {line}");
+            assert!(
+                line.split(',')
+                    .skip(2)
+                    .all(|a| a.parse::<f64>().is_ok_and(|a| (a - 0.02).abs() < 1e-12)),
+                "passive activations: {line}"
+            );
         }
         for r in rows.iter().filter(|r| r.joint == "TF") {
-            eprintln!("{} TF {} RMS {:.2} {} (mean {:+.2}, {} frames)", r.condition, r.measure, r.rms, r.unit, r.mean_difference, r.frames);
-            assert_eq!(r.frames, 60, "{} {}: every frame converges", r.condition, r.measure);
+            eprintln!(
+                "{} TF {} RMS {:.2} {} (mean {:+.2}, {} frames)",
+                r.condition, r.measure, r.rms, r.unit, r.mean_difference, r.frames
+            );
+            assert_eq!(
+                r.frames, 60,
+                "{} {}: every frame converges",
+                r.condition, r.measure
+            );
             if r.condition != "elastic" {
                 let bound = if r.unit == "mm" { 3.0 } else { 5.0 };
-                assert!(r.rms <= bound, "{} TF {}: RMS {} {} above {bound}", r.condition, r.measure, r.rms, r.unit);
+                assert!(
+                    r.rms <= bound,
+                    "{} TF {}: RMS {} {} above {bound}",
+                    r.condition,
+                    r.measure,
+                    r.rms,
+                    r.unit
+                );
             }
         }
         std::fs::remove_dir_all(&out).ok();

@@ -12,9 +12,20 @@ fn bench(c: &mut Criterion) {
     let qd: Vec<f64> = (0..n).map(|i| 0.1 * (i as f64).sin()).collect();
     let qdd: Vec<f64> = (0..n).map(|i| (i as f64).cos()).collect();
     let foot = model.body("calcn_r").expect("calcn_r");
-    let loads = [ExternalLoad { body: foot, force: Vector3::new(10.0, 700.0, 5.0), point: Point3::new(0.1, 0.0, 0.1), torque: Vector3::new(0.0, 2.0, 0.0) }];
+    let loads = [ExternalLoad {
+        body: foot,
+        force: Vector3::new(10.0, 700.0, 5.0),
+        point: Point3::new(0.1, 0.0, 0.1),
+        torque: Vector3::new(0.0, 2.0, 0.0),
+    }];
     let mut id = InverseDynamics::new(&model);
-    c.bench_function("inverse_dynamics_frame", |b| b.iter(|| id.solve(&model, &q, &qd, &qdd, &loads).map(|t| t[0]).unwrap_or(0.0)));
+    c.bench_function("inverse_dynamics_frame", |b| {
+        b.iter(|| {
+            id.solve(&model, &q, &qd, &qdd, &loads)
+                .map(|t| t[0])
+                .unwrap_or(0.0)
+        })
+    });
 }
 
 criterion_group!(benches, bench);

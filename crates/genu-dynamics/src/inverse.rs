@@ -44,20 +44,38 @@ pub struct InverseDynamics {
 
 impl InverseDynamics {
     pub fn new(model: &Model) -> InverseDynamics {
-        InverseDynamics { poses: Poses::new(model), motions: Vec::with_capacity(model.bodies.len()), tau: vec![0.0; model.coordinates.len()] }
+        InverseDynamics {
+            poses: Poses::new(model),
+            motions: Vec::with_capacity(model.bodies.len()),
+            tau: vec![0.0; model.coordinates.len()],
+        }
     }
 
     /// Generalised forces for coordinates `q`, rates `qd`, second rates `qdd`
     /// (model order, SI) under gravity and `loads`. Leaves the poses and body
     /// motions of this state in `self` for callers that need them.
-    pub fn solve(&mut self, model: &Model, q: &[f64], qd: &[f64], qdd: &[f64], loads: &[ExternalLoad]) -> Result<&[f64], DynamicsError> {
+    pub fn solve(
+        &mut self,
+        model: &Model,
+        q: &[f64],
+        qd: &[f64],
+        qdd: &[f64],
+        loads: &[ExternalLoad],
+    ) -> Result<&[f64], DynamicsError> {
         let n = model.coordinates.len();
         for (what, v) in [("q", q), ("qdot", qd), ("qddot", qdd)] {
             if v.len() != n {
-                return Err(DynamicsError::Dimension { what, expected: n, found: v.len() });
+                return Err(DynamicsError::Dimension {
+                    what,
+                    expected: n,
+                    found: v.len(),
+                });
             }
             if let Some(i) = v.iter().position(|x| !x.is_finite()) {
-                return Err(DynamicsError::NonFinite { what, coordinate: model.coordinates[i].name.clone() });
+                return Err(DynamicsError::NonFinite {
+                    what,
+                    coordinate: model.coordinates[i].name.clone(),
+                });
             }
         }
         for l in loads {
@@ -91,7 +109,9 @@ impl InverseDynamics {
         }
         for l in loads {
             let jac = frame_jacobian(model, q, &self.poses, l.body, &l.point);
-            let wrench = Vector6::new(l.torque.x, l.torque.y, l.torque.z, l.force.x, l.force.y, l.force.z);
+            let wrench = Vector6::new(
+                l.torque.x, l.torque.y, l.torque.z, l.force.x, l.force.y, l.force.z,
+            );
             for (c, t) in self.tau.iter_mut().enumerate() {
                 *t -= jac.column(c).dot(&wrench);
             }
@@ -101,7 +121,13 @@ impl InverseDynamics {
 }
 
 /// Generalised forces in one call (see [`InverseDynamics::solve`]).
-pub fn inverse_dynamics(model: &Model, q: &[f64], qd: &[f64], qdd: &[f64], loads: &[ExternalLoad]) -> Result<Vec<f64>, DynamicsError> {
+pub fn inverse_dynamics(
+    model: &Model,
+    q: &[f64],
+    qd: &[f64],
+    qdd: &[f64],
+    loads: &[ExternalLoad],
+) -> Result<Vec<f64>, DynamicsError> {
     let mut id = InverseDynamics::new(model);
     id.solve(model, q, qd, qdd, loads)?;
     Ok(id.tau)
@@ -128,7 +154,11 @@ pub fn root_joint(model: &Model) -> Result<RootJoint, DynamicsError> {
             uniq.sort_unstable();
             uniq.dedup();
             if ids.len() == 6 && uniq.len() == 6 {
-                return Ok(RootJoint { joint: ji, body: j.child_frame.body_id, coordinates: [ids[0], ids[1], ids[2], ids[3], ids[4], ids[5]] });
+                return Ok(RootJoint {
+                    joint: ji,
+                    body: j.child_frame.body_id,
+                    coordinates: [ids[0], ids[1], ids[2], ids[3], ids[4], ids[5]],
+                });
             }
         }
     }
@@ -154,7 +184,13 @@ pub struct Residuals {
 /// A wrench W = [M; F] on the root body at its origin contributes J^T W to
 /// the root coordinates' generalised forces, J the 6 x 6 block of its frame
 /// Jacobian; so the wrench is J^-T tau_root.
-pub fn residuals(model: &Model, root: &RootJoint, q: &[f64], poses: &Poses, tau: &[f64]) -> Result<Residuals, DynamicsError> {
+pub fn residuals(
+    model: &Model,
+    root: &RootJoint,
+    q: &[f64],
+    poses: &Poses,
+    tau: &[f64],
+) -> Result<Residuals, DynamicsError> {
     let point = Point3::from(poses.body[root.body].translation.vector);
     let jac = frame_jacobian(model, q, poses, root.body, &point);
     let mut j6 = Matrix6::zeros();
@@ -163,7 +199,11 @@ pub fn residuals(model: &Model, root: &RootJoint, q: &[f64], poses: &Poses, tau:
         j6.set_column(k, &jac.column(c));
         t6[k] = tau[c];
     }
-    let w = j6.transpose().lu().solve(&t6).ok_or(DynamicsError::SingularRoot)?;
+    let w = j6
+        .transpose()
+        .lu()
+        .solve(&t6)
+        .ok_or(DynamicsError::SingularRoot)?;
     Ok(Residuals {
         generalised: [t6[0], t6[1], t6[2], t6[3], t6[4], t6[5]],
         moment: Vector3::new(w[0], w[1], w[2]),

@@ -51,7 +51,14 @@ impl BodyMotion {
 /// motion of every body. `poses` must come from
 /// `genu_kinematics::forward_kinematics` at the same `q`. Slices must have
 /// one entry per model coordinate (checked by the caller).
-pub fn body_motions(model: &Model, q: &[f64], qd: &[f64], qdd: &[f64], poses: &Poses, out: &mut Vec<BodyMotion>) {
+pub fn body_motions(
+    model: &Model,
+    q: &[f64],
+    qd: &[f64],
+    qdd: &[f64],
+    poses: &Poses,
+    out: &mut Vec<BodyMotion>,
+) {
     out.clear();
     out.resize(model.bodies.len(), BodyMotion::default());
     for (ji, j) in model.joints.iter().enumerate() {
@@ -95,14 +102,23 @@ pub fn body_motions(model: &Model, q: &[f64], qd: &[f64], qdd: &[f64], poses: &P
                 }
                 let wp = pm.angular_velocity;
                 let v_m = v_f + wp.cross(&s) + s_d;
-                let a_m = a_f + pm.angular_acceleration.cross(&s) + wp.cross(&wp.cross(&s)) + 2.0 * wp.cross(&s_d) + s_dd;
+                let a_m = a_f
+                    + pm.angular_acceleration.cross(&s)
+                    + wp.cross(&wp.cross(&s))
+                    + 2.0 * wp.cross(&s_d)
+                    + s_dd;
                 (w, alpha, v_m, a_m)
             }
         };
         // Origin of M in ground, then the child body's origin from it.
         let o_m = poses.body[child] * Point3::from(j.child_frame.offset.translation);
         let o_c = Point3::from(poses.body[child].translation.vector);
-        let m = BodyMotion { angular_velocity: w, angular_acceleration: alpha, origin_velocity: v_m, origin_acceleration: a_m };
+        let m = BodyMotion {
+            angular_velocity: w,
+            angular_acceleration: alpha,
+            origin_velocity: v_m,
+            origin_acceleration: a_m,
+        };
         out[child] = BodyMotion {
             angular_velocity: w,
             angular_acceleration: alpha,

@@ -63,12 +63,22 @@ pub struct Kinematics {
 /// coordinates; degrees converted when the header says `inDegrees=yes`).
 /// The values are smoothed as `smoothing` says before differentiation, and
 /// the smoothed values are returned. `path` only names the file in errors.
-pub fn kinematics_from_table(model: &Model, table: &Table, path: &Path, smoothing: Smoothing) -> Result<Kinematics, DynamicsError> {
+pub fn kinematics_from_table(
+    model: &Model,
+    table: &Table,
+    path: &Path,
+    smoothing: Smoothing,
+) -> Result<Kinematics, DynamicsError> {
     let n_frames = table.time.len();
     if n_frames < 3 {
-        return Err(DynamicsError::trial(path, "table", format!("{n_frames} frames; at least 3 are needed to differentiate")));
+        return Err(DynamicsError::trial(
+            path,
+            "table",
+            format!("{n_frames} frames; at least 3 are needed to differentiate"),
+        ));
     }
-    let rate = uniform_rate(&table.time).ok_or_else(|| DynamicsError::trial(path, "time column", "frames are not evenly spaced"))?;
+    let rate = uniform_rate(&table.time)
+        .ok_or_else(|| DynamicsError::trial(path, "time column", "frames are not evenly spaced"))?;
     let degrees = table.in_degrees.unwrap_or(false);
     let nc = model.coordinates.len();
     let mut q = vec![model.default_coordinates(); n_frames];
@@ -80,15 +90,24 @@ pub fn kinematics_from_table(model: &Model, table: &Table, path: &Path, smoothin
             missing.push(coord.name.clone());
             continue;
         };
-        let scale = if degrees && coord.motion == MotionType::Rotational { std::f64::consts::PI / 180.0 } else { 1.0 };
+        let scale = if degrees && coord.motion == MotionType::Rotational {
+            std::f64::consts::PI / 180.0
+        } else {
+            1.0
+        };
         let x: Vec<f64> = table.rows.iter().map(|r| r[col] * scale).collect();
         if let Some(f) = x.iter().position(|v| !v.is_finite()) {
-            return Err(DynamicsError::trial(path, format!("frame {f}, column '{}'", coord.name), "not a finite number"));
+            return Err(DynamicsError::trial(
+                path,
+                format!("frame {f}, column '{}'", coord.name),
+                "not a finite number",
+            ));
         }
         let bad = |e: String| DynamicsError::trial(path, format!("column '{}'", coord.name), e);
         let (value, velocity, acceleration) = match smoothing {
             Smoothing::Butterworth { cutoff_hz } => {
-                let d = smoothed_derivatives(&x, rate, cutoff_hz).map_err(|e| bad(e.to_string()))?;
+                let d =
+                    smoothed_derivatives(&x, rate, cutoff_hz).map_err(|e| bad(e.to_string()))?;
                 (d.value, d.velocity, d.acceleration)
             }
             Smoothing::OpenSim { cutoff_hz } => {
@@ -107,7 +126,13 @@ pub fn kinematics_from_table(model: &Model, table: &Table, path: &Path, smoothin
             qdd[f][c] = acceleration[f];
         }
     }
-    Ok(Kinematics { times: table.time.clone(), q, qd, qdd, missing })
+    Ok(Kinematics {
+        times: table.time.clone(),
+        q,
+        qd,
+        qdd,
+        missing,
+    })
 }
 
 /// A section of a recursive filter in transposed direct form II, at most
@@ -142,14 +167,22 @@ impl Section {
 /// second-order section.
 fn butterworth3(cutoff_hz: f64, rate_hz: f64) -> Result<[Section; 2], String> {
     if !(rate_hz.is_finite() && rate_hz > 0.0 && cutoff_hz > 0.0 && cutoff_hz < rate_hz / 2.0) {
-        return Err(format!("cut-off {cutoff_hz} Hz must be positive and below half the rate {rate_hz} Hz"));
+        return Err(format!(
+            "cut-off {cutoff_hz} Hz must be positive and below half the rate {rate_hz} Hz"
+        ));
     }
     let k = (std::f64::consts::PI * cutoff_hz / rate_hz).tan();
     let g1 = k / (k + 1.0);
-    let first = Section { b: [g1, g1, 0.0], a: [1.0, (k - 1.0) / (k + 1.0), 0.0] };
+    let first = Section {
+        b: [g1, g1, 0.0],
+        a: [1.0, (k - 1.0) / (k + 1.0), 0.0],
+    };
     let n2 = 1.0 + k + k * k;
     let g2 = k * k / n2;
-    let second = Section { b: [g2, 2.0 * g2, g2], a: [1.0, 2.0 * (k * k - 1.0) / n2, (1.0 - k + k * k) / n2] };
+    let second = Section {
+        b: [g2, 2.0 * g2, g2],
+        a: [1.0, 2.0 * (k * k - 1.0) / n2, (1.0 - k + k * k) / n2],
+    };
     Ok([first, second])
 }
 
@@ -173,7 +206,11 @@ fn opensim_derivatives(x: &[f64], rate_hz: f64, cutoff_hz: f64) -> Result<Deriva
     let v = derivative(&ext, rate_hz);
     let a = derivative(&v, rate_hz);
     let cut = |y: &[f64]| y[p..p + n].to_vec();
-    Ok(Derivatives { value: cut(&ext), velocity: cut(&v), acceleration: cut(&a) })
+    Ok(Derivatives {
+        value: cut(&ext),
+        velocity: cut(&v),
+        acceleration: cut(&a),
+    })
 }
 
 /// 1 / step when the steps agree to 1e-6 relative.
@@ -182,7 +219,9 @@ fn uniform_rate(t: &[f64]) -> Option<f64> {
     if dt.is_nan() || dt <= 0.0 {
         return None;
     }
-    t.windows(2).all(|w| ((w[1] - w[0]) - dt).abs() <= 1e-6 * dt).then_some(1.0 / dt)
+    t.windows(2)
+        .all(|w| ((w[1] - w[0]) - dt).abs() <= 1e-6 * dt)
+        .then_some(1.0 / dt)
 }
 
 /// One external force of an ExternalLoads file, bound to its model body.
@@ -195,16 +234,32 @@ pub struct BoundLoad {
 
 /// Binds each ExternalForce to its body (`applied_to_body`) and its data.
 /// `plates` are those of `genu_io::opensim::read_external_loads_with_data`.
-pub fn bind_loads(model: &Model, loads: &ExternalLoads, plates: Vec<ForcePlate>, path: &Path) -> Result<Vec<BoundLoad>, DynamicsError> {
+pub fn bind_loads(
+    model: &Model,
+    loads: &ExternalLoads,
+    plates: Vec<ForcePlate>,
+    path: &Path,
+) -> Result<Vec<BoundLoad>, DynamicsError> {
     loads
         .forces
         .iter()
         .zip(plates)
         .map(|(f, plate)| {
-            let body = model
-                .body(&f.applied_to_body)
-                .ok_or_else(|| DynamicsError::trial(path, format!("ExternalForce '{}'", f.name), format!("applied to body '{}', which the model lacks", f.applied_to_body)))?;
-            Ok(BoundLoad { name: f.name.clone(), body, plate })
+            let body = model.body(&f.applied_to_body).ok_or_else(|| {
+                DynamicsError::trial(
+                    path,
+                    format!("ExternalForce '{}'", f.name),
+                    format!(
+                        "applied to body '{}', which the model lacks",
+                        f.applied_to_body
+                    ),
+                )
+            })?;
+            Ok(BoundLoad {
+                name: f.name.clone(),
+                body,
+                plate,
+            })
         })
         .collect()
 }
@@ -214,7 +269,9 @@ pub fn loads_at(bound: &[BoundLoad], times: &[f64]) -> Vec<Vec<ExternalLoad>> {
     let mut out = vec![Vec::with_capacity(bound.len()); times.len()];
     for b in bound {
         let p = &b.plate;
-        let comp = |v: &[genu_io::Vec3], k: usize| resample_linear(&p.times, &v.iter().map(|x| x[k]).collect::<Vec<_>>(), times);
+        let comp = |v: &[genu_io::Vec3], k: usize| {
+            resample_linear(&p.times, &v.iter().map(|x| x[k]).collect::<Vec<_>>(), times)
+        };
         let f: Vec<Vec<f64>> = (0..3).map(|k| comp(&p.force, k)).collect();
         let c: Vec<Vec<f64>> = (0..3).map(|k| comp(&p.cop, k)).collect();
         let t: Vec<Vec<f64>> = (0..3).map(|k| comp(&p.free_moment, k)).collect();

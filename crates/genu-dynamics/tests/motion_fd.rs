@@ -10,7 +10,10 @@ use genu_model::Model;
 use nalgebra::{Point3, Vector6};
 
 fn model() -> Model {
-    genu_model::format::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models/lenhart2015")).expect("model")
+    genu_model::format::load(
+        &Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models/lenhart2015"),
+    )
+    .expect("model")
 }
 
 /// [angular velocity; velocity of the body's centre of mass] of every body at q, qd.
@@ -40,7 +43,9 @@ fn velocities_and_accelerations_match_differences_of_jacobian_velocities() {
     let qd: Vec<f64> = (0..n).map(|i| 1.5 * (0.7 * i as f64).cos()).collect();
     let qdd: Vec<f64> = (0..n).map(|i| 4.0 * (1.3 * i as f64).sin()).collect();
     let at = |t: f64| -> (Vec<f64>, Vec<f64>) {
-        let q = (0..n).map(|i| q0[i] + qd[i] * t + 0.5 * qdd[i] * t * t).collect();
+        let q = (0..n)
+            .map(|i| q0[i] + qd[i] * t + 0.5 * qdd[i] * t * t)
+            .collect();
         let v = (0..n).map(|i| qd[i] + qdd[i] * t).collect();
         (q, v)
     };
@@ -60,17 +65,30 @@ fn velocities_and_accelerations_match_differences_of_jacobian_velocities() {
         let com = now[b].1;
         let mo = &motions[b];
         let v = mo.point_velocity(&origin, &com);
-        worst_v = worst_v.max((mo.angular_velocity - now[b].0.fixed_rows::<3>(0)).norm()).max((v - now[b].0.fixed_rows::<3>(3)).norm());
+        worst_v = worst_v
+            .max((mo.angular_velocity - now[b].0.fixed_rows::<3>(0)).norm())
+            .max((v - now[b].0.fixed_rows::<3>(3)).norm());
         // d/dt of the velocity of the point fixed in the body (the COM moves with it).
         let fd = (plus[b].0 - minus[b].0) / (2.0 * h);
         let a = mo.point_acceleration(&origin, &com);
-        let ea = (mo.angular_acceleration - fd.fixed_rows::<3>(0)).norm().max((a - fd.fixed_rows::<3>(3)).norm());
+        let ea = (mo.angular_acceleration - fd.fixed_rows::<3>(0))
+            .norm()
+            .max((a - fd.fixed_rows::<3>(3)).norm());
         if ea > 1e-5 {
-            println!("{}: alpha {:?} vs {:?}; a {:?} vs {:?}", m.bodies[b].name, mo.angular_acceleration.as_slice(), fd.fixed_rows::<3>(0).as_slice(), a.as_slice(), fd.fixed_rows::<3>(3).as_slice());
+            println!(
+                "{}: alpha {:?} vs {:?}; a {:?} vs {:?}",
+                m.bodies[b].name,
+                mo.angular_acceleration.as_slice(),
+                fd.fixed_rows::<3>(0).as_slice(),
+                a.as_slice(),
+                fd.fixed_rows::<3>(3).as_slice()
+            );
         }
         worst_a = worst_a.max(ea);
     }
-    println!("worst velocity difference {worst_v:.2e}, worst acceleration difference {worst_a:.2e}");
+    println!(
+        "worst velocity difference {worst_v:.2e}, worst acceleration difference {worst_a:.2e}"
+    );
     assert!(worst_v < 1e-12, "velocities: {worst_v:e}");
     // Central differences with h = 1e-5 s: truncation ~ h^2 x third rates.
     assert!(worst_a < 1e-6, "accelerations: {worst_a:e}");

@@ -52,7 +52,11 @@ pub enum MriError {
     #[error(transparent)]
     Io(#[from] genu_io::IoError),
     #[error("{file}: {location}: {message}")]
-    Format { file: String, location: String, message: String },
+    Format {
+        file: String,
+        location: String,
+        message: String,
+    },
     #[error("unknown dynamic-MRI condition '{0}' (expected passive, elastic or inertia)")]
     UnknownCondition(String),
     #[error("model '{model}': {message}")]
@@ -60,7 +64,11 @@ pub enum MriError {
 }
 
 fn format_err(file: &Path, location: impl Into<String>, message: impl Into<String>) -> MriError {
-    MriError::Format { file: file.display().to_string(), location: location.into(), message: message.into() }
+    MriError::Format {
+        file: file.display().to_string(),
+        location: location.into(),
+        message: message.into(),
+    }
 }
 
 /// Measured poses of the knee's three bodies in the imaging frame, one
@@ -97,52 +105,92 @@ fn pose_from_row(v: &[f64], file: &Path, location: &str) -> Result<Isometry3<f64
     }
     let bottom = [v[12], v[13], v[14], v[15]];
     if (bottom[0].abs() + bottom[1].abs() + bottom[2].abs() + (bottom[3] - 1.0).abs()) > 1e-9 {
-        return Err(format_err(file, location, format!("last matrix row is {bottom:?}, expected [0, 0, 0, 1]")));
+        return Err(format_err(
+            file,
+            location,
+            format!("last matrix row is {bottom:?}, expected [0, 0, 0, 1]"),
+        ));
     }
     let r = Matrix3::new(v[0], v[1], v[2], v[4], v[5], v[6], v[8], v[9], v[10]);
     let dev = (r.transpose() * r - Matrix3::identity()).abs().max();
     if dev > ORTHONORMAL_TOLERANCE || r.determinant() < 0.0 {
-        return Err(format_err(file, location, format!("not a rotation: |R^T R - I| = {dev:.2e}, det = {:.6}", r.determinant())));
+        return Err(format_err(
+            file,
+            location,
+            format!(
+                "not a rotation: |R^T R - I| = {dev:.2e}, det = {:.6}",
+                r.determinant()
+            ),
+        ));
     }
     let rot = Rotation3::from_matrix_eps(&r, 1e-15, 100, Rotation3::identity());
-    Ok(Isometry3::from_parts(Translation3::new(v[3], v[7], v[11]), UnitQuaternion::from_rotation_matrix(&rot)))
+    Ok(Isometry3::from_parts(
+        Translation3::new(v[3], v[7], v[11]),
+        UnitQuaternion::from_rotation_matrix(&rot),
+    ))
 }
 
 fn body_columns(table: &Table, body: &str, file: &Path) -> Result<[usize; 16], MriError> {
     let mut idx = [0usize; 16];
     for (k, slot) in idx.iter_mut().enumerate() {
         let label = format!("{body}_T{}{}", k / 4 + 1, k % 4 + 1);
-        *slot = table.index(&label).ok_or_else(|| format_err(file, "column labels", format!("no column '{label}'")))?;
+        *slot = table
+            .index(&label)
+            .ok_or_else(|| format_err(file, "column labels", format!("no column '{label}'")))?;
     }
     Ok(idx)
 }
 
 /// Reads a body-transformations file: per row, the imaging frame number and
 /// the measured poses of the knee's femur, tibia and patella bodies.
-pub fn read_measured_poses(path: &Path, knee: &Knee) -> Result<Vec<(usize, MeasuredPoses)>, MriError> {
+pub fn read_measured_poses(
+    path: &Path,
+    knee: &Knee,
+) -> Result<Vec<(usize, MeasuredPoses)>, MriError> {
     let table = read_sto(path)?;
-    let cols = [body_columns(&table, &knee.femur.body, path)?, body_columns(&table, &knee.tibia.body, path)?, body_columns(&table, &knee.patella.body, path)?];
+    let cols = [
+        body_columns(&table, &knee.femur.body, path)?,
+        body_columns(&table, &knee.tibia.body, path)?,
+        body_columns(&table, &knee.patella.body, path)?,
+    ];
     let mut out = Vec::with_capacity(table.rows.len());
     for (r, row) in table.rows.iter().enumerate() {
         let f = table.time[r];
         if !(f >= 0.0 && f.fract() == 0.0) {
-            return Err(format_err(path, format!("row {}", r + 1), format!("frame number {f} is not a non-negative integer")));
+            return Err(format_err(
+                path,
+                format!("row {}", r + 1),
+                format!("frame number {f} is not a non-negative integer"),
+            ));
         }
         let frame = f as usize;
         let pose = |c: &[usize; 16], body: &str| {
             let v: Vec<f64> = c.iter().map(|&i| row[i]).collect();
             pose_from_row(&v, path, &format!("frame {frame}, body {body}"))
         };
-        out.push((frame, MeasuredPoses { femur: pose(&cols[0], &knee.femur.body)?, tibia: pose(&cols[1], &knee.tibia.body)?, patella: pose(&cols[2], &knee.patella.body)? }));
+        out.push((
+            frame,
+            MeasuredPoses {
+                femur: pose(&cols[0], &knee.femur.body)?,
+                tibia: pose(&cols[1], &knee.tibia.body)?,
+                patella: pose(&cols[2], &knee.patella.body)?,
+            },
+        ));
     }
     Ok(out)
 }
 
 /// The measured clinical measures of every imaging frame.
-pub fn measured_measures(model: &Model, knee: &Knee, poses: &[(usize, MeasuredPoses)]) -> Vec<ClinicalMeasures> {
-    poses.iter().map(|(_, p)| clinical_measures(knee, &p.to_poses(model, knee))).collect()
+pub fn measured_measures(
+    model: &Model,
+    knee: &Knee,
+    poses: &[(usize, MeasuredPoses)],
+) -> Vec<ClinicalMeasures> {
+    poses
+        .iter()
+        .map(|(_, p)| clinical_measures(knee, &p.to_poses(model, knee)))
+        .collect()
 }
-
 
 /// How imaging frames are placed in time on the kfec curve.
 ///
@@ -176,7 +224,11 @@ pub struct MatchSettings {
 
 impl Default for MatchSettings {
     fn default() -> Self {
-        MatchSettings { period: 2.0, window_start: 2.0, cutoff_hz: signal::CutOffs::default().coordinates_hz }
+        MatchSettings {
+            period: 2.0,
+            window_start: 2.0,
+            cutoff_hz: signal::CutOffs::default().coordinates_hz,
+        }
     }
 }
 
@@ -257,19 +309,29 @@ pub struct MriCondition {
 }
 
 fn model_err(model: &Model, message: impl Into<String>) -> MriError {
-    MriError::Model { model: model.name.clone(), message: message.into() }
+    MriError::Model {
+        model: model.name.clone(),
+        message: message.into(),
+    }
 }
 
 fn knee_of(model: &Model) -> Result<&Knee, MriError> {
-    model.knee.as_ref().ok_or_else(|| model_err(model, "no knee (anatomical frames) defined"))
+    model
+        .knee
+        .as_ref()
+        .ok_or_else(|| model_err(model, "no knee (anatomical frames) defined"))
 }
 
 fn body_id(model: &Model, name: &str) -> Result<BodyId, MriError> {
-    model.body(name).ok_or_else(|| model_err(model, format!("no body '{name}'")))
+    model
+        .body(name)
+        .ok_or_else(|| model_err(model, format!("no body '{name}'")))
 }
 
 fn coordinate_id(model: &Model, name: &str) -> Result<usize, MriError> {
-    model.coordinate(name).ok_or_else(|| model_err(model, format!("no coordinate '{name}'")))
+    model
+        .coordinate(name)
+        .ok_or_else(|| model_err(model, format!("no coordinate '{name}'")))
 }
 
 /// Coordinates of the supine posture (METHOD section 9).
@@ -310,7 +372,10 @@ pub fn muscle_tone(condition: &str) -> f64 {
 
 /// The model's Grood-Suntay measures at the default pose with knee_flex_r =
 /// `knee_flexion` (rad), every other coordinate at its default.
-pub fn default_pose_measures(model: &Model, knee_flexion: f64) -> Result<ClinicalMeasures, MriError> {
+pub fn default_pose_measures(
+    model: &Model,
+    knee_flexion: f64,
+) -> Result<ClinicalMeasures, MriError> {
     let knee = knee_of(model)?;
     let mut q = model.default_coordinates();
     q[coordinate_id(model, KNEE_FLEXION)?] = knee_flexion;
@@ -332,7 +397,13 @@ pub fn knee_coordinate_for_flexion(model: &Model, target: f64) -> Result<f64, Mr
             return Ok(q);
         }
     }
-    Err(model_err(model, format!("knee_flex_r for Grood-Suntay flexion {:.3} deg did not converge", target.to_degrees())))
+    Err(model_err(
+        model,
+        format!(
+            "knee_flex_r for Grood-Suntay flexion {:.3} deg did not converge",
+            target.to_degrees()
+        ),
+    ))
 }
 
 /// The kfec columns used, in degrees where the file is.
@@ -349,32 +420,71 @@ struct Kfec {
 
 fn read_kfec(path: &Path, settings: &MatchSettings) -> Result<Kfec, MriError> {
     let t = read_sto(path)?;
-    let col = |label: &str| t.column(label).ok_or_else(|| format_err(path, "column labels", format!("no column '{label}'")));
+    let col = |label: &str| {
+        t.column(label)
+            .ok_or_else(|| format_err(path, "column labels", format!("no column '{label}'")))
+    };
     let n = t.time.len();
     if n < 3 {
-        return Err(format_err(path, "data", format!("{n} rows, at least 3 needed")));
+        return Err(format_err(
+            path,
+            "data",
+            format!("{n} rows, at least 3 needed"),
+        ));
     }
     let dt = (t.time[n - 1] - t.time[0]) / (n - 1) as f64;
-    if let Some(i) = (1..n).find(|&i| ((t.time[i] - t.time[i - 1]) - dt).abs() > 1e-6 * dt.max(1e-12) + 1e-9) {
+    if let Some(i) =
+        (1..n).find(|&i| ((t.time[i] - t.time[i - 1]) - dt).abs() > 1e-6 * dt.max(1e-12) + 1e-9)
+    {
         return Err(format_err(path, format!("row {}", i + 1), format!("time step {} s differs from the mean step {dt} s: the kfec curve must be sampled uniformly", t.time[i] - t.time[i - 1])));
     }
     // Angles: degrees unless the header says otherwise (the kfec files carry
     // no inDegrees; OpenSim motion files of coordinates are in degrees).
-    let deg = if t.in_degrees == Some(false) { 1.0 } else { std::f64::consts::PI / 180.0 };
+    let deg = if t.in_degrees == Some(false) {
+        1.0
+    } else {
+        std::f64::consts::PI / 180.0
+    };
     let knee: Vec<f64> = col(KNEE_FLEXION)?.iter().map(|v| v * deg).collect();
     let ankle: Vec<f64> = col(ANKLE_FLEXION)?.iter().map(|v| v * deg).collect();
-    let three = |prefix: &str| -> Result<[Vec<f64>; 3], MriError> { Ok([col(&format!("{prefix}x"))?, col(&format!("{prefix}y"))?, col(&format!("{prefix}z"))?]) };
+    let three = |prefix: &str| -> Result<[Vec<f64>; 3], MriError> {
+        Ok([
+            col(&format!("{prefix}x"))?,
+            col(&format!("{prefix}y"))?,
+            col(&format!("{prefix}z"))?,
+        ])
+    };
     let b = LOADED_BODY;
     let force = three(&format!("{b}_force_v"))?;
     let point = three(&format!("{b}_force_p"))?;
     let torque = three(&format!("{b}_torque_"))?;
-    let (t0, t1) = (settings.window_start, settings.window_start + settings.period);
+    let (t0, t1) = (
+        settings.window_start,
+        settings.window_start + settings.period,
+    );
     if t0 < t.time[0] || t1 > t.time[n - 1] {
-        return Err(format_err(path, "time", format!("the matching cycle {t0}-{t1} s is not inside the record {}-{} s", t.time[0], t.time[n - 1])));
+        return Err(format_err(
+            path,
+            "time",
+            format!(
+                "the matching cycle {t0}-{t1} s is not inside the record {}-{} s",
+                t.time[0],
+                t.time[n - 1]
+            ),
+        ));
     }
     let knee_raw = knee;
-    let knee = signal::smoothed_derivatives(&knee_raw, 1.0 / dt, settings.cutoff_hz).map_err(|e| format_err(path, KNEE_FLEXION, e.to_string()))?;
-    let kfec = Kfec { time: t.time, knee_raw, knee, ankle, force, point, torque };
+    let knee = signal::smoothed_derivatives(&knee_raw, 1.0 / dt, settings.cutoff_hz)
+        .map_err(|e| format_err(path, KNEE_FLEXION, e.to_string()))?;
+    let kfec = Kfec {
+        time: t.time,
+        knee_raw,
+        knee,
+        ankle,
+        force,
+        point,
+        torque,
+    };
     // The curve must repeat with the period where the record allows checking.
     let mut worst = (0.0, 0.0);
     let mut s = t0;
@@ -415,13 +525,32 @@ fn wrap(t: f64, s: &MatchSettings) -> f64 {
 /// `measured` (rad) to the curve `model_flexion(t)` (rad) over one period:
 /// a grid over the period at 1/2000 of it, then golden-section refinement
 /// in the best grid cell.
-fn fit_phase(measured: &[f64], settings: &MatchSettings, model_flexion: &dyn Fn(f64) -> f64) -> (f64, f64) {
+fn fit_phase(
+    measured: &[f64],
+    settings: &MatchSettings,
+    model_flexion: &dyn Fn(f64) -> f64,
+) -> (f64, f64) {
     let n = measured.len();
     let step = settings.period / n as f64;
-    let cost = |phase: f64| measured.iter().enumerate().map(|(k, m)| (m - model_flexion(wrap(phase + k as f64 * step, settings))).powi(2)).sum::<f64>();
+    let cost = |phase: f64| {
+        measured
+            .iter()
+            .enumerate()
+            .map(|(k, m)| (m - model_flexion(wrap(phase + k as f64 * step, settings))).powi(2))
+            .sum::<f64>()
+    };
     let grid = 2000;
     let h = settings.period / grid as f64;
-    let best = (0..grid).map(|i| settings.window_start + i as f64 * h).map(|p| (cost(p), p)).fold((f64::INFINITY, settings.window_start), |a, b| if b.0 < a.0 { b } else { a });
+    let best = (0..grid)
+        .map(|i| settings.window_start + i as f64 * h)
+        .map(|p| (cost(p), p))
+        .fold((f64::INFINITY, settings.window_start), |a, b| {
+            if b.0 < a.0 {
+                b
+            } else {
+                a
+            }
+        });
     let (mut a, mut b) = (best.1 - h, best.1 + h);
     let g = (5f64.sqrt() - 1.0) / 2.0;
     for _ in 0..40 {
@@ -444,13 +573,22 @@ pub fn load_condition(model: &Model, dir: &Path, name: &str) -> Result<MriCondit
 /// Loads one condition: the measured poses and their clinical measures
 /// (with the model's anatomical frames), each frame placed on the kfec
 /// curve (see [`MatchSettings`]), with the kfec inputs at that time.
-pub fn load_condition_with(model: &Model, dir: &Path, name: &str, settings: &MatchSettings) -> Result<MriCondition, MriError> {
+pub fn load_condition_with(
+    model: &Model,
+    dir: &Path,
+    name: &str,
+    settings: &MatchSettings,
+) -> Result<MriCondition, MriError> {
     let kfec_name = kfec_file(name).ok_or_else(|| MriError::UnknownCondition(name.to_string()))?;
     let knee = knee_of(model)?;
     let poses_path = dir.join(poses_file(name));
     let poses = read_measured_poses(&poses_path, knee)?;
     if poses.len() < 3 {
-        return Err(format_err(&poses_path, "data", format!("{} imaging frames, at least 3 needed", poses.len())));
+        return Err(format_err(
+            &poses_path,
+            "data",
+            format!("{} imaging frames, at least 3 needed", poses.len()),
+        ));
     }
     let kfec_path = dir.join(kfec_name);
     let kfec = read_kfec(&kfec_path, settings)?;
@@ -459,7 +597,12 @@ pub fn load_condition_with(model: &Model, dir: &Path, name: &str, settings: &Mat
 
     // Model GS flexion for a kfec coordinate: the coordinate plus the
     // anatomical-frame offset, tabulated over the kfec range.
-    let (lo, hi) = kfec.knee_raw.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), &v| (l.min(v), h.max(v)));
+    let (lo, hi) = kfec
+        .knee_raw
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), &v| {
+            (l.min(v), h.max(v))
+        });
     let nt = 41;
     let table: Vec<(f64, f64)> = (0..nt)
         .map(|i| {
@@ -468,7 +611,8 @@ pub fn load_condition_with(model: &Model, dir: &Path, name: &str, settings: &Mat
         })
         .collect::<Result<_, _>>()?;
     let offset_at = |q: f64| {
-        let u = ((q - table[0].0) / (table[nt - 1].0 - table[0].0) * (nt - 1) as f64).clamp(0.0, (nt - 1) as f64);
+        let u = ((q - table[0].0) / (table[nt - 1].0 - table[0].0) * (nt - 1) as f64)
+            .clamp(0.0, (nt - 1) as f64);
         let i = (u.floor() as usize).min(nt - 2);
         let s = u - i as f64;
         table[i].1 + s * (table[i + 1].1 - table[i].1)
@@ -480,7 +624,11 @@ pub fn load_condition_with(model: &Model, dir: &Path, name: &str, settings: &Mat
     let (phase, step) = fit_phase(&flex, settings, &model_flexion);
 
     let n = poses.len();
-    let peak_speed = kfec.knee.velocity.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+    let peak_speed = kfec
+        .knee
+        .velocity
+        .iter()
+        .fold(0.0f64, |a, v| a.max(v.abs()));
     let (mut se, mut max_e, mut sum_e, mut same, mut checked) = (0.0, 0.0f64, 0.0, 0, 0);
     let mut frames = Vec::with_capacity(n);
     let mut offsets = 0.0;
@@ -518,8 +666,21 @@ pub fn load_condition_with(model: &Model, dir: &Path, name: &str, settings: &Mat
         });
     }
     let nf = n as f64;
-    let matching = PhaseMatch { phase, frame_interval: step, rms_error: (se / nf).sqrt(), max_error: max_e, mean_error: sum_e / nf, same_phase: same, phase_checked: checked };
-    Ok(MriCondition { name: name.to_string(), frames, matching, flexion_offset: offsets / nf })
+    let matching = PhaseMatch {
+        phase,
+        frame_interval: step,
+        rms_error: (se / nf).sqrt(),
+        max_error: max_e,
+        mean_error: sum_e / nf,
+        same_phase: same,
+        phase_checked: checked,
+    };
+    Ok(MriCondition {
+        name: name.to_string(),
+        frames,
+        matching,
+        flexion_offset: offsets / nf,
+    })
 }
 
 fn tendon_length(knee: &Knee, p: &MeasuredPoses) -> f64 {
@@ -531,13 +692,25 @@ impl MriCondition {
     /// The measured measures frame by frame, with the patellar ones NaN in
     /// frames whose patella failed [`check_patella`].
     pub fn measured(&self) -> Vec<ClinicalMeasures> {
-        self.frames.iter().map(|f| if f.patella.is_some_and(|c| !c.tracked) { mask_patella(&f.measured) } else { f.measured }).collect()
+        self.frames
+            .iter()
+            .map(|f| {
+                if f.patella.is_some_and(|c| !c.tracked) {
+                    mask_patella(&f.measured)
+                } else {
+                    f.measured
+                }
+            })
+            .collect()
     }
 }
 
 /// All three conditions from `dir`.
 pub fn load_all(model: &Model, dir: &Path) -> Result<Vec<MriCondition>, MriError> {
-    CONDITIONS.iter().map(|c| load_condition(model, dir, c)).collect()
+    CONDITIONS
+        .iter()
+        .map(|c| load_condition(model, dir, c))
+        .collect()
 }
 
 /// The full coordinate vector (model order, SI) of the supine posture at
@@ -558,17 +731,30 @@ pub fn driven_coordinates(model: &Model, frame: &MriFrame) -> Result<Vec<f64>, M
 /// [`ExternalLoad`] has force, point and free torque all in ground, so the
 /// tibia_r-frame values are mapped with the pose of tibia_r in `poses`
 /// (force and torque rotated, point transformed).
-pub fn external_load(model: &Model, poses: &Poses, frame: &MriFrame) -> Result<ExternalLoad, MriError> {
+pub fn external_load(
+    model: &Model,
+    poses: &Poses,
+    frame: &MriFrame,
+) -> Result<ExternalLoad, MriError> {
     let body = body_id(model, LOADED_BODY)?;
     let x = poses.body[body];
-    Ok(ExternalLoad { body, force: x.rotation * frame.tibia_force, point: x * frame.tibia_point, torque: x.rotation * frame.tibia_torque })
+    Ok(ExternalLoad {
+        body,
+        force: x.rotation * frame.tibia_force,
+        point: x * frame.tibia_point,
+        torque: x.rotation * frame.tibia_torque,
+    })
 }
 
 /// The rigid transform that takes the model's ground to the imaging frame
 /// so that the model's femur (at `poses`) lies on the measured femur of
 /// `frame`: imaging = X * ground. Only relative poses enter the measures;
 /// this places a simulated knee in the images, or the images in the model.
-pub fn femur_registration(model: &Model, poses: &Poses, frame: &MriFrame) -> Result<Isometry3<f64>, MriError> {
+pub fn femur_registration(
+    model: &Model,
+    poses: &Poses,
+    frame: &MriFrame,
+) -> Result<Isometry3<f64>, MriError> {
     let knee = knee_of(model)?;
     Ok(frame.poses.femur * poses.body[knee.femur.body_id].inverse())
 }
@@ -610,14 +796,36 @@ pub struct RmsRow {
 
 /// RMS and mean difference per condition and compared measure; the
 /// predicted and measured series pair up frame by frame.
-pub fn rms_table(conditions: &[(String, Vec<ClinicalMeasures>, Vec<ClinicalMeasures>)]) -> Vec<RmsRow> {
+pub fn rms_table(
+    conditions: &[(String, Vec<ClinicalMeasures>, Vec<ClinicalMeasures>)],
+) -> Vec<RmsRow> {
     let mut rows = Vec::new();
     for (name, predicted, measured) in conditions {
         for (joint, measure, unit) in COMPARED {
-            let d: Vec<f64> = predicted.iter().zip(measured).map(|(p, m)| value(joint, measure, unit, p) - value(joint, measure, unit, m)).filter(|d| d.is_finite()).collect();
+            let d: Vec<f64> = predicted
+                .iter()
+                .zip(measured)
+                .map(|(p, m)| value(joint, measure, unit, p) - value(joint, measure, unit, m))
+                .filter(|d| d.is_finite())
+                .collect();
             let nf = d.len() as f64;
-            let (rms, mean) = if d.is_empty() { (f64::NAN, f64::NAN) } else { ((d.iter().map(|x| x * x).sum::<f64>() / nf).sqrt(), d.iter().sum::<f64>() / nf) };
-            rows.push(RmsRow { condition: name.clone(), joint: joint.into(), measure: measure.into(), unit: unit.into(), rms, mean_difference: mean, frames: d.len() });
+            let (rms, mean) = if d.is_empty() {
+                (f64::NAN, f64::NAN)
+            } else {
+                (
+                    (d.iter().map(|x| x * x).sum::<f64>() / nf).sqrt(),
+                    d.iter().sum::<f64>() / nf,
+                )
+            };
+            rows.push(RmsRow {
+                condition: name.clone(),
+                joint: joint.into(),
+                measure: measure.into(),
+                unit: unit.into(),
+                rms,
+                mean_difference: mean,
+                frames: d.len(),
+            });
         }
     }
     rows
@@ -635,7 +843,16 @@ fn num(v: f64) -> String {
 pub fn rms_csv(rows: &[RmsRow]) -> String {
     let mut s = String::from("condition,joint,measure,unit,rms,mean_difference,frames\n");
     for r in rows {
-        s.push_str(&format!("{},{},{},{},{},{},{}\n", r.condition, r.joint, r.measure, r.unit, num(r.rms), num(r.mean_difference), r.frames));
+        s.push_str(&format!(
+            "{},{},{},{},{},{},{}\n",
+            r.condition,
+            r.joint,
+            r.measure,
+            r.unit,
+            num(r.rms),
+            num(r.mean_difference),
+            r.frames
+        ));
     }
     s
 }
@@ -643,16 +860,26 @@ pub fn rms_csv(rows: &[RmsRow]) -> String {
 /// `<condition>_measures.csv`: frame, TF_flexion_deg (the measured flexion,
 /// which drives the simulation), then `<measure>_predicted` and
 /// `<measure>_measured` for each compared measure (mm, deg).
-pub fn measures_csv(frames: &[usize], predicted: &[ClinicalMeasures], measured: &[ClinicalMeasures]) -> String {
+pub fn measures_csv(
+    frames: &[usize],
+    predicted: &[ClinicalMeasures],
+    measured: &[ClinicalMeasures],
+) -> String {
     let mut s = String::from("frame,TF_flexion_deg");
     for (joint, measure, unit) in COMPARED {
-        s.push_str(&format!(",{joint}_{measure}_{unit}_predicted,{joint}_{measure}_{unit}_measured"));
+        s.push_str(&format!(
+            ",{joint}_{measure}_{unit}_predicted,{joint}_{measure}_{unit}_measured"
+        ));
     }
     s.push('\n');
     for ((f, p), m) in frames.iter().zip(predicted).zip(measured) {
         s.push_str(&format!("{f},{}", num(m.tf.flexion.to_degrees())));
         for (joint, measure, unit) in COMPARED {
-            s.push_str(&format!(",{},{}", num(value(joint, measure, unit, p)), num(value(joint, measure, unit, m))));
+            s.push_str(&format!(
+                ",{},{}",
+                num(value(joint, measure, unit, p)),
+                num(value(joint, measure, unit, m))
+            ));
         }
         s.push('\n');
     }
@@ -664,18 +891,30 @@ pub fn measures_csv(frames: &[usize], predicted: &[ClinicalMeasures], measured: 
 /// measured measures, see [`MriCondition::measured`]: frames whose patella
 /// failed [`check_patella`] carry NaN measured PF values and drop out of
 /// the PF rows), and the predicted measures frame by frame.
-pub fn write_tables(dir: &Path, results: &[(&MriCondition, Vec<ClinicalMeasures>)]) -> Result<Vec<RmsRow>, MriError> {
+pub fn write_tables(
+    dir: &Path,
+    results: &[(&MriCondition, Vec<ClinicalMeasures>)],
+) -> Result<Vec<RmsRow>, MriError> {
     let werr = |p: &Path, e: std::io::Error| format_err(p, "write", e.to_string());
     std::fs::create_dir_all(dir).map_err(|e| werr(dir, e))?;
     let mut series = Vec::new();
     for (c, predicted) in results {
         if predicted.len() != c.frames.len() {
-            return Err(format_err(dir, format!("condition {}", c.name), format!("{} predicted frames for {} imaging frames", predicted.len(), c.frames.len())));
+            return Err(format_err(
+                dir,
+                format!("condition {}", c.name),
+                format!(
+                    "{} predicted frames for {} imaging frames",
+                    predicted.len(),
+                    c.frames.len()
+                ),
+            ));
         }
         let frames: Vec<usize> = c.frames.iter().map(|f| f.frame).collect();
         let measured = c.measured();
         let path = dir.join(format!("{}_measures.csv", c.name));
-        std::fs::write(&path, measures_csv(&frames, predicted, &measured)).map_err(|e| werr(&path, e))?;
+        std::fs::write(&path, measures_csv(&frames, predicted, &measured))
+            .map_err(|e| werr(&path, e))?;
         series.push((c.name.clone(), predicted.clone(), measured));
     }
     let rows = rms_table(&series);
@@ -712,14 +951,19 @@ struct Grid {
 
 impl Grid {
     fn new(points: &[Point3<f64>], cell: f64) -> Grid {
-        let mut cells: std::collections::HashMap<[i64; 3], Vec<Point3<f64>>> = std::collections::HashMap::new();
+        let mut cells: std::collections::HashMap<[i64; 3], Vec<Point3<f64>>> =
+            std::collections::HashMap::new();
         for p in points {
             cells.entry(Self::key(p, cell)).or_default().push(*p);
         }
         Grid { cell, cells }
     }
     fn key(p: &Point3<f64>, cell: f64) -> [i64; 3] {
-        [(p.x / cell).floor() as i64, (p.y / cell).floor() as i64, (p.z / cell).floor() as i64]
+        [
+            (p.x / cell).floor() as i64,
+            (p.y / cell).floor() as i64,
+            (p.z / cell).floor() as i64,
+        ]
     }
     /// Distance from `p` to the nearest vertex, if one lies within `limit`.
     fn nearest_within(&self, p: &Point3<f64>, limit: f64) -> Option<f64> {
@@ -741,14 +985,26 @@ impl Grid {
     }
 }
 
-fn mesh_vertices_in_body(model: &Model, model_dir: &Path, body: &str) -> Result<Vec<Point3<f64>>, MriError> {
-    let meshes: Vec<_> = model.contact_meshes.iter().filter(|m| m.frame.body == body).collect();
+fn mesh_vertices_in_body(
+    model: &Model,
+    model_dir: &Path,
+    body: &str,
+) -> Result<Vec<Point3<f64>>, MriError> {
+    let meshes: Vec<_> = model
+        .contact_meshes
+        .iter()
+        .filter(|m| m.frame.body == body)
+        .collect();
     if meshes.is_empty() {
-        return Err(model_err(model, format!("no contact mesh on body '{body}'")));
+        return Err(model_err(
+            model,
+            format!("no contact mesh on body '{body}'"),
+        ));
     }
     let mut out = Vec::new();
     for m in meshes {
-        let mesh = genu_model::format::load_mesh(model_dir, &m.mesh_file).map_err(|e| model_err(model, e.to_string()))?;
+        let mesh = genu_model::format::load_mesh(model_dir, &m.mesh_file)
+            .map_err(|e| model_err(model, e.to_string()))?;
         let x = m.frame.offset.isometry();
         out.extend(mesh.vertices.iter().map(|v| x * v));
     }
@@ -760,7 +1016,11 @@ fn mesh_vertices_in_body(model: &Model, model_dir: &Path, body: &str) -> Result<
 /// In the shipped elastic condition the patella leaves the femur from
 /// frame 6 on (tilt 44 deg at frame 7, 13-47 mm off the cartilage from
 /// frame 14); its PF measures there are not a measurement of the knee.
-pub fn patella_tracking(model: &Model, model_dir: &Path, condition: &MriCondition) -> Result<Vec<PatellaCheck>, MriError> {
+pub fn patella_tracking(
+    model: &Model,
+    model_dir: &Path,
+    condition: &MriCondition,
+) -> Result<Vec<PatellaCheck>, MriError> {
     let knee = knee_of(model)?;
     let femur = mesh_vertices_in_body(model, model_dir, &knee.femur.body)?;
     let patella = mesh_vertices_in_body(model, model_dir, &knee.patella.body)?;
@@ -789,7 +1049,9 @@ pub fn patella_tracking(model: &Model, model_dir: &Path, condition: &MriConditio
                 }
             }
             let pf = f.measured.pf;
-            let tracked = gap <= PATELLA_GAP_LIMIT && pf.aa.abs() <= PATELLA_ANGLE_LIMIT && pf.ie.abs() <= PATELLA_ANGLE_LIMIT;
+            let tracked = gap <= PATELLA_GAP_LIMIT
+                && pf.aa.abs() <= PATELLA_ANGLE_LIMIT
+                && pf.ie.abs() <= PATELLA_ANGLE_LIMIT;
             PatellaCheck { gap, tracked }
         })
         .collect())
@@ -798,7 +1060,11 @@ pub fn patella_tracking(model: &Model, model_dir: &Path, condition: &MriConditio
 /// Runs [`patella_tracking`] and keeps the result in each frame, so that
 /// [`MriCondition::measured`] and [`write_tables`] leave the untracked
 /// patellar frames out.
-pub fn check_patella(model: &Model, model_dir: &Path, condition: &mut MriCondition) -> Result<(), MriError> {
+pub fn check_patella(
+    model: &Model,
+    model_dir: &Path,
+    condition: &mut MriCondition,
+) -> Result<(), MriError> {
     let checks = patella_tracking(model, model_dir, condition)?;
     for (f, c) in condition.frames.iter_mut().zip(checks) {
         f.patella = Some(c);
@@ -807,13 +1073,31 @@ pub fn check_patella(model: &Model, model_dir: &Path, condition: &mut MriConditi
 }
 
 fn mask_patella(m: &ClinicalMeasures) -> ClinicalMeasures {
-    let nan = crate::measures::Patellar { ml: f64::NAN, ap: f64::NAN, si: f64::NAN, fe: f64::NAN, aa: f64::NAN, ie: f64::NAN };
-    ClinicalMeasures { pf: nan, pt: nan, ..*m }
+    let nan = crate::measures::Patellar {
+        ml: f64::NAN,
+        ap: f64::NAN,
+        si: f64::NAN,
+        fe: f64::NAN,
+        aa: f64::NAN,
+        ie: f64::NAN,
+    };
+    ClinicalMeasures {
+        pf: nan,
+        pt: nan,
+        ..*m
+    }
 }
 
 /// The measures with the patellofemoral and patellotibial values of the
 /// frames whose patella is not tracked set to NaN, so that [`rms_table`]
 /// leaves them out (and its `frames` column says how many remain).
-pub fn without_untracked_patella(measured: &[ClinicalMeasures], checks: &[PatellaCheck]) -> Vec<ClinicalMeasures> {
-    measured.iter().zip(checks).map(|(m, c)| if c.tracked { *m } else { mask_patella(m) }).collect()
+pub fn without_untracked_patella(
+    measured: &[ClinicalMeasures],
+    checks: &[PatellaCheck],
+) -> Vec<ClinicalMeasures> {
+    measured
+        .iter()
+        .zip(checks)
+        .map(|(m, c)| if c.tracked { *m } else { mask_patella(m) })
+        .collect()
 }

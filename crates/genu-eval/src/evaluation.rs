@@ -42,15 +42,25 @@ impl std::fmt::Display for Condition {
 #[derive(Debug, thiserror::Error)]
 pub enum EvaluationError {
     #[error("{file}: {source}")]
-    Io { file: String, source: std::io::Error },
+    Io {
+        file: String,
+        source: std::io::Error,
+    },
     #[error("{file}:{line}: {message}")]
-    Format { file: String, line: usize, message: String },
+    Format {
+        file: String,
+        line: usize,
+        message: String,
+    },
 }
 
 /// Reads a reference table (`joint,measure,condition,mean,sd`).
 pub fn read_reference(path: &Path) -> Result<Vec<ReferenceRow>, EvaluationError> {
     let file = path.display().to_string();
-    let text = std::fs::read_to_string(path).map_err(|source| EvaluationError::Io { file: file.clone(), source })?;
+    let text = std::fs::read_to_string(path).map_err(|source| EvaluationError::Io {
+        file: file.clone(),
+        source,
+    })?;
     parse_reference(&text, &file)
 }
 
@@ -59,23 +69,51 @@ pub fn parse_reference(text: &str, file: &str) -> Result<Vec<ReferenceRow>, Eval
     let mut lines = text.lines().enumerate();
     let header = lines.next().map(|(_, l)| l.trim()).unwrap_or("");
     if header != "joint,measure,condition,mean,sd" {
-        return Err(EvaluationError::Format { file: file.into(), line: 1, message: format!("expected the header joint,measure,condition,mean,sd, found '{header}'") });
+        return Err(EvaluationError::Format {
+            file: file.into(),
+            line: 1,
+            message: format!(
+                "expected the header joint,measure,condition,mean,sd, found '{header}'"
+            ),
+        });
     }
     for (i, line) in lines {
         if line.trim().is_empty() {
             continue;
         }
         let f: Vec<&str> = line.split(',').map(str::trim).collect();
-        let bad = |m: String| EvaluationError::Format { file: file.into(), line: i + 1, message: m };
+        let bad = |m: String| EvaluationError::Format {
+            file: file.into(),
+            line: i + 1,
+            message: m,
+        };
         if f.len() != 5 {
             return Err(bad(format!("expected 5 fields, found {}", f.len())));
         }
         if measure_value(f[0], f[1], &ClinicalMeasures::default()).is_none() {
             return Err(bad(format!("unknown measure {} {}", f[0], f[1])));
         }
-        let condition = if f[2].eq_ignore_ascii_case("ROM") { Condition::Rom } else { Condition::FlexionDeg(f[2].parse().map_err(|_| bad(format!("condition '{}' is neither a flexion angle nor ROM", f[2])))?) };
-        let num = |s: &str| s.parse::<f64>().map_err(|_| bad(format!("'{s}' is not a number")));
-        rows.push(ReferenceRow { joint: f[0].into(), measure: f[1].into(), condition, mean: num(f[3])?, sd: num(f[4])? });
+        let condition = if f[2].eq_ignore_ascii_case("ROM") {
+            Condition::Rom
+        } else {
+            Condition::FlexionDeg(f[2].parse().map_err(|_| {
+                bad(format!(
+                    "condition '{}' is neither a flexion angle nor ROM",
+                    f[2]
+                ))
+            })?)
+        };
+        let num = |s: &str| {
+            s.parse::<f64>()
+                .map_err(|_| bad(format!("'{s}' is not a number")))
+        };
+        rows.push(ReferenceRow {
+            joint: f[0].into(),
+            measure: f[1].into(),
+            condition,
+            mean: num(f[3])?,
+            sd: num(f[4])?,
+        });
     }
     Ok(rows)
 }
@@ -110,13 +148,29 @@ pub fn measure_value(joint: &str, measure: &str, m: &ClinicalMeasures) -> Option
 /// The measures where flexion (rad) first rises through `angle` (rad),
 /// linearly interpolated between frames; None if the trial never gets there.
 pub fn at_flexion(series: &[ClinicalMeasures], angle: f64) -> Option<ClinicalMeasures> {
-    let w = series.windows(2).find(|w| w[0].tf.flexion <= angle && w[1].tf.flexion > angle)?;
+    let w = series
+        .windows(2)
+        .find(|w| w[0].tf.flexion <= angle && w[1].tf.flexion > angle)?;
     let s = (angle - w[0].tf.flexion) / (w[1].tf.flexion - w[0].tf.flexion);
     let lerp = |a: f64, b: f64| a + s * (b - a);
-    let lp = |a: &Patellar, b: &Patellar| Patellar { ml: lerp(a.ml, b.ml), ap: lerp(a.ap, b.ap), si: lerp(a.si, b.si), fe: lerp(a.fe, b.fe), aa: lerp(a.aa, b.aa), ie: lerp(a.ie, b.ie) };
+    let lp = |a: &Patellar, b: &Patellar| Patellar {
+        ml: lerp(a.ml, b.ml),
+        ap: lerp(a.ap, b.ap),
+        si: lerp(a.si, b.si),
+        fe: lerp(a.fe, b.fe),
+        aa: lerp(a.aa, b.aa),
+        ie: lerp(a.ie, b.ie),
+    };
     let (a, b) = (&w[0], &w[1]);
     Some(ClinicalMeasures {
-        tf: crate::measures::Tibiofemoral { flexion: angle, ml: lerp(a.tf.ml, b.tf.ml), ap: lerp(a.tf.ap, b.tf.ap), si: lerp(a.tf.si, b.tf.si), aa: lerp(a.tf.aa, b.tf.aa), ie: lerp(a.tf.ie, b.tf.ie) },
+        tf: crate::measures::Tibiofemoral {
+            flexion: angle,
+            ml: lerp(a.tf.ml, b.tf.ml),
+            ap: lerp(a.tf.ap, b.tf.ap),
+            si: lerp(a.tf.si, b.tf.si),
+            aa: lerp(a.tf.aa, b.tf.aa),
+            ie: lerp(a.tf.ie, b.tf.ie),
+        },
         pf: lp(&a.pf, &b.pf),
         pt: lp(&a.pt, &b.pt),
     })
@@ -142,37 +196,83 @@ pub struct EvaluationRow {
 fn mean_sd(v: &[f64]) -> (f64, f64) {
     let n = v.len() as f64;
     let mean = v.iter().sum::<f64>() / n;
-    let sd = if v.len() > 1 { (v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt() } else { f64::NAN };
+    let sd = if v.len() > 1 {
+        (v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt()
+    } else {
+        f64::NAN
+    };
     (mean, sd)
 }
 
 /// Evaluates trials (each a series of measures over its frames) against the
 /// reference; `n_reference` is the number of subjects behind the reference.
-pub fn evaluate(trials: &[Vec<ClinicalMeasures>], reference: &[ReferenceRow], n_reference: usize) -> Vec<EvaluationRow> {
+pub fn evaluate(
+    trials: &[Vec<ClinicalMeasures>],
+    reference: &[ReferenceRow],
+    n_reference: usize,
+) -> Vec<EvaluationRow> {
     let mut rows = Vec::new();
     let conditions: Vec<f64> = {
-        let mut c: Vec<f64> = reference.iter().filter_map(|r| if let Condition::FlexionDeg(d) = r.condition { Some(d) } else { None }).collect();
+        let mut c: Vec<f64> = reference
+            .iter()
+            .filter_map(|r| {
+                if let Condition::FlexionDeg(d) = r.condition {
+                    Some(d)
+                } else {
+                    None
+                }
+            })
+            .collect();
         c.sort_by(f64::total_cmp);
         c.dedup();
         c
     };
-    let at: Vec<Vec<Option<ClinicalMeasures>>> = trials.iter().map(|t| conditions.iter().map(|&c| at_flexion(t, c.to_radians())).collect()).collect();
+    let at: Vec<Vec<Option<ClinicalMeasures>>> = trials
+        .iter()
+        .map(|t| {
+            conditions
+                .iter()
+                .map(|&c| at_flexion(t, c.to_radians()))
+                .collect()
+        })
+        .collect();
     let se = |s_m: f64, n_m: usize, s_r: f64| {
-        let a = if s_m.is_finite() { s_m * s_m / n_m as f64 } else { 0.0 };
+        let a = if s_m.is_finite() {
+            s_m * s_m / n_m as f64
+        } else {
+            0.0
+        };
         let b = s_r * s_r / n_reference.max(1) as f64;
-        if s_m.is_finite() || s_r > 0.0 { (a + b).sqrt() } else { f64::NAN }
+        if s_m.is_finite() || s_r > 0.0 {
+            (a + b).sqrt()
+        } else {
+            f64::NAN
+        }
     };
     for r in reference {
         let (values, rom_means): (Vec<f64>, Vec<f64>) = match r.condition {
             Condition::FlexionDeg(d) => {
-                let k = conditions.iter().position(|&c| c == d).expect("condition listed");
-                (at.iter().filter_map(|t| t[k].as_ref()).filter_map(|m| measure_value(&r.joint, &r.measure, m)).collect(), vec![])
+                let k = conditions
+                    .iter()
+                    .position(|&c| c == d)
+                    .expect("condition listed");
+                (
+                    at.iter()
+                        .filter_map(|t| t[k].as_ref())
+                        .filter_map(|m| measure_value(&r.joint, &r.measure, m))
+                        .collect(),
+                    vec![],
+                )
             }
             Condition::Rom => {
                 // Range of the condition means over the conditions.
                 let means: Vec<f64> = (0..conditions.len())
                     .filter_map(|k| {
-                        let v: Vec<f64> = at.iter().filter_map(|t| t[k].as_ref()).filter_map(|m| measure_value(&r.joint, &r.measure, m)).collect();
+                        let v: Vec<f64> = at
+                            .iter()
+                            .filter_map(|t| t[k].as_ref())
+                            .filter_map(|m| measure_value(&r.joint, &r.measure, m))
+                            .collect();
                         (!v.is_empty()).then(|| mean_sd(&v).0)
                     })
                     .collect();
@@ -181,7 +281,11 @@ pub fn evaluate(trials: &[Vec<ClinicalMeasures>], reference: &[ReferenceRow], n_
         };
         let (n, mean, sd) = match r.condition {
             Condition::Rom if rom_means.len() >= 2 => {
-                let (lo, hi) = rom_means.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), &v| (l.min(v), h.max(v)));
+                let (lo, hi) = rom_means
+                    .iter()
+                    .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), &v| {
+                        (l.min(v), h.max(v))
+                    });
                 (rom_means.len(), hi - lo, f64::NAN)
             }
             Condition::FlexionDeg(_) if !values.is_empty() => {
@@ -209,7 +313,13 @@ pub fn evaluate(trials: &[Vec<ClinicalMeasures>], reference: &[ReferenceRow], n_
 /// The table as CSV text.
 pub fn to_csv(rows: &[EvaluationRow]) -> String {
     let mut s = String::from("joint,measure,condition,n_model,model_mean,model_sd,reference_mean,reference_sd,difference,standard_error\n");
-    let f = |v: f64| if v.is_finite() { format!("{v:.4}") } else { String::new() };
+    let f = |v: f64| {
+        if v.is_finite() {
+            format!("{v:.4}")
+        } else {
+            String::new()
+        }
+    };
     for r in rows {
         s.push_str(&format!(
             "{},{},{},{},{},{},{},{},{},{}\n",
@@ -243,8 +353,15 @@ mod tests {
                 let phase = i as f64 / (n - 1) as f64;
                 let flex = depth * (std::f64::consts::PI * phase).sin();
                 ClinicalMeasures {
-                    tf: Tibiofemoral { flexion: flex.to_radians(), ap: (0.2 * flex + offset_mm) * 1e-3, ..Default::default() },
-                    pf: Patellar { fe: (-0.4 * flex).to_radians(), ..Default::default() },
+                    tf: Tibiofemoral {
+                        flexion: flex.to_radians(),
+                        ap: (0.2 * flex + offset_mm) * 1e-3,
+                        ..Default::default()
+                    },
+                    pf: Patellar {
+                        fe: (-0.4 * flex).to_radians(),
+                        ..Default::default()
+                    },
                     ..Default::default()
                 }
             })
@@ -261,24 +378,45 @@ mod tests {
         assert!((ap20.model_mean - 4.5).abs() < 1e-3, "{}", ap20.model_mean);
         assert!((ap20.difference - 3.2).abs() < 1e-3);
         let se = ((0.5f64.powi(2) * 2.0) / 2.0 + 2.57f64.powi(2) / 4.0).sqrt();
-        assert!((ap20.standard_error - se).abs() < 1e-3, "{} vs {se}", ap20.standard_error);
+        assert!(
+            (ap20.standard_error - se).abs() < 1e-3,
+            "{} vs {se}",
+            ap20.standard_error
+        );
         // ROM over the condition means (20 and 45 deg): 45*0.2+0.5 - (20*0.2+0.5) = 5.
-        assert!((rows[2].model_mean - 5.0).abs() < 1e-3, "{}", rows[2].model_mean);
+        assert!(
+            (rows[2].model_mean - 5.0).abs() < 1e-3,
+            "{}",
+            rows[2].model_mean
+        );
         assert!((rows[3].model_mean - -18.0).abs() < 1e-3);
 
         // Change one output value: the frame where the second trial passes 20 deg.
         let mut changed = trials.clone();
-        let k = changed[1].windows(2).position(|w| w[0].tf.flexion <= 20f64.to_radians() && w[1].tf.flexion > 20f64.to_radians()).unwrap();
+        let k = changed[1]
+            .windows(2)
+            .position(|w| {
+                w[0].tf.flexion <= 20f64.to_radians() && w[1].tf.flexion > 20f64.to_radians()
+            })
+            .unwrap();
         changed[1][k].tf.ap += 0.01;
         changed[1][k + 1].tf.ap += 0.01;
         let rows2 = evaluate(&changed, &reference, 4);
-        assert!((rows2[0].model_mean - (ap20.model_mean + 5.0)).abs() < 1e-6, "the table must follow the outputs");
+        assert!(
+            (rows2[0].model_mean - (ap20.model_mean + 5.0)).abs() < 1e-6,
+            "the table must follow the outputs"
+        );
         assert_eq!(rows2[1], rows[1], "other conditions unchanged");
     }
 
     #[test]
     fn unknown_measure_is_rejected_with_its_line() {
-        let err = parse_reference("joint,measure,condition,mean,sd\nTF,XX_mm,20,1,1\n", "r.csv").unwrap_err().to_string();
+        let err = parse_reference(
+            "joint,measure,condition,mean,sd\nTF,XX_mm,20,1,1\n",
+            "r.csv",
+        )
+        .unwrap_err()
+        .to_string();
         assert!(err.contains("r.csv:2") && err.contains("XX_mm"), "{err}");
     }
 }

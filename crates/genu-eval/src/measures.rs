@@ -60,13 +60,18 @@ fn frame_in_ground(poses: &Poses, f: &BodyFrame) -> Isometry3<f64> {
 
 /// The floating-axis (Cardan z-x-y) angles of frame `b` relative to frame
 /// `a`: about a's z, then the floating axis, then b's y.
-fn floating_angles(a: &Isometry3<f64>, b: &Isometry3<f64>) -> (f64, f64, f64, Vector3<f64>, Vector3<f64>) {
+fn floating_angles(
+    a: &Isometry3<f64>,
+    b: &Isometry3<f64>,
+) -> (f64, f64, f64, Vector3<f64>, Vector3<f64>) {
     let (xa, za) = (a.rotation * Vector3::x(), a.rotation * Vector3::z());
     let (xb, yb) = (b.rotation * Vector3::x(), b.rotation * Vector3::y());
     let e1 = za;
     let e3 = yb;
     let e2 = e3.cross(&e1).normalize();
-    let about = |from: Vector3<f64>, to: Vector3<f64>, axis: Vector3<f64>| from.cross(&to).dot(&axis).atan2(from.dot(&to));
+    let about = |from: Vector3<f64>, to: Vector3<f64>, axis: Vector3<f64>| {
+        from.cross(&to).dot(&axis).atan2(from.dot(&to))
+    };
     let first = about(xa, e2, e1);
     let second = about(e1.cross(&e2), e3, e2);
     let third = about(e2, xb, e3);
@@ -76,7 +81,14 @@ fn floating_angles(a: &Isometry3<f64>, b: &Isometry3<f64>) -> (f64, f64, f64, Ve
 fn patellar(bone: &Isometry3<f64>, patella: &Isometry3<f64>, s: f64) -> Patellar {
     let p = bone.inverse() * Point3::from(patella.translation.vector);
     let (fe, aa, ie, _, _) = floating_angles(bone, patella);
-    Patellar { ml: s * p.z, ap: p.x, si: p.y, fe, aa: s * aa, ie: s * ie }
+    Patellar {
+        ml: s * p.z,
+        ap: p.x,
+        si: p.y,
+        fe,
+        aa: s * aa,
+        ie: s * ie,
+    }
 }
 
 /// The clinical measures of `knee` at `poses`.
@@ -88,8 +100,19 @@ pub fn clinical_measures(knee: &Knee, poses: &Poses) -> ClinicalMeasures {
     let (a, b, c, e2, e1) = floating_angles(&f, &t);
     let e3 = t.rotation * Vector3::y();
     let d = t.translation.vector - f.translation.vector;
-    let tf = Tibiofemoral { flexion: -a, ml: s * d.dot(&e1), ap: d.dot(&e2), si: -d.dot(&e3), aa: s * b, ie: s * c };
-    ClinicalMeasures { tf, pf: patellar(&f, &p, s), pt: patellar(&t, &p, s) }
+    let tf = Tibiofemoral {
+        flexion: -a,
+        ml: s * d.dot(&e1),
+        ap: d.dot(&e2),
+        si: -d.dot(&e3),
+        aa: s * b,
+        ie: s * c,
+    };
+    ClinicalMeasures {
+        tf,
+        pf: patellar(&f, &p, s),
+        pt: patellar(&t, &p, s),
+    }
 }
 
 #[cfg(test)]
@@ -99,12 +122,19 @@ mod tests {
     use nalgebra::{Matrix3, Rotation3, Translation3, UnitQuaternion};
 
     fn model() -> genu_model::Model {
-        genu_model::format::load(&std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models/lenhart2015")).unwrap()
+        genu_model::format::load(
+            &std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models/lenhart2015"),
+        )
+        .unwrap()
     }
 
     /// A knee whose anatomical frames are the body frames of three bodies.
     fn knee(m: &genu_model::Model, side: Side) -> Knee {
-        let bf = |n: &str| BodyFrame { body: n.into(), offset: Offset::IDENTITY, body_id: m.body(n).unwrap() };
+        let bf = |n: &str| BodyFrame {
+            body: n.into(),
+            offset: Offset::IDENTITY,
+            body_id: m.body(n).unwrap(),
+        };
         Knee {
             side,
             tibiofemoral_joint: "knee_r".into(),
@@ -113,12 +143,19 @@ mod tests {
             tibia: bf("tibia_proximal_r"),
             patella: bf("patella_r"),
             landmarks: vec![],
-            patellar_tendon: PatellarTendon { bundles: vec![], tibia_point: [0.0; 3], patella_point: [0.0; 3], length: 0.0 },
+            patellar_tendon: PatellarTendon {
+                bundles: vec![],
+                tibia_point: [0.0; 3],
+                patella_point: [0.0; 3],
+                length: 0.0,
+            },
         }
     }
 
     fn rzxy(a: f64, b: f64, c: f64) -> UnitQuaternion<f64> {
-        UnitQuaternion::from_axis_angle(&Vector3::z_axis(), a) * UnitQuaternion::from_axis_angle(&Vector3::x_axis(), b) * UnitQuaternion::from_axis_angle(&Vector3::y_axis(), c)
+        UnitQuaternion::from_axis_angle(&Vector3::z_axis(), a)
+            * UnitQuaternion::from_axis_angle(&Vector3::x_axis(), b)
+            * UnitQuaternion::from_axis_angle(&Vector3::y_axis(), c)
     }
 
     struct Truth {
@@ -138,7 +175,10 @@ mod tests {
         let d = a.try_inverse().unwrap() * Vector3::new(tf.ml, tf.ap, -tf.si);
         let t = Isometry3::from_parts(Translation3::from(f.translation.vector + d), rt);
         let pf = truth.pf;
-        let p = f * Isometry3::from_parts(Translation3::new(pf.ap, pf.si, pf.ml), rzxy(pf.fe, pf.aa, pf.ie));
+        let p = f * Isometry3::from_parts(
+            Translation3::new(pf.ap, pf.si, pf.ml),
+            rzxy(pf.fe, pf.aa, pf.ie),
+        );
         poses.body[k.femur.body_id] = f;
         poses.body[k.tibia.body_id] = t;
         poses.body[k.patella.body_id] = p;
@@ -147,13 +187,30 @@ mod tests {
 
     fn truth() -> Truth {
         Truth {
-            tf: Tibiofemoral { flexion: 0.9, ml: 0.0023, ap: 0.011, si: 0.037, aa: -0.04, ie: 0.15 },
-            pf: Patellar { ml: 0.004, ap: 0.035, si: -0.03, fe: -0.5, aa: -0.05, ie: 0.06 },
+            tf: Tibiofemoral {
+                flexion: 0.9,
+                ml: 0.0023,
+                ap: 0.011,
+                si: 0.037,
+                aa: -0.04,
+                ie: 0.15,
+            },
+            pf: Patellar {
+                ml: 0.004,
+                ap: 0.035,
+                si: -0.03,
+                fe: -0.5,
+                aa: -0.05,
+                ie: 0.06,
+            },
         }
     }
 
     fn femur_pose() -> Isometry3<f64> {
-        Isometry3::from_parts(Translation3::new(0.1, 0.5, 0.08), UnitQuaternion::from_euler_angles(0.2, -0.3, 0.4))
+        Isometry3::from_parts(
+            Translation3::new(0.1, 0.5, 0.08),
+            UnitQuaternion::from_euler_angles(0.2, -0.3, 0.4),
+        )
     }
 
     fn assert_close(a: &[f64], b: &[f64], what: &str) {
@@ -181,7 +238,11 @@ mod tests {
         // Patellotibial: the patella in the tibial frame, from the same poses.
         let t = poses.body[k.tibia.body_id];
         let rel = t.inverse() * poses.body[k.patella.body_id];
-        assert_close(&[cm.pt.ap, cm.pt.si, cm.pt.ml], &[rel.translation.x, rel.translation.y, rel.translation.z], "patellotibial translations");
+        assert_close(
+            &[cm.pt.ap, cm.pt.si, cm.pt.ml],
+            &[rel.translation.x, rel.translation.y, rel.translation.z],
+            "patellotibial translations",
+        );
     }
 
     #[test]
@@ -194,10 +255,17 @@ mod tests {
         // Mirror every body through the sagittal plane z = 0.
         let mirror = Matrix3::from_diagonal(&Vector3::new(1.0, 1.0, -1.0));
         let mut mirrored = poses.clone();
-        for b in [right.femur.body_id, right.tibia.body_id, right.patella.body_id] {
+        for b in [
+            right.femur.body_id,
+            right.tibia.body_id,
+            right.patella.body_id,
+        ] {
             let iso = poses.body[b];
             let r = mirror * iso.rotation.to_rotation_matrix().matrix() * mirror;
-            mirrored.body[b] = Isometry3::from_parts(Translation3::from(mirror * iso.translation.vector), UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(r)));
+            mirrored.body[b] = Isometry3::from_parts(
+                Translation3::from(mirror * iso.translation.vector),
+                UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(r)),
+            );
         }
         let r = clinical_measures(&right, &poses);
         let l = clinical_measures(&left, &mirrored);
@@ -206,6 +274,10 @@ mod tests {
         assert_close(&p_vec(&l.pt), &p_vec(&r.pt), "left patellotibial");
         // Read as a right knee, the mirrored pose flips exactly ML, AA and IE.
         let wrong = clinical_measures(&right, &mirrored);
-        assert_close(&tf_vec(&wrong.tf), &[r.tf.flexion, -r.tf.ml, r.tf.ap, r.tf.si, -r.tf.aa, -r.tf.ie], "mirror read as right");
+        assert_close(
+            &tf_vec(&wrong.tf),
+            &[r.tf.flexion, -r.tf.ml, r.tf.ap, r.tf.si, -r.tf.aa, -r.tf.ie],
+            "mirror read as right",
+        );
     }
 }

@@ -32,7 +32,11 @@ fn scratch(name: &str) -> PathBuf {
 /// Writes poses of the knee's three bodies in the layout of the shipped
 /// body-transformation files (row-major T11..T44 per body).
 fn write_transformations(path: &Path, bodies: [&str; 3], frames: &[(usize, [Isometry3<f64>; 3])]) {
-    let mut s = format!("nColumns={}\nnRows={}\nDataType=double\nversion=3\nendheader\ntime", 1 + 48, frames.len());
+    let mut s = format!(
+        "nColumns={}\nnRows={}\nDataType=double\nversion=3\nendheader\ntime",
+        1 + 48,
+        frames.len()
+    );
     for b in bodies {
         for i in 1..=4 {
             for j in 1..=4 {
@@ -68,16 +72,39 @@ fn loads_the_three_conditions() {
         // frames 1..60, which together make one flexion cycle (see
         // MatchSettings); all 60 are used.
         assert_eq!(c.frames.len(), 60, "{}", c.name);
-        assert!(c.frames.iter().enumerate().all(|(k, f)| f.frame == k + 1), "{}: frames numbered 1..60", c.name);
-        let (lo, hi) = c.frames.iter().map(|f| flex_deg(&f.measured)).fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), v| (l.min(v), h.max(v)));
-        assert!(lo > 0.0 && hi < 60.0 && hi - lo > 30.0, "{}: measured flexion {lo:.1}-{hi:.1} deg", c.name);
+        assert!(
+            c.frames.iter().enumerate().all(|(k, f)| f.frame == k + 1),
+            "{}: frames numbered 1..60",
+            c.name
+        );
+        let (lo, hi) = c
+            .frames
+            .iter()
+            .map(|f| flex_deg(&f.measured))
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), v| {
+                (l.min(v), h.max(v))
+            });
+        assert!(
+            lo > 0.0 && hi < 60.0 && hi - lo > 30.0,
+            "{}: measured flexion {lo:.1}-{hi:.1} deg",
+            c.name
+        );
         // Times inside the matching cycle, one frame interval apart (cyclic).
         let s = MatchSettings::default();
-        assert!(c.frames.iter().all(|f| f.time >= s.window_start && f.time < s.window_start + s.period));
+        assert!(c
+            .frames
+            .iter()
+            .all(|f| f.time >= s.window_start && f.time < s.window_start + s.period));
         assert!((c.matching.frame_interval - s.period / 60.0).abs() < 1e-12);
         for w in c.frames.windows(2) {
             let dt = (w[1].time - w[0].time).rem_euclid(s.period);
-            assert!((dt - c.matching.frame_interval).abs() < 1e-9, "{}: frame {} to {}: {dt} s", c.name, w[0].frame, w[1].frame);
+            assert!(
+                (dt - c.matching.frame_interval).abs() < 1e-9,
+                "{}: frame {} to {}: {dt} s",
+                c.name,
+                w[0].frame,
+                w[1].frame
+            );
         }
     }
 }
@@ -102,13 +129,35 @@ fn frames_match_the_kfec_curve() {
         // exactly (fitted sinusoids: 26.6 +- 17.2, 28.5 +- 22.6 and
         // 25.7 +- 24.2 deg), not a timing error: the phase agrees on
         // nearly every frame away from the turning points.
-        assert!(pm.rms_error.to_degrees() < 4.5, "{}: RMS {:.2} deg", c.name, pm.rms_error.to_degrees());
-        assert!(pm.phase_checked >= 40 && pm.same_phase as f64 >= 0.9 * pm.phase_checked as f64, "{}: {}/{}", c.name, pm.same_phase, pm.phase_checked);
+        assert!(
+            pm.rms_error.to_degrees() < 4.5,
+            "{}: RMS {:.2} deg",
+            c.name,
+            pm.rms_error.to_degrees()
+        );
+        assert!(
+            pm.phase_checked >= 40 && pm.same_phase as f64 >= 0.9 * pm.phase_checked as f64,
+            "{}: {}/{}",
+            c.name,
+            pm.same_phase,
+            pm.phase_checked
+        );
         // The peak of the measured flexion falls near the kfec peak (45 deg
         // at t = 2 s and 4 s).
-        let peak = c.frames.iter().max_by(|a, b| a.measured.tf.flexion.total_cmp(&b.measured.tf.flexion)).unwrap();
-        let from_peak = ((peak.time - 2.0).rem_euclid(2.0)).min((2.0 - (peak.time - 2.0)).rem_euclid(2.0));
-        assert!(from_peak < 0.25, "{}: measured peak at frame {} -> {:.3} s", c.name, peak.frame, peak.time);
+        let peak = c
+            .frames
+            .iter()
+            .max_by(|a, b| a.measured.tf.flexion.total_cmp(&b.measured.tf.flexion))
+            .unwrap();
+        let from_peak =
+            ((peak.time - 2.0).rem_euclid(2.0)).min((2.0 - (peak.time - 2.0)).rem_euclid(2.0));
+        assert!(
+            from_peak < 0.25,
+            "{}: measured peak at frame {} -> {:.3} s",
+            c.name,
+            peak.frame,
+            peak.time
+        );
     }
 }
 
@@ -119,7 +168,11 @@ fn known_phase_is_recovered() {
     let m = model();
     let knee = m.knee.as_ref().unwrap();
     let dir = scratch("phase");
-    std::fs::copy(data_dir().join("kfec_elastic.mot"), dir.join("kfec_elastic.mot")).unwrap();
+    std::fs::copy(
+        data_dir().join("kfec_elastic.mot"),
+        dir.join("kfec_elastic.mot"),
+    )
+    .unwrap();
     let (phase, n) = (2.37, 50);
     let kflex = m.coordinate("knee_flex_r").unwrap();
     let mut frames = Vec::new();
@@ -130,17 +183,42 @@ fn known_phase_is_recovered() {
         q[kflex] = (25.0 - 20.0 * (std::f64::consts::PI * (t - 1.0)).cos()).to_radians();
         let mut poses = Poses::new(&m);
         forward_kinematics(&m, &q, &mut poses);
-        frames.push((k + 1, [poses.body[knee.femur.body_id], poses.body[knee.tibia.body_id], poses.body[knee.patella.body_id]]));
+        frames.push((
+            k + 1,
+            [
+                poses.body[knee.femur.body_id],
+                poses.body[knee.tibia.body_id],
+                poses.body[knee.patella.body_id],
+            ],
+        ));
     }
-    write_transformations(&dir.join(poses_file("elastic")), [&knee.femur.body, &knee.tibia.body, &knee.patella.body], &frames);
+    write_transformations(
+        &dir.join(poses_file("elastic")),
+        [&knee.femur.body, &knee.tibia.body, &knee.patella.body],
+        &frames,
+    );
     let c = load_condition(&m, &dir, "elastic").unwrap();
-    assert!((c.matching.phase - phase).abs() < 1e-4, "phase {} vs {phase}", c.matching.phase);
-    assert!(c.matching.rms_error.to_degrees() < 0.01, "{}", c.matching.rms_error.to_degrees());
+    assert!(
+        (c.matching.phase - phase).abs() < 1e-4,
+        "phase {} vs {phase}",
+        c.matching.phase
+    );
+    assert!(
+        c.matching.rms_error.to_degrees() < 0.01,
+        "{}",
+        c.matching.rms_error.to_degrees()
+    );
     assert_eq!(c.matching.same_phase, c.matching.phase_checked);
     for f in &c.frames {
         // The coordinate that reproduces the measured flexion is the one the
         // frame was made with.
-        assert!((f.knee_flexion_coordinate - f.kfec_knee_flexion).abs() < 1e-4, "frame {}: {} vs {}", f.frame, f.knee_flexion_coordinate, f.kfec_knee_flexion);
+        assert!(
+            (f.knee_flexion_coordinate - f.kfec_knee_flexion).abs() < 1e-4,
+            "frame {}: {} vs {}",
+            f.frame,
+            f.knee_flexion_coordinate,
+            f.kfec_knee_flexion
+        );
     }
     std::fs::remove_dir_all(&dir).ok();
 }
@@ -155,15 +233,35 @@ fn kfec_inputs_at_the_matched_times() {
     let (amp, w) = (20f64.to_radians(), pi);
     for f in &c.frames {
         let u = w * (f.time - 1.0);
-        let (q, qd, qdd) = (25f64.to_radians() - amp * u.cos(), amp * w * u.sin(), amp * w * w * u.cos());
+        let (q, qd, qdd) = (
+            25f64.to_radians() - amp * u.cos(),
+            amp * w * u.sin(),
+            amp * w * w * u.cos(),
+        );
         assert!((f.kfec_knee_flexion - q).abs() < 1e-4, "frame {}", f.frame);
-        assert!((f.knee_flexion_speed - qd).abs() < 5e-3 * amp * w, "frame {}: speed {} vs {qd}", f.frame, f.knee_flexion_speed);
-        assert!((f.knee_flexion_acceleration - qdd).abs() < 1e-2 * amp * w * w, "frame {}: acceleration {} vs {qdd}", f.frame, f.knee_flexion_acceleration);
+        assert!(
+            (f.knee_flexion_speed - qd).abs() < 5e-3 * amp * w,
+            "frame {}: speed {} vs {qd}",
+            f.frame,
+            f.knee_flexion_speed
+        );
+        assert!(
+            (f.knee_flexion_acceleration - qdd).abs() < 1e-2 * amp * w * w,
+            "frame {}: acceleration {} vs {qdd}",
+            f.frame,
+            f.knee_flexion_acceleration
+        );
         assert!((f.ankle_flexion - (-20f64).to_radians()).abs() < 1e-12);
         assert!((f.tibia_point - nalgebra::Point3::new(0.0, -0.35, 0.0)).norm() < 1e-12);
         // kfec_elastic.mot: -57.142857 N at 5 deg, +40 N at 45 deg, linear.
-        let expected = -57.142857 + (40.0 + 57.142857) * (f.kfec_knee_flexion.to_degrees() - 5.0) / 40.0;
-        assert!((f.tibia_force.x - expected).abs() < 0.05, "frame {}: {} vs {expected}", f.frame, f.tibia_force.x);
+        let expected =
+            -57.142857 + (40.0 + 57.142857) * (f.kfec_knee_flexion.to_degrees() - 5.0) / 40.0;
+        assert!(
+            (f.tibia_force.x - expected).abs() < 0.05,
+            "frame {}: {} vs {expected}",
+            f.frame,
+            f.tibia_force.x
+        );
         assert_eq!((f.tibia_force.y, f.tibia_force.z), (0.0, 0.0));
     }
 }
@@ -191,11 +289,30 @@ fn poses_from_known_transforms_give_their_measures() {
     let dir = scratch("known");
     let path = dir.join("x.sto");
     let b = |p: &genu_model::BodyFrame| poses.body[p.body_id];
-    write_transformations(&path, [&knee.femur.body, &knee.tibia.body, &knee.patella.body], &[(7, [b(&knee.femur), b(&knee.tibia), b(&knee.patella)])]);
+    write_transformations(
+        &path,
+        [&knee.femur.body, &knee.tibia.body, &knee.patella.body],
+        &[(7, [b(&knee.femur), b(&knee.tibia), b(&knee.patella)])],
+    );
     let read = read_measured_poses(&path, knee).unwrap();
     assert_eq!(read[0].0, 7);
     let got = measured_measures(&m, knee, &read)[0];
-    let v = |c: &ClinicalMeasures| [c.tf.flexion, c.tf.ml, c.tf.ap, c.tf.si, c.tf.aa, c.tf.ie, c.pf.ml, c.pf.ap, c.pf.si, c.pf.fe, c.pf.aa, c.pf.ie];
+    let v = |c: &ClinicalMeasures| {
+        [
+            c.tf.flexion,
+            c.tf.ml,
+            c.tf.ap,
+            c.tf.si,
+            c.tf.aa,
+            c.tf.ie,
+            c.pf.ml,
+            c.pf.ap,
+            c.pf.si,
+            c.pf.fe,
+            c.pf.aa,
+            c.pf.ie,
+        ]
+    };
     for (a, e) in v(&got).iter().zip(v(&truth)) {
         assert!((a - e).abs() < 1e-9, "{:?} vs {:?}", v(&got), v(&truth));
     }
@@ -225,7 +342,10 @@ fn damaged_file_names_the_file_and_line() {
     lines[19] = cut.join("\t");
     std::fs::write(&path, lines.join("\n") + "\n").unwrap();
     let err = load_condition(&m, &dir, "passive").unwrap_err().to_string();
-    assert!(err.contains("passive_body_transformations.sto") && err.contains("line 20"), "{err}");
+    assert!(
+        err.contains("passive_body_transformations.sto") && err.contains("line 20"),
+        "{err}"
+    );
 
     // A damaged kfec file too, and a row that is not a rotation.
     std::fs::copy(data_dir().join("passive_body_transformations.sto"), &path).unwrap();
@@ -235,7 +355,10 @@ fn damaged_file_names_the_file_and_line() {
     kl[100] = kl[100].replacen("0.", "x.", 1);
     std::fs::write(&kpath, kl.join("\n") + "\n").unwrap();
     let err = load_condition(&m, &dir, "passive").unwrap_err().to_string();
-    assert!(err.contains("kfec_halfhz.mot") && err.contains("line 101"), "{err}");
+    assert!(
+        err.contains("kfec_halfhz.mot") && err.contains("line 101"),
+        "{err}"
+    );
 
     std::fs::copy(data_dir().join("kfec_halfhz.mot"), &kpath).unwrap();
     let mut lines: Vec<String> = text.lines().map(String::from).collect();
@@ -244,9 +367,18 @@ fn damaged_file_names_the_file_and_line() {
     lines[9] = f.join("\t");
     std::fs::write(&path, lines.join("\n") + "\n").unwrap();
     let err = load_condition(&m, &dir, "passive").unwrap_err().to_string();
-    assert!(err.contains("passive_body_transformations.sto") && err.contains("frame 3") && err.contains("femur_distal_r") && err.contains("not a rotation"), "{err}");
+    assert!(
+        err.contains("passive_body_transformations.sto")
+            && err.contains("frame 3")
+            && err.contains("femur_distal_r")
+            && err.contains("not a rotation"),
+        "{err}"
+    );
 
-    assert!(matches!(load_condition(&m, &dir, "walking"), Err(MriError::UnknownCondition(_))));
+    assert!(matches!(
+        load_condition(&m, &dir, "walking"),
+        Err(MriError::UnknownCondition(_))
+    ));
     std::fs::remove_dir_all(&dir).ok();
 }
 
@@ -255,7 +387,11 @@ fn damaged_file_names_the_file_and_line() {
 fn supine_posture_and_tibial_load() {
     let m = model();
     let c = load_condition(&m, &data_dir(), "inertia").unwrap();
-    let f = c.frames.iter().max_by(|a, b| a.tibia_force.norm().total_cmp(&b.tibia_force.norm())).unwrap();
+    let f = c
+        .frames
+        .iter()
+        .max_by(|a, b| a.tibia_force.norm().total_cmp(&b.tibia_force.norm()))
+        .unwrap();
     let q = driven_coordinates(&m, f).unwrap();
     let id = |n: &str| m.coordinate(n).unwrap();
     assert!((q[id("pelvis_tilt")] - 90f64.to_radians()).abs() < 1e-12);
@@ -263,8 +399,14 @@ fn supine_posture_and_tibial_load() {
     assert_eq!(q[id("ankle_flex_r")], f.ankle_flexion);
     assert_eq!(q[id("knee_flex_r")], f.knee_flexion_coordinate);
     let defaults = m.default_coordinates();
-    let changed: Vec<&str> = (0..q.len()).filter(|&i| q[i] != defaults[i]).map(|i| m.coordinates[i].name.as_str()).collect();
-    assert_eq!(changed, ["pelvis_tilt", "hip_flex_r", "knee_flex_r", "ankle_flex_r"]);
+    let changed: Vec<&str> = (0..q.len())
+        .filter(|&i| q[i] != defaults[i])
+        .map(|i| m.coordinates[i].name.as_str())
+        .collect();
+    assert_eq!(
+        changed,
+        ["pelvis_tilt", "hip_flex_r", "knee_flex_r", "ankle_flex_r"]
+    );
 
     let mut poses = Poses::new(&m);
     forward_kinematics(&m, &q, &mut poses);
@@ -282,7 +424,11 @@ fn supine_posture_and_tibial_load() {
     assert!((load.force - tibia.rotation * Vector3::x() * f.tibia_force.x).norm() < 1e-9);
     assert!(((load.point - tibia.translation.vector).coords.norm() - 0.35).abs() < 1e-9);
     assert!((tibia.inverse() * load.point - f.tibia_point).norm() < 1e-12);
-    assert!(load.force.norm() > 30.0, "the largest inertia load, {} N", load.force.norm());
+    assert!(
+        load.force.norm() > 30.0,
+        "the largest inertia load, {} N",
+        load.force.norm()
+    );
 
     // Registered on the measured femur, the supine model's ground axes fall
     // within a few degrees of the imaging axes (model up = imaging -x): the
@@ -294,14 +440,32 @@ fn supine_posture_and_tibial_load() {
         for f in &c.frames {
             let q = driven_coordinates(&m, f).unwrap();
             forward_kinematics(&m, &q, &mut poses);
-            let r = femur_registration(&m, &poses, f).unwrap().rotation.to_rotation_matrix();
+            let r = femur_registration(&m, &poses, f)
+                .unwrap()
+                .rotation
+                .to_rotation_matrix();
             let perm = r.matrix().map(|v| v.round());
-            let off = nalgebra::Rotation3::from_matrix_unchecked(r.matrix() * perm.transpose()).angle();
+            let off =
+                nalgebra::Rotation3::from_matrix_unchecked(r.matrix() * perm.transpose()).angle();
             worst = worst.max(off);
-            assert!((r * Vector3::y() + Vector3::x()).norm() < 0.2, "{} frame {}", c.name, f.frame);
+            assert!(
+                (r * Vector3::y() + Vector3::x()).norm() < 0.2,
+                "{} frame {}",
+                c.name,
+                f.frame
+            );
         }
-        println!("{}: supine model femur within {:.1} deg of a scanner-aligned pose", c.name, worst.to_degrees());
-        assert!(worst < 10f64.to_radians(), "{}: {:.1} deg", c.name, worst.to_degrees());
+        println!(
+            "{}: supine model femur within {:.1} deg of a scanner-aligned pose",
+            c.name,
+            worst.to_degrees()
+        );
+        assert!(
+            worst < 10f64.to_radians(),
+            "{}: {:.1} deg",
+            c.name,
+            worst.to_degrees()
+        );
     }
 }
 
@@ -326,30 +490,58 @@ fn rms_table_and_csv() {
     pred[2].tf.ie = f64::NAN;
     let rows = rms_table(&[("passive".into(), pred.clone(), meas.clone())]);
     assert_eq!(rows.len(), 11);
-    let row = |j: &str, n: &str| rows.iter().find(|r| r.joint == j && r.measure == n).unwrap();
-    assert!((row("TF", "AP").rms - 1.0).abs() < 1e-9 && row("TF", "AP").mean_difference.abs() < 1e-9);
-    assert!((row("PF", "FE").rms - 2.0).abs() < 1e-9 && (row("PF", "FE").mean_difference - 2.0).abs() < 1e-9);
+    let row = |j: &str, n: &str| {
+        rows.iter()
+            .find(|r| r.joint == j && r.measure == n)
+            .unwrap()
+    };
+    assert!(
+        (row("TF", "AP").rms - 1.0).abs() < 1e-9 && row("TF", "AP").mean_difference.abs() < 1e-9
+    );
+    assert!(
+        (row("PF", "FE").rms - 2.0).abs() < 1e-9
+            && (row("PF", "FE").mean_difference - 2.0).abs() < 1e-9
+    );
     assert_eq!(row("PF", "FE").unit, "deg");
     assert_eq!((row("TF", "IE").frames, row("TF", "ML").frames), (3, 4));
     assert_eq!(row("TF", "ML").rms, 0.0);
 
     let csv = rms_csv(&rows);
     let mut l = csv.lines();
-    assert_eq!(l.next(), Some("condition,joint,measure,unit,rms,mean_difference,frames"));
+    assert_eq!(
+        l.next(),
+        Some("condition,joint,measure,unit,rms,mean_difference,frames")
+    );
     assert_eq!(l.next(), Some("passive,TF,ML,mm,0.0000,0.0000,4"));
     assert_eq!(csv.lines().count(), 12);
 
     let mc = measures_csv(&[1, 2, 3, 4], &pred, &meas);
     let header = mc.lines().next().unwrap();
     let mut expected = String::from("frame,TF_flexion_deg");
-    for m in ["TF_ML_mm", "TF_AP_mm", "TF_SI_mm", "TF_AA_deg", "TF_IE_deg", "PF_ML_mm", "PF_AP_mm", "PF_SI_mm", "PF_FE_deg", "PF_AA_deg", "PF_IE_deg"] {
+    for m in [
+        "TF_ML_mm",
+        "TF_AP_mm",
+        "TF_SI_mm",
+        "TF_AA_deg",
+        "TF_IE_deg",
+        "PF_ML_mm",
+        "PF_AP_mm",
+        "PF_SI_mm",
+        "PF_FE_deg",
+        "PF_AA_deg",
+        "PF_IE_deg",
+    ] {
         expected.push_str(&format!(",{m}_predicted,{m}_measured"));
     }
     assert_eq!(header, expected);
     let row3: Vec<&str> = mc.lines().nth(3).unwrap().split(',').collect();
     assert_eq!(row3.len(), 24);
     assert_eq!(&row3[..2], ["3", "20.0000"]);
-    assert_eq!(&row3[4..6], ["3.0000", "2.0000"], "TF_AP_mm predicted, measured");
+    assert_eq!(
+        &row3[4..6],
+        ["3.0000", "2.0000"],
+        "TF_AP_mm predicted, measured"
+    );
     assert_eq!(&row3[10..12], ["NaN", "0.0000"], "TF_IE_deg");
 }
 
@@ -367,7 +559,14 @@ fn measured_ranges_and_default_pose_baseline() {
     }
     let mut results = Vec::new();
     for c in &conditions {
-        let range = |f: &dyn Fn(&ClinicalMeasures) -> f64| c.frames.iter().map(|x| f(&x.measured)).fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), v| (l.min(v), h.max(v)));
+        let range = |f: &dyn Fn(&ClinicalMeasures) -> f64| {
+            c.frames
+                .iter()
+                .map(|x| f(&x.measured))
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), v| {
+                    (l.min(v), h.max(v))
+                })
+        };
         let r = [
             ("TF flexion deg", range(&|x| x.tf.flexion.to_degrees())),
             ("TF AP mm", range(&|x| x.tf.ap * 1e3)),
@@ -376,7 +575,14 @@ fn measured_ranges_and_default_pose_baseline() {
             ("TF AA deg", range(&|x| x.tf.aa.to_degrees())),
             ("PF FE deg", range(&|x| x.pf.fe.to_degrees())),
         ];
-        println!("{} measured: {}", c.name, r.iter().map(|(n, (l, h))| format!("{n} {l:.1}..{h:.1}")).collect::<Vec<_>>().join(", "));
+        println!(
+            "{} measured: {}",
+            c.name,
+            r.iter()
+                .map(|(n, (l, h))| format!("{n} {l:.1}..{h:.1}"))
+                .collect::<Vec<_>>()
+                .join(", ")
+        );
         let predicted: Vec<ClinicalMeasures> = c
             .frames
             .iter()
@@ -388,24 +594,46 @@ fn measured_ranges_and_default_pose_baseline() {
             })
             .collect();
         for (p, f) in predicted.iter().zip(&c.frames) {
-            assert!((p.tf.flexion - f.measured.tf.flexion).abs() < 1e-9, "frame {}: the default pose is at the measured flexion", f.frame);
+            assert!(
+                (p.tf.flexion - f.measured.tf.flexion).abs() < 1e-9,
+                "frame {}: the default pose is at the measured flexion",
+                f.frame
+            );
         }
         results.push((c, predicted));
     }
     let rows = write_tables(&dir, &results).unwrap();
     println!("default pose (no FDK) vs measured, RMS (mean difference):");
     for c in CONDITIONS {
-        let line: Vec<String> = rows.iter().filter(|r| r.condition == c).map(|r| format!("{} {} {:.2} ({:+.2}) {}", r.joint, r.measure, r.rms, r.mean_difference, r.unit)).collect();
+        let line: Vec<String> = rows
+            .iter()
+            .filter(|r| r.condition == c)
+            .map(|r| {
+                format!(
+                    "{} {} {:.2} ({:+.2}) {}",
+                    r.joint, r.measure, r.rms, r.mean_difference, r.unit
+                )
+            })
+            .collect();
         println!("  {c}: {}", line.join(", "));
     }
     assert_eq!(rows.len(), 33);
     // Elastic PF: the 5 frames whose patella is on the femur.
-    assert!(rows.iter().all(|r| r.frames == if r.condition == "elastic" && r.joint == "PF" { 5 } else { 60 } && r.rms.is_finite()));
+    assert!(rows.iter().all(|r| r.frames
+        == if r.condition == "elastic" && r.joint == "PF" {
+            5
+        } else {
+            60
+        }
+        && r.rms.is_finite()));
     for c in CONDITIONS {
         let text = std::fs::read_to_string(dir.join(format!("{c}_measures.csv"))).unwrap();
         assert_eq!(text.lines().count(), 61);
     }
-    assert_eq!(std::fs::read_to_string(dir.join("rms.csv")).unwrap(), rms_csv(&rows));
+    assert_eq!(
+        std::fs::read_to_string(dir.join("rms.csv")).unwrap(),
+        rms_csv(&rows)
+    );
     std::fs::remove_dir_all(&dir).ok();
 }
 
@@ -418,21 +646,40 @@ fn measured_patella_is_checked_against_the_cartilage() {
     let model_dir = root().join("models/lenhart2015");
     for c in load_all(&m, &data_dir()).unwrap() {
         let checks = patella_tracking(&m, &model_dir, &c).unwrap();
-        let tracked: Vec<usize> = c.frames.iter().zip(&checks).filter(|(_, k)| k.tracked).map(|(f, _)| f.frame).collect();
+        let tracked: Vec<usize> = c
+            .frames
+            .iter()
+            .zip(&checks)
+            .filter(|(_, k)| k.tracked)
+            .map(|(f, _)| f.frame)
+            .collect();
         let max_gap = checks.iter().map(|k| k.gap).fold(0.0, f64::max);
-        let (lo, hi) = c.frames.iter().map(|f| f.patellar_tendon_length).fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), v| (l.min(v), h.max(v)));
+        let (lo, hi) = c
+            .frames
+            .iter()
+            .map(|f| f.patellar_tendon_length)
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), v| {
+                (l.min(v), h.max(v))
+            });
         println!("{}: patella tracked in {} of {} frames, largest gap {:.1} mm; measured tendon length {:.1}-{:.1} mm (model rigid tendon {:.1} mm)", c.name, tracked.len(), c.frames.len(), max_gap * 1e3, lo * 1e3, hi * 1e3, m.knee.as_ref().unwrap().patellar_tendon.length * 1e3);
         match c.name.as_str() {
             "elastic" => {
                 assert_eq!(tracked, [1, 2, 3, 4, 5], "elastic");
-                assert!(checks[20].gap > 0.015, "frame 21 is {} m off the femur", checks[20].gap);
+                assert!(
+                    checks[20].gap > 0.015,
+                    "frame 21 is {} m off the femur",
+                    checks[20].gap
+                );
             }
             _ => {
                 assert_eq!(tracked.len(), 60, "{}", c.name);
                 assert!(max_gap < PATELLA_GAP_LIMIT && hi - lo < 0.005);
             }
         }
-        let masked = without_untracked_patella(&c.frames.iter().map(|f| f.measured).collect::<Vec<_>>(), &checks);
+        let masked = without_untracked_patella(
+            &c.frames.iter().map(|f| f.measured).collect::<Vec<_>>(),
+            &checks,
+        );
         let rows = rms_table(&[(c.name.clone(), masked.clone(), masked)]);
         for r in &rows {
             let expected = if r.joint == "PF" { tracked.len() } else { 60 };

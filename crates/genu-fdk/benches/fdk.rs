@@ -17,9 +17,18 @@ fn setup() -> (Fdk, TrialInput) {
     let dir = root.join("trials/synthetic_lunges");
     let cfg = genu_mko::TrialConfig::read(&dir).expect("trial.toml");
     let p = genu_mko::process_folder(&model, &dir, &cfg).expect("MKO");
-    let (data, fit, kin) = p.trials.iter().find(|t| t.1.name == "lunge_90").expect("lunge_90");
+    let (data, fit, kin) = p
+        .trials
+        .iter()
+        .find(|t| t.1.name == "lunge_90")
+        .expect("lunge_90");
     let input = trial_input(&model, data, fit, kin, cfg.mko.cutoff_hz, None).expect("input");
-    let fdk = Fdk::new(&model, |f| genu_model::format::load_mesh(&mdir, f).map_err(|e| e.to_string()), FdkOptions::default()).expect("fdk");
+    let fdk = Fdk::new(
+        &model,
+        |f| genu_model::format::load_mesh(&mdir, f).map_err(|e| e.to_string()),
+        FdkOptions::default(),
+    )
+    .expect("fdk");
     (fdk, input)
 }
 
@@ -29,17 +38,31 @@ fn bench(c: &mut Criterion) {
     let flex = |k: usize| input.q[k][fc].to_degrees();
     let mut prev = None;
     let mut targets = vec![20.0, 45.0, 60.0];
-    let head = TrialInput { name: "head".into(), times: input.times[..200].to_vec(), q: input.q[..200].to_vec(), qd: input.qd[..200].to_vec(), qdd: input.qdd[..200].to_vec(), loads: input.loads[..200].to_vec() };
+    let head = TrialInput {
+        name: "head".into(),
+        times: input.times[..200].to_vec(),
+        q: input.q[..200].to_vec(),
+        qd: input.qd[..200].to_vec(),
+        qdd: input.qdd[..200].to_vec(),
+        loads: input.loads[..200].to_vec(),
+    };
     let solved = solve_trial(&mut fdk, &head, None, |_| {});
     for k in 1..200 {
         if let Some(&t) = targets.first() {
             if flex(k) >= t {
                 let z = solved[k - 1].as_ref().expect("frame").z.clone();
                 let frame = input.frame(k);
-                c.bench_function(&format!("fdk frame at {t:.0} deg (lunge_90 frame {k}, warm start)"), |b| b.iter(|| fdk.solve_frame(&frame, &z).expect("solve")));
+                c.bench_function(
+                    &format!("fdk frame at {t:.0} deg (lunge_90 frame {k}, warm start)"),
+                    |b| b.iter(|| fdk.solve_frame(&frame, &z).expect("solve")),
+                );
                 if prev.is_none() {
-                    c.bench_function(&format!("fdk residual and Jacobian at {t:.0} deg"), |b| b.iter(|| fdk.residual_and_jacobian(&frame, &z).expect("jacobian")));
-                    c.bench_function(&format!("fdk residual alone at {t:.0} deg"), |b| b.iter(|| fdk.residual(&frame, &z).expect("residual")));
+                    c.bench_function(&format!("fdk residual and Jacobian at {t:.0} deg"), |b| {
+                        b.iter(|| fdk.residual_and_jacobian(&frame, &z).expect("jacobian"))
+                    });
+                    c.bench_function(&format!("fdk residual alone at {t:.0} deg"), |b| {
+                        b.iter(|| fdk.residual(&frame, &z).expect("residual"))
+                    });
                     prev = Some(k);
                 }
                 targets.remove(0);

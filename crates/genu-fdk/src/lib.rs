@@ -137,7 +137,13 @@ impl Default for FdkOptions {
             // between frames of fast motion: 0.1 rad per step, translations
             // 1 cm (METHOD section 8). The tolerance grows with 5e-4 of the
             // contact load (2 N at 4 kN): see the crate docs, Tolerance.
-            newton: SolveOptions { max_iterations: 50, max_angle_step: 0.1, relative_tolerance: 5e-4, time_limit: Some(Duration::from_secs(20)), ..SolveOptions::default() },
+            newton: SolveOptions {
+                max_iterations: 50,
+                max_angle_step: 0.1,
+                relative_tolerance: 5e-4,
+                time_limit: Some(Duration::from_secs(20)),
+                ..SolveOptions::default()
+            },
             power: 3.0,
             strength: StrengthModel::ForceLengthVelocity,
             patella: PatellaMode::RigidTendon,
@@ -266,9 +272,15 @@ pub struct Fdk {
 
 impl Fdk {
     /// Builds the FDK knee; `mesh` reads a mesh file named in the model.
-    pub fn new(model: &Model, mesh: impl FnMut(&str) -> Result<TriangleMesh, String>, options: FdkOptions) -> Result<Fdk, FdkError> {
+    pub fn new(
+        model: &Model,
+        mesh: impl FnMut(&str) -> Result<TriangleMesh, String>,
+        options: FdkOptions,
+    ) -> Result<Fdk, FdkError> {
         if options.patella == PatellaMode::Held {
-            return Err(FdkError::Model("FDK needs the patella free (rigid or elastic tendon)".into()));
+            return Err(FdkError::Model(
+                "FDK needs the patella free (rigid or elastic tendon)".into(),
+            ));
         }
         let mut knee = PassiveKnee::with_patella(model, mesh, 0.0, options.patella)?;
         // The iliotibial band: in the Lenhart model it runs from the pelvis
@@ -278,25 +290,59 @@ impl Fdk {
         knee.add_multi_joint_ligaments()?;
         let model = &knee.model;
         let root = root_joint(model)?;
-        let k = model.knee.as_ref().ok_or_else(|| FdkError::Model("the model defines no knee".into()))?;
-        let joint = |name: &str| model.index.joints.get(name).copied().ok_or_else(|| FdkError::Model(format!("no joint '{name}'")));
-        let mut quasi_static: Vec<CoordId> = joint_coordinates(model, joint(&k.tibiofemoral_joint)?).into_iter().filter(|&c| c != knee.flexion).collect();
+        let k = model
+            .knee
+            .as_ref()
+            .ok_or_else(|| FdkError::Model("the model defines no knee".into()))?;
+        let joint = |name: &str| {
+            model
+                .index
+                .joints
+                .get(name)
+                .copied()
+                .ok_or_else(|| FdkError::Model(format!("no joint '{name}'")))
+        };
+        let mut quasi_static: Vec<CoordId> =
+            joint_coordinates(model, joint(&k.tibiofemoral_joint)?)
+                .into_iter()
+                .filter(|&c| c != knee.flexion)
+                .collect();
         quasi_static.extend(joint_coordinates(model, joint(&k.patellofemoral_joint)?));
-        let mut rows: Vec<CoordId> = (0..model.muscles.len()).flat_map(|m| spanned_coordinates(model, m)).collect();
+        let mut rows: Vec<CoordId> = (0..model.muscles.len())
+            .flat_map(|m| spanned_coordinates(model, m))
+            .collect();
         rows.extend_from_slice(&root.coordinates);
         rows.push(knee.flexion);
         rows.sort_unstable();
         rows.dedup();
         rows.retain(|c| !quasi_static.contains(c));
         if let Some(names) = &options.recruited {
-            let ids = names.iter().map(|n| model.coordinate(n).filter(|c| rows.contains(c)).ok_or_else(|| FdkError::Model(format!("'{n}' is not a driven coordinate of the model")))).collect::<Result<Vec<_>, _>>()?;
+            let ids = names
+                .iter()
+                .map(|n| {
+                    model
+                        .coordinate(n)
+                        .filter(|c| rows.contains(c))
+                        .ok_or_else(|| {
+                            FdkError::Model(format!(
+                                "'{n}' is not a driven coordinate of the model"
+                            ))
+                        })
+                })
+                .collect::<Result<Vec<_>, _>>()?;
             rows.retain(|c| ids.contains(c));
         }
         let knee_muscles = (0..model.muscles.len())
-            .filter(|&m| spanned_coordinates(model, m).iter().any(|c| quasi_static.contains(c) || *c == knee.flexion))
+            .filter(|&m| {
+                spanned_coordinates(model, m)
+                    .iter()
+                    .any(|c| quasi_static.contains(c) || *c == knee.flexion)
+            })
             .collect();
         // A free reaction per pelvis coordinate whose equation is among the rows.
-        let free_root: Vec<usize> = (0..root.coordinates.len()).filter(|&j| rows.contains(&root.coordinates[j])).collect();
+        let free_root: Vec<usize> = (0..root.coordinates.len())
+            .filter(|&j| rows.contains(&root.coordinates[j]))
+            .collect();
         let mut d = DMatrix::zeros(rows.len(), free_root.len());
         for (col, &j) in free_root.iter().enumerate() {
             if let Some(r) = rows.iter().position(|x| *x == root.coordinates[j]) {
@@ -304,9 +350,27 @@ impl Fdk {
             }
         }
         let paths = ModelPaths::muscles(model).map_err(|e| FdkError::Model(e.to_string()))?;
-        let volume = DVector::from_iterator(model.muscles.len(), model.muscles.iter().map(genu_muscle::volume));
+        let volume = DVector::from_iterator(
+            model.muscles.len(),
+            model.muscles.iter().map(genu_muscle::volume),
+        );
         let id = InverseDynamics::new(model);
-        Ok(Fdk { root, free_root, rows, quasi_static, knee_muscles, paths, poses: Poses::new(model), id, volume, solver: FastSolver::default(), d, overload_jacobian: None, options, knee })
+        Ok(Fdk {
+            root,
+            free_root,
+            rows,
+            quasi_static,
+            knee_muscles,
+            paths,
+            poses: Poses::new(model),
+            id,
+            volume,
+            solver: FastSolver::default(),
+            d,
+            overload_jacobian: None,
+            options,
+            knee,
+        })
     }
 
     pub fn model(&self) -> &Model {
@@ -355,10 +419,16 @@ impl Fdk {
         let nc = model.coordinates.len();
         for (what, v) in [("q", frame.q), ("qdot", frame.qd), ("qddot", frame.qdd)] {
             if v.len() != nc {
-                return Err(FdkError::Input(format!("{what} has {} values for {nc} coordinates", v.len())));
+                return Err(FdkError::Input(format!(
+                    "{what} has {} values for {nc} coordinates",
+                    v.len()
+                )));
             }
             if let Some(i) = v.iter().position(|x| !x.is_finite()) {
-                return Err(FdkError::Input(format!("{what} of coordinate '{}' is not finite", model.coordinates[i].name)));
+                return Err(FdkError::Input(format!(
+                    "{what} of coordinate '{}' is not finite",
+                    model.coordinates[i].name
+                )));
             }
         }
         forward_kinematics(model, frame.q, &mut self.poses);
@@ -374,7 +444,14 @@ impl Fdk {
             flexion: frame.q[self.knee.flexion],
             qd,
             qdd,
-            passive: DVector::from_iterator(state.passive.len(), state.passive.iter().zip(&state.strength).map(|(p, n)| p + self.options.tone * n)),
+            passive: DVector::from_iterator(
+                state.passive.len(),
+                state
+                    .passive
+                    .iter()
+                    .zip(&state.strength)
+                    .map(|(p, n)| p + self.options.tone * n),
+            ),
             strength: DVector::from_vec(state.strength),
             moment_arms: state.moment_arms,
         })
@@ -403,7 +480,8 @@ impl Fdk {
     fn moment_arms(&mut self, base: DMatrix<f64>) -> DMatrix<f64> {
         let (q, poses) = self.knee.state();
         let model = &self.knee.model;
-        self.paths.evaluate_some(model, q, poses, &self.knee_muscles);
+        self.paths
+            .evaluate_some(model, q, poses, &self.knee_muscles);
         let mut r = base;
         for &m in &self.knee_muscles {
             for c in 0..r.nrows() {
@@ -414,27 +492,53 @@ impl Fdk {
     }
 
     /// Inverse dynamics at the knee's current pose.
-    fn inverse_dynamics(&mut self, held: &Held, loads: &[ExternalLoad]) -> Result<DVector<f64>, FdkError> {
+    fn inverse_dynamics(
+        &mut self,
+        held: &Held,
+        loads: &[ExternalLoad],
+    ) -> Result<DVector<f64>, FdkError> {
         let (q, _) = self.knee.state();
         let q = q.to_vec();
-        let tau = self.id.solve(&self.knee.model, &q, &held.qd, &held.qdd, loads)?;
+        let tau = self
+            .id
+            .solve(&self.knee.model, &q, &held.qd, &held.qdd, loads)?;
         Ok(DVector::from_column_slice(tau))
     }
 
     /// The recruitment problem of the driven rows.
-    fn problem(&self, a: &DMatrix<f64>, rhs: &DVector<f64>, held: &Held) -> Result<Problem, FdkError> {
+    fn problem(
+        &self,
+        a: &DMatrix<f64>,
+        rhs: &DVector<f64>,
+        held: &Held,
+    ) -> Result<Problem, FdkError> {
         let nd = self.rows.len();
         let c = a.rows(0, nd).into_owned();
         let r = rhs.rows(0, nd) - &c * &held.passive;
-        let p = Problem::new(c, self.d.clone(), r, held.strength.clone(), self.volume.clone())?.with_power(self.options.power)?;
+        let p = Problem::new(
+            c,
+            self.d.clone(),
+            r,
+            held.strength.clone(),
+            self.volume.clone(),
+        )?
+        .with_power(self.options.power)?;
         Ok(p)
     }
 
     /// The residual at z (and its Jacobian when asked).
-    fn evaluate(&mut self, held: &Held, loads: &[ExternalLoad], z: &[f64], want: Jacobian) -> Result<Point, FdkError> {
+    fn evaluate(
+        &mut self,
+        held: &Held,
+        loads: &[ExternalLoad],
+        z: &[f64],
+        want: Jacobian,
+    ) -> Result<Point, FdkError> {
         let nd = self.rows.len();
         let nz = z.len();
-        let kf = self.knee.knee_forces(held.flexion, z, !matches!(want, Jacobian::No));
+        let kf = self
+            .knee
+            .knee_forces(held.flexion, z, !matches!(want, Jacobian::No));
         let u = self.directions(z);
         let r_m = self.moment_arms(held.moment_arms.clone());
         let tau = self.inverse_dynamics(held, loads)?;
@@ -462,9 +566,20 @@ impl Fdk {
             }
         };
         let jacobian = match (with_jacobian, &kf.elastic) {
-            (true, _) if overloaded && self.overload_jacobian.is_some() => self.overload_jacobian.clone(),
+            (true, _) if overloaded && self.overload_jacobian.is_some() => {
+                self.overload_jacobian.clone()
+            }
             (true, Some(e)) => {
-                let j = self.jacobian(held, loads, z, &kf, &u.tr_mul(e), (&a, &p, &t), &problem, &solution)?;
+                let j = self.jacobian(
+                    held,
+                    loads,
+                    z,
+                    &kf,
+                    &u.tr_mul(e),
+                    (&a, &p, &t),
+                    &problem,
+                    &solution,
+                )?;
                 if overloaded {
                     self.overload_jacobian = Some(j.clone());
                 }
@@ -472,7 +587,14 @@ impl Fdk {
             }
             _ => None,
         };
-        Ok(Point { residual, jacobian, load, knee: kf, solution, overload })
+        Ok(Point {
+            residual,
+            jacobian,
+            load,
+            knee: kf,
+            solution,
+            overload,
+        })
     }
 
     /// The recruitment of the driven rows. In overload the min/max criterion
@@ -487,7 +609,9 @@ impl Fdk {
     /// leaves the min/max solution.
     fn recruit(&mut self, problem: Problem) -> Result<(Problem, Solution, Option<f64>), FdkError> {
         let solution = self.solver.solve(&problem)?;
-        if solution.status != Status::Overloaded || !(solution.max_activation.is_finite() && solution.max_activation > 1.0) {
+        if solution.status != Status::Overloaded
+            || !(solution.max_activation.is_finite() && solution.max_activation > 1.0)
+        {
             return Ok((problem, solution, None));
         }
         let beta = solution.max_activation * (1.0 + 1e-3);
@@ -502,14 +626,28 @@ impl Fdk {
     }
 
     #[allow(clippy::too_many_arguments)]
-    fn jacobian(&mut self, held: &Held, loads: &[ExternalLoad], z: &[f64], kf: &KneeForces, elastic: &DMatrix<f64>, base: (&DMatrix<f64>, &DVector<f64>, &DVector<f64>), problem: &Problem, solution: &Solution) -> Result<DMatrix<f64>, FdkError> {
+    fn jacobian(
+        &mut self,
+        held: &Held,
+        loads: &[ExternalLoad],
+        z: &[f64],
+        kf: &KneeForces,
+        elastic: &DMatrix<f64>,
+        base: (&DMatrix<f64>, &DVector<f64>, &DVector<f64>),
+        problem: &Problem,
+        solution: &Solution,
+    ) -> Result<DMatrix<f64>, FdkError> {
         let (a, p0, t0) = base;
         let nd = self.rows.len();
         let nz = z.len();
         let h = self.options.difference_step;
         // Only a solved recruitment has a smooth solution map; an
         // overloaded (min/max) frame is solved with the forces frozen.
-        let sens = if solution.status == Status::Solved { Sensitivity::new(problem, solution).ok() } else { None };
+        let sens = if solution.status == Status::Solved {
+            Sensitivity::new(problem, solution).ok()
+        } else {
+            None
+        };
         let f_total = &solution.forces + &held.passive;
         let a_z = a.rows(nd, nz).into_owned();
         let mut jac = DMatrix::zeros(nz, nz);
@@ -519,7 +657,9 @@ impl Fdk {
             // generalised forces are its own, and only the knee-spanning
             // muscles' moment arms move): truncation error of order h.
             zp[i] = z[i] + h;
-            let frozen = self.knee.frozen_generalised(held.flexion, &zp, &kf.forces, &kf.wrenches);
+            let frozen = self
+                .knee
+                .frozen_generalised(held.flexion, &zp, &kf.forces, &kf.wrenches);
             let u = self.directions(&zp);
             let r_m = self.moment_arms(held.moment_arms.clone());
             let tau = self.inverse_dynamics(held, loads)?;
@@ -532,7 +672,14 @@ impl Fdk {
             let da_d = da.rows(0, nd).into_owned();
             let dr = (dt.rows(0, nd) - dp.rows(0, nd) - &da_d * &held.passive).into_owned();
             let df = match &sens {
-                Some(s) => s.along_matrix(&da_d, None).map_err(|e| FdkError::Model(e.to_string()))?.forces + s.along_rhs(&dr).map_err(|e| FdkError::Model(e.to_string()))?.forces,
+                Some(s) => {
+                    s.along_matrix(&da_d, None)
+                        .map_err(|e| FdkError::Model(e.to_string()))?
+                        .forces
+                        + s.along_rhs(&dr)
+                            .map_err(|e| FdkError::Model(e.to_string()))?
+                            .forces
+                }
                 // No smooth KKT system (overload: min/max, or a degenerate
                 // active set): central differences of the recruitment
                 // itself along the same changes of C and r (central: the
@@ -565,7 +712,8 @@ impl Fdk {
         }
         let (patella, dir) = self.knee.tendon_direction();
         let (q, poses) = self.knee.state();
-        self.paths.evaluate_some(&self.knee.model, q, poses, &self.knee_muscles);
+        self.paths
+            .evaluate_some(&self.knee.model, q, poses, &self.knee_muscles);
         let mut pull = Vector3::zeros();
         for &m in &self.knee_muscles {
             let pts = self.paths.evaluators[m].current_points();
@@ -590,11 +738,18 @@ impl Fdk {
     }
 
     /// The residual and the assembled Jacobian at z (for tests).
-    pub fn residual_and_jacobian(&mut self, frame: &FrameData, z: &[f64]) -> Result<(DVector<f64>, DMatrix<f64>), FdkError> {
+    pub fn residual_and_jacobian(
+        &mut self,
+        frame: &FrameData,
+        z: &[f64],
+    ) -> Result<(DVector<f64>, DMatrix<f64>), FdkError> {
         let held = self.hold(frame)?;
         self.overload_jacobian = None;
         let p = self.evaluate(&held, frame.loads, z, Jacobian::Yes)?;
-        Ok((p.residual, p.jacobian.unwrap_or_else(|| DMatrix::zeros(0, 0))))
+        Ok((
+            p.residual,
+            p.jacobian.unwrap_or_else(|| DMatrix::zeros(0, 0)),
+        ))
     }
 
     /// Holds the contact faces at (frame, z) for the evaluations that follow
@@ -612,13 +767,38 @@ impl Fdk {
 
     /// Newton's method on the frame's residual from `start`; an evaluation
     /// that fails (bad input) ends it with that error.
-    fn newton(&mut self, held: &Held, loads: &[ExternalLoad], start: &[f64], is_force: &[bool], options: &SolveOptions) -> Result<newton::Outcome<Point>, FdkError> {
+    fn newton(
+        &mut self,
+        held: &Held,
+        loads: &[ExternalLoad],
+        start: &[f64],
+        is_force: &[bool],
+        options: &SolveOptions,
+    ) -> Result<newton::Outcome<Point>, FdkError> {
         let mut failure = None;
-        let outcome = newton::solve(start, &|i| is_force[i], options, |z, jac| match self.evaluate(held, loads, z, if jac { Jacobian::UnlessConverged(options) } else { Jacobian::No }) {
-            Ok(p) => p,
-            Err(e) => {
-                failure.get_or_insert(e);
-                Point { residual: DVector::from_element(z.len(), f64::NAN), jacobian: None, load: 0.0, knee: self.knee.knee_forces(held.flexion, z, false), solution: Solution::default(), overload: None }
+        let outcome = newton::solve(start, &|i| is_force[i], options, |z, jac| {
+            match self.evaluate(
+                held,
+                loads,
+                z,
+                if jac {
+                    Jacobian::UnlessConverged(options)
+                } else {
+                    Jacobian::No
+                },
+            ) {
+                Ok(p) => p,
+                Err(e) => {
+                    failure.get_or_insert(e);
+                    Point {
+                        residual: DVector::from_element(z.len(), f64::NAN),
+                        jacobian: None,
+                        load: 0.0,
+                        knee: self.knee.knee_forces(held.flexion, z, false),
+                        solution: Solution::default(),
+                        overload: None,
+                    }
+                }
             }
         });
         match failure {
@@ -632,8 +812,16 @@ impl Fdk {
     /// at zero depth is crossed; on a faceted target also their faces); the
     /// polished point is then evaluated afresh, and only that residual
     /// decides convergence. Returns the better of the two.
-    fn polish(&mut self, held: &Held, loads: &[ExternalLoad], outcome: newton::Outcome<Point>, is_force: &[bool], options: &SolveOptions) -> Result<newton::Outcome<Point>, FdkError> {
-        self.knee.hold_contact_faces(Some((held.flexion, outcome.z.as_slice())));
+    fn polish(
+        &mut self,
+        held: &Held,
+        loads: &[ExternalLoad],
+        outcome: newton::Outcome<Point>,
+        is_force: &[bool],
+        options: &SolveOptions,
+    ) -> Result<newton::Outcome<Point>, FdkError> {
+        self.knee
+            .hold_contact_faces(Some((held.flexion, outcome.z.as_slice())));
         let branch = self.newton(held, loads, outcome.z.as_slice(), is_force, options);
         self.knee.hold_contact_faces(None);
         let branch = branch?;
@@ -644,7 +832,8 @@ impl Fdk {
         let (force, moment) = newton::residual_norms(&fresh.residual, &|i| is_force[i]);
         let (ft, mt) = newton::tolerances(options, fresh.load);
         let converged = force <= ft && moment <= mt;
-        if !converged && force.max(moment * ft / mt) >= outcome.force.max(outcome.moment * ft / mt) {
+        if !converged && force.max(moment * ft / mt) >= outcome.force.max(outcome.moment * ft / mt)
+        {
             return Ok(outcome);
         }
         Ok(newton::Outcome {
@@ -663,16 +852,29 @@ impl Fdk {
 
     /// Solves one frame from `start` (e.g. the previous frame's z). A frame
     /// that does not converge is returned flagged with its residual.
-    pub fn solve_frame(&mut self, frame: &FrameData, start: &[f64]) -> Result<FrameResult, FdkError> {
+    pub fn solve_frame(
+        &mut self,
+        frame: &FrameData,
+        start: &[f64],
+    ) -> Result<FrameResult, FdkError> {
         self.solve_frame_within(frame, start, self.options.newton.max_iterations)
     }
 
     /// [`Fdk::solve_frame`] with at most `max_iterations` Newton iterations
     /// (a try from a guess that is given up early when it is poor).
-    pub fn solve_frame_within(&mut self, frame: &FrameData, start: &[f64], max_iterations: usize) -> Result<FrameResult, FdkError> {
+    pub fn solve_frame_within(
+        &mut self,
+        frame: &FrameData,
+        start: &[f64],
+        max_iterations: usize,
+    ) -> Result<FrameResult, FdkError> {
         let t0 = Instant::now();
         if start.len() != self.free_count() {
-            return Err(FdkError::Input(format!("{} FDK coordinates given, {} expected", start.len(), self.free_count())));
+            return Err(FdkError::Input(format!(
+                "{} FDK coordinates given, {} expected",
+                start.len(),
+                self.free_count()
+            )));
         }
         let held = self.hold(frame)?;
         self.overload_jacobian = None;
@@ -681,12 +883,23 @@ impl Fdk {
         let knee = &self.knee;
         let is_force: Vec<bool> = (0..start.len()).map(|i| knee.is_force(i)).collect();
         let outcome = self.newton(&held, frame.loads, start, &is_force, &options)?;
-        let mut outcome = if outcome.converged { outcome } else { self.polish(&held, frame.loads, outcome, &is_force, &options)? };
+        let mut outcome = if outcome.converged {
+            outcome
+        } else {
+            self.polish(&held, frame.loads, outcome, &is_force, &options)?
+        };
         let home = self.knee.default_free();
         let (dt, da) = self.options.range;
         // A converged point outside the range is flagged; an unconverged
         // one keeps the reason Newton stopped.
-        if outcome.converged && outcome.z.iter().zip(&home).enumerate().any(|(i, (z, h))| (z - h).abs() > if is_force[i] { dt } else { da }) {
+        if outcome.converged
+            && outcome
+                .z
+                .iter()
+                .zip(&home)
+                .enumerate()
+                .any(|(i, (z, h))| (z - h).abs() > if is_force[i] { dt } else { da })
+        {
             outcome.converged = false;
             outcome.stop = Some("outside the FDK range of the model's pose");
         }
@@ -698,11 +911,17 @@ impl Fdk {
         let p = &outcome.point;
         let sol = &p.solution;
         let nm = model.muscles.len();
-        let muscle_forces: Vec<f64> = (0..nm).map(|i| sol.forces.get(i).copied().unwrap_or(f64::NAN) + held.passive[i]).collect();
+        let muscle_forces: Vec<f64> = (0..nm)
+            .map(|i| sol.forces.get(i).copied().unwrap_or(f64::NAN) + held.passive[i])
+            .collect();
         // Activations relative to the muscles' own strength (a relaxed
         // overload solution's are relative to beta times it).
         let scale = p.overload.unwrap_or(1.0);
-        let activations: Vec<f64> = (0..nm).map(|i| sol.activations.get(i).copied().unwrap_or(f64::NAN) * scale + self.options.tone).collect();
+        let activations: Vec<f64> = (0..nm)
+            .map(|i| {
+                sol.activations.get(i).copied().unwrap_or(f64::NAN) * scale + self.options.tone
+            })
+            .collect();
         // Pelvis residuals: the free reactions as the generalised forces of
         // the six root coordinates, turned into a force and moment.
         // NaN when the pelvis is prescribed (FdkOptions::recruited).
@@ -728,7 +947,11 @@ impl Fdk {
             residual_moment: outcome.moment,
             tolerance_force: outcome.force_tolerance,
             tolerance_moment: outcome.moment_tolerance,
-            recruitment: if p.overload.is_some() { Status::Overloaded } else { sol.status },
+            recruitment: if p.overload.is_some() {
+                Status::Overloaded
+            } else {
+                sol.status
+            },
             max_activation: sol.max_activation * scale + self.options.tone,
             muscle_forces,
             activations,

@@ -53,9 +53,24 @@ pub fn status_code(s: Status) -> f64 {
 
 /// The clinical measures written per frame, in file units (after `time_s`).
 pub const MEASURE_COLUMNS: [&str; 18] = [
-    "TF_flexion_deg", "TF_ML_mm", "TF_AP_mm", "TF_SI_mm", "TF_AA_deg", "TF_IE_deg",
-    "PF_ML_mm", "PF_AP_mm", "PF_SI_mm", "PF_FE_deg", "PF_AA_deg", "PF_IE_deg",
-    "PT_ML_mm", "PT_AP_mm", "PT_SI_mm", "PT_FE_deg", "PT_AA_deg", "PT_IE_deg",
+    "TF_flexion_deg",
+    "TF_ML_mm",
+    "TF_AP_mm",
+    "TF_SI_mm",
+    "TF_AA_deg",
+    "TF_IE_deg",
+    "PF_ML_mm",
+    "PF_AP_mm",
+    "PF_SI_mm",
+    "PF_FE_deg",
+    "PF_AA_deg",
+    "PF_IE_deg",
+    "PT_ML_mm",
+    "PT_AP_mm",
+    "PT_SI_mm",
+    "PT_FE_deg",
+    "PT_AA_deg",
+    "PT_IE_deg",
 ];
 
 /// The 18 values of [`MEASURE_COLUMNS`].
@@ -76,23 +91,38 @@ struct Csv {
 
 impl Csv {
     fn new(columns: impl IntoIterator<Item = String>) -> Csv {
-        let header = ["time_s".to_string(), "TF_flexion_deg".to_string()].into_iter().chain(columns).collect();
-        Csv { header, rows: Vec::new() }
+        let header = ["time_s".to_string(), "TF_flexion_deg".to_string()]
+            .into_iter()
+            .chain(columns)
+            .collect();
+        Csv {
+            header,
+            rows: Vec::new(),
+        }
     }
 
     fn push(&mut self, time: f64, flexion_deg: f64, values: impl IntoIterator<Item = f64>) {
-        self.rows.push([time, flexion_deg].into_iter().chain(values).collect());
+        self.rows
+            .push([time, flexion_deg].into_iter().chain(values).collect());
     }
 
     fn write(&self, path: &Path) -> Result<(), FdkError> {
         let h: Vec<&str> = self.header.iter().map(String::as_str).collect();
-        genu_io::csv::write_csv(path, &h, &self.rows).map_err(|e| FdkError::Input(format!("writing {}: {e}", path.display())))
+        genu_io::csv::write_csv(path, &h, &self.rows)
+            .map_err(|e| FdkError::Input(format!("writing {}: {e}", path.display())))
     }
 }
 
 /// Writes the trial's files into `dir`; returns their paths.
-pub fn write_trial(dir: &Path, model: &Model, bundle_names: &[String], input: &TrialInput, results: &[Result<FrameResult, FdkError>]) -> Result<Vec<PathBuf>, FdkError> {
-    std::fs::create_dir_all(dir).map_err(|e| FdkError::Input(format!("creating {}: {e}", dir.display())))?;
+pub fn write_trial(
+    dir: &Path,
+    model: &Model,
+    bundle_names: &[String],
+    input: &TrialInput,
+    results: &[Result<FrameResult, FdkError>],
+) -> Result<Vec<PathBuf>, FdkError> {
+    std::fs::create_dir_all(dir)
+        .map_err(|e| FdkError::Input(format!("creating {}: {e}", dir.display())))?;
     let bw = body_weight(model);
     let nan = f64::NAN;
     // genu_tissue's sites in its order, under the names of the file format.
@@ -107,14 +137,48 @@ pub fn write_trial(dir: &Path, model: &Model, bundle_names: &[String], input: &T
     let muscles: Vec<String> = model.muscles.iter().map(|m| m.name.clone()).collect();
     let mut measures = Csv::new(MEASURE_COLUMNS[1..].iter().map(|s| s.to_string()));
     let contact_cols = sites.iter().flat_map(|s| {
-        ["AP_N", "SI_N", "ML_N", "AP_BW", "SI_BW", "ML_BW", "total_BW", "COP_AP_mm", "COP_SI_mm", "COP_ML_mm", "area_mm2"].map(|c| format!("{s}_{c}"))
+        [
+            "AP_N",
+            "SI_N",
+            "ML_N",
+            "AP_BW",
+            "SI_BW",
+            "ML_BW",
+            "total_BW",
+            "COP_AP_mm",
+            "COP_SI_mm",
+            "COP_ML_mm",
+            "area_mm2",
+        ]
+        .map(|c| format!("{s}_{c}"))
     });
     let mut contact = Csv::new(contact_cols);
-    let mut ligaments = Csv::new(groups.iter().map(|g| format!("{g}_N")).chain(["patellar_tendon_N".to_string()]));
+    let mut ligaments = Csv::new(
+        groups
+            .iter()
+            .map(|g| format!("{g}_N"))
+            .chain(["patellar_tendon_N".to_string()]),
+    );
     let mut bundles = Csv::new(bundle_names.iter().map(|b| format!("{b}_N")));
     let mut forces = Csv::new(muscles.iter().map(|m| format!("{m}_N")));
     let mut activations = Csv::new(muscles.iter().cloned());
-    let status_cols = ["converged", "iterations", "residual_force_N", "residual_moment_Nm", "tolerance_force_N", "tolerance_moment_Nm", "recruitment_status", "max_activation", "pelvis_Fx_N", "pelvis_Fy_N", "pelvis_Fz_N", "pelvis_Mx_Nm", "pelvis_My_Nm", "pelvis_Mz_Nm", "elapsed_ms"];
+    let status_cols = [
+        "converged",
+        "iterations",
+        "residual_force_N",
+        "residual_moment_Nm",
+        "tolerance_force_N",
+        "tolerance_moment_Nm",
+        "recruitment_status",
+        "max_activation",
+        "pelvis_Fx_N",
+        "pelvis_Fy_N",
+        "pelvis_Fz_N",
+        "pelvis_Mx_Nm",
+        "pelvis_My_Nm",
+        "pelvis_Mz_Nm",
+        "elapsed_ms",
+    ];
     let mut status = Csv::new(status_cols.iter().map(|s| s.to_string()));
     let mut qs = Vec::new();
     for (k, r) in results.iter().enumerate() {
@@ -136,34 +200,90 @@ pub fn write_trial(dir: &Path, model: &Model, bundle_names: &[String], input: &T
         measures.push(t, fx, m[1..].iter().copied());
         // Tibial frame: x anterior, y superior, z right; lateral = z for the right knee.
         let lat = model.knee.as_ref().map_or(1.0, |k| k.side.lateral_sign());
-        contact.push(t, fx, r.sites.iter().flat_map(|s| {
-            let f = s.force;
-            let (ap, si, ml) = (f.x, f.y, lat * f.z);
-            let cop = s.centre_of_pressure.map_or([nan; 3], |p| [p.x * 1e3, p.y * 1e3, lat * p.z * 1e3]);
-            [ap, si, ml, ap / bw, si / bw, ml / bw, f.norm() / bw, cop[0], cop[1], cop[2], s.contact_area * 1e6]
-        }));
-        let sums = groups.iter().map(|g| bundle_names.iter().zip(&r.bundle_forces).filter(|(b, _)| &genu_passive::group_of(b) == g).map(|(_, f)| f).sum::<f64>());
+        contact.push(
+            t,
+            fx,
+            r.sites.iter().flat_map(|s| {
+                let f = s.force;
+                let (ap, si, ml) = (f.x, f.y, lat * f.z);
+                let cop = s
+                    .centre_of_pressure
+                    .map_or([nan; 3], |p| [p.x * 1e3, p.y * 1e3, lat * p.z * 1e3]);
+                [
+                    ap,
+                    si,
+                    ml,
+                    ap / bw,
+                    si / bw,
+                    ml / bw,
+                    f.norm() / bw,
+                    cop[0],
+                    cop[1],
+                    cop[2],
+                    s.contact_area * 1e6,
+                ]
+            }),
+        );
+        let sums = groups.iter().map(|g| {
+            bundle_names
+                .iter()
+                .zip(&r.bundle_forces)
+                .filter(|(b, _)| &genu_passive::group_of(b) == g)
+                .map(|(_, f)| f)
+                .sum::<f64>()
+        });
         ligaments.push(t, fx, sums.chain([r.tendon_force]));
         bundles.push(t, fx, r.bundle_forces.iter().copied());
         forces.push(t, fx, r.muscle_forces.iter().copied());
         activations.push(t, fx, r.activations.iter().copied());
         let p = &r.pelvis;
-        status.push(t, fx, [
-            if r.converged { 1.0 } else { 0.0 }, r.iterations as f64, r.residual_force, r.residual_moment, r.tolerance_force, r.tolerance_moment,
-            status_code(r.recruitment), r.max_activation, p.force.x, p.force.y, p.force.z, p.moment.x, p.moment.y, p.moment.z, r.elapsed.as_secs_f64() * 1e3,
-        ]);
+        status.push(
+            t,
+            fx,
+            [
+                if r.converged { 1.0 } else { 0.0 },
+                r.iterations as f64,
+                r.residual_force,
+                r.residual_moment,
+                r.tolerance_force,
+                r.tolerance_moment,
+                status_code(r.recruitment),
+                r.max_activation,
+                p.force.x,
+                p.force.y,
+                p.force.z,
+                p.moment.x,
+                p.moment.y,
+                p.moment.z,
+                r.elapsed.as_secs_f64() * 1e3,
+            ],
+        );
         qs.push(r.q.clone());
     }
     let name = &input.name;
     let mut written = Vec::new();
-    for (suffix, csv) in [("clinical_measures", &measures), ("contact_forces", &contact), ("ligament_forces", &ligaments), ("ligament_bundle_forces", &bundles), ("muscle_forces", &forces), ("activations", &activations), ("fdk_status", &status)] {
+    for (suffix, csv) in [
+        ("clinical_measures", &measures),
+        ("contact_forces", &contact),
+        ("ligament_forces", &ligaments),
+        ("ligament_bundle_forces", &bundles),
+        ("muscle_forces", &forces),
+        ("activations", &activations),
+        ("fdk_status", &status),
+    ] {
         let path = dir.join(format!("{name}_{suffix}.csv"));
         csv.write(&path)?;
         written.push(path);
     }
-    let table = genu_kinematics::motion::table_from_coordinates(model, &format!("{name}_coordinates"), &input.times, &qs);
+    let table = genu_kinematics::motion::table_from_coordinates(
+        model,
+        &format!("{name}_coordinates"),
+        &input.times,
+        &qs,
+    );
     let path = dir.join(format!("{name}_coordinates.sto"));
-    write_sto(&path, &table).map_err(|e| FdkError::Input(format!("writing {}: {e}", path.display())))?;
+    write_sto(&path, &table)
+        .map_err(|e| FdkError::Input(format!("writing {}: {e}", path.display())))?;
     written.push(path);
     Ok(written)
 }

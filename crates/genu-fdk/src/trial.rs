@@ -25,7 +25,12 @@ impl TrialInput {
     }
 
     pub fn frame(&self, k: usize) -> FrameData<'_> {
-        FrameData { q: &self.q[k], qd: &self.qd[k], qdd: &self.qdd[k], loads: &self.loads[k] }
+        FrameData {
+            q: &self.q[k],
+            qd: &self.qd[k],
+            qdd: &self.qdd[k],
+            loads: &self.loads[k],
+        }
     }
 }
 
@@ -42,27 +47,59 @@ pub fn plate_body(model: &Model) -> &'static str {
 /// `external_loads` when given, else the trial's force plates (low-passed
 /// at `cutoff_hz`, as the kinematics, on the studied knee's calcaneus);
 /// both are taken at the frames' times.
-pub fn trial_input(model: &Model, data: &genu_mko::TrialData, fit: &genu_mko::TrialFit, kin: &genu_mko::Kinematics, cutoff_hz: f64, external_loads: Option<&Path>) -> Result<TrialInput, FdkError> {
+pub fn trial_input(
+    model: &Model,
+    data: &genu_mko::TrialData,
+    fit: &genu_mko::TrialFit,
+    kin: &genu_mko::Kinematics,
+    cutoff_hz: f64,
+    external_loads: Option<&Path>,
+) -> Result<TrialInput, FdkError> {
     let bound = match external_loads {
         Some(xml) => {
-            let (ext, plates) = genu_io::opensim::read_external_loads_with_data(xml).map_err(|e| FdkError::Input(e.to_string()))?;
+            let (ext, plates) = genu_io::opensim::read_external_loads_with_data(xml)
+                .map_err(|e| FdkError::Input(e.to_string()))?;
             genu_dynamics::bind_loads(model, &ext, plates, xml)?
         }
         None => {
             let body_name = plate_body(model);
-            let body = model.body(body_name).ok_or_else(|| FdkError::Model(format!("plate body '{body_name}' is not in the model")))?;
+            let body = model.body(body_name).ok_or_else(|| {
+                FdkError::Model(format!("plate body '{body_name}' is not in the model"))
+            })?;
             let mut bound = Vec::new();
             for p in &data.plates {
-                let plate = genu_io::signal::resample_plate(p, &fit.times, cutoff_hz, genu_io::signal::DEFAULT_COP_THRESHOLD_N)
-                    .map_err(|e| FdkError::Input(format!("{}: plate {}: {e}", data.file.display(), p.name)))?;
-                bound.push(BoundLoad { name: p.name.clone(), body, plate });
+                let plate = genu_io::signal::resample_plate(
+                    p,
+                    &fit.times,
+                    cutoff_hz,
+                    genu_io::signal::DEFAULT_COP_THRESHOLD_N,
+                )
+                .map_err(|e| {
+                    FdkError::Input(format!("{}: plate {}: {e}", data.file.display(), p.name))
+                })?;
+                bound.push(BoundLoad {
+                    name: p.name.clone(),
+                    body,
+                    plate,
+                });
             }
             bound
         }
     };
     // genu_mko keeps [coordinate][frame]; frames are rows here.
-    let rows = |c: &[Vec<f64>]| (0..fit.times.len()).map(|k| c.iter().map(|x| x[k]).collect()).collect();
-    Ok(TrialInput { name: fit.name.clone(), times: fit.times.clone(), q: rows(&kin.q), qd: rows(&kin.qdot), qdd: rows(&kin.qddot), loads: loads_at(&bound, &fit.times) })
+    let rows = |c: &[Vec<f64>]| {
+        (0..fit.times.len())
+            .map(|k| c.iter().map(|x| x[k]).collect())
+            .collect()
+    };
+    Ok(TrialInput {
+        name: fit.name.clone(),
+        times: fit.times.clone(),
+        q: rows(&kin.q),
+        qd: rows(&kin.qdot),
+        qdd: rows(&kin.qddot),
+        loads: loads_at(&bound, &fit.times),
+    })
 }
 
 /// Solves every frame in order. The start of a frame is the linear
@@ -80,15 +117,29 @@ pub fn trial_input(model: &Model, data: &genu_mko::TrialData, fit: &genu_mko::Tr
 /// solution the same way (backwards). A frame whose input is bad is an
 /// `Err` in its slot; the trial goes on. `progress` is called after each
 /// frame.
-pub fn solve_trial(fdk: &mut Fdk, input: &TrialInput, start: Option<&[f64]>, mut progress: impl FnMut(usize)) -> Vec<Result<FrameResult, FdkError>> {
-    let mut z = start.map(<[f64]>::to_vec).unwrap_or_else(|| fdk.default_free());
+pub fn solve_trial(
+    fdk: &mut Fdk,
+    input: &TrialInput,
+    start: Option<&[f64]>,
+    mut progress: impl FnMut(usize),
+) -> Vec<Result<FrameResult, FdkError>> {
+    let mut z = start
+        .map(<[f64]>::to_vec)
+        .unwrap_or_else(|| fdk.default_free());
     // The solution of the frame before the last, when the two last converged.
     let mut before: Option<Vec<f64>> = None;
     let mut out: Vec<Result<FrameResult, FdkError>> = Vec::with_capacity(input.frames());
     for k in 0..input.frames() {
         let previous_converged = k > 0 && out[k - 1].as_ref().is_ok_and(|f| f.converged);
-        let predicted = before.as_ref().map(|b| z.iter().zip(b).map(|(a, b)| 2.0 * a - b).collect::<Vec<f64>>());
-        let mut r = match predicted.map(|guess| fdk.solve_frame_within(&input.frame(k), &guess, PREDICTOR_ITERATIONS)) {
+        let predicted = before.as_ref().map(|b| {
+            z.iter()
+                .zip(b)
+                .map(|(a, b)| 2.0 * a - b)
+                .collect::<Vec<f64>>()
+        });
+        let mut r = match predicted
+            .map(|guess| fdk.solve_frame_within(&input.frame(k), &guess, PREDICTOR_ITERATIONS))
+        {
             Some(Ok(f)) if !f.converged => fdk.solve_frame(&input.frame(k), &z),
             Some(other) => other,
             None if k == 0 && start.is_none() => settle(fdk, input, &z),
@@ -157,7 +208,15 @@ fn settle(fdk: &mut Fdk, input: &TrialInput, z: &[f64]) -> Result<FrameResult, F
     for j in 1..steps {
         let mut q = frame.q.to_vec();
         q[fc] = from + (to - from) * j as f64 / steps as f64;
-        match fdk.solve_frame(&FrameData { q: &q, qd: &rest, qdd: &rest, loads: frame.loads }, &z) {
+        match fdk.solve_frame(
+            &FrameData {
+                q: &q,
+                qd: &rest,
+                qdd: &rest,
+                loads: frame.loads,
+            },
+            &z,
+        ) {
             Ok(f) if f.converged => z = f.z,
             _ => return fdk.solve_frame(&frame, &z),
         }
@@ -168,25 +227,48 @@ fn settle(fdk: &mut Fdk, input: &TrialInput, z: &[f64]) -> Result<FrameResult, F
 /// Solves frame `to` from `z` (the solution of its neighbour `from`)
 /// through the motions and loads between them: halfway, then in quarters;
 /// the converged result, or None.
-fn continuation(fdk: &mut Fdk, input: &TrialInput, from: usize, to: usize, z: &[f64]) -> Option<FrameResult> {
+fn continuation(
+    fdk: &mut Fdk,
+    input: &TrialInput,
+    from: usize,
+    to: usize,
+    z: &[f64],
+) -> Option<FrameResult> {
     [2usize, 4].into_iter().find_map(|steps| {
         let mut z = z.to_vec();
         for j in 1..steps {
             let m = between(input, from, to, j as f64 / steps as f64)?;
-            let f = fdk.solve_frame(&FrameData { q: &m.0, qd: &m.1, qdd: &m.2, loads: &m.3 }, &z).ok()?;
+            let f = fdk
+                .solve_frame(
+                    &FrameData {
+                        q: &m.0,
+                        qd: &m.1,
+                        qdd: &m.2,
+                        loads: &m.3,
+                    },
+                    &z,
+                )
+                .ok()?;
             if !f.converged {
                 return None;
             }
             z = f.z;
         }
-        fdk.solve_frame(&input.frame(to), &z).ok().filter(|f| f.converged)
+        fdk.solve_frame(&input.frame(to), &z)
+            .ok()
+            .filter(|f| f.converged)
     })
 }
 
 /// The motion and loads a fraction `t` of the way from frame `from` to
 /// frame `to` (linear interpolation; None when their loads do not pair up).
 fn between(input: &TrialInput, from: usize, to: usize, t: f64) -> Option<Motion> {
-    let mix = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(x, y)| x + t * (y - x)).collect::<Vec<f64>>();
+    let mix = |a: &[f64], b: &[f64]| {
+        a.iter()
+            .zip(b)
+            .map(|(x, y)| x + t * (y - x))
+            .collect::<Vec<f64>>()
+    };
     let (la, lb) = (&input.loads[from], &input.loads[to]);
     if la.len() != lb.len() || la.iter().zip(lb).any(|(a, b)| a.body != b.body) {
         return None;
@@ -194,7 +276,17 @@ fn between(input: &TrialInput, from: usize, to: usize, t: f64) -> Option<Motion>
     let loads = la
         .iter()
         .zip(lb)
-        .map(|(a, b)| ExternalLoad { body: a.body, force: a.force + (b.force - a.force) * t, point: a.point + (b.point - a.point) * t, torque: a.torque + (b.torque - a.torque) * t })
+        .map(|(a, b)| ExternalLoad {
+            body: a.body,
+            force: a.force + (b.force - a.force) * t,
+            point: a.point + (b.point - a.point) * t,
+            torque: a.torque + (b.torque - a.torque) * t,
+        })
         .collect();
-    Some((mix(&input.q[from], &input.q[to]), mix(&input.qd[from], &input.qd[to]), mix(&input.qdd[from], &input.qdd[to]), loads))
+    Some((
+        mix(&input.q[from], &input.q[to]),
+        mix(&input.qd[from], &input.qd[to]),
+        mix(&input.qdd[from], &input.qdd[to]),
+        loads,
+    ))
 }

@@ -22,10 +22,20 @@ fn solved() -> &'static Solved {
     S.get_or_init(|| {
         let model = common::model();
         let inputs = common::lunges(&model);
-        let t = inputs.iter().find(|t| t.name == "lunge_45").expect("lunge_45");
+        let t = inputs
+            .iter()
+            .find(|t| t.name == "lunge_45")
+            .expect("lunge_45");
         let mut fdk = common::fdk(&model, FdkOptions::default());
-        let lunge_45 = solve_trial(&mut fdk, t, None, |_| {}).into_iter().map(|r| r.expect("frame input")).collect();
-        Solved { model, inputs, lunge_45 }
+        let lunge_45 = solve_trial(&mut fdk, t, None, |_| {})
+            .into_iter()
+            .map(|r| r.expect("frame input"))
+            .collect();
+        Solved {
+            model,
+            inputs,
+            lunge_45,
+        }
     })
 }
 
@@ -40,7 +50,11 @@ fn solved() -> &'static Solved {
 #[test]
 fn jacobian_matches_central_differences_at_20_frames() {
     let s = solved();
-    let t = s.inputs.iter().find(|t| t.name == "lunge_45").expect("lunge_45");
+    let t = s
+        .inputs
+        .iter()
+        .find(|t| t.name == "lunge_45")
+        .expect("lunge_45");
     let mut fdk = common::fdk(&s.model, FdkOptions::default());
     let n = t.frames();
     let mut worst: f64 = 0.0;
@@ -56,26 +70,48 @@ fn jacobian_matches_central_differences_at_20_frames() {
             let (mut zp, mut zm) = (z.clone(), z.clone());
             zp[i] += h;
             zm[i] -= h;
-            let d = (fdk.residual(&f, &zp).expect("residual") - fdk.residual(&f, &zm).expect("residual")) / (2.0 * h);
+            let d = (fdk.residual(&f, &zp).expect("residual")
+                - fdk.residual(&f, &zm).expect("residual"))
+                / (2.0 * h);
             fd.set_column(i, &d);
         }
         let rel = (&jac - &fd).norm() / fd.norm();
-        println!("frame {k:3} (flexion {:5.1} deg): |J - FD| / |FD| = {rel:.2e}", s.lunge_45[k].measures.tf.flexion.to_degrees());
+        println!(
+            "frame {k:3} (flexion {:5.1} deg): |J - FD| / |FD| = {rel:.2e}",
+            s.lunge_45[k].measures.tf.flexion.to_degrees()
+        );
         worst = worst.max(rel);
     }
     println!("worst relative difference at 20 frames: {worst:.2e}");
-    assert!(worst < 1e-4, "Jacobian differs from central differences by {worst:.2e}");
+    assert!(
+        worst < 1e-4,
+        "Jacobian differs from central differences by {worst:.2e}"
+    );
 }
 
 fn report(name: &str, r: &[FrameResult]) -> usize {
     let conv = r.iter().filter(|f| f.converged).count();
     let iters: usize = r.iter().map(|f| f.iterations).sum();
-    let (tf, tm) = r.iter().fold((0.0f64, 0.0f64), |a, f| (a.0.max(f.tolerance_force), a.1.max(f.tolerance_moment)));
-    let peak = r.iter().map(|f| f.measures.tf.flexion.to_degrees()).fold(f64::MIN, f64::max);
-    let overloaded = r.iter().filter(|f| f.recruitment == genu_recruitment::Status::Overloaded).count();
+    let (tf, tm) = r.iter().fold((0.0f64, 0.0f64), |a, f| {
+        (a.0.max(f.tolerance_force), a.1.max(f.tolerance_moment))
+    });
+    let peak = r
+        .iter()
+        .map(|f| f.measures.tf.flexion.to_degrees())
+        .fold(f64::MIN, f64::max);
+    let overloaded = r
+        .iter()
+        .filter(|f| f.recruitment == genu_recruitment::Status::Overloaded)
+        .count();
     println!("{name}: {} frames, {conv} converged, {:.2} iterations per frame, peak flexion {peak:.1} deg, tolerances up to {tf:.3} N and {tm:.4} N m, {overloaded} overloaded", r.len(), iters as f64 / r.len() as f64);
     for f in r.iter().filter(|f| !f.converged).take(5) {
-        println!("   flagged: flexion {:.1} deg, residual {:.3} N / {:.4} N m ({:?})", f.measures.tf.flexion.to_degrees(), f.residual_force, f.residual_moment, f.stop);
+        println!(
+            "   flagged: flexion {:.1} deg, residual {:.3} N / {:.4} N m ({:?})",
+            f.measures.tf.flexion.to_degrees(),
+            f.residual_force,
+            f.residual_moment,
+            f.stop
+        );
     }
     conv
 }
@@ -91,7 +127,10 @@ fn every_frame_of_every_lunge_converges() {
     for name in ["lunge_20", "lunge_60", "lunge_90"] {
         let t = s.inputs.iter().find(|t| t.name == name).expect("trial");
         let mut fdk = common::fdk(&s.model, FdkOptions::default());
-        let r: Vec<FrameResult> = solve_trial(&mut fdk, t, None, |_| {}).into_iter().map(|r| r.expect("frame input")).collect();
+        let r: Vec<FrameResult> = solve_trial(&mut fdk, t, None, |_| {})
+            .into_iter()
+            .map(|r| r.expect("frame input"))
+            .collect();
         assert_eq!(report(name, &r), r.len(), "{name}: every frame converges");
     }
 }
@@ -108,9 +147,18 @@ fn every_frame_of_every_lunge_converges() {
 #[test]
 fn offset_start_converges_to_the_same_solution() {
     let s = solved();
-    let t = s.inputs.iter().find(|t| t.name == "lunge_20").expect("lunge_20");
+    let t = s
+        .inputs
+        .iter()
+        .find(|t| t.name == "lunge_20")
+        .expect("lunge_20");
     let f = t.frame(0);
-    let gap = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max);
+    let gap = |a: &[f64], b: &[f64]| {
+        a.iter()
+            .zip(b)
+            .map(|(x, y)| (x - y).abs())
+            .fold(0.0, f64::max)
+    };
     let mut options = FdkOptions::default();
     options.newton.force_tolerance = 1e-7;
     options.newton.moment_tolerance = 1e-8;
@@ -118,7 +166,18 @@ fn offset_start_converges_to_the_same_solution() {
     let mut tight = common::fdk(&s.model, options);
     let base = tight.solve_frame(&f, &tight.default_free()).expect("frame");
     assert!(base.converged, "reference solve: {:?}", base.stop);
-    let offset: Vec<f64> = base.z.iter().enumerate().map(|(i, z)| z + if tight.is_force(i) { 2e-3 } else { 2f64.to_radians() }).collect();
+    let offset: Vec<f64> = base
+        .z
+        .iter()
+        .enumerate()
+        .map(|(i, z)| {
+            z + if tight.is_force(i) {
+                2e-3
+            } else {
+                2f64.to_radians()
+            }
+        })
+        .collect();
     let moved = tight.solve_frame(&f, &offset).expect("frame");
     assert!(moved.converged, "offset solve: {:?}", moved.stop);
     let diff = gap(&base.z, &moved.z);
@@ -127,7 +186,12 @@ fn offset_start_converges_to_the_same_solution() {
     let mut fdk = common::fdk(&s.model, FdkOptions::default());
     let a = fdk.solve_frame(&f, &fdk.default_free()).expect("frame");
     let b = fdk.solve_frame(&f, &offset).expect("frame");
-    assert!(a.converged && b.converged, "default tolerance: {:?} {:?}", a.stop, b.stop);
+    assert!(
+        a.converged && b.converged,
+        "default tolerance: {:?} {:?}",
+        a.stop,
+        b.stop
+    );
     println!("default tolerance ({:.2} N, {:.3} N m): {} and {} iterations, largest difference {:.2e} m or rad", a.tolerance_force, a.tolerance_moment, a.iterations, b.iterations, gap(&a.z, &b.z));
 }
 
@@ -139,14 +203,20 @@ fn offset_start_converges_to_the_same_solution() {
 #[test]
 fn a_knee_without_ligaments_and_contact_is_flagged_not_hung() {
     let s = solved();
-    let t = s.inputs.iter().find(|t| t.name == "lunge_20").expect("lunge_20");
+    let t = s
+        .inputs
+        .iter()
+        .find(|t| t.name == "lunge_20")
+        .expect("lunge_20");
     let mut options = FdkOptions::default();
     options.newton.max_iterations = 15;
     options.newton.time_limit = None;
     let mut fdk = common::fdk(&s.model, options);
     fdk.without_ligaments_and_contact();
     let f = t.frame(0);
-    let r = fdk.solve_frame(&f, &fdk.default_free()).expect("frame input is fine");
+    let r = fdk
+        .solve_frame(&f, &fdk.default_free())
+        .expect("frame input is fine");
     println!("no ligaments, no contact: converged {}, {:?} after {} iterations, residual {:.3e} N, {:.3e} N m", r.converged, r.stop, r.iterations, r.residual_force, r.residual_moment);
     assert!(!r.converged);
     assert_eq!(r.stop, Some("iteration limit"));
@@ -159,13 +229,31 @@ fn a_knee_without_ligaments_and_contact_is_flagged_not_hung() {
     options.newton.time_limit = Some(Duration::from_millis(50));
     let mut fdk = common::fdk(&s.model, options);
     fdk.without_ligaments_and_contact();
-    let r = fdk.solve_frame(&f, &fdk.default_free()).expect("frame input is fine");
-    println!("time limit 0.05 s: {:?} after {:.3} s, {} iterations", r.stop, r.elapsed.as_secs_f64(), r.iterations);
+    let r = fdk
+        .solve_frame(&f, &fdk.default_free())
+        .expect("frame input is fine");
+    println!(
+        "time limit 0.05 s: {:?} after {:.3} s, {} iterations",
+        r.stop,
+        r.elapsed.as_secs_f64(),
+        r.iterations
+    );
     assert!(!r.converged);
     assert_eq!(r.stop, Some("time limit"));
-    assert!(r.elapsed < Duration::from_secs(3), "stopped after {:?}", r.elapsed);
+    assert!(
+        r.elapsed < Duration::from_secs(3),
+        "stopped after {:?}",
+        r.elapsed
+    );
     // A whole (short) trial goes on past flagged frames.
-    let short = TrialInput { name: "short".into(), times: t.times[..3].to_vec(), q: t.q[..3].to_vec(), qd: t.qd[..3].to_vec(), qdd: t.qdd[..3].to_vec(), loads: t.loads[..3].to_vec() };
+    let short = TrialInput {
+        name: "short".into(),
+        times: t.times[..3].to_vec(),
+        q: t.q[..3].to_vec(),
+        qd: t.qd[..3].to_vec(),
+        qdd: t.qdd[..3].to_vec(),
+        loads: t.loads[..3].to_vec(),
+    };
     let all = solve_trial(&mut fdk, &short, None, |_| {});
     assert_eq!(all.len(), 3);
     for r in all.iter().flatten() {
@@ -175,9 +263,22 @@ fn a_knee_without_ligaments_and_contact_is_flagged_not_hung() {
     // A converged point outside FdkOptions::range is flagged: here a range
     // of 1 um and 1 urad around the model's pose, which the lunge's first
     // frame (converged with the default range) leaves.
-    let mut fdk = common::fdk(&s.model, FdkOptions { range: (1e-6, 1e-6), ..FdkOptions::default() });
-    let r = fdk.solve_frame(&f, &fdk.default_free()).expect("frame input is fine");
-    assert!(!r.converged && r.residual_force <= r.tolerance_force, "{:?}, residual {} N", r.stop, r.residual_force);
+    let mut fdk = common::fdk(
+        &s.model,
+        FdkOptions {
+            range: (1e-6, 1e-6),
+            ..FdkOptions::default()
+        },
+    );
+    let r = fdk
+        .solve_frame(&f, &fdk.default_free())
+        .expect("frame input is fine");
+    assert!(
+        !r.converged && r.residual_force <= r.tolerance_force,
+        "{:?}, residual {} N",
+        r.stop,
+        r.residual_force
+    );
     assert_eq!(r.stop, Some("outside the FDK range of the model's pose"));
 }
 
@@ -185,8 +286,19 @@ fn a_knee_without_ligaments_and_contact_is_flagged_not_hung() {
 #[test]
 fn a_nan_coordinate_is_an_error_of_its_frame() {
     let s = solved();
-    let t = s.inputs.iter().find(|t| t.name == "lunge_20").expect("lunge_20");
-    let mut bad = TrialInput { name: "bad".into(), times: t.times[..3].to_vec(), q: t.q[..3].to_vec(), qd: t.qd[..3].to_vec(), qdd: t.qdd[..3].to_vec(), loads: t.loads[..3].to_vec() };
+    let t = s
+        .inputs
+        .iter()
+        .find(|t| t.name == "lunge_20")
+        .expect("lunge_20");
+    let mut bad = TrialInput {
+        name: "bad".into(),
+        times: t.times[..3].to_vec(),
+        q: t.q[..3].to_vec(),
+        qd: t.qd[..3].to_vec(),
+        qdd: t.qdd[..3].to_vec(),
+        loads: t.loads[..3].to_vec(),
+    };
     let c = s.model.coordinate("hip_flex_r").expect("hip_flex_r");
     bad.q[1][c] = f64::NAN;
     let mut fdk = common::fdk(&s.model, FdkOptions::default());
@@ -202,25 +314,60 @@ fn a_nan_coordinate_is_an_error_of_its_frame() {
 #[test]
 fn output_files_hold_the_frame_results() {
     let s = solved();
-    let t = s.inputs.iter().find(|t| t.name == "lunge_45").expect("lunge_45");
+    let t = s
+        .inputs
+        .iter()
+        .find(|t| t.name == "lunge_45")
+        .expect("lunge_45");
     let n = 5;
-    let input = TrialInput { name: "probe".into(), times: t.times[..n].to_vec(), q: t.q[..n].to_vec(), qd: t.qd[..n].to_vec(), qdd: t.qdd[..n].to_vec(), loads: t.loads[..n].to_vec() };
-    let results: Vec<Result<FrameResult, genu_fdk::FdkError>> = s.lunge_45[..n].iter().cloned().map(Ok).collect();
+    let input = TrialInput {
+        name: "probe".into(),
+        times: t.times[..n].to_vec(),
+        q: t.q[..n].to_vec(),
+        qd: t.qd[..n].to_vec(),
+        qdd: t.qdd[..n].to_vec(),
+        loads: t.loads[..n].to_vec(),
+    };
+    let results: Vec<Result<FrameResult, genu_fdk::FdkError>> =
+        s.lunge_45[..n].iter().cloned().map(Ok).collect();
     let fdk = common::fdk(&s.model, FdkOptions::default());
     let dir = std::env::temp_dir().join(format!("genu_fdk_out_{}", std::process::id()));
-    let files = genu_fdk::output::write_trial(&dir, &s.model, &fdk.bundle_names(), &input, &results).expect("write");
+    let files =
+        genu_fdk::output::write_trial(&dir, &s.model, &fdk.bundle_names(), &input, &results)
+            .expect("write");
     assert_eq!(files.len(), 8);
     let read = |suffix: &str| {
         let text = std::fs::read_to_string(dir.join(format!("probe_{suffix}"))).expect(suffix);
         let mut lines = text.lines();
-        let header: Vec<String> = lines.next().expect("header").split(',').map(String::from).collect();
-        let rows: Vec<Vec<f64>> = lines.map(|l| l.split(',').map(|x| if x.is_empty() { f64::NAN } else { x.parse().expect("number") }).collect()).collect();
+        let header: Vec<String> = lines
+            .next()
+            .expect("header")
+            .split(',')
+            .map(String::from)
+            .collect();
+        let rows: Vec<Vec<f64>> = lines
+            .map(|l| {
+                l.split(',')
+                    .map(|x| {
+                        if x.is_empty() {
+                            f64::NAN
+                        } else {
+                            x.parse().expect("number")
+                        }
+                    })
+                    .collect()
+            })
+            .collect();
         (header, rows)
     };
     let bw = genu_fdk::output::body_weight(&s.model);
     let (h, rows) = read("contact_forces.csv");
     assert_eq!(rows.len(), n);
-    let col = |name: &str| h.iter().position(|c| c == name).unwrap_or_else(|| panic!("no column {name}"));
+    let col = |name: &str| {
+        h.iter()
+            .position(|c| c == name)
+            .unwrap_or_else(|| panic!("no column {name}"))
+    };
     for (k, r) in s.lunge_45[..n].iter().enumerate() {
         assert!((rows[k][col("tf_medial_SI_BW")] - r.sites[0].force.y / bw).abs() < 1e-12);
         assert!((rows[k][col("patellofemoral_AP_N")] - r.sites[2].force.x).abs() < 1e-9);
@@ -231,8 +378,16 @@ fn output_files_hold_the_frame_results() {
     assert!(rows.iter().all(|r| r[c] == 1.0));
     let (h, rows) = read("muscle_forces.csv");
     assert_eq!(h.len(), 2 + s.model.muscles.len());
-    let v = h.iter().position(|c| c == "vaslat_r_N").expect("vaslat_r_N");
-    let i = s.model.muscles.iter().position(|m| m.name == "vaslat_r").expect("vaslat_r");
+    let v = h
+        .iter()
+        .position(|c| c == "vaslat_r_N")
+        .expect("vaslat_r_N");
+    let i = s
+        .model
+        .muscles
+        .iter()
+        .position(|m| m.name == "vaslat_r")
+        .expect("vaslat_r");
     assert!((rows[3][v] - s.lunge_45[3].muscle_forces[i]).abs() < 1e-9);
     let (h, _) = read("ligament_forces.csv");
     assert!(h.iter().any(|c| c == "ACLam_N") && h.iter().any(|c| c == "patellar_tendon_N"));
@@ -249,15 +404,34 @@ fn output_files_hold_the_frame_results() {
 #[test]
 fn the_12_dof_knee_solves_the_lunge_to_45() {
     let s = solved();
-    let t = s.inputs.iter().find(|t| t.name == "lunge_45").expect("lunge_45");
-    let options = FdkOptions { patella: genu_passive::PatellaMode::ElasticTendon, ..FdkOptions::default() };
+    let t = s
+        .inputs
+        .iter()
+        .find(|t| t.name == "lunge_45")
+        .expect("lunge_45");
+    let options = FdkOptions {
+        patella: genu_passive::PatellaMode::ElasticTendon,
+        ..FdkOptions::default()
+    };
     let mut fdk = common::fdk(&s.model, options);
     assert_eq!(fdk.free_count(), 11);
-    let r: Vec<FrameResult> = solve_trial(&mut fdk, t, None, |_| {}).into_iter().map(|r| r.expect("frame input")).collect();
+    let r: Vec<FrameResult> = solve_trial(&mut fdk, t, None, |_| {})
+        .into_iter()
+        .map(|r| r.expect("frame input"))
+        .collect();
     let conv = report("lunge_45, 12 DOF", &r);
     for k in [0, 150, 250, 350, 500] {
-        println!("frame {k}: flexion {:5.1} deg, tendon {:6.1} N (12 DOF) vs {:6.1} N (rigid, 11 DOF)", r[k].measures.tf.flexion.to_degrees(), r[k].tendon_force, s.lunge_45[k].tendon_force);
-        assert!((r[k].tendon_force - s.lunge_45[k].tendon_force).abs() < 0.03 * s.lunge_45[k].tendon_force, "frame {k}");
+        println!(
+            "frame {k}: flexion {:5.1} deg, tendon {:6.1} N (12 DOF) vs {:6.1} N (rigid, 11 DOF)",
+            r[k].measures.tf.flexion.to_degrees(),
+            r[k].tendon_force,
+            s.lunge_45[k].tendon_force
+        );
+        assert!(
+            (r[k].tendon_force - s.lunge_45[k].tendon_force).abs()
+                < 0.03 * s.lunge_45[k].tendon_force,
+            "frame {k}"
+        );
     }
     assert_eq!(conv, r.len());
     let mut worst: f64 = 0.0;
@@ -271,7 +445,12 @@ fn the_12_dof_knee_solves_the_lunge_to_45() {
             let (mut zp, mut zm) = (z.clone(), z.clone());
             zp[i] += 1e-9;
             zm[i] -= 1e-9;
-            fd.set_column(i, &((fdk.residual(&f, &zp).expect("residual") - fdk.residual(&f, &zm).expect("residual")) / 2e-9));
+            fd.set_column(
+                i,
+                &((fdk.residual(&f, &zp).expect("residual")
+                    - fdk.residual(&f, &zm).expect("residual"))
+                    / 2e-9),
+            );
         }
         fdk.hold_contact_faces(None).expect("release");
         worst = worst.max((&jac - &fd).norm() / fd.norm());
@@ -290,32 +469,82 @@ fn the_12_dof_knee_solves_the_lunge_to_45() {
 #[test]
 fn prescribed_coordinates_recruit_no_muscle_and_tone_acts_on_every_one() {
     let s = solved();
-    let t = s.inputs.iter().find(|t| t.name == "lunge_45").expect("lunge_45");
+    let t = s
+        .inputs
+        .iter()
+        .find(|t| t.name == "lunge_45")
+        .expect("lunge_45");
     let k = 300;
     let z = &s.lunge_45[k].z;
     let at = |recruited: Option<Vec<String>>, tone: f64| {
-        let mut o = FdkOptions { recruited, tone, strength: genu_muscle::StrengthModel::MaxIsometric, ..FdkOptions::default() };
+        let mut o = FdkOptions {
+            recruited,
+            tone,
+            strength: genu_muscle::StrengthModel::MaxIsometric,
+            ..FdkOptions::default()
+        };
         o.newton.max_iterations = 0;
         let mut fdk = common::fdk(&s.model, o);
         fdk.solve_frame(&t.frame(k), z).expect("frame")
     };
     let none = at(Some(vec![]), 0.0);
-    assert!(none.muscle_forces.iter().all(|&f| f == 0.0), "a muscle pulls with nothing recruited");
-    assert!(none.pelvis.force.iter().all(|x| x.is_nan()), "pelvis residuals without pelvis equations: {:?}", none.pelvis.force);
+    assert!(
+        none.muscle_forces.iter().all(|&f| f == 0.0),
+        "a muscle pulls with nothing recruited"
+    );
+    assert!(
+        none.pelvis.force.iter().all(|x| x.is_nan()),
+        "pelvis residuals without pelvis equations: {:?}",
+        none.pelvis.force
+    );
     let toned = at(Some(vec![]), 0.02);
-    for (m, (f, a)) in s.model.muscles.iter().zip(toned.muscle_forces.iter().zip(&toned.activations)) {
-        assert!((f - 0.02 * m.max_isometric_force).abs() < 1e-9 * m.max_isometric_force, "{}: {f} N", m.name);
+    for (m, (f, a)) in s
+        .model
+        .muscles
+        .iter()
+        .zip(toned.muscle_forces.iter().zip(&toned.activations))
+    {
+        assert!(
+            (f - 0.02 * m.max_isometric_force).abs() < 1e-9 * m.max_isometric_force,
+            "{}: {f} N",
+            m.name
+        );
         assert!((a - 0.02).abs() < 1e-12, "{}: activation {a}", m.name);
     }
     let knee = at(Some(vec!["knee_flex_r".into()]), 0.0);
-    assert!(knee.muscle_forces.iter().any(|&f| f > 1.0), "no muscle extends the knee");
+    assert!(
+        knee.muscle_forces.iter().any(|&f| f > 1.0),
+        "no muscle extends the knee"
+    );
     assert!(knee.pelvis.force.iter().all(|x| x.is_nan()));
-    let unknown = FdkOptions { recruited: Some(vec!["no_such_coordinate".into()]), ..FdkOptions::default() };
+    let unknown = FdkOptions {
+        recruited: Some(vec!["no_such_coordinate".into()]),
+        ..FdkOptions::default()
+    };
     let dir = common::project("models/lenhart2015");
-    let e = genu_fdk::Fdk::new(&s.model, |f| genu_model::format::load_mesh(&dir, f).map_err(|e| e.to_string()), unknown).err().expect("unknown coordinate").to_string();
+    let e = genu_fdk::Fdk::new(
+        &s.model,
+        |f| genu_model::format::load_mesh(&dir, f).map_err(|e| e.to_string()),
+        unknown,
+    )
+    .err()
+    .expect("unknown coordinate")
+    .to_string();
     assert!(e.contains("no_such_coordinate"), "{e}");
     let fdk = common::fdk(&s.model, FdkOptions::default());
-    assert!(fdk.bundle_names().iter().any(|n| n == "ITB1"), "the FDK knee has no iliotibial band");
-    let alone = genu_passive::PassiveKnee::new(&s.model, |f| genu_model::format::load_mesh(&dir, f).map_err(|e| e.to_string()), 0.0, true).expect("passive knee");
-    assert!(!alone.bundles.iter().any(|b| b.name == "ITB1"), "the knee alone has the iliotibial band");
+    assert!(
+        fdk.bundle_names().iter().any(|n| n == "ITB1"),
+        "the FDK knee has no iliotibial band"
+    );
+    let alone = genu_passive::PassiveKnee::new(
+        &s.model,
+        |f| genu_model::format::load_mesh(&dir, f).map_err(|e| e.to_string()),
+        0.0,
+        true,
+    )
+    .expect("passive knee");
+    assert!(
+        !alone.bundles.iter().any(|b| b.name == "ITB1"),
+        "the knee alone has the iliotibial band"
+    );
 }

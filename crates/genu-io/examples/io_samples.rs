@@ -10,7 +10,9 @@
 use std::f64::consts::PI;
 
 use genu_io::c3d::{plate_channels_from_reaction, read_c3d, write_c3d};
-use genu_io::opensim::{external_loads_for, grf_table, write_external_loads, write_sto, write_trc, Table};
+use genu_io::opensim::{
+    external_loads_for, grf_table, write_external_loads, write_sto, write_trc, Table,
+};
 use genu_io::{AnalogData, MarkerData, PlateGeometry, Vec3};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
@@ -18,7 +20,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     std::fs::create_dir_all(&out)?;
     let nf = 100;
     let rate = 100.0;
-    let mut m = MarkerData::empty(vec!["RASI".into(), "RKNE".into(), "RANK".into()], rate, 0.0, nf);
+    let mut m = MarkerData::empty(
+        vec!["RASI".into(), "RKNE".into(), "RANK".into()],
+        rate,
+        0.0,
+        nf,
+    );
     for f in 0..nf {
         let t = f as f64 / rate;
         m.frames[f][0] = Some(Vec3::new(0.3 + 0.1 * t, 0.95 - 0.05 * (PI * t).sin(), 0.12));
@@ -28,21 +35,41 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     // Plate axes in the lab: x = X, y = Z, z = -Y (down). Corners +x+y, -x+y, -x-y, +x-y.
     let rot = nalgebra::Matrix3::from_columns(&[Vec3::x(), Vec3::z(), -Vec3::y()]);
     let centre = Vec3::new(0.3, 0.0, 0.25);
-    let local = [Vec3::new(0.2, 0.3, 0.0), Vec3::new(-0.2, 0.3, 0.0), Vec3::new(-0.2, -0.3, 0.0), Vec3::new(0.2, -0.3, 0.0)];
-    let geom = PlateGeometry { plate_type: 2, corners: local.map(|c| rot * c + centre), origin: Vec3::new(0.0, 0.0, -0.04), channels: [0, 1, 2, 3, 4, 5], cal_matrix: None };
+    let local = [
+        Vec3::new(0.2, 0.3, 0.0),
+        Vec3::new(-0.2, 0.3, 0.0),
+        Vec3::new(-0.2, -0.3, 0.0),
+        Vec3::new(0.2, -0.3, 0.0),
+    ];
+    let geom = PlateGeometry {
+        plate_type: 2,
+        corners: local.map(|c| rot * c + centre),
+        origin: Vec3::new(0.0, 0.0, -0.04),
+        channels: [0, 1, 2, 3, 4, 5],
+        cal_matrix: None,
+    };
     let arate = 1000.0;
     let ns = nf * 10;
     let (mut force, mut cop, mut tz) = (Vec::new(), Vec::new(), Vec::new());
     for s in 0..ns {
         let t = s as f64 / arate;
         let w = if s < 50 { 0.0 } else { 1.0 };
-        force.push(Vec3::new(15.0 * (2.0 * PI * t).sin(), 650.0 + 80.0 * (2.0 * PI * 0.5 * t).sin(), -10.0) * w);
+        force.push(
+            Vec3::new(
+                15.0 * (2.0 * PI * t).sin(),
+                650.0 + 80.0 * (2.0 * PI * 0.5 * t).sin(),
+                -10.0,
+            ) * w,
+        );
         cop.push(Vec3::new(0.3 + 0.02 * t, 0.0, 0.22 + 0.05 * t));
         tz.push(Vec3::new(0.0, 1.2 * (2.0 * PI * t).cos(), 0.0) * w);
     }
     let (ch, units) = plate_channels_from_reaction(&geom, &force, &cop, &tz);
     let analog = AnalogData {
-        names: ["Fx1", "Fy1", "Fz1", "Mx1", "My1", "Mz1"].iter().map(|s| s.to_string()).collect(),
+        names: ["Fx1", "Fy1", "Fz1", "Mx1", "My1", "Mz1"]
+            .iter()
+            .map(|s| s.to_string())
+            .collect(),
         units: units.iter().map(|s| s.to_string()).collect(),
         rate: arate,
         samples: ch.to_vec(),
@@ -52,8 +79,20 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let back = read_c3d(out.join("trial.c3d"))?;
     let grf = grf_table(&back.forces, "ground_force_", "ground_torque_")?;
     write_sto(out.join("trial_grf.mot"), &grf)?;
-    write_external_loads(out.join("trial_ext_loads.xml"), &external_loads_for(&["calcn_r"], "ground_force_", "ground_torque_", "trial_grf.mot"))?;
-    let mut q = Table::new("coordinates", vec!["knee_angle_r".into(), "pelvis_ty".into()], Some(true));
+    write_external_loads(
+        out.join("trial_ext_loads.xml"),
+        &external_loads_for(
+            &["calcn_r"],
+            "ground_force_",
+            "ground_torque_",
+            "trial_grf.mot",
+        ),
+    )?;
+    let mut q = Table::new(
+        "coordinates",
+        vec!["knee_angle_r".into(), "pelvis_ty".into()],
+        Some(true),
+    );
     for f in 0..nf {
         let t = f as f64 / rate;
         q.time.push(t);

@@ -14,13 +14,25 @@ fn quote(s: &str) -> String {
 }
 
 /// Write `header` and numeric `rows` (each as long as the header). NaN is written as an empty field.
-pub fn write_csv(path: impl AsRef<Path>, header: &[&str], rows: &[Vec<f64>]) -> Result<(), IoError> {
+pub fn write_csv(
+    path: impl AsRef<Path>,
+    header: &[&str],
+    rows: &[Vec<f64>],
+) -> Result<(), IoError> {
     let path = path.as_ref();
-    let mut s = header.iter().map(|h| quote(h)).collect::<Vec<_>>().join(",");
+    let mut s = header
+        .iter()
+        .map(|h| quote(h))
+        .collect::<Vec<_>>()
+        .join(",");
     s.push('\n');
     for (r, row) in rows.iter().enumerate() {
         if row.len() != header.len() {
-            return Err(IoError::format(path, format!("row {}", r + 1), format!("{} values for {} columns", row.len(), header.len())));
+            return Err(IoError::format(
+                path,
+                format!("row {}", r + 1),
+                format!("{} values for {} columns", row.len(), header.len()),
+            ));
         }
         for (i, v) in row.iter().enumerate() {
             if i > 0 {

@@ -40,7 +40,10 @@ impl MarkerData {
     }
     /// One marker over all frames.
     pub fn trajectory(&self, marker: usize) -> Vec<Option<Vec3>> {
-        self.frames.iter().map(|fr| fr.get(marker).copied().flatten()).collect()
+        self.frames
+            .iter()
+            .map(|fr| fr.get(marker).copied().flatten())
+            .collect()
     }
     /// Replace one marker's trajectory (length must equal the frame count; extra
     /// entries are ignored, missing ones leave the frame unchanged).
@@ -64,7 +67,10 @@ impl MarkerData {
     }
     /// Number of markers seen in each frame.
     pub fn visible_per_frame(&self) -> Vec<usize> {
-        self.frames.iter().map(|fr| fr.iter().filter(|p| p.is_some()).count()).collect()
+        self.frames
+            .iter()
+            .map(|fr| fr.iter().filter(|p| p.is_some()).count())
+            .collect()
     }
 }
 
@@ -113,7 +119,15 @@ impl PlateGeometry {
     /// along `forward` (projected onto the floor), z down (against `up`),
     /// `length` along x and `width` along y (m), the transducer `thickness` (m)
     /// below the surface, channels `first_channel..first_channel + 6`.
-    pub fn level(centre: Vec3, up: Vec3, forward: Vec3, length: f64, width: f64, thickness: f64, first_channel: usize) -> PlateGeometry {
+    pub fn level(
+        centre: Vec3,
+        up: Vec3,
+        forward: Vec3,
+        length: f64,
+        width: f64,
+        thickness: f64,
+        first_channel: usize,
+    ) -> PlateGeometry {
         let z = -up.normalize();
         let x = (forward - z * forward.dot(&z)).normalize();
         let y = z.cross(&x);

@@ -35,9 +35,18 @@ pub use error::{IoError, SignalError};
 /// Markers from a C3D or TRC file, chosen by extension.
 pub fn read_markers(path: impl AsRef<std::path::Path>) -> Result<MarkerData, IoError> {
     let path = path.as_ref();
-    match path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase).as_deref() {
+    match path
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(str::to_ascii_lowercase)
+        .as_deref()
+    {
         Some("c3d") => Ok(c3d::read_c3d(path)?.markers),
         Some("trc") => opensim::read_trc(path),
-        _ => Err(IoError::format(path, "file name", "expected a .c3d or .trc file")),
+        _ => Err(IoError::format(
+            path,
+            "file name",
+            "expected a .c3d or .trc file",
+        )),
     }
 }

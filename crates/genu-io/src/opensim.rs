@@ -56,20 +56,46 @@ pub fn read_trc(path: impl AsRef<Path>) -> Result<MarkerData, IoError> {
     }
     let keys = fields(lines[1]);
     let vals = fields(lines[2]);
-    let get = |k: &str| keys.iter().position(|x| x.eq_ignore_ascii_case(k)).and_then(|i| vals.get(i)).map(|s| s.trim());
-    let rate = get("DataRate").and_then(parse_f64).filter(|r| *r > 0.0).ok_or_else(|| err(3, "no positive DataRate".into()))?;
+    let get = |k: &str| {
+        keys.iter()
+            .position(|x| x.eq_ignore_ascii_case(k))
+            .and_then(|i| vals.get(i))
+            .map(|s| s.trim())
+    };
+    let rate = get("DataRate")
+        .and_then(parse_f64)
+        .filter(|r| *r > 0.0)
+        .ok_or_else(|| err(3, "no positive DataRate".into()))?;
     let units = get("Units").unwrap_or("mm");
-    let to_m = length_factor(units).ok_or_else(|| err(3, format!("unknown Units '{units}' (mm, cm, m)")))?;
-    let names: Vec<String> = fields(lines[3]).iter().skip(2).filter(|s| !s.is_empty()).map(|s| s.to_string()).collect();
+    let to_m = length_factor(units)
+        .ok_or_else(|| err(3, format!("unknown Units '{units}' (mm, cm, m)")))?;
+    let names: Vec<String> = fields(lines[3])
+        .iter()
+        .skip(2)
+        .filter(|s| !s.is_empty())
+        .map(|s| s.to_string())
+        .collect();
     if let Some(n) = get("NumMarkers").and_then(|s| s.parse::<usize>().ok()) {
         if n != names.len() {
-            return Err(err(4, format!("NumMarkers is {n} but the name row has {} names", names.len())));
+            return Err(err(
+                4,
+                format!(
+                    "NumMarkers is {n} but the name row has {} names",
+                    names.len()
+                ),
+            ));
         }
     }
     let nm = names.len();
-    let axes = fields(lines[4]).into_iter().filter(|s| !s.is_empty()).count();
+    let axes = fields(lines[4])
+        .into_iter()
+        .filter(|s| !s.is_empty())
+        .count();
     if axes != 3 * nm {
-        return Err(err(5, format!("{axes} coordinate labels (X1 Y1 Z1 ...) for {nm} marker names")));
+        return Err(err(
+            5,
+            format!("{axes} coordinate labels (X1 Y1 Z1 ...) for {nm} marker names"),
+        ));
     }
     let want = 2 + 3 * nm;
     let mut times = Vec::new();
@@ -92,9 +118,19 @@ pub fn read_trc(path: impl AsRef<Path>) -> Result<MarkerData, IoError> {
             ));
         }
         if let Some(extra) = f[want..].iter().find(|s| !s.is_empty()) {
-            return Err(IoError::format(path, format!("line {lno}, frame {frame_no}"), format!("more columns than the {nm} markers declare (extra value '{extra}')")));
+            return Err(IoError::format(
+                path,
+                format!("line {lno}, frame {frame_no}"),
+                format!("more columns than the {nm} markers declare (extra value '{extra}')"),
+            ));
         }
-        let t = parse_f64(f[1]).ok_or_else(|| IoError::format(path, format!("line {lno}, frame {frame_no}"), format!("time '{}' is not a number", f[1])))?;
+        let t = parse_f64(f[1]).ok_or_else(|| {
+            IoError::format(
+                path,
+                format!("line {lno}, frame {frame_no}"),
+                format!("time '{}' is not a number", f[1]),
+            )
+        })?;
         let mut fr = Vec::with_capacity(nm);
         for (m, name) in names.iter().enumerate() {
             let mut v = [0.0; 3];
@@ -108,7 +144,13 @@ pub fn read_trc(path: impl AsRef<Path>) -> Result<MarkerData, IoError> {
                 match parse_f64(s) {
                     Some(x) if x.is_finite() => v[k] = x * to_m,
                     Some(_) => ok = false,
-                    None => return Err(IoError::format(path, format!("line {lno}, frame {frame_no}, marker '{name}'"), format!("'{s}' is not a number"))),
+                    None => {
+                        return Err(IoError::format(
+                            path,
+                            format!("line {lno}, frame {frame_no}, marker '{name}'"),
+                            format!("'{s}' is not a number"),
+                        ))
+                    }
                 }
             }
             fr.push(ok.then(|| Vec3::new(v[0], v[1], v[2])));
@@ -116,14 +158,21 @@ pub fn read_trc(path: impl AsRef<Path>) -> Result<MarkerData, IoError> {
         times.push(t);
         frames.push(fr);
     }
-    Ok(MarkerData { names, rate, times, frames })
+    Ok(MarkerData {
+        names,
+        rate,
+        times,
+        frames,
+    })
 }
 
 /// Write a TRC in millimetres (missing markers as empty fields, as motion-capture
 /// exports and OpenSim do).
 pub fn write_trc(path: impl AsRef<Path>, markers: &MarkerData) -> Result<(), IoError> {
     let path = path.as_ref();
-    let file = path.file_name().map_or_else(String::new, |s| s.to_string_lossy().into_owned());
+    let file = path
+        .file_name()
+        .map_or_else(String::new, |s| s.to_string_lossy().into_owned());
     let nf = markers.n_frames();
     let nm = markers.n_markers();
     let mut s = String::new();
@@ -174,7 +223,14 @@ pub struct Table {
 
 impl Table {
     pub fn new(name: &str, labels: Vec<String>, in_degrees: Option<bool>) -> Self {
-        Table { name: name.to_string(), header: Vec::new(), in_degrees, labels, time: Vec::new(), rows: Vec::new() }
+        Table {
+            name: name.to_string(),
+            header: Vec::new(),
+            in_degrees,
+            labels,
+            time: Vec::new(),
+            rows: Vec::new(),
+        }
     }
     pub fn index(&self, label: &str) -> Option<usize> {
         self.labels.iter().position(|l| l == label)
@@ -210,7 +266,17 @@ pub fn read_sto(path: impl AsRef<Path>) -> Result<Table, IoError> {
             (l, "")
         };
         let key = k.to_ascii_lowercase();
-        let known = ["nrows", "datarows", "ncolumns", "datacolumns", "indegrees", "version", "datatype", "opensimversion"].contains(&key.as_str());
+        let known = [
+            "nrows",
+            "datarows",
+            "ncolumns",
+            "datacolumns",
+            "indegrees",
+            "version",
+            "datatype",
+            "opensimversion",
+        ]
+        .contains(&key.as_str());
         if first && !l.contains('=') && !known {
             // Version-1 files and the GUI's exports start with the table's name.
             table.name = l.to_string();
@@ -218,7 +284,10 @@ pub fn read_sto(path: impl AsRef<Path>) -> Result<Table, IoError> {
             match key.as_str() {
                 "nrows" | "datarows" => n_rows = v.parse().ok(),
                 "ncolumns" | "datacolumns" => n_cols = v.parse().ok(),
-                "indegrees" => table.in_degrees = Some(v.eq_ignore_ascii_case("yes") || v.eq_ignore_ascii_case("true")),
+                "indegrees" => {
+                    table.in_degrees =
+                        Some(v.eq_ignore_ascii_case("yes") || v.eq_ignore_ascii_case("true"))
+                }
                 _ if !l.is_empty() => table.header.push((k.to_string(), v.to_string())),
                 _ => {}
             }
@@ -230,17 +299,40 @@ pub fn read_sto(path: impl AsRef<Path>) -> Result<Table, IoError> {
     }
     let (lab_line, labels) = loop {
         match lines.next() {
-            Some((i, l)) if !l.trim().is_empty() => break (i + 1, fields(l.trim_end()).into_iter().filter(|s| !s.is_empty()).map(str::to_string).collect::<Vec<_>>()),
+            Some((i, l)) if !l.trim().is_empty() => {
+                break (
+                    i + 1,
+                    fields(l.trim_end())
+                        .into_iter()
+                        .filter(|s| !s.is_empty())
+                        .map(str::to_string)
+                        .collect::<Vec<_>>(),
+                )
+            }
             Some(_) => continue,
             None => return Err(IoError::format(path, "after endheader", "no column labels")),
         }
     };
-    if !labels.first().is_some_and(|l| l.eq_ignore_ascii_case("time")) {
-        return Err(IoError::format(path, format!("line {lab_line}"), format!("first column is '{}', expected 'time'", labels.first().map_or("", |s| s.as_str()))));
+    if !labels
+        .first()
+        .is_some_and(|l| l.eq_ignore_ascii_case("time"))
+    {
+        return Err(IoError::format(
+            path,
+            format!("line {lab_line}"),
+            format!(
+                "first column is '{}', expected 'time'",
+                labels.first().map_or("", |s| s.as_str())
+            ),
+        ));
     }
     if let Some(nc) = n_cols {
         if nc != labels.len() {
-            return Err(IoError::format(path, format!("line {lab_line}"), format!("nColumns is {nc} but {} labels are given", labels.len())));
+            return Err(IoError::format(
+                path,
+                format!("line {lab_line}"),
+                format!("nColumns is {nc} but {} labels are given", labels.len()),
+            ));
         }
     }
     table.labels = labels[1..].to_vec();
@@ -251,18 +343,35 @@ pub fn read_sto(path: impl AsRef<Path>) -> Result<Table, IoError> {
         }
         let f: Vec<&str> = line.split_whitespace().collect();
         if f.len() != nc {
-            return Err(IoError::format(path, format!("line {}", i + 1), format!("{} values, {nc} columns expected", f.len())));
+            return Err(IoError::format(
+                path,
+                format!("line {}", i + 1),
+                format!("{} values, {nc} columns expected", f.len()),
+            ));
         }
         let mut row = Vec::with_capacity(nc);
         for (c, s) in f.iter().enumerate() {
-            row.push(parse_f64(s).ok_or_else(|| IoError::format(path, format!("line {}, column '{}'", i + 1, labels[c]), format!("'{s}' is not a number")))?);
+            row.push(parse_f64(s).ok_or_else(|| {
+                IoError::format(
+                    path,
+                    format!("line {}, column '{}'", i + 1, labels[c]),
+                    format!("'{s}' is not a number"),
+                )
+            })?);
         }
         table.time.push(row[0]);
         table.rows.push(row[1..].to_vec());
     }
     if let Some(nr) = n_rows {
         if table.rows.len() < nr {
-            return Err(IoError::format(path, format!("line {}", text.lines().count()), format!("nRows is {nr} but only {} rows follow: file truncated", table.rows.len())));
+            return Err(IoError::format(
+                path,
+                format!("line {}", text.lines().count()),
+                format!(
+                    "nRows is {nr} but only {} rows follow: file truncated",
+                    table.rows.len()
+                ),
+            ));
         }
     }
     Ok(table)
@@ -274,21 +383,45 @@ pub fn write_sto(path: impl AsRef<Path>, table: &Table) -> Result<(), IoError> {
     let path = path.as_ref();
     for (r, row) in table.rows.iter().enumerate() {
         if row.len() != table.labels.len() {
-            return Err(IoError::format(path, format!("row {}", r + 1), format!("{} values for {} labels", row.len(), table.labels.len())));
+            return Err(IoError::format(
+                path,
+                format!("row {}", r + 1),
+                format!("{} values for {} labels", row.len(), table.labels.len()),
+            ));
         }
     }
     if table.time.len() != table.rows.len() {
-        return Err(IoError::format(path, "time", format!("{} times for {} rows", table.time.len(), table.rows.len())));
+        return Err(IoError::format(
+            path,
+            "time",
+            format!("{} times for {} rows", table.time.len(), table.rows.len()),
+        ));
     }
     let mut s = String::new();
-    let name = if table.name.is_empty() { path.file_stem().map_or("table".into(), |s| s.to_string_lossy().into_owned()) } else { table.name.clone() };
+    let name = if table.name.is_empty() {
+        path.file_stem()
+            .map_or("table".into(), |s| s.to_string_lossy().into_owned())
+    } else {
+        table.name.clone()
+    };
     let _ = writeln!(s, "{name}");
     s.push_str("version=1\n");
     let _ = writeln!(s, "nRows={}", table.rows.len());
     let _ = writeln!(s, "nColumns={}", table.labels.len() + 1);
-    let _ = writeln!(s, "inDegrees={}", if table.in_degrees.unwrap_or(false) { "yes" } else { "no" });
+    let _ = writeln!(
+        s,
+        "inDegrees={}",
+        if table.in_degrees.unwrap_or(false) {
+            "yes"
+        } else {
+            "no"
+        }
+    );
     for (k, v) in &table.header {
-        if !k.eq_ignore_ascii_case("version") && !k.eq_ignore_ascii_case("datatype") && !k.eq_ignore_ascii_case("opensimversion") {
+        if !k.eq_ignore_ascii_case("version")
+            && !k.eq_ignore_ascii_case("datatype")
+            && !k.eq_ignore_ascii_case("opensimversion")
+        {
             let _ = writeln!(s, "{k}={v}");
         }
     }
@@ -342,9 +475,13 @@ pub fn read_external_loads(path: impl AsRef<Path>) -> Result<ExternalLoads, IoEr
     let mut stack: Vec<String> = Vec::new();
     let mut current: Option<ExternalForce> = None;
     let mut buf = String::new();
-    let xml_err = |reader: &quick_xml::Reader<&[u8]>, e: String| IoError::format(path, format!("byte {}", reader.buffer_position()), e);
+    let xml_err = |reader: &quick_xml::Reader<&[u8]>, e: String| {
+        IoError::format(path, format!("byte {}", reader.buffer_position()), e)
+    };
     loop {
-        let ev = reader.read_event().map_err(|e| xml_err(&reader, e.to_string()))?;
+        let ev = reader
+            .read_event()
+            .map_err(|e| xml_err(&reader, e.to_string()))?;
         match ev {
             Event::Start(e) => {
                 let name = e.name().as_ref().to_string();
@@ -354,7 +491,12 @@ pub fn read_external_loads(path: impl AsRef<Path>) -> Result<ExternalLoads, IoEr
                         .map_err(|x| xml_err(&reader, x.to_string()))?
                         .map(|a| a.value.into_owned())
                         .unwrap_or_default();
-                    current = Some(ExternalForce { name: n, force_expressed_in_body: "ground".into(), point_expressed_in_body: "ground".into(), ..Default::default() });
+                    current = Some(ExternalForce {
+                        name: n,
+                        force_expressed_in_body: "ground".into(),
+                        point_expressed_in_body: "ground".into(),
+                        ..Default::default()
+                    });
                 }
                 stack.push(name);
                 buf.clear();
@@ -382,7 +524,9 @@ pub fn read_external_loads(path: impl AsRef<Path>) -> Result<ExternalLoads, IoEr
                             "force_identifier" => f.force_identifier = v.clone(),
                             "point_identifier" => f.point_identifier = v.clone(),
                             "torque_identifier" => f.torque_identifier = v.clone(),
-                            "data_source_name" => f.data_source_name = Some(v.clone()).filter(|s| !s.is_empty()),
+                            "data_source_name" => {
+                                f.data_source_name = Some(v.clone()).filter(|s| !s.is_empty())
+                            }
                             _ => {}
                         }
                     }
@@ -394,8 +538,13 @@ pub fn read_external_loads(path: impl AsRef<Path>) -> Result<ExternalLoads, IoEr
                 } else if parent == "ExternalLoads" {
                     match name.as_str() {
                         "datafile" => loads.datafile = Some(v.clone()).filter(|s| !s.is_empty()),
-                        "external_loads_model_kinematics_file" => loads.external_loads_model_kinematics_file = Some(v.clone()).filter(|s| !s.is_empty()),
-                        "lowpass_cutoff_frequency_for_load_kinematics" => loads.lowpass_cutoff_frequency_for_load_kinematics = v.parse().ok(),
+                        "external_loads_model_kinematics_file" => {
+                            loads.external_loads_model_kinematics_file =
+                                Some(v.clone()).filter(|s| !s.is_empty())
+                        }
+                        "lowpass_cutoff_frequency_for_load_kinematics" => {
+                            loads.lowpass_cutoff_frequency_for_load_kinematics = v.parse().ok()
+                        }
                         _ => {}
                     }
                 }
@@ -406,11 +555,19 @@ pub fn read_external_loads(path: impl AsRef<Path>) -> Result<ExternalLoads, IoEr
         }
     }
     if loads.forces.is_empty() {
-        return Err(IoError::format(path, "ExternalLoads", "no ExternalForce entries"));
+        return Err(IoError::format(
+            path,
+            "ExternalLoads",
+            "no ExternalForce entries",
+        ));
     }
     for f in &loads.forces {
         if f.force_identifier.is_empty() {
-            return Err(IoError::format(path, format!("ExternalForce '{}'", f.name), "no force_identifier"));
+            return Err(IoError::format(
+                path,
+                format!("ExternalForce '{}'", f.name),
+                "no force_identifier",
+            ));
         }
     }
     Ok(loads)
@@ -420,23 +577,47 @@ pub fn read_external_loads(path: impl AsRef<Path>) -> Result<ExternalLoads, IoEr
 /// the XML), one [`ForcePlate`] per ExternalForce, named by it. Points and
 /// forces must be expressed in ground (the case for plate data); the vertical
 /// is OpenSim's +Y. Returns the loads as read too, for the bodies.
-pub fn read_external_loads_with_data(xml: impl AsRef<Path>) -> Result<(ExternalLoads, Vec<ForcePlate>), IoError> {
+pub fn read_external_loads_with_data(
+    xml: impl AsRef<Path>,
+) -> Result<(ExternalLoads, Vec<ForcePlate>), IoError> {
     let xml = xml.as_ref();
     let loads = read_external_loads(xml)?;
-    let file = loads.datafile.clone().or_else(|| loads.forces.iter().find_map(|f| f.data_source_name.clone()));
+    let file = loads
+        .datafile
+        .clone()
+        .or_else(|| loads.forces.iter().find_map(|f| f.data_source_name.clone()));
     let file = file.ok_or_else(|| IoError::format(xml, "ExternalLoads", "no datafile"))?;
     let p = PathBuf::from(&file);
-    let data_path = if p.is_absolute() { p } else { xml.parent().unwrap_or(Path::new("")).join(p) };
+    let data_path = if p.is_absolute() {
+        p
+    } else {
+        xml.parent().unwrap_or(Path::new("")).join(p)
+    };
     let table = read_sto(&data_path)?;
-    let plates = loads.forces.iter().map(|f| plate_from_table(&table, f, &data_path)).collect::<Result<Vec<_>, _>>()?;
+    let plates = loads
+        .forces
+        .iter()
+        .map(|f| plate_from_table(&table, f, &data_path))
+        .collect::<Result<Vec<_>, _>>()?;
     Ok((loads, plates))
 }
 
 /// One ExternalForce's columns of a GRF table as a [`ForcePlate`].
-pub fn plate_from_table(table: &Table, f: &ExternalForce, path: &Path) -> Result<ForcePlate, IoError> {
-    for (what, body) in [("force", &f.force_expressed_in_body), ("point", &f.point_expressed_in_body)] {
+pub fn plate_from_table(
+    table: &Table,
+    f: &ExternalForce,
+    path: &Path,
+) -> Result<ForcePlate, IoError> {
+    for (what, body) in [
+        ("force", &f.force_expressed_in_body),
+        ("point", &f.point_expressed_in_body),
+    ] {
         if body != "ground" {
-            return Err(IoError::format(path, format!("ExternalForce '{}'", f.name), format!("{what} expressed in '{body}'; only ground is supported")));
+            return Err(IoError::format(
+                path,
+                format!("ExternalForce '{}'", f.name),
+                format!("{what} expressed in '{body}'; only ground is supported"),
+            ));
         }
     }
     let col3 = |prefix: &str, required: bool| -> Result<Option<[Vec<f64>; 3]>, IoError> {
@@ -444,13 +625,23 @@ pub fn plate_from_table(table: &Table, f: &ExternalForce, path: &Path) -> Result
         for (k, ax) in ["x", "y", "z"].iter().enumerate() {
             match table.column(&format!("{prefix}{ax}")) {
                 Some(c) => out[k] = c,
-                None if required => return Err(IoError::format(path, format!("ExternalForce '{}'", f.name), format!("column '{prefix}{ax}' not in the table"))),
+                None if required => {
+                    return Err(IoError::format(
+                        path,
+                        format!("ExternalForce '{}'", f.name),
+                        format!("column '{prefix}{ax}' not in the table"),
+                    ))
+                }
                 None => return Ok(None),
             }
         }
         Ok(Some(out))
     };
-    let zip = |c: &[Vec<f64>; 3]| -> Vec<Vec3> { (0..table.rows.len()).map(|r| Vec3::new(c[0][r], c[1][r], c[2][r])).collect() };
+    let zip = |c: &[Vec<f64>; 3]| -> Vec<Vec3> {
+        (0..table.rows.len())
+            .map(|r| Vec3::new(c[0][r], c[1][r], c[2][r]))
+            .collect()
+    };
     let force = zip(&col3(&f.force_identifier, true)?.unwrap_or_default());
     let n = force.len();
     let mut cop = match col3(&f.point_identifier, false)? {
@@ -468,13 +659,32 @@ pub fn plate_from_table(table: &Table, f: &ExternalForce, path: &Path) -> Result
             *c = Vec3::new(f64::NAN, f64::NAN, f64::NAN);
         }
     }
-    let loaded: Vec<&Vec3> = cop.iter().zip(&force).filter(|(c, fo)| c.x.is_finite() && fo.dot(&up) > 1.0).map(|(c, _)| c).collect();
-    let centre = if loaded.is_empty() { Vec3::zeros() } else { loaded.iter().copied().sum::<Vec3>() / loaded.len() as f64 };
+    let loaded: Vec<&Vec3> = cop
+        .iter()
+        .zip(&force)
+        .filter(|(c, fo)| c.x.is_finite() && fo.dot(&up) > 1.0)
+        .map(|(c, _)| c)
+        .collect();
+    let centre = if loaded.is_empty() {
+        Vec3::zeros()
+    } else {
+        loaded.iter().copied().sum::<Vec3>() / loaded.len() as f64
+    };
     // The median step: exported files sometimes end on an uneven step.
     let mut steps: Vec<f64> = table.time.windows(2).map(|w| w[1] - w[0]).collect();
     steps.sort_by(f64::total_cmp);
     let rate = steps.get(steps.len() / 2).map_or(0.0, |dt| 1.0 / dt);
-    let mut plate = ForcePlate { name: f.name.clone(), rate, times: table.time.clone(), force, cop, free_moment, up, centre, geometry: None };
+    let mut plate = ForcePlate {
+        name: f.name.clone(),
+        rate,
+        times: table.time.clone(),
+        force,
+        cop,
+        free_moment,
+        up,
+        centre,
+        geometry: None,
+    };
     crate::signal::hold_nan_cop(&mut plate);
     Ok(plate)
 }
@@ -483,7 +693,11 @@ pub fn plate_from_table(table: &Table, f: &ExternalForce, path: &Path) -> Result
 /// columns `{prefix}{i}_v{x,y,z}`, `{prefix}{i}_p{x,y,z}` and
 /// `{torque_prefix}{i}_{x,y,z}` for plate i = 1, 2, ... (OpenSim's
 /// "ground_force_" / "ground_torque_" naming). All plates must share their times.
-pub fn grf_table(plates: &[ForcePlate], force_prefix: &str, torque_prefix: &str) -> Result<Table, String> {
+pub fn grf_table(
+    plates: &[ForcePlate],
+    force_prefix: &str,
+    torque_prefix: &str,
+) -> Result<Table, String> {
     let Some(first) = plates.first() else {
         return Err("no plates".into());
     };
@@ -503,7 +717,10 @@ pub fn grf_table(plates: &[ForcePlate], force_prefix: &str, torque_prefix: &str)
     let mut t = Table::new("GRF", labels, Some(false));
     for p in plates {
         if p.n_samples() != n || p.times != first.times {
-            return Err(format!("plate '{}' has other times than plate '{}'", p.name, first.name));
+            return Err(format!(
+                "plate '{}' has other times than plate '{}'",
+                p.name, first.name
+            ));
         }
     }
     t.time = first.times.clone();
@@ -521,7 +738,12 @@ pub fn grf_table(plates: &[ForcePlate], force_prefix: &str, torque_prefix: &str)
 
 /// The ExternalLoads entries that go with [`grf_table`]: plate i applied to
 /// `bodies[i]`, everything expressed in ground, data file `datafile`.
-pub fn external_loads_for(bodies: &[&str], force_prefix: &str, torque_prefix: &str, datafile: &str) -> ExternalLoads {
+pub fn external_loads_for(
+    bodies: &[&str],
+    force_prefix: &str,
+    torque_prefix: &str,
+    datafile: &str,
+) -> ExternalLoads {
     ExternalLoads {
         forces: bodies
             .iter()
@@ -544,7 +766,10 @@ pub fn external_loads_for(bodies: &[&str], force_prefix: &str, torque_prefix: &s
 }
 
 fn xml_escape(s: &str) -> String {
-    s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;").replace('"', "&quot;")
+    s.replace('&', "&amp;")
+        .replace('<', "&lt;")
+        .replace('>', "&gt;")
+        .replace('"', "&quot;")
 }
 
 /// Write an ExternalLoads XML in OpenSim 4's layout.
@@ -564,12 +789,20 @@ pub fn write_external_loads(path: impl AsRef<Path>, loads: &ExternalLoads) -> Re
             let _ = writeln!(s, "\t\t\t\t<{tag}>{}</{tag}>", xml_escape(v));
         }
         if let Some(d) = &f.data_source_name {
-            let _ = writeln!(s, "\t\t\t\t<data_source_name>{}</data_source_name>", xml_escape(d));
+            let _ = writeln!(
+                s,
+                "\t\t\t\t<data_source_name>{}</data_source_name>",
+                xml_escape(d)
+            );
         }
         s.push_str("\t\t\t</ExternalForce>\n");
     }
     s.push_str("\t\t</objects>\n\t\t<groups />\n");
-    let _ = writeln!(s, "\t\t<datafile>{}</datafile>", xml_escape(loads.datafile.as_deref().unwrap_or("")));
+    let _ = writeln!(
+        s,
+        "\t\t<datafile>{}</datafile>",
+        xml_escape(loads.datafile.as_deref().unwrap_or(""))
+    );
     match &loads.external_loads_model_kinematics_file {
         Some(k) => {
             let _ = writeln!(s, "\t\t<external_loads_model_kinematics_file>{}</external_loads_model_kinematics_file>", xml_escape(k));

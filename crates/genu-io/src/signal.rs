@@ -19,13 +19,23 @@ pub fn butterworth2_lowpass(cutoff_hz: f64, rate_hz: f64) -> Result<Biquad, Sign
     }
     let nyq = rate_hz / 2.0;
     if !(cutoff_hz > 0.0 && cutoff_hz < nyq) {
-        return Err(SignalError::CutOff { cutoff_hz, nyquist_hz: nyq });
+        return Err(SignalError::CutOff {
+            cutoff_hz,
+            nyquist_hz: nyq,
+        });
     }
     let k = (std::f64::consts::PI * cutoff_hz / rate_hz).tan();
     let s2 = std::f64::consts::SQRT_2;
     let norm = 1.0 / (1.0 + s2 * k + k * k);
     let b0 = k * k * norm;
-    Ok(Biquad { b: [b0, 2.0 * b0, b0], a: [1.0, 2.0 * (k * k - 1.0) * norm, (1.0 - s2 * k + k * k) * norm] })
+    Ok(Biquad {
+        b: [b0, 2.0 * b0, b0],
+        a: [
+            1.0,
+            2.0 * (k * k - 1.0) * norm,
+            (1.0 - s2 * k + k * k) * norm,
+        ],
+    })
 }
 
 impl Biquad {
@@ -90,7 +100,8 @@ pub fn lowpass(x: &[f64], rate_hz: f64, cutoff_hz: f64) -> Result<Vec<f64>, Sign
 /// Analytic gain of [`lowpass`] at `f_hz`: |H(e^{jw})|^2 of the bilinear
 /// 2nd-order Butterworth, = 1 / (1 + (tan(pi f/fs) / tan(pi fc/fs))^4).
 pub fn lowpass_gain(f_hz: f64, cutoff_hz: f64, rate_hz: f64) -> f64 {
-    let r = (std::f64::consts::PI * f_hz / rate_hz).tan() / (std::f64::consts::PI * cutoff_hz / rate_hz).tan();
+    let r = (std::f64::consts::PI * f_hz / rate_hz).tan()
+        / (std::f64::consts::PI * cutoff_hz / rate_hz).tan();
     1.0 / (1.0 + r.powi(4))
 }
 
@@ -114,7 +125,11 @@ pub struct CutOffs {
 
 impl Default for CutOffs {
     fn default() -> Self {
-        CutOffs { markers_hz: 6.0, coordinates_hz: 6.0, forces_hz: 6.0 }
+        CutOffs {
+            markers_hz: 6.0,
+            coordinates_hz: 6.0,
+            forces_hz: 6.0,
+        }
     }
 }
 
@@ -129,7 +144,11 @@ impl CutOffs {
 }
 
 /// [`lowpass`] of each gap-free run on its own; missing samples stay missing.
-pub fn lowpass_segments(x: &[Option<f64>], rate_hz: f64, cutoff_hz: f64) -> Result<Vec<Option<f64>>, SignalError> {
+pub fn lowpass_segments(
+    x: &[Option<f64>],
+    rate_hz: f64,
+    cutoff_hz: f64,
+) -> Result<Vec<Option<f64>>, SignalError> {
     let bq = butterworth2_lowpass(cutoff_hz, rate_hz)?;
     let pad = default_padlen(rate_hz, cutoff_hz);
     let mut out = x.to_vec();
@@ -161,7 +180,9 @@ pub fn lowpass_markers(markers: &MarkerData, cutoff_hz: f64) -> Result<MarkerDat
             let x: Vec<Option<f64>> = traj.iter().map(|p| p.map(|p| p[k])).collect();
             axes.push(lowpass_segments(&x, markers.rate, cutoff_hz)?);
         }
-        let t: Vec<Option<Vec3>> = (0..traj.len()).map(|f| Some(Vec3::new(axes[0][f]?, axes[1][f]?, axes[2][f]?))).collect();
+        let t: Vec<Option<Vec3>> = (0..traj.len())
+            .map(|f| Some(Vec3::new(axes[0][f]?, axes[1][f]?, axes[2][f]?)))
+            .collect();
         out.set_trajectory(m, &t);
     }
     Ok(out)
@@ -199,11 +220,19 @@ pub struct Derivatives {
 /// Smoothed differentiation (MKO velocities and accelerations): [`lowpass`],
 /// then central differences twice. The filter's -6 dB point at `cutoff_hz`
 /// bounds the noise that differentiation amplifies by (2 pi f)^2.
-pub fn smoothed_derivatives(x: &[f64], rate_hz: f64, cutoff_hz: f64) -> Result<Derivatives, SignalError> {
+pub fn smoothed_derivatives(
+    x: &[f64],
+    rate_hz: f64,
+    cutoff_hz: f64,
+) -> Result<Derivatives, SignalError> {
     let value = lowpass(x, rate_hz, cutoff_hz)?;
     let velocity = derivative(&value, rate_hz);
     let acceleration = derivative(&velocity, rate_hz);
-    Ok(Derivatives { value, velocity, acceleration })
+    Ok(Derivatives {
+        value,
+        velocity,
+        acceleration,
+    })
 }
 
 /// Linear interpolation of `(t_in, x)` at `t_out` (held constant outside the record).
@@ -257,7 +286,11 @@ pub enum CopPolicy {
 /// number of samples below the threshold. Never produces NaN.
 pub fn guard_cop(plate: &mut ForcePlate, threshold_n: f64, policy: CopPolicy) -> usize {
     let fz = plate.vertical_force();
-    let loaded: Vec<bool> = fz.iter().zip(&plate.cop).map(|(f, c)| *f >= threshold_n && c.iter().all(|v| v.is_finite())).collect();
+    let loaded: Vec<bool> = fz
+        .iter()
+        .zip(&plate.cop)
+        .map(|(f, c)| *f >= threshold_n && c.iter().all(|v| v.is_finite()))
+        .collect();
     let first = loaded.iter().position(|&l| l).map(|i| plate.cop[i]);
     let mut hold = first.unwrap_or(plate.centre);
     let mut below = 0;
@@ -295,9 +328,18 @@ pub(crate) fn hold_nan_cop(plate: &mut ForcePlate) {
 /// linearly, and the COP and free moment are recomputed from them, so the
 /// wrench stays consistent. Below `cop_threshold_n` the COP is held ([`guard_cop`]).
 #[allow(clippy::needless_range_loop)]
-pub fn resample_plate(plate: &ForcePlate, t_out: &[f64], cutoff_hz: f64, cop_threshold_n: f64) -> Result<ForcePlate, SignalError> {
+pub fn resample_plate(
+    plate: &ForcePlate,
+    t_out: &[f64],
+    cutoff_hz: f64,
+    cop_threshold_n: f64,
+) -> Result<ForcePlate, SignalError> {
     if t_out.len() < 2 {
-        return Err(SignalError::TooShort { what: "resample_plate target times", n: t_out.len(), min: 2 });
+        return Err(SignalError::TooShort {
+            what: "resample_plate target times",
+            n: t_out.len(),
+            min: 2,
+        });
     }
     let out_rate = (t_out.len() - 1) as f64 / (t_out[t_out.len() - 1] - t_out[0]);
     let fc = cutoff_hz.min(0.4 * out_rate);
@@ -316,18 +358,37 @@ pub fn resample_plate(plate: &ForcePlate, t_out: &[f64], cutoff_hz: f64, cop_thr
         res.push(resample_linear(&plate.times, &y, t_out));
     }
     let n = plate.up;
-    let mut out = ForcePlate { rate: out_rate, times: t_out.to_vec(), force: Vec::new(), cop: Vec::new(), free_moment: Vec::new(), ..plate.clone() };
+    let mut out = ForcePlate {
+        rate: out_rate,
+        times: t_out.to_vec(),
+        force: Vec::new(),
+        cop: Vec::new(),
+        free_moment: Vec::new(),
+        ..plate.clone()
+    };
     for i in 0..t_out.len() {
         let f = Vec3::new(res[0][i], res[1][i], res[2][i]);
         let m = Vec3::new(res[3][i], res[4][i], res[5][i]);
         let fn_ = f.dot(&n);
         // M = r x F + T n with r in the surface plane: n x M = r (n.F).
-        let (r, ok) = if fn_.abs() > 1e-9 { (n.cross(&m) / fn_, true) } else { (Vec3::zeros(), false) };
+        let (r, ok) = if fn_.abs() > 1e-9 {
+            (n.cross(&m) / fn_, true)
+        } else {
+            (Vec3::zeros(), false)
+        };
         out.force.push(f);
-        out.cop.push(if ok { c + r } else { Vec3::new(f64::NAN, f64::NAN, f64::NAN) });
+        out.cop.push(if ok {
+            c + r
+        } else {
+            Vec3::new(f64::NAN, f64::NAN, f64::NAN)
+        });
         out.free_moment.push(m - r.cross(&f));
     }
-    guard_cop(&mut out, cop_threshold_n.max(f64::MIN_POSITIVE), CopPolicy::Hold);
+    guard_cop(
+        &mut out,
+        cop_threshold_n.max(f64::MIN_POSITIVE),
+        CopPolicy::Hold,
+    );
     Ok(out)
 }
 
@@ -353,21 +414,34 @@ pub fn find_gaps<T>(traj: &[Option<T>]) -> Vec<Gap> {
         while i < traj.len() && traj[i].is_none() {
             i += 1;
         }
-        out.push(Gap { start: s, len: i - s, at_edge: s == 0 || i == traj.len() });
+        out.push(Gap {
+            start: s,
+            len: i - s,
+            at_edge: s == 0 || i == traj.len(),
+        });
     }
     out
 }
 
 /// Gaps of every marker: `(marker index, gap)`.
 pub fn marker_gaps(markers: &MarkerData) -> Vec<(usize, Gap)> {
-    (0..markers.n_markers()).flat_map(|m| find_gaps(&markers.trajectory(m)).into_iter().map(move |g| (m, g))).collect()
+    (0..markers.n_markers())
+        .flat_map(|m| {
+            find_gaps(&markers.trajectory(m))
+                .into_iter()
+                .map(move |g| (m, g))
+        })
+        .collect()
 }
 
 /// Natural cubic spline through `(t, y)` (t increasing), evaluated at `at`.
 fn natural_spline(t: &[f64], y: &[f64], at: &[f64]) -> Vec<f64> {
     let n = t.len();
     if n == 2 {
-        return at.iter().map(|&u| y[0] + (y[1] - y[0]) * (u - t[0]) / (t[1] - t[0])).collect();
+        return at
+            .iter()
+            .map(|&u| y[0] + (y[1] - y[0]) * (u - t[0]) / (t[1] - t[0]))
+            .collect();
     }
     let h: Vec<f64> = (0..n - 1).map(|i| t[i + 1] - t[i]).collect();
     // Second derivatives m[0] = m[n-1] = 0; Thomas algorithm for the interior.
@@ -393,7 +467,10 @@ fn natural_spline(t: &[f64], y: &[f64], at: &[f64]) -> Vec<f64> {
             let j = (0..n - 1).find(|&j| u <= t[j + 1]).unwrap_or(n - 2);
             let (a, b) = (t[j + 1] - u, u - t[j]);
             let hj = h[j];
-            m[j] * a.powi(3) / (6.0 * hj) + m[j + 1] * b.powi(3) / (6.0 * hj) + (y[j] / hj - m[j] * hj / 6.0) * a + (y[j + 1] / hj - m[j + 1] * hj / 6.0) * b
+            m[j] * a.powi(3) / (6.0 * hj)
+                + m[j + 1] * b.powi(3) / (6.0 * hj)
+                + (y[j] / hj - m[j] * hj / 6.0) * a
+                + (y[j + 1] / hj - m[j + 1] * hj / 6.0) * b
         })
         .collect()
 }
@@ -412,8 +489,15 @@ pub fn fill_gaps(traj: &mut [Option<Vec3>], max_len: usize) -> Vec<Gap> {
         if g.at_edge || g.len > max_len {
             continue;
         }
-        let before: Vec<usize> = (0..g.start).rev().filter(|&i| traj[i].is_some()).take(SPLINE_SUPPORT).collect();
-        let after: Vec<usize> = (g.start + g.len..traj.len()).filter(|&i| traj[i].is_some()).take(SPLINE_SUPPORT).collect();
+        let before: Vec<usize> = (0..g.start)
+            .rev()
+            .filter(|&i| traj[i].is_some())
+            .take(SPLINE_SUPPORT)
+            .collect();
+        let after: Vec<usize> = (g.start + g.len..traj.len())
+            .filter(|&i| traj[i].is_some())
+            .take(SPLINE_SUPPORT)
+            .collect();
         let idx: Vec<usize> = before.into_iter().rev().chain(after).collect();
         let t: Vec<f64> = idx.iter().map(|&i| i as f64).collect();
         let at: Vec<f64> = (g.start..g.start + g.len).map(|i| i as f64).collect();

@@ -3,12 +3,16 @@
 
 use std::path::{Path, PathBuf};
 
-use genu_io::c3d::{plate_channels_from_reaction, read_c3d, read_c3d_bytes, write_c3d, write_c3d_bytes};
+use genu_io::c3d::{
+    plate_channels_from_reaction, read_c3d, read_c3d_bytes, write_c3d, write_c3d_bytes,
+};
 use genu_io::{AnalogData, IoError, MarkerData, PlateGeometry, Vec3};
 use serde_json::Value;
 
 fn fixture(name: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/fixtures/io").join(name)
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../tests/fixtures/io")
+        .join(name)
 }
 
 fn json(name: &str) -> Value {
@@ -16,7 +20,11 @@ fn json(name: &str) -> Value {
 }
 
 fn v3(v: &Value) -> Vec3 {
-    Vec3::new(v[0].as_f64().unwrap(), v[1].as_f64().unwrap(), v[2].as_f64().unwrap())
+    Vec3::new(
+        v[0].as_f64().unwrap(),
+        v[1].as_f64().unwrap(),
+        v[2].as_f64().unwrap(),
+    )
 }
 
 /// Points as ezc3d reads them (file units) against ours (m).
@@ -24,7 +32,12 @@ fn check_points(c3d: &str, js: &str, to_m: f64) {
     let t = read_c3d(fixture(c3d)).unwrap();
     let j = json(js);
     assert_eq!(t.markers.rate, j["point_rate"].as_f64().unwrap());
-    let labels: Vec<String> = j["labels"].as_array().unwrap().iter().map(|s| s.as_str().unwrap().to_string()).collect();
+    let labels: Vec<String> = j["labels"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|s| s.as_str().unwrap().to_string())
+        .collect();
     assert_eq!(t.markers.names, labels);
     let frames = j["points"].as_array().unwrap();
     assert_eq!(t.markers.n_frames(), frames.len());
@@ -33,7 +46,10 @@ fn check_points(c3d: &str, js: &str, to_m: f64) {
         for (m, p) in fr.as_array().unwrap().iter().enumerate() {
             match (p.is_null(), t.markers.frames[f][m]) {
                 (true, None) => missing += 1,
-                (false, Some(q)) => assert!((v3(p) * to_m - q).norm() < 1e-12, "frame {f} marker {m}: {q} vs {p}"),
+                (false, Some(q)) => assert!(
+                    (v3(p) * to_m - q).norm() < 1e-12,
+                    "frame {f} marker {m}: {q} vs {p}"
+                ),
                 (a, b) => panic!("frame {f} marker {m}: ezc3d missing {a}, ours {b:?}"),
             }
         }
@@ -54,10 +70,20 @@ fn ezc3d_markers_in_mm() {
 fn ezc3d_unusual_parameters_in_metres() {
     check_points("unusual_m.c3d", "unusual_m.json", 1.0);
     let t = read_c3d(fixture("unusual_m.c3d")).unwrap();
-    let empty = t.parameters.get("SUBJECTS", "EMPTY_NUMBERS").expect("empty parameter kept");
+    let empty = t
+        .parameters
+        .get("SUBJECTS", "EMPTY_NUMBERS")
+        .expect("empty parameter kept");
     assert!(empty.numbers().is_empty());
-    assert_eq!(t.parameters.first_string("SUBJECTS", "NAMES").as_deref(), Some("subj"));
-    assert!(t.parameters.strings("POINT", "DESCRIPTIONS").iter().all(|s| s.is_empty()));
+    assert_eq!(
+        t.parameters.first_string("SUBJECTS", "NAMES").as_deref(),
+        Some("subj")
+    );
+    assert!(t
+        .parameters
+        .strings("POINT", "DESCRIPTIONS")
+        .iter()
+        .all(|s| s.is_empty()));
     assert_eq!(t.analog.samples.len(), 0);
     assert!(t.forces.is_empty());
 }
@@ -66,9 +92,15 @@ fn ezc3d_unusual_parameters_in_metres() {
 fn py_c3d_integer_format_in_cm() {
     check_points("integer_cm.c3d", "integer_cm.json", 1e-2);
     let t = read_c3d(fixture("integer_cm.c3d")).unwrap();
-    assert!(t.parameters.first_number("POINT", "SCALE").unwrap() > 0.0, "integer data");
+    assert!(
+        t.parameters.first_number("POINT", "SCALE").unwrap() > 0.0,
+        "integer data"
+    );
     let j = json("integer_cm.json");
-    assert_eq!(t.parameters.numbers("ANALOG", "OFFSET"), vec![10.0, -3.0, 0.0]);
+    assert_eq!(
+        t.parameters.numbers("ANALOG", "OFFSET"),
+        vec![10.0, -3.0, 0.0]
+    );
     // (raw - offset) * scale * gen_scale with the signed offset, as the C3D manual and py-c3d read it.
     // ezc3d 1.7.2 reads channel A2 (offset -3) as if the offset were +3, so it is
     // compared on the other channels only (see scripts/io_fixtures.py).
@@ -80,7 +112,11 @@ fn py_c3d_integer_format_in_cm() {
             assert_eq!(t.analog.samples[c].len(), ch.len());
             for (s, v) in ch.iter().enumerate() {
                 let v = v.as_f64().unwrap();
-                assert!((t.analog.samples[c][s] - v).abs() < 1e-9, "{key} channel {c} sample {s}: {} vs {v}", t.analog.samples[c][s]);
+                assert!(
+                    (t.analog.samples[c][s] - v).abs() < 1e-9,
+                    "{key} channel {c} sample {s}: {} vs {v}",
+                    t.analog.samples[c][s]
+                );
             }
         }
     }
@@ -100,7 +136,10 @@ fn check_plate(kind: u8) {
     for (c, ch) in a.iter().enumerate() {
         for (s, v) in ch.as_array().unwrap().iter().enumerate() {
             let v = v.as_f64().unwrap();
-            assert!((t.analog.samples[c][s] - v).abs() <= 1e-9 * v.abs().max(1.0), "channel {c} sample {s}");
+            assert!(
+                (t.analog.samples[c][s] - v).abs() <= 1e-9 * v.abs().max(1.0),
+                "channel {c} sample {s}"
+            );
         }
     }
     assert_eq!(t.analog.rate, j["analog_rate"].as_f64().unwrap());
@@ -113,18 +152,33 @@ fn check_plate(kind: u8) {
     let mut first_loaded_cop = None;
     for s in 0..n {
         let f = v3(&p["force"][s]);
-        assert!((fp.force[s] + f).norm() < 1e-9 * f.norm().max(1.0), "sample {s}: force {} vs ezc3d {f}", fp.force[s]);
+        assert!(
+            (fp.force[s] + f).norm() < 1e-9 * f.norm().max(1.0),
+            "sample {s}: force {} vs ezc3d {f}",
+            fp.force[s]
+        );
         let cop = &p["center_of_pressure"][s];
         let cop_is_nan = cop[0].is_null();
-        assert!(fp.cop[s].iter().all(|v| v.is_finite()), "sample {s}: COP not finite");
+        assert!(
+            fp.cop[s].iter().all(|v| v.is_finite()),
+            "sample {s}: COP not finite"
+        );
         if cop_is_nan {
             unloaded += 1;
         } else {
             let c = v3(cop) * 1e-3;
             first_loaded_cop.get_or_insert(c);
-            assert!((fp.cop[s] - c).norm() < 1e-9, "sample {s}: cop {} vs ezc3d {c}", fp.cop[s]);
+            assert!(
+                (fp.cop[s] - c).norm() < 1e-9,
+                "sample {s}: cop {} vs ezc3d {c}",
+                fp.cop[s]
+            );
             let tz = v3(&p["Tz"][s]) * 1e-3;
-            assert!((fp.free_moment[s] + tz).norm() < 1e-9, "sample {s}: free moment {} vs ezc3d {tz}", fp.free_moment[s]);
+            assert!(
+                (fp.free_moment[s] + tz).norm() < 1e-9,
+                "sample {s}: free moment {} vs ezc3d {tz}",
+                fp.free_moment[s]
+            );
         }
     }
     // Zero vertical force at the start: COP held at the first loaded one, never NaN.
@@ -147,21 +201,43 @@ fn ezc3d_plate_type4_cal_matrix() {
     check_plate(4);
 }
 
-fn synthetic_trial() -> (MarkerData, AnalogData, Vec<PlateGeometry>, Vec<Vec3>, Vec<Vec3>, Vec<Vec3>) {
+fn synthetic_trial() -> (
+    MarkerData,
+    AnalogData,
+    Vec<PlateGeometry>,
+    Vec<Vec3>,
+    Vec<Vec3>,
+    Vec<Vec3>,
+) {
     let nf = 20;
     let names = vec!["RASI".to_string(), "RKNE".to_string(), "RANK".to_string()];
     let mut m = MarkerData::empty(names, 100.0, 0.0, nf);
     for f in 0..nf {
         let t = f as f64 / 100.0;
         m.frames[f][0] = Some(Vec3::new(0.1 + 0.2 * t, 1.0, 0.95 - 0.1 * t));
-        m.frames[f][1] = if (5..8).contains(&f) { None } else { Some(Vec3::new(0.12, 0.5 + t, -0.43)) };
+        m.frames[f][1] = if (5..8).contains(&f) {
+            None
+        } else {
+            Some(Vec3::new(0.12, 0.5 + t, -0.43))
+        };
         m.frames[f][2] = Some(Vec3::new(-1.25, 0.0712, 0.08 * (10.0 * t).sin()));
     }
     // A level plate, Z up lab, plate z down: corners +x+y, -x+y, -x-y, +x-y of the plate frame.
     let rot = nalgebra::Matrix3::new(1.0, 0.0, 0.0, 0.0, -1.0, 0.0, 0.0, 0.0, -1.0);
     let off = Vec3::new(0.3, 0.25, 0.0);
-    let local = [Vec3::new(0.2, 0.3, 0.0), Vec3::new(-0.2, 0.3, 0.0), Vec3::new(-0.2, -0.3, 0.0), Vec3::new(0.2, -0.3, 0.0)];
-    let geom = PlateGeometry { plate_type: 2, corners: local.map(|c| rot * c + off), origin: Vec3::new(0.001, -0.002, -0.04), channels: [0, 1, 2, 3, 4, 5], cal_matrix: None };
+    let local = [
+        Vec3::new(0.2, 0.3, 0.0),
+        Vec3::new(-0.2, 0.3, 0.0),
+        Vec3::new(-0.2, -0.3, 0.0),
+        Vec3::new(0.2, -0.3, 0.0),
+    ];
+    let geom = PlateGeometry {
+        plate_type: 2,
+        corners: local.map(|c| rot * c + off),
+        origin: Vec3::new(0.001, -0.002, -0.04),
+        channels: [0, 1, 2, 3, 4, 5],
+        cal_matrix: None,
+    };
     let ns = nf * 20;
     let mut force = Vec::new();
     let mut cop = Vec::new();
@@ -176,11 +252,19 @@ fn synthetic_trial() -> (MarkerData, AnalogData, Vec<PlateGeometry>, Vec<Vec3>, 
     let (ch, units) = plate_channels_from_reaction(&geom, &force, &cop, &tz);
     let mut samples: Vec<Vec<f64>> = ch.to_vec();
     samples.push((0..ns).map(|s| (s as f64 * 0.01).sin()).collect());
-    let mut names: Vec<String> = ["Fx1", "Fy1", "Fz1", "Mx1", "My1", "Mz1"].iter().map(|s| s.to_string()).collect();
+    let mut names: Vec<String> = ["Fx1", "Fy1", "Fz1", "Mx1", "My1", "Mz1"]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
     names.push("EMG".into());
     let mut us: Vec<String> = units.iter().map(|s| s.to_string()).collect();
     us.push("V".into());
-    let analog = AnalogData { names, units: us, rate: 2000.0, samples };
+    let analog = AnalogData {
+        names,
+        units: us,
+        rate: 2000.0,
+        samples,
+    };
     (m, analog, vec![geom], force, cop, tz)
 }
 
@@ -199,7 +283,10 @@ fn round_trip_markers_analog_plate() {
     for f in 0..m.n_frames() {
         for k in 0..m.n_markers() {
             match (m.frames[f][k], t.markers.frames[f][k]) {
-                (Some(a), Some(b)) => assert!((a - b).norm() < 2e-7 * a.norm().max(1.0), "frame {f} marker {k}"),
+                (Some(a), Some(b)) => assert!(
+                    (a - b).norm() < 2e-7 * a.norm().max(1.0),
+                    "frame {f} marker {k}"
+                ),
                 (None, None) => {}
                 (a, b) => panic!("frame {f} marker {k}: wrote {a:?} read {b:?}"),
             }
@@ -221,7 +308,12 @@ fn round_trip_markers_analog_plate() {
     for s in 0..force.len() {
         assert!((fp.force[s] - force[s]).norm() < 1e-4, "sample {s}");
         if s >= 15 {
-            assert!((fp.cop[s] - cop[s]).norm() < 1e-6, "sample {s}: {} vs {}", fp.cop[s], cop[s]);
+            assert!(
+                (fp.cop[s] - cop[s]).norm() < 1e-6,
+                "sample {s}: {} vs {}",
+                fp.cop[s],
+                cop[s]
+            );
             assert!((fp.free_moment[s] - tz[s]).norm() < 1e-4, "sample {s}");
         } else {
             // Unloaded: COP held at the first loaded sample.
@@ -244,7 +336,12 @@ fn round_trip_type4_plate() {
     plates[0].plate_type = 4;
     plates[0].cal_matrix = Some(cal);
     let (ch, units) = plate_channels_from_reaction(&plates[0], &force, &cop, &tz);
-    let analog = AnalogData { names: (1..=6).map(|i| format!("ch{i}")).collect(), units: units.iter().map(|s| s.to_string()).collect(), rate: 2000.0, samples: ch.to_vec() };
+    let analog = AnalogData {
+        names: (1..=6).map(|i| format!("ch{i}")).collect(),
+        units: units.iter().map(|s| s.to_string()).collect(),
+        rate: 2000.0,
+        samples: ch.to_vec(),
+    };
     let bytes = write_c3d_bytes(&m, Some(&analog), &plates, Path::new("t4.c3d")).unwrap();
     let t = read_c3d_bytes(&bytes, Path::new("t4.c3d")).unwrap();
     assert!((t.plates[0].cal_matrix.unwrap() - cal).norm() < 1e-6);
@@ -307,8 +404,14 @@ fn plate_never_loaded_has_finite_cop() {
     let t = read_c3d_bytes(&bytes, Path::new("zero.c3d")).unwrap();
     let fp = &t.forces[0];
     assert!(fp.cop.iter().all(|c| c.iter().all(|v| v.is_finite())));
-    assert!(fp.cop.iter().all(|c| (c - plates[0].centre()).norm() < 1e-12));
-    assert!(fp.free_moment.iter().all(|c| c.iter().all(|v| v.is_finite())));
+    assert!(fp
+        .cop
+        .iter()
+        .all(|c| (c - plates[0].centre()).norm() < 1e-12));
+    assert!(fp
+        .free_moment
+        .iter()
+        .all(|c| c.iter().all(|v| v.is_finite())));
 }
 
 #[test]
@@ -361,7 +464,10 @@ fn convert_processor(intel: &[u8], proc: u8) -> Vec<u8> {
         if id > 0 {
             let t = intel[q0 + 2] as i8;
             let nd = intel[q0 + 3] as usize;
-            let dims: usize = intel[q0 + 4..q0 + 4 + nd].iter().map(|&d| d as usize).product();
+            let dims: usize = intel[q0 + 4..q0 + 4 + nd]
+                .iter()
+                .map(|&d| d as usize)
+                .product();
             let d0 = q0 + 4 + nd;
             for k in 0..dims {
                 match t {
@@ -389,7 +495,8 @@ fn dec_and_mips_processors_read_the_same() {
     let intel = std::fs::read(&path).unwrap();
     let a = read_c3d_bytes(&intel, &path).unwrap();
     for proc in [85u8, 86] {
-        let b = read_c3d_bytes(&convert_processor(&intel, proc), &path).unwrap_or_else(|e| panic!("processor {proc}: {e}"));
+        let b = read_c3d_bytes(&convert_processor(&intel, proc), &path)
+            .unwrap_or_else(|e| panic!("processor {proc}: {e}"));
         assert_eq!(b.markers, a.markers, "processor {proc}");
         assert_eq!(b.analog, a.analog, "processor {proc}");
         assert_eq!(b.plates, a.plates, "processor {proc}");
@@ -434,28 +541,44 @@ fn unsupported_plate_type_still_reads_markers() {
     assert!(t.plates.is_empty() && t.forces.is_empty());
     assert_eq!(t.plate_errors.len(), 1);
     let e = &t.plate_errors[0];
-    assert!(e.contains("plate_type2.c3d") && e.contains("plate 1") && e.contains("type 3"), "{e}");
+    assert!(
+        e.contains("plate_type2.c3d") && e.contains("plate 1") && e.contains("type 3"),
+        "{e}"
+    );
     // A CHANNEL pointing past the analog channels.
     let mut b = std::fs::read(&path).unwrap();
     let o = param_data_offset(&b, "FORCE_PLATFORM", "CHANNEL");
     b[o + 4..o + 6].copy_from_slice(&40i16.to_le_bytes());
     let t = read_c3d_bytes(&b, &path).unwrap();
     let e = &t.plate_errors[0];
-    assert!(e.contains("FORCE_PLATFORM:CHANNEL") && e.contains("40") && e.contains("Fz"), "{e}");
+    assert!(
+        e.contains("FORCE_PLATFORM:CHANNEL") && e.contains("40") && e.contains("Fz"),
+        "{e}"
+    );
 }
 
 #[test]
 fn read_markers_by_extension() {
     let m = genu_io::read_markers(fixture("markers_mm.c3d")).unwrap();
     assert_eq!(m.n_markers(), 3);
-    let e = genu_io::read_markers(fixture("markers_mm.json")).unwrap_err().to_string();
+    let e = genu_io::read_markers(fixture("markers_mm.json"))
+        .unwrap_err()
+        .to_string();
     assert!(e.contains(".c3d or .trc"), "{e}");
 }
 
 #[test]
 fn level_plate_geometry() {
     // OpenSim's Y-up ground, plate x along the walking direction +X.
-    let g = PlateGeometry::level(Vec3::new(0.5, 0.0, 0.2), Vec3::y(), Vec3::new(1.0, 0.3, 0.0), 0.6, 0.4, 0.035, 6);
+    let g = PlateGeometry::level(
+        Vec3::new(0.5, 0.0, 0.2),
+        Vec3::y(),
+        Vec3::new(1.0, 0.3, 0.0),
+        0.6,
+        0.4,
+        0.035,
+        6,
+    );
     assert!((g.up() - Vec3::y()).norm() < 1e-15);
     let r = g.rotation();
     assert!((r.column(0) - Vec3::x()).norm() < 1e-15);
@@ -467,9 +590,18 @@ fn level_plate_geometry() {
     assert_eq!(g.channels, [6, 7, 8, 9, 10, 11]);
     assert_eq!(g.surface_from_sensor(), Vec3::new(0.0, 0.0, -0.035));
     // Standing on it: the reaction read back points up.
-    let (ch, units) = plate_channels_from_reaction(&g, &[Vec3::new(0.0, 700.0, 0.0)], &[Vec3::new(0.55, 0.0, 0.25)], &[Vec3::zeros()]);
+    let (ch, units) = plate_channels_from_reaction(
+        &g,
+        &[Vec3::new(0.0, 700.0, 0.0)],
+        &[Vec3::new(0.55, 0.0, 0.25)],
+        &[Vec3::zeros()],
+    );
     assert_eq!(units[2], "N");
-    assert!(ch[2][0] > 699.0, "plate z is down: Fz measured positive, {}", ch[2][0]);
+    assert!(
+        ch[2][0] > 699.0,
+        "plate z is down: Fz measured positive, {}",
+        ch[2][0]
+    );
 }
 
 #[test]

@@ -11,19 +11,34 @@ use genu_kinematics::path::ModelPaths;
 use genu_kinematics::{forward_kinematics, Poses};
 
 fn bench(c: &mut Criterion) {
-    let model = genu_model::format::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models/lenhart2015")).unwrap();
+    let model = genu_model::format::load(
+        &Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models/lenhart2015"),
+    )
+    .unwrap();
     let mut q = model.default_coordinates();
-    for (name, v) in [("knee_flex_r", 0.6), ("hip_flex_r", 0.4), ("ankle_flex_r", -0.1)] {
+    for (name, v) in [
+        ("knee_flex_r", 0.6),
+        ("hip_flex_r", 0.4),
+        ("ankle_flex_r", -0.1),
+    ] {
         q[model.coordinate(name).unwrap()] = v;
     }
     let mut poses = Poses::new(&model);
     forward_kinematics(&model, &q, &mut poses);
     let fresh = ModelPaths::new(&model).unwrap();
     let mut paths = fresh.clone();
-    c.bench_function("paths/120 lengths, warm", |b| b.iter(|| paths.evaluate(&model, &q, &poses, false)));
-    c.bench_function("paths/120 lengths + moment arms, warm", |b| b.iter(|| paths.evaluate(&model, &q, &poses, true)));
+    c.bench_function("paths/120 lengths, warm", |b| {
+        b.iter(|| paths.evaluate(&model, &q, &poses, false))
+    });
+    c.bench_function("paths/120 lengths + moment arms, warm", |b| {
+        b.iter(|| paths.evaluate(&model, &q, &poses, true))
+    });
     c.bench_function("paths/120 lengths + moment arms, cold", |b| {
-        b.iter_batched_ref(|| fresh.clone(), |p| p.evaluate(&model, &q, &poses, true), criterion::BatchSize::SmallInput)
+        b.iter_batched_ref(
+            || fresh.clone(),
+            |p| p.evaluate(&model, &q, &poses, true),
+            criterion::BatchSize::SmallInput,
+        )
     });
 }
 

@@ -24,7 +24,9 @@
 
 use std::path::Path;
 
-use genu_model::{BodyFrame, BodyId, JointKind, Knee, Landmark, Model, Offset, PatellarTendon, Side, TriangleMesh};
+use genu_model::{
+    BodyFrame, BodyId, JointKind, Knee, Landmark, Model, Offset, PatellarTendon, Side, TriangleMesh,
+};
 use nalgebra::{Isometry3, Matrix3, Point3, Rotation3, Translation3, UnitQuaternion, Vector3};
 
 use crate::pose::{forward_kinematics, Poses};
@@ -54,17 +56,34 @@ impl KneeSpec {
             .ligaments
             .iter()
             .map(|l| l.name.clone())
-            .filter(|n| n.strip_prefix("PT").is_some_and(|d| !d.is_empty() && d.chars().all(|c| c.is_ascii_digit())))
+            .filter(|n| {
+                n.strip_prefix("PT")
+                    .is_some_and(|d| !d.is_empty() && d.chars().all(|c| c.is_ascii_digit()))
+            })
             .collect();
-        KneeSpec { side: Side::Right, tibiofemoral_joint: "knee_r".into(), patellofemoral_joint: "pf_r".into(), tendon_bundles }
+        KneeSpec {
+            side: Side::Right,
+            tibiofemoral_joint: "knee_r".into(),
+            patellofemoral_joint: "pf_r".into(),
+            tendon_bundles,
+        }
     }
 }
 
 /// Vertices (body frame) of the meshes on `body`; `with_back` adds back meshes.
-fn body_vertices(model: &Model, dir: &Path, body: BodyId, with_back: bool) -> Result<(Vec<Point3<f64>>, Vec<String>), AnatomyError> {
+fn body_vertices(
+    model: &Model,
+    dir: &Path,
+    body: BodyId,
+    with_back: bool,
+) -> Result<(Vec<Point3<f64>>, Vec<String>), AnatomyError> {
     let mut pts = Vec::new();
     let mut files = Vec::new();
-    for c in model.contact_meshes.iter().filter(|c| c.frame.body_id == body) {
+    for c in model
+        .contact_meshes
+        .iter()
+        .filter(|c| c.frame.body_id == body)
+    {
         let iso = c.frame.offset.isometry();
         let mut names = vec![c.mesh_file.clone()];
         if with_back {
@@ -77,13 +96,18 @@ fn body_vertices(model: &Model, dir: &Path, body: BodyId, with_back: bool) -> Re
         }
     }
     if pts.is_empty() {
-        return Err(AnatomyError::Definition(format!("body '{}' has no contact mesh to take landmarks from", model.bodies[body].name)));
+        return Err(AnatomyError::Definition(format!(
+            "body '{}' has no contact mesh to take landmarks from",
+            model.bodies[body].name
+        )));
     }
     Ok((pts, files))
 }
 
 fn extreme(pts: &[Point3<f64>], key: impl Fn(&Point3<f64>) -> f64) -> Point3<f64> {
-    *pts.iter().max_by(|a, b| key(a).total_cmp(&key(b))).expect("non-empty")
+    *pts.iter()
+        .max_by(|a, b| key(a).total_cmp(&key(b)))
+        .expect("non-empty")
 }
 
 /// Bodies welded (directly or through other welds) to `body`, itself included.
@@ -110,15 +134,29 @@ fn weld_group(model: &Model, body: BodyId) -> Vec<BodyId> {
 /// A frame from its origin and its primary and secondary axes (ground).
 fn frame(origin: Point3<f64>, x: Vector3<f64>, y: Vector3<f64>, z: Vector3<f64>) -> Isometry3<f64> {
     let r = Rotation3::from_matrix_unchecked(Matrix3::from_columns(&[x, y, z]));
-    Isometry3::from_parts(Translation3::from(origin.coords), UnitQuaternion::from_rotation_matrix(&r))
+    Isometry3::from_parts(
+        Translation3::from(origin.coords),
+        UnitQuaternion::from_rotation_matrix(&r),
+    )
 }
 
 /// Derives the knee definition of `model` (its meshes are read from `dir`).
 pub fn derive_knee(model: &Model, dir: &Path, spec: &KneeSpec) -> Result<Knee, AnatomyError> {
-    let joint = |name: &str| model.index.joints.get(name).map(|&j| &model.joints[j]).ok_or_else(|| AnatomyError::Definition(format!("no joint '{name}'")));
+    let joint = |name: &str| {
+        model
+            .index
+            .joints
+            .get(name)
+            .map(|&j| &model.joints[j])
+            .ok_or_else(|| AnatomyError::Definition(format!("no joint '{name}'")))
+    };
     let tf = joint(&spec.tibiofemoral_joint)?;
     let pf = joint(&spec.patellofemoral_joint)?;
-    let (femur, tibia, patella) = (tf.parent_frame.body_id, tf.child_frame.body_id, pf.child_frame.body_id);
+    let (femur, tibia, patella) = (
+        tf.parent_frame.body_id,
+        tf.child_frame.body_id,
+        pf.child_frame.body_id,
+    );
     let s = spec.side.lateral_sign();
     let mut poses = Poses::new(model);
     forward_kinematics(model, &model.default_coordinates(), &mut poses);
@@ -128,18 +166,27 @@ pub fn derive_knee(model: &Model, dir: &Path, spec: &KneeSpec) -> Result<Knee, A
     // Hip centre: origin of the first joint above the femur that is not a weld.
     let mut b = femur;
     let hip = loop {
-        let ji = model.index.joint_of_body[b].ok_or_else(|| AnatomyError::Definition("no hip joint above the femur".into()))?;
+        let ji = model.index.joint_of_body[b]
+            .ok_or_else(|| AnatomyError::Definition("no hip joint above the femur".into()))?;
         let j = &model.joints[ji];
         match j.kind {
             JointKind::Weld => b = j.parent_frame.body_id,
-            JointKind::Custom { .. } => break poses.body[j.child_frame.body_id] * Point3::from(j.child_frame.offset.translation),
+            JointKind::Custom { .. } => {
+                break poses.body[j.child_frame.body_id]
+                    * Point3::from(j.child_frame.offset.translation)
+            }
         }
     };
     let tibia_group = weld_group(model, tibia);
     let ankle_joint = model
         .joints
         .iter()
-        .find(|j| j.name != tf.name && matches!(j.kind, JointKind::Custom { .. }) && tibia_group.contains(&j.parent_frame.body_id) && j.child_frame.body_id != patella)
+        .find(|j| {
+            j.name != tf.name
+                && matches!(j.kind, JointKind::Custom { .. })
+                && tibia_group.contains(&j.parent_frame.body_id)
+                && j.child_frame.body_id != patella
+        })
         .ok_or_else(|| AnatomyError::Definition("no ankle joint below the tibia".into()))?;
     let ankle = poses.joint_frame[model.index.joints[&ankle_joint.name]] * Point3::origin();
 
@@ -180,23 +227,92 @@ pub fn derive_knee(model: &Model, dir: &Path, spec: &KneeSpec) -> Result<Knee, A
         let y = (up - z * up.dot(&z)).normalize();
         frame(o, y.cross(&z), y, z)
     };
-    let in_body = |b: BodyId, f: &Isometry3<f64>| BodyFrame { body: name(b), offset: Offset::from_isometry(&(poses.body[b].inverse() * f)), body_id: b };
+    let in_body = |b: BodyId, f: &Isometry3<f64>| BodyFrame {
+        body: name(b),
+        offset: Offset::from_isometry(&(poses.body[b].inverse() * f)),
+        body_id: b,
+    };
 
-    let lm = |n: &str, b: BodyId, p: Point3<f64>, rule: String| Landmark { name: n.into(), body: name(b), location: p.coords.into(), rule };
+    let lm = |n: &str, b: BodyId, p: Point3<f64>, rule: String| Landmark {
+        name: n.into(),
+        body: name(b),
+        location: p.coords.into(),
+        rule,
+    };
     let (lat, med) = if s > 0.0 { ("+z", "-z") } else { ("-z", "+z") };
-    let (hip_b, ankle_b) = (poses.body[femur].inverse() * hip, poses.body[tibia].inverse() * ankle);
+    let (hip_b, ankle_b) = (
+        poses.body[femur].inverse() * hip,
+        poses.body[tibia].inverse() * ankle,
+    );
     let landmarks = vec![
-        lm("lateral_epicondyle", femur, epi_l, format!("vertex furthest to {lat} of {}", ffiles.join(" + "))),
-        lm("medial_epicondyle", femur, epi_m, format!("vertex furthest to {med} of {}", ffiles.join(" + "))),
-        lm("lateral_condyle_centre", femur, cond_l, "centre of the sphere fitted to the posterior lateral half of the femoral contact mesh".into()),
-        lm("medial_condyle_centre", femur, cond_m, "centre of the sphere fitted to the posterior medial half of the femoral contact mesh".into()),
-        lm("hip_centre", femur, hip_b, "origin of the first non-weld joint above the femur".into()),
-        lm("lateral_plateau_edge", tibia, plat_l, format!("vertex furthest to {lat} of {}", tfiles.join(" + "))),
-        lm("medial_plateau_edge", tibia, plat_m, format!("vertex furthest to {med} of {}", tfiles.join(" + "))),
-        lm("ankle_centre", tibia, ankle_b, format!("origin of joint {}", ankle_joint.name)),
-        lm("patella_lateral", patella, pat_l, format!("vertex furthest to {lat} of {}", pfiles.join(" + "))),
-        lm("patella_medial", patella, pat_m, format!("vertex furthest to {med} of {}", pfiles.join(" + "))),
-        lm("patella_superior_pole", patella, pat_sup, format!("vertex of greatest y of {}", pfiles.join(" + "))),
+        lm(
+            "lateral_epicondyle",
+            femur,
+            epi_l,
+            format!("vertex furthest to {lat} of {}", ffiles.join(" + ")),
+        ),
+        lm(
+            "medial_epicondyle",
+            femur,
+            epi_m,
+            format!("vertex furthest to {med} of {}", ffiles.join(" + ")),
+        ),
+        lm(
+            "lateral_condyle_centre",
+            femur,
+            cond_l,
+            "centre of the sphere fitted to the posterior lateral half of the femoral contact mesh"
+                .into(),
+        ),
+        lm(
+            "medial_condyle_centre",
+            femur,
+            cond_m,
+            "centre of the sphere fitted to the posterior medial half of the femoral contact mesh"
+                .into(),
+        ),
+        lm(
+            "hip_centre",
+            femur,
+            hip_b,
+            "origin of the first non-weld joint above the femur".into(),
+        ),
+        lm(
+            "lateral_plateau_edge",
+            tibia,
+            plat_l,
+            format!("vertex furthest to {lat} of {}", tfiles.join(" + ")),
+        ),
+        lm(
+            "medial_plateau_edge",
+            tibia,
+            plat_m,
+            format!("vertex furthest to {med} of {}", tfiles.join(" + ")),
+        ),
+        lm(
+            "ankle_centre",
+            tibia,
+            ankle_b,
+            format!("origin of joint {}", ankle_joint.name),
+        ),
+        lm(
+            "patella_lateral",
+            patella,
+            pat_l,
+            format!("vertex furthest to {lat} of {}", pfiles.join(" + ")),
+        ),
+        lm(
+            "patella_medial",
+            patella,
+            pat_m,
+            format!("vertex furthest to {med} of {}", pfiles.join(" + ")),
+        ),
+        lm(
+            "patella_superior_pole",
+            patella,
+            pat_sup,
+            format!("vertex of greatest y of {}", pfiles.join(" + ")),
+        ),
     ];
 
     let patellar_tendon = patellar_tendon(model, &poses, tibia, patella, &spec.tendon_bundles)?;
@@ -214,13 +330,26 @@ pub fn derive_knee(model: &Model, dir: &Path, spec: &KneeSpec) -> Result<Knee, A
 
 /// Centres of the spheres fitted to the posterior condyles (vertices behind
 /// the median x), lateral and medial of `z_mid`: (lateral, medial).
-fn condyle_centres(pts: &[Point3<f64>], z_mid: f64, s: f64) -> Result<(Point3<f64>, Point3<f64>), AnatomyError> {
+fn condyle_centres(
+    pts: &[Point3<f64>],
+    z_mid: f64,
+    s: f64,
+) -> Result<(Point3<f64>, Point3<f64>), AnatomyError> {
     let mut xs: Vec<f64> = pts.iter().map(|p| p.x).collect();
     xs.sort_by(f64::total_cmp);
     let x_median = xs[xs.len() / 2];
     let side = |lateral: bool| -> Result<Point3<f64>, AnatomyError> {
-        let part: Vec<&Point3<f64>> = pts.iter().filter(|p| p.x < x_median && ((s * (p.z - z_mid) > 0.0) == lateral)).collect();
-        fit_sphere(&part).ok_or_else(|| AnatomyError::Definition(format!("no sphere fits the {} posterior condyle ({} vertices)", if lateral { "lateral" } else { "medial" }, part.len())))
+        let part: Vec<&Point3<f64>> = pts
+            .iter()
+            .filter(|p| p.x < x_median && ((s * (p.z - z_mid) > 0.0) == lateral))
+            .collect();
+        fit_sphere(&part).ok_or_else(|| {
+            AnatomyError::Definition(format!(
+                "no sphere fits the {} posterior condyle ({} vertices)",
+                if lateral { "lateral" } else { "medial" },
+                part.len()
+            ))
+        })
     };
     Ok((side(true)?, side(false)?))
 }
@@ -230,7 +359,11 @@ fn fit_sphere(pts: &[&Point3<f64>]) -> Option<Point3<f64>> {
     if pts.len() < 4 {
         return None;
     }
-    let a = nalgebra::DMatrix::from_fn(pts.len(), 4, |i, j| if j < 3 { 2.0 * pts[i][j] } else { 1.0 });
+    let a = nalgebra::DMatrix::from_fn(
+        pts.len(),
+        4,
+        |i, j| if j < 3 { 2.0 * pts[i][j] } else { 1.0 },
+    );
     let b = nalgebra::DVector::from_fn(pts.len(), |i, _| pts[i].coords.norm_squared());
     let x = a.svd(true, true).solve(&b, 1e-12).ok()?;
     Some(Point3::new(x[0], x[1], x[2]))
@@ -238,13 +371,26 @@ fn fit_sphere(pts: &[&Point3<f64>]) -> Option<Point3<f64>> {
 
 /// Mean tibial and patellar attachments of the tendon bundles (their first
 /// and last path points), and their distance at the pose `poses`.
-fn patellar_tendon(model: &Model, poses: &Poses, tibia: BodyId, patella: BodyId, bundles: &[String]) -> Result<PatellarTendon, AnatomyError> {
+fn patellar_tendon(
+    model: &Model,
+    poses: &Poses,
+    tibia: BodyId,
+    patella: BodyId,
+    bundles: &[String],
+) -> Result<PatellarTendon, AnatomyError> {
     if bundles.is_empty() {
-        return Err(AnatomyError::Definition("no patellar-tendon bundles".into()));
+        return Err(AnatomyError::Definition(
+            "no patellar-tendon bundles".into(),
+        ));
     }
     let (mut on_tibia, mut on_patella) = (Vector3::zeros(), Vector3::zeros());
     for b in bundles {
-        let l = model.index.ligaments.get(b).map(|&i| &model.ligaments[i]).ok_or_else(|| AnatomyError::Definition(format!("no ligament bundle '{b}'")))?;
+        let l = model
+            .index
+            .ligaments
+            .get(b)
+            .map(|&i| &model.ligaments[i])
+            .ok_or_else(|| AnatomyError::Definition(format!("no ligament bundle '{b}'")))?;
         let ends = [l.path.points.first(), l.path.points.last()];
         let mut found = (false, false);
         for p in ends.into_iter().flatten() {
@@ -258,11 +404,18 @@ fn patellar_tendon(model: &Model, poses: &Poses, tibia: BodyId, patella: BodyId,
             }
         }
         if found != (true, true) {
-            return Err(AnatomyError::Definition(format!("bundle '{b}' does not run from the patella to the tibia")));
+            return Err(AnatomyError::Definition(format!(
+                "bundle '{b}' does not run from the patella to the tibia"
+            )));
         }
     }
     let n = bundles.len() as f64;
     let (t, p) = (Point3::from(on_tibia / n), Point3::from(on_patella / n));
     let length = (poses.body[tibia] * t - poses.body[patella] * p).norm();
-    Ok(PatellarTendon { bundles: bundles.to_vec(), tibia_point: t.coords.into(), patella_point: p.coords.into(), length })
+    Ok(PatellarTendon {
+        bundles: bundles.to_vec(),
+        tibia_point: t.coords.into(),
+        patella_point: p.coords.into(),
+        length,
+    })
 }

@@ -51,22 +51,41 @@ impl PatellarParameterisation {
         let ji = model.index.joints[&knee.patellofemoral_joint];
         let j = &model.joints[ji];
         let JointKind::Custom { axes } = &j.kind else {
-            return Err(KneeError::Unsupported(format!("joint '{}' is not a custom joint", j.name)));
+            return Err(KneeError::Unsupported(format!(
+                "joint '{}' is not a custom joint",
+                j.name
+            )));
         };
-        let coord = |k: usize| axes[k].coord_id.ok_or_else(|| KneeError::Unsupported(format!("axis {} of '{}' has no coordinate", k + 1, j.name)));
+        let coord = |k: usize| {
+            axes[k].coord_id.ok_or_else(|| {
+                KneeError::Unsupported(format!("axis {} of '{}' has no coordinate", k + 1, j.name))
+            })
+        };
         let rotations = [coord(0)?, coord(1)?, coord(2)?];
         let translations = [coord(3)?, coord(4)?, coord(5)?];
         for k in 3..6 {
             // Translations must be the coordinate itself for the closed form.
             if linear_slope(&axes[k].function) != Some((1.0, 0.0)) {
-                return Err(KneeError::Unsupported(format!("translation axis {} of '{}' is not the identity function of its coordinate", k + 1, j.name)));
+                return Err(KneeError::Unsupported(format!(
+                    "translation axis {} of '{}' is not the identity function of its coordinate",
+                    k + 1,
+                    j.name
+                )));
             }
         }
-        let a = Matrix3::from_columns(&[Vector3::from(axes[3].axis), Vector3::from(axes[4].axis), Vector3::from(axes[5].axis)]);
-        let axes_inverse = a.try_inverse().ok_or_else(|| KneeError::Unsupported(format!("translation axes of '{}' are dependent", j.name)))?;
+        let a = Matrix3::from_columns(&[
+            Vector3::from(axes[3].axis),
+            Vector3::from(axes[4].axis),
+            Vector3::from(axes[5].axis),
+        ]);
+        let axes_inverse = a.try_inverse().ok_or_else(|| {
+            KneeError::Unsupported(format!("translation axes of '{}' are dependent", j.name))
+        })?;
         let pt = &knee.patellar_tendon;
         let m = (j.child_frame.offset.isometry().inverse() * Point3::from(pt.patella_point)).coords;
-        let tibia = model.body(&knee.tibia.body).ok_or_else(|| KneeError::Unsupported("no tibia".into()))?;
+        let tibia = model
+            .body(&knee.tibia.body)
+            .ok_or_else(|| KneeError::Unsupported("no tibia".into()))?;
         Ok(PatellarParameterisation {
             rotations,
             translations,
@@ -77,7 +96,8 @@ impl PatellarParameterisation {
             tibia,
             tibia_point: Point3::from(pt.tibia_point),
             length: pt.length,
-            rotation_axes: [0, 1, 2].map(|k| (Vector3::from(axes[k].axis), axes[k].function.clone())),
+            rotation_axes: [0, 1, 2]
+                .map(|k| (Vector3::from(axes[k].axis), axes[k].function.clone())),
         })
     }
 
@@ -104,7 +124,11 @@ impl PatellarParameterisation {
 
     fn direction(s: &[f64; 5]) -> (Vector3<f64>, Vector3<f64>, Vector3<f64>) {
         let (sa, ca, sb, cb) = (s[3].sin(), s[3].cos(), s[4].sin(), s[4].cos());
-        (Vector3::new(sa * cb, ca * cb, sb), Vector3::new(ca * cb, -sa * cb, 0.0), Vector3::new(-sa * sb, -ca * sb, cb))
+        (
+            Vector3::new(sa * cb, ca * cb, sb),
+            Vector3::new(ca * cb, -sa * cb, 0.0),
+            Vector3::new(-sa * sb, -ca * sb, cb),
+        )
     }
 
     /// Writes the six patellofemoral coordinates into `q` for parameters `s`,
@@ -126,20 +150,42 @@ impl PatellarParameterisation {
     /// the tendon's stretch (m) there: zero when `q` satisfies the tendon.
     pub fn parameters_of(&self, poses: &Poses, q: &[f64]) -> ([f64; 5], f64) {
         let (a, r_ft) = self.tibia_in_f(poses);
-        let theta = [q[self.rotations[0]], q[self.rotations[1]], q[self.rotations[2]]];
+        let theta = [
+            q[self.rotations[0]],
+            q[self.rotations[1]],
+            q[self.rotations[2]],
+        ];
         let (r, _) = self.rotation(&theta);
-        let axes = self.axes_inverse.try_inverse().unwrap_or_else(Matrix3::identity);
-        let t = axes * Vector3::new(q[self.translations[0]], q[self.translations[1]], q[self.translations[2]]);
+        let axes = self
+            .axes_inverse
+            .try_inverse()
+            .unwrap_or_else(Matrix3::identity);
+        let t = axes
+            * Vector3::new(
+                q[self.translations[0]],
+                q[self.translations[1]],
+                q[self.translations[2]],
+            );
         let d = r_ft.inverse() * (t + r * self.m - a.coords);
         let u = d.normalize();
         let alpha = u.x.atan2(u.y);
         let beta = u.z.clamp(-1.0, 1.0).asin();
-        ([theta[0], theta[1], theta[2], alpha, beta], d.norm() - self.length)
+        (
+            [theta[0], theta[1], theta[2], alpha, beta],
+            d.norm() - self.length,
+        )
     }
 
     /// d(patellofemoral translation coordinates)/d(s) (3 x 5) and
     /// d(.)/d(q) for the coordinates in `tf` (3 x tf.len()), at `poses`.
-    pub fn jacobians(&self, model: &Model, q: &[f64], poses: &Poses, s: &[f64; 5], tf: &[CoordId]) -> (SMatrix<f64, 3, 5>, nalgebra::Matrix3xX<f64>) {
+    pub fn jacobians(
+        &self,
+        model: &Model,
+        q: &[f64],
+        poses: &Poses,
+        s: &[f64; 5],
+        tf: &[CoordId],
+    ) -> (SMatrix<f64, 3, 5>, nalgebra::Matrix3xX<f64>) {
         let (a, r_ft) = self.tibia_in_f(poses);
         let (u, du_da, du_db) = Self::direction(s);
         let (r, w) = self.rotation(&[s[0], s[1], s[2]]);
@@ -167,7 +213,13 @@ impl PatellarParameterisation {
 }
 
 /// Convenience: poses with the patella placed by `s`.
-pub fn pose_with_patella(model: &Model, param: &PatellarParameterisation, q: &mut [f64], s: &[f64; 5], poses: &mut Poses) {
+pub fn pose_with_patella(
+    model: &Model,
+    param: &PatellarParameterisation,
+    q: &mut [f64],
+    s: &[f64; 5],
+    poses: &mut Poses,
+) {
     forward_kinematics(model, q, poses);
     param.apply(poses, s, q);
     forward_kinematics(model, q, poses);

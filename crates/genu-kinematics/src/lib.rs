@@ -9,4 +9,6 @@ pub mod path;
 pub mod pose;
 pub mod wrap;
 
-pub use pose::{forward_kinematics, frame_jacobian, joint_transform, marker_positions, point_jacobian, Poses};
+pub use pose::{
+    forward_kinematics, frame_jacobian, joint_transform, marker_positions, point_jacobian, Poses,
+};

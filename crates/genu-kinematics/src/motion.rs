@@ -7,30 +7,62 @@ use genu_model::{Model, MotionType};
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum MotionError {
     #[error("{file}: columns {unknown:?} are not coordinates of model '{model}' (its coordinates: {known})")]
-    UnknownColumns { file: String, model: String, unknown: Vec<String>, known: String },
+    UnknownColumns {
+        file: String,
+        model: String,
+        unknown: Vec<String>,
+        known: String,
+    },
     #[error("{file}: row {row} (time {time} s), column '{column}' is not a finite number")]
-    NotFinite { file: String, row: usize, time: f64, column: String },
+    NotFinite {
+        file: String,
+        row: usize,
+        time: f64,
+        column: String,
+    },
 }
 
 /// One coordinate vector per row (model order, rad and m). Coordinates the
 /// table lacks keep their defaults; columns the model lacks are an error,
 /// except OpenSim's derived columns (speeds, accelerations, forces).
-pub fn coordinates_from_table(model: &Model, table: &Table, file: &str) -> Result<Vec<Vec<f64>>, MotionError> {
+pub fn coordinates_from_table(
+    model: &Model,
+    table: &Table,
+    file: &str,
+) -> Result<Vec<Vec<f64>>, MotionError> {
     let degrees = table.in_degrees.unwrap_or(false);
     let mut map = Vec::new();
     let mut unknown = Vec::new();
     for (col, label) in table.labels.iter().enumerate() {
         // OpenSim writes coordinates by name or by path (/jointset/knee_r/knee_flex_r/value).
-        let name = label.strip_suffix("/value").unwrap_or(label).rsplit('/').next().unwrap_or(label);
+        let name = label
+            .strip_suffix("/value")
+            .unwrap_or(label)
+            .rsplit('/')
+            .next()
+            .unwrap_or(label);
         match model.coordinate(name) {
             Some(c) => map.push((col, c)),
-            None if label.ends_with("/speed") || label.ends_with("_u") || label.contains("force") || label.contains("moment") => {}
+            None if label.ends_with("/speed")
+                || label.ends_with("_u")
+                || label.contains("force")
+                || label.contains("moment") => {}
             None => unknown.push(label.clone()),
         }
     }
     if !unknown.is_empty() {
-        let known = model.coordinates.iter().map(|c| c.name.as_str()).collect::<Vec<_>>().join(", ");
-        return Err(MotionError::UnknownColumns { file: file.into(), model: model.name.clone(), unknown, known });
+        let known = model
+            .coordinates
+            .iter()
+            .map(|c| c.name.as_str())
+            .collect::<Vec<_>>()
+            .join(", ");
+        return Err(MotionError::UnknownColumns {
+            file: file.into(),
+            model: model.name.clone(),
+            unknown,
+            known,
+        });
     }
     let mut out = Vec::with_capacity(table.rows.len());
     for (r, row) in table.rows.iter().enumerate() {
@@ -38,9 +70,18 @@ pub fn coordinates_from_table(model: &Model, table: &Table, file: &str) -> Resul
         for &(col, c) in &map {
             let v = row[col];
             if !v.is_finite() {
-                return Err(MotionError::NotFinite { file: file.into(), row: r + 1, time: table.time.get(r).copied().unwrap_or(f64::NAN), column: table.labels[col].clone() });
+                return Err(MotionError::NotFinite {
+                    file: file.into(),
+                    row: r + 1,
+                    time: table.time.get(r).copied().unwrap_or(f64::NAN),
+                    column: table.labels[col].clone(),
+                });
             }
-            q[c] = if degrees && model.coordinates[c].motion == MotionType::Rotational { v.to_radians() } else { v };
+            q[c] = if degrees && model.coordinates[c].motion == MotionType::Rotational {
+                v.to_radians()
+            } else {
+                v
+            };
         }
         out.push(q);
     }
@@ -50,11 +91,28 @@ pub fn coordinates_from_table(model: &Model, table: &Table, file: &str) -> Resul
 /// A motion table of every coordinate, rotational ones in degrees, as the
 /// OpenSim GUI reads it.
 pub fn table_from_coordinates(model: &Model, name: &str, times: &[f64], qs: &[Vec<f64>]) -> Table {
-    let mut t = Table::new(name, model.coordinates.iter().map(|c| c.name.clone()).collect(), Some(true));
+    let mut t = Table::new(
+        name,
+        model.coordinates.iter().map(|c| c.name.clone()).collect(),
+        Some(true),
+    );
     t.time = times.to_vec();
     t.rows = qs
         .iter()
-        .map(|q| model.coordinates.iter().zip(q).map(|(c, v)| if c.motion == MotionType::Rotational { v.to_degrees() } else { *v }).collect())
+        .map(|q| {
+            model
+                .coordinates
+                .iter()
+                .zip(q)
+                .map(|(c, v)| {
+                    if c.motion == MotionType::Rotational {
+                        v.to_degrees()
+                    } else {
+                        *v
+                    }
+                })
+                .collect()
+        })
         .collect();
     t
 }

@@ -36,7 +36,11 @@ use crate::wrap::{self, Method, Quadrant, Status, WarmStart, Wrap, WrapError, Wr
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum PathError {
     #[error("path of '{path}', wrap object '{wrap}': {source}")]
-    Wrap { path: String, wrap: String, source: WrapError },
+    Wrap {
+        path: String,
+        wrap: String,
+        source: WrapError,
+    },
 }
 
 /// Where a point of the current path comes from.
@@ -121,7 +125,9 @@ fn point_location(pt: &genu_model::PathPoint, q: &[f64]) -> Point3<f64> {
 /// (of the coordinate's unit) at both ends.
 fn point_active(pt: &genu_model::PathPoint, q: &[f64]) -> bool {
     match &pt.kind {
-        PathPointKind::Conditional { range, coord_id, .. } => {
+        PathPointKind::Conditional {
+            range, coord_id, ..
+        } => {
             let v = q[*coord_id];
             v >= range[0] - 1e-5 && v <= range[1] + 1e-5
         }
@@ -131,26 +137,60 @@ fn point_active(pt: &genu_model::PathPoint, q: &[f64]) -> bool {
 
 impl PathEvaluator {
     /// Prepares the evaluation of `path`; `owner` names it in errors.
-    pub fn new(model: &Model, owner: &str, path: &GeometryPath) -> Result<PathEvaluator, PathError> {
+    pub fn new(
+        model: &Model,
+        owner: &str,
+        path: &GeometryPath,
+    ) -> Result<PathEvaluator, PathError> {
         let n = path.points.len();
         let mut wraps = Vec::with_capacity(path.wraps.len());
         for pw in &path.wraps {
             let obj = &model.wrap_objects[pw.wrap_id];
-            let err = |source| PathError::Wrap { path: owner.to_string(), wrap: obj.name.clone(), source };
+            let err = |source| PathError::Wrap {
+                path: owner.to_string(),
+                wrap: obj.name.clone(),
+                source,
+            };
             wrap::check_shape(&obj.shape).map_err(err)?;
             let quadrant = Quadrant::parse(&obj.quadrant).map_err(err)?;
             let method = Method::parse(&pw.method).map_err(err)?;
             let (start, end) = match pw.range {
-                Some([a, b]) => (if a < 1 { 0 } else { (a - 1) as usize }, if b < 1 { n.saturating_sub(1) } else { (b - 1) as usize }),
+                Some([a, b]) => (
+                    if a < 1 { 0 } else { (a - 1) as usize },
+                    if b < 1 {
+                        n.saturating_sub(1)
+                    } else {
+                        (b - 1) as usize
+                    },
+                ),
                 None => (0, n.saturating_sub(1)),
             };
-            wraps.push(PreparedWrap { object: pw.wrap_id, quadrant, method, body_from_wrap: obj.frame.offset.isometry(), body: obj.frame.body_id, start: start.min(n.saturating_sub(1)), end: end.min(n.saturating_sub(1)) });
+            wraps.push(PreparedWrap {
+                object: pw.wrap_id,
+                quadrant,
+                method,
+                body_from_wrap: obj.frame.offset.isometry(),
+                body: obj.frame.body_id,
+                start: start.min(n.saturating_sub(1)),
+                end: end.min(n.saturating_sub(1)),
+            });
         }
-        let mut bodies: Vec<BodyId> = path.points.iter().map(|p| p.body_id).chain(wraps.iter().map(|w| w.body)).collect();
+        let mut bodies: Vec<BodyId> = path
+            .points
+            .iter()
+            .map(|p| p.body_id)
+            .chain(wraps.iter().map(|w| w.body))
+            .collect();
         bodies.sort_unstable();
         bodies.dedup();
         let cap = n + 2 * wraps.len();
-        let none = WrapState { status: Status::NoWrap, active: false, result: Wrap::none(Status::NoWrap), warm: WarmStart::default(), warm_segment: (Origin::Point(0), Origin::Point(0)) };
+        let none = WrapState {
+            status: Status::NoWrap,
+            active: false,
+            result: Wrap::none(Status::NoWrap),
+            warm: WarmStart::default(),
+            warm_segment: (Origin::Point(0), Origin::Point(0)),
+        };
         Ok(PathEvaluator {
             states: vec![none; wraps.len()],
             order: (0..wraps.len()).collect(),
@@ -198,7 +238,11 @@ impl PathEvaluator {
     }
 
     /// The surface points of wrap `k` in ground (empty if it is not active).
-    pub fn wrap_surface_points<'a>(&'a self, k: usize, poses: &'a Poses) -> impl Iterator<Item = Point3<f64>> + 'a {
+    pub fn wrap_surface_points<'a>(
+        &'a self,
+        k: usize,
+        poses: &'a Poses,
+    ) -> impl Iterator<Item = Point3<f64>> + 'a {
         let st = &self.states[k];
         let to_ground = poses.body[self.wraps[k].body] * self.wraps[k].body_from_wrap;
         let n = if st.active { st.result.n_display } else { 0 };
@@ -206,12 +250,23 @@ impl PathEvaluator {
     }
 
     /// Builds the current path at the poses and returns its length (m).
-    pub fn evaluate(&mut self, model: &Model, path: &GeometryPath, q: &[f64], poses: &Poses) -> f64 {
+    pub fn evaluate(
+        &mut self,
+        model: &Model,
+        path: &GeometryPath,
+        q: &[f64],
+        poses: &Poses,
+    ) -> f64 {
         self.current.clear();
         for (i, pt) in path.points.iter().enumerate() {
             if point_active(pt, q) {
                 let local = point_location(pt, q);
-                self.current.push(CurrentPoint { origin: Origin::Point(i), body: pt.body_id, local, ground: poses.point(pt.body_id, &local) });
+                self.current.push(CurrentPoint {
+                    origin: Origin::Point(i),
+                    body: pt.body_id,
+                    local,
+                    ground: poses.point(pt.body_id, &local),
+                });
             }
         }
         for st in &mut self.states {
@@ -227,7 +282,16 @@ impl PathEvaluator {
         let mut len = 0.0;
         for w in self.current.windows(2) {
             match (w[0].origin, w[1].origin) {
-                (Origin::Wrap { wrap: a, second: false }, Origin::Wrap { wrap: b, second: true }) if a == b => len += self.states[a].result.surface_length,
+                (
+                    Origin::Wrap {
+                        wrap: a,
+                        second: false,
+                    },
+                    Origin::Wrap {
+                        wrap: b,
+                        second: true,
+                    },
+                ) if a == b => len += self.states[a].result.surface_length,
                 _ => len += (w[1].ground - w[0].ground).norm(),
             }
         }
@@ -235,7 +299,8 @@ impl PathEvaluator {
     }
 
     fn remove_wrap_points(&mut self, w: usize) {
-        self.current.retain(|p| !matches!(p.origin, Origin::Wrap { wrap, .. } if wrap == w));
+        self.current
+            .retain(|p| !matches!(p.origin, Origin::Wrap { wrap, .. } if wrap == w));
     }
 
     /// OpenSim's GeometryPath::applyWrapObjects.
@@ -261,17 +326,39 @@ impl PathEvaluator {
                     continue;
                 }
                 // First and last active points of the range, located in the current path.
-                let Some(jf) = (pw.start..=pw.end).find(|&j| point_active(&path.points[j], q)) else { return };
-                let Some(jr) = (pw.start..=pw.end).rev().find(|&j| point_active(&path.points[j], q)) else { return };
-                let Some(start) = self.current.iter().position(|p| p.origin == Origin::Point(jf)) else { return };
-                let Some(end) = self.current.iter().position(|p| p.origin == Origin::Point(jr)) else { return };
+                let Some(jf) = (pw.start..=pw.end).find(|&j| point_active(&path.points[j], q))
+                else {
+                    return;
+                };
+                let Some(jr) = (pw.start..=pw.end)
+                    .rev()
+                    .find(|&j| point_active(&path.points[j], q))
+                else {
+                    return;
+                };
+                let Some(start) = self
+                    .current
+                    .iter()
+                    .position(|p| p.origin == Origin::Point(jf))
+                else {
+                    return;
+                };
+                let Some(end) = self
+                    .current
+                    .iter()
+                    .position(|p| p.origin == Origin::Point(jr))
+                else {
+                    return;
+                };
                 let ground_from_wrap = poses.body[pw.body] * pw.body_from_wrap;
                 let wrap_from_ground = ground_from_wrap.inverse();
                 let mut best: Option<(usize, Wrap, WarmStart)> = None;
                 let mut min_change = f64::INFINITY;
                 for pt1 in start..end {
                     let (a, b) = (&self.current[pt1], &self.current[pt1 + 1]);
-                    if let (Origin::Wrap { wrap: wa, .. }, Origin::Wrap { wrap: wb, .. }) = (a.origin, b.origin) {
+                    if let (Origin::Wrap { wrap: wa, .. }, Origin::Wrap { wrap: wb, .. }) =
+                        (a.origin, b.origin)
+                    {
                         if wa == wb {
                             continue;
                         }
@@ -280,8 +367,20 @@ impl PathEvaluator {
                     let p2 = wrap_from_ground * b.ground;
                     let segment = (a.origin, b.origin);
                     let st = &self.states[w];
-                    let mut warm = if st.warm_segment == segment { st.warm } else { WarmStart::default() };
-                    let wr = wrap::wrap_segment_with(self.fidelity, &obj.shape, pw.quadrant, pw.method, &p1, &p2, &mut warm);
+                    let mut warm = if st.warm_segment == segment {
+                        st.warm
+                    } else {
+                        WarmStart::default()
+                    };
+                    let wr = wrap::wrap_segment_with(
+                        self.fidelity,
+                        &obj.shape,
+                        pw.quadrant,
+                        pw.method,
+                        &p1,
+                        &p2,
+                        &mut warm,
+                    );
                     self.results[i] = wr.status;
                     match wr.status {
                         Status::Mandatory => {
@@ -310,8 +409,30 @@ impl PathEvaluator {
                     let l1 = pw.body_from_wrap * wr.r1;
                     let l2 = pw.body_from_wrap * wr.r2;
                     let body = pw.body;
-                    self.current.insert(pt1 + 1, CurrentPoint { origin: Origin::Wrap { wrap: w, second: false }, body, local: l1, ground: ground_from_wrap * wr.r1 });
-                    self.current.insert(pt1 + 2, CurrentPoint { origin: Origin::Wrap { wrap: w, second: true }, body, local: l2, ground: ground_from_wrap * wr.r2 });
+                    self.current.insert(
+                        pt1 + 1,
+                        CurrentPoint {
+                            origin: Origin::Wrap {
+                                wrap: w,
+                                second: false,
+                            },
+                            body,
+                            local: l1,
+                            ground: ground_from_wrap * wr.r1,
+                        },
+                    );
+                    self.current.insert(
+                        pt1 + 2,
+                        CurrentPoint {
+                            origin: Origin::Wrap {
+                                wrap: w,
+                                second: true,
+                            },
+                            body,
+                            local: l2,
+                            ground: ground_from_wrap * wr.r2,
+                        },
+                    );
                 } else {
                     self.states[w].warm.valid = false;
                 }
@@ -321,7 +442,11 @@ impl PathEvaluator {
                 break;
             }
             last_length = length;
-            if kk == 0 && n > 1 && self.results[0] == Status::NoWrap && self.results[1] == Status::InsideRadius {
+            if kk == 0
+                && n > 1
+                && self.results[0] == Status::NoWrap
+                && self.results[1] == Status::InsideRadius
+            {
                 // OpenSim retries with the first two wrap objects swapped.
                 self.order[0] = 1;
                 self.order[1] = 0;
@@ -339,13 +464,31 @@ impl PathEvaluator {
     /// [`WrapFidelity::OpenSim`] mode it is OpenSim's value, not the
     /// derivative of its length;
     /// `jac` must hold the frame Jacobians at the same poses.
-    pub fn moment_arms(&mut self, model: &Model, path: &GeometryPath, q: &[f64], poses: &Poses, jac: &BodyJacobians, out: &mut [f64]) {
+    pub fn moment_arms(
+        &mut self,
+        model: &Model,
+        path: &GeometryPath,
+        q: &[f64],
+        poses: &Poses,
+        jac: &BodyJacobians,
+        out: &mut [f64],
+    ) {
         let m = self.current.len();
         self.grad.clear();
         self.grad.resize(m, Vector3::zeros());
         for i in 0..m.saturating_sub(1) {
             let (a, b) = (&self.current[i], &self.current[i + 1]);
-            if let (Origin::Wrap { wrap: wa, second: false }, Origin::Wrap { wrap: wb, second: true }) = (a.origin, b.origin) {
+            if let (
+                Origin::Wrap {
+                    wrap: wa,
+                    second: false,
+                },
+                Origin::Wrap {
+                    wrap: wb,
+                    second: true,
+                },
+            ) = (a.origin, b.origin)
+            {
                 if wa == wb {
                     continue;
                 }
@@ -375,7 +518,12 @@ impl PathEvaluator {
             let Some(jb) = jac.get(b) else { continue };
             for (c, o) in out.iter_mut().enumerate() {
                 let col = jb.column(c);
-                *o += mo.x * col[0] + mo.y * col[1] + mo.z * col[2] + f.x * col[3] + f.y * col[4] + f.z * col[5];
+                *o += mo.x * col[0]
+                    + mo.y * col[1]
+                    + mo.z * col[2]
+                    + f.x * col[3]
+                    + f.y * col[4]
+                    + f.z * col[5];
             }
         }
         // Moving points: their location in the body changes with coordinates.
@@ -408,7 +556,12 @@ impl BodyJacobians {
     /// For the bodies of every muscle and ligament path and their wrap objects.
     pub fn new(model: &Model) -> BodyJacobians {
         let mut needed = vec![false; model.bodies.len()];
-        for p in model.muscles.iter().map(|m| &m.path).chain(model.ligaments.iter().map(|l| &l.path)) {
+        for p in model
+            .muscles
+            .iter()
+            .map(|m| &m.path)
+            .chain(model.ligaments.iter().map(|l| &l.path))
+        {
             for pt in &p.points {
                 needed[pt.body_id] = true;
             }
@@ -417,7 +570,10 @@ impl BodyJacobians {
             }
         }
         needed[0] = false;
-        BodyJacobians { jac: vec![None; needed.len()], needed }
+        BodyJacobians {
+            jac: vec![None; needed.len()],
+            needed,
+        }
     }
 
     pub fn update(&mut self, model: &Model, q: &[f64], poses: &Poses) {
@@ -470,7 +626,14 @@ impl ModelPaths {
         }
         let n = evaluators.len();
         let nc = model.coordinates.len();
-        Ok(ModelPaths { evaluators, kinds, jac: BodyJacobians::new(model), lengths: vec![0.0; n], moment_arms: vec![0.0; n * nc], ncoords: nc })
+        Ok(ModelPaths {
+            evaluators,
+            kinds,
+            jac: BodyJacobians::new(model),
+            lengths: vec![0.0; n],
+            moment_arms: vec![0.0; n * nc],
+            ncoords: nc,
+        })
     }
 
     /// The muscles' paths only (in model order), for callers that know the
@@ -519,7 +682,14 @@ impl ModelPaths {
             self.lengths[k] = self.evaluators[k].evaluate(model, path, q, poses);
             if with_moment_arms {
                 let nc = self.ncoords;
-                self.evaluators[k].moment_arms(model, path, q, poses, &self.jac, &mut self.moment_arms[k * nc..(k + 1) * nc]);
+                self.evaluators[k].moment_arms(
+                    model,
+                    path,
+                    q,
+                    poses,
+                    &self.jac,
+                    &mut self.moment_arms[k * nc..(k + 1) * nc],
+                );
             }
         }
     }
@@ -531,7 +701,14 @@ impl ModelPaths {
         for &k in which {
             let (_, path) = self.path(model, k);
             self.lengths[k] = self.evaluators[k].evaluate(model, path, q, poses);
-            self.evaluators[k].moment_arms(model, path, q, poses, &self.jac, &mut self.moment_arms[k * nc..(k + 1) * nc]);
+            self.evaluators[k].moment_arms(
+                model,
+                path,
+                q,
+                poses,
+                &self.jac,
+                &mut self.moment_arms[k * nc..(k + 1) * nc],
+            );
         }
     }
 

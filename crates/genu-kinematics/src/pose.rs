@@ -7,7 +7,9 @@
 //! A body's pose is X_G_child = X_G_parent X_parent_F X_FM (X_child_M)^-1.
 
 use genu_model::{BodyId, JointKind, Model, TransformAxis};
-use nalgebra::{Isometry3, Matrix3xX, Matrix6xX, Point3, Translation3, Unit, UnitQuaternion, Vector3};
+use nalgebra::{
+    Isometry3, Matrix3xX, Matrix6xX, Point3, Translation3, Unit, UnitQuaternion, Vector3,
+};
 
 /// Pose of every body in ground (`body[b]` maps body-frame points to ground).
 #[derive(Debug, Clone)]
@@ -52,9 +54,15 @@ pub fn joint_transform(model: &Model, joint: usize, q: &[f64]) -> Isometry3<f64>
         JointKind::Custom { axes } => {
             let mut r = UnitQuaternion::identity();
             for ax in &axes[..3] {
-                r *= UnitQuaternion::from_axis_angle(&Unit::new_unchecked(Vector3::from(ax.axis)), axis_value(ax, q)[0]);
+                r *= UnitQuaternion::from_axis_angle(
+                    &Unit::new_unchecked(Vector3::from(ax.axis)),
+                    axis_value(ax, q)[0],
+                );
             }
-            let t: Vector3<f64> = axes[3..].iter().map(|ax| Vector3::from(ax.axis) * axis_value(ax, q)[0]).sum();
+            let t: Vector3<f64> = axes[3..]
+                .iter()
+                .map(|ax| Vector3::from(ax.axis) * axis_value(ax, q)[0])
+                .sum();
             Isometry3::from_parts(Translation3::from(t), r)
         }
     }
@@ -79,10 +87,16 @@ pub fn forward_kinematics(model: &Model, q: &[f64], poses: &mut Poses) {
                     let a = Vector3::from(ax.axis);
                     if k < 3 {
                         // Body-fixed sequence: the k-th axis is turned by the rotations before it.
-                        poses.axes[ji][k] = (x_gf.rotation * (r * a), if ax.coord_id.is_some() { d1 } else { 0.0 });
+                        poses.axes[ji][k] = (
+                            x_gf.rotation * (r * a),
+                            if ax.coord_id.is_some() { d1 } else { 0.0 },
+                        );
                         r *= UnitQuaternion::from_axis_angle(&Unit::new_unchecked(a), v);
                     } else {
-                        poses.axes[ji][k] = (x_gf.rotation * a, if ax.coord_id.is_some() { d1 } else { 0.0 });
+                        poses.axes[ji][k] = (
+                            x_gf.rotation * a,
+                            if ax.coord_id.is_some() { d1 } else { 0.0 },
+                        );
                         t += a * v;
                     }
                 }
@@ -97,13 +111,20 @@ pub fn forward_kinematics(model: &Model, q: &[f64], poses: &mut Poses) {
 /// Adds, per coordinate, the angular velocity (rows 0..3) and the velocity of
 /// the body-fixed point at `p` (rows 3..6) that a unit coordinate rate gives
 /// `body` in ground.
-fn accumulate(model: &Model, poses: &Poses, body: BodyId, p: &Point3<f64>, mut column: impl FnMut(usize, Vector3<f64>, Vector3<f64>)) {
+fn accumulate(
+    model: &Model,
+    poses: &Poses,
+    body: BodyId,
+    p: &Point3<f64>,
+    mut column: impl FnMut(usize, Vector3<f64>, Vector3<f64>),
+) {
     let mut b = body;
     while let Some(ji) = model.index.joint_of_body[b] {
         let j = &model.joints[ji];
         if let JointKind::Custom { axes } = &j.kind {
             // Origin of the moving joint frame M in ground.
-            let o_m = poses.body[j.child_frame.body_id] * Point3::from(j.child_frame.offset.translation);
+            let o_m =
+                poses.body[j.child_frame.body_id] * Point3::from(j.child_frame.offset.translation);
             for (k, ax) in axes.iter().enumerate() {
                 let Some(c) = ax.coord_id else { continue };
                 let (a, d) = poses.axes[ji][k];
@@ -123,7 +144,13 @@ fn accumulate(model: &Model, poses: &Poses, body: BodyId, p: &Point3<f64>, mut c
 }
 
 /// d p / d q for a point fixed in `body`, at `p_ground` (3 x ncoords).
-pub fn point_jacobian(model: &Model, _q: &[f64], poses: &Poses, body: BodyId, p_ground: &Point3<f64>) -> Matrix3xX<f64> {
+pub fn point_jacobian(
+    model: &Model,
+    _q: &[f64],
+    poses: &Poses,
+    body: BodyId,
+    p_ground: &Point3<f64>,
+) -> Matrix3xX<f64> {
     let mut jac = Matrix3xX::zeros(model.coordinates.len());
     accumulate(model, poses, body, p_ground, |c, _w, v| {
         let mut col = jac.column_mut(c);
@@ -134,7 +161,13 @@ pub fn point_jacobian(model: &Model, _q: &[f64], poses: &Poses, body: BodyId, p_
 
 /// Angular velocity of `body` (rows 0..3) and velocity of its point at
 /// `p_ground` (rows 3..6) per unit coordinate rate (6 x ncoords).
-pub fn frame_jacobian(model: &Model, _q: &[f64], poses: &Poses, body: BodyId, p_ground: &Point3<f64>) -> Matrix6xX<f64> {
+pub fn frame_jacobian(
+    model: &Model,
+    _q: &[f64],
+    poses: &Poses,
+    body: BodyId,
+    p_ground: &Point3<f64>,
+) -> Matrix6xX<f64> {
     let mut jac = Matrix6xX::zeros(model.coordinates.len());
     accumulate(model, poses, body, p_ground, |c, w, v| {
         let mut col = jac.column_mut(c);
@@ -146,7 +179,11 @@ pub fn frame_jacobian(model: &Model, _q: &[f64], poses: &Poses, body: BodyId, p_
 
 /// Every marker's position in ground (model marker order).
 pub fn marker_positions(model: &Model, poses: &Poses) -> Vec<Point3<f64>> {
-    model.markers.iter().map(|m| poses.point(m.body_id, &Point3::from(m.location))).collect()
+    model
+        .markers
+        .iter()
+        .map(|m| poses.point(m.body_id, &Point3::from(m.location)))
+        .collect()
 }
 
 use std::ops::AddAssign;

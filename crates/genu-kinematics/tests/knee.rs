@@ -9,7 +9,9 @@ use genu_model::Model;
 use nalgebra::{Point3, Vector3};
 
 fn project(rel: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..").join(rel)
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../..")
+        .join(rel)
 }
 
 fn model() -> Model {
@@ -20,8 +22,13 @@ fn model() -> Model {
 fn stored_knee_matches_a_fresh_derivation() {
     let m = model();
     let spec = genu_kinematics::anatomy::KneeSpec::right(&m);
-    let fresh = genu_kinematics::anatomy::derive_knee(&m, &project("models/lenhart2015"), &spec).unwrap();
-    assert_eq!(Some(&fresh), m.knee.as_ref(), "model.toml's knee is out of date: re-run genu import-osim");
+    let fresh =
+        genu_kinematics::anatomy::derive_knee(&m, &project("models/lenhart2015"), &spec).unwrap();
+    assert_eq!(
+        Some(&fresh),
+        m.knee.as_ref(),
+        "model.toml's knee is out of date: re-run genu import-osim"
+    );
 }
 
 #[test]
@@ -41,7 +48,11 @@ fn anatomical_frames_follow_their_rules() {
     assert!((fe.translation.vector - mid.coords).norm() < 1e-12);
     let y = fe.rotation * Vector3::y();
     assert!((y - (lm("hip_centre") - mid).normalize()).norm() < 1e-12);
-    assert!((fe.rotation * Vector3::z()).dot(&(lm("lateral_condyle_centre") - lm("medial_condyle_centre"))) > 0.0);
+    assert!(
+        (fe.rotation * Vector3::z())
+            .dot(&(lm("lateral_condyle_centre") - lm("medial_condyle_centre")))
+            > 0.0
+    );
     // The condyle centres lie inside the condyles, between the widest points.
     for c in ["medial_condyle_centre", "lateral_condyle_centre"] {
         let p = lm(c) - lm("medial_epicondyle");
@@ -55,7 +66,11 @@ fn anatomical_frames_follow_their_rules() {
     assert!(((ti.rotation * Vector3::y()) - (o - lm("ankle_centre")).normalize()).norm() < 1e-12);
     // Patella: z exactly from the medial to the lateral point.
     let pa = frame(&k.patella);
-    assert!(((pa.rotation * Vector3::z()) - (lm("patella_lateral") - lm("patella_medial")).normalize()).norm() < 1e-12);
+    assert!(
+        ((pa.rotation * Vector3::z()) - (lm("patella_lateral") - lm("patella_medial")).normalize())
+            .norm()
+            < 1e-12
+    );
     // Plausible sizes for an adult knee (mm): condylar width, plateau width, patellar width, tendon.
     let w = |a: &str, b: &str| (lm(a) - lm(b)).norm() * 1e3;
     assert!((60.0..100.0).contains(&w("medial_epicondyle", "lateral_epicondyle")));
@@ -79,16 +94,36 @@ fn patellar_parameters_keep_the_tendon_length_and_round_trip() {
     for (i, f) in [0.0f64, 0.4, 0.9, 1.5].iter().enumerate() {
         q[flex] = *f;
         q[m.coordinate("knee_rot_r").unwrap()] = 0.05 * i as f64;
-        let s = [s0[0] - 0.5 * f, s0[1] + 0.02, s0[2] - 0.03, s0[3] + 0.1 * f, s0[4] - 0.05];
+        let s = [
+            s0[0] - 0.5 * f,
+            s0[1] + 0.02,
+            s0[2] - 0.03,
+            s0[3] + 0.1 * f,
+            s0[4] - 0.05,
+        ];
         pose_with_patella(&m, &param, &mut q, &s, &mut poses);
         let pt = &k.patellar_tendon;
-        let tib = poses.point(m.body(&k.tibia.body).unwrap(), &Point3::from(pt.tibia_point));
-        let pat = poses.point(m.body(&k.patella.body).unwrap(), &Point3::from(pt.patella_point));
-        assert!(((tib - pat).norm() - pt.length).abs() < 1e-12, "tendon length off at flexion {f}");
+        let tib = poses.point(
+            m.body(&k.tibia.body).unwrap(),
+            &Point3::from(pt.tibia_point),
+        );
+        let pat = poses.point(
+            m.body(&k.patella.body).unwrap(),
+            &Point3::from(pt.patella_point),
+        );
+        assert!(
+            ((tib - pat).norm() - pt.length).abs() < 1e-12,
+            "tendon length off at flexion {f}"
+        );
         let (back, stretch) = param.parameters_of(&poses, &q);
         assert!(stretch.abs() < 1e-12);
         for j in 0..5 {
-            assert!((back[j] - s[j]).abs() < 1e-12, "parameter {j}: {} vs {}", back[j], s[j]);
+            assert!(
+                (back[j] - s[j]).abs() < 1e-12,
+                "parameter {j}: {} vs {}",
+                back[j],
+                s[j]
+            );
         }
     }
 }
@@ -98,7 +133,17 @@ fn patellar_jacobians_agree_with_central_differences() {
     let m = model();
     let k = m.knee.as_ref().unwrap();
     let param = PatellarParameterisation::new(&m, k).unwrap();
-    let tf: Vec<usize> = ["knee_flex_r", "knee_add_r", "knee_rot_r", "knee_tx_r", "knee_ty_r", "knee_tz_r"].iter().map(|n| m.coordinate(n).unwrap()).collect();
+    let tf: Vec<usize> = [
+        "knee_flex_r",
+        "knee_add_r",
+        "knee_rot_r",
+        "knee_tx_r",
+        "knee_ty_r",
+        "knee_tz_r",
+    ]
+    .iter()
+    .map(|n| m.coordinate(n).unwrap())
+    .collect();
     let mut poses = Poses::new(&m);
     let mut q = m.default_coordinates();
     q[tf[0]] = 0.8;
@@ -108,7 +153,13 @@ fn patellar_jacobians_agree_with_central_differences() {
     pose_with_patella(&m, &param, &mut q, &s, &mut poses);
     let (ds, dq) = param.jacobians(&m, &q, &poses, &s, &tf);
     let h = 1e-6;
-    let trans = |q: &Vec<f64>| Vector3::new(q[param.translations[0]], q[param.translations[1]], q[param.translations[2]]);
+    let trans = |q: &Vec<f64>| {
+        Vector3::new(
+            q[param.translations[0]],
+            q[param.translations[1]],
+            q[param.translations[2]],
+        )
+    };
     let mut worst = 0.0f64;
     for j in 0..5 {
         let (mut sp, mut sm) = (s, s);

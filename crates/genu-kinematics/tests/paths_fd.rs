@@ -8,12 +8,15 @@ use genu_kinematics::{forward_kinematics, Poses};
 use genu_model::Model;
 
 fn project(rel: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..").join(rel)
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../..")
+        .join(rel)
 }
 
 /// Fixture poses (physiological), to draw random poses between.
 fn fixture_poses(model: &Model) -> Vec<Vec<f64>> {
-    let text = std::fs::read_to_string(project("tests/fixtures/opensim/kinematics/poses.csv")).unwrap();
+    let text =
+        std::fs::read_to_string(project("tests/fixtures/opensim/kinematics/poses.csv")).unwrap();
     let mut lines = text.lines();
     let header: Vec<&str> = lines.next().unwrap().split(',').collect();
     lines
@@ -39,7 +42,11 @@ impl Rng {
 }
 
 fn active(paths: &ModelPaths) -> Vec<bool> {
-    paths.evaluators.iter().flat_map(|e| e.wrap_states().iter().map(|s| s.active)).collect()
+    paths
+        .evaluators
+        .iter()
+        .flat_map(|e| e.wrap_states().iter().map(|s| s.active))
+        .collect()
 }
 
 #[test]
@@ -52,7 +59,8 @@ fn moment_arms_match_central_differences_of_length() {
     let mut poses = Poses::new(&model);
     let nc = model.coordinates.len();
     let h = 1e-6;
-    let (mut worst_rel, mut worst_abs, mut compared, mut skipped) = (0.0f64, 0.0f64, 0usize, 0usize);
+    let (mut worst_rel, mut worst_abs, mut compared, mut skipped) =
+        (0.0f64, 0.0f64, 0usize, 0usize);
     let mut worst_at = String::new();
     for _ in 0..4 {
         let a = &fixture[1 + (rng.next() * (fixture.len() - 1) as f64) as usize];
@@ -83,7 +91,8 @@ fn moment_arms_match_central_differences_of_length() {
             let mut offset = 0;
             for (k, &fd) in lp.iter().enumerate() {
                 let nw = paths.evaluators[k].wrap_states().len();
-                let same = (offset..offset + nw).all(|j| states[0][j] == state[j] && states[1][j] == state[j]);
+                let same = (offset..offset + nw)
+                    .all(|j| states[0][j] == state[j] && states[1][j] == state[j]);
                 offset += nw;
                 if !same {
                     skipped += 1;
@@ -95,7 +104,11 @@ fn moment_arms_match_central_differences_of_length() {
                 compared += 1;
                 if rel > worst_rel {
                     worst_rel = rel;
-                    worst_at = format!("{} / {}: analytic {ma:.12e}, differences {fd:.12e}", paths.path(&model, k).0, model.coordinates[c].name);
+                    worst_at = format!(
+                        "{} / {}: analytic {ma:.12e}, differences {fd:.12e}",
+                        paths.path(&model, k).0,
+                        model.coordinates[c].name
+                    );
                 }
                 worst_abs = worst_abs.max(err);
             }
@@ -103,5 +116,8 @@ fn moment_arms_match_central_differences_of_length() {
     }
     println!("{compared} moment arms compared ({skipped} skipped: a wrap switches within the step); worst relative difference {worst_rel:.3e} ({worst_at}), worst absolute {worst_abs:.3e} m");
     assert!(compared > 10000);
-    assert!(worst_rel < 1e-6, "moment arm differs from -dL/dq by {worst_rel:.3e} (relative, floor 1 mm): {worst_at}");
+    assert!(
+        worst_rel < 1e-6,
+        "moment arm differs from -dL/dq by {worst_rel:.3e} (relative, floor 1 mm): {worst_at}"
+    );
 }

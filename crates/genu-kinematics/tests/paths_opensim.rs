@@ -37,9 +37,6 @@ use genu_kinematics::wrap::WrapFidelity;
 use genu_kinematics::{forward_kinematics, Poses};
 use genu_model::Model;
 
-
-
-
 #[derive(Default, Clone, Copy)]
 struct Worst {
     value: f64,
@@ -85,21 +82,32 @@ fn compare(model: &Model, fidelity: WrapFidelity) -> (Comparison, Vec<String>) {
     let mut paths = ModelPaths::new(model).unwrap();
     paths.set_fidelity(fidelity);
     assert_eq!(paths.len(), 120, "44 muscles and 76 ligaments");
-    let index: HashMap<String, usize> = (0..paths.len()).map(|k| (paths.path(model, k).0.to_string(), k)).collect();
+    let index: HashMap<String, usize> = (0..paths.len())
+        .map(|k| (paths.path(model, k).0.to_string(), k))
+        .collect();
 
     let (_, prow) = csv("paths.csv");
     let (mhead, mrow) = csv("moment_arms.csv");
-    let ma_coords: Vec<(String, usize)> = mhead[2..].iter().map(|c| (c.clone(), model.coordinate(c).unwrap())).collect();
+    let ma_coords: Vec<(String, usize)> = mhead[2..]
+        .iter()
+        .map(|c| (c.clone(), model.coordinate(c).unwrap()))
+        .collect();
     let mut ma: HashMap<(usize, usize), Vec<f64>> = HashMap::new();
     for r in &mrow {
-        ma.insert((r[0].parse().unwrap(), index[&r[1]]), r[2..].iter().map(|v| v.parse().unwrap()).collect());
+        ma.insert(
+            (r[0].parse().unwrap(), index[&r[1]]),
+            r[2..].iter().map(|v| v.parse().unwrap()).collect(),
+        );
     }
     let mut by_pose: Vec<Vec<&Vec<String>>> = vec![Vec::new(); qs.len()];
     for r in &prow {
         by_pose[r[0].parse::<usize>().unwrap()].push(r);
     }
     let (_, fdrow) = csv("moment_arms_fd.csv");
-    let fd_os: HashMap<(usize, usize), f64> = fdrow.iter().map(|r| ((r[0].parse().unwrap(), index[&r[1]]), r[2].parse().unwrap())).collect();
+    let fd_os: HashMap<(usize, usize), f64> = fdrow
+        .iter()
+        .map(|r| ((r[0].parse().unwrap(), index[&r[1]]), r[2].parse().unwrap()))
+        .collect();
 
     let nma = ma_coords.len();
     let mut c = Comparison {
@@ -134,16 +142,35 @@ fn compare(model: &Model, fidelity: WrapFidelity) -> (Comparison, Vec<String>) {
             let k = index[&r[1]];
             let l_os: f64 = r[3].parse().unwrap();
             let types = &r[5];
-            let names: Vec<&str> = if r[4].is_empty() { vec![] } else { r[4].split(';').collect() };
+            let names: Vec<&str> = if r[4].is_empty() {
+                vec![]
+            } else {
+                r[4].split(';').collect()
+            };
             let ev = &paths.evaluators[k];
-            let ours: Vec<&str> = (0..ev.wrap_states().len()).filter(|&w| ev.wrap_states()[w].active).map(|w| model.wrap_objects[ev.wrap_object(w)].name.as_str()).collect();
+            let ours: Vec<&str> = (0..ev.wrap_states().len())
+                .filter(|&w| ev.wrap_states()[w].active)
+                .map(|w| model.wrap_objects[ev.wrap_object(w)].name.as_str())
+                .collect();
             if ours != names {
-                c.state_mismatch.push((i, r[1].clone(), format!("OpenSim {names:?}, ours {ours:?}")));
+                c.state_mismatch.push((
+                    i,
+                    r[1].clone(),
+                    format!("OpenSim {names:?}, ours {ours:?}"),
+                ));
             }
             let dl = paths.lengths[k] - l_os;
-            let dma: Vec<f64> = ma_coords.iter().zip(&ma[&(i, k)]).map(|((_, cc), os)| paths.moment_arm(k, *cc) - os).collect();
+            let dma: Vec<f64> = ma_coords
+                .iter()
+                .zip(&ma[&(i, k)])
+                .map(|((_, cc), os)| paths.moment_arm(k, *cc) - os)
+                .collect();
             if !types.contains("WrapEllipsoid") {
-                let e = c.by_path.entry(r[1].clone()).or_insert((Worst::default(), Worst::default(), String::new()));
+                let e = c.by_path.entry(r[1].clone()).or_insert((
+                    Worst::default(),
+                    Worst::default(),
+                    String::new(),
+                ));
                 e.0.see(dl, i);
                 e.1.see(dma[0], i);
                 if !types.is_empty() {
@@ -151,7 +178,12 @@ fn compare(model: &Model, fidelity: WrapFidelity) -> (Comparison, Vec<String>) {
                 }
             }
             if types.contains("WrapEllipsoid") {
-                let e = c.ell.entry(r[1].clone()).or_insert((Worst::default(), vec![Worst::default(); nma], 0, 0));
+                let e = c.ell.entry(r[1].clone()).or_insert((
+                    Worst::default(),
+                    vec![Worst::default(); nma],
+                    0,
+                    0,
+                ));
                 e.0.see(dl, i);
                 c.ell_all.push((i, r[1].clone(), dl));
                 for (w, d) in e.1.iter_mut().zip(&dma) {
@@ -185,19 +217,31 @@ fn compare(model: &Model, fidelity: WrapFidelity) -> (Comparison, Vec<String>) {
 
 fn print(mode: &str, c: &Comparison, coords: &[String]) {
     println!("== {mode} mode (ours - OpenSim) ==");
-    println!("{} path-poses without an active wrap: worst length {:+.3e} m (pose {})", c.plain_count, c.plain_len.value, c.plain_len.pose);
+    println!(
+        "{} path-poses without an active wrap: worst length {:+.3e} m (pose {})",
+        c.plain_count, c.plain_len.value, c.plain_len.pose
+    );
     for (name, w) in coords.iter().zip(&c.plain_ma) {
-        println!("  moment arm {name:>13}: worst {:+.3e} m (pose {})", w.value, w.pose);
+        println!(
+            "  moment arm {name:>13}: worst {:+.3e} m (pose {})",
+            w.value, w.pose
+        );
     }
     println!(
         "{} cylinder-wrapped path-poses: worst length {:+.3e} m (pose {}); ours longer by at most {:+.3e} m; knee_flex_r moment arm vs OpenSim's -dL/dq (moment_arms_fd.csv) {:+.3e} m (pose {}); OpenSim's computeMomentArm vs its own -dL/dq differ by up to {:.3e} m",
         c.cyl_count, c.cyl_len.value, c.cyl_len.pose, c.cyl_longer, c.cyl_ma_fd.value, c.cyl_ma_fd.pose, c.cyl_os_inconsistency
     );
     for (name, w) in coords.iter().zip(&c.cyl_ma).take(3) {
-        println!("  moment arm {name:>13} (computeMomentArm): worst {:+.3e} m (pose {})", w.value, w.pose);
+        println!(
+            "  moment arm {name:>13} (computeMomentArm): worst {:+.3e} m (pose {})",
+            w.value, w.pose
+        );
     }
     let worst_cyl_ma = c.cyl_ma.iter().map(|w| w.value.abs()).fold(0.0, f64::max);
-    println!("  worst cylinder-wrapped moment arm over all {} coordinates: {worst_cyl_ma:.3e} m", coords.len());
+    println!(
+        "  worst cylinder-wrapped moment arm over all {} coordinates: {worst_cyl_ma:.3e} m",
+        coords.len()
+    );
     let mut plain: Vec<_> = c.by_path.iter().collect();
     plain.sort_by(|a, b| b.1 .0.value.abs().total_cmp(&a.1 .0.value.abs()));
     for (n, (l, m, t)) in plain.iter().take(6) {
@@ -215,21 +259,45 @@ fn print(mode: &str, c: &Comparison, coords: &[String]) {
     }
     let worst_ell = c.ell_all.iter().map(|x| x.2.abs()).fold(0.0, f64::max);
     println!("worst ellipsoid length difference {worst_ell:.3e} m");
-    let longest = c.ell_all.iter().map(|x| x.2).fold(f64::NEG_INFINITY, f64::max);
+    let longest = c
+        .ell_all
+        .iter()
+        .map(|x| x.2)
+        .fold(f64::NEG_INFINITY, f64::max);
     println!("ours longer than OpenSim by at most {longest:.3e} m where an ellipsoid wraps");
     for s in c.state_mismatch.iter().take(20) {
         println!("wrap state differs: {s:?}");
     }
-    println!("{} path-poses where the active wraps differ", c.state_mismatch.len());
-    println!("largest length difference between warm-started and fresh evaluation: {:.3e} m", c.warm_vs_cold);
+    println!(
+        "{} path-poses where the active wraps differ",
+        c.state_mismatch.len()
+    );
+    println!(
+        "largest length difference between warm-started and fresh evaluation: {:.3e} m",
+        c.warm_vs_cold
+    );
 }
 
 /// Checks common to both modes: paths without wraps, wrap states, warm start.
 fn assert_common(c: &Comparison, coords: &[String]) {
-    assert!(c.warm_vs_cold < 1e-9, "lengths depend on the solver's warm start by {} m", c.warm_vs_cold);
-    assert!(c.plain_len.value.abs() < 1e-5, "length differs by {} m at pose {}", c.plain_len.value, c.plain_len.pose);
+    assert!(
+        c.warm_vs_cold < 1e-9,
+        "lengths depend on the solver's warm start by {} m",
+        c.warm_vs_cold
+    );
+    assert!(
+        c.plain_len.value.abs() < 1e-5,
+        "length differs by {} m at pose {}",
+        c.plain_len.value,
+        c.plain_len.pose
+    );
     for (name, w) in coords.iter().zip(&c.plain_ma) {
-        assert!(w.value.abs() < 1e-4, "moment arm about {name} differs by {} m at pose {}", w.value, w.pose);
+        assert!(
+            w.value.abs() < 1e-4,
+            "moment arm about {name} differs by {} m at pose {}",
+            w.value,
+            w.pose
+        );
     }
 }
 
@@ -240,27 +308,54 @@ fn lengths_and_moment_arms_match_opensim() {
     print("OpenSim", &os, &coords);
     let (ex, _) = compare(&model, WrapFidelity::Exact);
     print("Exact", &ex, &coords);
-    println!("geodesic solves without a solution: {}", genu_kinematics::wrap::ellipsoid::unconverged_count());
+    println!(
+        "geodesic solves without a solution: {}",
+        genu_kinematics::wrap::ellipsoid::unconverged_count()
+    );
 
     // OpenSim mode: the acceptance tolerances, cylinder-wrapped paths included.
     assert_common(&os, &coords);
-    assert!(os.cyl_len.value.abs() < 1e-5, "OpenSim mode: cylinder-wrapped length differs by {} m at pose {}", os.cyl_len.value, os.cyl_len.pose);
+    assert!(
+        os.cyl_len.value.abs() < 1e-5,
+        "OpenSim mode: cylinder-wrapped length differs by {} m at pose {}",
+        os.cyl_len.value,
+        os.cyl_len.pose
+    );
     for (name, w) in coords.iter().zip(&os.cyl_ma) {
-        assert!(w.value.abs() < 1e-4, "OpenSim mode: cylinder-wrapped moment arm about {name} differs by {} m at pose {}", w.value, w.pose);
+        assert!(
+            w.value.abs() < 1e-4,
+            "OpenSim mode: cylinder-wrapped moment arm about {name} differs by {} m at pose {}",
+            w.value,
+            w.pose
+        );
     }
-    assert!(os.state_mismatch.is_empty(), "OpenSim mode: active wraps differ from OpenSim: {:?}", os.state_mismatch);
+    assert!(
+        os.state_mismatch.is_empty(),
+        "OpenSim mode: active wraps differ from OpenSim: {:?}",
+        os.state_mismatch
+    );
     let over: Vec<_> = os.ell_all.iter().filter(|x| x.2.abs() >= 5e-4).collect();
-    assert!(over.is_empty(), "OpenSim mode: ellipsoid-wrapped lengths differ from OpenSim's by 0.5 mm or more: {over:?}");
+    assert!(
+        over.is_empty(),
+        "OpenSim mode: ellipsoid-wrapped lengths differ from OpenSim's by 0.5 mm or more: {over:?}"
+    );
 
     // Exact mode: the shortest paths. Where a cylinder wraps ours must be
     // shorter than OpenSim's (never longer), its slid tangent points not
     // being the shortest path's.
     assert_common(&ex, &coords);
-    assert!(ex.cyl_longer < 1e-9, "Exact mode: a cylinder-wrapped path is longer than OpenSim's by {} m", ex.cyl_longer);
+    assert!(
+        ex.cyl_longer < 1e-9,
+        "Exact mode: a cylinder-wrapped path is longer than OpenSim's by {} m",
+        ex.cyl_longer
+    );
     // Over an ellipsoid the geodesic may be longer than OpenSim's path only
     // by OpenSim's chord discretisation; where they differ by 0.5 mm or
     // more (MCLp4 at pose 15, explained above) it must be the shorter one.
     let far: Vec<_> = ex.ell_all.iter().filter(|x| x.2.abs() >= 5e-4).collect();
     println!("Exact mode: ellipsoid-wrapped path-poses 0.5 mm or more from OpenSim: {far:?}");
-    assert!(far.iter().all(|x| x.2 < 0.0), "Exact mode: a geodesic is 0.5 mm or more longer than OpenSim's path: {far:?}");
+    assert!(
+        far.iter().all(|x| x.2 < 0.0),
+        "Exact mode: a geodesic is 0.5 mm or more longer than OpenSim's path: {far:?}"
+    );
 }

@@ -7,11 +7,16 @@ use std::path::Path;
 
 use genu_kinematics::path::{ModelPaths, Origin};
 use genu_kinematics::{forward_kinematics, Poses};
-use genu_model::{BodyFrame, Function, Model, Offset, PathPoint, PathPointKind, PathWrap, WrapObject, WrapShape};
+use genu_model::{
+    BodyFrame, Function, Model, Offset, PathPoint, PathPointKind, PathWrap, WrapObject, WrapShape,
+};
 use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
 
 fn lenhart() -> Model {
-    genu_model::format::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models/lenhart2015")).unwrap()
+    genu_model::format::load(
+        &Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models/lenhart2015"),
+    )
+    .unwrap()
 }
 
 /// bflh_r with points: pelvis origin, conditional (femur, knee flexion in
@@ -22,14 +27,38 @@ fn modified(range: Option<[i32; 2]>) -> (Model, usize) {
     let knee = m.coordinate("knee_flex_r").unwrap();
     let femur = m.body("femur_r").unwrap();
     let k = m.index.muscles["bflh_r"];
-    let spline = Function::simm_spline(vec![0.0, 0.5, 1.0, 1.5, 2.0], vec![-0.02, -0.03, -0.035, -0.033, -0.028]).unwrap();
+    let spline = Function::simm_spline(
+        vec![0.0, 0.5, 1.0, 1.5, 2.0],
+        vec![-0.02, -0.03, -0.035, -0.033, -0.028],
+    )
+    .unwrap();
     let moving = PathPoint {
         body: "femur_r".into(),
         location: [-0.03, -0.36, 0.03],
-        kind: PathPointKind::Moving { x: Some(("knee_flex_r".into(), spline)), y: None, z: Some(("knee_flex_r".into(), Function::Linear { slope: 0.004, intercept: 0.03 })), coord_ids: [Some(knee), None, Some(knee)] },
+        kind: PathPointKind::Moving {
+            x: Some(("knee_flex_r".into(), spline)),
+            y: None,
+            z: Some((
+                "knee_flex_r".into(),
+                Function::Linear {
+                    slope: 0.004,
+                    intercept: 0.03,
+                },
+            )),
+            coord_ids: [Some(knee), None, Some(knee)],
+        },
         body_id: femur,
     };
-    let cond = PathPoint { body: "femur_r".into(), location: [-0.02, -0.2, 0.035], kind: PathPointKind::Conditional { coordinate: "knee_flex_r".into(), range: [0.6, 1.4], coord_id: knee }, body_id: femur };
+    let cond = PathPoint {
+        body: "femur_r".into(),
+        location: [-0.02, -0.2, 0.035],
+        kind: PathPointKind::Conditional {
+            coordinate: "knee_flex_r".into(),
+            range: [0.6, 1.4],
+            coord_id: knee,
+        },
+        body_id: femur,
+    };
     let path = &mut m.muscles[k].path;
     path.points.insert(1, cond);
     path.points.insert(2, moving);
@@ -49,10 +78,31 @@ fn modified(range: Option<[i32; 2]>) -> (Model, usize) {
         let side = axis.cross(&d);
         let centre = a + 0.5 * (b - a) + 0.003 * side;
         let rot = UnitQuaternion::rotation_between(&Vector3::z(), &axis).unwrap();
-        let offset = Offset::from_isometry(&Isometry3::from_parts(Translation3::from(centre.coords), rot));
-        m.wrap_objects.push(WrapObject { name: "test_cylinder".into(), frame: BodyFrame { body: "femur_r".into(), offset, body_id: femur }, shape: WrapShape::Cylinder { radius: 0.008, length: 0.1 }, quadrant: "all".into(), active: true });
+        let offset = Offset::from_isometry(&Isometry3::from_parts(
+            Translation3::from(centre.coords),
+            rot,
+        ));
+        m.wrap_objects.push(WrapObject {
+            name: "test_cylinder".into(),
+            frame: BodyFrame {
+                body: "femur_r".into(),
+                offset,
+                body_id: femur,
+            },
+            shape: WrapShape::Cylinder {
+                radius: 0.008,
+                length: 0.1,
+            },
+            quadrant: "all".into(),
+            active: true,
+        });
         let id = m.wrap_objects.len() - 1;
-        m.muscles[k].path.wraps.push(PathWrap { wrap_object: "test_cylinder".into(), method: "hybrid".into(), range: Some(range), wrap_id: id });
+        m.muscles[k].path.wraps.push(PathWrap {
+            wrap_object: "test_cylinder".into(),
+            method: "hybrid".into(),
+            range: Some(range),
+            wrap_id: id,
+        });
     }
     (m, k)
 }
@@ -127,8 +177,15 @@ fn wrap_range_limits_the_segments_tried() {
         assert_eq!(ev.wrap_states()[0].active, wraps, "range {range:?}");
         if wraps {
             let cur = ev.current_points();
-            let i = cur.iter().position(|p| matches!(p.origin, Origin::Wrap { second: false, .. })).unwrap();
-            assert_eq!(cur[i - 1].origin, Origin::Point(2), "wrap inserted after the moving point");
+            let i = cur
+                .iter()
+                .position(|p| matches!(p.origin, Origin::Wrap { second: false, .. }))
+                .unwrap();
+            assert_eq!(
+                cur[i - 1].origin,
+                Origin::Point(2),
+                "wrap inserted after the moving point"
+            );
             let w = fd_check(&m, k, 1.0);
             assert!(w < 1e-6, "range {range:?}: relative difference {w}");
         }

@@ -26,7 +26,15 @@ use genu_model::WrapShape;
 use nalgebra::Point3;
 
 /// (shape, quadrant, dimensions, p1, p2, OpenSim length, OpenSim wraps).
-type Row = (&'static str, &'static str, [f64; 3], [f64; 3], [f64; 3], f64, bool);
+type Row = (
+    &'static str,
+    &'static str,
+    [f64; 3],
+    [f64; 3],
+    [f64; 3],
+    f64,
+    bool,
+);
 
 #[rustfmt::skip]
 const ROWS: &[Row] = &[
@@ -180,7 +188,10 @@ fn single_segments_wrap_as_in_opensim() {
     let mut worst = std::collections::BTreeMap::<String, (f64, f64)>::new();
     for (i, &(shape, quadrant, d, a, b, l_os, wraps_os)) in ROWS.iter().enumerate() {
         let s = match shape {
-            "cylinder" => WrapShape::Cylinder { radius: d[0], length: d[1] },
+            "cylinder" => WrapShape::Cylinder {
+                radius: d[0],
+                length: d[1],
+            },
             "sphere" => WrapShape::Sphere { radius: d[0] },
             _ => WrapShape::Ellipsoid { dimensions: d },
         };
@@ -191,19 +202,33 @@ fn single_segments_wrap_as_in_opensim() {
             decision_differs.push((i, shape, quadrant));
             continue;
         }
-        let ours = if w.status.wraps() { w.total_length(&p1, &p2) } else { (p1 - p2).norm() };
-        let e = worst.entry(format!("{shape} {quadrant}")).or_insert((0.0, f64::NEG_INFINITY));
+        let ours = if w.status.wraps() {
+            w.total_length(&p1, &p2)
+        } else {
+            (p1 - p2).norm()
+        };
+        let e = worst
+            .entry(format!("{shape} {quadrant}"))
+            .or_insert((0.0, f64::NEG_INFINITY));
         if (ours - l_os).abs() > e.0.abs() {
             e.0 = ours - l_os;
         }
         e.1 = e.1.max(ours - l_os);
     }
     for (k, (w, longer)) in &worst {
-        println!("{k:>14}: worst length difference (ours - OpenSim) {w:+.3e} m, largest {longer:+.3e} m");
+        println!(
+            "{k:>14}: worst length difference (ours - OpenSim) {w:+.3e} m, largest {longer:+.3e} m"
+        );
     }
     println!("decisions that differ: {decision_differs:?}");
-    let unexplained: Vec<_> = decision_differs.iter().filter(|(_, s, q)| !(*s == "ellipsoid" && *q != "all")).collect();
-    assert!(unexplained.is_empty(), "wrap decisions differ from OpenSim: {unexplained:?}");
+    let unexplained: Vec<_> = decision_differs
+        .iter()
+        .filter(|(_, s, q)| !(*s == "ellipsoid" && *q != "all"))
+        .collect();
+    assert!(
+        unexplained.is_empty(),
+        "wrap decisions differ from OpenSim: {unexplained:?}"
+    );
     assert!(decision_differs.len() <= 2);
     let get = |k: &str| worst.get(k).copied().unwrap_or((0.0, 0.0));
     assert!(get("sphere all").0.abs() < 1e-12);
@@ -212,6 +237,9 @@ fn single_segments_wrap_as_in_opensim() {
         assert!(get(k).1 < 1e-12, "{k}: ours longer than OpenSim's");
     }
     for k in ["ellipsoid all", "ellipsoid -z"] {
-        assert!(get(k).1 < 5e-6, "{k}: ours longer than OpenSim's beyond its chord sum");
+        assert!(
+            get(k).1 < 5e-6,
+            "{k}: ours longer than OpenSim's beyond its chord sum"
+        );
     }
 }

@@ -882,7 +882,13 @@ mod tests {
             let fd = moment_arms_fd(&path, &frame, &att, f, FD_STEP);
             for k in 0..4 {
                 if ma[k].abs() > ARM_FLOOR {
-                    assert!(rel_err(ma[k], fd[k]) < 1e-6, "{} at {deg}: {} vs {}", NAMES[k], ma[k], fd[k]);
+                    assert!(
+                        rel_err(ma[k], fd[k]) < 1e-6,
+                        "{} at {deg}: {} vs {}",
+                        NAMES[k],
+                        ma[k],
+                        fd[k]
+                    );
                     checked += 1;
                 } else {
                     assert!((ma[k] - fd[k]).abs() < 1e-12, "{} at {deg}", NAMES[k]);

@@ -15,12 +15,20 @@ fn walking(c: &mut Criterion) {
     let cfg = trial::TrialConfig::read(&dir).expect("trial.toml");
     let set = markerset::from_model(&model);
     let data = trial::load_trial(&cfg, &dir, &cfg.dynamic[0], &set).expect("trial");
-    let problem = Problem::new(&model, set.clone(), vec![1.0; set.len()], &MkoConfig::default().coordinate_spec(&model)).expect("problem");
+    let problem = Problem::new(
+        &model,
+        set.clone(),
+        vec![1.0; set.len()],
+        &MkoConfig::default().coordinate_spec(&model),
+    )
+    .expect("problem");
     let settings = SolverSettings::default();
     let mut g = c.benchmark_group("mko");
     g.sample_size(10);
     g.throughput(Throughput::Elements(data.markers.n_frames() as u64));
-    g.bench_function("overground_17 (515 frames)", |b| b.iter(|| solve_trial(&model, &problem, "overground_17", &data.markers, &settings)));
+    g.bench_function("overground_17 (515 frames)", |b| {
+        b.iter(|| solve_trial(&model, &problem, "overground_17", &data.markers, &settings))
+    });
     g.finish();
 }
 

@@ -39,7 +39,10 @@ pub fn mean_frame(frames: &[Vec<Option<Vec3>>], n_markers: usize) -> Vec<Option<
             }
         }
     }
-    sum.into_iter().zip(count).map(|(s, c)| (c > 0).then(|| s / c as f64)).collect()
+    sum.into_iter()
+        .zip(count)
+        .map(|(s, c)| (c > 0).then(|| s / c as f64))
+        .collect()
 }
 
 /// Calibrates `markers` on the standing frames `frames` (problem marker order,
@@ -52,11 +55,27 @@ pub fn mean_frame(frames: &[Vec<Option<Vec3>>], n_markers: usize) -> Vec<Option<
 /// frame, which is its least-squares location given the poses (the subject may
 /// sway).
 #[allow(clippy::too_many_arguments)]
-pub fn calibrate(model: &Model, trial: &str, markers: &[MarkerDef], weights: &[f64], spec: &CoordinateSpec, frames: &[Vec<Option<Vec3>>], technical_weight: f64, settings: &SolverSettings) -> Result<Calibration, MkoError> {
+pub fn calibrate(
+    model: &Model,
+    trial: &str,
+    markers: &[MarkerDef],
+    weights: &[f64],
+    spec: &CoordinateSpec,
+    frames: &[Vec<Option<Vec3>>],
+    technical_weight: f64,
+    settings: &SolverSettings,
+) -> Result<Calibration, MkoError> {
     if frames.is_empty() {
-        return Err(MkoError::Calibration { trial: trial.to_string(), message: "no frames".into() });
+        return Err(MkoError::Calibration {
+            trial: trial.to_string(),
+            message: "no frames".into(),
+        });
     }
-    let w: Vec<f64> = markers.iter().zip(weights).map(|(m, &w)| if m.fixed { w } else { w * technical_weight }).collect();
+    let w: Vec<f64> = markers
+        .iter()
+        .zip(weights)
+        .map(|(m, &w)| if m.fixed { w } else { w * technical_weight })
+        .collect();
     let problem = Problem::new(model, markers.to_vec(), w, spec)?;
     let mut ws = Workspace::new(model, &problem);
     let mut x = problem.initial_x();
@@ -66,10 +85,20 @@ pub fn calibrate(model: &Model, trial: &str, markers: &[MarkerDef], weights: &[f
     let mut q_sum = vec![0.0; model.coordinates.len()];
     let mut fits = Vec::with_capacity(frames.len());
     for (f, meas) in frames.iter().enumerate() {
-        let iters = if f == 0 { settings.first_frame_iterations } else { settings.max_iterations };
+        let iters = if f == 0 {
+            settings.first_frame_iterations
+        } else {
+            settings.max_iterations
+        };
         let fit = problem.solve_frame(model, meas, &mut x, &mut ws, settings, iters);
         if let Some(flag) = &fit.flag {
-            return Err(MkoError::Calibration { trial: trial.to_string(), message: format!("frame {}: the standing pose is not determined: {flag}", f + 1) });
+            return Err(MkoError::Calibration {
+                trial: trial.to_string(),
+                message: format!(
+                    "frame {}: the standing pose is not determined: {flag}",
+                    f + 1
+                ),
+            });
         }
         problem.full_q(&x, &mut q);
         for (s, v) in q_sum.iter_mut().zip(&q) {
@@ -78,7 +107,9 @@ pub fn calibrate(model: &Model, trial: &str, markers: &[MarkerDef], weights: &[f
         let poses = ws.poses();
         for (k, m) in markers.iter().enumerate() {
             if let (false, Some(p)) = (m.fixed, meas[k]) {
-                sum[k] += poses.body[m.body_id].inverse_transform_point(&Point3::from(p)).coords;
+                sum[k] += poses.body[m.body_id]
+                    .inverse_transform_point(&Point3::from(p))
+                    .coords;
                 count[k] += 1;
             }
         }
@@ -97,5 +128,10 @@ pub fn calibrate(model: &Model, trial: &str, markers: &[MarkerDef], weights: &[f
     let mut pose_fit = fits[0].clone();
     pose_fit.rms = (fits.iter().map(|f| f.rms * f.rms).sum::<f64>() / n).sqrt();
     pose_fit.max = fits.iter().map(|f| f.max).fold(0.0, f64::max);
-    Ok(Calibration { markers: out, q: q_sum.iter().map(|v| v / n).collect(), pose_fit, moved })
+    Ok(Calibration {
+        markers: out,
+        q: q_sum.iter().map(|v| v / n).collect(),
+        pose_fit,
+        moved,
+    })
 }

@@ -97,9 +97,14 @@ pub mod trial;
 pub use calibrate::{calibrate, Calibration};
 pub use error::MkoError;
 pub use markerset::MarkerDef;
-pub use process::{kinematics, process_folder, solve_frames, solve_trial, write_outputs, write_processed, Kinematics, Processed, TrialFit};
+pub use process::{
+    kinematics, process_folder, solve_frames, solve_trial, write_outputs, write_processed,
+    Kinematics, Processed, TrialFit,
+};
 pub use solver::{CoordinateSpec, Coupling, FrameFit, Problem, Role, SolverSettings, Workspace};
-pub use trial::{load_trial, CalibrationConfig, LabFrame, MkoConfig, TrialConfig, TrialData, TrialEntry};
+pub use trial::{
+    load_trial, CalibrationConfig, LabFrame, MkoConfig, TrialConfig, TrialData, TrialEntry,
+};
 
 /// A point in the model's ground (m).
 pub type Vec3 = nalgebra::Vector3<f64>;

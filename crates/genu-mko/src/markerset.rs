@@ -31,12 +31,18 @@ pub fn from_model(model: &Model) -> Vec<MarkerDef> {
 /// Resolves body names against the model.
 pub fn resolve(model: &Model, mut set: Vec<MarkerDef>) -> Result<Vec<MarkerDef>, MkoError> {
     for m in &mut set {
-        m.body_id = model.body(&m.body).ok_or_else(|| MkoError::UnknownBody { marker: m.name.clone(), body: m.body.clone() })?;
+        m.body_id = model.body(&m.body).ok_or_else(|| MkoError::UnknownBody {
+            marker: m.name.clone(),
+            body: m.body.clone(),
+        })?;
     }
     let mut seen = std::collections::HashSet::new();
     for m in &set {
         if !seen.insert(m.name.as_str()) {
-            return Err(MkoError::Config { file: "marker set".into(), message: format!("marker '{}' is defined twice", m.name) });
+            return Err(MkoError::Config {
+                file: "marker set".into(),
+                message: format!("marker '{}' is defined twice", m.name),
+            });
         }
     }
     Ok(set)
@@ -44,14 +50,33 @@ pub fn resolve(model: &Model, mut set: Vec<MarkerDef>) -> Result<Vec<MarkerDef>,
 
 /// Reads a marker set file and resolves it against the model.
 pub fn read(model: &Model, path: &Path) -> Result<Vec<MarkerDef>, MkoError> {
-    let text = std::fs::read_to_string(path).map_err(|e| MkoError::Config { file: path.to_path_buf(), message: e.to_string() })?;
-    let file: MarkerSetFile = toml::from_str(&text).map_err(|e| MkoError::Config { file: path.to_path_buf(), message: e.to_string() })?;
+    let text = std::fs::read_to_string(path).map_err(|e| MkoError::Config {
+        file: path.to_path_buf(),
+        message: e.to_string(),
+    })?;
+    let file: MarkerSetFile = toml::from_str(&text).map_err(|e| MkoError::Config {
+        file: path.to_path_buf(),
+        message: e.to_string(),
+    })?;
     resolve(model, file.markers)
 }
 
 /// Writes a marker set file (e.g. the calibrated set).
 pub fn write(path: &Path, description: &str, set: &[MarkerDef]) -> Result<(), MkoError> {
-    let file = MarkerSetFile { description: description.to_string(), markers: set.to_vec() };
-    let text = toml::to_string(&file).map_err(|e| MkoError::Config { file: path.to_path_buf(), message: e.to_string() })?;
-    std::fs::write(path, format!("# genu marker set: locations in metres in the body frame.\n{text}")).map_err(|e| MkoError::Config { file: path.to_path_buf(), message: e.to_string() })
+    let file = MarkerSetFile {
+        description: description.to_string(),
+        markers: set.to_vec(),
+    };
+    let text = toml::to_string(&file).map_err(|e| MkoError::Config {
+        file: path.to_path_buf(),
+        message: e.to_string(),
+    })?;
+    std::fs::write(
+        path,
+        format!("# genu marker set: locations in metres in the body frame.\n{text}"),
+    )
+    .map_err(|e| MkoError::Config {
+        file: path.to_path_buf(),
+        message: e.to_string(),
+    })
 }

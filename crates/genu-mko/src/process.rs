@@ -35,12 +35,25 @@ impl TrialFit {
     }
     /// Indices of the flagged frames.
     pub fn flagged(&self) -> Vec<usize> {
-        self.frames.iter().enumerate().filter(|(_, f)| f.flag.is_some()).map(|(i, _)| i).collect()
+        self.frames
+            .iter()
+            .enumerate()
+            .filter(|(_, f)| f.flag.is_some())
+            .map(|(i, _)| i)
+            .collect()
     }
     /// Mean and largest per-frame marker RMS (m), over frames with markers.
     pub fn rms_summary(&self) -> (f64, f64) {
-        let v: Vec<f64> = self.frames.iter().map(|f| f.rms).filter(|r| r.is_finite()).collect();
-        (v.iter().sum::<f64>() / v.len().max(1) as f64, v.iter().copied().fold(0.0, f64::max))
+        let v: Vec<f64> = self
+            .frames
+            .iter()
+            .map(|f| f.rms)
+            .filter(|r| r.is_finite())
+            .collect();
+        (
+            v.iter().sum::<f64>() / v.len().max(1) as f64,
+            v.iter().copied().fold(0.0, f64::max),
+        )
     }
     /// One coordinate over the trial.
     pub fn coordinate(&self, c: usize) -> Vec<f64> {
@@ -52,7 +65,15 @@ impl TrialFit {
 /// warm-started from the two before (linear extrapolation, which saves a few
 /// iterations at motion-capture rates; from the one before when that was
 /// flagged); the first from the model's default pose.
-pub fn solve_frames(model: &Model, problem: &Problem, name: &str, times: &[f64], rate: f64, frames: &[Vec<Option<crate::Vec3>>], settings: &SolverSettings) -> TrialFit {
+pub fn solve_frames(
+    model: &Model,
+    problem: &Problem,
+    name: &str,
+    times: &[f64],
+    rate: f64,
+    frames: &[Vec<Option<crate::Vec3>>],
+    settings: &SolverSettings,
+) -> TrialFit {
     let mut ws = Workspace::new(model, problem);
     let mut x = problem.initial_x();
     let mut q = vec![0.0; model.coordinates.len()];
@@ -61,7 +82,11 @@ pub fn solve_frames(model: &Model, problem: &Problem, name: &str, times: &[f64],
     let t0 = Instant::now();
     let mut x_prev: Option<Vec<f64>> = None;
     for (f, meas) in frames.iter().enumerate() {
-        let iters = if f == 0 { settings.first_frame_iterations } else { settings.max_iterations };
+        let iters = if f == 0 {
+            settings.first_frame_iterations
+        } else {
+            settings.max_iterations
+        };
         let x_now = x.clone();
         if let Some(p) = &x_prev {
             for (v, (a, b)) in x.iter_mut().zip(x_now.iter().zip(p)) {
@@ -70,19 +95,45 @@ pub fn solve_frames(model: &Model, problem: &Problem, name: &str, times: &[f64],
             problem.clamp(&mut x);
         }
         let fit = problem.solve_frame(model, meas, &mut x, &mut ws, settings, iters);
-        x_prev = if fit.flag.is_none() { Some(x_now) } else { None };
+        x_prev = if fit.flag.is_none() {
+            Some(x_now)
+        } else {
+            None
+        };
         problem.full_q(&x, &mut q);
         out_q.push(q.clone());
         fits.push(fit);
     }
     let solve_seconds = t0.elapsed().as_secs_f64();
-    TrialFit { name: name.to_string(), times: times.to_vec(), rate, q: out_q, frames: fits, marker_names: problem.markers.iter().map(|m| m.name.clone()).collect(), solve_seconds }
+    TrialFit {
+        name: name.to_string(),
+        times: times.to_vec(),
+        rate,
+        q: out_q,
+        frames: fits,
+        marker_names: problem.markers.iter().map(|m| m.name.clone()).collect(),
+        solve_seconds,
+    }
 }
 
 /// [`solve_frames`] for marker data whose names are those of the problem's markers.
-pub fn solve_trial(model: &Model, problem: &Problem, name: &str, data: &MarkerData, settings: &SolverSettings) -> TrialFit {
+pub fn solve_trial(
+    model: &Model,
+    problem: &Problem,
+    name: &str,
+    data: &MarkerData,
+    settings: &SolverSettings,
+) -> TrialFit {
     let frames = frames_in_set_order(data, &problem.markers);
-    solve_frames(model, problem, name, &data.times, data.rate, &frames, settings)
+    solve_frames(
+        model,
+        problem,
+        name,
+        &data.times,
+        data.rate,
+        &frames,
+        settings,
+    )
 }
 
 /// Low-passed coordinates and their first two derivatives (`[c][frame]`).
@@ -99,8 +150,14 @@ pub struct Kinematics {
 /// doubtful frame does not ring through the filter.
 pub fn kinematics(fit: &TrialFit, cutoff_hz: f64) -> Result<Kinematics, MkoError> {
     let n = fit.q.first().map_or(0, Vec::len);
-    let good: Vec<usize> = (0..fit.q.len()).filter(|&f| fit.frames[f].flag.is_none()).collect();
-    let mut k = Kinematics { q: Vec::new(), qdot: Vec::new(), qddot: Vec::new() };
+    let good: Vec<usize> = (0..fit.q.len())
+        .filter(|&f| fit.frames[f].flag.is_none())
+        .collect();
+    let mut k = Kinematics {
+        q: Vec::new(),
+        qdot: Vec::new(),
+        qddot: Vec::new(),
+    };
     for c in 0..n {
         let mut x = fit.coordinate(c);
         if !good.is_empty() && good.len() < x.len() {
@@ -127,7 +184,13 @@ fn coordinate_table(model: &Model, name: &str, times: &[f64], per_coord: &[Vec<f
     let labels = model.coordinates.iter().map(|c| c.name.clone()).collect();
     let mut t = Table::new(name, labels, Some(true));
     t.time = times.to_vec();
-    t.rows = (0..times.len()).map(|f| (0..per_coord.len()).map(|c| to_file_units(model, c, per_coord[c][f])).collect()).collect();
+    t.rows = (0..times.len())
+        .map(|f| {
+            (0..per_coord.len())
+                .map(|c| to_file_units(model, c, per_coord[c][f]))
+                .collect()
+        })
+        .collect();
     t
 }
 
@@ -136,25 +199,93 @@ fn coordinate_table(model: &Model, name: &str, times: &[f64], per_coord: &[Vec<f
 /// (marker_error_RMS and marker_error_max in m as OpenSim's IK, markers_used,
 /// flagged 0/1) and, with `kin`, `<name>_mko_filtered.mot`,
 /// `<name>_mko_speeds.sto`, `<name>_mko_accelerations.sto` (deg/s, deg/s^2).
-pub fn write_outputs(model: &Model, fit: &TrialFit, kin: Option<&Kinematics>, dir: &Path) -> Result<(), MkoError> {
-    std::fs::create_dir_all(dir).map_err(|e| MkoError::Config { file: dir.to_path_buf(), message: e.to_string() })?;
+pub fn write_outputs(
+    model: &Model,
+    fit: &TrialFit,
+    kin: Option<&Kinematics>,
+    dir: &Path,
+) -> Result<(), MkoError> {
+    std::fs::create_dir_all(dir).map_err(|e| MkoError::Config {
+        file: dir.to_path_buf(),
+        message: e.to_string(),
+    })?;
     let n = model.coordinates.len();
     let per: Vec<Vec<f64>> = (0..n).map(|c| fit.coordinate(c)).collect();
-    write_sto(dir.join(format!("{}_mko.mot", fit.name)), &coordinate_table(model, &format!("{}_mko", fit.name), &fit.times, &per))?;
-    let mut e = Table::new(&format!("{}_mko_marker_errors", fit.name), vec!["marker_error_RMS".into(), "marker_error_max".into(), "markers_used".into(), "flagged".into()], Some(false));
+    write_sto(
+        dir.join(format!("{}_mko.mot", fit.name)),
+        &coordinate_table(model, &format!("{}_mko", fit.name), &fit.times, &per),
+    )?;
+    let mut e = Table::new(
+        &format!("{}_mko_marker_errors", fit.name),
+        vec![
+            "marker_error_RMS".into(),
+            "marker_error_max".into(),
+            "markers_used".into(),
+            "flagged".into(),
+        ],
+        Some(false),
+    );
     e.time = fit.times.clone();
-    e.rows = fit.frames.iter().map(|f| vec![f.rms, f.max, f.used as f64, if f.flag.is_some() { 1.0 } else { 0.0 }]).collect();
+    e.rows = fit
+        .frames
+        .iter()
+        .map(|f| {
+            vec![
+                f.rms,
+                f.max,
+                f.used as f64,
+                if f.flag.is_some() { 1.0 } else { 0.0 },
+            ]
+        })
+        .collect();
     write_sto(dir.join(format!("{}_mko_marker_errors.sto", fit.name)), &e)?;
     if let Some(k) = kin {
-        write_sto(dir.join(format!("{}_mko_filtered.mot", fit.name)), &coordinate_table(model, &format!("{}_mko_filtered", fit.name), &fit.times, &k.q))?;
-        write_sto(dir.join(format!("{}_mko_speeds.sto", fit.name)), &coordinate_table(model, &format!("{}_mko_speeds", fit.name), &fit.times, &k.qdot))?;
-        write_sto(dir.join(format!("{}_mko_accelerations.sto", fit.name)), &coordinate_table(model, &format!("{}_mko_accelerations", fit.name), &fit.times, &k.qddot))?;
+        write_sto(
+            dir.join(format!("{}_mko_filtered.mot", fit.name)),
+            &coordinate_table(
+                model,
+                &format!("{}_mko_filtered", fit.name),
+                &fit.times,
+                &k.q,
+            ),
+        )?;
+        write_sto(
+            dir.join(format!("{}_mko_speeds.sto", fit.name)),
+            &coordinate_table(
+                model,
+                &format!("{}_mko_speeds", fit.name),
+                &fit.times,
+                &k.qdot,
+            ),
+        )?;
+        write_sto(
+            dir.join(format!("{}_mko_accelerations.sto", fit.name)),
+            &coordinate_table(
+                model,
+                &format!("{}_mko_accelerations", fit.name),
+                &fit.times,
+                &k.qddot,
+            ),
+        )?;
     }
     let flagged = fit.flagged();
     if !flagged.is_empty() {
-        let text: String = flagged.iter().map(|&f| format!("frame {} (t = {:.4} s): {}\n", f + 1, fit.times[f], fit.frames[f].flag.as_deref().unwrap_or(""))).collect();
+        let text: String = flagged
+            .iter()
+            .map(|&f| {
+                format!(
+                    "frame {} (t = {:.4} s): {}\n",
+                    f + 1,
+                    fit.times[f],
+                    fit.frames[f].flag.as_deref().unwrap_or("")
+                )
+            })
+            .collect();
         let p = dir.join(format!("{}_mko_flagged.txt", fit.name));
-        std::fs::write(&p, text).map_err(|e| MkoError::Config { file: p, message: e.to_string() })?;
+        std::fs::write(&p, text).map_err(|e| MkoError::Config {
+            file: p,
+            message: e.to_string(),
+        })?;
     }
     Ok(())
 }
@@ -173,7 +304,10 @@ pub struct Processed {
 /// trial (when configured), solves every dynamic trial and differentiates.
 pub fn process_folder(model: &Model, dir: &Path, cfg: &TrialConfig) -> Result<Processed, MkoError> {
     let set = cfg.marker_set(model, dir)?;
-    let spec = cfg.mko.with_coupling_table(model, dir)?.coordinate_spec(model);
+    let spec = cfg
+        .mko
+        .with_coupling_table(model, dir)?
+        .coordinate_spec(model);
     let settings = cfg.mko.solver;
     let mut markers = set.clone();
     let mut calibration = None;
@@ -182,7 +316,16 @@ pub fn process_folder(model: &Model, dir: &Path, cfg: &TrialConfig) -> Result<Pr
         let weights = cfg.weights_for(&set, &data.markers.names)?;
         if cfg.calibration.enabled {
             let frames = frames_in_set_order(&data.markers, &set);
-            let cal = calibrate(model, &st.name, &set, &weights, &spec, &frames, cfg.calibration.technical_weight, &settings)?;
+            let cal = calibrate(
+                model,
+                &st.name,
+                &set,
+                &weights,
+                &spec,
+                &frames,
+                cfg.calibration.technical_weight,
+                &settings,
+            )?;
             markers = cal.markers.clone();
             calibration = Some(cal);
         }
@@ -196,10 +339,17 @@ pub fn process_folder(model: &Model, dir: &Path, cfg: &TrialConfig) -> Result<Pr
         let weights = cfg.weights_for(&markers, &data.markers.names)?;
         let problem = Problem::new(model, markers.clone(), weights, &spec)?;
         let fit = solve_trial(model, &problem, &entry.name, &data.markers, &settings);
-        let kin = kinematics(&fit, cfg.mko.cutoff_hz).map_err(|e| MkoError::Trial { trial: entry.name.clone(), message: format!("smoothed derivatives: {e}") })?;
+        let kin = kinematics(&fit, cfg.mko.cutoff_hz).map_err(|e| MkoError::Trial {
+            trial: entry.name.clone(),
+            message: format!("smoothed derivatives: {e}"),
+        })?;
         trials.push((data, fit, kin));
     }
-    Ok(Processed { calibration, markers, trials })
+    Ok(Processed {
+        calibration,
+        markers,
+        trials,
+    })
 }
 
 /// Writes every output of a processed folder into `out` (and the calibrated
@@ -209,7 +359,11 @@ pub fn write_processed(model: &Model, p: &Processed, out: &Path) -> Result<(), M
         write_outputs(model, fit, Some(kin), out)?;
     }
     if p.calibration.is_some() {
-        markerset::write(&out.join("calibrated_markers.toml"), "marker set calibrated on the standing trial", &p.markers)?;
+        markerset::write(
+            &out.join("calibrated_markers.toml"),
+            "marker set calibrated on the standing trial",
+            &p.markers,
+        )?;
     }
     Ok(())
 }

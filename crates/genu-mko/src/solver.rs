@@ -64,7 +64,13 @@ pub struct SolverSettings {
 
 impl Default for SolverSettings {
     fn default() -> Self {
-        SolverSettings { max_iterations: 100, first_frame_iterations: 1000, step_tolerance: 1e-10, cost_tolerance: 0.0, min_markers: 4 }
+        SolverSettings {
+            max_iterations: 100,
+            first_frame_iterations: 1000,
+            step_tolerance: 1e-10,
+            cost_tolerance: 0.0,
+            min_markers: 4,
+        }
     }
 }
 
@@ -73,7 +79,10 @@ impl Default for SolverSettings {
 pub enum Role {
     /// Solved; the index into the free vector.
     Free(usize),
-    Coupled { driver: CoordId, function: Function },
+    Coupled {
+        driver: CoordId,
+        function: Function,
+    },
     Held(f64),
 }
 
@@ -163,7 +172,9 @@ pub fn seen_coordinates(model: &Model, markers: &[MarkerDef], weights: &[f64]) -
         let mut b = m.body_id;
         while !body_done[b] {
             body_done[b] = true;
-            let Some(ji) = model.index.joint_of_body[b] else { break };
+            let Some(ji) = model.index.joint_of_body[b] else {
+                break;
+            };
             let j = &model.joints[ji];
             if let genu_model::JointKind::Custom { axes } = &j.kind {
                 for ax in axes {
@@ -182,9 +193,21 @@ impl Problem {
     /// Sets up the roles: locked and `spec.hold` coordinates are held at their
     /// default, couplings follow their driver, coordinates that no weighted
     /// marker sees are held at their default, the rest is free.
-    pub fn new(model: &Model, markers: Vec<MarkerDef>, weights: Vec<f64>, spec: &CoordinateSpec) -> Result<Problem, MkoError> {
+    pub fn new(
+        model: &Model,
+        markers: Vec<MarkerDef>,
+        weights: Vec<f64>,
+        spec: &CoordinateSpec,
+    ) -> Result<Problem, MkoError> {
         let n = model.coordinates.len();
-        let find = |name: &str, context: &str| model.coordinate(name).ok_or_else(|| MkoError::UnknownCoordinate { context: context.to_string(), name: name.to_string() });
+        let find = |name: &str, context: &str| {
+            model
+                .coordinate(name)
+                .ok_or_else(|| MkoError::UnknownCoordinate {
+                    context: context.to_string(),
+                    name: name.to_string(),
+                })
+        };
         let mut held = vec![false; n];
         for (c, coord) in model.coordinates.iter().enumerate() {
             held[c] = coord.locked;
@@ -197,16 +220,25 @@ impl Problem {
             let c = find(&cp.coordinate, "coupling")?;
             let d = find(&cp.driver, &format!("coupling of '{}'", cp.coordinate))?;
             let mut f = cp.function.clone();
-            f.prepare().map_err(|e| MkoError::Coupling { coordinate: cp.coordinate.clone(), message: e.to_string() })?;
+            f.prepare().map_err(|e| MkoError::Coupling {
+                coordinate: cp.coordinate.clone(),
+                message: e.to_string(),
+            })?;
             if coupled_of[c].is_some() {
-                return Err(MkoError::Coupling { coordinate: cp.coordinate.clone(), message: "coupled twice".into() });
+                return Err(MkoError::Coupling {
+                    coordinate: cp.coordinate.clone(),
+                    message: "coupled twice".into(),
+                });
             }
             coupled_of[c] = Some((d, f));
         }
         for cp in &spec.couplings {
             let d = find(&cp.driver, "coupling")?;
             if coupled_of[d].is_some() {
-                return Err(MkoError::Coupling { coordinate: cp.coordinate.clone(), message: format!("its driver '{}' is itself coupled", cp.driver) });
+                return Err(MkoError::Coupling {
+                    coordinate: cp.coordinate.clone(),
+                    message: format!("its driver '{}' is itself coupled", cp.driver),
+                });
             }
         }
         let seen = seen_coordinates(model, &markers, &weights);
@@ -215,7 +247,10 @@ impl Problem {
         let mut base = model.default_coordinates();
         for c in 0..n {
             let role = if let Some((d, f)) = coupled_of[c].take() {
-                Role::Coupled { driver: d, function: f }
+                Role::Coupled {
+                    driver: d,
+                    function: f,
+                }
             } else if held[c] || !seen[c] {
                 Role::Held(base[c])
             } else {
@@ -235,10 +270,31 @@ impl Problem {
                 coupled.push((c, *driver, function.clone()));
             }
         }
-        let lower = free.iter().map(|&c| if model.coordinates[c].clamped { model.coordinates[c].range[0] } else { f64::NEG_INFINITY }).collect();
-        let upper = free.iter().map(|&c| if model.coordinates[c].clamped { model.coordinates[c].range[1] } else { f64::INFINITY }).collect();
+        let lower = free
+            .iter()
+            .map(|&c| {
+                if model.coordinates[c].clamped {
+                    model.coordinates[c].range[0]
+                } else {
+                    f64::NEG_INFINITY
+                }
+            })
+            .collect();
+        let upper = free
+            .iter()
+            .map(|&c| {
+                if model.coordinates[c].clamped {
+                    model.coordinates[c].range[1]
+                } else {
+                    f64::INFINITY
+                }
+            })
+            .collect();
         if weights.len() != markers.len() {
-            return Err(MkoError::Config { file: "marker weights".into(), message: format!("{} weights for {} markers", weights.len(), markers.len()) });
+            return Err(MkoError::Config {
+                file: "marker weights".into(),
+                message: format!("{} weights for {} markers", weights.len(), markers.len()),
+            });
         }
         // Free coordinates moving each marker: those on its body's chain, and
         // the drivers of coupled coordinates on it.
@@ -246,25 +302,51 @@ impl Problem {
             .iter()
             .map(|m| {
                 let on_chain = seen_coordinates(model, std::slice::from_ref(m), &[1.0]);
-                (0..free.len()).filter(|&i| on_chain[free[i]] || driven[i].iter().any(|&k| on_chain[coupled[k].0])).collect()
+                (0..free.len())
+                    .filter(|&i| {
+                        on_chain[free[i]] || driven[i].iter().any(|&k| on_chain[coupled[k].0])
+                    })
+                    .collect()
             })
             .collect();
-        Ok(Problem { markers, weights, free, roles, lower, upper, base, coupled, driven, marker_cols })
+        Ok(Problem {
+            markers,
+            weights,
+            free,
+            roles,
+            lower,
+            upper,
+            base,
+            coupled,
+            driven,
+            marker_cols,
+        })
     }
 
     /// Names of the free coordinates.
     pub fn free_names<'a>(&self, model: &'a Model) -> Vec<&'a str> {
-        self.free.iter().map(|&c| model.coordinates[c].name.as_str()).collect()
+        self.free
+            .iter()
+            .map(|&c| model.coordinates[c].name.as_str())
+            .collect()
     }
 
     /// The free vector at the model's default pose (clamped into range).
     pub fn initial_x(&self) -> Vec<f64> {
-        self.free.iter().enumerate().map(|(i, &c)| self.base[c].clamp(self.lower[i], self.upper[i])).collect()
+        self.free
+            .iter()
+            .enumerate()
+            .map(|(i, &c)| self.base[c].clamp(self.lower[i], self.upper[i]))
+            .collect()
     }
 
     /// The free vector taken from a full coordinate vector.
     pub fn x_from_q(&self, q: &[f64]) -> Vec<f64> {
-        self.free.iter().enumerate().map(|(i, &c)| q[c].clamp(self.lower[i], self.upper[i])).collect()
+        self.free
+            .iter()
+            .enumerate()
+            .map(|(i, &c)| q[c].clamp(self.lower[i], self.upper[i]))
+            .collect()
     }
 
     /// Clamps a free vector into the bounds.
@@ -292,7 +374,14 @@ impl Problem {
 
     /// The weighted cost at `x` and, when `jac`, the Gauss-Newton matrix and
     /// gradient there (into the `try` buffers).
-    fn evaluate(&self, model: &Model, x: &[f64], meas: &[Option<Vec3>], ws: &mut Workspace, jac: bool) -> f64 {
+    fn evaluate(
+        &self,
+        model: &Model,
+        x: &[f64],
+        meas: &[Option<Vec3>],
+        ws: &mut Workspace,
+        jac: bool,
+    ) -> f64 {
         self.full_q(x, &mut ws.q);
         forward_kinematics(model, &ws.q, &mut ws.poses);
         for (k, (_, d, f)) in self.coupled.iter().enumerate() {
@@ -346,9 +435,22 @@ impl Problem {
     /// Solves one frame, starting from (and updating) `x`. `meas[k]` is the
     /// measured position of problem marker `k` in the model's ground (None:
     /// missing). `max_iterations` caps the Levenberg-Marquardt iterations.
-    pub fn solve_frame(&self, model: &Model, meas: &[Option<Vec3>], x: &mut [f64], ws: &mut Workspace, settings: &SolverSettings, max_iterations: usize) -> FrameFit {
+    pub fn solve_frame(
+        &self,
+        model: &Model,
+        meas: &[Option<Vec3>],
+        x: &mut [f64],
+        ws: &mut Workspace,
+        settings: &SolverSettings,
+        max_iterations: usize,
+    ) -> FrameFit {
         let nf = self.free.len();
-        let used = self.markers.iter().enumerate().filter(|(k, _)| meas[*k].is_some() && self.weights[*k] > 0.0).count();
+        let used = self
+            .markers
+            .iter()
+            .enumerate()
+            .filter(|(k, _)| meas[*k].is_some() && self.weights[*k] > 0.0)
+            .count();
         let mut flag = None;
         if used < settings.min_markers || 3 * used < nf {
             flag = Some(format!("{used} markers for {nf} free coordinates"));
@@ -367,12 +469,16 @@ impl Problem {
                 if it == 0 && flag.is_none() {
                     let unseen: Vec<usize> = (0..nf).filter(|&i| h[(i, i)] <= 1e-24).collect();
                     if !unseen.is_empty() {
-                        let names: Vec<&str> = unseen.iter().map(|&i| model.coordinates[self.free[i]].name.as_str()).collect();
+                        let names: Vec<&str> = unseen
+                            .iter()
+                            .map(|&i| model.coordinates[self.free[i]].name.as_str())
+                            .collect();
                         flag = Some(format!("no marker of this frame sees {names:?}"));
                     }
                 }
                 for i in 0..nf {
-                    active[i] = (x[i] <= self.lower[i] && g[i] > 0.0) || (x[i] >= self.upper[i] && g[i] < 0.0);
+                    active[i] = (x[i] <= self.lower[i] && g[i] > 0.0)
+                        || (x[i] >= self.upper[i] && g[i] < 0.0);
                 }
                 let hmax = (0..nf).map(|i| h[(i, i)]).fold(0.0, f64::max);
                 let floor = 1e-12 * (1.0 + hmax);
@@ -438,10 +544,21 @@ impl Problem {
                 max = max.max(d);
             }
         }
-        let rms = if used > 0 { (sum / used as f64).sqrt() } else { f64::NAN };
+        let rms = if used > 0 {
+            (sum / used as f64).sqrt()
+        } else {
+            f64::NAN
+        };
         if used == 0 {
             flag = Some("no marker in this frame".into());
         }
-        FrameFit { rms, max, used, iterations, flag, errors }
+        FrameFit {
+            rms,
+            max,
+            used,
+            iterations,
+            flag,
+            errors,
+        }
     }
 }

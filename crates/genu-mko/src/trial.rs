@@ -11,7 +11,7 @@ use nalgebra::Matrix3;
 use serde::{Deserialize, Serialize};
 
 use crate::markerset::{self, MarkerDef};
-use crate::solver::{Coupling, CoordinateSpec, SolverSettings};
+use crate::solver::{CoordinateSpec, Coupling, SolverSettings};
 use crate::MkoError;
 
 /// The file name of a trial folder's description.
@@ -68,7 +68,10 @@ pub struct CalibrationConfig {
 
 impl Default for CalibrationConfig {
     fn default() -> Self {
-        CalibrationConfig { enabled: true, technical_weight: 1.0 }
+        CalibrationConfig {
+            enabled: true,
+            technical_weight: 1.0,
+        }
     }
 }
 
@@ -104,7 +107,16 @@ pub struct MkoConfig {
 
 impl Default for MkoConfig {
     fn default() -> Self {
-        MkoConfig { cutoff_hz: 6.0, knee_joint: "knee_r".into(), patella_joint: "pf_r".into(), hold: Vec::new(), coupling: Vec::new(), coupling_table: None, fill_gaps: 0, solver: SolverSettings::default() }
+        MkoConfig {
+            cutoff_hz: 6.0,
+            knee_joint: "knee_r".into(),
+            patella_joint: "pf_r".into(),
+            hold: Vec::new(),
+            coupling: Vec::new(),
+            coupling_table: None,
+            fill_gaps: 0,
+            solver: SolverSettings::default(),
+        }
     }
 }
 
@@ -121,43 +133,90 @@ impl MkoConfig {
     /// The couplings of `coupling_table` (resolved in `dir`) added to
     /// `coupling`, so that [`MkoConfig::coordinate_spec`] sees them.
     pub fn with_coupling_table(&self, model: &Model, dir: &Path) -> Result<MkoConfig, MkoError> {
-        let Some(file) = &self.coupling_table else { return Ok(self.clone()) };
+        let Some(file) = &self.coupling_table else {
+            return Ok(self.clone());
+        };
         let path = dir.join(file);
-        let err = |line: usize, m: String| MkoError::Config { file: path.clone(), message: format!("line {line}: {m}") };
-        let text = std::fs::read_to_string(&path).map_err(|e| MkoError::Config { file: path.clone(), message: e.to_string() })?;
-        let mut lines = text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty() && !l.starts_with('#'));
+        let err = |line: usize, m: String| MkoError::Config {
+            file: path.clone(),
+            message: format!("line {line}: {m}"),
+        };
+        let text = std::fs::read_to_string(&path).map_err(|e| MkoError::Config {
+            file: path.clone(),
+            message: e.to_string(),
+        })?;
+        let mut lines = text
+            .lines()
+            .enumerate()
+            .filter(|(_, l)| !l.trim().is_empty() && !l.starts_with('#'));
         let (_, header) = lines.next().ok_or_else(|| err(1, "empty table".into()))?;
         let labels: Vec<&str> = header.split(',').map(str::trim).collect();
         let driver = match labels[0] {
-            "flexion_deg" => self.flexion_coordinate(model).ok_or_else(|| err(1, format!("flexion_deg needs the knee joint '{}' in the model", self.knee_joint)))?,
+            "flexion_deg" => self.flexion_coordinate(model).ok_or_else(|| {
+                err(
+                    1,
+                    format!(
+                        "flexion_deg needs the knee joint '{}' in the model",
+                        self.knee_joint
+                    ),
+                )
+            })?,
             name => name.to_string(),
         };
-        let scale = if labels[0] == "flexion_deg" { std::f64::consts::PI / 180.0 } else { 1.0 };
+        let scale = if labels[0] == "flexion_deg" {
+            std::f64::consts::PI / 180.0
+        } else {
+            1.0
+        };
         if model.coordinate(&driver).is_none() {
-            return Err(MkoError::UnknownCoordinate { context: format!("coupling table {}", path.display()), name: driver });
+            return Err(MkoError::UnknownCoordinate {
+                context: format!("coupling table {}", path.display()),
+                name: driver,
+            });
         }
         let mut cols: Vec<Vec<f64>> = vec![Vec::new(); labels.len()];
         for (i, line) in lines {
             let v: Vec<&str> = line.split(',').map(str::trim).collect();
             if v.len() != labels.len() {
-                return Err(err(i + 1, format!("{} values for {} columns", v.len(), labels.len())));
+                return Err(err(
+                    i + 1,
+                    format!("{} values for {} columns", v.len(), labels.len()),
+                ));
             }
             for (c, s) in v.iter().enumerate() {
-                let x: f64 = s.parse().map_err(|_| err(i + 1, format!("'{s}' in column '{}' is not a number", labels[c])))?;
+                let x: f64 = s.parse().map_err(|_| {
+                    err(
+                        i + 1,
+                        format!("'{s}' in column '{}' is not a number", labels[c]),
+                    )
+                })?;
                 cols[c].push(if c == 0 { x * scale } else { x });
             }
         }
         let mut out = self.clone();
         for (c, name) in labels.iter().enumerate().skip(1) {
             if model.coordinate(name).is_none() {
-                return Err(MkoError::UnknownCoordinate { context: format!("coupling table {}", path.display()), name: name.to_string() });
+                return Err(MkoError::UnknownCoordinate {
+                    context: format!("coupling table {}", path.display()),
+                    name: name.to_string(),
+                });
             }
             if self.coupling.iter().any(|cp| cp.coordinate == *name) {
                 continue;
             }
-            let mut function = genu_model::Function::PiecewiseLinear { x: cols[0].clone(), y: cols[c].clone() };
-            function.prepare().map_err(|e| MkoError::Coupling { coordinate: name.to_string(), message: format!("{}: {e}", path.display()) })?;
-            out.coupling.push(Coupling { coordinate: name.to_string(), driver: driver.clone(), function });
+            let mut function = genu_model::Function::PiecewiseLinear {
+                x: cols[0].clone(),
+                y: cols[c].clone(),
+            };
+            function.prepare().map_err(|e| MkoError::Coupling {
+                coordinate: name.to_string(),
+                message: format!("{}: {e}", path.display()),
+            })?;
+            out.coupling.push(Coupling {
+                coordinate: name.to_string(),
+                driver: driver.clone(),
+                function,
+            });
         }
         Ok(out)
     }
@@ -166,9 +225,15 @@ impl MkoConfig {
     /// the couplings.
     pub fn coordinate_spec(&self, model: &Model) -> CoordinateSpec {
         let mut hold = self.hold.clone();
-        let coupled: Vec<&str> = self.coupling.iter().map(|c| c.coordinate.as_str()).collect();
+        let coupled: Vec<&str> = self
+            .coupling
+            .iter()
+            .map(|c| c.coordinate.as_str())
+            .collect();
         for (jname, keep_first) in [(&self.knee_joint, true), (&self.patella_joint, false)] {
-            let Some(&ji) = model.index.joints.get(jname.as_str()) else { continue };
+            let Some(&ji) = model.index.joints.get(jname.as_str()) else {
+                continue;
+            };
             if let genu_model::JointKind::Custom { axes } = &model.joints[ji].kind {
                 let first = axes[0].coordinate.clone();
                 for ax in axes {
@@ -181,7 +246,10 @@ impl MkoConfig {
                 }
             }
         }
-        CoordinateSpec { hold, couplings: self.coupling.clone() }
+        CoordinateSpec {
+            hold,
+            couplings: self.coupling.clone(),
+        }
     }
 }
 
@@ -222,10 +290,19 @@ impl TrialConfig {
     /// Reads `dir/trial.toml`.
     pub fn read(dir: &Path) -> Result<TrialConfig, MkoError> {
         let file = dir.join(TRIAL_FILE);
-        let text = std::fs::read_to_string(&file).map_err(|e| MkoError::Config { file: file.clone(), message: e.to_string() })?;
-        let cfg: TrialConfig = toml::from_str(&text).map_err(|e| MkoError::Config { file: file.clone(), message: e.to_string() })?;
+        let text = std::fs::read_to_string(&file).map_err(|e| MkoError::Config {
+            file: file.clone(),
+            message: e.to_string(),
+        })?;
+        let cfg: TrialConfig = toml::from_str(&text).map_err(|e| MkoError::Config {
+            file: file.clone(),
+            message: e.to_string(),
+        })?;
         if cfg.dynamic.is_empty() && cfg.standing.is_none() {
-            return Err(MkoError::Config { file, message: "no [standing] and no [[dynamic]] trial".into() });
+            return Err(MkoError::Config {
+                file,
+                message: "no [standing] and no [[dynamic]] trial".into(),
+            });
         }
         Ok(cfg)
     }
@@ -239,22 +316,42 @@ impl TrialConfig {
     }
 
     /// Weights per marker of `set`; names in `weights` must be in the set.
-    pub fn weights_for(&self, set: &[MarkerDef], file_names: &[String]) -> Result<Vec<f64>, MkoError> {
-        let missing: Vec<String> = self.weights.keys().filter(|n| !set.iter().any(|m| &m.name == *n)).cloned().collect();
+    pub fn weights_for(
+        &self,
+        set: &[MarkerDef],
+        file_names: &[String],
+    ) -> Result<Vec<f64>, MkoError> {
+        let missing: Vec<String> = self
+            .weights
+            .keys()
+            .filter(|n| !set.iter().any(|m| &m.name == *n))
+            .cloned()
+            .collect();
         if !missing.is_empty() {
             return Err(unknown("[weights] of trial.toml", missing, set, file_names));
         }
         for (n, w) in &self.weights {
             if !(w.is_finite() && *w >= 0.0) {
-                return Err(MkoError::Config { file: TRIAL_FILE.into(), message: format!("weight of '{n}' is {w}; it must be finite and not negative") });
+                return Err(MkoError::Config {
+                    file: TRIAL_FILE.into(),
+                    message: format!("weight of '{n}' is {w}; it must be finite and not negative"),
+                });
             }
         }
-        Ok(set.iter().map(|m| self.weights.get(&m.name).copied().unwrap_or(1.0)).collect())
+        Ok(set
+            .iter()
+            .map(|m| self.weights.get(&m.name).copied().unwrap_or(1.0))
+            .collect())
     }
 }
 
 fn unknown(context: &str, missing: Vec<String>, set: &[MarkerDef], file: &[String]) -> MkoError {
-    MkoError::UnknownMarkers { context: context.to_string(), missing, set: set.iter().map(|m| m.name.clone()).collect(), file: file.to_vec() }
+    MkoError::UnknownMarkers {
+        context: context.to_string(),
+        missing,
+        set: set.iter().map(|m| m.name.clone()).collect(),
+        file: file.to_vec(),
+    }
 }
 
 /// One trial read from the folder, in the model's ground frame, with marker
@@ -274,14 +371,29 @@ pub struct TrialData {
 
 /// Reads one trial of the folder: markers (renamed, checked against the marker
 /// set, rotated into the model's ground), its plates and its truth table.
-pub fn load_trial(cfg: &TrialConfig, dir: &Path, entry: &TrialEntry, set: &[MarkerDef]) -> Result<TrialData, MkoError> {
+pub fn load_trial(
+    cfg: &TrialConfig,
+    dir: &Path,
+    entry: &TrialEntry,
+    set: &[MarkerDef],
+) -> Result<TrialData, MkoError> {
     let file = dir.join(&entry.markers);
-    let is_c3d = file.extension().and_then(|e| e.to_str()).is_some_and(|e| e.eq_ignore_ascii_case("c3d"));
+    let is_c3d = file
+        .extension()
+        .and_then(|e| e.to_str())
+        .is_some_and(|e| e.eq_ignore_ascii_case("c3d"));
     let rot = cfg.lab_frame.rotation();
     let zero = genu_io::Vec3::zeros();
     let (raw, mut plates, plate_errors) = if is_c3d {
         let t = genu_io::c3d::read_c3d(&file)?;
-        (t.markers, t.forces.iter().map(|p| p.transformed(&rot, &zero)).collect(), t.plate_errors)
+        (
+            t.markers,
+            t.forces
+                .iter()
+                .map(|p| p.transformed(&rot, &zero))
+                .collect(),
+            t.plate_errors,
+        )
     } else {
         (genu_io::read_markers(&file)?, Vec::new(), Vec::new())
     };
@@ -301,7 +413,11 @@ pub fn load_trial(cfg: &TrialConfig, dir: &Path, entry: &TrialEntry, set: &[Mark
             ignored.push(label.clone());
             continue;
         }
-        let name = cfg.rename.get(label).cloned().unwrap_or_else(|| label.clone());
+        let name = cfg
+            .rename
+            .get(label)
+            .cloned()
+            .unwrap_or_else(|| label.clone());
         if set.iter().any(|m| m.name == name) {
             keep.push(i);
             names.push(name);
@@ -310,13 +426,37 @@ pub fn load_trial(cfg: &TrialConfig, dir: &Path, entry: &TrialEntry, set: &[Mark
         }
     }
     if !missing.is_empty() {
-        return Err(unknown(&format!("trial '{}' ({})", entry.name, file.display()), missing, set, &file_names));
+        return Err(unknown(
+            &format!("trial '{}' ({})", entry.name, file.display()),
+            missing,
+            set,
+            &file_names,
+        ));
     }
-    let bad_rename: Vec<String> = cfg.rename.values().filter(|n| !set.iter().any(|m| &m.name == *n)).cloned().collect();
+    let bad_rename: Vec<String> = cfg
+        .rename
+        .values()
+        .filter(|n| !set.iter().any(|m| &m.name == *n))
+        .cloned()
+        .collect();
     if !bad_rename.is_empty() {
-        return Err(unknown("[rename] of trial.toml", bad_rename, set, &file_names));
+        return Err(unknown(
+            "[rename] of trial.toml",
+            bad_rename,
+            set,
+            &file_names,
+        ));
     }
-    let mut markers = MarkerData { names, rate: raw.rate, times: raw.times.clone(), frames: raw.frames.iter().map(|fr| keep.iter().map(|&i| fr[i]).collect()).collect() };
+    let mut markers = MarkerData {
+        names,
+        rate: raw.rate,
+        times: raw.times.clone(),
+        frames: raw
+            .frames
+            .iter()
+            .map(|fr| keep.iter().map(|&i| fr[i]).collect())
+            .collect(),
+    };
     if cfg.lab_frame != LabFrame::YUp {
         markers = markers.transformed(&rot, &zero);
     }
@@ -324,11 +464,22 @@ pub fn load_trial(cfg: &TrialConfig, dir: &Path, entry: &TrialEntry, set: &[Mark
         Some(t) => Some(genu_io::opensim::read_sto(dir.join(t))?),
         None => None,
     };
-    Ok(TrialData { name: entry.name.clone(), file, markers, ignored, plates, plate_errors, truth })
+    Ok(TrialData {
+        name: entry.name.clone(),
+        file,
+        markers,
+        ignored,
+        plates,
+        plate_errors,
+        truth,
+    })
 }
 
 /// The frames of `data` in the order of `set` (missing where the trial lacks a marker).
 pub fn frames_in_set_order(data: &MarkerData, set: &[MarkerDef]) -> Vec<Vec<Option<crate::Vec3>>> {
     let idx: Vec<Option<usize>> = set.iter().map(|m| data.index(&m.name)).collect();
-    data.frames.iter().map(|fr| idx.iter().map(|i| i.and_then(|i| fr[i])).collect()).collect()
+    data.frames
+        .iter()
+        .map(|fr| idx.iter().map(|i| i.and_then(|i| fr[i])).collect())
+        .collect()
 }

@@ -13,7 +13,10 @@ pub const MODEL_FILE: &str = "model.toml";
 #[derive(Debug, thiserror::Error)]
 pub enum FormatError {
     #[error("{file}: cannot read or write: {source}")]
-    Io { file: PathBuf, source: std::io::Error },
+    Io {
+        file: PathBuf,
+        source: std::io::Error,
+    },
     #[error("{file}: {message}")]
     Parse { file: PathBuf, message: String },
     #[error("{file}: {source}")]
@@ -36,14 +39,23 @@ pub fn to_toml_string(model: &Model) -> Result<String, FormatError> {
 
 /// Reads a model from TOML text; `origin` names the source in messages.
 pub fn from_toml_str(text: &str, origin: &Path) -> Result<Model, FormatError> {
-    let model: Model = toml::from_str(text).map_err(|e| FormatError::Parse { file: origin.to_path_buf(), message: e.to_string() })?;
-    model.finish().map_err(|source| FormatError::Model { file: origin.to_path_buf(), source })
+    let model: Model = toml::from_str(text).map_err(|e| FormatError::Parse {
+        file: origin.to_path_buf(),
+        message: e.to_string(),
+    })?;
+    model.finish().map_err(|source| FormatError::Model {
+        file: origin.to_path_buf(),
+        source,
+    })
 }
 
 /// Loads `dir/model.toml`.
 pub fn load(dir: &Path) -> Result<Model, FormatError> {
     let file = dir.join(MODEL_FILE);
-    let text = std::fs::read_to_string(&file).map_err(|source| FormatError::Io { file: file.clone(), source })?;
+    let text = std::fs::read_to_string(&file).map_err(|source| FormatError::Io {
+        file: file.clone(),
+        source,
+    })?;
     from_toml_str(&text, &file)
 }
 
@@ -59,8 +71,20 @@ pub fn load_mesh(dir: &Path, mesh_file: &str) -> Result<TriangleMesh, FormatErro
 }
 
 fn mesh_name(file: &str) -> String {
-    let stem = Path::new(file).file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| file.to_string());
-    let clean: String = stem.chars().map(|c| if c.is_ascii_alphanumeric() || c == '-' || c == '_' { c } else { '_' }).collect();
+    let stem = Path::new(file)
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| file.to_string());
+    let clean: String = stem
+        .chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || c == '-' || c == '_' {
+                c
+            } else {
+                '_'
+            }
+        })
+        .collect();
     format!("meshes/{clean}.stl")
 }
 
@@ -69,16 +93,25 @@ fn mesh_name(file: &str) -> String {
 pub fn write_imported(imported: &Imported, dir: &Path) -> Result<(), FormatError> {
     let mut model = imported.model.clone();
     let meshes_dir = dir.join("meshes");
-    std::fs::create_dir_all(&meshes_dir).map_err(|source| FormatError::Io { file: meshes_dir.clone(), source })?;
+    std::fs::create_dir_all(&meshes_dir).map_err(|source| FormatError::Io {
+        file: meshes_dir.clone(),
+        source,
+    })?;
     for (name, path) in &imported.mesh_files {
         let mesh = TriangleMesh::read_stl(path)?;
         let out = dir.join(mesh_name(name));
-        std::fs::write(&out, mesh.to_stl_bytes(&format!("genu mesh {name}"))).map_err(|source| FormatError::Io { file: out.clone(), source })?;
+        std::fs::write(&out, mesh.to_stl_bytes(&format!("genu mesh {name}"))).map_err(
+            |source| FormatError::Io {
+                file: out.clone(),
+                source,
+            },
+        )?;
     }
     for c in &mut model.contact_meshes {
         c.mesh_file = mesh_name(&c.mesh_file);
         c.back_mesh_file = c.back_mesh_file.as_deref().map(mesh_name);
     }
     let file = dir.join(MODEL_FILE);
-    std::fs::write(&file, to_toml_string(&model)?).map_err(|source| FormatError::Io { file, source })
+    std::fs::write(&file, to_toml_string(&model)?)
+        .map_err(|source| FormatError::Io { file, source })
 }

@@ -8,9 +8,14 @@ use serde::{Deserialize, Serialize};
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "type", rename_all = "snake_case")]
 pub enum Function {
-    Constant { value: f64 },
+    Constant {
+        value: f64,
+    },
     /// `slope * x + intercept`.
-    Linear { slope: f64, intercept: f64 },
+    Linear {
+        slope: f64,
+        intercept: f64,
+    },
     /// OpenSim's SimmSpline: the Forsythe-Malcolm-Moler cubic spline (end
     /// third derivatives from divided differences), linear beyond the ends.
     SimmSpline {
@@ -20,12 +25,20 @@ pub enum Function {
         coefficients: SplineCoefficients,
     },
     /// Straight segments between the points, extended linearly with the end slopes.
-    PiecewiseLinear { x: Vec<f64>, y: Vec<f64> },
+    PiecewiseLinear {
+        x: Vec<f64>,
+        y: Vec<f64>,
+    },
     /// `scale * function(x)`.
-    Multiplier { scale: f64, function: Box<Function> },
+    Multiplier {
+        scale: f64,
+        function: Box<Function>,
+    },
     /// Polynomial with coefficients in order of decreasing power (OpenSim's
     /// PolynomialFunction).
-    Polynomial { coefficients: Vec<f64> },
+    Polynomial {
+        coefficients: Vec<f64>,
+    },
 }
 
 /// Per-interval cubic coefficients: y = y_k + b dx + c dx^2 + d dx^3.
@@ -40,11 +53,23 @@ pub struct SplineCoefficients {
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum FunctionError {
     #[error("{kind}: x has {nx} values but y has {ny}")]
-    MismatchedLengths { kind: &'static str, nx: usize, ny: usize },
+    MismatchedLengths {
+        kind: &'static str,
+        nx: usize,
+        ny: usize,
+    },
     #[error("{kind}: needs at least {min} points, has {n}")]
-    TooFewPoints { kind: &'static str, min: usize, n: usize },
+    TooFewPoints {
+        kind: &'static str,
+        min: usize,
+        n: usize,
+    },
     #[error("{kind}: x values must increase strictly (x[{index}] = {value})")]
-    NotIncreasing { kind: &'static str, index: usize, value: f64 },
+    NotIncreasing {
+        kind: &'static str,
+        index: usize,
+        value: f64,
+    },
     #[error("polynomial has no coefficients")]
     EmptyPolynomial,
 }
@@ -52,7 +77,11 @@ pub enum FunctionError {
 impl Function {
     /// A SimmSpline through the points, with its coefficients computed.
     pub fn simm_spline(x: Vec<f64>, y: Vec<f64>) -> Result<Function, FunctionError> {
-        let mut f = Function::SimmSpline { x, y, coefficients: SplineCoefficients::default() };
+        let mut f = Function::SimmSpline {
+            x,
+            y,
+            coefficients: SplineCoefficients::default(),
+        };
         f.prepare()?;
         Ok(f)
     }
@@ -67,7 +96,9 @@ impl Function {
             }
             Function::PiecewiseLinear { x, y } => check_points("PiecewiseLinearFunction", x, y, 2)?,
             Function::Multiplier { function, .. } => function.prepare()?,
-            Function::Polynomial { coefficients } if coefficients.is_empty() => return Err(FunctionError::EmptyPolynomial),
+            Function::Polynomial { coefficients } if coefficients.is_empty() => {
+                return Err(FunctionError::EmptyPolynomial)
+            }
             _ => {}
         }
         Ok(())
@@ -78,7 +109,11 @@ impl Function {
         match self {
             Function::Constant { value } => [*value, 0.0, 0.0],
             Function::Linear { slope, intercept } => [slope * x + intercept, *slope, 0.0],
-            Function::SimmSpline { x: xs, y: ys, coefficients: k } => {
+            Function::SimmSpline {
+                x: xs,
+                y: ys,
+                coefficients: k,
+            } => {
                 let n = xs.len();
                 if x < xs[0] {
                     return [ys[0] + (x - xs[0]) * k.b[0], k.b[0], 0.0];
@@ -89,11 +124,21 @@ impl Function {
                 let i = interval(xs, x);
                 let dx = x - xs[i];
                 let (b, c, d) = (k.b[i], k.c[i], k.d[i]);
-                [ys[i] + dx * (b + dx * (c + dx * d)), b + dx * (2.0 * c + 3.0 * d * dx), 2.0 * c + 6.0 * d * dx]
+                [
+                    ys[i] + dx * (b + dx * (c + dx * d)),
+                    b + dx * (2.0 * c + 3.0 * d * dx),
+                    2.0 * c + 6.0 * d * dx,
+                ]
             }
             Function::PiecewiseLinear { x: xs, y: ys } => {
                 let n = xs.len();
-                let i = if x < xs[0] { 0 } else if x >= xs[n - 1] { n - 2 } else { interval(xs, x).min(n - 2) };
+                let i = if x < xs[0] {
+                    0
+                } else if x >= xs[n - 1] {
+                    n - 2
+                } else {
+                    interval(xs, x).min(n - 2)
+                };
                 let slope = (ys[i + 1] - ys[i]) / (xs[i + 1] - xs[i]);
                 [ys[i] + slope * (x - xs[i]), slope, 0.0]
             }
@@ -128,14 +173,26 @@ impl Function {
 
 fn check_points(kind: &'static str, x: &[f64], y: &[f64], min: usize) -> Result<(), FunctionError> {
     if x.len() != y.len() {
-        return Err(FunctionError::MismatchedLengths { kind, nx: x.len(), ny: y.len() });
+        return Err(FunctionError::MismatchedLengths {
+            kind,
+            nx: x.len(),
+            ny: y.len(),
+        });
     }
     if x.len() < min {
-        return Err(FunctionError::TooFewPoints { kind, min, n: x.len() });
+        return Err(FunctionError::TooFewPoints {
+            kind,
+            min,
+            n: x.len(),
+        });
     }
     for i in 1..x.len() {
         if !(x[i] > x[i - 1]) {
-            return Err(FunctionError::NotIncreasing { kind, index: i, value: x[i] });
+            return Err(FunctionError::NotIncreasing {
+                kind,
+                index: i,
+                value: x[i],
+            });
         }
     }
     Ok(())
@@ -159,7 +216,11 @@ fn fmm_spline(x: &[f64], y: &[f64]) -> SplineCoefficients {
     let (mut b, mut c, mut d) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
     if n == 2 {
         let s = (y[1] - y[0]) / (x[1] - x[0]);
-        return SplineCoefficients { b: vec![s, s], c, d };
+        return SplineCoefficients {
+            b: vec![s, s],
+            c,
+            d,
+        };
     }
     let nm1 = n - 1;
     // Tridiagonal system: b diagonal, d off-diagonal, c right-hand side.
@@ -209,16 +270,59 @@ mod tests {
     /// calcDerivative) for the left knee's translation spline of the Lenhart model.
     #[test]
     fn simm_spline_matches_opensim() {
-        let x = vec![-0.174533, 0.0, 0.174533, 0.349066, 0.523599, 0.698132, 0.872665, 1.0472, 1.22173, 1.39626, 1.5708, 1.74533, 1.91986, 2.0944];
-        let y = vec![0.00498946, 0.0, -0.00605681, -0.0127056, -0.0193932, -0.025694, -0.0313393, -0.0362355, -0.0404783, -0.044365, -0.0484046, -0.0533308, -0.0601155, -0.0699935];
+        let x = vec![
+            -0.174533, 0.0, 0.174533, 0.349066, 0.523599, 0.698132, 0.872665, 1.0472, 1.22173,
+            1.39626, 1.5708, 1.74533, 1.91986, 2.0944,
+        ];
+        let y = vec![
+            0.00498946,
+            0.0,
+            -0.00605681,
+            -0.0127056,
+            -0.0193932,
+            -0.025694,
+            -0.0313393,
+            -0.0362355,
+            -0.0404783,
+            -0.044365,
+            -0.0484046,
+            -0.0533308,
+            -0.0601155,
+            -0.0699935,
+        ];
         let f = Function::simm_spline(x, y).unwrap();
         let reference = [
             (-0.5, 0.01300852023659681, -0.024638627684517356, 0.0),
-            (-0.1, 0.0030191034889204167, -0.02815064554180089, -0.04378820959398423),
-            (0.05, -0.0016459536222672576, -0.033721237586006744, -0.03070643761158148),
-            (0.3, -0.010809320628615528, -0.03855018722437418, -0.005861876267992887),
-            (1.0, -0.03498309293630989, -0.027079404098263152, 0.023385031749432333),
-            (2.0, -0.06419090727726005, -0.05543456677968913, -0.12052537482121907),
+            (
+                -0.1,
+                0.0030191034889204167,
+                -0.02815064554180089,
+                -0.04378820959398423,
+            ),
+            (
+                0.05,
+                -0.0016459536222672576,
+                -0.033721237586006744,
+                -0.03070643761158148,
+            ),
+            (
+                0.3,
+                -0.010809320628615528,
+                -0.03855018722437418,
+                -0.005861876267992887,
+            ),
+            (
+                1.0,
+                -0.03498309293630989,
+                -0.027079404098263152,
+                0.023385031749432333,
+            ),
+            (
+                2.0,
+                -0.06419090727726005,
+                -0.05543456677968913,
+                -0.12052537482121907,
+            ),
             (2.5, -0.09751203979044495, -0.06784649849715221, 0.0),
         ];
         for (t, v, d1, d2) in reference {
@@ -229,15 +333,27 @@ mod tests {
         }
         let g = Function::simm_spline(vec![0.0, 1.0, 2.0], vec![0.0, 2.0, 1.0]).unwrap();
         for (t, v) in [(-1.0, -3.5), (0.5, 1.375), (1.5, 1.875), (3.0, -1.5)] {
-            assert!((g.eval(t)[0] - v).abs() < 1e-14, "three-point spline at {t}");
+            assert!(
+                (g.eval(t)[0] - v).abs() < 1e-14,
+                "three-point spline at {t}"
+            );
         }
     }
 
     /// OpenSim 4.6 PiecewiseLinearFunction through (0,0),(1,2),(2,1),(4,3).
     #[test]
     fn piecewise_linear_matches_opensim() {
-        let f = Function::PiecewiseLinear { x: vec![0.0, 1.0, 2.0, 4.0], y: vec![0.0, 2.0, 1.0, 3.0] };
-        for (t, v, d) in [(-1.0, -2.0, 2.0), (0.5, 1.0, 2.0), (1.5, 1.5, -1.0), (3.0, 2.0, 1.0), (5.0, 4.0, 1.0)] {
+        let f = Function::PiecewiseLinear {
+            x: vec![0.0, 1.0, 2.0, 4.0],
+            y: vec![0.0, 2.0, 1.0, 3.0],
+        };
+        for (t, v, d) in [
+            (-1.0, -2.0, 2.0),
+            (0.5, 1.0, 2.0),
+            (1.5, 1.5, -1.0),
+            (3.0, 2.0, 1.0),
+            (5.0, 4.0, 1.0),
+        ] {
             let [fv, f1, _] = f.eval(t);
             assert_eq!((fv, f1), (v, d), "at {t}");
         }
@@ -246,9 +362,21 @@ mod tests {
     #[test]
     fn derivatives_agree_with_finite_differences() {
         let fs = [
-            Function::simm_spline(vec![0.0, 0.3, 0.7, 1.0, 1.6], vec![0.1, -0.2, 0.4, 0.0, 0.3]).unwrap(),
-            Function::Polynomial { coefficients: vec![0.5, -1.0, 2.0, 3.0] },
-            Function::Multiplier { scale: 1.7, function: Box::new(Function::Linear { slope: -2.0, intercept: 0.1 }) },
+            Function::simm_spline(
+                vec![0.0, 0.3, 0.7, 1.0, 1.6],
+                vec![0.1, -0.2, 0.4, 0.0, 0.3],
+            )
+            .unwrap(),
+            Function::Polynomial {
+                coefficients: vec![0.5, -1.0, 2.0, 3.0],
+            },
+            Function::Multiplier {
+                scale: 1.7,
+                function: Box::new(Function::Linear {
+                    slope: -2.0,
+                    intercept: 0.1,
+                }),
+            },
         ];
         let h = 1e-6;
         for f in &fs {
@@ -256,8 +384,14 @@ mod tests {
                 let [_, d1, d2] = f.eval(x);
                 let fd1 = (f.eval(x + h)[0] - f.eval(x - h)[0]) / (2.0 * h);
                 let fd2 = (f.eval(x + h)[1] - f.eval(x - h)[1]) / (2.0 * h);
-                assert!((d1 - fd1).abs() < 1e-7 * (1.0 + d1.abs()), "{f:?} slope at {x}");
-                assert!((d2 - fd2).abs() < 1e-6 * (1.0 + d2.abs()), "{f:?} curvature at {x}");
+                assert!(
+                    (d1 - fd1).abs() < 1e-7 * (1.0 + d1.abs()),
+                    "{f:?} slope at {x}"
+                );
+                assert!(
+                    (d2 - fd2).abs() < 1e-6 * (1.0 + d2.abs()),
+                    "{f:?} curvature at {x}"
+                );
             }
         }
     }
@@ -265,6 +399,13 @@ mod tests {
     #[test]
     fn mismatched_lengths_are_rejected() {
         let err = Function::simm_spline(vec![0.0, 1.0, 2.0], vec![0.0, 1.0]).unwrap_err();
-        assert_eq!(err, FunctionError::MismatchedLengths { kind: "SimmSpline", nx: 3, ny: 2 });
+        assert_eq!(
+            err,
+            FunctionError::MismatchedLengths {
+                kind: "SimmSpline",
+                nx: 3,
+                ny: 2
+            }
+        );
     }
 }

@@ -14,7 +14,10 @@ pub struct TriangleMesh {
 #[derive(Debug, thiserror::Error)]
 pub enum MeshError {
     #[error("{file}: cannot read: {source}")]
-    Io { file: String, source: std::io::Error },
+    Io {
+        file: String,
+        source: std::io::Error,
+    },
     #[error("{file}: {message}")]
     Format { file: String, message: String },
 }
@@ -22,12 +25,22 @@ pub enum MeshError {
 impl TriangleMesh {
     /// Reads an STL file; coincident corners are merged into shared vertices.
     pub fn read_stl(path: &Path) -> Result<TriangleMesh, MeshError> {
-        let bytes = std::fs::read(path).map_err(|source| MeshError::Io { file: path.display().to_string(), source })?;
-        TriangleMesh::from_stl_bytes(&bytes).map_err(|message| MeshError::Format { file: path.display().to_string(), message })
+        let bytes = std::fs::read(path).map_err(|source| MeshError::Io {
+            file: path.display().to_string(),
+            source,
+        })?;
+        TriangleMesh::from_stl_bytes(&bytes).map_err(|message| MeshError::Format {
+            file: path.display().to_string(),
+            message,
+        })
     }
 
     pub fn from_stl_bytes(bytes: &[u8]) -> Result<TriangleMesh, String> {
-        let corners = if is_binary(bytes) { binary_corners(bytes)? } else { ascii_corners(bytes)? };
+        let corners = if is_binary(bytes) {
+            binary_corners(bytes)?
+        } else {
+            ascii_corners(bytes)?
+        };
         Ok(TriangleMesh::from_corners(&corners))
     }
 
@@ -39,7 +52,8 @@ impl TriangleMesh {
         for c in corners {
             let key = c.map(f32::to_bits);
             let id = *index.entry(key).or_insert_with(|| {
-                mesh.vertices.push(Point3::new(c[0] as f64, c[1] as f64, c[2] as f64));
+                mesh.vertices
+                    .push(Point3::new(c[0] as f64, c[1] as f64, c[2] as f64));
                 (mesh.vertices.len() - 1) as u32
             });
             ids.push(id);
@@ -61,7 +75,10 @@ impl TriangleMesh {
         out.extend_from_slice(&(self.triangles.len() as u32).to_le_bytes());
         for t in &self.triangles {
             let [a, b, c] = t.map(|i| self.vertices[i as usize]);
-            let n = (b - a).cross(&(c - a)).try_normalize(0.0).unwrap_or_default();
+            let n = (b - a)
+                .cross(&(c - a))
+                .try_normalize(0.0)
+                .unwrap_or_default();
             for v in [n.x, n.y, n.z, a.x, a.y, a.z, b.x, b.y, b.z, c.x, c.y, c.z] {
                 out.extend_from_slice(&(v as f32).to_le_bytes());
             }
@@ -83,7 +100,10 @@ fn is_binary(bytes: &[u8]) -> bool {
 fn binary_corners(bytes: &[u8]) -> Result<Vec<[f32; 3]>, String> {
     let n = u32::from_le_bytes([bytes[80], bytes[81], bytes[82], bytes[83]]) as usize;
     if bytes.len() < 84 + 50 * n {
-        return Err(format!("binary STL declares {n} triangles but holds only {}", (bytes.len().saturating_sub(84)) / 50));
+        return Err(format!(
+            "binary STL declares {n} triangles but holds only {}",
+            (bytes.len().saturating_sub(84)) / 50
+        ));
     }
     let f = |o: usize| f32::from_le_bytes([bytes[o], bytes[o + 1], bytes[o + 2], bytes[o + 3]]);
     let mut out = Vec::with_capacity(3 * n);
@@ -102,20 +122,27 @@ fn binary_corners(bytes: &[u8]) -> Result<Vec<[f32; 3]>, String> {
 }
 
 fn ascii_corners(bytes: &[u8]) -> Result<Vec<[f32; 3]>, String> {
-    let text = std::str::from_utf8(bytes).map_err(|_| "neither binary STL nor ASCII text".to_string())?;
+    let text =
+        std::str::from_utf8(bytes).map_err(|_| "neither binary STL nor ASCII text".to_string())?;
     let mut out = Vec::new();
     for (i, line) in text.lines().enumerate() {
         let mut w = line.split_whitespace();
         if w.next() == Some("vertex") {
             let mut p = [0f32; 3];
             for v in &mut p {
-                *v = w.next().and_then(|t| t.parse().ok()).ok_or_else(|| format!("line {}: bad vertex", i + 1))?;
+                *v = w
+                    .next()
+                    .and_then(|t| t.parse().ok())
+                    .ok_or_else(|| format!("line {}: bad vertex", i + 1))?;
             }
             out.push(p);
         }
     }
     if out.is_empty() || out.len() % 3 != 0 {
-        return Err(format!("ASCII STL with {} vertices (not whole triangles)", out.len()));
+        return Err(format!(
+            "ASCII STL with {} vertices (not whole triangles)",
+            out.len()
+        ));
     }
     Ok(out)
 }
@@ -127,19 +154,36 @@ mod tests {
     #[test]
     fn binary_round_trip_keeps_the_mesh() {
         let m = TriangleMesh {
-            vertices: vec![Point3::new(0.0, 0.0, 0.0), Point3::new(1.0, 0.0, 0.0), Point3::new(0.0, 1.0, 0.0), Point3::new(0.0, 0.0, 1.0)],
+            vertices: vec![
+                Point3::new(0.0, 0.0, 0.0),
+                Point3::new(1.0, 0.0, 0.0),
+                Point3::new(0.0, 1.0, 0.0),
+                Point3::new(0.0, 0.0, 1.0),
+            ],
             triangles: vec![[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]],
         };
         let back = TriangleMesh::from_stl_bytes(&m.to_stl_bytes("test")).unwrap();
         // Vertices are renumbered in order of appearance; the triangles' corners stay.
-        let corners = |m: &TriangleMesh| m.triangles.iter().map(|t| t.map(|i| m.vertices[i as usize])).collect::<Vec<_>>();
+        let corners = |m: &TriangleMesh| {
+            m.triangles
+                .iter()
+                .map(|t| t.map(|i| m.vertices[i as usize]))
+                .collect::<Vec<_>>()
+        };
         assert_eq!(back.vertices.len(), 4);
         assert_eq!(corners(&back), corners(&m));
     }
 
     #[test]
     fn truncated_binary_is_an_error() {
-        let m = TriangleMesh { vertices: vec![Point3::origin(), Point3::new(1.0, 0.0, 0.0), Point3::new(0.0, 1.0, 0.0)], triangles: vec![[0, 1, 2]] };
+        let m = TriangleMesh {
+            vertices: vec![
+                Point3::origin(),
+                Point3::new(1.0, 0.0, 0.0),
+                Point3::new(0.0, 1.0, 0.0),
+            ],
+            triangles: vec![[0, 1, 2]],
+        };
         let mut b = m.to_stl_bytes("x");
         b.truncate(b.len() - 10);
         assert!(TriangleMesh::from_stl_bytes(&b).is_err());

@@ -23,22 +23,33 @@ pub struct Offset {
 }
 
 impl Offset {
-    pub const IDENTITY: Offset = Offset { translation: [0.0; 3], orientation: [0.0; 3] };
+    pub const IDENTITY: Offset = Offset {
+        translation: [0.0; 3],
+        orientation: [0.0; 3],
+    };
 
     pub fn isometry(&self) -> Isometry3<f64> {
-        Isometry3::from_parts(Translation3::from(Vector3::from(self.translation)), UnitQuaternion::from_rotation_matrix(&xyz_body_fixed(self.orientation)))
+        Isometry3::from_parts(
+            Translation3::from(Vector3::from(self.translation)),
+            UnitQuaternion::from_rotation_matrix(&xyz_body_fixed(self.orientation)),
+        )
     }
 
     /// The offset whose isometry is `iso` (angles recovered as body-fixed X-Y-Z).
     pub fn from_isometry(iso: &Isometry3<f64>) -> Offset {
-        Offset { translation: iso.translation.vector.into(), orientation: xyz_angles(&iso.rotation.to_rotation_matrix()) }
+        Offset {
+            translation: iso.translation.vector.into(),
+            orientation: xyz_angles(&iso.rotation.to_rotation_matrix()),
+        }
     }
 }
 
 /// Rotation for body-fixed X-Y-Z angles: R = Rx(a) Ry(b) Rz(c) (OpenSim's
 /// convention for frame orientations and wrap objects).
 pub fn xyz_body_fixed(a: [f64; 3]) -> Rotation3<f64> {
-    Rotation3::from_axis_angle(&Vector3::x_axis(), a[0]) * Rotation3::from_axis_angle(&Vector3::y_axis(), a[1]) * Rotation3::from_axis_angle(&Vector3::z_axis(), a[2])
+    Rotation3::from_axis_angle(&Vector3::x_axis(), a[0])
+        * Rotation3::from_axis_angle(&Vector3::y_axis(), a[1])
+        * Rotation3::from_axis_angle(&Vector3::z_axis(), a[2])
 }
 
 /// Inverse of [`xyz_body_fixed`].
@@ -62,7 +73,11 @@ pub struct BodyFrame {
 
 impl BodyFrame {
     pub fn new(body: &str, offset: Offset) -> BodyFrame {
-        BodyFrame { body: body.to_string(), offset, body_id: 0 }
+        BodyFrame {
+            body: body.to_string(),
+            offset,
+            body_id: 0,
+        }
     }
 }
 
@@ -126,7 +141,9 @@ pub struct TransformAxis {
 pub enum JointKind {
     /// OpenSim CustomJoint: rotations 1..3 applied body-fixed in order, then
     /// translations 4..6 along the parent-frame axes.
-    Custom { axes: Vec<TransformAxis> },
+    Custom {
+        axes: Vec<TransformAxis>,
+    },
     Weld,
 }
 
@@ -157,10 +174,20 @@ pub struct Marker {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "shape", rename_all = "snake_case")]
 pub enum WrapShape {
-    Ellipsoid { dimensions: [f64; 3] },
-    Cylinder { radius: f64, length: f64 },
-    Sphere { radius: f64 },
-    Torus { inner_radius: f64, outer_radius: f64 },
+    Ellipsoid {
+        dimensions: [f64; 3],
+    },
+    Cylinder {
+        radius: f64,
+        length: f64,
+    },
+    Sphere {
+        radius: f64,
+    },
+    Torus {
+        inner_radius: f64,
+        outer_radius: f64,
+    },
 }
 
 /// A wrap surface fixed in a body. `quadrant` restricts wrapping to one side
@@ -186,10 +213,21 @@ fn yes() -> bool {
 pub enum PathPointKind {
     Fixed,
     /// Active only while `coordinate` is within `range` (OpenSim ConditionalPathPoint).
-    Conditional { coordinate: String, range: [f64; 2], #[serde(skip)] coord_id: CoordId },
+    Conditional {
+        coordinate: String,
+        range: [f64; 2],
+        #[serde(skip)]
+        coord_id: CoordId,
+    },
     /// Location components are functions of coordinates (OpenSim MovingPathPoint);
     /// a missing component keeps `location`'s value.
-    Moving { x: Option<(String, Function)>, y: Option<(String, Function)>, z: Option<(String, Function)>, #[serde(skip)] coord_ids: [Option<CoordId>; 3] },
+    Moving {
+        x: Option<(String, Function)>,
+        y: Option<(String, Function)>,
+        z: Option<(String, Function)>,
+        #[serde(skip)]
+        coord_ids: [Option<CoordId>; 3],
+    },
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -406,7 +444,12 @@ pub struct Index {
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum ModelError {
     #[error("{what} '{owner}' refers to unknown {kind} '{name}'")]
-    Unknown { what: &'static str, owner: String, kind: &'static str, name: String },
+    Unknown {
+        what: &'static str,
+        owner: String,
+        kind: &'static str,
+        name: String,
+    },
     #[error("duplicate {kind} name '{name}'")]
     Duplicate { kind: &'static str, name: String },
     #[error("joint '{joint}': {message}")]
@@ -414,21 +457,41 @@ pub enum ModelError {
     #[error("body '{body}' is moved by no joint")]
     Unattached { body: String },
     #[error("function of {owner}: {source}")]
-    Function { owner: String, source: FunctionError },
+    Function {
+        owner: String,
+        source: FunctionError,
+    },
 }
 
-fn index_names<'a>(kind: &'static str, names: impl Iterator<Item = &'a str>) -> Result<HashMap<String, usize>, ModelError> {
+fn index_names<'a>(
+    kind: &'static str,
+    names: impl Iterator<Item = &'a str>,
+) -> Result<HashMap<String, usize>, ModelError> {
     let mut map = HashMap::new();
     for (i, n) in names.enumerate() {
         if map.insert(n.to_string(), i).is_some() {
-            return Err(ModelError::Duplicate { kind, name: n.to_string() });
+            return Err(ModelError::Duplicate {
+                kind,
+                name: n.to_string(),
+            });
         }
     }
     Ok(map)
 }
 
-fn lookup(map: &HashMap<String, usize>, what: &'static str, owner: &str, kind: &'static str, name: &str) -> Result<usize, ModelError> {
-    map.get(name).copied().ok_or_else(|| ModelError::Unknown { what, owner: owner.to_string(), kind, name: name.to_string() })
+fn lookup(
+    map: &HashMap<String, usize>,
+    what: &'static str,
+    owner: &str,
+    kind: &'static str,
+    name: &str,
+) -> Result<usize, ModelError> {
+    map.get(name).copied().ok_or_else(|| ModelError::Unknown {
+        what,
+        owner: owner.to_string(),
+        kind,
+        name: name.to_string(),
+    })
 }
 
 impl Model {
@@ -436,7 +499,10 @@ impl Model {
     /// and prepares functions. Every constructor of a model ends here.
     pub fn finish(mut self) -> Result<Model, ModelError> {
         let bodies = index_names("body", self.bodies.iter().map(|b| b.name.as_str()))?;
-        let coordinates = index_names("coordinate", self.coordinates.iter().map(|c| c.name.as_str()))?;
+        let coordinates = index_names(
+            "coordinate",
+            self.coordinates.iter().map(|c| c.name.as_str()),
+        )?;
         let nb = self.bodies.len();
 
         // Sort joints so that every parent body is placed before its children.
@@ -448,11 +514,19 @@ impl Model {
             let before = remaining.len();
             let mut rest = Vec::new();
             for mut j in remaining {
-                j.parent_frame.body_id = lookup(&bodies, "joint", &j.name, "body", &j.parent_frame.body)?;
-                j.child_frame.body_id = lookup(&bodies, "joint", &j.name, "body", &j.child_frame.body)?;
+                j.parent_frame.body_id =
+                    lookup(&bodies, "joint", &j.name, "body", &j.parent_frame.body)?;
+                j.child_frame.body_id =
+                    lookup(&bodies, "joint", &j.name, "body", &j.child_frame.body)?;
                 if placed[j.parent_frame.body_id] {
                     if placed[j.child_frame.body_id] {
-                        return Err(ModelError::Joint { joint: j.name.clone(), message: format!("body '{}' already has a joint (closed loops are not supported)", j.child_frame.body) });
+                        return Err(ModelError::Joint {
+                            joint: j.name.clone(),
+                            message: format!(
+                                "body '{}' already has a joint (closed loops are not supported)",
+                                j.child_frame.body
+                            ),
+                        });
                     }
                     placed[j.child_frame.body_id] = true;
                     sorted.push(j);
@@ -461,13 +535,21 @@ impl Model {
                 }
             }
             if rest.len() == before {
-                return Err(ModelError::Joint { joint: rest[0].name.clone(), message: format!("parent body '{}' is not connected to ground", rest[0].parent_frame.body) });
+                return Err(ModelError::Joint {
+                    joint: rest[0].name.clone(),
+                    message: format!(
+                        "parent body '{}' is not connected to ground",
+                        rest[0].parent_frame.body
+                    ),
+                });
             }
             remaining = rest;
         }
         self.joints = sorted;
         if let Some(b) = placed.iter().position(|p| !p) {
-            return Err(ModelError::Unattached { body: self.bodies[b].name.clone() });
+            return Err(ModelError::Unattached {
+                body: self.bodies[b].name.clone(),
+            });
         }
         let joints = index_names("joint", self.joints.iter().map(|j| j.name.as_str()))?;
         let mut joint_of_body = vec![None; nb];
@@ -477,13 +559,27 @@ impl Model {
             parent_of_body[j.child_frame.body_id] = Some(j.parent_frame.body_id);
             if let JointKind::Custom { axes } = &mut j.kind {
                 if axes.len() != 6 {
-                    return Err(ModelError::Joint { joint: j.name.clone(), message: format!("a custom joint needs 6 transform axes, has {}", axes.len()) });
+                    return Err(ModelError::Joint {
+                        joint: j.name.clone(),
+                        message: format!(
+                            "a custom joint needs 6 transform axes, has {}",
+                            axes.len()
+                        ),
+                    });
                 }
                 for (k, ax) in axes.iter_mut().enumerate() {
-                    ax.function.prepare().map_err(|source| ModelError::Function { owner: format!("joint '{}' axis {}", j.name, k + 1), source })?;
+                    ax.function
+                        .prepare()
+                        .map_err(|source| ModelError::Function {
+                            owner: format!("joint '{}' axis {}", j.name, k + 1),
+                            source,
+                        })?;
                     let n = Vector3::from(ax.axis).norm();
                     if !(n > 0.0) {
-                        return Err(ModelError::Joint { joint: j.name.clone(), message: format!("axis {} is zero", k + 1) });
+                        return Err(ModelError::Joint {
+                            joint: j.name.clone(),
+                            message: format!("axis {} is zero", k + 1),
+                        });
                     }
                     ax.axis = (Vector3::from(ax.axis) / n).into();
                     ax.coord_id = match &ax.coordinate {
@@ -502,25 +598,45 @@ impl Model {
         for w in &mut self.wrap_objects {
             w.frame.body_id = lookup(&bodies, "wrap object", &w.name, "body", &w.frame.body)?;
         }
-        let wrap_objects = index_names("wrap object", self.wrap_objects.iter().map(|w| w.name.as_str()))?;
+        let wrap_objects = index_names(
+            "wrap object",
+            self.wrap_objects.iter().map(|w| w.name.as_str()),
+        )?;
         let resolve_path = |owner: &str, p: &mut GeometryPath| -> Result<(), ModelError> {
             for pt in &mut p.points {
                 pt.body_id = lookup(&bodies, "path of", owner, "body", &pt.body)?;
                 match &mut pt.kind {
                     PathPointKind::Fixed => {}
-                    PathPointKind::Conditional { coordinate, coord_id, .. } => *coord_id = lookup(&coordinates, "path of", owner, "coordinate", coordinate)?,
+                    PathPointKind::Conditional {
+                        coordinate,
+                        coord_id,
+                        ..
+                    } => {
+                        *coord_id =
+                            lookup(&coordinates, "path of", owner, "coordinate", coordinate)?
+                    }
                     PathPointKind::Moving { x, y, z, coord_ids } => {
                         for (k, comp) in [x, y, z].into_iter().enumerate() {
                             if let Some((c, f)) = comp {
-                                f.prepare().map_err(|source| ModelError::Function { owner: format!("moving path point of '{owner}'"), source })?;
-                                coord_ids[k] = Some(lookup(&coordinates, "path of", owner, "coordinate", c)?);
+                                f.prepare().map_err(|source| ModelError::Function {
+                                    owner: format!("moving path point of '{owner}'"),
+                                    source,
+                                })?;
+                                coord_ids[k] =
+                                    Some(lookup(&coordinates, "path of", owner, "coordinate", c)?);
                             }
                         }
                     }
                 }
             }
             for w in &mut p.wraps {
-                w.wrap_id = lookup(&wrap_objects, "path of", owner, "wrap object", &w.wrap_object)?;
+                w.wrap_id = lookup(
+                    &wrap_objects,
+                    "path of",
+                    owner,
+                    "wrap object",
+                    &w.wrap_object,
+                )?;
             }
             Ok(())
         };
@@ -533,7 +649,10 @@ impl Model {
         for c in &mut self.contact_meshes {
             c.frame.body_id = lookup(&bodies, "contact mesh", &c.name, "body", &c.frame.body)?;
         }
-        let meshes = index_names("contact mesh", self.contact_meshes.iter().map(|m| m.name.as_str()))?;
+        let meshes = index_names(
+            "contact mesh",
+            self.contact_meshes.iter().map(|m| m.name.as_str()),
+        )?;
         for p in &mut self.contact_pairs {
             p.casting_id = lookup(&meshes, "contact pair", &p.name, "contact mesh", &p.casting)?;
             p.target_id = lookup(&meshes, "contact pair", &p.name, "contact mesh", &p.target)?;
@@ -593,7 +712,10 @@ mod tests {
             let back = xyz_angles(&xyz_body_fixed(a));
             let r1 = xyz_body_fixed(a);
             let r2 = xyz_body_fixed(back);
-            assert!((r1.matrix() - r2.matrix()).norm() < 1e-14, "{a:?} -> {back:?}");
+            assert!(
+                (r1.matrix() - r2.matrix()).norm() < 1e-14,
+                "{a:?} -> {back:?}"
+            );
         }
     }
 }

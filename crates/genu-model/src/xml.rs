@@ -58,7 +58,11 @@ impl Element {
 
 fn line_of(text: &str, byte: usize) -> usize {
     let end = byte.min(text.len());
-    text.as_bytes()[..end].iter().filter(|&&b| b == b'\n').count() + 1
+    text.as_bytes()[..end]
+        .iter()
+        .filter(|&&b| b == b'\n')
+        .count()
+        + 1
 }
 
 /// Parses a whole document and returns its root element.
@@ -69,7 +73,10 @@ pub fn parse(text: &str) -> Result<Element, XmlError> {
     let mut line_at = |byte: usize| {
         let end = byte.min(text.len());
         if end > seen {
-            line += text.as_bytes()[seen..end].iter().filter(|&&b| b == b'\n').count();
+            line += text.as_bytes()[seen..end]
+                .iter()
+                .filter(|&&b| b == b'\n')
+                .count();
             seen = end;
         }
         line
@@ -85,7 +92,10 @@ pub fn parse(text: &str) -> Result<Element, XmlError> {
         match ev {
             Event::Start(e) | Event::Empty(e) if root.is_some() && stack.is_empty() => {
                 let tag = e.name().as_ref().to_string();
-                return Err(XmlError { line: line_at(pos), message: format!("content <{tag}> after the root element") });
+                return Err(XmlError {
+                    line: line_at(pos),
+                    message: format!("content <{tag}> after the root element"),
+                });
             }
             Event::Start(e) => stack.push(start_element(&e, line_at(pos))?),
             Event::Empty(e) => {
@@ -93,7 +103,10 @@ pub fn parse(text: &str) -> Result<Element, XmlError> {
                 close(&mut stack, &mut root, el);
             }
             Event::End(_) => {
-                let el = stack.pop().ok_or_else(|| XmlError { line: line_at(pos), message: "unexpected closing tag".into() })?;
+                let el = stack.pop().ok_or_else(|| XmlError {
+                    line: line_at(pos),
+                    message: "unexpected closing tag".into(),
+                })?;
                 close(&mut stack, &mut root, el);
             }
             Event::Text(t) => {
@@ -117,7 +130,12 @@ pub fn parse(text: &str) -> Result<Element, XmlError> {
                         "quot" => "\"".to_string(),
                         _ => match r.resolve_char_ref() {
                             Ok(Some(c)) => c.to_string(),
-                            _ => return Err(XmlError { line: line_at(pos), message: format!("unknown entity &{name};") }),
+                            _ => {
+                                return Err(XmlError {
+                                    line: line_at(pos),
+                                    message: format!("unknown entity &{name};"),
+                                })
+                            }
                         },
                     };
                     top.text.push_str(&s);
@@ -127,13 +145,18 @@ pub fn parse(text: &str) -> Result<Element, XmlError> {
                 if let Some(open) = stack.last() {
                     // Name the innermost open element and its nearest named ancestor.
                     let named = stack.iter().rev().skip(1).find(|e| e.name.is_some());
-                    let within = named.map(|e| format!(" within {} opened at line {}", e.label(), e.line)).unwrap_or_default();
+                    let within = named
+                        .map(|e| format!(" within {} opened at line {}", e.label(), e.line))
+                        .unwrap_or_default();
                     return Err(XmlError {
                         line: line_of(text, text.len()),
                         message: format!("the document ends inside {} opened at line {}{within} (truncated file?)", open.label(), open.line),
                     });
                 }
-                return root.ok_or_else(|| XmlError { line: 1, message: "no root element".into() });
+                return root.ok_or_else(|| XmlError {
+                    line: 1,
+                    message: "no root element".into(),
+                });
             }
             _ => {}
         }
@@ -144,12 +167,21 @@ fn start_element(e: &quick_xml::events::BytesStart, line: usize) -> Result<Eleme
     let tag = e.name().as_ref().to_string();
     let mut name = None;
     for a in e.attributes() {
-        let a = a.map_err(|err| XmlError { line, message: format!("bad attribute in <{tag}>: {err}") })?;
+        let a = a.map_err(|err| XmlError {
+            line,
+            message: format!("bad attribute in <{tag}>: {err}"),
+        })?;
         if a.key.as_ref() == "name" {
             name = Some(a.value.to_string());
         }
     }
-    Ok(Element { tag, name, text: String::new(), children: Vec::new(), line })
+    Ok(Element {
+        tag,
+        name,
+        text: String::new(),
+        children: Vec::new(),
+        line,
+    })
 }
 
 fn close(stack: &mut [Element], root: &mut Option<Element>, el: Element) {

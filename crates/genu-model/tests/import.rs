@@ -3,20 +3,38 @@
 use std::path::{Path, PathBuf};
 
 fn project(rel: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..").join(rel)
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../..")
+        .join(rel)
 }
 
 #[test]
 fn lenhart_model_imports_with_all_components() {
-    let imp = genu_model::osim::import(&project("models/lenhart2015/opensim/lenhart2015.osim")).unwrap();
+    let imp =
+        genu_model::osim::import(&project("models/lenhart2015/opensim/lenhart2015.osim")).unwrap();
     let m = &imp.model;
     assert_eq!(m.bodies.len(), 26, "25 bodies and ground");
-    assert_eq!(m.muscles.iter().filter(|x| x.name.ends_with("_r")).count(), 44);
+    assert_eq!(
+        m.muscles.iter().filter(|x| x.name.ends_with("_r")).count(),
+        44
+    );
     assert_eq!(m.ligaments.len(), 76);
     assert_eq!(m.contact_meshes.len(), 3);
     assert_eq!(m.markers.len(), 39);
-    assert_eq!(m.wrap_objects.iter().filter(|w| matches!(w.shape, genu_model::WrapShape::Cylinder { .. })).count(), 8);
-    assert_eq!(m.wrap_objects.iter().filter(|w| matches!(w.shape, genu_model::WrapShape::Ellipsoid { .. })).count(), 31);
+    assert_eq!(
+        m.wrap_objects
+            .iter()
+            .filter(|w| matches!(w.shape, genu_model::WrapShape::Cylinder { .. }))
+            .count(),
+        8
+    );
+    assert_eq!(
+        m.wrap_objects
+            .iter()
+            .filter(|w| matches!(w.shape, genu_model::WrapShape::Ellipsoid { .. }))
+            .count(),
+        31
+    );
     for w in &imp.warnings {
         eprintln!("{w}");
     }
@@ -24,12 +42,17 @@ fn lenhart_model_imports_with_all_components() {
 
 #[test]
 fn grand_challenge_model_imports() {
-    let imp = genu_model::osim::import(&project("models/grand_challenge_dm/opensim/DM.osim")).unwrap();
+    let imp =
+        genu_model::osim::import(&project("models/grand_challenge_dm/opensim/DM.osim")).unwrap();
     let m = &imp.model;
     assert_eq!(m.contact_meshes.len(), 3);
     assert_eq!(m.contact_pairs.len(), 2);
     // The implant meshes sit on offset frames of the bones.
-    let femur = m.contact_meshes.iter().find(|c| c.name == "femur_implant").unwrap();
+    let femur = m
+        .contact_meshes
+        .iter()
+        .find(|c| c.name == "femur_implant")
+        .unwrap();
     assert_eq!(femur.frame.body, "femur_r");
     for w in &imp.warnings {
         eprintln!("{w}");
@@ -60,19 +83,35 @@ fn truncated_xml_names_the_open_element() {
     let msg = import_text(cut);
     assert!(msg.contains("damaged.osim"), "{msg}");
     assert!(msg.contains("truncated"), "{msg}");
-    assert!(msg.contains("<CustomJoint name=\"knee_r\">") || msg.contains("<TransformAxis") || msg.contains("<Coordinate"), "{msg}");
+    assert!(
+        msg.contains("<CustomJoint name=\"knee_r\">")
+            || msg.contains("<TransformAxis")
+            || msg.contains("<Coordinate"),
+        "{msg}"
+    );
 }
 
 #[test]
 fn unknown_joint_type_names_element_and_line() {
-    let text = lenhart_text().replacen("<CustomJoint name=\"knee_r\">", "<HingeJoint name=\"knee_r\">", 1);
+    let text = lenhart_text().replacen(
+        "<CustomJoint name=\"knee_r\">",
+        "<HingeJoint name=\"knee_r\">",
+        1,
+    );
     let i = text.find("<HingeJoint").unwrap();
     let j = i + text[i..].find("</CustomJoint>").unwrap();
-    let text = format!("{}</HingeJoint>{}", &text[..j], &text[j + "</CustomJoint>".len()..]);
+    let text = format!(
+        "{}</HingeJoint>{}",
+        &text[..j],
+        &text[j + "</CustomJoint>".len()..]
+    );
     let msg = import_text(&text);
     let line = line_of(&text, "<HingeJoint name=\"knee_r\">");
     assert!(msg.contains("HingeJoint name=\"knee_r\""), "{msg}");
-    assert!(msg.contains(&format!(":{line}:")), "expected line {line}: {msg}");
+    assert!(
+        msg.contains(&format!(":{line}:")),
+        "expected line {line}: {msg}"
+    );
     assert!(msg.contains("unsupported joint type"), "{msg}");
 }
 
@@ -89,7 +128,10 @@ fn spline_with_mismatched_lengths_names_element_and_line() {
     let msg = import_text(&damaged);
     let line = line_of(&damaged, "<SimmSpline");
     assert!(msg.contains("SimmSpline"), "{msg}");
-    assert!(msg.contains(&format!(":{line}:")), "expected line {line}: {msg}");
+    assert!(
+        msg.contains(&format!(":{line}:")),
+        "expected line {line}: {msg}"
+    );
     assert!(msg.contains("x has 13 values but y has 14"), "{msg}");
 }
 
@@ -97,7 +139,10 @@ fn spline_with_mismatched_lengths_names_element_and_line() {
 fn missing_contact_mesh_is_an_error_naming_the_file() {
     let text = lenhart_text().replace("lenhart2015-R-tibia-cartilage.stl", "no-such-tibia.stl");
     let msg = import_text(&text);
-    assert!(msg.contains("no-such-tibia.stl") && msg.contains("tibia_cartilage"), "{msg}");
+    assert!(
+        msg.contains("no-such-tibia.stl") && msg.contains("tibia_cartilage"),
+        "{msg}"
+    );
 }
 
 #[test]
@@ -107,13 +152,21 @@ fn unknown_force_components_are_listed_in_a_warning() {
         "<CoordinateLimitForce name=\"knee_limit\"><coordinate>knee_flex_r</coordinate></CoordinateLimitForce>\n<SpringGeneralizedForce name=\"knee_flex_r\">",
         1,
     );
-    let imp = genu_model::osim::import_str(&text, &project("models/lenhart2015/opensim/x.osim")).unwrap();
-    assert!(imp.warnings.iter().any(|w| w.contains("CoordinateLimitForce 'knee_limit'")), "{:?}", imp.warnings);
+    let imp =
+        genu_model::osim::import_str(&text, &project("models/lenhart2015/opensim/x.osim")).unwrap();
+    assert!(
+        imp.warnings
+            .iter()
+            .any(|w| w.contains("CoordinateLimitForce 'knee_limit'")),
+        "{:?}",
+        imp.warnings
+    );
 }
 
 #[test]
 fn converted_model_round_trips_through_toml() {
-    let imp = genu_model::osim::import(&project("models/lenhart2015/opensim/lenhart2015.osim")).unwrap();
+    let imp =
+        genu_model::osim::import(&project("models/lenhart2015/opensim/lenhart2015.osim")).unwrap();
     let text = genu_model::format::to_toml_string(&imp.model).unwrap();
     let back = genu_model::format::from_toml_str(&text, Path::new("memory")).unwrap();
     assert_eq!(back, imp.model);
@@ -121,7 +174,10 @@ fn converted_model_round_trips_through_toml() {
 
 #[test]
 fn converted_model_folders_load() {
-    for (dir, ligaments) in [("models/lenhart2015", 76), ("models/grand_challenge_dm", 149)] {
+    for (dir, ligaments) in [
+        ("models/lenhart2015", 76),
+        ("models/grand_challenge_dm", 149),
+    ] {
         let m = genu_model::format::load(&project(dir)).unwrap_or_else(|e| panic!("{dir}: {e}"));
         assert_eq!(m.ligaments.len(), ligaments, "{dir}");
         assert!(m.knee.is_some(), "{dir} has its knee definition");

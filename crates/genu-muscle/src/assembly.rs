@@ -72,41 +72,69 @@ impl Layout {
         let mut row_of = vec![None; nc];
         for (k, &c) in self.equations.iter().enumerate() {
             if c >= nc {
-                return Err(MuscleError::Layout(format!("equation {k}: coordinate index {c} out of range")));
+                return Err(MuscleError::Layout(format!(
+                    "equation {k}: coordinate index {c} out of range"
+                )));
             }
             if row_of[c].replace(k).is_some() {
-                return Err(MuscleError::Layout(format!("coordinate '{}' has two equations", model.coordinates[c].name)));
+                return Err(MuscleError::Layout(format!(
+                    "coordinate '{}' has two equations",
+                    model.coordinates[c].name
+                )));
             }
         }
         for &m in &self.muscles {
             if m >= model.muscles.len() {
-                return Err(MuscleError::Layout(format!("muscle index {m} out of range")));
+                return Err(MuscleError::Layout(format!(
+                    "muscle index {m} out of range"
+                )));
             }
         }
         for &c in &self.free {
             if c >= nc || row_of[c].is_none() {
-                return Err(MuscleError::Layout(format!("free reaction on coordinate {c}, which has no equation")));
+                return Err(MuscleError::Layout(format!(
+                    "free reaction on coordinate {c}, which has no equation"
+                )));
             }
         }
         for k in &self.couplings {
             if k.coordinate >= nc || k.driver >= nc || row_of[k.driver].is_none() {
-                return Err(MuscleError::Layout(format!("coupling {} -> {}: the driver needs an equation", k.driver, k.coordinate)));
+                return Err(MuscleError::Layout(format!(
+                    "coupling {} -> {}: the driver needs an equation",
+                    k.driver, k.coordinate
+                )));
             }
-            if row_of[k.coordinate].is_some() || self.free.contains(&k.coordinate) || self.couplings.iter().any(|o| o.driver == k.coordinate) {
+            if row_of[k.coordinate].is_some()
+                || self.free.contains(&k.coordinate)
+                || self.couplings.iter().any(|o| o.driver == k.coordinate)
+            {
                 return Err(MuscleError::Layout(format!("coupled coordinate '{}' must have no equation, reaction or coupling of its own", model.coordinates[k.coordinate].name)));
             }
         }
         let mut has_reserve = vec![false; nc];
         for r in &self.reserves {
-            let name = model.coordinates.get(r.coordinate).map_or("?", |c| c.name.as_str());
+            let name = model
+                .coordinates
+                .get(r.coordinate)
+                .map_or("?", |c| c.name.as_str());
             if r.coordinate >= nc || row_of[r.coordinate].is_none() {
-                return Err(MuscleError::Layout(format!("reserve on coordinate '{name}', which has no equation")));
+                return Err(MuscleError::Layout(format!(
+                    "reserve on coordinate '{name}', which has no equation"
+                )));
             }
             if std::mem::replace(&mut has_reserve[r.coordinate], true) {
-                return Err(MuscleError::Layout(format!("two reserves on coordinate '{name}'")));
+                return Err(MuscleError::Layout(format!(
+                    "two reserves on coordinate '{name}'"
+                )));
             }
-            if !(r.optimal_force > 0.0 && r.optimal_force.is_finite() && r.volume > 0.0 && r.volume.is_finite()) {
-                return Err(MuscleError::Layout(format!("reserve on '{name}': optimal force and volume must be positive")));
+            if !(r.optimal_force > 0.0
+                && r.optimal_force.is_finite()
+                && r.volume > 0.0
+                && r.volume.is_finite())
+            {
+                return Err(MuscleError::Layout(format!(
+                    "reserve on '{name}': optimal force and volume must be positive"
+                )));
             }
         }
         Ok(())
@@ -138,10 +166,25 @@ pub struct FrameInput<'a> {
 }
 
 /// The recruitment problem of one frame (`power` p in 2..=5).
-pub fn assemble(model: &Model, layout: &Layout, input: &FrameInput, power: f64) -> Result<Problem, MuscleError> {
+pub fn assemble(
+    model: &Model,
+    layout: &Layout,
+    input: &FrameInput,
+    power: f64,
+) -> Result<Problem, MuscleError> {
     let nc = model.coordinates.len();
     let nm = model.muscles.len();
-    let dim = |what: &'static str, found: usize, expected: usize| if found == expected { Ok(()) } else { Err(MuscleError::Dimension { what, expected, found }) };
+    let dim = |what: &'static str, found: usize, expected: usize| {
+        if found == expected {
+            Ok(())
+        } else {
+            Err(MuscleError::Dimension {
+                what,
+                expected,
+                found,
+            })
+        }
+    };
     dim("moment-arm rows", input.moment_arms.nrows(), nc)?;
     dim("moment-arm columns", input.moment_arms.ncols(), nm)?;
     dim("generalised forces", input.generalised_forces.len(), nc)?;
@@ -153,7 +196,11 @@ pub fn assemble(model: &Model, layout: &Layout, input: &FrameInput, power: f64) 
     if !input.passive.is_empty() {
         dim("passive forces", input.passive.len(), nm)?;
     }
-    dim("coupling slopes", input.coupling_slopes.len(), layout.couplings.len())?;
+    dim(
+        "coupling slopes",
+        input.coupling_slopes.len(),
+        layout.couplings.len(),
+    )?;
     let rows = layout.equations.len();
     let n = layout.muscles.len();
     let mut c = DMatrix::zeros(rows, layout.columns());
@@ -207,7 +254,9 @@ pub fn assemble(model: &Model, layout: &Layout, input: &FrameInput, power: f64) 
             volume[col] = v;
         }
     }
-    Problem::new(c, d, r, strength, volume)?.with_power(power).map_err(MuscleError::from)
+    Problem::new(c, d, r, strength, volume)?
+        .with_power(power)
+        .map_err(MuscleError::from)
 }
 
 /// A frame's recruitment, back in model terms.
@@ -232,7 +281,9 @@ pub struct Recruited {
 pub fn unpack(layout: &Layout, problem: &Problem, solution: &Solution) -> Recruited {
     let n = layout.muscles.len();
     let f = &solution.forces;
-    let reserves = (0..layout.reserves.len()).map(|k| f[n + 2 * k] - f[n + 2 * k + 1]).collect();
+    let reserves = (0..layout.reserves.len())
+        .map(|k| f[n + 2 * k] - f[n + 2 * k + 1])
+        .collect();
     let residual = (&problem.c * f + &problem.d * &solution.free - &problem.r).amax();
     Recruited {
         status: solution.status,
@@ -246,7 +297,13 @@ pub fn unpack(layout: &Layout, problem: &Problem, solution: &Solution) -> Recrui
 }
 
 /// Assembles, solves with `solver` and unpacks one frame.
-pub fn recruit(model: &Model, layout: &Layout, input: &FrameInput, power: f64, solver: &mut impl Recruiter) -> Result<Recruited, MuscleError> {
+pub fn recruit(
+    model: &Model,
+    layout: &Layout,
+    input: &FrameInput,
+    power: f64,
+    solver: &mut impl Recruiter,
+) -> Result<Recruited, MuscleError> {
     let problem = assemble(model, layout, input, power)?;
     let solution = solver.solve(&problem)?;
     Ok(unpack(layout, &problem, &solution))

@@ -16,8 +16,17 @@ fn joints_between(model: &Model, a: BodyId, b: BodyId) -> Vec<usize> {
     };
     let (pa, pb) = (ancestors(a), ancestors(b));
     let common = pa.iter().find(|x| pb.contains(x)).copied().unwrap_or(0);
-    let below = |v: &Vec<BodyId>| v.iter().take_while(|&&x| x != common).copied().collect::<Vec<_>>();
-    below(&pa).into_iter().chain(below(&pb)).filter_map(|x| model.index.joint_of_body[x]).collect()
+    let below = |v: &Vec<BodyId>| {
+        v.iter()
+            .take_while(|&&x| x != common)
+            .copied()
+            .collect::<Vec<_>>()
+    };
+    below(&pa)
+        .into_iter()
+        .chain(below(&pb))
+        .filter_map(|x| model.index.joint_of_body[x])
+        .collect()
 }
 
 /// The coordinates of a joint (each once).
@@ -42,7 +51,10 @@ pub fn spanned_coordinates(model: &Model, muscle: usize) -> Vec<CoordId> {
     for w in pts.windows(2) {
         joints.extend(joints_between(model, w[0].body_id, w[1].body_id));
     }
-    let mut coords: Vec<CoordId> = joints.into_iter().flat_map(|j| joint_coordinates(model, j)).collect();
+    let mut coords: Vec<CoordId> = joints
+        .into_iter()
+        .flat_map(|j| joint_coordinates(model, j))
+        .collect();
     coords.sort_unstable();
     coords.dedup();
     coords
@@ -53,8 +65,15 @@ pub fn spanned_coordinates(model: &Model, muscle: usize) -> Vec<CoordId> {
 /// coordinates; the root coordinates and the `held` ones (the knee's
 /// secondary and the patellofemoral coordinates) carry free reactions;
 /// `reserves` add priced actuators. All model muscles are columns.
-pub fn layout_with_held(model: &Model, root: &[CoordId], held: &[CoordId], reserves: Vec<Reserve>) -> Layout {
-    let mut eq: Vec<CoordId> = (0..model.muscles.len()).flat_map(|m| spanned_coordinates(model, m)).collect();
+pub fn layout_with_held(
+    model: &Model,
+    root: &[CoordId],
+    held: &[CoordId],
+    reserves: Vec<Reserve>,
+) -> Layout {
+    let mut eq: Vec<CoordId> = (0..model.muscles.len())
+        .flat_map(|m| spanned_coordinates(model, m))
+        .collect();
     eq.extend_from_slice(root);
     eq.extend_from_slice(held);
     eq.sort_unstable();
@@ -62,5 +81,11 @@ pub fn layout_with_held(model: &Model, root: &[CoordId], held: &[CoordId], reser
     let mut free: Vec<CoordId> = root.iter().chain(held).copied().collect();
     free.sort_unstable();
     free.dedup();
-    Layout { equations: eq, muscles: (0..model.muscles.len()).collect(), free, reserves, couplings: vec![] }
+    Layout {
+        equations: eq,
+        muscles: (0..model.muscles.len()).collect(),
+        free,
+        reserves,
+        couplings: vec![],
+    }
 }

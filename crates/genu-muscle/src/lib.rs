@@ -13,15 +13,19 @@ pub mod paths;
 pub mod strength;
 
 pub use assembly::{assemble, recruit, unpack, Coupled, FrameInput, Layout, Recruited, Reserve};
-pub use paths::{muscle_state, MuscleState};
 pub use layout::{joint_coordinates, layout_with_held, spanned_coordinates};
+pub use paths::{muscle_state, MuscleState};
 pub use strength::{strength, volume, Fibre, Strength, StrengthModel, SPECIFIC_TENSION};
 
 /// Why a frame's problem cannot be built or solved.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum MuscleError {
     #[error("{what}: {found} given, {expected} expected")]
-    Dimension { what: &'static str, expected: usize, found: usize },
+    Dimension {
+        what: &'static str,
+        expected: usize,
+        found: usize,
+    },
     #[error("layout: {0}")]
     Layout(String),
     #[error(transparent)]

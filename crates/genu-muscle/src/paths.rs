@@ -22,9 +22,20 @@ pub struct MuscleState {
 
 /// Reads the muscles' moment arms and lengths from `paths` (evaluated with
 /// moment arms at the pose of `qd`'s frame) and computes strengths.
-pub fn muscle_state(model: &Model, paths: &ModelPaths, qd: &[f64], strength_model: StrengthModel) -> MuscleState {
+pub fn muscle_state(
+    model: &Model,
+    paths: &ModelPaths,
+    qd: &[f64],
+    strength_model: StrengthModel,
+) -> MuscleState {
     let (nc, nm) = (model.coordinates.len(), model.muscles.len());
-    let mut out = MuscleState { moment_arms: DMatrix::zeros(nc, nm), lengths: vec![0.0; nm], velocities: vec![0.0; nm], strength: vec![0.0; nm], passive: vec![0.0; nm] };
+    let mut out = MuscleState {
+        moment_arms: DMatrix::zeros(nc, nm),
+        lengths: vec![0.0; nm],
+        velocities: vec![0.0; nm],
+        strength: vec![0.0; nm],
+        passive: vec![0.0; nm],
+    };
     for (k, &(kind, i)) in paths.kinds.iter().enumerate() {
         if kind != PathKind::Muscle {
             continue;

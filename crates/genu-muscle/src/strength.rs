@@ -62,7 +62,8 @@ pub fn passive_force_length(l_norm: f64) -> f64 {
     if l_norm <= 1.0 {
         return 0.0;
     }
-    ((PASSIVE_SHAPE * (l_norm - 1.0) / PASSIVE_STRAIN_AT_ONE).exp() - 1.0) / (PASSIVE_SHAPE.exp() - 1.0)
+    ((PASSIVE_SHAPE * (l_norm - 1.0) / PASSIVE_STRAIN_AT_ONE).exp() - 1.0)
+        / (PASSIVE_SHAPE.exp() - 1.0)
 }
 
 /// Force-velocity multiplier f_V(v~), v~ in maximum contraction velocities,
@@ -133,9 +134,16 @@ pub fn strength(m: &Muscle, model: StrengthModel, l_mt: f64, v_mt: f64) -> Stren
     let fibre = rigid_tendon_fibre(m, l_mt, v_mt);
     let f_max = m.max_isometric_force;
     match model {
-        StrengthModel::MaxIsometric => Strength { strength: f_max, passive: 0.0, fibre },
+        StrengthModel::MaxIsometric => Strength {
+            strength: f_max,
+            passive: 0.0,
+            fibre,
+        },
         StrengthModel::ForceLengthVelocity => {
-            let active = f_max * active_force_length(fibre.norm_length) * force_velocity(fibre.norm_velocity) * fibre.cos_pennation;
+            let active = f_max
+                * active_force_length(fibre.norm_length)
+                * force_velocity(fibre.norm_velocity)
+                * fibre.cos_pennation;
             Strength {
                 strength: active.max(MIN_STRENGTH_FRACTION * f_max),
                 passive: f_max * passive_force_length(fibre.norm_length) * fibre.cos_pennation,

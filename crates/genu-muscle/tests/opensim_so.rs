@@ -21,14 +21,16 @@ use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
 use genu_dynamics::{bind_loads, loads_at, InverseDynamics};
-use genu_model::Model;
 use genu_kinematics::path::ModelPaths;
+use genu_model::Model;
 use genu_muscle::{assemble, muscle_state, unpack, FrameInput, Layout, Reserve, StrengthModel};
 use genu_recruitment::{FastSolver, Recruiter, ReferenceSolver, Status};
 use nalgebra::DMatrix;
 
 fn project(rel: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..").join(rel)
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../..")
+        .join(rel)
 }
 
 fn fixture(name: &str) -> PathBuf {
@@ -41,11 +43,16 @@ fn model() -> Model {
 
 fn lines(path: &Path) -> Vec<Vec<String>> {
     let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-    text.lines().filter(|l| !l.trim().is_empty()).map(|l| l.split(',').map(str::to_string).collect()).collect()
+    text.lines()
+        .filter(|l| !l.trim().is_empty())
+        .map(|l| l.split(',').map(str::to_string).collect())
+        .collect()
 }
 
 fn num(s: &str) -> f64 {
-    s.trim().parse().unwrap_or_else(|_| panic!("not a number: {s}"))
+    s.trim()
+        .parse()
+        .unwrap_or_else(|_| panic!("not a number: {s}"))
 }
 
 /// One frame of the fixture problem.
@@ -58,16 +65,38 @@ struct Frame {
 fn problem_frames(m: &Model) -> Vec<Frame> {
     let rows = lines(&fixture("overground_17_so_problem.csv"));
     let header = &rows[0];
-    assert_eq!(&header[..4], ["time", "coordinate", "generalized_force", "reserve_optimal_force"]);
-    let cols: Vec<usize> = m.muscles.iter().map(|mu| header.iter().position(|h| h == &mu.name).unwrap_or_else(|| panic!("problem lacks {}", mu.name))).collect();
+    assert_eq!(
+        &header[..4],
+        [
+            "time",
+            "coordinate",
+            "generalized_force",
+            "reserve_optimal_force"
+        ]
+    );
+    let cols: Vec<usize> = m
+        .muscles
+        .iter()
+        .map(|mu| {
+            header
+                .iter()
+                .position(|h| h == &mu.name)
+                .unwrap_or_else(|| panic!("problem lacks {}", mu.name))
+        })
+        .collect();
     let mut frames: Vec<Frame> = Vec::new();
     for r in &rows[1..] {
         let t = num(&r[0]);
-        let c = m.coordinate(&r[1]).unwrap_or_else(|| panic!("coordinate {}", r[1]));
+        let c = m
+            .coordinate(&r[1])
+            .unwrap_or_else(|| panic!("coordinate {}", r[1]));
         let arms = cols.iter().map(|&k| num(&r[k])).collect();
         match frames.last_mut() {
             Some(f) if f.time == t => f.rows.push((c, num(&r[2]), num(&r[3]), arms)),
-            _ => frames.push(Frame { time: t, rows: vec![(c, num(&r[2]), num(&r[3]), arms)] }),
+            _ => frames.push(Frame {
+                time: t,
+                rows: vec![(c, num(&r[2]), num(&r[3]), arms)],
+            }),
         }
     }
     frames
@@ -76,8 +105,21 @@ fn problem_frames(m: &Model) -> Vec<Frame> {
 /// OpenSim's muscle forces per frame, model muscle order.
 fn opensim_forces(m: &Model) -> (Vec<f64>, Vec<Vec<f64>>) {
     let sto = genu_io::opensim::read_sto(fixture("overground_17_so_force.sto")).expect("so force");
-    let cols: Vec<usize> = m.muscles.iter().map(|mu| sto.index(&mu.name).unwrap_or_else(|| panic!("force lacks {}", mu.name))).collect();
-    (sto.time.clone(), sto.rows.iter().map(|r| cols.iter().map(|&k| r[k]).collect()).collect())
+    let cols: Vec<usize> = m
+        .muscles
+        .iter()
+        .map(|mu| {
+            sto.index(&mu.name)
+                .unwrap_or_else(|| panic!("force lacks {}", mu.name))
+        })
+        .collect();
+    (
+        sto.time.clone(),
+        sto.rows
+            .iter()
+            .map(|r| cols.iter().map(|&k| r[k]).collect())
+            .collect(),
+    )
 }
 
 /// genu's kinematics and inverse dynamics in place of the fixture's moment
@@ -105,26 +147,56 @@ fn static_optimisation_with_genu_moment_arms_and_dynamics() {
     let mut diffs_scipy = vec![Vec::new(); nm];
     let (converged, _) = opensim_converged(&m, &frames, &theirs);
     let reference_rows = lines(&fixture("overground_17_so_reference.csv"));
-    let ref_cols: Vec<usize> = m.muscles.iter().map(|mu| reference_rows[0].iter().position(|h| h == &mu.name).expect("reference muscle")).collect();
+    let ref_cols: Vec<usize> = m
+        .muscles
+        .iter()
+        .map(|mu| {
+            reference_rows[0]
+                .iter()
+                .position(|h| h == &mu.name)
+                .expect("reference muscle")
+        })
+        .collect();
     let mut worst_arm = (0.0, String::new());
     for (k, fr) in frames.iter().enumerate() {
         let (q, u, a) = (&kin.1[k], &kin.2[k], &kin.3[k]);
         let tau = id.solve(&m, q, u, a, &loads[k]).expect("id").to_vec();
         paths.evaluate(&m, q, &id.poses, true);
         let state = muscle_state(&m, &paths, u, StrengthModel::MaxIsometric);
-        let mut layout = Layout { muscles: (0..nm).collect(), ..Default::default() };
+        let mut layout = Layout {
+            muscles: (0..nm).collect(),
+            ..Default::default()
+        };
         for (c, _, opt, arms) in &fr.rows {
             layout.equations.push(*c);
-            layout.reserves.push(Reserve { coordinate: *c, optimal_force: *opt, volume: 1.0 });
+            layout.reserves.push(Reserve {
+                coordinate: *c,
+                optimal_force: *opt,
+                volume: 1.0,
+            });
             for i in 0..nm {
                 let d = (state.moment_arms[(*c, i)] - arms[i]).abs();
                 if d > worst_arm.0 {
-                    worst_arm = (d, format!("{} about {} at {:.3} s", m.muscles[i].name, m.coordinates[*c].name, fr.time));
+                    worst_arm = (
+                        d,
+                        format!(
+                            "{} about {} at {:.3} s",
+                            m.muscles[i].name, m.coordinates[*c].name, fr.time
+                        ),
+                    );
                 }
             }
         }
         assert_eq!(state.moment_arms.nrows(), nc);
-        let input = FrameInput { moment_arms: &state.moment_arms, generalised_forces: &tau, applied: &[], strength: &strength, passive: &[], volume: &volume, coupling_slopes: &[] };
+        let input = FrameInput {
+            moment_arms: &state.moment_arms,
+            generalised_forces: &tau,
+            applied: &[],
+            strength: &strength,
+            passive: &[],
+            volume: &volume,
+            coupling_slopes: &[],
+        };
         let problem = assemble(&m, &layout, &input, 3.0).expect("problem");
         let sol = solver.solve(&problem).expect("solve");
         assert_eq!(sol.status, Status::Solved, "frame {k}");
@@ -138,14 +210,34 @@ fn static_optimisation_with_genu_moment_arms_and_dynamics() {
             diffs_scipy[i].push(rec.activations[i] - num(&reference_rows[k + 1][ref_cols[i]]));
         }
     }
-    println!("largest moment-arm difference genu vs OpenSim: {:.2e} m ({})", worst_arm.0, worst_arm.1);
-    let worst_all = print_rms(&m, &[("vs SciPy", &diffs_scipy), ("vs OpenSim", &diffs), ("vs OpenSim conv", &diffs_conv)]);
+    println!(
+        "largest moment-arm difference genu vs OpenSim: {:.2e} m ({})",
+        worst_arm.0, worst_arm.1
+    );
+    let worst_all = print_rms(
+        &m,
+        &[
+            ("vs SciPy", &diffs_scipy),
+            ("vs OpenSim", &diffs),
+            ("vs OpenSim conv", &diffs_conv),
+        ],
+    );
     let acting = acting_muscles(&frames, nm);
     let w_scipy = worst_acting(&m, &acting, &[&diffs_scipy]);
     let w_conv = worst_acting(&m, &acting, &[&diffs_conv]);
     println!("with genu's moment arms and dynamics: worst of any column {} at {:.4} %; worst acting muscle vs the SciPy re-solve {} at {:.4} %, vs OpenSim on its {} converged frames {} at {:.4} % of F_max RMS", worst_all.1, worst_all.0, w_scipy.1, w_scipy.0, converged.iter().filter(|c| **c).count(), w_conv.1, w_conv.0);
-    assert!(w_scipy.0 < 1.0, "{} differs from the re-solve by {:.3} % of F_max RMS", w_scipy.1, w_scipy.0);
-    assert!(w_conv.0 < 1.0, "{} differs from OpenSim by {:.3} % of F_max RMS", w_conv.1, w_conv.0);
+    assert!(
+        w_scipy.0 < 1.0,
+        "{} differs from the re-solve by {:.3} % of F_max RMS",
+        w_scipy.1,
+        w_scipy.0
+    );
+    assert!(
+        w_conv.0 < 1.0,
+        "{} differs from OpenSim by {:.3} % of F_max RMS",
+        w_conv.1,
+        w_conv.0
+    );
 }
 
 /// Muscles with a moment arm in some equation of some frame of the fixture
@@ -170,9 +262,14 @@ fn acting_muscles(frames: &[Frame], nm: usize) -> Vec<bool> {
 fn opensim_converged(m: &Model, frames: &[Frame], theirs: &[Vec<f64>]) -> (Vec<bool>, f64) {
     let reference_rows = lines(&fixture("overground_17_so_reference.csv"));
     let rh = &reference_rows[0];
-    let col = |name: &str| rh.iter().position(|h| h == name).unwrap_or_else(|| panic!("reference lacks {name}"));
+    let col = |name: &str| {
+        rh.iter()
+            .position(|h| h == name)
+            .unwrap_or_else(|| panic!("reference lacks {name}"))
+    };
     let (obj_ref_col, obj_os_col) = (col("objective_reference"), col("objective_opensim"));
-    let force_sto = genu_io::opensim::read_sto(fixture("overground_17_so_force.sto")).expect("so force");
+    let force_sto =
+        genu_io::opensim::read_sto(fixture("overground_17_so_force.sto")).expect("so force");
     let mut worst_miss: f64 = 0.0;
     let flags = frames
         .iter()
@@ -180,8 +277,11 @@ fn opensim_converged(m: &Model, frames: &[Frame], theirs: &[Vec<f64>]) -> (Vec<b
         .map(|(k, fr)| {
             let mut miss: f64 = 0.0;
             for (c, t, _, arms) in &fr.rows {
-                let reserve = force_sto.rows[k][force_sto.index(&format!("{}_reserve", m.coordinates[*c].name)).expect("reserve column")];
-                let lhs: f64 = arms.iter().zip(&theirs[k]).map(|(a, f)| a * f).sum::<f64>() + reserve;
+                let reserve = force_sto.rows[k][force_sto
+                    .index(&format!("{}_reserve", m.coordinates[*c].name))
+                    .expect("reserve column")];
+                let lhs: f64 =
+                    arms.iter().zip(&theirs[k]).map(|(a, f)| a * f).sum::<f64>() + reserve;
                 miss = miss.max((lhs - t).abs());
             }
             worst_miss = worst_miss.max(miss);
@@ -236,9 +336,24 @@ fn print_rms(m: &Model, sets: &[(&str, &Vec<Vec<f64>>)]) -> (f64, String) {
 fn so_kinematics(m: &Model) -> (Vec<f64>, Vec<Vec<f64>>, Vec<Vec<f64>>, Vec<Vec<f64>>) {
     let rows = lines(&fixture("overground_17_so_kinematics.csv"));
     let header = &rows[0];
-    let col = |p: &str, c: &str| header.iter().position(|h| h == &format!("{p}_{c}")).unwrap_or_else(|| panic!("kinematics lacks {p}_{c}"));
+    let col = |p: &str, c: &str| {
+        header
+            .iter()
+            .position(|h| h == &format!("{p}_{c}"))
+            .unwrap_or_else(|| panic!("kinematics lacks {p}_{c}"))
+    };
     let times = rows[1..].iter().map(|r| num(&r[0])).collect();
-    let get = |p: &str| rows[1..].iter().map(|r| m.coordinates.iter().map(|c| num(&r[col(p, &c.name)])).collect()).collect();
+    let get = |p: &str| {
+        rows[1..]
+            .iter()
+            .map(|r| {
+                m.coordinates
+                    .iter()
+                    .map(|c| num(&r[col(p, &c.name)]))
+                    .collect()
+            })
+            .collect()
+    };
     (times, get("q"), get("u"), get("udot"))
 }
 
@@ -261,10 +376,19 @@ fn static_optimisation_forces_agree_with_opensim() {
     let nc = m.coordinates.len();
     // F_max and bounds as OpenSim had them.
     let mus = lines(&fixture("muscles.csv"));
-    let fmax: HashMap<&str, (f64, f64, f64)> = mus[1..].iter().map(|r| (r[0].as_str(), (num(&r[1]), num(&r[2]), num(&r[3])))).collect();
+    let fmax: HashMap<&str, (f64, f64, f64)> = mus[1..]
+        .iter()
+        .map(|r| (r[0].as_str(), (num(&r[1]), num(&r[2]), num(&r[3]))))
+        .collect();
     for mu in &m.muscles {
         let (f, lo, hi) = fmax[mu.name.as_str()];
-        assert!((f - mu.max_isometric_force).abs() < 1e-9 * f, "{}: F_max {} vs {}", mu.name, f, mu.max_isometric_force);
+        assert!(
+            (f - mu.max_isometric_force).abs() < 1e-9 * f,
+            "{}: F_max {} vs {}",
+            mu.name,
+            f,
+            mu.max_isometric_force
+        );
         assert_eq!((lo, hi), (0.0, 1.0), "{}: activation bounds", mu.name);
     }
     let frames = problem_frames(&m);
@@ -275,17 +399,27 @@ fn static_optimisation_forces_agree_with_opensim() {
     let volume = vec![1.0; nm];
     let reference_rows = lines(&fixture("overground_17_so_reference.csv"));
     let rh = &reference_rows[0];
-    let rcol = |name: &str| rh.iter().position(|h| h == name).unwrap_or_else(|| panic!("reference lacks {name}"));
-    let (obj_ref_col, obj_os_col, res_col) = (rcol("objective_reference"), rcol("objective_opensim"), rcol("max_constraint_residual"));
+    let rcol = |name: &str| {
+        rh.iter()
+            .position(|h| h == name)
+            .unwrap_or_else(|| panic!("reference lacks {name}"))
+    };
+    let (obj_ref_col, obj_os_col, res_col) = (
+        rcol("objective_reference"),
+        rcol("objective_opensim"),
+        rcol("max_constraint_residual"),
+    );
     let ref_cols: Vec<usize> = m.muscles.iter().map(|mu| rcol(&mu.name)).collect();
-    let force_sto = genu_io::opensim::read_sto(fixture("overground_17_so_force.sto")).expect("so force");
+    let force_sto =
+        genu_io::opensim::read_sto(fixture("overground_17_so_force.sto")).expect("so force");
     let mut fast = FastSolver::default();
     let mut clarabel = ReferenceSolver::default();
     // [solver][muscle] -> per-frame differences / F_max
     let mut vs_scipy = [vec![Vec::new(); nm], vec![Vec::new(); nm]];
     let mut vs_opensim = [vec![Vec::new(); nm], vec![Vec::new(); nm]];
     let mut vs_opensim_converged = [vec![Vec::new(); nm], vec![Vec::new(); nm]];
-    let (mut worst_eq, mut worst_opensim_eq, mut worst_objective_excess) = (0.0f64, 0.0f64, f64::NEG_INFINITY);
+    let (mut worst_eq, mut worst_opensim_eq, mut worst_objective_excess) =
+        (0.0f64, 0.0f64, f64::NEG_INFINITY);
     let mut converged = 0;
     for (k, fr) in frames.iter().enumerate() {
         assert!((times[k] - fr.time).abs() < 1e-9);
@@ -293,30 +427,57 @@ fn static_optimisation_forces_agree_with_opensim() {
         assert!((num(&rr[0]) - fr.time).abs() < 1e-9);
         let mut ma = DMatrix::zeros(nc, nm);
         let mut tau = vec![0.0; nc];
-        let mut layout = Layout { muscles: (0..nm).collect(), ..Default::default() };
+        let mut layout = Layout {
+            muscles: (0..nm).collect(),
+            ..Default::default()
+        };
         for (c, t, opt, arms) in &fr.rows {
             tau[*c] = *t;
             for (i, &arm) in arms.iter().enumerate() {
                 ma[(*c, i)] = arm;
             }
             layout.equations.push(*c);
-            layout.reserves.push(Reserve { coordinate: *c, optimal_force: *opt, volume: 1.0 });
+            layout.reserves.push(Reserve {
+                coordinate: *c,
+                optimal_force: *opt,
+                volume: 1.0,
+            });
         }
         layout.validate(&m).expect("layout");
-        let input = FrameInput { moment_arms: &ma, generalised_forces: &tau, applied: &[], strength: &strength, passive: &[], volume: &volume, coupling_slopes: &[] };
+        let input = FrameInput {
+            moment_arms: &ma,
+            generalised_forces: &tau,
+            applied: &[],
+            strength: &strength,
+            passive: &[],
+            volume: &volume,
+            coupling_slopes: &[],
+        };
         let problem = assemble(&m, &layout, &input, 3.0).expect("problem");
         // How well OpenSim's own point meets these equations, and whether it is optimal.
         let mut miss: f64 = 0.0;
         for (row, (c, t, _, _)) in fr.rows.iter().enumerate() {
-            let reserve = force_sto.rows[k][force_sto.index(&format!("{}_reserve", m.coordinates[*c].name)).expect("reserve column")];
-            let lhs: f64 = (0..nm).map(|i| problem.c[(row, i)] * theirs[k][i]).sum::<f64>() + reserve;
+            let reserve = force_sto.rows[k][force_sto
+                .index(&format!("{}_reserve", m.coordinates[*c].name))
+                .expect("reserve column")];
+            let lhs: f64 = (0..nm)
+                .map(|i| problem.c[(row, i)] * theirs[k][i])
+                .sum::<f64>()
+                + reserve;
             miss = miss.max((lhs - t).abs());
         }
         worst_opensim_eq = worst_opensim_eq.max(miss);
         let (obj_ref, obj_os) = (num(&rr[obj_ref_col]), num(&rr[obj_os_col]));
-        let opensim_converged = miss < 1e-4 && (obj_os - obj_ref).abs() <= 1e-6 * obj_ref.abs().max(1e-12);
+        let opensim_converged =
+            miss < 1e-4 && (obj_os - obj_ref).abs() <= 1e-6 * obj_ref.abs().max(1e-12);
         converged += usize::from(opensim_converged);
-        for (s, solver) in [&mut fast as &mut dyn Recruiter, &mut clarabel as &mut dyn Recruiter].into_iter().enumerate() {
+        for (s, solver) in [
+            &mut fast as &mut dyn Recruiter,
+            &mut clarabel as &mut dyn Recruiter,
+        ]
+        .into_iter()
+        .enumerate()
+        {
             let sol = solver.solve(&problem).expect("solve");
             assert_eq!(sol.status, Status::Solved, "frame {k}");
             let rec = unpack(&layout, &problem, &sol);
@@ -325,8 +486,10 @@ fn static_optimisation_forces_agree_with_opensim() {
                 // The re-solve's point misses the equations by up to e; a point
                 // that far off can be cheaper than the optimum by up to
                 // sum_j |lambda_j| e (lambda: the objective's sensitivity to r).
-                let slack = sol.multipliers.iter().map(|l| l.abs()).sum::<f64>() * num(&rr[res_col]);
-                worst_objective_excess = worst_objective_excess.max((rec.objective - obj_ref - slack) / obj_ref.abs().max(1e-12));
+                let slack =
+                    sol.multipliers.iter().map(|l| l.abs()).sum::<f64>() * num(&rr[res_col]);
+                worst_objective_excess = worst_objective_excess
+                    .max((rec.objective - obj_ref - slack) / obj_ref.abs().max(1e-12));
             }
             for i in 0..nm {
                 vs_scipy[s][i].push(rec.activations[i] - num(&rr[ref_cols[i]]));
@@ -339,24 +502,78 @@ fn static_optimisation_forces_agree_with_opensim() {
         }
     }
     println!("{} frames; OpenSim converged in {converged} (objective within 1e-6 of the re-solve, equations within 1e-4 N m); its point misses the equations by up to {worst_opensim_eq:.2e} N m", frames.len());
-    let w_scipy = print_rms(&m, &[("fast-SciPy", &vs_scipy[0]), ("Clarabel-SciPy", &vs_scipy[1])]);
-    let w_all = print_rms(&m, &[("fast-OpenSim", &vs_opensim[0]), ("Clarabel-OpenSim", &vs_opensim[1])]);
-    let w_conv = print_rms(&m, &[("fast-OpenSim conv", &vs_opensim_converged[0]), ("Clarabel-OpenSim conv", &vs_opensim_converged[1])]);
-    println!("worst muscle, genu vs the SciPy re-solve (all frames): {} at {:.4} % of F_max RMS", w_scipy.1, w_scipy.0);
-    println!("worst muscle, genu vs OpenSim (all frames): {} at {:.4} % of F_max RMS", w_all.1, w_all.0);
+    let w_scipy = print_rms(
+        &m,
+        &[
+            ("fast-SciPy", &vs_scipy[0]),
+            ("Clarabel-SciPy", &vs_scipy[1]),
+        ],
+    );
+    let w_all = print_rms(
+        &m,
+        &[
+            ("fast-OpenSim", &vs_opensim[0]),
+            ("Clarabel-OpenSim", &vs_opensim[1]),
+        ],
+    );
+    let w_conv = print_rms(
+        &m,
+        &[
+            ("fast-OpenSim conv", &vs_opensim_converged[0]),
+            ("Clarabel-OpenSim conv", &vs_opensim_converged[1]),
+        ],
+    );
+    println!(
+        "worst muscle, genu vs the SciPy re-solve (all frames): {} at {:.4} % of F_max RMS",
+        w_scipy.1, w_scipy.0
+    );
+    println!(
+        "worst muscle, genu vs OpenSim (all frames): {} at {:.4} % of F_max RMS",
+        w_all.1, w_all.0
+    );
     println!("worst muscle, genu vs OpenSim (its {converged} converged frames): {} at {:.4} % of F_max RMS", w_conv.1, w_conv.0);
     let acting = acting_muscles(&frames, nm);
-    let idle: Vec<&str> = (0..nm).filter(|&i| !acting[i]).map(|i| m.muscles[i].name.as_str()).collect();
-    let w_conv_acting = worst_acting(&m, &acting, &[&vs_opensim_converged[0], &vs_opensim_converged[1]]);
+    let idle: Vec<&str> = (0..nm)
+        .filter(|&i| !acting[i])
+        .map(|i| m.muscles[i].name.as_str())
+        .collect();
+    let w_conv_acting = worst_acting(
+        &m,
+        &acting,
+        &[&vs_opensim_converged[0], &vs_opensim_converged[1]],
+    );
     println!("muscles with no moment arm in any equation (not compared): {idle:?}");
-    println!("worst acting muscle, genu vs OpenSim (converged frames): {} at {:.4} % of F_max RMS", w_conv_acting.1, w_conv_acting.0);
+    println!(
+        "worst acting muscle, genu vs OpenSim (converged frames): {} at {:.4} % of F_max RMS",
+        w_conv_acting.1, w_conv_acting.0
+    );
     println!("largest equation residual {worst_eq:.2e}; fast solver's objective relative to the re-solve's, worst frame: {worst_objective_excess:+.3e}");
     assert!(worst_eq < 1e-6, "equations: {worst_eq:e}");
-    assert!(worst_objective_excess < 1e-9, "genu's optimum is worse than the re-solve's by {worst_objective_excess:e}");
-    assert!(w_scipy.0 < 1.0, "{} differs from the re-solve by {:.3} % of F_max RMS", w_scipy.1, w_scipy.0);
-    assert!(2 * converged >= frames.len(), "OpenSim converged in only {converged} of {} frames", frames.len());
-    assert!(idle.iter().all(|n| n.starts_with("vas")), "only the vasti span no equation: {idle:?}");
-    assert!(w_conv_acting.0 < 1.0, "{} differs from OpenSim by {:.3} % of F_max RMS on its converged frames", w_conv_acting.1, w_conv_acting.0);
+    assert!(
+        worst_objective_excess < 1e-9,
+        "genu's optimum is worse than the re-solve's by {worst_objective_excess:e}"
+    );
+    assert!(
+        w_scipy.0 < 1.0,
+        "{} differs from the re-solve by {:.3} % of F_max RMS",
+        w_scipy.1,
+        w_scipy.0
+    );
+    assert!(
+        2 * converged >= frames.len(),
+        "OpenSim converged in only {converged} of {} frames",
+        frames.len()
+    );
+    assert!(
+        idle.iter().all(|n| n.starts_with("vas")),
+        "only the vasti span no equation: {idle:?}"
+    );
+    assert!(
+        w_conv_acting.0 < 1.0,
+        "{} differs from OpenSim by {:.3} % of F_max RMS on its converged frames",
+        w_conv_acting.1,
+        w_conv_acting.0
+    );
 }
 
 /// The right-hand side r of the fixture (OpenSim's inverse dynamics with the
@@ -374,7 +591,9 @@ fn generalised_forces_of_the_problem_agree_with_genu_inverse_dynamics() {
     let mut id = InverseDynamics::new(&m);
     let mut worst: f64 = 0.0;
     for k in 0..times.len() {
-        let tau = id.solve(&m, &qs[k], &us[k], &acc[k], &loads[k]).expect("solve");
+        let tau = id
+            .solve(&m, &qs[k], &us[k], &acc[k], &loads[k])
+            .expect("solve");
         assert!((frames[k].time - times[k]).abs() < 1e-12);
         for (c, t, _, _) in &frames[k].rows {
             worst = worst.max((tau[*c] - t).abs());

@@ -11,7 +11,13 @@ use std::path::PathBuf;
 fn knee() -> PassiveKnee {
     let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../models/lenhart2015");
     let model = genu_model::format::load(&dir).expect("Lenhart model");
-    PassiveKnee::new(&model, |f| genu_model::format::load_mesh(&dir, f).map_err(|e| e.to_string()), 10.0, true).expect("passive knee")
+    PassiveKnee::new(
+        &model,
+        |f| genu_model::format::load_mesh(&dir, f).map_err(|e| e.to_string()),
+        10.0,
+        true,
+    )
+    .expect("passive knee")
 }
 
 #[path = "../../genu-tissue/benches/support/cpu_time.rs"]
@@ -36,10 +42,21 @@ fn run<M: Measurement + 'static>(c: &mut Criterion<M>, what: &str) {
     let prev = s.poses[59].z.clone();
     let target = 60f64.to_radians();
     let e = k.solve(target, &prev, &opts).expect("solve");
-    eprintln!("60 deg from 59 deg: {} iterations, {} evaluations", e.iterations, e.evaluations);
-    c.bench_function(&format!("equilibrium at 60 deg from the 59 deg solution{what}"), |b| {
-        b.iter(|| black_box(k.solve(black_box(target), black_box(&prev), &opts).expect("solve")))
-    });
+    eprintln!(
+        "60 deg from 59 deg: {} iterations, {} evaluations",
+        e.iterations, e.evaluations
+    );
+    c.bench_function(
+        &format!("equilibrium at 60 deg from the 59 deg solution{what}"),
+        |b| {
+            b.iter(|| {
+                black_box(
+                    k.solve(black_box(target), black_box(&prev), &opts)
+                        .expect("solve"),
+                )
+            })
+        },
+    );
     let mut group = c.benchmark_group("sweep");
     group.sample_size(10);
     group.bench_function(format!("passive flexion 0-130 deg by 1 deg{what}"), |b| {

@@ -45,7 +45,10 @@ pub fn resultant(bundles: &[BundleAtPose], x_percent: f64) -> f64 {
     bundles
         .iter()
         .map(|b| {
-            let law = Blankevoort1991 { slack_length: b.length * (1.0 - x_percent / 100.0), ..b.law };
+            let law = Blankevoort1991 {
+                slack_length: b.length * (1.0 - x_percent / 100.0),
+                ..b.law
+            };
             law.evaluate(b.length, 0.0).force * b.direction
         })
         .sum::<Vector3<f64>>()
@@ -56,7 +59,9 @@ pub fn resultant(bundles: &[BundleAtPose], x_percent: f64) -> f64 {
 pub fn calibrate_group(bundles: &[BundleAtPose], target: f64) -> GroupCalibration {
     let g = |x: f64| resultant(bundles, x) - target;
     let n = 200;
-    let xs: Vec<f64> = (0..=n).map(|i| -X_LIMIT + 2.0 * X_LIMIT * i as f64 / n as f64).collect();
+    let xs: Vec<f64> = (0..=n)
+        .map(|i| -X_LIMIT + 2.0 * X_LIMIT * i as f64 / n as f64)
+        .collect();
     let vs: Vec<f64> = xs.iter().map(|&x| g(x)).collect();
     // A sign change: bisection to machine precision.
     let bracket = (0..n).find(|&i| vs[i] == 0.0 || (vs[i] < 0.0) != (vs[i + 1] < 0.0));
@@ -81,7 +86,9 @@ pub fn calibrate_group(bundles: &[BundleAtPose], target: f64) -> GroupCalibratio
         0.5 * (a + b)
     } else {
         // No root: golden section on the quartic around the best grid point.
-        let best = (0..=n).min_by(|&i, &j| vs[i].abs().total_cmp(&vs[j].abs())).unwrap_or(0);
+        let best = (0..=n)
+            .min_by(|&i, &j| vs[i].abs().total_cmp(&vs[j].abs()))
+            .unwrap_or(0);
         let (mut a, mut b) = (xs[best.saturating_sub(1)], xs[(best + 1).min(n)]);
         let phi = 0.5 * (5f64.sqrt() - 1.0);
         for _ in 0..200 {
@@ -95,7 +102,11 @@ pub fn calibrate_group(bundles: &[BundleAtPose], target: f64) -> GroupCalibratio
         }
         0.5 * (a + b)
     };
-    GroupCalibration { x_percent: x, force: resultant(bundles, x), target }
+    GroupCalibration {
+        x_percent: x,
+        force: resultant(bundles, x),
+        target,
+    }
 }
 
 impl PassiveKnee {
@@ -103,22 +114,42 @@ impl PassiveKnee {
     /// pose (flexion, free coordinates z) to the target resultants (N), and
     /// sets the bundles' slack lengths accordingly. Groups not named keep
     /// theirs.
-    pub fn calibrate_slack_lengths(&mut self, flexion: f64, z: &[f64], targets: &[(&str, f64)]) -> Result<Vec<GroupCalibration>, PassiveError> {
+    pub fn calibrate_slack_lengths(
+        &mut self,
+        flexion: f64,
+        z: &[f64],
+        targets: &[(&str, f64)],
+    ) -> Result<Vec<GroupCalibration>, PassiveError> {
         if z.len() != self.free_count() {
-            return Err(PassiveError::Model(format!("{} free coordinates given, {} expected", z.len(), self.free_count())));
+            return Err(PassiveError::Model(format!(
+                "{} free coordinates given, {} expected",
+                z.len(),
+                self.free_count()
+            )));
         }
         let lengths = self.bundle_lengths(flexion, z);
         let directions = self.bundle_directions(flexion, z);
         let mut out = Vec::with_capacity(targets.len());
         for &(group, target) in targets {
-            let members: Vec<usize> = (0..self.bundles.len()).filter(|&k| self.bundles[k].group == group).collect();
+            let members: Vec<usize> = (0..self.bundles.len())
+                .filter(|&k| self.bundles[k].group == group)
+                .collect();
             if members.is_empty() {
                 return Err(PassiveError::Model(format!("no ligament group '{group}'")));
             }
             if !(target >= 0.0) {
-                return Err(PassiveError::Model(format!("target force of '{group}' must be non-negative, got {target}")));
+                return Err(PassiveError::Model(format!(
+                    "target force of '{group}' must be non-negative, got {target}"
+                )));
             }
-            let at: Vec<BundleAtPose> = members.iter().map(|&k| BundleAtPose { law: self.bundles[k].law, length: lengths[k], direction: directions[k] }).collect();
+            let at: Vec<BundleAtPose> = members
+                .iter()
+                .map(|&k| BundleAtPose {
+                    law: self.bundles[k].law,
+                    length: lengths[k],
+                    direction: directions[k],
+                })
+                .collect();
             let c = calibrate_group(&at, target);
             for &k in &members {
                 self.bundles[k].law.slack_length = lengths[k] * (1.0 - c.x_percent / 100.0);
@@ -156,11 +187,24 @@ mod tests {
     /// reproduces the target, and a target beyond reach stops at the bound.
     #[test]
     fn one_group_root_and_bound() {
-        let law = Blankevoort1991 { stiffness: 800.0, transition_strain: 0.06, slack_length: 0.03, damping: 0.0 };
-        let bundles: Vec<BundleAtPose> = [(0.030, Vector3::x()), (0.032, Vector3::new(0.6, 0.8, 0.0)), (0.028, Vector3::y())]
-            .iter()
-            .map(|&(length, direction)| BundleAtPose { law, length, direction })
-            .collect();
+        let law = Blankevoort1991 {
+            stiffness: 800.0,
+            transition_strain: 0.06,
+            slack_length: 0.03,
+            damping: 0.0,
+        };
+        let bundles: Vec<BundleAtPose> = [
+            (0.030, Vector3::x()),
+            (0.032, Vector3::new(0.6, 0.8, 0.0)),
+            (0.028, Vector3::y()),
+        ]
+        .iter()
+        .map(|&(length, direction)| BundleAtPose {
+            law,
+            length,
+            direction,
+        })
+        .collect();
         let target = resultant(&bundles, 4.2);
         let c = calibrate_group(&bundles, target);
         assert!((c.x_percent - 4.2).abs() < 1e-9, "{}", c.x_percent);

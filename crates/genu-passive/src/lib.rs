@@ -152,7 +152,8 @@ pub struct Bundle {
 /// The name of the ligament a bundle belongs to: its name without the
 /// trailing bundle number.
 pub fn group_of(name: &str) -> String {
-    name.trim_end_matches(|c: char| c.is_ascii_digit()).to_string()
+    name.trim_end_matches(|c: char| c.is_ascii_digit())
+        .to_string()
 }
 
 /// Loads of one contact site at an equilibrium, in the femur's anatomical
@@ -312,12 +313,18 @@ impl KneeBodies {
 /// The bundle of the model's ligament i.
 fn bundle(model: &Model, i: usize, patella: BodyId) -> Result<Bundle, PassiveError> {
     let l = &model.ligaments[i];
-    let path = PathEvaluator::new(model, &l.name, &l.path).map_err(|e| PassiveError::Model(e.to_string()))?;
+    let path = PathEvaluator::new(model, &l.name, &l.path)
+        .map_err(|e| PassiveError::Model(e.to_string()))?;
     Ok(Bundle {
         name: l.name.clone(),
         group: group_of(&l.name),
         ligament: i,
-        law: Blankevoort1991 { stiffness: l.linear_stiffness, transition_strain: l.transition_strain, slack_length: l.slack_length, damping: 0.0 },
+        law: Blankevoort1991 {
+            stiffness: l.linear_stiffness,
+            transition_strain: l.transition_strain,
+            slack_length: l.slack_length,
+            damping: 0.0,
+        },
         on_patella: l.path.points.iter().any(|p| p.body_id == patella),
         path,
     })
@@ -369,7 +376,10 @@ fn force_component(elastic_tendon: bool, i: usize) -> bool {
 }
 
 /// A contact-mesh description by name.
-fn contact_mesh<'a>(model: &'a Model, name: &str) -> Result<&'a genu_model::ContactMesh, PassiveError> {
+fn contact_mesh<'a>(
+    model: &'a Model,
+    name: &str,
+) -> Result<&'a genu_model::ContactMesh, PassiveError> {
     model
         .contact_meshes
         .iter()
@@ -395,19 +405,31 @@ fn layer_law(
 ) -> Result<PressureLaw, PassiveError> {
     let k = PressureLaw::layer_bulk_modulus(desc.elastic_modulus, desc.poissons_ratio);
     let Some(bone) = bone.filter(|_| desc.use_variable_thickness) else {
-        return Ok(PressureLaw::Layer { bulk_modulus: k, thickness: desc.thickness });
+        return Ok(PressureLaw::Layer {
+            bulk_modulus: k,
+            thickness: desc.thickness,
+        });
     };
     let c = ContactMesh::new(desc.name.clone(), cartilage)?;
     let b = ContactMesh::new(format!("{} bone", desc.name), bone)?;
     let h = genu_tissue::thickness_along_normals(&c, &b, desc.max_thickness);
     let mut found: Vec<f64> = h.iter().flatten().copied().collect();
     found.sort_by(f64::total_cmp);
-    let median = found.get(found.len() / 2).copied().unwrap_or(desc.thickness);
+    let median = found
+        .get(found.len() / 2)
+        .copied()
+        .unwrap_or(desc.thickness);
     let thickness = h
         .iter()
-        .map(|h| h.unwrap_or(median).clamp(desc.min_thickness, desc.max_thickness))
+        .map(|h| {
+            h.unwrap_or(median)
+                .clamp(desc.min_thickness, desc.max_thickness)
+        })
         .collect();
-    Ok(PressureLaw::LayerPerTriangle { bulk_modulus: k, thickness })
+    Ok(PressureLaw::LayerPerTriangle {
+        bulk_modulus: k,
+        thickness,
+    })
 }
 
 impl PassiveKnee {
@@ -424,7 +446,16 @@ impl PassiveKnee {
         compression: f64,
         free_patella: bool,
     ) -> Result<PassiveKnee, PassiveError> {
-        Self::with_patella(model, mesh, compression, if free_patella { PatellaMode::RigidTendon } else { PatellaMode::Held })
+        Self::with_patella(
+            model,
+            mesh,
+            compression,
+            if free_patella {
+                PatellaMode::RigidTendon
+            } else {
+                PatellaMode::Held
+            },
+        )
     }
 
     /// As [`PassiveKnee::new`], with the patella's mode.
@@ -437,34 +468,76 @@ impl PassiveKnee {
         let free_patella = mode != PatellaMode::Held;
         let elastic_tendon = mode == PatellaMode::ElasticTendon;
         let model = model.clone();
-        let knee = model.knee.clone().ok_or_else(|| PassiveError::Model("the model defines no knee".into()))?;
-        let coord = |n: &str| model.index.coordinates.get(n).copied().ok_or_else(|| PassiveError::Model(format!("no coordinate '{n}'")));
+        let knee = model
+            .knee
+            .clone()
+            .ok_or_else(|| PassiveError::Model("the model defines no knee".into()))?;
+        let coord = |n: &str| {
+            model
+                .index
+                .coordinates
+                .get(n)
+                .copied()
+                .ok_or_else(|| PassiveError::Model(format!("no coordinate '{n}'")))
+        };
         // The tibiofemoral joint's six coordinates, flexion first.
-        let ji = *model.index.joints.get(&knee.tibiofemoral_joint).ok_or_else(|| PassiveError::Model(format!("no joint '{}'", knee.tibiofemoral_joint)))?;
+        let ji = *model
+            .index
+            .joints
+            .get(&knee.tibiofemoral_joint)
+            .ok_or_else(|| {
+                PassiveError::Model(format!("no joint '{}'", knee.tibiofemoral_joint))
+            })?;
         let genu_model::JointKind::Custom { axes } = &model.joints[ji].kind else {
-            return Err(PassiveError::Model(format!("joint '{}' is not a custom joint", knee.tibiofemoral_joint)));
+            return Err(PassiveError::Model(format!(
+                "joint '{}' is not a custom joint",
+                knee.tibiofemoral_joint
+            )));
         };
         let mut tf = Vec::new();
         for ax in axes.iter() {
-            let name = ax.coordinate.as_deref().ok_or_else(|| PassiveError::Model(format!("an axis of '{}' has no coordinate", knee.tibiofemoral_joint)))?;
+            let name = ax.coordinate.as_deref().ok_or_else(|| {
+                PassiveError::Model(format!(
+                    "an axis of '{}' has no coordinate",
+                    knee.tibiofemoral_joint
+                ))
+            })?;
             tf.push(coord(name)?);
         }
         if tf.len() != 6 {
-            return Err(PassiveError::Model(format!("joint '{}' has {} coordinates, 6 expected", knee.tibiofemoral_joint, tf.len())));
+            return Err(PassiveError::Model(format!(
+                "joint '{}' has {} coordinates, 6 expected",
+                knee.tibiofemoral_joint,
+                tf.len()
+            )));
         }
         let flexion = tf[0];
         let tibiofemoral = [tf[1], tf[2], tf[3], tf[4], tf[5]];
-        let param = PatellarParameterisation::new(&model, &knee).map_err(|e| PassiveError::Model(e.to_string()))?;
+        let param = PatellarParameterisation::new(&model, &knee)
+            .map_err(|e| PassiveError::Model(e.to_string()))?;
 
         // Ligaments spanning knee bodies only; the patellar tendon is rigid.
-        let knee_bodies = [&knee.femur.body, &knee.tibia.body, &knee.patella.body]
-            .map(|b| model.body(b).ok_or_else(|| PassiveError::Model(format!("the knee names an unknown body '{b}'"))));
+        let knee_bodies = [&knee.femur.body, &knee.tibia.body, &knee.patella.body].map(|b| {
+            model
+                .body(b)
+                .ok_or_else(|| PassiveError::Model(format!("the knee names an unknown body '{b}'")))
+        });
         let knee_bodies: Vec<BodyId> = knee_bodies.into_iter().collect::<Result<_, _>>()?;
-        let bodies = KneeBodies { femur: knee_bodies[0], tibia: knee_bodies[1], patella: knee_bodies[2] };
+        let bodies = KneeBodies {
+            femur: knee_bodies[0],
+            tibia: knee_bodies[1],
+            patella: knee_bodies[2],
+        };
         let mut bundles = Vec::new();
         for (i, l) in model.ligaments.iter().enumerate() {
             let tendon = knee.patellar_tendon.bundles.contains(&l.name);
-            if (tendon && !elastic_tendon) || !l.path.points.iter().all(|p| bodies.contains(&model, p.body_id)) {
+            if (tendon && !elastic_tendon)
+                || !l
+                    .path
+                    .points
+                    .iter()
+                    .all(|p| bodies.contains(&model, p.body_id))
+            {
                 continue;
             }
             bundles.push(bundle(&model, i, bodies.patella)?);
@@ -472,31 +545,67 @@ impl PassiveKnee {
 
         // Contact.
         let load = |file: &str, mesh: &mut dyn FnMut(&str) -> Result<TriangleMesh, String>| {
-            mesh(file).map(tissue_mesh).map_err(|message| PassiveError::Mesh { file: file.to_string(), message })
+            mesh(file)
+                .map(tissue_mesh)
+                .map_err(|message| PassiveError::Mesh {
+                    file: file.to_string(),
+                    message,
+                })
         };
         let fem = contact_mesh(&model, "femur_cartilage")?;
         let tib = contact_mesh(&model, "tibia_cartilage")?;
         let pat = contact_mesh(&model, "patella_cartilage")?;
-        let fem_bone_file = fem.back_mesh_file.clone().ok_or_else(|| PassiveError::Model("femur_cartilage has no back (bone) mesh".into()))?;
+        let fem_bone_file = fem
+            .back_mesh_file
+            .clone()
+            .ok_or_else(|| PassiveError::Model("femur_cartilage has no back (bone) mesh".into()))?;
         let fem_mesh = load(&fem.mesh_file, &mut mesh)?;
         let fem_bone = load(&fem_bone_file, &mut mesh)?;
         let tib_mesh = load(&tib.mesh_file, &mut mesh)?;
         let pat_mesh = load(&pat.mesh_file, &mut mesh)?;
-        let tib_bone = tib.back_mesh_file.as_deref().map(|f| load(f, &mut mesh)).transpose()?;
-        let pat_bone = pat.back_mesh_file.as_deref().map(|f| load(f, &mut mesh)).transpose()?;
+        let tib_bone = tib
+            .back_mesh_file
+            .as_deref()
+            .map(|f| load(f, &mut mesh))
+            .transpose()?;
+        let pat_bone = pat
+            .back_mesh_file
+            .as_deref()
+            .map(|f| load(f, &mut mesh))
+            .transpose()?;
         let tibia_law = layer_law(tib, &tib_mesh, tib_bone.as_ref())?;
         let patella_law = layer_law(pat, &pat_mesh, pat_bone.as_ref())?;
-        let frame = |f: &genu_model::BodyFrame| Frame { body: f.body_id, offset: f.offset.isometry() };
-        let (femur_mesh, tibia_mesh, patella_mesh) = (frame(&fem.frame), frame(&tib.frame), frame(&pat.frame));
+        let frame = |f: &genu_model::BodyFrame| Frame {
+            body: f.body_id,
+            offset: f.offset.isometry(),
+        };
+        let (femur_mesh, tibia_mesh, patella_mesh) =
+            (frame(&fem.frame), frame(&tib.frame), frame(&pat.frame));
         // The ML plane through the tibial origin, in the tibial mesh frame.
         let ml = tibia_mesh.offset.rotation.inverse() * (Vector3::z() * knee.side.lateral_sign());
-        let options = ContactOptions { smoothing: Some(CONTACT_SMOOTHING), ..ContactOptions::default() };
-        let mut contact = KneeContact::new(&fem_mesh, &fem_bone, &tib_mesh, &pat_mesh, &ml, &tibia_law, &patella_law, options)?;
+        let options = ContactOptions {
+            smoothing: Some(CONTACT_SMOOTHING),
+            ..ContactOptions::default()
+        };
+        let mut contact = KneeContact::new(
+            &fem_mesh,
+            &fem_bone,
+            &tib_mesh,
+            &pat_mesh,
+            &ml,
+            &tibia_law,
+            &patella_law,
+            options,
+        )?;
         // Tibial origin in the mesh frame for the split plane: KneeContact
         // splits through the mesh frame's origin; the two coincide in the
         // Lenhart model (checked here rather than assumed).
         if tibia_mesh.offset.translation.vector.norm() > 1e-9 {
-            contact.tibiofemoral.split_by_plane(&Point3::from(-(tibia_mesh.offset.inverse().translation.vector)), &ml, ["tf_medial", "tf_lateral"]);
+            contact.tibiofemoral.split_by_plane(
+                &Point3::from(-(tibia_mesh.offset.inverse().translation.vector)),
+                &ml,
+                ["tf_medial", "tf_lateral"],
+            );
         }
 
         let mut q: Vec<f64> = model.coordinates.iter().map(|c| c.default_value).collect();
@@ -535,7 +644,12 @@ impl PassiveKnee {
 
     /// The patellofemoral joint's coordinates (rotations, translations).
     pub fn patellar_coordinates(&self) -> Vec<CoordId> {
-        self.param.rotations.iter().chain(self.param.translations.iter()).copied().collect()
+        self.param
+            .rotations
+            .iter()
+            .chain(self.param.translations.iter())
+            .copied()
+            .collect()
     }
 
     /// Number of free coordinates.
@@ -554,7 +668,11 @@ impl PassiveKnee {
 
     /// The free coordinates of the model's default pose.
     pub fn default_free(&self) -> Vec<f64> {
-        let mut z: Vec<f64> = self.tibiofemoral.iter().map(|&c| self.model.coordinates[c].default_value).collect();
+        let mut z: Vec<f64> = self
+            .tibiofemoral
+            .iter()
+            .map(|&c| self.model.coordinates[c].default_value)
+            .collect();
         if self.elastic_tendon {
             z.extend(self.patellar_coordinates().iter().map(|&c| self.q[c]));
         } else if self.free_patella {
@@ -579,11 +697,18 @@ impl PassiveKnee {
     /// Returns their names.
     pub fn add_multi_joint_ligaments(&mut self) -> Result<Vec<String>, PassiveError> {
         let model = &self.model;
-        let bodies = KneeBodies { femur: self.knee.femur.body_id, tibia: self.knee.tibia.body_id, patella: self.knee.patella.body_id };
+        let bodies = KneeBodies {
+            femur: self.knee.femur.body_id,
+            tibia: self.knee.tibia.body_id,
+            patella: self.knee.patella.body_id,
+        };
         let mut added = Vec::new();
         for (i, l) in model.ligaments.iter().enumerate() {
             let points = &l.path.points;
-            if points.iter().any(|p| bodies.below(model, p.body_id)) && !points.iter().all(|p| bodies.contains(model, p.body_id)) && !self.bundles.iter().any(|b| b.ligament == i) {
+            if points.iter().any(|p| bodies.below(model, p.body_id))
+                && !points.iter().all(|p| bodies.contains(model, p.body_id))
+                && !self.bundles.iter().any(|b| b.ligament == i)
+            {
                 added.push(bundle(model, i, bodies.patella)?);
             }
         }
@@ -639,7 +764,9 @@ impl PassiveKnee {
             return g;
         }
         let s = self.patella_of(z);
-        let (ds, dq) = self.param.jacobians(&self.model, &self.q, &self.poses, &s, &self.tibiofemoral);
+        let (ds, dq) =
+            self.param
+                .jacobians(&self.model, &self.q, &self.poses, &s, &self.tibiofemoral);
         for i in 0..5 {
             for j in 0..3 {
                 g[(self.param.translations[j], i)] = dq[(j, i)];
@@ -669,8 +796,14 @@ impl PassiveKnee {
     pub fn flexion_map(&self, z: &[f64]) -> DVector<f64> {
         let mut g = DVector::zeros(self.model.coordinates.len());
         g[self.flexion] = 1.0;
-        let s = if self.elastic_tendon { self.param.parameters_of(&self.poses, &self.q).0 } else { self.patella_of(z) };
-        let (_, dq) = self.param.jacobians(&self.model, &self.q, &self.poses, &s, &[self.flexion]);
+        let s = if self.elastic_tendon {
+            self.param.parameters_of(&self.poses, &self.q).0
+        } else {
+            self.patella_of(z)
+        };
+        let (_, dq) = self
+            .param
+            .jacobians(&self.model, &self.q, &self.poses, &s, &[self.flexion]);
         for j in 0..3 {
             g[self.param.translations[j]] += dq[(j, 0)];
         }
@@ -710,7 +843,13 @@ impl PassiveKnee {
     /// frozen bundle tensions `forces` and contact wrenches (tibia,
     /// patella): the geometric part of the stiffness is its derivative.
     /// Needs kinematics and the taut bundles' paths only, no contact search.
-    pub fn frozen_generalised(&mut self, flexion: f64, z: &[f64], forces: &[f64], wrenches: &(Vector6<f64>, Vector6<f64>)) -> DVector<f64> {
+    pub fn frozen_generalised(
+        &mut self,
+        flexion: f64,
+        z: &[f64],
+        forces: &[f64],
+        wrenches: &(Vector6<f64>, Vector6<f64>),
+    ) -> DVector<f64> {
         self.place(flexion, z);
         let nc = self.model.coordinates.len();
         let mut tau = DVector::zeros(nc);
@@ -721,7 +860,14 @@ impl PassiveKnee {
             if forces[k] > 0.0 {
                 let path = &self.model.ligaments[b.ligament].path;
                 b.path.evaluate(&self.model, path, &self.q, &self.poses);
-                b.path.moment_arms(&self.model, path, &self.q, &self.poses, &self.jac, &mut self.moment_arms);
+                b.path.moment_arms(
+                    &self.model,
+                    path,
+                    &self.q,
+                    &self.poses,
+                    &self.jac,
+                    &mut self.moment_arms,
+                );
                 for c in 0..nc {
                     tau[c] += forces[k] * self.moment_arms[c];
                 }
@@ -766,7 +912,14 @@ impl PassiveKnee {
             if f.force <= 0.0 && f.df_dl == 0.0 {
                 continue;
             }
-            b.path.moment_arms(&self.model, path, &self.q, &self.poses, &self.jac, &mut self.moment_arms);
+            b.path.moment_arms(
+                &self.model,
+                path,
+                &self.q,
+                &self.poses,
+                &self.jac,
+                &mut self.moment_arms,
+            );
             let r = DVector::from_column_slice(&self.moment_arms);
             tau_q.axpy(f.force, &r, 1.0);
             if with_stiffness {
@@ -776,7 +929,12 @@ impl PassiveKnee {
             }
             if b.on_patella && f.force > 0.0 && !self.elastic_tendon {
                 // Force on the patella from this bundle (for the tendon's reaction).
-                let points: Vec<_> = b.path.current_points().iter().map(|p| (p.body, p.ground)).collect();
+                let points: Vec<_> = b
+                    .path
+                    .current_points()
+                    .iter()
+                    .map(|p| (p.body, p.ground))
+                    .collect();
                 let pts: Vec<Point3<f64>> = points.iter().map(|p| p.1).collect();
                 let (_, pf) = path_point_forces(&pts, f.force);
                 for (i, (body, _)) in points.iter().enumerate() {
@@ -790,21 +948,41 @@ impl PassiveKnee {
         let x_ft = x_f * self.tibia_mesh.in_ground(&self.poses);
         let x_fp = x_f * self.patella_mesh.in_ground(&self.poses);
         let empty = |p: &genu_tissue::ContactPair| genu_tissue::PairResult {
-            sites: p.site_names().iter().map(|n| genu_tissue::SiteResult::empty(n)).collect(),
+            sites: p
+                .site_names()
+                .iter()
+                .map(|n| genu_tissue::SiteResult::empty(n))
+                .collect(),
             regulariser: None,
         };
         let tf = match &self.faces {
             _ if !self.contact_active => empty(&self.contact.tibiofemoral),
-            Some(f) => self.contact.tibiofemoral.evaluate_on_faces(&x_ft, &f[0], with_stiffness),
+            Some(f) => self
+                .contact
+                .tibiofemoral
+                .evaluate_on_faces(&x_ft, &f[0], with_stiffness),
             None => self.contact.tibiofemoral.evaluate(&x_ft, with_stiffness),
         };
         let (pf, pb) = if self.free_patella && self.contact_active {
             match &self.faces {
-                Some(f) => (self.contact.patellofemoral.evaluate_on_faces(&x_fp, &f[1], with_stiffness), self.contact.patella_bone.evaluate_on_faces(&x_fp, &f[2], with_stiffness)),
-                None => (self.contact.patellofemoral.evaluate(&x_fp, with_stiffness), self.contact.patella_bone.evaluate(&x_fp, with_stiffness)),
+                Some(f) => (
+                    self.contact
+                        .patellofemoral
+                        .evaluate_on_faces(&x_fp, &f[1], with_stiffness),
+                    self.contact
+                        .patella_bone
+                        .evaluate_on_faces(&x_fp, &f[2], with_stiffness),
+                ),
+                None => (
+                    self.contact.patellofemoral.evaluate(&x_fp, with_stiffness),
+                    self.contact.patella_bone.evaluate(&x_fp, with_stiffness),
+                ),
             }
         } else {
-            (empty(&self.contact.patellofemoral), empty(&self.contact.patella_bone))
+            (
+                empty(&self.contact.patellofemoral),
+                empty(&self.contact.patella_bone),
+            )
         };
         let q_tibia = tf.total_wrench();
         let q_patella = pf.total_wrench() + pb.total_wrench();
@@ -827,15 +1005,34 @@ impl PassiveKnee {
         if self.free_patella && !self.elastic_tendon {
             let r_gf = self.femur_mesh.in_ground(&self.poses).rotation;
             patella_force += r_gf * (q_patella.fixed_rows::<3>(3).into_owned());
-            let a = self.poses.body[self.knee_tibia()] * Point3::from(self.knee.patellar_tendon.tibia_point);
+            let a = self.poses.body[self.knee_tibia()]
+                * Point3::from(self.knee.patellar_tendon.tibia_point);
             let p = x_gp * Point3::from(self.knee.patellar_tendon.patella_point);
             tendon_force = patella_force.dot(&(p - a).normalize());
         }
-        let contact = genu_tissue::KneeContactResult { tibiofemoral: tf, patellofemoral: pf, patella_bone: pb };
-        KneeForces { generalised: tau_q, elastic: with_stiffness.then_some(elastic), forces, lengths, contact, wrenches: (q_tibia, q_patella), tendon_force }
+        let contact = genu_tissue::KneeContactResult {
+            tibiofemoral: tf,
+            patellofemoral: pf,
+            patella_bone: pb,
+        };
+        KneeForces {
+            generalised: tau_q,
+            elastic: with_stiffness.then_some(elastic),
+            forces,
+            lengths,
+            contact,
+            wrenches: (q_tibia, q_patella),
+            tendon_force,
+        }
     }
 
-    fn evaluate(&mut self, flexion: f64, z: &[f64], with_stiffness: bool, geometric: bool) -> Evaluation {
+    fn evaluate(
+        &mut self,
+        flexion: f64,
+        z: &[f64],
+        with_stiffness: bool,
+        geometric: bool,
+    ) -> Evaluation {
         let k = self.knee_forces(flexion, z, with_stiffness);
         let g = self.coordinate_map(z);
         let tau = g.transpose() * &k.generalised;
@@ -852,21 +1049,34 @@ impl PassiveKnee {
                     let minus = self.frozen_generalised(flexion, &zp, &k.forces, &k.wrenches);
                     let gm = self.coordinate_map(&zp);
                     zp[i] = z[i];
-                    h.set_column(i, &(h.column(i) + (gp.transpose() * plus - gm.transpose() * minus) / (2.0 * step)));
+                    h.set_column(
+                        i,
+                        &(h.column(i)
+                            + (gp.transpose() * plus - gm.transpose() * minus) / (2.0 * step)),
+                    );
                 }
                 self.place(flexion, z);
             }
             h
         });
-        Evaluation { tau, stiffness, forces: k.forces, lengths: k.lengths, contact: k.contact, tendon_force: k.tendon_force }
+        Evaluation {
+            tau,
+            stiffness,
+            forces: k.forces,
+            lengths: k.lengths,
+            contact: k.contact,
+            tendon_force: k.tendon_force,
+        }
     }
 
     /// The patella's body and the unit direction (ground) from the tendon's
     /// tibial to its patellar attachment at the current pose: a force on the
     /// patella along it is held by the rigid tendon's tension.
     pub fn tendon_direction(&self) -> (BodyId, Vector3<f64>) {
-        let a = self.poses.body[self.knee_tibia()] * Point3::from(self.knee.patellar_tendon.tibia_point);
-        let p = self.poses.body[self.patella_mesh.body] * Point3::from(self.knee.patellar_tendon.patella_point);
+        let a = self.poses.body[self.knee_tibia()]
+            * Point3::from(self.knee.patellar_tendon.tibia_point);
+        let p = self.poses.body[self.patella_mesh.body]
+            * Point3::from(self.knee.patellar_tendon.patella_point);
         (self.patella_mesh.body, (p - a).normalize())
     }
 
@@ -876,25 +1086,59 @@ impl PassiveKnee {
 
     /// Solves the equilibrium at knee flexion `flexion` (rad) from the free
     /// coordinates `start` (e.g. the previous degree's solution).
-    pub fn solve(&mut self, flexion: f64, start: &[f64], options: &SolveOptions) -> Result<Equilibrium, PassiveError> {
+    pub fn solve(
+        &mut self,
+        flexion: f64,
+        start: &[f64],
+        options: &SolveOptions,
+    ) -> Result<Equilibrium, PassiveError> {
         let nz = self.free_count();
         if start.len() != nz {
-            return Err(PassiveError::Model(format!("{} free coordinates given, {} expected", start.len(), nz)));
+            return Err(PassiveError::Model(format!(
+                "{} free coordinates given, {} expected",
+                start.len(),
+                nz
+            )));
         }
         let elastic = self.elastic_tendon;
         let is_force = move |i: usize| force_component(elastic, i);
         let geometric = options.geometric_stiffness;
-        let o = newton::solve(start, &is_force, options, |z, jac| self.evaluate(flexion, z, jac, jac && geometric));
+        let o = newton::solve(start, &is_force, options, |z, jac| {
+            self.evaluate(flexion, z, jac, jac && geometric)
+        });
         if !o.converged {
-            return Err(PassiveError::NotConverged { flexion_deg: flexion.to_degrees(), iterations: o.iterations, force: o.force, moment: o.moment });
+            return Err(PassiveError::NotConverged {
+                flexion_deg: flexion.to_degrees(),
+                iterations: o.iterations,
+                force: o.force,
+                moment: o.moment,
+            });
         }
-        Ok(self.equilibrium(flexion, o.z.as_slice(), o.point, o.iterations, o.evaluations, o.force, o.moment))
+        Ok(self.equilibrium(
+            flexion,
+            o.z.as_slice(),
+            o.point,
+            o.iterations,
+            o.evaluations,
+            o.force,
+            o.moment,
+        ))
     }
 
     #[allow(clippy::too_many_arguments)]
-    fn equilibrium(&mut self, flexion: f64, z: &[f64], e: Evaluation, iterations: usize, evaluations: usize, fr: f64, mr: f64) -> Equilibrium {
+    fn equilibrium(
+        &mut self,
+        flexion: f64,
+        z: &[f64],
+        e: Evaluation,
+        iterations: usize,
+        evaluations: usize,
+        fr: f64,
+        mr: f64,
+    ) -> Equilibrium {
         self.place(flexion, z);
-        let x_fa = self.femur_mesh.in_ground(&self.poses).inverse() * self.femur_anatomical.in_ground(&self.poses);
+        let x_fa = self.femur_mesh.in_ground(&self.poses).inverse()
+            * self.femur_anatomical.in_ground(&self.poses);
         let r_fa = x_fa.rotation;
         let sites = e
             .contact
@@ -926,7 +1170,9 @@ impl PassiveKnee {
             measures: genu_eval::clinical_measures(&self.knee, &self.poses),
             tibia_translation: {
                 let j = &self.model.joints[self.tf_joint];
-                let x_fm = self.poses.joint_frame[self.tf_joint].inverse() * self.poses.body[j.child_frame.body_id] * j.child_frame.offset.isometry();
+                let x_fm = self.poses.joint_frame[self.tf_joint].inverse()
+                    * self.poses.body[j.child_frame.body_id]
+                    * j.child_frame.offset.isometry();
                 x_fm.rotation.inverse() * x_fm.translation.vector
             },
         }
@@ -936,7 +1182,8 @@ impl PassiveKnee {
     /// (x anterior, y superior, z right): forces on the tibia or patella,
     /// centres of pressure from the tibial origin (m).
     pub fn sites_in_tibia(&self, contact: &genu_tissue::KneeContactResult) -> Vec<SiteLoad> {
-        let x_ta = self.femur_mesh.in_ground(&self.poses).inverse() * self.tibia_anatomical.in_ground(&self.poses);
+        let x_ta = self.femur_mesh.in_ground(&self.poses).inverse()
+            * self.tibia_anatomical.in_ground(&self.poses);
         contact
             .sites()
             .iter()
@@ -964,7 +1211,12 @@ impl PassiveKnee {
     }
 
     /// Residual and stiffness at (flexion, z), for tests of the Jacobian.
-    pub fn residual_and_stiffness(&mut self, flexion: f64, z: &[f64], geometric: bool) -> (DVector<f64>, DMatrix<f64>) {
+    pub fn residual_and_stiffness(
+        &mut self,
+        flexion: f64,
+        z: &[f64],
+        geometric: bool,
+    ) -> (DVector<f64>, DMatrix<f64>) {
         let e = self.evaluate(flexion, z, true, geometric);
         (e.tau, e.stiffness.unwrap_or_else(|| DMatrix::zeros(0, 0)))
     }
@@ -993,7 +1245,10 @@ impl PassiveKnee {
         let (model, q, poses) = (&self.model, &self.q, &self.poses);
         self.bundles
             .iter_mut()
-            .map(|b| b.path.evaluate(model, &model.ligaments[b.ligament].path, q, poses))
+            .map(|b| {
+                b.path
+                    .evaluate(model, &model.ligaments[b.ligament].path, q, poses)
+            })
             .collect()
     }
 
@@ -1005,12 +1260,18 @@ impl PassiveKnee {
         self.bundles
             .iter_mut()
             .map(|b| {
-                b.path.evaluate(model, &model.ligaments[b.ligament].path, q, poses);
+                b.path
+                    .evaluate(model, &model.ligaments[b.ligament].path, q, poses);
                 let p = b.path.current_points();
                 let n = p.len();
-                if n < 2 { Vector3::zeros() } else { (p[n - 2].ground - p[n - 1].ground).try_normalize(0.0).unwrap_or_else(Vector3::zeros) }
+                if n < 2 {
+                    Vector3::zeros()
+                } else {
+                    (p[n - 2].ground - p[n - 1].ground)
+                        .try_normalize(0.0)
+                        .unwrap_or_else(Vector3::zeros)
+                }
             })
             .collect()
     }
 }
-

@@ -59,7 +59,10 @@ pub fn residual_norms(tau: &DVector<f64>, is_force: &dyn Fn(usize) -> bool) -> (
 /// The tolerances (N, N m) at a load (N).
 pub fn tolerances(options: &SolveOptions, load: f64) -> (f64, f64) {
     let grow = (options.relative_tolerance * load / options.force_tolerance).max(1.0);
-    (options.force_tolerance * grow, options.moment_tolerance * grow)
+    (
+        options.force_tolerance * grow,
+        options.moment_tolerance * grow,
+    )
 }
 
 /// Solves residual(z) = 0 from `start`. `evaluate(z, with_jacobian)`
@@ -86,7 +89,18 @@ pub fn solve<E: NewtonPoint>(
         let stop = if !finite {
             Some("the residual is not finite")
         } else if fr <= ft && mr <= mt {
-            return Outcome { z, point: e, converged: true, iterations, evaluations, force: fr, moment: mr, force_tolerance: ft, moment_tolerance: mt, stop: None };
+            return Outcome {
+                z,
+                point: e,
+                converged: true,
+                iterations,
+                evaluations,
+                force: fr,
+                moment: mr,
+                force_tolerance: ft,
+                moment_tolerance: mt,
+                stop: None,
+            };
         } else if iterations >= options.max_iterations {
             Some("iteration limit")
         } else if options.time_limit.is_some_and(|l| t0.elapsed() > l) {
@@ -95,10 +109,24 @@ pub fn solve<E: NewtonPoint>(
             None
         };
         if stop.is_some() {
-            return Outcome { z, point: e, converged: false, iterations, evaluations, force: fr, moment: mr, force_tolerance: ft, moment_tolerance: mt, stop };
+            return Outcome {
+                z,
+                point: e,
+                converged: false,
+                iterations,
+                evaluations,
+                force: fr,
+                moment: mr,
+                force_tolerance: ft,
+                moment_tolerance: mt,
+                stop,
+            };
         }
         iterations += 1;
-        let h = e.jacobian().cloned().unwrap_or_else(|| DMatrix::zeros(nz, nz));
+        let h = e
+            .jacobian()
+            .cloned()
+            .unwrap_or_else(|| DMatrix::zeros(nz, nz));
         let tau = e.residual().clone();
         let m0 = merit(&tau);
         // Newton step, then Levenberg-Marquardt steps of growing damping on
@@ -115,7 +143,9 @@ pub fn solve<E: NewtonPoint>(
                 let a = wh.transpose() * &wh + DMatrix::identity(nz, nz) * mu.max(1e-300);
                 a.cholesky().map(|c| c.solve(&(-(wh.transpose() * &wt))))
             };
-            let Some(mut dz) = dz.filter(|d| d.iter().all(|x| x.is_finite())) else { continue };
+            let Some(mut dz) = dz.filter(|d| d.iter().all(|x| x.is_finite())) else {
+                continue;
+            };
             // Scaled so that no translation moves more than max_step and no
             // angle more than max_angle_step.
             let scale = (0..nz)
@@ -141,7 +171,18 @@ pub fn solve<E: NewtonPoint>(
             }
         }
         let Some((zn, en)) = accepted else {
-            return Outcome { z, point: e, converged: false, iterations, evaluations, force: fr, moment: mr, force_tolerance: ft, moment_tolerance: mt, stop: Some("no step decreases the residual") };
+            return Outcome {
+                z,
+                point: e,
+                converged: false,
+                iterations,
+                evaluations,
+                force: fr,
+                moment: mr,
+                force_tolerance: ft,
+                moment_tolerance: mt,
+                stop: Some("no step decreases the residual"),
+            };
         };
         z = zn;
         e = match en {

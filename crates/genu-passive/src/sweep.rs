@@ -19,13 +19,26 @@ pub struct Sweep {
 /// Solves every flexion angle from `from_deg` to `to_deg` (inclusive) by
 /// `step_deg`, starting at the model's default pose; stops at the first
 /// angle that does not converge and keeps what it solved.
-pub fn sweep(knee: &mut PassiveKnee, from_deg: f64, to_deg: f64, step_deg: f64, options: &SolveOptions) -> Sweep {
+pub fn sweep(
+    knee: &mut PassiveKnee,
+    from_deg: f64,
+    to_deg: f64,
+    step_deg: f64,
+    options: &SolveOptions,
+) -> Sweep {
     let mut poses = Vec::new();
     let failure = sweep_into(knee, from_deg, to_deg, step_deg, options, &mut poses).err();
     Sweep { poses, failure }
 }
 
-fn sweep_into(knee: &mut PassiveKnee, from_deg: f64, to_deg: f64, step_deg: f64, options: &SolveOptions, out: &mut Vec<Equilibrium>) -> Result<(), PassiveError> {
+fn sweep_into(
+    knee: &mut PassiveKnee,
+    from_deg: f64,
+    to_deg: f64,
+    step_deg: f64,
+    options: &SolveOptions,
+    out: &mut Vec<Equilibrium>,
+) -> Result<(), PassiveError> {
     if !(step_deg > 0.0) || !(to_deg >= from_deg) {
         return Err(PassiveError::Model(format!("sweep {from_deg}..{to_deg} by {step_deg}: the step must be positive and the range increasing")));
     }
@@ -40,7 +53,11 @@ fn sweep_into(knee: &mut PassiveKnee, from_deg: f64, to_deg: f64, step_deg: f64,
                 let guess: Vec<f64> = if len >= 2 {
                     let pp = &out[len - 2];
                     let t = (flexion - prev.flexion) / (prev.flexion - pp.flexion);
-                    prev.z.iter().zip(&pp.z).map(|(a, b)| a + t * (a - b)).collect()
+                    prev.z
+                        .iter()
+                        .zip(&pp.z)
+                        .map(|(a, b)| a + t * (a - b))
+                        .collect()
                 } else {
                     prev.z.clone()
                 };
@@ -48,7 +65,9 @@ fn sweep_into(knee: &mut PassiveKnee, from_deg: f64, to_deg: f64, step_deg: f64,
                     Ok(e) => e,
                     Err(_) => match knee.solve(flexion, &prev.z.clone(), options) {
                         Ok(e) => e,
-                        Err(_) => continuation(knee, prev.flexion, prev.z.clone(), flexion, options)?,
+                        Err(_) => {
+                            continuation(knee, prev.flexion, prev.z.clone(), flexion, options)?
+                        }
                     },
                 }
             }
@@ -59,13 +78,23 @@ fn sweep_into(knee: &mut PassiveKnee, from_deg: f64, to_deg: f64, step_deg: f64,
 }
 
 /// Halved flexion steps from a solved pose to `target`.
-fn continuation(knee: &mut PassiveKnee, from: f64, mut z: Vec<f64>, target: f64, options: &SolveOptions) -> Result<Equilibrium, PassiveError> {
+fn continuation(
+    knee: &mut PassiveKnee,
+    from: f64,
+    mut z: Vec<f64>,
+    target: f64,
+    options: &SolveOptions,
+) -> Result<Equilibrium, PassiveError> {
     let mut at = from;
     let mut step = (target - from) / 2.0;
     let mut iterations = 0;
     let mut evaluations = 0;
     loop {
-        let next = if (target - at).abs() <= step.abs() { target } else { at + step };
+        let next = if (target - at).abs() <= step.abs() {
+            target
+        } else {
+            at + step
+        };
         match knee.solve(next, &z, options) {
             Ok(mut e) => {
                 iterations += e.iterations;
@@ -103,7 +132,10 @@ pub fn groups(knee: &PassiveKnee) -> Vec<(String, Vec<usize>)> {
 
 /// Sum of the bundle tensions of each ligament (N), in [`groups`] order.
 pub fn group_forces(knee: &PassiveKnee, eq: &Equilibrium) -> Vec<f64> {
-    groups(knee).iter().map(|(_, ks)| ks.iter().map(|&k| eq.bundle_forces[k]).sum()).collect()
+    groups(knee)
+        .iter()
+        .map(|(_, ks)| ks.iter().map(|&k| eq.bundle_forces[k]).sum())
+        .collect()
 }
 
 /// Per-degree table: clinical tibiofemoral and patellofemoral measures (mm,
@@ -147,7 +179,13 @@ pub fn kinematics_table(knee: &PassiveKnee, sweep: &[Equilibrium]) -> String {
             e.tendon_force
         );
         for site in &e.sites {
-            let _ = write!(s, ",{:.4},{:.3},{:.4}", site.force.norm(), site.contact_area * 1e6, site.peak_pressure * 1e-6);
+            let _ = write!(
+                s,
+                ",{:.4},{:.3},{:.4}",
+                site.force.norm(),
+                site.contact_area * 1e6,
+                site.peak_pressure * 1e-6
+            );
         }
         for f in group_forces(knee, e) {
             let _ = write!(s, ",{f:.4}");
@@ -237,18 +275,35 @@ pub fn summary(knee: &PassiveKnee, sweep: &[Equilibrium]) -> String {
     let _ = writeln!(s, "tibial anterior translation: {:.2} mm at {:.0} deg .. {:.2} mm at {:.0}; {:.2} at the start, {:.2} at the end (change {:+.2} mm)", ap.0, ap.1, ap.2, ap.3, first.measures.tf.ap * 1e3, last.measures.tf.ap * 1e3, (last.measures.tf.ap - first.measures.tf.ap) * 1e3);
     let at = range_of(sweep, |e| e.tibia_translation.x * 1e3);
     let _ = writeln!(s, "tibial anterior translation from the flexion axis (joint translation in tibial axes): {:.2} mm at {:.0} deg .. {:.2} mm at {:.0}; {:.2} at the start, {:.2} at the end (change {:+.2} mm)", at.0, at.1, at.2, at.3, first.tibia_translation.x * 1e3, last.tibia_translation.x * 1e3, (last.tibia_translation.x - first.tibia_translation.x) * 1e3);
-    let _ = writeln!(s, "largest tension per ligament (sum of bundles), at flexion; strongest bundle:");
+    let _ = writeln!(
+        s,
+        "largest tension per ligament (sum of bundles), at flexion; strongest bundle:"
+    );
     for (gi, (g, ks)) in groups(knee).iter().enumerate() {
-        let (f, at) = sweep.iter().map(|e| (group_forces(knee, e)[gi], e.flexion.to_degrees())).fold((0.0, 0.0), |a, b| if b.0 > a.0 { b } else { a });
+        let (f, at) = sweep
+            .iter()
+            .map(|e| (group_forces(knee, e)[gi], e.flexion.to_degrees()))
+            .fold((0.0, 0.0), |a, b| if b.0 > a.0 { b } else { a });
         let (bf, bk, bat) = ks
             .iter()
-            .flat_map(|&k| sweep.iter().map(move |e| (e.bundle_forces[k], k, e.flexion.to_degrees())))
+            .flat_map(|&k| {
+                sweep
+                    .iter()
+                    .map(move |e| (e.bundle_forces[k], k, e.flexion.to_degrees()))
+            })
             .fold((0.0, ks[0], 0.0), |a, b| if b.0 > a.0 { b } else { a });
-        let _ = writeln!(s, "  {g:6} {f:8.2} N at {at:5.1} deg; {} {bf:.2} N at {bat:.1} deg", knee.bundles[bk].name);
+        let _ = writeln!(
+            s,
+            "  {g:6} {f:8.2} N at {at:5.1} deg; {} {bf:.2} N at {bat:.1} deg",
+            knee.bundles[bk].name
+        );
     }
     let (tmin, _, tmax, tat) = range_of(sweep, |e| e.tendon_force);
     if knee.free_patella {
-        let _ = writeln!(s, "  PT (rigid tendon reaction) {tmin:.2} .. {tmax:.2} N (largest at {tat:.1} deg)");
+        let _ = writeln!(
+            s,
+            "  PT (rigid tendon reaction) {tmin:.2} .. {tmax:.2} N (largest at {tat:.1} deg)"
+        );
     }
     s
 }

@@ -12,7 +12,13 @@ fn model_dir() -> PathBuf {
 fn knee(free_patella: bool) -> PassiveKnee {
     let dir = model_dir();
     let model = genu_model::format::load(&dir).unwrap();
-    PassiveKnee::new(&model, |f| genu_model::format::load_mesh(&dir, f).map_err(|e| e.to_string()), 10.0, free_patella).unwrap()
+    PassiveKnee::new(
+        &model,
+        |f| genu_model::format::load_mesh(&dir, f).map_err(|e| e.to_string()),
+        10.0,
+        free_patella,
+    )
+    .unwrap()
 }
 
 /// The analytic force stiffness plus the differenced geometric part is the
@@ -69,9 +75,15 @@ fn stiffness_matches_central_differences() {
     // Issue 4's criterion (relative 1e-5), on the smooth branch and with
     // the contact searched anew alike.
     assert!(worst_exact < 1e-5, "stiffness error {worst_exact}");
-    assert!(worst_searched < 1e-5, "stiffness error, contact searched {worst_searched}");
+    assert!(
+        worst_searched < 1e-5,
+        "stiffness error, contact searched {worst_searched}"
+    );
     // The geometric part is small but not nothing.
-    assert!(worst_quasi > worst_exact, "quasi {worst_quasi} exact {worst_exact}");
+    assert!(
+        worst_quasi > worst_exact,
+        "quasi {worst_quasi} exact {worst_exact}"
+    );
 }
 
 /// Acceptance 4: set known slack lengths (a different x per ligament),
@@ -94,7 +106,10 @@ fn slack_calibration_recovers_known_slack_lengths() {
     }
     let truth: Vec<f64> = k.bundles.iter().map(|b| b.law.slack_length).collect();
     let targets = k.group_resultants(0.0, &z, &names);
-    assert!(targets.iter().all(|&t| t > 1.0), "every group taut: {targets:?}");
+    assert!(
+        targets.iter().all(|&t| t > 1.0),
+        "every group taut: {targets:?}"
+    );
     for b in k.bundles.iter_mut() {
         b.law.slack_length *= 1.05;
     }
@@ -107,10 +122,22 @@ fn slack_calibration_recovers_known_slack_lengths() {
         assert!(rel < 1e-3, "{}: {} vs {}", b.name, b.law.slack_length, t);
     }
     for ((c, x), g) in result.iter().zip(&known).zip(&names) {
-        assert!((c.x_percent - x).abs() < 1e-6, "{g}: x {} vs {x}", c.x_percent);
-        assert!((c.force - c.target).abs() < 1e-6 * c.target.max(1.0), "{g}: {} vs {}", c.force, c.target);
+        assert!(
+            (c.x_percent - x).abs() < 1e-6,
+            "{g}: x {} vs {x}",
+            c.x_percent
+        );
+        assert!(
+            (c.force - c.target).abs() < 1e-6 * c.target.max(1.0),
+            "{g}: {} vs {}",
+            c.force,
+            c.target
+        );
     }
-    eprintln!("calibrated {} groups; worst slack-length error {worst:.2e}", names.len());
+    eprintln!(
+        "calibrated {} groups; worst slack-length error {worst:.2e}",
+        names.len()
+    );
 }
 
 /// Acceptance 3: the sweep converges at every degree from 0 to 130, the
@@ -125,23 +152,50 @@ fn passive_flexion_sweep_converges_every_degree() {
     assert!(s.failure.is_none(), "{:?}", s.failure);
     assert_eq!(s.poses.len(), 131);
     let ie = |d: usize| s.poses[d].measures.tf.ie.to_degrees();
-    assert!(ie(35) - ie(0) > 5.0, "internal rotation with flexion: {} -> {}", ie(0), ie(35));
+    assert!(
+        ie(35) - ie(0) > 5.0,
+        "internal rotation with flexion: {} -> {}",
+        ie(0),
+        ie(35)
+    );
     // Anterior translation of the tibia from the flexion axis grows with
     // flexion at every step of 10 degrees.
     let ant = |d: usize| s.poses[d].tibia_translation.x;
     for d in (10..=130).step_by(10) {
-        assert!(ant(d) > ant(d - 10), "anterior translation {} at {} deg, {} at {d}", ant(d - 10), d - 10, ant(d));
+        assert!(
+            ant(d) > ant(d - 10),
+            "anterior translation {} at {} deg, {} at {d}",
+            ant(d - 10),
+            d - 10,
+            ant(d)
+        );
     }
     for e in &s.poses {
         assert!(e.residual_force.is_finite() && e.iterations <= opts.max_iterations);
     }
     // Against the committed coupling table (tests/fixtures/passive): the
     // same code gives the same solutions to well within the tolerance.
-    let committed = std::fs::read_to_string(PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../tests/fixtures/passive/coupling.csv")).unwrap();
+    let committed = std::fs::read_to_string(
+        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../tests/fixtures/passive/coupling.csv"),
+    )
+    .unwrap();
     let now = sweep::coupling_table(&k, &s.poses);
-    let parse = |t: &str| -> Vec<Vec<f64>> { t.lines().skip(1).map(|l| l.split(',').map(|v| v.parse().unwrap()).collect()).collect() };
+    let parse = |t: &str| -> Vec<Vec<f64>> {
+        t.lines()
+            .skip(1)
+            .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
+            .collect()
+    };
     let (a, b) = (parse(&committed), parse(&now));
     assert_eq!(a.len(), b.len());
-    let worst = a.iter().flatten().zip(b.iter().flatten()).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max);
-    assert!(worst < 2e-4, "coupling table differs from the committed one by {worst} (rad or m)");
+    let worst = a
+        .iter()
+        .flatten()
+        .zip(b.iter().flatten())
+        .map(|(x, y)| (x - y).abs())
+        .fold(0.0, f64::max);
+    assert!(
+        worst < 2e-4,
+        "coupling table differs from the committed one by {worst} (rad or m)"
+    );
 }

@@ -44,21 +44,35 @@ pub struct BandPoint {
 /// Mean and SD over trials at each whole degree any of them reaches; each
 /// trial given as (flexion per frame, value per frame).
 pub fn mean_band(trials: &[(&[f64], &[f64])]) -> Vec<BandPoint> {
-    let sampled: Vec<Vec<(i64, f64)>> = trials.iter().map(|(f, y)| at_whole_degrees(f, y)).collect();
+    let sampled: Vec<Vec<(i64, f64)>> =
+        trials.iter().map(|(f, y)| at_whole_degrees(f, y)).collect();
     let mut degrees: Vec<i64> = sampled.iter().flatten().map(|(d, _)| *d).collect();
     degrees.sort_unstable();
     degrees.dedup();
     degrees
         .into_iter()
         .filter_map(|d| {
-            let v: Vec<f64> = sampled.iter().filter_map(|s| s.iter().find(|(k, _)| *k == d).map(|(_, v)| *v)).filter(|v| v.is_finite()).collect();
+            let v: Vec<f64> = sampled
+                .iter()
+                .filter_map(|s| s.iter().find(|(k, _)| *k == d).map(|(_, v)| *v))
+                .filter(|v| v.is_finite())
+                .collect();
             if v.is_empty() {
                 return None;
             }
             let n = v.len() as f64;
             let mean = v.iter().sum::<f64>() / n;
-            let sd = if v.len() > 1 { (v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt() } else { f64::NAN };
-            Some(BandPoint { flexion_deg: d as f64, mean, sd, n: v.len() })
+            let sd = if v.len() > 1 {
+                (v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt()
+            } else {
+                f64::NAN
+            };
+            Some(BandPoint {
+                flexion_deg: d as f64,
+                mean,
+                sd,
+                n: v.len(),
+            })
         })
         .collect()
 }
@@ -66,10 +80,29 @@ pub fn mean_band(trials: &[(&[f64], &[f64])]) -> Vec<BandPoint> {
 /// The band (mean +- SD, where two or more trials contribute) and the bold
 /// mean line as plot series.
 pub fn band_series(band: &[BandPoint], label: &str, color: &str) -> Vec<Series> {
-    let area = band.iter().map(|b| if b.sd.is_finite() { (b.flexion_deg, b.mean - b.sd, b.mean + b.sd) } else { (b.flexion_deg, f64::NAN, f64::NAN) }).collect();
+    let area = band
+        .iter()
+        .map(|b| {
+            if b.sd.is_finite() {
+                (b.flexion_deg, b.mean - b.sd, b.mean + b.sd)
+            } else {
+                (b.flexion_deg, f64::NAN, f64::NAN)
+            }
+        })
+        .collect();
     vec![
-        Series { label: format!("{label} ± SD"), color: color.into(), kind: SeriesKind::Band(area), style: LineStyle::Normal },
-        Series::line(format!("{label} mean"), color, band.iter().map(|b| (b.flexion_deg, b.mean)).collect()).with_style(LineStyle::Bold),
+        Series {
+            label: format!("{label} ± SD"),
+            color: color.into(),
+            kind: SeriesKind::Band(area),
+            style: LineStyle::Normal,
+        },
+        Series::line(
+            format!("{label} mean"),
+            color,
+            band.iter().map(|b| (b.flexion_deg, b.mean)).collect(),
+        )
+        .with_style(LineStyle::Bold),
     ]
 }
 

@@ -27,15 +27,25 @@ use svg::{escape, LineStyle, Plot, Series, SeriesKind};
 #[derive(Debug, thiserror::Error)]
 pub enum ReportError {
     #[error("{file}: {source}")]
-    Io { file: String, source: std::io::Error },
+    Io {
+        file: String,
+        source: std::io::Error,
+    },
     #[error("{file}:{line}: {message}")]
-    Format { file: String, line: usize, message: String },
+    Format {
+        file: String,
+        line: usize,
+        message: String,
+    },
     #[error(transparent)]
     Sto(#[from] genu_io::IoError),
 }
 
 fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> ReportError + '_ {
-    move |source| ReportError::Io { file: path.display().to_string(), source }
+    move |source| ReportError::Io {
+        file: path.display().to_string(),
+        source,
+    }
 }
 
 /// The 17 clinical measures plotted against TF flexion: (joint, column
@@ -66,11 +76,22 @@ pub const CONTACT_FORCES: &str = "_contact_forces.csv";
 pub const LIGAMENT_FORCES: &str = "_ligament_forces.csv";
 pub const MUSCLE_FORCES: &str = "_muscle_forces.csv";
 pub const FDK_STATUS: &str = "_fdk_status.csv";
-pub const TRIAL_FILES: [&str; 5] = [CLINICAL_MEASURES, CONTACT_FORCES, LIGAMENT_FORCES, MUSCLE_FORCES, FDK_STATUS];
+pub const TRIAL_FILES: [&str; 5] = [
+    CLINICAL_MEASURES,
+    CONTACT_FORCES,
+    LIGAMENT_FORCES,
+    MUSCLE_FORCES,
+    FDK_STATUS,
+];
 
-pub(crate) const PALETTE: [&str; 8] = ["#1f77b4", "#ff7f0e", "#2ca02c", "#9467bd", "#8c564b", "#e377c2", "#17becf", "#7f7f7f"];
+pub(crate) const PALETTE: [&str; 8] = [
+    "#1f77b4", "#ff7f0e", "#2ca02c", "#9467bd", "#8c564b", "#e377c2", "#17becf", "#7f7f7f",
+];
 /// Ten distinguishable colours for the ten largest muscle forces.
-pub(crate) const PALETTE10: [&str; 10] = ["#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2", "#7f7f7f", "#bcbd22", "#17becf"];
+pub(crate) const PALETTE10: [&str; 10] = [
+    "#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2", "#7f7f7f",
+    "#bcbd22", "#17becf",
+];
 pub(crate) const REFERENCE_COLOR: &str = "#d62728";
 pub(crate) const MODEL_COLOR: &str = "#1f77b4";
 pub(crate) const TRIAL_COLOR: &str = "#555555";
@@ -85,7 +106,12 @@ pub struct NumTable {
 impl NumTable {
     pub fn column(&self, name: &str) -> Option<Vec<f64>> {
         let i = self.header.iter().position(|h| h == name)?;
-        Some(self.rows.iter().map(|r| r.get(i).copied().unwrap_or(f64::NAN)).collect())
+        Some(
+            self.rows
+                .iter()
+                .map(|r| r.get(i).copied().unwrap_or(f64::NAN))
+                .collect(),
+        )
     }
 }
 
@@ -93,7 +119,12 @@ impl NumTable {
 /// its line number (fields trimmed; no quoting, as genu writes them).
 pub(crate) fn csv_records(text: &str) -> (Vec<String>, Vec<(usize, Vec<String>)>) {
     let mut lines = text.lines();
-    let header = lines.next().unwrap_or("").split(',').map(|s| s.trim().to_string()).collect();
+    let header = lines
+        .next()
+        .unwrap_or("")
+        .split(',')
+        .map(|s| s.trim().to_string())
+        .collect();
     let records = lines
         .enumerate()
         .filter(|(_, l)| !l.trim().is_empty())
@@ -111,10 +142,27 @@ pub fn read_num_csv(path: &Path) -> Result<NumTable, ReportError> {
     for (line, fields) in records {
         // An empty cell is a missing value (as spreadsheets and genu_io's
         // CSV writer have it for NaN).
-        let row: Result<Vec<f64>, _> = fields.iter().map(|s| if s.is_empty() { Ok(f64::NAN) } else { s.parse::<f64>() }).collect();
-        let row = row.map_err(|e| ReportError::Format { file: file.clone(), line, message: format!("not a number: {e}") })?;
+        let row: Result<Vec<f64>, _> = fields
+            .iter()
+            .map(|s| {
+                if s.is_empty() {
+                    Ok(f64::NAN)
+                } else {
+                    s.parse::<f64>()
+                }
+            })
+            .collect();
+        let row = row.map_err(|e| ReportError::Format {
+            file: file.clone(),
+            line,
+            message: format!("not a number: {e}"),
+        })?;
         if row.len() != header.len() {
-            return Err(ReportError::Format { file: file.clone(), line, message: format!("{} fields, header has {}", row.len(), header.len()) });
+            return Err(ReportError::Format {
+                file: file.clone(),
+                line,
+                message: format!("{} fields, header has {}", row.len(), header.len()),
+            });
         }
         rows.push(row);
     }
@@ -156,23 +204,46 @@ impl TrialResults {
 /// Every trial with at least one of the per-trial files in a sub-folder of
 /// the results folder, sorted by folder and name.
 pub fn find_trials(results: &Path) -> Result<Vec<TrialResults>, ReportError> {
-    let mut folders: Vec<PathBuf> = std::fs::read_dir(results).map_err(io_err(results))?.filter_map(|e| e.ok().map(|e| e.path())).filter(|p| p.is_dir()).collect();
+    let mut folders: Vec<PathBuf> = std::fs::read_dir(results)
+        .map_err(io_err(results))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.is_dir())
+        .collect();
     folders.sort();
     let mut out = Vec::new();
     for dir in folders {
-        let folder = dir.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+        let folder = dir
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_default();
         let mut names: Vec<String> = std::fs::read_dir(&dir)
             .map_err(io_err(&dir))?
             .filter_map(|e| e.ok().map(|e| e.file_name().to_string_lossy().into_owned()))
-            .filter_map(|f| TRIAL_FILES.iter().find_map(|s| f.strip_suffix(s).map(str::to_string)))
+            .filter_map(|f| {
+                TRIAL_FILES
+                    .iter()
+                    .find_map(|s| f.strip_suffix(s).map(str::to_string))
+            })
             .collect();
         names.sort();
         names.dedup();
         for name in names {
             let cm = dir.join(format!("{name}{CLINICAL_MEASURES}"));
-            let measures = if cm.is_file() { read_num_csv(&cm).map_err(|e| e.to_string()) } else { Err(format!("{}: not yet computed", cm.display())) };
-            let me = dir.join("mko").join(format!("{name}_mko_marker_errors.sto"));
-            out.push(TrialResults { folder: folder.clone(), name, dir: dir.clone(), measures, marker_errors: me.is_file().then_some(me) });
+            let measures = if cm.is_file() {
+                read_num_csv(&cm).map_err(|e| e.to_string())
+            } else {
+                Err(format!("{}: not yet computed", cm.display()))
+            };
+            let me = dir
+                .join("mko")
+                .join(format!("{name}_mko_marker_errors.sto"));
+            out.push(TrialResults {
+                folder: folder.clone(),
+                name,
+                dir: dir.clone(),
+                measures,
+                marker_errors: me.is_file().then_some(me),
+            });
         }
     }
     Ok(out)
@@ -188,25 +259,48 @@ pub struct EvalRow {
     pub fields: Vec<String>,
 }
 
-pub const EVAL_HEADER: [&str; 10] = ["joint", "measure", "condition", "n_model", "model_mean", "model_sd", "reference_mean", "reference_sd", "difference", "standard_error"];
+pub const EVAL_HEADER: [&str; 10] = [
+    "joint",
+    "measure",
+    "condition",
+    "n_model",
+    "model_mean",
+    "model_sd",
+    "reference_mean",
+    "reference_sd",
+    "difference",
+    "standard_error",
+];
 
 pub fn read_evaluation(path: &Path) -> Result<Vec<EvalRow>, ReportError> {
     let text = std::fs::read_to_string(path).map_err(io_err(path))?;
     let file = path.display().to_string();
     let (header, records) = csv_records(&text);
     if header != EVAL_HEADER {
-        return Err(ReportError::Format { file, line: 1, message: format!("expected header {}", EVAL_HEADER.join(",")) });
+        return Err(ReportError::Format {
+            file,
+            line: 1,
+            message: format!("expected header {}", EVAL_HEADER.join(",")),
+        });
     }
     let mut rows = Vec::new();
     for (line, f) in records {
         if f.len() != EVAL_HEADER.len() {
-            return Err(ReportError::Format { file: file.clone(), line, message: format!("{} fields, expected {}", f.len(), EVAL_HEADER.len()) });
+            return Err(ReportError::Format {
+                file: file.clone(),
+                line,
+                message: format!("{} fields, expected {}", f.len(), EVAL_HEADER.len()),
+            });
         }
-        rows.push(EvalRow { joint: f[0].clone(), measure: f[1].clone(), condition: f[2].clone(), fields: f[3..].to_vec() });
+        rows.push(EvalRow {
+            joint: f[0].clone(),
+            measure: f[1].clone(),
+            condition: f[2].clone(),
+            fields: f[3..].to_vec(),
+        });
     }
     Ok(rows)
 }
-
 
 /// Frames of the downward phase: from the start to the first frame of
 /// maximum flexion (the evaluation also samples flexion on its way up).
@@ -236,9 +330,21 @@ pub struct Inputs {
 pub fn gather(results: &Path, reference: Option<&Path>) -> Result<Inputs, ReportError> {
     let trials = find_trials(results)?;
     let ev = results.join("evaluation.csv");
-    let evaluation = ev.is_file().then(|| read_evaluation(&ev).map_err(|e| e.to_string()));
-    let reference = reference.map(|p| (p.to_path_buf(), genu_eval::evaluation::read_reference(p).map_err(|e| e.to_string())));
-    Ok(Inputs { results: results.to_path_buf(), trials, evaluation, reference })
+    let evaluation = ev
+        .is_file()
+        .then(|| read_evaluation(&ev).map_err(|e| e.to_string()));
+    let reference = reference.map(|p| {
+        (
+            p.to_path_buf(),
+            genu_eval::evaluation::read_reference(p).map_err(|e| e.to_string()),
+        )
+    });
+    Ok(Inputs {
+        results: results.to_path_buf(),
+        trials,
+        evaluation,
+        reference,
+    })
 }
 
 pub(crate) fn unit_of(measure: &str) -> &str {
@@ -266,20 +372,35 @@ fn civil_from_days(z: i64) -> (i64, u32, u32) {
 
 /// The current UTC date and seconds of the day.
 fn utc_parts() -> ((i64, u32, u32), i64) {
-    let secs = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_secs() as i64).unwrap_or(0);
-    (civil_from_days(secs.div_euclid(86_400)), secs.rem_euclid(86_400))
+    let secs = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_secs() as i64)
+        .unwrap_or(0);
+    (
+        civil_from_days(secs.div_euclid(86_400)),
+        secs.rem_euclid(86_400),
+    )
 }
 
 /// The current UTC time as `YYYY-MM-DD HH:MM UTC`.
 pub fn utc_now() -> String {
     let ((y, m, d), s) = utc_parts();
-    format!("{y:04}-{m:02}-{d:02} {:02}:{:02} UTC", s / 3600, (s % 3600) / 60)
+    format!(
+        "{y:04}-{m:02}-{d:02} {:02}:{:02} UTC",
+        s / 3600,
+        (s % 3600) / 60
+    )
 }
 
 /// The current UTC time in RFC 3339 (`YYYY-MM-DDTHH:MM:SSZ`).
 pub fn utc_rfc3339() -> String {
     let ((y, m, d), s) = utc_parts();
-    format!("{y:04}-{m:02}-{d:02}T{:02}:{:02}:{:02}Z", s / 3600, (s % 3600) / 60, s % 60)
+    format!(
+        "{y:04}-{m:02}-{d:02}T{:02}:{:02}:{:02}Z",
+        s / 3600,
+        (s % 3600) / 60,
+        s % 60
+    )
 }
 
 /// The sign conventions, as in the README's "Units and conventions".
@@ -291,7 +412,12 @@ const CONVENTIONS: &str = "<p>SI inside (m, kg, N, rad, s); millimetres and degr
 pub(crate) fn legend(items: &[(String, String)]) -> String {
     let mut o = String::from(r#"<p class="legend">"#);
     for (label, color) in items {
-        let _ = write!(o, r#"<span><i style="background:{}"></i>{}</span>"#, escape(color), escape(label));
+        let _ = write!(
+            o,
+            r#"<span><i style="background:{}"></i>{}</span>"#,
+            escape(color),
+            escape(label)
+        );
     }
     o.push_str("</p>");
     o
@@ -309,13 +435,20 @@ pub struct Problems {
 
 impl Problems {
     pub fn new(results: &Path) -> Self {
-        Problems { list: Vec::new(), prefix: format!("{}{}", results.display(), std::path::MAIN_SEPARATOR) }
+        Problems {
+            list: Vec::new(),
+            prefix: format!("{}{}", results.display(), std::path::MAIN_SEPARATOR),
+        }
     }
 
     /// Records the problem and returns its HTML for the section.
     pub fn note(&mut self, section: &str, message: impl Into<String>) -> String {
         let m = message.into();
-        let m = if self.prefix.len() > 1 { m.replace(&self.prefix, "") } else { m };
+        let m = if self.prefix.len() > 1 {
+            m.replace(&self.prefix, "")
+        } else {
+            m
+        };
         let html = format!("<p class=\"error\">{}</p>", escape(&m));
         self.list.push((section.to_string(), m));
         html
@@ -323,11 +456,27 @@ impl Problems {
 }
 
 /// Section ids and titles, in report order (the navigation bar).
-const SECTIONS: [(&str, &str); 10] = [("metadata", "Run"), ("conventions", "Conventions"), ("measures", "Clinical measures"), ("evaluation", "Evaluation"), ("mko", "MKO"), ("contact_forces", "Contact forces"), ("ligament_forces", "Ligament forces"), ("muscle_forces", "Muscle forces"), ("fdk_status", "Residuals and convergence"), ("dynamic_mri", "Dynamic MRI")];
+const SECTIONS: [(&str, &str); 10] = [
+    ("metadata", "Run"),
+    ("conventions", "Conventions"),
+    ("measures", "Clinical measures"),
+    ("evaluation", "Evaluation"),
+    ("mko", "MKO"),
+    ("contact_forces", "Contact forces"),
+    ("ligament_forces", "Ligament forces"),
+    ("muscle_forces", "Muscle forces"),
+    ("fdk_status", "Residuals and convergence"),
+    ("dynamic_mri", "Dynamic MRI"),
+];
 
 /// The lunge trials' clinical measures that could be read.
 fn lunge_measures(inputs: &Inputs) -> Vec<(&TrialResults, &NumTable)> {
-    inputs.trials.iter().filter(|t| t.is_lunge()).filter_map(|t| t.measures.as_ref().ok().map(|m| (t, m))).collect()
+    inputs
+        .trials
+        .iter()
+        .filter(|t| t.is_lunge())
+        .filter_map(|t| t.measures.as_ref().ok().map(|m| (t, m)))
+        .collect()
 }
 
 /// The plot of one measure against TF flexion: the model mean over lunge
@@ -339,21 +488,59 @@ pub fn measure_plot(inputs: &Inputs, joint: &str, measure: &str, unit: &str, wha
     let mut trials: Vec<(Vec<f64>, Vec<f64>)> = Vec::new();
     let mut series = Vec::new();
     for (t, m) in lunge_measures(inputs) {
-        let (Some(flex), Some(y)) = (m.column("TF_flexion_deg"), m.column(&column)) else { continue };
+        let (Some(flex), Some(y)) = (m.column("TF_flexion_deg"), m.column(&column)) else {
+            continue;
+        };
         let n = downward_phase(&flex).min(y.len());
-        series.push(Series::line(t.name.clone(), TRIAL_COLOR, flex[..n].iter().copied().zip(y[..n].iter().copied()).collect()).with_style(LineStyle::Thin));
+        series.push(
+            Series::line(
+                t.name.clone(),
+                TRIAL_COLOR,
+                flex[..n]
+                    .iter()
+                    .copied()
+                    .zip(y[..n].iter().copied())
+                    .collect(),
+            )
+            .with_style(LineStyle::Thin),
+        );
         trials.push((flex, y));
     }
-    let views: Vec<(&[f64], &[f64])> = trials.iter().map(|(f, y)| (f.as_slice(), y.as_slice())).collect();
-    series.extend(curves::band_series(&curves::mean_band(&views), "model", MODEL_COLOR));
+    let views: Vec<(&[f64], &[f64])> = trials
+        .iter()
+        .map(|(f, y)| (f.as_slice(), y.as_slice()))
+        .collect();
+    series.extend(curves::band_series(
+        &curves::mean_band(&views),
+        "model",
+        MODEL_COLOR,
+    ));
     if let Some((_, Ok(rows))) = &inputs.reference {
-        let pts: Vec<(f64, f64, f64)> = rows.iter().filter(|r| r.joint == joint && r.measure == measure).filter_map(|r| match r.condition { Condition::FlexionDeg(c) => Some((c, r.mean, r.sd)), Condition::Rom => None }).collect();
+        let pts: Vec<(f64, f64, f64)> = rows
+            .iter()
+            .filter(|r| r.joint == joint && r.measure == measure)
+            .filter_map(|r| match r.condition {
+                Condition::FlexionDeg(c) => Some((c, r.mean, r.sd)),
+                Condition::Rom => None,
+            })
+            .collect();
         if !pts.is_empty() {
-            series.push(Series { label: "reference mean ± SD".into(), color: REFERENCE_COLOR.into(), kind: SeriesKind::PointsSd(pts), style: LineStyle::Normal });
+            series.push(Series {
+                label: "reference mean ± SD".into(),
+                color: REFERENCE_COLOR.into(),
+                kind: SeriesKind::PointsSd(pts),
+                style: LineStyle::Normal,
+            });
         }
     }
     let short = measure.split('_').next().unwrap_or(measure);
-    Plot::new(column.clone(), format!("{joint} {short}: {what}"), "TF flexion (deg)", format!("{joint} {short} ({unit})"), series)
+    Plot::new(
+        column.clone(),
+        format!("{joint} {short}: {what}"),
+        "TF flexion (deg)",
+        format!("{joint} {short} ({unit})"),
+        series,
+    )
 }
 
 const STYLE: &str = "body{font-family:sans-serif;margin:1.5em auto;max-width:1200px;color:#222}
@@ -395,8 +582,18 @@ pub fn render(inputs: &Inputs) -> String {
     if !p.list.is_empty() {
         let _ = write!(h, "<div class=\"note\" id=\"problems\"><b>{} file(s) could not be read</b>; their sections show the error, the rest of the report is complete:<ul>", p.list.len());
         for (section, m) in &p.list {
-            let title = SECTIONS.iter().find(|(id, _)| id == section).map(|(_, t)| *t).unwrap_or(section);
-            let _ = write!(h, "<li><a href=\"#{}\">{}</a>: {}</li>", escape(section), escape(title), escape(m.lines().next().unwrap_or("")));
+            let title = SECTIONS
+                .iter()
+                .find(|(id, _)| id == section)
+                .map(|(_, t)| *t)
+                .unwrap_or(section);
+            let _ = write!(
+                h,
+                "<li><a href=\"#{}\">{}</a>: {}</li>",
+                escape(section),
+                escape(title),
+                escape(m.lines().next().unwrap_or(""))
+            );
         }
         h.push_str("</ul></div>\n");
     }
@@ -406,7 +603,9 @@ pub fn render(inputs: &Inputs) -> String {
 }
 
 fn measures_section(inputs: &Inputs, p: &mut Problems) -> String {
-    let mut h = String::from("\n<h2 id=\"measures\">Clinical measures against TF flexion (downward phase)</h2>");
+    let mut h = String::from(
+        "\n<h2 id=\"measures\">Clinical measures against TF flexion (downward phase)</h2>",
+    );
     let lunges = lunge_measures(inputs);
     for t in inputs.trials.iter().filter(|t| t.is_lunge()) {
         if let Err(e) = &t.measures {
@@ -420,7 +619,14 @@ fn measures_section(inputs: &Inputs, p: &mut Problems) -> String {
         h.push_str(&p.note("measures", e.clone()));
     }
     let _ = write!(h, "<p>Model: mean over the {} lunge trials at each whole degree of TF flexion they reach on the way down (sampled where flexion first rises through it, as in the evaluation), with a band of ± one SD across the trials where two or more reach that degree; thin grey lines: the single trials. The mean steps where a trial drops out (its peak flexion).</p>", lunges.len());
-    let mut items: Vec<(String, String)> = vec![("model mean".into(), MODEL_COLOR.into()), ("model ± SD across trials".into(), "rgba(31,119,180,0.3)".into()), ("single lunge trials".into(), TRIAL_COLOR.into())];
+    let mut items: Vec<(String, String)> = vec![
+        ("model mean".into(), MODEL_COLOR.into()),
+        (
+            "model ± SD across trials".into(),
+            "rgba(31,119,180,0.3)".into(),
+        ),
+        ("single lunge trials".into(), TRIAL_COLOR.into()),
+    ];
     if matches!(inputs.reference, Some((_, Ok(_)))) {
         items.push(("reference mean ± SD".into(), REFERENCE_COLOR.into()));
     }
@@ -452,11 +658,27 @@ fn other_trials_measures(inputs: &Inputs, p: &mut Problems) -> String {
                 continue;
             }
         };
-        let time = m.column("time_s").unwrap_or_else(|| (0..m.rows.len()).map(|i| i as f64).collect());
-        let _ = write!(h, "<p><b>{} / {}</b></p><div class=\"plots\">", escape(&t.folder), escape(&t.name));
+        let time = m
+            .column("time_s")
+            .unwrap_or_else(|| (0..m.rows.len()).map(|i| i as f64).collect());
+        let _ = write!(
+            h,
+            "<p><b>{} / {}</b></p><div class=\"plots\">",
+            escape(&t.folder),
+            escape(&t.name)
+        );
         for joint in ["TF", "PF", "PT"] {
             for (unit, kind) in [("mm", "translations"), ("deg", "rotations")] {
-                let mut columns: Vec<(String, String)> = MEASURES.iter().filter(|(j, _, u, _)| *j == joint && *u == unit).map(|(j, c, ..)| (format!("{j}_{c}"), c.split('_').next().unwrap_or(c).to_string())).collect();
+                let mut columns: Vec<(String, String)> = MEASURES
+                    .iter()
+                    .filter(|(j, _, u, _)| *j == joint && *u == unit)
+                    .map(|(j, c, ..)| {
+                        (
+                            format!("{j}_{c}"),
+                            c.split('_').next().unwrap_or(c).to_string(),
+                        )
+                    })
+                    .collect();
                 if joint == "TF" && unit == "deg" {
                     columns.insert(0, ("TF_flexion_deg".into(), "flexion".into()));
                 }
@@ -467,11 +689,26 @@ fn other_trials_measures(inputs: &Inputs, p: &mut Problems) -> String {
                     .filter_map(|(k, (c, label))| {
                         let y = m.column(c)?;
                         items.push((label.clone(), PALETTE[k % PALETTE.len()].to_string()));
-                        Some(Series::line(label.clone(), PALETTE[k % PALETTE.len()], time.iter().copied().zip(y).collect()))
+                        Some(Series::line(
+                            label.clone(),
+                            PALETTE[k % PALETTE.len()],
+                            time.iter().copied().zip(y).collect(),
+                        ))
                     })
                     .collect();
-                let plot = Plot::new(format!("measures_{}_{joint}_{unit}", t.key()), format!("{joint} {kind}: {}", t.name), "time (s)", format!("{joint} {kind} ({unit})"), series);
-                let _ = write!(h, "<figure>{}<figcaption>{}</figcaption></figure>", svg::render(&plot), legend(&items));
+                let plot = Plot::new(
+                    format!("measures_{}_{joint}_{unit}", t.key()),
+                    format!("{joint} {kind}: {}", t.name),
+                    "time (s)",
+                    format!("{joint} {kind} ({unit})"),
+                    series,
+                );
+                let _ = write!(
+                    h,
+                    "<figure>{}<figcaption>{}</figcaption></figure>",
+                    svg::render(&plot),
+                    legend(&items)
+                );
             }
         }
         h.push_str("</div>\n");
@@ -489,11 +726,19 @@ fn evaluation_section(inputs: &Inputs, p: &mut Problems) -> String {
             h.push_str("<table id=\"evaluation-table\"><tr><th>joint</th><th>measure</th><th>unit</th><th>condition</th><th>n model</th><th>model mean</th><th>model SD</th><th>reference mean</th><th>reference SD</th><th>difference</th><th>standard error</th></tr>");
             for r in rows {
                 let name = r.measure.split('_').next().unwrap_or(&r.measure);
-                let cond = if r.condition.parse::<f64>().is_ok() { format!("{} deg", r.condition) } else { r.condition.clone() };
+                let cond = if r.condition.parse::<f64>().is_ok() {
+                    format!("{} deg", r.condition)
+                } else {
+                    r.condition.clone()
+                };
                 let _ = write!(h, "<tr class=\"eval\" data-key=\"{}_{}_{}\"><td class=\"l\">{}</td><td class=\"l\">{}</td><td class=\"l\">{}</td><td>{}</td>", escape(&r.joint), escape(&r.measure), escape(&r.condition), escape(&r.joint), escape(name), unit_of(&r.measure), escape(&cond));
                 for f in &r.fields {
                     // An empty or NaN field (e.g. the SD of a single trial) shows as a dash.
-                    let shown = if f.is_empty() || f.eq_ignore_ascii_case("nan") { "–" } else { f.as_str() };
+                    let shown = if f.is_empty() || f.eq_ignore_ascii_case("nan") {
+                        "–"
+                    } else {
+                        f.as_str()
+                    };
                     let _ = write!(h, "<td>{}</td>", escape(shown));
                 }
                 h.push_str("</tr>");
@@ -512,12 +757,25 @@ fn mko_section(inputs: &Inputs, p: &mut Problems) -> String {
     }
     h.push_str("<div class=\"plots\">");
     for t in inputs.trials.iter() {
-        let Some(path) = &t.marker_errors else { continue };
+        let Some(path) = &t.marker_errors else {
+            continue;
+        };
         let series = match genu_io::opensim::read_sto(path) {
             Ok(tab) => match tab.column("marker_error_RMS") {
-                Some(rms) => vec![Series::line(t.name.clone(), MODEL_COLOR, tab.time.iter().copied().zip(rms.iter().map(|v| v * 1e3)).collect())],
+                Some(rms) => vec![Series::line(
+                    t.name.clone(),
+                    MODEL_COLOR,
+                    tab.time
+                        .iter()
+                        .copied()
+                        .zip(rms.iter().map(|v| v * 1e3))
+                        .collect(),
+                )],
                 None => {
-                    h.push_str(&p.note("mko", format!("{}: no column marker_error_RMS", path.display())));
+                    h.push_str(&p.note(
+                        "mko",
+                        format!("{}: no column marker_error_RMS", path.display()),
+                    ));
                     Vec::new()
                 }
             },
@@ -526,7 +784,13 @@ fn mko_section(inputs: &Inputs, p: &mut Problems) -> String {
                 Vec::new()
             }
         };
-        h.push_str(&svg::render(&Plot::new(format!("mko_{}", t.key()), format!("{} / {}", t.folder, t.name), "time (s)", "marker RMS error (mm)", series)));
+        h.push_str(&svg::render(&Plot::new(
+            format!("mko_{}", t.key()),
+            format!("{} / {}", t.folder, t.name),
+            "time (s)",
+            "marker RMS error (mm)",
+            series,
+        )));
     }
     h.push_str("</div>\n");
     h

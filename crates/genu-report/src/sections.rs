@@ -9,36 +9,67 @@ use std::path::{Path, PathBuf};
 
 use crate::curves::{band_series, mean_band};
 use crate::svg::{self, escape, LineStyle, Plot, Series, SeriesKind};
-use crate::{downward_phase, legend, read_num_csv, Inputs, NumTable, Problems, TrialResults, CONTACT_FORCES, FDK_STATUS, LIGAMENT_FORCES, MEASURES, MODEL_COLOR, MUSCLE_FORCES, PALETTE, PALETTE10, REFERENCE_COLOR, TRIAL_COLOR};
+use crate::{
+    downward_phase, legend, read_num_csv, Inputs, NumTable, Problems, TrialResults, CONTACT_FORCES,
+    FDK_STATUS, LIGAMENT_FORCES, MEASURES, MODEL_COLOR, MUSCLE_FORCES, PALETTE, PALETTE10,
+    REFERENCE_COLOR, TRIAL_COLOR,
+};
 
 const FLEXION: &str = "TF_flexion_deg";
 const FLEXION_LABEL: &str = "TF flexion (deg)";
 
 /// Contact sites as the FDK stage names them, with a readable name and the
 /// body the force acts on.
-pub const CONTACT_SITES: [(&str, &str, &str); 4] = [("tf_medial", "TF medial", "tibia"), ("tf_lateral", "TF lateral", "tibia"), ("patellofemoral", "patellofemoral", "patella"), ("patella_bone", "patella bone", "patella")];
+pub const CONTACT_SITES: [(&str, &str, &str); 4] = [
+    ("tf_medial", "TF medial", "tibia"),
+    ("tf_lateral", "TF lateral", "tibia"),
+    ("patellofemoral", "patellofemoral", "patella"),
+    ("patella_bone", "patella bone", "patella"),
+];
 /// Force components in the tibial anatomical frame, with their colours.
-pub const COMPONENTS: [(&str, &str, &str); 3] = [("SI", "SI (+ superior)", "#1f77b4"), ("AP", "AP (+ anterior)", "#ff7f0e"), ("ML", "ML (+ lateral)", "#2ca02c")];
+pub const COMPONENTS: [(&str, &str, &str); 3] = [
+    ("SI", "SI (+ superior)", "#1f77b4"),
+    ("AP", "AP (+ anterior)", "#ff7f0e"),
+    ("ML", "ML (+ lateral)", "#2ca02c"),
+];
 
 /// Ligament groups plotted (METHOD section 9): name and the ligaments summed.
 /// The iliotibial band (pelvis to tibia) acts in the FDK knee too.
-pub const TF_LIGAMENT_GROUPS: [(&str, &[&str]); 5] = [("ACL", &["ACLam", "ACLpl"]), ("PCL", &["PCLal", "PCLpm"]), ("MCL", &["MCLs", "MCLd", "MCLp"]), ("LCL", &["LCL"]), ("ITB", &["ITB"])];
-pub const PF_LIGAMENT_GROUPS: [(&str, &[&str]); 2] = [("MPFL", &["mPFL"]), ("lateral PF", &["lPFL"])];
+pub const TF_LIGAMENT_GROUPS: [(&str, &[&str]); 5] = [
+    ("ACL", &["ACLam", "ACLpl"]),
+    ("PCL", &["PCLal", "PCLpm"]),
+    ("MCL", &["MCLs", "MCLd", "MCLp"]),
+    ("LCL", &["LCL"]),
+    ("ITB", &["ITB"]),
+];
+pub const PF_LIGAMENT_GROUPS: [(&str, &[&str]); 2] =
+    [("MPFL", &["mPFL"]), ("lateral PF", &["lPFL"])];
 
 /// Dynamic-MRI conditions, in the order shown.
 pub const MRI_CONDITIONS: [&str; 3] = ["passive", "elastic", "inertia"];
 
 /// The trials whose `<trial><suffix>` exists.
 fn trial_files<'a>(inputs: &'a Inputs, suffix: &str) -> Vec<(&'a TrialResults, PathBuf)> {
-    inputs.trials.iter().filter_map(|t| t.file(suffix).map(|p| (t, p))).collect()
+    inputs
+        .trials
+        .iter()
+        .filter_map(|t| t.file(suffix).map(|p| (t, p)))
+        .collect()
 }
 
 /// Reads every file; an unreadable one is noted in the section and left out.
-fn load_all<'a>(files: Vec<(&'a TrialResults, PathBuf)>, section: &str, p: &mut Problems, h: &mut String) -> Vec<(&'a TrialResults, NumTable)> {
+fn load_all<'a>(
+    files: Vec<(&'a TrialResults, PathBuf)>,
+    section: &str,
+    p: &mut Problems,
+    h: &mut String,
+) -> Vec<(&'a TrialResults, NumTable)> {
     let mut out = Vec::new();
     for (t, path) in files {
         match read_num_csv(&path) {
-            Ok(tab) if tab.column(FLEXION).is_none() => h.push_str(&p.note(section, format!("{}: no {FLEXION} column", path.display()))),
+            Ok(tab) if tab.column(FLEXION).is_none() => {
+                h.push_str(&p.note(section, format!("{}: no {FLEXION} column", path.display())))
+            }
             Ok(tab) => out.push((t, tab)),
             Err(e) => h.push_str(&p.note(section, e.to_string())),
         }
@@ -48,16 +79,28 @@ fn load_all<'a>(files: Vec<(&'a TrialResults, PathBuf)>, section: &str, p: &mut 
 
 /// A plot with its legend underneath.
 fn figure(plot: &Plot, items: &[(String, String)]) -> String {
-    format!("<figure>{}<figcaption>{}</figcaption></figure>", svg::render(plot), legend(items))
+    format!(
+        "<figure>{}<figcaption>{}</figcaption></figure>",
+        svg::render(plot),
+        legend(items)
+    )
 }
 
 /// A section's heading and its trials' `suffix` files, read; None (with
 /// the heading and a "not yet computed" line) when no trial has one.
-fn open_section<'a>(inputs: &'a Inputs, id: &str, title: &str, suffix: &str, p: &mut Problems) -> (String, Option<Vec<(&'a TrialResults, NumTable)>>) {
+fn open_section<'a>(
+    inputs: &'a Inputs,
+    id: &str,
+    title: &str,
+    suffix: &str,
+    p: &mut Problems,
+) -> (String, Option<Vec<(&'a TrialResults, NumTable)>>) {
     let mut h = format!("<h2 id=\"{id}\">{title}</h2>");
     let files = trial_files(inputs, suffix);
     if files.is_empty() {
-        h.push_str(&missing(&format!("no <trial>{suffix} (needs the FDK stage)")));
+        h.push_str(&missing(&format!(
+            "no <trial>{suffix} (needs the FDK stage)"
+        )));
         return (h, None);
     }
     let tables = load_all(files, id, p, &mut h);
@@ -65,17 +108,32 @@ fn open_section<'a>(inputs: &'a Inputs, id: &str, title: &str, suffix: &str, p: 
 }
 
 fn missing(what: &str) -> String {
-    format!("<p class=\"missing\">Not yet computed: {}.</p>", escape(what))
+    format!(
+        "<p class=\"missing\">Not yet computed: {}.</p>",
+        escape(what)
+    )
 }
 
 /// One quantity over the lunge trials as a mean band against flexion;
 /// `value` picks the quantity from a trial's table.
-fn lunge_band(tables: &[(&TrialResults, NumTable)], value: impl Fn(&NumTable) -> Option<Vec<f64>>, label: &str, color: &str) -> Vec<Series> {
-    let data: Vec<(Vec<f64>, Vec<f64>)> = tables.iter().filter(|(t, _)| t.is_lunge()).filter_map(|(_, tab)| Some((tab.column(FLEXION)?, value(tab)?))).collect();
+fn lunge_band(
+    tables: &[(&TrialResults, NumTable)],
+    value: impl Fn(&NumTable) -> Option<Vec<f64>>,
+    label: &str,
+    color: &str,
+) -> Vec<Series> {
+    let data: Vec<(Vec<f64>, Vec<f64>)> = tables
+        .iter()
+        .filter(|(t, _)| t.is_lunge())
+        .filter_map(|(_, tab)| Some((tab.column(FLEXION)?, value(tab)?)))
+        .collect();
     if data.is_empty() {
         return Vec::new();
     }
-    let views: Vec<(&[f64], &[f64])> = data.iter().map(|(f, y)| (f.as_slice(), y.as_slice())).collect();
+    let views: Vec<(&[f64], &[f64])> = data
+        .iter()
+        .map(|(f, y)| (f.as_slice(), y.as_slice()))
+        .collect();
     band_series(&mean_band(&views), label, color)
 }
 
@@ -86,7 +144,8 @@ fn n_lunges(tables: &[(&TrialResults, NumTable)]) -> usize {
 const BAND_NOTE: &str = "Lunge trials: mean over the trials at each whole degree of TF flexion on the downward phase (line) with ± one SD across them (band, where two or more trials reach that degree).";
 
 fn time_of(tab: &NumTable) -> Vec<f64> {
-    tab.column("time_s").unwrap_or_else(|| (0..tab.rows.len()).map(|i| i as f64).collect())
+    tab.column("time_s")
+        .unwrap_or_else(|| (0..tab.rows.len()).map(|i| i as f64).collect())
 }
 
 /// Contact forces per site in body weights: lunge bands against flexion
@@ -96,15 +155,37 @@ pub fn contact_section(inputs: &Inputs, p: &mut Problems) -> String {
     let (mut h, tables) = open_section(inputs, id, "Contact forces", CONTACT_FORCES, p);
     let Some(tables) = tables else { return h };
     let _ = write!(h, "<p>Force of the femur on the tibia (tibiofemoral sites) or on the patella (patellofemoral sites), components in the tibial anatomical frame, in body weights. {BAND_NOTE} ({} lunge trials.) Other trials: the magnitude per site against time.</p>", n_lunges(&tables));
-    let items: Vec<(String, String)> = COMPONENTS.iter().map(|(_, l, c)| (l.to_string(), c.to_string())).collect();
+    let items: Vec<(String, String)> = COMPONENTS
+        .iter()
+        .map(|(_, l, c)| (l.to_string(), c.to_string()))
+        .collect();
     h.push_str("<div class=\"plots\">");
     if n_lunges(&tables) > 0 {
         for (site, name, body) in CONTACT_SITES {
-            let series: Vec<Series> = COMPONENTS.iter().flat_map(|(c, label, color)| lunge_band(&tables, |t| t.column(&format!("{site}_{c}_BW")), label, color)).collect();
+            let series: Vec<Series> = COMPONENTS
+                .iter()
+                .flat_map(|(c, label, color)| {
+                    lunge_band(
+                        &tables,
+                        |t| t.column(&format!("{site}_{c}_BW")),
+                        label,
+                        color,
+                    )
+                })
+                .collect();
             if series.is_empty() {
                 continue;
             }
-            h.push_str(&figure(&Plot::new(format!("contact_{site}"), format!("{name}: force on the {body}"), FLEXION_LABEL, "contact force (BW)", series), &items));
+            h.push_str(&figure(
+                &Plot::new(
+                    format!("contact_{site}"),
+                    format!("{name}: force on the {body}"),
+                    FLEXION_LABEL,
+                    "contact force (BW)",
+                    series,
+                ),
+                &items,
+            ));
         }
     }
     for (t, tab) in tables.iter().filter(|(t, _)| !t.is_lunge()) {
@@ -116,10 +197,23 @@ pub fn contact_section(inputs: &Inputs, p: &mut Problems) -> String {
             .filter_map(|(k, (site, name, _))| {
                 let y = tab.column(&format!("{site}_total_BW"))?;
                 items.push((name.to_string(), PALETTE[k].to_string()));
-                Some(Series::line(*name, PALETTE[k], time.iter().copied().zip(y).collect()))
+                Some(Series::line(
+                    *name,
+                    PALETTE[k],
+                    time.iter().copied().zip(y).collect(),
+                ))
             })
             .collect();
-        h.push_str(&figure(&Plot::new(format!("contact_{}", t.key()), format!("contact forces: {}", t.name), "time (s)", "contact force magnitude (BW)", series), &items));
+        h.push_str(&figure(
+            &Plot::new(
+                format!("contact_{}", t.key()),
+                format!("contact forces: {}", t.name),
+                "time (s)",
+                "contact force magnitude (BW)",
+                series,
+            ),
+            &items,
+        ));
     }
     h.push_str("</div>\n");
     h
@@ -127,9 +221,16 @@ pub fn contact_section(inputs: &Inputs, p: &mut Problems) -> String {
 
 /// The sum of the `<ligament>_N` columns of a group that exist; None if none does.
 pub fn group_sum(tab: &NumTable, ligaments: &[&str]) -> Option<Vec<f64>> {
-    let cols: Vec<Vec<f64>> = ligaments.iter().filter_map(|l| tab.column(&format!("{l}_N"))).collect();
+    let cols: Vec<Vec<f64>> = ligaments
+        .iter()
+        .filter_map(|l| tab.column(&format!("{l}_N")))
+        .collect();
     let first = cols.first()?;
-    Some((0..first.len()).map(|i| cols.iter().map(|c| c[i]).sum()).collect())
+    Some(
+        (0..first.len())
+            .map(|i| cols.iter().map(|c| c[i]).sum())
+            .collect(),
+    )
 }
 
 /// Tibiofemoral (ACL, PCL, MCL, LCL, ITB) and patellofemoral (MPFL, lateral)
@@ -138,8 +239,15 @@ pub fn ligament_section(inputs: &Inputs, p: &mut Problems) -> String {
     let id = "ligament_forces";
     let (mut h, tables) = open_section(inputs, id, "Ligament forces", LIGAMENT_FORCES, p);
     let Some(tables) = tables else { return h };
-    let groups: Vec<(&str, &[&str])> = TF_LIGAMENT_GROUPS.iter().chain(PF_LIGAMENT_GROUPS.iter()).copied().collect();
-    let described: Vec<String> = groups.iter().map(|(g, ls)| format!("{g} = {}", ls.join(" + "))).collect();
+    let groups: Vec<(&str, &[&str])> = TF_LIGAMENT_GROUPS
+        .iter()
+        .chain(PF_LIGAMENT_GROUPS.iter())
+        .copied()
+        .collect();
+    let described: Vec<String> = groups
+        .iter()
+        .map(|(g, ls)| format!("{g} = {}", ls.join(" + ")))
+        .collect();
     let mut ungrouped: Vec<String> = tables
         .iter()
         .flat_map(|(_, t)| t.header.iter())
@@ -158,7 +266,18 @@ pub fn ligament_section(inputs: &Inputs, p: &mut Problems) -> String {
     );
     h.push_str("<div class=\"plots\">");
     if n_lunges(&tables) > 0 {
-        for (pid, title, set) in [("ligaments_tf", "tibiofemoral ligaments", &TF_LIGAMENT_GROUPS[..]), ("ligaments_pf", "patellofemoral ligaments", &PF_LIGAMENT_GROUPS[..])] {
+        for (pid, title, set) in [
+            (
+                "ligaments_tf",
+                "tibiofemoral ligaments",
+                &TF_LIGAMENT_GROUPS[..],
+            ),
+            (
+                "ligaments_pf",
+                "patellofemoral ligaments",
+                &PF_LIGAMENT_GROUPS[..],
+            ),
+        ] {
             let mut items = Vec::new();
             let mut series = Vec::new();
             for (k, (g, ls)) in set.iter().enumerate() {
@@ -168,7 +287,10 @@ pub fn ligament_section(inputs: &Inputs, p: &mut Problems) -> String {
                     series.extend(s);
                 }
             }
-            h.push_str(&figure(&Plot::new(pid, title, FLEXION_LABEL, "ligament force (N)", series), &items));
+            h.push_str(&figure(
+                &Plot::new(pid, title, FLEXION_LABEL, "ligament force (N)", series),
+                &items,
+            ));
         }
     }
     for (t, tab) in tables.iter().filter(|(t, _)| !t.is_lunge()) {
@@ -180,10 +302,23 @@ pub fn ligament_section(inputs: &Inputs, p: &mut Problems) -> String {
             .filter_map(|(k, (g, ls))| {
                 let y = group_sum(tab, ls)?;
                 items.push((g.to_string(), PALETTE[k].to_string()));
-                Some(Series::line(*g, PALETTE[k], time.iter().copied().zip(y).collect()))
+                Some(Series::line(
+                    *g,
+                    PALETTE[k],
+                    time.iter().copied().zip(y).collect(),
+                ))
             })
             .collect();
-        h.push_str(&figure(&Plot::new(format!("ligaments_{}", t.key()), format!("ligament forces: {}", t.name), "time (s)", "ligament force (N)", series), &items));
+        h.push_str(&figure(
+            &Plot::new(
+                format!("ligaments_{}", t.key()),
+                format!("ligament forces: {}", t.name),
+                "time (s)",
+                "ligament force (N)",
+                series,
+            ),
+            &items,
+        ));
     }
     h.push_str("</div>\n");
     h
@@ -196,7 +331,11 @@ pub fn largest_muscles(tab: &NumTable, count: usize) -> Vec<(String, f64)> {
         .iter()
         .filter(|c| c.ends_with("_N"))
         .filter_map(|c| {
-            let peak = tab.column(c)?.into_iter().filter(|v| v.is_finite()).fold(f64::NEG_INFINITY, f64::max);
+            let peak = tab
+                .column(c)?
+                .into_iter()
+                .filter(|v| v.is_finite())
+                .fold(f64::NEG_INFINITY, f64::max);
             peak.is_finite().then(|| (c.clone(), peak))
         })
         .collect();
@@ -214,7 +353,15 @@ pub fn muscle_section(inputs: &Inputs, p: &mut Problems) -> String {
     for (t, tab) in &tables {
         let top = largest_muscles(tab, 10);
         let flex = tab.column(FLEXION).unwrap_or_default();
-        let (x, n, x_label) = if t.is_lunge() { (flex.clone(), downward_phase(&flex).min(flex.len()), FLEXION_LABEL) } else { (time_of(tab), tab.rows.len(), "time (s)") };
+        let (x, n, x_label) = if t.is_lunge() {
+            (
+                flex.clone(),
+                downward_phase(&flex).min(flex.len()),
+                FLEXION_LABEL,
+            )
+        } else {
+            (time_of(tab), tab.rows.len(), "time (s)")
+        };
         let mut items = Vec::new();
         let series = top
             .iter()
@@ -223,10 +370,23 @@ pub fn muscle_section(inputs: &Inputs, p: &mut Problems) -> String {
                 let y = tab.column(c)?;
                 let name = c.trim_end_matches("_N");
                 items.push((format!("{name} ({peak:.0} N)"), PALETTE10[k].to_string()));
-                Some(Series::line(name, PALETTE10[k], x[..n].iter().copied().zip(y[..n].iter().copied()).collect()))
+                Some(Series::line(
+                    name,
+                    PALETTE10[k],
+                    x[..n].iter().copied().zip(y[..n].iter().copied()).collect(),
+                ))
             })
             .collect();
-        h.push_str(&figure(&Plot::new(format!("muscles_{}", t.key()), format!("ten largest muscle forces: {}", t.name), x_label, "muscle force (N)", series), &items));
+        h.push_str(&figure(
+            &Plot::new(
+                format!("muscles_{}", t.key()),
+                format!("ten largest muscle forces: {}", t.name),
+                x_label,
+                "muscle force (N)",
+                series,
+            ),
+            &items,
+        ));
     }
     h.push_str("</div>\n");
     h
@@ -249,13 +409,22 @@ pub struct StatusSummary {
 }
 
 fn finite_max(v: &[f64]) -> f64 {
-    v.iter().copied().filter(|x| x.is_finite()).fold(f64::NAN, f64::max)
+    v.iter()
+        .copied()
+        .filter(|x| x.is_finite())
+        .fold(f64::NAN, f64::max)
 }
 
 /// Counts and extremes of one `<trial>_fdk_status.csv`; missing columns give NaN.
 pub fn summarize_status(tab: &NumTable) -> StatusSummary {
-    let col = |c: &str| tab.column(c).unwrap_or_else(|| vec![f64::NAN; tab.rows.len()]);
-    let it: Vec<f64> = col("iterations").into_iter().filter(|v| v.is_finite()).collect();
+    let col = |c: &str| {
+        tab.column(c)
+            .unwrap_or_else(|| vec![f64::NAN; tab.rows.len()])
+    };
+    let it: Vec<f64> = col("iterations")
+        .into_iter()
+        .filter(|v| v.is_finite())
+        .collect();
     let mut recruitment = [0; 4];
     for s in col("recruitment_status") {
         if s.is_finite() {
@@ -265,51 +434,108 @@ pub fn summarize_status(tab: &NumTable) -> StatusSummary {
     StatusSummary {
         frames: tab.rows.len(),
         converged: col("converged").iter().filter(|v| **v == 1.0).count(),
-        mean_iterations: if it.is_empty() { f64::NAN } else { it.iter().sum::<f64>() / it.len() as f64 },
+        mean_iterations: if it.is_empty() {
+            f64::NAN
+        } else {
+            it.iter().sum::<f64>() / it.len() as f64
+        },
         max_iterations: finite_max(&it),
         max_residual_force_n: finite_max(&col("residual_force_N")),
         max_residual_moment_nm: finite_max(&col("residual_moment_Nm")),
         recruitment,
         peak_activation: finite_max(&col("max_activation")),
         mean_elapsed_ms: {
-            let e: Vec<f64> = col("elapsed_ms").into_iter().filter(|v| v.is_finite()).collect();
-            if e.is_empty() { f64::NAN } else { e.iter().sum::<f64>() / e.len() as f64 }
+            let e: Vec<f64> = col("elapsed_ms")
+                .into_iter()
+                .filter(|v| v.is_finite())
+                .collect();
+            if e.is_empty() {
+                f64::NAN
+            } else {
+                e.iter().sum::<f64>() / e.len() as f64
+            }
         },
     }
 }
 
 fn num(v: f64, decimals: usize) -> String {
-    if v.is_finite() { format!("{v:.decimals$}") } else { "–".into() }
+    if v.is_finite() {
+        format!("{v:.decimals$}")
+    } else {
+        "–".into()
+    }
 }
 
 /// Residual against time with its tolerance dashed and the frames that did
 /// not converge marked; log axis when every residual is positive.
-fn residual_plot(id: String, title: String, y_label: &str, tab: &NumTable, value: &str, tolerance: &str) -> Plot {
+fn residual_plot(
+    id: String,
+    title: String,
+    y_label: &str,
+    tab: &NumTable,
+    value: &str,
+    tolerance: &str,
+) -> Plot {
     let time = time_of(tab);
     let y = tab.column(value).unwrap_or_default();
     let conv = tab.column("converged").unwrap_or_default();
-    let mut series = vec![Series::line(value, MODEL_COLOR, time.iter().copied().zip(y.iter().copied()).collect())];
+    let mut series = vec![Series::line(
+        value,
+        MODEL_COLOR,
+        time.iter().copied().zip(y.iter().copied()).collect(),
+    )];
     if let Some(tol) = tab.column(tolerance) {
-        series.push(Series::line("tolerance", TRIAL_COLOR, time.iter().copied().zip(tol).collect()).with_style(LineStyle::Dashed));
+        series.push(
+            Series::line(
+                "tolerance",
+                TRIAL_COLOR,
+                time.iter().copied().zip(tol).collect(),
+            )
+            .with_style(LineStyle::Dashed),
+        );
     }
-    let bad: Vec<(f64, f64)> = time.iter().zip(&y).zip(&conv).filter(|(_, c)| **c != 1.0).map(|((t, v), _)| (*t, *v)).collect();
+    let bad: Vec<(f64, f64)> = time
+        .iter()
+        .zip(&y)
+        .zip(&conv)
+        .filter(|(_, c)| **c != 1.0)
+        .map(|((t, v), _)| (*t, *v))
+        .collect();
     if !bad.is_empty() {
-        series.push(Series { label: "not converged".into(), color: REFERENCE_COLOR.into(), kind: SeriesKind::Points(bad), style: LineStyle::Normal });
+        series.push(Series {
+            label: "not converged".into(),
+            color: REFERENCE_COLOR.into(),
+            kind: SeriesKind::Points(bad),
+            style: LineStyle::Normal,
+        });
     }
     let finite: Vec<f64> = y.iter().copied().filter(|v| v.is_finite()).collect();
     let log_y = !finite.is_empty() && finite.iter().all(|v| *v > 0.0);
-    Plot { log_y, ..Plot::new(id, title, "time (s)", y_label, series) }
+    Plot {
+        log_y,
+        ..Plot::new(id, title, "time (s)", y_label, series)
+    }
 }
 
 fn magnitude(tab: &NumTable, cols: [&str; 3]) -> Option<Vec<f64>> {
     let c: Vec<Vec<f64>> = cols.iter().map(|n| tab.column(n)).collect::<Option<_>>()?;
-    Some((0..tab.rows.len()).map(|i| (c[0][i].powi(2) + c[1][i].powi(2) + c[2][i].powi(2)).sqrt()).collect())
+    Some(
+        (0..tab.rows.len())
+            .map(|i| (c[0][i].powi(2) + c[1][i].powi(2) + c[2][i].powi(2)).sqrt())
+            .collect(),
+    )
 }
 
 /// The convergence table and per-trial residual, iteration and pelvis plots.
 pub fn status_section(inputs: &Inputs, p: &mut Problems) -> String {
     let id = "fdk_status";
-    let (mut h, tables) = open_section(inputs, id, "Residuals and convergence per frame", FDK_STATUS, p);
+    let (mut h, tables) = open_section(
+        inputs,
+        id,
+        "Residuals and convergence per frame",
+        FDK_STATUS,
+        p,
+    );
     let Some(tables) = tables else { return h };
     h.push_str("<table id=\"convergence-table\"><tr><th class=\"l\">folder</th><th class=\"l\">trial</th><th>frames</th><th>converged</th><th>not converged</th><th>iterations mean</th><th>iterations max</th><th>max residual force (N)</th><th>max residual moment (N·m)</th><th>recruitment solved</th><th>overloaded</th><th>infeasible</th><th>other</th><th>peak activation</th><th>mean time per frame (ms)</th></tr>");
     for (t, tab) in &tables {
@@ -337,19 +563,73 @@ pub fn status_section(inputs: &Inputs, p: &mut Problems) -> String {
     }
     h.push_str("</table>");
     h.push_str("<p>Per trial: the FDK residual force and moment at the end of each frame's iterations (tolerance dashed, frames that did not converge in red), the iterations per frame, and the pelvis residual (the force and moment the ground would have to apply to the pelvis; its size measures how far the motion is from dynamic consistency).</p>");
-    h.push_str(&legend(&[("residual".into(), MODEL_COLOR.into()), ("tolerance (dashed)".into(), TRIAL_COLOR.into()), ("frame not converged".into(), REFERENCE_COLOR.into())]));
+    h.push_str(&legend(&[
+        ("residual".into(), MODEL_COLOR.into()),
+        ("tolerance (dashed)".into(), TRIAL_COLOR.into()),
+        ("frame not converged".into(), REFERENCE_COLOR.into()),
+    ]));
     for (t, tab) in &tables {
-        let _ = write!(h, "<h3>{} / {}</h3><div class=\"plots\">", escape(&t.folder), escape(&t.name));
+        let _ = write!(
+            h,
+            "<h3>{} / {}</h3><div class=\"plots\">",
+            escape(&t.folder),
+            escape(&t.name)
+        );
         let k = t.key();
-        h.push_str(&svg::render(&residual_plot(format!("fdk_force_{k}"), format!("FDK residual force: {}", t.name), "residual force (N)", tab, "residual_force_N", "tolerance_force_N")));
-        h.push_str(&svg::render(&residual_plot(format!("fdk_moment_{k}"), format!("FDK residual moment: {}", t.name), "residual moment (N·m)", tab, "residual_moment_Nm", "tolerance_moment_Nm")));
+        h.push_str(&svg::render(&residual_plot(
+            format!("fdk_force_{k}"),
+            format!("FDK residual force: {}", t.name),
+            "residual force (N)",
+            tab,
+            "residual_force_N",
+            "tolerance_force_N",
+        )));
+        h.push_str(&svg::render(&residual_plot(
+            format!("fdk_moment_{k}"),
+            format!("FDK residual moment: {}", t.name),
+            "residual moment (N·m)",
+            tab,
+            "residual_moment_Nm",
+            "tolerance_moment_Nm",
+        )));
         let time = time_of(tab);
         let it = tab.column("iterations").unwrap_or_default();
-        h.push_str(&svg::render(&Plot::new(format!("fdk_iterations_{k}"), format!("FDK iterations: {}", t.name), "time (s)", "iterations per frame", vec![Series::line("iterations", MODEL_COLOR, time.iter().copied().zip(it).collect())])));
+        h.push_str(&svg::render(&Plot::new(
+            format!("fdk_iterations_{k}"),
+            format!("FDK iterations: {}", t.name),
+            "time (s)",
+            "iterations per frame",
+            vec![Series::line(
+                "iterations",
+                MODEL_COLOR,
+                time.iter().copied().zip(it).collect(),
+            )],
+        )));
         let f = magnitude(tab, ["pelvis_Fx_N", "pelvis_Fy_N", "pelvis_Fz_N"]).unwrap_or_default();
-        h.push_str(&svg::render(&Plot::new(format!("pelvis_force_{k}"), format!("pelvis residual force: {}", t.name), "time (s)", "|pelvis residual force| (N)", vec![Series::line("|F|", MODEL_COLOR, time.iter().copied().zip(f).collect())])));
-        let m = magnitude(tab, ["pelvis_Mx_Nm", "pelvis_My_Nm", "pelvis_Mz_Nm"]).unwrap_or_default();
-        h.push_str(&svg::render(&Plot::new(format!("pelvis_moment_{k}"), format!("pelvis residual moment: {}", t.name), "time (s)", "|pelvis residual moment| (N·m)", vec![Series::line("|M|", MODEL_COLOR, time.iter().copied().zip(m).collect())])));
+        h.push_str(&svg::render(&Plot::new(
+            format!("pelvis_force_{k}"),
+            format!("pelvis residual force: {}", t.name),
+            "time (s)",
+            "|pelvis residual force| (N)",
+            vec![Series::line(
+                "|F|",
+                MODEL_COLOR,
+                time.iter().copied().zip(f).collect(),
+            )],
+        )));
+        let m =
+            magnitude(tab, ["pelvis_Mx_Nm", "pelvis_My_Nm", "pelvis_Mz_Nm"]).unwrap_or_default();
+        h.push_str(&svg::render(&Plot::new(
+            format!("pelvis_moment_{k}"),
+            format!("pelvis residual moment: {}", t.name),
+            "time (s)",
+            "|pelvis residual moment| (N·m)",
+            vec![Series::line(
+                "|M|",
+                MODEL_COLOR,
+                time.iter().copied().zip(m).collect(),
+            )],
+        )));
         h.push_str("</div>\n");
     }
     h
@@ -367,26 +647,51 @@ fn toml_text(key: &str, v: &toml::Value) -> String {
 /// `run.toml` as two tables: the `[run]` keys and one row per `[[trial]]`.
 fn run_toml_tables(path: &Path) -> Result<String, String> {
     let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
-    let doc: toml::Table = text.parse().map_err(|e: toml::de::Error| format!("{}: {e}", path.display()))?;
+    let doc: toml::Table = text
+        .parse()
+        .map_err(|e: toml::de::Error| format!("{}: {e}", path.display()))?;
     let mut h = String::from("<table id=\"run-table\">");
     let run = match doc.get("run") {
         Some(toml::Value::Table(t)) => t.clone(),
         Some(_) => return Err(format!("{}: [run] is not a table", path.display())),
         None => toml::Table::new(),
     };
-    let known = ["genu_version", "started_utc", "wall_time_s", "threads", "model"];
-    let keys: Vec<&String> = known.iter().filter_map(|k| run.get_key_value(*k).map(|(k, _)| k)).chain(run.keys().filter(|k| !known.contains(&k.as_str()))).collect();
+    let known = [
+        "genu_version",
+        "started_utc",
+        "wall_time_s",
+        "threads",
+        "model",
+    ];
+    let keys: Vec<&String> = known
+        .iter()
+        .filter_map(|k| run.get_key_value(*k).map(|(k, _)| k))
+        .chain(run.keys().filter(|k| !known.contains(&k.as_str())))
+        .collect();
     for k in keys {
-        let _ = write!(h, "<tr><th class=\"l\">{}</th><td class=\"l\">{}</td></tr>", escape(k), escape(&toml_text(k, &run[k.as_str()])));
+        let _ = write!(
+            h,
+            "<tr><th class=\"l\">{}</th><td class=\"l\">{}</td></tr>",
+            escape(k),
+            escape(&toml_text(k, &run[k.as_str()]))
+        );
     }
     h.push_str("</table>");
     let trials: Vec<&toml::Table> = match doc.get("trial") {
         Some(toml::Value::Array(a)) => a.iter().filter_map(|v| v.as_table()).collect(),
-        Some(_) => return Err(format!("{}: trial is not an array of tables", path.display())),
+        Some(_) => {
+            return Err(format!(
+                "{}: trial is not an array of tables",
+                path.display()
+            ))
+        }
         None => Vec::new(),
     };
     if !trials.is_empty() {
-        let mut cols: Vec<String> = ["folder", "name", "frames", "converged", "mko_s", "fdk_s"].iter().map(|s| s.to_string()).collect();
+        let mut cols: Vec<String> = ["folder", "name", "frames", "converged", "mko_s", "fdk_s"]
+            .iter()
+            .map(|s| s.to_string())
+            .collect();
         for t in &trials {
             for k in t.keys() {
                 if !cols.contains(k) {
@@ -395,7 +700,12 @@ fn run_toml_tables(path: &Path) -> Result<String, String> {
             }
         }
         // Text left, numbers right, headers as their column.
-        let text_col = |c: &str| trials.iter().find_map(|t| t.get(c)).is_none_or(|v| v.is_str());
+        let text_col = |c: &str| {
+            trials
+                .iter()
+                .find_map(|t| t.get(c))
+                .is_none_or(|v| v.is_str())
+        };
         let align = |text: bool| if text { " class=\"l\"" } else { "" };
         h.push_str("<table id=\"run-trials-table\"><tr>");
         for c in &cols {
@@ -405,7 +715,10 @@ fn run_toml_tables(path: &Path) -> Result<String, String> {
         for t in &trials {
             h.push_str("<tr class=\"run-trial\">");
             for c in &cols {
-                let cell = t.get(c).map(|v| toml_text(c, v)).unwrap_or_else(|| "–".into());
+                let cell = t
+                    .get(c)
+                    .map(|v| toml_text(c, v))
+                    .unwrap_or_else(|| "–".into());
                 let _ = write!(h, "<td{}>{}</td>", align(text_col(c)), escape(&cell));
             }
             h.push_str("</tr>");
@@ -419,11 +732,41 @@ fn run_toml_tables(path: &Path) -> Result<String, String> {
 pub fn run_section(inputs: &Inputs, p: &mut Problems) -> String {
     let id = "metadata";
     let mut h = format!("<h2 id=\"{id}\">Run</h2><table>");
-    let _ = write!(h, "<tr><th>report built</th><td class=\"l\">{}</td></tr>", crate::utc_now());
-    let _ = write!(h, "<tr><th>report by genu-report</th><td class=\"l\">{}</td></tr>", env!("CARGO_PKG_VERSION"));
-    let _ = write!(h, "<tr><th>results folder</th><td class=\"l\">{}</td></tr>", escape(&inputs.results.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default()));
-    let reference = inputs.reference.as_ref().map(|(p, _)| p.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default()).unwrap_or_else(|| "none".into());
-    let _ = write!(h, "<tr><th>reference</th><td class=\"l\">{}</td></tr></table>", escape(&reference));
+    let _ = write!(
+        h,
+        "<tr><th>report built</th><td class=\"l\">{}</td></tr>",
+        crate::utc_now()
+    );
+    let _ = write!(
+        h,
+        "<tr><th>report by genu-report</th><td class=\"l\">{}</td></tr>",
+        env!("CARGO_PKG_VERSION")
+    );
+    let _ = write!(
+        h,
+        "<tr><th>results folder</th><td class=\"l\">{}</td></tr>",
+        escape(
+            &inputs
+                .results
+                .file_name()
+                .map(|n| n.to_string_lossy().into_owned())
+                .unwrap_or_default()
+        )
+    );
+    let reference = inputs
+        .reference
+        .as_ref()
+        .map(|(p, _)| {
+            p.file_name()
+                .map(|n| n.to_string_lossy().into_owned())
+                .unwrap_or_default()
+        })
+        .unwrap_or_else(|| "none".into());
+    let _ = write!(
+        h,
+        "<tr><th>reference</th><td class=\"l\">{}</td></tr></table>",
+        escape(&reference)
+    );
     h.push_str("<h3>run.toml</h3>");
     let run = inputs.results.join("run.toml");
     if run.is_file() {
@@ -443,7 +786,11 @@ pub fn run_section(inputs: &Inputs, p: &mut Problems) -> String {
                     (Some(a), Some(b)) => format!("{a:.2} – {b:.2}"),
                     _ => "–".into(),
                 };
-                (m.rows.len().to_string(), span, num(finite_max(&m.column(FLEXION).unwrap_or_default()), 1))
+                (
+                    m.rows.len().to_string(),
+                    span,
+                    num(finite_max(&m.column(FLEXION).unwrap_or_default()), 1),
+                )
             }
             Err(_) => ("–".into(), "–".into(), "–".into()),
         };
@@ -460,9 +807,26 @@ pub fn run_section(inputs: &Inputs, p: &mut Problems) -> String {
 /// as one row per measure and RMS, mean difference and frames per condition,
 /// values as written (frames differ where measured values are missing).
 fn rms_table(header: &[String], rows: &[Vec<String>]) -> Result<String, String> {
-    let col = |name: &str| header.iter().position(|h| h == name).ok_or_else(|| format!("no column {name}"));
-    let (ic, ij, im, iu, ir, id, iframes) = (col("condition")?, col("joint")?, col("measure")?, col("unit")?, col("rms")?, col("mean_difference")?, col("frames")?);
-    let mut conditions: Vec<&str> = MRI_CONDITIONS.iter().copied().filter(|c| rows.iter().any(|r| r[ic] == *c)).collect();
+    let col = |name: &str| {
+        header
+            .iter()
+            .position(|h| h == name)
+            .ok_or_else(|| format!("no column {name}"))
+    };
+    let (ic, ij, im, iu, ir, id, iframes) = (
+        col("condition")?,
+        col("joint")?,
+        col("measure")?,
+        col("unit")?,
+        col("rms")?,
+        col("mean_difference")?,
+        col("frames")?,
+    );
+    let mut conditions: Vec<&str> = MRI_CONDITIONS
+        .iter()
+        .copied()
+        .filter(|c| rows.iter().any(|r| r[ic] == *c))
+        .collect();
     for r in rows {
         if !conditions.contains(&r[ic].as_str()) {
             conditions.push(&r[ic]);
@@ -484,13 +848,28 @@ fn rms_table(header: &[String], rows: &[Vec<String>]) -> Result<String, String> 
         h.push_str("<th>RMS</th><th>mean difference</th><th>frames</th>");
     }
     h.push_str("</tr>");
-    let shown = |v: &str| if v.is_empty() || v.eq_ignore_ascii_case("nan") { "–".to_string() } else { escape(v) };
+    let shown = |v: &str| {
+        if v.is_empty() || v.eq_ignore_ascii_case("nan") {
+            "–".to_string()
+        } else {
+            escape(v)
+        }
+    };
     for (j, m, u) in keys {
         let _ = write!(h, "<tr class=\"mri-rms\" data-key=\"{}_{}\"><td class=\"l\">{}</td><td class=\"l\">{}</td><td class=\"l\">{}</td>", escape(j), escape(m), escape(j), escape(m), escape(u));
         for c in &conditions {
-            match rows.iter().find(|r| r[ic] == *c && r[ij] == j && r[im] == m && r[iu] == u) {
+            match rows
+                .iter()
+                .find(|r| r[ic] == *c && r[ij] == j && r[im] == m && r[iu] == u)
+            {
                 Some(r) => {
-                    let _ = write!(h, "<td>{}</td><td>{}</td><td>{}</td>", shown(&r[ir]), shown(&r[id]), shown(&r[iframes]));
+                    let _ = write!(
+                        h,
+                        "<td>{}</td><td>{}</td><td>{}</td>",
+                        shown(&r[ir]),
+                        shown(&r[id]),
+                        shown(&r[iframes])
+                    );
                 }
                 None => h.push_str("<td>–</td><td>–</td><td>–</td>"),
             }
@@ -508,7 +887,12 @@ fn read_text_csv(path: &Path) -> Result<(Vec<String>, Vec<Vec<String>>), String>
     let mut rows = Vec::new();
     for (line, f) in records {
         if f.len() != header.len() {
-            return Err(format!("{}:{line}: {} fields, header has {}", path.display(), f.len(), header.len()));
+            return Err(format!(
+                "{}:{line}: {} fields, header has {}",
+                path.display(),
+                f.len(),
+                header.len()
+            ));
         }
         rows.push(f);
     }
@@ -526,11 +910,16 @@ pub fn mri_section(inputs: &Inputs, p: &mut Problems) -> String {
         return h;
     }
     h.push_str("<p>The Lenhart subject's knee flexed cyclically (about 5 to 45 deg) while lying supine, imaged by dynamic MRI: passive, against an elastic load and against an inertial load. Model predictions (line) and the measured poses (points) per imaging frame.</p>");
-    h.push_str(&legend(&[("predicted".into(), MODEL_COLOR.into()), ("measured".into(), REFERENCE_COLOR.into())]));
+    h.push_str(&legend(&[
+        ("predicted".into(), MODEL_COLOR.into()),
+        ("measured".into(), REFERENCE_COLOR.into()),
+    ]));
     h.push_str("<h3>RMS differences</h3>");
     let rms = dir.join("rms.csv");
     if rms.is_file() {
-        match read_text_csv(&rms).and_then(|(header, rows)| rms_table(&header, &rows).map_err(|e| format!("{}: {e}", rms.display()))) {
+        match read_text_csv(&rms).and_then(|(header, rows)| {
+            rms_table(&header, &rows).map_err(|e| format!("{}: {e}", rms.display()))
+        }) {
             Ok(t) => h.push_str(&t),
             Err(e) => h.push_str(&p.note(id, e)),
         }
@@ -541,7 +930,9 @@ pub fn mri_section(inputs: &Inputs, p: &mut Problems) -> String {
         let _ = write!(h, "<h3>{condition}</h3>");
         let path = dir.join(format!("{condition}_measures.csv"));
         if !path.is_file() {
-            h.push_str(&missing(&format!("no dynamic_mri/{condition}_measures.csv")));
+            h.push_str(&missing(&format!(
+                "no dynamic_mri/{condition}_measures.csv"
+            )));
             continue;
         }
         let tab = match read_num_csv(&path) {
@@ -551,16 +942,27 @@ pub fn mri_section(inputs: &Inputs, p: &mut Problems) -> String {
                 continue;
             }
         };
-        let frame = tab.column("frame").unwrap_or_else(|| (0..tab.rows.len()).map(|i| i as f64).collect());
+        let frame = tab
+            .column("frame")
+            .unwrap_or_else(|| (0..tab.rows.len()).map(|i| i as f64).collect());
         let xy = |y: Vec<f64>| frame.iter().copied().zip(y).collect::<Vec<_>>();
         h.push_str("<div class=\"plots\">");
         if let Some(f) = tab.column(FLEXION) {
-            h.push_str(&svg::render(&Plot::new(format!("mri_{condition}_TF_flexion"), format!("{condition}: measured TF flexion (drives the model)"), "imaging frame", FLEXION_LABEL, vec![Series::line("TF flexion", REFERENCE_COLOR, xy(f))])));
+            h.push_str(&svg::render(&Plot::new(
+                format!("mri_{condition}_TF_flexion"),
+                format!("{condition}: measured TF flexion (drives the model)"),
+                "imaging frame",
+                FLEXION_LABEL,
+                vec![Series::line("TF flexion", REFERENCE_COLOR, xy(f))],
+            )));
         }
         let mut absent = Vec::new();
         for (joint, measure, unit, what) in MEASURES.iter().filter(|(j, ..)| *j != "PT") {
             let c = format!("{joint}_{measure}");
-            let (pred, meas) = (tab.column(&format!("{c}_predicted")), tab.column(&format!("{c}_measured")));
+            let (pred, meas) = (
+                tab.column(&format!("{c}_predicted")),
+                tab.column(&format!("{c}_measured")),
+            );
             if pred.is_none() && meas.is_none() {
                 absent.push(c);
                 continue;
@@ -571,15 +973,32 @@ pub fn mri_section(inputs: &Inputs, p: &mut Problems) -> String {
             }
             if let Some(y) = meas {
                 let pts = xy(y);
-                series.push(Series::line("measured", REFERENCE_COLOR, pts.clone()).with_style(LineStyle::Thin));
-                series.push(Series { label: "measured".into(), color: REFERENCE_COLOR.into(), kind: SeriesKind::Points(pts), style: LineStyle::Normal });
+                series.push(
+                    Series::line("measured", REFERENCE_COLOR, pts.clone())
+                        .with_style(LineStyle::Thin),
+                );
+                series.push(Series {
+                    label: "measured".into(),
+                    color: REFERENCE_COLOR.into(),
+                    kind: SeriesKind::Points(pts),
+                    style: LineStyle::Normal,
+                });
             }
             let short = measure.split('_').next().unwrap_or(measure);
-            h.push_str(&svg::render(&Plot::new(format!("mri_{condition}_{c}"), format!("{condition}: {joint} {short} {what}"), "imaging frame", format!("{joint} {short} ({unit})"), series)));
+            h.push_str(&svg::render(&Plot::new(
+                format!("mri_{condition}_{c}"),
+                format!("{condition}: {joint} {short} {what}"),
+                "imaging frame",
+                format!("{joint} {short} ({unit})"),
+                series,
+            )));
         }
         h.push_str("</div>");
         if !absent.is_empty() {
-            h.push_str(&p.note(id, format!("{}: no columns for {}", path.display(), absent.join(", "))));
+            h.push_str(&p.note(
+                id,
+                format!("{}: no columns for {}", path.display(), absent.join(", ")),
+            ));
         }
     }
     h.push('\n');

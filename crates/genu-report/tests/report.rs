@@ -28,7 +28,11 @@ PF,FE_deg,ROM,2,40.0000,1.0000,45.0000,5.0000,-5.0000,2.5000
 /// The trials: (folder, name, peak flexion (deg), frames, offset added to
 /// every measure). Peaks between whole degrees so that the number of whole
 /// degrees reached is unambiguous (0..=95 and 0..=70).
-const TRIALS: [(&str, &str, f64, usize, f64); 3] = [("lunges", "lunge_a", 95.5, 21, 0.0), ("lunges", "lunge_b", 70.5, 15, 1.0), ("walk", "overground", 60.0, 11, 0.0)];
+const TRIALS: [(&str, &str, f64, usize, f64); 3] = [
+    ("lunges", "lunge_a", 95.5, 21, 0.0),
+    ("lunges", "lunge_b", 70.5, 15, 1.0),
+    ("walk", "overground", 60.0, 11, 0.0),
+];
 
 /// Twelve muscles; muscle k has peak force proportional to k + 1, so the
 /// ten largest are m12 down to m3.
@@ -37,7 +41,12 @@ const MUSCLES: usize = 12;
 fn write_csv(path: &Path, header: &[String], rows: &[Vec<f64>]) {
     let mut s = header.join(",") + "\n";
     for r in rows {
-        s += &(r.iter().map(|v| v.to_string()).collect::<Vec<_>>().join(",") + "\n");
+        s += &(r
+            .iter()
+            .map(|v| v.to_string())
+            .collect::<Vec<_>>()
+            .join(",")
+            + "\n");
     }
     std::fs::write(path, s).unwrap();
 }
@@ -52,12 +61,26 @@ fn strings(v: &[&str]) -> Vec<String> {
 
 /// The FDK outputs of one trial in the formats the FDK stage writes.
 fn write_fdk(dir: &Path, name: &str, peak: f64, n: usize) {
-    let frames: Vec<(f64, f64)> = (0..n).map(|i| (i as f64 * 0.01, flexion(peak, n, i))).collect();
+    let frames: Vec<(f64, f64)> = (0..n)
+        .map(|i| (i as f64 * 0.01, flexion(peak, n, i)))
+        .collect();
     let base = strings(&["time_s", "TF_flexion_deg"]);
 
     let mut header = base.clone();
     for (s, ..) in CONTACT_SITES {
-        for c in ["AP_N", "SI_N", "ML_N", "AP_BW", "SI_BW", "ML_BW", "total_BW", "COP_AP_mm", "COP_SI_mm", "COP_ML_mm", "area_mm2"] {
+        for c in [
+            "AP_N",
+            "SI_N",
+            "ML_N",
+            "AP_BW",
+            "SI_BW",
+            "ML_BW",
+            "total_BW",
+            "COP_AP_mm",
+            "COP_SI_mm",
+            "COP_ML_mm",
+            "area_mm2",
+        ] {
             header.push(format!("{s}_{c}"));
         }
     }
@@ -66,36 +89,117 @@ fn write_fdk(dir: &Path, name: &str, peak: f64, n: usize) {
         .map(|(t, f)| {
             let mut r = vec![*t, *f];
             for k in 0..CONTACT_SITES.len() {
-                let (ap, si, ml) = (0.1 * f / 90.0, (1.0 + k as f64) * f / 90.0, -0.05 * f / 90.0);
-                r.extend([ap * 700.0, si * 700.0, ml * 700.0, ap, si, ml, (ap * ap + si * si + ml * ml).sqrt(), f64::NAN, f64::NAN, f64::NAN, 100.0]);
+                let (ap, si, ml) = (
+                    0.1 * f / 90.0,
+                    (1.0 + k as f64) * f / 90.0,
+                    -0.05 * f / 90.0,
+                );
+                r.extend([
+                    ap * 700.0,
+                    si * 700.0,
+                    ml * 700.0,
+                    ap,
+                    si,
+                    ml,
+                    (ap * ap + si * si + ml * ml).sqrt(),
+                    f64::NAN,
+                    f64::NAN,
+                    f64::NAN,
+                    100.0,
+                ]);
             }
             r
         })
         .collect();
-    write_csv(&dir.join(format!("{name}_contact_forces.csv")), &header, &rows);
+    write_csv(
+        &dir.join(format!("{name}_contact_forces.csv")),
+        &header,
+        &rows,
+    );
 
     // MCLp absent: the MCL group sums the two bundles that exist.
-    let ligaments = ["ACLam", "ACLpl", "PCLal", "PCLpm", "MCLs", "MCLd", "LCL", "PFL", "pCAP", "mPFL", "lPFL"];
+    let ligaments = [
+        "ACLam", "ACLpl", "PCLal", "PCLpm", "MCLs", "MCLd", "LCL", "PFL", "pCAP", "mPFL", "lPFL",
+    ];
     let mut header = base.clone();
     header.extend(ligaments.iter().map(|l| format!("{l}_N")));
     header.push("patellar_tendon_N".into());
-    let rows: Vec<Vec<f64>> = frames.iter().map(|(t, f)| [*t, *f].into_iter().chain((0..ligaments.len()).map(|k| (k + 1) as f64 * (1.0 + f))).chain([1000.0 + f]).collect()).collect();
-    write_csv(&dir.join(format!("{name}_ligament_forces.csv")), &header, &rows);
+    let rows: Vec<Vec<f64>> = frames
+        .iter()
+        .map(|(t, f)| {
+            [*t, *f]
+                .into_iter()
+                .chain((0..ligaments.len()).map(|k| (k + 1) as f64 * (1.0 + f)))
+                .chain([1000.0 + f])
+                .collect()
+        })
+        .collect();
+    write_csv(
+        &dir.join(format!("{name}_ligament_forces.csv")),
+        &header,
+        &rows,
+    );
 
     let mut header = base.clone();
     header.extend((1..=MUSCLES).map(|k| format!("m{k}_N")));
-    let rows: Vec<Vec<f64>> = frames.iter().map(|(t, f)| [*t, *f].into_iter().chain((1..=MUSCLES).map(|k| k as f64 * 10.0 * (1.0 + f / 100.0))).collect()).collect();
-    write_csv(&dir.join(format!("{name}_muscle_forces.csv")), &header, &rows);
+    let rows: Vec<Vec<f64>> = frames
+        .iter()
+        .map(|(t, f)| {
+            [*t, *f]
+                .into_iter()
+                .chain((1..=MUSCLES).map(|k| k as f64 * 10.0 * (1.0 + f / 100.0)))
+                .collect()
+        })
+        .collect();
+    write_csv(
+        &dir.join(format!("{name}_muscle_forces.csv")),
+        &header,
+        &rows,
+    );
 
     let mut header = base;
-    header.extend(strings(&["converged", "iterations", "residual_force_N", "residual_moment_Nm", "tolerance_force_N", "tolerance_moment_Nm", "recruitment_status", "max_activation", "pelvis_Fx_N", "pelvis_Fy_N", "pelvis_Fz_N", "pelvis_Mx_Nm", "pelvis_My_Nm", "pelvis_Mz_Nm", "elapsed_ms"]));
+    header.extend(strings(&[
+        "converged",
+        "iterations",
+        "residual_force_N",
+        "residual_moment_Nm",
+        "tolerance_force_N",
+        "tolerance_moment_Nm",
+        "recruitment_status",
+        "max_activation",
+        "pelvis_Fx_N",
+        "pelvis_Fy_N",
+        "pelvis_Fz_N",
+        "pelvis_Mx_Nm",
+        "pelvis_My_Nm",
+        "pelvis_Mz_Nm",
+        "elapsed_ms",
+    ]));
     // Frame 5 does not converge (and its recruitment is overloaded).
     let rows: Vec<Vec<f64>> = frames
         .iter()
         .enumerate()
         .map(|(i, (t, f))| {
             let bad = i == 5;
-            vec![*t, *f, if bad { 0.0 } else { 1.0 }, if bad { 20.0 } else { 3.0 + (i % 3) as f64 }, if bad { 2.0 } else { 1e-3 * (1.0 + i as f64) }, if bad { 0.3 } else { 1e-4 }, 0.5, 0.05, if bad { 1.0 } else { 0.0 }, 0.2 + f / 200.0, 3.0, 4.0, 0.0, 1.0, 2.0, 2.0, 10.0 + i as f64]
+            vec![
+                *t,
+                *f,
+                if bad { 0.0 } else { 1.0 },
+                if bad { 20.0 } else { 3.0 + (i % 3) as f64 },
+                if bad { 2.0 } else { 1e-3 * (1.0 + i as f64) },
+                if bad { 0.3 } else { 1e-4 },
+                0.5,
+                0.05,
+                if bad { 1.0 } else { 0.0 },
+                0.2 + f / 200.0,
+                3.0,
+                4.0,
+                0.0,
+                1.0,
+                2.0,
+                2.0,
+                10.0 + i as f64,
+            ]
         })
         .collect();
     write_csv(&dir.join(format!("{name}_fdk_status.csv")), &header, &rows);
@@ -138,7 +242,11 @@ fdk_s = 10.0
 fn write_mri(root: &Path) {
     let dir = root.join("dynamic_mri");
     std::fs::create_dir_all(&dir).unwrap();
-    let measures: Vec<String> = MEASURES.iter().filter(|(j, ..)| *j != "PT").map(|(j, m, ..)| format!("{j}_{m}")).collect();
+    let measures: Vec<String> = MEASURES
+        .iter()
+        .filter(|(j, ..)| *j != "PT")
+        .map(|(j, m, ..)| format!("{j}_{m}"))
+        .collect();
     let mut header = strings(&["frame", "TF_flexion_deg"]);
     for m in &measures {
         header.push(format!("{m}_predicted"));
@@ -178,7 +286,10 @@ fn write_mri(root: &Path) {
 /// `fdk`, also every FDK output, run.toml and the dynamic-MRI files.
 fn synthetic_results(tag: &str, fdk: bool) -> PathBuf {
     let root = temp_dir(tag);
-    let header: Vec<String> = std::iter::once("time_s".to_string()).chain(std::iter::once("TF_flexion_deg".to_string())).chain(MEASURES.iter().map(|(j, m, ..)| format!("{j}_{m}"))).collect();
+    let header: Vec<String> = std::iter::once("time_s".to_string())
+        .chain(std::iter::once("TF_flexion_deg".to_string()))
+        .chain(MEASURES.iter().map(|(j, m, ..)| format!("{j}_{m}")))
+        .collect();
     for (folder, name, peak, n, offset) in TRIALS {
         let dir = root.join(folder);
         std::fs::create_dir_all(dir.join("mko")).unwrap();
@@ -187,11 +298,25 @@ fn synthetic_results(tag: &str, fdk: bool) -> PathBuf {
         for i in 0..n {
             let t = i as f64 * 0.01;
             let flex = flexion(peak, n, i);
-            rows.push([t, flex].into_iter().chain((0..MEASURES.len()).map(|k| 0.1 * (k + 1) as f64 * flex + offset)).collect::<Vec<f64>>());
+            rows.push(
+                [t, flex]
+                    .into_iter()
+                    .chain((0..MEASURES.len()).map(|k| 0.1 * (k + 1) as f64 * flex + offset))
+                    .collect::<Vec<f64>>(),
+            );
             sto += &format!("{t}\t{}\t{}\t15\t0\n", 0.0005 + 1e-5 * i as f64, 0.001);
         }
-        write_csv(&dir.join(format!("{name}_clinical_measures.csv")), &header, &rows);
-        std::fs::write(dir.join("mko").join(format!("{name}_mko_marker_errors.sto")), sto).unwrap();
+        write_csv(
+            &dir.join(format!("{name}_clinical_measures.csv")),
+            &header,
+            &rows,
+        );
+        std::fs::write(
+            dir.join("mko")
+                .join(format!("{name}_mko_marker_errors.sto")),
+            sto,
+        )
+        .unwrap();
         if fdk {
             write_fdk(&dir, name, peak, n);
         }
@@ -227,59 +352,120 @@ fn svg_of<'a>(html: &'a str, id: &str) -> Option<&'a str> {
 
 /// Every SVG plot's id.
 fn plot_ids(html: &str) -> Vec<String> {
-    html.split(r#"<svg class="plot" data-plot=""#).skip(1).map(|s| s.split('"').next().unwrap().to_string()).collect()
+    html.split(r#"<svg class="plot" data-plot=""#)
+        .skip(1)
+        .map(|s| s.split('"').next().unwrap().to_string())
+        .collect()
 }
 
 /// The number of points in each path of an SVG whose class is `class`.
 fn paths(svg: &str, class: &str) -> Vec<usize> {
-    svg.split(&format!(r#"<path class="{class}""#)).skip(1).map(|p| {
-        let d = p.split(r#" d=""#).nth(1).unwrap_or("").split('"').next().unwrap_or("");
-        d.split_whitespace().filter(|s| s.starts_with('M') || s.starts_with('L')).count()
-    }).collect()
+    svg.split(&format!(r#"<path class="{class}""#))
+        .skip(1)
+        .map(|p| {
+            let d = p
+                .split(r#" d=""#)
+                .nth(1)
+                .unwrap_or("")
+                .split('"')
+                .next()
+                .unwrap_or("");
+            d.split_whitespace()
+                .filter(|s| s.starts_with('M') || s.starts_with('L'))
+                .count()
+        })
+        .collect()
 }
 
 /// The `d` attribute of the first path of `class` in an SVG.
 fn path_d<'a>(svg: &'a str, class: &str) -> &'a str {
-    svg.split(&format!(r#"<path class="{class}""#)).nth(1).unwrap().split(r#" d=""#).nth(1).unwrap().split('"').next().unwrap()
+    svg.split(&format!(r#"<path class="{class}""#))
+        .nth(1)
+        .unwrap()
+        .split(r#" d=""#)
+        .nth(1)
+        .unwrap()
+        .split('"')
+        .next()
+        .unwrap()
 }
 
 /// A plot has data: a path with at least two points or at least one marker.
 fn has_data(svg: &str) -> bool {
-    let any_path = ["data", "data mean", "data thin", "data limit", "band"].iter().any(|c| paths(svg, c).iter().any(|n| *n >= 2));
+    let any_path = ["data", "data mean", "data thin", "data limit", "band"]
+        .iter()
+        .any(|c| paths(svg, c).iter().any(|n| *n >= 2));
     any_path || svg.contains("<circle")
 }
 
 /// The HTML of the section whose `<h2>` has `id`, up to the next `<h2`.
 fn section<'a>(html: &'a str, id: &str) -> &'a str {
-    let start = html.find(&format!(r#"<h2 id="{id}""#)).unwrap_or_else(|| panic!("no section {id}"));
+    let start = html
+        .find(&format!(r#"<h2 id="{id}""#))
+        .unwrap_or_else(|| panic!("no section {id}"));
     let rest = &html[start + 4..];
-    let end = rest.find("<h2").map(|e| start + 4 + e).unwrap_or(html.len());
+    let end = rest
+        .find("<h2")
+        .map(|e| start + 4 + e)
+        .unwrap_or(html.len());
     &html[start..end]
 }
 
 /// Table rows `<tr class="{class}"...>` as cell texts.
 fn table_rows(html: &str, class: &str) -> Vec<Vec<String>> {
-    html.split(&format!(r#"<tr class="{class}""#)).skip(1).map(|r| {
-        let row = r.split("</tr>").next().unwrap();
-        row.split("<td").skip(1).map(|c| c.split_once('>').unwrap().1.split("</td>").next().unwrap().to_string()).collect()
-    }).collect()
+    html.split(&format!(r#"<tr class="{class}""#))
+        .skip(1)
+        .map(|r| {
+            let row = r.split("</tr>").next().unwrap();
+            row.split("<td")
+                .skip(1)
+                .map(|c| {
+                    c.split_once('>')
+                        .unwrap()
+                        .1
+                        .split("</td>")
+                        .next()
+                        .unwrap()
+                        .to_string()
+                })
+                .collect()
+        })
+        .collect()
 }
 
 /// Evaluation table rows as (data-key, cell texts).
 fn eval_rows(html: &str) -> Vec<(String, Vec<String>)> {
-    html.split(r#"<tr class="eval" data-key=""#).skip(1).map(|r| {
-        let key = r.split('"').next().unwrap().to_string();
-        let row = r.split("</tr>").next().unwrap();
-        let cells = row.split("<td").skip(1).map(|c| c.split_once('>').unwrap().1.split("</td>").next().unwrap().to_string()).collect();
-        (key, cells)
-    }).collect()
+    html.split(r#"<tr class="eval" data-key=""#)
+        .skip(1)
+        .map(|r| {
+            let key = r.split('"').next().unwrap().to_string();
+            let row = r.split("</tr>").next().unwrap();
+            let cells = row
+                .split("<td")
+                .skip(1)
+                .map(|c| {
+                    c.split_once('>')
+                        .unwrap()
+                        .1
+                        .split("</td>")
+                        .next()
+                        .unwrap()
+                        .to_string()
+                })
+                .collect();
+            (key, cells)
+        })
+        .collect()
 }
 
 fn assert_self_contained(html: &str) {
     assert!(html.starts_with("<!DOCTYPE html>") && html.trim_end().ends_with("</html>"));
     assert!(!html.contains("<script"));
     let without_ns = html.replace(r#"xmlns="http://www.w3.org/2000/svg""#, "");
-    assert!(!without_ns.contains("http:") && !without_ns.contains("https:"), "the report links to the network");
+    assert!(
+        !without_ns.contains("http:") && !without_ns.contains("https:"),
+        "the report links to the network"
+    );
 }
 
 #[test]
@@ -303,8 +489,19 @@ fn every_measure_has_a_plot_with_a_model_band_and_the_table_has_every_row() {
         // The band where both trials contribute (0..=70): along the top and back.
         assert_eq!(paths(svg, "band"), vec![2 * 71], "{id}");
         // Reference means with SD bars at 20/45/60/90 deg (ROM is not a point).
-        let refs = svg.split(r#"<g class="ref""#).nth(1).expect("reference group");
-        assert_eq!(refs.split("</g>").next().unwrap().matches("<circle").count(), 4, "{id}");
+        let refs = svg
+            .split(r#"<g class="ref""#)
+            .nth(1)
+            .expect("reference group");
+        assert_eq!(
+            refs.split("</g>")
+                .next()
+                .unwrap()
+                .matches("<circle")
+                .count(),
+            4,
+            "{id}"
+        );
         assert!(svg.contains("TF flexion (deg)"));
         let unit = if m.ends_with("_mm") { "(mm)" } else { "(deg)" };
         assert!(svg.contains(unit), "{id} has no unit");
@@ -318,10 +515,16 @@ fn every_measure_has_a_plot_with_a_model_band_and_the_table_has_every_row() {
         let deg = svg_of(&html, &format!("measures_walk_overground_{joint}_deg")).unwrap();
         assert_eq!(paths(deg, "data"), vec![11; n_deg], "{joint}");
     }
-    assert!(svg_of(&html, "measures_walk_overground_TF_deg").unwrap().contains(r#"data-series="flexion""#));
+    assert!(svg_of(&html, "measures_walk_overground_TF_deg")
+        .unwrap()
+        .contains(r#"data-series="flexion""#));
     // One SVG per measure, six for the walk and one marker-error plot per trial, nothing else.
     assert_eq!(html.matches("<svg").count(), 17 + 6 + 3);
-    for t in ["mko_lunges_lunge_a", "mko_lunges_lunge_b", "mko_walk_overground"] {
+    for t in [
+        "mko_lunges_lunge_a",
+        "mko_lunges_lunge_b",
+        "mko_walk_overground",
+    ] {
         let pts = paths(svg_of(&html, t).unwrap(), "data");
         assert_eq!(pts.len(), 1, "{t}");
         assert!(pts[0] > 1, "{t}");
@@ -330,19 +533,40 @@ fn every_measure_has_a_plot_with_a_model_band_and_the_table_has_every_row() {
     let rows = eval_rows(&html);
     let keys: Vec<&str> = rows.iter().map(|(k, _)| k.as_str()).collect();
     assert_eq!(keys, ["TF_ML_mm_20", "TF_AP_mm_45", "PF_FE_deg_ROM"]);
-    assert_eq!(rows[0].1, ["TF", "ML", "mm", "20 deg", "2", "2.8607", "0.0100", "2.2900", "1.1800", "0.5707", "0.5900"]);
+    assert_eq!(
+        rows[0].1,
+        [
+            "TF", "ML", "mm", "20 deg", "2", "2.8607", "0.0100", "2.2900", "1.1800", "0.5707",
+            "0.5900"
+        ]
+    );
     assert_eq!(rows[2].1[2], "deg");
     // A single trial has no SD: the empty field shows as a dash.
     assert_eq!(rows[1].1[6], "–");
 
     // Metadata: the three trials with their frame counts.
     assert_eq!(html.matches(r#"<tr class="trial">"#).count(), 3);
-    assert!(html.contains("<td>21</td>") && html.contains("<td>15</td>") && html.contains("<td>11</td>"));
+    assert!(
+        html.contains("<td>21</td>")
+            && html.contains("<td>15</td>")
+            && html.contains("<td>11</td>")
+    );
     assert!(html.contains("positive in adduction (varus)"));
     // Without FDK outputs: run.toml, contact, ligament and muscle forces,
     // residuals and dynamic MRI are each not yet computed, in their own section.
-    for id in ["metadata", "contact_forces", "ligament_forces", "muscle_forces", "fdk_status", "dynamic_mri"] {
-        assert_eq!(section(&html, id).matches("Not yet computed").count(), 1, "{id}");
+    for id in [
+        "metadata",
+        "contact_forces",
+        "ligament_forces",
+        "muscle_forces",
+        "fdk_status",
+        "dynamic_mri",
+    ] {
+        assert_eq!(
+            section(&html, id).matches("Not yet computed").count(),
+            1,
+            "{id}"
+        );
     }
     assert_eq!(html.matches("Not yet computed").count(), 6);
     assert!(!html.contains(r#"class="error""#));
@@ -377,17 +601,31 @@ fn the_model_band_follows_a_change_in_one_trial() {
     let col = lines[0].split(',').position(|c| c == "TF_AP_mm").unwrap();
     let mut f: Vec<f64> = lines[4].split(',').map(|v| v.parse().unwrap()).collect();
     f[col] += 5.0;
-    lines[4] = f.iter().map(|v| v.to_string()).collect::<Vec<_>>().join(",");
+    lines[4] = f
+        .iter()
+        .map(|v| v.to_string())
+        .collect::<Vec<_>>()
+        .join(",");
     std::fs::write(&file, lines.join("\n") + "\n").unwrap();
     let html_after = std::fs::read_to_string(write_report(&root, None).unwrap()).unwrap();
 
-    let (b, a) = (svg_of(&html_before, "TF_AP_mm").unwrap(), svg_of(&html_after, "TF_AP_mm").unwrap());
-    assert_ne!(path_d(b, "band"), path_d(a, "band"), "the band ignores the edited trial");
+    let (b, a) = (
+        svg_of(&html_before, "TF_AP_mm").unwrap(),
+        svg_of(&html_after, "TF_AP_mm").unwrap(),
+    );
+    assert_ne!(
+        path_d(b, "band"),
+        path_d(a, "band"),
+        "the band ignores the edited trial"
+    );
     assert_ne!(path_d(b, "data mean"), path_d(a, "data mean"));
     // The same number of degrees: only values moved.
     assert_eq!(paths(b, "band"), paths(a, "band"));
     // Other measures are untouched.
-    let (b, a) = (svg_of(&html_before, "TF_ML_mm").unwrap(), svg_of(&html_after, "TF_ML_mm").unwrap());
+    let (b, a) = (
+        svg_of(&html_before, "TF_ML_mm").unwrap(),
+        svg_of(&html_after, "TF_ML_mm").unwrap(),
+    );
     assert_eq!(b, a);
     std::fs::remove_dir_all(&root).unwrap();
 }
@@ -398,22 +636,48 @@ fn fdk_outputs_run_metadata_and_dynamic_mri_render_plots_with_data() {
     let reference = reference_file(&root);
     let html = std::fs::read_to_string(write_report(&root, Some(&reference)).unwrap()).unwrap();
     assert_self_contained(&html);
-    assert!(!html.contains(r#"class="error""#), "unexpected error in the report");
+    assert!(
+        !html.contains(r#"class="error""#),
+        "unexpected error in the report"
+    );
 
-    let mut expected: Vec<String> = MEASURES.iter().map(|(j, m, ..)| format!("{j}_{m}")).collect();
-    expected.extend(["TF", "PF", "PT"].iter().flat_map(|j| ["mm", "deg"].map(|u| format!("measures_walk_overground_{j}_{u}"))));
+    let mut expected: Vec<String> = MEASURES
+        .iter()
+        .map(|(j, m, ..)| format!("{j}_{m}"))
+        .collect();
+    expected.extend(
+        ["TF", "PF", "PT"]
+            .iter()
+            .flat_map(|j| ["mm", "deg"].map(|u| format!("measures_walk_overground_{j}_{u}"))),
+    );
     let keys = ["lunges_lunge_a", "lunges_lunge_b", "walk_overground"];
     expected.extend(keys.iter().map(|k| format!("mko_{k}")));
     expected.extend(CONTACT_SITES.iter().map(|(s, ..)| format!("contact_{s}")));
     expected.push("contact_walk_overground".into());
-    expected.extend(["ligaments_tf", "ligaments_pf", "ligaments_walk_overground"].map(String::from));
+    expected
+        .extend(["ligaments_tf", "ligaments_pf", "ligaments_walk_overground"].map(String::from));
     expected.extend(keys.iter().map(|k| format!("muscles_{k}")));
     for k in keys {
-        expected.extend(["fdk_force", "fdk_moment", "fdk_iterations", "pelvis_force", "pelvis_moment"].iter().map(|p| format!("{p}_{k}")));
+        expected.extend(
+            [
+                "fdk_force",
+                "fdk_moment",
+                "fdk_iterations",
+                "pelvis_force",
+                "pelvis_moment",
+            ]
+            .iter()
+            .map(|p| format!("{p}_{k}")),
+        );
     }
     for c in ["passive", "elastic"] {
         expected.push(format!("mri_{c}_TF_flexion"));
-        expected.extend(MEASURES.iter().filter(|(j, ..)| *j != "PT").map(|(j, m, ..)| format!("mri_{c}_{j}_{m}")));
+        expected.extend(
+            MEASURES
+                .iter()
+                .filter(|(j, ..)| *j != "PT")
+                .map(|(j, m, ..)| format!("mri_{c}_{j}_{m}")),
+        );
     }
     let mut found = plot_ids(&html);
     found.sort();
@@ -433,18 +697,33 @@ fn fdk_outputs_run_metadata_and_dynamic_mri_render_plots_with_data() {
         assert!(svg.contains("(BW)"));
     }
     // Ligaments: four tibiofemoral groups (MCL from the two bundles present), two patellofemoral.
-    assert_eq!(paths(svg_of(&html, "ligaments_tf").unwrap(), "data mean").len(), 4);
-    assert_eq!(paths(svg_of(&html, "ligaments_pf").unwrap(), "data mean").len(), 2);
-    assert_eq!(paths(svg_of(&html, "ligaments_walk_overground").unwrap(), "data").len(), 6);
+    assert_eq!(
+        paths(svg_of(&html, "ligaments_tf").unwrap(), "data mean").len(),
+        4
+    );
+    assert_eq!(
+        paths(svg_of(&html, "ligaments_pf").unwrap(), "data mean").len(),
+        2
+    );
+    assert_eq!(
+        paths(svg_of(&html, "ligaments_walk_overground").unwrap(), "data").len(),
+        6
+    );
     assert!(section(&html, "ligament_forces").contains("Not plotted here: PFL, pCAP."));
     // Muscles: the ten largest, m12 down to m3, lunges against flexion on the way down.
     let svg = svg_of(&html, "muscles_lunges_lunge_a").unwrap();
     assert_eq!(paths(svg, "data"), vec![11; 10]);
     assert!(svg.contains("TF flexion (deg)") && svg.contains("muscle force (N)"));
-    assert_eq!(paths(svg_of(&html, "muscles_walk_overground").unwrap(), "data"), vec![11; 10]);
+    assert_eq!(
+        paths(svg_of(&html, "muscles_walk_overground").unwrap(), "data"),
+        vec![11; 10]
+    );
     let muscles = section(&html, "muscle_forces");
     for k in 3..=MUSCLES {
-        assert!(muscles.contains(&format!("data-series=\"m{k}\"")), "m{k} missing");
+        assert!(
+            muscles.contains(&format!("data-series=\"m{k}\"")),
+            "m{k} missing"
+        );
     }
     assert!(!muscles.contains("data-series=\"m1\"") && !muscles.contains("data-series=\"m2\""));
 
@@ -452,7 +731,17 @@ fn fdk_outputs_run_metadata_and_dynamic_mri_render_plots_with_data() {
     let svg = svg_of(&html, "fdk_force_lunges_lunge_a").unwrap();
     assert!(svg.contains("residual force (N) [log]"));
     assert_eq!(paths(svg, "data limit"), vec![21]);
-    assert_eq!(svg.split(r#"<g class="points""#).nth(1).unwrap().split("</g>").next().unwrap().matches("<circle").count(), 1);
+    assert_eq!(
+        svg.split(r#"<g class="points""#)
+            .nth(1)
+            .unwrap()
+            .split("</g>")
+            .next()
+            .unwrap()
+            .matches("<circle")
+            .count(),
+        1
+    );
     let conv = table_rows(&html, "convergence");
     assert_eq!(conv.len(), 3);
     // folder, trial, frames, converged, not converged, mean and max iterations, ...
@@ -466,12 +755,20 @@ fn fdk_outputs_run_metadata_and_dynamic_mri_render_plots_with_data() {
 
     // Run metadata from run.toml.
     let run = section(&html, "metadata");
-    for text in ["0.1.0-test", "2026-12-13T22:00:00Z", "123.46", "lenhart2015"] {
+    for text in [
+        "0.1.0-test",
+        "2026-12-13T22:00:00Z",
+        "123.46",
+        "lenhart2015",
+    ] {
         assert!(run.contains(&format!(">{text}<")), "run table lacks {text}");
     }
     let trials = table_rows(run, "run-trial");
     assert_eq!(trials.len(), 3);
-    assert_eq!(trials[0], ["lunges", "lunge_a", "21", "20", "1.50", "30.25"]);
+    assert_eq!(
+        trials[0],
+        ["lunges", "lunge_a", "21", "20", "1.50", "30.25"]
+    );
     assert!(!run.contains("Not yet computed"));
     assert!(!run.contains("No FDK outputs"));
 
@@ -480,7 +777,10 @@ fn fdk_outputs_run_metadata_and_dynamic_mri_render_plots_with_data() {
     let rms = table_rows(mri, "mri-rms");
     // One row per measure, RMS and mean difference per condition in the file.
     assert_eq!(rms.len(), 11);
-    assert_eq!(rms[0], ["TF", "ML", "mm", "0.5000", "-0.5000", "12", "0.6000", "-0.6000", "12"]);
+    assert_eq!(
+        rms[0],
+        ["TF", "ML", "mm", "0.5000", "-0.5000", "12", "0.6000", "-0.6000", "12"]
+    );
     // A measure without finite differences shows dashes.
     assert_eq!(rms[10][3..6], ["–", "–", "0"]);
     assert!(!section(&html, "dynamic_mri").contains(">inertia</th>"));
@@ -504,20 +804,42 @@ fn a_broken_file_shows_its_error_in_its_section_while_the_rest_renders() {
     lines[3] = "0.02,not-a-number";
     std::fs::write(&contact, lines.join("\n")).unwrap();
     std::fs::write(root.join("run.toml"), "[run\ngenu_version = 1").unwrap();
-    std::fs::write(root.join("evaluation.csv"), EVAL.replace("TF,AP_mm,45,1,", "TF,AP_mm,45,")).unwrap();
-    std::fs::write(root.join("dynamic_mri").join("rms.csv"), "condition,joint\npassive\n").unwrap();
+    std::fs::write(
+        root.join("evaluation.csv"),
+        EVAL.replace("TF,AP_mm,45,1,", "TF,AP_mm,45,"),
+    )
+    .unwrap();
+    std::fs::write(
+        root.join("dynamic_mri").join("rms.csv"),
+        "condition,joint\npassive\n",
+    )
+    .unwrap();
 
     let html = std::fs::read_to_string(write_report(&root, None).unwrap()).unwrap();
     // Each error sits in its section, naming the file and line.
     let contact_section = section(&html, "contact_forces");
-    assert!(contact_section.contains("lunge_b_contact_forces.csv:4"), "{contact_section}");
+    assert!(
+        contact_section.contains("lunge_b_contact_forces.csv:4"),
+        "{contact_section}"
+    );
     assert!(section(&html, "evaluation").contains("evaluation.csv:3"));
     assert!(section(&html, "metadata").contains("run.toml"));
-    assert!(section(&html, "metadata").matches(r#"class="error""#).count() == 1);
+    assert!(
+        section(&html, "metadata")
+            .matches(r#"class="error""#)
+            .count()
+            == 1
+    );
     assert!(section(&html, "dynamic_mri").contains("rms.csv:2"));
     assert_eq!(html.matches(r#"class="error""#).count(), 4);
     // ... and in the list of problems at the top, linked to the section.
-    let problems = html.split(r#"id="problems""#).nth(1).unwrap().split("</div>").next().unwrap();
+    let problems = html
+        .split(r#"id="problems""#)
+        .nth(1)
+        .unwrap()
+        .split("</div>")
+        .next()
+        .unwrap();
     assert_eq!(problems.matches("<li>").count(), 4);
     assert!(problems.contains(r##"<a href="#contact_forces">Contact forces</a>: lunges/lunge_b_contact_forces.csv:4: not a number"##), "{problems}");
     // File names relative to the results folder, not machine paths.
@@ -527,31 +849,61 @@ fn a_broken_file_shows_its_error_in_its_section_while_the_rest_renders() {
     let svg = svg_of(&html, "contact_tf_medial").unwrap();
     assert_eq!(paths(svg, "data mean"), vec![96; 3]);
     assert!(paths(svg, "band").is_empty());
-    assert_eq!(paths(svg_of(&html, "contact_walk_overground").unwrap(), "data").len(), 4);
-    for id in ["TF_AP_mm", "ligaments_tf", "muscles_lunges_lunge_b", "fdk_force_lunges_lunge_b", "mri_passive_TF_AP_mm"] {
-        assert!(has_data(svg_of(&html, id).unwrap_or_else(|| panic!("no plot {id}"))), "{id}");
+    assert_eq!(
+        paths(svg_of(&html, "contact_walk_overground").unwrap(), "data").len(),
+        4
+    );
+    for id in [
+        "TF_AP_mm",
+        "ligaments_tf",
+        "muscles_lunges_lunge_b",
+        "fdk_force_lunges_lunge_b",
+        "mri_passive_TF_AP_mm",
+    ] {
+        assert!(
+            has_data(svg_of(&html, id).unwrap_or_else(|| panic!("no plot {id}"))),
+            "{id}"
+        );
     }
     assert_eq!(table_rows(&html, "convergence").len(), 3);
     std::fs::remove_dir_all(&root).unwrap();
 }
 
 fn table(header: &[&str], rows: Vec<Vec<f64>>) -> NumTable {
-    NumTable { header: strings(header), rows }
+    NumTable {
+        header: strings(header),
+        rows,
+    }
 }
 
 #[test]
 fn ligament_groups_sum_the_columns_that_exist() {
-    let t = table(&["time_s", "MCLs_N", "MCLp_N", "LCL_N"], vec![vec![0.0, 1.0, 2.0, 5.0], vec![0.1, 3.0, f64::NAN, 6.0]]);
+    let t = table(
+        &["time_s", "MCLs_N", "MCLp_N", "LCL_N"],
+        vec![vec![0.0, 1.0, 2.0, 5.0], vec![0.1, 3.0, f64::NAN, 6.0]],
+    );
     let mcl = group_sum(&t, &["MCLs", "MCLd", "MCLp"]).unwrap();
     assert_eq!(mcl[0], 3.0);
-    assert!(mcl[1].is_nan(), "a NaN bundle makes its frame's sum unknown");
+    assert!(
+        mcl[1].is_nan(),
+        "a NaN bundle makes its frame's sum unknown"
+    );
     assert_eq!(group_sum(&t, &["LCL"]).unwrap(), vec![5.0, 6.0]);
     assert!(group_sum(&t, &["ACLam", "ACLpl"]).is_none());
 }
 
 #[test]
 fn the_largest_muscles_are_ranked_by_their_peak() {
-    let t = table(&["time_s", "TF_flexion_deg", "a_N", "b_N", "c_N"], vec![vec![0.0, 5.0, 10.0, 1.0, f64::NAN], vec![0.1, 50.0, 2.0, 30.0, 20.0]]);
-    assert_eq!(largest_muscles(&t, 2), vec![("b_N".to_string(), 30.0), ("c_N".to_string(), 20.0)]);
+    let t = table(
+        &["time_s", "TF_flexion_deg", "a_N", "b_N", "c_N"],
+        vec![
+            vec![0.0, 5.0, 10.0, 1.0, f64::NAN],
+            vec![0.1, 50.0, 2.0, 30.0, 20.0],
+        ],
+    );
+    assert_eq!(
+        largest_muscles(&t, 2),
+        vec![("b_N".to_string(), 30.0), ("c_N".to_string(), 20.0)]
+    );
     assert_eq!(largest_muscles(&t, 10).len(), 3);
 }

@@ -87,14 +87,31 @@ pub struct SynthConfig {
 
 impl Default for SynthConfig {
     fn default() -> Self {
-        SynthConfig { seed: 2015, noise_m: 0.3e-3, artefact_scale: 1.0, gap: true, placement_error_m: 8e-3, marker_rate: 100.0, analog_rate: 2000.0, peaks_deg: vec![20.0, 45.0, 60.0, 90.0], force_noise_n: 2.0 }
+        SynthConfig {
+            seed: 2015,
+            noise_m: 0.3e-3,
+            artefact_scale: 1.0,
+            gap: true,
+            placement_error_m: 8e-3,
+            marker_rate: 100.0,
+            analog_rate: 2000.0,
+            peaks_deg: vec![20.0, 45.0, 60.0, 90.0],
+            force_noise_n: 2.0,
+        }
     }
 }
 
 impl SynthConfig {
     /// Exact markers: no noise, artefact, gap, placement error or force noise.
     pub fn exact() -> Self {
-        SynthConfig { noise_m: 0.0, artefact_scale: 0.0, gap: false, placement_error_m: 0.0, force_noise_n: 0.0, ..Default::default() }
+        SynthConfig {
+            noise_m: 0.0,
+            artefact_scale: 0.0,
+            gap: false,
+            placement_error_m: 0.0,
+            force_noise_n: 0.0,
+            ..Default::default()
+        }
     }
 }
 
@@ -113,8 +130,22 @@ pub struct SynthMarker {
     pub artefact_m: f64,
 }
 
-fn mk(name: &str, body: &str, location: [f64; 3], fixed: bool, standing_only: bool, artefact_m: f64) -> SynthMarker {
-    SynthMarker { name: name.into(), body: body.into(), location, fixed, standing_only, artefact_m }
+fn mk(
+    name: &str,
+    body: &str,
+    location: [f64; 3],
+    fixed: bool,
+    standing_only: bool,
+    artefact_m: f64,
+) -> SynthMarker {
+    SynthMarker {
+        name: name.into(),
+        body: body.into(),
+        location,
+        fixed,
+        standing_only,
+        artefact_m,
+    }
 }
 
 /// The lunge-study marker set on the Lenhart 2015 segments (OpenSim axes:
@@ -127,16 +158,79 @@ pub fn lunge_marker_set() -> Vec<SynthMarker> {
         mk("LASI", "pelvis", [0.045, 0.000, -0.125], true, false, 3e-3),
         mk("RPSI", "pelvis", [-0.190, 0.030, 0.050], true, false, 3e-3),
         mk("LPSI", "pelvis", [-0.190, 0.030, -0.050], true, false, 3e-3),
-        mk("RTH1", "femur_r", [0.020, -0.200, 0.080], false, false, 8e-3),
-        mk("RTH2", "femur_r", [-0.040, -0.240, 0.075], false, false, 8e-3),
-        mk("RTH3", "femur_r", [0.010, -0.280, 0.070], false, false, 8e-3),
+        mk(
+            "RTH1",
+            "femur_r",
+            [0.020, -0.200, 0.080],
+            false,
+            false,
+            8e-3,
+        ),
+        mk(
+            "RTH2",
+            "femur_r",
+            [-0.040, -0.240, 0.075],
+            false,
+            false,
+            8e-3,
+        ),
+        mk(
+            "RTH3",
+            "femur_r",
+            [0.010, -0.280, 0.070],
+            false,
+            false,
+            8e-3,
+        ),
         mk("RLEP", "femur_r", [-0.005, -0.370, 0.045], true, true, 8e-3),
-        mk("RMEP", "femur_r", [-0.005, -0.370, -0.045], true, true, 8e-3),
-        mk("RSH1", "tibia_r", [0.030, -0.150, 0.065], false, false, 4e-3),
-        mk("RSH2", "tibia_r", [-0.030, -0.190, 0.060], false, false, 4e-3),
-        mk("RSH3", "tibia_r", [0.025, -0.230, 0.055], false, false, 4e-3),
-        mk("RLMA", "tibia_r", [-0.015, -0.395, 0.045], true, false, 4e-3),
-        mk("RMMA", "tibia_r", [0.000, -0.385, -0.040], true, false, 4e-3),
+        mk(
+            "RMEP",
+            "femur_r",
+            [-0.005, -0.370, -0.045],
+            true,
+            true,
+            8e-3,
+        ),
+        mk(
+            "RSH1",
+            "tibia_r",
+            [0.030, -0.150, 0.065],
+            false,
+            false,
+            4e-3,
+        ),
+        mk(
+            "RSH2",
+            "tibia_r",
+            [-0.030, -0.190, 0.060],
+            false,
+            false,
+            4e-3,
+        ),
+        mk(
+            "RSH3",
+            "tibia_r",
+            [0.025, -0.230, 0.055],
+            false,
+            false,
+            4e-3,
+        ),
+        mk(
+            "RLMA",
+            "tibia_r",
+            [-0.015, -0.395, 0.045],
+            true,
+            false,
+            4e-3,
+        ),
+        mk(
+            "RMMA",
+            "tibia_r",
+            [0.000, -0.385, -0.040],
+            true,
+            false,
+            4e-3,
+        ),
         mk("RHEE", "calcn_r", [-0.020, 0.020, 0.000], true, false, 1e-3),
         mk("RMT1", "calcn_r", [0.170, 0.005, -0.030], true, false, 1e-3),
         mk("RMT5", "calcn_r", [0.160, 0.005, 0.050], true, false, 1e-3),
@@ -144,7 +238,20 @@ pub fn lunge_marker_set() -> Vec<SynthMarker> {
 }
 
 /// The coordinates the lab moves (and the MKO solves with this marker set).
-pub const MOVED: [&str; 12] = ["pelvis_tilt", "pelvis_list", "pelvis_rot", "pelvis_tx", "pelvis_ty", "pelvis_tz", "hip_flex_r", "hip_add_r", "hip_rot_r", "knee_flex_r", "ankle_flex_r", "subt_angle_r"];
+pub const MOVED: [&str; 12] = [
+    "pelvis_tilt",
+    "pelvis_list",
+    "pelvis_rot",
+    "pelvis_tx",
+    "pelvis_ty",
+    "pelvis_tz",
+    "hip_flex_r",
+    "hip_add_r",
+    "hip_rot_r",
+    "knee_flex_r",
+    "ankle_flex_r",
+    "subt_angle_r",
+];
 
 /// One synthetic trial.
 #[derive(Debug, Clone)]
@@ -185,11 +292,33 @@ struct Ids {
 }
 
 fn ids(model: &Model) -> Result<Ids, SynthError> {
-    let c = |n: &str| model.coordinate(n).ok_or(SynthError::Missing { kind: "coordinate", name: n.into() });
+    let c = |n: &str| {
+        model.coordinate(n).ok_or(SynthError::Missing {
+            kind: "coordinate",
+            name: n.into(),
+        })
+    };
     Ok(Ids {
-        pelvis: [c(MOVED[0])?, c(MOVED[1])?, c(MOVED[2])?, c(MOVED[3])?, c(MOVED[4])?, c(MOVED[5])?],
-        leg: [c(MOVED[6])?, c(MOVED[7])?, c(MOVED[8])?, c(MOVED[9])?, c(MOVED[10])?, c(MOVED[11])?],
-        calcn: model.body("calcn_r").ok_or(SynthError::Missing { kind: "body", name: "calcn_r".into() })?,
+        pelvis: [
+            c(MOVED[0])?,
+            c(MOVED[1])?,
+            c(MOVED[2])?,
+            c(MOVED[3])?,
+            c(MOVED[4])?,
+            c(MOVED[5])?,
+        ],
+        leg: [
+            c(MOVED[6])?,
+            c(MOVED[7])?,
+            c(MOVED[8])?,
+            c(MOVED[9])?,
+            c(MOVED[10])?,
+            c(MOVED[11])?,
+        ],
+        calcn: model.body("calcn_r").ok_or(SynthError::Missing {
+            kind: "body",
+            name: "calcn_r".into(),
+        })?,
     })
 }
 
@@ -223,10 +352,24 @@ fn pelvis_angles(r: &Matrix3<f64>) -> [f64; 3] {
 
 /// The true coordinates at knee flexion `theta`, sway phase `t`, with the foot
 /// at `foot` in ground.
-fn pose(model: &Model, ids: &Ids, poses: &mut Poses, theta: f64, t: f64, foot: &Isometry3<f64>) -> Vec<f64> {
+fn pose(
+    model: &Model,
+    ids: &Ids,
+    poses: &mut Poses,
+    theta: f64,
+    t: f64,
+    foot: &Isometry3<f64>,
+) -> Vec<f64> {
     let mut q = model.default_coordinates();
     let sway = |f: f64, a_deg: f64, ph: f64| a_deg.to_radians() * (2.0 * PI * f * t + ph).sin();
-    let leg = [0.75 * theta + sway(0.23, 0.4, 0.0), 0.04 * theta + sway(0.31, 0.3, 1.0), 0.05 * theta + sway(0.17, 0.3, 2.0), theta, 0.4 * theta + sway(0.27, 0.3, 0.5), 0.03 * theta + sway(0.19, 0.3, 1.5)];
+    let leg = [
+        0.75 * theta + sway(0.23, 0.4, 0.0),
+        0.04 * theta + sway(0.31, 0.3, 1.0),
+        0.05 * theta + sway(0.17, 0.3, 2.0),
+        theta,
+        0.4 * theta + sway(0.27, 0.3, 0.5),
+        0.03 * theta + sway(0.19, 0.3, 1.5),
+    ];
     for (k, &c) in ids.leg.iter().enumerate() {
         q[c] = leg[k];
     }
@@ -268,7 +411,10 @@ fn unit(rng: &mut ChaCha8Rng) -> Vec3 {
 
 /// Where the right calcaneus stands in ground, and the plate in the lab.
 fn foot_pose() -> Isometry3<f64> {
-    Isometry3::from_parts(Translation3::new(0.5, 0.03, -0.4), UnitQuaternion::identity())
+    Isometry3::from_parts(
+        Translation3::new(0.5, 0.03, -0.4),
+        UnitQuaternion::identity(),
+    )
 }
 
 fn plate_geometry() -> PlateGeometry {
@@ -276,35 +422,93 @@ fn plate_geometry() -> PlateGeometry {
     let (cx, cy, a, b) = (0.6, 0.4, 0.3, 0.2);
     PlateGeometry {
         plate_type: 2,
-        corners: [Vec3::new(cx + a, cy - b, 0.0), Vec3::new(cx - a, cy - b, 0.0), Vec3::new(cx - a, cy + b, 0.0), Vec3::new(cx + a, cy + b, 0.0)],
+        corners: [
+            Vec3::new(cx + a, cy - b, 0.0),
+            Vec3::new(cx - a, cy - b, 0.0),
+            Vec3::new(cx - a, cy + b, 0.0),
+            Vec3::new(cx + a, cy + b, 0.0),
+        ],
         origin: Vec3::new(0.0, 0.0, -0.04),
         channels: [0, 1, 2, 3, 4, 5],
         cal_matrix: None,
     }
 }
 
-fn make_trial(model: &Model, ids: &Ids, cfg: &SynthConfig, set: &[SynthMarker], name: &str, peak_deg: f64, index: u64) -> Result<SynthTrial, SynthError> {
+fn make_trial(
+    model: &Model,
+    ids: &Ids,
+    cfg: &SynthConfig,
+    set: &[SynthMarker],
+    name: &str,
+    peak_deg: f64,
+    index: u64,
+) -> Result<SynthTrial, SynthError> {
     let standing = peak_deg <= 0.0;
-    let (still, ramp, hold) = if standing { (2.0, 0.0, 0.0) } else { (0.5, 1.5 + peak_deg / 90.0, 0.5) };
-    let duration = if standing { 2.0 } else { 2.0 * still + 2.0 * ramp + hold };
+    let (still, ramp, hold) = if standing {
+        (2.0, 0.0, 0.0)
+    } else {
+        (0.5, 1.5 + peak_deg / 90.0, 0.5)
+    };
+    let duration = if standing {
+        2.0
+    } else {
+        2.0 * still + 2.0 * ramp + hold
+    };
     let n = (duration * cfg.marker_rate).round() as usize;
     let peak = peak_deg.to_radians();
-    let theta_at = |t: f64| if standing { 3f64.to_radians() + 0.3f64.to_radians() * (2.0 * PI * 0.4 * t).sin() } else { flexion(t, peak, still, ramp, hold) };
+    let theta_at = |t: f64| {
+        if standing {
+            3f64.to_radians() + 0.3f64.to_radians() * (2.0 * PI * 0.4 * t).sin()
+        } else {
+            flexion(t, peak, still, ramp, hold)
+        }
+    };
     let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed.wrapping_mul(1000).wrapping_add(index));
     let foot = foot_pose();
     let mut poses = Poses::new(model);
-    let used: Vec<&SynthMarker> = set.iter().filter(|m| standing || !m.standing_only).collect();
-    let bodies: Vec<usize> = used.iter().map(|m| model.body(&m.body).ok_or(SynthError::Missing { kind: "body", name: m.body.clone() })).collect::<Result<_, _>>()?;
+    let used: Vec<&SynthMarker> = set
+        .iter()
+        .filter(|m| standing || !m.standing_only)
+        .collect();
+    let bodies: Vec<usize> = used
+        .iter()
+        .map(|m| {
+            model.body(&m.body).ok_or(SynthError::Missing {
+                kind: "body",
+                name: m.body.clone(),
+            })
+        })
+        .collect::<Result<_, _>>()?;
     // Artefact directions: shared per segment plus own, from the seed.
     let mut seg_dir = std::collections::BTreeMap::new();
     for m in &used {
-        seg_dir.entry(m.body.clone()).or_insert_with(|| unit(&mut rng));
+        seg_dir
+            .entry(m.body.clone())
+            .or_insert_with(|| unit(&mut rng));
     }
-    let dirs: Vec<Vec3> = used.iter().map(|m| (0.7 * seg_dir[&m.body] + 0.7 * unit(&mut rng)).normalize()).collect();
+    let dirs: Vec<Vec3> = used
+        .iter()
+        .map(|m| (0.7 * seg_dir[&m.body] + 0.7 * unit(&mut rng)).normalize())
+        .collect();
     let rot = ground_to_lab();
-    let mut markers = MarkerData::empty(used.iter().map(|m| m.name.clone()).collect(), cfg.marker_rate, 0.0, n);
+    let mut markers = MarkerData::empty(
+        used.iter().map(|m| m.name.clone()).collect(),
+        cfg.marker_rate,
+        0.0,
+        n,
+    );
     let mut qs = Vec::with_capacity(n);
-    let gap = if cfg.gap && (peak_deg - 60.0).abs() < 1e-9 { used.iter().position(|m| m.name == "RTH2").map(|k| (k, ((still + 0.3 * ramp) * cfg.marker_rate) as usize, (0.4 * cfg.marker_rate) as usize)) } else { None };
+    let gap = if cfg.gap && (peak_deg - 60.0).abs() < 1e-9 {
+        used.iter().position(|m| m.name == "RTH2").map(|k| {
+            (
+                k,
+                ((still + 0.3 * ramp) * cfg.marker_rate) as usize,
+                (0.4 * cfg.marker_rate) as usize,
+            )
+        })
+    } else {
+        None
+    };
     for f in 0..n {
         let t = f as f64 / cfg.marker_rate;
         let theta = theta_at(t);
@@ -312,9 +516,11 @@ fn make_trial(model: &Model, ids: &Ids, cfg: &SynthConfig, set: &[SynthMarker], 
         forward_kinematics(model, &q, &mut poses);
         let flex = (theta / (PI / 2.0)).max(0.0);
         for (k, m) in used.iter().enumerate() {
-            let local = Vec3::from(m.location) + dirs[k] * (m.artefact_m * cfg.artefact_scale * flex);
+            let local =
+                Vec3::from(m.location) + dirs[k] * (m.artefact_m * cfg.artefact_scale * flex);
             let p = poses.point(bodies[k], &Point3::from(local)).coords;
-            let noise = Vec3::new(gaussian(&mut rng), gaussian(&mut rng), gaussian(&mut rng)) * cfg.noise_m;
+            let noise =
+                Vec3::new(gaussian(&mut rng), gaussian(&mut rng), gaussian(&mut rng)) * cfg.noise_m;
             let missing = gap.is_some_and(|(g, s, len)| g == k && f >= s && f < s + len);
             markers.frames[f][k] = (!missing).then(|| rot * p + noise);
         }
@@ -358,8 +564,29 @@ fn make_trial(model: &Model, ids: &Ids, cfg: &SynthConfig, set: &[SynthMarker], 
             *v += gaussian(&mut rng) * cfg.force_noise_n;
         }
     }
-    let analog = AnalogData { names: vec!["Fx1".into(), "Fy1".into(), "Fz1".into(), "Mx1".into(), "My1".into(), "Mz1".into()], units: units.iter().map(|s| s.to_string()).collect(), rate: cfg.analog_rate, samples: ch.to_vec() };
-    Ok(SynthTrial { name: name.to_string(), peak_deg, q: qs, markers, analog, plate, force, cop })
+    let analog = AnalogData {
+        names: vec![
+            "Fx1".into(),
+            "Fy1".into(),
+            "Fz1".into(),
+            "Mx1".into(),
+            "My1".into(),
+            "Mz1".into(),
+        ],
+        units: units.iter().map(|s| s.to_string()).collect(),
+        rate: cfg.analog_rate,
+        samples: ch.to_vec(),
+    };
+    Ok(SynthTrial {
+        name: name.to_string(),
+        peak_deg,
+        q: qs,
+        markers,
+        analog,
+        plate,
+        force,
+        cop,
+    })
 }
 
 /// Makes the standing trial and the lunges.
@@ -368,7 +595,15 @@ pub fn generate(model: &Model, cfg: &SynthConfig) -> Result<Lab, SynthError> {
     let set = lunge_marker_set();
     let mut trials = vec![make_trial(model, &ids, cfg, &set, "standing", 0.0, 0)?];
     for (i, &p) in cfg.peaks_deg.iter().enumerate() {
-        trials.push(make_trial(model, &ids, cfg, &set, &format!("lunge_{}", p.round() as i64), p, i as u64 + 1)?);
+        trials.push(make_trial(
+            model,
+            &ids,
+            cfg,
+            &set,
+            &format!("lunge_{}", p.round() as i64),
+            p,
+            i as u64 + 1,
+        )?);
     }
     let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed.wrapping_mul(1000).wrapping_add(999));
     let nominal = set
@@ -383,7 +618,12 @@ pub fn generate(model: &Model, cfg: &SynthConfig) -> Result<Lab, SynthError> {
             m
         })
         .collect();
-    Ok(Lab { config: cfg.clone(), trials, true_markers: set, nominal_markers: nominal })
+    Ok(Lab {
+        config: cfg.clone(),
+        trials,
+        true_markers: set,
+        nominal_markers: nominal,
+    })
 }
 
 fn round6(v: f64) -> f64 {
@@ -393,26 +633,45 @@ fn round6(v: f64) -> f64 {
 /// Writes the lab into `dir`: `<trial>.c3d`, `<trial>_truth.mot`,
 /// `markers.toml` (the nominal marker set) and `trial.toml`.
 pub fn write(model: &Model, lab: &Lab, dir: &Path) -> Result<(), SynthError> {
-    let werr = |p: &Path, e: String| SynthError::Write { path: p.display().to_string(), message: e };
+    let werr = |p: &Path, e: String| SynthError::Write {
+        path: p.display().to_string(),
+        message: e,
+    };
     std::fs::create_dir_all(dir).map_err(|e| werr(dir, e.to_string()))?;
-    let moved: Vec<usize> = MOVED.iter().map(|n| model.coordinate(n).ok_or(SynthError::Missing { kind: "coordinate", name: n.to_string() })).collect::<Result<_, _>>()?;
-    for t in &lab.trials {
-        genu_io::c3d::write_c3d(dir.join(format!("{}.c3d", t.name)), &t.markers, Some(&t.analog), std::slice::from_ref(&t.plate))?;
-        let mut table = genu_io::opensim::Table::new(&format!("{}_truth", t.name), MOVED.iter().map(|s| s.to_string()).collect(), Some(true));
-        table.time = t.markers.times.iter().map(|&x| round6(x)).collect();
-        table.rows = t
-            .q
-            .iter()
-            .map(|q| {
-                moved
-                    .iter()
-                    .map(|&c| match model.coordinates[c].motion {
-                        MotionType::Rotational => (q[c].to_degrees() * 1e9).round() / 1e9,
-                        MotionType::Translational => (q[c] * 1e12).round() / 1e12,
-                    })
-                    .collect()
+    let moved: Vec<usize> = MOVED
+        .iter()
+        .map(|n| {
+            model.coordinate(n).ok_or(SynthError::Missing {
+                kind: "coordinate",
+                name: n.to_string(),
             })
-            .collect();
+        })
+        .collect::<Result<_, _>>()?;
+    for t in &lab.trials {
+        genu_io::c3d::write_c3d(
+            dir.join(format!("{}.c3d", t.name)),
+            &t.markers,
+            Some(&t.analog),
+            std::slice::from_ref(&t.plate),
+        )?;
+        let mut table = genu_io::opensim::Table::new(
+            &format!("{}_truth", t.name),
+            MOVED.iter().map(|s| s.to_string()).collect(),
+            Some(true),
+        );
+        table.time = t.markers.times.iter().map(|&x| round6(x)).collect();
+        table.rows =
+            t.q.iter()
+                .map(|q| {
+                    moved
+                        .iter()
+                        .map(|&c| match model.coordinates[c].motion {
+                            MotionType::Rotational => (q[c].to_degrees() * 1e9).round() / 1e9,
+                            MotionType::Translational => (q[c] * 1e12).round() / 1e12,
+                        })
+                        .collect()
+                })
+                .collect();
         genu_io::opensim::write_sto(dir.join(format!("{}_truth.mot", t.name)), &table)?;
     }
     #[derive(Serialize)]
@@ -423,7 +682,11 @@ pub fn write(model: &Model, lab: &Lab, dir: &Path) -> Result<(), SynthError> {
     let set = SetFile { description: format!("lunge-study marker set of the virtual lab (genu synth lunge, seed {}); technical (cluster) markers placed with up to {} mm error per axis: calibration finds them", lab.config.seed, lab.config.placement_error_m * 1e3), markers: &lab.nominal_markers };
     let p = dir.join("markers.toml");
     let text = toml::to_string(&set).map_err(|e| werr(&p, e.to_string()))?;
-    std::fs::write(&p, format!("# genu marker set: locations in metres in the body frame.\n{text}")).map_err(|e| werr(&p, e.to_string()))?;
+    std::fs::write(
+        &p,
+        format!("# genu marker set: locations in metres in the body frame.\n{text}"),
+    )
+    .map_err(|e| werr(&p, e.to_string()))?;
     let mut toml = String::new();
     toml.push_str("# genu trial folder (convention: crates/genu-mko/src/lib.rs), made by\n");
     toml.push_str(&format!("# `genu synth lunge --out <dir>` (seed {}; the lab is documented in crates/genu-synth/src/lib.rs).\n", lab.config.seed));
@@ -437,7 +700,10 @@ pub fn write(model: &Model, lab: &Lab, dir: &Path) -> Result<(), SynthError> {
     toml.push_str("model = \"../../models/lenhart2015\"\nlab_frame = \"z_up\"\nmarker_set = \"markers.toml\"\n\n");
     toml.push_str("[standing]\nname = \"standing\"\nmarkers = \"standing.c3d\"\ntruth = \"standing_truth.mot\"\n");
     for t in lab.trials.iter().skip(1) {
-        toml.push_str(&format!("\n[[dynamic]]\nname = \"{0}\"\nmarkers = \"{0}.c3d\"\ntruth = \"{0}_truth.mot\"\n", t.name));
+        toml.push_str(&format!(
+            "\n[[dynamic]]\nname = \"{0}\"\nmarkers = \"{0}.c3d\"\ntruth = \"{0}_truth.mot\"\n",
+            t.name
+        ));
     }
     toml.push_str("\n[calibration]\n# Anatomical calibration: the standing pose from the fixed (anatomical)\n# markers alone, then the clusters are located on their segments.\nenabled = true\ntechnical_weight = 0.0\n\n[mko]\ncutoff_hz = 6.0\n");
     let p = dir.join("trial.toml");

@@ -64,9 +64,18 @@ fn four_sites(c: &mut Criterion) {
         b.iter(|| black_box(knee.evaluate(black_box(&x_tf), black_box(&x_deep), true)))
     });
     // The knee's smooth femoral surfaces (support 3 mm, as genu-passive).
-    let mut smooth = knee_with(ContactOptions { smoothing: Some(3e-3), ..ContactOptions::default() });
+    let mut smooth = knee_with(ContactOptions {
+        smoothing: Some(3e-3),
+        ..ContactOptions::default()
+    });
     let r = smooth.evaluate(&x_tf, &x_pf, true);
-    eprintln!("smooth: triangles in contact {:?}", r.sites().iter().map(|s| s.triangles_in_contact).collect::<Vec<_>>());
+    eprintln!(
+        "smooth: triangles in contact {:?}",
+        r.sites()
+            .iter()
+            .map(|s| s.triangles_in_contact)
+            .collect::<Vec<_>>()
+    );
     c.bench_function("four smooth knee contact sites with stiffness", |b| {
         b.iter(|| black_box(smooth.evaluate(black_box(&x_tf), black_box(&x_pf), true)))
     });

@@ -626,9 +626,20 @@ impl ContactPair {
             });
         }
         if let Some(h) = options.smoothing.filter(|h| !(*h > 0.0)) {
-            return Err(TissueError::Parameter { name: "smoothing".into(), value: h, message: "must be positive".into() });
+            return Err(TissueError::Parameter {
+                name: "smoothing".into(),
+                value: h,
+                message: "must be positive".into(),
+            });
         }
-        let smooth = options.smoothing.map(|h| Arc::new(SmoothSurface::new(&target.centroids, &target.normals, &target.areas, h)));
+        let smooth = options.smoothing.map(|h| {
+            Arc::new(SmoothSurface::new(
+                &target.centroids,
+                &target.normals,
+                &target.areas,
+                h,
+            ))
+        });
         let n = casting.triangle_count();
         let modulus = law.moduli(n)?;
         let boxes: Vec<Aabb> = (0..n)
@@ -812,7 +823,14 @@ impl ContactPair {
             }
             self.c_t[i] = rot * self.casting.centroids[i] + tr;
             self.n_t[i] = rot * self.casting.normals[i];
-            self.hits.push((f.casting_triangle, if self.smooth.is_some() { u32::MAX } else { f.target_triangle }));
+            self.hits.push((
+                f.casting_triangle,
+                if self.smooth.is_some() {
+                    u32::MAX
+                } else {
+                    f.target_triangle
+                },
+            ));
         }
         self.accumulate(x_tc, with_stiffness)
     }
@@ -829,16 +847,28 @@ impl ContactPair {
     /// 0). With g = grad f, w = dd/dxi = -(c x g, g): the load -p A w is p A
     /// along g through c, and dw/dxi follows from dc/dxi = [-[c], I] and
     /// d(grad d)/dxi = -H dc/dxi (H the Hessian of f).
-    fn accumulate_smooth(&mut self, surface: &SmoothSurface, sites: &mut [SiteResult], cop: &mut [(Vector3<f64>, f64)], with_stiffness: bool) {
+    fn accumulate_smooth(
+        &mut self,
+        surface: &SmoothSurface,
+        sites: &mut [SiteResult],
+        cop: &mut [(Vector3<f64>, f64)],
+        with_stiffness: bool,
+    ) {
         for &(i, _) in &self.hits {
             let iu = i as usize;
             let c = self.c_t[iu];
             // Most casting triangles near the target are not in it: their
             // value alone says so.
-            if !surface.may_be_inside(&c) || !surface.value(&c).is_some_and(|f| f < 0.0 && -f <= self.options.max_depth) {
+            if !surface.may_be_inside(&c)
+                || !surface
+                    .value(&c)
+                    .is_some_and(|f| f < 0.0 && -f <= self.options.max_depth)
+            {
                 continue;
             }
-            let Some(sample) = surface.sample(&c, with_stiffness) else { continue };
+            let Some(sample) = surface.sample(&c, with_stiffness) else {
+                continue;
+            };
             let d = -sample.value;
             let g = sample.gradient;
             if d <= 0.0 || d > self.options.max_depth || self.n_t[iu].dot(&g) >= 0.0 {
@@ -862,7 +892,8 @@ impl ContactPair {
             if with_stiffness {
                 let mut dc = nalgebra::Matrix3x6::zeros();
                 dc.fixed_view_mut::<3, 3>(0, 0).copy_from(&(-skew(&c)));
-                dc.fixed_view_mut::<3, 3>(0, 3).copy_from(&Matrix3::identity());
+                dc.fixed_view_mut::<3, 3>(0, 3)
+                    .copy_from(&Matrix3::identity());
                 let dgrad = -sample.hessian * dc;
                 let top = skew(&g) * dc + skew(&c) * dgrad;
                 let mut dw = Matrix6::zeros();
@@ -870,7 +901,13 @@ impl ContactPair {
                 dw.fixed_view_mut::<3, 6>(3, 0).copy_from(&dgrad);
                 site.stiffness -= area * (k * w * w.transpose() + p * dw);
             }
-            self.contacts.push(TriangleContact { casting_triangle: i, target_triangle: u32::MAX, site: s as u16, depth: d, pressure: p });
+            self.contacts.push(TriangleContact {
+                casting_triangle: i,
+                target_triangle: u32::MAX,
+                site: s as u16,
+                depth: d,
+                pressure: p,
+            });
         }
     }
 
@@ -937,7 +974,8 @@ impl ContactPair {
                 ang += (p * area) * skew(&n);
                 let mut dc = nalgebra::Matrix3x6::zeros();
                 dc.fixed_view_mut::<3, 3>(0, 0).copy_from(&(-skew(&c)));
-                dc.fixed_view_mut::<3, 3>(0, 3).copy_from(&Matrix3::identity());
+                dc.fixed_view_mut::<3, 3>(0, 3)
+                    .copy_from(&Matrix3::identity());
                 let dm = -skew(&f) * dc + skew(&c) * df;
                 let mut k6 = Matrix6::zeros();
                 k6.fixed_view_mut::<3, 6>(0, 0).copy_from(&dm);
@@ -1192,7 +1230,17 @@ mod tests {
     fn smooth_pair(h: f64) -> ContactPair {
         let f = Arc::new(ContactMesh::new("flat", &flat(0.012, 60)).unwrap());
         let s = Arc::new(ContactMesh::new("sphere", &sphere_cap(0.02, 0.35, 40, 120)).unwrap());
-        ContactPair::new("site", f, s, &PressureLaw::default_linear(), ContactOptions { smoothing: Some(h), ..ContactOptions::default() }).unwrap()
+        ContactPair::new(
+            "site",
+            f,
+            s,
+            &PressureLaw::default_linear(),
+            ContactOptions {
+                smoothing: Some(h),
+                ..ContactOptions::default()
+            },
+        )
+        .unwrap()
     }
 
     /// The smooth target surface: the sphere-on-flat force approaches the
@@ -1225,8 +1273,15 @@ mod tests {
                 (-f.z - exact) / exact
             })
             .collect();
-        eprintln!("smooth sphere on flat: exact {exact:.4} N, relative errors {errors:?} at h 3, 2, 1 mm");
-        assert!(errors[2].abs() < errors[1].abs() && errors[1].abs() < errors[0].abs() && errors[2].abs() < 0.01, "{errors:?}");
+        eprintln!(
+            "smooth sphere on flat: exact {exact:.4} N, relative errors {errors:?} at h 3, 2, 1 mm"
+        );
+        assert!(
+            errors[2].abs() < errors[1].abs()
+                && errors[1].abs() < errors[0].abs()
+                && errors[2].abs() < 0.01,
+            "{errors:?}"
+        );
         let mut p = smooth_pair(1e-3);
         let mut eval = |x: &Isometry3<f64>| {
             let r = p.evaluate(x, true);
@@ -1239,7 +1294,9 @@ mod tests {
         // second order in the step, the faceted one's jumps at face edges.
         let misprediction = |p: &mut ContactPair| {
             let step = Vector6::new(0.0, 0.0, 0.0, 1e-5, 4e-6, 0.0);
-            let at = |i: usize| Translation3::new(1e-5 * i as f64, 4e-6 * i as f64, 0.0) * pressed(delta);
+            let at = |i: usize| {
+                Translation3::new(1e-5 * i as f64, 4e-6 * i as f64, 0.0) * pressed(delta)
+            };
             let (mut worst, mut scale) = (0.0f64, 0.0f64);
             for i in 0..300 {
                 let r0 = p.evaluate(&at(i), true);
@@ -1254,7 +1311,10 @@ mod tests {
         let smooth = misprediction(&mut smooth_pair(1e-3));
         let faceted = misprediction(&mut pair(60, 40, 120, &PressureLaw::default_linear()));
         eprintln!("largest misprediction of a 11 um step's force change, relative: smooth {smooth:.3}, faceted {faceted:.3}");
-        assert!(smooth < 0.05 && faceted > 10.0 * smooth, "smooth {smooth}, faceted {faceted}");
+        assert!(
+            smooth < 0.05 && faceted > 10.0 * smooth,
+            "smooth {smooth}, faceted {faceted}"
+        );
     }
 
     #[test]

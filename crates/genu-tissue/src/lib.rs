@@ -17,8 +17,8 @@ pub mod mesh;
 pub mod smooth;
 
 pub use contact::{
-    change_frame, target_stiffness, thickness_along_normals, ContactMesh, ContactOptions, ForceDirection,
-    ContactPair, PairResult, PressureLaw, Regulariser, RegulariserLoad, SiteResult,
+    change_frame, target_stiffness, thickness_along_normals, ContactMesh, ContactOptions,
+    ContactPair, ForceDirection, PairResult, PressureLaw, Regulariser, RegulariserLoad, SiteResult,
     TriangleContact,
 };
 pub use knee::{KneeContact, KneeContactResult};

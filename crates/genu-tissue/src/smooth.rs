@@ -49,7 +49,13 @@ struct Bound {
 }
 
 impl Bound {
-    fn new(centroids: &[Vector3<f64>], normals: &[Vector3<f64>], lo: &Vector3<f64>, hi: &Vector3<f64>, h: f64) -> Bound {
+    fn new(
+        centroids: &[Vector3<f64>],
+        normals: &[Vector3<f64>],
+        lo: &Vector3<f64>,
+        hi: &Vector3<f64>,
+        h: f64,
+    ) -> Bound {
         let cell = h / 4.0;
         let origin = lo - Vector3::repeat(h);
         let dims = [0, 1, 2].map(|i| ((hi[i] - lo[i] + 2.0 * h) / cell).ceil() as usize + 1);
@@ -57,12 +63,18 @@ impl Bound {
         let reach = h + cell * 3f64.sqrt() / 2.0;
         for (c, m) in centroids.iter().zip(normals) {
             let slack = (m.x.abs() + m.y.abs() + m.z.abs()) * cell / 2.0;
-            let k0 = [0, 1, 2].map(|i| (((c[i] - reach - origin[i]) / cell).floor().max(0.0) as usize).min(dims[i] - 1));
-            let k1 = [0, 1, 2].map(|i| (((c[i] + reach - origin[i]) / cell).floor().max(0.0) as usize).min(dims[i] - 1));
+            let k0 = [0, 1, 2].map(|i| {
+                (((c[i] - reach - origin[i]) / cell).floor().max(0.0) as usize).min(dims[i] - 1)
+            });
+            let k1 = [0, 1, 2].map(|i| {
+                (((c[i] + reach - origin[i]) / cell).floor().max(0.0) as usize).min(dims[i] - 1)
+            });
             for kz in k0[2]..=k1[2] {
                 for ky in k0[1]..=k1[1] {
                     for kx in k0[0]..=k1[0] {
-                        let centre = origin + Vector3::new(kx as f64 + 0.5, ky as f64 + 0.5, kz as f64 + 0.5) * cell;
+                        let centre = origin
+                            + Vector3::new(kx as f64 + 0.5, ky as f64 + 0.5, kz as f64 + 0.5)
+                                * cell;
                         let u = centre - c;
                         if u.norm_squared() <= reach * reach {
                             let slot = &mut lower[(kz * dims[1] + ky) * dims[0] + kx];
@@ -75,7 +87,12 @@ impl Bound {
                 }
             }
         }
-        Bound { cell, origin, dims, lower }
+        Bound {
+            cell,
+            origin,
+            dims,
+            lower,
+        }
     }
 
     /// Whether f at x can be negative (false: surely positive or no patch
@@ -107,11 +124,20 @@ impl SmoothSurface {
     /// of about h / 3 (area-weighted centroid and normal, summed area): some
     /// 30 patches per support instead of every face (the surface stays C2;
     /// a plane stays exact).
-    pub fn new(centroids: &[Vector3<f64>], normals: &[Vector3<f64>], areas: &[f64], h: f64) -> SmoothSurface {
+    pub fn new(
+        centroids: &[Vector3<f64>],
+        normals: &[Vector3<f64>],
+        areas: &[f64],
+        h: f64,
+    ) -> SmoothSurface {
         let (centroids, normals, areas) = patches(centroids, normals, areas, h / 3.0);
         let (centroids, normals, areas) = (&centroids[..], &normals[..], &areas[..]);
-        let lo = centroids.iter().fold(Vector3::repeat(f64::INFINITY), |a, c| a.inf(c));
-        let hi = centroids.iter().fold(Vector3::repeat(f64::NEG_INFINITY), |a, c| a.sup(c));
+        let lo = centroids
+            .iter()
+            .fold(Vector3::repeat(f64::INFINITY), |a, c| a.inf(c));
+        let hi = centroids
+            .iter()
+            .fold(Vector3::repeat(f64::NEG_INFINITY), |a, c| a.sup(c));
         let grid = h / GRID_PER_RADIUS;
         let dims = [0, 1, 2].map(|i| (((hi[i] - lo[i]) / grid).floor() as usize + 1).max(1));
         let cell_of = |c: &Vector3<f64>| {
@@ -136,8 +162,21 @@ impl SmoothSurface {
         let bound = Bound::new(centroids, normals, &lo, &hi, h);
         // Stored in cell order, so that a cell's patches are contiguous.
         let pick = |v: &[Vector3<f64>]| order.iter().map(|&j| v[j as usize]).collect::<Vec<_>>();
-        let (centroids, normals, areas) = (pick(centroids), pick(normals), order.iter().map(|&j| areas[j as usize]).collect());
-        SmoothSurface { h, centroids, normals, areas, origin: lo, dims, start: count, bound }
+        let (centroids, normals, areas) = (
+            pick(centroids),
+            pick(normals),
+            order.iter().map(|&j| areas[j as usize]).collect(),
+        );
+        SmoothSurface {
+            h,
+            centroids,
+            normals,
+            areas,
+            origin: lo,
+            dims,
+            start: count,
+            bound,
+        }
     }
 
     /// The support radius h (m).
@@ -147,7 +186,11 @@ impl SmoothSurface {
 
     /// Calls `visit(j, x - c_j, |x - c_j|^2)` for every patch j within h
     /// of x; false when x is outside the grid (no patch can be within h).
-    fn for_each_near(&self, x: &Vector3<f64>, mut visit: impl FnMut(usize, Vector3<f64>, f64)) -> bool {
+    fn for_each_near(
+        &self,
+        x: &Vector3<f64>,
+        mut visit: impl FnMut(usize, Vector3<f64>, f64),
+    ) -> bool {
         let h = self.h;
         let grid = h / GRID_PER_RADIUS;
         let rel = (x - self.origin) / grid;
@@ -163,7 +206,13 @@ impl SmoothSurface {
         // Squared distance from x to the slab of cells k along axis i.
         let gap = |i: usize, k: usize| {
             let (lo, hi) = (k as f64, k as f64 + 1.0);
-            let d = if rel[i] < lo { lo - rel[i] } else if rel[i] > hi { rel[i] - hi } else { 0.0 };
+            let d = if rel[i] < lo {
+                lo - rel[i]
+            } else if rel[i] > hi {
+                rel[i] - hi
+            } else {
+                0.0
+            };
             d * d * grid * grid
         };
         let h2 = h * h;
@@ -177,7 +226,10 @@ impl SmoothSurface {
                     continue;
                 }
                 let row = (kz * self.dims[1] + ky) * self.dims[0];
-                let (s, e) = (self.start[row + range[0].0] as usize, self.start[row + range[0].1 + 1] as usize);
+                let (s, e) = (
+                    self.start[row + range[0].0] as usize,
+                    self.start[row + range[0].1 + 1] as usize,
+                );
                 for j in s..e {
                     let u = x - self.centroids[j];
                     let r2 = u.norm_squared();
@@ -260,20 +312,43 @@ impl SmoothSurface {
         let g = (dn - dw * f) / w;
         let hessian = if with_hessian {
             // (H N - f H W - g dW^T - dW g^T) / W.
-            let hnw = Matrix3::identity() * (a_n - f * a_w) - (b_n - b_w * f) + cross + cross.transpose();
+            let hnw =
+                Matrix3::identity() * (a_n - f * a_w) - (b_n - b_w * f) + cross + cross.transpose();
             (hnw - g * dw.transpose() - dw * g.transpose()) / w
         } else {
             Matrix3::zeros()
         };
-        Some(Sample { value: f, gradient: g, hessian })
+        Some(Sample {
+            value: f,
+            gradient: g,
+            hessian,
+        })
     }
 }
 
 /// Faces merged by the cell of side `cell` their centroid falls in, and
 /// by orientation (faces whose normals differ by more than 60 deg, e.g. the
 /// two sides of a thin part, stay apart).
-fn patches(centroids: &[Vector3<f64>], normals: &[Vector3<f64>], areas: &[f64], cell: f64) -> (Vec<Vector3<f64>>, Vec<Vector3<f64>>, Vec<f64>) {
-    let mut keyed: Vec<((i64, i64, i64), usize)> = centroids.iter().enumerate().map(|(j, c)| (((c.x / cell).floor() as i64, (c.y / cell).floor() as i64, (c.z / cell).floor() as i64), j)).collect();
+fn patches(
+    centroids: &[Vector3<f64>],
+    normals: &[Vector3<f64>],
+    areas: &[f64],
+    cell: f64,
+) -> (Vec<Vector3<f64>>, Vec<Vector3<f64>>, Vec<f64>) {
+    let mut keyed: Vec<((i64, i64, i64), usize)> = centroids
+        .iter()
+        .enumerate()
+        .map(|(j, c)| {
+            (
+                (
+                    (c.x / cell).floor() as i64,
+                    (c.y / cell).floor() as i64,
+                    (c.z / cell).floor() as i64,
+                ),
+                j,
+            )
+        })
+        .collect();
     keyed.sort_unstable();
     let (mut cs, mut ns, mut as_) = (Vec::new(), Vec::new(), Vec::new());
     let mut start = 0;
@@ -285,10 +360,20 @@ fn patches(centroids: &[Vector3<f64>], normals: &[Vector3<f64>], areas: &[f64], 
         // Within a cell, group around the first remaining face's normal.
         let mut left: Vec<usize> = keyed[start..end].iter().map(|k| k.1).collect();
         while let Some(&first) = left.first() {
-            let (group, rest): (Vec<usize>, Vec<usize>) = left.iter().partition(|&&j| normals[j].dot(&normals[first]) > 0.5);
+            let (group, rest): (Vec<usize>, Vec<usize>) = left
+                .iter()
+                .partition(|&&j| normals[j].dot(&normals[first]) > 0.5);
             let area: f64 = group.iter().map(|&j| areas[j]).sum();
-            let c = group.iter().map(|&j| centroids[j] * areas[j]).sum::<Vector3<f64>>() / area;
-            let n = group.iter().map(|&j| normals[j] * areas[j]).sum::<Vector3<f64>>().normalize();
+            let c = group
+                .iter()
+                .map(|&j| centroids[j] * areas[j])
+                .sum::<Vector3<f64>>()
+                / area;
+            let n = group
+                .iter()
+                .map(|&j| normals[j] * areas[j])
+                .sum::<Vector3<f64>>()
+                .normalize();
             cs.push(c);
             ns.push(n);
             as_.push(area);
@@ -313,7 +398,10 @@ mod tests {
     #[test]
     fn a_plane_gives_its_exact_signed_distance() {
         let s = surface(&testing::flat(0.04, 20), 3e-3);
-        for x in [Vector3::new(0.001, -0.002, 0.0007), Vector3::new(-0.005, 0.003, -0.0012)] {
+        for x in [
+            Vector3::new(0.001, -0.002, 0.0007),
+            Vector3::new(-0.005, 0.003, -0.0012),
+        ] {
             let p = s.sample(&x, true).expect("near");
             assert!((p.value - x.z).abs() < 1e-15, "{} vs {}", p.value, x.z);
             assert!((p.gradient - Vector3::z()).norm() < 1e-12);
@@ -333,11 +421,18 @@ mod tests {
         for i in 0..40 {
             for j in 0..40 {
                 for k in 0..24 {
-                    let x = Vector3::new(-0.012 + 6e-4 * i as f64, -0.012 + 6e-4 * j as f64, -0.0215 + 2.5e-4 * k as f64);
+                    let x = Vector3::new(
+                        -0.012 + 6e-4 * i as f64,
+                        -0.012 + 6e-4 * j as f64,
+                        -0.0215 + 2.5e-4 * k as f64,
+                    );
                     let v = s.value(&x);
                     if v.is_some_and(|f| f < 0.0) {
                         inside += 1;
-                        assert!(s.may_be_inside(&x), "inside point {x:?} (f {v:?}) ruled out");
+                        assert!(
+                            s.may_be_inside(&x),
+                            "inside point {x:?} (f {v:?}) ruled out"
+                        );
                     }
                     if v.is_some_and(|f| f > 1e-3) {
                         far += 1;
@@ -347,7 +442,10 @@ mod tests {
             }
         }
         eprintln!("{inside} inside points kept; {far_skipped} of {far} points outside by more than 1 mm skipped");
-        assert!(inside > 1000 && far_skipped * 2 > far, "{inside} {far_skipped} {far}");
+        assert!(
+            inside > 1000 && far_skipped * 2 > far,
+            "{inside} {far_skipped} {far}"
+        );
     }
 
     /// On a sphere cap: close to the signed distance, and gradient and
@@ -357,7 +455,14 @@ mod tests {
         let r = 0.02;
         let s = surface(&testing::sphere_cap(r, 0.8, 40, 120), 2.5e-3);
         let mut worst = (0.0f64, 0.0f64, 0.0f64);
-        for (i, dir) in [Vector3::new(0.1, 0.2, -1.0), Vector3::new(-0.3, 0.1, -1.0), Vector3::new(0.2, -0.35, -1.0)].iter().enumerate() {
+        for (i, dir) in [
+            Vector3::new(0.1, 0.2, -1.0),
+            Vector3::new(-0.3, 0.1, -1.0),
+            Vector3::new(0.2, -0.35, -1.0),
+        ]
+        .iter()
+        .enumerate()
+        {
             let x = dir.normalize() * (r - 0.0006 + 0.0004 * i as f64);
             let p = s.sample(&x, true).expect("near");
             worst.0 = worst.0.max((p.value - (x.norm() - r)).abs());
@@ -367,13 +472,23 @@ mod tests {
                 let mut b = x;
                 a[k] += e;
                 b[k] -= e;
-                let (pa, pb) = (s.sample(&a, true).expect("a"), s.sample(&b, true).expect("b"));
-                worst.1 = worst.1.max(((pa.value - pb.value) / (2.0 * e) - p.gradient[k]).abs());
+                let (pa, pb) = (
+                    s.sample(&a, true).expect("a"),
+                    s.sample(&b, true).expect("b"),
+                );
+                worst.1 = worst
+                    .1
+                    .max(((pa.value - pb.value) / (2.0 * e) - p.gradient[k]).abs());
                 let col = (pa.gradient - pb.gradient) / (2.0 * e);
-                worst.2 = worst.2.max((col - p.hessian.column(k)).norm() / p.hessian.norm().max(1.0));
+                worst.2 = worst
+                    .2
+                    .max((col - p.hessian.column(k)).norm() / p.hessian.norm().max(1.0));
             }
         }
-        eprintln!("sphere R 20 mm, h 2.5 mm: distance off by {:.2e} m, gradient {:.2e}, Hessian {:.2e}", worst.0, worst.1, worst.2);
+        eprintln!(
+            "sphere R 20 mm, h 2.5 mm: distance off by {:.2e} m, gradient {:.2e}, Hessian {:.2e}",
+            worst.0, worst.1, worst.2
+        );
         assert!(worst.0 < 5e-5, "distance off by {} m", worst.0);
         assert!(worst.1 < 1e-7, "gradient off by {}", worst.1);
         assert!(worst.2 < 1e-5, "Hessian off by {}", worst.2);

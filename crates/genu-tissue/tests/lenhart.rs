@@ -67,7 +67,10 @@ fn knee_with(smoothing: Option<f64>) -> Knee {
     let pat = load("patella-cartilage");
     let bone = load("femur-subchondral-bone");
     let law = PressureLaw::default_linear();
-    let opts = || ContactOptions { smoothing, ..ContactOptions::default() };
+    let opts = || ContactOptions {
+        smoothing,
+        ..ContactOptions::default()
+    };
     let (mut tf, tib_casts) =
         ContactPair::with_fewer_casting("tf", tib, fem.clone(), &law, opts()).unwrap();
     assert!(tib_casts, "tibial cartilage has fewer triangles");
@@ -198,7 +201,10 @@ fn random_poses(
 /// and along the casting normal (continuous across target edges, FDK's).
 #[test]
 fn analytic_stiffness_matches_central_differences_on_lenhart_sites() {
-    for direction in [genu_tissue::ForceDirection::TargetNormal, genu_tissue::ForceDirection::CastingNormal] {
+    for direction in [
+        genu_tissue::ForceDirection::TargetNormal,
+        genu_tissue::ForceDirection::CastingNormal,
+    ] {
         stiffness_check(direction, None);
     }
 }

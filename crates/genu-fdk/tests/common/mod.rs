@@ -9,7 +9,9 @@ use genu_fdk::{Fdk, FdkOptions};
 use genu_model::Model;
 
 pub fn project(rel: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..").join(rel)
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../..")
+        .join(rel)
 }
 
 pub fn model() -> Model {
@@ -18,7 +20,12 @@ pub fn model() -> Model {
 
 pub fn fdk(model: &Model, options: FdkOptions) -> Fdk {
     let dir = project("models/lenhart2015");
-    Fdk::new(model, |f| genu_model::format::load_mesh(&dir, f).map_err(|e| e.to_string()), options).expect("FDK knee")
+    Fdk::new(
+        model,
+        |f| genu_model::format::load_mesh(&dir, f).map_err(|e| e.to_string()),
+        options,
+    )
+    .expect("FDK knee")
 }
 
 /// The synthetic lunges after calibration and MKO.
@@ -35,6 +42,20 @@ pub fn folder(model: &Model, rel: &str) -> Vec<TrialInput> {
         .trials
         .iter()
         .zip(&cfg.dynamic)
-        .map(|((data, fit, kin), entry)| trial_input(model, data, fit, kin, cfg.mko.cutoff_hz, entry.external_loads.as_ref().map(|x| dir.join(x)).as_deref()).expect("trial input"))
+        .map(|((data, fit, kin), entry)| {
+            trial_input(
+                model,
+                data,
+                fit,
+                kin,
+                cfg.mko.cutoff_hz,
+                entry
+                    .external_loads
+                    .as_ref()
+                    .map(|x| dir.join(x))
+                    .as_deref(),
+            )
+            .expect("trial input")
+        })
         .collect()
 }

@@ -41,7 +41,12 @@ impl Parameter {
         let ParamValue::Char(bytes) = &self.value else {
             return Vec::new();
         };
-        let text = |b: &[u8]| String::from_utf8_lossy(b).trim_end_matches([' ', '\0']).trim_start().to_string();
+        let text = |b: &[u8]| {
+            String::from_utf8_lossy(b)
+                .trim_end_matches([' ', '\0'])
+                .trim_start()
+                .to_string()
+        };
         match self.dims.first() {
             None => vec![text(bytes)],
             Some(0) => Vec::new(),
@@ -58,22 +63,31 @@ pub struct Parameters {
 
 impl Parameters {
     pub fn get(&self, group: &str, name: &str) -> Option<&Parameter> {
-        self.map.get(&(group.to_ascii_uppercase(), name.to_ascii_uppercase()))
+        self.map
+            .get(&(group.to_ascii_uppercase(), name.to_ascii_uppercase()))
     }
     pub fn numbers(&self, group: &str, name: &str) -> Vec<f64> {
-        self.get(group, name).map(Parameter::numbers).unwrap_or_default()
+        self.get(group, name)
+            .map(Parameter::numbers)
+            .unwrap_or_default()
     }
     pub fn first_number(&self, group: &str, name: &str) -> Option<f64> {
         self.numbers(group, name).first().copied()
     }
     pub fn first_unsigned(&self, group: &str, name: &str) -> Option<u32> {
-        self.get(group, name).and_then(|p| p.unsigned().first().copied())
+        self.get(group, name)
+            .and_then(|p| p.unsigned().first().copied())
     }
     pub fn strings(&self, group: &str, name: &str) -> Vec<String> {
-        self.get(group, name).map(Parameter::strings).unwrap_or_default()
+        self.get(group, name)
+            .map(Parameter::strings)
+            .unwrap_or_default()
     }
     pub fn first_string(&self, group: &str, name: &str) -> Option<String> {
-        self.strings(group, name).into_iter().next().filter(|s| !s.is_empty())
+        self.strings(group, name)
+            .into_iter()
+            .next()
+            .filter(|s| !s.is_empty())
     }
     /// Labels continued over NAME, NAME2, NAME3, ... (files with more than 255
     /// points or channels split them so).

@@ -58,7 +58,12 @@ fn param_body(d: &Data, desc: &str) -> Vec<u8> {
 /// the ground reaction `force` on the subject at `cop` with `free_moment`
 /// (lab frame, N, m, N m). The synthetic lab uses it to write its plates.
 /// Returns the channels and their units ("N", "Nmm").
-pub fn plate_channels_from_reaction(g: &PlateGeometry, force: &[Vec3], cop: &[Vec3], free_moment: &[Vec3]) -> ([Vec<f64>; 6], [&'static str; 6]) {
+pub fn plate_channels_from_reaction(
+    g: &PlateGeometry,
+    force: &[Vec3],
+    cop: &[Vec3],
+    free_moment: &[Vec3],
+) -> ([Vec<f64>; 6], [&'static str; 6]) {
     let rot = g.rotation();
     let rt = rot.transpose();
     let centre = g.centre();
@@ -89,14 +94,24 @@ pub fn plate_channels_from_reaction(g: &PlateGeometry, force: &[Vec3], cop: &[Ve
 /// analog channels (their `rate` must be a whole multiple of the marker rate and
 /// they must hold exactly that many samples per frame) and the plates' geometry
 /// (FORCE_PLATFORM types 2 and 4; their channels index into `analog`).
-pub fn write_c3d(path: impl AsRef<Path>, markers: &MarkerData, analog: Option<&AnalogData>, plates: &[PlateGeometry]) -> Result<(), IoError> {
+pub fn write_c3d(
+    path: impl AsRef<Path>,
+    markers: &MarkerData,
+    analog: Option<&AnalogData>,
+    plates: &[PlateGeometry],
+) -> Result<(), IoError> {
     let path = path.as_ref();
     let bytes = write_c3d_bytes(markers, analog, plates, path)?;
     std::fs::write(path, bytes).map_err(|e| IoError::io(path, e))
 }
 
 /// [`write_c3d`] into memory; `path` only names the target in errors.
-pub fn write_c3d_bytes(markers: &MarkerData, analog: Option<&AnalogData>, plates: &[PlateGeometry], path: &Path) -> Result<Vec<u8>, IoError> {
+pub fn write_c3d_bytes(
+    markers: &MarkerData,
+    analog: Option<&AnalogData>,
+    plates: &[PlateGeometry],
+    path: &Path,
+) -> Result<Vec<u8>, IoError> {
     let err = |loc: &str, msg: String| IoError::format(path, loc, msg);
     let nf = markers.n_frames();
     let np = markers.n_markers();
@@ -106,49 +121,87 @@ pub fn write_c3d_bytes(markers: &MarkerData, analog: Option<&AnalogData>, plates
     // Labels of more than 255 markers or channels need LABELS2 continuation
     // parameters, which this writer does not produce.
     if np > 255 {
-        return Err(err("POINT:USED", format!("{np} markers; this writer stops at 255")));
+        return Err(err(
+            "POINT:USED",
+            format!("{np} markers; this writer stops at 255"),
+        ));
     }
     if markers.rate.is_nan() || markers.rate <= 0.0 {
-        return Err(err("POINT:RATE", format!("marker rate {} is not positive", markers.rate)));
+        return Err(err(
+            "POINT:RATE",
+            format!("marker rate {} is not positive", markers.rate),
+        ));
     }
     for (f, fr) in markers.frames.iter().enumerate() {
         if fr.len() != np {
-            return Err(err(&format!("frame {}", f + 1), format!("{} points for {np} marker names", fr.len())));
+            return Err(err(
+                &format!("frame {}", f + 1),
+                format!("{} points for {np} marker names", fr.len()),
+            ));
         }
     }
-    let empty = AnalogData { names: vec![], units: vec![], rate: markers.rate, samples: vec![] };
+    let empty = AnalogData {
+        names: vec![],
+        units: vec![],
+        rate: markers.rate,
+        samples: vec![],
+    };
     let analog = analog.unwrap_or(&empty);
     let na = analog.samples.len();
     if na > 255 {
-        return Err(err("ANALOG:USED", format!("{na} analog channels; this writer stops at 255")));
+        return Err(err(
+            "ANALOG:USED",
+            format!("{na} analog channels; this writer stops at 255"),
+        ));
     }
     if analog.names.len() != na {
-        return Err(err("ANALOG:LABELS", format!("{} names for {na} channels", analog.names.len())));
+        return Err(err(
+            "ANALOG:LABELS",
+            format!("{} names for {na} channels", analog.names.len()),
+        ));
     }
     let spf = if na == 0 {
         0
     } else {
         let r = analog.rate / markers.rate;
         if (r - r.round()).abs() > 1e-9 || r.round() < 1.0 {
-            return Err(err("ANALOG:RATE", format!("analog rate {} is not a whole multiple of the marker rate {}", analog.rate, markers.rate)));
+            return Err(err(
+                "ANALOG:RATE",
+                format!(
+                    "analog rate {} is not a whole multiple of the marker rate {}",
+                    analog.rate, markers.rate
+                ),
+            ));
         }
         r.round() as usize
     };
     for (c, s) in analog.samples.iter().enumerate() {
         if s.len() != nf * spf {
             let name = analog.names.get(c).map_or("?", |s| s.as_str());
-            return Err(err(&format!("analog channel {} '{name}'", c + 1), format!("{} samples, {nf} frames x {spf} need {}", s.len(), nf * spf)));
+            return Err(err(
+                &format!("analog channel {} '{name}'", c + 1),
+                format!("{} samples, {nf} frames x {spf} need {}", s.len(), nf * spf),
+            ));
         }
     }
     for (i, p) in plates.iter().enumerate() {
         if p.plate_type != 2 && p.plate_type != 4 {
-            return Err(err(&format!("plate {}", i + 1), format!("type {} cannot be written (2 and 4 can)", p.plate_type)));
+            return Err(err(
+                &format!("plate {}", i + 1),
+                format!("type {} cannot be written (2 and 4 can)", p.plate_type),
+            ));
         }
         if p.plate_type == 4 && p.cal_matrix.is_none() {
-            return Err(err(&format!("plate {}", i + 1), "type 4 needs a calibration matrix".into()));
+            return Err(err(
+                &format!("plate {}", i + 1),
+                "type 4 needs a calibration matrix".into(),
+            ));
         }
         if let Some(&c) = p.channels.iter().find(|&&c| c >= na) {
-            return Err(err(&format!("plate {}", i + 1), format!("channel index {c} but only {na} analog channels")));
+            return Err(err(
+                &format!("plate {}", i + 1),
+                format!("channel index {c} but only {na} analog channels"),
+            ));
         }
     }
 
@@ -160,7 +213,10 @@ pub fn write_c3d_bytes(markers: &MarkerData, analog: Option<&AnalogData>, plates
         params: vec![
             ("USED", Data::Ints(vec![], vec![np as u16 as i16])),
             // Saturated past 16 bits; LONG_FRAMES and TRIAL then carry the count.
-            ("FRAMES", Data::Ints(vec![], vec![nf.min(65535) as u16 as i16])),
+            (
+                "FRAMES",
+                Data::Ints(vec![], vec![nf.min(65535) as u16 as i16]),
+            ),
             ("SCALE", Data::FloatsOwned(vec![], vec![-0.01])),
             ("RATE", Data::FloatsOwned(vec![], vec![markers.rate as f32])),
             ("DATA_START", Data::Ints(vec![], vec![0])), // patched below
@@ -170,7 +226,9 @@ pub fn write_c3d_bytes(markers: &MarkerData, analog: Option<&AnalogData>, plates
         ],
     }];
     if nf > 65535 {
-        groups[0].params.push(("LONG_FRAMES", Data::FloatsOwned(vec![], vec![nf as f32])));
+        groups[0]
+            .params
+            .push(("LONG_FRAMES", Data::FloatsOwned(vec![], vec![nf as f32])));
     }
     let mut aunits = analog.units.clone();
     aunits.resize(na, String::new());
@@ -192,11 +250,49 @@ pub fn write_c3d_bytes(markers: &MarkerData, analog: Option<&AnalogData>, plates
     let npl = plates.len();
     let mut fp = vec![
         ("USED", Data::Ints(vec![], vec![npl as i16])),
-        ("TYPE", Data::Ints(vec![npl], plates.iter().map(|p| p.plate_type as i16).collect())),
+        (
+            "TYPE",
+            Data::Ints(
+                vec![npl],
+                plates.iter().map(|p| p.plate_type as i16).collect(),
+            ),
+        ),
         ("ZERO", Data::Ints(vec![2], vec![1, 0])),
-        ("CORNERS", Data::FloatsOwned(vec![3, 4, npl], plates.iter().flat_map(|p| p.corners.iter().flat_map(|c| c.iter().map(|v| (v * mm) as f32).collect::<Vec<_>>()).collect::<Vec<_>>()).collect())),
-        ("ORIGIN", Data::FloatsOwned(vec![3, npl], plates.iter().flat_map(|p| p.origin.iter().map(|v| (v * mm) as f32).collect::<Vec<_>>()).collect())),
-        ("CHANNEL", Data::Ints(vec![6, npl], plates.iter().flat_map(|p| p.channels.iter().map(|&c| c as i16 + 1).collect::<Vec<_>>()).collect())),
+        (
+            "CORNERS",
+            Data::FloatsOwned(
+                vec![3, 4, npl],
+                plates
+                    .iter()
+                    .flat_map(|p| {
+                        p.corners
+                            .iter()
+                            .flat_map(|c| c.iter().map(|v| (v * mm) as f32).collect::<Vec<_>>())
+                            .collect::<Vec<_>>()
+                    })
+                    .collect(),
+            ),
+        ),
+        (
+            "ORIGIN",
+            Data::FloatsOwned(
+                vec![3, npl],
+                plates
+                    .iter()
+                    .flat_map(|p| p.origin.iter().map(|v| (v * mm) as f32).collect::<Vec<_>>())
+                    .collect(),
+            ),
+        ),
+        (
+            "CHANNEL",
+            Data::Ints(
+                vec![6, npl],
+                plates
+                    .iter()
+                    .flat_map(|p| p.channels.iter().map(|&c| c as i16 + 1).collect::<Vec<_>>())
+                    .collect(),
+            ),
+        ),
     ];
     if plates.iter().any(|p| p.cal_matrix.is_some()) {
         let v: Vec<f32> = plates
@@ -208,14 +304,20 @@ pub fn write_c3d_bytes(markers: &MarkerData, analog: Option<&AnalogData>, plates
             .collect();
         fp.push(("CAL_MATRIX", Data::FloatsOwned(vec![6, 6, npl], v)));
     }
-    groups.push(Group { name: "FORCE_PLATFORM", params: fp });
+    groups.push(Group {
+        name: "FORCE_PLATFORM",
+        params: fp,
+    });
     // The header counts frames in 16 bits; longer trials give the range in TRIAL
     // (two words, low first), as Vicon and ezc3d do.
     if nf > 65535 {
         let words = |v: usize| vec![(v & 0xFFFF) as u16 as i16, (v >> 16) as u16 as i16];
         groups.push(Group {
             name: "TRIAL",
-            params: vec![("ACTUAL_START_FIELD", Data::Ints(vec![2], words(1))), ("ACTUAL_END_FIELD", Data::Ints(vec![2], words(nf)))],
+            params: vec![
+                ("ACTUAL_START_FIELD", Data::Ints(vec![2], words(1))),
+                ("ACTUAL_END_FIELD", Data::Ints(vec![2], words(nf))),
+            ],
         });
     }
 
@@ -242,7 +344,10 @@ pub fn write_c3d_bytes(markers: &MarkerData, analog: Option<&AnalogData>, plates
     let sec = build(0);
     let nblocks = (4 + sec.len()).div_ceil(512);
     if nblocks > 255 {
-        return Err(err("parameter section", format!("{nblocks} blocks; at most 255 fit the header byte")));
+        return Err(err(
+            "parameter section",
+            format!("{nblocks} blocks; at most 255 fit the header byte"),
+        ));
     }
     let data_start = 2 + nblocks;
     let sec = build(data_start as u16);
@@ -250,7 +355,9 @@ pub fn write_c3d_bytes(markers: &MarkerData, analog: Option<&AnalogData>, plates
     let mut out = vec![0u8; 512];
     out[0] = 2;
     out[1] = 0x50;
-    let put_u16 = |out: &mut Vec<u8>, word: usize, v: u16| out[2 * word..2 * word + 2].copy_from_slice(&v.to_le_bytes());
+    let put_u16 = |out: &mut Vec<u8>, word: usize, v: u16| {
+        out[2 * word..2 * word + 2].copy_from_slice(&v.to_le_bytes())
+    };
     put_u16(&mut out, 1, np as u16);
     put_u16(&mut out, 2, (na * spf) as u16);
     put_u16(&mut out, 3, 1);

@@ -18,9 +18,9 @@ use std::f64::consts::PI;
 
 use nalgebra::{Point3, Vector3};
 
-use super::{dsign, sample_display, Quadrant, Status, Wrap};
 #[cfg(test)]
 use super::DISPLAY_POINTS;
+use super::{dsign, sample_display, Quadrant, Status, Wrap};
 
 /// Tangent-point angles of the two ways round: (+1: counter-clockwise about
 /// z seen from +z, -1: clockwise).
@@ -51,7 +51,12 @@ fn at_angle(radius: f64, a: f64, z: f64) -> Point3<f64> {
 }
 
 /// OpenSim's decision: the status if the segment wraps, else the no-wrap status.
-fn decide(radius: f64, quadrant: Quadrant, p1: &Point3<f64>, p2: &Point3<f64>) -> Result<Status, Status> {
+fn decide(
+    radius: f64,
+    quadrant: Quadrant,
+    p1: &Point3<f64>,
+    p2: &Point3<f64>,
+) -> Result<Status, Status> {
     let r2 = radius * radius;
     let rho1 = p1.x.hypot(p1.y);
     let rho2 = p2.x.hypot(p2.y);
@@ -86,7 +91,13 @@ fn decide(radius: f64, quadrant: Quadrant, p1: &Point3<f64>, p2: &Point3<f64>) -
     Ok(status)
 }
 
-pub fn wrap(radius: f64, length: f64, quadrant: Quadrant, p1: &Point3<f64>, p2: &Point3<f64>) -> Wrap {
+pub fn wrap(
+    radius: f64,
+    length: f64,
+    quadrant: Quadrant,
+    p1: &Point3<f64>,
+    p2: &Point3<f64>,
+) -> Wrap {
     let status = match decide(radius, quadrant, p1, p2) {
         Ok(s) => s,
         Err(s) => return Wrap::none(s),
@@ -94,8 +105,19 @@ pub fn wrap(radius: f64, length: f64, quadrant: Quadrant, p1: &Point3<f64>, p2: 
     let r2 = radius * radius;
     let rho1 = p1.x.hypot(p1.y);
     let rho2 = p2.x.hypot(p2.y);
-    let c = Candidates { phi1: p1.y.atan2(p1.x), beta1: (radius / rho1).acos(), phi2: p2.y.atan2(p2.x), beta2: (radius / rho2).acos() };
-    let (sense, far_side) = if quadrant.constrained() { constrained_sense(&c, radius, quadrant, p1, p2) } else if c.arc(1.0) <= c.arc(-1.0) { (1.0, false) } else { (-1.0, false) };
+    let c = Candidates {
+        phi1: p1.y.atan2(p1.x),
+        beta1: (radius / rho1).acos(),
+        phi2: p2.y.atan2(p2.x),
+        beta2: (radius / rho2).acos(),
+    };
+    let (sense, far_side) = if quadrant.constrained() {
+        constrained_sense(&c, radius, quadrant, p1, p2)
+    } else if c.arc(1.0) <= c.arc(-1.0) {
+        (1.0, false)
+    } else {
+        (-1.0, false)
+    };
 
     let theta = c.arc(sense);
     let d1 = (rho1 * rho1 - r2).max(0.0).sqrt();
@@ -103,15 +125,27 @@ pub fn wrap(radius: f64, length: f64, quadrant: Quadrant, p1: &Point3<f64>, p2: 
     let arc = radius * theta;
     let h = d1 + arc + d2;
     let dz = p2.z - p1.z;
-    let (z1, z2) = if h > 0.0 { (p1.z + dz * d1 / h, p1.z + dz * (d1 + arc) / h) } else { (p1.z, p2.z) };
+    let (z1, z2) = if h > 0.0 {
+        (p1.z + dz * d1 / h, p1.z + dz * (d1 + arc) / h)
+    } else {
+        (p1.z, p2.z)
+    };
     // OpenSim's length check, on its own tangent points.
-    let (c1z, c2z) = opensim_check_z(radius, p1, p2, &at_angle(radius, c.t1(sense), p1.z), &at_angle(radius, c.t2(sense), p2.z), far_side);
+    let (c1z, c2z) = opensim_check_z(
+        radius,
+        p1,
+        p2,
+        &at_angle(radius, c.t1(sense), p1.z),
+        &at_angle(radius, c.t2(sense), p2.z),
+        far_side,
+    );
     let half = 0.5 * length;
     if (c1z < -half || c1z > half) && (c2z < -half || c2z > half) {
         return Wrap::none(Status::NoWrap);
     }
     let a1 = c.t1(sense);
-    let (display, n_display) = sample_display(|t| at_angle(radius, a1 + sense * theta * t, z1 + (z2 - z1) * t));
+    let (display, n_display) =
+        sample_display(|t| at_angle(radius, a1 + sense * theta * t, z1 + (z2 - z1) * t));
     Wrap {
         status,
         r1: at_angle(radius, a1, z1),
@@ -154,25 +188,49 @@ const OPENSIM_SAMPLE: f64 = 0.002;
 /// lengths of the capsule ligaments to 1e-15 m, where the adjusted variant
 /// ([`wrap_opensim_adjusted`]) differs by up to 0.14 mm. Either way the
 /// surface length is the unrolled helix, sqrt((r theta)^2 + dz^2).
-pub fn wrap_opensim(radius: f64, length: f64, quadrant: Quadrant, p1: &Point3<f64>, p2: &Point3<f64>) -> Wrap {
+pub fn wrap_opensim(
+    radius: f64,
+    length: f64,
+    quadrant: Quadrant,
+    p1: &Point3<f64>,
+    p2: &Point3<f64>,
+) -> Wrap {
     opensim_path(radius, length, quadrant, p1, p2, false)
 }
 
 /// [`wrap_opensim`] with OpenSim's tangent-point adjustment, as OpenSim
 /// runs it when it samples the helix finely (visualizer on, or a path
 /// without its single-wrap shortcut).
-pub fn wrap_opensim_adjusted(radius: f64, length: f64, quadrant: Quadrant, p1: &Point3<f64>, p2: &Point3<f64>) -> Wrap {
+pub fn wrap_opensim_adjusted(
+    radius: f64,
+    length: f64,
+    quadrant: Quadrant,
+    p1: &Point3<f64>,
+    p2: &Point3<f64>,
+) -> Wrap {
     opensim_path(radius, length, quadrant, p1, p2, true)
 }
 
-fn opensim_path(radius: f64, length: f64, quadrant: Quadrant, p1: &Point3<f64>, p2: &Point3<f64>, adjust: bool) -> Wrap {
+fn opensim_path(
+    radius: f64,
+    length: f64,
+    quadrant: Quadrant,
+    p1: &Point3<f64>,
+    p2: &Point3<f64>,
+    adjust: bool,
+) -> Wrap {
     let status = match decide(radius, quadrant, p1, p2) {
         Ok(s) => s,
         Err(s) => return Wrap::none(s),
     };
     let rho1 = p1.x.hypot(p1.y);
     let rho2 = p2.x.hypot(p2.y);
-    let c = Candidates { phi1: p1.y.atan2(p1.x), beta1: (radius / rho1).acos(), phi2: p2.y.atan2(p2.x), beta2: (radius / rho2).acos() };
+    let c = Candidates {
+        phi1: p1.y.atan2(p1.x),
+        beta1: (radius / rho1).acos(),
+        phi2: p2.y.atan2(p2.x),
+        beta2: (radius / rho2).acos(),
+    };
     let r1a = at_angle(radius, c.phi1 + c.beta1, p1.z);
     let r1b = at_angle(radius, c.phi1 - c.beta1, p1.z);
     let r2a = at_angle(radius, c.phi2 + c.beta2, p2.z);
@@ -223,7 +281,10 @@ fn opensim_path(radius: f64, length: f64, quadrant: Quadrant, p1: &Point3<f64>, 
         // Point of the helix at fraction t: r1's radial direction turned by
         // sense * t * theta about `axis`, raised by t * axial.
         let helix = |t: f64| {
-            let rot = nalgebra::Rotation3::from_axis_angle(&nalgebra::Unit::new_unchecked(axis), sense * t * theta);
+            let rot = nalgebra::Rotation3::from_axis_angle(
+                &nalgebra::Unit::new_unchecked(axis),
+                sense * t * theta,
+            );
             let w = rot * (radius * u);
             Point3::new(w.x, w.y, z_start + t * axial)
         };
@@ -239,7 +300,17 @@ fn opensim_path(radius: f64, length: f64, quadrant: Quadrant, p1: &Point3<f64>, 
             }
         }
         let (display, n_display) = sample_display(helix);
-        return Wrap { status, r1, r2, surface_length: surface, grad1: Vector3::zeros(), grad2: Vector3::zeros(), display, n_display }.finish(p1, p2);
+        return Wrap {
+            status,
+            r1,
+            r2,
+            surface_length: surface,
+            grad1: Vector3::zeros(),
+            grad2: Vector3::zeros(),
+            display,
+            n_display,
+        }
+        .finish(p1, p2);
     }
 }
 
@@ -282,7 +353,13 @@ fn adjust_tangent_point(p: &Point3<f64>, r: &mut Point3<f64>, w: &Point3<f64>) -
 /// `far_side_wrap` flag (which apex its length check uses): the
 /// tangent-point candidates lying on the active side decide, the first end
 /// point's before the second's.
-fn constrained_sense(c: &Candidates, radius: f64, q: Quadrant, p1: &Point3<f64>, p2: &Point3<f64>) -> (f64, bool) {
+fn constrained_sense(
+    c: &Candidates,
+    radius: f64,
+    q: Quadrant,
+    p1: &Point3<f64>,
+    p2: &Point3<f64>,
+) -> (f64, bool) {
     // OpenSim's candidates: r1a/r2a are the counter-clockwise offsets from
     // each end point's direction, r1b/r2b the clockwise ones; (r1a, r2b) is
     // the counter-clockwise path, (r1b, r2a) the clockwise one.
@@ -327,7 +404,14 @@ fn constrained_sense(c: &Candidates, radius: f64, q: Quadrant, p1: &Point3<f64>,
 /// tangent points along the surface lines to the plane through p1, p2 and
 /// an apex point on the surface; `far_side` picks the apex away from the
 /// segment). Only the decision uses them; the path uses the exact points.
-fn opensim_check_z(radius: f64, p1: &Point3<f64>, p2: &Point3<f64>, r1: &Point3<f64>, r2: &Point3<f64>, far_side: bool) -> (f64, f64) {
+fn opensim_check_z(
+    radius: f64,
+    p1: &Point3<f64>,
+    p2: &Point3<f64>,
+    r1: &Point3<f64>,
+    r2: &Point3<f64>,
+    far_side: bool,
+) -> (f64, f64) {
     let n1 = p1.x.hypot(p1.y);
     let n2 = p2.x.hypot(p2.y);
     let mpt = p1 + (n1 / (n1 + n2)) * (p2 - p1);
@@ -339,7 +423,10 @@ fn opensim_check_z(radius: f64, p1: &Point3<f64>, p2: &Point3<f64>, r1: &Point3<
     let (apex1, apex2) = (axispt + radius * vert, axispt - radius * vert);
     let near_first = (mpt - apex1).norm_squared() < (mpt - apex2).norm_squared();
     let apex = if near_first != far_side { apex1 } else { apex2 };
-    let plane = (p1 - apex).normalize().cross(&(p2 - apex).normalize()).normalize();
+    let plane = (p1 - apex)
+        .normalize()
+        .cross(&(p2 - apex).normalize())
+        .normalize();
     let d = -p1.coords.dot(&plane);
     let (p11, p22) = (Point3::new(0.0, 0.0, p1.z), Point3::new(0.0, 0.0, p2.z));
     let slide = |r: &Point3<f64>, own: &Point3<f64>, other: &Point3<f64>| -> f64 {
@@ -390,10 +477,40 @@ mod tests {
     #[test]
     fn missing_segment_and_inside_points_do_not_wrap() {
         let q = Quadrant::ALL;
-        assert_eq!(wrap(0.02, 1.0, q, &Point3::new(-0.1, 0.03, 0.0), &Point3::new(0.1, 0.03, 0.0)).status, Status::NoWrap);
-        assert_eq!(wrap(0.02, 1.0, q, &Point3::new(-0.01, 0.0, 0.0), &Point3::new(0.1, 0.0, 0.0)).status, Status::InsideRadius);
+        assert_eq!(
+            wrap(
+                0.02,
+                1.0,
+                q,
+                &Point3::new(-0.1, 0.03, 0.0),
+                &Point3::new(0.1, 0.03, 0.0)
+            )
+            .status,
+            Status::NoWrap
+        );
+        assert_eq!(
+            wrap(
+                0.02,
+                1.0,
+                q,
+                &Point3::new(-0.01, 0.0, 0.0),
+                &Point3::new(0.1, 0.0, 0.0)
+            )
+            .status,
+            Status::InsideRadius
+        );
         // Both tangent points beyond the end of a short cylinder.
-        assert_eq!(wrap(0.02, 0.01, q, &Point3::new(-0.1, 0.0, 0.1), &Point3::new(0.1, 0.001, 0.1)).status, Status::NoWrap);
+        assert_eq!(
+            wrap(
+                0.02,
+                0.01,
+                q,
+                &Point3::new(-0.1, 0.0, 0.1),
+                &Point3::new(0.1, 0.001, 0.1)
+            )
+            .status,
+            Status::NoWrap
+        );
     }
 
     #[test]
@@ -417,11 +534,19 @@ mod tests {
         let slid = wrap_opensim(r, 0.5, Quadrant::ALL, &p1, &p2);
         let adjusted = wrap_opensim_adjusted(r, 0.5, Quadrant::ALL, &p1, &p2);
         assert_eq!(slid.status, Status::Mandatory);
-        let (le, ls, la) = (exact.total_length(&p1, &p2), slid.total_length(&p1, &p2), adjusted.total_length(&p1, &p2));
+        let (le, ls, la) = (
+            exact.total_length(&p1, &p2),
+            slid.total_length(&p1, &p2),
+            adjusted.total_length(&p1, &p2),
+        );
         // The exact path is the shortest; OpenSim's points lie on the same
         // surface lines (same angles about the axis), only their heights differ.
         assert!(ls > le && la >= le, "{le} {ls} {la}");
-        for (a, b) in [(slid.r1, exact.r1), (slid.r2, exact.r2), (adjusted.r1, exact.r1)] {
+        for (a, b) in [
+            (slid.r1, exact.r1),
+            (slid.r2, exact.r2),
+            (adjusted.r1, exact.r1),
+        ] {
             assert!((a.x - b.x).abs() < 1e-15 && (a.y - b.y).abs() < 1e-15);
         }
         // The adjustment stops within OpenSim's 0.1 degree of tangency, which
@@ -437,18 +562,32 @@ mod tests {
     fn length_gradient_matches_central_differences() {
         let p1 = Point3::new(-0.07, 0.012, -0.02);
         let p2 = Point3::new(0.05, -0.03, 0.04);
-        for q in [Quadrant::ALL, Quadrant::parse("x").unwrap(), Quadrant::parse("-y").unwrap()] {
+        for q in [
+            Quadrant::ALL,
+            Quadrant::parse("x").unwrap(),
+            Quadrant::parse("-y").unwrap(),
+        ] {
             let w = wrap(0.025, 1.0, q, &p1, &p2);
             assert!(w.status.wraps());
             let h = 1e-6;
             for k in 0..3 {
                 let mut e = Vector3::zeros();
                 e[k] = h;
-                let f = |a: Point3<f64>, b: Point3<f64>| wrap(0.025, 1.0, q, &a, &b).total_length(&a, &b);
+                let f = |a: Point3<f64>, b: Point3<f64>| {
+                    wrap(0.025, 1.0, q, &a, &b).total_length(&a, &b)
+                };
                 let g1 = (f(p1 + e, p2) - f(p1 - e, p2)) / (2.0 * h);
                 let g2 = (f(p1, p2 + e) - f(p1, p2 - e)) / (2.0 * h);
-                assert!((g1 - w.grad1[k]).abs() < 1e-8, "{q:?} p1[{k}]: {g1} vs {}", w.grad1[k]);
-                assert!((g2 - w.grad2[k]).abs() < 1e-8, "{q:?} p2[{k}]: {g2} vs {}", w.grad2[k]);
+                assert!(
+                    (g1 - w.grad1[k]).abs() < 1e-8,
+                    "{q:?} p1[{k}]: {g1} vs {}",
+                    w.grad1[k]
+                );
+                assert!(
+                    (g2 - w.grad2[k]).abs() < 1e-8,
+                    "{q:?} p2[{k}]: {g2} vs {}",
+                    w.grad2[k]
+                );
             }
         }
     }

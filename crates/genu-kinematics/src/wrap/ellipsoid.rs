@@ -74,7 +74,14 @@ pub fn unconverged_count() -> usize {
     UNCONVERGED.load(Ordering::Relaxed)
 }
 
-pub fn wrap(dims: &[f64; 3], quadrant: Quadrant, method: Method, p1: &Point3<f64>, p2: &Point3<f64>, warm: &mut WarmStart) -> Wrap {
+pub fn wrap(
+    dims: &[f64; 3],
+    quadrant: Quadrant,
+    method: Method,
+    p1: &Point3<f64>,
+    p2: &Point3<f64>,
+    warm: &mut WarmStart,
+) -> Wrap {
     wrap_with(&Ellipsoid::new(dims, STEPS), quadrant, method, p1, p2, warm)
 }
 
@@ -86,7 +93,13 @@ pub fn wrap(dims: &[f64; 3], quadrant: Quadrant, method: Method, p1: &Point3<f64
 /// OpenSim measures it: chords between points cast from the plane's point
 /// on the axis most normal to it, about 1 mm apart (at most 499; one chord
 /// under 1 mm). Not a geodesic: see the module notes.
-pub fn wrap_opensim(dims: &[f64; 3], quadrant: Quadrant, method: Method, p1: &Point3<f64>, p2: &Point3<f64>) -> Wrap {
+pub fn wrap_opensim(
+    dims: &[f64; 3],
+    quadrant: Quadrant,
+    method: Method,
+    p1: &Point3<f64>,
+    p2: &Point3<f64>,
+) -> Wrap {
     let e = Ellipsoid::new(dims, STEPS);
     let (_, _, c1) = match decide(&e, quadrant, method, p1, p2, OPENSIM_FAN_SAMPLES) {
         Ok(x) => x,
@@ -113,7 +126,17 @@ pub fn wrap_opensim(dims: &[f64; 3], quadrant: Quadrant, method: Method, p1: &Po
         }
     }
     let (length, _, _, display) = arc;
-    Wrap { status: Status::Mandatory, r1: Point3::from(t1), r2: Point3::from(t2), surface_length: length, grad1: Vector3::zeros(), grad2: Vector3::zeros(), display, n_display: DISPLAY_POINTS }.finish(p1, p2)
+    Wrap {
+        status: Status::Mandatory,
+        r1: Point3::from(t1),
+        r2: Point3::from(t2),
+        surface_length: length,
+        grad1: Vector3::zeros(),
+        grad2: Vector3::zeros(),
+        display,
+        n_display: DISPLAY_POINTS,
+    }
+    .finish(p1, p2)
 }
 
 /// Where a wrapping segment enters and leaves the surface (r1, r2), and
@@ -121,7 +144,14 @@ pub fn wrap_opensim(dims: &[f64; 3], quadrant: Quadrant, method: Method, p1: &Po
 type Crossing = (Vector3<f64>, Vector3<f64>, Vector3<f64>);
 
 /// OpenSim's decision: whether the segment wraps, and if so its [`Crossing`].
-fn decide(e: &Ellipsoid, quadrant: Quadrant, method: Method, p1: &Point3<f64>, p2: &Point3<f64>, fan_samples: usize) -> Result<Crossing, Status> {
+fn decide(
+    e: &Ellipsoid,
+    quadrant: Quadrant,
+    method: Method,
+    p1: &Point3<f64>,
+    p2: &Point3<f64>,
+    fan_samples: usize,
+) -> Result<Crossing, Status> {
     let p1e = e.level(&p1.coords);
     let p2e = e.level(&p2.coords);
     if p1e < -1e-4 || p2e < -1e-4 {
@@ -157,7 +187,14 @@ fn decide(e: &Ellipsoid, quadrant: Quadrant, method: Method, p1: &Point3<f64>, p
     Ok((r1, r2, c1))
 }
 
-fn wrap_with(e: &Ellipsoid, quadrant: Quadrant, method: Method, p1: &Point3<f64>, p2: &Point3<f64>, warm: &mut WarmStart) -> Wrap {
+fn wrap_with(
+    e: &Ellipsoid,
+    quadrant: Quadrant,
+    method: Method,
+    p1: &Point3<f64>,
+    p2: &Point3<f64>,
+    warm: &mut WarmStart,
+) -> Wrap {
     let (r1, r2, c1) = match decide(e, quadrant, method, p1, p2, NUM_FAN_SAMPLES) {
         Ok(x) => x,
         Err(status) => {
@@ -184,7 +221,8 @@ fn wrap_with(e: &Ellipsoid, quadrant: Quadrant, method: Method, p1: &Point3<f64>
     // within the plane through p1, p2 and c1, on c1's side). Second: the
     // segment with its inside part pushed out onto c1's side, shortened as a
     // string around the surface.
-    let total = |sol: &Solution| (p1.coords - sol.t1).norm() + sol.length + (p2.coords - sol.t2).norm();
+    let total =
+        |sol: &Solution| (p1.coords - sol.t1).norm() + sol.length + (p2.coords - sol.t2).norm();
     let mut best: Option<Solution> = None;
     let consider = |sol: Solution, best: &mut Option<Solution>| {
         if side(&sol.mid).signum() == want && best.as_ref().is_none_or(|b| total(&sol) < total(b)) {
@@ -206,12 +244,18 @@ fn wrap_with(e: &Ellipsoid, quadrant: Quadrant, method: Method, p1: &Point3<f64>
         // Arc-length guess: circular arc between the tangent points' normals.
         let psi = e.normal(&t1).dot(&e.normal(&t2)).clamp(-1.0, 1.0).acos();
         let chord = (t2 - t1).norm();
-        let s0 = if psi > 1e-6 { chord * (0.5 * psi) / (0.5 * psi).sin() } else { chord };
+        let s0 = if psi > 1e-6 {
+            chord * (0.5 * psi) / (0.5 * psi).sin()
+        } else {
+            chord
+        };
         if let Some(sol) = e.solve(p1, p2, phi, s0.max(1e-6 * e.mean)) {
             consider(sol, &mut best);
         }
     }
-    let planar_ok = best.as_ref().is_some_and(|b| total(b) <= plane_bound + 1e-12 * e.mean);
+    let planar_ok = best
+        .as_ref()
+        .is_some_and(|b| total(b) <= plane_bound + 1e-12 * e.mean);
     if !planar_ok {
         if let Some((phi, s0)) = e.string_guess(p1, p2, &r1, &r2, &c1) {
             if let Some(sol) = e.solve(p1, p2, phi, s0.max(1e-6 * e.mean)) {
@@ -254,7 +298,12 @@ struct Solution {
 impl Ellipsoid {
     fn new(dims: &[f64; 3], steps: usize) -> Ellipsoid {
         let a = Vector3::from(*dims);
-        Ellipsoid { a, inv2: a.map(|x| 1.0 / (x * x)), mean: (a.x + a.y + a.z) / 3.0, steps }
+        Ellipsoid {
+            a,
+            inv2: a.map(|x| 1.0 / (x * x)),
+            mean: (a.x + a.y + a.z) / 3.0,
+            steps,
+        }
     }
 
     fn level(&self, p: &Vector3<f64>) -> f64 {
@@ -313,7 +362,9 @@ impl Ellipsoid {
         if g(lo + 1e-300_f64.max(bmin * 1e-15)).0 < 0.0 {
             // Degenerate interior point (on the plane of the shortest axis):
             // the nearest point is on that axis' side.
-            let kmin = (0..b2.len()).min_by(|&i, &j| b2[i].total_cmp(&b2[j])).unwrap_or(0);
+            let kmin = (0..b2.len())
+                .min_by(|&i, &j| b2[i].total_cmp(&b2[j]))
+                .unwrap_or(0);
             let mut out = *s;
             let mut rest = 1.0;
             for (k, &i) in axes.iter().enumerate() {
@@ -323,10 +374,15 @@ impl Ellipsoid {
                     rest -= x * x / b2[k];
                 }
             }
-            out[axes[kmin]] = b2[kmin].sqrt() * rest.max(0.0).sqrt() * if sv[kmin] < 0.0 { -1.0 } else { 1.0 };
+            out[axes[kmin]] =
+                b2[kmin].sqrt() * rest.max(0.0).sqrt() * if sv[kmin] < 0.0 { -1.0 } else { 1.0 };
             return out;
         }
-        let mut t = if self.level(s) < 0.0 { 0.5 * lo } else { 0.5 * hi };
+        let mut t = if self.level(s) < 0.0 {
+            0.5 * lo
+        } else {
+            0.5 * hi
+        };
         if self.level(s) < 0.0 {
             hi = 0.0;
         } else {
@@ -358,7 +414,15 @@ impl Ellipsoid {
 
     /// OpenSim's c1: the surface point whose side of the segment the path
     /// takes (r1, r2: where the segment enters and leaves the surface).
-    fn side_point(&self, method: Method, quadrant: Quadrant, p1p2: &Vector3<f64>, r1: &Vector3<f64>, r2: &Vector3<f64>, fan_samples: usize) -> Vector3<f64> {
+    fn side_point(
+        &self,
+        method: Method,
+        quadrant: Quadrant,
+        p1p2: &Vector3<f64>,
+        r1: &Vector3<f64>,
+        r2: &Vector3<f64>,
+        fan_samples: usize,
+    ) -> Vector3<f64> {
         let r1r2 = r2 - r1;
         let mid = r1 + 0.5 * r1r2;
         let mut mu = p1p2.normalize().abs();
@@ -436,7 +500,13 @@ impl Ellipsoid {
     /// The tangent point from `p` within the plane vs.x = plane_d that
     /// satisfies `pick`: the surface meets the plane and p's polar plane
     /// (p' diag(inv2) x = 1) in two points.
-    fn plane_tangent(&self, p: &Vector3<f64>, vs: &Vector3<f64>, plane_d: f64, pick: impl Fn(&Vector3<f64>) -> bool) -> Option<Vector3<f64>> {
+    fn plane_tangent(
+        &self,
+        p: &Vector3<f64>,
+        vs: &Vector3<f64>,
+        plane_d: f64,
+        pick: impl Fn(&Vector3<f64>) -> bool,
+    ) -> Option<Vector3<f64>> {
         let n2 = p.component_mul(&self.inv2);
         let dir = vs.cross(&n2);
         if dir.norm_squared() == 0.0 {
@@ -472,7 +542,14 @@ impl Ellipsoid {
     /// exit r2 moved out to the surface in the direction of c1, so it stays
     /// on c1's side. Returns the horizon angle of the first contact point
     /// and the string length between the first and last contacts.
-    fn string_guess(&self, p1: &Point3<f64>, p2: &Point3<f64>, r1: &Vector3<f64>, r2: &Vector3<f64>, c1: &Vector3<f64>) -> Option<(f64, f64)> {
+    fn string_guess(
+        &self,
+        p1: &Point3<f64>,
+        p2: &Point3<f64>,
+        r1: &Vector3<f64>,
+        r2: &Vector3<f64>,
+        c1: &Vector3<f64>,
+    ) -> Option<(f64, f64)> {
         // Coarse to fine: 3 intervals, relaxed, then each interval halved
         // (the new point moved out to the surface if inside), up to
         // STRING_INTERVALS; relaxing a good start takes few sweeps.
@@ -483,15 +560,27 @@ impl Ellipsoid {
         for (i, xi) in x.iter_mut().enumerate().take(m_int + 1) {
             let t = i as f64 / m_int as f64;
             let m = p1.coords + t * (p2 - p1);
-            *xi = if self.level(&m) < 0.0 { self.ray_exit(&m, &push)? } else { m };
+            *xi = if self.level(&m) < 0.0 {
+                self.ray_exit(&m, &push)?
+            } else {
+                m
+            };
         }
         loop {
-            let tol = if m_int == STRING_INTERVALS { 1e-6 } else { 1e-4 } * self.mean;
+            let tol = if m_int == STRING_INTERVALS {
+                1e-6
+            } else {
+                1e-4
+            } * self.mean;
             for _sweep in 0..5000 {
                 let mut moved = 0.0f64;
                 for i in 1..m_int {
                     let m = 0.5 * (x[i - 1] + x[i + 1]);
-                    let new = if self.level(&m) < 0.0 { self.closest(&m, None) } else { m };
+                    let new = if self.level(&m) < 0.0 {
+                        self.closest(&m, None)
+                    } else {
+                        m
+                    };
                     moved = moved.max((new - x[i]).norm());
                     x[i] = new;
                 }
@@ -507,7 +596,11 @@ impl Ellipsoid {
             }
             for i in 0..m_int {
                 let m = 0.5 * (x[2 * i] + x[2 * i + 2]);
-                x[2 * i + 1] = if self.level(&m) < 0.0 { self.closest(&m, None) } else { m };
+                x[2 * i + 1] = if self.level(&m) < 0.0 {
+                    self.closest(&m, None)
+                } else {
+                    m
+                };
             }
             m_int *= 2;
         }
@@ -515,9 +608,15 @@ impl Ellipsoid {
         let touching = |v: &Vector3<f64>| self.level(v) < 1e-6;
         // A short contact may fall between the points: then take the point
         // nearest the surface.
-        let nearest = (1..=STRING_POINTS).min_by(|&i, &j| self.level(&x[i]).total_cmp(&self.level(&x[j])))?;
-        let first = (1..=STRING_POINTS).find(|&i| touching(&x[i])).unwrap_or(nearest);
-        let last = (1..=STRING_POINTS).rev().find(|&i| touching(&x[i])).unwrap_or(nearest);
+        let nearest =
+            (1..=STRING_POINTS).min_by(|&i, &j| self.level(&x[i]).total_cmp(&self.level(&x[j])))?;
+        let first = (1..=STRING_POINTS)
+            .find(|&i| touching(&x[i]))
+            .unwrap_or(nearest);
+        let last = (1..=STRING_POINTS)
+            .rev()
+            .find(|&i| touching(&x[i]))
+            .unwrap_or(nearest);
         let s: f64 = (first..last).map(|i| (x[i + 1] - x[i]).norm()).sum();
         // The contact point projected onto p1's horizon.
         Some((self.horizon_angle(&p1.coords, &x[first]), s))
@@ -534,7 +633,13 @@ impl Ellipsoid {
 
     /// Length of the plane section's shorter arc from t1 to t2 (chords
     /// between 64 points: slightly short of the arc).
-    fn section_arc(&self, vs: &Vector3<f64>, plane_d: f64, t1: &Vector3<f64>, t2: &Vector3<f64>) -> Option<f64> {
+    fn section_arc(
+        &self,
+        vs: &Vector3<f64>,
+        plane_d: f64,
+        t1: &Vector3<f64>,
+        t2: &Vector3<f64>,
+    ) -> Option<f64> {
         // Centre of the section ellipse: the plane point where x' D x is least.
         let dinv_vs = vs.component_div(&self.inv2);
         let c0 = dinv_vs * (plane_d / vs.dot(&dinv_vs));
@@ -542,19 +647,29 @@ impl Ellipsoid {
         let v = vs.cross(&u);
         let ang = |x: &Vector3<f64>| {
             let r = x - c0;
-            r.dot(&v).atan2(r.dot(&u)).rem_euclid(2.0 * std::f64::consts::PI)
+            r.dot(&v)
+                .atan2(r.dot(&u))
+                .rem_euclid(2.0 * std::f64::consts::PI)
         };
         // Go from t1 (angle 0) to t2 the short way, as OpenSim does without
         // a quadrant (c1 itself may lie just beyond the arc).
         let a2 = ang(t2);
-        let end = if a2 <= std::f64::consts::PI { a2 } else { a2 - 2.0 * std::f64::consts::PI };
+        let end = if a2 <= std::f64::consts::PI {
+            a2
+        } else {
+            a2 - 2.0 * std::f64::consts::PI
+        };
         let n = 64;
         let mut prev = *t1;
         let mut len = 0.0;
         for k in 1..=n {
             let phi = end * k as f64 / n as f64;
             let dir = phi.cos() * u + phi.sin() * v;
-            let x = if k == n { *t2 } else { self.ray_exit(&c0, &dir)? };
+            let x = if k == n {
+                *t2
+            } else {
+                self.ray_exit(&c0, &dir)?
+            };
             len += (x - prev).norm();
             prev = x;
         }
@@ -566,7 +681,14 @@ impl Ellipsoid {
     /// t2, turning by the angle between them seen from the plane's point
     /// on the coordinate axis most normal to the plane (or by its
     /// complement the other way, `far_side`).
-    fn opensim_arc(&self, vs: &Vector3<f64>, plane_d: f64, t1: &Vector3<f64>, t2: &Vector3<f64>, far_side: bool) -> (f64, usize, [Vector3<f64>; 2], [Point3<f64>; DISPLAY_POINTS]) {
+    fn opensim_arc(
+        &self,
+        vs: &Vector3<f64>,
+        plane_d: f64,
+        t1: &Vector3<f64>,
+        t2: &Vector3<f64>,
+        far_side: bool,
+    ) -> (f64, usize, [Vector3<f64>; 2], [Point3<f64>; DISPLAY_POINTS]) {
         let chord = (t2 - t1).norm();
         let n = ((chord / OPENSIM_SEGMENT) as usize).min(499);
         if n <= 1 {
@@ -578,7 +700,11 @@ impl Ellipsoid {
         let ar1 = (t1 - a0).normalize();
         let ar2 = (t2 - a0).normalize();
         let phi0 = ar1.dot(&ar2).clamp(-1.0, 1.0).acos();
-        let dphi = if far_side { -(2.0 * std::f64::consts::PI - phi0) } else { phi0 } / n as f64;
+        let dphi = if far_side {
+            -(2.0 * std::f64::consts::PI - phi0)
+        } else {
+            phi0
+        } / n as f64;
         let z = ar1.cross(&ar2).normalize();
         let y = z.cross(&ar1);
         let at = |phi: f64| {
@@ -592,7 +718,15 @@ impl Ellipsoid {
             length += (x - prev).norm();
             prev = x;
         }
-        let (display, _) = super::sample_display(|t| if t >= 1.0 { Point3::from(*t2) } else if t <= 0.0 { Point3::from(*t1) } else { Point3::from(at(t * n as f64 * dphi)) });
+        let (display, _) = super::sample_display(|t| {
+            if t >= 1.0 {
+                Point3::from(*t2)
+            } else if t <= 0.0 {
+                Point3::from(*t1)
+            } else {
+                Point3::from(at(t * n as f64 * dphi))
+            }
+        });
         (length, n, [at(dphi), at((n - 1) as f64 * dphi)], display)
     }
 
@@ -604,7 +738,13 @@ impl Ellipsoid {
         let c = u / uu;
         let rho = (1.0 - 1.0 / uu).max(0.0).sqrt();
         let un = u / uu.sqrt();
-        let helper = if un.x.abs() < 0.6 { Vector3::x() } else if un.y.abs() < 0.6 { Vector3::y() } else { Vector3::z() };
+        let helper = if un.x.abs() < 0.6 {
+            Vector3::x()
+        } else if un.y.abs() < 0.6 {
+            Vector3::y()
+        } else {
+            Vector3::z()
+        };
         let e1 = helper.cross(&un).normalize();
         let e2 = un.cross(&e1);
         (c, rho, e1, e2)
@@ -630,7 +770,13 @@ impl Ellipsoid {
     /// Shoots the geodesic from the horizon point at `phi` along the tangent
     /// line from p1, for arc length `s`: end point, end direction and the
     /// display samples.
-    fn shoot(&self, p1: &Vector3<f64>, phi: f64, s: f64, display: Option<&mut [Point3<f64>; DISPLAY_POINTS]>) -> (Vector3<f64>, Vector3<f64>, Vector3<f64>) {
+    fn shoot(
+        &self,
+        p1: &Vector3<f64>,
+        phi: f64,
+        s: f64,
+        display: Option<&mut [Point3<f64>; DISPLAY_POINTS]>,
+    ) -> (Vector3<f64>, Vector3<f64>, Vector3<f64>) {
         let mut x = self.horizon_point(p1, phi);
         let mut v = (x - p1).normalize();
         let h = s / self.steps as f64;
@@ -678,7 +824,10 @@ impl Ellipsoid {
         let mut s = s0;
         let mut display = [Point3::origin(); DISPLAY_POINTS];
         let mut mid = Vector3::zeros();
-        let eval_shot = |phi: f64, s: f64, disp: Option<&mut [Point3<f64>; DISPLAY_POINTS]>, mid: &mut Vector3<f64>| {
+        let eval_shot = |phi: f64,
+                         s: f64,
+                         disp: Option<&mut [Point3<f64>; DISPLAY_POINTS]>,
+                         mid: &mut Vector3<f64>| {
             let (x, v, m) = self.shoot(&p1, phi, s, disp);
             *mid = m;
             (self.residual(&p2, &x, &v), x, v)
@@ -703,7 +852,10 @@ impl Ellipsoid {
             let dv_n = v.component_mul(&self.inv2);
             let dn = (dv_n - n * n.dot(&dv_n)) / nn;
             let e = p2 - x;
-            let dr_ds = Vector2::new(-v.dot(&n) + e.dot(&dn), e.dot(&(dn.cross(&v) + n.cross(&acc))));
+            let dr_ds = Vector2::new(
+                -v.dot(&n) + e.dot(&dn),
+                e.dot(&(dn.cross(&v) + n.cross(&acc))),
+            );
             let hphi = 1e-7;
             let (rp, _, _) = eval(phi + hphi, s);
             let (rm, _, _) = eval(phi - hphi, s);
@@ -742,11 +894,29 @@ impl Ellipsoid {
         if (p2 - x).dot(&v) <= 0.0 || !converged {
             return None;
         }
-        Some(Solution { angle: phi, length: s, t1: self.horizon_point(&p1, phi), t2: x, mid, display })
+        Some(Solution {
+            angle: phi,
+            length: s,
+            t1: self.horizon_point(&p1, phi),
+            t2: x,
+            mid,
+            display,
+        })
     }
 
-    fn finish(&self, sol: Solution, p1: &Point3<f64>, p2: &Point3<f64>, warm: &mut WarmStart) -> Wrap {
-        *warm = WarmStart { valid: true, angle: sol.angle, length: sol.length, side: sol.mid };
+    fn finish(
+        &self,
+        sol: Solution,
+        p1: &Point3<f64>,
+        p2: &Point3<f64>,
+        warm: &mut WarmStart,
+    ) -> Wrap {
+        *warm = WarmStart {
+            valid: true,
+            angle: sol.angle,
+            length: sol.length,
+            side: sol.mid,
+        };
         Wrap {
             status: Status::Mandatory,
             r1: Point3::from(sol.t1),
@@ -766,7 +936,14 @@ mod tests {
     use super::*;
 
     fn total(dims: &[f64; 3], p1: &Point3<f64>, p2: &Point3<f64>) -> Wrap {
-        wrap(dims, Quadrant::ALL, Method::Hybrid, p1, p2, &mut WarmStart::default())
+        wrap(
+            dims,
+            Quadrant::ALL,
+            Method::Hybrid,
+            p1,
+            p2,
+            &mut WarmStart::default(),
+        )
     }
 
     #[test]
@@ -785,15 +962,33 @@ mod tests {
         let h = s.surface_length / n as f64;
         let shortfall = s.surface_length - o.surface_length;
         let expected = n as f64 * h.powi(3) / (24.0 * r * r);
-        assert!(shortfall > 0.0 && (shortfall - expected).abs() < 0.01 * expected, "{shortfall} vs {expected}");
+        assert!(
+            shortfall > 0.0 && (shortfall - expected).abs() < 0.01 * expected,
+            "{shortfall} vs {expected}"
+        );
         // On a thin ellipsoid the plane path is never shorter than the geodesic
         // by more than its chord shortfall, and tangent within its plane.
         let dims = [0.025, 0.0054, 0.0053];
-        let (p1, p2) = (Point3::new(0.02, 0.007, 0.006), Point3::new(-0.004, -0.006, -0.005));
+        let (p1, p2) = (
+            Point3::new(0.02, 0.007, 0.006),
+            Point3::new(-0.004, -0.006, -0.005),
+        );
         let g = total(&dims, &p1, &p2);
         let o = wrap_opensim(&dims, Quadrant::ALL, Method::Hybrid, &p1, &p2);
-        assert!(g.status.wraps() && o.status.wraps(), "{:?} {:?}", g.status, o.status);
-        assert!(o.total_length(&p1, &p2) > g.total_length(&p1, &p2) - 1e-5, "plane {} (surface {}) geodesic {} (surface {})", o.total_length(&p1, &p2), o.surface_length, g.total_length(&p1, &p2), g.surface_length);
+        assert!(
+            g.status.wraps() && o.status.wraps(),
+            "{:?} {:?}",
+            g.status,
+            o.status
+        );
+        assert!(
+            o.total_length(&p1, &p2) > g.total_length(&p1, &p2) - 1e-5,
+            "plane {} (surface {}) geodesic {} (surface {})",
+            o.total_length(&p1, &p2),
+            o.surface_length,
+            g.total_length(&p1, &p2),
+            g.surface_length
+        );
         let e = Ellipsoid::new(&dims, STEPS);
         for (p, t) in [(p1, o.r1), (p2, o.r2)] {
             assert!(e.level(&t.coords).abs() < 1e-12);
@@ -842,8 +1037,16 @@ mod tests {
             e[k] = h;
             let g1 = (f(p1 + e, p2) - f(p1 - e, p2)) / (2.0 * h);
             let g2 = (f(p1, p2 + e) - f(p1, p2 - e)) / (2.0 * h);
-            assert!((g1 - w.grad1[k]).abs() < 1e-7, "p1[{k}] {g1} vs {}", w.grad1[k]);
-            assert!((g2 - w.grad2[k]).abs() < 1e-7, "p2[{k}] {g2} vs {}", w.grad2[k]);
+            assert!(
+                (g1 - w.grad1[k]).abs() < 1e-7,
+                "p1[{k}] {g1} vs {}",
+                w.grad1[k]
+            );
+            assert!(
+                (g2 - w.grad2[k]).abs() < 1e-7,
+                "p2[{k}] {g2} vs {}",
+                w.grad2[k]
+            );
         }
     }
 
@@ -853,17 +1056,63 @@ mod tests {
         // 15 (long wraps round 5 mm radii) and a PatTen_r-sized one.
         let thin = [0.025, 0.0054, 0.0053];
         let cases = [
-            (thin, [0.019722936530900625, 0.005095080991083245, 0.007401051297994676], [-0.004434448369144306, -0.004870997620556428, -0.004304534799711324]),
-            (thin, [0.021953324916487715, 0.006722793635973612, 0.007478618592019648], [-0.0016443743250851295, -0.0049517423974647645, -0.005410892838353887]),
-            ([0.005, 0.008, 0.012], [-0.012, 0.002, 0.004], [0.011, 0.003, -0.006]),
+            (
+                thin,
+                [
+                    0.019722936530900625,
+                    0.005095080991083245,
+                    0.007401051297994676,
+                ],
+                [
+                    -0.004434448369144306,
+                    -0.004870997620556428,
+                    -0.004304534799711324,
+                ],
+            ),
+            (
+                thin,
+                [
+                    0.021953324916487715,
+                    0.006722793635973612,
+                    0.007478618592019648,
+                ],
+                [
+                    -0.0016443743250851295,
+                    -0.0049517423974647645,
+                    -0.005410892838353887,
+                ],
+            ),
+            (
+                [0.005, 0.008, 0.012],
+                [-0.012, 0.002, 0.004],
+                [0.011, 0.003, -0.006],
+            ),
         ];
         for (dims, a, b) in cases {
             let (p1, p2) = (Point3::from(a), Point3::from(b));
-            let coarse = wrap_with(&Ellipsoid::new(&dims, STEPS), Quadrant::ALL, Method::Hybrid, &p1, &p2, &mut WarmStart::default());
-            let fine = wrap_with(&Ellipsoid::new(&dims, 8 * STEPS), Quadrant::ALL, Method::Hybrid, &p1, &p2, &mut WarmStart::default());
+            let coarse = wrap_with(
+                &Ellipsoid::new(&dims, STEPS),
+                Quadrant::ALL,
+                Method::Hybrid,
+                &p1,
+                &p2,
+                &mut WarmStart::default(),
+            );
+            let fine = wrap_with(
+                &Ellipsoid::new(&dims, 8 * STEPS),
+                Quadrant::ALL,
+                Method::Hybrid,
+                &p1,
+                &p2,
+                &mut WarmStart::default(),
+            );
             assert_eq!(coarse.status, Status::Mandatory);
             let d = coarse.total_length(&p1, &p2) - fine.total_length(&p1, &p2);
-            println!("{dims:?}: length {} m, {STEPS} vs {} steps differ by {d:.3e} m", fine.total_length(&p1, &p2), 8 * STEPS);
+            println!(
+                "{dims:?}: length {} m, {STEPS} vs {} steps differ by {d:.3e} m",
+                fine.total_length(&p1, &p2),
+                8 * STEPS
+            );
             assert!(d.abs() < 1e-10, "{d}");
         }
     }
@@ -871,7 +1120,23 @@ mod tests {
     #[test]
     fn segment_missing_or_point_inside_does_not_wrap() {
         let dims = [0.03, 0.018, 0.012];
-        assert_eq!(total(&dims, &Point3::new(-0.05, 0.03, 0.0), &Point3::new(0.05, 0.03, 0.0)).status, Status::NoWrap);
-        assert_eq!(total(&dims, &Point3::new(0.0, 0.0, 0.0), &Point3::new(0.05, 0.03, 0.0)).status, Status::InsideRadius);
+        assert_eq!(
+            total(
+                &dims,
+                &Point3::new(-0.05, 0.03, 0.0),
+                &Point3::new(0.05, 0.03, 0.0)
+            )
+            .status,
+            Status::NoWrap
+        );
+        assert_eq!(
+            total(
+                &dims,
+                &Point3::new(0.0, 0.0, 0.0),
+                &Point3::new(0.05, 0.03, 0.0)
+            )
+            .status,
+            Status::InsideRadius
+        );
     }
 }

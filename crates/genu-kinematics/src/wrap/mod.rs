@@ -208,12 +208,27 @@ pub struct WarmStart {
 }
 
 /// Wraps the segment p1-p2 (wrap frame) over `shape`.
-pub fn wrap_segment(shape: &WrapShape, quadrant: Quadrant, method: Method, p1: &Point3<f64>, p2: &Point3<f64>, warm: &mut WarmStart) -> Wrap {
+pub fn wrap_segment(
+    shape: &WrapShape,
+    quadrant: Quadrant,
+    method: Method,
+    p1: &Point3<f64>,
+    p2: &Point3<f64>,
+    warm: &mut WarmStart,
+) -> Wrap {
     wrap_segment_with(WrapFidelity::Exact, shape, quadrant, method, p1, p2, warm)
 }
 
 /// [`wrap_segment`] with the path construction chosen by `fidelity`.
-pub fn wrap_segment_with(fidelity: WrapFidelity, shape: &WrapShape, quadrant: Quadrant, method: Method, p1: &Point3<f64>, p2: &Point3<f64>, warm: &mut WarmStart) -> Wrap {
+pub fn wrap_segment_with(
+    fidelity: WrapFidelity,
+    shape: &WrapShape,
+    quadrant: Quadrant,
+    method: Method,
+    p1: &Point3<f64>,
+    p2: &Point3<f64>,
+    warm: &mut WarmStart,
+) -> Wrap {
     match *shape {
         WrapShape::Cylinder { radius, length } => match fidelity {
             WrapFidelity::Exact => cylinder::wrap(radius, length, quadrant, p1, p2),
@@ -224,7 +239,10 @@ pub fn wrap_segment_with(fidelity: WrapFidelity, shape: &WrapShape, quadrant: Qu
             WrapFidelity::Exact => ellipsoid::wrap(&dimensions, quadrant, method, p1, p2, warm),
             WrapFidelity::OpenSim => ellipsoid::wrap_opensim(&dimensions, quadrant, method, p1, p2),
         },
-        WrapShape::Torus { inner_radius, outer_radius } => torus::wrap(inner_radius, outer_radius, quadrant, p1, p2),
+        WrapShape::Torus {
+            inner_radius,
+            outer_radius,
+        } => torus::wrap(inner_radius, outer_radius, quadrant, p1, p2),
     }
 }
 
@@ -234,7 +252,10 @@ pub fn check_shape(shape: &WrapShape) -> Result<(), WrapError> {
         WrapShape::Cylinder { radius, length } => vec![radius, length],
         WrapShape::Sphere { radius } => vec![radius],
         WrapShape::Ellipsoid { dimensions } => dimensions.to_vec(),
-        WrapShape::Torus { inner_radius, outer_radius } => {
+        WrapShape::Torus {
+            inner_radius,
+            outer_radius,
+        } => {
             torus::check(inner_radius, outer_radius)?;
             vec![inner_radius, outer_radius]
         }
@@ -247,7 +268,9 @@ pub fn check_shape(shape: &WrapShape) -> Result<(), WrapError> {
 }
 
 /// Evenly spaced display samples of a curve given by `at(t)`, t in [0, 1].
-fn sample_display(mut at: impl FnMut(f64) -> Point3<f64>) -> ([Point3<f64>; DISPLAY_POINTS], usize) {
+fn sample_display(
+    mut at: impl FnMut(f64) -> Point3<f64>,
+) -> ([Point3<f64>; DISPLAY_POINTS], usize) {
     let mut pts = [Point3::origin(); DISPLAY_POINTS];
     for (k, p) in pts.iter_mut().enumerate() {
         *p = at(k as f64 / (DISPLAY_POINTS - 1) as f64);

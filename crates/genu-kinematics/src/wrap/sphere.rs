@@ -45,7 +45,11 @@ pub fn wrap(radius: f64, quadrant: Quadrant, p1: &Point3<f64>, p2: &Point3<f64>)
     let mut normal = d.cross(&v2);
     if normal.norm() < 1e-12 * a.max(1e-30) {
         // The line passes through the centre: any plane containing it will do.
-        let helper = if v1.x.abs() < 0.9 * n1 { Vector3::x() } else { Vector3::y() };
+        let helper = if v1.x.abs() < 0.9 * n1 {
+            Vector3::x()
+        } else {
+            Vector3::y()
+        };
         normal = d.cross(&helper);
     }
     let normal = normal.normalize();
@@ -79,7 +83,11 @@ pub fn wrap(radius: f64, quadrant: Quadrant, p1: &Point3<f64>, p2: &Point3<f64>)
             let toward = (-v1 - v2).normalize();
             let ra = at(t1(1.0));
             let rb = at(t1(-1.0));
-            sense = if ra.coords.normalize().dot(&toward) > rb.coords.normalize().dot(&toward) { 1.0 } else { -1.0 };
+            sense = if ra.coords.normalize().dot(&toward) > rb.coords.normalize().dot(&toward) {
+                1.0
+            } else {
+                -1.0
+            };
             let mut axis = Vector3::zeros();
             axis[ax] = quadrant.sign as f64;
             let pull = (at(t1(sense)) - p1) + (at(t2(sense)) - p2);
@@ -91,7 +99,17 @@ pub fn wrap(radius: f64, quadrant: Quadrant, p1: &Point3<f64>, p2: &Point3<f64>)
     let theta = arc(sense);
     let a1 = t1(sense);
     let (display, n_display) = sample_display(|t| at(a1 + sense * theta * t));
-    Wrap { status, r1: at(a1), r2: at(t2(sense)), surface_length: radius * theta, grad1: Vector3::zeros(), grad2: Vector3::zeros(), display, n_display }.finish(p1, p2)
+    Wrap {
+        status,
+        r1: at(a1),
+        r2: at(t2(sense)),
+        surface_length: radius * theta,
+        grad1: Vector3::zeros(),
+        grad2: Vector3::zeros(),
+        display,
+        n_display,
+    }
+    .finish(p1, p2)
 }
 
 #[cfg(test)]
@@ -109,7 +127,8 @@ mod tests {
             assert!((t.coords.norm() - r).abs() < 1e-15);
             assert!((p - t).dot(&t.coords).abs() < 1e-15);
         }
-        let f = |a: Point3<f64>, b: Point3<f64>| wrap(r, Quadrant::ALL, &a, &b).total_length(&a, &b);
+        let f =
+            |a: Point3<f64>, b: Point3<f64>| wrap(r, Quadrant::ALL, &a, &b).total_length(&a, &b);
         let h = 1e-6;
         for k in 0..3 {
             let mut e = Vector3::zeros();
@@ -122,9 +141,19 @@ mod tests {
 
     #[test]
     fn missing_segment_does_not_wrap() {
-        let w = wrap(0.03, Quadrant::ALL, &Point3::new(-0.1, 0.05, 0.0), &Point3::new(0.1, 0.05, 0.0));
+        let w = wrap(
+            0.03,
+            Quadrant::ALL,
+            &Point3::new(-0.1, 0.05, 0.0),
+            &Point3::new(0.1, 0.05, 0.0),
+        );
         assert_eq!(w.status, Status::NoWrap);
-        let w = wrap(0.03, Quadrant::ALL, &Point3::new(-0.01, 0.0, 0.0), &Point3::new(0.1, 0.05, 0.0));
+        let w = wrap(
+            0.03,
+            Quadrant::ALL,
+            &Point3::new(-0.01, 0.0, 0.0),
+            &Point3::new(0.1, 0.05, 0.0),
+        );
         assert_eq!(w.status, Status::InsideRadius);
     }
 }

@@ -14,6 +14,12 @@ pub fn check(inner_radius: f64, outer_radius: f64) -> Result<(), WrapError> {
 }
 
 /// Never wraps; [`check`] keeps paths over a torus from being evaluated.
-pub fn wrap(_inner_radius: f64, _outer_radius: f64, _quadrant: Quadrant, _p1: &Point3<f64>, _p2: &Point3<f64>) -> Wrap {
+pub fn wrap(
+    _inner_radius: f64,
+    _outer_radius: f64,
+    _quadrant: Quadrant,
+    _p1: &Point3<f64>,
+    _p2: &Point3<f64>,
+) -> Wrap {
     Wrap::none(Status::NoWrap)
 }
