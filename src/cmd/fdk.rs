@@ -87,6 +87,8 @@ pub struct TrialRun {
     pub results: Vec<std::result::Result<FrameResult, genu_fdk::FdkError>>,
     /// The FDK knee's ligament bundles, in the order of the results' forces.
     pub bundle_names: Vec<String>,
+    /// The knee's contact sites, in the order of each frame's sites.
+    pub site_names: Vec<String>,
     pub mko_seconds: f64,
     pub fdk_seconds: f64,
 }
@@ -146,6 +148,7 @@ pub fn run_jobs(mut jobs: Vec<Job<'_>>, args: &FdkArgs) -> Result<Vec<TrialRun>>
                     input: job.input,
                     results,
                     bundle_names: fdk.bundle_names(),
+                    site_names: fdk.site_names(),
                     mko_seconds: job.mko_seconds,
                     fdk_seconds: t0.elapsed().as_secs_f64(),
                 };
@@ -171,6 +174,7 @@ pub fn write_run(run: &TrialRun, model: &LoadedModel, out: &Path) -> Result<Vec<
         out,
         &model.model,
         &run.bundle_names,
+        &run.site_names,
         &run.input,
         &run.results,
     )?;

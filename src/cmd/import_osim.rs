@@ -46,6 +46,11 @@ pub fn run(args: Args) -> Result<()> {
             knee.patellar_tendon.bundles.len(),
             knee.patellar_tendon.length * 1e3
         );
+        if let Some(pair) =
+            genu_kinematics::anatomy::split_tibiofemoral_compartments(&mut model, &knee)
+        {
+            println!("contact pair {pair}: medial and lateral compartments split by the tibia's ML plane");
+        }
         model.knee = Some(knee);
         genu_model::format::save(&model, &args.out)?;
     } else {

@@ -262,7 +262,7 @@ mod tests {
         for id in [
             "contact_tf_medial",
             "contact_tf_lateral",
-            "contact_patellofemoral",
+            "contact_pf_contact",
             "ligaments_tf",
             "ligaments_pf",
         ] {

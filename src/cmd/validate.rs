@@ -167,7 +167,7 @@ fn simulate(
         c.name,
         t0.elapsed().as_secs_f64()
     );
-    genu_fdk::output::write_trial(&args.out, model, &names, &input, &solved)?;
+    genu_fdk::output::write_trial(&args.out, model, &names, &fdk.site_names(), &input, &solved)?;
     // Flagged frames are left out of the comparison (NaN).
     Ok(solved
         .iter()

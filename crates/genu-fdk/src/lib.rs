@@ -401,6 +401,11 @@ impl Fdk {
         self.knee.bundles.iter().map(|b| b.name.clone()).collect()
     }
 
+    /// Contact site names, in the order of [`FrameResult::sites`].
+    pub fn site_names(&self) -> Vec<String> {
+        self.knee.site_names()
+    }
+
     /// Whether FDK coordinate i is a translation (its residual a force).
     pub fn is_force(&self, i: usize) -> bool {
         self.knee.is_force(i)
@@ -550,7 +555,7 @@ impl Fdk {
         let f_total = &solution.forces + &held.passive;
         let a_z = a.rows(nd, nz);
         let residual = a_z * &f_total + p.rows(nd, nz) - t.rows(nd, nz);
-        let load = kf.contact.sites().iter().map(|s| s.force().norm()).sum();
+        let load = kf.contact.sites().map(|s| s.force().norm()).sum();
         // An overloaded recruitment's derivative costs two min/max solves
         // per FDK coordinate: within a frame, the first one is kept for the
         // iterations that follow while overloaded (a chord method; kept

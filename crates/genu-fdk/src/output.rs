@@ -4,9 +4,11 @@
 //!
 //! - `<trial>_coordinates.sto`: every model coordinate (OpenSim, degrees).
 //! - `<trial>_clinical_measures.csv`: the 17 measures and flexion (mm, deg).
-//! - `<trial>_contact_forces.csv`: per site (tf_medial, tf_lateral,
-//!   patellofemoral, patella_bone) the force of the femur on the tibia or
-//!   patella in the tibial anatomical frame `_AP_N, _SI_N, _ML_N` (+ anterior,
+//! - `<trial>_contact_forces.csv`: per contact site of the model (a pair,
+//!   or its two halves where the model splits it: for the Lenhart knee
+//!   tf_medial, tf_lateral, pf_contact, patella_bone) the force of the
+//!   target body on the casting one (femur on tibia or patella) in the
+//!   tibial anatomical frame `_AP_N, _SI_N, _ML_N` (+ anterior,
 //!   superior, lateral), in body weights `_AP_BW, _SI_BW, _ML_BW, _total_BW`,
 //!   the centre of pressure from the tibial origin `_COP_AP_mm, _COP_SI_mm,
 //!   _COP_ML_mm` (NaN without contact) and `_area_mm2`.
@@ -27,10 +29,6 @@ use genu_recruitment::Status;
 
 use crate::trial::TrialInput;
 use crate::{FdkError, FrameResult};
-
-/// Column prefixes of the four contact sites, in genu_tissue's order
-/// (tf_medial, tf_lateral, pf_cartilage, patella_femoral_bone).
-pub const SITE_COLUMNS: [&str; 4] = ["tf_medial", "tf_lateral", "patellofemoral", "patella_bone"];
 
 /// Standard gravity (m/s^2) for body weight.
 pub const GRAVITY: f64 = 9.80665;
@@ -118,6 +116,7 @@ pub fn write_trial(
     dir: &Path,
     model: &Model,
     bundle_names: &[String],
+    site_names: &[String],
     input: &TrialInput,
     results: &[Result<FrameResult, FdkError>],
 ) -> Result<Vec<PathBuf>, FdkError> {
@@ -125,8 +124,8 @@ pub fn write_trial(
         .map_err(|e| FdkError::Input(format!("creating {}: {e}", dir.display())))?;
     let bw = body_weight(model);
     let nan = f64::NAN;
-    // genu_tissue's sites in its order, under the names of the file format.
-    let sites = SITE_COLUMNS;
+    // The model's contact sites, in the order of every frame's site list.
+    let sites = site_names;
     // Ligaments in the order of their first bundle.
     let mut groups: Vec<String> = Vec::new();
     for g in bundle_names.iter().map(|b| genu_passive::group_of(b)) {

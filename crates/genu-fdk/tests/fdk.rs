@@ -332,9 +332,15 @@ fn output_files_hold_the_frame_results() {
         s.lunge_45[..n].iter().cloned().map(Ok).collect();
     let fdk = common::fdk(&s.model, FdkOptions::default());
     let dir = std::env::temp_dir().join(format!("genu_fdk_out_{}", std::process::id()));
-    let files =
-        genu_fdk::output::write_trial(&dir, &s.model, &fdk.bundle_names(), &input, &results)
-            .expect("write");
+    let files = genu_fdk::output::write_trial(
+        &dir,
+        &s.model,
+        &fdk.bundle_names(),
+        &fdk.site_names(),
+        &input,
+        &results,
+    )
+    .expect("write");
     assert_eq!(files.len(), 8);
     let read = |suffix: &str| {
         let text = std::fs::read_to_string(dir.join(format!("probe_{suffix}"))).expect(suffix);
@@ -370,7 +376,7 @@ fn output_files_hold_the_frame_results() {
     };
     for (k, r) in s.lunge_45[..n].iter().enumerate() {
         assert!((rows[k][col("tf_medial_SI_BW")] - r.sites[0].force.y / bw).abs() < 1e-12);
-        assert!((rows[k][col("patellofemoral_AP_N")] - r.sites[2].force.x).abs() < 1e-9);
+        assert!((rows[k][col("pf_contact_AP_N")] - r.sites[2].force.x).abs() < 1e-9);
         assert!((rows[k][col("TF_flexion_deg")] - r.measures.tf.flexion.to_degrees()).abs() < 1e-9);
     }
     let (h, rows) = read("fdk_status.csv");

@@ -79,11 +79,18 @@ fn body_vertices(
 ) -> Result<(Vec<Point3<f64>>, Vec<String>), AnatomyError> {
     let mut pts = Vec::new();
     let mut files = Vec::new();
-    for c in model
-        .contact_meshes
-        .iter()
-        .filter(|c| c.frame.body_id == body)
-    {
+    let on_body = || {
+        model
+            .contact_meshes
+            .iter()
+            .filter(|c| c.frame.body_id == body)
+    };
+    // A contact mesh that is another's bone (a target for the patella, say)
+    // belongs to the back meshes, not to the cartilage surface.
+    let backs: Vec<&String> = on_body()
+        .filter_map(|c| c.back_mesh_file.as_ref())
+        .collect();
+    for c in on_body().filter(|c| !backs.contains(&&c.mesh_file)) {
         let iso = c.frame.offset.isometry();
         let mut names = vec![c.mesh_file.clone()];
         if with_back {
@@ -418,4 +425,24 @@ fn patellar_tendon(
         patella_point: p.coords.into(),
         length,
     })
+}
+
+/// The medial and lateral tibiofemoral compartments as a split of the
+/// model's contact pair that the knee's tibia casts onto its femur: the ML
+/// plane through the tibial body's origin, its normal the tibia frame's
+/// lateral axis (z times the side's lateral sign, in OpenSim's body axes).
+/// Sets it on that pair and returns the pair's name; None when no pair
+/// joins the two bodies.
+pub fn split_tibiofemoral_compartments(model: &mut Model, knee: &Knee) -> Option<String> {
+    let (femur, tibia) = (knee.femur.body_id, knee.tibia.body_id);
+    let body = |mesh: usize| model.contact_meshes[mesh].frame.body_id;
+    let i = model
+        .contact_pairs
+        .iter()
+        .position(|p| body(p.casting_id) == tibia && body(p.target_id) == femur)?;
+    model.contact_pairs[i].split = Some(genu_model::ContactSplit {
+        normal: [0.0, 0.0, knee.side.lateral_sign()],
+        sites: ["tf_medial".into(), "tf_lateral".into()],
+    });
+    Some(model.contact_pairs[i].name.clone())
 }

@@ -183,3 +183,20 @@ fn patellar_jacobians_agree_with_central_differences() {
     println!("largest relative difference of the patellar Jacobians from central differences: {worst:.2e}");
     assert!(worst < 1e-6, "{worst}");
 }
+
+/// The shipped models' tibiofemoral compartments are the split derived from
+/// their knee (as `genu import-osim` writes it).
+#[test]
+fn stored_compartments_match_their_derivation() {
+    for dir in ["models/lenhart2015", "models/grand_challenge_dm"] {
+        let stored = genu_model::format::load(&project(dir)).unwrap();
+        let mut m = stored.clone();
+        for p in &mut m.contact_pairs {
+            p.split = None;
+        }
+        let knee = m.knee.clone().expect("a knee");
+        let pair = genu_kinematics::anatomy::split_tibiofemoral_compartments(&mut m, &knee)
+            .unwrap_or_else(|| panic!("{dir}: no tibiofemoral pair"));
+        assert_eq!(m.contact_pairs, stored.contact_pairs, "{dir}: pair {pair}");
+    }
+}

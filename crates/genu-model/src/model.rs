@@ -2,7 +2,7 @@
 //! refer to each other by name in files; `Model::finish` resolves the names to
 //! indices once, so that algorithms index plain vectors.
 
-use std::collections::HashMap;
+use std::collections::{BTreeMap, HashMap};
 
 use nalgebra::{Isometry3, Matrix3, Point3, Rotation3, Translation3, UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
@@ -273,15 +273,40 @@ pub struct Muscle {
     pub path: GeometryPath,
 }
 
-/// A ligament bundle (Blankevoort 1991 law: stiffness in N per unit strain).
+/// The force law of a ligament bundle that has none named: OpenSim-JAM's
+/// Blankevoort1991Ligament.
+pub const DEFAULT_LIGAMENT_LAW: &str = "blankevoort1991";
+
+fn default_ligament_law() -> String {
+    DEFAULT_LIGAMENT_LAW.to_string()
+}
+
+fn is_default_ligament_law(law: &str) -> bool {
+    law == DEFAULT_LIGAMENT_LAW
+}
+
+/// A ligament bundle: a path and a force law. Every law has a slack length;
+/// Blankevoort 1991's parameters (stiffness in N per unit strain, transition
+/// strain, damping) are fields as OpenSim-JAM names them, the parameters of
+/// other laws go in `parameters` (genu_tissue's ligament laws say which).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Ligament {
     pub name: String,
+    /// The force law by name (genu_tissue knows which); default
+    /// [`DEFAULT_LIGAMENT_LAW`].
+    #[serde(
+        default = "default_ligament_law",
+        skip_serializing_if = "is_default_ligament_law"
+    )]
+    pub law: String,
     pub linear_stiffness: f64,
     pub slack_length: f64,
     pub transition_strain: f64,
     /// Normalised damping (OpenSim-JAM's damping_coefficient, N s per unit strain rate).
     pub damping_coefficient: f64,
+    /// Parameters of a law other than Blankevoort's, by name (SI units).
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub parameters: BTreeMap<String, f64>,
     pub path: GeometryPath,
 }
 
@@ -305,7 +330,31 @@ pub struct ContactMesh {
     pub max_thickness: f64,
 }
 
-/// A contact pair: triangles of `casting` are tested against `target`.
+/// Pressure-depth law of an elastic-foundation contact pair (OpenSim-JAM's
+/// elastic_foundation_formulation).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ContactFormulation {
+    /// Bei and Fregly's thin layer: pressure proportional to depth.
+    Linear,
+    /// Blankevoort 1991's layer: pressure grows as -ln(1 - depth/thickness).
+    Nonlinear,
+}
+
+/// Two contact sites of one pair: the casting triangles on either side of a
+/// plane through the casting body's origin (e.g. the medial and lateral
+/// tibiofemoral compartments divided by the tibia's ML plane).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ContactSplit {
+    /// The plane's normal in the casting body's frame.
+    pub normal: [f64; 3],
+    /// Names of the sites behind and in front of the plane.
+    pub sites: [String; 2],
+}
+
+/// A contact pair: triangles of `casting` are tested against `target`. Its
+/// loads are one contact site named after the pair, or two with `split`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ContactPair {
     pub name: String,
@@ -313,8 +362,9 @@ pub struct ContactPair {
     pub target: String,
     pub min_proximity: f64,
     pub max_proximity: f64,
-    /// "linear" or "nonlinear" (OpenSim-JAM's elastic_foundation_formulation).
-    pub formulation: String,
+    pub formulation: ContactFormulation,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub split: Option<ContactSplit>,
     #[serde(skip)]
     pub casting_id: usize,
     #[serde(skip)]

@@ -966,6 +966,8 @@ pub fn import_str(text: &str, file: &Path) -> Result<Imported, ImportError> {
                     slack_length: ctx.number(f, "slack_length")?,
                     transition_strain: ctx.number_or(f, "transition_strain", 0.06)?,
                     damping_coefficient: ctx.number_or(f, "damping_coefficient", 0.003)?,
+                    law: crate::model::DEFAULT_LIGAMENT_LAW.to_string(),
+                    parameters: Default::default(),
                     path: parse_path(&ctx, &owner, gp)?,
                 });
             } else if tag == "Smith2018ArticularContactForce" {
@@ -978,10 +980,20 @@ pub fn import_str(text: &str, file: &Path) -> Result<Imported, ImportError> {
                     target: mesh("socket_target_mesh")?,
                     min_proximity: ctx.number_or(f, "min_proximity", 0.0)?,
                     max_proximity: ctx.number_or(f, "max_proximity", 0.01)?,
-                    formulation: f
+                    formulation: match f
                         .child_text("elastic_foundation_formulation")
                         .unwrap_or("linear")
-                        .to_string(),
+                    {
+                        "linear" => ContactFormulation::Linear,
+                        "nonlinear" => ContactFormulation::Nonlinear,
+                        other => {
+                            return Err(ctx.err(
+                                f,
+                                format!("elastic_foundation_formulation '{other}' is neither linear nor nonlinear"),
+                            ))
+                        }
+                    },
+                    split: None,
                     casting_id: 0,
                     target_id: 0,
                 });

@@ -14,13 +14,13 @@
 //! flat to fourth order at its minimum, so a minimiser stops far from it.
 
 use crate::{PassiveError, PassiveKnee};
-use genu_tissue::{Blankevoort1991, LigamentLaw};
+use genu_tissue::{BundleLaw, LigamentLaw};
 use nalgebra::Vector3;
 
 /// One bundle at the calibration pose.
 #[derive(Debug, Clone)]
 pub struct BundleAtPose {
-    pub law: Blankevoort1991,
+    pub law: BundleLaw,
     /// Length at the pose (m): l_e.
     pub length: f64,
     /// Unit direction of the bundle's pull.
@@ -45,10 +45,9 @@ pub fn resultant(bundles: &[BundleAtPose], x_percent: f64) -> f64 {
     bundles
         .iter()
         .map(|b| {
-            let law = Blankevoort1991 {
-                slack_length: b.length * (1.0 - x_percent / 100.0),
-                ..b.law
-            };
+            let law = b
+                .law
+                .with_slack_length(b.length * (1.0 - x_percent / 100.0));
             law.evaluate(b.length, 0.0).force * b.direction
         })
         .sum::<Vector3<f64>>()
@@ -152,7 +151,9 @@ impl PassiveKnee {
                 .collect();
             let c = calibrate_group(&at, target);
             for &k in &members {
-                self.bundles[k].law.slack_length = lengths[k] * (1.0 - c.x_percent / 100.0);
+                self.bundles[k].law = self.bundles[k]
+                    .law
+                    .with_slack_length(lengths[k] * (1.0 - c.x_percent / 100.0));
             }
             out.push(c);
         }
@@ -187,12 +188,12 @@ mod tests {
     /// reproduces the target, and a target beyond reach stops at the bound.
     #[test]
     fn one_group_root_and_bound() {
-        let law = Blankevoort1991 {
+        let law = BundleLaw::Blankevoort1991(genu_tissue::Blankevoort1991 {
             stiffness: 800.0,
             transition_strain: 0.06,
             slack_length: 0.03,
             damping: 0.0,
-        };
+        });
         let bundles: Vec<BundleAtPose> = [
             (0.030, Vector3::x()),
             (0.032, Vector3::new(0.6, 0.8, 0.0)),

@@ -66,8 +66,8 @@ use genu_kinematics::path::{BodyJacobians, PathEvaluator};
 use genu_kinematics::{forward_kinematics, frame_jacobian, Poses};
 use genu_model::{BodyId, CoordId, Knee, Model, TriangleMesh};
 use genu_tissue::{
-    path_point_forces, Blankevoort1991, ContactMesh, ContactOptions, KneeContact, LigamentLaw,
-    PressureLaw,
+    path_point_forces, BundleLaw, ContactOptions, ContactResult, LigamentLaw, ModelContact,
+    ModelPair,
 };
 use nalgebra::{DMatrix, DVector, Isometry3, Matrix6xX, Point3, Vector3, Vector6};
 
@@ -143,7 +143,7 @@ pub struct Bundle {
     pub group: String,
     /// Index in `model.ligaments`.
     pub ligament: usize,
-    pub law: Blankevoort1991,
+    pub law: BundleLaw,
     /// Whether a path point lies on the patella.
     pub on_patella: bool,
     path: PathEvaluator,
@@ -160,7 +160,7 @@ pub fn group_of(name: &str) -> String {
 /// frame (x anterior, y superior, z right).
 #[derive(Debug, Clone, PartialEq)]
 pub struct SiteLoad {
-    pub name: &'static str,
+    pub name: String,
     /// Force on the tibia or patella (N).
     pub force: Vector3<f64>,
     pub contact_area: f64,
@@ -218,7 +218,7 @@ impl newton::NewtonPoint for Evaluation {
         self.stiffness.as_ref()
     }
     fn load(&self) -> f64 {
-        self.contact.sites().iter().map(|s| s.force().norm()).sum()
+        self.contact.sites().map(|s| s.force().norm()).sum()
     }
 }
 
@@ -228,7 +228,7 @@ struct Evaluation {
     stiffness: Option<DMatrix<f64>>,
     forces: Vec<f64>,
     lengths: Vec<f64>,
-    contact: genu_tissue::KneeContactResult,
+    contact: ContactResult,
     tendon_force: f64,
 }
 
@@ -242,6 +242,13 @@ struct Frame {
 impl Frame {
     fn in_ground(&self, poses: &Poses) -> Isometry3<f64> {
         poses.body[self.body] * self.offset
+    }
+
+    fn of(mesh: &genu_tissue::MeshFrame) -> Self {
+        Frame {
+            body: mesh.body,
+            offset: mesh.offset,
+        }
     }
 }
 
@@ -270,10 +277,10 @@ pub struct KneeForces {
     /// Tension per bundle (N).
     pub forces: Vec<f64>,
     pub lengths: Vec<f64>,
-    pub contact: genu_tissue::KneeContactResult,
-    /// Contact wrenches on the tibia and the patella in the femoral mesh
+    pub contact: ContactResult,
+    /// Contact wrench of each pair on its casting mesh, in its target mesh
     /// frame (moment, force): what [`PassiveKnee::frozen_generalised`] holds.
-    pub wrenches: (Vector6<f64>, Vector6<f64>),
+    pub wrenches: Vec<Vector6<f64>>,
     /// Rigid tendon's reaction (N); with the elastic tendon, its bundles' sum.
     pub tendon_force: f64,
 }
@@ -319,12 +326,7 @@ fn bundle(model: &Model, i: usize, patella: BodyId) -> Result<Bundle, PassiveErr
         name: l.name.clone(),
         group: group_of(&l.name),
         ligament: i,
-        law: Blankevoort1991 {
-            stiffness: l.linear_stiffness,
-            transition_strain: l.transition_strain,
-            slack_length: l.slack_length,
-            damping: 0.0,
-        },
+        law: BundleLaw::of(l)?,
         on_patella: l.path.points.iter().any(|p| p.body_id == patella),
         path,
     })
@@ -351,10 +353,11 @@ pub struct PassiveKnee {
     pub bundles: Vec<Bundle>,
     /// Compression along the tibial axis (N).
     pub compression: f64,
-    contact: KneeContact,
-    femur_mesh: Frame,
-    tibia_mesh: Frame,
-    patella_mesh: Frame,
+    /// The model's contact pairs.
+    contact: ModelContact,
+    /// The femur's body frame: the follower compression's wrench is taken
+    /// there.
+    femur: Frame,
     tibia_anatomical: Frame,
     femur_anatomical: Frame,
     jac: BodyJacobians,
@@ -366,70 +369,13 @@ pub struct PassiveKnee {
     contact_active: bool,
     /// Contact faces held from one evaluation (the smooth branch), or
     /// None to search at every evaluation.
-    faces: Option<[Vec<genu_tissue::TriangleContact>; 3]>,
+    faces: Option<Vec<Vec<genu_tissue::TriangleContact>>>,
 }
 
 /// Whether free coordinate i is a translation: the tibiofemoral ones and,
 /// in the 12-DOF knee, the patellar ones.
 fn force_component(elastic_tendon: bool, i: usize) -> bool {
     (2..5).contains(&i) || (elastic_tendon && (8..11).contains(&i))
-}
-
-/// A contact-mesh description by name.
-fn contact_mesh<'a>(
-    model: &'a Model,
-    name: &str,
-) -> Result<&'a genu_model::ContactMesh, PassiveError> {
-    model
-        .contact_meshes
-        .iter()
-        .find(|c| c.name == name)
-        .ok_or_else(|| PassiveError::Model(format!("no contact mesh '{name}'")))
-}
-
-/// The model's mesh for contact, with genu_tissue's duplicate-vertex merge
-/// (as genu_tissue::read_stl does).
-fn tissue_mesh(m: TriangleMesh) -> genu_tissue::Mesh {
-    let mut mesh = genu_tissue::Mesh::from(m);
-    mesh.merge_duplicate_vertices(genu_tissue::mesh::STL_MERGE_TOLERANCE);
-    mesh
-}
-
-/// Bei-Fregly layer law of a cartilage with its thickness per triangle
-/// measured to its bone (clamped to the model's limits; the median where no
-/// bone lies under a triangle, e.g. the rim).
-fn layer_law(
-    desc: &genu_model::ContactMesh,
-    cartilage: &genu_tissue::Mesh,
-    bone: Option<&genu_tissue::Mesh>,
-) -> Result<PressureLaw, PassiveError> {
-    let k = PressureLaw::layer_bulk_modulus(desc.elastic_modulus, desc.poissons_ratio);
-    let Some(bone) = bone.filter(|_| desc.use_variable_thickness) else {
-        return Ok(PressureLaw::Layer {
-            bulk_modulus: k,
-            thickness: desc.thickness,
-        });
-    };
-    let c = ContactMesh::new(desc.name.clone(), cartilage)?;
-    let b = ContactMesh::new(format!("{} bone", desc.name), bone)?;
-    let h = genu_tissue::thickness_along_normals(&c, &b, desc.max_thickness);
-    let mut found: Vec<f64> = h.iter().flatten().copied().collect();
-    found.sort_by(f64::total_cmp);
-    let median = found
-        .get(found.len() / 2)
-        .copied()
-        .unwrap_or(desc.thickness);
-    let thickness = h
-        .iter()
-        .map(|h| {
-            h.unwrap_or(median)
-                .clamp(desc.min_thickness, desc.max_thickness)
-        })
-        .collect();
-    Ok(PressureLaw::LayerPerTriangle {
-        bulk_modulus: k,
-        thickness,
-    })
 }
 
 impl PassiveKnee {
@@ -461,7 +407,7 @@ impl PassiveKnee {
     /// As [`PassiveKnee::new`], with the patella's mode.
     pub fn with_patella(
         model: &Model,
-        mut mesh: impl FnMut(&str) -> Result<TriangleMesh, String>,
+        mesh: impl FnMut(&str) -> Result<TriangleMesh, String>,
         compression: f64,
         mode: PatellaMode,
     ) -> Result<PassiveKnee, PassiveError> {
@@ -543,70 +489,16 @@ impl PassiveKnee {
             bundles.push(bundle(&model, i, bodies.patella)?);
         }
 
-        // Contact.
-        let load = |file: &str, mesh: &mut dyn FnMut(&str) -> Result<TriangleMesh, String>| {
-            mesh(file)
-                .map(tissue_mesh)
-                .map_err(|message| PassiveError::Mesh {
-                    file: file.to_string(),
-                    message,
-                })
-        };
-        let fem = contact_mesh(&model, "femur_cartilage")?;
-        let tib = contact_mesh(&model, "tibia_cartilage")?;
-        let pat = contact_mesh(&model, "patella_cartilage")?;
-        let fem_bone_file = fem
-            .back_mesh_file
-            .clone()
-            .ok_or_else(|| PassiveError::Model("femur_cartilage has no back (bone) mesh".into()))?;
-        let fem_mesh = load(&fem.mesh_file, &mut mesh)?;
-        let fem_bone = load(&fem_bone_file, &mut mesh)?;
-        let tib_mesh = load(&tib.mesh_file, &mut mesh)?;
-        let pat_mesh = load(&pat.mesh_file, &mut mesh)?;
-        let tib_bone = tib
-            .back_mesh_file
-            .as_deref()
-            .map(|f| load(f, &mut mesh))
-            .transpose()?;
-        let pat_bone = pat
-            .back_mesh_file
-            .as_deref()
-            .map(|f| load(f, &mut mesh))
-            .transpose()?;
-        let tibia_law = layer_law(tib, &tib_mesh, tib_bone.as_ref())?;
-        let patella_law = layer_law(pat, &pat_mesh, pat_bone.as_ref())?;
-        let frame = |f: &genu_model::BodyFrame| Frame {
-            body: f.body_id,
-            offset: f.offset.isometry(),
-        };
-        let (femur_mesh, tibia_mesh, patella_mesh) =
-            (frame(&fem.frame), frame(&tib.frame), frame(&pat.frame));
-        // The ML plane through the tibial origin, in the tibial mesh frame.
-        let ml = tibia_mesh.offset.rotation.inverse() * (Vector3::z() * knee.side.lateral_sign());
+        // Contact: every pair of the model, evaluated on the target's smooth surface.
         let options = ContactOptions {
             smoothing: Some(CONTACT_SMOOTHING),
             ..ContactOptions::default()
         };
-        let mut contact = KneeContact::new(
-            &fem_mesh,
-            &fem_bone,
-            &tib_mesh,
-            &pat_mesh,
-            &ml,
-            &tibia_law,
-            &patella_law,
-            options,
-        )?;
-        // Tibial origin in the mesh frame for the split plane: KneeContact
-        // splits through the mesh frame's origin; the two coincide in the
-        // Lenhart model (checked here rather than assumed).
-        if tibia_mesh.offset.translation.vector.norm() > 1e-9 {
-            contact.tibiofemoral.split_by_plane(
-                &Point3::from(-(tibia_mesh.offset.inverse().translation.vector)),
-                &ml,
-                ["tf_medial", "tf_lateral"],
-            );
-        }
+        let contact = ModelContact::new(&model, mesh, &options)?;
+        let frame = |f: &genu_model::BodyFrame| Frame {
+            body: f.body_id,
+            offset: f.offset.isometry(),
+        };
 
         let mut q: Vec<f64> = model.coordinates.iter().map(|c| c.default_value).collect();
         let mut poses = Poses::new(&model);
@@ -629,9 +521,10 @@ impl PassiveKnee {
             bundles,
             compression,
             contact,
-            femur_mesh,
-            tibia_mesh,
-            patella_mesh,
+            femur: Frame {
+                body: bodies.femur,
+                offset: Isometry3::identity(),
+            },
             jac,
             q,
             poses,
@@ -810,14 +703,14 @@ impl PassiveKnee {
         g
     }
 
-    /// Twist Jacobian (6 x ncoords) of `body` relative to the femoral
-    /// mesh frame, in that frame's axes at its origin (genu_tissue's
-    /// conventions with the femur as target).
-    fn relative_jacobian(&self, body: BodyId) -> Matrix6xX<f64> {
-        let x_gf = self.femur_mesh.in_ground(&self.poses);
+    /// Twist Jacobian (6 x ncoords) of `body` relative to `frame`, in that
+    /// frame's axes at its origin (genu_tissue's conventions with `frame`
+    /// the target's).
+    fn relative_jacobian(&self, body: BodyId, frame: &Frame) -> Matrix6xX<f64> {
+        let x_gf = frame.in_ground(&self.poses);
         let o = Point3::from(x_gf.translation.vector);
         let jb = frame_jacobian(&self.model, &self.q, &self.poses, body, &o);
-        let jf = frame_jacobian(&self.model, &self.q, &self.poses, self.femur_mesh.body, &o);
+        let jf = frame_jacobian(&self.model, &self.q, &self.poses, frame.body, &o);
         let r = x_gf.rotation.inverse().to_rotation_matrix();
         let mut j = jb - jf;
         for mut col in j.column_iter_mut() {
@@ -828,10 +721,36 @@ impl PassiveKnee {
         j
     }
 
-    /// The follower compression on the tibia as a wrench in the femoral
-    /// mesh frame (moment about its origin, force).
+    /// Each pair's casting body relative to its target mesh frame
+    /// ([`PassiveKnee::relative_jacobian`]), computed once for pairs that
+    /// share both.
+    fn pair_jacobians(&self) -> Vec<Matrix6xX<f64>> {
+        let mut out: Vec<Matrix6xX<f64>> = Vec::with_capacity(self.contact.pairs.len());
+        for (k, p) in self.contact.pairs.iter().enumerate() {
+            let same = self.contact.pairs[..k]
+                .iter()
+                .position(|o| o.casting.body == p.casting.body && o.target == p.target);
+            let j = match same {
+                Some(i) => out[i].clone(),
+                None => self.relative_jacobian(p.casting.body, &Frame::of(&p.target)),
+            };
+            out.push(j);
+        }
+        out
+    }
+
+    /// Whether pair `p` acts: contact is on and, unless the patella is
+    /// free, neither of its meshes is on the patella.
+    fn pair_acts(&self, p: &ModelPair) -> bool {
+        let patella = self.knee.patella.body_id;
+        self.contact_active
+            && (self.free_patella || (p.casting.body != patella && p.target.body != patella))
+    }
+
+    /// The follower compression on the tibia as a wrench in the femur's
+    /// body frame (moment about its origin, force).
     fn external_wrench(&self) -> Vector6<f64> {
-        let x_f = self.femur_mesh.in_ground(&self.poses).inverse();
+        let x_f = self.femur.in_ground(&self.poses).inverse();
         let x_t = x_f * self.tibia_anatomical.in_ground(&self.poses);
         let f = x_t.rotation * Vector3::y() * self.compression;
         let p = x_t.translation.vector;
@@ -848,7 +767,7 @@ impl PassiveKnee {
         flexion: f64,
         z: &[f64],
         forces: &[f64],
-        wrenches: &(Vector6<f64>, Vector6<f64>),
+        wrenches: &[Vector6<f64>],
     ) -> DVector<f64> {
         self.place(flexion, z);
         let nc = self.model.coordinates.len();
@@ -873,12 +792,19 @@ impl PassiveKnee {
                 }
             }
         }
-        let jt = self.relative_jacobian(self.tibia_mesh.body);
-        tau += jt.transpose() * (wrenches.0 + self.external_wrench());
-        if self.free_patella {
-            let jp = self.relative_jacobian(self.patella_mesh.body);
-            tau += jp.transpose() * wrenches.1;
+        for ((p, j), w) in self
+            .contact
+            .pairs
+            .iter()
+            .zip(self.pair_jacobians())
+            .zip(wrenches)
+        {
+            if self.pair_acts(p) {
+                tau += j.transpose() * w;
+            }
         }
+        let jt = self.relative_jacobian(self.knee_tibia(), &self.femur);
+        tau += jt.transpose() * self.external_wrench();
         tau
     }
 
@@ -894,7 +820,8 @@ impl PassiveKnee {
         let mut elastic = DMatrix::zeros(nc, nz);
         let mut forces = vec![0.0; self.bundles.len()];
         let mut lengths = vec![0.0; self.bundles.len()];
-        let x_gp = self.poses.body[self.patella_mesh.body];
+        let patella = self.knee.patella.body_id;
+        let x_gp = self.poses.body[patella];
         let mut patella_force = Vector3::zeros();
         let mut tendon_bundles = 0.0;
         for (k, b) in self.bundles.iter_mut().enumerate() {
@@ -938,90 +865,82 @@ impl PassiveKnee {
                 let pts: Vec<Point3<f64>> = points.iter().map(|p| p.1).collect();
                 let (_, pf) = path_point_forces(&pts, f.force);
                 for (i, (body, _)) in points.iter().enumerate() {
-                    if *body == self.patella_mesh.body {
+                    if *body == patella {
                         patella_force += pf[i];
                     }
                 }
             }
         }
-        let x_f = self.femur_mesh.in_ground(&self.poses).inverse();
-        let x_ft = x_f * self.tibia_mesh.in_ground(&self.poses);
-        let x_fp = x_f * self.patella_mesh.in_ground(&self.poses);
-        let empty = |p: &genu_tissue::ContactPair| genu_tissue::PairResult {
-            sites: p
-                .site_names()
-                .iter()
-                .map(|n| genu_tissue::SiteResult::empty(n))
-                .collect(),
-            regulariser: None,
-        };
-        let tf = match &self.faces {
-            _ if !self.contact_active => empty(&self.contact.tibiofemoral),
-            Some(f) => self
-                .contact
-                .tibiofemoral
-                .evaluate_on_faces(&x_ft, &f[0], with_stiffness),
-            None => self.contact.tibiofemoral.evaluate(&x_ft, with_stiffness),
-        };
-        let (pf, pb) = if self.free_patella && self.contact_active {
-            match &self.faces {
-                Some(f) => (
-                    self.contact
-                        .patellofemoral
-                        .evaluate_on_faces(&x_fp, &f[1], with_stiffness),
-                    self.contact
-                        .patella_bone
-                        .evaluate_on_faces(&x_fp, &f[2], with_stiffness),
-                ),
-                None => (
-                    self.contact.patellofemoral.evaluate(&x_fp, with_stiffness),
-                    self.contact.patella_bone.evaluate(&x_fp, with_stiffness),
-                ),
+        // Contact, pair by pair: the casting mesh's pose in the target's.
+        let acts: Vec<bool> = self
+            .contact
+            .pairs
+            .iter()
+            .map(|p| self.pair_acts(p))
+            .collect();
+        let mut results = Vec::with_capacity(acts.len());
+        for (k, p) in self.contact.pairs.iter_mut().enumerate() {
+            if !acts[k] {
+                results.push(genu_tissue::PairResult {
+                    sites: p
+                        .pair
+                        .site_names()
+                        .iter()
+                        .map(|n| genu_tissue::SiteResult::empty(n))
+                        .collect(),
+                    regulariser: None,
+                });
+                continue;
             }
-        } else {
-            (
-                empty(&self.contact.patellofemoral),
-                empty(&self.contact.patella_bone),
-            )
-        };
-        let q_tibia = tf.total_wrench();
-        let q_patella = pf.total_wrench() + pb.total_wrench();
-        let jt = self.relative_jacobian(self.tibia_mesh.body);
-        tau_q += jt.transpose() * (q_tibia + self.external_wrench());
-        let jp = self.relative_jacobian(self.patella_mesh.body);
-        if self.free_patella {
-            tau_q += jp.transpose() * q_patella;
+            let x_gt = self.poses.body[p.target.body] * p.target.offset;
+            let x_tc = x_gt.inverse() * (self.poses.body[p.casting.body] * p.casting.offset);
+            results.push(match &self.faces {
+                Some(f) => p.pair.evaluate_on_faces(&x_tc, &f[k], with_stiffness),
+                None => p.pair.evaluate(&x_tc, with_stiffness),
+            });
         }
-        if with_stiffness {
-            let jtz = &jt * &g;
-            elastic += jt.transpose() * (tf.total_stiffness() * &jtz);
-            if self.free_patella {
-                let jpz = &jp * &g;
-                elastic += jp.transpose() * ((pf.total_stiffness() + pb.total_stiffness()) * &jpz);
+        let wrenches: Vec<Vector6<f64>> = results.iter().map(|r| r.total_wrench()).collect();
+        let jacobians = self.pair_jacobians();
+        // The patella's contact force in ground, for the tendon's reaction
+        // (a pair's wrench acts on its casting mesh, its opposite on the target).
+        let mut patella_contact = Vector3::zeros();
+        for (k, p) in self.contact.pairs.iter().enumerate() {
+            if !acts[k] {
+                continue;
+            }
+            tau_q += jacobians[k].transpose() * wrenches[k];
+            if with_stiffness {
+                let jz = &jacobians[k] * &g;
+                elastic += jacobians[k].transpose() * (results[k].total_stiffness() * &jz);
+            }
+            let on_target = (self.poses.body[p.target.body] * p.target.offset).rotation
+                * wrenches[k].fixed_rows::<3>(3).into_owned();
+            if p.casting.body == patella {
+                patella_contact += on_target;
+            }
+            if p.target.body == patella {
+                patella_contact -= on_target;
             }
         }
+        let jt = self.relative_jacobian(self.knee_tibia(), &self.femur);
+        tau_q += jt.transpose() * self.external_wrench();
         // Tendon reaction: the patella's net force along the tendon.
         let mut tendon_force = tendon_bundles;
         if self.free_patella && !self.elastic_tendon {
-            let r_gf = self.femur_mesh.in_ground(&self.poses).rotation;
-            patella_force += r_gf * (q_patella.fixed_rows::<3>(3).into_owned());
+            patella_force += patella_contact;
             let a = self.poses.body[self.knee_tibia()]
                 * Point3::from(self.knee.patellar_tendon.tibia_point);
             let p = x_gp * Point3::from(self.knee.patellar_tendon.patella_point);
             tendon_force = patella_force.dot(&(p - a).normalize());
         }
-        let contact = genu_tissue::KneeContactResult {
-            tibiofemoral: tf,
-            patellofemoral: pf,
-            patella_bone: pb,
-        };
+        let contact = ContactResult { pairs: results };
         KneeForces {
             generalised: tau_q,
             elastic: with_stiffness.then_some(elastic),
             forces,
             lengths,
             contact,
-            wrenches: (q_tibia, q_patella),
+            wrenches,
             tendon_force,
         }
     }
@@ -1075,9 +994,9 @@ impl PassiveKnee {
     pub fn tendon_direction(&self) -> (BodyId, Vector3<f64>) {
         let a = self.poses.body[self.knee_tibia()]
             * Point3::from(self.knee.patellar_tendon.tibia_point);
-        let p = self.poses.body[self.patella_mesh.body]
-            * Point3::from(self.knee.patellar_tendon.patella_point);
-        (self.patella_mesh.body, (p - a).normalize())
+        let patella = self.knee.patella.body_id;
+        let p = self.poses.body[patella] * Point3::from(self.knee.patellar_tendon.patella_point);
+        (patella, (p - a).normalize())
     }
 
     fn knee_tibia(&self) -> BodyId {
@@ -1137,23 +1056,7 @@ impl PassiveKnee {
         mr: f64,
     ) -> Equilibrium {
         self.place(flexion, z);
-        let x_fa = self.femur_mesh.in_ground(&self.poses).inverse()
-            * self.femur_anatomical.in_ground(&self.poses);
-        let r_fa = x_fa.rotation;
-        let sites = e
-            .contact
-            .sites()
-            .iter()
-            .zip(genu_tissue::knee::SITE_NAMES)
-            .map(|(s, name)| SiteLoad {
-                name,
-                force: r_fa.inverse() * s.force(),
-                contact_area: s.contact_area,
-                peak_pressure: s.peak_pressure,
-                triangles_in_contact: s.triangles_in_contact,
-                centre_of_pressure: s.centre_of_pressure.map(|p| (x_fa.inverse() * p).coords),
-            })
-            .collect();
+        let sites = self.site_loads(&e.contact, &self.femur_anatomical);
         Equilibrium {
             flexion,
             q: self.q.clone(),
@@ -1181,22 +1084,32 @@ impl PassiveKnee {
     /// The contact sites at the current pose in the tibial anatomical frame
     /// (x anterior, y superior, z right): forces on the tibia or patella,
     /// centres of pressure from the tibial origin (m).
-    pub fn sites_in_tibia(&self, contact: &genu_tissue::KneeContactResult) -> Vec<SiteLoad> {
-        let x_ta = self.femur_mesh.in_ground(&self.poses).inverse()
-            * self.tibia_anatomical.in_ground(&self.poses);
-        contact
-            .sites()
-            .iter()
-            .zip(genu_tissue::knee::SITE_NAMES)
-            .map(|(s, name)| SiteLoad {
-                name,
+    pub fn sites_in_tibia(&self, contact: &ContactResult) -> Vec<SiteLoad> {
+        self.site_loads(contact, &self.tibia_anatomical)
+    }
+
+    /// The contact sites at the current pose in `frame`'s axes, centres of
+    /// pressure from its origin.
+    fn site_loads(&self, contact: &ContactResult, frame: &Frame) -> Vec<SiteLoad> {
+        let x_ga = frame.in_ground(&self.poses);
+        let mut out = Vec::new();
+        for (p, r) in self.contact.pairs.iter().zip(&contact.pairs) {
+            let x_ta = (self.poses.body[p.target.body] * p.target.offset).inverse() * x_ga;
+            out.extend(r.sites.iter().map(|s| SiteLoad {
+                name: s.name.clone(),
                 force: x_ta.rotation.inverse() * s.force(),
                 contact_area: s.contact_area,
                 peak_pressure: s.peak_pressure,
                 triangles_in_contact: s.triangles_in_contact,
-                centre_of_pressure: s.centre_of_pressure.map(|p| (x_ta.inverse() * p).coords),
-            })
-            .collect()
+                centre_of_pressure: s.centre_of_pressure.map(|c| (x_ta.inverse() * c).coords),
+            }));
+        }
+        out
+    }
+
+    /// The names of the contact sites, in the order of every site list.
+    pub fn site_names(&self) -> Vec<String> {
+        self.contact.site_names()
     }
 
     /// Turns the cartilage contact off: with the ligaments removed, a knee
@@ -1231,11 +1144,13 @@ impl PassiveKnee {
         self.faces = None;
         if let Some((flexion, z)) = at {
             self.evaluate(flexion, z, false, false);
-            self.faces = Some([
-                self.contact.tibiofemoral.triangle_contacts().to_vec(),
-                self.contact.patellofemoral.triangle_contacts().to_vec(),
-                self.contact.patella_bone.triangle_contacts().to_vec(),
-            ]);
+            self.faces = Some(
+                self.contact
+                    .pairs
+                    .iter()
+                    .map(|p| p.pair.triangle_contacts().to_vec())
+                    .collect(),
+            );
         }
     }
 

@@ -143,7 +143,7 @@ pub fn group_forces(knee: &PassiveKnee, eq: &Equilibrium) -> Vec<f64> {
 /// site, and the tension of each ligament (sum over its bundles).
 pub fn kinematics_table(knee: &PassiveKnee, sweep: &[Equilibrium]) -> String {
     let mut s = String::from("flexion_deg,tf_flexion_deg,tf_ml_mm,tf_ap_mm,tf_si_mm,tf_adduction_deg,tf_internal_rotation_deg,pf_ml_mm,pf_ap_mm,pf_si_mm,pf_flexion_deg,pf_tilt_deg,pf_rotation_deg,tibia_anterior_mm,tibia_superior_mm,tibia_right_mm,iterations,evaluations,residual_force_N,residual_moment_Nm,tendon_N");
-    for name in genu_tissue::knee::SITE_NAMES {
+    for name in knee.site_names() {
         let _ = write!(s, ",{name}_N,{name}_area_mm2,{name}_peak_MPa");
     }
     let gs = groups(knee);

@@ -3,6 +3,7 @@
 //! passive-flexion sweep (acceptance 3).
 
 use genu_passive::{sweep, PassiveKnee, SolveOptions};
+use genu_tissue::LigamentLaw;
 use std::path::PathBuf;
 
 fn model_dir() -> PathBuf {
@@ -101,25 +102,27 @@ fn slack_calibration_recovers_known_slack_lengths() {
     let known: Vec<f64> = (0..groups.len()).map(|i| 1.5 + (i % 8) as f64).collect();
     for ((_, members), x) in groups.iter().zip(&known) {
         for &m in members {
-            k.bundles[m].law.slack_length = lengths[m] * (1.0 - x / 100.0);
+            k.bundles[m].law = k.bundles[m]
+                .law
+                .with_slack_length(lengths[m] * (1.0 - x / 100.0));
         }
     }
-    let truth: Vec<f64> = k.bundles.iter().map(|b| b.law.slack_length).collect();
+    let truth: Vec<f64> = k.bundles.iter().map(|b| b.law.slack_length()).collect();
     let targets = k.group_resultants(0.0, &z, &names);
     assert!(
         targets.iter().all(|&t| t > 1.0),
         "every group taut: {targets:?}"
     );
     for b in k.bundles.iter_mut() {
-        b.law.slack_length *= 1.05;
+        b.law = b.law.with_slack_length(b.law.slack_length() * 1.05);
     }
     let pairs: Vec<(&str, f64)> = names.iter().copied().zip(targets.iter().copied()).collect();
     let result = k.calibrate_slack_lengths(0.0, &z, &pairs).unwrap();
     let mut worst: f64 = 0.0;
     for (b, t) in k.bundles.iter().zip(&truth) {
-        let rel = (b.law.slack_length - t).abs() / t;
+        let rel = (b.law.slack_length() - t).abs() / t;
         worst = worst.max(rel);
-        assert!(rel < 1e-3, "{}: {} vs {}", b.name, b.law.slack_length, t);
+        assert!(rel < 1e-3, "{}: {} vs {}", b.name, b.law.slack_length(), t);
     }
     for ((c, x), g) in result.iter().zip(&known).zip(&names) {
         assert!(

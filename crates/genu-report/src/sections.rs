@@ -18,14 +18,22 @@ use crate::{
 const FLEXION: &str = "TF_flexion_deg";
 const FLEXION_LABEL: &str = "TF flexion (deg)";
 
-/// Contact sites as the FDK stage names them, with a readable name and the
-/// body the force acts on.
-pub const CONTACT_SITES: [(&str, &str, &str); 4] = [
-    ("tf_medial", "TF medial", "tibia"),
-    ("tf_lateral", "TF lateral", "tibia"),
-    ("patellofemoral", "patellofemoral", "patella"),
-    ("patella_bone", "patella bone", "patella"),
-];
+/// The contact sites of the files, in the order they first appear: the
+/// prefixes of their `<site>_total_BW` columns (the model's contact pairs,
+/// as the FDK stage names them).
+pub fn contact_sites(tables: &[(&TrialResults, NumTable)]) -> Vec<String> {
+    let mut sites: Vec<String> = Vec::new();
+    for (_, tab) in tables {
+        for h in &tab.header {
+            if let Some(site) = h.strip_suffix("_total_BW") {
+                if !sites.iter().any(|s| s == site) {
+                    sites.push(site.to_string());
+                }
+            }
+        }
+    }
+    sites
+}
 /// Force components in the tibial anatomical frame, with their colours.
 pub const COMPONENTS: [(&str, &str, &str); 3] = [
     ("SI", "SI (+ superior)", "#1f77b4"),
@@ -160,8 +168,9 @@ pub fn contact_section(inputs: &Inputs, p: &mut Problems) -> String {
         .map(|(_, l, c)| (l.to_string(), c.to_string()))
         .collect();
     h.push_str("<div class=\"plots\">");
+    let sites = contact_sites(&tables);
     if n_lunges(&tables) > 0 {
-        for (site, name, body) in CONTACT_SITES {
+        for site in &sites {
             let series: Vec<Series> = COMPONENTS
                 .iter()
                 .flat_map(|(c, label, color)| {
@@ -179,7 +188,7 @@ pub fn contact_section(inputs: &Inputs, p: &mut Problems) -> String {
             h.push_str(&figure(
                 &Plot::new(
                     format!("contact_{site}"),
-                    format!("{name}: force on the {body}"),
+                    format!("{}: contact force", site.replace('_', " ")),
                     FLEXION_LABEL,
                     "contact force (BW)",
                     series,
@@ -191,15 +200,17 @@ pub fn contact_section(inputs: &Inputs, p: &mut Problems) -> String {
     for (t, tab) in tables.iter().filter(|(t, _)| !t.is_lunge()) {
         let time = time_of(tab);
         let mut items = Vec::new();
-        let series = CONTACT_SITES
+        let series = sites
             .iter()
             .enumerate()
-            .filter_map(|(k, (site, name, _))| {
+            .filter_map(|(k, site)| {
                 let y = tab.column(&format!("{site}_total_BW"))?;
-                items.push((name.to_string(), PALETTE[k].to_string()));
+                let color = PALETTE[k % PALETTE.len()];
+                let name = site.replace('_', " ");
+                items.push((name.clone(), color.to_string()));
                 Some(Series::line(
-                    *name,
-                    PALETTE[k],
+                    name,
+                    color,
                     time.iter().copied().zip(y).collect(),
                 ))
             })

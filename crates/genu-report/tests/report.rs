@@ -8,7 +8,17 @@
 use std::f64::consts::PI;
 use std::path::{Path, PathBuf};
 
-use genu_report::sections::{group_sum, largest_muscles, CONTACT_SITES, MRI_CONDITIONS};
+use genu_report::sections::{group_sum, largest_muscles, MRI_CONDITIONS};
+
+/// The contact sites the synthetic FDK files carry: the report plots what
+/// the files name (here a fifth site as a model with a fifth pair has).
+const CONTACT_SITES: [&str; 5] = [
+    "tf_medial",
+    "tf_lateral",
+    "pf_contact",
+    "patella_bone",
+    "fifth_pair",
+];
 use genu_report::{write_report, NumTable, MEASURES};
 
 /// A fresh folder under the system temp dir, unique per test.
@@ -67,7 +77,7 @@ fn write_fdk(dir: &Path, name: &str, peak: f64, n: usize) {
     let base = strings(&["time_s", "TF_flexion_deg"]);
 
     let mut header = base.clone();
-    for (s, ..) in CONTACT_SITES {
+    for s in CONTACT_SITES {
         for c in [
             "AP_N",
             "SI_N",
@@ -652,7 +662,7 @@ fn fdk_outputs_run_metadata_and_dynamic_mri_render_plots_with_data() {
     );
     let keys = ["lunges_lunge_a", "lunges_lunge_b", "walk_overground"];
     expected.extend(keys.iter().map(|k| format!("mko_{k}")));
-    expected.extend(CONTACT_SITES.iter().map(|(s, ..)| format!("contact_{s}")));
+    expected.extend(CONTACT_SITES.iter().map(|s| format!("contact_{s}")));
     expected.push("contact_walk_overground".into());
     expected
         .extend(["ligaments_tf", "ligaments_pf", "ligaments_walk_overground"].map(String::from));
@@ -690,7 +700,7 @@ fn fdk_outputs_run_metadata_and_dynamic_mri_render_plots_with_data() {
     }
 
     // Contact: per site the three components as mean lines over 0..=95 deg with bands over 0..=70.
-    for (s, ..) in CONTACT_SITES {
+    for s in CONTACT_SITES {
         let svg = svg_of(&html, &format!("contact_{s}")).unwrap();
         assert_eq!(paths(svg, "data mean"), vec![96; 3], "{s}");
         assert_eq!(paths(svg, "band"), vec![2 * 71; 3], "{s}");
@@ -851,7 +861,7 @@ fn a_broken_file_shows_its_error_in_its_section_while_the_rest_renders() {
     assert!(paths(svg, "band").is_empty());
     assert_eq!(
         paths(svg_of(&html, "contact_walk_overground").unwrap(), "data").len(),
-        4
+        CONTACT_SITES.len()
     );
     for id in [
         "TF_AP_mm",

@@ -1,42 +1,55 @@
-//! One evaluation of the four natural-knee contact sites (medial and
+//! One evaluation of the Lenhart 2015 knee's four contact sites (medial and
 //! lateral tibiofemoral, patellofemoral cartilage, patella on femoral
-//! subchondral bone) with stiffness, on the full Lenhart 2015 meshes.
+//! subchondral bone) with stiffness, on the full meshes, built from the
+//! model file's contact pairs.
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use genu_tissue::contact::{ContactOptions, PressureLaw};
-use genu_tissue::mesh::read_stl;
-use genu_tissue::KneeContact;
+use genu_tissue::contact::{ContactOptions, PairResult};
+use genu_tissue::ModelContact;
 use nalgebra::{Isometry3, Vector3};
 use std::hint::black_box;
 use std::path::PathBuf;
-
-fn load(name: &str) -> genu_tissue::Mesh {
-    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("../../models/lenhart2015/opensim/Geometry")
-        .join(format!("lenhart2015-R-{name}.stl"));
-    read_stl(&path).expect("Lenhart mesh")
-}
 
 #[path = "support/cpu_time.rs"]
 mod cpu_time;
 use cpu_time::CpuTime;
 
-fn knee() -> KneeContact {
+/// The knee's pairs: the tibia against the femoral cartilage, the
+/// patella against the femoral cartilage and bone.
+struct Knee(ModelContact);
+
+impl Knee {
+    fn evaluate(
+        &mut self,
+        x_tf: &Isometry3<f64>,
+        x_pf: &Isometry3<f64>,
+        stiff: bool,
+    ) -> Vec<PairResult> {
+        let poses = [x_tf, x_pf, x_pf];
+        self.0
+            .pairs
+            .iter_mut()
+            .zip(poses)
+            .map(|(p, x)| p.pair.evaluate(x, stiff))
+            .collect()
+    }
+}
+
+fn triangles(r: &[PairResult]) -> Vec<usize> {
+    r.iter()
+        .flat_map(|p| p.sites.iter().map(|s| s.triangles_in_contact))
+        .collect()
+}
+
+fn knee() -> Knee {
     knee_with(ContactOptions::default())
 }
 
-fn knee_with(options: ContactOptions) -> KneeContact {
-    KneeContact::new(
-        &load("femur-cartilage"),
-        &load("femur-subchondral-bone"),
-        &load("tibia-cartilage"),
-        &load("patella-cartilage"),
-        &Vector3::z(),
-        &PressureLaw::default_linear(),
-        &PressureLaw::default_linear(),
-        options,
-    )
-    .expect("knee contact")
+fn knee_with(options: ContactOptions) -> Knee {
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../models/lenhart2015");
+    let model = genu_model::format::load(&dir).expect("Lenhart model");
+    let mesh = |f: &str| genu_model::format::load_mesh(&dir, f).map_err(|e| e.to_string());
+    Knee(ModelContact::new(&model, mesh, &options).expect("knee contact"))
 }
 
 /// Tibia 0.3 mm into the femur and patella 0.5 mm into the trochlea; and the
@@ -54,7 +67,7 @@ fn four_sites(c: &mut Criterion) {
     let (x_tf, x_pf, x_deep) = poses();
     for (what, x_p) in [("", &x_pf), ("deep patella, ", &x_deep)] {
         let r = knee.evaluate(&x_tf, x_p, true);
-        let n: Vec<usize> = r.sites().iter().map(|s| s.triangles_in_contact).collect();
+        let n = triangles(&r);
         eprintln!("{what}triangles in contact (medial, lateral, pf, patella-bone): {n:?}");
     }
     c.bench_function("four knee contact sites with stiffness", |b| {
@@ -69,13 +82,7 @@ fn four_sites(c: &mut Criterion) {
         ..ContactOptions::default()
     });
     let r = smooth.evaluate(&x_tf, &x_pf, true);
-    eprintln!(
-        "smooth: triangles in contact {:?}",
-        r.sites()
-            .iter()
-            .map(|s| s.triangles_in_contact)
-            .collect::<Vec<_>>()
-    );
+    eprintln!("smooth: triangles in contact {:?}", triangles(&r));
     c.bench_function("four smooth knee contact sites with stiffness", |b| {
         b.iter(|| black_box(smooth.evaluate(black_box(&x_tf), black_box(&x_pf), true)))
     });

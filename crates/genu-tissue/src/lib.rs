@@ -11,9 +11,9 @@
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 pub mod contact;
-pub mod knee;
 pub mod ligament;
 pub mod mesh;
+pub mod model_contact;
 pub mod smooth;
 
 pub use contact::{
@@ -21,12 +21,12 @@ pub use contact::{
     ContactPair, ForceDirection, PairResult, PressureLaw, Regulariser, RegulariserLoad, SiteResult,
     TriangleContact,
 };
-pub use knee::{KneeContact, KneeContactResult};
 pub use ligament::{
-    path_point_forces, read_passive_flexion_fibres, Blankevoort1991, CadaverFibre, FibreRow,
-    LigamentForce, LigamentLaw,
+    path_point_forces, read_passive_flexion_fibres, Blankevoort1991, BundleLaw, CadaverFibre,
+    FibreRow, LigamentForce, LigamentLaw,
 };
 pub use mesh::{check_mesh, read_stl, Mesh, MeshReport};
+pub use model_contact::{ContactResult, MeshFrame, ModelContact, ModelPair};
 
 use std::path::PathBuf;
 
@@ -47,6 +47,8 @@ pub enum TissueError {
     },
     #[error("mesh {mesh}: {message}")]
     Mesh { mesh: String, message: String },
+    #[error("model: {0}")]
+    Model(String),
     #[error("invalid parameter {name} = {value}: {message}")]
     Parameter {
         name: String,

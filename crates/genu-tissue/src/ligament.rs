@@ -511,3 +511,116 @@ mod tests {
         assert_eq!(smcl.fibres, 3.0);
     }
 }
+
+/// A bundle's force law as its model names it ([`genu_model::Ligament::law`]):
+/// the one place that maps law names to laws, so a new law is added here
+/// alone.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum BundleLaw {
+    /// "blankevoort1991": the ligament's own stiffness, transition strain
+    /// and damping fields.
+    Blankevoort1991(Blankevoort1991),
+    /// "cadaver_fibre": parameters `stiffness` (N/m), `transition_elongation`
+    /// (m), and optionally `damping` (N s/m, default the study's 1500),
+    /// `fibres` (default 1) and `toe_fraction` (default 1/3).
+    CadaverFibre(CadaverFibre),
+}
+
+impl BundleLaw {
+    /// The law of the model's ligament `l`; an unknown law, a missing or
+    /// unknown parameter or a non-positive one is an error naming the
+    /// ligament.
+    pub fn of(l: &genu_model::Ligament) -> Result<Self, TissueError> {
+        let bad = |name: &str, value: f64, message: &str| TissueError::Parameter {
+            name: format!("ligament {} {name}", l.name),
+            value,
+            message: message.into(),
+        };
+        let positive = |name: &str, value: f64| {
+            if value > 0.0 && value.is_finite() {
+                Ok(value)
+            } else {
+                Err(bad(name, value, "must be positive and finite"))
+            }
+        };
+        let slack_length = positive("slack_length", l.slack_length)?;
+        let known: &[&str] = match l.law.as_str() {
+            "blankevoort1991" => &[],
+            "cadaver_fibre" => &[
+                "stiffness",
+                "transition_elongation",
+                "damping",
+                "fibres",
+                "toe_fraction",
+            ],
+            other => {
+                return Err(TissueError::Model(format!(
+                    "ligament {}: unknown law '{other}' (known: blankevoort1991, cadaver_fibre)",
+                    l.name
+                )))
+            }
+        };
+        if let Some(k) = l.parameters.keys().find(|k| !known.contains(&k.as_str())) {
+            return Err(TissueError::Model(format!(
+                "ligament {}: law {} has no parameter '{k}'",
+                l.name, l.law
+            )));
+        }
+        let parameter = |name: &str, default: Option<f64>| match (l.parameters.get(name), default) {
+            (Some(&v), _) => positive(name, v),
+            (None, Some(v)) => Ok(v),
+            (None, None) => Err(TissueError::Model(format!(
+                "ligament {}: law {} needs parameter '{name}'",
+                l.name, l.law
+            ))),
+        };
+        Ok(match l.law.as_str() {
+            "blankevoort1991" => BundleLaw::Blankevoort1991(Blankevoort1991 {
+                stiffness: positive("linear_stiffness", l.linear_stiffness)?,
+                transition_strain: positive("transition_strain", l.transition_strain)?,
+                slack_length,
+                damping: l.damping_coefficient,
+            }),
+            _ => BundleLaw::CadaverFibre(CadaverFibre {
+                slack_length,
+                transition: parameter("transition_elongation", None)?,
+                stiffness: parameter("stiffness", None)?,
+                toe_fraction: parameter("toe_fraction", Some(CadaverFibre::DEFAULT_TOE_FRACTION))?,
+                damping: parameter("damping", Some(CadaverFibre::DEFAULT_DAMPING))?,
+                fibres: parameter("fibres", Some(1.0))?,
+            }),
+        })
+    }
+}
+
+impl BundleLaw {
+    /// The same law with slack length `l0` (m), e.g. for calibration.
+    pub fn with_slack_length(self, l0: f64) -> Self {
+        match self {
+            BundleLaw::Blankevoort1991(b) => BundleLaw::Blankevoort1991(Blankevoort1991 {
+                slack_length: l0,
+                ..b
+            }),
+            BundleLaw::CadaverFibre(c) => BundleLaw::CadaverFibre(CadaverFibre {
+                slack_length: l0,
+                ..c
+            }),
+        }
+    }
+}
+
+impl LigamentLaw for BundleLaw {
+    fn slack_length(&self) -> f64 {
+        match self {
+            BundleLaw::Blankevoort1991(b) => b.slack_length(),
+            BundleLaw::CadaverFibre(c) => c.slack_length(),
+        }
+    }
+
+    fn evaluate(&self, length: f64, speed: f64) -> LigamentForce {
+        match self {
+            BundleLaw::Blankevoort1991(b) => b.evaluate(length, speed),
+            BundleLaw::CadaverFibre(c) => c.evaluate(length, speed),
+        }
+    }
+}

@@ -443,40 +443,46 @@ fn knee_wrench_is_energy_gradient_and_bounded_against_centroid_forces() {
     }
 }
 
-/// The four-site knee evaluation gives what its pairs give on their own.
+/// The model file's contact pairs: the Lenhart knee's four sites, the
+/// tibial pair split by the ML plane the model states (the medial site's
+/// centre of pressure medial, the lateral one's lateral), and the two
+/// halves carrying what the unsplit pair carries.
 #[test]
-fn knee_contact_matches_its_pairs() {
-    let law = PressureLaw::default_linear();
-    let mesh = |n: &str| read_stl(&geometry(n)).unwrap();
-    let mut all = genu_tissue::KneeContact::new(
-        &mesh("femur-cartilage"),
-        &mesh("femur-subchondral-bone"),
-        &mesh("tibia-cartilage"),
-        &mesh("patella-cartilage"),
-        &Vector3::z(),
-        &law,
-        &law,
-        ContactOptions::default(),
-    )
-    .unwrap();
-    let mut k = knee();
-    let x_t = Isometry3::new(Vector3::new(1e-4, 3e-4, 0.0), Vector3::new(0.0, 0.01, 0.0));
-    let x_p = Isometry3::translation(-3.1e-3, 0.0, 0.0) * patella_default();
-    let r = all.evaluate(&x_t, &x_p, true);
-    let sites = r.sites();
-    let alone = [
-        k.tf.evaluate(&x_t, true).sites,
-        k.pf.evaluate(&x_p, true).sites,
-        k.pb.evaluate(&x_p, true).sites,
-    ]
-    .concat();
-    for (a, b) in sites.iter().zip(&alone) {
-        assert!(a.triangles_in_contact > 0, "{}", a.name);
-        assert_eq!(a.wrench, b.wrench, "{}", a.name);
-        assert_eq!(a.stiffness, b.stiffness, "{}", a.name);
-    }
+fn model_contact_pairs_and_their_split() {
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../models/lenhart2015");
+    let mut model = genu_model::format::load(&dir).unwrap();
+    let mesh = |f: &str| genu_model::format::load_mesh(&dir, f).map_err(|e| e.to_string());
+    let mut split =
+        genu_tissue::ModelContact::new(&model, mesh, &ContactOptions::default()).unwrap();
     assert_eq!(
-        sites.map(|s| s.name.as_str()),
-        genu_tissue::knee::SITE_NAMES
+        split.site_names(),
+        ["tf_medial", "tf_lateral", "pf_contact", "patella_bone"]
+    );
+    model.contact_pairs[0].split = None;
+    let mut whole =
+        genu_tissue::ModelContact::new(&model, mesh, &ContactOptions::default()).unwrap();
+    assert_eq!(whole.site_names()[0], "tf_contact");
+    let x_t = Isometry3::new(Vector3::new(1e-4, 3e-4, 0.0), Vector3::new(0.0, 0.01, 0.0));
+    let halves = split.pairs[0].pair.evaluate(&x_t, true);
+    let one = whole.pairs[0].pair.evaluate(&x_t, true);
+    let (m, l) = (&halves.sites[0], &halves.sites[1]);
+    assert!(m.triangles_in_contact > 0 && l.triangles_in_contact > 0);
+    assert!(
+        m.centre_of_pressure.unwrap().z < 0.0,
+        "medial COP {:?}",
+        m.centre_of_pressure
+    );
+    assert!(
+        l.centre_of_pressure.unwrap().z > 0.0,
+        "lateral COP {:?}",
+        l.centre_of_pressure
+    );
+    let sum = m.wrench + l.wrench;
+    let rel = (sum - one.sites[0].wrench).norm() / one.sites[0].wrench.norm();
+    eprintln!("split sum vs unsplit pair: relative difference {rel:.2e}");
+    assert!(rel < 1e-12, "{rel}");
+    assert_eq!(
+        m.triangles_in_contact + l.triangles_in_contact,
+        one.sites[0].triangles_in_contact
     );
 }
