@@ -15,8 +15,9 @@
 //! * every ligament bundle spanning only knee bodies (tension times the
 //!   path's moment arms; the patellar tendon bundles are the rigid tendon
 //!   and carry its reaction instead, see [`Equilibrium::tendon_force`]),
-//! * the four contact sites (site wrenches chained through the Jacobians of
-//!   the tibia and patella relative to the femur),
+//! * the model's contact pairs (each pair's wrench on its casting mesh
+//!   chained through the Jacobian of the casting body relative to the
+//!   target mesh frame; [`genu_tissue::ModelContact`]),
 //! * the external load: a compression of given magnitude along the tibial
 //!   anatomical axis (a follower force on the tibia at its anatomical
 //!   origin, pushing it towards the femur).
@@ -156,8 +157,9 @@ pub fn group_of(name: &str) -> String {
         .to_string()
 }
 
-/// Loads of one contact site at an equilibrium, in the femur's anatomical
-/// frame (x anterior, y superior, z right).
+/// Loads of one contact site, in an anatomical frame (x anterior, y
+/// superior, z right): the femur's in [`Equilibrium::sites`], the tibia's
+/// from [`PassiveKnee::sites_in_tibia`].
 #[derive(Debug, Clone, PartialEq)]
 pub struct SiteLoad {
     pub name: String,
@@ -166,7 +168,7 @@ pub struct SiteLoad {
     pub contact_area: f64,
     pub peak_pressure: f64,
     pub triangles_in_contact: usize,
-    /// Centre of pressure relative to the femur's anatomical origin (m).
+    /// Centre of pressure relative to the frame's origin (m).
     pub centre_of_pressure: Option<Vector3<f64>>,
 }
 
@@ -192,8 +194,8 @@ pub struct Equilibrium {
     pub bundle_forces: Vec<f64>,
     /// Bundle lengths (m).
     pub bundle_lengths: Vec<f64>,
-    /// Contact sites in genu_tissue's order (tf medial, tf lateral,
-    /// patellofemoral cartilage, patella on femoral bone).
+    /// Contact sites in [`PassiveKnee::site_names`] order, in the femur's
+    /// anatomical frame.
     pub sites: Vec<SiteLoad>,
     /// Tension of the rigid patellar tendon (N): the reaction that keeps
     /// the patella in equilibrium along the tendon (0 when the patella is
@@ -380,12 +382,11 @@ fn force_component(elastic_tendon: bool, i: usize) -> bool {
 
 impl PassiveKnee {
     /// Builds the problem. `mesh` reads a mesh file named in the model
-    /// (relative to the model folder). Contact: the model's femoral,
-    /// tibial and patellar cartilages ("femur_cartilage", "tibia_cartilage",
-    /// "patella_cartilage"), the femoral cartilage's back mesh as the
-    /// femoral bone, and the Bei-Fregly layer law of the casting cartilage
-    /// with its measured thickness. OpenSim-JAM's "nonlinear" formulation is
-    /// replaced by that linear layer law (genu_tissue has no other).
+    /// (relative to the model folder). Contact: every contact pair of the
+    /// model ([`genu_tissue::ModelContact`]: the casting mesh's layer law,
+    /// its thickness measured to its bone where the model asks; the
+    /// non-linear formulation evaluated with the linear layer law) on the
+    /// target's smooth surface ([`CONTACT_SMOOTHING`]).
     pub fn new(
         model: &Model,
         mesh: impl FnMut(&str) -> Result<TriangleMesh, String>,

@@ -368,6 +368,77 @@ pub fn read_passive_flexion_fibres(path: &Path) -> Result<Vec<FibreRow>, TissueE
 mod tests {
     use super::*;
 
+    fn ligament(law: &str, parameters: &[(&str, f64)]) -> genu_model::Ligament {
+        genu_model::Ligament {
+            name: "MCLs1".into(),
+            law: law.into(),
+            linear_stiffness: 2000.0,
+            slack_length: 0.05,
+            transition_strain: 0.06,
+            damping_coefficient: 0.003,
+            parameters: parameters
+                .iter()
+                .map(|(k, v)| (k.to_string(), *v))
+                .collect(),
+            path: genu_model::GeometryPath {
+                points: Vec::new(),
+                wraps: Vec::new(),
+            },
+        }
+    }
+
+    /// Each law by its name; a wrong name, parameter or value is an error
+    /// naming the ligament and what is wrong.
+    #[test]
+    fn bundle_law_from_the_model() {
+        let b = BundleLaw::of(&ligament("blankevoort1991", &[])).unwrap();
+        assert!(
+            matches!(b, BundleLaw::Blankevoort1991(l) if l.stiffness == 2000.0 && l.slack_length == 0.05)
+        );
+        let c = BundleLaw::of(&ligament(
+            "cadaver_fibre",
+            &[("stiffness", 4e4), ("transition_elongation", 3e-3)],
+        ))
+        .unwrap();
+        let BundleLaw::CadaverFibre(f) = c else {
+            panic!("{c:?}")
+        };
+        assert_eq!((f.stiffness, f.transition, f.fibres), (4e4, 3e-3, 1.0));
+        assert_eq!(f.toe_fraction, CadaverFibre::DEFAULT_TOE_FRACTION);
+        for (l, says) in [
+            (ligament("hooke", &[]), "unknown law 'hooke'"),
+            (
+                ligament("blankevoort1991", &[("stiffness", 1.0)]),
+                "has no parameter 'stiffness'",
+            ),
+            (
+                ligament("cadaver_fibre", &[("stiffness", 4e4)]),
+                "needs parameter 'transition_elongation'",
+            ),
+            (
+                ligament(
+                    "cadaver_fibre",
+                    &[
+                        ("stiffness", 4e4),
+                        ("transition_elongation", 3e-3),
+                        ("toe_fraction", 0.9),
+                    ],
+                ),
+                "must lie in [1/3, 2/3]",
+            ),
+            (
+                ligament(
+                    "cadaver_fibre",
+                    &[("stiffness", -1.0), ("transition_elongation", 3e-3)],
+                ),
+                "must be positive",
+            ),
+        ] {
+            let e = BundleLaw::of(&l).unwrap_err().to_string();
+            assert!(e.contains("MCLs1") && e.contains(says), "{e}");
+        }
+    }
+
     /// Checks value and slope continuity of `f` at `x` by one-sided
     /// differences on both sides, and that the law's own derivative agrees.
     fn assert_c1(law: &dyn LigamentLaw, l: f64, v: f64, what: &str) {
@@ -581,14 +652,22 @@ impl BundleLaw {
                 slack_length,
                 damping: l.damping_coefficient,
             }),
-            _ => BundleLaw::CadaverFibre(CadaverFibre {
-                slack_length,
-                transition: parameter("transition_elongation", None)?,
-                stiffness: parameter("stiffness", None)?,
-                toe_fraction: parameter("toe_fraction", Some(CadaverFibre::DEFAULT_TOE_FRACTION))?,
-                damping: parameter("damping", Some(CadaverFibre::DEFAULT_DAMPING))?,
-                fibres: parameter("fibres", Some(1.0))?,
-            }),
+            _ => {
+                let toe_fraction =
+                    parameter("toe_fraction", Some(CadaverFibre::DEFAULT_TOE_FRACTION))?;
+                // A convex toe needs alpha in [1/3, 2/3] (see CadaverFibre).
+                if !(1.0 / 3.0 - 1e-12..=2.0 / 3.0 + 1e-12).contains(&toe_fraction) {
+                    return Err(bad("toe_fraction", toe_fraction, "must lie in [1/3, 2/3]"));
+                }
+                BundleLaw::CadaverFibre(CadaverFibre {
+                    slack_length,
+                    transition: parameter("transition_elongation", None)?,
+                    stiffness: parameter("stiffness", None)?,
+                    toe_fraction,
+                    damping: parameter("damping", Some(CadaverFibre::DEFAULT_DAMPING))?,
+                    fibres: parameter("fibres", Some(1.0))?,
+                })
+            }
         })
     }
 }

@@ -1,4 +1,4 @@
-//! A model's contact pairs as contact sites (docs/method.md, contact): every
+//! A model's contact pairs as contact sites (docs/method.md section 6): every
 //! pair of [`genu_model::Model::contact_pairs`] with its meshes, pressure law
 //! and sites, nothing named in code. A pair is one site named after it, or
 //! two where the model splits its casting mesh by a plane (the medial and
