@@ -21,6 +21,8 @@ mod cmd_passive_flexion;
 mod cmd_recruit;
 #[path = "cmd/report.rs"]
 mod cmd_report;
+#[path = "cmd/scale.rs"]
+mod cmd_scale;
 #[path = "cmd/run_all.rs"]
 mod cmd_run_all;
 #[path = "cmd/synth.rs"]
@@ -69,6 +71,8 @@ enum Command {
     Run(cmd_fdk::Args),
     /// Validation cases against measurements (`genu validate dynamic-mri`).
     Validate(cmd_validate::Args),
+    /// Scale a model to a subject's standing trial (as OpenSim's ScaleTool), into a new model folder.
+    Scale(cmd_scale::Args),
 }
 
 fn main() -> Result<()> {
@@ -93,5 +97,6 @@ fn main() -> Result<()> {
         Command::Validate(args) => cmd_validate::run(args),
         Command::Mko(args) => cmd_mko::run(args),
         Command::Synth(args) => cmd_synth::run(args),
+        Command::Scale(args) => cmd_scale::run(args),
     }
 }
