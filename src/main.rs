@@ -21,10 +21,10 @@ mod cmd_passive_flexion;
 mod cmd_recruit;
 #[path = "cmd/report.rs"]
 mod cmd_report;
-#[path = "cmd/scale.rs"]
-mod cmd_scale;
 #[path = "cmd/run_all.rs"]
 mod cmd_run_all;
+#[path = "cmd/scale.rs"]
+mod cmd_scale;
 #[path = "cmd/synth.rs"]
 mod cmd_synth;
 #[path = "cmd/validate.rs"]

@@ -81,23 +81,31 @@ pub fn fit_static_pose(
     Ok((q, fit))
 }
 
-/// `model` with every marker of the static frame that is not `fixed` moved to
-/// its mean position, in its body's frame at pose `q`; and how far each moved.
-pub fn move_markers(model: &Model, frame: &StaticFrame, q: &[f64]) -> (Model, Vec<(String, f64)>) {
+/// `model` with the markers of the static frame only (as OpenSim's
+/// MarkerPlacer, which deletes the model's markers the trial lacks), each
+/// that is not `fixed` moved to its mean position, in its body's frame at
+/// pose `q`; and how far each moved.
+pub fn move_markers(
+    model: &Model,
+    frame: &StaticFrame,
+    q: &[f64],
+) -> Result<(Model, Vec<(String, f64)>), ScaleError> {
     let mut poses = Poses::new(model);
     forward_kinematics(model, q, &mut poses);
     let mut placed = model.clone();
+    placed.markers = frame.markers.clone();
     let mut moved = Vec::new();
-    for (m, p) in frame.markers.iter().zip(&frame.positions) {
+    for (m, p) in placed.markers.iter_mut().zip(&frame.positions) {
         if let (false, Some(p)) = (m.fixed, p) {
             let local = poses.body[m.body_id].inverse_transform_point(&Point3::from(*p));
-            let k = placed.index.markers[&m.name];
-            let before = nalgebra::Vector3::from(placed.markers[k].location);
-            moved.push((m.name.clone(), (local.coords - before).norm()));
-            placed.markers[k].location = local.coords.into();
+            moved.push((
+                m.name.clone(),
+                (local.coords - nalgebra::Vector3::from(m.location)).norm(),
+            ));
+            m.location = local.coords.into();
         }
     }
-    (placed, moved)
+    Ok((placed.finish()?, moved))
 }
 
 /// What marker placement did.
@@ -124,7 +132,7 @@ pub fn place_markers(
 ) -> Result<Placement, ScaleError> {
     let frame = static_frame(model, trial, trial_name, range)?;
     let (q, fit) = fit_static_pose(model, &frame, settings)?;
-    let (model, moved) = move_markers(model, &frame, &q);
+    let (model, moved) = move_markers(model, &frame, &q)?;
     Ok(Placement {
         model,
         q,

@@ -357,13 +357,15 @@ impl Settings {
                             .collect();
                         match names.as_slice() {
                             [a, b] => pairs.push([a.to_string(), b.to_string()]),
-                            _ => return Err(err(
-                                p.line,
-                                format!(
+                            _ => {
+                                return Err(err(
+                                    p.line,
+                                    format!(
                                     "measurement '{name}': a marker pair needs 2 names, has {:?}",
                                     names
                                 ),
-                            )),
+                                ))
+                            }
                         }
                     }
                     let bodies = m

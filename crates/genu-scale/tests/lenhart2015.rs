@@ -340,7 +340,7 @@ fn placed_markers_are_opensims() {
                 .unwrap()[0]
         })
         .collect();
-    let (at_opensim, _) = move_markers(m, &frame, &q_opensim);
+    let (at_opensim, _) = move_markers(m, &frame, &q_opensim).unwrap();
     let rows = placed_difference(&e, &at_opensim);
     let fixed: Vec<_> = rows
         .iter()

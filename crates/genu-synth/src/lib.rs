@@ -591,8 +591,17 @@ fn make_trial(
 
 /// Makes the standing trial and the lunges.
 pub fn generate(model: &Model, cfg: &SynthConfig) -> Result<Lab, SynthError> {
+    generate_with_markers(model, cfg, lunge_marker_set())
+}
+
+/// Makes the trials with another placement of the lunge-study markers (e.g.
+/// the set moved with the segments of a scaled subject).
+pub fn generate_with_markers(
+    model: &Model,
+    cfg: &SynthConfig,
+    set: Vec<SynthMarker>,
+) -> Result<Lab, SynthError> {
     let ids = ids(model)?;
-    let set = lunge_marker_set();
     let mut trials = vec![make_trial(model, &ids, cfg, &set, "standing", 0.0, 0)?];
     for (i, &p) in cfg.peaks_deg.iter().enumerate() {
         trials.push(make_trial(
