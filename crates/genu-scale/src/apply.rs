@@ -112,8 +112,8 @@ pub fn scale_inertia(body: &mut Body, s: [f64; 3], scale_mass: bool, rule: Inert
         };
         let rad_sqr = radius * s[a] * radius * s[b];
         let across = m * (length * length / 12.0 + 0.25 * rad_sqr);
-        for k in 0..3 {
-            i[k] = if k == axis { 0.5 * m * rad_sqr } else { across };
+        for (k, v) in i.iter_mut().take(3).enumerate() {
+            *v = if k == axis { 0.5 * m * rad_sqr } else { across };
         }
         let f = if scale_mass { mass_factor } else { 1.0 };
         i[3] *= s[0] * s[1] * f;
@@ -277,7 +277,7 @@ pub fn scale_model(
         );
     }
     let mass_before = m.total_mass();
-    if !(mass_before > 0.0) {
+    if mass_before.is_nan() || mass_before <= 0.0 {
         return Err(ScaleError::NoMass);
     }
     let f = mass / mass_before;
@@ -349,4 +349,51 @@ pub fn scale_mesh(mesh: &TriangleMesh, s: [f64; 3]) -> TriangleMesh {
         v.coords.component_mul_assign(&Vector3::from(s));
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn cylinder(m: f64, r2: f64, l: f64) -> [f64; 6] {
+        let across = m * (l * l / 12.0 + 0.25 * r2);
+        [across, 0.5 * m * r2, across, 0.0, 0.0, 0.0]
+    }
+
+    /// A cylinder along y scaled by unequal factors is the scaled cylinder:
+    /// radius squared times sx sz, length times sy (mass kept).
+    #[test]
+    fn unequal_factors_scale_a_cylinder() {
+        let (m, r, l) = (3.0, 0.04, 0.4);
+        let mut b = Body {
+            name: "shank".into(),
+            mass: m,
+            mass_center: [0.0; 3],
+            inertia: cylinder(m, r * r, l),
+        };
+        let s = [1.1, 0.9, 1.2];
+        scale_inertia(&mut b, s, false, InertiaRule::Cylinder);
+        let want = cylinder(m, r * r * s[0] * s[2], l * s[1]);
+        for k in 0..6 {
+            assert!(
+                (b.inertia[k] - want[k]).abs() < 1e-15,
+                "{k}: {:?} vs {want:?}",
+                b.inertia
+            );
+        }
+        let mut u = Body {
+            inertia: cylinder(m, r * r, l),
+            ..b.clone()
+        };
+        scale_inertia(&mut u, s, false, InertiaRule::Unchanged);
+        assert_eq!(u.inertia, cylinder(m, r * r, l));
+        // Equal factors: s^2, and s^5 with the mass scaled.
+        let mut e = Body {
+            inertia: cylinder(m, r * r, l),
+            ..b
+        };
+        scale_inertia(&mut e, [1.1; 3], true, InertiaRule::Cylinder);
+        assert!((e.mass - m * 1.1f64.powi(3)).abs() < 1e-12);
+        assert!((e.inertia[1] - cylinder(m, r * r, l)[1] * 1.1f64.powi(5)).abs() < 1e-15);
+    }
 }

@@ -194,7 +194,7 @@ pub fn compute_factors(
                             (model_length, "on the model".to_string()),
                             (trial_length, format!("in {trial_name}")),
                         ] {
-                            if !(length > 0.0) {
+                            if length.is_nan() || length <= 0.0 {
                                 return Err(ScaleError::ZeroLength {
                                     measurement: m.name.clone(),
                                     a: a.clone(),

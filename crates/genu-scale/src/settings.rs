@@ -252,7 +252,7 @@ impl Settings {
             ("placement.time_range", self.placement.time_range),
         ] {
             if let Some([a, b]) = r {
-                if !(a <= b) {
+                if a.is_nan() || b.is_nan() || a > b {
                     return Err(err(format!("{what} [{a}, {b}]: start after end")));
                 }
             }

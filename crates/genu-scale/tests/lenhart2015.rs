@@ -119,8 +119,8 @@ fn scaled_model_is_opensims() {
             .map(|v| v.as_f64().unwrap())
             .collect();
         let scale = want.iter().fold(0.0f64, |a, v| a.max(v.abs()));
-        for k in 0..6 {
-            inertia = inertia.max((body.inertia[k] - want[k]).abs() / scale);
+        for (got, want) in body.inertia.iter().zip(&want) {
+            inertia = inertia.max((got - want).abs() / scale);
         }
     }
     println!("bodies: mass {mass:.2e}, inertia {inertia:.2e} relative; mass centre {com:.2e} m");
