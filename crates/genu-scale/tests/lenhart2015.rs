@@ -7,11 +7,12 @@
 use std::path::{Path, PathBuf};
 
 use genu_model::{Function, JointKind, Model, WrapShape};
-use genu_scale::place::{move_markers, static_frame, StaticFrame};
+use genu_scale::place::{static_frame, StaticFrame};
 use genu_scale::{
     compute_factors, place_markers, read_marker_set, scale_model, with_markers, Factors,
     InertiaRule, Scaled, Settings,
 };
+use nalgebra::{Matrix3, Vector3};
 use serde_json::Value;
 
 fn root() -> PathBuf {
@@ -311,17 +312,46 @@ fn cost(model: &Model, frame: &StaticFrame, settings: &Settings, q: &[f64]) -> f
         .sum()
 }
 
+/// The rigid transform taking points `a` onto `b` in the least-squares sense
+/// (Kabsch): its rotation angle (rad), translation (m) and largest residual (m).
+fn rigid_fit(a: &[Vector3<f64>], b: &[Vector3<f64>]) -> (f64, f64, f64) {
+    let n = a.len() as f64;
+    let ca = a.iter().sum::<Vector3<f64>>() / n;
+    let cb = b.iter().sum::<Vector3<f64>>() / n;
+    let mut h = Matrix3::zeros();
+    for (x, y) in a.iter().zip(b) {
+        h += (x - ca) * (y - cb).transpose();
+    }
+    let svd = h.svd(true, true);
+    let (u, vt) = (svd.u.unwrap(), svd.v_t.unwrap());
+    let mut d = Matrix3::identity();
+    if (vt.transpose() * u.transpose()).determinant() < 0.0 {
+        d[(2, 2)] = -1.0;
+    }
+    let r = vt.transpose() * d * u.transpose();
+    let t = cb - r * ca;
+    let residual = a
+        .iter()
+        .zip(b)
+        .map(|(x, y)| (r * x + t - y).norm())
+        .fold(0.0, f64::max);
+    let angle = ((r.trace() - 1.0) / 2.0).clamp(-1.0, 1.0).acos();
+    (angle, t.norm(), residual)
+}
+
 /// Acceptance 3: marker placement on the scaled model against the markers of
 /// lenhart2015.osim, the model the published chain ends with.
 ///
-/// The chain's last step does not reproduce from its own files: moving the
-/// markers at the static pose OpenSim's MarkerPlacer wrote (static1.mot)
-/// lands 1.5 mm (pelvis) to 70 mm (elbows) from lenhart2015.osim's markers;
-/// only the fixed ones agree. What can be checked: fixed markers stay where
-/// they are, every moved marker sits exactly on the data at the fitted pose,
-/// and genu's static fit is at least as good as OpenSim's pose (OpenSim's
-/// optimiser stopped in the flat valley of the arms' rotations, which the arm
-/// markers barely see). The differences are printed.
+/// OpenSim's markers are the trial's mean over 1-1.1 s expressed in each body
+/// at OpenSim's fitted pose, genu's the same at genu's: per body the two sets
+/// differ by one rigid motion, the difference of the two static poses, and by
+/// nothing else (checked on every body with three or more moved markers).
+/// The poses differ because OpenSim's optimiser stopped in the flat valley of
+/// the arms' rotations, which the arm markers barely see (genu's pose has the
+/// lower cost), which moves the trunk and pelvis a little too. (The static
+/// pose OpenSim wrote, static1.mot, is not the one its markers were placed
+/// at: moving the markers at it misses them by 1.5-70 mm; its cost is
+/// compared all the same.)
 #[test]
 fn placed_markers_are_opensims() {
     let c = chain();
@@ -340,40 +370,27 @@ fn placed_markers_are_opensims() {
                 .unwrap()[0]
         })
         .collect();
-    let (at_opensim, _) = move_markers(m, &frame, &q_opensim).unwrap();
-    let rows = placed_difference(&e, &at_opensim);
-    let fixed: Vec<_> = rows
-        .iter()
-        .filter(|(_, n)| m.markers[m.index.markers[n]].fixed)
-        .collect();
-    println!("at OpenSim's static pose: {} markers, largest difference {:.2} mm ({}), smallest of the moved {:.2} mm; {} fixed markers within {:.1e} mm", rows.len(), rows[0].0 * 1e3, rows[0].1, rows.iter().filter(|(_, n)| !m.markers[m.index.markers[n]].fixed).map(|r| r.0).fold(f64::INFINITY, f64::min) * 1e3, fixed.len(), fixed.iter().map(|r| r.0).fold(0.0, f64::max) * 1e3);
-    assert!(!fixed.is_empty() && fixed.iter().all(|r| r.0 < 1e-12));
 
     let p = place_markers(m, &c.trial, "static1", &c.settings.placement, range).unwrap();
     let (own, theirs) = (
         cost(m, &frame, &c.settings, &p.q),
         cost(m, &frame, &c.settings, &q_opensim),
     );
-    println!("static fit cost (sum of weight x squared error, m^2): genu {own:.5e}, OpenSim's pose {theirs:.5e}; fit rms {:.2} mm", p.fit.rms * 1e3);
+    println!(
+        "static fit cost (sum of weight x squared error, m^2): genu {own:.5e}, OpenSim's static1.mot {theirs:.5e}; fit rms {:.2} mm",
+        p.fit.rms * 1e3
+    );
     assert!(own <= theirs, "genu's static fit is worse than OpenSim's");
     let rows = placed_difference(&e, &p.model);
-    let legs: Vec<_> = rows
-        .iter()
-        .filter(|(_, n)| {
-            !["Bicep", "Elbow", "Forearm", "Wrist", "Shoulder", "Clavicle"]
-                .iter()
-                .any(|a| n.contains(a))
-        })
-        .collect();
     println!(
-        "with genu's own fit: largest difference {:.2} mm ({}); pelvis and legs {:.2} mm ({})",
+        "{} markers: largest difference from OpenSim's {:.2} mm ({})",
+        rows.len(),
         rows[0].0 * 1e3,
-        rows[0].1,
-        legs[0].0 * 1e3,
-        legs[0].1
+        rows[0].1
     );
+    assert!(rows.len() >= 39);
 
-    // Every moved marker coincides with its mean position at the fitted pose.
+    // Fixed markers stay; every moved marker sits on the data at genu's pose.
     let mut poses = genu_kinematics::Poses::new(&p.model);
     genu_kinematics::forward_kinematics(&p.model, &p.q, &mut poses);
     let mut worst = 0.0f64;
@@ -382,6 +399,8 @@ fn placed_markers_are_opensims() {
         let x = poses.point(placed.body_id, &genu_model::point(placed.location));
         if mk.fixed {
             assert_eq!(placed.location, mk.location, "{} is fixed", mk.name);
+            let theirs = v3(&e["placed_markers"][&mk.name]["location"]);
+            assert!(dist(placed.location, theirs) < 1e-12, "{}", mk.name);
         } else if let Some(pos) = pos {
             worst = worst.max((x.coords - pos).norm());
         }
@@ -391,4 +410,46 @@ fn placed_markers_are_opensims() {
         p.moved.len()
     );
     assert!(worst < 1e-9 && p.moved.len() > 20);
+
+    // Per body, genu's and OpenSim's moved markers differ by one rigid motion.
+    let mut explained = 0;
+    for body in &m.bodies {
+        let (mut a, mut b) = (Vec::new(), Vec::new());
+        for mk in p
+            .model
+            .markers
+            .iter()
+            .filter(|k| k.body == body.name && !k.fixed)
+        {
+            a.push(Vector3::from(mk.location));
+            b.push(Vector3::from(
+                v3(&e["placed_markers"][&mk.name]["location"]),
+            ));
+        }
+        if a.len() >= 3 {
+            let (angle, shift, residual) = rigid_fit(&a, &b);
+            println!(
+                "  {:<10} {} markers: poses {:.2} deg and {:.2} mm apart; beyond that {:.1e} mm",
+                body.name,
+                a.len(),
+                angle.to_degrees(),
+                shift * 1e3,
+                residual * 1e3
+            );
+            assert!(
+                residual < 1e-4,
+                "{}: {:.3} mm left",
+                body.name,
+                residual * 1e3
+            );
+        } else if !a.is_empty() {
+            println!(
+                "  {:<10} {} marker(s): any difference is a pose difference",
+                body.name,
+                a.len()
+            );
+        }
+        explained += a.len();
+    }
+    assert_eq!(explained, p.moved.len());
 }
