@@ -10,7 +10,7 @@ OpenSim's ScaleTool wrote before marker placement),
 lenhart2015-experiments/motion_analysis/static1.trc (the standing trial) and
 lenhart2015/lenhart2015.osim (the model after marker placement).
 
-Writes, with the Python standard library only (an independent reading of the
+Writes (with the licence files beside), with the Python standard library only (an independent reading of the
 OpenSim files, not genu's importer):
 - models/lenhart2015/opensim/: lenhart2015_unscaled.osim (its credits' bare
   '&' escaped), lenhart2015_unscaled_markers.xml, scale_settings.xml (copied;
@@ -216,13 +216,17 @@ def main():
     osim_dir = ROOT / "models" / "lenhart2015" / "opensim"
     for f in ("lenhart2015_unscaled_markers.xml", "scale_settings.xml"):
         shutil.copyfile(chain / f, osim_dir / f)
+    licence = data / "opensim-jam-examples" / "LICENSE-opensim-jam.txt"
+    shutil.copyfile(licence, osim_dir / licence.name)
     # The unscaled model with its credits' bare '&' escaped (OpenSim's reader
     # accepts it, XML does not); nothing else changes.
     raw = (chain / "lenhart2015_unscaled.osim").read_bytes()
     (osim_dir / "lenhart2015_unscaled.osim").write_bytes(re.sub(rb"&(?!amp;|lt;|gt;|quot;|apos;|#)", b"&amp;", raw))
     out_dir = ROOT / "tests" / "fixtures" / "scale"
     out_dir.mkdir(parents=True, exist_ok=True)
-    # The static pose OpenSim's MarkerPlacer fitted (before moving markers).
+    shutil.copyfile(licence, out_dir / licence.name)
+    shutil.copyfile(data / "lenhart2015-experiments" / "LICENSE", out_dir / "LICENSE-jam-resources.txt")
+    # The static pose OpenSim's MarkerPlacer wrote.
     shutil.copyfile(chain / "static1.mot", out_dir / "static1_opensim_pose.mot")
 
     # The standing trial, 0.95-1.15 s, header rewritten for the frame count.
