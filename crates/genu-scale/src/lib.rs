@@ -12,6 +12,8 @@
 //!
 //! The result is a plain [`genu_model::Model`].
 
+#![warn(missing_docs)]
+
 mod apply;
 mod error;
 pub mod measure;
