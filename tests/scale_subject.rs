@@ -152,6 +152,10 @@ fn a_scaled_subject_is_recovered_and_runs() {
     println!("scale factors recovered within {:.3} %", worst * 100.0);
     assert!(worst < 0.01);
 
+    // A model like any other.
+    let info = genu(&["info", &p(&scaled)]);
+    assert!(info.contains("total mass 70.00 kg"), "{info}");
+
     // The trial folder names its own scaled model and uses its placed markers.
     let toml = std::fs::read_to_string(lab.join("trial.toml")).unwrap();
     let toml = toml

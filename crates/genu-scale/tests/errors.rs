@@ -38,52 +38,42 @@ fn message(e: ScaleError) -> String {
     m
 }
 
-#[test]
-fn a_measurement_marker_missing_from_the_trial() {
+/// The message of computing the factors of these settings on the test trial.
+fn factor_error(toml: &str) -> String {
     let m = model();
-    let s = settings(
-        r#"[[measurements]]
-name = "pelvis_width"
-pairs = [["R.ASIS", "L.PSIS"]]
-bodies = [{ body = "pelvis", axes = "X Y Z" }]"#,
-    );
-    let e = message(compute_factors(&m, &s, &trial(&m), "static.trc").unwrap_err());
-    assert!(
-        e.contains("'pelvis_width'") && e.contains("'L.PSIS'") && e.contains("static.trc"),
-        "{e}"
-    );
+    message(compute_factors(&m, &settings(toml), &trial(&m), "static.trc").unwrap_err())
 }
 
+/// A measurement marker missing from the trial or the model, and a marker
+/// pair of zero length: the message names the measurement, the markers and
+/// the trial.
 #[test]
-fn a_measurement_marker_the_model_lacks() {
-    let m = model();
-    let s = settings(
-        r#"[[measurements]]
-name = "odd"
-pairs = [["R.ASIS", "EXTRA"]]
-bodies = [{ body = "pelvis", axes = "X" }]"#,
-    );
-    let e = message(compute_factors(&m, &s, &trial(&m), "static.trc").unwrap_err());
-    assert!(
-        e.contains("'EXTRA'") && e.contains("not a marker of the model"),
-        "{e}"
-    );
-}
-
-#[test]
-fn a_marker_pair_of_zero_length() {
-    let m = model();
-    let s = settings(
-        r#"[[measurements]]
-name = "nothing"
-pairs = [["R.ASIS", "R.ASIS"]]
-bodies = [{ body = "pelvis", axes = "X" }]"#,
-    );
-    let e = message(compute_factors(&m, &s, &trial(&m), "static.trc").unwrap_err());
-    assert!(
-        e.contains("'nothing'") && e.contains("('R.ASIS', 'R.ASIS')") && e.contains("zero length"),
-        "{e}"
-    );
+fn bad_marker_pairs() {
+    for (name, pair, expected) in [
+        (
+            "pelvis_width",
+            r#"["R.ASIS", "L.PSIS"]"#,
+            &["'L.PSIS'", "missing from the standing trial static.trc"][..],
+        ),
+        (
+            "odd",
+            r#"["R.ASIS", "EXTRA"]"#,
+            &["'EXTRA'", "not a marker of the model"],
+        ),
+        (
+            "nothing",
+            r#"["R.ASIS", "R.ASIS"]"#,
+            &["('R.ASIS', 'R.ASIS')", "zero length on the model"],
+        ),
+    ] {
+        let e = factor_error(&format!(
+            "[[measurements]]\nname = \"{name}\"\npairs = [{pair}]\nbodies = [{{ body = \"pelvis\", axes = \"X Y Z\" }}]"
+        ));
+        assert!(e.contains(&format!("measurement '{name}'")), "{e}");
+        for x in expected {
+            assert!(e.contains(x), "{e}: no {x}");
+        }
+    }
 }
 
 #[test]
@@ -98,7 +88,6 @@ fn a_non_positive_mass() {
 
 #[test]
 fn a_body_the_model_lacks() {
-    let m = model();
     for toml in [
         r#"[[measurements]]
 name = "arm"
@@ -109,8 +98,7 @@ body = "wing_r"
 factors = [1.0, 1.0, 1.0]"#,
         r#"unscaled_bodies = ["wing_r"]"#,
     ] {
-        let e =
-            message(compute_factors(&m, &settings(toml), &trial(&m), "static.trc").unwrap_err());
+        let e = factor_error(toml);
         assert!(e.contains("body 'wing_r', which the model lacks"), "{e}");
     }
 }
