@@ -77,7 +77,11 @@ pub fn run(args: Args) -> Result<()> {
     }
     report.push_str("\n[factors]\n");
     for (b, f) in model.bodies.iter().zip(&factors.bodies).skip(1) {
-        writeln!(report, "{} = [{:?}, {:?}, {:?}]", b.name, f[0], f[1], f[2])?;
+        writeln!(
+            report,
+            "\"{}\" = [{:?}, {:?}, {:?}]",
+            b.name, f[0], f[1], f[2]
+        )?;
     }
     if settings.placement.apply && !args.no_placement {
         let p = place_markers(
@@ -109,6 +113,7 @@ pub fn run(args: Args) -> Result<()> {
         .iter()
         .flat_map(|c| std::iter::once(&c.mesh_file).chain(c.back_mesh_file.iter()))
         .collect();
+    files.sort();
     files.dedup();
     for f in files {
         let mut mesh = loaded.mesh(f)?;
