@@ -118,31 +118,10 @@ pub fn parse_reference(text: &str, file: &str) -> Result<Vec<ReferenceRow>, Eval
     Ok(rows)
 }
 
-/// The value of a named measure in report units (mm, deg).
+/// The value of `measure` (e.g. "AP_mm") of `joint` in report units
+/// ([`ClinicalMeasures::value`]).
 pub fn measure_value(joint: &str, measure: &str, m: &ClinicalMeasures) -> Option<f64> {
-    let patellar = |p: &Patellar| match measure {
-        "ML_mm" => Some(p.ml * 1e3),
-        "AP_mm" => Some(p.ap * 1e3),
-        "SI_mm" => Some(p.si * 1e3),
-        "FE_deg" => Some(p.fe.to_degrees()),
-        "AA_deg" => Some(p.aa.to_degrees()),
-        "IE_deg" => Some(p.ie.to_degrees()),
-        _ => None,
-    };
-    match joint {
-        "TF" => match measure {
-            "flexion_deg" => Some(m.tf.flexion.to_degrees()),
-            "ML_mm" => Some(m.tf.ml * 1e3),
-            "AP_mm" => Some(m.tf.ap * 1e3),
-            "SI_mm" => Some(m.tf.si * 1e3),
-            "AA_deg" => Some(m.tf.aa.to_degrees()),
-            "IE_deg" => Some(m.tf.ie.to_degrees()),
-            _ => None,
-        },
-        "PF" => patellar(&m.pf),
-        "PT" => patellar(&m.pt),
-        _ => None,
-    }
+    m.value(joint, measure)
 }
 
 /// The measures where flexion (rad) first rises through `angle` (rad),

@@ -1,8 +1,9 @@
-//! Evaluation: the clinical measures of the knee from body poses, and their
-//! comparison with imaging references.
+//! Evaluation: the knee's clinical measures (computed below the solvers,
+//! in genu_kinematics::measures) compared with imaging references.
 
 pub mod dynamic_mri;
 pub mod evaluation;
-pub mod measures;
 
-pub use measures::{clinical_measures, ClinicalMeasures, Patellar, Tibiofemoral};
+/// The clinical measures, as genu_kinematics computes them.
+pub use genu_kinematics::measures;
+pub use genu_kinematics::measures::{clinical_measures, ClinicalMeasures, Patellar, Tibiofemoral};

@@ -192,7 +192,7 @@ pub struct FrameResult {
     pub tendon_force: f64,
     /// Contact sites in the tibial anatomical frame.
     pub sites: Vec<SiteLoad>,
-    pub measures: genu_eval::ClinicalMeasures,
+    pub measures: genu_kinematics::measures::ClinicalMeasures,
     pub elapsed: Duration,
 }
 
@@ -938,7 +938,7 @@ impl Fdk {
             tau_root[self.root.coordinates[j]] = sol.free.get(col).copied().unwrap_or(f64::NAN);
         }
         let pelvis = residuals(model, &self.root, &q, poses, &tau_root)?;
-        let measures = genu_eval::clinical_measures(self.knee.knee(), poses);
+        let measures = genu_kinematics::measures::clinical_measures(self.knee.knee(), poses);
         let sites = self.knee.sites_in_tibia(&p.knee.contact);
         let tendon_force = p.knee.tendon_force + self.muscle_pull_along_tendon(&muscle_forces);
         Ok(FrameResult {

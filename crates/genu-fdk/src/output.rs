@@ -49,36 +49,12 @@ pub fn status_code(s: Status) -> f64 {
     }
 }
 
-/// The clinical measures written per frame, in file units (after `time_s`).
-pub const MEASURE_COLUMNS: [&str; 18] = [
-    "TF_flexion_deg",
-    "TF_ML_mm",
-    "TF_AP_mm",
-    "TF_SI_mm",
-    "TF_AA_deg",
-    "TF_IE_deg",
-    "PF_ML_mm",
-    "PF_AP_mm",
-    "PF_SI_mm",
-    "PF_FE_deg",
-    "PF_AA_deg",
-    "PF_IE_deg",
-    "PT_ML_mm",
-    "PT_AP_mm",
-    "PT_SI_mm",
-    "PT_FE_deg",
-    "PT_AA_deg",
-    "PT_IE_deg",
-];
-
-/// The 18 values of [`MEASURE_COLUMNS`].
-pub fn measure_row(m: &genu_eval::ClinicalMeasures) -> Vec<f64> {
-    MEASURE_COLUMNS
+/// The clinical measures file's columns after time: TF flexion and the
+/// 17 measures of [`genu_kinematics::measures::MEASURES`].
+pub fn measure_columns() -> Vec<String> {
+    genu_kinematics::measures::MEASURES
         .iter()
-        .map(|c| {
-            let (joint, measure) = c.split_at(2);
-            genu_eval::evaluation::measure_value(joint, &measure[1..], m).unwrap_or(f64::NAN)
-        })
+        .map(|m| m.column())
         .collect()
 }
 
@@ -134,7 +110,7 @@ pub fn write_trial(
         }
     }
     let muscles: Vec<String> = model.muscles.iter().map(|m| m.name.clone()).collect();
-    let mut measures = Csv::new(MEASURE_COLUMNS[1..].iter().map(|s| s.to_string()));
+    let mut measures = Csv::new(measure_columns().into_iter().skip(1));
     let contact_cols = sites.iter().flat_map(|s| {
         [
             "AP_N",
@@ -194,7 +170,7 @@ pub fn write_trial(
             qs.push(vec![nan; model.coordinates.len()]);
             continue;
         };
-        let m = measure_row(&r.measures);
+        let m = r.measures.row();
         let fx = m[0];
         measures.push(t, fx, m[1..].iter().copied());
         // Tibial frame: x anterior, y superior, z right; lateral = z for the right knee.

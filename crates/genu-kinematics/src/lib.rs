@@ -4,6 +4,7 @@
 
 pub mod anatomy;
 pub mod knee;
+pub mod measures;
 pub mod motion;
 pub mod path;
 pub mod pose;

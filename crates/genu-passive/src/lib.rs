@@ -61,8 +61,8 @@ pub mod calibrate;
 pub mod newton;
 pub mod sweep;
 
-use genu_eval::ClinicalMeasures;
 use genu_kinematics::knee::PatellarParameterisation;
+use genu_kinematics::measures::ClinicalMeasures;
 use genu_kinematics::path::{BodyJacobians, PathEvaluator};
 use genu_kinematics::{forward_kinematics, frame_jacobian, Poses};
 use genu_model::{BodyId, CoordId, Knee, Model, TriangleMesh};
@@ -1071,7 +1071,7 @@ impl PassiveKnee {
             bundle_lengths: e.lengths,
             sites,
             tendon_force: e.tendon_force,
-            measures: genu_eval::clinical_measures(&self.knee, &self.poses),
+            measures: genu_kinematics::measures::clinical_measures(&self.knee, &self.poses),
             tibia_translation: {
                 let j = &self.model.joints[self.tf_joint];
                 let x_fm = self.poses.joint_frame[self.tf_joint].inverse()

@@ -22,6 +22,7 @@ use std::fmt::Write;
 use std::path::{Path, PathBuf};
 
 use genu_eval::evaluation::{Condition, ReferenceRow};
+use genu_eval::measures::Measure;
 use svg::{escape, LineStyle, Plot, Series, SeriesKind};
 
 #[derive(Debug, thiserror::Error)]
@@ -48,27 +49,9 @@ fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> ReportError + '_ {
     }
 }
 
-/// The 17 clinical measures plotted against TF flexion: (joint, column
-/// measure, unit, plain-language name).
-pub const MEASURES: [(&str, &str, &str, &str); 17] = [
-    ("TF", "ML_mm", "mm", "medial-lateral translation"),
-    ("TF", "AP_mm", "mm", "anterior-posterior translation"),
-    ("TF", "SI_mm", "mm", "superior-inferior translation"),
-    ("TF", "AA_deg", "deg", "adduction-abduction"),
-    ("TF", "IE_deg", "deg", "internal-external rotation"),
-    ("PF", "ML_mm", "mm", "medial-lateral translation"),
-    ("PF", "AP_mm", "mm", "anterior-posterior translation"),
-    ("PF", "SI_mm", "mm", "superior-inferior translation"),
-    ("PF", "FE_deg", "deg", "flexion-extension"),
-    ("PF", "AA_deg", "deg", "adduction-abduction (tilt)"),
-    ("PF", "IE_deg", "deg", "internal-external rotation"),
-    ("PT", "ML_mm", "mm", "medial-lateral translation"),
-    ("PT", "AP_mm", "mm", "anterior-posterior translation"),
-    ("PT", "SI_mm", "mm", "superior-inferior translation"),
-    ("PT", "FE_deg", "deg", "flexion-extension"),
-    ("PT", "AA_deg", "deg", "adduction-abduction (tilt)"),
-    ("PT", "IE_deg", "deg", "internal-external rotation"),
-];
+/// The 17 clinical measures plotted against TF flexion (the measures'
+/// one list, genu_kinematics::measures, without flexion).
+pub const MEASURES: &[Measure] = genu_eval::measures::SECONDARY_MEASURES;
 
 /// Per-trial files by name suffix; a trial is any `<trial><suffix>` found.
 pub const CLINICAL_MEASURES: &str = "_clinical_measures.csv";
@@ -633,8 +616,14 @@ fn measures_section(inputs: &Inputs, p: &mut Problems) -> String {
     h.push_str(&legend(&items));
     for joint in ["TF", "PF", "PT"] {
         h.push_str("<div class=\"plots\">");
-        for (j, m, unit, what) in MEASURES.iter().filter(|(j, ..)| *j == joint) {
-            h.push_str(&svg::render(&measure_plot(inputs, j, m, unit, what)));
+        for m in MEASURES.iter().filter(|m| m.joint == joint) {
+            h.push_str(&svg::render(&measure_plot(
+                inputs,
+                m.joint,
+                m.name,
+                m.unit,
+                m.description,
+            )));
         }
         h.push_str("</div>\n");
     }
@@ -671,11 +660,11 @@ fn other_trials_measures(inputs: &Inputs, p: &mut Problems) -> String {
             for (unit, kind) in [("mm", "translations"), ("deg", "rotations")] {
                 let mut columns: Vec<(String, String)> = MEASURES
                     .iter()
-                    .filter(|(j, _, u, _)| *j == joint && *u == unit)
-                    .map(|(j, c, ..)| {
+                    .filter(|m| m.joint == joint && m.unit == unit)
+                    .map(|m| {
                         (
-                            format!("{j}_{c}"),
-                            c.split('_').next().unwrap_or(c).to_string(),
+                            m.column(),
+                            m.name.split('_').next().unwrap_or(m.name).to_string(),
                         )
                     })
                     .collect();

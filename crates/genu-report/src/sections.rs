@@ -968,8 +968,9 @@ pub fn mri_section(inputs: &Inputs, p: &mut Problems) -> String {
             )));
         }
         let mut absent = Vec::new();
-        for (joint, measure, unit, what) in MEASURES.iter().filter(|(j, ..)| *j != "PT") {
-            let c = format!("{joint}_{measure}");
+        for m in MEASURES.iter().filter(|m| m.joint != "PT") {
+            let (joint, measure, unit, what) = (m.joint, m.name, m.unit, m.description);
+            let c = m.column();
             let (pred, meas) = (
                 tab.column(&format!("{c}_predicted")),
                 tab.column(&format!("{c}_measured")),

@@ -254,8 +254,8 @@ fn write_mri(root: &Path) {
     std::fs::create_dir_all(&dir).unwrap();
     let measures: Vec<String> = MEASURES
         .iter()
-        .filter(|(j, ..)| *j != "PT")
-        .map(|(j, m, ..)| format!("{j}_{m}"))
+        .filter(|m| m.joint != "PT")
+        .map(|m| m.column())
         .collect();
     let mut header = strings(&["frame", "TF_flexion_deg"]);
     for m in &measures {
@@ -298,7 +298,7 @@ fn synthetic_results(tag: &str, fdk: bool) -> PathBuf {
     let root = temp_dir(tag);
     let header: Vec<String> = std::iter::once("time_s".to_string())
         .chain(std::iter::once("TF_flexion_deg".to_string()))
-        .chain(MEASURES.iter().map(|(j, m, ..)| format!("{j}_{m}")))
+        .chain(MEASURES.iter().map(|m| m.column()))
         .collect();
     for (folder, name, peak, n, offset) in TRIALS {
         let dir = root.join(folder);
@@ -341,7 +341,10 @@ fn synthetic_results(tag: &str, fdk: bool) -> PathBuf {
 
 fn reference_file(root: &Path) -> PathBuf {
     let mut text = String::from("joint,measure,condition,mean,sd\n");
-    for (j, m, ..) in MEASURES {
+    for &genu_eval::measures::Measure {
+        joint: j, name: m, ..
+    } in MEASURES
+    {
         for c in [20, 45, 60, 90] {
             text += &format!("{j},{m},{c},{},{}\n", c as f64 * 0.05, 1.5);
         }
@@ -487,8 +490,8 @@ fn every_measure_has_a_plot_with_a_model_band_and_the_table_has_every_row() {
     assert_self_contained(&html);
 
     assert_eq!(MEASURES.len(), 17);
-    for (j, m, ..) in MEASURES {
-        let id = format!("{j}_{m}");
+    for measure in MEASURES {
+        let id = measure.column();
         let svg = svg_of(&html, &id).unwrap_or_else(|| panic!("no plot {id}"));
         // Two lunge trials as thin lines, not the walk; the downward phase
         // only: up to the peak frame of a 21- and a 15-frame half sine
@@ -513,7 +516,11 @@ fn every_measure_has_a_plot_with_a_model_band_and_the_table_has_every_row() {
             "{id}"
         );
         assert!(svg.contains("TF flexion (deg)"));
-        let unit = if m.ends_with("_mm") { "(mm)" } else { "(deg)" };
+        let unit = if measure.unit == "mm" {
+            "(mm)"
+        } else {
+            "(deg)"
+        };
         assert!(svg.contains(unit), "{id} has no unit");
     }
     // The walk: its measures against time, per joint translations and rotations.
@@ -651,10 +658,7 @@ fn fdk_outputs_run_metadata_and_dynamic_mri_render_plots_with_data() {
         "unexpected error in the report"
     );
 
-    let mut expected: Vec<String> = MEASURES
-        .iter()
-        .map(|(j, m, ..)| format!("{j}_{m}"))
-        .collect();
+    let mut expected: Vec<String> = MEASURES.iter().map(|m| m.column()).collect();
     expected.extend(
         ["TF", "PF", "PT"]
             .iter()
@@ -685,8 +689,8 @@ fn fdk_outputs_run_metadata_and_dynamic_mri_render_plots_with_data() {
         expected.extend(
             MEASURES
                 .iter()
-                .filter(|(j, ..)| *j != "PT")
-                .map(|(j, m, ..)| format!("mri_{c}_{j}_{m}")),
+                .filter(|m| m.joint != "PT")
+                .map(|m| format!("mri_{c}_{}", m.column())),
         );
     }
     let mut found = plot_ids(&html);

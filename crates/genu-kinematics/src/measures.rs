@@ -18,7 +18,7 @@
 //! A left knee is mirrored through the sagittal plane: ML, AA and IE change
 //! sign so that every measure keeps its clinical meaning on both sides.
 
-use genu_kinematics::Poses;
+use crate::Poses;
 use genu_model::{BodyFrame, Knee};
 use nalgebra::{Isometry3, Point3, Vector3};
 
@@ -52,6 +52,108 @@ pub struct ClinicalMeasures {
     pub pf: Patellar,
     /// Patella in the tibial frame.
     pub pt: Patellar,
+}
+
+/// One clinical measure as the outputs name it: `<joint>_<name>` (e.g.
+/// TF_AP_mm), in report units (mm, deg).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Measure {
+    /// "TF" (tibiofemoral), "PF" (patellofemoral) or "PT" (patellotibial).
+    pub joint: &'static str,
+    /// The measure and its unit, e.g. "AP_mm".
+    pub name: &'static str,
+    /// "mm" or "deg".
+    pub unit: &'static str,
+    /// What it is, for plot titles.
+    pub description: &'static str,
+}
+
+impl Measure {
+    /// The column name `<joint>_<name>`.
+    pub fn column(&self) -> String {
+        format!("{}_{}", self.joint, self.name)
+    }
+}
+
+const fn measure(
+    joint: &'static str,
+    name: &'static str,
+    unit: &'static str,
+    description: &'static str,
+) -> Measure {
+    Measure {
+        joint,
+        name,
+        unit,
+        description,
+    }
+}
+
+/// Every measure the outputs carry, TF flexion first: the one list that
+/// output headers, evaluation and report read.
+pub const MEASURES: [Measure; 18] = [
+    measure("TF", "flexion_deg", "deg", "flexion"),
+    measure("TF", "ML_mm", "mm", "medial-lateral translation"),
+    measure("TF", "AP_mm", "mm", "anterior-posterior translation"),
+    measure("TF", "SI_mm", "mm", "superior-inferior translation"),
+    measure("TF", "AA_deg", "deg", "adduction-abduction"),
+    measure("TF", "IE_deg", "deg", "internal-external rotation"),
+    measure("PF", "ML_mm", "mm", "medial-lateral translation"),
+    measure("PF", "AP_mm", "mm", "anterior-posterior translation"),
+    measure("PF", "SI_mm", "mm", "superior-inferior translation"),
+    measure("PF", "FE_deg", "deg", "flexion-extension"),
+    measure("PF", "AA_deg", "deg", "adduction-abduction (tilt)"),
+    measure("PF", "IE_deg", "deg", "internal-external rotation"),
+    measure("PT", "ML_mm", "mm", "medial-lateral translation"),
+    measure("PT", "AP_mm", "mm", "anterior-posterior translation"),
+    measure("PT", "SI_mm", "mm", "superior-inferior translation"),
+    measure("PT", "FE_deg", "deg", "flexion-extension"),
+    measure("PT", "AA_deg", "deg", "adduction-abduction (tilt)"),
+    measure("PT", "IE_deg", "deg", "internal-external rotation"),
+];
+
+/// The measures other than TF flexion (the abscissa of most plots).
+pub const SECONDARY_MEASURES: &[Measure] = match MEASURES.split_first() {
+    Some((_, rest)) => rest,
+    None => &[],
+};
+
+impl ClinicalMeasures {
+    /// The value of measure `name` (e.g. "AP_mm") of `joint` ("TF", "PF",
+    /// "PT") in report units (mm, deg); None for an unknown one.
+    pub fn value(&self, joint: &str, name: &str) -> Option<f64> {
+        let patellar = |p: &Patellar| match name {
+            "ML_mm" => Some(p.ml * 1e3),
+            "AP_mm" => Some(p.ap * 1e3),
+            "SI_mm" => Some(p.si * 1e3),
+            "FE_deg" => Some(p.fe.to_degrees()),
+            "AA_deg" => Some(p.aa.to_degrees()),
+            "IE_deg" => Some(p.ie.to_degrees()),
+            _ => None,
+        };
+        match joint {
+            "TF" => match name {
+                "flexion_deg" => Some(self.tf.flexion.to_degrees()),
+                "ML_mm" => Some(self.tf.ml * 1e3),
+                "AP_mm" => Some(self.tf.ap * 1e3),
+                "SI_mm" => Some(self.tf.si * 1e3),
+                "AA_deg" => Some(self.tf.aa.to_degrees()),
+                "IE_deg" => Some(self.tf.ie.to_degrees()),
+                _ => None,
+            },
+            "PF" => patellar(&self.pf),
+            "PT" => patellar(&self.pt),
+            _ => None,
+        }
+    }
+
+    /// The values of [`MEASURES`], in its order.
+    pub fn row(&self) -> [f64; 18] {
+        MEASURES.map(|m| {
+            self.value(m.joint, m.name)
+                .expect("every listed measure has a value")
+        })
+    }
 }
 
 fn frame_in_ground(poses: &Poses, f: &BodyFrame) -> Isometry3<f64> {
