@@ -23,6 +23,7 @@
 //! ```
 
 pub mod c3d;
+pub mod check;
 pub mod csv;
 mod data;
 mod error;

@@ -86,6 +86,7 @@ pub fn read_trc(path: impl AsRef<Path>) -> Result<MarkerData, IoError> {
             ));
         }
     }
+    crate::check::unique_labels(path, "line 4 (marker names)", &names)?;
     let nm = names.len();
     let axes = fields(lines[4])
         .into_iter()
@@ -100,6 +101,7 @@ pub fn read_trc(path: impl AsRef<Path>) -> Result<MarkerData, IoError> {
     let want = 2 + 3 * nm;
     let mut times = Vec::new();
     let mut frames = Vec::new();
+    let mut frame_lines = Vec::new();
     for (i, line) in lines.iter().enumerate().skip(5) {
         if line.trim().is_empty() {
             continue;
@@ -157,13 +159,18 @@ pub fn read_trc(path: impl AsRef<Path>) -> Result<MarkerData, IoError> {
         }
         times.push(t);
         frames.push(fr);
+        frame_lines.push(lno);
     }
-    Ok(MarkerData {
+    let row = |r: usize| format!("line {}, frame {}", frame_lines[r], r + 1);
+    crate::check::times(path, &times, Some(("line 3, DataRate", rate)), row)?;
+    let markers = MarkerData {
         names,
         rate,
         times,
         frames,
-    })
+    };
+    crate::check::marker_magnitudes(path, &markers, "line 3, Units", units)?;
+    Ok(markers)
 }
 
 /// Write a TRC in millimetres (missing markers as empty fields, as motion-capture
@@ -336,7 +343,9 @@ pub fn read_sto(path: impl AsRef<Path>) -> Result<Table, IoError> {
         }
     }
     table.labels = labels[1..].to_vec();
+    crate::check::unique_labels(path, &format!("line {lab_line} (column labels)"), &labels)?;
     let nc = labels.len();
+    let mut row_lines = Vec::new();
     for (i, line) in lines {
         if line.trim().is_empty() {
             continue;
@@ -361,7 +370,11 @@ pub fn read_sto(path: impl AsRef<Path>) -> Result<Table, IoError> {
         }
         table.time.push(row[0]);
         table.rows.push(row[1..].to_vec());
+        row_lines.push(i + 1);
     }
+    crate::check::times(path, &table.time, None, |r| {
+        format!("line {}, column 'time'", row_lines[r])
+    })?;
     if let Some(nr) = n_rows {
         if table.rows.len() < nr {
             return Err(IoError::format(
@@ -561,6 +574,17 @@ pub fn read_external_loads(path: impl AsRef<Path>) -> Result<ExternalLoads, IoEr
             "no ExternalForce entries",
         ));
     }
+    // A force listed twice acts twice: the load doubles.
+    for (field, key) in [
+        (
+            "name",
+            (|f: &ExternalForce| f.name.clone()) as fn(&ExternalForce) -> String,
+        ),
+        ("force_identifier", |f| f.force_identifier.clone()),
+    ] {
+        let keys: Vec<String> = loads.forces.iter().map(key).collect();
+        crate::check::unique_labels(path, &format!("ExternalForce {field}"), &keys)?;
+    }
     for f in &loads.forces {
         if f.force_identifier.is_empty() {
             return Err(IoError::format(
@@ -670,10 +694,7 @@ pub fn plate_from_table(
     } else {
         loaded.iter().copied().sum::<Vec3>() / loaded.len() as f64
     };
-    // The median step: exported files sometimes end on an uneven step.
-    let mut steps: Vec<f64> = table.time.windows(2).map(|w| w[1] - w[0]).collect();
-    steps.sort_by(f64::total_cmp);
-    let rate = steps.get(steps.len() / 2).map_or(0.0, |dt| 1.0 / dt);
+    let rate = crate::check::median_step(&table.time).map_or(0.0, |dt| 1.0 / dt);
     let mut plate = ForcePlate {
         name: f.name.clone(),
         rate,
@@ -685,6 +706,9 @@ pub fn plate_from_table(
         centre,
         geometry: None,
     };
+    crate::check::ground_reaction(path, &plate, |r| {
+        format!("row {} (time {} s)", r + 1, table.time[r])
+    })?;
     crate::signal::hold_nan_cop(&mut plate);
     Ok(plate)
 }

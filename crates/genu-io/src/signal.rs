@@ -309,16 +309,9 @@ pub fn guard_cop(plate: &mut ForcePlate, threshold_n: f64, policy: CopPolicy) ->
     below
 }
 
-/// Replace NaN COP (and NaN force or moment, by zero) as in [`guard_cop`].
+/// Replace NaN COP as in [`guard_cop`] (forces and moments are finite: the
+/// readers refuse anything else).
 pub(crate) fn hold_nan_cop(plate: &mut ForcePlate) {
-    for i in 0..plate.force.len() {
-        if !plate.force[i].iter().all(|v| v.is_finite()) {
-            plate.force[i] = Vec3::zeros();
-        }
-        if !plate.free_moment[i].iter().all(|v| v.is_finite()) {
-            plate.free_moment[i] = Vec3::zeros();
-        }
-    }
     guard_cop(plate, f64::MIN_POSITIVE, CopPolicy::Hold);
 }
 

@@ -171,6 +171,7 @@ pub fn read_c3d_bytes(bytes: &[u8], path: &Path) -> Result<C3dTrial, IoError> {
     while names.len() < n_points {
         names.push(format!("unlabelled{}", names.len() + 1));
     }
+    crate::check::unique_labels(path, "parameter POINT:LABELS", &names)?;
 
     // Analog layout.
     let n_analog = params
@@ -189,6 +190,15 @@ pub fn read_c3d_bytes(bytes: &[u8], path: &Path) -> Result<C3dTrial, IoError> {
             format!("{n_analog} analog channels but no analog rate"),
         ));
     };
+    if analog_rate > 0.0 && spf > 0 {
+        let implied = rate * spf as f64;
+        if (analog_rate - implied).abs() > crate::check::RATE_TOLERANCE * analog_rate {
+            return Err(err(
+                "parameter ANALOG:RATE",
+                format!("{analog_rate} Hz, but POINT:RATE {rate} Hz with {spf} analog samples per frame means {implied} Hz"),
+            ));
+        }
+    }
     let analog_rate = if analog_rate > 0.0 {
         analog_rate
     } else {
@@ -291,19 +301,22 @@ pub fn read_c3d_bytes(bytes: &[u8], path: &Path) -> Result<C3dTrial, IoError> {
         samples,
     };
 
+    crate::check::marker_magnitudes(path, &markers, "parameter POINT:UNITS", &point_units)?;
     let mut plates = Vec::new();
     let mut forces = Vec::new();
     let mut plate_errors = Vec::new();
     for (i, g) in plate_geometry(&params, to_m, n_analog, path) {
         match g {
             Ok(g) => {
-                forces.push(plate_reaction(
-                    &g,
-                    &analog,
-                    to_m,
-                    t0,
-                    &format!("FP{}", i + 1),
-                ));
+                let plate = plate_reaction(&g, &analog, to_m, t0, &format!("FP{}", i + 1));
+                crate::check::ground_reaction(path, &plate, |s| {
+                    format!(
+                        "analog sample {} (frame {})",
+                        s + 1,
+                        first_frame + s / spf.max(1)
+                    )
+                })?;
+                forces.push(plate);
                 plates.push(g);
             }
             Err(e) => plate_errors.push(e.to_string()),
