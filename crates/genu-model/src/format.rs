@@ -38,11 +38,23 @@ pub fn to_toml_string(model: &Model) -> Result<String, FormatError> {
 }
 
 /// Reads a model from TOML text; `origin` names the source in messages.
+/// Keys the model does not read are refused (as trial.toml does), so that a
+/// misspelt field is not silently replaced by its default.
 pub fn from_toml_str(text: &str, origin: &Path) -> Result<Model, FormatError> {
-    let model: Model = toml::from_str(text).map_err(|e| FormatError::Parse {
+    let parse = |message: String| FormatError::Parse {
         file: origin.to_path_buf(),
-        message: e.to_string(),
-    })?;
+        message,
+    };
+    let model: Model = toml::from_str(text).map_err(|e| parse(e.to_string()))?;
+    let input: toml::Value = toml::from_str(text).map_err(|e| parse(e.to_string()))?;
+    let echo = toml::Value::try_from(&model).map_err(|e| FormatError::Serialise(e.to_string()))?;
+    let unknown = crate::validate::unknown_keys(&input, &echo);
+    if !unknown.is_empty() {
+        return Err(parse(format!(
+            "unknown key(s) {}: not fields of the model format (misspelt?)",
+            unknown.join(", ")
+        )));
+    }
     model.finish().map_err(|source| FormatError::Model {
         file: origin.to_path_buf(),
         source,

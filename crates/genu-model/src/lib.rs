@@ -11,6 +11,7 @@ pub mod function;
 pub mod mesh;
 pub mod model;
 pub mod osim;
+mod validate;
 pub mod xml;
 
 pub use function::Function;

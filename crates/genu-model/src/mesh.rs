@@ -99,10 +99,13 @@ fn is_binary(bytes: &[u8]) -> bool {
 
 fn binary_corners(bytes: &[u8]) -> Result<Vec<[f32; 3]>, String> {
     let n = u32::from_le_bytes([bytes[80], bytes[81], bytes[82], bytes[83]]) as usize;
-    if bytes.len() < 84 + 50 * n {
+    // Fewer bytes: a truncated file. Whole triangles beyond the count: a
+    // count that lost some (a few trailing bytes some writers add are fine).
+    let held = bytes.len().saturating_sub(84) / 50;
+    if held != n {
         return Err(format!(
-            "binary STL declares {n} triangles but holds only {}",
-            (bytes.len().saturating_sub(84)) / 50
+            "binary STL header (bytes 80-83) declares {n} triangles but the file size ({} bytes) holds {held}",
+            bytes.len()
         ));
     }
     let f = |o: usize| f32::from_le_bytes([bytes[o], bytes[o + 1], bytes[o + 2], bytes[o + 3]]);

@@ -461,6 +461,13 @@ pub enum ModelError {
         owner: String,
         source: FunctionError,
     },
+    /// A value without physical sense (NaN, a negative mass, an inverted range).
+    #[error("{component}: {field} {message}")]
+    Invalid {
+        component: String,
+        field: String,
+        message: String,
+    },
 }
 
 fn index_names<'a>(
@@ -498,6 +505,7 @@ impl Model {
     /// Checks the model, sorts joints parent-first, resolves names to indices
     /// and prepares functions. Every constructor of a model ends here.
     pub fn finish(mut self) -> Result<Model, ModelError> {
+        crate::validate::check(&self)?;
         let bodies = index_names("body", self.bodies.iter().map(|b| b.name.as_str()))?;
         let coordinates = index_names(
             "coordinate",

@@ -1,0 +1,358 @@
+//! The physical sense of a model's values, checked by `Model::finish` for
+//! every source (model.toml, OpenSim import): no NaN anywhere, infinity only
+//! where a field means "no bound", masses, lengths and stiffnesses positive,
+//! ranges ordered. Each failure names the component and the field.
+
+use std::f64::consts::FRAC_PI_2;
+
+use crate::model::{Coordinate, Model, ModelError, WrapShape};
+
+/// Fields where +inf is a value: "no upper bound".
+const UNBOUNDED_FIELDS: &[&str] = &["max_thickness"];
+
+/// A rule a value must obey, with the words that say it.
+#[derive(Clone, Copy)]
+enum Rule {
+    Positive,
+    NotNegative,
+    /// `lo <= v < hi`.
+    Within(f64, f64),
+}
+
+impl Rule {
+    fn holds(self, v: f64) -> bool {
+        match self {
+            Rule::Positive => v > 0.0,
+            Rule::NotNegative => v >= 0.0,
+            Rule::Within(lo, hi) => (lo..hi).contains(&v),
+        }
+    }
+    fn words(self) -> String {
+        match self {
+            Rule::Positive => "positive".into(),
+            Rule::NotNegative => "zero or positive".into(),
+            Rule::Within(lo, hi) => format!("in [{lo}, {hi})"),
+        }
+    }
+}
+
+fn invalid(component: String, field: &str, message: String) -> ModelError {
+    ModelError::Invalid {
+        component,
+        field: field.to_string(),
+        message,
+    }
+}
+
+/// Every check; the first failure is returned.
+pub(crate) fn check(model: &Model) -> Result<(), ModelError> {
+    finite_values(model)?;
+    let g = nalgebra::Vector3::from(model.gravity).norm();
+    if !(g > 0.0) {
+        return Err(invalid(
+            format!("model '{}'", model.name),
+            "gravity",
+            "is zero: the model has no vertical".into(),
+        ));
+    }
+    let mut values: Vec<(String, &str, f64, Rule)> = Vec::new();
+    // Pairs of fields whose first may not exceed its second.
+    let mut ordered: Vec<(String, [&str; 2], [f64; 2])> = Vec::new();
+    for (i, b) in model.bodies.iter().enumerate() {
+        // Ground (the first body) carries no mass.
+        let mass_rule = if i == 0 {
+            Rule::NotNegative
+        } else {
+            Rule::Positive
+        };
+        let c = format!("body '{}'", b.name);
+        values.push((c.clone(), "mass", b.mass, mass_rule));
+        for (k, v) in b.inertia[..3].iter().enumerate() {
+            values.push((
+                c.clone(),
+                ["inertia Ixx", "inertia Iyy", "inertia Izz"][k],
+                *v,
+                Rule::NotNegative,
+            ));
+        }
+    }
+    for m in &model.muscles {
+        let c = format!("muscle '{}'", m.name);
+        values.extend([
+            (
+                c.clone(),
+                "max_isometric_force",
+                m.max_isometric_force,
+                Rule::Positive,
+            ),
+            (
+                c.clone(),
+                "optimal_fiber_length",
+                m.optimal_fiber_length,
+                Rule::Positive,
+            ),
+            (
+                c.clone(),
+                "tendon_slack_length",
+                m.tendon_slack_length,
+                Rule::Positive,
+            ),
+            (
+                c.clone(),
+                "pennation_angle_at_optimal",
+                m.pennation_angle_at_optimal,
+                Rule::Within(0.0, FRAC_PI_2),
+            ),
+            (
+                c,
+                "max_contraction_velocity",
+                m.max_contraction_velocity,
+                Rule::Positive,
+            ),
+        ]);
+    }
+    for l in &model.ligaments {
+        let c = format!("ligament '{}'", l.name);
+        values.extend([
+            (
+                c.clone(),
+                "linear_stiffness",
+                l.linear_stiffness,
+                Rule::Positive,
+            ),
+            (c.clone(), "slack_length", l.slack_length, Rule::Positive),
+            (
+                c.clone(),
+                "transition_strain",
+                l.transition_strain,
+                Rule::Positive,
+            ),
+            (
+                c,
+                "damping_coefficient",
+                l.damping_coefficient,
+                Rule::NotNegative,
+            ),
+        ]);
+    }
+    for m in &model.contact_meshes {
+        let c = format!("contact mesh '{}'", m.name);
+        values.extend([
+            (
+                c.clone(),
+                "elastic_modulus",
+                m.elastic_modulus,
+                Rule::Positive,
+            ),
+            (
+                c.clone(),
+                "poissons_ratio",
+                m.poissons_ratio,
+                Rule::Within(0.0, 0.5),
+            ),
+            (c.clone(), "thickness", m.thickness, Rule::Positive),
+            (
+                c.clone(),
+                "min_thickness",
+                m.min_thickness,
+                Rule::NotNegative,
+            ),
+        ]);
+        ordered.push((
+            c,
+            ["min_thickness", "max_thickness"],
+            [m.min_thickness, m.max_thickness],
+        ));
+    }
+    for p in &model.contact_pairs {
+        let c = format!("contact pair '{}'", p.name);
+        values.push((c.clone(), "max_proximity", p.max_proximity, Rule::Positive));
+        ordered.push((
+            c,
+            ["min_proximity", "max_proximity"],
+            [p.min_proximity, p.max_proximity],
+        ));
+    }
+    for s in &model.coordinate_springs {
+        let c = format!("coordinate spring '{}'", s.name);
+        values.extend([
+            (c.clone(), "stiffness", s.stiffness, Rule::NotNegative),
+            (c, "viscosity", s.viscosity, Rule::NotNegative),
+        ]);
+    }
+    for w in &model.wrap_objects {
+        let c = format!("wrap object '{}'", w.name);
+        let dims: Vec<(&str, f64)> = match &w.shape {
+            WrapShape::Ellipsoid { dimensions } => {
+                dimensions.iter().map(|d| ("dimensions", *d)).collect()
+            }
+            WrapShape::Cylinder { radius, length } => {
+                vec![("radius", *radius), ("length", *length)]
+            }
+            WrapShape::Sphere { radius } => vec![("radius", *radius)],
+            WrapShape::Torus {
+                inner_radius,
+                outer_radius,
+            } => vec![
+                ("inner_radius", *inner_radius),
+                ("outer_radius", *outer_radius),
+            ],
+        };
+        values.extend(
+            dims.into_iter()
+                .map(|(f, v)| (c.clone(), f, v, Rule::Positive)),
+        );
+    }
+    for c in &model.coordinates {
+        ordered.push((
+            format!("coordinate '{}'", c.name),
+            ["range[0]", "range[1]"],
+            c.range,
+        ));
+    }
+    for (component, field, v, rule) in values {
+        if !rule.holds(v) {
+            return Err(invalid(
+                component,
+                field,
+                format!("is {v}; it must be {}", rule.words()),
+            ));
+        }
+    }
+    for (component, [lo_field, hi_field], [lo, hi]) in ordered {
+        if lo > hi {
+            return Err(invalid(
+                component,
+                hi_field,
+                format!("{hi} is below {lo_field} {lo}"),
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// No NaN in any number of the model, and no infinity outside
+/// [`UNBOUNDED_FIELDS`]: the model's own serialised form is walked, so
+/// every field is covered, present and future.
+fn finite_values(model: &Model) -> Result<(), ModelError> {
+    let value = toml::Value::try_from(model).map_err(|e| {
+        invalid(
+            format!("model '{}'", model.name),
+            "(all)",
+            format!("cannot be walked: {e}"),
+        )
+    })?;
+    walk(&value, &mut Vec::new())
+}
+
+fn walk(v: &toml::Value, path: &mut Vec<String>) -> Result<(), ModelError> {
+    match v {
+        toml::Value::Float(x) if !x.is_finite() => {
+            let field = path.last().cloned().unwrap_or_default();
+            let unbounded = UNBOUNDED_FIELDS.contains(&field.as_str()) && *x == f64::INFINITY;
+            if !unbounded {
+                let n = path.len().saturating_sub(1);
+                return Err(invalid(
+                    path[..n].join("."),
+                    &field,
+                    format!("is {x}; it must be a finite number"),
+                ));
+            }
+            Ok(())
+        }
+        toml::Value::Table(t) => {
+            for (k, x) in t {
+                path.push(k.clone());
+                walk(x, path)?;
+                path.pop();
+            }
+            Ok(())
+        }
+        toml::Value::Array(a) => {
+            let last = path.pop().unwrap_or_default();
+            for (i, x) in a.iter().enumerate() {
+                // Elements of a table array are named by their name when they have one.
+                let label = match x.get("name").and_then(|n| n.as_str()) {
+                    Some(n) => format!("{last} '{n}'"),
+                    None => format!("{last}[{i}]"),
+                };
+                path.push(label);
+                walk(x, path)?;
+                path.pop();
+            }
+            path.push(last);
+            Ok(())
+        }
+        _ => Ok(()),
+    }
+}
+
+/// Keys of `input` (a parsed model.toml) that the model does not read: those
+/// missing from `echo`, the model as it serialises itself. Table arrays are
+/// compared element by element, so the path names the element.
+pub(crate) fn unknown_keys(input: &toml::Value, echo: &toml::Value) -> Vec<String> {
+    let mut out = Vec::new();
+    compare(input, echo, &mut Vec::new(), &mut out);
+    out
+}
+
+fn compare(input: &toml::Value, echo: &toml::Value, path: &mut Vec<String>, out: &mut Vec<String>) {
+    match (input, echo) {
+        (toml::Value::Table(a), toml::Value::Table(b)) => {
+            for (k, x) in a {
+                path.push(k.clone());
+                match b.get(k) {
+                    Some(y) => compare(x, y, path, out),
+                    None => out.push(path.join(".")),
+                }
+                path.pop();
+            }
+        }
+        (toml::Value::Array(a), toml::Value::Array(b)) => {
+            let last = path.pop().unwrap_or_default();
+            for (i, (x, y)) in a.iter().zip(b).enumerate() {
+                let label = match x.get("name").and_then(|n| n.as_str()) {
+                    Some(n) => format!("{last} '{n}'"),
+                    None => format!("{last}[{i}]"),
+                };
+                path.push(label);
+                compare(x, y, path, out);
+                path.pop();
+            }
+            path.push(last);
+        }
+        _ => {}
+    }
+}
+
+impl Coordinate {
+    /// Checks a value of this coordinate read from a motion file (rad or m):
+    /// finite and, for a clamped coordinate, within its range; any coordinate
+    /// within its range widened by the range's width on either side (beyond
+    /// that, the unit is wrong: degrees read as radians, millimetres as metres).
+    pub fn check_value(&self, v: f64) -> Result<(), String> {
+        if !v.is_finite() {
+            return Err(format!("{v} is not a finite number"));
+        }
+        let [lo, hi] = self.range;
+        let w = if self.clamped { 0.0 } else { hi - lo };
+        let tol = 1e-9 * (1.0 + lo.abs().max(hi.abs()));
+        if v < lo - w - tol || v > hi + w + tol {
+            let (unit, shown) = match self.motion {
+                crate::MotionType::Rotational => ("deg", v.to_degrees()),
+                crate::MotionType::Translational => ("m", v),
+            };
+            let range = match self.motion {
+                crate::MotionType::Rotational => [lo.to_degrees(), hi.to_degrees()],
+                crate::MotionType::Translational => [lo, hi],
+            };
+            return Err(format!(
+                "{shown:.4} {unit} is far outside the range [{:.4}, {:.4}] {unit}{}: is the unit right (inDegrees)?",
+                range[0],
+                range[1],
+                if self.clamped { " of a clamped coordinate" } else { "" }
+            ));
+        }
+        Ok(())
+    }
+}
