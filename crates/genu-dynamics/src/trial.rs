@@ -96,12 +96,10 @@ pub fn kinematics_from_table(
             1.0
         };
         let x: Vec<f64> = table.rows.iter().map(|r| r[col] * scale).collect();
-        if let Some(f) = x.iter().position(|v| !v.is_finite()) {
-            return Err(DynamicsError::trial(
-                path,
-                format!("frame {f}, column '{}'", coord.name),
-                "not a finite number",
-            ));
+        for (f, v) in x.iter().enumerate() {
+            coord.check_value(*v).map_err(|m| {
+                DynamicsError::trial(path, format!("frame {f}, column '{}'", coord.name), m)
+            })?;
         }
         let bad = |e: String| DynamicsError::trial(path, format!("column '{}'", coord.name), e);
         let (value, velocity, acceleration) = match smoothing {

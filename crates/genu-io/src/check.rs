@@ -67,7 +67,7 @@ pub(crate) fn times(
                 path,
                 field,
                 format!(
-                    "{rate} Hz, but the time column steps {dt} s ({} Hz)",
+                    "{rate} Hz, but the time column steps {dt:.6} s ({:.3} Hz)",
                     1.0 / dt
                 ),
             ));

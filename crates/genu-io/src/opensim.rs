@@ -668,11 +668,13 @@ pub fn plate_from_table(
     };
     let force = zip(&col3(&f.force_identifier, true)?.unwrap_or_default());
     let n = force.len();
-    let mut cop = match col3(&f.point_identifier, false)? {
+    // An identifier given is a promise: its columns must be there (a
+    // misspelt one would silently put the force at the origin, without torque).
+    let mut cop = match col3(&f.point_identifier, !f.point_identifier.is_empty())? {
         Some(c) => zip(&c),
         None => vec![Vec3::zeros(); n],
     };
-    let free_moment = match col3(&f.torque_identifier, false)? {
+    let free_moment = match col3(&f.torque_identifier, !f.torque_identifier.is_empty())? {
         Some(c) => zip(&c),
         None => vec![Vec3::zeros(); n],
     };

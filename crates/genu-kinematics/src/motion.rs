@@ -13,12 +13,14 @@ pub enum MotionError {
         unknown: Vec<String>,
         known: String,
     },
-    #[error("{file}: row {row} (time {time} s), column '{column}' is not a finite number")]
-    NotFinite {
+    /// A value that cannot be the coordinate's: not finite, or far outside its range.
+    #[error("{file}: row {row} (time {time} s), column '{column}': {message}")]
+    Value {
         file: String,
         row: usize,
         time: f64,
         column: String,
+        message: String,
     },
 }
 
@@ -69,19 +71,21 @@ pub fn coordinates_from_table(
         let mut q = model.default_coordinates();
         for &(col, c) in &map {
             let v = row[col];
-            if !v.is_finite() {
-                return Err(MotionError::NotFinite {
-                    file: file.into(),
-                    row: r + 1,
-                    time: table.time.get(r).copied().unwrap_or(f64::NAN),
-                    column: table.labels[col].clone(),
-                });
-            }
-            q[c] = if degrees && model.coordinates[c].motion == MotionType::Rotational {
+            let coord = &model.coordinates[c];
+            q[c] = if degrees && coord.motion == MotionType::Rotational {
                 v.to_radians()
             } else {
                 v
             };
+            coord
+                .check_value(q[c])
+                .map_err(|message| MotionError::Value {
+                    file: file.into(),
+                    row: r + 1,
+                    time: table.time.get(r).copied().unwrap_or(f64::NAN),
+                    column: table.labels[col].clone(),
+                    message,
+                })?;
         }
         out.push(q);
     }

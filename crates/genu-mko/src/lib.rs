@@ -89,6 +89,7 @@
 
 pub mod calibrate;
 mod error;
+pub mod lab;
 pub mod markerset;
 pub mod process;
 pub mod solver;
@@ -98,8 +99,8 @@ pub use calibrate::{calibrate, Calibration};
 pub use error::MkoError;
 pub use markerset::MarkerDef;
 pub use process::{
-    kinematics, process_folder, solve_frames, solve_trial, write_outputs, write_processed,
-    Kinematics, Processed, TrialFit,
+    kinematics, load_folder, process_folder, solve_frames, solve_trial, write_outputs,
+    write_processed, Kinematics, LoadedFolder, Processed, TrialFit,
 };
 pub use solver::{CoordinateSpec, Coupling, FrameFit, Problem, Role, SolverSettings, Workspace};
 pub use trial::{

@@ -9,8 +9,9 @@ use genu_io::MarkerData;
 use genu_model::{Model, MotionType};
 
 use crate::calibrate::{calibrate, Calibration};
+use crate::lab::check_lab;
 use crate::markerset::{self, MarkerDef};
-use crate::solver::{FrameFit, Problem, SolverSettings, Workspace};
+use crate::solver::{CoordinateSpec, FrameFit, Problem, SolverSettings, Workspace};
 use crate::trial::{frames_in_set_order, load_trial, TrialConfig, TrialData};
 use crate::MkoError;
 
@@ -300,47 +301,124 @@ pub struct Processed {
     pub trials: Vec<(TrialData, TrialFit, Kinematics)>,
 }
 
-/// Processes a trial folder: reads every trial, calibrates on the standing
-/// trial (when configured), solves every dynamic trial and differentiates.
-pub fn process_folder(model: &Model, dir: &Path, cfg: &TrialConfig) -> Result<Processed, MkoError> {
+/// A trial folder read and checked, nothing solved yet: every file it
+/// names has been read and checked against the model, so that a damaged
+/// input fails before any solving.
+#[derive(Debug, Clone)]
+pub struct LoadedFolder {
+    /// The marker set (nominal).
+    pub set: Vec<MarkerDef>,
+    /// Coordinate roles, coupling table included.
+    pub spec: CoordinateSpec,
+    pub standing: Option<TrialData>,
+    /// Each dynamic trial with its frames' lab flags ([`check_lab`]).
+    pub dynamic: Vec<(TrialData, Vec<Option<String>>)>,
+}
+
+/// Reads every trial of a folder and checks it: the lab against the model
+/// ([`check_lab`]), plates usable, truth tables in the model's coordinates,
+/// weights, cut-off and coordinate roles valid.
+pub fn load_folder(model: &Model, dir: &Path, cfg: &TrialConfig) -> Result<LoadedFolder, MkoError> {
     let set = cfg.marker_set(model, dir)?;
     let spec = cfg
         .mko
         .with_coupling_table(model, dir)?
         .coordinate_spec(model);
+    let tw = cfg.calibration.technical_weight;
+    if !(tw.is_finite() && tw >= 0.0) {
+        return Err(MkoError::Config {
+            file: dir.join(crate::trial::TRIAL_FILE),
+            message: format!(
+                "[calibration] technical_weight is {tw}; it must be finite and not negative"
+            ),
+        });
+    }
+    let load = |entry, standing: bool| -> Result<(TrialData, Vec<Option<String>>), MkoError> {
+        let mut data = load_trial(cfg, dir, entry, &set)?;
+        let fail = |message: String| MkoError::Trial {
+            trial: data.name.clone(),
+            message,
+        };
+        if let Some(e) = data.plate_errors.first() {
+            return Err(fail(format!("a force plate cannot be used: {e}")));
+        }
+        if let Some(t) = &data.truth {
+            let file = dir.join(entry.truth.as_deref().unwrap_or_default());
+            genu_kinematics::motion::coordinates_from_table(model, t, &file.display().to_string())
+                .map_err(|e| fail(e.to_string()))?;
+        }
+        let weights = cfg.weights_for(&set, &data.markers.names)?;
+        Problem::new(model, set.clone(), weights, &spec)?;
+        let flags = check_lab(model, &data, standing)?;
+        if !standing {
+            let nyquist = data.markers.rate / 2.0;
+            let fc = cfg.mko.cutoff_hz;
+            if !(fc > 0.0 && fc < nyquist) {
+                return Err(fail(format!("[mko] cutoff_hz {fc} Hz must be positive and below the Nyquist frequency {nyquist} Hz of its markers")));
+            }
+            if cfg.mko.fill_gaps > 0 {
+                genu_io::signal::fill_marker_gaps(&mut data.markers, cfg.mko.fill_gaps);
+            }
+        }
+        Ok((data, flags))
+    };
+    let standing = match &cfg.standing {
+        Some(st) => Some(load(st, true)?.0),
+        None => None,
+    };
+    let dynamic = cfg
+        .dynamic
+        .iter()
+        .map(|e| load(e, false))
+        .collect::<Result<Vec<_>, _>>()?;
+    Ok(LoadedFolder {
+        set,
+        spec,
+        standing,
+        dynamic,
+    })
+}
+
+/// Processes a trial folder: reads and checks every trial ([`load_folder`]),
+/// calibrates on the standing trial (when configured), solves every dynamic
+/// trial (frames flagged by the lab checks stay flagged) and differentiates.
+pub fn process_folder(model: &Model, dir: &Path, cfg: &TrialConfig) -> Result<Processed, MkoError> {
+    let loaded = load_folder(model, dir, cfg)?;
+    let (set, spec) = (&loaded.set, &loaded.spec);
     let settings = cfg.mko.solver;
     let mut markers = set.clone();
     let mut calibration = None;
-    if let Some(st) = &cfg.standing {
-        let data = load_trial(cfg, dir, st, &set)?;
-        let weights = cfg.weights_for(&set, &data.markers.names)?;
-        if cfg.calibration.enabled {
-            let frames = frames_in_set_order(&data.markers, &set);
-            let cal = calibrate(
-                model,
-                &st.name,
-                &set,
-                &weights,
-                &spec,
-                &frames,
-                cfg.calibration.technical_weight,
-                &settings,
-            )?;
-            markers = cal.markers.clone();
-            calibration = Some(cal);
-        }
+    if let (Some(data), true) = (&loaded.standing, cfg.calibration.enabled) {
+        let weights = cfg.weights_for(set, &data.markers.names)?;
+        let frames = frames_in_set_order(&data.markers, set);
+        let cal = calibrate(
+            model,
+            &data.name,
+            set,
+            &weights,
+            spec,
+            &frames,
+            cfg.calibration.technical_weight,
+            &settings,
+        )?;
+        markers = cal.markers.clone();
+        calibration = Some(cal);
     }
     let mut trials = Vec::new();
-    for entry in &cfg.dynamic {
-        let mut data = load_trial(cfg, dir, entry, &set)?;
-        if cfg.mko.fill_gaps > 0 {
-            genu_io::signal::fill_marker_gaps(&mut data.markers, cfg.mko.fill_gaps);
-        }
+    for (data, lab_flags) in loaded.dynamic {
         let weights = cfg.weights_for(&markers, &data.markers.names)?;
-        let problem = Problem::new(model, markers.clone(), weights, &spec)?;
-        let fit = solve_trial(model, &problem, &entry.name, &data.markers, &settings);
+        let problem = Problem::new(model, markers.clone(), weights, spec)?;
+        let mut fit = solve_trial(model, &problem, &data.name, &data.markers, &settings);
+        for (frame, reason) in fit.frames.iter_mut().zip(lab_flags) {
+            if let Some(r) = reason {
+                frame.flag = Some(match frame.flag.take() {
+                    Some(f) => format!("{f}; {r}"),
+                    None => r,
+                });
+            }
+        }
         let kin = kinematics(&fit, cfg.mko.cutoff_hz).map_err(|e| MkoError::Trial {
-            trial: entry.name.clone(),
+            trial: data.name.clone(),
             message: format!("smoothed derivatives: {e}"),
         })?;
         trials.push((data, fit, kin));

@@ -298,11 +298,31 @@ impl TrialConfig {
             file: file.clone(),
             message: e.to_string(),
         })?;
+        let fail = |message: String| MkoError::Config {
+            file: file.clone(),
+            message,
+        };
         if cfg.dynamic.is_empty() && cfg.standing.is_none() {
-            return Err(MkoError::Config {
-                file,
-                message: "no [standing] and no [[dynamic]] trial".into(),
-            });
+            return Err(fail("no [standing] and no [[dynamic]] trial".into()));
+        }
+        if cfg.standing.is_none() && cfg.calibration.enabled {
+            return Err(fail("[calibration] is enabled (the default) but there is no [standing] trial to calibrate on: add [standing] or set enabled = false under [calibration]".into()));
+        }
+        // Outputs are named after the trials: two of one name overwrite each other.
+        let entries: Vec<&TrialEntry> = cfg.standing.iter().chain(&cfg.dynamic).collect();
+        for (i, e) in entries.iter().enumerate() {
+            if e.name.is_empty() || e.name.contains(['/', '\\']) || e.name.starts_with('.') {
+                return Err(fail(format!(
+                    "trial name '{}' cannot name output files",
+                    e.name
+                )));
+            }
+            if entries[..i].iter().any(|o| o.name == e.name) {
+                return Err(fail(format!(
+                    "two trials are named '{}'; their outputs would overwrite each other",
+                    e.name
+                )));
+            }
         }
         Ok(cfg)
     }
@@ -460,6 +480,7 @@ pub fn load_trial(
     if cfg.lab_frame != LabFrame::YUp {
         markers = markers.transformed(&rot, &zero);
     }
+    overlap(&markers, &plates, &entry.name, &file)?;
     let truth = match &entry.truth {
         Some(t) => Some(genu_io::opensim::read_sto(dir.join(t))?),
         None => None,
@@ -482,4 +503,36 @@ pub fn frames_in_set_order(data: &MarkerData, set: &[MarkerDef]) -> Vec<Vec<Opti
         .iter()
         .map(|fr| idx.iter().map(|i| i.and_then(|i| fr[i])).collect())
         .collect()
+}
+
+/// Every plate's samples must cover some of the marker frames: a plate
+/// recorded at other times would load the subject with someone else's steps.
+fn overlap(
+    markers: &MarkerData,
+    plates: &[ForcePlate],
+    trial: &str,
+    file: &Path,
+) -> Result<(), MkoError> {
+    let (Some(m0), Some(m1)) = (markers.times.first(), markers.times.last()) else {
+        return Err(MkoError::Trial {
+            trial: trial.to_string(),
+            message: format!("{}: no marker frames", file.display()),
+        });
+    };
+    for p in plates {
+        let (Some(p0), Some(p1)) = (p.times.first(), p.times.last()) else {
+            continue;
+        };
+        if p1 < m0 || p0 > m1 {
+            return Err(MkoError::Trial {
+                trial: trial.to_string(),
+                message: format!(
+                    "plate '{}' covers {p0} to {p1} s, the markers of {} cover {m0} to {m1} s: the times never overlap",
+                    p.name,
+                    file.display()
+                ),
+            });
+        }
+    }
+    Ok(())
 }

@@ -187,9 +187,10 @@ fn write_trial_dir(dir: &Path, trc_names: &[&str], set_names: &[(&str, &str)]) {
         0.0,
         5,
     );
+    // Markers apart (the reader refuses a body squeezed into a point: a unit error).
     for fr in &mut data.frames {
-        for p in fr.iter_mut() {
-            *p = Some(genu_io::Vec3::new(0.1, 0.9, 0.0));
+        for (i, p) in fr.iter_mut().enumerate() {
+            *p = Some(genu_io::Vec3::new(0.1 * (i + 1) as f64, 0.9, 0.0));
         }
     }
     genu_io::opensim::write_trc(dir.join("walk.trc"), &data).unwrap();
@@ -202,7 +203,7 @@ fn write_trial_dir(dir: &Path, trc_names: &[&str], set_names: &[(&str, &str)]) {
     std::fs::write(dir.join("markers.toml"), set).unwrap();
     std::fs::write(
         dir.join("trial.toml"),
-        "marker_set = \"markers.toml\"\n[[dynamic]]\nname = \"walk\"\nmarkers = \"walk.trc\"\n",
+        "marker_set = \"markers.toml\"\n[calibration]\nenabled = false\n[[dynamic]]\nname = \"walk\"\nmarkers = \"walk.trc\"\n",
     )
     .unwrap();
 }
@@ -294,7 +295,7 @@ fn file_labels_are_renamed_and_weighted() {
         &["R_ASIS", "LASI", "NOISE"],
         &[("RASI", "pelvis"), ("LASI", "pelvis")],
     );
-    let toml = "marker_set = \"markers.toml\"\nignore_markers = [\"NOISE\"]\n[rename]\nR_ASIS = \"RASI\"\n[weights]\nLASI = 2.5\n[[dynamic]]\nname = \"walk\"\nmarkers = \"walk.trc\"\n";
+    let toml = "marker_set = \"markers.toml\"\nignore_markers = [\"NOISE\"]\n[rename]\nR_ASIS = \"RASI\"\n[weights]\nLASI = 2.5\n[calibration]\nenabled = false\n[[dynamic]]\nname = \"walk\"\nmarkers = \"walk.trc\"\n";
     std::fs::write(dir.join("trial.toml"), toml).unwrap();
     let cfg = TrialConfig::read(&dir).unwrap();
     let set = cfg.marker_set(&model, &dir).unwrap();

@@ -242,18 +242,22 @@ fn finite_values(model: &Model) -> Result<(), ModelError> {
             format!("cannot be walked: {e}"),
         )
     })?;
-    walk(&value, &mut Vec::new())
+    walk(&value, &model.name, &mut Vec::new())
 }
 
-fn walk(v: &toml::Value, path: &mut Vec<String>) -> Result<(), ModelError> {
+fn walk(v: &toml::Value, model_name: &str, path: &mut Vec<String>) -> Result<(), ModelError> {
     match v {
         toml::Value::Float(x) if !x.is_finite() => {
             let field = path.last().cloned().unwrap_or_default();
             let unbounded = UNBOUNDED_FIELDS.contains(&field.as_str()) && *x == f64::INFINITY;
             if !unbounded {
                 let n = path.len().saturating_sub(1);
+                let component = match n {
+                    0 => format!("model '{}'", model_name),
+                    _ => path[..n].join("."),
+                };
                 return Err(invalid(
-                    path[..n].join("."),
+                    component,
                     &field,
                     format!("is {x}; it must be a finite number"),
                 ));
@@ -263,7 +267,7 @@ fn walk(v: &toml::Value, path: &mut Vec<String>) -> Result<(), ModelError> {
         toml::Value::Table(t) => {
             for (k, x) in t {
                 path.push(k.clone());
-                walk(x, path)?;
+                walk(x, model_name, path)?;
                 path.pop();
             }
             Ok(())
@@ -277,7 +281,7 @@ fn walk(v: &toml::Value, path: &mut Vec<String>) -> Result<(), ModelError> {
                     None => format!("{last}[{i}]"),
                 };
                 path.push(label);
-                walk(x, path)?;
+                walk(x, model_name, path)?;
                 path.pop();
             }
             path.push(last);
@@ -327,32 +331,37 @@ fn compare(input: &toml::Value, echo: &toml::Value, path: &mut Vec<String>, out:
 
 impl Coordinate {
     /// Checks a value of this coordinate read from a motion file (rad or m):
-    /// finite and, for a clamped coordinate, within its range; any coordinate
-    /// within its range widened by the range's width on either side (beyond
-    /// that, the unit is wrong: degrees read as radians, millimetres as metres).
+    /// finite, and within its range widened by the range's width on either
+    /// side. Files of other tools stray a little beyond the range, even of
+    /// clamped coordinates; beyond the widened range the unit is wrong
+    /// (degrees read as radians, millimetres as metres).
     pub fn check_value(&self, v: f64) -> Result<(), String> {
         if !v.is_finite() {
             return Err(format!("{v} is not a finite number"));
         }
         let [lo, hi] = self.range;
-        let w = if self.clamped { 0.0 } else { hi - lo };
-        let tol = 1e-9 * (1.0 + lo.abs().max(hi.abs()));
-        if v < lo - w - tol || v > hi + w + tol {
-            let (unit, shown) = match self.motion {
-                crate::MotionType::Rotational => ("deg", v.to_degrees()),
-                crate::MotionType::Translational => ("m", v),
-            };
-            let range = match self.motion {
-                crate::MotionType::Rotational => [lo.to_degrees(), hi.to_degrees()],
-                crate::MotionType::Translational => [lo, hi],
+        let w = hi - lo;
+        if v < lo - w || v > hi + w {
+            let (unit, k) = match self.motion {
+                crate::MotionType::Rotational => ("deg", 180.0 / std::f64::consts::PI),
+                crate::MotionType::Translational => ("m", 1.0),
             };
             return Err(format!(
-                "{shown:.4} {unit} is far outside the range [{:.4}, {:.4}] {unit}{}: is the unit right (inDegrees)?",
-                range[0],
-                range[1],
-                if self.clamped { " of a clamped coordinate" } else { "" }
+                "{} {unit} is far outside the range [{:.4}, {:.4}] {unit}: is the unit right (inDegrees)?",
+                short(v * k),
+                lo * k,
+                hi * k
             ));
         }
         Ok(())
+    }
+}
+
+/// A number for a message: four decimals, or an exponent when it is huge.
+fn short(x: f64) -> String {
+    if x.abs() < 1e6 {
+        format!("{x:.4}")
+    } else {
+        format!("{x:.3e}")
     }
 }
