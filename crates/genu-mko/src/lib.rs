@@ -17,7 +17,8 @@
 //!
 //! # Trial folder convention
 //! A folder holds `trial.toml` and the files it names (paths relative to the
-//! folder):
+//! folder; `docs/trial-format.md` has the full description and the checks
+//! made before solving):
 //!
 //! ```toml
 //! description = "what, who, when"

@@ -324,14 +324,16 @@ pub fn load_folder(model: &Model, dir: &Path, cfg: &TrialConfig) -> Result<Loade
         .mko
         .with_coupling_table(model, dir)?
         .coordinate_spec(model);
+    let config = |message: String| MkoError::Config {
+        file: dir.join(crate::trial::TRIAL_FILE),
+        message,
+    };
+    cfg.mko.solver.check().map_err(config)?;
     let tw = cfg.calibration.technical_weight;
     if !(tw.is_finite() && tw >= 0.0) {
-        return Err(MkoError::Config {
-            file: dir.join(crate::trial::TRIAL_FILE),
-            message: format!(
-                "[calibration] technical_weight is {tw}; it must be finite and not negative"
-            ),
-        });
+        return Err(config(format!(
+            "[calibration] technical_weight is {tw}; it must be finite and not negative"
+        )));
     }
     let load = |entry, standing: bool| -> Result<(TrialData, Vec<Option<String>>), MkoError> {
         let mut data = load_trial(cfg, dir, entry, &set)?;

@@ -74,6 +74,33 @@ impl Default for SolverSettings {
     }
 }
 
+impl SolverSettings {
+    /// Settings the solver can honour: at least one iteration, finite
+    /// tolerances not negative (a negative one never stops a frame before
+    /// its iteration cap).
+    pub fn check(&self) -> Result<(), String> {
+        for (name, v) in [
+            ("step_tolerance", self.step_tolerance),
+            ("cost_tolerance", self.cost_tolerance),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(format!(
+                    "[mko] {name} is {v}; it must be finite and not negative"
+                ));
+            }
+        }
+        for (name, v) in [
+            ("max_iterations", self.max_iterations),
+            ("first_frame_iterations", self.first_frame_iterations),
+        ] {
+            if v == 0 {
+                return Err(format!("[mko] {name} is 0; the solver needs at least one"));
+            }
+        }
+        Ok(())
+    }
+}
+
 /// The role of one coordinate.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Role {

@@ -839,6 +839,16 @@ fn walk_toml_damages() -> Vec<Damage> {
         d("wrong_value_type", |f| {
             f.replace(T, "cutoff_hz = 6.0", "cutoff_hz = \"6 Hz\"")
         }),
+        d("negative_step_tolerance", |f| {
+            f.replace(
+                T,
+                "cutoff_hz = 6.0",
+                "cutoff_hz = 6.0\nstep_tolerance = -1e-10",
+            )
+        }),
+        d("zero_iterations", |f| {
+            f.replace(T, "cutoff_hz = 6.0", "cutoff_hz = 6.0\nmax_iterations = 0")
+        }),
         d("trial_toml_missing", |f| f.remove(T)),
     ]
 }
