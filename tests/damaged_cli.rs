@@ -16,7 +16,7 @@ fn root() -> PathBuf {
 /// absolute.
 fn copy_trial(name: &str, tag: &str) -> PathBuf {
     let src = root().join("trials").join(name);
-    let dst = std::env::temp_dir().join(format!("genu_cli_{}_{tag}", std::process::id()));
+    let dst = std::env::temp_dir().join(format!("genu_cli_{}_{name}_{tag}", std::process::id()));
     std::fs::remove_dir_all(&dst).ok();
     std::fs::create_dir_all(&dst).unwrap();
     for e in std::fs::read_dir(&src).unwrap() {

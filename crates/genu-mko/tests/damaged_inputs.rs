@@ -128,6 +128,18 @@ fn d(name: &'static str, f: impl Fn(&mut Folder) + 'static) -> Damage {
     (name, Box::new(f))
 }
 
+/// Damages that each replace the first occurrence of a string of `file`:
+/// (name, old, new).
+fn substitutions(
+    file: &'static str,
+    table: &[(&'static str, &'static str, &'static str)],
+) -> Vec<Damage> {
+    table
+        .iter()
+        .map(|&(name, old, new)| d(name, move |f| f.replace(file, old, new)))
+        .collect()
+}
+
 /// The outcome of every case, for the report and the assertions.
 struct Suite {
     results: Vec<(Kind, &'static str, Loaded, Duration, Duration)>,
@@ -718,7 +730,129 @@ fn damaged_inputs_end_in_an_error_or_a_flag() {
 
 fn walk_toml_damages() -> Vec<Damage> {
     const T: &str = "trial.toml";
-    vec![
+    let mut v = substitutions(
+        T,
+        &[
+            (
+                "standing_named_as_the_dynamic_trial",
+                "name = \"static1\"",
+                "name = \"overground_17\"",
+            ),
+            (
+                "trial_name_with_a_slash",
+                "name = \"overground_17\"",
+                "name = \"../overground_17\"",
+            ),
+            (
+                "unknown_top_level_key",
+                "lab_frame =",
+                "lab_frmae = \"y_up\"\nlab_frame =",
+            ),
+            (
+                "unknown_key_in_mko",
+                "cutoff_hz = 6.0",
+                "cutoff_hz = 6.0\ncut_off = 8.0",
+            ),
+            (
+                "unknown_key_in_a_trial",
+                "grf = ",
+                "forces = \"x.mot\"\ngrf = ",
+            ),
+            (
+                "lab_frame_misspelt",
+                "lab_frame = \"y_up\"",
+                "lab_frame = \"yup\"",
+            ),
+            (
+                "lab_frame_z_up_for_y_up_files",
+                "lab_frame = \"y_up\"",
+                "lab_frame = \"z_up\"",
+            ),
+            (
+                "markers_file_misnamed",
+                "markers = \"overground_17.trc\"",
+                "markers = \"overground_18.trc\"",
+            ),
+            (
+                "markers_file_of_another_format",
+                "markers = \"overground_17.trc\"",
+                "markers = \"overground_17_grf.mot\"",
+            ),
+            (
+                "grf_without_external_loads",
+                "external_loads = \"overground_17_ext_loads.xml\"",
+                "",
+            ),
+            (
+                "external_loads_misnamed",
+                "_ext_loads.xml\"",
+                "_extloads.xml\"",
+            ),
+            (
+                "negative_weight",
+                "[standing]",
+                "[weights]\n\"R.Heel\" = -1.0\n\n[standing]",
+            ),
+            (
+                "nan_weight",
+                "[standing]",
+                "[weights]\n\"R.Heel\" = nan\n\n[standing]",
+            ),
+            (
+                "weight_of_an_unknown_marker",
+                "[standing]",
+                "[weights]\n\"R.Hell\" = 2.0\n\n[standing]",
+            ),
+            (
+                "rename_to_an_unknown_marker",
+                "[standing]",
+                "[rename]\n\"R.Heel\" = \"R.Hell\"\n\n[standing]",
+            ),
+            (
+                "negative_technical_weight",
+                "technical_weight = 1.0",
+                "technical_weight = -1.0",
+            ),
+            (
+                "cutoff_above_nyquist",
+                "cutoff_hz = 6.0",
+                "cutoff_hz = 600.0",
+            ),
+            ("cutoff_negative", "cutoff_hz = 6.0", "cutoff_hz = -6.0"),
+            (
+                "hold_an_unknown_coordinate",
+                "cutoff_hz = 6.0",
+                "cutoff_hz = 6.0\nhold = [\"knee_flx_r\"]",
+            ),
+            (
+                "coupling_table_missing",
+                "cutoff_hz = 6.0",
+                "cutoff_hz = 6.0\ncoupling_table = \"coupling.csv\"",
+            ),
+            (
+                "marker_set_missing",
+                "lab_frame =",
+                "marker_set = \"markers.toml\"\nlab_frame =",
+            ),
+            ("toml_syntax_error", "[mko]", "[mko"),
+            (
+                "wrong_value_type",
+                "cutoff_hz = 6.0",
+                "cutoff_hz = \"6 Hz\"",
+            ),
+            (
+                "negative_step_tolerance",
+                "cutoff_hz = 6.0",
+                "cutoff_hz = 6.0\nstep_tolerance = -1e-10",
+            ),
+            (
+                "zero_iterations",
+                "cutoff_hz = 6.0",
+                "cutoff_hz = 6.0\nmax_iterations = 0",
+            ),
+        ],
+    );
+    v.extend([
         d("two_dynamic_trials_of_one_name", |f| {
             let t = f.text(T);
             let a = t.find("[[dynamic]]").unwrap();
@@ -732,102 +866,11 @@ fn walk_toml_damages() -> Vec<Damage> {
             let b = t.find("[[dynamic]]").unwrap();
             f.write(T, format!("{}{}", &t[..a], &t[b..]))
         }),
-        d("standing_named_as_the_dynamic_trial", |f| {
-            f.replace(T, "name = \"static1\"", "name = \"overground_17\"")
-        }),
-        d("trial_name_with_a_slash", |f| {
-            f.replace(T, "name = \"overground_17\"", "name = \"../overground_17\"")
-        }),
-        d("unknown_top_level_key", |f| {
-            f.replace(T, "lab_frame =", "lab_frmae = \"y_up\"\nlab_frame =")
-        }),
-        d("unknown_key_in_mko", |f| {
-            f.replace(T, "cutoff_hz = 6.0", "cutoff_hz = 6.0\ncut_off = 8.0")
-        }),
-        d("unknown_key_in_a_trial", |f| {
-            f.replace(T, "grf = ", "forces = \"x.mot\"\ngrf = ")
-        }),
-        d("lab_frame_misspelt", |f| {
-            f.replace(T, "lab_frame = \"y_up\"", "lab_frame = \"yup\"")
-        }),
-        d("lab_frame_z_up_for_y_up_files", |f| {
-            f.replace(T, "lab_frame = \"y_up\"", "lab_frame = \"z_up\"")
-        }),
-        d("markers_file_misnamed", |f| {
-            f.replace(
-                T,
-                "markers = \"overground_17.trc\"",
-                "markers = \"overground_18.trc\"",
-            )
-        }),
-        d("markers_file_of_another_format", |f| {
-            f.replace(
-                T,
-                "markers = \"overground_17.trc\"",
-                "markers = \"overground_17_grf.mot\"",
-            )
-        }),
-        d("grf_without_external_loads", |f| {
-            f.replace(T, "external_loads = \"overground_17_ext_loads.xml\"", "")
-        }),
-        d("external_loads_misnamed", |f| {
-            f.replace(T, "_ext_loads.xml\"", "_extloads.xml\"")
-        }),
         d("ignore_markers_dropped", |f| {
             let t = f.text(T);
             let a = t.find("ignore_markers").unwrap();
             let b = a + t[a..].find('\n').unwrap();
             f.write(T, format!("{}{}", &t[..a], &t[b..]))
-        }),
-        d("negative_weight", |f| {
-            f.replace(
-                T,
-                "[standing]",
-                "[weights]\n\"R.Heel\" = -1.0\n\n[standing]",
-            )
-        }),
-        d("nan_weight", |f| {
-            f.replace(T, "[standing]", "[weights]\n\"R.Heel\" = nan\n\n[standing]")
-        }),
-        d("weight_of_an_unknown_marker", |f| {
-            f.replace(T, "[standing]", "[weights]\n\"R.Hell\" = 2.0\n\n[standing]")
-        }),
-        d("rename_to_an_unknown_marker", |f| {
-            f.replace(
-                T,
-                "[standing]",
-                "[rename]\n\"R.Heel\" = \"R.Hell\"\n\n[standing]",
-            )
-        }),
-        d("negative_technical_weight", |f| {
-            f.replace(T, "technical_weight = 1.0", "technical_weight = -1.0")
-        }),
-        d("cutoff_above_nyquist", |f| {
-            f.replace(T, "cutoff_hz = 6.0", "cutoff_hz = 600.0")
-        }),
-        d("cutoff_negative", |f| {
-            f.replace(T, "cutoff_hz = 6.0", "cutoff_hz = -6.0")
-        }),
-        d("hold_an_unknown_coordinate", |f| {
-            f.replace(
-                T,
-                "cutoff_hz = 6.0",
-                "cutoff_hz = 6.0\nhold = [\"knee_flx_r\"]",
-            )
-        }),
-        d("coupling_table_missing", |f| {
-            f.replace(
-                T,
-                "cutoff_hz = 6.0",
-                "cutoff_hz = 6.0\ncoupling_table = \"coupling.csv\"",
-            )
-        }),
-        d("marker_set_missing", |f| {
-            f.replace(
-                T,
-                "lab_frame =",
-                "marker_set = \"markers.toml\"\nlab_frame =",
-            )
         }),
         d("no_trials", |f| {
             let t = f.text(T);
@@ -835,22 +878,9 @@ fn walk_toml_damages() -> Vec<Damage> {
             let b = t.find("[calibration]").unwrap();
             f.write(T, format!("{}{}", &t[..a], &t[b..]))
         }),
-        d("toml_syntax_error", |f| f.replace(T, "[mko]", "[mko")),
-        d("wrong_value_type", |f| {
-            f.replace(T, "cutoff_hz = 6.0", "cutoff_hz = \"6 Hz\"")
-        }),
-        d("negative_step_tolerance", |f| {
-            f.replace(
-                T,
-                "cutoff_hz = 6.0",
-                "cutoff_hz = 6.0\nstep_tolerance = -1e-10",
-            )
-        }),
-        d("zero_iterations", |f| {
-            f.replace(T, "cutoff_hz = 6.0", "cutoff_hz = 6.0\nmax_iterations = 0")
-        }),
         d("trial_toml_missing", |f| f.remove(T)),
-    ]
+    ]);
+    v
 }
 
 /// The lunges with one dynamic trial (lunge_45): the C3D cases read the
@@ -1124,148 +1154,156 @@ fn coordinate_damages() -> Vec<Damage> {
 
 fn model_toml_damages() -> Vec<Damage> {
     const M: &str = "model.toml";
-    vec![
-        d("unknown_top_level_key", |f| {
-            f.replace(M, "gravity = ", "colour = \"red\"\ngravity = ")
-        }),
-        d("unknown_key_in_a_body", |f| {
-            f.replace(
-                M,
+    let mut v = substitutions(
+        M,
+        &[
+            (
+                "unknown_top_level_key",
+                "gravity = ",
+                "colour = \"red\"\ngravity = ",
+            ),
+            (
+                "unknown_key_in_a_body",
                 "mass = 6.841477871443622",
                 "mass = 6.841477871443622\ndensity = 1000.0",
-            )
-        }),
-        d("unknown_key_in_a_muscle", |f| {
-            f.replace(
-                M,
+            ),
+            (
+                "unknown_key_in_a_muscle",
                 "max_isometric_force = 303.7",
                 "max_isometric_force = 303.7\nfiber_damping = 0.1",
-            )
-        }),
-        d("unknown_key_in_a_ligament", |f| {
-            f.replace(
-                M,
+            ),
+            (
+                "unknown_key_in_a_ligament",
                 "linear_stiffness = 500.0",
                 "linear_stiffness = 500.0\nstiffnes = 10.0",
-            )
-        }),
-        d("unknown_key_in_the_knee", |f| {
-            f.replace(M, "side = \"right\"", "side = \"right\"\nleg = \"left\"")
-        }),
-        d("unknown_key_in_a_contact_mesh", |f| {
-            f.replace(
-                M,
+            ),
+            (
+                "unknown_key_in_the_knee",
+                "side = \"right\"",
+                "side = \"right\"\nleg = \"left\"",
+            ),
+            (
+                "unknown_key_in_a_contact_mesh",
                 "poissons_ratio = 0.45",
                 "poissons_ratio = 0.45\nyoungs_modulus = 1.0",
-            )
-        }),
-        d("negative_mass", |f| {
-            f.replace(M, "mass = 6.841477871443622", "mass = -6.841477871443622")
-        }),
-        d("zero_mass", |f| {
-            f.replace(M, "mass = 6.841477871443622", "mass = 0.0")
-        }),
-        d("nan_mass", |f| {
-            f.replace(M, "mass = 6.841477871443622", "mass = nan")
-        }),
-        d("inf_max_isometric_force", |f| {
-            f.replace(
-                M,
+            ),
+            (
+                "negative_mass",
+                "mass = 6.841477871443622",
+                "mass = -6.841477871443622",
+            ),
+            ("zero_mass", "mass = 6.841477871443622", "mass = 0.0"),
+            ("nan_mass", "mass = 6.841477871443622", "mass = nan"),
+            (
+                "inf_max_isometric_force",
                 "max_isometric_force = 303.7",
                 "max_isometric_force = inf",
-            )
-        }),
-        d("negative_max_isometric_force", |f| {
-            f.replace(
-                M,
+            ),
+            (
+                "negative_max_isometric_force",
                 "max_isometric_force = 303.7",
                 "max_isometric_force = -303.7",
-            )
-        }),
-        d("negative_ligament_stiffness", |f| {
-            f.replace(M, "linear_stiffness = 500.0", "linear_stiffness = -500.0")
-        }),
-        d("zero_slack_length", |f| {
-            f.replace(
-                M,
+            ),
+            (
+                "negative_ligament_stiffness",
+                "linear_stiffness = 500.0",
+                "linear_stiffness = -500.0",
+            ),
+            (
+                "zero_slack_length",
                 "slack_length = 0.030749999999185186",
                 "slack_length = 0.0",
-            )
-        }),
-        d("zero_optimal_fiber_length", |f| {
-            f.replace(
-                M,
+            ),
+            (
+                "zero_optimal_fiber_length",
                 "optimal_fiber_length = 0.10463770501577838",
                 "optimal_fiber_length = 0.0",
-            )
-        }),
-        d("poissons_ratio_half", |f| {
-            f.replace(M, "poissons_ratio = 0.45", "poissons_ratio = 0.5")
-        }),
-        d("zero_elastic_modulus", |f| {
-            f.replace(M, "elastic_modulus = 5000000.0", "elastic_modulus = 0.0")
-        }),
-        d("negative_thickness", |f| {
-            f.replace(M, "thickness = 0.003", "thickness = -0.003")
-        }),
-        d("min_thickness_above_max", |f| {
-            f.replace(M, "min_thickness = 0.001", "min_thickness = 0.02")
-        }),
-        d("nan_max_thickness", |f| {
-            f.replace(M, "max_thickness = 0.01", "max_thickness = nan")
-        }),
-        d("min_proximity_above_max", |f| {
-            f.replace(M, "min_proximity = 0.0", "min_proximity = 0.05")
-        }),
-        d("negative_spring_viscosity", |f| {
-            f.replace(M, "viscosity = 0.1", "viscosity = -0.1")
-        }),
-        d("negative_wrap_dimension", |f| {
-            f.replace(
-                M,
+            ),
+            (
+                "poissons_ratio_half",
+                "poissons_ratio = 0.45",
+                "poissons_ratio = 0.5",
+            ),
+            (
+                "zero_elastic_modulus",
+                "elastic_modulus = 5000000.0",
+                "elastic_modulus = 0.0",
+            ),
+            (
+                "negative_thickness",
+                "thickness = 0.003",
+                "thickness = -0.003",
+            ),
+            (
+                "min_thickness_above_max",
+                "min_thickness = 0.001",
+                "min_thickness = 0.02",
+            ),
+            (
+                "nan_max_thickness",
+                "max_thickness = 0.01",
+                "max_thickness = nan",
+            ),
+            (
+                "min_proximity_above_max",
+                "min_proximity = 0.0",
+                "min_proximity = 0.05",
+            ),
+            (
+                "negative_spring_viscosity",
+                "viscosity = 0.1",
+                "viscosity = -0.1",
+            ),
+            (
+                "negative_wrap_dimension",
                 "dimensions = [0.06218437929280677",
                 "dimensions = [-0.06218437929280677",
-            )
-        }),
-        d("coordinate_range_inverted", |f| {
-            f.replace(
-                M,
+            ),
+            (
+                "coordinate_range_inverted",
                 "range = [-0.174532925199433, 2.79252680319093]",
                 "range = [2.79252680319093, -0.174532925199433]",
-            )
-        }),
-        d("nan_in_a_mass_center", |f| {
-            f.replace(
-                M,
+            ),
+            (
+                "nan_in_a_mass_center",
                 "mass_center = [-0.10678971290091625",
                 "mass_center = [nan",
-            )
-        }),
-        d("inf_in_a_marker_location", |f| {
-            f.replace(M, "location = [", "location = [inf, ")
-        }),
-        d("zero_gravity", |f| {
-            f.replace(
-                M,
+            ),
+            (
+                "inf_in_a_marker_location",
+                "location = [",
+                "location = [inf, ",
+            ),
+            (
+                "zero_gravity",
                 "gravity = [0.0, -9.80665, 0.0]",
                 "gravity = [0.0, 0.0, 0.0]",
-            )
-        }),
-        d("duplicated_body_name", |f| {
-            f.replace(M, "name = \"femur_r\"", "name = \"pelvis\"")
-        }),
-        d("joint_on_an_unknown_body", |f| {
-            f.replace(M, "body = \"pelvis\"", "body = \"pelvic\"")
-        }),
-        d("wrong_value_type", |f| {
-            f.replace(M, "mass = 6.841477871443622", "mass = \"heavy\"")
-        }),
+            ),
+            (
+                "duplicated_body_name",
+                "name = \"femur_r\"",
+                "name = \"pelvis\"",
+            ),
+            (
+                "joint_on_an_unknown_body",
+                "body = \"pelvis\"",
+                "body = \"pelvic\"",
+            ),
+            (
+                "wrong_value_type",
+                "mass = 6.841477871443622",
+                "mass = \"heavy\"",
+            ),
+        ],
+    );
+    v.extend([
         d("truncated", |f| {
             let t = f.text(M);
             f.write(M, &t[..t.len() / 2])
         }),
         d("empty_file", |f| f.write(M, "")),
-    ]
+    ]);
+    v
 }
 
 const STL: &str = "lenhart2015-R-patella-cartilage.stl";
@@ -1322,125 +1360,112 @@ fn stl_damages() -> Vec<Damage> {
 const OSIM: &str = "lenhart2015.osim";
 
 fn osim_damages() -> Vec<Damage> {
-    let sub =
-        |old: &'static str, new: &'static str| move |f: &mut Folder| f.replace(OSIM, old, new);
-    vec![
-        d(
-            "nan_mass",
-            sub("<mass>6.8414778714436224</mass>", "<mass>NaN</mass>"),
-        ),
-        d(
-            "negative_mass",
-            sub("<mass>8.2746970495258143</mass>", "<mass>-8.27</mass>"),
-        ),
-        d(
-            "inf_max_isometric_force",
-            sub(
+    let mut v = substitutions(
+        OSIM,
+        &[
+            (
+                "nan_mass",
+                "<mass>6.8414778714436224</mass>",
+                "<mass>NaN</mass>",
+            ),
+            (
+                "negative_mass",
+                "<mass>8.2746970495258143</mass>",
+                "<mass>-8.27</mass>",
+            ),
+            (
+                "inf_max_isometric_force",
                 "<max_isometric_force>303.69999999999999<",
                 "<max_isometric_force>inf<",
             ),
-        ),
-        d(
-            "negative_max_isometric_force",
-            sub(
+            (
+                "negative_max_isometric_force",
                 "<max_isometric_force>303.69999999999999<",
                 "<max_isometric_force>-303.7<",
             ),
-        ),
-        d(
-            "nan_mass_center",
-            sub(
+            (
+                "nan_mass_center",
                 "<mass_center>0 -0.1500352601468932 0<",
                 "<mass_center>0 nan 0<",
             ),
-        ),
-        d(
-            "nan_inertia",
-            sub("<inertia>0.12023256811614236 ", "<inertia>nan "),
-        ),
-        d(
-            "negative_inertia",
-            sub("<inertia>0.12023256811614236 ", "<inertia>-0.12 "),
-        ),
-        d(
-            "negative_ligament_stiffness",
-            sub("<linear_stiffness>500<", "<linear_stiffness>-500<"),
-        ),
-        d(
-            "inf_ligament_slack_length",
-            sub("<slack_length>0.030749999999185186<", "<slack_length>inf<"),
-        ),
-        d(
-            "negative_optimal_fiber_length",
-            sub(
+            (
+                "nan_inertia",
+                "<inertia>0.12023256811614236 ",
+                "<inertia>nan ",
+            ),
+            (
+                "negative_inertia",
+                "<inertia>0.12023256811614236 ",
+                "<inertia>-0.12 ",
+            ),
+            (
+                "negative_ligament_stiffness",
+                "<linear_stiffness>500<",
+                "<linear_stiffness>-500<",
+            ),
+            (
+                "inf_ligament_slack_length",
+                "<slack_length>0.030749999999185186<",
+                "<slack_length>inf<",
+            ),
+            (
+                "negative_optimal_fiber_length",
                 "<optimal_fiber_length>0.10463770501577838<",
                 "<optimal_fiber_length>-0.1<",
             ),
-        ),
-        d(
-            "pennation_beyond_ninety_degrees",
-            sub(
+            (
+                "pennation_beyond_ninety_degrees",
                 "<pennation_angle_at_optimal>0.106465084372<",
                 "<pennation_angle_at_optimal>2.0<",
             ),
-        ),
-        d(
-            "zero_tendon_slack_length",
-            sub(
+            (
+                "zero_tendon_slack_length",
                 "<tendon_slack_length>0.036536929006479354<",
                 "<tendon_slack_length>0<",
             ),
-        ),
-        d(
-            "negative_elastic_modulus",
-            sub("<elastic_modulus>5000000<", "<elastic_modulus>-5000000<"),
-        ),
-        d(
-            "poissons_ratio_above_half",
-            sub(
+            (
+                "negative_elastic_modulus",
+                "<elastic_modulus>5000000<",
+                "<elastic_modulus>-5000000<",
+            ),
+            (
+                "poissons_ratio_above_half",
                 "<poissons_ratio>0.45000000000000001<",
                 "<poissons_ratio>0.7<",
             ),
-        ),
-        d(
-            "coordinate_range_inverted",
-            sub(
+            (
+                "coordinate_range_inverted",
                 "<range>-4.7123889803849996 4.7123889803849996</range>",
                 "<range>4.71 -4.71</range>",
             ),
-        ),
-        d(
-            "nan_default_value",
-            sub(
+            (
+                "nan_default_value",
                 "<default_value>0</default_value>",
                 "<default_value>nan</default_value>",
             ),
-        ),
-        d(
-            "zero_gravity",
-            sub(
+            (
+                "zero_gravity",
                 "<gravity>0 -9.8066499999999994 0</gravity>",
                 "<gravity>0 0 0</gravity>",
             ),
-        ),
-        d(
-            "nan_gravity",
-            sub(
+            (
+                "nan_gravity",
                 "<gravity>0 -9.8066499999999994 0</gravity>",
                 "<gravity>0 nan 0</gravity>",
             ),
-        ),
-        d(
-            "parent_frame_unknown",
-            sub(
+            (
+                "parent_frame_unknown",
                 "<socket_parent_frame>/ground</socket_parent_frame>",
                 "<socket_parent_frame>/grund</socket_parent_frame>",
             ),
-        ),
-        d(
-            "duplicated_body_name",
-            sub("<Body name=\"femur_r\">", "<Body name=\"pelvis\">"),
-        ),
+            (
+                "duplicated_body_name",
+                "<Body name=\"femur_r\">",
+                "<Body name=\"pelvis\">",
+            ),
+        ],
+    );
+    v.extend([
         d("contact_mesh_file_missing", |f| {
             // The second mention: the contact mesh (the first is a display geometry).
             f.replace_nth(
@@ -1456,5 +1481,6 @@ fn osim_damages() -> Vec<Damage> {
         }),
         d("not_xml", |f| f.write(OSIM, "Body pelvis 6.84 kg\n")),
         d("empty_file", |f| f.write(OSIM, "")),
-    ]
+    ]);
+    v
 }

@@ -44,8 +44,37 @@ fn invalid(component: String, field: &str, message: String) -> ModelError {
     }
 }
 
+/// Every field's rule, by component: `fields` must obey their rules.
+fn obey(component: impl Fn() -> String, fields: &[(&str, f64, Rule)]) -> Result<(), ModelError> {
+    match fields.iter().find(|(_, v, rule)| !rule.holds(*v)) {
+        Some((field, v, rule)) => Err(invalid(
+            component(),
+            field,
+            format!("is {v}; it must be {}", rule.words()),
+        )),
+        None => Ok(()),
+    }
+}
+
+/// `lo` (field `names[0]`) may not exceed `hi` (field `names[1]`).
+fn ordered(
+    component: impl Fn() -> String,
+    names: [&str; 2],
+    [lo, hi]: [f64; 2],
+) -> Result<(), ModelError> {
+    if lo > hi {
+        return Err(invalid(
+            component(),
+            names[1],
+            format!("{hi} is below {} {lo}", names[0]),
+        ));
+    }
+    Ok(())
+}
+
 /// Every check; the first failure is returned.
 pub(crate) fn check(model: &Model) -> Result<(), ModelError> {
+    use Rule::{NotNegative, Positive, Within};
     finite_values(model)?;
     let g = nalgebra::Vector3::from(model.gravity).norm();
     if !(g > 0.0) {
@@ -55,178 +84,112 @@ pub(crate) fn check(model: &Model) -> Result<(), ModelError> {
             "is zero: the model has no vertical".into(),
         ));
     }
-    let mut values: Vec<(String, &str, f64, Rule)> = Vec::new();
-    // Pairs of fields whose first may not exceed its second.
-    let mut ordered: Vec<(String, [&str; 2], [f64; 2])> = Vec::new();
     for (i, b) in model.bodies.iter().enumerate() {
         // Ground (the first body) carries no mass.
-        let mass_rule = if i == 0 {
-            Rule::NotNegative
-        } else {
-            Rule::Positive
-        };
-        let c = format!("body '{}'", b.name);
-        values.push((c.clone(), "mass", b.mass, mass_rule));
-        for (k, v) in b.inertia[..3].iter().enumerate() {
-            values.push((
-                c.clone(),
-                ["inertia Ixx", "inertia Iyy", "inertia Izz"][k],
-                *v,
-                Rule::NotNegative,
-            ));
-        }
+        let mass = if i == 0 { NotNegative } else { Positive };
+        let [ixx, iyy, izz, ..] = b.inertia;
+        obey(
+            || format!("body '{}'", b.name),
+            &[
+                ("mass", b.mass, mass),
+                ("inertia Ixx", ixx, NotNegative),
+                ("inertia Iyy", iyy, NotNegative),
+                ("inertia Izz", izz, NotNegative),
+            ],
+        )?;
     }
     for m in &model.muscles {
-        let c = format!("muscle '{}'", m.name);
-        values.extend([
-            (
-                c.clone(),
-                "max_isometric_force",
-                m.max_isometric_force,
-                Rule::Positive,
-            ),
-            (
-                c.clone(),
-                "optimal_fiber_length",
-                m.optimal_fiber_length,
-                Rule::Positive,
-            ),
-            (
-                c.clone(),
-                "tendon_slack_length",
-                m.tendon_slack_length,
-                Rule::Positive,
-            ),
-            (
-                c.clone(),
-                "pennation_angle_at_optimal",
-                m.pennation_angle_at_optimal,
-                Rule::Within(0.0, FRAC_PI_2),
-            ),
-            (
-                c,
-                "max_contraction_velocity",
-                m.max_contraction_velocity,
-                Rule::Positive,
-            ),
-        ]);
+        obey(
+            || format!("muscle '{}'", m.name),
+            &[
+                ("max_isometric_force", m.max_isometric_force, Positive),
+                ("optimal_fiber_length", m.optimal_fiber_length, Positive),
+                ("tendon_slack_length", m.tendon_slack_length, Positive),
+                (
+                    "pennation_angle_at_optimal",
+                    m.pennation_angle_at_optimal,
+                    Within(0.0, FRAC_PI_2),
+                ),
+                (
+                    "max_contraction_velocity",
+                    m.max_contraction_velocity,
+                    Positive,
+                ),
+            ],
+        )?;
     }
     for l in &model.ligaments {
-        let c = format!("ligament '{}'", l.name);
-        values.extend([
-            (
-                c.clone(),
-                "linear_stiffness",
-                l.linear_stiffness,
-                Rule::Positive,
-            ),
-            (c.clone(), "slack_length", l.slack_length, Rule::Positive),
-            (
-                c.clone(),
-                "transition_strain",
-                l.transition_strain,
-                Rule::Positive,
-            ),
-            (
-                c,
-                "damping_coefficient",
-                l.damping_coefficient,
-                Rule::NotNegative,
-            ),
-        ]);
+        obey(
+            || format!("ligament '{}'", l.name),
+            &[
+                ("linear_stiffness", l.linear_stiffness, Positive),
+                ("slack_length", l.slack_length, Positive),
+                ("transition_strain", l.transition_strain, Positive),
+                ("damping_coefficient", l.damping_coefficient, NotNegative),
+            ],
+        )?;
     }
     for m in &model.contact_meshes {
-        let c = format!("contact mesh '{}'", m.name);
-        values.extend([
-            (
-                c.clone(),
-                "elastic_modulus",
-                m.elastic_modulus,
-                Rule::Positive,
-            ),
-            (
-                c.clone(),
-                "poissons_ratio",
-                m.poissons_ratio,
-                Rule::Within(0.0, 0.5),
-            ),
-            (c.clone(), "thickness", m.thickness, Rule::Positive),
-            (
-                c.clone(),
-                "min_thickness",
-                m.min_thickness,
-                Rule::NotNegative,
-            ),
-        ]);
-        ordered.push((
+        let c = || format!("contact mesh '{}'", m.name);
+        obey(
+            c,
+            &[
+                ("elastic_modulus", m.elastic_modulus, Positive),
+                ("poissons_ratio", m.poissons_ratio, Within(0.0, 0.5)),
+                ("thickness", m.thickness, Positive),
+                ("min_thickness", m.min_thickness, NotNegative),
+            ],
+        )?;
+        ordered(
             c,
             ["min_thickness", "max_thickness"],
             [m.min_thickness, m.max_thickness],
-        ));
+        )?;
     }
     for p in &model.contact_pairs {
-        let c = format!("contact pair '{}'", p.name);
-        values.push((c.clone(), "max_proximity", p.max_proximity, Rule::Positive));
-        ordered.push((
+        let c = || format!("contact pair '{}'", p.name);
+        obey(c, &[("max_proximity", p.max_proximity, Positive)])?;
+        ordered(
             c,
             ["min_proximity", "max_proximity"],
             [p.min_proximity, p.max_proximity],
-        ));
+        )?;
     }
     for s in &model.coordinate_springs {
-        let c = format!("coordinate spring '{}'", s.name);
-        values.extend([
-            (c.clone(), "stiffness", s.stiffness, Rule::NotNegative),
-            (c, "viscosity", s.viscosity, Rule::NotNegative),
-        ]);
+        obey(
+            || format!("coordinate spring '{}'", s.name),
+            &[
+                ("stiffness", s.stiffness, NotNegative),
+                ("viscosity", s.viscosity, NotNegative),
+            ],
+        )?;
     }
     for w in &model.wrap_objects {
-        let c = format!("wrap object '{}'", w.name);
-        let dims: Vec<(&str, f64)> = match &w.shape {
-            WrapShape::Ellipsoid { dimensions } => {
-                dimensions.iter().map(|d| ("dimensions", *d)).collect()
-            }
+        let dims: Vec<(&str, f64, Rule)> = match &w.shape {
+            WrapShape::Ellipsoid { dimensions } => dimensions
+                .iter()
+                .map(|d| ("dimensions", *d, Positive))
+                .collect(),
             WrapShape::Cylinder { radius, length } => {
-                vec![("radius", *radius), ("length", *length)]
+                vec![("radius", *radius, Positive), ("length", *length, Positive)]
             }
-            WrapShape::Sphere { radius } => vec![("radius", *radius)],
+            WrapShape::Sphere { radius } => vec![("radius", *radius, Positive)],
             WrapShape::Torus {
                 inner_radius,
                 outer_radius,
             } => vec![
-                ("inner_radius", *inner_radius),
-                ("outer_radius", *outer_radius),
+                ("inner_radius", *inner_radius, Positive),
+                ("outer_radius", *outer_radius, Positive),
             ],
         };
-        values.extend(
-            dims.into_iter()
-                .map(|(f, v)| (c.clone(), f, v, Rule::Positive)),
-        );
+        obey(|| format!("wrap object '{}'", w.name), &dims)?;
     }
     for c in &model.coordinates {
-        ordered.push((
-            format!("coordinate '{}'", c.name),
+        ordered(
+            || format!("coordinate '{}'", c.name),
             ["range[0]", "range[1]"],
             c.range,
-        ));
-    }
-    for (component, field, v, rule) in values {
-        if !rule.holds(v) {
-            return Err(invalid(
-                component,
-                field,
-                format!("is {v}; it must be {}", rule.words()),
-            ));
-        }
-    }
-    for (component, [lo_field, hi_field], [lo, hi]) in ordered {
-        if lo > hi {
-            return Err(invalid(
-                component,
-                hi_field,
-                format!("{hi} is below {lo_field} {lo}"),
-            ));
-        }
+        )?;
     }
     Ok(())
 }
@@ -275,12 +238,7 @@ fn walk(v: &toml::Value, model_name: &str, path: &mut Vec<String>) -> Result<(),
         toml::Value::Array(a) => {
             let last = path.pop().unwrap_or_default();
             for (i, x) in a.iter().enumerate() {
-                // Elements of a table array are named by their name when they have one.
-                let label = match x.get("name").and_then(|n| n.as_str()) {
-                    Some(n) => format!("{last} '{n}'"),
-                    None => format!("{last}[{i}]"),
-                };
-                path.push(label);
+                path.push(element(&last, i, x));
                 walk(x, model_name, path)?;
                 path.pop();
             }
@@ -288,6 +246,14 @@ fn walk(v: &toml::Value, model_name: &str, path: &mut Vec<String>) -> Result<(),
             Ok(())
         }
         _ => Ok(()),
+    }
+}
+
+/// Element `i` of the array `array`, named by its name when it has one.
+fn element(array: &str, i: usize, x: &toml::Value) -> String {
+    match x.get("name").and_then(|n| n.as_str()) {
+        Some(n) => format!("{array} '{n}'"),
+        None => format!("{array}[{i}]"),
     }
 }
 
@@ -315,11 +281,7 @@ fn compare(input: &toml::Value, echo: &toml::Value, path: &mut Vec<String>, out:
         (toml::Value::Array(a), toml::Value::Array(b)) => {
             let last = path.pop().unwrap_or_default();
             for (i, (x, y)) in a.iter().zip(b).enumerate() {
-                let label = match x.get("name").and_then(|n| n.as_str()) {
-                    Some(n) => format!("{last} '{n}'"),
-                    None => format!("{last}[{i}]"),
-                };
-                path.push(label);
+                path.push(element(&last, i, x));
                 compare(x, y, path, out);
                 path.pop();
             }
