@@ -310,6 +310,7 @@ pub struct LoadedFolder {
     pub set: Vec<MarkerDef>,
     /// Coordinate roles, coupling table included.
     pub spec: CoordinateSpec,
+    /// The standing trial, when the folder has one.
     pub standing: Option<TrialData>,
     /// Each dynamic trial with its frames' lab flags ([`check_lab`]).
     pub dynamic: Vec<(TrialData, Vec<Option<String>>)>,

@@ -77,7 +77,7 @@ pub(crate) fn check(model: &Model) -> Result<(), ModelError> {
     use Rule::{NotNegative, Positive, Within};
     finite_values(model)?;
     let g = nalgebra::Vector3::from(model.gravity).norm();
-    if !(g > 0.0) {
+    if g.is_nan() || g <= 0.0 {
         return Err(invalid(
             format!("model '{}'", model.name),
             "gravity",
