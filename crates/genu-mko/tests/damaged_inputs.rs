@@ -380,6 +380,17 @@ const XML: &str = "overground_17_ext_loads.xml";
 const TRC_HEADER: usize = 6;
 const GRF_HEADER: usize = 7;
 
+/// Sets field `col` of data line `k` (after `header` lines) of `file`.
+fn set_cell(
+    file: &'static str,
+    header: usize,
+    k: usize,
+    col: usize,
+    v: &'static str,
+) -> impl Fn(&mut Folder) {
+    move |f| f.edit_lines(file, header, |l| l[k] = set_field(&l[k], col, v))
+}
+
 /// Field `k` (0-based) of a tab-separated line set to `v`.
 fn set_field(line: &str, k: usize, v: &str) -> String {
     let mut f: Vec<&str> = line.split('\t').collect();
@@ -388,10 +399,34 @@ fn set_field(line: &str, k: usize, v: &str) -> String {
 }
 
 fn trc_damages() -> Vec<Damage> {
-    vec![
-        d("units_m_on_millimetre_data", |f| {
-            f.replace(TRC, "\tmm \t", "\tm \t")
-        }),
+    let mut v = substitutions(
+        TRC,
+        &[
+            ("units_m_on_millimetre_data", "\tmm \t", "\tm \t"),
+            (
+                "datarate_disagrees_with_time",
+                "  200.0 \t  200.0 ",
+                "  100.0 \t  200.0 ",
+            ),
+            (
+                "datarate_double_the_time_column",
+                "  200.0 \t  200.0 ",
+                "  400.0 \t  200.0 ",
+            ),
+            ("duplicated_marker_label", "R.Clavicle", "R.Shoulder"),
+            ("num_markers_disagrees", "\t     40 \t", "\t     41 \t"),
+            ("unknown_units", "\tmm \t", "\tft \t"),
+            ("datarate_zero", "  200.0 \t  200.0 ", "  0 \t  200.0 "),
+            (
+                "datarate_negative",
+                "  200.0 \t  200.0 ",
+                "  -200 \t  200.0 ",
+            ),
+            ("no_path_file_type", "PathFileType", "PathFile"),
+            ("axis_label_missing", "\tZ40", ""),
+        ],
+    );
+    v.extend([
         d("static_units_m_on_millimetre_data", |f| {
             f.replace(STATIC, "mm", "m")
         }),
@@ -402,12 +437,6 @@ fn trc_damages() -> Vec<Damage> {
             }
             genu_io::opensim::write_trc(f.path(TRC), &m).unwrap();
             f.touched.push(TRC.into());
-        }),
-        d("datarate_disagrees_with_time", |f| {
-            f.replace(TRC, "  200.0 \t  200.0 ", "  100.0 \t  200.0 ")
-        }),
-        d("datarate_double_the_time_column", |f| {
-            f.replace(TRC, "  200.0 \t  200.0 ", "  400.0 \t  200.0 ")
         }),
         d("time_column_in_milliseconds", |f| {
             f.edit_lines(TRC, TRC_HEADER, |l| {
@@ -426,15 +455,8 @@ fn trc_damages() -> Vec<Damage> {
                 l[51] = set_field(&l[51], 1, &t);
             })
         }),
-        d("time_nan", |f| {
-            f.edit_lines(TRC, TRC_HEADER, |l| l[10] = set_field(&l[10], 1, "NaN"))
-        }),
-        d("time_not_a_number", |f| {
-            f.edit_lines(TRC, TRC_HEADER, |l| l[10] = set_field(&l[10], 1, "t"))
-        }),
-        d("duplicated_marker_label", |f| {
-            f.replace(TRC, "R.Clavicle", "R.Shoulder")
-        }),
+        d("time_nan", set_cell(TRC, TRC_HEADER, 10, 1, "NaN")),
+        d("time_not_a_number", set_cell(TRC, TRC_HEADER, 10, 1, "t")),
         d("static_duplicated_marker_label", |f| {
             f.replace(STATIC, "R.Clavicle", "R.Shoulder")
         }),
@@ -447,37 +469,25 @@ fn trc_damages() -> Vec<Damage> {
         d("row_with_an_extra_value", |f| {
             f.edit_lines(TRC, TRC_HEADER, |l| l[20].push_str("\t12.5"))
         }),
-        d("value_not_a_number", |f| {
-            f.edit_lines(TRC, TRC_HEADER, |l| l[30] = set_field(&l[30], 4, "1O2.5"))
-        }),
-        d("num_markers_disagrees", |f| {
-            f.replace(TRC, "\t     40 \t", "\t     41 \t")
-        }),
-        d("unknown_units", |f| f.replace(TRC, "\tmm \t", "\tft \t")),
-        d("datarate_zero", |f| {
-            f.replace(TRC, "  200.0 \t  200.0 ", "  0 \t  200.0 ")
-        }),
-        d("datarate_negative", |f| {
-            f.replace(TRC, "  200.0 \t  200.0 ", "  -200 \t  200.0 ")
-        }),
+        d(
+            "value_not_a_number",
+            set_cell(TRC, TRC_HEADER, 30, 4, "1O2.5"),
+        ),
         d("header_only_three_lines", |f| {
             let t = f.text(TRC);
             let head: Vec<&str> = t.lines().take(3).collect();
             f.write(TRC, head.join("\n"))
         }),
-        d("no_path_file_type", |f| {
-            f.replace(TRC, "PathFileType", "PathFile")
-        }),
-        d("axis_label_missing", |f| f.replace(TRC, "\tZ40", "")),
         d("empty_file", |f| f.write(TRC, "")),
         d("no_frames", |f| {
             let t = f.text(TRC);
             let head: Vec<&str> = t.lines().take(TRC_HEADER).collect();
             f.write(TRC, head.join("\n") + "\n")
         }),
-        d("marker_glitch_a_kilometre_away", |f| {
-            f.edit_lines(TRC, TRC_HEADER, |l| l[200] = set_field(&l[200], 3, "1e6"))
-        }),
+        d(
+            "marker_glitch_a_kilometre_away",
+            set_cell(TRC, TRC_HEADER, 200, 3, "1e6"),
+        ),
         d("binary_garbage", |f| f.write(TRC, vec![0xffu8; 4096])),
         d("file_missing", |f| f.remove(TRC)),
         d("markers_below_the_floor", |f| {
@@ -499,19 +509,12 @@ fn trc_damages() -> Vec<Damage> {
             genu_io::opensim::write_trc(f.path(TRC), &m).unwrap();
             f.touched.push(TRC.into());
         }),
-    ]
+    ]);
+    v
 }
 
 fn grf_damages() -> Vec<Damage> {
-    let row = |k: usize, col: usize, v: &'static str| {
-        move |f: &mut Folder| {
-            f.edit_lines(GRF, GRF_HEADER, |l| {
-                let mut fs: Vec<String> = l[k].split('\t').map(str::to_string).collect();
-                fs[col] = v.to_string();
-                l[k] = fs.join("\t");
-            })
-        }
-    };
+    let row = |k, col, v| set_cell(GRF, GRF_HEADER, k, col, v);
     let shift = |dt: f64| {
         move |f: &mut Folder| {
             f.edit_lines(GRF, GRF_HEADER, |l| {
@@ -522,7 +525,35 @@ fn grf_damages() -> Vec<Damage> {
             })
         }
     };
-    vec![
+    let mut v = substitutions(
+        GRF,
+        &[
+            (
+                "duplicated_column_label",
+                "ground_force_1_px",
+                "ground_force_1_vx",
+            ),
+            (
+                "force_column_missing",
+                "ground_force_2_vy",
+                "ground_force_2_vq",
+            ),
+            (
+                "point_column_missing",
+                "ground_force_1_pz",
+                "ground_force_1_pq",
+            ),
+            (
+                "torque_column_missing",
+                "ground_torque_3_y",
+                "ground_torque_3_q",
+            ),
+            ("no_endheader", "endheader", "end"),
+            ("first_column_not_time", "time\t", "t\t"),
+            ("ncolumns_disagrees", "nColumns  28", "nColumns  29"),
+        ],
+    );
+    v.extend([
         d("nan_force", row(2000, 2, "NaN")),
         d("inf_force", row(2000, 2, "inf")),
         d("minus_inf_force", row(2000, 1, "-inf")),
@@ -539,18 +570,6 @@ fn grf_damages() -> Vec<Damage> {
             f.edit_lines(GRF, GRF_HEADER, |l| l[600] = l[599].clone())
         }),
         d("time_nan", row(100, 0, "nan")),
-        d("duplicated_column_label", |f| {
-            f.replace(GRF, "ground_force_1_px", "ground_force_1_vx")
-        }),
-        d("force_column_missing", |f| {
-            f.replace(GRF, "ground_force_2_vy", "ground_force_2_vq")
-        }),
-        d("point_column_missing", |f| {
-            f.replace(GRF, "ground_force_1_pz", "ground_force_1_pq")
-        }),
-        d("torque_column_missing", |f| {
-            f.replace(GRF, "ground_torque_3_y", "ground_torque_3_q")
-        }),
         d("rows_cut_short_of_nrows", |f| {
             f.edit_lines(GRF, GRF_HEADER, |l| l.truncate(3000))
         }),
@@ -561,11 +580,6 @@ fn grf_damages() -> Vec<Damage> {
             })
         }),
         d("value_not_a_number", row(40, 5, "0,25")),
-        d("no_endheader", |f| f.replace(GRF, "endheader", "end")),
-        d("first_column_not_time", |f| f.replace(GRF, "time\t", "t\t")),
-        d("ncolumns_disagrees", |f| {
-            f.replace(GRF, "nColumns  28", "nColumns  29")
-        }),
         d("empty_file", |f| f.write(GRF, "")),
         d("nothing_after_endheader", |f| {
             let t = f.text(GRF);
@@ -573,11 +587,53 @@ fn grf_damages() -> Vec<Damage> {
             f.write(GRF, head.join("\n") + "\n")
         }),
         d("file_missing", |f| f.remove(GRF)),
-    ]
+    ]);
+    v
 }
 
 fn xml_damages() -> Vec<Damage> {
-    vec![
+    let mut v = substitutions(
+        XML,
+        &[
+            (
+                "same_columns_under_another_name",
+                "<force_identifier>ground_force_2_v",
+                "<force_identifier>ground_force_1_v",
+            ),
+            ("empty_force_identifier", "ground_force_1_v<", "<"),
+            (
+                "force_identifier_misspelt",
+                "ground_force_1_v<",
+                "ground_force1_v<",
+            ),
+            (
+                "point_identifier_misspelt",
+                "ground_force_2_p<",
+                "ground_force_2_P<",
+            ),
+            (
+                "torque_identifier_misspelt",
+                "ground_torque_3_<",
+                "ground_moment_3_<",
+            ),
+            (
+                "force_expressed_in_a_body",
+                "<force_expressed_in_body>ground",
+                "<force_expressed_in_body>calcn_r",
+            ),
+            (
+                "point_expressed_in_a_body",
+                "<point_expressed_in_body>ground",
+                "<point_expressed_in_body>tibia_r",
+            ),
+            (
+                "datafile_missing_on_disk",
+                "overground_17_grf.mot<",
+                "overground_71_grf.mot<",
+            ),
+        ],
+    );
+    v.extend([
         d("duplicated_external_force", |f| {
             let t = f.text(XML);
             let a = t.find("\t\t\t<ExternalForce name=\"FP1\">").unwrap();
@@ -585,53 +641,17 @@ fn xml_damages() -> Vec<Damage> {
             let out = format!("{}{}{}", &t[..b], &t[a..b], &t[b..]);
             f.write(XML, out)
         }),
-        d("same_columns_under_another_name", |f| {
-            f.replace(
-                XML,
-                "<force_identifier>ground_force_2_v",
-                "<force_identifier>ground_force_1_v",
-            )
-        }),
         d("no_external_force", |f| {
             let t = f.text(XML);
             let a = t.find("<objects>").unwrap() + "<objects>".len();
             let b = t.find("</objects>").unwrap();
             f.write(XML, format!("{}{}", &t[..a], &t[b..]))
         }),
-        d("empty_force_identifier", |f| {
-            f.replace(XML, "ground_force_1_v<", "<")
-        }),
-        d("force_identifier_misspelt", |f| {
-            f.replace(XML, "ground_force_1_v<", "ground_force1_v<")
-        }),
-        d("point_identifier_misspelt", |f| {
-            f.replace(XML, "ground_force_2_p<", "ground_force_2_P<")
-        }),
-        d("torque_identifier_misspelt", |f| {
-            f.replace(XML, "ground_torque_3_<", "ground_moment_3_<")
-        }),
-        d("force_expressed_in_a_body", |f| {
-            f.replace(
-                XML,
-                "<force_expressed_in_body>ground",
-                "<force_expressed_in_body>calcn_r",
-            )
-        }),
-        d("point_expressed_in_a_body", |f| {
-            f.replace(
-                XML,
-                "<point_expressed_in_body>ground",
-                "<point_expressed_in_body>tibia_r",
-            )
-        }),
         d("no_datafile", |f| {
             let t = f.text(XML);
             let a = t.find("<datafile>").unwrap();
             let b = t.find("</datafile>").unwrap() + "</datafile>".len();
             f.write(XML, format!("{}<datafile />{}", &t[..a], &t[b..]))
-        }),
-        d("datafile_missing_on_disk", |f| {
-            f.replace(XML, "overground_17_grf.mot<", "overground_71_grf.mot<")
         }),
         d("truncated_xml", |f| {
             let t = f.read(XML);
@@ -642,7 +662,8 @@ fn xml_damages() -> Vec<Damage> {
         }),
         d("empty_file", |f| f.write(XML, "")),
         d("file_missing", |f| f.remove(XML)),
-    ]
+    ]);
+    v
 }
 
 #[test]
@@ -1047,54 +1068,50 @@ fn c3d_damages() -> Vec<Damage> {
 
 fn lunge_toml_damages() -> Vec<Damage> {
     const T: &str = "trial.toml";
-    vec![
-        d("two_dynamic_trials_of_one_name", |f| {
-            f.replace(
-                T,
+    let mut v = substitutions(
+        T,
+        &[
+            (
+                "two_dynamic_trials_of_one_name",
                 "[calibration]",
                 "[[dynamic]]\nname = \"lunge_45\"\nmarkers = \"lunge_20.c3d\"\n\n[calibration]",
-            )
-        }),
+            ),
+            (
+                "truth_file_missing",
+                "truth = \"lunge_45_truth.mot\"",
+                "truth = \"lunge_46_truth.mot\"",
+            ),
+            (
+                "marker_set_misnamed",
+                "marker_set = \"markers.toml\"",
+                "marker_set = \"marker.toml\"",
+            ),
+            (
+                "unknown_key_in_calibration",
+                "technical_weight = 0.0",
+                "technical_weight = 0.0\ntechnical_weigth = 1.0",
+            ),
+        ],
+    );
+    v.extend([
         d("missing_standing_section", |f| {
             let t = f.text(T);
             let a = t.find("[standing]").unwrap();
             let b = t.find("[[dynamic]]").unwrap();
             f.write(T, format!("{}{}", &t[..a], &t[b..]))
         }),
-        d("truth_file_missing", |f| {
-            f.replace(
-                T,
-                "truth = \"lunge_45_truth.mot\"",
-                "truth = \"lunge_46_truth.mot\"",
-            )
-        }),
-        d("marker_set_misnamed", |f| {
-            f.replace(
-                T,
-                "marker_set = \"markers.toml\"",
-                "marker_set = \"marker.toml\"",
-            )
-        }),
         d("marker_set_on_an_unknown_body", |f| {
             f.replace_nth("markers.toml", "body = \"pelvis\"", "body = \"pelvic\"", 0)
         }),
-        d("unknown_key_in_calibration", |f| {
-            f.replace(
-                T,
-                "technical_weight = 0.0",
-                "technical_weight = 0.0\ntechnical_weigth = 1.0",
-            )
-        }),
-    ]
+    ]);
+    v
 }
 
 const TRUTH: &str = "lunge_45_truth.mot";
 const TRUTH_HEADER: usize = 7;
 
 fn coordinate_damages() -> Vec<Damage> {
-    let cell = |k: usize, col: usize, v: &'static str| {
-        move |f: &mut Folder| f.edit_lines(TRUTH, TRUTH_HEADER, |l| l[k] = set_field(&l[k], col, v))
-    };
+    let cell = |k, col, v| set_cell(TRUTH, TRUTH_HEADER, k, col, v);
     // Column 10 is knee_flex_r, 4 pelvis_tx.
     let scale_col = |col: usize, k: f64| {
         move |f: &mut Folder| {
@@ -1106,25 +1123,28 @@ fn coordinate_damages() -> Vec<Damage> {
             })
         }
     };
-    vec![
-        d("in_degrees_no_on_degree_data", |f| {
-            f.replace(TRUTH, "inDegrees=yes", "inDegrees=no")
-        }),
-        d("in_degrees_missing_on_degree_data", |f| {
-            f.replace(TRUTH, "inDegrees=yes\n", "")
-        }),
+    let mut v = substitutions(
+        TRUTH,
+        &[
+            (
+                "in_degrees_no_on_degree_data",
+                "inDegrees=yes",
+                "inDegrees=no",
+            ),
+            ("in_degrees_missing_on_degree_data", "inDegrees=yes\n", ""),
+            ("duplicated_column_label", "\thip_add_r", "\thip_flex_r"),
+            ("unknown_column_label", "\tknee_flex_r", "\tknee_flexion_r"),
+            ("no_endheader", "endheader", ""),
+            ("first_column_not_time", "time\t", "frame\t"),
+        ],
+    );
+    v.extend([
         d("coordinate_at_1e300_deg", cell(100, 10, "1e300")),
         d("coordinate_nan", cell(100, 10, "NaN")),
         d("coordinate_inf", cell(100, 2, "inf")),
         d("knee_flexion_beyond_twice_its_range", cell(100, 10, "500")),
         d("pelvis_translation_in_millimetres", scale_col(5, 1000.0)),
         d("knee_flexion_in_hundredths", scale_col(10, 100.0)),
-        d("duplicated_column_label", |f| {
-            f.replace(TRUTH, "\thip_add_r", "\thip_flex_r")
-        }),
-        d("unknown_column_label", |f| {
-            f.replace(TRUTH, "\tknee_flex_r", "\tknee_flexion_r")
-        }),
         d("time_not_monotonic", |f| {
             f.edit_lines(TRUTH, TRUTH_HEADER, |l| l.swap(10, 11))
         }),
@@ -1134,7 +1154,6 @@ fn coordinate_damages() -> Vec<Damage> {
                 l[21] = set_field(&l[21], 0, &t);
             })
         }),
-        d("no_endheader", |f| f.replace(TRUTH, "endheader", "")),
         d("rows_cut_short_of_nrows", |f| {
             f.edit_lines(TRUTH, TRUTH_HEADER, |l| l.truncate(200))
         }),
@@ -1145,11 +1164,9 @@ fn coordinate_damages() -> Vec<Damage> {
                 l[40].truncate(n);
             })
         }),
-        d("first_column_not_time", |f| {
-            f.replace(TRUTH, "time\t", "frame\t")
-        }),
         d("empty_file", |f| f.write(TRUTH, "")),
-    ]
+    ]);
+    v
 }
 
 fn model_toml_damages() -> Vec<Damage> {

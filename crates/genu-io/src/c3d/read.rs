@@ -171,6 +171,13 @@ pub fn read_c3d_bytes(bytes: &[u8], path: &Path) -> Result<C3dTrial, IoError> {
     while names.len() < n_points {
         names.push(format!("unlabelled{}", names.len() + 1));
     }
+    // Blank labels (unlabelled trajectories) are named by their place, so
+    // that only labels a person gave twice are refused.
+    for (i, n) in names.iter_mut().enumerate() {
+        if n.is_empty() {
+            *n = format!("unlabelled{}", i + 1);
+        }
+    }
     crate::check::unique_labels(path, "parameter POINT:LABELS", &names)?;
 
     // Analog layout.
