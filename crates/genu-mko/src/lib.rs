@@ -17,7 +17,8 @@
 //!
 //! # Trial folder convention
 //! A folder holds `trial.toml` and the files it names (paths relative to the
-//! folder):
+//! folder; `docs/trial-format.md` has the full description and the checks
+//! made before solving):
 //!
 //! ```toml
 //! description = "what, who, when"
@@ -89,6 +90,7 @@
 
 pub mod calibrate;
 mod error;
+pub mod lab;
 pub mod markerset;
 pub mod process;
 pub mod solver;
@@ -98,8 +100,8 @@ pub use calibrate::{calibrate, Calibration};
 pub use error::MkoError;
 pub use markerset::MarkerDef;
 pub use process::{
-    kinematics, process_folder, solve_frames, solve_trial, write_outputs, write_processed,
-    Kinematics, Processed, TrialFit,
+    kinematics, load_folder, process_folder, solve_frames, solve_trial, write_outputs,
+    write_processed, Kinematics, LoadedFolder, Processed, TrialFit,
 };
 pub use solver::{CoordinateSpec, Coupling, FrameFit, Problem, Role, SolverSettings, Workspace};
 pub use trial::{
