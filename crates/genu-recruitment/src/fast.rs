@@ -1,7 +1,10 @@
 //! The fast default: Newton ascent on the concave dual of the criterion.
 //!
-//! Work in activations a_i = f_i / N_i with the cost scaled by 1 / max V:
-//! min sum v_i a_i^p, v_i = V_i / max V, s.t. sum_i N_i c_i a_i + D w = r.
+//! Work in activations a_i = f_i / N_i with the cost scaled by 1 / V_ref,
+//! V_ref the median volume: min sum v_i a_i^p, v_i = V_i / V_ref, s.t.
+//! sum_i N_i c_i a_i + D w = r. (Scaled by the largest volume instead, a
+//! reserve actuator's, 1e10 times a muscle's, the muscles' gradients sink
+//! below the stopping tests and the solver stops short of the optimum.)
 //! Stationarity in w gives D^T lambda = 0, so lambda = Q2 mu with Q2 a basis
 //! of the null space of D^T (pivoted Householder QR of D); the equations
 //! projected on it, B a = r~ with b_i = Q2^T N_i c_i and r~ = Q2^T r, no
@@ -270,10 +273,10 @@ impl FastSolver {
         let rank = ws.qr.rank;
         let d = m - rank;
         ws.d = d;
-        let vmax = problem.volume.iter().copied().fold(0.0, f64::max);
+        let vref = problem.median_volume();
         let mut vsum = 0.0;
         for i in 0..n {
-            ws.v[i] = problem.volume[i] / vmax;
+            ws.v[i] = problem.volume[i] / vref;
             vsum += ws.v[i];
         }
         // The null-space basis Q2 (m x d) explicitly: the reduced columns are
@@ -315,7 +318,7 @@ impl FastSolver {
         // Starting multipliers.
         if warm {
             for l in 0..d {
-                ws.mu[l] = dot(&ws.q2[l * m..(l + 1) * m], &self.last_lambda) / vmax;
+                ws.mu[l] = dot(&ws.q2[l * m..(l + 1) * m], &self.last_lambda) / vref;
             }
         } else {
             cold_start(ws, pw);
@@ -356,7 +359,7 @@ impl FastSolver {
         let lam = out.multipliers.as_mut_slice();
         lam.fill(0.0);
         for l in 0..d {
-            let s = ws.mu[l] * vmax;
+            let s = ws.mu[l] * vref;
             for (x, q) in lam.iter_mut().zip(&ws.q2[l * m..(l + 1) * m]) {
                 *x += s * q;
             }
@@ -658,12 +661,14 @@ fn active_set_newton(ws: &mut Workspace, pw: Power, tol_abs: f64) -> (bool, usiz
                     let g = dot(bi, &ws.mu[..d]);
                     let e = p * ws.v[i] * pow(ws.a[i], p - 1.0) - g;
                     ws.rho[i] = e;
-                    stat = stat.max(e.abs());
+                    stat = stat.max(e.abs() / (1.0 + g.abs() / p));
                 }
             }
             let rp = norm_inf(&ws.res[..d]);
-            // Gradients are at most p (v <= 1): 1e-13 p is their rounding
-            // floor with a margin; a tighter test can stall near saturation.
+            // A muscle of median volume has gradients up to p: 1e-13 p is
+            // their rounding floor with a margin (a tighter test can stall
+            // near saturation); larger gradients (large volumes, reserves)
+            // are measured relative to their size.
             if rp <= tol_abs && stat <= 1e-13 * p {
                 converged = true;
                 break;

@@ -144,6 +144,25 @@ impl Problem {
         Ok(())
     }
 
+    /// The median of the volumes V_i (the upper one for an even count; 1
+    /// without muscles): the solvers' unit of cost. Unlike the largest volume
+    /// it does not follow the few reserve actuators, whose volumes
+    /// genu-muscle makes 1e10 times a muscle's and more. By counting, O(n^2)
+    /// but without allocation (the fast solver must not allocate), which is
+    /// little next to a solve's O(n m^2).
+    pub(crate) fn median_volume(&self) -> f64 {
+        let v = self.volume.as_slice();
+        let half = v.len() / 2;
+        v.iter()
+            .copied()
+            .find(|&x| {
+                let below = v.iter().filter(|&&y| y < x).count();
+                let equal = v.iter().filter(|&&y| y == x).count();
+                below <= half && half < below + equal
+            })
+            .unwrap_or(1.0)
+    }
+
     /// The criterion sum V_i (f_i/N_i)^p at the given forces.
     pub fn objective(&self, forces: &[f64]) -> f64 {
         forces

@@ -1,11 +1,18 @@
 //! The reference: the criterion as a conic programme solved by Clarabel, and
 //! the min/max linear programme used when the problem is overloaded.
 //!
-//! Variables x = [a (n), w (k), t (n)] with a_i = f_i / N_i. The epigraph
-//! t_i >= a_i^p is the 3-D power cone (t_i, 1, a_i) in K_pow(1/p), i.e.
-//! t_i^(1/p) 1^(1 - 1/p) >= |a_i|; the bounds 0 <= a_i <= 1 are a
-//! nonnegative cone and the equations a zero cone. The cost is scaled by
-//! 1 / max V so that Clarabel sees numbers of order one.
+//! Each muscle is measured in its own cost unit: x_i = f_i / u_i with
+//! u_i = N_i (V_ref / V_i)^(1/p), the force at which its cost V_i (f_i/N_i)^p
+//! equals V_ref (the median volume), so that the criterion is
+//! V_ref sum x_i^p with equal weights. Variables [x (n), w (k), t (n)]; the
+//! epigraph t_i >= x_i^p is the 3-D power cone (t_i, 1, x_i) in K_pow(1/p),
+//! i.e. t_i^(1/p) 1^(1 - 1/p) >= |x_i|; the bounds 0 <= x_i <= N_i / u_i are a
+//! nonnegative cone and the equations a zero cone. Without the change of
+//! variables a reserve actuator, which genu-muscle writes as a pair of
+//! "muscles" of large strength S and volume V (S / F)^p, weighs 1e10 and
+//! more against the muscles in the cost and 1e-4 in the activations:
+//! Clarabel then stops at its tolerances with the muscles' share of the
+//! criterion unresolved.
 
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
@@ -62,9 +69,11 @@ fn settings(opts: &ReferenceOptions) -> DefaultSettings<f64> {
     }
 }
 
-/// Triplets of the equality block [C diag(N), D] starting at column 0.
+/// Triplets of the equality block [C diag(unit), D] starting at column 0:
+/// muscle i's variable is f_i / unit_i.
 fn equality_triplets(
     problem: &Problem,
+    unit: &[f64],
     rows: &mut Vec<usize>,
     cols: &mut Vec<usize>,
     vals: &mut Vec<f64>,
@@ -72,7 +81,7 @@ fn equality_triplets(
     let (n, m, k) = (problem.muscles(), problem.equations(), problem.free());
     for i in 0..n {
         for row in 0..m {
-            let v = problem.c[(row, i)] * problem.strength[i];
+            let v = problem.c[(row, i)] * unit[i];
             if v != 0.0 {
                 rows.push(row);
                 cols.push(i);
@@ -106,13 +115,17 @@ impl Recruiter for ReferenceSolver {
         problem.validate()?;
         out.resize_for(problem);
         let (n, m, k) = (problem.muscles(), problem.equations(), problem.free());
-        let vmax = problem.volume.iter().copied().fold(0.0, f64::max);
+        let vref = problem.median_volume();
+        // Muscle i's cost unit u_i and its bound in that unit, N_i / u_i.
+        let unit: Vec<f64> = (0..n)
+            .map(|i| problem.strength[i] * (vref / problem.volume[i]).powf(1.0 / problem.power))
+            .collect();
         let nx = 2 * n + k;
         let (mut rows, mut cols, mut vals) = (Vec::new(), Vec::new(), Vec::new());
-        equality_triplets(problem, &mut rows, &mut cols, &mut vals);
+        equality_triplets(problem, &unit, &mut rows, &mut cols, &mut vals);
         let mut b: Vec<f64> = problem.r.iter().copied().collect();
         let mut row = m;
-        // 0 <= a_i  and  a_i <= 1.
+        // 0 <= x_i  and  x_i <= N_i / u_i.
         for i in 0..n {
             rows.push(row);
             cols.push(i);
@@ -124,10 +137,10 @@ impl Recruiter for ReferenceSolver {
             rows.push(row);
             cols.push(i);
             vals.push(1.0);
-            b.push(1.0);
+            b.push(problem.strength[i] / unit[i]);
             row += 1;
         }
-        // (t_i, 1, a_i) in K_pow(1/p).
+        // (t_i, 1, x_i) in K_pow(1/p).
         for i in 0..n {
             rows.push(row);
             cols.push(n + k + i);
@@ -141,9 +154,7 @@ impl Recruiter for ReferenceSolver {
         let a = CscMatrix::new_from_triplets(row, nx, rows, cols, vals);
         let p = CscMatrix::<f64>::zeros((nx, nx));
         let mut q = vec![0.0; nx];
-        for i in 0..n {
-            q[n + k + i] = problem.volume[i] / vmax;
-        }
+        q[n + k..].fill(1.0);
         let mut cones = Vec::with_capacity(n + 2);
         if m > 0 {
             cones.push(SupportedConeT::ZeroConeT(m));
@@ -185,7 +196,7 @@ impl Recruiter for ReferenceSolver {
         out.status = status;
         out.method = Method::Clarabel;
         for i in 0..n {
-            out.activations[i] = sol.x[i].clamp(0.0, 1.0);
+            out.activations[i] = (sol.x[i] * unit[i] / problem.strength[i]).clamp(0.0, 1.0);
         }
         for j in 0..k {
             out.free[j] = sol.x[n + j];
@@ -193,7 +204,7 @@ impl Recruiter for ReferenceSolver {
         // Clarabel's Lagrangian is q^T x + z^T (A x - b): lambda = -z on the
         // equality rows, times the cost scale.
         for row in 0..m {
-            out.multipliers[row] = -sol.z[row] * vmax;
+            out.multipliers[row] = -sol.z[row] * vref;
         }
         if self.options.polish && !polish_kkt(problem, out) {
             // Without a trusted active set, at least meet the equations:
@@ -211,21 +222,21 @@ impl Recruiter for ReferenceSolver {
 /// power cones stop near a relative gap of 1e-10, which leaves activations
 /// wrong by about 1e-6 (forces by 1e-3 N); the active-set equations
 ///   p v_i a_i^(p-1) - N_i c_i^T l = 0 (i unbounded), D^T l = 0, C N a + D w = r
-/// (l = lambda / max V) converge quadratically from there. The polished point
+/// (l = lambda / V_ref) converge quadratically from there. The polished point
 /// is kept only if it reduces the KKT residuals and keeps every unbounded
 /// muscle inside (0, 1) and every bounded one with a multiplier of the
 /// right sign; otherwise Clarabel's point stands and false is returned.
 fn polish_kkt(problem: &Problem, out: &mut Solution) -> bool {
     let (n, m, k) = (problem.muscles(), problem.equations(), problem.free());
     let p = problem.power;
-    let vmax = problem.volume.iter().copied().fold(0.0, f64::max);
-    let v: Vec<f64> = problem.volume.iter().map(|x| x / vmax).collect();
+    let vref = problem.median_volume();
+    let v: Vec<f64> = problem.volume.iter().map(|x| x / vref).collect();
     let mut an = problem.c.clone();
     for i in 0..n {
         let s = problem.strength[i];
         an.column_mut(i).scale_mut(s);
     }
-    let mut lam: DVector<f64> = &out.multipliers / vmax;
+    let mut lam: DVector<f64> = &out.multipliers / vref;
     // Active set from the multipliers: the closed-form minimiser per muscle.
     let g = an.tr_mul(&lam);
     let mut a = out.activations.clone();
@@ -311,7 +322,7 @@ fn polish_kkt(problem: &Problem, out: &mut Solution) -> bool {
     if !settled {
         return false;
     }
-    let lam_full = &lam * vmax;
+    let lam_full = &lam * vref;
     let forces = a.component_mul(&problem.strength);
     let after = kkt_residuals(
         problem,
@@ -350,7 +361,6 @@ fn kkt_newton(
     let ni = set.len();
     let k = cols.len();
     let dim = ni + k + m;
-    let vmax_p = p * v.iter().copied().fold(0.0, f64::max);
     let dmax = problem.d.amax().max(f64::MIN_POSITIVE);
     let scale = 1.0 + problem.r.amax();
     let mut extra = 0;
@@ -378,7 +388,13 @@ fn kkt_newton(
         for e in 0..m {
             f[ni + k + e] = eq[e];
         }
-        let converged = f.rows(0, ni).amax() <= 1e-13 * vmax_p
+        // Stationarity to the rounding floor of a median muscle's gradient
+        // (at most p), or relative to a larger one (reserves).
+        let stationary = set
+            .iter()
+            .enumerate()
+            .all(|(row, &i)| f[row].abs() <= 1e-13 * (p + gl[i].abs()));
+        let converged = stationary
             && f.rows(ni, k).amax() <= 1e-14 * dmax * lmax
             && f.rows(ni + k, m).amax() <= 1e-14 * scale;
         // Two more steps once the residual is at the floor: the measure is
@@ -469,7 +485,13 @@ pub fn solve_min_max(
     let (n, m, k) = (problem.muscles(), problem.equations(), problem.free());
     let nx = n + k + 1;
     let (mut rows, mut cols, mut vals) = (Vec::new(), Vec::new(), Vec::new());
-    equality_triplets(problem, &mut rows, &mut cols, &mut vals);
+    equality_triplets(
+        problem,
+        problem.strength.as_slice(),
+        &mut rows,
+        &mut cols,
+        &mut vals,
+    );
     let mut b: Vec<f64> = problem.r.iter().copied().collect();
     for i in 0..n {
         rows.push(m + i);

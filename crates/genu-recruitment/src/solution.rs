@@ -45,8 +45,10 @@ pub enum Method {
 /// The stationarity condition of muscle i is
 /// p V_i a_i^(p-1) / N_i - c_i^T lambda = z_lo_i - z_up_i with bound
 /// multipliers z_lo, z_up >= 0. It is made dimensionless by writing it in
-/// activation space (multiply by N_i) and dividing by p max V, so the
-/// figures are comparable across models; see [`kkt_residuals`].
+/// activation space (multiply by N_i) and dividing by p V_ref, V_ref the
+/// median volume, so the figures are comparable across models; see
+/// [`kkt_residuals`]. (The largest volume would be a reserve actuator's when
+/// there are reserves, and would hide the muscles' residuals.)
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Kkt {
     /// max |C f + D w - r| in the units of r (N, N m): absolute.
@@ -137,9 +139,8 @@ impl Solution {
 pub fn kkt_residuals(problem: &Problem, forces: &[f64], free: &[f64], lambda: &[f64]) -> Kkt {
     let (n, m, k) = (problem.muscles(), problem.equations(), problem.free());
     let p = problem.power;
-    let vmax = problem.volume.iter().copied().fold(0.0, f64::max);
     let nmax = problem.strength.iter().copied().fold(0.0, f64::max);
-    let scale = 1.0 / (p * vmax);
+    let scale = 1.0 / (p * problem.median_volume());
     let (cs, ds) = (problem.c.as_slice(), problem.d.as_slice());
     // Row maxima of C f + D w - r, accumulated column by column; the row
     // sums are formed one row at a time to stay allocation-free.
