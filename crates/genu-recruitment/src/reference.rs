@@ -15,11 +15,13 @@
 //! criterion unresolved.
 
 use clarabel::algebra::CscMatrix;
-use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
+use clarabel::solver::{
+    DefaultSettings, DefaultSolution, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
+};
 use nalgebra::{DMatrix, DVector};
 
 use crate::dense::PivotedQr;
-use crate::problem::{Problem, RecruitError};
+use crate::problem::{pow, Problem, RecruitError};
 use crate::solution::{kkt_residuals, Kkt, Method, Solution, Status};
 use crate::Recruiter;
 
@@ -101,9 +103,13 @@ fn equality_triplets(
     }
 }
 
+/// genu's reading of Clarabel's outcome. Only a full-accuracy stop is
+/// Solved, and the polynomial criterion's is checked again by its duality
+/// gap ([`certify`]).
 fn map_status(s: SolverStatus) -> Status {
     match s {
-        SolverStatus::Solved | SolverStatus::AlmostSolved => Status::Solved,
+        SolverStatus::Solved => Status::Solved,
+        SolverStatus::AlmostSolved => Status::Inaccurate,
         SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible => Status::Infeasible,
         SolverStatus::MaxIterations | SolverStatus::MaxTime => Status::MaxIterations,
         _ => Status::NumericalError,
@@ -153,8 +159,6 @@ impl Recruiter for ReferenceSolver {
         }
         let a = CscMatrix::new_from_triplets(row, nx, rows, cols, vals);
         let p = CscMatrix::<f64>::zeros((nx, nx));
-        let mut q = vec![0.0; nx];
-        q[n + k..].fill(1.0);
         let mut cones = Vec::with_capacity(n + 2);
         if m > 0 {
             cones.push(SupportedConeT::ZeroConeT(m));
@@ -163,13 +167,31 @@ impl Recruiter for ReferenceSolver {
         for _ in 0..n {
             cones.push(SupportedConeT::PowerConeT(1.0 / problem.power));
         }
-        let mut solver = DefaultSolver::new(&p, &q, &a, &b, &cones, settings(&self.options))
-            .map_err(|e| RecruitError::Clarabel(format!("{e:?}")))?;
-        solver.solve();
-        let sol = &solver.solution;
+        // The cost sum_i t_i / scale.
+        let solve = |scale: f64| -> Result<DefaultSolution<f64>, RecruitError> {
+            let mut q = vec![0.0; nx];
+            q[n + k..].fill(1.0 / scale);
+            let mut solver = DefaultSolver::new(&p, &q, &a, &b, &cones, settings(&self.options))
+                .map_err(|e| RecruitError::Clarabel(format!("{e:?}")))?;
+            solver.solve();
+            Ok(solver.solution)
+        };
+        let mut scale = 1.0;
+        let mut sol = solve(scale)?;
+        let mut iterations = sol.iterations as usize;
+        // Clarabel stalls (InsufficientProgress) when the criterion is far
+        // from one in its units (1e3 when reserves carry the load of
+        // saturated muscles): solve again with the cost scaled by the
+        // objective it reached.
+        let far = !(0.1..=10.0).contains(&sol.obj_val) && sol.obj_val > 0.0;
+        if map_status(sol.status) != Status::Solved && far && sol.obj_val.is_finite() {
+            scale = sol.obj_val;
+            sol = solve(scale)?;
+            iterations += sol.iterations as usize;
+        }
         let status = map_status(sol.status);
-        out.iterations = sol.iterations as usize;
-        if status != Status::Solved {
+        out.iterations = iterations;
+        if !matches!(status, Status::Solved | Status::Inaccurate) {
             // Infeasible within the bounds (overload), or Clarabel could not
             // decide: an overloaded power-cone programme is sometimes ended
             // by a numerical error instead of a certificate. The min/max LP
@@ -202,9 +224,9 @@ impl Recruiter for ReferenceSolver {
             out.free[j] = sol.x[n + j];
         }
         // Clarabel's Lagrangian is q^T x + z^T (A x - b): lambda = -z on the
-        // equality rows, times the cost scale.
+        // equality rows, times the cost units (V_ref, scale).
         for row in 0..m {
-            out.multipliers[row] = -sol.z[row] * vref;
+            out.multipliers[row] = -sol.z[row] * vref * scale;
         }
         if self.options.polish && !polish_kkt(problem, out) {
             // Without a trusted active set, at least meet the equations:
@@ -213,8 +235,66 @@ impl Recruiter for ReferenceSolver {
             polish(problem, &weights, out);
         }
         out.finish(problem);
+        // Full or reduced accuracy, the status is the certificate's.
+        out.status = if certify(problem, out) {
+            Status::Solved
+        } else {
+            Status::Inaccurate
+        };
         Ok(())
     }
+}
+
+/// Largest relative duality gap a Solved reference result may have.
+const GAP_TOL: f64 = 1e-8;
+
+/// Whether `out` is the optimum to within [`GAP_TOL`]: its equations hold
+/// to 1e-9 (1 + |r|) and its criterion is within GAP_TOL (relative) of the
+/// dual bound of its multipliers, which no point meeting the equations
+/// within the bounds can go below (weak duality). Clarabel's own stopping
+/// tests are on its scaled programme; this one is on the criterion itself.
+fn certify(problem: &Problem, out: &Solution) -> bool {
+    let feasible = out.kkt.primal <= 1e-9 * (1.0 + problem.r.amax());
+    let bound = dual_bound(problem, out.multipliers.as_slice());
+    feasible && out.objective - bound <= GAP_TOL * out.objective.abs() + f64::MIN_POSITIVE
+}
+
+/// The Lagrange dual of the criterion at the multipliers lambda, projected
+/// onto the null space of D^T (where the dual is finite):
+/// phi = lambda^T r - sum_i max over 0 <= a <= 1 of (N_i c_i^T lambda a - V_i a^p),
+/// a lower bound on the optimal criterion. Each muscle's maximum is in
+/// closed form.
+fn dual_bound(problem: &Problem, lambda: &[f64]) -> f64 {
+    let (n, m, k) = (problem.muscles(), problem.equations(), problem.free());
+    let p = problem.power;
+    let mut lam = lambda.to_vec();
+    if k > 0 {
+        // lambda - its component in range(D): zero the first rank
+        // coordinates in Q^T lambda.
+        let mut qr = PivotedQr::default();
+        qr.resize(m, k);
+        qr.factor(problem.d.as_slice());
+        qr.apply_qt(&mut lam);
+        lam[..qr.rank].fill(0.0);
+        qr.apply_q(&mut lam);
+    }
+    let mut phi: f64 = problem.r.iter().zip(&lam).map(|(r, l)| r * l).sum();
+    for i in 0..n {
+        let g = problem.strength[i]
+            * problem
+                .c
+                .column(i)
+                .iter()
+                .zip(&lam)
+                .map(|(c, l)| c * l)
+                .sum::<f64>();
+        let v = problem.volume[i];
+        if g > 0.0 {
+            let a = (g / (p * v)).powf(1.0 / (p - 1.0)).min(1.0);
+            phi -= g * a - v * pow(a, p);
+        }
+    }
+    phi
 }
 
 /// Newton on the KKT equations with the active set that Clarabel's
@@ -469,7 +549,8 @@ fn polish(problem: &Problem, weights: &[f64], out: &mut Solution) {
 /// The min/max criterion, for overload: min beta s.t. 0 <= a_i <= beta,
 /// [C N, D] (a, w) = r, an LP in Clarabel followed by the equality polish.
 /// Sets `Status::Overloaded` when beta > 1, `Status::Solved` (method
-/// `MinMax`) when the problem turns out to fit within the bounds, and
+/// `MinMax`) when the problem turns out to fit within the bounds
+/// (`Status::Inaccurate` if Clarabel stopped at reduced accuracy), and
 /// `Status::Infeasible` when no nonnegative forces balance r.
 ///
 /// The KKT measures of the result are those of the LP: `primal` as usual,
@@ -521,7 +602,7 @@ pub fn solve_min_max(
     out.iterations = sol.iterations as usize;
     out.method = Method::MinMax;
     let status = map_status(sol.status);
-    if status != Status::Solved {
+    if !matches!(status, Status::Solved | Status::Inaccurate) {
         out.status = status;
         out.activations.fill(f64::NAN);
         out.forces.fill(f64::NAN);
@@ -559,10 +640,12 @@ pub fn solve_min_max(
     }
     out.finish(problem);
     let beta = out.max_activation;
+    // An overload stays an overload at reduced accuracy; a fit does not
+    // become Solved.
     out.status = if beta > 1.0 + 1e-9 {
         Status::Overloaded
     } else {
-        Status::Solved
+        status
     };
     let kkt = kkt_residuals(
         problem,

@@ -23,6 +23,11 @@ pub enum Status {
     Infeasible,
     /// The solver stopped on a numerical failure.
     NumericalError,
+    /// The solver returned a point within the bounds that it cannot vouch
+    /// for as the optimum: Clarabel's reduced-accuracy stop (AlmostSolved),
+    /// or a point whose equations or duality gap miss the tolerances of
+    /// [`crate::ReferenceSolver`]. The fields hold that point.
+    Inaccurate,
     /// No solve has filled this value yet.
     #[default]
     Unsolved,
