@@ -661,3 +661,55 @@ pub fn solve_min_max(
     };
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn two_muscles() -> Problem {
+        let c = DMatrix::from_row_slice(2, 3, &[0.04, 0.02, 0.03, 0.01, -0.03, 0.02]);
+        let d = DMatrix::from_row_slice(2, 1, &[0.0, 1.0]);
+        let r = DVector::from_vec(vec![12.0, 0.0]);
+        let strength = DVector::from_vec(vec![1500.0, 800.0, 600.0]);
+        let volume = DVector::from_vec(vec![4e-4, 2e-4, 1e-4]);
+        Problem::new(c, d, r, strength, volume).unwrap()
+    }
+
+    /// The certificate accepts the optimum and rejects multipliers that are
+    /// not the optimum's (their dual bound falls short) and a point that
+    /// misses the equations.
+    #[test]
+    fn certificate_needs_the_gap_closed_and_the_equations_met() {
+        let problem = two_muscles();
+        let sol = ReferenceSolver::default().solve(&problem).unwrap();
+        assert_eq!(sol.status, Status::Solved);
+        assert!(certify(&problem, &sol));
+        let bound = dual_bound(&problem, sol.multipliers.as_slice());
+        assert!((sol.objective - bound).abs() <= 1e-9 * sol.objective);
+        let mut off = sol.clone();
+        off.multipliers *= 0.999;
+        assert!(!certify(&problem, &off));
+        let mut infeasible = sol.clone();
+        infeasible.activations[0] *= 0.99;
+        infeasible.finish(&problem);
+        assert!(!certify(&problem, &infeasible));
+    }
+
+    /// Only a full-accuracy stop counts as Solved.
+    #[test]
+    fn clarabel_statuses_map_to_what_they_mean() {
+        for (clarabel, genu) in [
+            (SolverStatus::Solved, Status::Solved),
+            (SolverStatus::AlmostSolved, Status::Inaccurate),
+            (SolverStatus::PrimalInfeasible, Status::Infeasible),
+            (SolverStatus::AlmostPrimalInfeasible, Status::Infeasible),
+            (SolverStatus::MaxIterations, Status::MaxIterations),
+            (SolverStatus::MaxTime, Status::MaxIterations),
+            (SolverStatus::InsufficientProgress, Status::NumericalError),
+            (SolverStatus::NumericalError, Status::NumericalError),
+            (SolverStatus::DualInfeasible, Status::NumericalError),
+        ] {
+            assert_eq!(map_status(clarabel), genu, "{clarabel:?}");
+        }
+    }
+}
