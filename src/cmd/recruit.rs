@@ -23,7 +23,9 @@
 //! ground), `<trial>_inverse_dynamics.sto` (every coordinate, as OpenSim's
 //! InverseDynamicsTool), `<trial>_recruitment.sto` (per frame: status
 //! 0 solved, 1 overloaded (min/max), 2 infeasible, 3 other; the largest
-//! activation, the criterion and the largest equation residual).
+//! activation, the criterion and the largest equation residual). Frames
+//! without a valid recruitment are listed on stderr, and a trial with none
+//! makes the command fail once every file is written.
 
 use std::path::{Path, PathBuf};
 
@@ -138,11 +140,42 @@ pub fn run(args: Args) -> Result<()> {
         .unwrap_or_else(|| args.trial_dir.join("recruit"));
     std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
     println!("model: {}", loaded.source);
+    let mut unsupported = Vec::new();
     for t in &trials {
-        recruit_trial(model, t, &args, &mut solver, &out)?;
+        if recruit_trial(model, t, &args, &mut solver, &out)? == 0 {
+            unsupported.push(t.name.as_str());
+        }
     }
     println!("wrote {}", out.display());
+    if !unsupported.is_empty() {
+        bail!(
+            "no frame has a valid recruitment in trial {} (the flagged frames are listed above; outputs in {})",
+            unsupported.join(", "),
+            out.display()
+        );
+    }
     Ok(())
+}
+
+/// Frame numbers (ascending) as runs: "3-40, 55".
+fn frame_runs(frames: &[usize]) -> String {
+    let mut runs: Vec<(usize, usize)> = Vec::new();
+    for &f in frames {
+        match runs.last_mut() {
+            Some((_, end)) if *end + 1 == f => *end = f,
+            _ => runs.push((f, f)),
+        }
+    }
+    runs.iter()
+        .map(|&(a, b)| {
+            if a == b {
+                a.to_string()
+            } else {
+                format!("{a}-{b}")
+            }
+        })
+        .collect::<Vec<_>>()
+        .join(", ")
 }
 
 fn from_coordinates(
@@ -346,13 +379,15 @@ fn knee_coordinates(model: &Model) -> Result<(CoordId, Vec<CoordId>)> {
     Ok((flexion, held))
 }
 
+/// Recruits one trial and writes its files; the number of frames with a
+/// valid (Solved) recruitment. The flagged frames are listed on stderr.
 fn recruit_trial(
     model: &Model,
     t: &TrialInput,
     args: &Args,
     solver: &mut Solver,
     out: &Path,
-) -> Result<()> {
+) -> Result<usize> {
     let nm = model.muscles.len();
     let root = root_joint(model)?;
     let (flexion, held) = knee_coordinates(model)?;
@@ -466,6 +501,7 @@ fn recruit_trial(
         Some(false),
     );
     let (mut solved, mut overloaded, mut failed) = (0, 0, 0);
+    let mut flagged: Vec<(Status, usize)> = Vec::new();
     let (mut worst_eq, mut worst_act, mut worst_res_f, mut worst_res_m) =
         (0.0f64, 0.0f64, 0.0f64, 0.0f64);
     let mut knee_moment_rms = 0.0;
@@ -510,6 +546,9 @@ fn recruit_trial(
             Status::Solved => solved += 1,
             Status::Overloaded => overloaded += 1,
             _ => failed += 1,
+        }
+        if rec.status != Status::Solved {
+            flagged.push((rec.status, f + 1));
         }
         let max_act = rec.activations.iter().copied().fold(0.0, f64::max);
         worst_act = worst_act.max(max_act);
@@ -575,7 +614,22 @@ fn recruit_trial(
         worst_res_f,
         worst_res_m
     );
-    Ok(())
+    if !flagged.is_empty() {
+        flagged.sort_by_key(|&(s, f)| (s as u8, f));
+        let mut groups = Vec::new();
+        for g in flagged.chunk_by(|a, b| a.0 == b.0) {
+            let frames: Vec<usize> = g.iter().map(|x| x.1).collect();
+            groups.push(format!("{:?} at frames {}", g[0].0, frame_runs(&frames)));
+        }
+        eprintln!(
+            "{}: {} of {} frames flagged (no valid recruitment): {}",
+            t.name,
+            flagged.len(),
+            n_frames,
+            groups.join("; ")
+        );
+    }
+    Ok(solved)
 }
 
 #[cfg(test)]
@@ -586,14 +640,10 @@ mod tests {
         Path::new(env!("CARGO_MANIFEST_DIR")).join(rel)
     }
 
-    /// The walking trial from OpenSim's IK result and its ExternalLoads, with
-    /// unit strengths and reserves: every frame solves, forces are
-    /// activations times F_max, the equations hold, and the residual file
-    /// repeats the pelvis columns of the inverse dynamics.
-    #[test]
-    fn recruits_the_walking_trial_from_a_coordinates_file() {
-        let out = std::env::temp_dir().join(format!("genu_recruit_test_{}", std::process::id()));
-        let args = Args {
+    /// `genu recruit` on the walking trial from OpenSim's IK result and its
+    /// ExternalLoads, with reserves of 1 N m (or N), into `out`.
+    fn walking_args(solver: &str, unit_strength: bool, out: &Path) -> Args {
+        Args {
             trial_dir: project("trials/lenhart2015_walk"),
             model: Some(project("models/lenhart2015")),
             mko: None,
@@ -603,14 +653,22 @@ mod tests {
             )),
             cutoff: genu_dynamics::DEFAULT_CUTOFF_HZ,
             opensim_filter: false,
-            out: Some(out.clone()),
+            out: Some(out.to_path_buf()),
             power: 3.0,
-            solver: "fast".into(),
-            unit_strength: true,
+            solver: solver.into(),
+            unit_strength,
             reserve_force: Some(1.0),
             plate_body: None,
-        };
-        run(args).expect("recruit");
+        }
+    }
+
+    /// The walking trial with unit strengths and reserves: every frame
+    /// solves, forces are activations times F_max, the equations hold, and
+    /// the residual file repeats the pelvis columns of the inverse dynamics.
+    #[test]
+    fn recruits_the_walking_trial_from_a_coordinates_file() {
+        let out = std::env::temp_dir().join(format!("genu_recruit_test_{}", std::process::id()));
+        run(walking_args("fast", true, &out)).expect("recruit");
         let read = |s: &str| read_sto(out.join(format!("overground_17_ik_{s}.sto"))).expect(s);
         let (summary, forces, act, res, id) = (
             read("recruitment"),
@@ -648,5 +706,101 @@ mod tests {
             assert_eq!(res.column(name), id.column(&label), "{name}");
         }
         let _ = std::fs::remove_dir_all(&out);
+    }
+
+    /// Clarabel against the fast solver on the walking trial with reserves
+    /// (unit strengths and physiological ones): the criterion agrees within
+    /// 1e-6 (relative) on at least 99 % of the frames, and a frame that does
+    /// not is flagged (status not 0). With the cost measured in the largest
+    /// volume, a reserve's, Clarabel missed on 202 of the 515 frames by up
+    /// to 1.3e4 times and reported them solved.
+    #[test]
+    fn clarabel_reaches_the_fast_optimum_with_reserves() {
+        for unit_strength in [true, false] {
+            let criteria = |solver: &str| {
+                let out = std::env::temp_dir().join(format!(
+                    "genu_recruit_{solver}_{unit_strength}_{}",
+                    std::process::id()
+                ));
+                run(walking_args(solver, unit_strength, &out)).expect("recruit");
+                let t = read_sto(out.join("overground_17_ik_recruitment.sto")).expect("summary");
+                let _ = std::fs::remove_dir_all(&out);
+                let (s, c) = (t.index("status").unwrap(), t.index("criterion").unwrap());
+                t.rows.iter().map(|r| (r[s], r[c])).collect::<Vec<_>>()
+            };
+            let (fast, clarabel) = (criteria("fast"), criteria("clarabel"));
+            assert_eq!(fast.len(), 515);
+            let (mut agree, mut worst) = (0, 0.0_f64);
+            for (f, (&(_, cf), &(status, cc))) in fast.iter().zip(&clarabel).enumerate() {
+                let gap = (cc - cf).abs() / cf.abs();
+                if gap <= 1e-6 {
+                    agree += 1;
+                } else {
+                    assert_ne!(
+                        status,
+                        0.0,
+                        "frame {}: criterion {cc} against {cf}, status solved",
+                        f + 1
+                    );
+                }
+                if status == 0.0 {
+                    worst = worst.max(gap);
+                }
+            }
+            println!(
+                "unit strength {unit_strength}: {agree} of {} frames within 1e-6, worst gap of a solved frame {worst:e}",
+                fast.len()
+            );
+            assert!(
+                agree * 100 >= fast.len() * 99,
+                "{agree} of {} frames agree",
+                fast.len()
+            );
+        }
+    }
+
+    /// The synthetic lunge to 20 deg overloads the model on every frame:
+    /// `genu recruit` writes its files and then fails, naming the trial.
+    #[test]
+    fn a_trial_without_a_valid_frame_is_an_error() {
+        let tmp = std::env::temp_dir().join(format!("genu_recruit_lunge_{}", std::process::id()));
+        let trial = project("trials/synthetic_lunges");
+        crate::cmd_mko::run(crate::cmd_mko::Args {
+            trial_dir: trial.clone(),
+            model: None,
+            out: Some(tmp.join("mko")),
+            timings: false,
+        })
+        .expect("mko");
+        let err = run(Args {
+            trial_dir: trial,
+            model: None,
+            mko: Some(tmp.join("mko")),
+            coordinates: None,
+            loads: None,
+            cutoff: genu_dynamics::DEFAULT_CUTOFF_HZ,
+            opensim_filter: false,
+            out: Some(tmp.join("recruit")),
+            power: 3.0,
+            solver: "fast".into(),
+            unit_strength: false,
+            reserve_force: None,
+            plate_body: None,
+        })
+        .expect_err("no valid frame");
+        let written = tmp.join("recruit/lunge_20_recruitment.sto").exists();
+        let _ = std::fs::remove_dir_all(&tmp);
+        assert!(
+            err.to_string()
+                .contains("no frame has a valid recruitment in trial lunge_20"),
+            "{err}"
+        );
+        assert!(written, "the outputs are written before the error");
+    }
+
+    #[test]
+    fn frame_runs_are_compact() {
+        assert_eq!(frame_runs(&[1, 2, 3, 7, 9, 10]), "1-3, 7, 9-10");
+        assert_eq!(frame_runs(&[]), "");
     }
 }
