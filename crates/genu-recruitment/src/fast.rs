@@ -333,7 +333,7 @@ impl FastSolver {
             iterations += interior_point(ws, pw, tol_abs);
             let (finished, it) = active_set_newton(ws, pw, tol_abs);
             iterations += it;
-            if finished {
+            if finished && gap_closed(ws, pw) {
                 outcome = Outcome::Converged;
             } else {
                 let (o, it) = newton(ws, pw, vsum, tol_abs, opts.max_iter - max_first);
@@ -747,6 +747,27 @@ fn active_set_newton(ws: &mut Workspace, pw: Power, tol_abs: f64) -> (bool, usiz
         }
     }
     (false, steps)
+}
+
+/// Whether the active-set point (feasible: its stopping test holds the
+/// equations) is the optimum: its criterion within 1e-9 (relative) of the
+/// dual at its multipliers, a lower bound on the optimum. Its stationarity
+/// test alone has let a point 4e-5 above the optimum through.
+fn gap_closed(ws: &mut Workspace, pw: Power) -> bool {
+    let (n, d) = (ws.n, ws.d);
+    let phi = evaluate(
+        &ws.b,
+        d,
+        &ws.v[..n],
+        pw,
+        &ws.rt,
+        &ws.mu,
+        &mut ws.a_try,
+        &mut ws.ap_try,
+        &mut ws.res_try,
+    );
+    let primal: f64 = (0..n).map(|i| ws.v[i] * pow(ws.a[i], pw.p)).sum();
+    primal - phi <= 1e-9 * primal.abs() + f64::MIN_POSITIVE
 }
 
 /// Cold start: the multipliers of the unbounded, sign-free p = 2 problem
