@@ -5,7 +5,7 @@
 
 mod common;
 
-use genu_recruitment::{FastSolver, Problem, Recruiter, ReferenceSolver, Solution, Status};
+use genu_recruitment::{FastSolver, Problem, Recruiter, ReferenceSolver, Status};
 use nalgebra::{DMatrix, DVector};
 use rand::RngExt;
 
@@ -51,9 +51,6 @@ fn with_reserves(base: Problem, rows: usize, force: f64, rng: &mut impl rand::Rn
 #[test]
 fn fast_and_clarabel_agree_with_reserves() {
     let mut g = common::rng(20261222);
-    let mut fast = FastSolver::default();
-    let mut reference = ReferenceSolver::default();
-    let (mut fs, mut rs) = (Solution::default(), Solution::default());
     let cases = 200;
     let (mut agree, mut worst) = (0, 0.0_f64);
     for case in 0..cases {
@@ -62,15 +59,10 @@ fn fast_and_clarabel_agree_with_reserves() {
         let amax = g.random_range(0.1..0.6);
         let base = common::random_problem(&mut g, 44, m, k, amax);
         let problem = with_reserves(base, 7, 1.0, &mut g);
-        fast.reset();
-        fast.solve_into(&problem, &mut fs).unwrap();
-        reference.solve_into(&problem, &mut rs).unwrap();
-        assert_eq!(
-            fs.status,
-            Status::Solved,
-            "case {case}: fast {:?}",
-            fs.status
-        );
+        // New solvers: a cold start every time.
+        let fs = FastSolver::default().solve(&problem).unwrap();
+        let rs = ReferenceSolver::default().solve(&problem).unwrap();
+        assert_eq!(fs.status, Status::Solved, "case {case}");
         let gap = (rs.objective - fs.objective).abs() / fs.objective;
         if gap <= 1e-6 {
             agree += 1;
