@@ -21,7 +21,8 @@ use clarabel::solver::{
 use nalgebra::{DMatrix, DVector};
 
 use crate::dense::PivotedQr;
-use crate::problem::{pow, Problem, RecruitError};
+use crate::fast::Power;
+use crate::problem::{Problem, RecruitError};
 use crate::solution::{kkt_residuals, Kkt, Method, Solution, Status};
 use crate::Recruiter;
 
@@ -103,9 +104,9 @@ fn equality_triplets(
     }
 }
 
-/// genu's reading of Clarabel's outcome. Only a full-accuracy stop is
-/// Solved, and the polynomial criterion's is checked again by its duality
-/// gap ([`certify`]).
+/// genu's reading of Clarabel's outcome: only a full-accuracy stop is
+/// Solved. The polynomial criterion's result is then held to its duality
+/// gap ([`certify`]) whatever Clarabel said.
 fn map_status(s: SolverStatus) -> Status {
     match s {
         SolverStatus::Solved => Status::Solved,
@@ -262,11 +263,11 @@ fn certify(problem: &Problem, out: &Solution) -> bool {
 /// The Lagrange dual of the criterion at the multipliers lambda, projected
 /// onto the null space of D^T (where the dual is finite):
 /// phi = lambda^T r - sum_i max over 0 <= a <= 1 of (N_i c_i^T lambda a - V_i a^p),
-/// a lower bound on the optimal criterion. Each muscle's maximum is in
-/// closed form.
+/// a lower bound on the optimal criterion. Each muscle's maximum is the
+/// fast solver's closed form.
 fn dual_bound(problem: &Problem, lambda: &[f64]) -> f64 {
     let (n, m, k) = (problem.muscles(), problem.equations(), problem.free());
-    let p = problem.power;
+    let pw = Power::new(problem.power);
     let mut lam = lambda.to_vec();
     if k > 0 {
         // lambda - its component in range(D): zero the first rank
@@ -288,11 +289,7 @@ fn dual_bound(problem: &Problem, lambda: &[f64]) -> f64 {
                 .zip(&lam)
                 .map(|(c, l)| c * l)
                 .sum::<f64>();
-        let v = problem.volume[i];
-        if g > 0.0 {
-            let a = (g / (p * v)).powf(1.0 / (p - 1.0)).min(1.0);
-            phi -= g * a - v * pow(a, p);
-        }
+        phi -= pw.muscle(g, problem.volume[i]).2;
     }
     phi
 }
