@@ -1,17 +1,27 @@
 //! The reference: the criterion as a conic programme solved by Clarabel, and
 //! the min/max linear programme used when the problem is overloaded.
 //!
-//! Variables x = [a (n), w (k), t (n)] with a_i = f_i / N_i. The epigraph
-//! t_i >= a_i^p is the 3-D power cone (t_i, 1, a_i) in K_pow(1/p), i.e.
-//! t_i^(1/p) 1^(1 - 1/p) >= |a_i|; the bounds 0 <= a_i <= 1 are a
-//! nonnegative cone and the equations a zero cone. The cost is scaled by
-//! 1 / max V so that Clarabel sees numbers of order one.
+//! Each muscle is measured in its own cost unit: x_i = f_i / u_i with
+//! u_i = N_i (V_ref / V_i)^(1/p), the force at which its cost V_i (f_i/N_i)^p
+//! equals V_ref (the median volume), so that the criterion is
+//! V_ref sum x_i^p with equal weights. Variables [x (n), w (k), t (n)]; the
+//! epigraph t_i >= x_i^p is the 3-D power cone (t_i, 1, x_i) in K_pow(1/p),
+//! i.e. t_i^(1/p) 1^(1 - 1/p) >= |x_i|; the bounds 0 <= x_i <= N_i / u_i are a
+//! nonnegative cone and the equations a zero cone. Without the change of
+//! variables a reserve actuator, which genu-muscle writes as a pair of
+//! "muscles" of large strength S and volume V (S / F)^p, weighs 1e10 and
+//! more against the muscles in the cost and 1e-4 in the activations:
+//! Clarabel then stops at its tolerances with the muscles' share of the
+//! criterion unresolved.
 
 use clarabel::algebra::CscMatrix;
-use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
+use clarabel::solver::{
+    DefaultSettings, DefaultSolution, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
+};
 use nalgebra::{DMatrix, DVector};
 
 use crate::dense::PivotedQr;
+use crate::fast::Power;
 use crate::problem::{Problem, RecruitError};
 use crate::solution::{kkt_residuals, Kkt, Method, Solution, Status};
 use crate::Recruiter;
@@ -62,9 +72,11 @@ fn settings(opts: &ReferenceOptions) -> DefaultSettings<f64> {
     }
 }
 
-/// Triplets of the equality block [C diag(N), D] starting at column 0.
+/// Triplets of the equality block [C diag(unit), D] starting at column 0:
+/// muscle i's variable is f_i / unit_i.
 fn equality_triplets(
     problem: &Problem,
+    unit: &[f64],
     rows: &mut Vec<usize>,
     cols: &mut Vec<usize>,
     vals: &mut Vec<f64>,
@@ -72,7 +84,7 @@ fn equality_triplets(
     let (n, m, k) = (problem.muscles(), problem.equations(), problem.free());
     for i in 0..n {
         for row in 0..m {
-            let v = problem.c[(row, i)] * problem.strength[i];
+            let v = problem.c[(row, i)] * unit[i];
             if v != 0.0 {
                 rows.push(row);
                 cols.push(i);
@@ -92,9 +104,13 @@ fn equality_triplets(
     }
 }
 
+/// genu's reading of Clarabel's outcome: only a full-accuracy stop is
+/// Solved. The polynomial criterion's result is then held to its duality
+/// gap ([`certify`]) whatever Clarabel said.
 fn map_status(s: SolverStatus) -> Status {
     match s {
-        SolverStatus::Solved | SolverStatus::AlmostSolved => Status::Solved,
+        SolverStatus::Solved => Status::Solved,
+        SolverStatus::AlmostSolved => Status::Inaccurate,
         SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible => Status::Infeasible,
         SolverStatus::MaxIterations | SolverStatus::MaxTime => Status::MaxIterations,
         _ => Status::NumericalError,
@@ -106,13 +122,17 @@ impl Recruiter for ReferenceSolver {
         problem.validate()?;
         out.resize_for(problem);
         let (n, m, k) = (problem.muscles(), problem.equations(), problem.free());
-        let vmax = problem.volume.iter().copied().fold(0.0, f64::max);
+        let vref = problem.median_volume();
+        // Muscle i's cost unit u_i and its bound in that unit, N_i / u_i.
+        let unit: Vec<f64> = (0..n)
+            .map(|i| problem.strength[i] * (vref / problem.volume[i]).powf(1.0 / problem.power))
+            .collect();
         let nx = 2 * n + k;
         let (mut rows, mut cols, mut vals) = (Vec::new(), Vec::new(), Vec::new());
-        equality_triplets(problem, &mut rows, &mut cols, &mut vals);
+        equality_triplets(problem, &unit, &mut rows, &mut cols, &mut vals);
         let mut b: Vec<f64> = problem.r.iter().copied().collect();
         let mut row = m;
-        // 0 <= a_i  and  a_i <= 1.
+        // 0 <= x_i  and  x_i <= N_i / u_i.
         for i in 0..n {
             rows.push(row);
             cols.push(i);
@@ -124,10 +144,10 @@ impl Recruiter for ReferenceSolver {
             rows.push(row);
             cols.push(i);
             vals.push(1.0);
-            b.push(1.0);
+            b.push(problem.strength[i] / unit[i]);
             row += 1;
         }
-        // (t_i, 1, a_i) in K_pow(1/p).
+        // (t_i, 1, x_i) in K_pow(1/p).
         for i in 0..n {
             rows.push(row);
             cols.push(n + k + i);
@@ -140,10 +160,6 @@ impl Recruiter for ReferenceSolver {
         }
         let a = CscMatrix::new_from_triplets(row, nx, rows, cols, vals);
         let p = CscMatrix::<f64>::zeros((nx, nx));
-        let mut q = vec![0.0; nx];
-        for i in 0..n {
-            q[n + k + i] = problem.volume[i] / vmax;
-        }
         let mut cones = Vec::with_capacity(n + 2);
         if m > 0 {
             cones.push(SupportedConeT::ZeroConeT(m));
@@ -152,13 +168,31 @@ impl Recruiter for ReferenceSolver {
         for _ in 0..n {
             cones.push(SupportedConeT::PowerConeT(1.0 / problem.power));
         }
-        let mut solver = DefaultSolver::new(&p, &q, &a, &b, &cones, settings(&self.options))
-            .map_err(|e| RecruitError::Clarabel(format!("{e:?}")))?;
-        solver.solve();
-        let sol = &solver.solution;
+        // The cost sum_i t_i / scale.
+        let solve = |scale: f64| -> Result<DefaultSolution<f64>, RecruitError> {
+            let mut q = vec![0.0; nx];
+            q[n + k..].fill(1.0 / scale);
+            let mut solver = DefaultSolver::new(&p, &q, &a, &b, &cones, settings(&self.options))
+                .map_err(|e| RecruitError::Clarabel(format!("{e:?}")))?;
+            solver.solve();
+            Ok(solver.solution)
+        };
+        let mut scale = 1.0;
+        let mut sol = solve(scale)?;
+        let mut iterations = sol.iterations as usize;
+        // Clarabel stalls (InsufficientProgress) when the criterion is far
+        // from one in its units (1e3 when reserves carry the load of
+        // saturated muscles): solve again with the cost scaled by the
+        // objective it reached.
+        let far = !(0.1..=10.0).contains(&sol.obj_val) && sol.obj_val > 0.0;
+        if map_status(sol.status) != Status::Solved && far && sol.obj_val.is_finite() {
+            scale = sol.obj_val;
+            sol = solve(scale)?;
+            iterations += sol.iterations as usize;
+        }
         let status = map_status(sol.status);
-        out.iterations = sol.iterations as usize;
-        if status != Status::Solved {
+        out.iterations = iterations;
+        if !matches!(status, Status::Solved | Status::Inaccurate) {
             // Infeasible within the bounds (overload), or Clarabel could not
             // decide: an overloaded power-cone programme is sometimes ended
             // by a numerical error instead of a certificate. The min/max LP
@@ -185,15 +219,15 @@ impl Recruiter for ReferenceSolver {
         out.status = status;
         out.method = Method::Clarabel;
         for i in 0..n {
-            out.activations[i] = sol.x[i].clamp(0.0, 1.0);
+            out.activations[i] = (sol.x[i] * unit[i] / problem.strength[i]).clamp(0.0, 1.0);
         }
         for j in 0..k {
             out.free[j] = sol.x[n + j];
         }
         // Clarabel's Lagrangian is q^T x + z^T (A x - b): lambda = -z on the
-        // equality rows, times the cost scale.
+        // equality rows, times the cost units (V_ref, scale).
         for row in 0..m {
-            out.multipliers[row] = -sol.z[row] * vmax;
+            out.multipliers[row] = -sol.z[row] * vref * scale;
         }
         if self.options.polish && !polish_kkt(problem, out) {
             // Without a trusted active set, at least meet the equations:
@@ -202,8 +236,62 @@ impl Recruiter for ReferenceSolver {
             polish(problem, &weights, out);
         }
         out.finish(problem);
+        // Full or reduced accuracy, the status is the certificate's.
+        out.status = if certify(problem, out) {
+            Status::Solved
+        } else {
+            Status::Inaccurate
+        };
         Ok(())
     }
+}
+
+/// Largest relative duality gap a Solved reference result may have.
+const GAP_TOL: f64 = 1e-8;
+
+/// Whether `out` is the optimum to within [`GAP_TOL`]: its equations hold
+/// to 1e-9 (1 + |r|) and its criterion is within GAP_TOL (relative) of the
+/// dual bound of its multipliers, which no point meeting the equations
+/// within the bounds can go below (weak duality). Clarabel's own stopping
+/// tests are on its scaled programme; this one is on the criterion itself.
+fn certify(problem: &Problem, out: &Solution) -> bool {
+    let feasible = out.kkt.primal <= 1e-9 * (1.0 + problem.r.amax());
+    let bound = dual_bound(problem, out.multipliers.as_slice());
+    feasible && out.objective - bound <= GAP_TOL * out.objective.abs() + f64::MIN_POSITIVE
+}
+
+/// The Lagrange dual of the criterion at the multipliers lambda, projected
+/// onto the null space of D^T (where the dual is finite):
+/// phi = lambda^T r - sum_i max over 0 <= a <= 1 of (N_i c_i^T lambda a - V_i a^p),
+/// a lower bound on the optimal criterion. Each muscle's maximum is the
+/// fast solver's closed form.
+fn dual_bound(problem: &Problem, lambda: &[f64]) -> f64 {
+    let (n, m, k) = (problem.muscles(), problem.equations(), problem.free());
+    let pw = Power::new(problem.power);
+    let mut lam = lambda.to_vec();
+    if k > 0 {
+        // lambda - its component in range(D): zero the first rank
+        // coordinates in Q^T lambda.
+        let mut qr = PivotedQr::default();
+        qr.resize(m, k);
+        qr.factor(problem.d.as_slice());
+        qr.apply_qt(&mut lam);
+        lam[..qr.rank].fill(0.0);
+        qr.apply_q(&mut lam);
+    }
+    let mut phi: f64 = problem.r.iter().zip(&lam).map(|(r, l)| r * l).sum();
+    for i in 0..n {
+        let g = problem.strength[i]
+            * problem
+                .c
+                .column(i)
+                .iter()
+                .zip(&lam)
+                .map(|(c, l)| c * l)
+                .sum::<f64>();
+        phi -= pw.muscle(g, problem.volume[i]).2;
+    }
+    phi
 }
 
 /// Newton on the KKT equations with the active set that Clarabel's
@@ -211,21 +299,21 @@ impl Recruiter for ReferenceSolver {
 /// power cones stop near a relative gap of 1e-10, which leaves activations
 /// wrong by about 1e-6 (forces by 1e-3 N); the active-set equations
 ///   p v_i a_i^(p-1) - N_i c_i^T l = 0 (i unbounded), D^T l = 0, C N a + D w = r
-/// (l = lambda / max V) converge quadratically from there. The polished point
+/// (l = lambda / V_ref) converge quadratically from there. The polished point
 /// is kept only if it reduces the KKT residuals and keeps every unbounded
 /// muscle inside (0, 1) and every bounded one with a multiplier of the
 /// right sign; otherwise Clarabel's point stands and false is returned.
 fn polish_kkt(problem: &Problem, out: &mut Solution) -> bool {
     let (n, m, k) = (problem.muscles(), problem.equations(), problem.free());
     let p = problem.power;
-    let vmax = problem.volume.iter().copied().fold(0.0, f64::max);
-    let v: Vec<f64> = problem.volume.iter().map(|x| x / vmax).collect();
+    let vref = problem.median_volume();
+    let v: Vec<f64> = problem.volume.iter().map(|x| x / vref).collect();
     let mut an = problem.c.clone();
     for i in 0..n {
         let s = problem.strength[i];
         an.column_mut(i).scale_mut(s);
     }
-    let mut lam: DVector<f64> = &out.multipliers / vmax;
+    let mut lam: DVector<f64> = &out.multipliers / vref;
     // Active set from the multipliers: the closed-form minimiser per muscle.
     let g = an.tr_mul(&lam);
     let mut a = out.activations.clone();
@@ -311,7 +399,7 @@ fn polish_kkt(problem: &Problem, out: &mut Solution) -> bool {
     if !settled {
         return false;
     }
-    let lam_full = &lam * vmax;
+    let lam_full = &lam * vref;
     let forces = a.component_mul(&problem.strength);
     let after = kkt_residuals(
         problem,
@@ -350,7 +438,6 @@ fn kkt_newton(
     let ni = set.len();
     let k = cols.len();
     let dim = ni + k + m;
-    let vmax_p = p * v.iter().copied().fold(0.0, f64::max);
     let dmax = problem.d.amax().max(f64::MIN_POSITIVE);
     let scale = 1.0 + problem.r.amax();
     let mut extra = 0;
@@ -378,7 +465,13 @@ fn kkt_newton(
         for e in 0..m {
             f[ni + k + e] = eq[e];
         }
-        let converged = f.rows(0, ni).amax() <= 1e-13 * vmax_p
+        // Stationarity to the rounding floor of a median muscle's gradient
+        // (at most p), or relative to a larger one (reserves).
+        let stationary = set
+            .iter()
+            .enumerate()
+            .all(|(row, &i)| f[row].abs() <= 1e-13 * (p + gl[i].abs()));
+        let converged = stationary
             && f.rows(ni, k).amax() <= 1e-14 * dmax * lmax
             && f.rows(ni + k, m).amax() <= 1e-14 * scale;
         // Two more steps once the residual is at the floor: the measure is
@@ -453,7 +546,8 @@ fn polish(problem: &Problem, weights: &[f64], out: &mut Solution) {
 /// The min/max criterion, for overload: min beta s.t. 0 <= a_i <= beta,
 /// [C N, D] (a, w) = r, an LP in Clarabel followed by the equality polish.
 /// Sets `Status::Overloaded` when beta > 1, `Status::Solved` (method
-/// `MinMax`) when the problem turns out to fit within the bounds, and
+/// `MinMax`) when the problem turns out to fit within the bounds
+/// (`Status::Inaccurate` if Clarabel stopped at reduced accuracy), and
 /// `Status::Infeasible` when no nonnegative forces balance r.
 ///
 /// The KKT measures of the result are those of the LP: `primal` as usual,
@@ -469,7 +563,13 @@ pub fn solve_min_max(
     let (n, m, k) = (problem.muscles(), problem.equations(), problem.free());
     let nx = n + k + 1;
     let (mut rows, mut cols, mut vals) = (Vec::new(), Vec::new(), Vec::new());
-    equality_triplets(problem, &mut rows, &mut cols, &mut vals);
+    equality_triplets(
+        problem,
+        problem.strength.as_slice(),
+        &mut rows,
+        &mut cols,
+        &mut vals,
+    );
     let mut b: Vec<f64> = problem.r.iter().copied().collect();
     for i in 0..n {
         rows.push(m + i);
@@ -499,7 +599,7 @@ pub fn solve_min_max(
     out.iterations = sol.iterations as usize;
     out.method = Method::MinMax;
     let status = map_status(sol.status);
-    if status != Status::Solved {
+    if !matches!(status, Status::Solved | Status::Inaccurate) {
         out.status = status;
         out.activations.fill(f64::NAN);
         out.forces.fill(f64::NAN);
@@ -537,10 +637,12 @@ pub fn solve_min_max(
     }
     out.finish(problem);
     let beta = out.max_activation;
+    // An overload stays an overload at reduced accuracy; a fit does not
+    // become Solved.
     out.status = if beta > 1.0 + 1e-9 {
         Status::Overloaded
     } else {
-        Status::Solved
+        status
     };
     let kkt = kkt_residuals(
         problem,
@@ -555,4 +657,56 @@ pub fn solve_min_max(
         complementarity: (sol.obj_val - sol.obj_val_dual).abs() / (1.0 + sol.obj_val.abs()),
     };
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn two_muscles() -> Problem {
+        let c = DMatrix::from_row_slice(2, 3, &[0.04, 0.02, 0.03, 0.01, -0.03, 0.02]);
+        let d = DMatrix::from_row_slice(2, 1, &[0.0, 1.0]);
+        let r = DVector::from_vec(vec![12.0, 0.0]);
+        let strength = DVector::from_vec(vec![1500.0, 800.0, 600.0]);
+        let volume = DVector::from_vec(vec![4e-4, 2e-4, 1e-4]);
+        Problem::new(c, d, r, strength, volume).unwrap()
+    }
+
+    /// The certificate accepts the optimum and rejects multipliers that are
+    /// not the optimum's (their dual bound falls short) and a point that
+    /// misses the equations.
+    #[test]
+    fn certificate_needs_the_gap_closed_and_the_equations_met() {
+        let problem = two_muscles();
+        let sol = ReferenceSolver::default().solve(&problem).unwrap();
+        assert_eq!(sol.status, Status::Solved);
+        assert!(certify(&problem, &sol));
+        let bound = dual_bound(&problem, sol.multipliers.as_slice());
+        assert!((sol.objective - bound).abs() <= 1e-9 * sol.objective);
+        let mut off = sol.clone();
+        off.multipliers *= 0.999;
+        assert!(!certify(&problem, &off));
+        let mut infeasible = sol.clone();
+        infeasible.activations[0] *= 0.99;
+        infeasible.finish(&problem);
+        assert!(!certify(&problem, &infeasible));
+    }
+
+    /// Only a full-accuracy stop counts as Solved.
+    #[test]
+    fn clarabel_statuses_map_to_what_they_mean() {
+        for (clarabel, genu) in [
+            (SolverStatus::Solved, Status::Solved),
+            (SolverStatus::AlmostSolved, Status::Inaccurate),
+            (SolverStatus::PrimalInfeasible, Status::Infeasible),
+            (SolverStatus::AlmostPrimalInfeasible, Status::Infeasible),
+            (SolverStatus::MaxIterations, Status::MaxIterations),
+            (SolverStatus::MaxTime, Status::MaxIterations),
+            (SolverStatus::InsufficientProgress, Status::NumericalError),
+            (SolverStatus::NumericalError, Status::NumericalError),
+            (SolverStatus::DualInfeasible, Status::NumericalError),
+        ] {
+            assert_eq!(map_status(clarabel), genu, "{clarabel:?}");
+        }
+    }
 }
