@@ -1,7 +1,16 @@
-//! The `genu` command line: thin wrappers over the library crates.
+//! The `genu` command line: thin wrappers over the library crates (the
+//! runs themselves in genu-pipeline).
+//!
+//! Exit codes: 0 done; 1 an error (its message on stderr, without a
+//! backtrace: errors here are the user's input, not the program's); 2 a
+//! command line clap cannot parse; 3 done, but a trial has no valid frame.
+
+use std::process::ExitCode;
 
 use anyhow::Result;
 use clap::{Parser, Subcommand};
+use genu_pipeline::log::{set_verbosity, Verbosity};
+use genu_pipeline::Outcome;
 
 #[path = "cmd/analyze.rs"]
 mod cmd_analyze;
@@ -27,7 +36,6 @@ mod cmd_run_all;
 mod cmd_synth;
 #[path = "cmd/validate.rs"]
 mod cmd_validate;
-mod models;
 
 #[derive(Parser)]
 #[command(
@@ -38,6 +46,13 @@ mod models;
 struct Cli {
     #[command(subcommand)]
     command: Option<Command>,
+    /// Print nothing on stdout and no progress bar; errors and the summary
+    /// of flagged frames still go to stderr.
+    #[arg(short, long, global = true, conflicts_with = "verbose")]
+    quiet: bool,
+    /// Also list every flagged frame with its reason.
+    #[arg(short, long, global = true)]
+    verbose: bool,
 }
 
 #[derive(Subcommand)]
@@ -71,27 +86,57 @@ enum Command {
     Validate(cmd_validate::Args),
 }
 
-fn main() -> Result<()> {
+/// Exit code of a run that finished with a trial without a valid frame.
+const NO_VALID_FRAME: u8 = 3;
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    set_verbosity(match (cli.quiet, cli.verbose) {
+        (true, _) => Verbosity::Quiet,
+        (_, true) => Verbosity::Verbose,
+        _ => Verbosity::Normal,
+    });
     // Without a command, the main job runs with its default arguments.
-    let command = match Cli::parse().command {
-        Some(c) => c,
-        None => Cli::parse_from(["genu", "run-all"])
+    let command = cli.command.unwrap_or_else(|| {
+        Cli::parse_from(["genu", "run-all"])
             .command
-            .expect("run-all parses"),
-    };
+            .expect("run-all parses")
+    });
+    match dispatch(command) {
+        Ok(outcome) if outcome.success() => ExitCode::SUCCESS,
+        Ok(outcome) => {
+            eprintln!(
+                "Error: no valid frame in {} of {} trials: {}",
+                outcome.without_valid_frame.len(),
+                outcome.trials,
+                outcome.without_valid_frame.join(", ")
+            );
+            ExitCode::from(NO_VALID_FRAME)
+        }
+        Err(err) => {
+            // The whole chain of causes, never a backtrace (even with RUST_BACKTRACE set).
+            eprintln!("Error: {err:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+/// Runs a command; commands that run no trial have nothing to report but errors.
+fn dispatch(command: Command) -> Result<Outcome> {
+    let none = |r: Result<()>| r.map(|()| Outcome::default());
     match command {
-        Command::ImportOsim(args) => cmd_import_osim::run(args),
-        Command::Info(args) => cmd_info::run(args),
+        Command::ImportOsim(args) => none(cmd_import_osim::run(args)),
+        Command::Info(args) => none(cmd_info::run(args)),
         Command::RunAll(args) => cmd_run_all::run(args),
-        Command::Analyze(args) => cmd_analyze::run(args),
-        Command::Mechanism(args) => cmd_mechanism::run(args),
-        Command::PassiveFlexion(args) => cmd_passive_flexion::run(args),
-        Command::Recruit(args) => cmd_recruit::run(args),
-        Command::Report(args) => cmd_report::run(args),
+        Command::Analyze(args) => none(cmd_analyze::run(args)),
+        Command::Mechanism(args) => none(cmd_mechanism::run(args)),
+        Command::PassiveFlexion(args) => none(cmd_passive_flexion::run(args)),
+        Command::Recruit(args) => none(cmd_recruit::run(args)),
+        Command::Report(args) => none(cmd_report::run(args)),
         Command::Fdk(args) => cmd_fdk::run_fdk(args),
         Command::Run(args) => cmd_fdk::run(args),
-        Command::Validate(args) => cmd_validate::run(args),
-        Command::Mko(args) => cmd_mko::run(args),
-        Command::Synth(args) => cmd_synth::run(args),
+        Command::Validate(args) => none(cmd_validate::run(args)),
+        Command::Mko(args) => none(cmd_mko::run(args)),
+        Command::Synth(args) => none(cmd_synth::run(args)),
     }
 }

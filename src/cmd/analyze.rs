@@ -32,7 +32,7 @@ pub enum Wrap {
 }
 
 pub fn run(args: Args) -> Result<()> {
-    let loaded = crate::models::load(args.model.as_deref())?;
+    let loaded = genu_pipeline::models::load(args.model.as_deref())?;
     let m = &loaded.model;
     let table = genu_io::opensim::read_sto(&args.motion)?;
     let qs = genu_kinematics::motion::coordinates_from_table(

@@ -12,7 +12,7 @@ pub struct Args {
 }
 
 pub fn run(args: Args) -> Result<()> {
-    let model = crate::models::load(args.model.as_deref())?;
+    let model = genu_pipeline::models::load(args.model.as_deref())?;
     let m = &model.model;
     println!(
         "model {} ({}), total mass {:.2} kg",

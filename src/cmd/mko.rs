@@ -24,7 +24,7 @@ pub struct Args {
 pub fn run(args: Args) -> Result<()> {
     let t_start = Instant::now();
     let cfg = genu_mko::TrialConfig::read(&args.trial_dir)?;
-    let loaded = crate::models::load_for_trial(
+    let loaded = genu_pipeline::models::load_for_trial(
         args.model.as_deref(),
         &args.trial_dir,
         cfg.model.as_deref(),

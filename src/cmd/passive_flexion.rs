@@ -34,7 +34,7 @@ pub struct Args {
 }
 
 pub fn run(args: Args) -> Result<()> {
-    let loaded = crate::models::load(args.model.as_deref())?;
+    let loaded = genu_pipeline::models::load(args.model.as_deref())?;
     let mut knee = PassiveKnee::new(
         &loaded.model,
         |f| loaded.mesh(f).map_err(|e| e.to_string()),

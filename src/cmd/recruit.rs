@@ -29,8 +29,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context, Result};
 use genu_dynamics::{
-    bind_loads, kinematics_from_table, loads_at, residuals, root_joint, ExternalLoad,
-    InverseDynamics, Kinematics, Smoothing,
+    bind_loads, kinematics_from_table, loads_at, residuals, root_joint, InverseDynamics, Smoothing,
 };
 use genu_io::opensim::{read_sto, write_sto, Table};
 use genu_kinematics::path::ModelPaths;
@@ -39,6 +38,7 @@ use genu_muscle::{
     assemble, joint_coordinates, layout_with_held, muscle_state, unpack, FrameInput, Reserve,
     StrengthModel,
 };
+use genu_pipeline::mko_results::MkoTrial as TrialInput;
 use genu_recruitment::{FastSolver, Recruiter, ReferenceSolver, Solver, Status};
 
 #[derive(clap::Args)]
@@ -87,22 +87,13 @@ pub struct Args {
     pub plate_body: Option<String>,
 }
 
-/// One trial's inputs.
-pub(crate) struct TrialInput {
-    pub(crate) name: String,
-    pub(crate) kin: Kinematics,
-    pub(crate) loads: Vec<Vec<ExternalLoad>>,
-    /// Coupled coordinate, its driver and the curve (the MKO's couplings).
-    couplings: Vec<(CoordId, CoordId, genu_model::Function)>,
-}
-
 pub fn run(args: Args) -> Result<()> {
     let cfg = if args.coordinates.is_none() {
         Some(genu_mko::TrialConfig::read(&args.trial_dir)?)
     } else {
         None
     };
-    let loaded = crate::models::load_for_trial(
+    let loaded = genu_pipeline::models::load_for_trial(
         args.model.as_deref(),
         &args.trial_dir,
         cfg.as_ref().and_then(|c| c.model.as_deref()),
@@ -116,7 +107,7 @@ pub fn run(args: Args) -> Result<()> {
             args.cutoff,
             args.opensim_filter,
         )?],
-        (None, Some(cfg)) => from_mko(
+        (None, Some(cfg)) => genu_pipeline::mko_results::from_mko(
             model,
             &args.trial_dir,
             args.mko.as_deref(),
@@ -177,127 +168,6 @@ fn from_coordinates(
         loads: per_frame,
         couplings: Vec::new(),
     })
-}
-
-/// The MKO results of every dynamic trial of the folder (in `mko`, default
-/// DIR/mko), with its plates (on `plate_body`, default the knee's calcaneus).
-pub(crate) fn from_mko(
-    model: &Model,
-    dir: &Path,
-    mko: Option<&Path>,
-    plate_body: Option<&str>,
-    cfg: &genu_mko::TrialConfig,
-) -> Result<Vec<TrialInput>> {
-    let mko = mko
-        .map(Path::to_path_buf)
-        .unwrap_or_else(|| dir.join("mko"));
-    let mut out = Vec::new();
-    for entry in &cfg.dynamic {
-        let read = |suffix: &str| -> Result<Vec<Vec<f64>>> {
-            let path = mko.join(format!("{}_mko_{suffix}", entry.name));
-            let table = read_sto(&path).with_context(|| {
-                format!(
-                    "reading the MKO result {} (run `genu mko` first)",
-                    path.display()
-                )
-            })?;
-            per_frame_si(model, &table, &path)
-        };
-        let q = read("filtered.mot")?;
-        let qd = read("speeds.sto")?;
-        let qdd = read("accelerations.sto")?;
-        let times = read_sto(mko.join(format!("{}_mko_filtered.mot", entry.name)))?.time;
-        if qd.len() != q.len() || qdd.len() != q.len() {
-            bail!("trial '{}': the MKO coordinate, speed and acceleration files have different frame counts", entry.name);
-        }
-        let kin = Kinematics {
-            times,
-            q,
-            qd,
-            qdd,
-            missing: Vec::new(),
-        };
-        let loads = if let Some(xml) = &entry.external_loads {
-            let xml = dir.join(xml);
-            let (ext, plates) = genu_io::opensim::read_external_loads_with_data(&xml)?;
-            loads_at(&bind_loads(model, &ext, plates, &xml)?, &kin.times)
-        } else {
-            let set = cfg.marker_set(model, dir)?;
-            let data = genu_mko::load_trial(cfg, dir, entry, &set)?;
-            let body_name = plate_body.unwrap_or(genu_fdk::trial::plate_body(model));
-            let body = model
-                .body(&body_name)
-                .with_context(|| format!("plate body '{body_name}' is not in the model"))?;
-            let mut bound = Vec::new();
-            for p in &data.plates {
-                // Plate data at the frames: low-passed at the kinematics' cut-off, then interpolated.
-                let plate = genu_io::signal::resample_plate(
-                    p,
-                    &kin.times,
-                    cfg.mko.cutoff_hz,
-                    genu_io::signal::DEFAULT_COP_THRESHOLD_N,
-                )?;
-                bound.push(genu_dynamics::BoundLoad {
-                    name: p.name.clone(),
-                    body,
-                    plate,
-                });
-            }
-            loads_at(&bound, &kin.times)
-        };
-        let mut couplings = Vec::new();
-        for c in &cfg.mko.coupling {
-            let coupled = model
-                .coordinate(&c.coordinate)
-                .with_context(|| format!("coupling of unknown coordinate '{}'", c.coordinate))?;
-            let driver = model
-                .coordinate(&c.driver)
-                .with_context(|| format!("coupling driven by unknown coordinate '{}'", c.driver))?;
-            let mut f = c.function.clone();
-            f.prepare()
-                .with_context(|| format!("coupling curve of '{}'", c.coordinate))?;
-            couplings.push((coupled, driver, f));
-        }
-        out.push(TrialInput {
-            name: entry.name.clone(),
-            kin,
-            loads,
-            couplings,
-        });
-    }
-    if out.is_empty() {
-        bail!("{}: trial.toml lists no dynamic trial", dir.display());
-    }
-    Ok(out)
-}
-
-/// Rows of a coordinate table in model order, SI (degrees converted for
-/// rotational coordinates when the header says so); every model coordinate
-/// must be a column.
-fn per_frame_si(model: &Model, table: &Table, path: &Path) -> Result<Vec<Vec<f64>>> {
-    let deg = table.in_degrees == Some(true);
-    let cols: Vec<(usize, f64)> = model
-        .coordinates
-        .iter()
-        .map(|c| {
-            let k = table
-                .index(&c.name)
-                .with_context(|| format!("{}: no column '{}'", path.display(), c.name))?;
-            Ok((
-                k,
-                if deg && c.motion == MotionType::Rotational {
-                    std::f64::consts::PI / 180.0
-                } else {
-                    1.0
-                },
-            ))
-        })
-        .collect::<Result<_>>()?;
-    Ok(table
-        .rows
-        .iter()
-        .map(|r| cols.iter().map(|&(k, s)| r[k] * s).collect())
-        .collect())
 }
 
 /// The knee's flexion coordinate and the coordinates held by reactions.

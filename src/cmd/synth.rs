@@ -35,7 +35,7 @@ pub struct LungeArgs {
 pub fn run(args: Args) -> Result<()> {
     match args.what {
         What::Lunge(a) => {
-            let model = crate::models::load(a.model.as_deref())?;
+            let model = genu_pipeline::models::load(a.model.as_deref())?;
             let cfg = genu_synth::SynthConfig {
                 seed: a.seed,
                 ..if a.exact {

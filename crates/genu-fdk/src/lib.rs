@@ -141,7 +141,10 @@ impl Default for FdkOptions {
                 max_iterations: 50,
                 max_angle_step: 0.1,
                 relative_tolerance: 5e-4,
-                time_limit: Some(Duration::from_secs(20)),
+                // The one default of the per-frame wall-time limit (the
+                // command line overrides it only when asked): a frame still
+                // unsolved after 5 s is flagged rather than holding up a trial.
+                time_limit: Some(Duration::from_secs(5)),
                 ..SolveOptions::default()
             },
             power: 3.0,

@@ -70,6 +70,10 @@ pub const MEASURES: [(&str, &str, &str, &str); 17] = [
     ("PT", "IE_deg", "deg", "internal-external rotation"),
 ];
 
+/// The file that marks a results folder incomplete (being written, or left
+/// by a stopped run): such a folder never enters the report.
+pub const INCOMPLETE_MARKER: &str = "INCOMPLETE";
+
 /// Per-trial files by name suffix; a trial is any `<trial><suffix>` found.
 pub const CLINICAL_MEASURES: &str = "_clinical_measures.csv";
 pub const CONTACT_FORCES: &str = "_contact_forces.csv";
@@ -202,12 +206,13 @@ impl TrialResults {
 }
 
 /// Every trial with at least one of the per-trial files in a sub-folder of
-/// the results folder, sorted by folder and name.
+/// the results folder, sorted by folder and name; folders marked
+/// [`INCOMPLETE_MARKER`] are left out.
 pub fn find_trials(results: &Path) -> Result<Vec<TrialResults>, ReportError> {
     let mut folders: Vec<PathBuf> = std::fs::read_dir(results)
         .map_err(io_err(results))?
         .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| p.is_dir())
+        .filter(|p| p.is_dir() && !p.join(INCOMPLETE_MARKER).exists())
         .collect();
     folders.sort();
     let mut out = Vec::new();
@@ -818,6 +823,32 @@ mod tests {
         let _ = std::fs::remove_file(&f);
         assert!(t.rows[0][1].is_nan());
         assert_eq!(t.rows[1], vec![1.0, 2.5]);
+    }
+
+    /// A trial folder marked incomplete (a stopped run's) is not a trial of
+    /// the report; its complete sibling is.
+    #[test]
+    fn folders_marked_incomplete_are_left_out() {
+        let root = std::env::temp_dir().join(format!("genu_report_marked_{}", std::process::id()));
+        for (folder, marked) in [("done", false), ("done.incomplete", true)] {
+            let d = root.join(folder);
+            std::fs::create_dir_all(&d).expect("folder");
+            std::fs::write(
+                d.join(format!("walk{FDK_STATUS}")),
+                "time_s,converged\n0,1\n",
+            )
+            .expect("status");
+            if marked {
+                std::fs::write(d.join(INCOMPLETE_MARKER), "").expect("marker");
+            }
+        }
+        let folders: Vec<String> = find_trials(&root)
+            .expect("trials")
+            .into_iter()
+            .map(|t| t.folder)
+            .collect();
+        let _ = std::fs::remove_dir_all(&root);
+        assert_eq!(folders, ["done"]);
     }
 
     #[test]
