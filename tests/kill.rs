@@ -2,9 +2,9 @@
 //! leave the previous complete results (or a folder marked incomplete),
 //! never a mixed or half-written results folder.
 //!
-//! The trial is the shipped walking trial cut to 0.2 s of right stance (40
-//! frames, as the shipped files' own format, written to a scratch folder),
-//! so that one complete run takes a few seconds.
+//! The trials are the shipped walking trial cut to 0.2 and 0.25 s of right
+//! stance (40 and 50 frames, in the shipped files' own formats, written to
+//! a scratch folder), so that one complete run takes a few seconds.
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
@@ -73,8 +73,8 @@ fn cut_mot(text: &str, from: f64, to: f64) -> String {
     out.join("\n") + "\n"
 }
 
-/// A short walking trial folder in `dir`.
-fn short_walk(dir: &Path) {
+/// A short walking trial folder in `dir`: right stance from 1.4 s to `end` s.
+fn short_walk(dir: &Path, end: f64) {
     std::fs::create_dir_all(dir).expect("trial folder");
     let src = project("trials/lenhart2015_walk");
     let read = |f: &str| std::fs::read_to_string(src.join(f)).expect(f);
@@ -97,12 +97,12 @@ fn short_walk(dir: &Path) {
     write("static1.trc", cut_trc(&read("static1.trc"), 0.0, 0.2));
     write(
         "overground_17.trc",
-        cut_trc(&read("overground_17.trc"), 1.4, 1.6),
+        cut_trc(&read("overground_17.trc"), 1.4, end),
     );
     // The loads a little beyond the markers, as a lab records them.
     write(
         "overground_17_grf.mot",
-        cut_mot(&read("overground_17_grf.mot"), 1.35, 1.65),
+        cut_mot(&read("overground_17_grf.mot"), 1.35, end + 0.05),
     );
     write(
         "overground_17_ext_loads.xml",
@@ -110,7 +110,7 @@ fn short_walk(dir: &Path) {
     );
 }
 
-fn genu(args: &[&Path]) -> Command {
+fn genu(args: &[PathBuf]) -> Command {
     let mut c = Command::new(env!("CARGO_BIN_EXE_genu"));
     c.args(args)
         .arg("--quiet")
@@ -139,11 +139,14 @@ fn snapshot(dir: &Path) -> Vec<(String, usize)> {
     out
 }
 
-/// The state a killed run may leave: the results folder complete (as
-/// `complete`: the same files, the same rows, no marker), or missing with
-/// the complete previous results in OUT.replaced (the instant between two
+type Snapshot = Vec<(String, usize)>;
+
+/// The state a killed run may leave: the results folder complete, as one
+/// of the `complete` runs (the same files with the same rows, no marker),
+/// or missing with such results in OUT.replaced (the instant between two
 /// renames); OUT.incomplete, if there, marked; nothing else beside them.
-fn check_state(out: &Path, complete: &[(String, usize)], when: &str) {
+/// Returns which complete run it is.
+fn check_state(out: &Path, complete: &[Snapshot], when: &str) -> usize {
     let name = out.file_name().unwrap().to_string_lossy().into_owned();
     let parent = out.parent().unwrap();
     let staging = parent.join(format!("{name}.incomplete"));
@@ -154,12 +157,14 @@ fn check_state(out: &Path, complete: &[(String, usize)], when: &str) {
         "{when}: neither {} nor the previous results aside",
         out.display()
     );
-    assert_eq!(
-        snapshot(results),
-        complete,
-        "{when}: {} is not the complete results",
-        results.display()
-    );
+    let found = snapshot(results);
+    let which = complete.iter().position(|c| *c == found);
+    let Some(which) = which else {
+        panic!(
+            "{when}: {} is not complete results: {found:?}",
+            results.display()
+        )
+    };
     if staging.exists() {
         assert!(
             staging.join(MARKER).is_file(),
@@ -176,56 +181,77 @@ fn check_state(out: &Path, complete: &[(String, usize)], when: &str) {
                 &format!("{name}.replaced")
             ]
             .contains(&&n)
-                || n == "trials",
+                || n.starts_with("trials"),
             "{when}: unexpected {n} beside the results"
         );
     }
+    which
 }
 
-/// One command: a complete run (exit code 0, its duration T), then runs
-/// killed (SIGKILL on Unix) at fractions of T, each leaving the complete
-/// results; then a complete run again over what the kills left.
-fn kill_at_several_points(label: &str, out: &Path, args: &[&Path]) {
-    let t0 = Instant::now();
-    let status = genu(args).status().expect("genu runs");
-    let full = t0.elapsed();
-    assert!(status.success(), "{label}: complete run failed: {status}");
-    assert!(
-        !out.join(MARKER).exists(),
-        "{label}: complete results marked"
+/// One command on two inputs whose results differ in every file (40 and 50
+/// frames): each run complete once (exit code 0, its duration), then runs
+/// killed (SIGKILL on Unix) at fractions of their duration, each on the
+/// input the results folder does not hold, so that a folder mixing the two
+/// runs' files is seen; each kill must leave one run's complete results.
+fn kill_at_several_points(label: &str, out: &Path, runs: [&[PathBuf]; 2]) {
+    let mut complete = Vec::new();
+    let mut took = Vec::new();
+    for args in runs {
+        let t0 = Instant::now();
+        let status = genu(args).status().expect("genu runs");
+        took.push(t0.elapsed());
+        assert!(status.success(), "{label}: complete run failed: {status}");
+        assert!(
+            !out.join(MARKER).exists(),
+            "{label}: complete results marked"
+        );
+        let c = snapshot(out);
+        assert!(
+            c.iter()
+                .any(|(f, n)| f.ends_with("_fdk_status.csv") && *n > 10),
+            "{label}: no FDK results in {c:?}"
+        );
+        complete.push(c);
+    }
+    assert_ne!(complete[0], complete[1], "{label}: the two inputs' results");
+    eprintln!(
+        "{label}: complete runs {:.1} s and {:.1} s",
+        took[0].as_secs_f64(),
+        took[1].as_secs_f64()
     );
-    let complete = snapshot(out);
-    assert!(
-        complete
-            .iter()
-            .any(|(f, n)| f.ends_with("_fdk_status.csv") && *n > 10),
-        "{label}: no FDK results in {complete:?}"
-    );
-    eprintln!("{label}: complete run {:.1} s", full.as_secs_f64());
+    let mut held = 1;
+    let mut interrupted = 0;
     for fraction in [0.05, 0.2, 0.4, 0.6, 0.8, 0.9, 0.97] {
-        let mut child = genu(args).spawn().expect("genu starts");
-        std::thread::sleep(full.mul_f64(fraction));
-        let finished = child.try_wait().expect("wait").is_some();
+        let next = 1 - held;
+        let mut child = genu(runs[next]).spawn().expect("genu starts");
+        std::thread::sleep(took[next].mul_f64(fraction));
         child.kill().ok();
         child.wait().expect("reaped");
-        check_state(
-            out,
-            &complete,
-            &format!(
-                "{label} killed at {:.0} % (finished: {finished})",
-                fraction * 100.0
-            ),
+        let when = format!("{label} killed at {:.0} %", fraction * 100.0);
+        held = check_state(out, &complete, &when);
+        interrupted += usize::from(held != next);
+        eprintln!(
+            "{when}: {}",
+            if held == next {
+                "it had finished"
+            } else {
+                "the previous results stand"
+            }
         );
     }
-    let status = genu(args).status().expect("genu runs");
-    assert!(status.success(), "{label}: run after the kills failed");
-    check_state(out, &complete, &format!("{label} after the kills"));
     assert!(
-        !out.with_file_name(format!(
-            "{}.incomplete",
-            out.file_name().unwrap().to_string_lossy()
-        ))
-        .exists(),
+        interrupted >= 4,
+        "{label}: only {interrupted} of 7 runs were killed before they finished"
+    );
+    let status = genu(runs[0]).status().expect("genu runs");
+    assert!(status.success(), "{label}: run after the kills failed");
+    assert_eq!(
+        check_state(out, &complete, &format!("{label} after the kills")),
+        0
+    );
+    let name = out.file_name().unwrap().to_string_lossy().into_owned();
+    assert!(
+        !out.with_file_name(format!("{name}.incomplete")).exists(),
         "{label}: staging folder left by a complete run"
     );
 }
@@ -234,36 +260,38 @@ fn kill_at_several_points(label: &str, out: &Path, args: &[&Path]) {
 fn killed_runs_leave_the_previous_complete_results_or_a_marked_folder() {
     let root = std::env::temp_dir().join(format!("genu_kill_{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&root);
-    let trials = root.join("trials");
-    let trial = trials.join("walk");
-    short_walk(&trial);
-    let run_out = root.join("run_results");
-    kill_at_several_points(
-        "genu run",
-        &run_out,
-        &[
-            Path::new("run"),
-            &trial,
-            Path::new("--out"),
-            &run_out,
-            Path::new("--threads"),
-            Path::new("1"),
-        ],
-    );
-    std::fs::remove_dir_all(&run_out).expect("clean");
-    let main_out = root.join("main_results");
-    kill_at_several_points(
-        "main job",
-        &main_out,
-        &[
-            Path::new("run-all"),
-            Path::new("--trials"),
-            &trials,
-            Path::new("--out"),
-            &main_out,
-            Path::new("--threads"),
-            Path::new("1"),
-        ],
-    );
+    // The same trial folder name, two lengths of stance.
+    let trials = [root.join("trials_a"), root.join("trials_b")];
+    short_walk(&trials[0].join("walk"), 1.6);
+    short_walk(&trials[1].join("walk"), 1.65);
+    let (a, b) = (trials[0].join("walk"), trials[1].join("walk"));
+    let out = root.join("run_results");
+    let run = |trial: &Path| -> Vec<PathBuf> {
+        vec![
+            "run".into(),
+            trial.to_path_buf(),
+            "--out".into(),
+            out.clone(),
+            "--threads".into(),
+            "1".into(),
+        ]
+    };
+    let (ra, rb) = (run(&a), run(&b));
+    kill_at_several_points("genu run", &out, [&ra, &rb]);
+    std::fs::remove_dir_all(&out).expect("clean");
+    let out = root.join("main_results");
+    let main = |trials: &Path| -> Vec<PathBuf> {
+        vec![
+            "run-all".into(),
+            "--trials".into(),
+            trials.to_path_buf(),
+            "--out".into(),
+            out.clone(),
+            "--threads".into(),
+            "1".into(),
+        ]
+    };
+    let (ma, mb) = (main(&trials[0]), main(&trials[1]));
+    kill_at_several_points("main job", &out, [&ma, &mb]);
     let _ = std::fs::remove_dir_all(&root);
 }
