@@ -198,7 +198,7 @@ pub fn run(args: Args) -> Result<()> {
             &measures,
         )?;
     }
-    println!(
+    genu_pipeline::say!(
         "{} rows of {} on {}: body poses, {} markers, {} muscle-tendon and {} ligament lengths, moment arms for {} coordinates -> {}",
         qs.len(),
         args.motion.display(),

@@ -40,15 +40,15 @@ pub struct FdkArgs {
     /// tendon's bundles elastic, instead of the rigid tendon (11 DOF).
     #[arg(long)]
     pub elastic_tendon: bool,
-    #[arg(long, help = with_default("Force tolerance of the FDK residual (N), before growing with the contact load.", defaults().newton.force_tolerance))]
+    #[arg(long, help = with_default("Force tolerance of the FDK residual (N), before growing with the contact load", defaults().newton.force_tolerance))]
     pub force_tolerance: Option<f64>,
-    #[arg(long, help = with_default("Moment tolerance of the FDK residual (N m), before growing with the contact load.", defaults().newton.moment_tolerance))]
+    #[arg(long, help = with_default("Moment tolerance of the FDK residual (N m), before growing with the contact load", defaults().newton.moment_tolerance))]
     pub moment_tolerance: Option<f64>,
-    #[arg(long, help = with_default("The tolerances grow in proportion to the contact load beyond this fraction of it.", defaults().newton.relative_tolerance))]
+    #[arg(long, help = with_default("The tolerances grow in proportion to the contact load beyond this fraction of it", defaults().newton.relative_tolerance))]
     pub relative_tolerance: Option<f64>,
-    #[arg(long, help = with_default("Newton iterations per frame at most.", defaults().newton.max_iterations))]
+    #[arg(long, help = with_default("Newton iterations per frame at most", defaults().newton.max_iterations))]
     pub max_iterations: Option<usize>,
-    #[arg(long, help = with_default("Wall time per frame at most (s).", defaults().newton.time_limit.map_or("none".into(), |d| d.as_secs_f64().to_string())))]
+    #[arg(long, help = with_default("Wall time per frame at most (s)", defaults().newton.time_limit.map_or("none".into(), |d| d.as_secs_f64().to_string())))]
     pub frame_time_limit: Option<f64>,
     /// Worker threads (default: all cores).
     #[arg(long)]

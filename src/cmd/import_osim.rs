@@ -38,7 +38,7 @@ pub fn run(args: Args) -> Result<()> {
         let spec = genu_kinematics::anatomy::KneeSpec::right(&model);
         let knee = genu_kinematics::anatomy::derive_knee(&model, &args.out, &spec)
             .context("deriving the knee's anatomical frames")?;
-        println!(
+        genu_pipeline::say!(
             "right knee: anatomical frames of {}, {}, {}; rigid patellar tendon from {} bundles, {:.2} mm",
             knee.femur.body,
             knee.tibia.body,
@@ -52,7 +52,7 @@ pub fn run(args: Args) -> Result<()> {
         eprintln!("warning: no joints knee_r and pf_r: no knee definition derived");
     }
     let m = &model;
-    println!(
+    genu_pipeline::say!(
         "imported {}: {} bodies, {} coordinates, {} muscles, {} ligaments, {} contact meshes, {} markers -> {}",
         args.osim.display(),
         m.bodies.len(),

@@ -88,7 +88,7 @@ fn emit(tables: &[Table], out: &Path) -> Result<()> {
     for t in tables {
         print!("{}", t.render());
         let p = t.write_csv(out)?;
-        println!("-> {}\n", p.display());
+        genu_pipeline::say!("-> {}\n", p.display());
     }
     Ok(())
 }
@@ -97,7 +97,7 @@ pub fn run(args: Args) -> Result<()> {
     match args.which {
         Which::FourBar(o) => {
             let fb = four_bar::FourBar::default();
-            println!(
+            genu_pipeline::say!(
                 "four-bar: ACL {} mm, PCL {} mm, femoral {} mm, tibial {} mm; tibia = frame, femur = coupler;\n\
                  flexion = angle(b->c) from a->d minus 130 deg; load parallel to a->d at its midpoint;\n\
                  elastic: K_ACL {} N/mm, K_PCL {} N/mm, positions converged to 1e-6 mm\n",
@@ -121,7 +121,7 @@ pub fn run(args: Args) -> Result<()> {
             print!("{note}");
             let p = a.out.out.join("spatial_closing_note.txt");
             std::fs::write(&p, &note).with_context(|| format!("writing {}", p.display()))?;
-            println!("-> {}", p.display());
+            genu_pipeline::say!("-> {}", p.display());
             Ok(())
         }
         Which::SixDof(a) => {
@@ -156,7 +156,7 @@ pub fn run(args: Args) -> Result<()> {
                 None => six_dof::attachments(&pts),
             };
             let (lo, hi) = path.range();
-            println!(
+            genu_pipeline::say!(
                 "six-dof path: {:.1}-{:.1} deg, {} rows ({})\n",
                 lo.to_degrees(),
                 hi.to_degrees(),
@@ -171,7 +171,7 @@ pub fn run(args: Args) -> Result<()> {
             let p = a.out.out.join("six_dof_path.csv");
             std::fs::write(&p, path.to_csv())
                 .with_context(|| format!("writing {}", p.display()))?;
-            println!("path used -> {}", p.display());
+            genu_pipeline::say!("path used -> {}", p.display());
             Ok(())
         }
     }

@@ -51,7 +51,7 @@ pub fn run(args: Args) -> Result<()> {
         &SolveOptions::default(),
     );
     let elapsed = start.elapsed();
-    println!(
+    genu_pipeline::say!(
         "model: {}; compression {} N; patella {}",
         loaded.source,
         args.compression,
@@ -63,7 +63,7 @@ pub fn run(args: Args) -> Result<()> {
     );
     let summary = sweep::summary(&knee, &result.poses);
     print!("{summary}");
-    println!("sweep time {:.3} s", elapsed.as_secs_f64());
+    genu_pipeline::say!("sweep time {:.3} s", elapsed.as_secs_f64());
     if let Some(dir) = &args.out {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
         let write = |name: &str, text: String| {
@@ -80,7 +80,7 @@ pub fn run(args: Args) -> Result<()> {
         )?;
         write("coupling.csv", sweep::coupling_table(&knee, &result.poses))?;
         write("summary.txt", summary)?;
-        println!("tables written to {}", dir.display());
+        genu_pipeline::say!("tables written to {}", dir.display());
     }
     match result.failure {
         Some(e) => Err(e.into()),

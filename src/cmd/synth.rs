@@ -49,9 +49,9 @@ pub fn run(args: Args) -> Result<()> {
                 .with_context(|| format!("writing {}", a.out.display()))?;
             for t in &lab.trials {
                 let fz: f64 = t.force.iter().map(|f| f.z).fold(0.0, f64::max);
-                println!("{:<10} {:>4} frames at {} Hz, {} markers, plate peak vertical force {:.0} N ({:.0}% of body weight)", t.name, t.markers.n_frames(), t.markers.rate, t.markers.n_markers(), fz, 100.0 * fz / (model.model.total_mass() * 9.80665));
+                genu_pipeline::say!("{:<10} {:>4} frames at {} Hz, {} markers, plate peak vertical force {:.0} N ({:.0}% of body weight)", t.name, t.markers.n_frames(), t.markers.rate, t.markers.n_markers(), fz, 100.0 * fz / (model.model.total_mass() * 9.80665));
             }
-            println!(
+            genu_pipeline::say!(
                 "wrote {} (model {}, seed {})",
                 a.out.display(),
                 model.source,

@@ -39,8 +39,8 @@ pub fn folder_name(dir: &Path) -> String {
 
 /// trial.toml with only the dynamic trials named (all when none is).
 pub fn read_config(dir: &Path, only: &[String]) -> Result<genu_mko::TrialConfig> {
-    let mut cfg = genu_mko::TrialConfig::read(dir)
-        .step(|| format!("reading {}", dir.join("trial.toml").display()))?;
+    let mut cfg =
+        genu_mko::TrialConfig::read(dir).step(|| format!("trial folder {}", dir.display()))?;
     if let Some(unknown) = only
         .iter()
         .find(|n| !cfg.dynamic.iter().any(|d| &d.name == *n))
@@ -77,6 +77,14 @@ fn open(req: &TrialRequest) -> Result<Opened> {
         .out
         .clone()
         .unwrap_or_else(|| PathBuf::from("results").join(&folder));
+    if out.join(crate::main_job::RUN_FILE).is_file() {
+        // One trial's run must not replace a whole results folder.
+        return Err(PipelineError::Input(format!(
+            "{} holds the main job's results (it has {}); give its trial sub-folder or another folder as --out",
+            out.display(),
+            crate::main_job::RUN_FILE
+        )));
+    }
     let staged = Staged::begin(&out)?;
     say!("model: {}", loaded.source);
     Ok(Opened {
