@@ -34,7 +34,7 @@
 //! # Newton
 //! genu_passive::newton: steps clipped to 1 cm and 0.1 rad, backtracking
 //! line search, Levenberg-Marquardt fallback, iteration (50) and time
-//! (20 s) limits; a stalled frame is finished with its contacts held and
+//! (5 s) limits; a stalled frame is finished with its contacts held and
 //! judged by a fresh evaluation; no Jacobian is assembled at a point that
 //! already converges. Whole trials start each frame from the extrapolation
 //! of the two before it, fall back to the last solution and to

@@ -17,6 +17,8 @@
 //!   reports;
 //! - [`log`]: `--quiet` and `--verbose`.
 
+#![warn(missing_docs)]
+
 pub mod dynamic_mri;
 mod error;
 pub mod jobs;
