@@ -11,6 +11,9 @@
 //! - [`main_job`]: every trial folder, the evaluation, the dynamic-MRI
 //!   validation, `run.toml` and the report;
 //! - [`dynamic_mri`]: `genu validate dynamic-mri`;
+//! - [`mko`]: `genu mko` on one trial folder;
+//! - [`mko_results`]: MKO results read back for `genu fdk` and `genu recruit`;
+//! - [`report`]: `genu report`, with the reference the results name;
 //! - [`results`]: atomic results folders (written aside, marked incomplete,
 //!   renamed into place when complete);
 //! - [`summary`]: flagged frames and the outcome a command's exit code
@@ -24,6 +27,7 @@ mod error;
 pub mod jobs;
 pub mod log;
 pub mod main_job;
+pub mod mko;
 pub mod mko_results;
 pub mod models;
 pub mod report;

@@ -1,6 +1,6 @@
 //! How much the commands print on stdout: `--quiet` (nothing but errors and
 //! the flagged-frame summaries, which go to stderr), normal, `--verbose`
-//! (every flagged frame, every stage).
+//! (also every flagged frame with its time and reason).
 
 use std::sync::atomic::{AtomicU8, Ordering};
 

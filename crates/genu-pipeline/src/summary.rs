@@ -20,13 +20,6 @@ impl Outcome {
     pub fn success(&self) -> bool {
         self.without_valid_frame.is_empty()
     }
-
-    /// Both outcomes' trials.
-    pub fn merge(mut self, other: Outcome) -> Outcome {
-        self.trials += other.trials;
-        self.without_valid_frame.extend(other.without_valid_frame);
-        self
-    }
 }
 
 /// Why frame `k` of a run is flagged; None when it is valid (converged).
