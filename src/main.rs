@@ -114,11 +114,27 @@ fn main() -> ExitCode {
             ExitCode::from(NO_VALID_FRAME)
         }
         Err(err) => {
-            // The whole chain of causes, never a backtrace (even with RUST_BACKTRACE set).
-            eprintln!("Error: {err:#}");
+            // The chain of causes, never a backtrace (even with RUST_BACKTRACE set).
+            eprintln!("Error: {}", message(&err));
             ExitCode::FAILURE
         }
     }
+}
+
+/// An error and its causes, each cause left out when an earlier message
+/// already quotes it (many library errors repeat their source).
+fn message(err: &anyhow::Error) -> String {
+    let mut text = String::new();
+    for cause in err.chain().map(|c| c.to_string()) {
+        if text.contains(&cause) {
+            continue;
+        }
+        if !text.is_empty() {
+            text.push_str(": ");
+        }
+        text.push_str(&cause);
+    }
+    text
 }
 
 /// Runs a command; commands that run no trial have nothing to report but errors.
@@ -131,7 +147,7 @@ fn dispatch(command: Command) -> Result<Outcome> {
         Command::Analyze(args) => none(cmd_analyze::run(args)),
         Command::Mechanism(args) => none(cmd_mechanism::run(args)),
         Command::PassiveFlexion(args) => none(cmd_passive_flexion::run(args)),
-        Command::Recruit(args) => none(cmd_recruit::run(args)),
+        Command::Recruit(args) => cmd_recruit::run(args),
         Command::Report(args) => none(cmd_report::run(args)),
         Command::Fdk(args) => cmd_fdk::run_fdk(args),
         Command::Run(args) => cmd_fdk::run(args),

@@ -39,6 +39,7 @@ use genu_muscle::{
     StrengthModel,
 };
 use genu_pipeline::mko_results::MkoTrial as TrialInput;
+use genu_pipeline::Outcome;
 use genu_recruitment::{FastSolver, Recruiter, ReferenceSolver, Solver, Status};
 
 #[derive(clap::Args)]
@@ -87,7 +88,7 @@ pub struct Args {
     pub plate_body: Option<String>,
 }
 
-pub fn run(args: Args) -> Result<()> {
+pub fn run(args: Args) -> Result<Outcome> {
     let cfg = if args.coordinates.is_none() {
         Some(genu_mko::TrialConfig::read(&args.trial_dir)?)
     } else {
@@ -127,13 +128,30 @@ pub fn run(args: Args) -> Result<()> {
         .out
         .clone()
         .unwrap_or_else(|| args.trial_dir.join("recruit"));
-    std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
-    println!("model: {}", loaded.source);
+    let staged = genu_pipeline::results::Staged::begin(&out)?;
+    genu_pipeline::say!("model: {}", loaded.source);
+    let mut outcome = Outcome {
+        trials: trials.len(),
+        ..Outcome::default()
+    };
     for t in &trials {
-        recruit_trial(model, t, &args, &mut solver, &out)?;
+        let (solved, frames) = recruit_trial(model, t, &args, &mut solver, staged.dir())?;
+        if solved < frames {
+            eprintln!(
+                "{}: {}: {} of {frames} frames not solved (overloaded or failed; status per frame in {}_recruitment.sto)",
+                if solved == 0 { "error" } else { "warning" },
+                t.name,
+                frames - solved,
+                t.name
+            );
+        }
+        if solved == 0 {
+            outcome.without_valid_frame.push(t.name.clone());
+        }
     }
-    println!("wrote {}", out.display());
-    Ok(())
+    let out = staged.commit()?;
+    genu_pipeline::say!("wrote {}", out.display());
+    Ok(outcome)
 }
 
 fn from_coordinates(
@@ -222,7 +240,7 @@ fn recruit_trial(
     args: &Args,
     solver: &mut Solver,
     out: &Path,
-) -> Result<()> {
+) -> Result<(usize, usize)> {
     let nm = model.muscles.len();
     let root = root_joint(model)?;
     let (flexion, held) = knee_coordinates(model)?;
@@ -432,7 +450,7 @@ fn recruit_trial(
         let p = out.join(format!("{}_{suffix}.sto", t.name));
         write_sto(&p, table).with_context(|| format!("writing {}", p.display()))?;
     }
-    println!(
+    genu_pipeline::say!(
         "{}: {} frames, {} solved, {} overloaded (min/max), {} not solved; largest activation {:.3}; largest equation residual {:.1e}; knee flexion moment RMS {:.1} N m; pelvis residual up to {:.0} N, {:.0} N m",
         t.name,
         n_frames,
@@ -445,7 +463,7 @@ fn recruit_trial(
         worst_res_f,
         worst_res_m
     );
-    Ok(())
+    Ok((solved, n_frames))
 }
 
 #[cfg(test)]
@@ -480,7 +498,7 @@ mod tests {
             reserve_force: Some(1.0),
             plate_body: None,
         };
-        run(args).expect("recruit");
+        assert!(run(args).expect("recruit").success(), "every frame solves");
         let read = |s: &str| read_sto(out.join(format!("overground_17_ik_{s}.sto"))).expect(s);
         let (summary, forces, act, res, id) = (
             read("recruitment"),
