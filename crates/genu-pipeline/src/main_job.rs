@@ -22,6 +22,9 @@ use crate::{say, summary, FdkSettings, Outcome, PipelineError, Result, ResultExt
 /// The run metadata file of a results folder.
 pub const RUN_FILE: &str = "run.toml";
 
+/// The evaluation table of a results folder.
+pub const EVALUATION_FILE: &str = "evaluation.csv";
+
 /// The lunge reference of a trials folder, where it is shipped.
 pub const DEFAULT_REFERENCE: &str = "reference/biplanar_lunge_reference.csv";
 
@@ -157,14 +160,14 @@ pub fn run(job: &MainJob) -> Result<Outcome> {
         let rows = genu_eval::evaluation::read_reference(r)
             .step(|| format!("reading the reference table {}", r.display()))?;
         let rows = genu_eval::evaluation::evaluate(&lunges, &rows, 4);
-        let file = out.join("evaluation.csv");
+        let file = out.join(EVALUATION_FILE);
         std::fs::write(&file, genu_eval::evaluation::to_csv(&rows))
             .map_err(io("writing", &file))?;
         say!(
             "evaluation of {} lunge trials against {} -> {}",
             lunges.len(),
             r.display(),
-            job.out.join("evaluation.csv").display()
+            job.out.join(EVALUATION_FILE).display()
         );
     }
     let mri = job.trials.join(DYNAMIC_MRI_DATA);

@@ -5,7 +5,7 @@
 
 use std::path::{Path, PathBuf};
 
-use crate::main_job::RUN_FILE;
+use crate::main_job::{EVALUATION_FILE, RUN_FILE};
 use crate::results::is_marked_incomplete;
 use crate::{PipelineError, Result, ResultExt};
 
@@ -50,6 +50,15 @@ pub fn rebuild(results: &Path, reference: Option<&Path>) -> Result<PathBuf> {
         Some(r) => Some(r.to_path_buf()),
         None => recorded_reference(results)?,
     };
+    if reference.is_none() && results.join(EVALUATION_FILE).is_file() {
+        // Results evaluated against a reference that they do not name
+        // (written before run.toml named it): a report without it would
+        // lose its reference points.
+        return Err(PipelineError::Input(format!(
+            "{} has an evaluation but names no reference table (give --reference FILE)",
+            results.display()
+        )));
+    }
     if let Some(r) = reference.as_ref().filter(|r| !r.is_file()) {
         return Err(PipelineError::Input(format!(
             "reference table {} not found (give --reference FILE)",

@@ -125,5 +125,21 @@ fn main_job_writes_every_output_and_the_report_plots_them() {
         err.to_string().contains("biplanar_lunge_reference.csv"),
         "{err}"
     );
+    // Results that name no reference but were evaluated against one (as an
+    // earlier genu wrote them) are refused too, the report left as it was.
+    let meta: String = meta
+        .lines()
+        .filter(|l| !l.starts_with("reference ="))
+        .map(|l| format!("{l}\n"))
+        .collect();
+    std::fs::write(out.join("run.toml"), meta).expect("run.toml without reference");
+    let err = genu_pipeline::report::rebuild(&out, None)
+        .expect_err("an evaluation without its reference is an error");
+    assert!(err.to_string().contains("names no reference"), "{err}");
+    assert_eq!(
+        std::fs::read_to_string(out.join("report.html")).expect("report"),
+        rebuilt,
+        "the report was overwritten"
+    );
     let _ = std::fs::remove_dir_all(&root);
 }
