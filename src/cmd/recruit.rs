@@ -31,8 +31,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context, Result};
 use genu_dynamics::{
-    bind_loads, kinematics_from_table, loads_at, residuals, root_joint, ExternalLoad,
-    InverseDynamics, Kinematics, Smoothing,
+    bind_loads, kinematics_from_table, loads_at, residuals, root_joint, InverseDynamics, Smoothing,
 };
 use genu_io::opensim::{read_sto, write_sto, Table};
 use genu_kinematics::path::ModelPaths;
@@ -41,6 +40,8 @@ use genu_muscle::{
     assemble, joint_coordinates, layout_with_held, muscle_state, unpack, FrameInput, Reserve,
     StrengthModel,
 };
+use genu_pipeline::mko_results::MkoTrial as TrialInput;
+use genu_pipeline::Outcome;
 use genu_recruitment::{FastSolver, Recruiter, ReferenceSolver, Solver, Status};
 
 #[derive(clap::Args)]
@@ -89,22 +90,13 @@ pub struct Args {
     pub plate_body: Option<String>,
 }
 
-/// One trial's inputs.
-pub(crate) struct TrialInput {
-    pub(crate) name: String,
-    pub(crate) kin: Kinematics,
-    pub(crate) loads: Vec<Vec<ExternalLoad>>,
-    /// Coupled coordinate, its driver and the curve (the MKO's couplings).
-    couplings: Vec<(CoordId, CoordId, genu_model::Function)>,
-}
-
-pub fn run(args: Args) -> Result<()> {
+pub fn run(args: Args) -> Result<Outcome> {
     let cfg = if args.coordinates.is_none() {
         Some(genu_mko::TrialConfig::read(&args.trial_dir)?)
     } else {
         None
     };
-    let loaded = crate::models::load_for_trial(
+    let loaded = genu_pipeline::models::load_for_trial(
         args.model.as_deref(),
         &args.trial_dir,
         cfg.as_ref().and_then(|c| c.model.as_deref()),
@@ -118,7 +110,7 @@ pub fn run(args: Args) -> Result<()> {
             args.cutoff,
             args.opensim_filter,
         )?],
-        (None, Some(cfg)) => from_mko(
+        (None, Some(cfg)) => genu_pipeline::mko_results::from_mko(
             model,
             &args.trial_dir,
             args.mko.as_deref(),
@@ -138,23 +130,20 @@ pub fn run(args: Args) -> Result<()> {
         .out
         .clone()
         .unwrap_or_else(|| args.trial_dir.join("recruit"));
-    std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
-    println!("model: {}", loaded.source);
-    let mut unsupported = Vec::new();
+    let staged = genu_pipeline::results::Staged::begin(&out)?;
+    genu_pipeline::say!("model: {}", loaded.source);
+    let mut outcome = Outcome {
+        trials: trials.len(),
+        ..Outcome::default()
+    };
     for t in &trials {
-        if recruit_trial(model, t, &args, &mut solver, &out)? == 0 {
-            unsupported.push(t.name.as_str());
+        if recruit_trial(model, t, &args, &mut solver, staged.dir())? == 0 {
+            outcome.without_valid_frame.push(t.name.clone());
         }
     }
-    println!("wrote {}", out.display());
-    if !unsupported.is_empty() {
-        bail!(
-            "no frame has a valid recruitment in trial {} (the flagged frames are listed above; outputs in {})",
-            unsupported.join(", "),
-            out.display()
-        );
-    }
-    Ok(())
+    let out = staged.commit()?;
+    genu_pipeline::say!("wrote {}", out.display());
+    Ok(outcome)
 }
 
 /// Frame numbers (ascending) as runs: "3-40, 55".
@@ -210,127 +199,6 @@ fn from_coordinates(
         loads: per_frame,
         couplings: Vec::new(),
     })
-}
-
-/// The MKO results of every dynamic trial of the folder (in `mko`, default
-/// DIR/mko), with its plates (on `plate_body`, default the knee's calcaneus).
-pub(crate) fn from_mko(
-    model: &Model,
-    dir: &Path,
-    mko: Option<&Path>,
-    plate_body: Option<&str>,
-    cfg: &genu_mko::TrialConfig,
-) -> Result<Vec<TrialInput>> {
-    let mko = mko
-        .map(Path::to_path_buf)
-        .unwrap_or_else(|| dir.join("mko"));
-    let mut out = Vec::new();
-    for entry in &cfg.dynamic {
-        let read = |suffix: &str| -> Result<Vec<Vec<f64>>> {
-            let path = mko.join(format!("{}_mko_{suffix}", entry.name));
-            let table = read_sto(&path).with_context(|| {
-                format!(
-                    "reading the MKO result {} (run `genu mko` first)",
-                    path.display()
-                )
-            })?;
-            per_frame_si(model, &table, &path)
-        };
-        let q = read("filtered.mot")?;
-        let qd = read("speeds.sto")?;
-        let qdd = read("accelerations.sto")?;
-        let times = read_sto(mko.join(format!("{}_mko_filtered.mot", entry.name)))?.time;
-        if qd.len() != q.len() || qdd.len() != q.len() {
-            bail!("trial '{}': the MKO coordinate, speed and acceleration files have different frame counts", entry.name);
-        }
-        let kin = Kinematics {
-            times,
-            q,
-            qd,
-            qdd,
-            missing: Vec::new(),
-        };
-        let loads = if let Some(xml) = &entry.external_loads {
-            let xml = dir.join(xml);
-            let (ext, plates) = genu_io::opensim::read_external_loads_with_data(&xml)?;
-            loads_at(&bind_loads(model, &ext, plates, &xml)?, &kin.times)
-        } else {
-            let set = cfg.marker_set(model, dir)?;
-            let data = genu_mko::load_trial(cfg, dir, entry, &set)?;
-            let body_name = plate_body.unwrap_or(genu_fdk::trial::plate_body(model));
-            let body = model
-                .body(&body_name)
-                .with_context(|| format!("plate body '{body_name}' is not in the model"))?;
-            let mut bound = Vec::new();
-            for p in &data.plates {
-                // Plate data at the frames: low-passed at the kinematics' cut-off, then interpolated.
-                let plate = genu_io::signal::resample_plate(
-                    p,
-                    &kin.times,
-                    cfg.mko.cutoff_hz,
-                    genu_io::signal::DEFAULT_COP_THRESHOLD_N,
-                )?;
-                bound.push(genu_dynamics::BoundLoad {
-                    name: p.name.clone(),
-                    body,
-                    plate,
-                });
-            }
-            loads_at(&bound, &kin.times)
-        };
-        let mut couplings = Vec::new();
-        for c in &cfg.mko.coupling {
-            let coupled = model
-                .coordinate(&c.coordinate)
-                .with_context(|| format!("coupling of unknown coordinate '{}'", c.coordinate))?;
-            let driver = model
-                .coordinate(&c.driver)
-                .with_context(|| format!("coupling driven by unknown coordinate '{}'", c.driver))?;
-            let mut f = c.function.clone();
-            f.prepare()
-                .with_context(|| format!("coupling curve of '{}'", c.coordinate))?;
-            couplings.push((coupled, driver, f));
-        }
-        out.push(TrialInput {
-            name: entry.name.clone(),
-            kin,
-            loads,
-            couplings,
-        });
-    }
-    if out.is_empty() {
-        bail!("{}: trial.toml lists no dynamic trial", dir.display());
-    }
-    Ok(out)
-}
-
-/// Rows of a coordinate table in model order, SI (degrees converted for
-/// rotational coordinates when the header says so); every model coordinate
-/// must be a column.
-fn per_frame_si(model: &Model, table: &Table, path: &Path) -> Result<Vec<Vec<f64>>> {
-    let deg = table.in_degrees == Some(true);
-    let cols: Vec<(usize, f64)> = model
-        .coordinates
-        .iter()
-        .map(|c| {
-            let k = table
-                .index(&c.name)
-                .with_context(|| format!("{}: no column '{}'", path.display(), c.name))?;
-            Ok((
-                k,
-                if deg && c.motion == MotionType::Rotational {
-                    std::f64::consts::PI / 180.0
-                } else {
-                    1.0
-                },
-            ))
-        })
-        .collect::<Result<_>>()?;
-    Ok(table
-        .rows
-        .iter()
-        .map(|r| cols.iter().map(|&(k, s)| r[k] * s).collect())
-        .collect())
 }
 
 /// The knee's flexion coordinate and the coordinates held by reactions.
@@ -601,7 +469,7 @@ fn recruit_trial(
         let p = out.join(format!("{}_{suffix}.sto", t.name));
         write_sto(&p, table).with_context(|| format!("writing {}", p.display()))?;
     }
-    println!(
+    genu_pipeline::say!(
         "{}: {} frames, {} solved, {} overloaded (min/max), {} not solved; largest activation {:.3}; largest equation residual {:.1e}; knee flexion moment RMS {:.1} N m; pelvis residual up to {:.0} N, {:.0} N m",
         t.name,
         n_frames,
@@ -668,7 +536,12 @@ mod tests {
     #[test]
     fn recruits_the_walking_trial_from_a_coordinates_file() {
         let out = std::env::temp_dir().join(format!("genu_recruit_test_{}", std::process::id()));
-        run(walking_args("fast", true, &out)).expect("recruit");
+        assert!(
+            run(walking_args("fast", true, &out))
+                .expect("recruit")
+                .success(),
+            "every frame solves"
+        );
         let read = |s: &str| read_sto(out.join(format!("overground_17_ik_{s}.sto"))).expect(s);
         let (summary, forces, act, res, id) = (
             read("recruitment"),
@@ -772,7 +645,7 @@ mod tests {
             timings: false,
         })
         .expect("mko");
-        let err = run(Args {
+        let outcome = run(Args {
             trial_dir: trial,
             model: None,
             mko: Some(tmp.join("mko")),
@@ -787,15 +660,19 @@ mod tests {
             reserve_force: None,
             plate_body: None,
         })
-        .expect_err("no valid frame");
+        .expect("recruit");
         let written = tmp.join("recruit/lunge_20_recruitment.sto").exists();
         let _ = std::fs::remove_dir_all(&tmp);
+        assert!(!outcome.success());
         assert!(
-            err.to_string()
-                .contains("no frame has a valid recruitment in trial lunge_20"),
-            "{err}"
+            outcome.without_valid_frame.iter().any(|t| t == "lunge_20"),
+            "{:?}",
+            outcome.without_valid_frame
         );
-        assert!(written, "the outputs are written before the error");
+        assert!(
+            written,
+            "the outputs are written, the exit code says no valid frame"
+        );
     }
 
     #[test]

@@ -38,7 +38,7 @@ pub struct Args {
 }
 
 pub fn run(args: Args) -> Result<()> {
-    let loaded = crate::models::load(args.model.as_deref())?;
+    let loaded = genu_pipeline::models::load(args.model.as_deref())?;
     let settings = Settings::load(&args.settings)?;
     let mut model = loaded.model.clone();
     if let Some(set) = &settings.marker_set {

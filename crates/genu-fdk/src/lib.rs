@@ -34,7 +34,7 @@
 //! # Newton
 //! genu_passive::newton: steps clipped to 1 cm and 0.1 rad, backtracking
 //! line search, Levenberg-Marquardt fallback, iteration (50) and time
-//! (20 s) limits; a stalled frame is finished with its contacts held and
+//! (5 s) limits; a stalled frame is finished with its contacts held and
 //! judged by a fresh evaluation; no Jacobian is assembled at a point that
 //! already converges. Whole trials start each frame from the extrapolation
 //! of the two before it, fall back to the last solution and to
@@ -141,7 +141,10 @@ impl Default for FdkOptions {
                 max_iterations: 50,
                 max_angle_step: 0.1,
                 relative_tolerance: 5e-4,
-                time_limit: Some(Duration::from_secs(20)),
+                // The one default of the per-frame wall-time limit (the
+                // command line overrides it only when asked): a frame still
+                // unsolved after 5 s is flagged rather than holding up a trial.
+                time_limit: Some(Duration::from_secs(5)),
                 ..SolveOptions::default()
             },
             power: 3.0,
