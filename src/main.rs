@@ -72,7 +72,7 @@ enum Command {
     Mko(cmd_mko::Args),
     /// The virtual lab: synthetic trials with known truth (`genu synth lunge --out DIR`).
     Synth(cmd_synth::Args),
-    /// The classic knee mechanisms (METHOD section 10): four-bar, spatial, six-dof.
+    /// The classic knee mechanisms (docs/method.md section 10): four-bar, spatial, six-dof.
     Mechanism(cmd_mechanism::Args),
     /// Passive knee flexion (cadaver protocol): knee-only equilibrium per degree, ligament and contact forces, coupling curves.
     PassiveFlexion(cmd_passive_flexion::Args),

@@ -1,5 +1,5 @@
 //! `genu mechanism <four-bar|spatial|six-dof>`: the classic knee mechanisms
-//! of METHOD section 10. Each prints its tables and writes them as CSV to
+//! of docs/method.md section 10. Each prints its tables and writes them as CSV to
 //! `--out` (default `results/mechanisms`).
 
 use anyhow::{Context, Result};

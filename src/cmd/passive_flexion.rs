@@ -1,5 +1,5 @@
 //! `genu passive-flexion`: the cadaver-study passive flexion of the knee
-//! (METHOD.md section 10, last item) on a model's natural knee.
+//! (docs/method.md section 10, last item) on a model's natural knee.
 
 use std::path::PathBuf;
 

@@ -1,5 +1,5 @@
 //! `genu recruit TRIAL_DIR`: inverse dynamics and cubic muscle recruitment
-//! per frame with a revolute knee (METHOD sections 4 and 7).
+//! per frame with a revolute knee (docs/method.md sections 4 and 7).
 //!
 //! Input: the MKO results of the trial folder (`<trial>_mko_filtered.mot`,
 //! `_speeds.sto`, `_accelerations.sto` in TRIAL_DIR/mko, as `genu mko`

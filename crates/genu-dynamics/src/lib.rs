@@ -1,4 +1,4 @@
-//! Inverse dynamics of a `genu_model::Model` (METHOD section 4): body
+//! Inverse dynamics of a `genu_model::Model` (docs/method.md section 4): body
 //! velocities and accelerations from the coordinates ([`motion`]), the
 //! generalised force of every coordinate under gravity and external loads at
 //! the centre of pressure with free moment ([`inverse`]), the six pelvis

@@ -7,7 +7,7 @@
 //! cut-off) and differentiated twice by central differences
 //! (`genu_io::signal::smoothed_derivatives`). [`DEFAULT_CUTOFF_HZ`] is 6 Hz,
 //! the InverseDynamicsTool setting of the project's OpenSim fixtures and
-//! METHOD section 3's value for lunges. OpenSim itself filters with a
+//! docs/method.md section 3's value for lunges. OpenSim itself filters with a
 //! 3rd-order IIR run both ways and differentiates quintic splines, so the two
 //! agree only up to the filters' difference (see the crate tests).
 //! [`Smoothing::OpenSim`] reproduces OpenSim's filter instead: the record

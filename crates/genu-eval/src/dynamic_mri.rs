@@ -1,4 +1,4 @@
-//! The dynamic-MRI experiments of the Lenhart subject (METHOD section 9):
+//! The dynamic-MRI experiments of the Lenhart subject (docs/method.md section 9):
 //! the measured knee poses per imaging frame, the prescribed motion and
 //! tibial load of the matching simulation input (`kfec_*.mot`), and the
 //! tables that compare simulated with measured clinical measures.
@@ -334,7 +334,7 @@ fn coordinate_id(model: &Model, name: &str) -> Result<usize, MriError> {
         .ok_or_else(|| model_err(model, format!("no coordinate '{name}'")))
 }
 
-/// Coordinates of the supine posture (METHOD section 9).
+/// Coordinates of the supine posture (docs/method.md section 9).
 pub const PELVIS_TILT: &str = "pelvis_tilt";
 pub const HIP_FLEXION: &str = "hip_flex_r";
 pub const KNEE_FLEXION: &str = "knee_flex_r";

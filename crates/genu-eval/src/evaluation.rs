@@ -1,4 +1,4 @@
-//! Evaluation against an imaging reference (METHOD section 9): the clinical
+//! Evaluation against an imaging reference (docs/method.md section 9): the clinical
 //! measures at fixed tibiofemoral flexion conditions on the downward phase,
 //! model mean against reference mean, with the standard error of the
 //! difference and ranges of motion.

@@ -1,4 +1,4 @@
-//! Force-dependent kinematics of the knee (METHOD.md section 8).
+//! Force-dependent kinematics of the knee (docs/method.md section 8).
 //!
 //! Per frame, knee flexion and every driven coordinate (pelvis, hips,
 //! ankles, ...) come from MKO; the knee's other coordinates z are solved so
@@ -82,6 +82,7 @@ use genu_kinematics::path::ModelPaths;
 use genu_kinematics::{forward_kinematics, Poses};
 use genu_model::{CoordId, Model, TriangleMesh};
 use genu_muscle::{joint_coordinates, muscle_state, spanned_coordinates, StrengthModel};
+pub use genu_passive::newton::StopReason;
 use genu_passive::newton::{self, NewtonPoint};
 use genu_passive::{KneeForces, PassiveKnee, PatellaMode, SiteLoad, SolveOptions};
 use genu_recruitment::{FastSolver, Problem, Recruiter, Sensitivity, Solution, Status};
@@ -133,10 +134,11 @@ pub struct FdkOptions {
 impl Default for FdkOptions {
     fn default() -> Self {
         FdkOptions {
-            // Rotations and patellar angles often need several degrees
-            // between frames of fast motion: 0.1 rad per step, translations
-            // 1 cm (METHOD section 8). The tolerance grows with 5e-4 of the
-            // contact load (2 N at 4 kN): see the crate docs, Tolerance.
+            // Translations clipped to 1 cm per step (docs/method.md section
+            // 8); rotations and patellar angles to 0.1 rad, genu's own
+            // choice, since fast motion needs several degrees between
+            // frames. The tolerance grows with 5e-4 of the contact load
+            // (2 N at 4 kN): see the crate docs, Tolerance.
             newton: SolveOptions {
                 max_iterations: 50,
                 max_angle_step: 0.1,
@@ -172,7 +174,7 @@ pub struct FrameData<'a> {
 pub struct FrameResult {
     pub converged: bool,
     /// Why the solve stopped when it did not converge.
-    pub stop: Option<&'static str>,
+    pub stop: Option<StopReason>,
     pub iterations: usize,
     pub evaluations: usize,
     pub z: Vec<f64>,
@@ -909,7 +911,7 @@ impl Fdk {
                 .any(|(i, (z, h))| (z - h).abs() > if is_force[i] { dt } else { da })
         {
             outcome.converged = false;
-            outcome.stop = Some("outside the FDK range of the model's pose");
+            outcome.stop = Some(StopReason::OutsideRange);
         }
         let z = outcome.z.as_slice().to_vec();
         self.knee.place(held.flexion, &z);

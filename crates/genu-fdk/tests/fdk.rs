@@ -219,7 +219,7 @@ fn a_knee_without_ligaments_and_contact_is_flagged_not_hung() {
         .expect("frame input is fine");
     println!("no ligaments, no contact: converged {}, {:?} after {} iterations, residual {:.3e} N, {:.3e} N m", r.converged, r.stop, r.iterations, r.residual_force, r.residual_moment);
     assert!(!r.converged);
-    assert_eq!(r.stop, Some("iteration limit"));
+    assert_eq!(r.stop, Some(genu_fdk::StopReason::IterationLimit));
     assert!(r.iterations <= 15);
     // The time limit ends a solve whose iteration limit is out of reach
     // (without it, this one ran 140 iterations, 0.25 s here, before no step
@@ -239,7 +239,7 @@ fn a_knee_without_ligaments_and_contact_is_flagged_not_hung() {
         r.iterations
     );
     assert!(!r.converged);
-    assert_eq!(r.stop, Some("time limit"));
+    assert_eq!(r.stop, Some(genu_fdk::StopReason::TimeLimit));
     assert!(
         r.elapsed < Duration::from_secs(3),
         "stopped after {:?}",
@@ -279,7 +279,7 @@ fn a_knee_without_ligaments_and_contact_is_flagged_not_hung() {
         r.stop,
         r.residual_force
     );
-    assert_eq!(r.stop, Some("outside the FDK range of the model's pose"));
+    assert_eq!(r.stop, Some(genu_fdk::StopReason::OutsideRange));
 }
 
 /// Bad input names the coordinate and is an error of that frame only.

@@ -113,7 +113,7 @@ pub enum SignalKind {
     Forces,
 }
 
-/// Low-pass cut-offs per signal kind (Hz). The defaults follow METHOD.md (about
+/// Low-pass cut-offs per signal kind (Hz). The defaults follow docs/method.md (about
 /// 6 Hz for slow lunges) and use the same cut-off for forces as for kinematics,
 /// so that inverse dynamics does not mix differently smoothed signals.
 #[derive(Clone, Copy, Debug, PartialEq)]

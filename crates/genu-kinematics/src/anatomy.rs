@@ -1,6 +1,6 @@
 //! Anatomical landmarks and frames of femur, tibia and patella, derived from
 //! the model's cartilage and bone meshes at the default pose by fixed rules
-//! (METHOD section 2), and the rigid patellar tendon of the 11-DOF knee.
+//! (docs/method.md section 2), and the rigid patellar tendon of the 11-DOF knee.
 //!
 //! Rules (side-aware: "lateral" is +z for a right knee, -z for a left one):
 //! - femoral epicondyles: the most medial and most lateral vertices along

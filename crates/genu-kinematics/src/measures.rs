@@ -1,4 +1,4 @@
-//! Clinical measures of the knee (METHOD section 9), from the anatomical
+//! Clinical measures of the knee (docs/method.md section 9), from the anatomical
 //! frames stored in the model (x anterior, y superior, z to the right).
 //!
 //! Tibiofemoral (Grood and Suntay): e1 = femoral ML axis, e3 = tibial SI

@@ -56,7 +56,7 @@ pub struct FourBar {
 }
 
 impl Default for FourBar {
-    /// METHOD section 10: cd 24.6, ab 25.7, bc 13, ad 22 mm.
+    /// docs/method.md section 10: cd 24.6, ab 25.7, bc 13, ad 22 mm.
     fn default() -> Self {
         FourBar {
             acl: 24.6e-3,
@@ -542,7 +542,7 @@ mod tests {
         // the transverse component of the Davies joint force vanishes.
         let p = FourBar::default().assemble(0.5).unwrap();
         let g = action_graph(&p);
-        // METHOD: 3 cuts, 10 actions, 1 primary.
+        // docs/method.md section 10: 3 cuts, 10 actions, 1 primary.
         assert_eq!(g.cutset_matrix().unwrap().nrows(), 3);
         assert_eq!(g.action_count(), 10);
         let s = davies::solve(&g, &[(g.action_index("load", 0).unwrap(), 50.0)]).unwrap();

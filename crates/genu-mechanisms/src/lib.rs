@@ -1,4 +1,4 @@
-//! The classic knee mechanisms of METHOD section 10 as small, exact models.
+//! The classic knee mechanisms of docs/method.md section 10 as small, exact models.
 //!
 //! * [`davies`]: a generic statics solver by the Davies cut-set method
 //!   (action graph -> cut-set matrix -> unit network action matrix ->

@@ -9,7 +9,7 @@
 //!    same tibial point keeps its centre fixed in the tibia, so B is a point
 //!    of both bones: a ball joint, the medial pivot of the knee. Only the
 //!    direction A -> B matters, not the radius (|AB| = 27.1 mm in the data,
-//!    larger than the fitted condyle radius of METHOD, 21-22 mm; the
+//!    larger than the fitted condyle radius of docs/method.md section 10, 21-22 mm; the
 //!    difference is consistent with cartilage and meniscus between the
 //!    condyle surface and the tibial bone point, and does not enter the
 //!    kinematics).
@@ -51,7 +51,7 @@ use crate::sphere_fit::{fit_sphere, sample_cap, Sphere};
 use crate::{MechError, Result, Table, MM};
 use nalgebra::{Isometry3, Matrix2, Matrix3, Point3, Vector2, Vector3};
 
-/// METHOD's condyle radii used to sample the condyle surfaces (m).
+/// The condyle radii of docs/method.md section 10 used to sample the condyle surfaces (m).
 pub const MEDIAL_RADIUS: f64 = 21.5e-3;
 pub const LATERAL_RADIUS: f64 = 23.5e-3;
 /// Spring stiffnesses (N/m).

@@ -1,4 +1,4 @@
-//! Multibody kinematics optimisation (METHOD.md section 3): per frame,
+//! Multibody kinematics optimisation (docs/method.md section 3): per frame,
 //! min over q of sum_m w_m |x_m(q) - x_m^meas|^2, with missing markers at weight
 //! 0, by Levenberg-Marquardt on analytic Jacobians, warm-started from the
 //! previous frame, clamped coordinates bounded by their range, locked ones held.

@@ -1,4 +1,4 @@
-//! The per-frame recruitment problem (METHOD section 7)
+//! The per-frame recruitment problem (docs/method.md section 7)
 //!
 //!   min sum_i V_i (f_i / N_i)^p + sum_k V_k |g_k / F_k|^p
 //!   s.t. C f + E g + D w = r,  0 <= f_i <= N_i,

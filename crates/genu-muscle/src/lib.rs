@@ -1,4 +1,4 @@
-//! Muscles for recruitment (METHOD section 7): strength with a rigid tendon
+//! Muscles for recruitment (docs/method.md section 7): strength with a rigid tendon
 //! and volume weights ([`strength`]), the coordinates a muscle spans and the
 //! pipeline's layouts ([`layout`]), and the per-frame problem for
 //! genu-recruitment: moment arms and free reaction directions in C and D,

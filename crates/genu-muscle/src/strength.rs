@@ -1,4 +1,4 @@
-//! Muscle strength with a rigid tendon (METHOD section 7):
+//! Muscle strength with a rigid tendon (docs/method.md section 7):
 //!
 //!   N = F_max f_L(l~) f_V(v~) cos(alpha)
 //!

@@ -1,4 +1,4 @@
-//! Slack-length calibration of ligament groups (METHOD.md section 10, last
+//! Slack-length calibration of ligament groups (docs/method.md section 10, last
 //! item): at a fixed pose where bundle j of group i has length l_e,ij and
 //! pull direction u_ij, find per group the x_i with |x_i| <= 10 and slack
 //! lengths l0_ij = l_e,ij (100 - x_i)% minimising
@@ -37,7 +37,7 @@ pub struct GroupCalibration {
     pub target: f64,
 }
 
-/// Largest |x| (percent) METHOD.md allows.
+/// Largest |x| (percent) docs/method.md allows.
 pub const X_LIMIT: f64 = 10.0;
 
 /// |sum_j F_j u_j| with l0_j = l_e,j (100 - x)%.

@@ -1,4 +1,4 @@
-//! The passive knee (METHOD.md sections 5, 6 and 10, last item): the
+//! The passive knee (docs/method.md sections 5, 6 and 10, last item): the
 //! knee-only quasi-static equilibrium under ligaments, cartilage contact and
 //! an external load on the tibia, the passive-flexion sweep of the cadaver
 //! protocol built on it, and the slack-length calibration of ligament groups.

@@ -24,6 +24,34 @@ pub trait NewtonPoint {
     fn load(&self) -> f64;
 }
 
+/// Why a solve stopped without converging.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum StopReason {
+    /// The residual holds a NaN or an infinity.
+    NotFinite,
+    /// [`SolveOptions::max_iterations`] reached.
+    IterationLimit,
+    /// [`SolveOptions::time_limit`] reached.
+    TimeLimit,
+    /// Neither the line search nor damping found a smaller residual.
+    NoDescent,
+    /// Converged, but farther from the model's pose than a caller's range
+    /// allows (FDK: a dislocated knee is no answer).
+    OutsideRange,
+}
+
+impl std::fmt::Display for StopReason {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            StopReason::NotFinite => "the residual is not finite",
+            StopReason::IterationLimit => "iteration limit",
+            StopReason::TimeLimit => "time limit",
+            StopReason::NoDescent => "no step decreases the residual",
+            StopReason::OutsideRange => "outside the FDK range of the model's pose",
+        })
+    }
+}
+
 /// How a solve ended.
 #[derive(Debug, Clone)]
 pub struct Outcome<E> {
@@ -40,7 +68,7 @@ pub struct Outcome<E> {
     pub force_tolerance: f64,
     pub moment_tolerance: f64,
     /// Why it stopped when not converged.
-    pub stop: Option<&'static str>,
+    pub stop: Option<StopReason>,
 }
 
 /// Largest force and moment components of a residual.
@@ -87,7 +115,7 @@ pub fn solve<E: NewtonPoint>(
         let (ft, mt) = tolerances(options, e.load());
         let finite = e.residual().iter().all(|x| x.is_finite());
         let stop = if !finite {
-            Some("the residual is not finite")
+            Some(StopReason::NotFinite)
         } else if fr <= ft && mr <= mt {
             return Outcome {
                 z,
@@ -102,9 +130,9 @@ pub fn solve<E: NewtonPoint>(
                 stop: None,
             };
         } else if iterations >= options.max_iterations {
-            Some("iteration limit")
+            Some(StopReason::IterationLimit)
         } else if options.time_limit.is_some_and(|l| t0.elapsed() > l) {
-            Some("time limit")
+            Some(StopReason::TimeLimit)
         } else {
             None
         };
@@ -181,7 +209,7 @@ pub fn solve<E: NewtonPoint>(
                 moment: mr,
                 force_tolerance: ft,
                 moment_tolerance: mt,
-                stop: Some("no step decreases the residual"),
+                stop: Some(StopReason::NoDescent),
             };
         };
         z = zn;

@@ -1,4 +1,4 @@
-//! The passive-flexion sweep of the cadaver protocol (METHOD.md section 10,
+//! The passive-flexion sweep of the cadaver protocol (docs/method.md section 10,
 //! last item) and its tables.
 //!
 //! Each degree starts from a linear extrapolation of the two previous

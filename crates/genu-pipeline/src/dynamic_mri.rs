@@ -1,5 +1,5 @@
 //! `genu validate dynamic-mri`: the Lenhart subject's dynamic-MRI
-//! experiments (METHOD section 9: passive, elastic and inertial loads while
+//! experiments (docs/method.md section 9: passive, elastic and inertial loads while
 //! the supine subject flexes the knee) simulated with the FDK knee, and the
 //! predicted TF and PF measures against the measured poses.
 //!

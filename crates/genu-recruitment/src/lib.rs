@@ -1,4 +1,4 @@
-//! Muscle recruitment (METHOD.md section 7): the polynomial criterion
+//! Muscle recruitment (docs/method.md section 7): the polynomial criterion
 //!
 //! ```text
 //! min sum_i V_i (f_i / N_i)^p   s.t.  C f + D w = r,  0 <= f_i <= N_i

@@ -1,4 +1,4 @@
-//! The evaluation report (METHOD section 9): one self-contained `report.html`
+//! The evaluation report (docs/method.md section 9): one self-contained `report.html`
 //! built from a results folder written by the main job. It reads only the
 //! files on disk, so `genu report` rebuilds it without recomputing, and the
 //! table shown is the one in `evaluation.csv`, not a copy held elsewhere.

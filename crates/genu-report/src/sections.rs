@@ -41,7 +41,7 @@ pub const COMPONENTS: [(&str, &str, &str); 3] = [
     ("ML", "ML (+ lateral)", "#2ca02c"),
 ];
 
-/// Ligament groups plotted (METHOD section 9): name and the ligaments summed.
+/// Ligament groups plotted (docs/method.md section 9): name and the ligaments summed.
 /// The iliotibial band (pelvis to tibia) acts in the FDK knee too.
 pub const TF_LIGAMENT_GROUPS: [(&str, &[&str]); 5] = [
     ("ACL", &["ACLam", "ACLpl"]),

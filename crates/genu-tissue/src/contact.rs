@@ -1,9 +1,9 @@
-//! Elastic-foundation articular contact (METHOD.md section 6) with its
+//! Elastic-foundation articular contact (docs/method.md section 6) with its
 //! analytic stiffness.
 //!
 //! # Model
 //! A [`ContactPair`] couples a *casting* mesh C (the one with fewer
-//! triangles, by METHOD.md's rule; see [`ContactPair::with_fewer_casting`])
+//! triangles, by docs/method.md's rule; see [`ContactPair::with_fewer_casting`])
 //! and a *target* mesh T, each fixed in its own body frame. Both meshes must
 //! have outward normals. For each casting triangle with centroid c, outward
 //! unit normal n and area A (all moved into the target frame), the
@@ -313,7 +313,7 @@ pub struct Regulariser {
 }
 
 impl Regulariser {
-    /// About 5e4 N/m (METHOD.md), rotation 5e4 N/m times (20 mm)^2.
+    /// About 5e4 N/m (docs/method.md section 6), rotation 5e4 N/m times (20 mm)^2.
     pub fn weak(reference: Isometry3<f64>) -> Self {
         Self {
             linear: 5e4,
@@ -409,7 +409,7 @@ pub enum ForceDirection {
     /// stiffness), but it jumps where a hit point crosses a target edge.
     TargetNormal,
     /// p A along the casting triangle's own normal -n at its centroid
-    /// (METHOD section 6): continuous across target edges (only its
+    /// (docs/method.md section 6): continuous across target edges (only its
     /// derivative jumps there), so an equilibrium solver is not stalled by
     /// the faceting; not the gradient of an energy, and its stiffness is
     /// not symmetric.
@@ -669,7 +669,7 @@ impl ContactPair {
         })
     }
 
-    /// METHOD.md's rule: the mesh with fewer triangles casts. Returns the
+    /// docs/method.md's rule: the mesh with fewer triangles casts. Returns the
     /// pair and whether `a` is the casting mesh (else poses and wrenches
     /// are those of `b` relative to `a`).
     pub fn with_fewer_casting(

@@ -1,4 +1,4 @@
-//! Knee soft tissues for genu: ligament force laws (METHOD.md section 5),
+//! Knee soft tissues for genu: ligament force laws (docs/method.md section 5),
 //! elastic-foundation articular contact with its analytic stiffness
 //! (section 6), and the hygiene checks the contact meshes must pass.
 //!

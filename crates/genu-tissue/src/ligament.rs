@@ -1,4 +1,4 @@
-//! Ligament force laws (METHOD.md section 5).
+//! Ligament force laws (docs/method.md section 5).
 //!
 //! A law maps the current path length `l` (m) and lengthening speed `v`
 //! (m/s) of one bundle or fibre to its tension (N), with the derivatives a

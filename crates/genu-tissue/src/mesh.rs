@@ -1,6 +1,6 @@
 //! Triangle meshes for contact: conversion from the model's meshes (the
 //! project's one STL reader, genu_model), duplicate vertex merging, and the
-//! hygiene report the contact model relies on (METHOD.md section 6:
+//! hygiene report the contact model relies on (docs/method.md section 6:
 //! consistent normals, no slivers).
 
 use crate::TissueError;
