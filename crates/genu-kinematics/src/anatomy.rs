@@ -18,6 +18,7 @@
 //! - ankle centre: the origin of the first non-weld joint below the tibia;
 //! - patellar medial and lateral points: extreme vertices along z of the
 //!   patellar meshes; superior pole: the vertex of greatest y.
+//!
 //! Frames keep x anterior, y superior, z right: femur and tibia take SI from
 //! the ankle/hip line, then ML orthogonalised to it; the patella takes ML
 //! from its two points, then SI orthogonalised towards the superior pole.

@@ -523,13 +523,13 @@ mod tests {
                 .iter()
                 .flat_map(|p| LOADS.iter().map(move |l| (p, l)))
             {
-                let (dv, res) = statics_davies(&p, load).unwrap();
-                let ne = statics_newton_euler(&p, load).unwrap();
+                let (dv, res) = statics_davies(p, load).unwrap();
+                let ne = statics_newton_euler(p, load).unwrap();
                 assert!(res < 1e-9);
                 assert!((dv.acl - ne.acl).abs() < 1e-9, "{dv:?} {ne:?}");
                 assert!((dv.pcl - ne.pcl).abs() < 1e-9);
                 assert!((dv.moment - ne.moment).abs() < 1e-9);
-                assert!(tibia_residual(&p, load, &dv) < 1e-9);
+                assert!(tibia_residual(p, load, &dv) < 1e-9);
                 // The anterior drawer is resisted by ACL tension.
                 assert!(dv.acl > 0.0);
             }

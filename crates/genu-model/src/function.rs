@@ -269,6 +269,8 @@ mod tests {
     /// Values printed by OpenSim 4.6 (`opensim.SimmSpline`, calcValue and
     /// calcDerivative) for the left knee's translation spline of the Lenhart model.
     #[test]
+    // The knots as the model file prints them (6 digits), not constants.
+    #[allow(clippy::approx_constant)]
     fn simm_spline_matches_opensim() {
         let x = vec![
             -0.174533, 0.0, 0.174533, 0.349066, 0.523599, 0.698132, 0.872665, 1.0472, 1.22173,

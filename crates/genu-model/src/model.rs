@@ -208,6 +208,9 @@ fn yes() -> bool {
 }
 
 /// A point of a muscle or ligament path.
+// A moving point holds its three functions inline: paths have a few
+// hundred points, built once, so boxing would buy nothing.
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "type", rename_all = "snake_case")]
 pub enum PathPointKind {

@@ -1186,11 +1186,14 @@ mod tests {
         }
     }
 
+    /// A wrench and its stiffness at a pose.
+    pub(crate) type WrenchAt<'a> = dyn FnMut(&Isometry3<f64>) -> (Vector6<f64>, Matrix6<f64>) + 'a;
+
     /// Relative error of a stiffness against central differences of the
     /// wrench, with rotations scaled by `length` so that all blocks share
     /// units (N/m): max |K_fd - K| / max |K|.
     pub(crate) fn stiffness_error(
-        eval: &mut dyn FnMut(&Isometry3<f64>) -> (Vector6<f64>, Matrix6<f64>),
+        eval: &mut WrenchAt<'_>,
         x: &Isometry3<f64>,
         length: f64,
         h: f64,
