@@ -26,7 +26,8 @@ fn fields(line: &str) -> Vec<&str> {
 fn parse_f64(s: &str) -> Option<f64> {
     let t = s.trim();
     match t.to_ascii_lowercase().as_str() {
-        "nan" | "-nan" | "1.#qnan" | "-1.#ind" => Some(f64::NAN),
+        // The last two as Microsoft's C runtime prints NaN.
+        "nan" | "-nan" | "1.#qnan" | "-1.#ind" | "nan(ind)" | "-nan(ind)" => Some(f64::NAN),
         _ => t.parse().ok(),
     }
 }
@@ -40,9 +41,10 @@ fn length_factor(unit: &str) -> Option<f64> {
     }
 }
 
-/// Read a TRC file. Empty fields and NaN become missing markers; a row with
-/// fewer columns than the header declares is an error naming the line, frame
-/// and marker.
+/// Read a TRC file. Empty fields, NaN and samples at exactly (0, 0, 0) become
+/// missing markers (exporters write gaps as zeros, and a marker never recorded
+/// sits at the origin in every frame); a row with fewer columns than the
+/// header declares is an error naming the line, frame and marker.
 pub fn read_trc(path: impl AsRef<Path>) -> Result<MarkerData, IoError> {
     let path = path.as_ref();
     let text = read_text(path)?;
@@ -153,7 +155,7 @@ pub fn read_trc(path: impl AsRef<Path>) -> Result<MarkerData, IoError> {
                     }
                 }
             }
-            fr.push(ok.then(|| Vec3::new(v[0], v[1], v[2])));
+            fr.push((ok && v != [0.0; 3]).then(|| Vec3::new(v[0], v[1], v[2])));
         }
         times.push(t);
         frames.push(fr);

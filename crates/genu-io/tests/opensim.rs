@@ -253,6 +253,20 @@ fn trc_nan_marker_is_missing_not_an_error() {
 }
 
 #[test]
+fn trc_zero_samples_and_msvc_nan_are_missing() {
+    // C never recorded (zero in every frame), B zero in one frame, A with
+    // Microsoft's NaN spelling in one frame.
+    let p = tmp("zero.trc");
+    let text = "PathFileType\t4\t(X/Y/Z)\tzero.trc\nDataRate\tCameraRate\tNumFrames\tNumMarkers\tUnits\tOrigDataRate\tOrigDataStartFrame\tOrigNumFrames\n100\t100\t2\t3\tmm\t100\t1\t2\nFrame#\tTime\tA\t\t\tB\t\t\tC\t\t\t\n\t\tX1\tY1\tZ1\tX2\tY2\tZ2\tX3\tY3\tZ3\n\n1\t0\t-nan(ind)\t2\t3\t0\t0\t0\t0\t0\t0\n2\t0.01\t1\t0\t0\t4\t5\t6\t0.000\t-0\t0\n";
+    std::fs::write(&p, text).unwrap();
+    let m = read_trc(&p).unwrap();
+    assert_eq!(m.frames[0], vec![None, None, None]);
+    assert!(close(m.frames[1][0].unwrap(), Vec3::new(0.001, 0.0, 0.0)));
+    assert!(close(m.frames[1][1].unwrap(), Vec3::new(0.004, 0.005, 0.006)));
+    assert_eq!(m.frames[1][2], None);
+}
+
+#[test]
 fn trc_missing_column_names_line_frame_and_marker() {
     let p = tmp("missing.trc");
     let text = "PathFileType\t4\t(X/Y/Z)\tmissing.trc\nDataRate\tCameraRate\tNumFrames\tNumMarkers\tUnits\tOrigDataRate\tOrigDataStartFrame\tOrigNumFrames\n100\t100\t2\t2\tmm\t100\t1\t2\nFrame#\tTime\tA\t\t\tB\t\t\t\n\t\tX1\tY1\tZ1\tX2\tY2\tZ2\n\n1\t0\t1\t2\t3\t4\t5\t6\n2\t0.01\t1\t2\t3\t4\t5\n";
