@@ -3,6 +3,7 @@
 
 pub mod dynamic_mri;
 pub mod evaluation;
+pub mod fluoroscopy;
 pub mod measures;
 
 pub use measures::{clinical_measures, ClinicalMeasures, Patellar, Tibiofemoral};

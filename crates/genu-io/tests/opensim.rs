@@ -262,7 +262,10 @@ fn trc_zero_samples_and_msvc_nan_are_missing() {
     let m = read_trc(&p).unwrap();
     assert_eq!(m.frames[0], vec![None, None, None]);
     assert!(close(m.frames[1][0].unwrap(), Vec3::new(0.001, 0.0, 0.0)));
-    assert!(close(m.frames[1][1].unwrap(), Vec3::new(0.004, 0.005, 0.006)));
+    assert!(close(
+        m.frames[1][1].unwrap(),
+        Vec3::new(0.004, 0.005, 0.006)
+    ));
     assert_eq!(m.frames[1][2], None);
 }
 

@@ -81,6 +81,18 @@ impl BodyFrame {
     }
 }
 
+/// A named frame fixed in a body: an OpenSim PhysicalOffsetFrame owned by a
+/// body (DM.osim's femur_implant and tibia_implant, the implant components'
+/// frames), kept by the import so that measures can be taken in it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct NamedFrame {
+    /// The frame's own name (the last element of its OpenSim path).
+    pub name: String,
+    /// Its body and its pose in that body.
+    #[serde(flatten)]
+    pub frame: BodyFrame,
+}
+
 /// A rigid body: mass (kg), centre of mass (m, body frame), inertia about the
 /// centre of mass in the body frame [Ixx, Iyy, Izz, Ixy, Ixz, Iyz] (kg m^2).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -409,6 +421,9 @@ pub struct Model {
     pub contact_pairs: Vec<ContactPair>,
     #[serde(default)]
     pub coordinate_springs: Vec<CoordinateSpring>,
+    /// Named frames fixed in bodies (see [`NamedFrame`]).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub frames: Vec<NamedFrame>,
     /// The knee the pipeline studies (anatomical frames, patellar tendon);
     /// derived at import, see `genu_kinematics::anatomy`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -545,6 +560,14 @@ fn lookup(
 }
 
 impl Model {
+    /// The named frame `name` (see [`NamedFrame`]).
+    pub fn frame(&self, name: &str) -> Option<&BodyFrame> {
+        self.frames
+            .iter()
+            .find(|f| f.name == name)
+            .map(|f| &f.frame)
+    }
+
     /// Checks the model, sorts joints parent-first, resolves names to indices
     /// and prepares functions. Every constructor of a model ends here.
     pub fn finish(mut self) -> Result<Model, ModelError> {
@@ -709,6 +732,10 @@ impl Model {
         }
         for s in &mut self.coordinate_springs {
             s.coord_id = lookup(&coordinates, "spring", &s.name, "coordinate", &s.coordinate)?;
+        }
+        index_names("frame", self.frames.iter().map(|f| f.name.as_str()))?;
+        for f in &mut self.frames {
+            f.frame.body_id = lookup(&bodies, "frame", &f.name, "body", &f.frame.body)?;
         }
         if let Some(k) = &mut self.knee {
             for f in [&mut k.femur, &mut k.tibia, &mut k.patella] {

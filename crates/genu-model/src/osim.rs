@@ -251,6 +251,32 @@ fn normalise_frames(ctx: &mut Ctx, root: &Element) -> Result<(), ImportError> {
     Ok(())
 }
 
+/// The PhysicalOffsetFrames owned by bodies (at any depth below them), by
+/// name; a name two bodies share is kept for neither, so that a frame name
+/// always means one frame.
+fn body_frames(ctx: &Ctx, root: &Element) -> Result<Vec<NamedFrame>, ImportError> {
+    let mut paths: Vec<&String> = ctx
+        .frames
+        .iter()
+        .filter(|(p, (parent, _))| p.starts_with("/bodyset/") && parent.is_some())
+        .map(|(p, _)| p)
+        .collect();
+    paths.sort();
+    let name = |p: &str| p.rsplit('/').next().unwrap_or(p).to_string();
+    let mut out = Vec::new();
+    for p in &paths {
+        let n = name(p);
+        if paths.iter().filter(|q| name(q) == n).count() > 1 {
+            continue;
+        }
+        out.push(NamedFrame {
+            name: n,
+            frame: ctx.body_frame(p, root)?,
+        });
+    }
+    Ok(out)
+}
+
 fn function_of(ctx: &Ctx, owner: &Element) -> Result<Function, ImportError> {
     let f = owner
         .children
@@ -1061,6 +1087,7 @@ pub fn import_str(text: &str, file: &Path) -> Result<Imported, ImportError> {
         contact_meshes,
         contact_pairs,
         coordinate_springs,
+        frames: body_frames(&ctx, m)?,
         knee: None,
         index: Default::default(),
     }

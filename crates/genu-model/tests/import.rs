@@ -54,6 +54,23 @@ fn grand_challenge_model_imports() {
         .find(|c| c.name == "femur_implant")
         .unwrap();
     assert_eq!(femur.frame.body, "femur_r");
+    // The implant frames are kept by name, as the shipped model states them.
+    let shipped = genu_model::format::load(&project("models/grand_challenge_dm")).unwrap();
+    let names: Vec<&str> = m.frames.iter().map(|f| f.name.as_str()).collect();
+    assert_eq!(names, ["femur_implant", "patella_implant", "tibia_implant"]);
+    for f in &m.frames {
+        let s = shipped.frame(&f.name).unwrap();
+        assert_eq!(
+            (f.frame.body.as_str(), f.frame.body_id),
+            (s.body.as_str(), s.body_id)
+        );
+        let d = f.frame.offset.isometry().inverse() * s.offset.isometry();
+        assert!(
+            d.translation.vector.norm() < 1e-9 && d.rotation.angle() < 1e-9,
+            "{}",
+            f.name
+        );
+    }
     for w in &imp.warnings {
         eprintln!("{w}");
     }
