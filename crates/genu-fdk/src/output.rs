@@ -20,6 +20,8 @@
 //!   recruitment_status (0 solved, 1 overloaded (min/max), 2 infeasible,
 //!   3 other), max_activation, pelvis residuals (ground) pelvis_Fx_N ..
 //!   pelvis_Mz_Nm, elapsed_ms.
+//! - `<trial>_fdk_flagged.txt`, when frames did not converge: one line per
+//!   such frame with its reason ([`flagged_text`]).
 
 use std::path::{Path, PathBuf};
 
@@ -284,5 +286,36 @@ pub fn write_trial(
     write_sto(&path, &table)
         .map_err(|e| FdkError::Input(format!("writing {}: {e}", path.display())))?;
     written.push(path);
+    let flagged = flagged_text(input, results);
+    if !flagged.is_empty() {
+        let path = dir.join(format!("{name}_fdk_flagged.txt"));
+        std::fs::write(&path, flagged)
+            .map_err(|e| FdkError::Input(format!("writing {}: {e}", path.display())))?;
+        written.push(path);
+    }
     Ok(written)
+}
+
+/// One line per frame that did not converge: its number from 1, time and
+/// why (the solver's stop reason with its residual and tolerance, or the
+/// error of a frame whose input was bad).
+pub fn flagged_text(input: &TrialInput, results: &[Result<FrameResult, FdkError>]) -> String {
+    let mut s = String::new();
+    for (k, r) in results.iter().enumerate() {
+        let why = match r {
+            Ok(r) if r.converged => continue,
+            Ok(r) => format!(
+                "{} (residual {:.3} N, {:.4} N m; tolerance {:.3} N, {:.4} N m; {} iterations)",
+                r.stop.map_or_else(|| "not converged".to_string(), |s| s.to_string()),
+                r.residual_force,
+                r.residual_moment,
+                r.tolerance_force,
+                r.tolerance_moment,
+                r.iterations
+            ),
+            Err(e) => e.to_string(),
+        };
+        s.push_str(&format!("frame {} (t = {:.4} s): {why}\n", k + 1, input.times[k]));
+    }
+    s
 }

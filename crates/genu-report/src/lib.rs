@@ -13,6 +13,7 @@
 //! - `evaluation.csv` (from genu-eval)
 //! - FDK outputs `<trial folder>/<trial>_{contact_forces,ligament_forces,muscle_forces,fdk_status}.csv`
 //! - `dynamic_mri/<condition>_measures.csv` and `dynamic_mri/rms.csv`
+//! - `fluoroscopy/rms.csv` and `fluoroscopy/cycles.csv` (`genu validate fluoroscopy`)
 
 pub mod curves;
 pub mod sections;
@@ -456,7 +457,7 @@ impl Problems {
 }
 
 /// Section ids and titles, in report order (the navigation bar).
-const SECTIONS: [(&str, &str); 10] = [
+const SECTIONS: [(&str, &str); 11] = [
     ("metadata", "Run"),
     ("conventions", "Conventions"),
     ("measures", "Clinical measures"),
@@ -467,6 +468,7 @@ const SECTIONS: [(&str, &str); 10] = [
     ("muscle_forces", "Muscle forces"),
     ("fdk_status", "Residuals and convergence"),
     ("dynamic_mri", "Dynamic MRI"),
+    ("fluoroscopy", "Fluoroscopy"),
 ];
 
 /// The lunge trials' clinical measures that could be read.
@@ -570,6 +572,7 @@ pub fn render(inputs: &Inputs) -> String {
     body.push_str(&sections::muscle_section(inputs, &mut p));
     body.push_str(&sections::status_section(inputs, &mut p));
     body.push_str(&sections::mri_section(inputs, &mut p));
+    body.push_str(&sections::fluoroscopy_section(inputs, &mut p));
 
     let mut h = String::new();
     h.push_str("<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>genu evaluation report</title><style>");

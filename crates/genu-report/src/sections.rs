@@ -1015,3 +1015,73 @@ pub fn mri_section(inputs: &Inputs, p: &mut Problems) -> String {
     h.push('\n');
     h
 }
+
+/// The fluoroscopy validation (`genu validate fluoroscopy`): its RMS table
+/// as written, and the simulated mean cycle against the measured one for
+/// every coordinate the cycles file holds (`measured_<c>_<unit>`,
+/// `simulated_<c>_<unit>` against `percent`).
+pub fn fluoroscopy_section(inputs: &Inputs, p: &mut Problems) -> String {
+    let id = "fluoroscopy";
+    let mut h = format!("<h2 id=\"{id}\">Fluoroscopy validation</h2>");
+    let dir = inputs.results.join("fluoroscopy");
+    if !dir.is_dir() {
+        h.push_str(&missing("no fluoroscopy folder in the results (genu validate fluoroscopy)"));
+        return h;
+    }
+    h.push_str("<p>The pose of the femoral component frame relative to the tibial component frame over the right gait cycles of the treadmill walking trial (heel strikes at a vertical-force threshold), converged FDK frames only: translations along the tibial component's axes and body-fixed x-y-z rotations. RMS differences to the measured mean cycle, for the simulated mean cycle and for each cycle.</p>");
+    let rms = dir.join("rms.csv");
+    match read_text_csv(&rms) {
+        Ok((header, rows)) => {
+            h.push_str("<table><tr>");
+            for c in &header {
+                let _ = write!(h, "<th>{}</th>", escape(c));
+            }
+            h.push_str("</tr>");
+            for r in &rows {
+                h.push_str("<tr>");
+                for v in r {
+                    let _ = write!(h, "<td>{}</td>", escape(v));
+                }
+                h.push_str("</tr>");
+            }
+            h.push_str("</table>");
+        }
+        Err(e) => h.push_str(&p.note(id, e)),
+    }
+    let cycles = dir.join("cycles.csv");
+    let tab = match read_num_csv(&cycles) {
+        Ok(t) => t,
+        Err(e) => {
+            h.push_str(&p.note(id, e.to_string()));
+            return h;
+        }
+    };
+    h.push_str(&legend(&[
+        ("simulated mean".into(), MODEL_COLOR.into()),
+        ("measured".into(), REFERENCE_COLOR.into()),
+    ]));
+    let percent = tab.column("percent").unwrap_or_default();
+    let xy = |y: Vec<f64>| percent.iter().copied().zip(y).collect::<Vec<_>>();
+    h.push_str("<div class=\"plots\">");
+    for m in tab.header.iter().filter_map(|c| c.strip_prefix("measured_")) {
+        let (Some(meas), Some(sim)) = (
+            tab.column(&format!("measured_{m}")),
+            tab.column(&format!("simulated_{m}")),
+        ) else {
+            continue;
+        };
+        let (name, unit) = m.rsplit_once('_').unwrap_or((m, ""));
+        h.push_str(&svg::render(&Plot::new(
+            format!("fluoroscopy_{m}"),
+            format!("femoral relative to tibial component: {name}"),
+            "gait cycle (%)",
+            format!("{name} ({unit})"),
+            vec![
+                Series::line("simulated mean", MODEL_COLOR, xy(sim)),
+                Series::line("measured", REFERENCE_COLOR, xy(meas)),
+            ],
+        )));
+    }
+    h.push_str("</div>");
+    h
+}

@@ -1,0 +1,39 @@
+//! The shipped DM trial folder: its trial.toml loads against the DM model,
+//! every dynamic trial reads, and markers never recorded are missing.
+
+use std::path::{Path, PathBuf};
+
+use genu_mko::{load_trial, TrialConfig};
+
+fn project(rel: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..").join(rel)
+}
+
+#[test]
+fn dm_trial_folder_loads_with_never_recorded_markers_missing() {
+    let dir = project("trials/grand_challenge_dm");
+    let cfg = TrialConfig::read(&dir).unwrap();
+    let model = genu_model::format::load(&dir.join(cfg.model.as_deref().unwrap())).unwrap();
+    let names: Vec<&str> = cfg.dynamic.iter().map(|d| d.name.as_str()).collect();
+    assert_eq!(names, ["ngait_og1", "crouch_tm1", "ngait_tmf_slow1"]);
+    assert!(cfg.standing.is_none() && !cfg.calibration.enabled);
+    let set = cfg.marker_set(&model, &dir).unwrap();
+    for entry in &cfg.dynamic {
+        let data = load_trial(&cfg, &dir, entry, &set).unwrap();
+        assert!(data.markers.n_frames() > 300, "{}", entry.name);
+        // Both feet are on plates or belts: one force per foot at least.
+        assert!(data.plates.len() >= 2, "{}", entry.name);
+        let present = |m: &str| {
+            let i = data.markers.index(m).unwrap();
+            data.markers.frames.iter().filter(|f| f[i].is_some()).count()
+        };
+        // The knee epicondyle markers sit at (0, 0, 0) in every frame of these
+        // files: missing, not data; the thigh cluster is recorded.
+        for m in ["R_Knee_Lateral", "R_Knee_Medial", "RankleMedial"] {
+            assert_eq!(present(m), 0, "{}: {m}", entry.name);
+        }
+        assert!(present("R_Thigh_Lateral") > data.markers.n_frames() / 2, "{}", entry.name);
+        // The lab's axis markers are no model markers and are skipped.
+        assert!(data.ignored.contains(&"Oglobal".to_string()), "{}", entry.name);
+    }
+}
