@@ -306,7 +306,8 @@ pub fn flagged_text(input: &TrialInput, results: &[Result<FrameResult, FdkError>
             Ok(r) if r.converged => continue,
             Ok(r) => format!(
                 "{} (residual {:.3} N, {:.4} N m; tolerance {:.3} N, {:.4} N m; {} iterations)",
-                r.stop.map_or_else(|| "not converged".to_string(), |s| s.to_string()),
+                r.stop
+                    .map_or_else(|| "not converged".to_string(), |s| s.to_string()),
                 r.residual_force,
                 r.residual_moment,
                 r.tolerance_force,
@@ -315,7 +316,11 @@ pub fn flagged_text(input: &TrialInput, results: &[Result<FrameResult, FdkError>
             ),
             Err(e) => e.to_string(),
         };
-        s.push_str(&format!("frame {} (t = {:.4} s): {why}\n", k + 1, input.times[k]));
+        s.push_str(&format!(
+            "frame {} (t = {:.4} s): {why}\n",
+            k + 1,
+            input.times[k]
+        ));
     }
     s
 }

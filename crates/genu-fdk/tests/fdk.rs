@@ -266,7 +266,10 @@ fn a_knee_without_ligaments_and_contact_is_flagged_not_hung() {
     assert_eq!(lines.len(), 3, "{text}");
     for (k, (l, r)) in lines.iter().zip(&all).enumerate() {
         let stop = r.as_ref().unwrap().stop.unwrap();
-        assert!(l.starts_with(&format!("frame {} ", k + 1)) && l.contains(stop), "{l}");
+        assert!(
+            l.starts_with(&format!("frame {} ", k + 1)) && l.contains(stop),
+            "{l}"
+        );
     }
     // A converged point outside FdkOptions::range is flagged: here a range
     // of 1 um and 1 urad around the model's pose, which the lunge's first

@@ -71,7 +71,12 @@
 //! calibration). Every file label must be a marker of the set (after
 //! `[rename]`) or listed in `ignore_markers`; otherwise the trial is refused
 //! with both name sets in the message. Markers of the set absent from a trial
-//! (epicondyles only in the standing trial) simply have no data there.
+//! (epicondyles only in the standing trial) simply have no data there; so do
+//! samples a TRC gives as (0, 0, 0) (gaps, or markers never recorded).
+//!
+//! Without `[standing]` (a lab that recorded no static trial) the dynamic
+//! trials use the marker set as it is placed in the model (or the
+//! `marker_set` file), uncalibrated.
 //!
 //! # Calibration
 //! The standing trial's frames are averaged per marker; the pose is solved on

@@ -6,7 +6,9 @@ use std::path::{Path, PathBuf};
 use genu_mko::{load_trial, TrialConfig};
 
 fn project(rel: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..").join(rel)
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../..")
+        .join(rel)
 }
 
 #[test]
@@ -25,15 +27,27 @@ fn dm_trial_folder_loads_with_never_recorded_markers_missing() {
         assert!(data.plates.len() >= 2, "{}", entry.name);
         let present = |m: &str| {
             let i = data.markers.index(m).unwrap();
-            data.markers.frames.iter().filter(|f| f[i].is_some()).count()
+            data.markers
+                .frames
+                .iter()
+                .filter(|f| f[i].is_some())
+                .count()
         };
         // The knee epicondyle markers sit at (0, 0, 0) in every frame of these
         // files: missing, not data; the thigh cluster is recorded.
         for m in ["R_Knee_Lateral", "R_Knee_Medial", "RankleMedial"] {
             assert_eq!(present(m), 0, "{}: {m}", entry.name);
         }
-        assert!(present("R_Thigh_Lateral") > data.markers.n_frames() / 2, "{}", entry.name);
+        assert!(
+            present("R_Thigh_Lateral") > data.markers.n_frames() / 2,
+            "{}",
+            entry.name
+        );
         // The lab's axis markers are no model markers and are skipped.
-        assert!(data.ignored.contains(&"Oglobal".to_string()), "{}", entry.name);
+        assert!(
+            data.ignored.contains(&"Oglobal".to_string()),
+            "{}",
+            entry.name
+        );
     }
 }

@@ -1025,7 +1025,9 @@ pub fn fluoroscopy_section(inputs: &Inputs, p: &mut Problems) -> String {
     let mut h = format!("<h2 id=\"{id}\">Fluoroscopy validation</h2>");
     let dir = inputs.results.join("fluoroscopy");
     if !dir.is_dir() {
-        h.push_str(&missing("no fluoroscopy folder in the results (genu validate fluoroscopy)"));
+        h.push_str(&missing(
+            "no fluoroscopy folder in the results (genu validate fluoroscopy)",
+        ));
         return h;
     }
     h.push_str("<p>The pose of the femoral component frame relative to the tibial component frame over the right gait cycles of the treadmill walking trial (heel strikes at a vertical-force threshold), converged FDK frames only: translations along the tibial component's axes and body-fixed x-y-z rotations. RMS differences to the measured mean cycle, for the simulated mean cycle and for each cycle.</p>");
@@ -1063,7 +1065,11 @@ pub fn fluoroscopy_section(inputs: &Inputs, p: &mut Problems) -> String {
     let percent = tab.column("percent").unwrap_or_default();
     let xy = |y: Vec<f64>| percent.iter().copied().zip(y).collect::<Vec<_>>();
     h.push_str("<div class=\"plots\">");
-    for m in tab.header.iter().filter_map(|c| c.strip_prefix("measured_")) {
+    for m in tab
+        .header
+        .iter()
+        .filter_map(|c| c.strip_prefix("measured_"))
+    {
         let (Some(meas), Some(sim)) = (
             tab.column(&format!("measured_{m}")),
             tab.column(&format!("simulated_{m}")),
