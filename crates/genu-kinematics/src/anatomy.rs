@@ -332,6 +332,7 @@ pub fn derive_knee(model: &Model, dir: &Path, spec: &KneeSpec) -> Result<Knee, A
         patella: in_body(patella, &patella_frame),
         landmarks,
         patellar_tendon,
+        anatomical_frames: Default::default(),
     })
 }
 

@@ -487,6 +487,15 @@ pub struct Knee {
     pub patella: BodyFrame,
     pub landmarks: Vec<Landmark>,
     pub patellar_tendon: PatellarTendon,
+    /// Named model frames ([`NamedFrame`]) that replace the derived
+    /// `femur`, `tibia` or `patella` frame when the model is loaded, e.g.
+    /// `anatomical_frames = { femur = "femur_implant", tibia = "tibia_implant" }`.
+    /// The clinical measures read the axes as x anterior, y superior, z to
+    /// the right, so a frame named here must have them (DM.osim's implant
+    /// frames are turned half a turn about y from the bones': x posterior,
+    /// z to the left, so they are not named in its model.toml).
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub anatomical_frames: BTreeMap<String, String>,
 }
 
 /// Name lookups and the tree structure, derived by `Model::finish`.
@@ -738,6 +747,30 @@ impl Model {
             f.frame.body_id = lookup(&bodies, "frame", &f.name, "body", &f.frame.body)?;
         }
         if let Some(k) = &mut self.knee {
+            for (role, name) in &k.anatomical_frames {
+                let slot = match role.as_str() {
+                    "femur" => &mut k.femur,
+                    "tibia" => &mut k.tibia,
+                    "patella" => &mut k.patella,
+                    _ => {
+                        return Err(ModelError::Unknown {
+                            what: "knee",
+                            owner: "anatomical_frames".into(),
+                            kind: "role (femur, tibia, patella)",
+                            name: role.clone(),
+                        })
+                    }
+                };
+                let named = self.frames.iter().find(|f| &f.name == name);
+                *slot = named
+                    .map(|f| f.frame.clone())
+                    .ok_or_else(|| ModelError::Unknown {
+                        what: "knee",
+                        owner: format!("anatomical_frames.{role}"),
+                        kind: "frame",
+                        name: name.clone(),
+                    })?;
+            }
             for f in [&mut k.femur, &mut k.tibia, &mut k.patella] {
                 f.body_id = lookup(&bodies, "knee", "anatomical frame", "body", &f.body)?;
             }

@@ -204,3 +204,43 @@ fn converted_model_folders_load() {
         }
     }
 }
+
+#[test]
+fn knee_anatomical_frames_from_named_model_frames() {
+    let dir = project("models/grand_challenge_dm");
+    let text = std::fs::read_to_string(dir.join("model.toml")).unwrap();
+    let shipped = genu_model::format::from_toml_str(&text, &dir).unwrap();
+    // The shipped knee keeps its derived frames.
+    let k = shipped.knee.as_ref().unwrap();
+    assert!(k.anatomical_frames.is_empty());
+    assert_ne!(
+        k.femur.offset,
+        shipped.frame("femur_implant").unwrap().offset
+    );
+    // Named in [knee], the implant frames replace the derived ones.
+    let named = text.replacen(
+        "patellofemoral_joint = \"pf_r\"\n",
+        "patellofemoral_joint = \"pf_r\"\nanatomical_frames = { femur = \"femur_implant\", tibia = \"tibia_implant\" }\n",
+        1,
+    );
+    let m = genu_model::format::from_toml_str(&named, &dir).unwrap();
+    let k = m.knee.as_ref().unwrap();
+    assert_eq!(&k.femur, m.frame("femur_implant").unwrap());
+    assert_eq!(&k.tibia, m.frame("tibia_implant").unwrap());
+    assert_eq!(k.patella, shipped.knee.as_ref().unwrap().patella);
+    // An unknown frame or role is an error naming it.
+    for (bad, word) in [
+        ("femur = \"no_such\"", "no_such"),
+        ("fibula = \"femur_implant\"", "fibula"),
+    ] {
+        let t = text.replacen(
+            "patellofemoral_joint = \"pf_r\"\n",
+            &format!("patellofemoral_joint = \"pf_r\"\nanatomical_frames = {{ {bad} }}\n"),
+            1,
+        );
+        let e = genu_model::format::from_toml_str(&t, &dir)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains(word), "{e}");
+    }
+}
