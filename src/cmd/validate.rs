@@ -234,6 +234,75 @@ fn nan_measures() -> genu_eval::ClinicalMeasures {
     }
 }
 
+/// `genu validate fluoroscopy`: the converged frames of the trial's FDK run,
+/// the pose of one model frame relative to another per frame, per right
+/// cycle against the measured mean cycle; `rms.csv` and `cycles.csv` in `--out`.
+pub fn fluoroscopy(a: &FluoroArgs) -> Result<()> {
+    use genu_eval::fluoroscopy as fl;
+    let cfg = genu_mko::TrialConfig::read(&a.trial_dir)?;
+    let loaded = crate::models::load_for_trial(None, &a.trial_dir, cfg.model.as_deref())?;
+    let model = &loaded.model;
+    let frame = |n: &str| {
+        model
+            .frame(n)
+            .with_context(|| format!("model {} has no frame '{n}'", loaded.source))
+    };
+    let (moving, reference) = (frame(&a.moving_frame)?, frame(&a.reference_frame)?);
+    let entry = cfg
+        .dynamic
+        .iter()
+        .find(|d| d.name == a.trial)
+        .with_context(|| format!("{}: no dynamic trial '{}'", a.trial_dir.display(), a.trial))?;
+    let xml = entry
+        .external_loads
+        .as_ref()
+        .with_context(|| format!("trial '{}' has no external_loads", a.trial))?;
+    let (loads, plates) = genu_io::opensim::read_external_loads_with_data(a.trial_dir.join(xml))?;
+    let knee = model.knee.as_ref().context("the model has no [knee]")?;
+    let (ft, fy) = fl::vertical_force_below(model, knee.tibia.body_id, &loads, &plates)
+        .context("no external force acts below the knee's tibia")?;
+    let strikes = fl::heel_strikes(&ft, &fy, a.threshold);
+    let coords = a.results.join(format!("{}_coordinates.sto", a.trial));
+    let table = genu_io::opensim::read_sto(&coords)?;
+    let qs = genu_kinematics::motion::coordinates_from_table(
+        model,
+        &table,
+        &coords.display().to_string(),
+    )?;
+    let converged = fl::read_converged(&a.results.join(format!("{}_fdk_status.csv", a.trial)))?;
+    anyhow::ensure!(
+        converged.len() == qs.len(),
+        "{}: {} rows, the status file {}",
+        coords.display(),
+        qs.len(),
+        converged.len()
+    );
+    let mut poses = Poses::new(model);
+    let (mut times, mut sim) = (Vec::new(), Vec::new());
+    for ((t, q), ok) in table.time.iter().zip(&qs).zip(&converged) {
+        if *ok {
+            forward_kinematics(model, q, &mut poses);
+            times.push(*t);
+            sim.push(fl::relative_pose(&poses.body, moving, reference));
+        }
+    }
+    let measured = fl::read_fluoroscopy(&a.trial_dir.join(&a.measured))?;
+    let c = fl::compare(&times, &sim, &strikes, &measured, a.max_gap);
+    std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
+    std::fs::write(a.out.join("rms.csv"), fl::rms_csv(&c.rows))?;
+    std::fs::write(
+        a.out.join("cycles.csv"),
+        fl::cycles_csv(&measured, &c.simulated),
+    )?;
+    println!(
+        "{}: {} heel strikes at {} N, {} cycles compared, {} left out (gaps), {} of {} frames converged",
+        a.trial, strikes.len(), a.threshold, c.rows.len().saturating_sub(1), c.skipped.len(), times.len(), qs.len()
+    );
+    print!("{}", fl::rms_csv(&c.rows));
+    println!("wrote {}", a.out.display());
+    Ok(())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -310,73 +379,4 @@ mod tests {
         }
         std::fs::remove_dir_all(&out).ok();
     }
-}
-
-/// `genu validate fluoroscopy`: the converged frames of the trial's FDK run,
-/// the pose of one model frame relative to another per frame, per right
-/// cycle against the measured mean cycle; `rms.csv` and `cycles.csv` in `--out`.
-pub fn fluoroscopy(a: &FluoroArgs) -> Result<()> {
-    use genu_eval::fluoroscopy as fl;
-    let cfg = genu_mko::TrialConfig::read(&a.trial_dir)?;
-    let loaded = crate::models::load_for_trial(None, &a.trial_dir, cfg.model.as_deref())?;
-    let model = &loaded.model;
-    let frame = |n: &str| {
-        model
-            .frame(n)
-            .with_context(|| format!("model {} has no frame '{n}'", loaded.source))
-    };
-    let (moving, reference) = (frame(&a.moving_frame)?, frame(&a.reference_frame)?);
-    let entry = cfg
-        .dynamic
-        .iter()
-        .find(|d| d.name == a.trial)
-        .with_context(|| format!("{}: no dynamic trial '{}'", a.trial_dir.display(), a.trial))?;
-    let xml = entry
-        .external_loads
-        .as_ref()
-        .with_context(|| format!("trial '{}' has no external_loads", a.trial))?;
-    let (loads, plates) = genu_io::opensim::read_external_loads_with_data(a.trial_dir.join(xml))?;
-    let knee = model.knee.as_ref().context("the model has no [knee]")?;
-    let (ft, fy) = fl::vertical_force_below(model, knee.tibia.body_id, &loads, &plates)
-        .context("no external force acts below the knee's tibia")?;
-    let strikes = fl::heel_strikes(&ft, &fy, a.threshold);
-    let coords = a.results.join(format!("{}_coordinates.sto", a.trial));
-    let table = genu_io::opensim::read_sto(&coords)?;
-    let qs = genu_kinematics::motion::coordinates_from_table(
-        model,
-        &table,
-        &coords.display().to_string(),
-    )?;
-    let converged = fl::read_converged(&a.results.join(format!("{}_fdk_status.csv", a.trial)))?;
-    anyhow::ensure!(
-        converged.len() == qs.len(),
-        "{}: {} rows, the status file {}",
-        coords.display(),
-        qs.len(),
-        converged.len()
-    );
-    let mut poses = Poses::new(model);
-    let (mut times, mut sim) = (Vec::new(), Vec::new());
-    for ((t, q), ok) in table.time.iter().zip(&qs).zip(&converged) {
-        if *ok {
-            forward_kinematics(model, q, &mut poses);
-            times.push(*t);
-            sim.push(fl::relative_pose(&poses.body, moving, reference));
-        }
-    }
-    let measured = fl::read_fluoroscopy(&a.trial_dir.join(&a.measured))?;
-    let c = fl::compare(&times, &sim, &strikes, &measured, a.max_gap);
-    std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
-    std::fs::write(a.out.join("rms.csv"), fl::rms_csv(&c.rows))?;
-    std::fs::write(
-        a.out.join("cycles.csv"),
-        fl::cycles_csv(&measured, &c.simulated),
-    )?;
-    println!(
-        "{}: {} heel strikes at {} N, {} cycles compared, {} left out (gaps), {} of {} frames converged",
-        a.trial, strikes.len(), a.threshold, c.rows.len().saturating_sub(1), c.skipped.len(), times.len(), qs.len()
-    );
-    print!("{}", fl::rms_csv(&c.rows));
-    println!("wrote {}", a.out.display());
-    Ok(())
 }

@@ -149,6 +149,7 @@ mod tests {
                 patella_point: [0.0; 3],
                 length: 0.0,
             },
+            anatomical_frames: Default::default(),
         }
     }
 
