@@ -3,6 +3,7 @@
 
 pub mod dynamic_mri;
 pub mod evaluation;
+pub mod fluoroscopy;
 
 /// The clinical measures, as genu_kinematics computes them.
 pub use genu_kinematics::measures;

@@ -251,6 +251,7 @@ mod tests {
                 patella_point: [0.0; 3],
                 length: 0.0,
             },
+            anatomical_frames: Default::default(),
         }
     }
 

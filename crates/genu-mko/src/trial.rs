@@ -284,6 +284,16 @@ pub struct TrialConfig {
     pub calibration: CalibrationConfig,
     #[serde(default)]
     pub mko: MkoConfig,
+    /// Whether the main job runs this folder (default true). A folder the
+    /// pipeline cannot yet serve in reasonable time (FDK that does not
+    /// converge on its model) is left out of the main job and still runs
+    /// with `genu run`.
+    #[serde(default = "yes")]
+    pub main_job: bool,
+}
+
+fn yes() -> bool {
+    true
 }
 
 impl TrialConfig {

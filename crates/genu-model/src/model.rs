@@ -81,6 +81,18 @@ impl BodyFrame {
     }
 }
 
+/// A named frame fixed in a body: an OpenSim PhysicalOffsetFrame owned by a
+/// body (DM.osim's femur_implant and tibia_implant, the implant components'
+/// frames), kept by the import so that measures can be taken in it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct NamedFrame {
+    /// The frame's own name (the last element of its OpenSim path).
+    pub name: String,
+    /// Its body and its pose in that body.
+    #[serde(flatten)]
+    pub frame: BodyFrame,
+}
+
 /// A rigid body: mass (kg), centre of mass (m, body frame), inertia about the
 /// centre of mass in the body frame [Ixx, Iyy, Izz, Ixy, Ixz, Iyz] (kg m^2).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -412,6 +424,9 @@ pub struct Model {
     pub contact_pairs: Vec<ContactPair>,
     #[serde(default)]
     pub coordinate_springs: Vec<CoordinateSpring>,
+    /// Named frames fixed in bodies (see [`NamedFrame`]).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub frames: Vec<NamedFrame>,
     /// The knee the pipeline studies (anatomical frames, patellar tendon);
     /// derived at import, see `genu_kinematics::anatomy`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -475,6 +490,15 @@ pub struct Knee {
     pub patella: BodyFrame,
     pub landmarks: Vec<Landmark>,
     pub patellar_tendon: PatellarTendon,
+    /// Named model frames ([`NamedFrame`]) that replace the derived
+    /// `femur`, `tibia` or `patella` frame when the model is loaded, e.g.
+    /// `anatomical_frames = { femur = "femur_implant", tibia = "tibia_implant" }`.
+    /// The clinical measures read the axes as x anterior, y superior, z to
+    /// the right, so a frame named here must have them (DM.osim's implant
+    /// frames are turned half a turn about y from the bones': x posterior,
+    /// z to the left, so they are not named in its model.toml).
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub anatomical_frames: BTreeMap<String, String>,
 }
 
 /// Name lookups and the tree structure, derived by `Model::finish`.
@@ -555,6 +579,14 @@ fn lookup(
 }
 
 impl Model {
+    /// The named frame `name` (see [`NamedFrame`]).
+    pub fn frame(&self, name: &str) -> Option<&BodyFrame> {
+        self.frames
+            .iter()
+            .find(|f| f.name == name)
+            .map(|f| &f.frame)
+    }
+
     /// Checks the model, sorts joints parent-first, resolves names to indices
     /// and prepares functions. Every constructor of a model ends here.
     pub fn finish(mut self) -> Result<Model, ModelError> {
@@ -721,7 +753,35 @@ impl Model {
         for s in &mut self.coordinate_springs {
             s.coord_id = lookup(&coordinates, "spring", &s.name, "coordinate", &s.coordinate)?;
         }
+        index_names("frame", self.frames.iter().map(|f| f.name.as_str()))?;
+        for f in &mut self.frames {
+            f.frame.body_id = lookup(&bodies, "frame", &f.name, "body", &f.frame.body)?;
+        }
         if let Some(k) = &mut self.knee {
+            for (role, name) in &k.anatomical_frames {
+                let slot = match role.as_str() {
+                    "femur" => &mut k.femur,
+                    "tibia" => &mut k.tibia,
+                    "patella" => &mut k.patella,
+                    _ => {
+                        return Err(ModelError::Unknown {
+                            what: "knee",
+                            owner: "anatomical_frames".into(),
+                            kind: "role (femur, tibia, patella)",
+                            name: role.clone(),
+                        })
+                    }
+                };
+                let named = self.frames.iter().find(|f| &f.name == name);
+                *slot = named
+                    .map(|f| f.frame.clone())
+                    .ok_or_else(|| ModelError::Unknown {
+                        what: "knee",
+                        owner: format!("anatomical_frames.{role}"),
+                        kind: "frame",
+                        name: name.clone(),
+                    })?;
+            }
             for f in [&mut k.femur, &mut k.tibia, &mut k.patella] {
                 f.body_id = lookup(&bodies, "knee", "anatomical frame", "body", &f.body)?;
             }

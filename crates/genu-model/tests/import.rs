@@ -54,6 +54,23 @@ fn grand_challenge_model_imports() {
         .find(|c| c.name == "femur_implant")
         .unwrap();
     assert_eq!(femur.frame.body, "femur_r");
+    // The implant frames are kept by name, as the shipped model states them.
+    let shipped = genu_model::format::load(&project("models/grand_challenge_dm")).unwrap();
+    let names: Vec<&str> = m.frames.iter().map(|f| f.name.as_str()).collect();
+    assert_eq!(names, ["femur_implant", "patella_implant", "tibia_implant"]);
+    for f in &m.frames {
+        let s = shipped.frame(&f.name).unwrap();
+        assert_eq!(
+            (f.frame.body.as_str(), f.frame.body_id),
+            (s.body.as_str(), s.body_id)
+        );
+        let d = f.frame.offset.isometry().inverse() * s.offset.isometry();
+        assert!(
+            d.translation.vector.norm() < 1e-9 && d.rotation.angle() < 1e-9,
+            "{}",
+            f.name
+        );
+    }
     for w in &imp.warnings {
         eprintln!("{w}");
     }
@@ -185,5 +202,45 @@ fn converted_model_folders_load() {
             let mesh = genu_model::format::load_mesh(&project(dir), &c.mesh_file).unwrap();
             assert!(!mesh.triangles.is_empty(), "{dir}: {}", c.mesh_file);
         }
+    }
+}
+
+#[test]
+fn knee_anatomical_frames_from_named_model_frames() {
+    let dir = project("models/grand_challenge_dm");
+    let text = std::fs::read_to_string(dir.join("model.toml")).unwrap();
+    let shipped = genu_model::format::from_toml_str(&text, &dir).unwrap();
+    // The shipped knee keeps its derived frames.
+    let k = shipped.knee.as_ref().unwrap();
+    assert!(k.anatomical_frames.is_empty());
+    assert_ne!(
+        k.femur.offset,
+        shipped.frame("femur_implant").unwrap().offset
+    );
+    // Named in [knee], the implant frames replace the derived ones.
+    let named = text.replacen(
+        "patellofemoral_joint = \"pf_r\"\n",
+        "patellofemoral_joint = \"pf_r\"\nanatomical_frames = { femur = \"femur_implant\", tibia = \"tibia_implant\" }\n",
+        1,
+    );
+    let m = genu_model::format::from_toml_str(&named, &dir).unwrap();
+    let k = m.knee.as_ref().unwrap();
+    assert_eq!(&k.femur, m.frame("femur_implant").unwrap());
+    assert_eq!(&k.tibia, m.frame("tibia_implant").unwrap());
+    assert_eq!(k.patella, shipped.knee.as_ref().unwrap().patella);
+    // An unknown frame or role is an error naming it.
+    for (bad, word) in [
+        ("femur = \"no_such\"", "no_such"),
+        ("fibula = \"femur_implant\"", "fibula"),
+    ] {
+        let t = text.replacen(
+            "patellofemoral_joint = \"pf_r\"\n",
+            &format!("patellofemoral_joint = \"pf_r\"\nanatomical_frames = {{ {bad} }}\n"),
+            1,
+        );
+        let e = genu_model::format::from_toml_str(&t, &dir)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains(word), "{e}");
     }
 }

@@ -45,7 +45,8 @@ pub struct MainJob {
     pub fdk: FdkSettings,
 }
 
-/// The sub-folders of `root` that hold a trial.toml, sorted.
+/// The sub-folders of `root` that hold a trial.toml which does not leave
+/// the folder out of the main job (`main_job = false`), sorted.
 pub fn trial_folders(root: &Path) -> Result<Vec<PathBuf>> {
     let mut dirs: Vec<PathBuf> = std::fs::read_dir(root)
         .map_err(io("reading the trials folder", root))?
@@ -53,7 +54,15 @@ pub fn trial_folders(root: &Path) -> Result<Vec<PathBuf>> {
         .filter(|p| p.join("trial.toml").is_file())
         .collect();
     dirs.sort();
-    Ok(dirs)
+    let mut kept = Vec::with_capacity(dirs.len());
+    for d in dirs {
+        let config =
+            genu_mko::TrialConfig::read(&d).step(|| format!("trial folder {}", d.display()))?;
+        if config.main_job {
+            kept.push(d);
+        }
+    }
+    Ok(kept)
 }
 
 /// The reference table of a run: the one asked for (which must exist), else
