@@ -72,6 +72,7 @@
 //! 0.01 mm (TF AP). The tolerances reached are reported per frame
 //! (`_fdk_status.csv`).
 
+pub mod checks;
 pub mod output;
 pub mod trial;
 

@@ -19,7 +19,13 @@
 //!   residual_moment_Nm, tolerance_force_N, tolerance_moment_Nm,
 //!   recruitment_status (0 solved, 1 overloaded (min/max), 2 infeasible,
 //!   3 other), max_activation, pelvis residuals (ground) pelvis_Fx_N ..
-//!   pelvis_Mz_Nm, elapsed_ms.
+//!   pelvis_Mz_Nm, elapsed_ms, then the frame's checks
+//!   ([`crate::checks`]): valid (1 or 0), flag (0 valid, 1 failed, 2 not
+//!   converged, 3 a foot on the ground without a measured load, 4 pelvis
+//!   residual force above its limit, 5 pelvis residual moment above its
+//!   limit, 6 overloaded recruitment), the pelvis residual's magnitudes in
+//!   body weights pelvis_F_BW and pelvis_M_BWm (BW x m) and their limits
+//!   pelvis_F_limit_BW and pelvis_M_limit_BWm. Summaries use valid frames only.
 
 use std::path::{Path, PathBuf};
 
@@ -27,6 +33,7 @@ use genu_io::opensim::write_sto;
 use genu_model::Model;
 use genu_recruitment::Status;
 
+use crate::checks::{leg_length, Flag, Limits};
 use crate::trial::TrialInput;
 use crate::{FdkError, FrameResult};
 
@@ -87,7 +94,9 @@ impl Csv {
     }
 }
 
-/// Writes the trial's files into `dir`; returns their paths.
+/// Writes the trial's files into `dir` with each frame's flag
+/// ([`crate::checks::flag_frames`] under `limits`); returns their paths.
+#[allow(clippy::too_many_arguments)]
 pub fn write_trial(
     dir: &Path,
     model: &Model,
@@ -95,6 +104,8 @@ pub fn write_trial(
     site_names: &[String],
     input: &TrialInput,
     results: &[Result<FrameResult, FdkError>],
+    flags: &[Option<Flag>],
+    limits: &Limits,
 ) -> Result<Vec<PathBuf>, FdkError> {
     std::fs::create_dir_all(dir)
         .map_err(|e| FdkError::Input(format!("creating {}: {e}", dir.display())))?;
@@ -153,7 +164,23 @@ pub fn write_trial(
         "pelvis_My_Nm",
         "pelvis_Mz_Nm",
         "elapsed_ms",
+        "valid",
+        "flag",
+        "pelvis_F_BW",
+        "pelvis_M_BWm",
+        "pelvis_F_limit_BW",
+        "pelvis_M_limit_BWm",
     ];
+    // The limits in body weights (force) and body weights x m (moment).
+    let (force_limit, moment_limit) = (
+        limits.pelvis_force_bw,
+        limits.pelvis_moment_bw_leg * leg_length(model),
+    );
+    let flag_of = |k: usize| flags.get(k).cloned().flatten();
+    let valid_code = |k: usize| match flag_of(k) {
+        None => (1.0, 0.0),
+        Some(f) => (0.0, f.code()),
+    };
     let mut status = Csv::new(status_cols.iter().map(|s| s.to_string()));
     let mut qs = Vec::new();
     for (k, r) in results.iter().enumerate() {
@@ -166,7 +193,11 @@ pub fn write_trial(
             bundles.push(t, fx, vec![nan; bundle_names.len()]);
             forces.push(t, fx, vec![nan; muscles.len()]);
             activations.push(t, fx, vec![nan; muscles.len()]);
-            status.push(t, fx, vec![nan; status_cols.len()]);
+            let (valid, flag) = valid_code(k);
+            let mut row = vec![nan; status_cols.len()];
+            let n = row.len();
+            row[n - 6..].copy_from_slice(&[valid, flag, nan, nan, force_limit, moment_limit]);
+            status.push(t, fx, row);
             qs.push(vec![nan; model.coordinates.len()]);
             continue;
         };
@@ -231,6 +262,12 @@ pub fn write_trial(
                 p.moment.y,
                 p.moment.z,
                 r.elapsed.as_secs_f64() * 1e3,
+                valid_code(k).0,
+                valid_code(k).1,
+                p.force.norm() / bw,
+                p.moment.norm() / bw,
+                force_limit,
+                moment_limit,
             ],
         );
         qs.push(r.q.clone());

@@ -332,6 +332,8 @@ fn output_files_hold_the_frame_results() {
         s.lunge_45[..n].iter().cloned().map(Ok).collect();
     let fdk = common::fdk(&s.model, FdkOptions::default());
     let dir = std::env::temp_dir().join(format!("genu_fdk_out_{}", std::process::id()));
+    let limits = genu_fdk::checks::Limits::default();
+    let flags = genu_fdk::checks::flag_frames(&s.model, &input, &results, &limits);
     let files = genu_fdk::output::write_trial(
         &dir,
         &s.model,
@@ -339,6 +341,8 @@ fn output_files_hold_the_frame_results() {
         &fdk.site_names(),
         &input,
         &results,
+        &flags,
+        &limits,
     )
     .expect("write");
     assert_eq!(files.len(), 8);

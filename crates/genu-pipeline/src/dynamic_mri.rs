@@ -192,8 +192,19 @@ fn simulate(
         c.name,
         t0.elapsed().as_secs_f64()
     );
-    genu_fdk::output::write_trial(out, model, &names, &fdk.site_names(), &input, &solved)
-        .step(|| format!("writing the FDK results of {}", c.name))?;
+    let limits = genu_fdk::checks::Limits::default();
+    let flags = genu_fdk::checks::flag_frames(model, &input, &solved, &limits);
+    genu_fdk::output::write_trial(
+        out,
+        model,
+        &names,
+        &fdk.site_names(),
+        &input,
+        &solved,
+        &flags,
+        &limits,
+    )
+    .step(|| format!("writing the FDK results of {}", c.name))?;
     // Flagged frames are left out of the comparison (NaN).
     Ok(solved
         .iter()

@@ -5,6 +5,7 @@
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
+use genu_fdk::checks::{flag_frames, Flag, Limits};
 use genu_fdk::trial::{solve_trial, TrialInput};
 use genu_fdk::{Fdk, FdkOptions, FrameResult};
 use rayon::prelude::*;
@@ -21,6 +22,11 @@ pub struct TrialRun {
     pub input: TrialInput,
     /// Per frame: the solution (converged or flagged) or why it failed.
     pub results: Vec<std::result::Result<FrameResult, genu_fdk::FdkError>>,
+    /// Per frame: why it is not a valid result (None: valid), from
+    /// [`genu_fdk::checks::flag_frames`] under [`TrialRun::limits`].
+    pub flags: Vec<Option<Flag>>,
+    /// The limits the frames were checked against.
+    pub limits: Limits,
     /// The FDK knee's ligament bundles, in the order of the results' forces.
     pub bundle_names: Vec<String>,
     /// The knee's contact sites, in the order of each frame's sites.
@@ -32,12 +38,25 @@ pub struct TrialRun {
 }
 
 impl TrialRun {
-    /// Frames whose FDK solve converged: the valid ones.
+    /// Frames whose FDK solve converged (valid or not).
     pub fn converged(&self) -> usize {
         self.results
             .iter()
             .filter(|r| r.as_ref().is_ok_and(|f| f.converged))
             .count()
+    }
+
+    /// The valid frames' results: converged and no check flagged them.
+    pub fn valid_frames(&self) -> impl Iterator<Item = &FrameResult> {
+        self.results
+            .iter()
+            .zip(&self.flags)
+            .filter_map(|(r, f)| r.as_ref().ok().filter(|_| f.is_none()))
+    }
+
+    /// How many frames are valid.
+    pub fn valid(&self) -> usize {
+        self.valid_frames().count()
     }
 }
 
@@ -90,10 +109,14 @@ pub fn run_jobs(mut jobs: Vec<Job<'_>>, settings: &FdkSettings) -> Result<Vec<Tr
                 let mut fdk = fdk_for(job.model, options.clone())?;
                 let t0 = Instant::now();
                 let results = solve_trial(&mut fdk, &job.input, None, |_| bar.inc(1));
+                let limits = Limits::default();
+                let flags = flag_frames(&job.model.model, &job.input, &results, &limits);
                 let run = TrialRun {
                     folder: job.folder,
                     input: job.input,
                     results,
+                    flags,
+                    limits,
                     bundle_names: fdk.bundle_names(),
                     site_names: fdk.site_names(),
                     mko_seconds: job.mko_seconds,
@@ -101,11 +124,12 @@ pub fn run_jobs(mut jobs: Vec<Job<'_>>, settings: &FdkSettings) -> Result<Vec<Tr
                 };
                 if verbosity() >= Verbosity::Normal {
                     bar.println(format!(
-                        "      {} / {}: FDK done, {} of {} frames converged, {:.1} s",
+                        "      {} / {}: FDK done, {} of {} frames converged, {} valid, {:.1} s",
                         run.folder,
                         run.input.name,
                         run.converged(),
                         run.results.len(),
+                        run.valid(),
                         run.fdk_seconds
                     ));
                 }
@@ -126,6 +150,8 @@ pub fn write_run(run: &TrialRun, model: &LoadedModel, out: &Path) -> Result<Vec<
         &run.site_names,
         &run.input,
         &run.results,
+        &run.flags,
+        &run.limits,
     )
     .step(|| format!("writing the FDK results of '{}'", run.input.name))?;
     let n = run.results.len();
@@ -138,11 +164,12 @@ pub fn write_run(run: &TrialRun, model: &LoadedModel, out: &Path) -> Result<Vec<
         .map(|r| (r.residual_force, r.residual_moment))
         .fold((0.0f64, 0.0f64), |a, b| (a.0.max(b.0), a.1.max(b.1)));
     say!(
-        "      {}: {} frames, {} converged, {} flagged (largest flagged residual {:.3} N, {:.3} N m), {:.1} iterations/frame, MKO {:.1} s, FDK {:.1} s ({:.0} ms/frame)",
+        "      {}: {} frames, {} converged, {} valid, {} flagged (largest unconverged residual {:.3} N, {:.3} N m), {:.1} iterations/frame, MKO {:.1} s, FDK {:.1} s ({:.0} ms/frame)",
         run.input.name,
         n,
         run.converged(),
-        n - run.converged(),
+        run.valid(),
+        n - run.valid(),
         worst.0,
         worst.1,
         iters as f64 / n.max(1) as f64,

@@ -3,7 +3,8 @@
 //! folder, then FDK with recruitment inside for every dynamic trial (all
 //! trials in parallel, a progress bar over all frames), the per-trial files
 //! of `genu run`, the evaluation of the lunge trials against the biplanar
-//! X-ray reference (`evaluation.csv`, converged frames only), the
+//! X-ray reference (`evaluation.csv`, valid frames only: converged and not flagged by
+//! genu_fdk::checks), the
 //! dynamic-MRI validation when its data are shipped, the run's metadata
 //! (`run.toml`, naming the reference table copied beside it) and
 //! `report.html`. The results are written into a fresh folder that
@@ -136,16 +137,9 @@ pub fn run(job: &MainJob) -> Result<Outcome> {
             .ok_or_else(|| PipelineError::Input(format!("no folder for run {}", run.folder)))?;
         write_run(run, loaded, &out.join(&run.folder))?;
         if run.input.name.starts_with("lunge") {
-            lunges.push(
-                run.results
-                    .iter()
-                    .flatten()
-                    .filter(|r| r.converged)
-                    .map(|r| r.measures)
-                    .collect::<Vec<_>>(),
-            );
+            lunges.push(run.valid_frames().map(|r| r.measures).collect::<Vec<_>>());
         }
-        let _ = write!(meta, "\n[[trial]]\nfolder = \"{}\"\nname = \"{}\"\nframes = {}\nconverged = {}\nmko_s = {:.3}\nfdk_s = {:.3}\n", run.folder, run.input.name, run.results.len(), run.converged(), run.mko_seconds, run.fdk_seconds);
+        let _ = write!(meta, "\n[[trial]]\nfolder = \"{}\"\nname = \"{}\"\nframes = {}\nconverged = {}\nvalid = {}\nmko_s = {:.3}\nfdk_s = {:.3}\n", run.folder, run.input.name, run.results.len(), run.converged(), run.valid(), run.mko_seconds, run.fdk_seconds);
     }
     // The reference travels with the results, so that `genu report` finds it from anywhere.
     let reference_copy = match &reference {

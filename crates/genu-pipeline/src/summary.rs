@@ -22,16 +22,9 @@ impl Outcome {
     }
 }
 
-/// Why frame `k` of a run is flagged; None when it is valid (converged).
+/// Why frame `k` of a run is flagged; None when it is valid.
 pub fn flag_reason(run: &TrialRun, k: usize) -> Option<String> {
-    match &run.results[k] {
-        Ok(f) if f.converged => None,
-        Ok(f) => Some(
-            f.stop
-                .map_or_else(|| "not converged".to_string(), |s| s.to_string()),
-        ),
-        Err(e) => Some(e.to_string()),
-    }
+    run.flags.get(k).cloned().flatten().map(|f| f.to_string())
 }
 
 /// The stderr lines of a run's flagged frames: none when every frame is
@@ -101,7 +94,7 @@ pub fn report(runs: &[TrialRun]) -> Outcome {
         for line in flagged_lines(run, verbose) {
             eprintln!("{line}");
         }
-        if run.converged() == 0 {
+        if run.valid() == 0 {
             outcome
                 .without_valid_frame
                 .push(format!("{} / {}", run.folder, run.input.name));
@@ -113,10 +106,22 @@ pub fn report(runs: &[TrialRun]) -> Outcome {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use genu_fdk::checks::{Flag, Limits};
     use genu_fdk::trial::TrialInput;
     use genu_fdk::FdkError;
 
     fn run_of(results: Vec<std::result::Result<genu_fdk::FrameResult, FdkError>>) -> TrialRun {
+        let flags = results
+            .iter()
+            .map(|r| r.as_ref().err().map(|e| Flag::Failed(e.to_string())))
+            .collect();
+        flagged_run(results, flags)
+    }
+
+    fn flagged_run(
+        results: Vec<std::result::Result<genu_fdk::FrameResult, FdkError>>,
+        flags: Vec<Option<Flag>>,
+    ) -> TrialRun {
         let n = results.len();
         TrialRun {
             folder: "walk".into(),
@@ -129,6 +134,8 @@ mod tests {
                 loads: vec![Vec::new(); n],
             },
             results,
+            flags,
+            limits: Limits::default(),
             bundle_names: Vec::new(),
             site_names: Vec::new(),
             mko_seconds: 0.0,
@@ -163,5 +170,67 @@ mod tests {
         assert!(!outcome.success());
         assert_eq!(outcome.without_valid_frame, ["walk / overground"]);
         assert!(report(&[run_of(Vec::new())]).without_valid_frame.len() == 1);
+    }
+
+    /// A converged frame at `flexion` (rad), all else zero.
+    fn converged_at(flexion: f64) -> genu_fdk::FrameResult {
+        let mut measures = genu_kinematics::measures::ClinicalMeasures::default();
+        measures.tf.flexion = flexion;
+        let zero = genu_dynamics::Residuals {
+            generalised: [0.0; 6],
+            force: Default::default(),
+            moment: Default::default(),
+            point: Default::default(),
+        };
+        genu_fdk::FrameResult {
+            converged: true,
+            stop: None,
+            iterations: 1,
+            evaluations: 1,
+            z: Vec::new(),
+            q: Vec::new(),
+            residual_force: 0.0,
+            residual_moment: 0.0,
+            tolerance_force: 1.0,
+            tolerance_moment: 1.0,
+            recruitment: genu_recruitment::Status::Solved,
+            muscle_forces: Vec::new(),
+            activations: Vec::new(),
+            max_activation: 0.5,
+            pelvis: zero,
+            bundle_forces: Vec::new(),
+            tendon_force: 0.0,
+            sites: Vec::new(),
+            measures,
+            elapsed: std::time::Duration::ZERO,
+        }
+    }
+
+    /// Converged frames that a check flagged are left out of what the
+    /// evaluation and the counts use, and counted by reason on stderr.
+    #[test]
+    fn flagged_converged_frames_are_left_out_of_summaries() {
+        let results = (1..=4).map(|k| Ok(converged_at(k as f64 * 0.1))).collect();
+        let flags = vec![
+            None,
+            Some(Flag::Unsupported("calcn_r".into())),
+            Some(Flag::Overloaded),
+            None,
+        ];
+        let run = flagged_run(results, flags);
+        assert_eq!(run.converged(), 4);
+        assert_eq!(run.valid(), 2);
+        let kept: Vec<f64> = run.valid_frames().map(|f| f.measures.tf.flexion).collect();
+        assert_eq!(kept, [0.1, 0.4]);
+        let lines = flagged_lines(&run, false);
+        assert!(
+            lines[0].contains("2 of 4 frames flagged")
+                && lines[0].contains("1 calcn_r on the ground without a measured load")
+                && lines[0].contains("1 recruitment overloaded")
+                && lines[0].contains("frames 2, 3"),
+            "{}",
+            lines[0]
+        );
+        assert!(report(&[run]).success());
     }
 }
