@@ -165,9 +165,14 @@ pub struct TrialResults {
     pub name: String,
     /// The trial folder inside the results folder.
     pub dir: PathBuf,
-    /// The clinical measures, or why they are not there (missing or unreadable).
+    /// The clinical measures, or why they are not there (missing or
+    /// unreadable); frames that are not valid hold NaN.
     pub measures: Result<NumTable, String>,
     pub marker_errors: Option<PathBuf>,
+    /// Per frame, whether it is valid: the `valid` column of its FDK status
+    /// file (None without one, or in files written before the checks: every
+    /// frame counts).
+    pub valid: Option<Vec<bool>>,
 }
 
 impl TrialResults {
@@ -185,6 +190,30 @@ impl TrialResults {
     /// A short key for plot ids: `<folder>_<trial>`.
     pub fn key(&self) -> String {
         format!("{}_{}", self.folder, self.name)
+    }
+
+    /// `tab` (one row per frame) with every value but time and flexion NaN
+    /// in the frames that are not valid, so that bands, lines and peaks
+    /// leave them out (a line breaks there).
+    pub fn masked(&self, mut tab: NumTable) -> NumTable {
+        let Some(valid) = &self.valid else {
+            return tab;
+        };
+        let keep: Vec<bool> = tab
+            .header
+            .iter()
+            .map(|h| h == "time_s" || h == "TF_flexion_deg")
+            .collect();
+        for (row, ok) in tab.rows.iter_mut().zip(valid) {
+            if !ok {
+                for (v, k) in row.iter_mut().zip(&keep) {
+                    if !k {
+                        *v = f64::NAN;
+                    }
+                }
+            }
+        }
+        tab
     }
 }
 
@@ -217,21 +246,30 @@ pub fn find_trials(results: &Path) -> Result<Vec<TrialResults>, ReportError> {
         names.dedup();
         for name in names {
             let cm = dir.join(format!("{name}{CLINICAL_MEASURES}"));
-            let measures = if cm.is_file() {
-                read_num_csv(&cm).map_err(|e| e.to_string())
-            } else {
-                Err(format!("{}: not yet computed", cm.display()))
-            };
-            let me = dir
-                .join("mko")
-                .join(format!("{name}_mko_marker_errors.sto"));
-            out.push(TrialResults {
+            let status = dir.join(format!("{name}{FDK_STATUS}"));
+            // An unreadable status file shows its error in its own section.
+            let valid = read_num_csv(&status)
+                .ok()
+                .and_then(|t| t.column("valid"))
+                .map(|v| v.iter().map(|x| *x == 1.0).collect());
+            let mut trial = TrialResults {
                 folder: folder.clone(),
                 name,
                 dir: dir.clone(),
-                measures,
-                marker_errors: me.is_file().then_some(me),
-            });
+                measures: Err(format!("{}: not yet computed", cm.display())),
+                marker_errors: None,
+                valid,
+            };
+            if cm.is_file() {
+                trial.measures = read_num_csv(&cm)
+                    .map(|t| trial.masked(t))
+                    .map_err(|e| e.to_string());
+            }
+            let me = dir
+                .join("mko")
+                .join(format!("{}_mko_marker_errors.sto", trial.name));
+            trial.marker_errors = me.is_file().then_some(me);
+            out.push(trial);
         }
     }
     Ok(out)

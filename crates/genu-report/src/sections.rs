@@ -16,6 +16,8 @@ use crate::{
 };
 
 const FLEXION: &str = "TF_flexion_deg";
+/// The section of the FDK status files.
+const STATUS_ID: &str = "fdk_status";
 const FLEXION_LABEL: &str = "TF flexion (deg)";
 
 /// The contact sites of the files, in the order they first appear: the
@@ -65,7 +67,9 @@ fn trial_files<'a>(inputs: &'a Inputs, suffix: &str) -> Vec<(&'a TrialResults, P
         .collect()
 }
 
-/// Reads every file; an unreadable one is noted in the section and left out.
+/// Reads every file; an unreadable one is noted in the section and left
+/// out. The frames that are not valid hold NaN, except in the status files
+/// (which show every frame).
 fn load_all<'a>(
     files: Vec<(&'a TrialResults, PathBuf)>,
     section: &str,
@@ -78,7 +82,8 @@ fn load_all<'a>(
             Ok(tab) if tab.column(FLEXION).is_none() => {
                 h.push_str(&p.note(section, format!("{}: no {FLEXION} column", path.display())))
             }
-            Ok(tab) => out.push((t, tab)),
+            Ok(tab) if section == STATUS_ID => out.push((t, tab)),
+            Ok(tab) => out.push((t, t.masked(tab))),
             Err(e) => h.push_str(&p.note(section, e.to_string())),
         }
     }
@@ -417,7 +422,22 @@ pub struct StatusSummary {
     pub peak_activation: f64,
     /// Mean wall time per frame (ms), when the file has `elapsed_ms`.
     pub mean_elapsed_ms: f64,
+    /// Valid frames (the `valid` column; without one, the converged frames).
+    pub valid: usize,
+    /// Frames per flag code of the `flag` column ([`FLAGS`]; index 0 valid).
+    pub flags: [usize; FLAGS.len()],
 }
+
+/// The `flag` codes of `<trial>_fdk_status.csv` (genu_fdk::output), by code.
+pub const FLAGS: [&str; 7] = [
+    "valid",
+    "failed",
+    "not converged",
+    "foot on the ground without a measured load",
+    "pelvis residual force above its limit",
+    "pelvis residual moment above its limit",
+    "recruitment overloaded",
+];
 
 fn finite_max(v: &[f64]) -> f64 {
     v.iter()
@@ -442,9 +462,20 @@ pub fn summarize_status(tab: &NumTable) -> StatusSummary {
             recruitment[(s.round().clamp(0.0, 3.0)) as usize] += 1;
         }
     }
+    let mut flags = [0; FLAGS.len()];
+    for s in col("flag") {
+        if s.is_finite() {
+            flags[(s.round().clamp(0.0, (FLAGS.len() - 1) as f64)) as usize] += 1;
+        }
+    }
+    let converged = col("converged").iter().filter(|v| **v == 1.0).count();
     StatusSummary {
         frames: tab.rows.len(),
-        converged: col("converged").iter().filter(|v| **v == 1.0).count(),
+        converged,
+        valid: tab
+            .column("valid")
+            .map_or(converged, |v| v.iter().filter(|v| **v == 1.0).count()),
+        flags,
         mean_iterations: if it.is_empty() {
             f64::NAN
         } else {
@@ -528,6 +559,105 @@ fn residual_plot(
     }
 }
 
+/// The frames excluded from the summaries, per reason: "none", or e.g.
+/// "12 not converged; 3 recruitment overloaded".
+fn excluded(s: &StatusSummary) -> String {
+    let parts: Vec<String> = FLAGS
+        .iter()
+        .zip(&s.flags)
+        .skip(1)
+        .filter(|(_, n)| **n > 0)
+        .map(|(f, n)| format!("{n} {f}"))
+        .collect();
+    if parts.is_empty() && s.valid < s.frames {
+        format!("{} not converged", s.frames - s.valid)
+    } else if parts.is_empty() {
+        "none".into()
+    } else {
+        parts.join("; ")
+    }
+}
+
+/// The pelvis residual force or moment against time: in body weights
+/// (`<bw>_BW` or `<bw>_BWm`, BW x m) with the limit (`<bw>_limit_...`)
+/// dashed when the file has them, else the magnitude of `n_cols` in `unit`;
+/// the frames excluded from the summaries as points.
+fn pelvis_plot(
+    tab: &NumTable,
+    key: &str,
+    name: &str,
+    what: &str,
+    bw: &str,
+    n_cols: [&str; 3],
+    unit: &str,
+) -> Plot {
+    let time = time_of(tab);
+    let suffix = if what == "force" { "BW" } else { "BWm" };
+    let (y, label) = match tab.column(&format!("{bw}_{suffix}")) {
+        Some(y) => (
+            y,
+            format!(
+                "|pelvis residual {what}| ({})",
+                if what == "force" { "BW" } else { "BW·m" }
+            ),
+        ),
+        None => (
+            magnitude(tab, n_cols).unwrap_or_default(),
+            format!("|pelvis residual {what}| ({unit})"),
+        ),
+    };
+    let mut series = vec![Series::line(
+        "magnitude",
+        MODEL_COLOR,
+        time.iter().copied().zip(y.iter().copied()).collect(),
+    )];
+    if let Some(limit) = tab.column(&format!("{bw}_limit_{suffix}")) {
+        series.push(
+            Series::line(
+                "limit",
+                REFERENCE_COLOR,
+                time.iter().copied().zip(limit).collect(),
+            )
+            .with_style(LineStyle::Dashed),
+        );
+    }
+    if let Some(valid) = tab.column("valid") {
+        let out: Vec<(f64, f64)> = time
+            .iter()
+            .zip(&y)
+            .zip(&valid)
+            .filter(|(_, v)| **v != 1.0)
+            .map(|((t, y), _)| (*t, *y))
+            .collect();
+        if !out.is_empty() {
+            series.push(Series {
+                label: "excluded".into(),
+                color: TRIAL_COLOR.into(),
+                kind: SeriesKind::Points(out),
+                style: LineStyle::Normal,
+            });
+        }
+    }
+    Plot::new(
+        format!("pelvis_{what}_{key}"),
+        format!("pelvis residual {what}: {name}"),
+        "time (s)",
+        label,
+        series,
+    )
+}
+
+/// The first finite value of a column, as text with `decimals` (a dash without one).
+fn first_value(tabs: &[(&TrialResults, NumTable)], column: &str, decimals: usize) -> String {
+    let v = tabs
+        .iter()
+        .filter_map(|(_, t)| t.column(column))
+        .flatten()
+        .find(|v| v.is_finite())
+        .unwrap_or(f64::NAN);
+    num(v, decimals)
+}
+
 fn magnitude(tab: &NumTable, cols: [&str; 3]) -> Option<Vec<f64>> {
     let c: Vec<Vec<f64>> = cols.iter().map(|n| tab.column(n)).collect::<Option<_>>()?;
     Some(
@@ -539,7 +669,7 @@ fn magnitude(tab: &NumTable, cols: [&str; 3]) -> Option<Vec<f64>> {
 
 /// The convergence table and per-trial residual, iteration and pelvis plots.
 pub fn status_section(inputs: &Inputs, p: &mut Problems) -> String {
-    let id = "fdk_status";
+    let id = STATUS_ID;
     let (mut h, tables) = open_section(
         inputs,
         id,
@@ -548,12 +678,12 @@ pub fn status_section(inputs: &Inputs, p: &mut Problems) -> String {
         p,
     );
     let Some(tables) = tables else { return h };
-    h.push_str("<table id=\"convergence-table\"><tr><th class=\"l\">folder</th><th class=\"l\">trial</th><th>frames</th><th>converged</th><th>not converged</th><th>iterations mean</th><th>iterations max</th><th>max residual force (N)</th><th>max residual moment (N·m)</th><th>recruitment solved</th><th>overloaded</th><th>infeasible</th><th>other</th><th>peak activation</th><th>mean time per frame (ms)</th></tr>");
+    h.push_str("<table id=\"convergence-table\"><tr><th class=\"l\">folder</th><th class=\"l\">trial</th><th>frames</th><th>converged</th><th>not converged</th><th>iterations mean</th><th>iterations max</th><th>max residual force (N)</th><th>max residual moment (N·m)</th><th>recruitment solved</th><th>overloaded</th><th>infeasible</th><th>other</th><th>peak activation</th><th>mean time per frame (ms)</th><th>valid</th><th class=\"l\">excluded from the summaries (why)</th></tr>");
     for (t, tab) in &tables {
         let s = summarize_status(tab);
         let _ = write!(
             h,
-            "<tr class=\"convergence\" data-key=\"{}\"><td class=\"l\">{}</td><td class=\"l\">{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>",
+            "<tr class=\"convergence\" data-key=\"{}\"><td class=\"l\">{}</td><td class=\"l\">{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td class=\"l\">{}</td></tr>",
             escape(&t.key()),
             escape(&t.folder),
             escape(&t.name),
@@ -569,15 +699,26 @@ pub fn status_section(inputs: &Inputs, p: &mut Problems) -> String {
             s.recruitment[2],
             s.recruitment[3],
             num(s.peak_activation, 3),
-            num(s.mean_elapsed_ms, 1)
+            num(s.mean_elapsed_ms, 1),
+            s.valid,
+            escape(&excluded(&s))
         );
     }
     h.push_str("</table>");
-    h.push_str("<p>Per trial: the FDK residual force and moment at the end of each frame's iterations (tolerance dashed, frames that did not converge in red), the iterations per frame, and the pelvis residual (the force and moment the ground would have to apply to the pelvis; its size measures how far the motion is from dynamic consistency).</p>");
+    h.push_str("<p>Per trial: the FDK residual force and moment at the end of each frame's iterations (tolerance dashed, frames that did not converge in red), the iterations per frame, and the pelvis residual (the force and moment the ground would have to apply to the pelvis; its size measures how far the motion and the measured loads are from dynamic consistency), in body weights (BW) and body weights times metres (BW·m), with the limit dashed.</p>");
+    let _ = write!(h, "<p id=\"frame-checks\">A frame is valid when its FDK solve converged and no check flagged it; only valid frames enter the lunge bands, the other plots and peaks (excluded frames are gaps) and the evaluation. The checks: a foot on the ground (its lowest point within 30 mm of the lowest it comes in the trial and slower than 0.5 m/s) without 20 N of measured vertical load under it; a pelvis residual force above {} BW or moment above {} BW·m (0.1 BW times the leg length, pelvis to calcaneus); an overloaded recruitment. The table's last column says how many frames each trial excluded and why.</p>", first_value(&tables, "pelvis_F_limit_BW", 2), first_value(&tables, "pelvis_M_limit_BWm", 3));
     h.push_str(&legend(&[
         ("residual".into(), MODEL_COLOR.into()),
         ("tolerance (dashed)".into(), TRIAL_COLOR.into()),
         ("frame not converged".into(), REFERENCE_COLOR.into()),
+        (
+            "pelvis residual limit (dashed)".into(),
+            REFERENCE_COLOR.into(),
+        ),
+        (
+            "frame excluded from the summaries".into(),
+            TRIAL_COLOR.into(),
+        ),
     ]));
     for (t, tab) in &tables {
         let _ = write!(
@@ -616,31 +757,24 @@ pub fn status_section(inputs: &Inputs, p: &mut Problems) -> String {
                 time.iter().copied().zip(it).collect(),
             )],
         )));
-        let f = magnitude(tab, ["pelvis_Fx_N", "pelvis_Fy_N", "pelvis_Fz_N"]).unwrap_or_default();
-        h.push_str(&svg::render(&Plot::new(
-            format!("pelvis_force_{k}"),
-            format!("pelvis residual force: {}", t.name),
-            "time (s)",
-            "|pelvis residual force| (N)",
-            vec![Series::line(
-                "|F|",
-                MODEL_COLOR,
-                time.iter().copied().zip(f).collect(),
-            )],
-        )));
-        let m =
-            magnitude(tab, ["pelvis_Mx_Nm", "pelvis_My_Nm", "pelvis_Mz_Nm"]).unwrap_or_default();
-        h.push_str(&svg::render(&Plot::new(
-            format!("pelvis_moment_{k}"),
-            format!("pelvis residual moment: {}", t.name),
-            "time (s)",
-            "|pelvis residual moment| (N·m)",
-            vec![Series::line(
-                "|M|",
-                MODEL_COLOR,
-                time.iter().copied().zip(m).collect(),
-            )],
-        )));
+        for (what, bw, n_cols, unit) in [
+            (
+                "force",
+                "pelvis_F",
+                ["pelvis_Fx_N", "pelvis_Fy_N", "pelvis_Fz_N"],
+                "N",
+            ),
+            (
+                "moment",
+                "pelvis_M",
+                ["pelvis_Mx_Nm", "pelvis_My_Nm", "pelvis_Mz_Nm"],
+                "N·m",
+            ),
+        ] {
+            h.push_str(&svg::render(&pelvis_plot(
+                tab, &k, &t.name, what, bw, n_cols, unit,
+            )));
+        }
         h.push_str("</div>\n");
     }
     h

@@ -921,3 +921,56 @@ fn the_largest_muscles_are_ranked_by_their_peak() {
     );
     assert_eq!(largest_muscles(&t, 10).len(), 3);
 }
+
+/// The walk's FDK status with the frame checks' columns: frames 2-4 have a
+/// foot on the ground without a measured load, frame 5 did not converge.
+/// The pelvis residual plot is in BW with the limit dashed, the text states
+/// the limits, the table counts the excluded frames by reason, and the walk's
+/// contact plot leaves the four frames out.
+#[test]
+fn excluded_frames_are_left_out_and_the_pelvis_limit_is_drawn() {
+    let root = synthetic_results("checks", true);
+    let status = root.join("walk").join("overground_fdk_status.csv");
+    let text = std::fs::read_to_string(&status).unwrap();
+    let mut lines = text.lines();
+    let mut out = lines.next().unwrap().to_string()
+        + ",valid,flag,pelvis_F_BW,pelvis_M_BWm,pelvis_F_limit_BW,pelvis_M_limit_BWm\n";
+    for (i, l) in lines.enumerate() {
+        let (valid, flag) = match i {
+            2..=4 => (0, 3),
+            5 => (0, 2),
+            _ => (1, 0),
+        };
+        out += &format!(
+            "{l},{valid},{flag},{},0.01,0.1,0.09\n",
+            0.05 + 0.02 * i as f64
+        );
+    }
+    std::fs::write(&status, out).unwrap();
+    let html = std::fs::read_to_string(write_report(&root, None).unwrap()).unwrap();
+
+    let pelvis = svg_of(&html, "pelvis_force_walk_overground").unwrap();
+    assert!(pelvis.contains("(BW)"), "pelvis force not in BW");
+    assert!(pelvis.contains(r#"data-series="limit""#), "no limit line");
+    assert_eq!(paths(pelvis, "data limit"), [11]);
+    let moment = svg_of(&html, "pelvis_moment_walk_overground").unwrap();
+    assert!(moment.contains("(BW·m)") && moment.contains(r#"data-series="limit""#));
+    let checks = section(&html, "fdk_status");
+    assert!(
+        checks.contains("force above 0.10 BW or moment above 0.090 BW·m"),
+        "limits not stated"
+    );
+    let conv = table_rows(&html, "convergence");
+    assert_eq!(
+        conv[2][15..],
+        [
+            "7",
+            "1 not converged; 3 foot on the ground without a measured load"
+        ]
+    );
+    // Files without the checks' columns: every converged frame counts.
+    assert_eq!(conv[0][15..], ["20", "1 not converged"]);
+    let contact = svg_of(&html, "contact_walk_overground").unwrap();
+    assert!(paths(contact, "data").iter().all(|n| *n == 7), "{contact}");
+    std::fs::remove_dir_all(&root).unwrap();
+}
