@@ -84,18 +84,22 @@ impl Default for Limits {
     /// 20 N of vertical load; on the ground within 30 mm and below 0.5 m/s
     /// (a swinging foot moves at 2-5 m/s and clears the ground by 10-20 mm
     /// at its lowest, so both are needed; a stance foot's lowest point,
-    /// heel then toes, stays nearly still); pelvis residuals up to 0.1 BW
-    /// and 0.1 BW x leg length: about twice the 5 % of peak external force
-    /// guideline for residual forces of Hicks et al. 2015 (J Biomech Eng
-    /// 137:020905), since it is applied per frame rather than to the peak
-    /// of filtered residuals.
+    /// heel then toes, stays nearly still); pelvis residuals up to 0.5 BW
+    /// and 0.2 BW x leg length. The guideline of Hicks et al. 2015 (J
+    /// Biomech Eng 137:020905), residual forces below 5 % of the peak
+    /// external force, holds after residual reduction, which genu does not
+    /// do: from marker kinematics and measured loads alone the residual
+    /// runs at 0.1-0.3 BW even in single stance on a plate (the shipped
+    /// walk: 0.13 BW at 1.5 s). The limit catches what is no dynamics at
+    /// all, a stance limb's missing load (0.5 BW and more), not that
+    /// common inconsistency.
     fn default() -> Self {
         Limits {
             vertical_load_n: 20.0,
             ground_height_m: 0.03,
             ground_speed_m_s: 0.5,
-            pelvis_force_bw: 0.1,
-            pelvis_moment_bw_leg: 0.1,
+            pelvis_force_bw: 0.5,
+            pelvis_moment_bw_leg: 0.2,
         }
     }
 }

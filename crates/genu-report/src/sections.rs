@@ -536,21 +536,7 @@ fn residual_plot(
             .with_style(LineStyle::Dashed),
         );
     }
-    let bad: Vec<(f64, f64)> = time
-        .iter()
-        .zip(&y)
-        .zip(&conv)
-        .filter(|(_, c)| **c != 1.0)
-        .map(|((t, v), _)| (*t, *v))
-        .collect();
-    if !bad.is_empty() {
-        series.push(Series {
-            label: "not converged".into(),
-            color: REFERENCE_COLOR.into(),
-            kind: SeriesKind::Points(bad),
-            style: LineStyle::Normal,
-        });
-    }
+    series.extend(marked(&time, &y, &conv, "not converged", REFERENCE_COLOR));
     let finite: Vec<f64> = y.iter().copied().filter(|v| v.is_finite()).collect();
     let log_y = !finite.is_empty() && finite.iter().all(|v| *v > 0.0);
     Plot {
@@ -622,21 +608,7 @@ fn pelvis_plot(
         );
     }
     if let Some(valid) = tab.column("valid") {
-        let out: Vec<(f64, f64)> = time
-            .iter()
-            .zip(&y)
-            .zip(&valid)
-            .filter(|(_, v)| **v != 1.0)
-            .map(|((t, y), _)| (*t, *y))
-            .collect();
-        if !out.is_empty() {
-            series.push(Series {
-                label: "excluded".into(),
-                color: TRIAL_COLOR.into(),
-                kind: SeriesKind::Points(out),
-                style: LineStyle::Normal,
-            });
-        }
+        series.extend(marked(&time, &y, &valid, "excluded", TRIAL_COLOR));
     }
     Plot::new(
         format!("pelvis_{what}_{key}"),
@@ -656,6 +628,24 @@ fn first_value(tabs: &[(&TrialResults, NumTable)], column: &str, decimals: usize
         .find(|v| v.is_finite())
         .unwrap_or(f64::NAN);
     num(v, decimals)
+}
+
+/// The points (time, y) of the frames whose `flag` (converged, valid) is not 1, as
+/// a series; None when there are none.
+fn marked(time: &[f64], y: &[f64], flag: &[f64], label: &str, color: &str) -> Option<Series> {
+    let points: Vec<(f64, f64)> = time
+        .iter()
+        .zip(y)
+        .zip(flag)
+        .filter(|(_, c)| **c != 1.0)
+        .map(|((t, v), _)| (*t, *v))
+        .collect();
+    (!points.is_empty()).then(|| Series {
+        label: label.into(),
+        color: color.into(),
+        kind: SeriesKind::Points(points),
+        style: LineStyle::Normal,
+    })
 }
 
 fn magnitude(tab: &NumTable, cols: [&str; 3]) -> Option<Vec<f64>> {
@@ -706,7 +696,7 @@ pub fn status_section(inputs: &Inputs, p: &mut Problems) -> String {
     }
     h.push_str("</table>");
     h.push_str("<p>Per trial: the FDK residual force and moment at the end of each frame's iterations (tolerance dashed, frames that did not converge in red), the iterations per frame, and the pelvis residual (the force and moment the ground would have to apply to the pelvis; its size measures how far the motion and the measured loads are from dynamic consistency), in body weights (BW) and body weights times metres (BW·m), with the limit dashed.</p>");
-    let _ = write!(h, "<p id=\"frame-checks\">A frame is valid when its FDK solve converged and no check flagged it; only valid frames enter the lunge bands, the other plots and peaks (excluded frames are gaps) and the evaluation. The checks: a foot on the ground (its lowest point within 30 mm of the lowest it comes in the trial and slower than 0.5 m/s) without 20 N of measured vertical load under it; a pelvis residual force above {} BW or moment above {} BW·m (0.1 BW times the leg length, pelvis to calcaneus); an overloaded recruitment. The table's last column says how many frames each trial excluded and why.</p>", first_value(&tables, "pelvis_F_limit_BW", 2), first_value(&tables, "pelvis_M_limit_BWm", 3));
+    let _ = write!(h, "<p id=\"frame-checks\">A frame is valid when its FDK solve converged and no check flagged it; only valid frames enter the lunge bands, the other plots and peaks (excluded frames are gaps) and the evaluation. The checks: a foot on the ground (its lowest point within 30 mm of the lowest it comes in the trial and slower than 0.5 m/s) without 20 N of measured vertical load under it; a pelvis residual force above {} BW or moment above {} BW·m (a fraction of body weight times the leg length, pelvis to calcaneus; the defaults and why: genu_fdk::checks::Limits); an overloaded recruitment. The table's last column says how many frames each trial excluded and why.</p>", first_value(&tables, "pelvis_F_limit_BW", 2), first_value(&tables, "pelvis_M_limit_BWm", 3));
     h.push_str(&legend(&[
         ("residual".into(), MODEL_COLOR.into()),
         ("tolerance (dashed)".into(), TRIAL_COLOR.into()),
