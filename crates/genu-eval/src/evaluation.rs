@@ -183,6 +183,50 @@ fn mean_sd(v: &[f64]) -> (f64, f64) {
     (mean, sd)
 }
 
+/// The flexion conditions (deg) of the reference, ascending.
+fn flexion_conditions(reference: &[ReferenceRow]) -> Vec<f64> {
+    let mut c: Vec<f64> = reference
+        .iter()
+        .filter_map(|r| match r.condition {
+            Condition::FlexionDeg(d) => Some(d),
+            Condition::Rom => None,
+        })
+        .collect();
+    c.sort_by(f64::total_cmp);
+    c.dedup();
+    c
+}
+
+/// Per trial, the measures at each condition it reaches.
+fn sample(
+    trials: &[Vec<ClinicalMeasures>],
+    conditions: &[f64],
+) -> Vec<Vec<Option<ClinicalMeasures>>> {
+    trials
+        .iter()
+        .map(|t| {
+            conditions
+                .iter()
+                .map(|&c| at_flexion(t, c.to_radians()))
+                .collect()
+        })
+        .collect()
+}
+
+/// Standard error of a difference of means: sqrt(s_m^2 / n_m + s_r^2 / n_r);
+/// an unknown model spread (one trial) counts as zero, NaN when neither is known.
+fn standard_error(s_m: f64, n_m: usize, s_r: f64, n_reference: usize) -> f64 {
+    if n_m == 0 || !(s_m.is_finite() || s_r > 0.0) {
+        return f64::NAN;
+    }
+    let a = if s_m.is_finite() {
+        s_m * s_m / n_m as f64
+    } else {
+        0.0
+    };
+    (a + s_r * s_r / n_reference.max(1) as f64).sqrt()
+}
+
 /// Evaluates trials (each a series of measures over its frames) against the
 /// reference; `n_reference` is the number of subjects behind the reference.
 pub fn evaluate(
@@ -191,43 +235,8 @@ pub fn evaluate(
     n_reference: usize,
 ) -> Vec<EvaluationRow> {
     let mut rows = Vec::new();
-    let conditions: Vec<f64> = {
-        let mut c: Vec<f64> = reference
-            .iter()
-            .filter_map(|r| {
-                if let Condition::FlexionDeg(d) = r.condition {
-                    Some(d)
-                } else {
-                    None
-                }
-            })
-            .collect();
-        c.sort_by(f64::total_cmp);
-        c.dedup();
-        c
-    };
-    let at: Vec<Vec<Option<ClinicalMeasures>>> = trials
-        .iter()
-        .map(|t| {
-            conditions
-                .iter()
-                .map(|&c| at_flexion(t, c.to_radians()))
-                .collect()
-        })
-        .collect();
-    let se = |s_m: f64, n_m: usize, s_r: f64| {
-        let a = if s_m.is_finite() {
-            s_m * s_m / n_m as f64
-        } else {
-            0.0
-        };
-        let b = s_r * s_r / n_reference.max(1) as f64;
-        if s_m.is_finite() || s_r > 0.0 {
-            (a + b).sqrt()
-        } else {
-            f64::NAN
-        }
-    };
+    let conditions = flexion_conditions(reference);
+    let at = sample(trials, &conditions);
     for r in reference {
         let (values, rom_means): (Vec<f64>, Vec<f64>) = match r.condition {
             Condition::FlexionDeg(d) => {
@@ -283,22 +292,128 @@ pub fn evaluate(
             reference_mean: r.mean,
             reference_sd: r.sd,
             difference: mean - r.mean,
-            standard_error: if n == 0 { f64::NAN } else { se(sd, n, r.sd) },
+            standard_error: standard_error(sd, n, r.sd, n_reference),
         });
     }
     rows
 }
 
+/// One row of the offset-free table: a measure's change from the first
+/// (lowest) flexion condition of the reference to a later one, the model's
+/// against the reference's. A constant offset between the model and the
+/// reference (e.g. from different anatomical frame definitions) cancels.
+#[derive(Debug, Clone, PartialEq)]
+pub struct OffsetFreeRow {
+    /// Joint (TF, PF, PT).
+    pub joint: String,
+    /// Measure with its unit (e.g. `AP_mm`).
+    pub measure: String,
+    /// The later condition (deg of TF flexion).
+    pub condition: f64,
+    /// The first condition the changes are taken from (deg).
+    pub base: f64,
+    /// Trials that reached both conditions.
+    pub n_model: usize,
+    /// Mean over those trials of value(condition) - value(base).
+    pub model_change: f64,
+    /// SD of the trials' changes (NaN for one trial).
+    pub model_change_sd: f64,
+    /// Reference mean(condition) - mean(base).
+    pub reference_change: f64,
+    /// Upper estimate of the SD of the reference's change: the two
+    /// conditions' SDs combined in quadrature (exact for uncorrelated
+    /// conditions; the paired SD is not in the table, and a subject's values
+    /// at two angles are usually positively correlated, which makes it smaller).
+    pub reference_change_sd_max: f64,
+    /// model_change - reference_change.
+    pub difference: f64,
+    /// Standard error of the difference from model_change_sd and
+    /// reference_change_sd_max, so also an upper estimate.
+    pub standard_error_max: f64,
+}
+
+/// The offset-free evaluation: per measure of the reference and each of its
+/// flexion conditions after the first, the change from the first condition
+/// (paired within each trial) against the reference's change.
+pub fn evaluate_offset_free(
+    trials: &[Vec<ClinicalMeasures>],
+    reference: &[ReferenceRow],
+    n_reference: usize,
+) -> Vec<OffsetFreeRow> {
+    let conditions = flexion_conditions(reference);
+    let Some(&base) = conditions.first() else {
+        return Vec::new();
+    };
+    let at = sample(trials, &conditions);
+    let flexion_row = |r: &ReferenceRow, d: f64| {
+        reference.iter().find(|b| {
+            b.joint == r.joint && b.measure == r.measure && b.condition == Condition::FlexionDeg(d)
+        })
+    };
+    let mut rows = Vec::new();
+    for r in reference {
+        let Condition::FlexionDeg(d) = r.condition else {
+            continue;
+        };
+        let Some(b) = flexion_row(r, base).filter(|_| d != base) else {
+            continue;
+        };
+        let k = conditions
+            .iter()
+            .position(|&c| c == d)
+            .expect("condition listed");
+        let value = |m: &Option<ClinicalMeasures>| {
+            m.as_ref()
+                .and_then(|m| measure_value(&r.joint, &r.measure, m))
+        };
+        let changes: Vec<f64> = at
+            .iter()
+            .filter_map(|t| Some(value(&t[k])? - value(&t[0])?))
+            .collect();
+        let (model_change, model_change_sd) = if changes.is_empty() {
+            (f64::NAN, f64::NAN)
+        } else {
+            mean_sd(&changes)
+        };
+        let reference_change = r.mean - b.mean;
+        let reference_change_sd_max = r.sd.hypot(b.sd);
+        rows.push(OffsetFreeRow {
+            joint: r.joint.clone(),
+            measure: r.measure.clone(),
+            condition: d,
+            base,
+            n_model: changes.len(),
+            model_change,
+            model_change_sd,
+            reference_change,
+            reference_change_sd_max,
+            difference: model_change - reference_change,
+            standard_error_max: standard_error(
+                model_change_sd,
+                changes.len(),
+                reference_change_sd_max,
+                n_reference,
+            ),
+        });
+    }
+    rows
+}
+
+/// A number as a CSV cell: four decimals, empty when not finite.
+fn cell(v: f64) -> String {
+    if v.is_finite() {
+        format!("{v:.4}")
+    } else {
+        String::new()
+    }
+}
+
+/// The header of [`to_csv`].
+pub const CSV_HEADER: &str = "joint,measure,condition,n_model,model_mean,model_sd,reference_mean,reference_sd,difference,standard_error";
+
 /// The table as CSV text.
 pub fn to_csv(rows: &[EvaluationRow]) -> String {
-    let mut s = String::from("joint,measure,condition,n_model,model_mean,model_sd,reference_mean,reference_sd,difference,standard_error\n");
-    let f = |v: f64| {
-        if v.is_finite() {
-            format!("{v:.4}")
-        } else {
-            String::new()
-        }
-    };
+    let mut s = format!("{CSV_HEADER}\n");
     for r in rows {
         s.push_str(&format!(
             "{},{},{},{},{},{},{},{},{},{}\n",
@@ -306,12 +421,39 @@ pub fn to_csv(rows: &[EvaluationRow]) -> String {
             r.measure,
             r.condition,
             r.n_model,
-            f(r.model_mean),
-            f(r.model_sd),
-            f(r.reference_mean),
-            f(r.reference_sd),
-            f(r.difference),
-            f(r.standard_error)
+            cell(r.model_mean),
+            cell(r.model_sd),
+            cell(r.reference_mean),
+            cell(r.reference_sd),
+            cell(r.difference),
+            cell(r.standard_error)
+        ));
+    }
+    s
+}
+
+/// The header of [`offset_free_to_csv`].
+pub const OFFSET_FREE_CSV_HEADER: &str = "joint,measure,condition,base_condition,n_model,model_change,model_change_sd,reference_change,reference_change_sd_max,difference,standard_error_max";
+
+/// The offset-free table as CSV text (`evaluation_offset_free.csv`):
+/// conditions in degrees, changes in the measure's unit, empty cells where
+/// not defined.
+pub fn offset_free_to_csv(rows: &[OffsetFreeRow]) -> String {
+    let mut s = format!("{OFFSET_FREE_CSV_HEADER}\n");
+    for r in rows {
+        s.push_str(&format!(
+            "{},{},{},{},{},{},{},{},{},{},{}\n",
+            r.joint,
+            r.measure,
+            r.condition,
+            r.base,
+            r.n_model,
+            cell(r.model_change),
+            cell(r.model_change_sd),
+            cell(r.reference_change),
+            cell(r.reference_change_sd_max),
+            cell(r.difference),
+            cell(r.standard_error_max)
         ));
     }
     s
@@ -386,6 +528,27 @@ mod tests {
             "the table must follow the outputs"
         );
         assert_eq!(rows2[1], rows[1], "other conditions unchanged");
+    }
+
+    /// A constant offset of the model cancels in the offset-free table;
+    /// the changes are paired within each trial.
+    #[test]
+    fn offset_free_changes_cancel_a_constant_offset() {
+        let reference = parse_reference(REFERENCE, "ref.csv").unwrap();
+        let rows = evaluate_offset_free(&[lunge(50.0, 0.0), lunge(90.0, 7.0)], &reference, 4);
+        // Only TF AP has both 20 and 45 deg; PF FE has no 20 deg row.
+        assert_eq!(rows.len(), 1, "{rows:?}");
+        let r = &rows[0];
+        assert_eq!((r.condition, r.base, r.n_model), (45.0, 20.0, 2));
+        // 0.2 mm per degree over 25 deg, whatever each trial's offset.
+        assert!((r.model_change - 5.0).abs() < 1e-3, "{}", r.model_change);
+        assert!(r.model_change_sd.abs() < 1e-3);
+        assert!((r.reference_change - 5.56).abs() < 1e-9);
+        assert!((r.difference - (5.0 - 5.56)).abs() < 1e-3);
+        assert!((r.reference_change_sd_max - 2.57f64.hypot(3.94)).abs() < 1e-9);
+        let csv = offset_free_to_csv(&rows);
+        assert!(csv.starts_with(OFFSET_FREE_CSV_HEADER), "{csv}");
+        assert!(csv.contains("TF,AP_mm,45,20,2,5.0000,"), "{csv}");
     }
 
     #[test]
