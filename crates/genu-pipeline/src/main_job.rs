@@ -3,7 +3,8 @@
 //! folder, then FDK with recruitment inside for every dynamic trial (all
 //! trials in parallel, a progress bar over all frames), the per-trial files
 //! of `genu run`, the evaluation of the lunge trials against the biplanar
-//! X-ray reference (`evaluation.csv`, converged frames only), the
+//! X-ray reference (`evaluation.csv` and `evaluation_offset_free.csv`,
+//! converged frames only), the
 //! dynamic-MRI validation when its data are shipped, the run's metadata
 //! (`run.toml`, naming the reference table copied beside it) and
 //! `report.html`. The results are written into a fresh folder that
@@ -24,6 +25,11 @@ pub const RUN_FILE: &str = "run.toml";
 
 /// The evaluation table of a results folder.
 pub const EVALUATION_FILE: &str = "evaluation.csv";
+
+/// The offset-free evaluation table of a results folder: each measure's
+/// change from the reference's first flexion condition against the
+/// reference's change (genu_eval::evaluation::evaluate_offset_free).
+pub const OFFSET_FREE_FILE: &str = "evaluation_offset_free.csv";
 
 /// The lunge reference of a trials folder, where it is shipped.
 pub const DEFAULT_REFERENCE: &str = "reference/biplanar_lunge_reference.csv";
@@ -157,12 +163,22 @@ pub fn run(job: &MainJob) -> Result<Outcome> {
         None => None,
     };
     if let (false, Some(r)) = (lunges.is_empty(), &reference) {
-        let rows = genu_eval::evaluation::read_reference(r)
+        use genu_eval::evaluation as ev;
+        let reference = ev::read_reference(r)
             .step(|| format!("reading the reference table {}", r.display()))?;
-        let rows = genu_eval::evaluation::evaluate(&lunges, &rows, 4);
-        let file = out.join(EVALUATION_FILE);
-        std::fs::write(&file, genu_eval::evaluation::to_csv(&rows))
-            .map_err(io("writing", &file))?;
+        for (name, text) in [
+            (
+                EVALUATION_FILE,
+                ev::to_csv(&ev::evaluate(&lunges, &reference, 4)),
+            ),
+            (
+                OFFSET_FREE_FILE,
+                ev::offset_free_to_csv(&ev::evaluate_offset_free(&lunges, &reference, 4)),
+            ),
+        ] {
+            let file = out.join(name);
+            std::fs::write(&file, text).map_err(io("writing", &file))?;
+        }
         say!(
             "evaluation of {} lunge trials against {} -> {}",
             lunges.len(),
@@ -177,20 +193,22 @@ pub fn run(job: &MainJob) -> Result<Outcome> {
         let loaded = crate::dynamic_mri::model_for(None, &mri)?;
         let rows =
             crate::dynamic_mri::simulate_all(&loaded, &mri, &out.join("dynamic_mri"), &job.fdk)?;
-        for c in ["passive", "elastic", "inertia"] {
-            let pick = |j: &str, m: &str| {
-                rows.iter()
-                    .find(|r| r.condition == c && r.joint == j && r.measure == m)
-                    .map_or(f64::NAN, |r| r.rms)
-            };
-            say!(
-                "      {c}: TF RMS ML {:.2} AP {:.2} SI {:.2} mm, AA {:.2} IE {:.2} deg",
-                pick("TF", "ML"),
-                pick("TF", "AP"),
-                pick("TF", "SI"),
-                pick("TF", "AA"),
-                pick("TF", "IE")
-            );
+        // The headline: TF and PF RMS per condition, as rms.csv has them.
+        let mut conditions: Vec<&str> = rows.iter().map(|r| r.condition.as_str()).collect();
+        conditions.dedup();
+        for c in conditions {
+            let line: Vec<String> = ["TF", "PF"]
+                .iter()
+                .map(|j| {
+                    let cells: Vec<String> = rows
+                        .iter()
+                        .filter(|r| r.condition == c && r.joint == *j)
+                        .map(|r| format!("{} {:.2} {}", r.measure, r.rms, r.unit))
+                        .collect();
+                    format!("{j} {}", cells.join(", "))
+                })
+                .collect();
+            say!("      {c} RMS: {}", line.join("; "));
         }
         let _ = write!(
             meta,
