@@ -10,7 +10,7 @@
 //! - `run.toml` (run metadata and per-trial timings)
 //! - `<trial folder>/<trial>_clinical_measures.csv` (time_s, TF_flexion_deg, ...)
 //! - `<trial folder>/mko/<trial>_mko_marker_errors.sto`
-//! - `evaluation.csv` (from genu-eval)
+//! - `evaluation.csv` and `evaluation_offset_free.csv` (from genu-eval)
 //! - FDK outputs `<trial folder>/<trial>_{contact_forces,ligament_forces,muscle_forces,fdk_status}.csv`
 //! - `dynamic_mri/<condition>_measures.csv` and `dynamic_mri/rms.csv`
 
@@ -247,37 +247,37 @@ pub struct EvalRow {
     pub fields: Vec<String>,
 }
 
-pub const EVAL_HEADER: [&str; 10] = [
-    "joint",
-    "measure",
-    "condition",
-    "n_model",
-    "model_mean",
-    "model_sd",
-    "reference_mean",
-    "reference_sd",
-    "difference",
-    "standard_error",
-];
+/// The evaluation files of a results folder and their headers (as genu-eval writes them).
+pub const EVALUATION_FILE: &str = "evaluation.csv";
+/// The header of [`EVALUATION_FILE`].
+pub const EVAL_HEADER: &str = genu_eval::evaluation::CSV_HEADER;
+/// The offset-free evaluation: each measure's change from the reference's
+/// first flexion condition against the reference's change.
+pub const OFFSET_FREE_FILE: &str = "evaluation_offset_free.csv";
+/// The header of [`OFFSET_FREE_FILE`].
+pub const OFFSET_FREE_HEADER: &str = genu_eval::evaluation::OFFSET_FREE_CSV_HEADER;
 
-pub fn read_evaluation(path: &Path) -> Result<Vec<EvalRow>, ReportError> {
+/// Reads an evaluation table whose first three columns are joint, measure
+/// and condition and whose header must be `header`.
+pub fn read_evaluation(path: &Path, header: &str) -> Result<Vec<EvalRow>, ReportError> {
     let text = std::fs::read_to_string(path).map_err(io_err(path))?;
     let file = path.display().to_string();
-    let (header, records) = csv_records(&text);
-    if header != EVAL_HEADER {
+    let expected: Vec<&str> = header.split(',').collect();
+    let (found, records) = csv_records(&text);
+    if found != expected {
         return Err(ReportError::Format {
             file,
             line: 1,
-            message: format!("expected header {}", EVAL_HEADER.join(",")),
+            message: format!("expected header {header}"),
         });
     }
     let mut rows = Vec::new();
     for (line, f) in records {
-        if f.len() != EVAL_HEADER.len() {
+        if f.len() != expected.len() {
             return Err(ReportError::Format {
                 file: file.clone(),
                 line,
-                message: format!("{} fields, expected {}", f.len(), EVAL_HEADER.len()),
+                message: format!("{} fields, expected {}", f.len(), expected.len()),
             });
         }
         rows.push(EvalRow {
@@ -310,6 +310,8 @@ pub struct Inputs {
     pub trials: Vec<TrialResults>,
     /// `evaluation.csv`, if present: its rows or why they could not be read.
     pub evaluation: Option<Result<Vec<EvalRow>, String>>,
+    /// `evaluation_offset_free.csv`, likewise.
+    pub offset_free: Option<Result<Vec<EvalRow>, String>>,
     pub reference: Option<(PathBuf, Result<Vec<ReferenceRow>, String>)>,
 }
 
@@ -317,10 +319,13 @@ pub struct Inputs {
 /// reference table. Fails only when the results folder itself cannot be read.
 pub fn gather(results: &Path, reference: Option<&Path>) -> Result<Inputs, ReportError> {
     let trials = find_trials(results)?;
-    let ev = results.join("evaluation.csv");
-    let evaluation = ev
-        .is_file()
-        .then(|| read_evaluation(&ev).map_err(|e| e.to_string()));
+    let table = |name: &str, header: &str| {
+        let path = results.join(name);
+        path.is_file()
+            .then(|| read_evaluation(&path, header).map_err(|e| e.to_string()))
+    };
+    let evaluation = table(EVALUATION_FILE, EVAL_HEADER);
+    let offset_free = table(OFFSET_FREE_FILE, OFFSET_FREE_HEADER);
     let reference = reference.map(|p| {
         (
             p.to_path_buf(),
@@ -331,6 +336,7 @@ pub fn gather(results: &Path, reference: Option<&Path>) -> Result<Inputs, Report
         results: results.to_path_buf(),
         trials,
         evaluation,
+        offset_free,
         reference,
     })
 }
@@ -652,9 +658,7 @@ fn other_trials_measures(inputs: &Inputs, p: &mut Problems) -> String {
                 continue;
             }
         };
-        let time = m
-            .column("time_s")
-            .unwrap_or_else(|| (0..m.rows.len()).map(|i| i as f64).collect());
+        let (time, time_label) = sections::time_axis(m);
         let _ = write!(
             h,
             "<p><b>{} / {}</b></p><div class=\"plots\">",
@@ -693,7 +697,7 @@ fn other_trials_measures(inputs: &Inputs, p: &mut Problems) -> String {
                 let plot = Plot::new(
                     format!("measures_{}_{joint}_{unit}", t.key()),
                     format!("{joint} {kind}: {}", t.name),
-                    "time (s)",
+                    time_label,
                     format!("{joint} {kind} ({unit})"),
                     series,
                 );
@@ -710,34 +714,113 @@ fn other_trials_measures(inputs: &Inputs, p: &mut Problems) -> String {
     h
 }
 
+/// What each comparison of the report can show: (section id, kind, what is
+/// compared). Validation compares the model with the same subject's own
+/// imaging; plausibility compares a virtual subject with a population.
+pub const COMPARISONS: [(&str, &str, &str); 3] = [
+    ("evaluation", "plausibility", "the synthetic lunges against the biplanar X-ray lunge reference: a virtual subject (the model driven by synthetic markers) against other people, measured in their own anatomical frames. Absolute differences therefore include offsets that come from the frame definitions, not from the kinematics; an offset that stays the same at every condition cancels in the offset-free table and in the ROM rows. Agreement says the model moves like a population's knees, not that it predicts one knee."),
+    ("dynamic_mri", "validation", "the dynamic MRI of the Lenhart subject: the subject the model was built from, real imaging of the same knee."),
+    ("fluoroscopy", "validation", "the fluoroscopy of the DM subject (when the results hold it): the subject the model was built from, real imaging of the same knee."),
+];
+
+/// The list of [`COMPARISONS`] as HTML.
+fn comparisons() -> String {
+    let mut h = String::from(
+        r#"<div class="note" id="comparison-kinds"><b>What the comparisons can show.</b><ul>"#,
+    );
+    for (id, kind, what) in COMPARISONS {
+        let _ = write!(
+            h,
+            r##"<li class="comparison" data-kind="{kind}"><b>{}</b>: <a href="#{id}">{}</a></li>"##,
+            escape(&kind[..1].to_uppercase()) + &kind[1..],
+            escape(what)
+        );
+    }
+    h.push_str("</ul></div>");
+    h
+}
+
+/// One evaluation file as a table: joint, measure, unit and condition, then
+/// the file's other columns under `titles`, as written (a dash where empty).
+fn eval_table(rows: &[EvalRow], id: &str, class: &str, titles: &[&str]) -> String {
+    let mut h = format!(
+        "<table id=\"{id}\"><tr><th>joint</th><th>measure</th><th>unit</th><th>condition</th>"
+    );
+    for t in titles {
+        let _ = write!(h, "<th>{}</th>", escape(t));
+    }
+    h.push_str("</tr>");
+    for r in rows {
+        let name = r.measure.split('_').next().unwrap_or(&r.measure);
+        let cond = if r.condition.parse::<f64>().is_ok() {
+            format!("{} deg", r.condition)
+        } else {
+            r.condition.clone()
+        };
+        let _ = write!(h, "<tr class=\"{class}\" data-key=\"{}_{}_{}\"><td class=\"l\">{}</td><td class=\"l\">{}</td><td class=\"l\">{}</td><td>{}</td>", escape(&r.joint), escape(&r.measure), escape(&r.condition), escape(&r.joint), escape(name), unit_of(&r.measure), escape(&cond));
+        for f in &r.fields {
+            // An empty or NaN field (e.g. the SD of a single trial) shows as a dash.
+            let shown = if f.is_empty() || f.eq_ignore_ascii_case("nan") {
+                "–"
+            } else {
+                f.as_str()
+            };
+            let _ = write!(h, "<td>{}</td>", escape(shown));
+        }
+        h.push_str("</tr>");
+    }
+    h.push_str("</table>\n");
+    h
+}
+
 fn evaluation_section(inputs: &Inputs, p: &mut Problems) -> String {
     let mut h = String::from("<h2 id=\"evaluation\">Evaluation against the reference</h2>");
+    h.push_str(&comparisons());
+    h.push_str("<h3 id=\"evaluation-absolute\">Absolute differences (evaluation.csv)</h3>");
     match &inputs.evaluation {
         None => h.push_str("<p class=\"missing\">evaluation.csv: Not yet computed.</p>"),
         Some(Err(e)) => h.push_str(&p.note("evaluation", e.clone())),
         Some(Ok(rows)) => {
-            h.push_str("<p>From evaluation.csv. A dash: not defined (the SD of a single trial). Difference = model mean − reference mean; standard error of the difference over trials and reference subjects. Conditions in degrees of TF flexion on the downward phase.</p>");
-            h.push_str("<table id=\"evaluation-table\"><tr><th>joint</th><th>measure</th><th>unit</th><th>condition</th><th>n model</th><th>model mean</th><th>model SD</th><th>reference mean</th><th>reference SD</th><th>difference</th><th>standard error</th></tr>");
-            for r in rows {
-                let name = r.measure.split('_').next().unwrap_or(&r.measure);
-                let cond = if r.condition.parse::<f64>().is_ok() {
-                    format!("{} deg", r.condition)
-                } else {
-                    r.condition.clone()
-                };
-                let _ = write!(h, "<tr class=\"eval\" data-key=\"{}_{}_{}\"><td class=\"l\">{}</td><td class=\"l\">{}</td><td class=\"l\">{}</td><td>{}</td>", escape(&r.joint), escape(&r.measure), escape(&r.condition), escape(&r.joint), escape(name), unit_of(&r.measure), escape(&cond));
-                for f in &r.fields {
-                    // An empty or NaN field (e.g. the SD of a single trial) shows as a dash.
-                    let shown = if f.is_empty() || f.eq_ignore_ascii_case("nan") {
-                        "–"
-                    } else {
-                        f.as_str()
-                    };
-                    let _ = write!(h, "<td>{}</td>", escape(shown));
-                }
-                h.push_str("</tr>");
-            }
-            h.push_str("</table>\n");
+            h.push_str("<p>A dash: not defined (the SD of a single trial). Difference = model mean − reference mean; standard error of the difference over trials and reference subjects. Conditions in degrees of TF flexion on the downward phase; ROM: the range of the condition means.</p>");
+            h.push_str(&eval_table(
+                rows,
+                "evaluation-table",
+                "eval",
+                &[
+                    "n model",
+                    "model mean",
+                    "model SD",
+                    "reference mean",
+                    "reference SD",
+                    "difference",
+                    "standard error",
+                ],
+            ));
+        }
+    }
+    h.push_str("<h3 id=\"evaluation-offset-free\">Offset-free differences (evaluation_offset_free.csv)</h3>");
+    match &inputs.offset_free {
+        None => {
+            h.push_str("<p class=\"missing\">evaluation_offset_free.csv: Not yet computed.</p>")
+        }
+        Some(Err(e)) => h.push_str(&p.note("evaluation", e.clone())),
+        Some(Ok(rows)) => {
+            h.push_str("<p>Each measure's change from the first reference condition (the “from” column) to the condition, so that a constant offset between model and reference cancels. Model change: the mean over the trials that reach both conditions of each trial's own change, with its SD across them. Reference change: the difference of the two condition means. Its SD is not in the reference table (it would need each subject's pair of values): the column gives the two conditions' SDs combined in quadrature, exact for uncorrelated conditions and an upper estimate when a subject's values at the two angles are positively correlated, as they usually are; the standard error built from it is an upper estimate too. Difference = model change − reference change.</p>");
+            h.push_str(&eval_table(
+                rows,
+                "offset-free-table",
+                "offset-free",
+                &[
+                    "from (deg)",
+                    "n model",
+                    "model change",
+                    "model change SD",
+                    "reference change",
+                    "reference change SD (upper estimate)",
+                    "difference",
+                    "standard error (upper estimate)",
+                ],
+            ));
         }
     }
     h

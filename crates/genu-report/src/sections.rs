@@ -151,9 +151,16 @@ fn n_lunges(tables: &[(&TrialResults, NumTable)]) -> usize {
 
 const BAND_NOTE: &str = "Lunge trials: mean over the trials at each whole degree of TF flexion on the downward phase (line) with ± one SD across them (band, where two or more trials reach that degree).";
 
-fn time_of(tab: &NumTable) -> Vec<f64> {
-    tab.column("time_s")
-        .unwrap_or_else(|| (0..tab.rows.len()).map(|i| i as f64).collect())
+/// The x axis of a plot against time and its label: `time_s`, or the row
+/// number where a file has no time column (so the label never claims seconds).
+pub(crate) fn time_axis(tab: &NumTable) -> (Vec<f64>, &'static str) {
+    match tab.column("time_s") {
+        Some(t) => (t, "time (s)"),
+        None => (
+            (0..tab.rows.len()).map(|i| i as f64).collect(),
+            "row of the file (no time_s column)",
+        ),
+    }
 }
 
 /// Contact forces per site in body weights: lunge bands against flexion
@@ -198,7 +205,7 @@ pub fn contact_section(inputs: &Inputs, p: &mut Problems) -> String {
         }
     }
     for (t, tab) in tables.iter().filter(|(t, _)| !t.is_lunge()) {
-        let time = time_of(tab);
+        let (time, time_label) = time_axis(tab);
         let mut items = Vec::new();
         let series = sites
             .iter()
@@ -219,7 +226,7 @@ pub fn contact_section(inputs: &Inputs, p: &mut Problems) -> String {
             &Plot::new(
                 format!("contact_{}", t.key()),
                 format!("contact forces: {}", t.name),
-                "time (s)",
+                time_label,
                 "contact force magnitude (BW)",
                 series,
             ),
@@ -305,7 +312,7 @@ pub fn ligament_section(inputs: &Inputs, p: &mut Problems) -> String {
         }
     }
     for (t, tab) in tables.iter().filter(|(t, _)| !t.is_lunge()) {
-        let time = time_of(tab);
+        let (time, time_label) = time_axis(tab);
         let mut items = Vec::new();
         let series = groups
             .iter()
@@ -324,7 +331,7 @@ pub fn ligament_section(inputs: &Inputs, p: &mut Problems) -> String {
             &Plot::new(
                 format!("ligaments_{}", t.key()),
                 format!("ligament forces: {}", t.name),
-                "time (s)",
+                time_label,
                 "ligament force (N)",
                 series,
             ),
@@ -371,7 +378,10 @@ pub fn muscle_section(inputs: &Inputs, p: &mut Problems) -> String {
                 FLEXION_LABEL,
             )
         } else {
-            (time_of(tab), tab.rows.len(), "time (s)")
+            {
+                let (t, label) = time_axis(tab);
+                (t, tab.rows.len(), label)
+            }
         };
         let mut items = Vec::new();
         let series = top
@@ -487,7 +497,7 @@ fn residual_plot(
     value: &str,
     tolerance: &str,
 ) -> Plot {
-    let time = time_of(tab);
+    let (time, time_label) = time_axis(tab);
     let y = tab.column(value).unwrap_or_default();
     let conv = tab.column("converged").unwrap_or_default();
     let mut series = vec![Series::line(
@@ -524,7 +534,7 @@ fn residual_plot(
     let log_y = !finite.is_empty() && finite.iter().all(|v| *v > 0.0);
     Plot {
         log_y,
-        ..Plot::new(id, title, "time (s)", y_label, series)
+        ..Plot::new(id, title, time_label, y_label, series)
     }
 }
 
@@ -603,12 +613,12 @@ pub fn status_section(inputs: &Inputs, p: &mut Problems) -> String {
             "residual_moment_Nm",
             "tolerance_moment_Nm",
         )));
-        let time = time_of(tab);
+        let (time, time_label) = time_axis(tab);
         let it = tab.column("iterations").unwrap_or_default();
         h.push_str(&svg::render(&Plot::new(
             format!("fdk_iterations_{k}"),
             format!("FDK iterations: {}", t.name),
-            "time (s)",
+            time_label,
             "iterations per frame",
             vec![Series::line(
                 "iterations",
@@ -620,7 +630,7 @@ pub fn status_section(inputs: &Inputs, p: &mut Problems) -> String {
         h.push_str(&svg::render(&Plot::new(
             format!("pelvis_force_{k}"),
             format!("pelvis residual force: {}", t.name),
-            "time (s)",
+            time_label,
             "|pelvis residual force| (N)",
             vec![Series::line(
                 "|F|",
@@ -633,7 +643,7 @@ pub fn status_section(inputs: &Inputs, p: &mut Problems) -> String {
         h.push_str(&svg::render(&Plot::new(
             format!("pelvis_moment_{k}"),
             format!("pelvis residual moment: {}", t.name),
-            "time (s)",
+            time_label,
             "|pelvis residual moment| (N·m)",
             vec![Series::line(
                 "|M|",
@@ -814,25 +824,74 @@ pub fn run_section(inputs: &Inputs, p: &mut Problems) -> String {
     h
 }
 
-/// rms.csv (condition, joint, measure, unit, rms, mean_difference, frames)
-/// as one row per measure and RMS, mean difference and frames per condition,
-/// values as written (frames differ where measured values are missing).
-fn rms_table(header: &[String], rows: &[Vec<String>]) -> Result<String, String> {
-    let col = |name: &str| {
-        header
+/// The columns of rms.csv the report reads, in this order.
+const RMS_COLUMNS: [&str; 7] = [
+    "condition",
+    "joint",
+    "measure",
+    "unit",
+    "rms",
+    "mean_difference",
+    "frames",
+];
+
+/// rms.csv's rows as the [`RMS_COLUMNS`] fields, in that order.
+fn rms_fields(header: &[String], rows: &[Vec<String>]) -> Result<Vec<[String; 7]>, String> {
+    let idx: Vec<usize> = RMS_COLUMNS
+        .iter()
+        .map(|name| {
+            header
+                .iter()
+                .position(|h| h == name)
+                .ok_or_else(|| format!("no column {name}"))
+        })
+        .collect::<Result<_, _>>()?;
+    Ok(rows
+        .iter()
+        .map(|r| std::array::from_fn(|k| r[idx[k]].clone()))
+        .collect())
+}
+
+/// The dynamic-MRI headline: per joint (TF, then PF) and measure, the RMS
+/// range over the conditions, from rms.csv as read.
+fn rms_headline(rows: &[[String; 7]]) -> String {
+    let mut parts = Vec::new();
+    for joint in ["TF", "PF"] {
+        let mut keys: Vec<(&str, &str)> = Vec::new();
+        for r in rows.iter().filter(|r| r[1] == joint) {
+            if !keys.contains(&(r[2].as_str(), r[3].as_str())) {
+                keys.push((&r[2], &r[3]));
+            }
+        }
+        let cells: Vec<String> = keys
             .iter()
-            .position(|h| h == name)
-            .ok_or_else(|| format!("no column {name}"))
-    };
-    let (ic, ij, im, iu, ir, id, iframes) = (
-        col("condition")?,
-        col("joint")?,
-        col("measure")?,
-        col("unit")?,
-        col("rms")?,
-        col("mean_difference")?,
-        col("frames")?,
-    );
+            .filter_map(|(m, u)| {
+                let v: Vec<f64> = rows
+                    .iter()
+                    .filter(|r| r[1] == joint && r[2] == *m && r[3] == *u)
+                    .filter_map(|r| r[4].parse::<f64>().ok())
+                    .filter(|v| v.is_finite())
+                    .collect();
+                let lo = v.iter().copied().fold(f64::INFINITY, f64::min);
+                let hi = v.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+                (!v.is_empty()).then(|| format!("{m} {lo:.1}–{hi:.1} {u}"))
+            })
+            .collect();
+        if !cells.is_empty() {
+            parts.push(format!("{joint} {}", cells.join(", ")));
+        }
+    }
+    format!(
+        "<p class=\"note\" id=\"mri-headline\"><b>RMS of predicted − measured, range over the conditions:</b> {}.</p>",
+        escape(&parts.join("; "))
+    )
+}
+
+/// rms.csv as one row per measure and RMS, mean difference and frames per
+/// condition, values as written (frames differ where measured values are
+/// missing).
+fn rms_table(rows: &[[String; 7]]) -> String {
+    let (ic, ij, im, iu, ir, id, iframes) = (0, 1, 2, 3, 4, 5, 6);
     let mut conditions: Vec<&str> = MRI_CONDITIONS
         .iter()
         .copied()
@@ -888,7 +947,7 @@ fn rms_table(header: &[String], rows: &[Vec<String>]) -> Result<String, String> 
         h.push_str("</tr>");
     }
     h.push_str("</table>");
-    Ok(h)
+    h
 }
 
 /// A text CSV (header and fields as written), each row checked for its field count.
@@ -920,7 +979,7 @@ pub fn mri_section(inputs: &Inputs, p: &mut Problems) -> String {
         h.push_str(&missing("no dynamic_mri folder in the results"));
         return h;
     }
-    h.push_str("<p>The Lenhart subject's knee flexed cyclically (about 5 to 45 deg) while lying supine, imaged by dynamic MRI: passive, against an elastic load and against an inertial load. Model predictions (line) and the measured poses (points) per imaging frame.</p>");
+    h.push_str("<p><b>Validation</b>: the subject the model was built from, real imaging of the same knee. The Lenhart subject's knee flexed cyclically (about 5 to 45 deg) while lying supine, imaged by dynamic MRI: passive, against an elastic load and against an inertial load. Model predictions (line) and the measured poses (points) per imaging frame.</p>");
     h.push_str(&legend(&[
         ("predicted".into(), MODEL_COLOR.into()),
         ("measured".into(), REFERENCE_COLOR.into()),
@@ -929,9 +988,12 @@ pub fn mri_section(inputs: &Inputs, p: &mut Problems) -> String {
     let rms = dir.join("rms.csv");
     if rms.is_file() {
         match read_text_csv(&rms).and_then(|(header, rows)| {
-            rms_table(&header, &rows).map_err(|e| format!("{}: {e}", rms.display()))
+            rms_fields(&header, &rows).map_err(|e| format!("{}: {e}", rms.display()))
         }) {
-            Ok(t) => h.push_str(&t),
+            Ok(rows) => {
+                h.push_str(&rms_headline(&rows));
+                h.push_str(&rms_table(&rows));
+            }
             Err(e) => h.push_str(&p.note(id, e)),
         }
     } else {
