@@ -570,9 +570,11 @@ fn every_measure_has_a_plot_with_a_model_band_and_the_table_has_every_row() {
     );
     assert!(html.contains("positive in adduction (varus)"));
     // Without FDK outputs: run.toml, contact, ligament and muscle forces,
-    // residuals and dynamic MRI are each not yet computed, in their own section.
+    // residuals and dynamic MRI are each not yet computed, in their own
+    // section; so is the offset-free table this folder lacks.
     for id in [
         "metadata",
+        "evaluation",
         "contact_forces",
         "ligament_forces",
         "muscle_forces",
@@ -585,7 +587,7 @@ fn every_measure_has_a_plot_with_a_model_band_and_the_table_has_every_row() {
             "{id}"
         );
     }
-    assert_eq!(html.matches("Not yet computed").count(), 6);
+    assert_eq!(html.matches("Not yet computed").count(), 7);
     assert!(!html.contains(r#"class="error""#));
     std::fs::remove_dir_all(&root).unwrap();
 }
@@ -920,4 +922,135 @@ fn the_largest_muscles_are_ranked_by_their_peak() {
         vec![("b_N".to_string(), 30.0), ("c_N".to_string(), 20.0)]
     );
     assert_eq!(largest_muscles(&t, 10).len(), 3);
+}
+
+/// Lunge trials as the FDK stage's measures: trial k reaches `peak` deg,
+/// every measure is (k + 1) * 0.1 per degree of flexion plus an offset
+/// of 5 mm or deg (which the offset-free table must cancel).
+fn lunge_measures(peak: f64, k: usize) -> Vec<genu_eval::ClinicalMeasures> {
+    let n = 121;
+    (0..n)
+        .map(|i| {
+            let f = flexion(peak, n, i);
+            let v = 5.0 + 0.1 * (k + 1) as f64 * f;
+            let (mm, rad) = (v * 1e-3, v.to_radians());
+            let pat = genu_eval::Patellar {
+                ml: mm,
+                ap: mm,
+                si: mm,
+                fe: rad,
+                aa: rad,
+                ie: rad,
+            };
+            genu_eval::ClinicalMeasures {
+                tf: genu_eval::Tibiofemoral {
+                    flexion: f.to_radians(),
+                    ml: mm,
+                    ap: mm,
+                    si: mm,
+                    aa: rad,
+                    ie: rad,
+                },
+                pf: pat.clone(),
+                pt: pat,
+            }
+        })
+        .collect()
+}
+
+/// The two evaluation files from `trials`, then the report; returns its
+/// absolute and offset-free table rows as (data-key, cells).
+fn evaluated_report(
+    root: &Path,
+    trials: &[Vec<genu_eval::ClinicalMeasures>],
+) -> (Vec<(String, Vec<String>)>, Vec<(String, Vec<String>)>) {
+    use genu_eval::evaluation as ev;
+    let reference = reference_file(root);
+    let rows = ev::read_reference(&reference).unwrap();
+    std::fs::write(
+        root.join(genu_report::EVALUATION_FILE),
+        ev::to_csv(&ev::evaluate(trials, &rows, 4)),
+    )
+    .unwrap();
+    std::fs::write(
+        root.join(genu_report::OFFSET_FREE_FILE),
+        ev::offset_free_to_csv(&ev::evaluate_offset_free(trials, &rows, 4)),
+    )
+    .unwrap();
+    let html = std::fs::read_to_string(write_report(root, Some(&reference)).unwrap()).unwrap();
+    let keyed = |class: &str| -> Vec<(String, Vec<String>)> {
+        let marker = format!(r#"<tr class="{class}" data-key=""#);
+        let keys = html
+            .split(&marker)
+            .skip(1)
+            .map(|r| r.split('"').next().unwrap().to_string());
+        keys.zip(table_rows(&html, class)).collect()
+    };
+    (keyed("eval"), keyed("offset-free"))
+}
+
+/// Acceptance: one predicted value changed at 45 deg (TF AP of one lunge
+/// where it passes 45 deg) changes that measure's 45 deg entry in both the
+/// absolute and the offset-free table, and no entry of another measure or
+/// condition (ROM aside, which spans the condition means).
+#[test]
+fn one_changed_value_at_45_deg_changes_both_tables_and_nothing_else() {
+    let root = synthetic_results("offset_free", false);
+    let trials = vec![lunge_measures(95.5, 0), lunge_measures(70.5, 1)];
+    let (abs0, free0) = evaluated_report(&root, &trials);
+    let html = std::fs::read_to_string(root.join("report.html")).unwrap();
+    let ev = section(&html, "evaluation");
+    for (id, kind) in [
+        ("evaluation", "plausibility"),
+        ("dynamic_mri", "validation"),
+    ] {
+        assert!(
+            ev.contains(&format!(r##"data-kind="{kind}"><b>"##))
+                && ev.contains(&format!(r##"href="#{id}""##)),
+            "{id} not said to be {kind}"
+        );
+    }
+    assert!(ev.find("evaluation-table") < ev.find("offset-free-table"));
+    // Every measure has its 45, 60 and 90 deg rows in the offset-free table.
+    assert_eq!(free0.len(), MEASURES.len() * 3);
+    let cell = |rows: &[(String, Vec<String>)], key: &str, col: usize| {
+        rows.iter()
+            .find(|(k, _)| k == key)
+            .unwrap_or_else(|| panic!("no row {key}"))
+            .1[col]
+            .clone()
+    };
+    // Cells: joint, measure, unit, condition, then the file's columns:
+    // absolute difference 9; offset-free model change 6, difference 10.
+    let key = "TF_AP_mm_45";
+    // The offset of 5 mm cancels: lunge_a changes 0.1 mm/deg, lunge_b 0.2,
+    // over 25 deg: mean 3.75 mm; the reference changes 0.05 mm/deg: 1.25.
+    assert_eq!(cell(&free0, key, 6), "3.7500");
+    assert_eq!(cell(&free0, key, 10), "2.5000");
+
+    let mut changed = trials.clone();
+    let at = 45f64.to_radians();
+    let k = changed[0]
+        .windows(2)
+        .position(|w| w[0].tf.flexion <= at && w[1].tf.flexion > at)
+        .unwrap();
+    for f in &mut changed[0][k..k + 2] {
+        f.tf.ap += 2e-3;
+    }
+    let (abs1, free1) = evaluated_report(&root, &changed);
+    for (col, before, after) in [(9, &abs0, &abs1), (10, &free0, &free1), (6, &free0, &free1)] {
+        let (b, a) = (cell(before, key, col), cell(after, key, col));
+        let shift: f64 = a.parse::<f64>().unwrap() - b.parse::<f64>().unwrap();
+        // One of two trials moved by 2 mm: the mean by 1 mm.
+        assert!((shift - 1.0).abs() < 1e-3, "{key} column {col}: {b} -> {a}");
+    }
+    for (before, after) in [(&abs0, &abs1), (&free0, &free1)] {
+        assert_eq!(before.len(), after.len());
+        for (b, a) in before.iter().zip(after.iter()) {
+            if b.0 != key && b.0 != "TF_AP_mm_ROM" {
+                assert_eq!(b, a, "{} changed", b.0);
+            }
+        }
+    }
+    std::fs::remove_dir_all(&root).unwrap();
 }
