@@ -874,7 +874,9 @@ fn rms_headline(rows: &[[String; 7]]) -> String {
                     .collect();
                 let lo = v.iter().copied().fold(f64::INFINITY, f64::min);
                 let hi = v.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-                (!v.is_empty()).then(|| format!("{m} {lo:.1}–{hi:.1} {u}"))
+                let (lo, hi) = (format!("{lo:.1}"), format!("{hi:.1}"));
+                let range = if lo == hi { lo } else { format!("{lo}–{hi}") };
+                (!v.is_empty()).then(|| format!("{m} {range} {u}"))
             })
             .collect();
         if !cells.is_empty() {

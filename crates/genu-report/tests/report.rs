@@ -799,6 +799,18 @@ fn fdk_outputs_run_metadata_and_dynamic_mri_render_plots_with_data() {
     );
     // A measure without finite differences shows dashes.
     assert_eq!(rms[10][3..6], ["–", "–", "0"]);
+    // The headline: TF and PF RMS ranges over the conditions (PF IE has a
+    // finite RMS in the elastic condition only).
+    let headline = mri.split(r#"id="mri-headline""#).nth(1).unwrap();
+    let headline = headline.split("</p>").next().unwrap();
+    for part in [
+        "TF ML 0.5–0.6 mm",
+        "AA 0.5–0.6 deg",
+        "; PF ML 0.5–0.6 mm",
+        "IE 0.6 deg.",
+    ] {
+        assert!(headline.contains(part), "{part} not in {headline}");
+    }
     assert!(!section(&html, "dynamic_mri").contains(">inertia</th>"));
     assert_eq!(MRI_CONDITIONS.len(), 3);
     assert_eq!(mri.matches("Not yet computed").count(), 1);
