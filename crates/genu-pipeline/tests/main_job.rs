@@ -105,6 +105,20 @@ fn main_job_writes_every_output_and_the_report_plots_them() {
     // One lunge to 20 deg: the evaluation has its 20 deg rows.
     let ev = std::fs::read_to_string(out.join("evaluation.csv")).expect("evaluation");
     assert!(ev.lines().count() > 10);
+    // A lunge that stops at 20 deg has no change from 20 deg to show: the
+    // offset-free table has its header and no row with a model value.
+    let free = std::fs::read_to_string(out.join(genu_pipeline::main_job::OFFSET_FREE_FILE))
+        .expect("offset-free evaluation");
+    assert!(
+        free.starts_with(genu_eval::evaluation::OFFSET_FREE_CSV_HEADER),
+        "{free}"
+    );
+    let rows: Vec<&str> = free.lines().skip(1).collect();
+    assert!(!rows.is_empty());
+    assert!(
+        rows.iter().all(|r| r.split(',').nth(4) == Some("0")),
+        "{free}"
+    );
     // The report rebuilt from the results alone has the reference points.
     const REFERENCE: &str = "reference mean ± SD";
     assert!(

@@ -963,19 +963,22 @@ fn lunge_measures(peak: f64, k: usize) -> Vec<genu_eval::ClinicalMeasures> {
                     aa: rad,
                     ie: rad,
                 },
-                pf: pat.clone(),
+                pf: pat,
                 pt: pat,
             }
         })
         .collect()
 }
 
+/// Table rows as (data-key, cell texts).
+type KeyedRows = Vec<(String, Vec<String>)>;
+
 /// The two evaluation files from `trials`, then the report; returns its
-/// absolute and offset-free table rows as (data-key, cells).
+/// absolute and offset-free table rows.
 fn evaluated_report(
     root: &Path,
     trials: &[Vec<genu_eval::ClinicalMeasures>],
-) -> (Vec<(String, Vec<String>)>, Vec<(String, Vec<String>)>) {
+) -> (KeyedRows, KeyedRows) {
     use genu_eval::evaluation as ev;
     let reference = reference_file(root);
     let rows = ev::read_reference(&reference).unwrap();
@@ -990,7 +993,7 @@ fn evaluated_report(
     )
     .unwrap();
     let html = std::fs::read_to_string(write_report(root, Some(&reference)).unwrap()).unwrap();
-    let keyed = |class: &str| -> Vec<(String, Vec<String>)> {
+    let keyed = |class: &str| -> KeyedRows {
         let marker = format!(r#"<tr class="{class}" data-key=""#);
         let keys = html
             .split(&marker)
@@ -1025,7 +1028,7 @@ fn one_changed_value_at_45_deg_changes_both_tables_and_nothing_else() {
     assert!(ev.find("evaluation-table") < ev.find("offset-free-table"));
     // Every measure has its 45, 60 and 90 deg rows in the offset-free table.
     assert_eq!(free0.len(), MEASURES.len() * 3);
-    let cell = |rows: &[(String, Vec<String>)], key: &str, col: usize| {
+    let cell = |rows: &KeyedRows, key: &str, col: usize| {
         rows.iter()
             .find(|(k, _)| k == key)
             .unwrap_or_else(|| panic!("no row {key}"))
