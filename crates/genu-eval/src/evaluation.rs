@@ -408,28 +408,44 @@ fn cell(v: f64) -> String {
     }
 }
 
+/// CSV text: the header, then one line per row of cells.
+fn csv_text(header: &str, rows: impl Iterator<Item = Vec<String>>) -> String {
+    let mut s = format!("{header}\n");
+    for r in rows {
+        s.push_str(&r.join(","));
+        s.push('\n');
+    }
+    s
+}
+
 /// The header of [`to_csv`].
 pub const CSV_HEADER: &str = "joint,measure,condition,n_model,model_mean,model_sd,reference_mean,reference_sd,difference,standard_error";
 
 /// The table as CSV text.
 pub fn to_csv(rows: &[EvaluationRow]) -> String {
-    let mut s = format!("{CSV_HEADER}\n");
-    for r in rows {
-        s.push_str(&format!(
-            "{},{},{},{},{},{},{},{},{},{}\n",
-            r.joint,
-            r.measure,
-            r.condition,
-            r.n_model,
-            cell(r.model_mean),
-            cell(r.model_sd),
-            cell(r.reference_mean),
-            cell(r.reference_sd),
-            cell(r.difference),
-            cell(r.standard_error)
-        ));
-    }
-    s
+    csv_text(
+        CSV_HEADER,
+        rows.iter().map(|r| {
+            let mut c = vec![
+                r.joint.clone(),
+                r.measure.clone(),
+                r.condition.to_string(),
+                r.n_model.to_string(),
+            ];
+            c.extend(
+                [
+                    r.model_mean,
+                    r.model_sd,
+                    r.reference_mean,
+                    r.reference_sd,
+                    r.difference,
+                    r.standard_error,
+                ]
+                .map(cell),
+            );
+            c
+        }),
+    )
 }
 
 /// The header of [`offset_free_to_csv`].
@@ -439,24 +455,30 @@ pub const OFFSET_FREE_CSV_HEADER: &str = "joint,measure,condition,base_condition
 /// conditions in degrees, changes in the measure's unit, empty cells where
 /// not defined.
 pub fn offset_free_to_csv(rows: &[OffsetFreeRow]) -> String {
-    let mut s = format!("{OFFSET_FREE_CSV_HEADER}\n");
-    for r in rows {
-        s.push_str(&format!(
-            "{},{},{},{},{},{},{},{},{},{},{}\n",
-            r.joint,
-            r.measure,
-            r.condition,
-            r.base,
-            r.n_model,
-            cell(r.model_change),
-            cell(r.model_change_sd),
-            cell(r.reference_change),
-            cell(r.reference_change_sd_max),
-            cell(r.difference),
-            cell(r.standard_error_max)
-        ));
-    }
-    s
+    csv_text(
+        OFFSET_FREE_CSV_HEADER,
+        rows.iter().map(|r| {
+            let mut c = vec![
+                r.joint.clone(),
+                r.measure.clone(),
+                r.condition.to_string(),
+                r.base.to_string(),
+                r.n_model.to_string(),
+            ];
+            c.extend(
+                [
+                    r.model_change,
+                    r.model_change_sd,
+                    r.reference_change,
+                    r.reference_change_sd_max,
+                    r.difference,
+                    r.standard_error_max,
+                ]
+                .map(cell),
+            );
+            c
+        }),
+    )
 }
 
 #[cfg(test)]
