@@ -580,6 +580,7 @@ fn every_measure_has_a_plot_with_a_model_band_and_the_table_has_every_row() {
         "muscle_forces",
         "fdk_status",
         "dynamic_mri",
+        "fluoroscopy",
     ] {
         assert_eq!(
             section(&html, id).matches("Not yet computed").count(),
@@ -587,7 +588,7 @@ fn every_measure_has_a_plot_with_a_model_band_and_the_table_has_every_row() {
             "{id}"
         );
     }
-    assert_eq!(html.matches("Not yet computed").count(), 7);
+    assert_eq!(html.matches("Not yet computed").count(), 8);
     assert!(!html.contains(r#"class="error""#));
     std::fs::remove_dir_all(&root).unwrap();
 }
