@@ -33,8 +33,22 @@ pub mod signal;
 pub use data::{AnalogData, ForcePlate, MarkerData, PlateGeometry, Vec3};
 pub use error::{IoError, SignalError};
 
-/// Markers from a C3D or TRC file, chosen by extension.
-pub fn read_markers(path: impl AsRef<std::path::Path>) -> Result<MarkerData, IoError> {
+/// What a motion-capture file holds for a trial: markers, and the ground
+/// reactions recorded with them (C3D plates; none for TRC, whose reactions
+/// come from an ExternalLoads file).
+#[derive(Clone, Debug)]
+pub struct Recording {
+    /// Markers in metres, in the file's lab axes.
+    pub markers: MarkerData,
+    /// Ground reaction on the subject per usable plate, in the file's lab axes.
+    pub plates: Vec<ForcePlate>,
+    /// Plates that could not be used, each naming the plate and why.
+    pub plate_errors: Vec<String>,
+}
+
+/// A motion-capture file, its format chosen by extension (.c3d or .trc). A
+/// new marker file format is one more arm here and a reader in this crate.
+pub fn read_recording(path: impl AsRef<std::path::Path>) -> Result<Recording, IoError> {
     let path = path.as_ref();
     match path
         .extension()
@@ -42,12 +56,28 @@ pub fn read_markers(path: impl AsRef<std::path::Path>) -> Result<MarkerData, IoE
         .map(str::to_ascii_lowercase)
         .as_deref()
     {
-        Some("c3d") => Ok(c3d::read_c3d(path)?.markers),
-        Some("trc") => opensim::read_trc(path),
+        Some("c3d") => {
+            let t = c3d::read_c3d(path)?;
+            Ok(Recording {
+                markers: t.markers,
+                plates: t.forces,
+                plate_errors: t.plate_errors,
+            })
+        }
+        Some("trc") => Ok(Recording {
+            markers: opensim::read_trc(path)?,
+            plates: Vec::new(),
+            plate_errors: Vec::new(),
+        }),
         _ => Err(IoError::format(
             path,
             "file name",
             "expected a .c3d or .trc file",
         )),
     }
+}
+
+/// Markers from a C3D or TRC file, chosen by extension.
+pub fn read_markers(path: impl AsRef<std::path::Path>) -> Result<MarkerData, IoError> {
+    Ok(read_recording(path)?.markers)
 }

@@ -408,25 +408,14 @@ pub fn load_trial(
     set: &[MarkerDef],
 ) -> Result<TrialData, MkoError> {
     let file = dir.join(&entry.markers);
-    let is_c3d = file
-        .extension()
-        .and_then(|e| e.to_str())
-        .is_some_and(|e| e.eq_ignore_ascii_case("c3d"));
     let rot = cfg.lab_frame.rotation();
     let zero = genu_io::Vec3::zeros();
-    let (raw, mut plates, plate_errors) = if is_c3d {
-        let t = genu_io::c3d::read_c3d(&file)?;
-        (
-            t.markers,
-            t.forces
-                .iter()
-                .map(|p| p.transformed(&rot, &zero))
-                .collect(),
-            t.plate_errors,
-        )
-    } else {
-        (genu_io::read_markers(&file)?, Vec::new(), Vec::new())
-    };
+    let genu_io::Recording {
+        markers: raw,
+        plates,
+        plate_errors,
+    } = genu_io::read_recording(&file)?;
+    let mut plates: Vec<_> = plates.iter().map(|p| p.transformed(&rot, &zero)).collect();
     if let Some(xml) = &entry.external_loads {
         let (_, p) = genu_io::opensim::read_external_loads_with_data(dir.join(xml))?;
         plates.extend(p);
