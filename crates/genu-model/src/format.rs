@@ -8,21 +8,40 @@ use crate::mesh::TriangleMesh;
 use crate::model::{Model, ModelError};
 use crate::osim::Imported;
 
+/// Name of the model file in a model folder.
 pub const MODEL_FILE: &str = "model.toml";
 
+/// Why a model folder could not be read or written.
 #[derive(Debug, thiserror::Error)]
 pub enum FormatError {
+    /// A file cannot be read or written.
     #[error("{file}: cannot read or write: {source}")]
     Io {
+        /// The file.
         file: PathBuf,
+        /// The underlying I/O error.
         source: std::io::Error,
     },
+    /// `model.toml` is not valid TOML, does not match the model format, or has unknown keys.
     #[error("{file}: {message}")]
-    Parse { file: PathBuf, message: String },
+    Parse {
+        /// The file.
+        file: PathBuf,
+        /// What the parser reports.
+        message: String,
+    },
+    /// The model is read but inconsistent.
     #[error("{file}: {source}")]
-    Model { file: PathBuf, source: ModelError },
+    Model {
+        /// The file.
+        file: PathBuf,
+        /// The inconsistency.
+        source: ModelError,
+    },
+    /// The model cannot be turned into TOML (a value TOML cannot hold).
     #[error("cannot write the model: {0}")]
     Serialise(String),
+    /// A mesh file of the folder cannot be read.
     #[error(transparent)]
     Mesh(#[from] crate::mesh::MeshError),
 }

@@ -8,35 +8,47 @@ use serde::{Deserialize, Serialize};
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "type", rename_all = "snake_case")]
 pub enum Function {
+    /// `value` whatever the coordinate.
     Constant {
+        /// The constant value.
         value: f64,
     },
     /// `slope * x + intercept`.
     Linear {
+        /// Slope (output unit per coordinate unit).
         slope: f64,
+        /// Value at x = 0.
         intercept: f64,
     },
     /// OpenSim's SimmSpline: the Forsythe-Malcolm-Moler cubic spline (end
     /// third derivatives from divided differences), linear beyond the ends.
     SimmSpline {
+        /// Knot abscissae (coordinate values), strictly increasing.
         x: Vec<f64>,
+        /// Values at the knots.
         y: Vec<f64>,
+        /// Per-interval coefficients, computed by [`Function::prepare`].
         #[serde(skip)]
         coefficients: SplineCoefficients,
     },
     /// Straight segments between the points, extended linearly with the end slopes.
     PiecewiseLinear {
+        /// Knot abscissae, strictly increasing.
         x: Vec<f64>,
+        /// Values at the knots.
         y: Vec<f64>,
     },
     /// `scale * function(x)`.
     Multiplier {
+        /// The factor.
         scale: f64,
+        /// The function scaled.
         function: Box<Function>,
     },
     /// Polynomial with coefficients in order of decreasing power (OpenSim's
     /// PolynomialFunction).
     Polynomial {
+        /// Coefficients, highest power first.
         coefficients: Vec<f64>,
     },
 }
@@ -52,24 +64,37 @@ pub struct SplineCoefficients {
 /// Why a function definition is unusable.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum FunctionError {
+    /// The x and y lists differ in length.
     #[error("{kind}: x has {nx} values but y has {ny}")]
     MismatchedLengths {
+        /// Function type (e.g. "SimmSpline").
         kind: &'static str,
+        /// Number of x values.
         nx: usize,
+        /// Number of y values.
         ny: usize,
     },
+    /// Fewer points than the function type needs.
     #[error("{kind}: needs at least {min} points, has {n}")]
     TooFewPoints {
+        /// Function type.
         kind: &'static str,
+        /// Points needed.
         min: usize,
+        /// Points given.
         n: usize,
     },
+    /// The knot abscissae do not increase strictly.
     #[error("{kind}: x values must increase strictly (x[{index}] = {value})")]
     NotIncreasing {
+        /// Function type.
         kind: &'static str,
+        /// Index of the first x value not above its predecessor.
         index: usize,
+        /// That x value.
         value: f64,
     },
+    /// A polynomial without coefficients.
     #[error("polynomial has no coefficients")]
     EmptyPolynomial,
 }

@@ -7,19 +7,31 @@ use nalgebra::Point3;
 /// An indexed triangle mesh (vertices in metres, in the frame of its body).
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct TriangleMesh {
+    /// Vertex positions (m).
     pub vertices: Vec<Point3<f64>>,
+    /// Vertex indices of each triangle, corners in the file's order.
     pub triangles: Vec<[u32; 3]>,
 }
 
+/// Why a mesh file could not be read.
 #[derive(Debug, thiserror::Error)]
 pub enum MeshError {
+    /// The file cannot be read.
     #[error("{file}: cannot read: {source}")]
     Io {
+        /// The file.
         file: String,
+        /// The underlying I/O error.
         source: std::io::Error,
     },
+    /// The file is not a well-formed STL.
     #[error("{file}: {message}")]
-    Format { file: String, message: String },
+    Format {
+        /// The file.
+        file: String,
+        /// What is malformed.
+        message: String,
+    },
 }
 
 impl TriangleMesh {
@@ -35,6 +47,7 @@ impl TriangleMesh {
         })
     }
 
+    /// Parses STL bytes (binary or ASCII); the error says what is malformed.
     pub fn from_stl_bytes(bytes: &[u8]) -> Result<TriangleMesh, String> {
         let corners = if is_binary(bytes) {
             binary_corners(bytes)?

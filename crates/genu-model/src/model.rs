@@ -18,16 +18,20 @@ pub type CoordId = usize;
 /// angles (rad), as OpenSim's PhysicalOffsetFrame.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
 pub struct Offset {
+    /// Translation of the frame's origin in the body frame (m).
     pub translation: [f64; 3],
+    /// Body-fixed X-Y-Z rotation angles of the frame relative to the body (rad).
     pub orientation: [f64; 3],
 }
 
 impl Offset {
+    /// No translation, no rotation: the body frame itself.
     pub const IDENTITY: Offset = Offset {
         translation: [0.0; 3],
         orientation: [0.0; 3],
     };
 
+    /// The frame's pose in its body: x_body = R x_frame + t.
     pub fn isometry(&self) -> Isometry3<f64> {
         Isometry3::from_parts(
             Translation3::from(Vector3::from(self.translation)),
@@ -64,14 +68,18 @@ pub fn xyz_angles(r: &Rotation3<f64>) -> [f64; 3] {
 /// A frame attached to a body.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct BodyFrame {
+    /// Name of the body the frame is fixed in.
     pub body: String,
+    /// Pose of the frame in that body.
     #[serde(flatten)]
     pub offset: Offset,
+    /// Index of `body`, resolved by `Model::finish` (0 until then).
     #[serde(skip)]
     pub body_id: BodyId,
 }
 
 impl BodyFrame {
+    /// A frame in the body named `body` (its index resolved later by `Model::finish`).
     pub fn new(body: &str, offset: Offset) -> BodyFrame {
         BodyFrame {
             body: body.to_string(),
@@ -97,13 +105,18 @@ pub struct NamedFrame {
 /// centre of mass in the body frame [Ixx, Iyy, Izz, Ixy, Ixz, Iyz] (kg m^2).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Body {
+    /// Unique body name (OpenSim's).
     pub name: String,
+    /// Mass (kg).
     pub mass: f64,
+    /// Centre of mass in the body frame (m).
     pub mass_center: [f64; 3],
+    /// Inertia about the centre of mass in the body frame, [Ixx, Iyy, Izz, Ixy, Ixz, Iyz] (kg m^2).
     pub inertia: [f64; 6],
 }
 
 impl Body {
+    /// The symmetric 3x3 inertia tensor about the centre of mass, in the body frame (kg m^2).
     pub fn inertia_matrix(&self) -> Matrix3<f64> {
         let i = self.inertia;
         Matrix3::new(i[0], i[3], i[4], i[3], i[1], i[5], i[4], i[5], i[2])
@@ -114,21 +127,29 @@ impl Body {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum MotionType {
+    /// An angle (rad).
     Rotational,
+    /// A length (m).
     Translational,
 }
 
 /// A generalised coordinate.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Coordinate {
+    /// Unique coordinate name (OpenSim's, e.g. `knee_flex_r`).
     pub name: String,
     /// The joint whose transform it drives.
     pub joint: String,
+    /// Whether values are angles (rad) or lengths (m).
     pub motion: MotionType,
+    /// Value of the default pose (rad or m).
     pub default_value: f64,
+    /// Allowed range [min, max] (rad or m).
     pub range: [f64; 2],
+    /// Whether the value is kept within `range`.
     #[serde(default)]
     pub clamped: bool,
+    /// Whether the value is held at `default_value`.
     #[serde(default)]
     pub locked: bool,
 }
@@ -138,11 +159,14 @@ pub struct Coordinate {
 /// displacement (m) along it.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct TransformAxis {
+    /// The axis, in the joint's parent frame for translations and body-fixed for rotations.
     pub axis: [f64; 3],
     /// The driving coordinate; none for a constant axis.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub coordinate: Option<String>,
+    /// The angle (rad) or displacement (m) as a function of the coordinate's value.
     pub function: Function,
+    /// Index of `coordinate`, resolved by `Model::finish`.
     #[serde(skip)]
     pub coord_id: Option<CoordId>,
 }
@@ -154,8 +178,10 @@ pub enum JointKind {
     /// OpenSim CustomJoint: rotations 1..3 applied body-fixed in order, then
     /// translations 4..6 along the parent-frame axes.
     Custom {
+        /// The six transform axes: three rotations, then three translations.
         axes: Vec<TransformAxis>,
     },
+    /// No relative motion: the child frame coincides with the parent frame.
     Weld,
 }
 
@@ -163,9 +189,13 @@ pub enum JointKind {
 /// parent's `parent_frame` by the joint transform.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Joint {
+    /// Unique joint name (OpenSim's, e.g. `knee_r`).
     pub name: String,
+    /// The frame in the parent body the joint moves from.
     pub parent_frame: BodyFrame,
+    /// The frame in the child body that is moved by the joint transform.
     pub child_frame: BodyFrame,
+    /// The joint's type and transform axes.
     #[serde(flatten)]
     pub kind: JointKind,
 }
@@ -173,11 +203,16 @@ pub struct Joint {
 /// A marker fixed in a body (m).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Marker {
+    /// Unique marker name as in the trials' files.
     pub name: String,
+    /// Name of the body the marker is fixed in.
     pub body: String,
+    /// Position in the body frame (m).
     pub location: [f64; 3],
+    /// Whether marker placement after scaling keeps the model's location (OpenSim's `fixed`).
     #[serde(default)]
     pub fixed: bool,
+    /// Index of `body`, resolved by `Model::finish`.
     #[serde(skip)]
     pub body_id: BodyId,
 }
@@ -186,18 +221,28 @@ pub struct Marker {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "shape", rename_all = "snake_case")]
 pub enum WrapShape {
+    /// An ellipsoid centred at the frame's origin, axes along the frame's axes.
     Ellipsoid {
+        /// Semi-axis lengths along x, y and z (m).
         dimensions: [f64; 3],
     },
+    /// A cylinder along the frame's z axis, centred at its origin.
     Cylinder {
+        /// Radius (m).
         radius: f64,
+        /// Length along the axis (m).
         length: f64,
     },
+    /// A sphere centred at the frame's origin.
     Sphere {
+        /// Radius (m).
         radius: f64,
     },
+    /// A torus about the frame's z axis, centred at its origin.
     Torus {
+        /// Inner radius (m, OpenSim WrapTorus's inner_radius).
         inner_radius: f64,
+        /// Outer radius (m, OpenSim WrapTorus's outer_radius).
         outer_radius: f64,
     },
 }
@@ -206,11 +251,16 @@ pub enum WrapShape {
 /// ("all", "x", "-x", "y", ...), as in OpenSim.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct WrapObject {
+    /// Unique wrap object name; paths refer to it.
     pub name: String,
+    /// The body and the surface's frame in it.
     pub frame: BodyFrame,
+    /// The surface.
     #[serde(flatten)]
     pub shape: WrapShape,
+    /// The side the path is kept on: "all", "x", "-x", "y", "-y", "z" or "-z".
     pub quadrant: String,
+    /// Whether paths wrap over it (inactive objects are ignored).
     #[serde(default = "yes")]
     pub active: bool,
 }
@@ -226,31 +276,44 @@ fn yes() -> bool {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "type", rename_all = "snake_case")]
 pub enum PathPointKind {
+    /// Fixed in its body at `location`.
     Fixed,
     /// Active only while `coordinate` is within `range` (OpenSim ConditionalPathPoint).
     Conditional {
+        /// Name of the coordinate that switches the point on.
         coordinate: String,
+        /// Range [min, max] of the coordinate (rad or m) in which the point is used.
         range: [f64; 2],
+        /// Index of `coordinate`, resolved by `Model::finish`.
         #[serde(skip)]
         coord_id: CoordId,
     },
     /// Location components are functions of coordinates (OpenSim MovingPathPoint);
     /// a missing component keeps `location`'s value.
     Moving {
+        /// The x component (m) as a function of the named coordinate.
         x: Option<(String, Function)>,
+        /// The y component (m) as a function of the named coordinate.
         y: Option<(String, Function)>,
+        /// The z component (m) as a function of the named coordinate.
         z: Option<(String, Function)>,
+        /// Indices of the three coordinates, resolved by `Model::finish`.
         #[serde(skip)]
         coord_ids: [Option<CoordId>; 3],
     },
 }
 
+/// A point of a geometry path: fixed, conditional or moving in its body.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct PathPoint {
+    /// Name of the body the point is in.
     pub body: String,
+    /// Position in the body frame (m); for a moving point, the value of components without a function.
     pub location: [f64; 3],
+    /// Fixed, conditional or moving.
     #[serde(flatten)]
     pub kind: PathPointKind,
+    /// Index of `body`, resolved by `Model::finish`.
     #[serde(skip)]
     pub body_id: BodyId,
 }
@@ -259,10 +322,14 @@ pub struct PathPoint {
 /// inclusive, as OpenSim; None for the whole path).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct PathWrap {
+    /// Name of the wrap object.
     pub wrap_object: String,
+    /// OpenSim's wrap method for ellipsoids: "hybrid" (or empty), "midpoint" or "axial".
     pub method: String,
+    /// First and last path point (1-based, inclusive) between which it wraps; None for the whole path.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub range: Option<[i32; 2]>,
+    /// Index of `wrap_object` in `Model::wrap_objects`, resolved by `Model::finish`.
     #[serde(skip)]
     pub wrap_id: usize,
 }
@@ -270,7 +337,9 @@ pub struct PathWrap {
 /// A path through points, wrapping over wrap objects in the order given.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct GeometryPath {
+    /// The path points, origin to insertion.
     pub points: Vec<PathPoint>,
+    /// The wrap objects the path may wrap over, applied in this order.
     #[serde(default)]
     pub wraps: Vec<PathWrap>,
 }
@@ -278,13 +347,19 @@ pub struct GeometryPath {
 /// A Hill-type muscle-tendon unit (Millard 2012 parameters, SI).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Muscle {
+    /// Unique muscle name (OpenSim's, e.g. `vasmed_r`).
     pub name: String,
+    /// Maximum isometric force (N).
     pub max_isometric_force: f64,
+    /// Optimal fibre length (m).
     pub optimal_fiber_length: f64,
+    /// Tendon slack length (m).
     pub tendon_slack_length: f64,
+    /// Pennation angle at optimal fibre length (rad).
     pub pennation_angle_at_optimal: f64,
     /// Maximum contraction velocity in optimal fibre lengths per second.
     pub max_contraction_velocity: f64,
+    /// The muscle-tendon path, origin to insertion.
     pub path: GeometryPath,
 }
 
@@ -306,6 +381,7 @@ fn is_default_ligament_law(law: &str) -> bool {
 /// other laws go in `parameters` (genu_tissue's ligament laws say which).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Ligament {
+    /// Unique bundle name (OpenSim-JAM's, e.g. `ACLam1`).
     pub name: String,
     /// The force law by name (genu_tissue knows which); default
     /// [`DEFAULT_LIGAMENT_LAW`].
@@ -314,34 +390,46 @@ pub struct Ligament {
         skip_serializing_if = "is_default_ligament_law"
     )]
     pub law: String,
+    /// Blankevoort stiffness (N per unit strain).
     pub linear_stiffness: f64,
+    /// Slack length: the length at which the bundle starts to carry force (m).
     pub slack_length: f64,
+    /// Strain at which the toe region turns linear (dimensionless).
     pub transition_strain: f64,
     /// Normalised damping (OpenSim-JAM's damping_coefficient, N s per unit strain rate).
     pub damping_coefficient: f64,
     /// Parameters of a law other than Blankevoort's, by name (SI units).
     #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
     pub parameters: BTreeMap<String, f64>,
+    /// The bundle's path, origin to insertion.
     pub path: GeometryPath,
 }
 
 /// A cartilage or implant surface for elastic-foundation contact.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ContactMesh {
+    /// Unique mesh name; contact pairs refer to it.
     pub name: String,
+    /// The body and the mesh's frame in it.
     pub frame: BodyFrame,
     /// Mesh file (binary STL, metres, in `frame`), relative to the model folder.
     pub mesh_file: String,
+    /// Elastic modulus of the layer (Pa).
     pub elastic_modulus: f64,
+    /// Poisson's ratio of the layer (dimensionless).
     pub poissons_ratio: f64,
     /// Uniform thickness (m), used unless a variable thickness is computed
     /// from `back_mesh_file`.
     pub thickness: f64,
+    /// Whether the thickness per triangle is measured to `back_mesh_file` rather than uniform.
     #[serde(default)]
     pub use_variable_thickness: bool,
+    /// The bone (back) surface under the cartilage, relative to the model folder.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub back_mesh_file: Option<String>,
+    /// Lower bound of the variable thickness (m).
     pub min_thickness: f64,
+    /// Upper bound of the variable thickness (m).
     pub max_thickness: f64,
 }
 
@@ -372,16 +460,25 @@ pub struct ContactSplit {
 /// loads are one contact site named after the pair, or two with `split`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ContactPair {
+    /// Unique pair name; names its contact site unless `split` names two.
     pub name: String,
+    /// Name of the mesh whose triangles are cast.
     pub casting: String,
+    /// Name of the mesh they are tested against.
     pub target: String,
+    /// Least distance along a casting triangle's normal searched for the target (m; OpenSim-JAM's min_proximity).
     pub min_proximity: f64,
+    /// Greatest such distance (m; OpenSim-JAM's max_proximity).
     pub max_proximity: f64,
+    /// The pressure-depth law.
     pub formulation: ContactFormulation,
+    /// The plane dividing the pair into two contact sites, if any.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub split: Option<ContactSplit>,
+    /// Index of `casting` in `Model::contact_meshes`, resolved by `Model::finish`.
     #[serde(skip)]
     pub casting_id: usize,
+    /// Index of `target` in `Model::contact_meshes`, resolved by `Model::finish`.
     #[serde(skip)]
     pub target_id: usize,
 }
@@ -389,11 +486,17 @@ pub struct ContactPair {
 /// A linear spring-damper on a coordinate (OpenSim SpringGeneralizedForce).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct CoordinateSpring {
+    /// Unique spring name.
     pub name: String,
+    /// Name of the coordinate it acts on.
     pub coordinate: String,
+    /// Stiffness (N m/rad for a rotational coordinate, N/m for a translational one).
     pub stiffness: f64,
+    /// Coordinate value at which the spring is relaxed (rad or m).
     pub rest_length: f64,
+    /// Damping (N m s/rad or N s/m).
     pub viscosity: f64,
+    /// Index of `coordinate`, resolved by `Model::finish`.
     #[serde(skip)]
     pub coord_id: CoordId,
 }
@@ -401,27 +504,38 @@ pub struct CoordinateSpring {
 /// A complete model.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Model {
+    /// Model name.
     pub name: String,
+    /// Gravity in the ground frame (m/s^2).
     pub gravity: [f64; 3],
+    /// Authors and sources, as the file gives them.
     #[serde(default)]
     pub credits: String,
     /// Bodies; the first is ground.
     pub bodies: Vec<Body>,
     /// Joints, each parent before its children.
     pub joints: Vec<Joint>,
+    /// Generalised coordinates, in the order of every coordinate vector q.
     pub coordinates: Vec<Coordinate>,
+    /// Markers fixed in bodies.
     #[serde(default)]
     pub markers: Vec<Marker>,
+    /// Wrap surfaces fixed in bodies.
     #[serde(default)]
     pub wrap_objects: Vec<WrapObject>,
+    /// Muscle-tendon units.
     #[serde(default)]
     pub muscles: Vec<Muscle>,
+    /// Ligament bundles.
     #[serde(default)]
     pub ligaments: Vec<Ligament>,
+    /// Cartilage and implant surfaces.
     #[serde(default)]
     pub contact_meshes: Vec<ContactMesh>,
+    /// Mesh pairs in contact.
     #[serde(default)]
     pub contact_pairs: Vec<ContactPair>,
+    /// Spring-dampers on coordinates.
     #[serde(default)]
     pub coordinate_springs: Vec<CoordinateSpring>,
     /// Named frames fixed in bodies (see [`NamedFrame`]).
@@ -431,6 +545,7 @@ pub struct Model {
     /// derived at import, see `genu_kinematics::anatomy`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub knee: Option<Knee>,
+    /// Name lookups and tree structure, built by `Model::finish`.
     #[serde(skip)]
     pub index: Index,
 }
@@ -439,7 +554,9 @@ pub struct Model {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Side {
+    /// The right leg.
     Right,
+    /// The left leg.
     Left,
 }
 
@@ -456,9 +573,13 @@ impl Side {
 /// A named anatomical point in a body, with the rule that placed it.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Landmark {
+    /// Landmark name.
     pub name: String,
+    /// Name of the body it is fixed in.
     pub body: String,
+    /// Position in the body frame (m).
     pub location: [f64; 3],
+    /// How the landmark was placed (e.g. the mean of named attachment points).
     pub rule: String,
 }
 
@@ -466,6 +587,7 @@ pub struct Landmark {
 /// between the mean tibial and the mean patellar attachment of `bundles`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct PatellarTendon {
+    /// Names of the ligament bundles that make the tendon.
     pub bundles: Vec<String>,
     /// Mean attachment on the tibia, in the tibia body frame (m).
     pub tibia_point: [f64; 3],
@@ -482,13 +604,21 @@ pub struct PatellarTendon {
 /// clinical measures turn z into "lateral" with `side.lateral_sign()`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Knee {
+    /// Which leg the knee is on.
     pub side: Side,
+    /// Name of the tibiofemoral joint (femur to tibia).
     pub tibiofemoral_joint: String,
+    /// Name of the patellofemoral joint (femur to patella).
     pub patellofemoral_joint: String,
+    /// Femoral anatomical frame.
     pub femur: BodyFrame,
+    /// Tibial anatomical frame.
     pub tibia: BodyFrame,
+    /// Patellar anatomical frame.
     pub patella: BodyFrame,
+    /// Anatomical points the frames were built from.
     pub landmarks: Vec<Landmark>,
+    /// The rigid patellar tendon of the 11-DOF knee.
     pub patellar_tendon: PatellarTendon,
     /// Named model frames ([`NamedFrame`]) that replace the derived
     /// `femur`, `tibia` or `patella` frame when the model is loaded, e.g.
@@ -504,12 +634,19 @@ pub struct Knee {
 /// Name lookups and the tree structure, derived by `Model::finish`.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct Index {
+    /// Body index by name.
     pub bodies: HashMap<String, BodyId>,
+    /// Coordinate index by name.
     pub coordinates: HashMap<String, CoordId>,
+    /// Marker index by name.
     pub markers: HashMap<String, usize>,
+    /// Muscle index by name.
     pub muscles: HashMap<String, usize>,
+    /// Ligament index by name.
     pub ligaments: HashMap<String, usize>,
+    /// Wrap object index by name.
     pub wrap_objects: HashMap<String, usize>,
+    /// Joint index by name.
     pub joints: HashMap<String, usize>,
     /// For each body, the joint that moves it (None for ground).
     pub joint_of_body: Vec<Option<usize>>,
@@ -520,29 +657,57 @@ pub struct Index {
 /// Why a model is inconsistent.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum ModelError {
+    /// A component names another that the model does not have.
     #[error("{what} '{owner}' refers to unknown {kind} '{name}'")]
     Unknown {
+        /// Kind of the component that refers (e.g. "marker").
         what: &'static str,
+        /// Name of that component.
         owner: String,
+        /// Kind of the missing component (e.g. "body").
         kind: &'static str,
+        /// The missing name.
         name: String,
     },
+    /// Two components of one kind share a name.
     #[error("duplicate {kind} name '{name}'")]
-    Duplicate { kind: &'static str, name: String },
+    Duplicate {
+        /// Kind of component (e.g. "body").
+        kind: &'static str,
+        /// The name given twice.
+        name: String,
+    },
+    /// The joint tree is broken (a closed loop, a parent not connected to
+    /// ground) or a custom joint has not six transform axes.
     #[error("joint '{joint}': {message}")]
-    Joint { joint: String, message: String },
+    Joint {
+        /// Name of the joint.
+        joint: String,
+        /// What is wrong with it.
+        message: String,
+    },
+    /// A body that no joint connects to the tree.
     #[error("body '{body}' is moved by no joint")]
-    Unattached { body: String },
+    Unattached {
+        /// Name of the body.
+        body: String,
+    },
+    /// A function of the model (a joint axis or a moving path point) is invalid.
     #[error("function of {owner}: {source}")]
     Function {
+        /// The component the function belongs to.
         owner: String,
+        /// What is wrong with the function.
         source: FunctionError,
     },
     /// A value without physical sense (NaN, a negative mass, an inverted range).
     #[error("{component}: {field} {message}")]
     Invalid {
+        /// Name of the component.
         component: String,
+        /// The offending field.
         field: String,
+        /// What is wrong with its value.
         message: String,
     },
 }
@@ -803,9 +968,11 @@ impl Model {
         Ok(self)
     }
 
+    /// Index of the body named `name`, if any.
     pub fn body(&self, name: &str) -> Option<BodyId> {
         self.index.bodies.get(name).copied()
     }
+    /// Index of the coordinate named `name`, if any.
     pub fn coordinate(&self, name: &str) -> Option<CoordId> {
         self.index.coordinates.get(name).copied()
     }
@@ -813,6 +980,7 @@ impl Model {
     pub fn default_coordinates(&self) -> Vec<f64> {
         self.coordinates.iter().map(|c| c.default_value).collect()
     }
+    /// Sum of the body masses (kg).
     pub fn total_mass(&self) -> f64 {
         self.bodies.iter().map(|b| b.mass).sum()
     }

@@ -16,31 +16,54 @@ use crate::xml::{self, Element};
 /// Why an `.osim` file could not be imported.
 #[derive(Debug, thiserror::Error)]
 pub enum ImportError {
+    /// The file cannot be read.
     #[error("{file}: cannot read: {source}")]
     Io {
+        /// The `.osim` file.
         file: PathBuf,
+        /// The underlying I/O error.
         source: std::io::Error,
     },
+    /// The file is not well-formed XML.
     #[error("{file}:{line}: {message}")]
     Xml {
+        /// The `.osim` file.
         file: PathBuf,
+        /// Line of the error (1-based).
         line: usize,
+        /// What the XML reader reports.
         message: String,
     },
+    /// An element is malformed or unsupported where the kinematics needs it.
     #[error("{file}:{line}: {element}: {message}")]
     Element {
+        /// The `.osim` file.
         file: PathBuf,
+        /// Line of the element's start tag (1-based).
         line: usize,
+        /// The element's tag and name.
         element: String,
+        /// What is wrong with it.
         message: String,
     },
+    /// The imported model is inconsistent.
     #[error("{file}: {source}")]
-    Model { file: PathBuf, source: ModelError },
+    Model {
+        /// The `.osim` file.
+        file: PathBuf,
+        /// The inconsistency.
+        source: ModelError,
+    },
+    /// A contact mesh's file is not found beside the model.
     #[error("{file}: contact mesh '{mesh}' names the mesh file '{mesh_file}', which is not in {searched}")]
     MissingContactMesh {
+        /// The `.osim` file.
         file: PathBuf,
+        /// Name of the contact mesh.
         mesh: String,
+        /// The mesh file it names.
         mesh_file: String,
+        /// The folder searched.
         searched: String,
     },
 }
@@ -48,9 +71,11 @@ pub enum ImportError {
 /// The imported model, the files it needs, and what was left out.
 #[derive(Debug)]
 pub struct Imported {
+    /// The model, finished (names resolved).
     pub model: Model,
     /// Mesh files named by contact meshes, as found on disk (name in model -> path).
     pub mesh_files: Vec<(String, PathBuf)>,
+    /// Components left out or changed by the import, one message each.
     pub warnings: Vec<String>,
 }
 

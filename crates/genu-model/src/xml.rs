@@ -8,17 +8,24 @@ use quick_xml::Reader;
 /// line where its start tag stands (1-based).
 #[derive(Debug, Clone)]
 pub struct Element {
+    /// Element tag.
     pub tag: String,
+    /// Value of the `name` attribute, if any.
     pub name: Option<String>,
+    /// Text content (untrimmed; see `child_text`).
     pub text: String,
+    /// Child elements in document order.
     pub children: Vec<Element>,
+    /// Line of the start tag (1-based).
     pub line: usize,
 }
 
 /// Why an XML document could not be read.
 #[derive(Debug, Clone, PartialEq)]
 pub struct XmlError {
+    /// Line of the error (1-based).
     pub line: usize,
+    /// What the reader reports.
     pub message: String,
 }
 
