@@ -9,11 +9,13 @@ pub type Vec3 = nalgebra::Vector3<f64>;
 /// gives such a marker weight 0 in that frame.
 #[derive(Clone, Debug, PartialEq)]
 pub struct MarkerData {
+    /// Marker labels, in column order.
     pub names: Vec<String>,
     /// Frames per second.
     pub rate: f64,
     /// Time of each frame (s).
     pub times: Vec<f64>,
+    /// `frames[f][m]`: position of marker `m` at frame `f` (m, lab frame), `None` where missing.
     pub frames: Vec<Vec<Option<Vec3>>>,
 }
 
@@ -28,9 +30,11 @@ impl MarkerData {
             frames: vec![vec![None; n]; n_frames],
         }
     }
+    /// Number of frames.
     pub fn n_frames(&self) -> usize {
         self.frames.len()
     }
+    /// Number of markers.
     pub fn n_markers(&self) -> usize {
         self.names.len()
     }
@@ -78,7 +82,9 @@ impl MarkerData {
 /// in the units the file gives per channel (`units`, e.g. "N", "Nmm", "V").
 #[derive(Clone, Debug, PartialEq)]
 pub struct AnalogData {
+    /// Channel labels.
     pub names: Vec<String>,
+    /// Unit of each channel as the file gives it (e.g. "N", "Nmm", "V").
     pub units: Vec<String>,
     /// Samples per second.
     pub rate: f64,
@@ -87,9 +93,11 @@ pub struct AnalogData {
 }
 
 impl AnalogData {
+    /// Number of samples per channel.
     pub fn n_samples(&self) -> usize {
         self.samples.first().map_or(0, Vec::len)
     }
+    /// Index of a channel by its exact label.
     pub fn index(&self, name: &str) -> Option<usize> {
         self.names.iter().position(|n| n == name)
     }
@@ -181,13 +189,17 @@ impl PlateGeometry {
 /// is held (see [`crate::signal::guard_cop`]).
 #[derive(Clone, Debug, PartialEq)]
 pub struct ForcePlate {
+    /// Plate name: "FP1", "FP2", ... for C3D plates, the ExternalForce's name for OpenSim loads.
     pub name: String,
     /// Samples per second.
     pub rate: f64,
     /// Time of each sample (s).
     pub times: Vec<f64>,
+    /// Force on the subject per sample (N, lab frame).
     pub force: Vec<Vec3>,
+    /// Centre of pressure per sample (m, lab frame, on the surface).
     pub cop: Vec<Vec3>,
+    /// Free moment on the subject per sample (N m, lab frame, along `up`).
     pub free_moment: Vec<Vec3>,
     /// Upward unit normal of the plate surface in the lab.
     pub up: Vec3,
@@ -198,6 +210,7 @@ pub struct ForcePlate {
 }
 
 impl ForcePlate {
+    /// Number of samples.
     pub fn n_samples(&self) -> usize {
         self.force.len()
     }

@@ -22,6 +22,8 @@
 //! # let _ = grf; Ok(()) }
 //! ```
 
+#![warn(missing_docs)]
+
 pub mod c3d;
 pub mod check;
 pub mod csv;

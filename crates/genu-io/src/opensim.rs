@@ -225,12 +225,14 @@ pub struct Table {
     pub in_degrees: Option<bool>,
     /// Column labels after the time column.
     pub labels: Vec<String>,
+    /// Time of each row (s).
     pub time: Vec<f64>,
     /// `rows[r][c]` for label `c`.
     pub rows: Vec<Vec<f64>>,
 }
 
 impl Table {
+    /// An empty table named `name` with the given column labels.
     pub fn new(name: &str, labels: Vec<String>, in_degrees: Option<bool>) -> Self {
         Table {
             name: name.to_string(),
@@ -241,6 +243,7 @@ impl Table {
             rows: Vec::new(),
         }
     }
+    /// Index of a column by its exact label.
     pub fn index(&self, label: &str) -> Option<usize> {
         self.labels.iter().position(|l| l == label)
     }
@@ -459,24 +462,34 @@ pub fn write_sto(path: impl AsRef<Path>, table: &Table) -> Result<(), IoError> {
 /// One `<ExternalForce>` of an ExternalLoads file.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct ExternalForce {
+    /// Name of the force.
     pub name: String,
+    /// Body the force acts on (e.g. "calcn_r").
     pub applied_to_body: String,
+    /// Frame the force vector is expressed in (usually "ground").
     pub force_expressed_in_body: String,
+    /// Frame the point of application is expressed in (usually "ground").
     pub point_expressed_in_body: String,
     /// Column prefix of the force (e.g. "ground_force_1_v" for _vx _vy _vz).
     pub force_identifier: String,
+    /// Column prefix of the point of application (e.g. "ground_force_1_p" for _px _py _pz).
     pub point_identifier: String,
+    /// Column prefix of the torque (e.g. "ground_torque_1_" for _x _y _z).
     pub torque_identifier: String,
+    /// The force's own data source, if named (OpenSim's data_source_name).
     pub data_source_name: Option<String>,
 }
 
 /// An OpenSim ExternalLoads file.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct ExternalLoads {
+    /// The forces, in file order.
     pub forces: Vec<ExternalForce>,
     /// The data file as written in the XML (relative to the XML's folder unless absolute).
     pub datafile: Option<String>,
+    /// OpenSim's external_loads_model_kinematics_file, as written (not read by genu).
     pub external_loads_model_kinematics_file: Option<String>,
+    /// OpenSim's lowpass_cutoff_frequency_for_load_kinematics (Hz), as written.
     pub lowpass_cutoff_frequency_for_load_kinematics: Option<f64>,
 }
 

@@ -7,7 +7,9 @@ use crate::{ForcePlate, MarkerData, SignalError, Vec3};
 /// A second-order section, `a[0] == 1`.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Biquad {
+    /// Numerator coefficients b0, b1, b2.
     pub b: [f64; 3],
+    /// Denominator coefficients a0 (= 1), a1, a2: y[n] = b0 x[n] + b1 x[n-1] + b2 x[n-2] - a1 y[n-1] - a2 y[n-2].
     pub a: [f64; 3],
 }
 
@@ -108,8 +110,11 @@ pub fn lowpass_gain(f_hz: f64, cutoff_hz: f64, rate_hz: f64) -> f64 {
 /// The kinds of signal a trial carries, each with its own cut-off.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum SignalKind {
+    /// Marker trajectories.
     Markers,
+    /// Generalised coordinates.
     Coordinates,
+    /// Forces and moments.
     Forces,
 }
 
@@ -118,8 +123,11 @@ pub enum SignalKind {
 /// so that inverse dynamics does not mix differently smoothed signals.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct CutOffs {
+    /// Cut-off for marker trajectories (Hz).
     pub markers_hz: f64,
+    /// Cut-off for generalised coordinates (Hz).
     pub coordinates_hz: f64,
+    /// Cut-off for forces and moments (Hz).
     pub forces_hz: f64,
 }
 
@@ -134,6 +142,7 @@ impl Default for CutOffs {
 }
 
 impl CutOffs {
+    /// The cut-off for a kind of signal (Hz).
     pub fn for_kind(&self, kind: SignalKind) -> f64 {
         match kind {
             SignalKind::Markers => self.markers_hz,
@@ -212,8 +221,11 @@ pub fn derivative(x: &[f64], rate_hz: f64) -> Vec<f64> {
 /// A signal with its first and second time derivatives.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Derivatives {
+    /// The filtered signal (its own unit).
     pub value: Vec<f64>,
+    /// First time derivative (unit per s).
     pub velocity: Vec<f64>,
+    /// Second time derivative (unit per s^2).
     pub acceleration: Vec<f64>,
 }
 
@@ -388,7 +400,9 @@ pub fn resample_plate(
 /// A run of frames where a marker is missing.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Gap {
+    /// First missing frame.
     pub start: usize,
+    /// Number of missing frames.
     pub len: usize,
     /// The gap touches the first or last frame (no data on one side: not fillable).
     pub at_edge: bool,
