@@ -32,10 +32,13 @@ use nalgebra::{Isometry3, Matrix3, Point3, Rotation3, Translation3, UnitQuaterni
 
 use crate::pose::{forward_kinematics, Poses};
 
+/// Why the knee's anatomical frames cannot be derived.
 #[derive(Debug, thiserror::Error)]
 pub enum AnatomyError {
+    /// A joint, body, bundle or landmark the rules need is missing or degenerate.
     #[error("knee: {0}")]
     Definition(String),
+    /// A cartilage or bone mesh cannot be read.
     #[error(transparent)]
     Mesh(#[from] genu_model::format::FormatError),
 }
@@ -43,9 +46,13 @@ pub enum AnatomyError {
 /// What to derive: the knee's side, joints and patellar-tendon bundles.
 #[derive(Debug, Clone)]
 pub struct KneeSpec {
+    /// Which leg.
     pub side: Side,
+    /// Name of the tibiofemoral joint (femur to tibia).
     pub tibiofemoral_joint: String,
+    /// Name of the patellofemoral joint (femur to patella).
     pub patellofemoral_joint: String,
+    /// Ligament bundles that make the rigid patellar tendon.
     pub tendon_bundles: Vec<String>,
 }
 

@@ -17,6 +17,7 @@ use crate::pose::{forward_kinematics, point_jacobian, Poses};
 /// Why a knee cannot be parameterised.
 #[derive(Debug, Clone, thiserror::Error)]
 pub enum KneeError {
+    /// The patellofemoral joint is not a custom joint with one coordinate per axis and identity translations.
     #[error("knee: {0}")]
     Unsupported(String),
 }
@@ -24,7 +25,9 @@ pub enum KneeError {
 /// The coordinates of the patellofemoral joint: rotations then translations.
 #[derive(Debug, Clone)]
 pub struct PatellarParameterisation {
+    /// Coordinates of the three rotation axes, in joint order.
     pub rotations: [CoordId; 3],
+    /// Coordinates of the three translation axes, in joint order.
     pub translations: [CoordId; 3],
     /// Translation axes of the joint (columns), for solving t = A c.
     axes_inverse: Matrix3<f64>,
@@ -47,6 +50,7 @@ fn linear_slope(f: &Function) -> Option<(f64, f64)> {
 }
 
 impl PatellarParameterisation {
+    /// The parameterisation of the model's patellofemoral joint; the error names the axis it cannot use.
     pub fn new(model: &Model, knee: &Knee) -> Result<Self, KneeError> {
         let ji = model.index.joints[&knee.patellofemoral_joint];
         let j = &model.joints[ji];

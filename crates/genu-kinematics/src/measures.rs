@@ -25,28 +25,41 @@ use nalgebra::{Isometry3, Point3, Vector3};
 /// Tibiofemoral measures (m, rad).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Tibiofemoral {
+    /// Flexion about the femoral ML axis e1 (rad, positive flexing).
     pub flexion: f64,
+    /// Medio-lateral translation of the tibial origin along e1 (m, lateral positive).
     pub ml: f64,
+    /// Antero-posterior translation along e2 (m, anterior positive).
     pub ap: f64,
+    /// Height of the femoral origin above the tibial one along e3 (m).
     pub si: f64,
+    /// Adduction about the floating axis e2 (rad, adduction positive).
     pub aa: f64,
+    /// Internal rotation about the tibial axis e3 (rad, internal positive).
     pub ie: f64,
 }
 
 /// Patellar origin translations (m) and Cardan angles (rad) in a bone frame.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Patellar {
+    /// Medio-lateral position of the patellar origin (m, lateral positive).
     pub ml: f64,
+    /// Antero-posterior position (m, anterior positive).
     pub ap: f64,
+    /// Supero-inferior position (m, superior positive).
     pub si: f64,
+    /// Flexion about the bone's ML axis (rad; patellar flexion in the femur is negative).
     pub fe: f64,
+    /// Adduction-abduction about the floating axis (rad).
     pub aa: f64,
+    /// Internal-external rotation about the patellar long axis (rad).
     pub ie: f64,
 }
 
 /// The 17 clinical measures (plus flexion) at one pose.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct ClinicalMeasures {
+    /// Tibiofemoral measures (Grood and Suntay).
     pub tf: Tibiofemoral,
     /// Patella in the femoral frame.
     pub pf: Patellar,

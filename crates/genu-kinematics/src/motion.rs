@@ -4,22 +4,33 @@
 use genu_io::opensim::Table;
 use genu_model::{Model, MotionType};
 
+/// Why a motion table does not fit the model.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum MotionError {
+    /// Columns that are not coordinates of the model.
     #[error("{file}: columns {unknown:?} are not coordinates of model '{model}' (its coordinates: {known})")]
     UnknownColumns {
+        /// The motion file.
         file: String,
+        /// Name of the model.
         model: String,
+        /// The unknown column labels.
         unknown: Vec<String>,
+        /// The model's coordinate names, comma separated.
         known: String,
     },
     /// A value that cannot be the coordinate's: not finite, or far outside its range.
     #[error("{file}: row {row} (time {time} s), column '{column}': {message}")]
     Value {
+        /// The motion file.
         file: String,
+        /// Data row (1-based, after the header).
         row: usize,
+        /// Time of the row (s).
         time: f64,
+        /// The column.
         column: String,
+        /// What is wrong with the value.
         message: String,
     },
 }

@@ -35,10 +35,14 @@ use crate::wrap::{self, Method, Quadrant, Status, WarmStart, Wrap, WrapError, Wr
 /// Why a path cannot be evaluated.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum PathError {
+    /// A wrap object of the path cannot be used.
     #[error("path of '{path}', wrap object '{wrap}': {source}")]
     Wrap {
+        /// Name of the muscle or ligament.
         path: String,
+        /// Name of the wrap object.
         wrap: String,
+        /// What is wrong with it.
         source: WrapError,
     },
 }
@@ -50,17 +54,24 @@ pub enum Origin {
     Point(usize),
     /// A tangent point of `GeometryPath::wraps[wrap]`: the first (`second ==
     /// false`) or the second along the path.
-    Wrap { wrap: usize, second: bool },
+    Wrap {
+        /// Index into `GeometryPath::wraps`.
+        wrap: usize,
+        /// Whether it is the second tangent point along the path.
+        second: bool,
+    },
 }
 
 /// A point of the current path.
 #[derive(Debug, Clone, Copy)]
 pub struct CurrentPoint {
+    /// Where the point comes from.
     pub origin: Origin,
     /// The body the point is fixed in (the wrap object's body for tangent points).
     pub body: BodyId,
     /// Location in the body frame (m).
     pub local: Point3<f64>,
+    /// Position in ground (m).
     pub ground: Point3<f64>,
 }
 
@@ -213,6 +224,7 @@ impl PathEvaluator {
         }
     }
 
+    /// The wrap construction in use.
     pub fn fidelity(&self) -> WrapFidelity {
         self.fidelity
     }
@@ -576,6 +588,7 @@ impl BodyJacobians {
         }
     }
 
+    /// Computes the Jacobians of the needed bodies at pose `q` (after `poses` is updated for it).
     pub fn update(&mut self, model: &Model, q: &[f64], poses: &Poses) {
         for (b, need) in self.needed.iter().enumerate() {
             if *need {
@@ -594,7 +607,9 @@ impl BodyJacobians {
 /// Whether a path is a muscle's or a ligament's.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum PathKind {
+    /// A muscle-tendon unit.
     Muscle,
+    /// A ligament bundle.
     Ligament,
 }
 
@@ -602,7 +617,9 @@ pub enum PathKind {
 /// order), with lengths and moment arms after each evaluation.
 #[derive(Debug, Clone)]
 pub struct ModelPaths {
+    /// One evaluator per path: muscles, then ligaments.
     pub evaluators: Vec<PathEvaluator>,
+    /// Kind and index in `Model::muscles` or `Model::ligaments` of each path.
     pub kinds: Vec<(PathKind, usize)>,
     jac: BodyJacobians,
     /// Length per path (m).
@@ -613,6 +630,7 @@ pub struct ModelPaths {
 }
 
 impl ModelPaths {
+    /// Every muscle and ligament path; the error names a path whose wrap object cannot be used.
     pub fn new(model: &Model) -> Result<ModelPaths, PathError> {
         let mut evaluators = Vec::new();
         let mut kinds = Vec::new();
@@ -648,6 +666,7 @@ impl ModelPaths {
         Ok(p)
     }
 
+    /// Number of paths.
     pub fn len(&self) -> usize {
         self.evaluators.len()
     }
@@ -660,6 +679,7 @@ impl ModelPaths {
         }
     }
 
+    /// Whether the model has no paths.
     pub fn is_empty(&self) -> bool {
         self.evaluators.is_empty()
     }

@@ -14,6 +14,7 @@ use nalgebra::{
 /// Pose of every body in ground (`body[b]` maps body-frame points to ground).
 #[derive(Debug, Clone)]
 pub struct Poses {
+    /// Per body: its pose in ground (identity for ground).
     pub body: Vec<Isometry3<f64>>,
     /// Per joint: the parent-side joint frame F in ground.
     pub joint_frame: Vec<Isometry3<f64>>,
@@ -24,6 +25,7 @@ pub struct Poses {
 }
 
 impl Poses {
+    /// Identity poses for every body and joint, to be filled by `forward_kinematics`.
     pub fn new(model: &Model) -> Poses {
         Poses {
             body: vec![Isometry3::identity(); model.bodies.len()],

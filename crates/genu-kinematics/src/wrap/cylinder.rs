@@ -91,6 +91,7 @@ fn decide(
     Ok(status)
 }
 
+/// The exact shortest wrap of segment p1-p2 (m, cylinder frame) over a cylinder of `radius` and `length` (m).
 pub fn wrap(
     radius: f64,
     length: f64,

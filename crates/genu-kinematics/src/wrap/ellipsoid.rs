@@ -74,6 +74,7 @@ pub fn unconverged_count() -> usize {
     UNCONVERGED.load(Ordering::Relaxed)
 }
 
+/// The exact shortest (geodesic) wrap of segment p1-p2 (m, ellipsoid frame) over an ellipsoid with semi-axes `dims` (m), warm-started from and updating `warm`.
 pub fn wrap(
     dims: &[f64; 3],
     quadrant: Quadrant,

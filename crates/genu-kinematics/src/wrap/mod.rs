@@ -38,6 +38,7 @@ pub enum Status {
 }
 
 impl Status {
+    /// Whether the segment wraps (`Wrapped` or `Mandatory`).
     pub fn wraps(self) -> bool {
         matches!(self, Status::Wrapped | Status::Mandatory)
     }
@@ -47,13 +48,17 @@ impl Status {
 /// ("all", "x", "+x", "-x", "y", ...); `sign == 0` means unconstrained.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Quadrant {
+    /// The constrained axis: 0 x, 1 y, 2 z.
     pub axis: usize,
+    /// +1 or -1 for the kept half, 0 for no constraint.
     pub sign: i8,
 }
 
 impl Quadrant {
+    /// No constraint: the whole surface.
     pub const ALL: Quadrant = Quadrant { axis: 0, sign: 0 };
 
+    /// Parses OpenSim's quadrant text ("all", "x", "+x", "-x", ...; case-insensitive).
     pub fn parse(text: &str) -> Result<Quadrant, WrapError> {
         let t = text.trim().to_ascii_lowercase();
         if t == "all" || t.is_empty() {
@@ -72,6 +77,7 @@ impl Quadrant {
         Ok(Quadrant { axis, sign })
     }
 
+    /// Whether the quadrant restricts wrapping to one half.
     pub fn constrained(&self) -> bool {
         self.sign != 0
     }
@@ -95,12 +101,19 @@ fn dsign(v: f64) -> i8 {
 /// OpenSim's PathWrap method; only the ellipsoid uses it (to choose its side).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Method {
+    /// The axial choice of c1 blended with the fan technique (the mean direction
+    /// from the chord to the surface) when the segment is not near an axis
+    /// (OpenSim's default).
     Hybrid,
+    /// c1 is the surface point closest to the segment's midpoint.
     Midpoint,
+    /// c1 from where the segment crosses the coordinate plane normal to the
+    /// axis it is most parallel to (Frans' technique).
     Axial,
 }
 
 impl Method {
+    /// Parses OpenSim's method name ("hybrid" or empty, "midpoint", "axial"; case-insensitive).
     pub fn parse(text: &str) -> Result<Method, WrapError> {
         match text.trim().to_ascii_lowercase().as_str() {
             "hybrid" | "" => Ok(Method::Hybrid),
@@ -111,14 +124,19 @@ impl Method {
     }
 }
 
+/// Why a wrap object cannot be used.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum WrapError {
+    /// The quadrant text is not one OpenSim knows.
     #[error("unknown wrap quadrant '{0}' (expected all, x, -x, y, -y, z or -z)")]
     Quadrant(String),
+    /// The method name is not one OpenSim knows.
     #[error("unknown wrap method '{0}' (expected hybrid, midpoint or axial)")]
     Method(String),
+    /// A dimension is not positive and finite.
     #[error("wrap surface dimensions must be positive and finite: {0}")]
     Dimensions(String),
+    /// The shape is not supported (a torus).
     #[error("{0}")]
     Unsupported(String),
 }
@@ -129,22 +147,27 @@ pub const DISPLAY_POINTS: usize = 9;
 /// The result of wrapping one segment p1-p2, in the wrap frame.
 #[derive(Debug, Clone, Copy)]
 pub struct Wrap {
+    /// Whether and how the segment wraps.
     pub status: Status,
     /// Tangent points: where the path leaves the line from p1 and joins the line to p2.
     pub r1: Point3<f64>,
+    /// See `r1`.
     pub r2: Point3<f64>,
     /// Length on the surface between r1 and r2 (m).
     pub surface_length: f64,
     /// Gradient of the whole wrapped length |p1 r1| + surface + |r2 p2|
     /// with respect to p1 and to p2.
     pub grad1: Vector3<f64>,
+    /// See `grad1`.
     pub grad2: Vector3<f64>,
     /// Points on the surface path from r1 to r2 (the first `n_display`).
     pub display: [Point3<f64>; DISPLAY_POINTS],
+    /// Number of `display` points used.
     pub n_display: usize,
 }
 
 impl Wrap {
+    /// No wrap, with the given status; points and gradients zero.
     pub fn none(status: Status) -> Wrap {
         Wrap {
             status,
@@ -193,8 +216,10 @@ fn unit_or_zero(v: Vector3<f64>) -> Vector3<f64> {
 /// points fixed in the wrap body), which are not -dL/dq of its length.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum WrapFidelity {
+    /// The shortest path on the side OpenSim's rules pick; moment arms are -dL/dq.
     #[default]
     Exact,
+    /// OpenSim 4.6's own construction, for comparison with OpenSim.
     OpenSim,
 }
 

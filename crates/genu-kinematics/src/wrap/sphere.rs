@@ -19,6 +19,7 @@ use nalgebra::{Point3, Vector3};
 
 use super::{dsign, sample_display, Quadrant, Status, Wrap};
 
+/// The great-circle wrap of segment p1-p2 (m, sphere frame) over a sphere of `radius` (m).
 pub fn wrap(radius: f64, quadrant: Quadrant, p1: &Point3<f64>, p2: &Point3<f64>) -> Wrap {
     let v1 = p1.coords;
     let v2 = p2.coords;

@@ -9,6 +9,7 @@ use nalgebra::Point3;
 
 use super::{Quadrant, Status, Wrap, WrapError};
 
+/// Always an error: torus wrapping is not implemented.
 pub fn check(inner_radius: f64, outer_radius: f64) -> Result<(), WrapError> {
     Err(WrapError::Unsupported(format!("torus wrapping (inner radius {inner_radius} m, outer radius {outer_radius} m) is not implemented")))
 }
