@@ -26,9 +26,13 @@ use crate::DynamicsError;
 /// A load on a body, all in ground: a force through `point` and a free moment.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ExternalLoad {
+    /// The body the load acts on.
     pub body: BodyId,
+    /// Force on the body (N, ground).
     pub force: Vector3<f64>,
+    /// Point of application (m, ground).
     pub point: Point3<f64>,
+    /// Free moment on the body (N m, ground).
     pub torque: Vector3<f64>,
 }
 
@@ -36,13 +40,16 @@ pub struct ExternalLoad {
 /// frame besides the Jacobians).
 #[derive(Debug, Clone)]
 pub struct InverseDynamics {
+    /// Body poses of the last solve.
     pub poses: Poses,
+    /// Body velocities and accelerations of the last solve (ground).
     pub motions: Vec<BodyMotion>,
     /// Generalised forces of the last solve, one per model coordinate (N m or N).
     pub tau: Vec<f64>,
 }
 
 impl InverseDynamics {
+    /// A workspace sized for `model`.
     pub fn new(model: &Model) -> InverseDynamics {
         InverseDynamics {
             poses: Poses::new(model),
@@ -136,7 +143,9 @@ pub fn inverse_dynamics(
 /// The six-DOF joint between ground and the root body (the pelvis).
 #[derive(Debug, Clone, PartialEq)]
 pub struct RootJoint {
+    /// Index of the joint in `Model::joints`.
     pub joint: usize,
+    /// The root body (the pelvis).
     pub body: BodyId,
     /// Its six coordinates in transform-axis order (three rotations, three translations).
     pub coordinates: [CoordId; 6],
@@ -173,7 +182,9 @@ pub fn root_joint(model: &Model) -> Result<RootJoint, DynamicsError> {
 pub struct Residuals {
     /// tau of the six root coordinates (N m for rotations, N for translations).
     pub generalised: [f64; 6],
+    /// Residual force (N, ground).
     pub force: Vector3<f64>,
+    /// Residual moment about `point` (N m, ground).
     pub moment: Vector3<f64>,
     /// Where `moment` is taken: the root body's origin (ground).
     pub point: Point3<f64>,

@@ -20,6 +20,8 @@
 //! tool; with genu-io's Butterworth ([`Smoothing::Butterworth`]) the right
 //! leg is within 0.71 N m RMS and the left hip 1.46 N m (the filters differ).
 
+#![warn(missing_docs)]
+
 pub mod inverse;
 pub mod motion;
 pub mod trial;
@@ -38,27 +40,41 @@ pub use trial::{
 /// Why inverse dynamics cannot be computed.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum DynamicsError {
+    /// A coordinate vector has the wrong length.
     #[error("{what} has {found} entries, the model has {expected} coordinates")]
     Dimension {
+        /// Which vector (e.g. "q", "qdd").
         what: &'static str,
+        /// Number of model coordinates.
         expected: usize,
+        /// Number of entries given.
         found: usize,
     },
+    /// A coordinate value, rate or second rate is NaN or infinite.
     #[error("{what} of coordinate '{coordinate}' is not finite")]
     NonFinite {
+        /// Which vector (e.g. "q", "qdd").
         what: &'static str,
+        /// Name of the coordinate.
         coordinate: String,
     },
+    /// An external load names a body index beyond the model's bodies.
     #[error("external load on body index {0}, which the model lacks")]
     UnknownBody(usize),
+    /// No joint from ground is driven by six distinct coordinates, so there are no pelvis residuals.
     #[error("the model has no six-coordinate joint from ground (pelvis)")]
     NoRootJoint,
+    /// The root joint's Jacobian cannot be inverted at this pose (gimbal lock).
     #[error("the root joint's Jacobian is singular (gimbal lock?)")]
     SingularRoot,
+    /// A trial file (coordinates or ExternalLoads) is wrong or does not fit the model.
     #[error("{path}: {location}: {message}")]
     Trial {
+        /// The file.
         path: PathBuf,
+        /// Where in it (column, row, force).
         location: String,
+        /// What is wrong.
         message: String,
     },
 }

@@ -27,9 +27,13 @@ use nalgebra::{Point3, Unit, UnitQuaternion, Vector3};
 /// linear velocity and acceleration of the body frame's origin.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct BodyMotion {
+    /// Angular velocity (rad/s, ground).
     pub angular_velocity: Vector3<f64>,
+    /// Angular acceleration (rad/s^2, ground).
     pub angular_acceleration: Vector3<f64>,
+    /// Velocity of the body frame's origin (m/s, ground).
     pub origin_velocity: Vector3<f64>,
+    /// Acceleration of the body frame's origin (m/s^2, ground).
     pub origin_acceleration: Vector3<f64>,
 }
 

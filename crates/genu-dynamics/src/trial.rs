@@ -42,18 +42,28 @@ pub enum Smoothing {
     /// The table's values as they are (already smooth data), central differences.
     None,
     /// genu-io's zero-lag 4th-order Butterworth at the cut-off (Hz), the pipeline's default.
-    Butterworth { cutoff_hz: f64 },
+    Butterworth {
+        /// Low-pass cut-off (Hz).
+        cutoff_hz: f64,
+    },
     /// OpenSim's InverseDynamicsTool recipe at the cut-off (Hz), for comparisons with it.
-    OpenSim { cutoff_hz: f64 },
+    OpenSim {
+        /// Low-pass cut-off (Hz).
+        cutoff_hz: f64,
+    },
 }
 
 /// Coordinates of a trial per frame in model order (SI): values, rates and
 /// second rates.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Kinematics {
+    /// Time of each frame (s).
     pub times: Vec<f64>,
+    /// Coordinates per frame (rad or m, model order).
     pub q: Vec<Vec<f64>>,
+    /// Coordinate rates per frame (rad/s or m/s).
     pub qd: Vec<Vec<f64>>,
+    /// Coordinate second rates per frame (rad/s^2 or m/s^2).
     pub qdd: Vec<Vec<f64>>,
     /// Model coordinates the table did not hold (kept at their defaults, at rest).
     pub missing: Vec<String>,
@@ -225,8 +235,11 @@ fn uniform_rate(t: &[f64]) -> Option<f64> {
 /// One external force of an ExternalLoads file, bound to its model body.
 #[derive(Debug, Clone)]
 pub struct BoundLoad {
+    /// Name of the ExternalForce.
     pub name: String,
+    /// The body it is applied to.
     pub body: BodyId,
+    /// Its force, centre of pressure and free moment over time (N, m, N m; ground).
     pub plate: ForcePlate,
 }
 
