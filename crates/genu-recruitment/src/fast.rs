@@ -69,6 +69,7 @@ impl Default for FastOptions {
 /// the overload and fallback paths, which call Clarabel).
 #[derive(Debug, Clone, Default)]
 pub struct FastSolver {
+    /// Tolerances, iteration limit, warm start and fallback.
     pub options: FastOptions,
     ws: Workspace,
     /// Multipliers of the last successful solve (original units), for warm start.
@@ -242,6 +243,7 @@ enum Outcome {
 }
 
 impl FastSolver {
+    /// A solver with these options and an empty workspace.
     pub fn new(options: FastOptions) -> Self {
         FastSolver {
             options,

@@ -39,6 +39,7 @@
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
+#![warn(missing_docs)]
 // Dense numeric kernels index several arrays in step; iterator chains would
 // hide that.
 #![allow(clippy::needless_range_loop)]
@@ -76,7 +77,9 @@ pub trait Recruiter {
 #[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone)]
 pub enum Solver {
+    /// The dual Newton solver.
     Fast(FastSolver),
+    /// The Clarabel power-cone reference.
     Reference(ReferenceSolver),
 }
 

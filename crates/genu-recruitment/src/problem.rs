@@ -6,25 +6,48 @@ use nalgebra::{DMatrix, DVector};
 /// outcome such as overload, which is a [`crate::Status`]).
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum RecruitError {
+    /// An input's size does not match C (m rows, n muscles).
     #[error("{what} has {found} {unit}, expected {expected}")]
     Dimension {
+        /// Which input ("D", "r", "strength", "volume").
         what: &'static str,
+        /// What is counted ("rows", "entries").
         unit: &'static str,
+        /// Size C implies.
         expected: usize,
+        /// Size given.
         found: usize,
     },
+    /// A strength N_i is not finite and positive.
     #[error("muscle {index}: strength {value} N must be finite and positive")]
-    Strength { index: usize, value: f64 },
+    Strength {
+        /// Muscle index.
+        index: usize,
+        /// The strength (N).
+        value: f64,
+    },
+    /// A volume weight V_i is not finite and positive.
     #[error("muscle {index}: volume {value} must be finite and positive")]
-    Volume { index: usize, value: f64 },
+    Volume {
+        /// Muscle index.
+        index: usize,
+        /// The weight.
+        value: f64,
+    },
+    /// The power p is outside 2..=5.
     #[error("power {0} is outside 2..=5")]
     Power(f64),
+    /// C, D or r holds a NaN or infinite entry.
     #[error("non-finite entry in {what} at row {row}, column {col}")]
     NonFinite {
+        /// Which matrix or vector.
         what: &'static str,
+        /// Row of the entry.
         row: usize,
+        /// Column of the entry (0 for r).
         col: usize,
     },
+    /// Clarabel could not set the problem up, with its message.
     #[error("Clarabel refused the problem: {0}")]
     Clarabel(String),
 }

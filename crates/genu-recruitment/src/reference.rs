@@ -31,6 +31,7 @@ use crate::Recruiter;
 pub struct ReferenceOptions {
     /// Clarabel's tol_gap_abs, tol_gap_rel and tol_feas.
     pub tol: f64,
+    /// Clarabel's iteration limit.
     pub max_iter: u32,
     /// Project the equality residual left by the interior-point method onto
     /// the unbounded muscles and free variables (a minimum-norm correction).
@@ -51,10 +52,12 @@ impl Default for ReferenceOptions {
 /// solve (it allocates; it is the reference, not the hot path).
 #[derive(Debug, Clone, Copy, Default)]
 pub struct ReferenceSolver {
+    /// Clarabel settings.
     pub options: ReferenceOptions,
 }
 
 impl ReferenceSolver {
+    /// A solver with these settings.
     pub fn new(options: ReferenceOptions) -> Self {
         ReferenceSolver { options }
     }

@@ -26,20 +26,29 @@ use crate::solution::{Solution, Status};
 /// Why no derivative is returned.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum SensitivityError {
+    /// The solution is not a solved polynomial criterion (overloaded, infeasible, ...).
     #[error("the solution is {0:?}: derivatives exist only for a solved polynomial criterion")]
     NotSolved(Status),
+    /// The reduced KKT matrix is singular: fewer unbounded muscles than independent equations.
     #[error(
         "the reduced KKT matrix is singular: fewer unbounded muscles than independent equations"
     )]
     Singular,
+    /// The problem itself is invalid.
     #[error(transparent)]
     Problem(#[from] RecruitError),
+    /// A direction or matrix given has the wrong shape.
     #[error("{what} is {rows}x{cols}, expected {er}x{ec}")]
     Shape {
+        /// Which argument.
         what: &'static str,
+        /// Its rows.
         rows: usize,
+        /// Its columns.
         cols: usize,
+        /// Rows expected.
         er: usize,
+        /// Columns expected.
         ec: usize,
     },
 }
@@ -80,8 +89,11 @@ pub struct RhsSensitivity {
 /// A directional derivative of the solution.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Directional {
+    /// n: derivative of the muscle forces (N per unit of the direction).
     pub forces: DVector<f64>,
+    /// k: derivative of the free variables.
     pub free: DVector<f64>,
+    /// m: derivative of the equality multipliers.
     pub multipliers: DVector<f64>,
 }
 

@@ -80,7 +80,9 @@ impl Kkt {
 /// the same value again (see [`crate::Recruiter::solve_into`]).
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct Solution {
+    /// How the solve ended.
     pub status: Status,
+    /// Which algorithm produced the result.
     pub method: Method,
     /// n muscle forces (N).
     pub forces: DVector<f64>,
@@ -99,6 +101,7 @@ pub struct Solution {
     /// Newton steps (fast solver) or interior-point iterations (Clarabel),
     /// summed over every stage that ran.
     pub iterations: usize,
+    /// KKT residuals of the returned point.
     pub kkt: Kkt,
 }
 
