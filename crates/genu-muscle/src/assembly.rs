@@ -31,6 +31,7 @@ use crate::MuscleError;
 /// A signed actuator on one coordinate, in the cost like a muscle.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Reserve {
+    /// The coordinate it acts on.
     pub coordinate: CoordId,
     /// F_k: the generalised force (N m or N) at "activation" 1.
     pub optimal_force: f64,
@@ -61,7 +62,9 @@ pub struct Layout {
 /// A coupled coordinate and the coordinate that drives it.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Coupled {
+    /// The coupled coordinate (no equation of its own).
     pub coordinate: CoordId,
+    /// The coordinate whose function it is.
     pub driver: CoordId,
 }
 
@@ -262,6 +265,7 @@ pub fn assemble(
 /// A frame's recruitment, back in model terms.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Recruited {
+    /// How the recruitment ended (solved, overloaded, infeasible, ...).
     pub status: Status,
     /// Per layout muscle (N).
     pub forces: Vec<f64>,

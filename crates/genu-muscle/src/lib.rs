@@ -7,6 +7,8 @@
 //! Moment arms are an input (model coordinates x muscles, OpenSim's sign
 //! -dl/dq), so any path model can supply them.
 
+#![warn(missing_docs)]
+
 pub mod assembly;
 pub mod layout;
 pub mod paths;
@@ -20,14 +22,20 @@ pub use strength::{strength, volume, Fibre, Strength, StrengthModel, SPECIFIC_TE
 /// Why a frame's problem cannot be built or solved.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum MuscleError {
+    /// An input has the wrong length.
     #[error("{what}: {found} given, {expected} expected")]
     Dimension {
+        /// Which input.
         what: &'static str,
+        /// Length expected.
         expected: usize,
+        /// Length given.
         found: usize,
     },
+    /// The layout breaks its rules (an index outside the model, a free reaction or reserve without equation, a coordinate coupled twice).
     #[error("layout: {0}")]
     Layout(String),
+    /// The recruitment problem cannot be built or solved.
     #[error(transparent)]
     Recruit(#[from] genu_recruitment::RecruitError),
 }

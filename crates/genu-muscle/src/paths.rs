@@ -16,7 +16,9 @@ pub struct MuscleState {
     pub lengths: Vec<f64>,
     /// Muscle-tendon velocities (m/s), dl/dt = -sum_c R_ci qdot_c.
     pub velocities: Vec<f64>,
+    /// Strength N_i per muscle (N, along the tendon).
     pub strength: Vec<f64>,
+    /// Passive fibre force per muscle (N, along the tendon).
     pub passive: Vec<f64>,
 }
 

@@ -34,8 +34,9 @@ use genu_model::Muscle;
 pub const SPECIFIC_TENSION: f64 = 27.0e4;
 /// Width parameter gamma of the Gaussian active force-length curve.
 pub const FORCE_LENGTH_GAMMA: f64 = 0.45;
-/// Shape k_PE and strain eps0 at one F_max of the passive curve.
+/// Shape k_PE of the passive force-length curve.
 pub const PASSIVE_SHAPE: f64 = 4.0;
+/// Fibre strain eps0 at which the passive force reaches F_max.
 pub const PASSIVE_STRAIN_AT_ONE: f64 = 0.6;
 /// Hill's curvature A of the concentric force-velocity branch.
 pub const HILL_CURVATURE: f64 = 0.25;
@@ -88,7 +89,9 @@ pub struct Fibre {
     pub velocity: f64,
     /// cos(alpha); 0 when the path is no longer than the tendon slack length.
     pub cos_pennation: f64,
+    /// Normalised fibre length l_M / l_opt.
     pub norm_length: f64,
+    /// Normalised fibre velocity v_M / (v_max l_opt).
     pub norm_velocity: f64,
 }
 
@@ -115,6 +118,7 @@ pub struct Strength {
     pub strength: f64,
     /// Passive fibre force along the tendon (N), carried whatever the activation.
     pub passive: f64,
+    /// The fibre's length, velocity and pennation.
     pub fibre: Fibre,
 }
 
