@@ -43,6 +43,8 @@
 //! * The true coordinates of every frame (.mot, degrees), of the coordinates
 //!   the MKO solves; all others are at the model's defaults.
 
+#![warn(missing_docs)]
+
 use std::f64::consts::PI;
 use std::path::Path;
 
@@ -57,17 +59,31 @@ use serde::Serialize;
 /// Why the virtual lab could not make or write its trials.
 #[derive(Debug, thiserror::Error)]
 pub enum SynthError {
+    /// The model lacks a body or coordinate the lab drives or puts markers on.
     #[error("the model lacks {kind} '{name}', which the lunge lab needs")]
-    Missing { kind: &'static str, name: String },
+    Missing {
+        /// "body" or "coordinate".
+        kind: &'static str,
+        /// Its name.
+        name: String,
+    },
+    /// A trial file cannot be written.
     #[error(transparent)]
     Io(#[from] genu_io::IoError),
+    /// A file of the lab cannot be written.
     #[error("{path}: {message}")]
-    Write { path: String, message: String },
+    Write {
+        /// The file.
+        path: String,
+        /// Why.
+        message: String,
+    },
 }
 
 /// Settings of the virtual lab. The defaults are those of the shipped trials.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SynthConfig {
+    /// Seed of the random generator (noise, artefacts, placement errors).
     pub seed: u64,
     /// Standard deviation of the marker noise per axis (m).
     pub noise_m: f64,
@@ -77,7 +93,9 @@ pub struct SynthConfig {
     pub gap: bool,
     /// Largest placement error of the technical markers in the marker set file (m).
     pub placement_error_m: f64,
+    /// Marker frames per second.
     pub marker_rate: f64,
+    /// Analog (plate) samples per second.
     pub analog_rate: f64,
     /// Knee flexion peaks of the lunges (deg).
     pub peaks_deg: Vec<f64>,
@@ -119,10 +137,15 @@ impl SynthConfig {
 /// genu-mko's marker set files.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct SynthMarker {
+    /// Marker name.
     pub name: String,
+    /// Name of the body it is fixed in.
     pub body: String,
+    /// Position in the body frame (m).
     pub location: [f64; 3],
+    /// Anatomical landmark: calibration keeps its location; shipped without placement error.
     pub fixed: bool,
+    /// Only in the standing trial (a calibration marker).
     #[serde(skip)]
     pub standing_only: bool,
     /// Artefact amplitude at 90 degrees of knee flexion (m).
@@ -256,6 +279,7 @@ pub const MOVED: [&str; 12] = [
 /// One synthetic trial.
 #[derive(Debug, Clone)]
 pub struct SynthTrial {
+    /// Trial name: "standing" or "lunge_<peak deg>".
     pub name: String,
     /// Knee flexion peak (deg); 0 for the standing trial.
     pub peak_deg: f64,
@@ -265,18 +289,24 @@ pub struct SynthTrial {
     pub markers: MarkerData,
     /// The six plate channels (N, N mm) at the analog rate.
     pub analog: AnalogData,
+    /// The plate's C3D geometry.
     pub plate: PlateGeometry,
     /// True ground reaction in the lab at the analog rate (before channel noise).
     pub force: Vec<Vec3>,
+    /// True centre of pressure in the lab at the analog rate (m).
     pub cop: Vec<Vec3>,
 }
 
 /// The whole lab: trials, the true marker set and the nominal one shipped.
 #[derive(Debug, Clone)]
 pub struct Lab {
+    /// The settings it was made with.
     pub config: SynthConfig,
+    /// The standing trial, then one lunge per peak in `config.peaks_deg`.
     pub trials: Vec<SynthTrial>,
+    /// The marker set as placed on the model (the truth).
     pub true_markers: Vec<SynthMarker>,
+    /// The marker set as shipped: technical markers moved by up to `placement_error_m` per axis.
     pub nominal_markers: Vec<SynthMarker>,
 }
 
