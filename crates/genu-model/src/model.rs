@@ -209,7 +209,8 @@ pub struct Marker {
     pub body: String,
     /// Position in the body frame (m).
     pub location: [f64; 3],
-    /// Whether marker placement after scaling keeps the model's location (OpenSim's `fixed`).
+    /// An anatomical landmark: calibration and marker placement keep its
+    /// location (OpenSim's `fixed`); other markers are technical ones.
     #[serde(default)]
     pub fixed: bool,
     /// Index of `body`, resolved by `Model::finish`.
