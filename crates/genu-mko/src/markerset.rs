@@ -18,8 +18,10 @@ pub type MarkerDef = genu_model::Marker;
 /// A marker set file: `[[markers]]` tables with name, body, location, fixed.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
 pub struct MarkerSetFile {
+    /// Free text: where the set comes from.
     #[serde(default)]
     pub description: String,
+    /// The markers.
     pub markers: Vec<MarkerDef>,
 }
 

@@ -18,11 +18,15 @@ use crate::MkoError;
 /// The coordinates of a trial, frame by frame.
 #[derive(Debug, Clone)]
 pub struct TrialFit {
+    /// Trial name (from trial.toml).
     pub name: String,
+    /// Time of each frame (s).
     pub times: Vec<f64>,
+    /// Marker frames per second.
     pub rate: f64,
     /// Full coordinate vector per frame (rad, m).
     pub q: Vec<Vec<f64>>,
+    /// Fit quality per frame.
     pub frames: Vec<FrameFit>,
     /// Names of the problem's markers (the order of `FrameFit::errors`).
     pub marker_names: Vec<String>,
@@ -31,6 +35,7 @@ pub struct TrialFit {
 }
 
 impl TrialFit {
+    /// Frames solved per second of wall time.
     pub fn frames_per_second(&self) -> f64 {
         self.q.len() as f64 / self.solve_seconds
     }
@@ -140,8 +145,11 @@ pub fn solve_trial(
 /// Low-passed coordinates and their first two derivatives (`[c][frame]`).
 #[derive(Debug, Clone)]
 pub struct Kinematics {
+    /// Coordinates per coordinate and frame (rad or m).
     pub q: Vec<Vec<f64>>,
+    /// First time derivatives (rad/s or m/s).
     pub qdot: Vec<Vec<f64>>,
+    /// Second time derivatives (rad/s^2 or m/s^2).
     pub qddot: Vec<Vec<f64>>,
 }
 
@@ -294,10 +302,12 @@ pub fn write_outputs(
 /// A processed trial folder.
 #[derive(Debug, Clone)]
 pub struct Processed {
+    /// The standing trial's calibration, when there is one and calibration is enabled.
     pub calibration: Option<Calibration>,
     /// The marker set used for the dynamic trials (calibrated when a standing
     /// trial was calibrated).
     pub markers: Vec<MarkerDef>,
+    /// Each dynamic trial: its data, its fit and its smoothed kinematics.
     pub trials: Vec<(TrialData, TrialFit, Kinematics)>,
 }
 

@@ -25,8 +25,11 @@ use crate::{MkoError, Vec3};
 /// and metres).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Coupling {
+    /// The coupled coordinate.
     pub coordinate: String,
+    /// The coordinate it follows.
     pub driver: String,
+    /// Its value (rad or m) as a function of the driver's.
     pub function: Function,
 }
 
@@ -106,10 +109,14 @@ impl SolverSettings {
 pub enum Role {
     /// Solved; the index into the free vector.
     Free(usize),
+    /// Follows a function of another coordinate.
     Coupled {
+        /// The driving coordinate.
         driver: CoordId,
+        /// Value (rad or m) as a function of the driver's.
         function: Function,
     },
+    /// Held at this value (rad or m).
     Held(f64),
 }
 
@@ -122,6 +129,7 @@ pub struct Problem {
     pub weights: Vec<f64>,
     /// Coordinates solved, in the order of the free vector.
     pub free: Vec<CoordId>,
+    /// The role of every model coordinate (model order).
     pub roles: Vec<Role>,
     lower: Vec<f64>,
     upper: Vec<f64>,
@@ -141,9 +149,11 @@ pub struct Problem {
 pub struct FrameFit {
     /// Unweighted RMS and maximum of the distances of the markers used (m).
     pub rms: f64,
+    /// Largest distance (m).
     pub max: f64,
     /// Number of markers used (seen and weighted).
     pub used: usize,
+    /// Levenberg-Marquardt iterations taken.
     pub iterations: usize,
     /// Why the frame is doubtful (too few markers, a coordinate no marker
     /// sees in this frame); the frame is solved all the same.
@@ -168,6 +178,7 @@ pub struct Workspace {
 }
 
 impl Workspace {
+    /// Buffers sized for `model` and `problem`.
     pub fn new(model: &Model, problem: &Problem) -> Workspace {
         let nf = problem.free.len();
         Workspace {

@@ -42,6 +42,7 @@ impl LabFrame {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct TrialEntry {
+    /// Trial name, used for the outputs' file names.
     pub name: String,
     /// Marker file, .c3d or .trc (a C3D's force plates are read too).
     pub markers: String,
@@ -49,6 +50,7 @@ pub struct TrialEntry {
     /// trials whose plates are not in a C3D.
     #[serde(default)]
     pub grf: Option<String>,
+    /// The ExternalLoads XML that goes with `grf`.
     #[serde(default)]
     pub external_loads: Option<String>,
     /// Known true coordinates (.mot), for synthetic trials.
@@ -86,6 +88,7 @@ pub struct MkoConfig {
     /// patellar ones are held at their defaults unless `coupling` gives them a
     /// curve). Empty strings disable this; absent joints are skipped.
     pub knee_joint: String,
+    /// Name of the patellofemoral joint made ideal (see `knee_joint`).
     pub patella_joint: String,
     /// More coordinates held at their defaults.
     pub hold: Vec<String>,
@@ -101,6 +104,7 @@ pub struct MkoConfig {
     /// Interior marker gaps of at most this many frames are filled by a
     /// natural cubic spline before solving (0: none); longer gaps keep weight 0.
     pub fill_gaps: usize,
+    /// Levenberg-Marquardt settings (`[mko]` keys).
     #[serde(flatten)]
     pub solver: SolverSettings,
 }
@@ -257,11 +261,13 @@ impl MkoConfig {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct TrialConfig {
+    /// Free text describing the trial folder.
     #[serde(default)]
     pub description: String,
     /// Model folder relative to the trial folder (the command line's --model wins).
     #[serde(default)]
     pub model: Option<String>,
+    /// Axes of the lab the files are recorded in, turned into the model's ground.
     #[serde(default)]
     pub lab_frame: LabFrame,
     /// Marker set file (TOML) relative to the trial folder; default: the model's markers.
@@ -276,12 +282,16 @@ pub struct TrialConfig {
     /// Marker weights by marker set name (default 1).
     #[serde(default)]
     pub weights: BTreeMap<String, f64>,
+    /// The standing (static) trial, for calibration.
     #[serde(default)]
     pub standing: Option<TrialEntry>,
+    /// The dynamic trials, in the order they are run.
     #[serde(default)]
     pub dynamic: Vec<TrialEntry>,
+    /// `[calibration]` settings.
     #[serde(default)]
     pub calibration: CalibrationConfig,
+    /// `[mko]` settings.
     #[serde(default)]
     pub mko: MkoConfig,
     /// Whether the main job runs this folder (default true). A folder the
@@ -388,14 +398,19 @@ fn unknown(context: &str, missing: Vec<String>, set: &[MarkerDef], file: &[Strin
 /// labels renamed to the marker set's names.
 #[derive(Debug, Clone)]
 pub struct TrialData {
+    /// Trial name (from trial.toml).
     pub name: String,
+    /// The marker file read.
     pub file: PathBuf,
+    /// Marker trajectories in the model's ground frame (m).
     pub markers: MarkerData,
     /// File labels skipped (`ignore_markers`).
     pub ignored: Vec<String>,
+    /// Force plates in the model's ground frame (N, m, N m).
     pub plates: Vec<ForcePlate>,
     /// Plates of the C3D that could not be used.
     pub plate_errors: Vec<String>,
+    /// Known true coordinates, when the entry names a `truth` file.
     pub truth: Option<Table>,
 }
 
