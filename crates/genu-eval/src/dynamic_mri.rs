@@ -47,20 +47,33 @@ pub fn poses_file(condition: &str) -> String {
     format!("{condition}_body_transformations.sto")
 }
 
+/// Why the dynamic-MRI data cannot be read or simulated.
 #[derive(Debug, thiserror::Error)]
 pub enum MriError {
+    /// A data file cannot be read.
     #[error(transparent)]
     Io(#[from] genu_io::IoError),
+    /// A data file's content is wrong.
     #[error("{file}: {location}: {message}")]
     Format {
+        /// The file.
         file: String,
+        /// Where in it (row, column, frame).
         location: String,
+        /// What is wrong.
         message: String,
     },
+    /// A condition other than passive, elastic or inertia.
     #[error("unknown dynamic-MRI condition '{0}' (expected passive, elastic or inertia)")]
     UnknownCondition(String),
+    /// The model lacks the knee, a body or a coordinate the experiment needs.
     #[error("model '{model}': {message}")]
-    Model { model: String, message: String },
+    Model {
+        /// Name of the model.
+        model: String,
+        /// What it lacks.
+        message: String,
+    },
 }
 
 fn format_err(file: &Path, location: impl Into<String>, message: impl Into<String>) -> MriError {
@@ -75,8 +88,11 @@ fn format_err(file: &Path, location: impl Into<String>, message: impl Into<Strin
 /// imaging frame.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct MeasuredPoses {
+    /// Femur (imaging frame, m).
     pub femur: Isometry3<f64>,
+    /// Tibia (imaging frame, m).
     pub tibia: Isometry3<f64>,
+    /// Patella (imaging frame, m).
     pub patella: Isometry3<f64>,
 }
 
@@ -243,6 +259,7 @@ pub struct PhaseMatch {
     /// the model's Grood-Suntay flexion at the kfec knee_flex_r at the
     /// matched times.
     pub rms_error: f64,
+    /// See `rms_error`.
     pub max_error: f64,
     /// Mean difference measured - kfec (rad): the subject's flexion offset
     /// against the prescribed curve.
@@ -252,6 +269,7 @@ pub struct PhaseMatch {
     /// at the matched time, out of the frames where the kfec speed is above
     /// 10 % of its peak (near the turning points the sign means nothing).
     pub same_phase: usize,
+    /// Frames whose sign was checked (kfec speed above 10 % of its peak).
     pub phase_checked: usize,
 }
 
@@ -261,6 +279,7 @@ pub struct PhaseMatch {
 pub struct MriFrame {
     /// Frame number in the imaging file.
     pub frame: usize,
+    /// The clinical measures of the measured poses (m, rad).
     pub measured: ClinicalMeasures,
     /// Measured poses in the imaging frame (for registering the model's
     /// femur to the measured femur).
@@ -277,13 +296,16 @@ pub struct MriFrame {
     /// rad/s^2), from the low-passed curve: the measured flexion is too
     /// noisy (1-3 deg between neighbouring frames) to differentiate.
     pub knee_flexion_speed: f64,
+    /// See `knee_flexion_speed`.
     pub knee_flexion_acceleration: f64,
     /// ankle_flex_r at `time` (rad).
     pub ankle_flexion: f64,
     /// The kfec load on tibia_r at `time`: force (N) through `tibia_point`
     /// (m) and free torque (N m), in the tibia_r body frame.
     pub tibia_force: Vector3<f64>,
+    /// See `tibia_force`.
     pub tibia_point: Point3<f64>,
+    /// See `tibia_force`.
     pub tibia_torque: Vector3<f64>,
     /// Distance between the model's patellar-tendon attachments (its
     /// [`genu_model::PatellarTendon`] points) at the measured poses (m). The
@@ -300,7 +322,9 @@ pub struct MriFrame {
 pub struct MriCondition {
     /// passive, elastic or inertia.
     pub name: String,
+    /// The condition's imaging frames, in file order.
     pub frames: Vec<MriFrame>,
+    /// How the imaging frames were matched to the kfec cycle.
     pub matching: PhaseMatch,
     /// Model Grood-Suntay flexion minus knee_flex_r at the default pose,
     /// mean over the frames (rad); it varies by less than 0.01 deg over
@@ -336,12 +360,16 @@ fn coordinate_id(model: &Model, name: &str) -> Result<usize, MriError> {
 
 /// Coordinates of the supine posture (docs/method.md section 9).
 pub const PELVIS_TILT: &str = "pelvis_tilt";
+/// Hip flexion coordinate of the supine posture.
 pub const HIP_FLEXION: &str = "hip_flex_r";
+/// Knee flexion coordinate (the kfec files' driven coordinate).
 pub const KNEE_FLEXION: &str = "knee_flex_r";
+/// Ankle flexion coordinate.
 pub const ANKLE_FLEXION: &str = "ankle_flex_r";
 /// Supine: pelvis tilted 90 deg about ground z (its anterior axis points
 /// up), hip flexed 20 deg.
 pub const SUPINE_PELVIS_TILT: f64 = std::f64::consts::FRAC_PI_2;
+/// Supine hip flexion: 20 deg (rad).
 pub const SUPINE_HIP_FLEXION: f64 = 20.0 * std::f64::consts::PI / 180.0;
 
 /// The driven coordinates whose equations the subject's muscles satisfy in
@@ -782,10 +810,15 @@ fn value(joint: &str, measure: &str, unit: &str, m: &ClinicalMeasures) -> f64 {
 /// frames, in the measure's unit (mm, deg).
 #[derive(Debug, Clone, PartialEq)]
 pub struct RmsRow {
+    /// passive, elastic or inertia.
     pub condition: String,
+    /// TF, PF or PT.
     pub joint: String,
+    /// The measure (ML, AP, SI, FE, AA or IE).
     pub measure: String,
+    /// Its unit: mm or deg.
     pub unit: String,
+    /// RMS of predicted - measured over the frames, in `unit`.
     pub rms: f64,
     /// Mean of predicted - measured.
     pub mean_difference: f64,

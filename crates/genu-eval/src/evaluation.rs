@@ -17,16 +17,24 @@ use crate::measures::{ClinicalMeasures, Patellar};
 /// (flexion in degrees, or ROM), mean and SD in the measure's unit.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ReferenceRow {
+    /// TF, PF or PT.
     pub joint: String,
+    /// The measure with its unit (e.g. `AP_mm`, `IE_deg`).
     pub measure: String,
+    /// The flexion condition or ROM.
     pub condition: Condition,
+    /// Reference mean, in the measure's unit.
     pub mean: f64,
+    /// Reference standard deviation, in the measure's unit.
     pub sd: f64,
 }
 
+/// A row's condition: a tibiofemoral flexion angle or the range of motion.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Condition {
+    /// At this tibiofemoral flexion (deg) on the downward phase.
     FlexionDeg(f64),
+    /// Range of the condition means over the conditions.
     Rom,
 }
 
@@ -39,17 +47,25 @@ impl std::fmt::Display for Condition {
     }
 }
 
+/// Why a reference table cannot be read.
 #[derive(Debug, thiserror::Error)]
 pub enum EvaluationError {
+    /// The file cannot be read.
     #[error("{file}: {source}")]
     Io {
+        /// The file.
         file: String,
+        /// The underlying I/O error.
         source: std::io::Error,
     },
+    /// A line of the table is malformed.
     #[error("{file}:{line}: {message}")]
     Format {
+        /// The file.
         file: String,
+        /// Line number (1-based).
         line: usize,
+        /// What is wrong with it.
         message: String,
     },
 }
@@ -64,6 +80,7 @@ pub fn read_reference(path: &Path) -> Result<Vec<ReferenceRow>, EvaluationError>
     parse_reference(&text, &file)
 }
 
+/// Parses a reference table's text (`joint,measure,condition,mean,sd`); `file` names it in errors.
 pub fn parse_reference(text: &str, file: &str) -> Result<Vec<ReferenceRow>, EvaluationError> {
     let mut rows = Vec::new();
     let mut lines = text.lines().enumerate();
@@ -158,15 +175,23 @@ pub fn at_flexion(series: &[ClinicalMeasures], angle: f64) -> Option<ClinicalMea
 /// One row of the evaluation table.
 #[derive(Debug, Clone, PartialEq)]
 pub struct EvaluationRow {
+    /// TF, PF or PT.
     pub joint: String,
+    /// The measure with its unit (e.g. `AP_mm`).
     pub measure: String,
+    /// The flexion condition or ROM.
     pub condition: Condition,
     /// Trials that reached the condition.
     pub n_model: usize,
+    /// Mean over the trials, in the measure's unit.
     pub model_mean: f64,
+    /// Standard deviation over the trials.
     pub model_sd: f64,
+    /// The reference's mean.
     pub reference_mean: f64,
+    /// The reference's standard deviation.
     pub reference_sd: f64,
+    /// Model mean - reference mean.
     pub difference: f64,
     /// Standard error of the difference (NaN when neither spread is known).
     pub standard_error: f64,
