@@ -33,7 +33,9 @@ pub fn at_whole_degrees(flexion: &[f64], y: &[f64]) -> Vec<(i64, f64)> {
 /// One whole degree of the band.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct BandPoint {
+    /// The flexion degree (deg).
     pub flexion_deg: f64,
+    /// Mean over the trials at this degree, in the measure's unit.
     pub mean: f64,
     /// Sample SD over trials; NaN with a single trial.
     pub sd: f64,

@@ -15,6 +15,8 @@
 //! - `dynamic_mri/<condition>_measures.csv` and `dynamic_mri/rms.csv`
 //! - `fluoroscopy/rms.csv` and `fluoroscopy/cycles.csv` (`genu validate fluoroscopy`)
 
+#![warn(missing_docs)]
+
 pub mod curves;
 pub mod sections;
 pub mod svg;
@@ -26,19 +28,28 @@ use genu_eval::evaluation::{Condition, ReferenceRow};
 use genu_eval::measures::Measure;
 use svg::{escape, LineStyle, Plot, Series, SeriesKind};
 
+/// Why a results file cannot be read.
 #[derive(Debug, thiserror::Error)]
 pub enum ReportError {
+    /// The file cannot be read.
     #[error("{file}: {source}")]
     Io {
+        /// The file.
         file: String,
+        /// The underlying I/O error.
         source: std::io::Error,
     },
+    /// A line of a CSV file is malformed.
     #[error("{file}:{line}: {message}")]
     Format {
+        /// The file.
         file: String,
+        /// Line number (1-based).
         line: usize,
+        /// What is wrong with it.
         message: String,
     },
+    /// An OpenSim table (marker errors) cannot be read.
     #[error(transparent)]
     Sto(#[from] genu_io::IoError),
 }
@@ -60,10 +71,15 @@ pub const INCOMPLETE_MARKER: &str = "INCOMPLETE";
 
 /// Per-trial files by name suffix; a trial is any `<trial><suffix>` found.
 pub const CLINICAL_MEASURES: &str = "_clinical_measures.csv";
+/// Suffix of a trial's contact forces.
 pub const CONTACT_FORCES: &str = "_contact_forces.csv";
+/// Suffix of a trial's ligament forces (bundles summed per ligament).
 pub const LIGAMENT_FORCES: &str = "_ligament_forces.csv";
+/// Suffix of a trial's muscle forces.
 pub const MUSCLE_FORCES: &str = "_muscle_forces.csv";
+/// Suffix of a trial's FDK status (convergence, residuals, validity).
 pub const FDK_STATUS: &str = "_fdk_status.csv";
+/// Every per-trial file suffix the report reads.
 pub const TRIAL_FILES: [&str; 5] = [
     CLINICAL_MEASURES,
     CONTACT_FORCES,
@@ -87,11 +103,14 @@ pub(crate) const TRIAL_COLOR: &str = "#555555";
 /// A numeric CSV table with a header line.
 #[derive(Debug, Clone, PartialEq)]
 pub struct NumTable {
+    /// Column names, in order.
     pub header: Vec<String>,
+    /// Rows of values (NaN for empty cells and `NaN`).
     pub rows: Vec<Vec<f64>>,
 }
 
 impl NumTable {
+    /// The column named `name`, if present.
     pub fn column(&self, name: &str) -> Option<Vec<f64>> {
         let i = self.header.iter().position(|h| h == name)?;
         Some(
@@ -169,6 +188,7 @@ pub struct TrialResults {
     /// The clinical measures, or why they are not there (missing or
     /// unreadable); frames that are not valid hold NaN.
     pub measures: Result<NumTable, String>,
+    /// `mko/<trial>_mko_marker_errors.sto`, if present.
     pub marker_errors: Option<PathBuf>,
     /// Per frame, whether it is valid: the `valid` column of its FDK status
     /// file (None without one, or in files written before the checks: every
@@ -280,9 +300,13 @@ pub fn find_trials(results: &Path) -> Result<Vec<TrialResults>, ReportError> {
 /// file says.
 #[derive(Debug, Clone, PartialEq)]
 pub struct EvalRow {
+    /// TF, PF or PT.
     pub joint: String,
+    /// The measure with its unit (e.g. `AP_mm`).
     pub measure: String,
+    /// The condition: a flexion angle (deg) or ROM.
     pub condition: String,
+    /// The remaining columns, as the file writes them.
     pub fields: Vec<String>,
 }
 
@@ -345,12 +369,15 @@ pub fn downward_phase(flexion: &[f64]) -> usize {
 /// the evaluation and the reference are read by their sections.
 #[derive(Debug, Clone)]
 pub struct Inputs {
+    /// The results folder.
     pub results: PathBuf,
+    /// Every trial found in the results folder.
     pub trials: Vec<TrialResults>,
     /// `evaluation.csv`, if present: its rows or why they could not be read.
     pub evaluation: Option<Result<Vec<EvalRow>, String>>,
     /// `evaluation_offset_free.csv`, likewise.
     pub offset_free: Option<Result<Vec<EvalRow>, String>>,
+    /// The reference table named (its path) and its rows, or why they could not be read.
     pub reference: Option<(PathBuf, Result<Vec<ReferenceRow>, String>)>,
 }
 
@@ -461,12 +488,14 @@ pub(crate) fn legend(items: &[(String, String)]) -> String {
 /// to the results folder.
 #[derive(Debug, Default)]
 pub struct Problems {
+    /// (section id, message) of every problem, in the order met.
     pub list: Vec<(String, String)>,
     /// The results folder as text with a trailing separator, cut from messages.
     prefix: String,
 }
 
 impl Problems {
+    /// No problems yet; messages will show file names relative to `results`.
     pub fn new(results: &Path) -> Self {
         Problems {
             list: Vec::new(),

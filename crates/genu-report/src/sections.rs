@@ -52,6 +52,7 @@ pub const TF_LIGAMENT_GROUPS: [(&str, &[&str]); 5] = [
     ("LCL", &["LCL"]),
     ("ITB", &["ITB"]),
 ];
+/// Patellofemoral ligament groups plotted: name and the ligaments summed.
 pub const PF_LIGAMENT_GROUPS: [(&str, &[&str]); 2] =
     [("MPFL", &["mPFL"]), ("lateral PF", &["lPFL"])];
 
@@ -421,14 +422,21 @@ pub fn muscle_section(inputs: &Inputs, p: &mut Problems) -> String {
 /// Per-frame counts and extremes of one trial's FDK status.
 #[derive(Debug, Clone, PartialEq)]
 pub struct StatusSummary {
+    /// Frames in the status file.
     pub frames: usize,
+    /// Frames whose FDK converged.
     pub converged: usize,
+    /// Mean FDK iterations per frame.
     pub mean_iterations: f64,
+    /// Most FDK iterations in a frame.
     pub max_iterations: f64,
+    /// Largest FDK force residual over the frames (N).
     pub max_residual_force_n: f64,
+    /// Largest FDK moment residual over the frames (N m).
     pub max_residual_moment_nm: f64,
     /// Frames per recruitment status 0 solved, 1 overloaded, 2 infeasible, 3 other.
     pub recruitment: [usize; 4],
+    /// Largest muscle activation over the frames.
     pub peak_activation: f64,
     /// Mean wall time per frame (ms), when the file has `elapsed_ms`.
     pub mean_elapsed_ms: f64,

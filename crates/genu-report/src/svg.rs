@@ -8,9 +8,13 @@ use std::fmt::Write;
 /// One series in a plot.
 #[derive(Debug, Clone)]
 pub struct Series {
+    /// Legend text.
     pub label: String,
+    /// CSS colour (e.g. `#1f77b4`).
     pub color: String,
+    /// What is drawn and its data.
     pub kind: SeriesKind,
+    /// How a line is stroked.
     pub style: LineStyle,
 }
 
@@ -29,6 +33,7 @@ impl Series {
         }
     }
 
+    /// The series with another line style.
     pub fn with_style(mut self, style: LineStyle) -> Self {
         self.style = style;
         self
@@ -39,12 +44,17 @@ impl Series {
 /// stay in the background, limits (tolerances) are dashed.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum LineStyle {
+    /// Normal width, solid.
     Normal,
+    /// Wide, solid: the mean over trials.
     Bold,
+    /// Narrow, solid: single trials in the background.
     Thin,
+    /// Dashed: limits and tolerances.
     Dashed,
 }
 
+/// What a series draws.
 #[derive(Debug, Clone)]
 pub enum SeriesKind {
     /// A polyline through (x, y) points (non-finite points break the line).
@@ -62,16 +72,22 @@ pub enum SeriesKind {
 /// and readers can find it.
 #[derive(Debug, Clone)]
 pub struct Plot {
+    /// Identifier, the SVG's `data-plot` attribute.
     pub id: String,
+    /// Title shown above the plot.
     pub title: String,
+    /// x-axis label with its unit.
     pub x_label: String,
+    /// y-axis label with its unit.
     pub y_label: String,
+    /// The series, drawn in order.
     pub series: Vec<Series>,
     /// Logarithmic y axis (values <= 0 are not drawn).
     pub log_y: bool,
 }
 
 impl Plot {
+    /// A plot with a linear y axis.
     pub fn new(
         id: impl Into<String>,
         title: impl Into<String>,
