@@ -12,7 +12,9 @@
 use crate::{MechError, Result};
 use nalgebra::Vector3;
 
+/// The spatial mechanism's feature points (mm, data frame), as shipped.
 pub const POINTS_CSV: &str = include_str!("../../../trials/reference/spatial_mechanism_points.csv");
+/// The ACL attachment variants of the spatial mechanism (mm, data frame), as shipped.
 pub const ACL_VARIANTS_CSV: &str =
     include_str!("../../../trials/reference/spatial_mechanism_acl_variants.csv");
 
@@ -20,7 +22,9 @@ pub const ACL_VARIANTS_CSV: &str =
 /// knee_r joint frame and its mean ACL, PCL, MCL and LCL attachments: the
 /// default inputs of the six-dof analysis (made by scripts/lenhart_six_dof.py).
 pub const LENHART_PATH_CSV: &str = include_str!("../../../models/lenhart2015/six_dof/path.csv");
+/// The Lenhart knee_r joint frame (rotation and translation axes, origin in mm).
 pub const LENHART_FRAME_CSV: &str = include_str!("../../../models/lenhart2015/six_dof/frame.csv");
+/// The Lenhart knee's mean ACL, PCL, MCL and LCL attachments.
 pub const LENHART_ATTACHMENTS_CSV: &str =
     include_str!("../../../models/lenhart2015/six_dof/attachments.csv");
 
@@ -29,28 +33,36 @@ pub const LENHART_ATTACHMENTS_CSV: &str =
 pub struct FeaturePoints {
     /// ACL femoral origin D and tibial insertion C.
     pub d: Vector3<f64>,
+    /// See `d`.
     pub c: Vector3<f64>,
     /// Contact point on the tibial medial condyle.
     pub a: Vector3<f64>,
     /// Centres of the medial (B) and lateral (B') femoral condyle spheres.
     pub b: Vector3<f64>,
+    /// See `b`.
     pub b_lat: Vector3<f64>,
     /// PCL femoral F, tibial E.
     pub f: Vector3<f64>,
+    /// See `f`.
     pub e: Vector3<f64>,
     /// MCL femoral M, tibial N.
     pub m: Vector3<f64>,
+    /// See `m`.
     pub n: Vector3<f64>,
     /// LCL femoral H, fibular G.
     pub h: Vector3<f64>,
+    /// See `h`.
     pub g: Vector3<f64>,
 }
 
 /// One ACL attachment variant (m): tibial C and femoral D.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct AclVariant {
+    /// Variant number, as the file gives it.
     pub group: u32,
+    /// Tibial insertion C (m).
     pub c: Vector3<f64>,
+    /// Femoral origin D (m).
     pub d: Vector3<f64>,
 }
 

@@ -23,8 +23,11 @@ use nalgebra::{DMatrix, DVector};
 /// One directed coupling of the action graph and its unit actions.
 #[derive(Debug, Clone)]
 pub struct Coupling {
+    /// Name shown in tables (e.g. "a", "load").
     pub name: String,
+    /// Body the coupling acts from.
     pub from: usize,
+    /// Body it acts on.
     pub to: usize,
     /// Unit wrenches (each of length `lambda`) of the actions of this coupling.
     pub actions: Vec<DVector<f64>>,
@@ -33,8 +36,11 @@ pub struct Coupling {
 /// Bodies `0..bodies` and their couplings; `lambda` is the wrench dimension.
 #[derive(Debug, Clone)]
 pub struct ActionGraph {
+    /// Number of bodies.
     pub bodies: usize,
+    /// Wrench dimension: 3 for a planar network, 6 for a spatial one.
     pub lambda: usize,
+    /// The couplings, in graph order.
     pub couplings: Vec<Coupling>,
 }
 
@@ -42,6 +48,7 @@ pub struct ActionGraph {
 /// action by action), with the matrices it came from.
 #[derive(Debug, Clone)]
 pub struct Solution {
+    /// Action magnitudes (N or N m, as the unit actions), coupling by coupling.
     pub actions: Vec<f64>,
     /// Fundamental cut-set matrix (cuts x couplings).
     pub cutset: DMatrix<f64>,

@@ -71,14 +71,19 @@ impl Default for FourBar {
 /// Joint positions in the tibial frame (m).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Pose {
+    /// Flexion of the femur relative to the tibia from full extension (rad).
     pub flexion: f64,
     /// PCL angle (input of the Freudenstein equation).
     pub beta: f64,
     /// ACL angle (output).
     pub alpha: f64,
+    /// PCL tibial attachment, the origin (m).
     pub a: Vector2<f64>,
+    /// PCL femoral attachment (m).
     pub b: Vector2<f64>,
+    /// ACL femoral attachment (m).
     pub c: Vector2<f64>,
+    /// ACL tibial attachment (m).
     pub d: Vector2<f64>,
 }
 
@@ -307,10 +312,15 @@ pub fn statics_newton_euler(p: &Pose, load: f64) -> Result<Statics> {
 /// Result of the elastic correction at one flexion and load.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Elastic {
+    /// The reassembled pose.
     pub pose: Pose,
+    /// Cruciate forces and holding moment at that pose.
     pub forces: Statics,
+    /// Stretched ACL length (m).
     pub acl_length: f64,
+    /// Stretched PCL length (m).
     pub pcl_length: f64,
+    /// Iterations until the positions settled.
     pub iterations: usize,
     /// Last change of the joint positions (m).
     pub last_step: f64,
@@ -318,6 +328,7 @@ pub struct Elastic {
 
 /// Ligament stiffnesses of the elastic correction (N/m).
 pub const K_ACL: f64 = 121.91e3;
+/// PCL stiffness (N/m).
 pub const K_PCL: f64 = 143.88e3;
 
 /// Elastic correction: the cruciates stretch by force / stiffness, the

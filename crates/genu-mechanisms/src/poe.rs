@@ -7,7 +7,9 @@ use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 /// `p` moving with it is `omega x p + v`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Twist {
+    /// Angular part (rad/s per unit rate; a unit axis for a revolute twist).
     pub omega: Vector3<f64>,
+    /// Linear part: the velocity of the point at the frame's origin (m/s per unit rate).
     pub v: Vector3<f64>,
 }
 

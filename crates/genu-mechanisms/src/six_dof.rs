@@ -42,6 +42,7 @@ use crate::spatial::Mechanism;
 use crate::{MechError, Result, Table, MM};
 use nalgebra::{Rotation3, Unit, Vector3};
 
+/// The four ligaments, in the order of attachments and stiffnesses.
 pub const NAMES: [&str; 4] = ["ACL", "PCL", "MCL", "LCL"];
 /// Spring stiffnesses (N/m).
 pub const STIFFNESS: [f64; 4] = [100e3, 100e3, 65e3, 65e3];
@@ -158,8 +159,11 @@ pub struct Path {
 /// the femoral coordinates of the attachment points.
 #[derive(Debug, Clone, Copy)]
 pub struct Frame {
+    /// Rotation axes e1, e2, e3 (unit, femoral coordinates).
     pub axes: [Vector3<f64>; 3],
+    /// Translation axes (femoral coordinates).
     pub translation_axes: [Vector3<f64>; 3],
+    /// Origin O (m, femoral coordinates).
     pub origin: Vector3<f64>,
 }
 
@@ -276,6 +280,7 @@ pub fn parse_attachments(source: &str, text: &str) -> Result<[(Vector3<f64>, Vec
 }
 
 impl Path {
+    /// A path through `rows` (at least three, flexion strictly increasing); `source` names it in errors.
     pub fn new(rows: Vec<[f64; 6]>, source: &str) -> Result<Path> {
         if rows.len() < 3 {
             return Err(MechError::Data {
@@ -346,6 +351,7 @@ impl Path {
         s
     }
 
+    /// First and last flexion of the path (rad).
     pub fn range(&self) -> (f64, f64) {
         (self.rows[0][0], self.rows[self.rows.len() - 1][0])
     }

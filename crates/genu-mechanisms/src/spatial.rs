@@ -53,10 +53,13 @@ use nalgebra::{Isometry3, Matrix2, Matrix3, Point3, Vector2, Vector3};
 
 /// The condyle radii of docs/method.md section 10 used to sample the condyle surfaces (m).
 pub const MEDIAL_RADIUS: f64 = 21.5e-3;
+/// Lateral condyle radius (m).
 pub const LATERAL_RADIUS: f64 = 23.5e-3;
 /// Spring stiffnesses (N/m).
 pub const K_PCL: f64 = 192.85e3;
+/// MCL spring stiffness (N/m).
 pub const K_MCL: f64 = 260.55e3;
+/// LCL spring stiffness (N/m).
 pub const K_LCL: f64 = 29.03e3;
 /// ACL pretensions of the statics (N).
 pub const PRETENSIONS: [f64; 4] = [20.0, 40.0, 60.0, 80.0];
@@ -64,12 +67,17 @@ pub const PRETENSIONS: [f64; 4] = [20.0, 40.0, 60.0, 80.0];
 /// The assembled mechanism: feature points, fitted condyles, twists.
 #[derive(Debug, Clone)]
 pub struct Mechanism {
+    /// The feature points (m).
     pub pts: FeaturePoints,
+    /// The fitted medial condyle sphere.
     pub medial: Sphere,
+    /// The fitted lateral condyle sphere.
     pub lateral: Sphere,
     /// e1 (flexion, medial), e2 (valgus, posterior), e3 (internal, proximal).
     pub axes: [Vector3<f64>; 3],
+    /// Unit twists of the three rotations about `axes`.
     pub twists: [Twist; 3],
+    /// ACL length, constant along the path (m).
     pub acl_length: f64,
     /// Tibial plateau normal (tibia to femur) at full extension.
     pub normal: Vector3<f64>,
@@ -82,7 +90,9 @@ pub struct Mechanism {
 pub struct Pose {
     /// th1, th2, th3 (rad).
     pub flexion: f64,
+    /// Valgus rotation th2 (rad).
     pub valgus: f64,
+    /// Internal rotation th3 (rad).
     pub internal: f64,
     /// Tibia relative to the femur (maps full-extension tibial points).
     pub tibia: Isometry3<f64>,
@@ -245,13 +255,17 @@ fn moment_about(b: &Vector3<f64>, p: &Vector3<f64>, dir: &Vector3<f64>) -> Vecto
 /// Forces on the tibia at one pose (N, N m).
 #[derive(Debug, Clone, Copy)]
 pub struct Equilibrium {
+    /// ACL tension (N).
     pub acl: f64,
+    /// Spring tensions of PCL, MCL and LCL (N).
     pub springs: [f64; 3],
+    /// Lateral contact force along the plateau normal (N).
     pub lateral_contact: f64,
     /// Force of the medial condyle on the tibia through B.
     pub medial_force: Vector3<f64>,
     /// Its compressive component along the plateau normal.
     pub medial_contact: f64,
+    /// Flexion moment that holds the pose (N m).
     pub flexion_moment: f64,
 }
 
@@ -356,12 +370,17 @@ fn stats(v: &[f64]) -> (f64, f64, f64) {
 /// and the internal rotation range (min, max, rad), and the ACL length drift.
 #[derive(Debug, Clone, Copy)]
 pub struct Summary {
+    /// (min, max, full extension) lengths of PCL, MCL and LCL (m).
     pub lengths: [(f64, f64, f64); 3],
+    /// Internal rotation range (min, max; rad).
     pub internal: (f64, f64),
+    /// Valgus rotation range (min, max; rad).
     pub valgus: (f64, f64),
+    /// Largest minus smallest ACL length along the path (m).
     pub acl_drift: f64,
 }
 
+/// The summary of a variant's path.
 pub fn summarise(m: &Mechanism, path: &[Pose]) -> Summary {
     let ls: Vec<[f64; 4]> = path.iter().map(|p| m.lengths(p)).collect();
     let col = |k: usize| ls.iter().map(|l| l[k]).collect::<Vec<_>>();

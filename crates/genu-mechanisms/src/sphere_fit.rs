@@ -6,9 +6,12 @@
 use crate::{MechError, Result};
 use nalgebra::{DMatrix, DVector, Matrix4, Vector3, Vector4};
 
+/// A sphere fitted to surface points.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Sphere {
+    /// Centre (m).
     pub centre: Vector3<f64>,
+    /// Radius (m).
     pub radius: f64,
     /// Root-mean-square geometric residual of the points.
     pub rms: f64,

@@ -16,12 +16,16 @@ pub fn fixed(v: f64, decimals: usize) -> String {
 /// Named columns of formatted cells; the file name is `<name>.csv`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Table {
+    /// Table name; the file name is `<name>.csv`.
     pub name: String,
+    /// Column headers.
     pub headers: Vec<String>,
+    /// Formatted cells, row by row.
     pub rows: Vec<Vec<String>>,
 }
 
 impl Table {
+    /// An empty table with these columns.
     pub fn new(name: &str, headers: &[&str]) -> Self {
         Table {
             name: name.to_string(),
@@ -36,6 +40,7 @@ impl Table {
             .push(cells.iter().map(|v| fixed(*v, decimals)).collect());
     }
 
+    /// Appends a row of formatted cells.
     pub fn push_cells(&mut self, cells: Vec<String>) {
         self.rows.push(cells);
     }
