@@ -9,7 +9,8 @@ use crate::{ForcePlate, MarkerData, SignalError, Vec3};
 pub struct Biquad {
     /// Numerator coefficients b0, b1, b2.
     pub b: [f64; 3],
-    /// Denominator coefficients a0 (= 1), a1, a2: y[n] = b0 x[n] + b1 x[n-1] + b2 x[n-2] - a1 y[n-1] - a2 y[n-2].
+    /// Denominator coefficients a0 (= 1), a1, a2:
+    /// `y[n] = b0 x[n] + b1 x[n-1] + b2 x[n-2] - a1 y[n-1] - a2 y[n-2]`.
     pub a: [f64; 3],
 }
 

@@ -39,7 +39,7 @@ pub enum MkoError {
     /// A coordinate named in trial.toml is not in the model.
     #[error("{context}: coordinate '{name}' is not in the model")]
     UnknownCoordinate {
-        /// Where it is named (e.g. "[mko] hold").
+        /// Where it is named (e.g. `[mko] hold`).
         context: String,
         /// The coordinate.
         name: String,

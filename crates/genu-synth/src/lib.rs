@@ -279,7 +279,7 @@ pub const MOVED: [&str; 12] = [
 /// One synthetic trial.
 #[derive(Debug, Clone)]
 pub struct SynthTrial {
-    /// Trial name: "standing" or "lunge_<peak deg>".
+    /// Trial name: `standing` or `lunge_<peak in deg>`.
     pub name: String,
     /// Knee flexion peak (deg); 0 for the standing trial.
     pub peak_deg: f64,
