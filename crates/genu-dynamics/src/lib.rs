@@ -43,7 +43,7 @@ pub enum DynamicsError {
     /// A coordinate vector has the wrong length.
     #[error("{what} has {found} entries, the model has {expected} coordinates")]
     Dimension {
-        /// Which vector (e.g. "q", "qdd").
+        /// Which vector: "q", "qdot" or "qddot".
         what: &'static str,
         /// Number of model coordinates.
         expected: usize,
@@ -53,7 +53,7 @@ pub enum DynamicsError {
     /// A coordinate value, rate or second rate is NaN or infinite.
     #[error("{what} of coordinate '{coordinate}' is not finite")]
     NonFinite {
-        /// Which vector (e.g. "q", "qdd").
+        /// Which vector: "q", "qdot" or "qddot".
         what: &'static str,
         /// Name of the coordinate.
         coordinate: String,

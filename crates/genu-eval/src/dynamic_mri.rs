@@ -58,7 +58,7 @@ pub enum MriError {
     Format {
         /// The file.
         file: String,
-        /// Where in it (row, column, frame).
+        /// Where in it (a row, the column labels, a frame's matrix).
         location: String,
         /// What is wrong.
         message: String,
@@ -88,11 +88,11 @@ fn format_err(file: &Path, location: impl Into<String>, message: impl Into<Strin
 /// imaging frame.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct MeasuredPoses {
-    /// Femur (imaging frame, m).
+    /// Pose of the femur in the imaging frame (translation in m).
     pub femur: Isometry3<f64>,
-    /// Tibia (imaging frame, m).
+    /// Pose of the tibia in the imaging frame (translation in m).
     pub tibia: Isometry3<f64>,
-    /// Patella (imaging frame, m).
+    /// Pose of the patella in the imaging frame (translation in m).
     pub patella: Isometry3<f64>,
 }
 

@@ -17,7 +17,9 @@ use crate::pose::{forward_kinematics, point_jacobian, Poses};
 /// Why a knee cannot be parameterised.
 #[derive(Debug, Clone, thiserror::Error)]
 pub enum KneeError {
-    /// The patellofemoral joint is not a custom joint with one coordinate per axis and identity translations.
+    /// The patellofemoral joint cannot be parameterised: not a custom joint,
+    /// an axis without coordinate, a translation that is not the identity of
+    /// its coordinate, dependent translation axes, or no tibia.
     #[error("knee: {0}")]
     Unsupported(String),
 }
