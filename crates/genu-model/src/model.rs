@@ -467,9 +467,9 @@ pub struct ContactPair {
     pub casting: String,
     /// Name of the mesh they are tested against.
     pub target: String,
-    /// Least distance along a casting triangle's normal searched for the target (m; OpenSim-JAM's min_proximity).
+    /// Least penetration depth the ray casting looks for (m; OpenSim-JAM's min_proximity).
     pub min_proximity: f64,
-    /// Greatest such distance (m; OpenSim-JAM's max_proximity).
+    /// Greatest penetration depth the ray casting looks for (m; OpenSim-JAM's max_proximity).
     pub max_proximity: f64,
     /// The pressure-depth law.
     pub formulation: ContactFormulation,
@@ -580,7 +580,8 @@ pub struct Landmark {
     pub body: String,
     /// Position in the body frame (m).
     pub location: [f64; 3],
-    /// How the landmark was placed (e.g. the mean of named attachment points).
+    /// How the landmark was placed, as text (e.g. the mesh vertex furthest
+    /// to one side, or a joint's origin).
     pub rule: String,
 }
 

@@ -41,7 +41,7 @@ pub enum ImportError {
         file: PathBuf,
         /// Line of the element's start tag (1-based).
         line: usize,
-        /// The element's tag and name.
+        /// The element as `<tag name="...">`.
         element: String,
         /// What is wrong with it.
         message: String,
