@@ -64,6 +64,14 @@ impl Default for FastOptions {
     }
 }
 
+impl FastOptions {
+    /// Checks the options: `tol` finite and positive, `max_iter` at least
+    /// 1; the error names the field and its value.
+    pub fn validate(&self) -> Result<(), RecruitError> {
+        crate::problem::check_limits(("tol", self.tol), ("max_iter", self.max_iter))
+    }
+}
+
 /// Dual Newton recruitment with a preallocated workspace: after the first
 /// solve of a given shape (n, m, k), solving does not allocate (except on
 /// the overload and fallback paths, which call Clarabel).
@@ -822,6 +830,7 @@ fn cold_start(ws: &mut Workspace, pw: Power) {
 
 impl Recruiter for FastSolver {
     fn solve_into(&mut self, problem: &Problem, out: &mut Solution) -> Result<(), RecruitError> {
+        self.options.validate()?;
         problem.validate()?;
         out.resize_for(problem);
         let mut outcome = self.run(problem, out);

@@ -51,7 +51,7 @@ mod sensitivity;
 mod solution;
 
 pub use fast::{FastOptions, FastSolver};
-pub use problem::{Problem, RecruitError, DEFAULT_POWER};
+pub use problem::{Problem, RecruitError, DEFAULT_POWER, POWERS};
 pub use reference::{solve_min_max, ReferenceOptions, ReferenceSolver};
 pub use sensitivity::{Directional, RhsSensitivity, Sensitivity, SensitivityError};
 pub use solution::{kkt_residuals, Kkt, Method, Solution, Status};

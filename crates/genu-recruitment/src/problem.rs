@@ -27,6 +27,39 @@ pub enum RecruitError {
     },
     #[error("Clarabel refused the problem: {0}")]
     Clarabel(String),
+    /// A solver option out of its range, by field name.
+    #[error("option {field} = {value}: {message}")]
+    Option {
+        field: &'static str,
+        value: String,
+        message: &'static str,
+    },
+}
+
+/// The powers of the criterion a problem may have.
+pub const POWERS: std::ops::RangeInclusive<f64> = 2.0..=5.0;
+
+/// A tolerance must be finite and positive and an iteration limit at
+/// least 1: the error names the field otherwise.
+pub(crate) fn check_limits(
+    tol: (&'static str, f64),
+    max_iter: (&'static str, usize),
+) -> Result<(), RecruitError> {
+    if !(tol.1.is_finite() && tol.1 > 0.0) {
+        return Err(RecruitError::Option {
+            field: tol.0,
+            value: tol.1.to_string(),
+            message: "must be finite and positive",
+        });
+    }
+    if max_iter.1 == 0 {
+        return Err(RecruitError::Option {
+            field: max_iter.0,
+            value: "0".into(),
+            message: "must be at least 1",
+        });
+    }
+    Ok(())
 }
 
 /// min sum_i V_i (f_i / N_i)^p  s.t.  C f + D w = r,  0 <= f_i <= N_i.
@@ -117,7 +150,7 @@ impl Problem {
         dim("r", "entries", m, self.r.len())?;
         dim("strength", "entries", n, self.strength.len())?;
         dim("volume", "entries", n, self.volume.len())?;
-        if !(2.0..=5.0).contains(&self.power) {
+        if !POWERS.contains(&self.power) {
             return Err(RecruitError::Power(self.power));
         }
         for (i, &s) in self.strength.iter().enumerate() {

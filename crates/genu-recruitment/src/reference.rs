@@ -47,6 +47,14 @@ impl Default for ReferenceOptions {
     }
 }
 
+impl ReferenceOptions {
+    /// Checks the options: `tol` finite and positive, `max_iter` at least
+    /// 1; the error names the field and its value.
+    pub fn validate(&self) -> Result<(), RecruitError> {
+        crate::problem::check_limits(("tol", self.tol), ("max_iter", self.max_iter as usize))
+    }
+}
+
 /// Clarabel power-cone recruitment. Builds the conic programme at every
 /// solve (it allocates; it is the reference, not the hot path).
 #[derive(Debug, Clone, Copy, Default)]
@@ -119,6 +127,7 @@ fn map_status(s: SolverStatus) -> Status {
 
 impl Recruiter for ReferenceSolver {
     fn solve_into(&mut self, problem: &Problem, out: &mut Solution) -> Result<(), RecruitError> {
+        self.options.validate()?;
         problem.validate()?;
         out.resize_for(problem);
         let (n, m, k) = (problem.muscles(), problem.equations(), problem.free());
@@ -558,6 +567,7 @@ pub fn solve_min_max(
     options: &ReferenceOptions,
     out: &mut Solution,
 ) -> Result<(), RecruitError> {
+    options.validate()?;
     problem.validate()?;
     out.resize_for(problem);
     let (n, m, k) = (problem.muscles(), problem.equations(), problem.free());

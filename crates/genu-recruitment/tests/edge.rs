@@ -1,7 +1,8 @@
 //! Shapes at the edges: every equation free, no free columns, invalid data.
 
 use genu_recruitment::{
-    FastOptions, FastSolver, Method, Problem, RecruitError, Recruiter, ReferenceSolver, Status,
+    FastOptions, FastSolver, Method, Problem, RecruitError, Recruiter, ReferenceOptions,
+    ReferenceSolver, Status,
 };
 use nalgebra::{DMatrix, DVector};
 
@@ -112,4 +113,74 @@ fn iteration_limit_is_reported_not_hidden() {
     assert_eq!((s.status, s.method), (Status::Solved, Method::Clarabel));
     let s = FastSolver::default().solve(&problem).unwrap();
     assert_eq!((s.status, s.method), (Status::Solved, Method::DualNewton));
+}
+
+/// A bad option is an error naming the field and its value, from either
+/// solver, before any work; the defaults are valid.
+#[test]
+fn bad_options_are_errors_naming_the_field() {
+    assert!(FastOptions::default().validate().is_ok());
+    assert!(ReferenceOptions::default().validate().is_ok());
+    let problem = Problem::new(
+        DMatrix::from_element(1, 2, 1.0),
+        DMatrix::zeros(1, 0),
+        DVector::from_element(1, 10.0),
+        DVector::from_element(2, 1000.0),
+        DVector::from_element(2, 1e-4),
+    )
+    .unwrap();
+    for (options, field, value) in [
+        (
+            FastOptions {
+                tol: f64::NAN,
+                ..FastOptions::default()
+            },
+            "tol",
+            "NaN",
+        ),
+        (
+            FastOptions {
+                tol: -1e-12,
+                ..FastOptions::default()
+            },
+            "tol",
+            "-0.000000000001",
+        ),
+        (
+            FastOptions {
+                max_iter: 0,
+                ..FastOptions::default()
+            },
+            "max_iter",
+            "0",
+        ),
+    ] {
+        let e = FastSolver::new(options)
+            .solve(&problem)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains(field) && e.contains(value), "{e}");
+    }
+    for (options, field) in [
+        (
+            ReferenceOptions {
+                tol: 0.0,
+                ..ReferenceOptions::default()
+            },
+            "tol",
+        ),
+        (
+            ReferenceOptions {
+                max_iter: 0,
+                ..ReferenceOptions::default()
+            },
+            "max_iter",
+        ),
+    ] {
+        let e = ReferenceSolver::new(options)
+            .solve(&problem)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains(&format!("option {field} = ")), "{e}");
+    }
 }
