@@ -55,17 +55,23 @@ impl std::fmt::Display for StopReason {
 /// How a solve ended.
 #[derive(Debug, Clone)]
 pub struct Outcome<E> {
+    /// The last iterate (the solution when converged).
     pub z: DVector<f64>,
     /// The evaluation at `z`.
     pub point: E,
+    /// Whether the tolerances were met.
     pub converged: bool,
+    /// Iterations taken.
     pub iterations: usize,
+    /// Residual evaluations.
     pub evaluations: usize,
-    /// Largest force and moment components of the residual at `z` (N, N m).
+    /// Largest force component of the residual at `z` (N).
     pub force: f64,
+    /// Largest moment component at `z` (N m).
     pub moment: f64,
-    /// The tolerances in force at `z` (N, N m; grown with the load).
+    /// The force tolerance at `z` (N; grown with the load).
     pub force_tolerance: f64,
+    /// The moment tolerance at `z` (N m).
     pub moment_tolerance: f64,
     /// Why it stopped when not converged.
     pub stop: Option<StopReason>,

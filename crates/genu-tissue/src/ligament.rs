@@ -274,7 +274,9 @@ impl LigamentLaw for CadaverFibre {
 /// (trials/reference/passive_flexion_fibres.csv), in SI units.
 #[derive(Clone, Debug, PartialEq)]
 pub struct FibreRow {
+    /// The fibre's name in the study.
     pub fibre: String,
+    /// The group whose spline it follows.
     pub spline_group: String,
     /// Length at full extension l_e (m).
     pub extension_length: f64,

@@ -12,7 +12,9 @@ use std::path::Path;
 /// counter-clockwise seen from outside, so (b - a) x (c - a) points out.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Mesh {
+    /// Vertices in the body frame (m).
     pub vertices: Vec<Point3<f64>>,
+    /// Triangles as vertex indices.
     pub triangles: Vec<[u32; 3]>,
 }
 
@@ -132,7 +134,9 @@ pub fn parse_stl(bytes: &[u8], path: &Path) -> Result<Mesh, TissueError> {
 /// What the hygiene check found.
 #[derive(Clone, Debug, PartialEq)]
 pub struct MeshReport {
+    /// Number of vertices.
     pub vertices: usize,
+    /// Number of triangles.
     pub triangles: usize,
     /// Triangles indexing a missing vertex (skipped by the other checks).
     pub bad_indices: usize,
@@ -153,8 +157,11 @@ pub struct MeshReport {
     /// Triangles whose quality 4 sqrt(3) A / (sum of squared edges) is below
     /// the threshold given (1 for equilateral, 0 for a needle or cap).
     pub slivers: Vec<u32>,
+    /// Lowest triangle quality.
     pub min_quality: f64,
+    /// Shortest edge (m).
     pub min_edge: f64,
+    /// Longest edge (m).
     pub max_edge: f64,
 }
 

@@ -113,8 +113,11 @@ impl Bound {
 /// f, its gradient and (when asked) its Hessian at a point.
 #[derive(Debug, Clone, Copy)]
 pub struct Sample {
+    /// f at the point (about the signed distance, m).
     pub value: f64,
+    /// Its gradient.
     pub gradient: Vector3<f64>,
+    /// Its Hessian (zero when not asked for).
     pub hessian: Matrix3<f64>,
 }
 
