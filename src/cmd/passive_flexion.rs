@@ -35,7 +35,7 @@ pub struct Args {
 
 pub fn run(args: Args) -> Result<()> {
     let loaded = genu_pipeline::models::load(args.model.as_deref())?;
-    let mut knee = PassiveKnee::new(
+    let knee = PassiveKnee::new(
         &loaded.model,
         |f| loaded.mesh(f).map_err(|e| e.to_string()),
         args.compression,
@@ -44,7 +44,7 @@ pub fn run(args: Args) -> Result<()> {
     .with_context(|| format!("building the passive knee of {}", loaded.source))?;
     let start = std::time::Instant::now();
     let result = sweep::sweep(
-        &mut knee,
+        &knee,
         args.from,
         args.to,
         args.step,

@@ -33,7 +33,8 @@ fn setup() -> (Fdk, TrialInput) {
 }
 
 fn bench(c: &mut Criterion) {
-    let (mut fdk, input) = setup();
+    let (fdk, input) = setup();
+    let mut ws = fdk.workspace();
     let fc = fdk.flexion_coordinate();
     let flex = |k: usize| input.q[k][fc].to_degrees();
     let mut prev = None;
@@ -46,7 +47,7 @@ fn bench(c: &mut Criterion) {
         qdd: input.qdd[..200].to_vec(),
         loads: input.loads[..200].to_vec(),
     };
-    let solved = solve_trial(&mut fdk, &head, None, |_| {});
+    let solved = solve_trial(&fdk, &head, None, |_| {});
     for k in 1..200 {
         if let Some(&t) = targets.first() {
             if flex(k) >= t {
@@ -54,14 +55,17 @@ fn bench(c: &mut Criterion) {
                 let frame = input.frame(k);
                 c.bench_function(
                     &format!("fdk frame at {t:.0} deg (lunge_90 frame {k}, warm start)"),
-                    |b| b.iter(|| fdk.solve_frame(&frame, &z).expect("solve")),
+                    |b| b.iter(|| fdk.solve_frame(&mut ws, &frame, &z).expect("solve")),
                 );
                 if prev.is_none() {
                     c.bench_function(&format!("fdk residual and Jacobian at {t:.0} deg"), |b| {
-                        b.iter(|| fdk.residual_and_jacobian(&frame, &z).expect("jacobian"))
+                        b.iter(|| {
+                            fdk.residual_and_jacobian(&mut ws, &frame, &z)
+                                .expect("jacobian")
+                        })
                     });
                     c.bench_function(&format!("fdk residual alone at {t:.0} deg"), |b| {
-                        b.iter(|| fdk.residual(&frame, &z).expect("residual"))
+                        b.iter(|| fdk.residual(&mut ws, &frame, &z).expect("residual"))
                     });
                     prev = Some(k);
                 }

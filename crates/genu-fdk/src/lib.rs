@@ -1,3 +1,4 @@
+#![warn(missing_docs)]
 //! Force-dependent kinematics of the knee (docs/method.md section 8).
 //!
 //! Per frame, knee flexion and every driven coordinate (pelvis, hips,
@@ -85,7 +86,7 @@ use genu_model::{CoordId, Model, TriangleMesh};
 use genu_muscle::{joint_coordinates, muscle_state, spanned_coordinates, StrengthModel};
 pub use genu_passive::newton::StopReason;
 use genu_passive::newton::{self, NewtonPoint};
-use genu_passive::{KneeForces, PassiveKnee, PatellaMode, SiteLoad, SolveOptions};
+use genu_passive::{KneeForces, KneeWorkspace, PassiveKnee, PatellaMode, SiteLoad, SolveOptions};
 use genu_recruitment::{FastSolver, Problem, Recruiter, Sensitivity, Solution, Status};
 use nalgebra::{DMatrix, DVector, Point3, Vector3};
 
@@ -93,15 +94,30 @@ use nalgebra::{DMatrix, DVector, Point3, Vector3};
 #[derive(Debug, thiserror::Error)]
 pub enum FdkError {
     #[error("model: {0}")]
+    /// The model lacks what FDK needs (a knee, a joint, a coordinate).
     Model(String),
     #[error(transparent)]
+    /// The knee cannot be built or evaluated.
     Knee(#[from] genu_passive::PassiveError),
     #[error(transparent)]
+    /// Inverse dynamics failed.
     Dynamics(#[from] genu_dynamics::DynamicsError),
     #[error(transparent)]
+    /// The recruitment problem is malformed.
     Recruitment(#[from] genu_recruitment::RecruitError),
     #[error("frame input: {0}")]
+    /// A frame's input does not fit the model (sizes, non-finite values).
     Input(String),
+    /// An option out of its range, by field name ([`FdkOptions::validate`]).
+    #[error("option {field} = {value}: {message}")]
+    Option {
+        /// The field, as [`FdkOptions`] names it (`newton.` for the solve's).
+        field: String,
+        /// Its value.
+        value: String,
+        /// What it must be.
+        message: &'static str,
+    },
 }
 
 /// Options of the per-frame solve.
@@ -111,7 +127,9 @@ pub struct FdkOptions {
     pub newton: SolveOptions,
     /// Polynomial power of the recruitment criterion.
     pub power: f64,
+    /// How muscle strength depends on fibre length and velocity.
     pub strength: StrengthModel,
+    /// The patella under its rigid tendon (11 DOF) or elastic tendon (12 DOF).
     pub patella: PatellaMode,
     /// Forward-difference step of the geometric Jacobian terms (m or rad).
     pub difference_step: f64,
@@ -150,7 +168,7 @@ impl Default for FdkOptions {
                 time_limit: Some(Duration::from_secs(5)),
                 ..SolveOptions::default()
             },
-            power: 3.0,
+            power: genu_recruitment::DEFAULT_POWER,
             strength: StrengthModel::ForceLengthVelocity,
             patella: PatellaMode::RigidTendon,
             difference_step: 1e-6,
@@ -161,44 +179,125 @@ impl Default for FdkOptions {
     }
 }
 
+impl FdkOptions {
+    /// Checks every option: the Newton solve's
+    /// ([`SolveOptions::validate`]), the criterion's power within
+    /// [`genu_recruitment::POWERS`], the difference step and the range
+    /// finite and positive, the tone in [0, 1). The error names the field
+    /// and its value.
+    pub fn validate(&self) -> Result<(), FdkError> {
+        self.newton.validate().map_err(|e| match e {
+            genu_passive::PassiveError::Option {
+                field,
+                value,
+                message,
+            } => FdkError::Option {
+                field: format!("newton.{field}"),
+                value,
+                message,
+            },
+            e => e.into(),
+        })?;
+        let positive = |v: f64| v.is_finite() && v > 0.0;
+        for (field, value, ok, message) in [
+            (
+                "power",
+                self.power,
+                genu_recruitment::POWERS.contains(&self.power),
+                "must be within 2..=5",
+            ),
+            (
+                "difference_step",
+                self.difference_step,
+                positive(self.difference_step),
+                "must be finite and positive",
+            ),
+            (
+                "range.0",
+                self.range.0,
+                positive(self.range.0),
+                "must be finite and positive",
+            ),
+            (
+                "range.1",
+                self.range.1,
+                positive(self.range.1),
+                "must be finite and positive",
+            ),
+            (
+                "tone",
+                self.tone,
+                (0.0..1.0).contains(&self.tone),
+                "must be in [0, 1)",
+            ),
+        ] {
+            if !ok {
+                return Err(FdkError::Option {
+                    field: field.into(),
+                    value: value.to_string(),
+                    message,
+                });
+            }
+        }
+        Ok(())
+    }
+}
+
 /// One frame's driven motion and loads (model coordinate order, SI).
 #[derive(Debug, Clone, Copy)]
 pub struct FrameData<'a> {
+    /// Coordinates (m or rad).
     pub q: &'a [f64],
+    /// Their velocities.
     pub qd: &'a [f64],
+    /// Their accelerations.
     pub qdd: &'a [f64],
+    /// Measured external loads (ground reactions).
     pub loads: &'a [ExternalLoad],
 }
 
 /// A solved (or flagged) frame.
 #[derive(Debug, Clone)]
 pub struct FrameResult {
+    /// Whether the residual met the tolerances (within the FDK range).
     pub converged: bool,
     /// Why the solve stopped when it did not converge.
     pub stop: Option<StopReason>,
+    /// Newton iterations taken.
     pub iterations: usize,
+    /// Residual evaluations.
     pub evaluations: usize,
+    /// The FDK coordinates at the solution.
     pub z: Vec<f64>,
     /// Every model coordinate at the solution.
     pub q: Vec<f64>,
-    /// Largest force and moment components of the FDK residual (N, N m).
+    /// Largest force component of the FDK residual (N).
     pub residual_force: f64,
+    /// Largest moment component of the residual (N m).
     pub residual_moment: f64,
+    /// The force tolerance at the solution's contact load (N).
     pub tolerance_force: f64,
+    /// The moment tolerance there (N m).
     pub tolerance_moment: f64,
+    /// The recruitment's outcome at the solution.
     pub recruitment: Status,
     /// Per model muscle: total force (active + passive, N) and activation.
     pub muscle_forces: Vec<f64>,
+    /// Activation per model muscle.
     pub activations: Vec<f64>,
+    /// Largest activation.
     pub max_activation: f64,
     /// Pelvis residuals of the frame (from the driven equations' free reactions).
     pub pelvis: Residuals,
     /// Per bundle of [`Fdk::bundle_names`] (N).
     pub bundle_forces: Vec<f64>,
+    /// Tension of the patellar tendon (N), muscles' pull included.
     pub tendon_force: f64,
     /// Contact sites in the tibial anatomical frame.
     pub sites: Vec<SiteLoad>,
+    /// Clinical measures of the knee at the solution.
     pub measures: genu_kinematics::measures::ClinicalMeasures,
+    /// Wall time of the solve.
     pub elapsed: Duration,
 }
 
@@ -250,7 +349,9 @@ enum Jacobian<'a> {
     UnlessConverged(&'a SolveOptions),
 }
 
-/// The FDK knee of one model.
+/// The FDK knee of one model: an immutable description, solved frame by
+/// frame with an [`FdkWorkspace`] ([`Fdk::workspace`]; one per trial or
+/// thread) that holds everything a solve changes.
 pub struct Fdk {
     knee: PassiveKnee,
     options: FdkOptions,
@@ -265,13 +366,28 @@ pub struct Fdk {
     quasi_static: Vec<CoordId>,
     /// Muscles whose moment arms depend on z (they span the knee).
     knee_muscles: Vec<usize>,
+    /// The muscles' paths as prepared (each workspace evaluates a copy).
+    paths: ModelPaths,
+    volume: DVector<f64>,
+    d: DMatrix<f64>,
+}
+
+/// Everything a solve of an [`Fdk`] changes: the knee's workspace at the
+/// evaluated z and another for the perturbed z of the Jacobian (so that
+/// the evaluated pose is never perturbed and restored), the muscle paths,
+/// the MKO pose's body poses, the inverse dynamics' and the recruitment's
+/// buffers, and the Jacobian kept while a frame's recruitment is
+/// overloaded. The muscle paths' wrap warm starts and the recruitment's
+/// solver state carry over from one evaluation to the next, as in one
+/// trial's sequence of frames.
+pub struct FdkWorkspace {
+    knee: KneeWorkspace,
+    probe: KneeWorkspace,
     paths: ModelPaths,
     /// Body poses of the frame's MKO pose.
     poses: Poses,
     id: InverseDynamics,
-    volume: DVector<f64>,
     solver: FastSolver,
-    d: DMatrix<f64>,
     /// The Jacobian of the frame's first overloaded evaluation.
     overload_jacobian: Option<DMatrix<f64>>,
 }
@@ -283,6 +399,7 @@ impl Fdk {
         mesh: impl FnMut(&str) -> Result<TriangleMesh, String>,
         options: FdkOptions,
     ) -> Result<Fdk, FdkError> {
+        options.validate()?;
         if options.patella == PatellaMode::Held {
             return Err(FdkError::Model(
                 "FDK needs the patella free (rigid or elastic tendon)".into(),
@@ -360,7 +477,6 @@ impl Fdk {
             model.muscles.len(),
             model.muscles.iter().map(genu_muscle::volume),
         );
-        let id = InverseDynamics::new(model);
         Ok(Fdk {
             root,
             free_root,
@@ -368,21 +484,34 @@ impl Fdk {
             quasi_static,
             knee_muscles,
             paths,
-            poses: Poses::new(model),
-            id,
             volume,
-            solver: FastSolver::default(),
             d,
-            overload_jacobian: None,
             options,
             knee,
         })
     }
 
+    /// A workspace for solving frames of this knee (as it is now: a knee
+    /// changed by [`Fdk::without_ligaments_and_contact`] needs a new one).
+    pub fn workspace(&self) -> FdkWorkspace {
+        let model = &self.knee.model;
+        FdkWorkspace {
+            knee: self.knee.workspace(),
+            probe: self.knee.workspace(),
+            paths: self.paths.clone(),
+            poses: Poses::new(model),
+            id: InverseDynamics::new(model),
+            solver: FastSolver::default(),
+            overload_jacobian: None,
+        }
+    }
+
+    /// The model the knee was built from.
     pub fn model(&self) -> &Model {
         &self.knee.model
     }
 
+    /// The options it solves with.
     pub fn options(&self) -> &FdkOptions {
         &self.options
     }
@@ -424,8 +553,8 @@ impl Fdk {
         self.knee.disable_contact();
     }
 
-    /// The frame's held quantities.
-    fn hold(&mut self, frame: &FrameData) -> Result<Held, FdkError> {
+    /// The frame's held quantities; sets the workspace's base pose.
+    fn hold(&self, ws: &mut FdkWorkspace, frame: &FrameData) -> Result<Held, FdkError> {
         let model = &self.knee.model;
         let nc = model.coordinates.len();
         for (what, v) in [("q", frame.q), ("qdot", frame.qd), ("qddot", frame.qdd)] {
@@ -442,15 +571,16 @@ impl Fdk {
                 )));
             }
         }
-        forward_kinematics(model, frame.q, &mut self.poses);
-        self.paths.evaluate(model, frame.q, &self.poses, true);
-        let state = muscle_state(model, &self.paths, frame.qd, self.options.strength);
+        forward_kinematics(model, frame.q, &mut ws.poses);
+        ws.paths.evaluate(model, frame.q, &ws.poses, true);
+        let state = muscle_state(model, &ws.paths, frame.qd, self.options.strength);
         let (mut qd, mut qdd) = (frame.qd.to_vec(), frame.qdd.to_vec());
         for &c in &self.quasi_static {
             qd[c] = 0.0;
             qdd[c] = 0.0;
         }
-        self.knee.set_base_pose(frame.q);
+        ws.knee.set_base_pose(frame.q);
+        ws.probe.set_base_pose(frame.q);
         Ok(Held {
             flexion: frame.q[self.knee.flexion],
             qd,
@@ -468,15 +598,15 @@ impl Fdk {
         })
     }
 
-    /// U (coordinates x (driven rows + z)) at the knee's current pose.
-    fn directions(&self, z: &[f64]) -> DMatrix<f64> {
+    /// U (coordinates x (driven rows + z)) at the knee's pose in `kw`.
+    fn directions(&self, kw: &KneeWorkspace, z: &[f64]) -> DMatrix<f64> {
         let nc = self.knee.model.coordinates.len();
         let nd = self.rows.len();
-        let g = self.knee.coordinate_map(z);
+        let g = self.knee.coordinate_map(kw, z);
         let mut u = DMatrix::zeros(nc, nd + g.ncols());
         for (k, &c) in self.rows.iter().enumerate() {
             if c == self.knee.flexion {
-                u.set_column(k, &self.knee.flexion_map(z));
+                u.set_column(k, &self.knee.flexion_map(kw, z));
             } else {
                 u[(c, k)] = 1.0;
             }
@@ -485,34 +615,37 @@ impl Fdk {
         u
     }
 
-    /// Muscle moment arms (coordinates x muscles) at the knee's current
-    /// pose: the knee-spanning muscles' evaluated there, the others' taken
+    /// Muscle moment arms (coordinates x muscles) at the knee's pose in
+    /// `kw`: the knee-spanning muscles' evaluated there, the others' taken
     /// from `base` (they do not depend on z).
-    fn moment_arms(&mut self, base: DMatrix<f64>) -> DMatrix<f64> {
-        let (q, poses) = self.knee.state();
+    fn moment_arms(
+        &self,
+        paths: &mut ModelPaths,
+        kw: &KneeWorkspace,
+        base: DMatrix<f64>,
+    ) -> DMatrix<f64> {
+        let (q, poses) = kw.state();
         let model = &self.knee.model;
-        self.paths
-            .evaluate_some(model, q, poses, &self.knee_muscles);
+        paths.evaluate_some(model, q, poses, &self.knee_muscles);
         let mut r = base;
         for &m in &self.knee_muscles {
             for c in 0..r.nrows() {
-                r[(c, m)] = self.paths.moment_arm(m, c);
+                r[(c, m)] = paths.moment_arm(m, c);
             }
         }
         r
     }
 
-    /// Inverse dynamics at the knee's current pose.
+    /// Inverse dynamics at the knee's pose in `kw`.
     fn inverse_dynamics(
-        &mut self,
+        &self,
+        id: &mut InverseDynamics,
+        kw: &KneeWorkspace,
         held: &Held,
         loads: &[ExternalLoad],
     ) -> Result<DVector<f64>, FdkError> {
-        let (q, _) = self.knee.state();
-        let q = q.to_vec();
-        let tau = self
-            .id
-            .solve(&self.knee.model, &q, &held.qd, &held.qdd, loads)?;
+        let (q, _) = kw.state();
+        let tau = id.solve(&self.knee.model, q, &held.qd, &held.qdd, loads)?;
         Ok(DVector::from_column_slice(tau))
     }
 
@@ -539,7 +672,8 @@ impl Fdk {
 
     /// The residual at z (and its Jacobian when asked).
     fn evaluate(
-        &mut self,
+        &self,
+        ws: &mut FdkWorkspace,
         held: &Held,
         loads: &[ExternalLoad],
         z: &[f64],
@@ -547,17 +681,17 @@ impl Fdk {
     ) -> Result<Point, FdkError> {
         let nd = self.rows.len();
         let nz = z.len();
-        let kf = self
-            .knee
-            .knee_forces(held.flexion, z, !matches!(want, Jacobian::No));
-        let u = self.directions(z);
-        let r_m = self.moment_arms(held.moment_arms.clone());
-        let tau = self.inverse_dynamics(held, loads)?;
+        let kf =
+            self.knee
+                .knee_forces(&mut ws.knee, held.flexion, z, !matches!(want, Jacobian::No));
+        let u = self.directions(&ws.knee, z);
+        let r_m = self.moment_arms(&mut ws.paths, &ws.knee, held.moment_arms.clone());
+        let tau = self.inverse_dynamics(&mut ws.id, &ws.knee, held, loads)?;
         let a = u.tr_mul(&r_m);
         let p = u.tr_mul(&kf.generalised);
         let t = u.tr_mul(&tau);
         let problem = self.problem(&a, &(&t - &p), held)?;
-        let (problem, solution, overload) = self.recruit(problem)?;
+        let (problem, solution, overload) = Self::recruit(&mut ws.solver, problem)?;
         let f_total = &solution.forces + &held.passive;
         let a_z = a.rows(nd, nz);
         let residual = a_z * &f_total + p.rows(nd, nz) - t.rows(nd, nz);
@@ -577,11 +711,12 @@ impl Fdk {
             }
         };
         let jacobian = match (with_jacobian, &kf.elastic) {
-            (true, _) if overloaded && self.overload_jacobian.is_some() => {
-                self.overload_jacobian.clone()
+            (true, _) if overloaded && ws.overload_jacobian.is_some() => {
+                ws.overload_jacobian.clone()
             }
             (true, Some(e)) => {
                 let j = self.jacobian(
+                    ws,
                     held,
                     loads,
                     z,
@@ -592,7 +727,7 @@ impl Fdk {
                     &solution,
                 )?;
                 if overloaded {
-                    self.overload_jacobian = Some(j.clone());
+                    ws.overload_jacobian = Some(j.clone());
                 }
                 Some(j)
             }
@@ -618,8 +753,11 @@ impl Fdk {
     /// smooth problem. Returns the problem solved, its solution, and beta*
     /// (1 + 1e-3) when overloaded; a relaxed problem that does not solve
     /// leaves the min/max solution.
-    fn recruit(&mut self, problem: Problem) -> Result<(Problem, Solution, Option<f64>), FdkError> {
-        let solution = self.solver.solve(&problem)?;
+    fn recruit(
+        solver: &mut FastSolver,
+        problem: Problem,
+    ) -> Result<(Problem, Solution, Option<f64>), FdkError> {
+        let solution = solver.solve(&problem)?;
         if solution.status != Status::Overloaded
             || !(solution.max_activation.is_finite() && solution.max_activation > 1.0)
         {
@@ -628,7 +766,7 @@ impl Fdk {
         let beta = solution.max_activation * (1.0 + 1e-3);
         let mut relaxed = problem.clone();
         relaxed.strength *= beta;
-        let cubic = self.solver.solve(&relaxed)?;
+        let cubic = solver.solve(&relaxed)?;
         if cubic.status == Status::Solved {
             Ok((relaxed, cubic, Some(beta)))
         } else {
@@ -638,7 +776,8 @@ impl Fdk {
 
     #[allow(clippy::too_many_arguments)]
     fn jacobian(
-        &mut self,
+        &self,
+        ws: &mut FdkWorkspace,
         held: &Held,
         loads: &[ExternalLoad],
         z: &[f64],
@@ -667,13 +806,19 @@ impl Fdk {
             // Forward differences from the evaluation at z (its frozen
             // generalised forces are its own, and only the knee-spanning
             // muscles' moment arms move): truncation error of order h.
+            // The perturbed pose in the probe workspace: the evaluated one
+            // stays as it is.
             zp[i] = z[i] + h;
-            let frozen = self
-                .knee
-                .frozen_generalised(held.flexion, &zp, &kf.forces, &kf.wrenches);
-            let u = self.directions(&zp);
-            let r_m = self.moment_arms(held.moment_arms.clone());
-            let tau = self.inverse_dynamics(held, loads)?;
+            let frozen = self.knee.frozen_generalised(
+                &mut ws.probe,
+                held.flexion,
+                &zp,
+                &kf.forces,
+                &kf.wrenches,
+            );
+            let u = self.directions(&ws.probe, &zp);
+            let r_m = self.moment_arms(&mut ws.paths, &ws.probe, held.moment_arms.clone());
+            let tau = self.inverse_dynamics(&mut ws.id, &ws.probe, held, loads)?;
             let (ap, php, tp) = (u.tr_mul(&r_m), u.tr_mul(&frozen), u.tr_mul(&tau));
             zp[i] = z[i];
             let da = (ap - a) / h;
@@ -700,7 +845,7 @@ impl Fdk {
                         let mut p = problem.clone();
                         p.c += &da_d * x;
                         p.r += &dr * x;
-                        let mut solver = self.solver.clone();
+                        let mut solver = ws.solver.clone();
                         Ok(solver.solve(&p)?.forces)
                     };
                     (solve(h)? - solve(-h)?) / (2.0 * h)
@@ -709,25 +854,24 @@ impl Fdk {
             col += &a_z * df;
             jac.set_column(i, &col);
         }
-        self.knee.place(held.flexion, z);
         Ok(jac)
     }
 
     /// The muscles' pull on the patella along the rigid tendon at the
-    /// knee's current pose (N): the part of the tendon's tension that
-    /// genu_passive, which has no muscles, does not see. Zero with the
+    /// knee's pose in the workspace (N): the part of the tendon's tension
+    /// that genu_passive, which has no muscles, does not see. Zero with the
     /// elastic tendon, whose tension is its bundles' (genu_passive).
-    fn muscle_pull_along_tendon(&mut self, forces: &[f64]) -> f64 {
+    fn muscle_pull_along_tendon(&self, ws: &mut FdkWorkspace, forces: &[f64]) -> f64 {
         if self.knee.elastic_tendon {
             return 0.0;
         }
-        let (patella, dir) = self.knee.tendon_direction();
-        let (q, poses) = self.knee.state();
-        self.paths
+        let (patella, dir) = self.knee.tendon_direction(&ws.knee);
+        let (q, poses) = ws.knee.state();
+        ws.paths
             .evaluate_some(&self.knee.model, q, poses, &self.knee_muscles);
         let mut pull = Vector3::zeros();
         for &m in &self.knee_muscles {
-            let pts = self.paths.evaluators[m].current_points();
+            let pts = ws.paths.evaluators[m].current_points();
             if !pts.iter().any(|p| p.body == patella) || !forces[m].is_finite() {
                 continue;
             }
@@ -743,35 +887,49 @@ impl Fdk {
     }
 
     /// The residual R(z) of a frame (for tests).
-    pub fn residual(&mut self, frame: &FrameData, z: &[f64]) -> Result<DVector<f64>, FdkError> {
-        let held = self.hold(frame)?;
-        Ok(self.evaluate(&held, frame.loads, z, Jacobian::No)?.residual)
+    pub fn residual(
+        &self,
+        ws: &mut FdkWorkspace,
+        frame: &FrameData,
+        z: &[f64],
+    ) -> Result<DVector<f64>, FdkError> {
+        let held = self.hold(ws, frame)?;
+        Ok(self
+            .evaluate(ws, &held, frame.loads, z, Jacobian::No)?
+            .residual)
     }
 
     /// The residual and the assembled Jacobian at z (for tests).
     pub fn residual_and_jacobian(
-        &mut self,
+        &self,
+        ws: &mut FdkWorkspace,
         frame: &FrameData,
         z: &[f64],
     ) -> Result<(DVector<f64>, DMatrix<f64>), FdkError> {
-        let held = self.hold(frame)?;
-        self.overload_jacobian = None;
-        let p = self.evaluate(&held, frame.loads, z, Jacobian::Yes)?;
+        let held = self.hold(ws, frame)?;
+        ws.overload_jacobian = None;
+        let p = self.evaluate(ws, &held, frame.loads, z, Jacobian::Yes)?;
         Ok((
             p.residual,
             p.jacobian.unwrap_or_else(|| DMatrix::zeros(0, 0)),
         ))
     }
 
-    /// Holds the contact faces at (frame, z) for the evaluations that follow
-    /// (the smooth branch, for finite-difference checks), or releases them.
-    pub fn hold_contact_faces(&mut self, at: Option<(&FrameData, &[f64])>) -> Result<(), FdkError> {
+    /// Holds the contact faces at (frame, z) for the workspace's
+    /// evaluations that follow (the smooth branch, for finite-difference
+    /// checks), or releases them.
+    pub fn hold_contact_faces(
+        &self,
+        ws: &mut FdkWorkspace,
+        at: Option<(&FrameData, &[f64])>,
+    ) -> Result<(), FdkError> {
         match at {
             Some((frame, z)) => {
-                let held = self.hold(frame)?;
-                self.knee.hold_contact_faces(Some((held.flexion, z)));
+                let held = self.hold(ws, frame)?;
+                self.knee
+                    .hold_contact_faces(&mut ws.knee, Some((held.flexion, z)));
             }
-            None => self.knee.hold_contact_faces(None),
+            None => self.knee.hold_contact_faces(&mut ws.knee, None),
         }
         Ok(())
     }
@@ -779,7 +937,8 @@ impl Fdk {
     /// Newton's method on the frame's residual from `start`; an evaluation
     /// that fails (bad input) ends it with that error.
     fn newton(
-        &mut self,
+        &self,
+        ws: &mut FdkWorkspace,
         held: &Held,
         loads: &[ExternalLoad],
         start: &[f64],
@@ -789,6 +948,7 @@ impl Fdk {
         let mut failure = None;
         let outcome = newton::solve(start, &|i| is_force[i], options, |z, jac| {
             match self.evaluate(
+                ws,
                 held,
                 loads,
                 z,
@@ -805,7 +965,7 @@ impl Fdk {
                         residual: DVector::from_element(z.len(), f64::NAN),
                         jacobian: None,
                         load: 0.0,
-                        knee: self.knee.knee_forces(held.flexion, z, false),
+                        knee: self.knee.knee_forces(&mut ws.knee, held.flexion, z, false),
                         solution: Solution::default(),
                         overload: None,
                     }
@@ -824,7 +984,8 @@ impl Fdk {
     /// polished point is then evaluated afresh, and only that residual
     /// decides convergence. Returns the better of the two.
     fn polish(
-        &mut self,
+        &self,
+        ws: &mut FdkWorkspace,
         held: &Held,
         loads: &[ExternalLoad],
         outcome: newton::Outcome<Point>,
@@ -832,14 +993,14 @@ impl Fdk {
         options: &SolveOptions,
     ) -> Result<newton::Outcome<Point>, FdkError> {
         self.knee
-            .hold_contact_faces(Some((held.flexion, outcome.z.as_slice())));
-        let branch = self.newton(held, loads, outcome.z.as_slice(), is_force, options);
-        self.knee.hold_contact_faces(None);
+            .hold_contact_faces(&mut ws.knee, Some((held.flexion, outcome.z.as_slice())));
+        let branch = self.newton(ws, held, loads, outcome.z.as_slice(), is_force, options);
+        self.knee.hold_contact_faces(&mut ws.knee, None);
         let branch = branch?;
         if !branch.converged {
             return Ok(outcome);
         }
-        let fresh = self.evaluate(held, loads, branch.z.as_slice(), Jacobian::No)?;
+        let fresh = self.evaluate(ws, held, loads, branch.z.as_slice(), Jacobian::No)?;
         let (force, moment) = newton::residual_norms(&fresh.residual, &|i| is_force[i]);
         let (ft, mt) = newton::tolerances(options, fresh.load);
         let converged = force <= ft && moment <= mt;
@@ -861,20 +1022,23 @@ impl Fdk {
         })
     }
 
-    /// Solves one frame from `start` (e.g. the previous frame's z). A frame
-    /// that does not converge is returned flagged with its residual.
+    /// Solves one frame from `start` (e.g. the previous frame's z) in the
+    /// workspace. A frame that does not converge is returned flagged with
+    /// its residual.
     pub fn solve_frame(
-        &mut self,
+        &self,
+        ws: &mut FdkWorkspace,
         frame: &FrameData,
         start: &[f64],
     ) -> Result<FrameResult, FdkError> {
-        self.solve_frame_within(frame, start, self.options.newton.max_iterations)
+        self.solve_frame_within(ws, frame, start, self.options.newton.max_iterations)
     }
 
     /// [`Fdk::solve_frame`] with at most `max_iterations` Newton iterations
     /// (a try from a guess that is given up early when it is poor).
     pub fn solve_frame_within(
-        &mut self,
+        &self,
+        ws: &mut FdkWorkspace,
         frame: &FrameData,
         start: &[f64],
         max_iterations: usize,
@@ -887,17 +1051,17 @@ impl Fdk {
                 self.free_count()
             )));
         }
-        let held = self.hold(frame)?;
-        self.overload_jacobian = None;
+        let held = self.hold(ws, frame)?;
+        ws.overload_jacobian = None;
         let mut options = self.options.newton.clone();
         options.max_iterations = options.max_iterations.min(max_iterations);
         let knee = &self.knee;
         let is_force: Vec<bool> = (0..start.len()).map(|i| knee.is_force(i)).collect();
-        let outcome = self.newton(&held, frame.loads, start, &is_force, &options)?;
+        let outcome = self.newton(ws, &held, frame.loads, start, &is_force, &options)?;
         let mut outcome = if outcome.converged {
             outcome
         } else {
-            self.polish(&held, frame.loads, outcome, &is_force, &options)?
+            self.polish(ws, &held, frame.loads, outcome, &is_force, &options)?
         };
         let home = self.knee.default_free();
         let (dt, da) = self.options.range;
@@ -915,9 +1079,8 @@ impl Fdk {
             outcome.stop = Some(StopReason::OutsideRange);
         }
         let z = outcome.z.as_slice().to_vec();
-        self.knee.place(held.flexion, &z);
-        let (q, poses) = self.knee.state();
-        let q = q.to_vec();
+        self.knee.place(&mut ws.knee, held.flexion, &z);
+        let q = ws.knee.state().0.to_vec();
         let model = &self.knee.model;
         let p = &outcome.point;
         let sol = &p.solution;
@@ -943,10 +1106,11 @@ impl Fdk {
         for (col, &j) in self.free_root.iter().enumerate() {
             tau_root[self.root.coordinates[j]] = sol.free.get(col).copied().unwrap_or(f64::NAN);
         }
+        let poses = ws.knee.state().1;
         let pelvis = residuals(model, &self.root, &q, poses, &tau_root)?;
         let measures = genu_kinematics::measures::clinical_measures(self.knee.knee(), poses);
-        let sites = self.knee.sites_in_tibia(&p.knee.contact);
-        let tendon_force = p.knee.tendon_force + self.muscle_pull_along_tendon(&muscle_forces);
+        let sites = self.knee.sites_in_tibia(&ws.knee, &p.knee.contact);
+        let tendon_force = p.knee.tendon_force + self.muscle_pull_along_tendon(ws, &muscle_forces);
         Ok(FrameResult {
             converged: outcome.converged,
             stop: outcome.stop,

@@ -6,24 +6,32 @@ use std::path::Path;
 use genu_dynamics::{loads_at, BoundLoad, ExternalLoad};
 use genu_model::{Model, Side};
 
-use crate::{Fdk, FdkError, FrameData, FrameResult};
+use crate::{Fdk, FdkError, FdkWorkspace, FrameData, FrameResult};
 
 /// One trial's driven motion and loads, per frame (model order, SI).
 #[derive(Debug, Clone)]
 pub struct TrialInput {
+    /// The trial's name.
     pub name: String,
+    /// Frame times (s).
     pub times: Vec<f64>,
+    /// Coordinates per frame.
     pub q: Vec<Vec<f64>>,
+    /// Their velocities.
     pub qd: Vec<Vec<f64>>,
+    /// Their accelerations.
     pub qdd: Vec<Vec<f64>>,
+    /// External loads per frame.
     pub loads: Vec<Vec<ExternalLoad>>,
 }
 
 impl TrialInput {
+    /// Number of frames.
     pub fn frames(&self) -> usize {
         self.times.len()
     }
 
+    /// Frame k's motion and loads.
     pub fn frame(&self, k: usize) -> FrameData<'_> {
         FrameData {
             q: &self.q[k],
@@ -116,13 +124,14 @@ pub fn trial_input(
 /// a frame still flagged before a converged one is tried from that one's
 /// solution the same way (backwards). A frame whose input is bad is an
 /// `Err` in its slot; the trial goes on. `progress` is called after each
-/// frame.
+/// frame. The trial is one run with its own workspace.
 pub fn solve_trial(
-    fdk: &mut Fdk,
+    fdk: &Fdk,
     input: &TrialInput,
     start: Option<&[f64]>,
     mut progress: impl FnMut(usize),
 ) -> Vec<Result<FrameResult, FdkError>> {
+    let ws = &mut fdk.workspace();
     let mut z = start
         .map(<[f64]>::to_vec)
         .unwrap_or_else(|| fdk.default_free());
@@ -138,15 +147,15 @@ pub fn solve_trial(
                 .collect::<Vec<f64>>()
         });
         let mut r = match predicted
-            .map(|guess| fdk.solve_frame_within(&input.frame(k), &guess, PREDICTOR_ITERATIONS))
+            .map(|guess| fdk.solve_frame_within(ws, &input.frame(k), &guess, PREDICTOR_ITERATIONS))
         {
-            Some(Ok(f)) if !f.converged => fdk.solve_frame(&input.frame(k), &z),
+            Some(Ok(f)) if !f.converged => fdk.solve_frame(ws, &input.frame(k), &z),
             Some(other) => other,
-            None if k == 0 && start.is_none() => settle(fdk, input, &z),
-            None => fdk.solve_frame(&input.frame(k), &z),
+            None if k == 0 && start.is_none() => settle(fdk, ws, input, &z),
+            None => fdk.solve_frame(ws, &input.frame(k), &z),
         };
         if previous_converged && r.as_ref().is_ok_and(|f| !f.converged) {
-            if let Some(f) = continuation(fdk, input, k - 1, k, &z) {
+            if let Some(f) = continuation(fdk, ws, input, k - 1, k, &z) {
                 r = Ok(f);
             }
         }
@@ -169,9 +178,9 @@ pub fn solve_trial(
             continue;
         }
         let z = next.z.clone();
-        let retried = match fdk.solve_frame(&input.frame(k), &z) {
+        let retried = match fdk.solve_frame(ws, &input.frame(k), &z) {
             Ok(f) if f.converged => Some(f),
-            _ => continuation(fdk, input, k + 1, k, &z),
+            _ => continuation(fdk, ws, input, k + 1, k, &z),
         };
         if let Some(f) = retried {
             out[k] = Ok(f);
@@ -198,7 +207,12 @@ const SETTLE_STEP: f64 = 5.0 * std::f64::consts::PI / 180.0;
 /// straight from it, a first frame at 26 deg (the dynamic MRI) took 50
 /// iterations and failed. Returns the last solve's result, converged or
 /// not (an intermediate failure leaves the frame solved from there).
-fn settle(fdk: &mut Fdk, input: &TrialInput, z: &[f64]) -> Result<FrameResult, FdkError> {
+fn settle(
+    fdk: &Fdk,
+    ws: &mut FdkWorkspace,
+    input: &TrialInput,
+    z: &[f64],
+) -> Result<FrameResult, FdkError> {
     let frame = input.frame(0);
     let fc = fdk.flexion_coordinate();
     let (from, to) = (fdk.model().default_coordinates()[fc], frame.q[fc]);
@@ -209,6 +223,7 @@ fn settle(fdk: &mut Fdk, input: &TrialInput, z: &[f64]) -> Result<FrameResult, F
         let mut q = frame.q.to_vec();
         q[fc] = from + (to - from) * j as f64 / steps as f64;
         match fdk.solve_frame(
+            ws,
             &FrameData {
                 q: &q,
                 qd: &rest,
@@ -218,17 +233,18 @@ fn settle(fdk: &mut Fdk, input: &TrialInput, z: &[f64]) -> Result<FrameResult, F
             &z,
         ) {
             Ok(f) if f.converged => z = f.z,
-            _ => return fdk.solve_frame(&frame, &z),
+            _ => return fdk.solve_frame(ws, &frame, &z),
         }
     }
-    fdk.solve_frame(&frame, &z)
+    fdk.solve_frame(ws, &frame, &z)
 }
 
 /// Solves frame `to` from `z` (the solution of its neighbour `from`)
 /// through the motions and loads between them: halfway, then in quarters;
 /// the converged result, or None.
 fn continuation(
-    fdk: &mut Fdk,
+    fdk: &Fdk,
+    ws: &mut FdkWorkspace,
     input: &TrialInput,
     from: usize,
     to: usize,
@@ -240,6 +256,7 @@ fn continuation(
             let m = between(input, from, to, j as f64 / steps as f64)?;
             let f = fdk
                 .solve_frame(
+                    ws,
                     &FrameData {
                         q: &m.0,
                         qd: &m.1,
@@ -254,7 +271,7 @@ fn continuation(
             }
             z = f.z;
         }
-        fdk.solve_frame(&input.frame(to), &z)
+        fdk.solve_frame(ws, &input.frame(to), &z)
             .ok()
             .filter(|f| f.converged)
     })

@@ -26,8 +26,8 @@ fn solved() -> &'static Solved {
             .iter()
             .find(|t| t.name == "lunge_45")
             .expect("lunge_45");
-        let mut fdk = common::fdk(&model, FdkOptions::default());
-        let lunge_45 = solve_trial(&mut fdk, t, None, |_| {})
+        let fdk = common::fdk(&model, FdkOptions::default());
+        let lunge_45 = solve_trial(&fdk, t, None, |_| {})
             .into_iter()
             .map(|r| r.expect("frame input"))
             .collect();
@@ -55,14 +55,17 @@ fn jacobian_matches_central_differences_at_20_frames() {
         .iter()
         .find(|t| t.name == "lunge_45")
         .expect("lunge_45");
-    let mut fdk = common::fdk(&s.model, FdkOptions::default());
+    let fdk = common::fdk(&s.model, FdkOptions::default());
+    let mut ws = fdk.workspace();
     let n = t.frames();
     let mut worst: f64 = 0.0;
     for j in 0..20 {
         let k = j * (n - 1) / 19;
         let f = t.frame(k);
         let z = s.lunge_45[k].z.clone();
-        let (_, jac) = fdk.residual_and_jacobian(&f, &z).expect("jacobian");
+        let (_, jac) = fdk
+            .residual_and_jacobian(&mut ws, &f, &z)
+            .expect("jacobian");
         let m = z.len();
         let mut fd = DMatrix::zeros(m, m);
         let h = 1e-9;
@@ -70,8 +73,8 @@ fn jacobian_matches_central_differences_at_20_frames() {
             let (mut zp, mut zm) = (z.clone(), z.clone());
             zp[i] += h;
             zm[i] -= h;
-            let d = (fdk.residual(&f, &zp).expect("residual")
-                - fdk.residual(&f, &zm).expect("residual"))
+            let d = (fdk.residual(&mut ws, &f, &zp).expect("residual")
+                - fdk.residual(&mut ws, &f, &zm).expect("residual"))
                 / (2.0 * h);
             fd.set_column(i, &d);
         }
@@ -126,8 +129,8 @@ fn every_frame_of_every_lunge_converges() {
     assert_eq!(report("lunge_45", &s.lunge_45), s.lunge_45.len());
     for name in ["lunge_20", "lunge_60", "lunge_90"] {
         let t = s.inputs.iter().find(|t| t.name == name).expect("trial");
-        let mut fdk = common::fdk(&s.model, FdkOptions::default());
-        let r: Vec<FrameResult> = solve_trial(&mut fdk, t, None, |_| {})
+        let fdk = common::fdk(&s.model, FdkOptions::default());
+        let r: Vec<FrameResult> = solve_trial(&fdk, t, None, |_| {})
             .into_iter()
             .map(|r| r.expect("frame input"))
             .collect();
@@ -163,8 +166,11 @@ fn offset_start_converges_to_the_same_solution() {
     options.newton.force_tolerance = 1e-7;
     options.newton.moment_tolerance = 1e-8;
     options.newton.relative_tolerance = 0.0;
-    let mut tight = common::fdk(&s.model, options);
-    let base = tight.solve_frame(&f, &tight.default_free()).expect("frame");
+    let tight = common::fdk(&s.model, options);
+    let mut tight_ws = tight.workspace();
+    let base = tight
+        .solve_frame(&mut tight_ws, &f, &tight.default_free())
+        .expect("frame");
     assert!(base.converged, "reference solve: {:?}", base.stop);
     let offset: Vec<f64> = base
         .z
@@ -178,14 +184,19 @@ fn offset_start_converges_to_the_same_solution() {
             }
         })
         .collect();
-    let moved = tight.solve_frame(&f, &offset).expect("frame");
+    let moved = tight
+        .solve_frame(&mut tight_ws, &f, &offset)
+        .expect("frame");
     assert!(moved.converged, "offset solve: {:?}", moved.stop);
     let diff = gap(&base.z, &moved.z);
     println!("tight tolerance: from the model's pose {} iterations, from the offset start {}; residuals {:.1e} / {:.1e} N, {:.1e} / {:.1e} N m; largest difference {diff:.2e} m or rad", base.iterations, moved.iterations, base.residual_force, moved.residual_force, base.residual_moment, moved.residual_moment);
     assert!(diff < 1e-6, "solutions differ by {diff:.3e}");
-    let mut fdk = common::fdk(&s.model, FdkOptions::default());
-    let a = fdk.solve_frame(&f, &fdk.default_free()).expect("frame");
-    let b = fdk.solve_frame(&f, &offset).expect("frame");
+    let fdk = common::fdk(&s.model, FdkOptions::default());
+    let mut ws = fdk.workspace();
+    let a = fdk
+        .solve_frame(&mut ws, &f, &fdk.default_free())
+        .expect("frame");
+    let b = fdk.solve_frame(&mut ws, &f, &offset).expect("frame");
     assert!(
         a.converged && b.converged,
         "default tolerance: {:?} {:?}",
@@ -213,9 +224,10 @@ fn a_knee_without_ligaments_and_contact_is_flagged_not_hung() {
     options.newton.time_limit = None;
     let mut fdk = common::fdk(&s.model, options);
     fdk.without_ligaments_and_contact();
+    let mut ws = fdk.workspace();
     let f = t.frame(0);
     let r = fdk
-        .solve_frame(&f, &fdk.default_free())
+        .solve_frame(&mut ws, &f, &fdk.default_free())
         .expect("frame input is fine");
     println!("no ligaments, no contact: converged {}, {:?} after {} iterations, residual {:.3e} N, {:.3e} N m", r.converged, r.stop, r.iterations, r.residual_force, r.residual_moment);
     assert!(!r.converged);
@@ -229,8 +241,9 @@ fn a_knee_without_ligaments_and_contact_is_flagged_not_hung() {
     options.newton.time_limit = Some(Duration::from_millis(50));
     let mut fdk = common::fdk(&s.model, options);
     fdk.without_ligaments_and_contact();
+    let mut ws = fdk.workspace();
     let r = fdk
-        .solve_frame(&f, &fdk.default_free())
+        .solve_frame(&mut ws, &f, &fdk.default_free())
         .expect("frame input is fine");
     println!(
         "time limit 0.05 s: {:?} after {:.3} s, {} iterations",
@@ -254,7 +267,7 @@ fn a_knee_without_ligaments_and_contact_is_flagged_not_hung() {
         qdd: t.qdd[..3].to_vec(),
         loads: t.loads[..3].to_vec(),
     };
-    let all = solve_trial(&mut fdk, &short, None, |_| {});
+    let all = solve_trial(&fdk, &short, None, |_| {});
     assert_eq!(all.len(), 3);
     for r in all.iter().flatten() {
         println!("short trial: converged {}, {:?}", r.converged, r.stop);
@@ -274,7 +287,7 @@ fn a_knee_without_ligaments_and_contact_is_flagged_not_hung() {
     // A converged point outside FdkOptions::range is flagged: here a range
     // of 1 um and 1 urad around the model's pose, which the lunge's first
     // frame (converged with the default range) leaves.
-    let mut fdk = common::fdk(
+    let fdk = common::fdk(
         &s.model,
         FdkOptions {
             range: (1e-6, 1e-6),
@@ -282,7 +295,7 @@ fn a_knee_without_ligaments_and_contact_is_flagged_not_hung() {
         },
     );
     let r = fdk
-        .solve_frame(&f, &fdk.default_free())
+        .solve_frame(&mut fdk.workspace(), &f, &fdk.default_free())
         .expect("frame input is fine");
     assert!(
         !r.converged && r.residual_force <= r.tolerance_force,
@@ -312,8 +325,8 @@ fn a_nan_coordinate_is_an_error_of_its_frame() {
     };
     let c = s.model.coordinate("hip_flex_r").expect("hip_flex_r");
     bad.q[1][c] = f64::NAN;
-    let mut fdk = common::fdk(&s.model, FdkOptions::default());
-    let r = solve_trial(&mut fdk, &bad, None, |_| {});
+    let fdk = common::fdk(&s.model, FdkOptions::default());
+    let r = solve_trial(&fdk, &bad, None, |_| {});
     let e = r[1].as_ref().expect_err("frame 2 is bad").to_string();
     assert!(e.contains("hip_flex_r"), "{e}");
     assert!(r[0].as_ref().is_ok_and(|f| f.converged) && r[2].as_ref().is_ok_and(|f| f.converged));
@@ -434,9 +447,10 @@ fn the_12_dof_knee_solves_the_lunge_to_45() {
         patella: genu_passive::PatellaMode::ElasticTendon,
         ..FdkOptions::default()
     };
-    let mut fdk = common::fdk(&s.model, options);
+    let fdk = common::fdk(&s.model, options);
+    let mut ws = fdk.workspace();
     assert_eq!(fdk.free_count(), 11);
-    let r: Vec<FrameResult> = solve_trial(&mut fdk, t, None, |_| {})
+    let r: Vec<FrameResult> = solve_trial(&fdk, t, None, |_| {})
         .into_iter()
         .map(|r| r.expect("frame input"))
         .collect();
@@ -459,8 +473,11 @@ fn the_12_dof_knee_solves_the_lunge_to_45() {
     for k in [0, 150, 250, 350, 500] {
         let f = t.frame(k);
         let z = r[k].z.clone();
-        fdk.hold_contact_faces(Some((&f, &z))).expect("hold");
-        let (_, jac) = fdk.residual_and_jacobian(&f, &z).expect("jacobian");
+        fdk.hold_contact_faces(&mut ws, Some((&f, &z)))
+            .expect("hold");
+        let (_, jac) = fdk
+            .residual_and_jacobian(&mut ws, &f, &z)
+            .expect("jacobian");
         let mut fd = DMatrix::zeros(z.len(), z.len());
         for i in 0..z.len() {
             let (mut zp, mut zm) = (z.clone(), z.clone());
@@ -468,12 +485,12 @@ fn the_12_dof_knee_solves_the_lunge_to_45() {
             zm[i] -= 1e-9;
             fd.set_column(
                 i,
-                &((fdk.residual(&f, &zp).expect("residual")
-                    - fdk.residual(&f, &zm).expect("residual"))
+                &((fdk.residual(&mut ws, &f, &zp).expect("residual")
+                    - fdk.residual(&mut ws, &f, &zm).expect("residual"))
                     / 2e-9),
             );
         }
-        fdk.hold_contact_faces(None).expect("release");
+        fdk.hold_contact_faces(&mut ws, None).expect("release");
         worst = worst.max((&jac - &fd).norm() / fd.norm());
     }
     println!("12 DOF: worst relative Jacobian difference at 5 frames {worst:.2e}");
@@ -505,8 +522,9 @@ fn prescribed_coordinates_recruit_no_muscle_and_tone_acts_on_every_one() {
             ..FdkOptions::default()
         };
         o.newton.max_iterations = 0;
-        let mut fdk = common::fdk(&s.model, o);
-        fdk.solve_frame(&t.frame(k), z).expect("frame")
+        let fdk = common::fdk(&s.model, o);
+        fdk.solve_frame(&mut fdk.workspace(), &t.frame(k), z)
+            .expect("frame")
     };
     let none = at(Some(vec![]), 0.0);
     assert!(
@@ -568,4 +586,53 @@ fn prescribed_coordinates_recruit_no_muscle_and_tone_acts_on_every_one() {
         !alone.bundles.iter().any(|b| b.name == "ITB1"),
         "the knee alone has the iliotibial band"
     );
+}
+
+/// Each bad option is refused when the FDK knee is built, naming its field
+/// and value; the defaults are valid.
+#[test]
+fn bad_fdk_options_are_errors_naming_the_field() {
+    assert!(FdkOptions::default().validate().is_ok());
+    let d = FdkOptions::default;
+    let cases = [
+        (FdkOptions { power: 1.0, ..d() }, "power = 1"),
+        (
+            FdkOptions {
+                difference_step: 0.0,
+                ..d()
+            },
+            "difference_step = 0",
+        ),
+        (
+            FdkOptions {
+                range: (0.03, f64::NAN),
+                ..d()
+            },
+            "range.1 = NaN",
+        ),
+        (FdkOptions { tone: -0.1, ..d() }, "tone = -0.1"),
+        (
+            FdkOptions {
+                newton: genu_passive::SolveOptions {
+                    max_iterations: 0,
+                    ..d().newton
+                },
+                ..d()
+            },
+            "newton.max_iterations = 0",
+        ),
+    ];
+    let model = common::model();
+    let dir = common::project("models/lenhart2015");
+    for (options, named) in cases {
+        let e = genu_fdk::Fdk::new(
+            &model,
+            |f| genu_model::format::load_mesh(&dir, f).map_err(|e| e.to_string()),
+            options,
+        )
+        .err()
+        .map(|e| e.to_string())
+        .unwrap_or_default();
+        assert!(e.contains(named), "{named}: {e:?}");
+    }
 }

@@ -208,6 +208,14 @@ impl PathEvaluator {
     /// Chooses the wrap construction for later evaluations ([`WrapFidelity`]).
     pub fn set_fidelity(&mut self, fidelity: WrapFidelity) {
         self.fidelity = fidelity;
+        self.forget_warm_starts();
+    }
+
+    /// Forgets the wraps' warm starts, so that the next evaluation depends
+    /// on its pose alone, not on the poses evaluated before (the ellipsoid
+    /// solver's iterates, and so the last bits of its result, depend on
+    /// where it starts).
+    pub fn forget_warm_starts(&mut self) {
         for st in &mut self.states {
             st.warm.valid = false;
         }

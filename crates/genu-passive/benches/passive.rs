@@ -33,15 +33,16 @@ fn passive_cpu(c: &mut Criterion<CpuTime>) {
 }
 
 fn run<M: Measurement + 'static>(c: &mut Criterion<M>, what: &str) {
-    let mut k = knee();
+    let k = knee();
     let opts = SolveOptions::default();
-    let s = sweep::sweep(&mut k, 0.0, 60.0, 1.0, &opts);
+    let s = sweep::sweep(&k, 0.0, 60.0, 1.0, &opts);
+    let mut ws = k.workspace();
     assert!(s.failure.is_none());
     // 60 deg from the 59 deg solution (what the sweep does without its
     // extrapolated start).
     let prev = s.poses[59].z.clone();
     let target = 60f64.to_radians();
-    let e = k.solve(target, &prev, &opts).expect("solve");
+    let e = k.solve(&mut ws, target, &prev, &opts).expect("solve");
     eprintln!(
         "60 deg from 59 deg: {} iterations, {} evaluations",
         e.iterations, e.evaluations
@@ -51,7 +52,7 @@ fn run<M: Measurement + 'static>(c: &mut Criterion<M>, what: &str) {
         |b| {
             b.iter(|| {
                 black_box(
-                    k.solve(black_box(target), black_box(&prev), &opts)
+                    k.solve(&mut ws, black_box(target), black_box(&prev), &opts)
                         .expect("solve"),
                 )
             })
@@ -61,7 +62,7 @@ fn run<M: Measurement + 'static>(c: &mut Criterion<M>, what: &str) {
     group.sample_size(10);
     group.bench_function(format!("passive flexion 0-130 deg by 1 deg{what}"), |b| {
         b.iter(|| {
-            let s = sweep::sweep(&mut k, 0.0, 130.0, 1.0, &opts);
+            let s = sweep::sweep(&k, 0.0, 130.0, 1.0, &opts);
             assert!(s.failure.is_none());
             black_box(s.poses.len())
         })

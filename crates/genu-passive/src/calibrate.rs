@@ -13,13 +13,14 @@
 //! root rather than minimising the quartic directly matters: the quartic is
 //! flat to fourth order at its minimum, so a minimiser stops far from it.
 
-use crate::{PassiveError, PassiveKnee};
+use crate::{KneeWorkspace, PassiveError, PassiveKnee};
 use genu_tissue::{BundleLaw, LigamentLaw};
 use nalgebra::Vector3;
 
 /// One bundle at the calibration pose.
 #[derive(Debug, Clone)]
 pub struct BundleAtPose {
+    /// The bundle's force law.
     pub law: BundleLaw,
     /// Length at the pose (m): l_e.
     pub length: f64,
@@ -34,6 +35,7 @@ pub struct GroupCalibration {
     pub x_percent: f64,
     /// Resultant at the calibrated slack lengths, and the target (N).
     pub force: f64,
+    /// The target resultant (N).
     pub target: f64,
 }
 
@@ -111,8 +113,8 @@ pub fn calibrate_group(bundles: &[BundleAtPose], target: f64) -> GroupCalibratio
 impl PassiveKnee {
     /// Calibrates the slack lengths of the named ligament groups at the
     /// pose (flexion, free coordinates z) to the target resultants (N), and
-    /// sets the bundles' slack lengths accordingly. Groups not named keep
-    /// theirs.
+    /// sets the bundles' slack lengths accordingly (a builder step: the
+    /// knee's workspaces are made after it). Groups not named keep theirs.
     pub fn calibrate_slack_lengths(
         &mut self,
         flexion: f64,
@@ -126,8 +128,9 @@ impl PassiveKnee {
                 self.free_count()
             )));
         }
-        let lengths = self.bundle_lengths(flexion, z);
-        let directions = self.bundle_directions(flexion, z);
+        let mut ws = self.workspace();
+        let lengths = self.bundle_lengths(&mut ws, flexion, z);
+        let directions = self.bundle_directions(&mut ws, flexion, z);
         let mut out = Vec::with_capacity(targets.len());
         for &(group, target) in targets {
             let members: Vec<usize> = (0..self.bundles.len())
@@ -162,9 +165,15 @@ impl PassiveKnee {
 
     /// Resultant force of each named group at the pose with the current
     /// slack lengths (N).
-    pub fn group_resultants(&mut self, flexion: f64, z: &[f64], groups: &[&str]) -> Vec<f64> {
-        let lengths = self.bundle_lengths(flexion, z);
-        let directions = self.bundle_directions(flexion, z);
+    pub fn group_resultants(
+        &self,
+        ws: &mut KneeWorkspace,
+        flexion: f64,
+        z: &[f64],
+        groups: &[&str],
+    ) -> Vec<f64> {
+        let lengths = self.bundle_lengths(ws, flexion, z);
+        let directions = self.bundle_directions(ws, flexion, z);
         groups
             .iter()
             .map(|g| {

@@ -1,3 +1,4 @@
+#![warn(missing_docs)]
 //! The passive knee (docs/method.md sections 5, 6 and 10, last item): the
 //! knee-only quasi-static equilibrium under ligaments, cartilage contact and
 //! an external load on the tibia, the passive-flexion sweep of the cadaver
@@ -67,27 +68,73 @@ use genu_kinematics::path::{BodyJacobians, PathEvaluator};
 use genu_kinematics::{forward_kinematics, frame_jacobian, Poses};
 use genu_model::{BodyId, CoordId, Knee, Model, TriangleMesh};
 use genu_tissue::{
-    path_point_forces, BundleLaw, ContactOptions, ContactResult, LigamentLaw, ModelContact,
-    ModelPair,
+    path_point_forces, BundleLaw, ContactOptions, ContactResult, ContactWorkspace, LigamentLaw,
+    ModelContact, ModelPair,
 };
 use nalgebra::{DMatrix, DVector, Isometry3, Matrix6xX, Point3, Vector3, Vector6};
 
 /// Why the passive knee cannot be built or solved.
 #[derive(Debug, thiserror::Error)]
 pub enum PassiveError {
+    /// The model lacks what the knee needs, or an input does not fit it.
     #[error("model: {0}")]
     Model(String),
+    /// A mesh file cannot be read.
     #[error("mesh {file}: {message}")]
-    Mesh { file: String, message: String },
+    Mesh {
+        /// The mesh file, as the model names it.
+        file: String,
+        /// What is wrong.
+        message: String,
+    },
+    /// The knee's tissues (ligament laws, contact) cannot be built.
     #[error(transparent)]
     Tissue(#[from] genu_tissue::TissueError),
+    /// An option of a solver is out of its range.
+    #[error("option {field} = {value}: {message}")]
+    Option {
+        /// The field, as the options struct names it.
+        field: &'static str,
+        /// Its value.
+        value: String,
+        /// What it must be.
+        message: &'static str,
+    },
+    /// Newton's method did not reach the equilibrium.
     #[error("equilibrium at knee flexion {flexion_deg:.2} deg not reached in {iterations} iterations: largest force residual {force:.3e} N, largest moment residual {moment:.3e} N m")]
     NotConverged {
+        /// The prescribed flexion (deg).
         flexion_deg: f64,
+        /// Iterations taken.
         iterations: usize,
+        /// Largest force residual left (N).
         force: f64,
+        /// Largest moment residual left (N m).
         moment: f64,
     },
+}
+
+/// `value` must be finite and positive (`> 0`), or with `zero_allowed`
+/// finite and not negative: else the error naming `field`.
+pub fn check_positive(
+    field: &'static str,
+    value: f64,
+    zero_allowed: bool,
+) -> Result<(), PassiveError> {
+    let ok = value.is_finite() && (value > 0.0 || (zero_allowed && value == 0.0));
+    if ok {
+        Ok(())
+    } else {
+        Err(PassiveError::Option {
+            field,
+            value: value.to_string(),
+            message: if zero_allowed {
+                "must be finite and not negative"
+            } else {
+                "must be finite and positive"
+            },
+        })
+    }
 }
 
 /// Options of one equilibrium solve.
@@ -103,11 +150,12 @@ pub struct SolveOptions {
     /// faceted meshes, whose force jumped by about 1e-4 of the load at
     /// femoral edges, no tighter equilibrium existed).
     pub relative_tolerance: f64,
-    pub max_iterations: usize,
     /// Largest change of one free translation per Newton step (m).
     pub max_step: f64,
     /// Largest change of one free angle per Newton step (rad).
     pub max_angle_step: f64,
+    /// Largest number of Newton iterations (at least 1).
+    pub max_iterations: usize,
     /// Include the geometric stiffness (central differences at frozen
     /// forces; the default); without it the method is a quasi-Newton one.
     /// On the faceted meshes both took about 2.5 iterations per degree of
@@ -116,8 +164,36 @@ pub struct SolveOptions {
     /// only linearly at full extension (60 iterations, 4.7 N left) while the
     /// exact one converges quadratically.
     pub geometric_stiffness: bool,
-    /// Wall-time limit of one solve; None for none.
+    /// Wall-time limit of one solve (positive); None for none.
     pub time_limit: Option<std::time::Duration>,
+}
+
+impl SolveOptions {
+    /// Checks every field: tolerances and steps finite and positive (the
+    /// relative tolerance may be zero), at least one iteration, a positive
+    /// time limit. The error names the field and its value.
+    pub fn validate(&self) -> Result<(), PassiveError> {
+        check_positive("force_tolerance", self.force_tolerance, false)?;
+        check_positive("moment_tolerance", self.moment_tolerance, false)?;
+        check_positive("relative_tolerance", self.relative_tolerance, true)?;
+        check_positive("max_step", self.max_step, false)?;
+        check_positive("max_angle_step", self.max_angle_step, false)?;
+        if self.max_iterations == 0 {
+            return Err(PassiveError::Option {
+                field: "max_iterations",
+                value: "0".into(),
+                message: "must be at least 1",
+            });
+        }
+        if let Some(t) = self.time_limit.filter(|t| t.is_zero()) {
+            return Err(PassiveError::Option {
+                field: "time_limit",
+                value: format!("{t:?}"),
+                message: "must be positive (None for no limit)",
+            });
+        }
+        Ok(())
+    }
 }
 
 impl Default for SolveOptions {
@@ -144,6 +220,7 @@ pub struct Bundle {
     pub group: String,
     /// Index in `model.ligaments`.
     pub ligament: usize,
+    /// Its force law, from the model.
     pub law: BundleLaw,
     /// Whether a path point lies on the patella.
     pub on_patella: bool,
@@ -162,11 +239,15 @@ pub fn group_of(name: &str) -> String {
 /// from [`PassiveKnee::sites_in_tibia`].
 #[derive(Debug, Clone, PartialEq)]
 pub struct SiteLoad {
+    /// The site's name (from the model's contact pair).
     pub name: String,
     /// Force on the tibia or patella (N).
     pub force: Vector3<f64>,
+    /// Area of the casting triangles in contact (m^2).
     pub contact_area: f64,
+    /// Largest pressure (Pa).
     pub peak_pressure: f64,
+    /// Casting triangles in contact.
     pub triangles_in_contact: usize,
     /// Centre of pressure relative to the frame's origin (m).
     pub centre_of_pressure: Option<Vector3<f64>>,
@@ -184,11 +265,13 @@ pub struct Equilibrium {
     pub z: Vec<f64>,
     /// Patellar parameters used (free or held).
     pub patella: [f64; 5],
+    /// Newton iterations taken.
     pub iterations: usize,
     /// Residual evaluations (each with a contact search).
     pub evaluations: usize,
-    /// Largest force and moment residuals at the solution (N, N m).
+    /// Largest force residual at the solution (N).
     pub residual_force: f64,
+    /// Largest moment residual at the solution (N m).
     pub residual_moment: f64,
     /// Tension per bundle, in [`PassiveKnee::bundles`] order (N).
     pub bundle_forces: Vec<f64>,
@@ -201,6 +284,7 @@ pub struct Equilibrium {
     /// the patella in equilibrium along the tendon (0 when the patella is
     /// held out).
     pub tendon_force: f64,
+    /// Clinical measures of the knee at the solution.
     pub measures: ClinicalMeasures,
     /// Where the tibiofemoral joint's moving frame sits relative to pure
     /// rotation about the joint (its translation coordinates' vector),
@@ -278,7 +362,9 @@ pub struct KneeForces {
     pub elastic: Option<DMatrix<f64>>,
     /// Tension per bundle (N).
     pub forces: Vec<f64>,
+    /// Bundle lengths (m).
     pub lengths: Vec<f64>,
+    /// Every contact pair's loads, in its target mesh frame.
     pub contact: ContactResult,
     /// Contact wrench of each pair on its casting mesh, in its target mesh
     /// frame (moment, force): what [`PassiveKnee::frozen_generalised`] holds.
@@ -334,10 +420,20 @@ fn bundle(model: &Model, i: usize, patella: BodyId) -> Result<Bundle, PassiveErr
     })
 }
 
-/// The knee-only problem of one model.
+/// The knee-only problem of one model: an immutable description (model,
+/// coordinates, bundles, contact pairs, load), evaluated with a
+/// [`KneeWorkspace`] that holds everything one evaluation changes (as
+/// Pinocchio's Model and Data). Builder methods ([`PassiveKnee::with_patella`],
+/// [`PassiveKnee::add_multi_joint_ligaments`],
+/// [`PassiveKnee::disable_contact`], slack-length calibration) change it
+/// before its workspaces are made; every evaluation takes `&self`, so one
+/// knee can serve several threads, each with its own workspace, and no
+/// result depends on what was evaluated before.
 pub struct PassiveKnee {
+    /// The model the knee was built from.
     pub model: Model,
     knee: Knee,
+    /// The prescribed knee flexion coordinate.
     pub flexion: CoordId,
     tf_joint: usize,
     /// Tibiofemoral coordinates solved for (add, rot, tx, ty, tz).
@@ -352,6 +448,7 @@ pub struct PassiveKnee {
     /// The 12-DOF knee: the patella's six coordinates free and its tendon
     /// elastic (then `free_patella` is true too).
     pub elastic_tendon: bool,
+    /// The ligament bundles that act on the knee.
     pub bundles: Vec<Bundle>,
     /// Compression along the tibial axis (N).
     pub compression: f64,
@@ -362,16 +459,58 @@ pub struct PassiveKnee {
     femur: Frame,
     tibia_anatomical: Frame,
     femur_anatomical: Frame,
-    jac: BodyJacobians,
+    /// The model's default coordinates with the patella on its tendon: the
+    /// base pose of a new workspace.
+    reference_q: Vec<f64>,
+    /// Whether cartilage contact acts: an option of the knee, set when it
+    /// is built (off only to test a knee that cannot reach equilibrium).
+    contact_active: bool,
+}
+
+/// The coordinates, poses and path buffers of the knee at one pose.
+#[derive(Clone)]
+struct Placement {
     q: Vec<f64>,
     poses: Poses,
+    jac: BodyJacobians,
     moment_arms: Vec<f64>,
-    /// Whether cartilage contact acts (off only to test a knee that cannot
-    /// reach equilibrium).
-    contact_active: bool,
+    /// One per bundle of [`PassiveKnee::bundles`].
+    paths: Vec<PathEvaluator>,
+}
+
+/// Everything an evaluation of a [`PassiveKnee`] changes: the pose of the
+/// last evaluation (base pose, coordinates, body poses, Jacobians, bundle
+/// paths), separate buffers for the perturbed poses of the geometric
+/// stiffness (so that the pose of the evaluation is never perturbed and
+/// restored), the contact pairs' buffers, and the contact faces held for a
+/// run ([`PassiveKnee::hold_contact_faces`]). Made by
+/// [`PassiveKnee::workspace`] for one knee as it is then (a knee changed by
+/// a builder method afterwards needs a new workspace); one per thread.
+#[derive(Clone)]
+pub struct KneeWorkspace {
+    at: Placement,
+    probe: Placement,
+    contact: ContactWorkspace,
     /// Contact faces held from one evaluation (the smooth branch), or
-    /// None to search at every evaluation.
+    /// None to search at every evaluation: a per-run decision.
     faces: Option<Vec<Vec<genu_tissue::TriangleContact>>>,
+}
+
+impl KneeWorkspace {
+    /// Sets every coordinate outside the knee's free and flexion ones (the
+    /// driven pose of a trial frame: pelvis, hip, ankle, ...); the knee's
+    /// own coordinates are set by each evaluation. A new workspace starts
+    /// at the model's default pose.
+    pub fn set_base_pose(&mut self, q: &[f64]) {
+        self.at.q.copy_from_slice(q);
+        self.probe.q.copy_from_slice(q);
+    }
+
+    /// The coordinate vector and body poses of the last evaluation or
+    /// [`PassiveKnee::place`].
+    pub fn state(&self) -> (&[f64], &Poses) {
+        (&self.at.q, &self.at.poses)
+    }
 }
 
 /// Whether free coordinate i is a translation: the tibiofemoral ones and,
@@ -506,8 +645,6 @@ impl PassiveKnee {
         forward_kinematics(&model, &q, &mut poses);
         let (patella_reference, _) = param.parameters_of(&poses, &q);
         param.apply(&poses, &patella_reference, &mut q);
-        let jac = BodyJacobians::new(&model);
-        let nc = model.coordinates.len();
         Ok(PassiveKnee {
             tibia_anatomical: frame(&knee.tibia),
             femur_anatomical: frame(&knee.femur),
@@ -526,14 +663,30 @@ impl PassiveKnee {
                 body: bodies.femur,
                 offset: Isometry3::identity(),
             },
-            jac,
-            q,
-            poses,
-            moment_arms: vec![0.0; nc],
-            faces: None,
+            reference_q: q,
             contact_active: true,
             model,
         })
+    }
+
+    /// A workspace for evaluating this knee (as it is now), at the model's
+    /// default pose.
+    pub fn workspace(&self) -> KneeWorkspace {
+        let mut poses = Poses::new(&self.model);
+        forward_kinematics(&self.model, &self.reference_q, &mut poses);
+        let at = Placement {
+            q: self.reference_q.clone(),
+            poses,
+            jac: BodyJacobians::new(&self.model),
+            moment_arms: vec![0.0; self.model.coordinates.len()],
+            paths: self.bundles.iter().map(|b| b.path.clone()).collect(),
+        };
+        KneeWorkspace {
+            probe: at.clone(),
+            at,
+            contact: self.contact.workspace(),
+            faces: None,
+        }
     }
 
     /// The patellofemoral joint's coordinates (rotations, translations).
@@ -568,7 +721,11 @@ impl PassiveKnee {
             .map(|&c| self.model.coordinates[c].default_value)
             .collect();
         if self.elastic_tendon {
-            z.extend(self.patellar_coordinates().iter().map(|&c| self.q[c]));
+            z.extend(
+                self.patellar_coordinates()
+                    .iter()
+                    .map(|&c| self.reference_q[c]),
+            );
         } else if self.free_patella {
             z.extend_from_slice(&self.patella_reference);
         }
@@ -586,7 +743,7 @@ impl PassiveKnee {
     /// Adds the ligaments that cross the knee and another joint too (in the
     /// Lenhart model the iliotibial band, from the pelvis over the hip to
     /// the tibia), whose force also depends on the driven pose
-    /// ([`PassiveKnee::set_base_pose`]). A knee on its own, as in a
+    /// ([`KneeWorkspace::set_base_pose`]). A knee on its own, as in a
     /// passive-flexion rig, has none; in the whole body (FDK) they act.
     /// Returns their names.
     pub fn add_multi_joint_ligaments(&mut self) -> Result<Vec<String>, PassiveError> {
@@ -611,41 +768,66 @@ impl PassiveKnee {
         Ok(names)
     }
 
-    /// Sets every coordinate outside the knee's free and flexion ones (the
-    /// driven pose of a trial frame: pelvis, hip, ankle, ...); the knee's
-    /// own coordinates are set by each evaluation.
-    pub fn set_base_pose(&mut self, q: &[f64]) {
-        self.q.copy_from_slice(q);
+    /// Sets the workspace's coordinates and poses for flexion and free
+    /// coordinates z.
+    pub fn place(&self, ws: &mut KneeWorkspace, flexion: f64, z: &[f64]) {
+        self.place_at(&mut ws.at, flexion, z);
     }
 
-    /// The coordinate vector and body poses of the last evaluation or
-    /// [`PassiveKnee::place`].
-    pub fn state(&self) -> (&[f64], &Poses) {
-        (&self.q, &self.poses)
-    }
-
-    /// Sets q and the poses for flexion and free coordinates z.
-    pub fn place(&mut self, flexion: f64, z: &[f64]) {
-        self.q[self.flexion] = flexion;
+    fn place_at(&self, at: &mut Placement, flexion: f64, z: &[f64]) {
+        at.q[self.flexion] = flexion;
         for (k, &c) in self.tibiofemoral.iter().enumerate() {
-            self.q[c] = z[k];
+            at.q[c] = z[k];
         }
         if self.elastic_tendon {
             for (k, c) in self.patellar_coordinates().into_iter().enumerate() {
-                self.q[c] = z[5 + k];
+                at.q[c] = z[5 + k];
             }
-            forward_kinematics(&self.model, &self.q, &mut self.poses);
+            forward_kinematics(&self.model, &at.q, &mut at.poses);
             return;
         }
         let s = self.patella_of(z);
-        forward_kinematics(&self.model, &self.q, &mut self.poses);
-        self.param.apply(&self.poses, &s, &mut self.q);
-        forward_kinematics(&self.model, &self.q, &mut self.poses);
+        forward_kinematics(&self.model, &at.q, &mut at.poses);
+        self.param.apply(&at.poses, &s, &mut at.q);
+        forward_kinematics(&self.model, &at.q, &mut at.poses);
     }
 
-    /// G = dq/dz (coordinates x free) at the pose of the last
-    /// [`PassiveKnee::place`] with the same z.
-    pub fn coordinate_map(&self, z: &[f64]) -> DMatrix<f64> {
+    /// Bundle k's length at the placement's pose (m), its path there; the
+    /// wraps start afresh, so that the path depends on this pose alone.
+    fn bundle_path(&self, at: &mut Placement, k: usize) -> f64 {
+        let b = &self.bundles[k];
+        let path = &mut at.paths[k];
+        path.forget_warm_starts();
+        path.evaluate(
+            &self.model,
+            &self.model.ligaments[b.ligament].path,
+            &at.q,
+            &at.poses,
+        )
+    }
+
+    /// Bundle k's moment arms at the placement's pose, into
+    /// `at.moment_arms` (after [`PassiveKnee::bundle_path`] and
+    /// `at.jac.update`).
+    fn bundle_moment_arms(&self, at: &mut Placement, k: usize) {
+        let b = &self.bundles[k];
+        at.paths[k].moment_arms(
+            &self.model,
+            &self.model.ligaments[b.ligament].path,
+            &at.q,
+            &at.poses,
+            &at.jac,
+            &mut at.moment_arms,
+        );
+    }
+
+    /// G = dq/dz (coordinates x free) at the workspace's pose (of the last
+    /// [`PassiveKnee::place`] with the same z).
+    pub fn coordinate_map(&self, ws: &KneeWorkspace, z: &[f64]) -> DMatrix<f64> {
+        self.coordinate_map_at(&ws.at, z)
+    }
+
+    fn coordinate_map_at(&self, at: &Placement, z: &[f64]) -> DMatrix<f64> {
         let nz = self.free_count();
         let mut g = DMatrix::zeros(self.model.coordinates.len(), nz);
         for i in 0..5 {
@@ -658,9 +840,9 @@ impl PassiveKnee {
             return g;
         }
         let s = self.patella_of(z);
-        let (ds, dq) =
-            self.param
-                .jacobians(&self.model, &self.q, &self.poses, &s, &self.tibiofemoral);
+        let (ds, dq) = self
+            .param
+            .jacobians(&self.model, &at.q, &at.poses, &s, &self.tibiofemoral);
         for i in 0..5 {
             for j in 0..3 {
                 g[(self.param.translations[j], i)] = dq[(j, i)];
@@ -680,24 +862,26 @@ impl PassiveKnee {
     }
 
     /// The direction of the flexion equation (one entry per model
-    /// coordinate): the flexion coordinate and the patellar translations
-    /// that keep the patella's five tendon parameters, so that the
-    /// quadriceps, which pull on the patella, act on knee flexion. Under the
-    /// rigid tendon this is dq/d(flexion) at fixed z; with the elastic
-    /// tendon the patella's coordinates are free, and the parameters are
-    /// those of its current pose (the equilibrium is the same: the
-    /// patellar equations, added in with these weights, vanish there).
-    pub fn flexion_map(&self, z: &[f64]) -> DVector<f64> {
+    /// coordinate) at the workspace's pose: the flexion coordinate and the
+    /// patellar translations that keep the patella's five tendon
+    /// parameters, so that the quadriceps, which pull on the patella, act
+    /// on knee flexion. Under the rigid tendon this is dq/d(flexion) at
+    /// fixed z; with the elastic tendon the patella's coordinates are free,
+    /// and the parameters are those of its current pose (the equilibrium is
+    /// the same: the patellar equations, added in with these weights,
+    /// vanish there).
+    pub fn flexion_map(&self, ws: &KneeWorkspace, z: &[f64]) -> DVector<f64> {
+        let at = &ws.at;
         let mut g = DVector::zeros(self.model.coordinates.len());
         g[self.flexion] = 1.0;
         let s = if self.elastic_tendon {
-            self.param.parameters_of(&self.poses, &self.q).0
+            self.param.parameters_of(&at.poses, &at.q).0
         } else {
             self.patella_of(z)
         };
         let (_, dq) = self
             .param
-            .jacobians(&self.model, &self.q, &self.poses, &s, &[self.flexion]);
+            .jacobians(&self.model, &at.q, &at.poses, &s, &[self.flexion]);
         for j in 0..3 {
             g[self.param.translations[j]] += dq[(j, 0)];
         }
@@ -706,12 +890,12 @@ impl PassiveKnee {
 
     /// Twist Jacobian (6 x ncoords) of `body` relative to `frame`, in that
     /// frame's axes at its origin (genu_tissue's conventions with `frame`
-    /// the target's).
-    fn relative_jacobian(&self, body: BodyId, frame: &Frame) -> Matrix6xX<f64> {
-        let x_gf = frame.in_ground(&self.poses);
+    /// the target's), at the placement's pose.
+    fn relative_jacobian(&self, at: &Placement, body: BodyId, frame: &Frame) -> Matrix6xX<f64> {
+        let x_gf = frame.in_ground(&at.poses);
         let o = Point3::from(x_gf.translation.vector);
-        let jb = frame_jacobian(&self.model, &self.q, &self.poses, body, &o);
-        let jf = frame_jacobian(&self.model, &self.q, &self.poses, frame.body, &o);
+        let jb = frame_jacobian(&self.model, &at.q, &at.poses, body, &o);
+        let jf = frame_jacobian(&self.model, &at.q, &at.poses, frame.body, &o);
         let r = x_gf.rotation.inverse().to_rotation_matrix();
         let mut j = jb - jf;
         for mut col in j.column_iter_mut() {
@@ -725,7 +909,7 @@ impl PassiveKnee {
     /// Each pair's casting body relative to its target mesh frame
     /// ([`PassiveKnee::relative_jacobian`]), computed once for pairs that
     /// share both.
-    fn pair_jacobians(&self) -> Vec<Matrix6xX<f64>> {
+    fn pair_jacobians(&self, at: &Placement) -> Vec<Matrix6xX<f64>> {
         let mut out: Vec<Matrix6xX<f64>> = Vec::with_capacity(self.contact.pairs.len());
         for (k, p) in self.contact.pairs.iter().enumerate() {
             let same = self.contact.pairs[..k]
@@ -733,7 +917,7 @@ impl PassiveKnee {
                 .position(|o| o.casting.body == p.casting.body && o.target == p.target);
             let j = match same {
                 Some(i) => out[i].clone(),
-                None => self.relative_jacobian(p.casting.body, &Frame::of(&p.target)),
+                None => self.relative_jacobian(at, p.casting.body, &Frame::of(&p.target)),
             };
             out.push(j);
         }
@@ -750,9 +934,9 @@ impl PassiveKnee {
 
     /// The follower compression on the tibia as a wrench in the femur's
     /// body frame (moment about its origin, force).
-    fn external_wrench(&self) -> Vector6<f64> {
-        let x_f = self.femur.in_ground(&self.poses).inverse();
-        let x_t = x_f * self.tibia_anatomical.in_ground(&self.poses);
+    fn external_wrench(&self, at: &Placement) -> Vector6<f64> {
+        let x_f = self.femur.in_ground(&at.poses).inverse();
+        let x_t = x_f * self.tibia_anatomical.in_ground(&at.poses);
         let f = x_t.rotation * Vector3::y() * self.compression;
         let p = x_t.translation.vector;
         let m = p.cross(&f);
@@ -763,33 +947,38 @@ impl PassiveKnee {
     /// frozen bundle tensions `forces` and contact wrenches (tibia,
     /// patella): the geometric part of the stiffness is its derivative.
     /// Needs kinematics and the taut bundles' paths only, no contact search.
+    /// Places the workspace at (flexion, z).
     pub fn frozen_generalised(
-        &mut self,
+        &self,
+        ws: &mut KneeWorkspace,
         flexion: f64,
         z: &[f64],
         forces: &[f64],
         wrenches: &[Vector6<f64>],
     ) -> DVector<f64> {
-        self.place(flexion, z);
+        self.frozen_at(&mut ws.at, flexion, z, forces, wrenches)
+    }
+
+    fn frozen_at(
+        &self,
+        at: &mut Placement,
+        flexion: f64,
+        z: &[f64],
+        forces: &[f64],
+        wrenches: &[Vector6<f64>],
+    ) -> DVector<f64> {
+        self.place_at(at, flexion, z);
         let nc = self.model.coordinates.len();
         let mut tau = DVector::zeros(nc);
         if forces.iter().any(|&f| f > 0.0) {
-            self.jac.update(&self.model, &self.q, &self.poses);
+            at.jac.update(&self.model, &at.q, &at.poses);
         }
-        for (k, b) in self.bundles.iter_mut().enumerate() {
+        for k in 0..self.bundles.len() {
             if forces[k] > 0.0 {
-                let path = &self.model.ligaments[b.ligament].path;
-                b.path.evaluate(&self.model, path, &self.q, &self.poses);
-                b.path.moment_arms(
-                    &self.model,
-                    path,
-                    &self.q,
-                    &self.poses,
-                    &self.jac,
-                    &mut self.moment_arms,
-                );
+                self.bundle_path(at, k);
+                self.bundle_moment_arms(at, k);
                 for c in 0..nc {
-                    tau[c] += forces[k] * self.moment_arms[c];
+                    tau[c] += forces[k] * at.moment_arms[c];
                 }
             }
         }
@@ -797,37 +986,43 @@ impl PassiveKnee {
             .contact
             .pairs
             .iter()
-            .zip(self.pair_jacobians())
+            .zip(self.pair_jacobians(at))
             .zip(wrenches)
         {
             if self.pair_acts(p) {
                 tau += j.transpose() * w;
             }
         }
-        let jt = self.relative_jacobian(self.knee_tibia(), &self.femur);
-        tau += jt.transpose() * self.external_wrench();
+        let jt = self.relative_jacobian(at, self.knee_tibia(), &self.femur);
+        tau += jt.transpose() * self.external_wrench(at);
         tau
     }
 
     /// The knee's generalised forces at (flexion, z), with the analytic
-    /// elastic stiffness when `with_stiffness`.
-    pub fn knee_forces(&mut self, flexion: f64, z: &[f64], with_stiffness: bool) -> KneeForces {
-        self.place(flexion, z);
+    /// elastic stiffness when `with_stiffness`; leaves the workspace there.
+    pub fn knee_forces(
+        &self,
+        ws: &mut KneeWorkspace,
+        flexion: f64,
+        z: &[f64],
+        with_stiffness: bool,
+    ) -> KneeForces {
+        let at = &mut ws.at;
+        self.place_at(at, flexion, z);
         let nc = self.model.coordinates.len();
         let nz = self.free_count();
-        self.jac.update(&self.model, &self.q, &self.poses);
-        let g = self.coordinate_map(z);
+        at.jac.update(&self.model, &at.q, &at.poses);
+        let g = self.coordinate_map_at(at, z);
         let mut tau_q = DVector::zeros(nc);
         let mut elastic = DMatrix::zeros(nc, nz);
         let mut forces = vec![0.0; self.bundles.len()];
         let mut lengths = vec![0.0; self.bundles.len()];
         let patella = self.knee.patella.body_id;
-        let x_gp = self.poses.body[patella];
+        let x_gp = at.poses.body[patella];
         let mut patella_force = Vector3::zeros();
         let mut tendon_bundles = 0.0;
-        for (k, b) in self.bundles.iter_mut().enumerate() {
-            let path = &self.model.ligaments[b.ligament].path;
-            let l = b.path.evaluate(&self.model, path, &self.q, &self.poses);
+        for (k, b) in self.bundles.iter().enumerate() {
+            let l = self.bundle_path(at, k);
             lengths[k] = l;
             if b.on_patella && !self.free_patella {
                 continue;
@@ -840,15 +1035,8 @@ impl PassiveKnee {
             if f.force <= 0.0 && f.df_dl == 0.0 {
                 continue;
             }
-            b.path.moment_arms(
-                &self.model,
-                path,
-                &self.q,
-                &self.poses,
-                &self.jac,
-                &mut self.moment_arms,
-            );
-            let r = DVector::from_column_slice(&self.moment_arms);
+            self.bundle_moment_arms(at, k);
+            let r = DVector::from_column_slice(&at.moment_arms);
             tau_q.axpy(f.force, &r, 1.0);
             if with_stiffness {
                 // dF/dz = dF/dl dl/dz, dl/dz = -(G^T r).
@@ -857,8 +1045,7 @@ impl PassiveKnee {
             }
             if b.on_patella && f.force > 0.0 && !self.elastic_tendon {
                 // Force on the patella from this bundle (for the tendon's reaction).
-                let points: Vec<_> = b
-                    .path
+                let points: Vec<_> = at.paths[k]
                     .current_points()
                     .iter()
                     .map(|p| (p.body, p.ground))
@@ -873,15 +1060,15 @@ impl PassiveKnee {
             }
         }
         // Contact, pair by pair: the casting mesh's pose in the target's.
-        let acts: Vec<bool> = self
+        let mut results = Vec::with_capacity(self.contact.pairs.len());
+        for (k, (p, scratch)) in self
             .contact
             .pairs
             .iter()
-            .map(|p| self.pair_acts(p))
-            .collect();
-        let mut results = Vec::with_capacity(acts.len());
-        for (k, p) in self.contact.pairs.iter_mut().enumerate() {
-            if !acts[k] {
+            .zip(&mut ws.contact.pairs)
+            .enumerate()
+        {
+            if !self.pair_acts(p) {
                 results.push(genu_tissue::PairResult {
                     sites: p
                         .pair
@@ -893,20 +1080,22 @@ impl PassiveKnee {
                 });
                 continue;
             }
-            let x_gt = self.poses.body[p.target.body] * p.target.offset;
-            let x_tc = x_gt.inverse() * (self.poses.body[p.casting.body] * p.casting.offset);
-            results.push(match &self.faces {
-                Some(f) => p.pair.evaluate_on_faces(&x_tc, &f[k], with_stiffness),
-                None => p.pair.evaluate(&x_tc, with_stiffness),
+            let x_gt = at.poses.body[p.target.body] * p.target.offset;
+            let x_tc = x_gt.inverse() * (at.poses.body[p.casting.body] * p.casting.offset);
+            results.push(match &ws.faces {
+                Some(f) => p
+                    .pair
+                    .evaluate_on_faces(scratch, &x_tc, &f[k], with_stiffness),
+                None => p.pair.evaluate(scratch, &x_tc, with_stiffness),
             });
         }
         let wrenches: Vec<Vector6<f64>> = results.iter().map(|r| r.total_wrench()).collect();
-        let jacobians = self.pair_jacobians();
+        let jacobians = self.pair_jacobians(at);
         // The patella's contact force in ground, for the tendon's reaction
         // (a pair's wrench acts on its casting mesh, its opposite on the target).
         let mut patella_contact = Vector3::zeros();
         for (k, p) in self.contact.pairs.iter().enumerate() {
-            if !acts[k] {
+            if !self.pair_acts(p) {
                 continue;
             }
             tau_q += jacobians[k].transpose() * wrenches[k];
@@ -914,7 +1103,7 @@ impl PassiveKnee {
                 let jz = &jacobians[k] * &g;
                 elastic += jacobians[k].transpose() * (results[k].total_stiffness() * &jz);
             }
-            let on_target = (self.poses.body[p.target.body] * p.target.offset).rotation
+            let on_target = (at.poses.body[p.target.body] * p.target.offset).rotation
                 * wrenches[k].fixed_rows::<3>(3).into_owned();
             if p.casting.body == patella {
                 patella_contact += on_target;
@@ -923,13 +1112,13 @@ impl PassiveKnee {
                 patella_contact -= on_target;
             }
         }
-        let jt = self.relative_jacobian(self.knee_tibia(), &self.femur);
-        tau_q += jt.transpose() * self.external_wrench();
+        let jt = self.relative_jacobian(at, self.knee_tibia(), &self.femur);
+        tau_q += jt.transpose() * self.external_wrench(at);
         // Tendon reaction: the patella's net force along the tendon.
         let mut tendon_force = tendon_bundles;
         if self.free_patella && !self.elastic_tendon {
             patella_force += patella_contact;
-            let a = self.poses.body[self.knee_tibia()]
+            let a = at.poses.body[self.knee_tibia()]
                 * Point3::from(self.knee.patellar_tendon.tibia_point);
             let p = x_gp * Point3::from(self.knee.patellar_tendon.patella_point);
             tendon_force = patella_force.dot(&(p - a).normalize());
@@ -946,28 +1135,33 @@ impl PassiveKnee {
         }
     }
 
+    /// Residual and stiffness at (flexion, z); the geometric stiffness's
+    /// perturbed poses are evaluated in the workspace's own buffers, so
+    /// the workspace is left at (flexion, z).
     fn evaluate(
-        &mut self,
+        &self,
+        ws: &mut KneeWorkspace,
         flexion: f64,
         z: &[f64],
         with_stiffness: bool,
         geometric: bool,
     ) -> Evaluation {
-        let k = self.knee_forces(flexion, z, with_stiffness);
-        let g = self.coordinate_map(z);
+        let k = self.knee_forces(ws, flexion, z, with_stiffness);
+        let g = self.coordinate_map_at(&ws.at, z);
         let tau = g.transpose() * &k.generalised;
         let stiffness = k.elastic.as_ref().map(|e| {
             let mut h = g.transpose() * e;
             if geometric {
                 let step = 1e-6;
+                let probe = &mut ws.probe;
                 let mut zp = z.to_vec();
                 for i in 0..z.len() {
                     zp[i] = z[i] + step;
-                    let plus = self.frozen_generalised(flexion, &zp, &k.forces, &k.wrenches);
-                    let gp = self.coordinate_map(&zp);
+                    let plus = self.frozen_at(probe, flexion, &zp, &k.forces, &k.wrenches);
+                    let gp = self.coordinate_map_at(probe, &zp);
                     zp[i] = z[i] - step;
-                    let minus = self.frozen_generalised(flexion, &zp, &k.forces, &k.wrenches);
-                    let gm = self.coordinate_map(&zp);
+                    let minus = self.frozen_at(probe, flexion, &zp, &k.forces, &k.wrenches);
+                    let gm = self.coordinate_map_at(probe, &zp);
                     zp[i] = z[i];
                     h.set_column(
                         i,
@@ -975,7 +1169,6 @@ impl PassiveKnee {
                             + (gp.transpose() * plus - gm.transpose() * minus) / (2.0 * step)),
                     );
                 }
-                self.place(flexion, z);
             }
             h
         });
@@ -990,13 +1183,13 @@ impl PassiveKnee {
     }
 
     /// The patella's body and the unit direction (ground) from the tendon's
-    /// tibial to its patellar attachment at the current pose: a force on the
-    /// patella along it is held by the rigid tendon's tension.
-    pub fn tendon_direction(&self) -> (BodyId, Vector3<f64>) {
-        let a = self.poses.body[self.knee_tibia()]
-            * Point3::from(self.knee.patellar_tendon.tibia_point);
+    /// tibial to its patellar attachment at the workspace's pose: a force
+    /// on the patella along it is held by the rigid tendon's tension.
+    pub fn tendon_direction(&self, ws: &KneeWorkspace) -> (BodyId, Vector3<f64>) {
+        let poses = &ws.at.poses;
+        let a = poses.body[self.knee_tibia()] * Point3::from(self.knee.patellar_tendon.tibia_point);
         let patella = self.knee.patella.body_id;
-        let p = self.poses.body[patella] * Point3::from(self.knee.patellar_tendon.patella_point);
+        let p = poses.body[patella] * Point3::from(self.knee.patellar_tendon.patella_point);
         (patella, (p - a).normalize())
     }
 
@@ -1005,13 +1198,16 @@ impl PassiveKnee {
     }
 
     /// Solves the equilibrium at knee flexion `flexion` (rad) from the free
-    /// coordinates `start` (e.g. the previous degree's solution).
+    /// coordinates `start` (e.g. the previous degree's solution), with the
+    /// workspace's base pose and held faces.
     pub fn solve(
-        &mut self,
+        &self,
+        ws: &mut KneeWorkspace,
         flexion: f64,
         start: &[f64],
         options: &SolveOptions,
     ) -> Result<Equilibrium, PassiveError> {
+        options.validate()?;
         let nz = self.free_count();
         if start.len() != nz {
             return Err(PassiveError::Model(format!(
@@ -1024,7 +1220,7 @@ impl PassiveKnee {
         let is_force = move |i: usize| force_component(elastic, i);
         let geometric = options.geometric_stiffness;
         let o = newton::solve(start, &is_force, options, |z, jac| {
-            self.evaluate(flexion, z, jac, jac && geometric)
+            self.evaluate(ws, flexion, z, jac, jac && geometric)
         });
         if !o.converged {
             return Err(PassiveError::NotConverged {
@@ -1035,6 +1231,7 @@ impl PassiveKnee {
             });
         }
         Ok(self.equilibrium(
+            ws,
             flexion,
             o.z.as_slice(),
             o.point,
@@ -1047,7 +1244,8 @@ impl PassiveKnee {
 
     #[allow(clippy::too_many_arguments)]
     fn equilibrium(
-        &mut self,
+        &self,
+        ws: &mut KneeWorkspace,
         flexion: f64,
         z: &[f64],
         e: Evaluation,
@@ -1056,11 +1254,12 @@ impl PassiveKnee {
         fr: f64,
         mr: f64,
     ) -> Equilibrium {
-        self.place(flexion, z);
-        let sites = self.site_loads(&e.contact, &self.femur_anatomical);
+        self.place(ws, flexion, z);
+        let sites = self.site_loads(ws, &e.contact, &self.femur_anatomical);
+        let poses = &ws.at.poses;
         Equilibrium {
             flexion,
-            q: self.q.clone(),
+            q: ws.at.q.clone(),
             z: z.to_vec(),
             patella: self.patella_of(z),
             iterations,
@@ -1071,31 +1270,37 @@ impl PassiveKnee {
             bundle_lengths: e.lengths,
             sites,
             tendon_force: e.tendon_force,
-            measures: genu_kinematics::measures::clinical_measures(&self.knee, &self.poses),
+            measures: genu_kinematics::measures::clinical_measures(&self.knee, poses),
             tibia_translation: {
                 let j = &self.model.joints[self.tf_joint];
-                let x_fm = self.poses.joint_frame[self.tf_joint].inverse()
-                    * self.poses.body[j.child_frame.body_id]
+                let x_fm = poses.joint_frame[self.tf_joint].inverse()
+                    * poses.body[j.child_frame.body_id]
                     * j.child_frame.offset.isometry();
                 x_fm.rotation.inverse() * x_fm.translation.vector
             },
         }
     }
 
-    /// The contact sites at the current pose in the tibial anatomical frame
-    /// (x anterior, y superior, z right): forces on the tibia or patella,
-    /// centres of pressure from the tibial origin (m).
-    pub fn sites_in_tibia(&self, contact: &ContactResult) -> Vec<SiteLoad> {
-        self.site_loads(contact, &self.tibia_anatomical)
+    /// The contact sites at the workspace's pose in the tibial anatomical
+    /// frame (x anterior, y superior, z right): forces on the tibia or
+    /// patella, centres of pressure from the tibial origin (m).
+    pub fn sites_in_tibia(&self, ws: &KneeWorkspace, contact: &ContactResult) -> Vec<SiteLoad> {
+        self.site_loads(ws, contact, &self.tibia_anatomical)
     }
 
-    /// The contact sites at the current pose in `frame`'s axes, centres of
-    /// pressure from its origin.
-    fn site_loads(&self, contact: &ContactResult, frame: &Frame) -> Vec<SiteLoad> {
-        let x_ga = frame.in_ground(&self.poses);
+    /// The contact sites at the workspace's pose in `frame`'s axes, centres
+    /// of pressure from its origin.
+    fn site_loads(
+        &self,
+        ws: &KneeWorkspace,
+        contact: &ContactResult,
+        frame: &Frame,
+    ) -> Vec<SiteLoad> {
+        let poses = &ws.at.poses;
+        let x_ga = frame.in_ground(poses);
         let mut out = Vec::new();
         for (p, r) in self.contact.pairs.iter().zip(&contact.pairs) {
-            let x_ta = (self.poses.body[p.target.body] * p.target.offset).inverse() * x_ga;
+            let x_ta = (poses.body[p.target.body] * p.target.offset).inverse() * x_ga;
             out.extend(r.sites.iter().map(|s| SiteLoad {
                 name: s.name.clone(),
                 force: x_ta.rotation.inverse() * s.force(),
@@ -1113,8 +1318,9 @@ impl PassiveKnee {
         self.contact.site_names()
     }
 
-    /// Turns the cartilage contact off: with the ligaments removed, a knee
-    /// that cannot reach equilibrium (tests of the solver's limits).
+    /// Turns the cartilage contact off for every evaluation of this knee (a
+    /// builder option): with the ligaments removed, a knee that cannot
+    /// reach equilibrium (tests of the solver's limits).
     pub fn disable_contact(&mut self) {
         self.contact_active = false;
     }
@@ -1126,59 +1332,60 @@ impl PassiveKnee {
 
     /// Residual and stiffness at (flexion, z), for tests of the Jacobian.
     pub fn residual_and_stiffness(
-        &mut self,
+        &self,
+        ws: &mut KneeWorkspace,
         flexion: f64,
         z: &[f64],
         geometric: bool,
     ) -> (DVector<f64>, DMatrix<f64>) {
-        let e = self.evaluate(flexion, z, true, geometric);
+        let e = self.evaluate(ws, flexion, z, true, geometric);
         (e.tau, e.stiffness.unwrap_or_else(|| DMatrix::zeros(0, 0)))
     }
 
     /// Holds the contact faces of an evaluation at (flexion, z) for the
-    /// evaluations that follow (each casting triangle keeps its target
-    /// face, planes extended past their edges: the smooth branch there),
-    /// or with `None` searches again at every evaluation. For checking the
-    /// stiffness against finite differences without the force jumps where
-    /// a hit point crosses a femoral edge.
-    pub fn hold_contact_faces(&mut self, at: Option<(f64, &[f64])>) {
-        self.faces = None;
+    /// workspace's evaluations that follow (each casting triangle keeps its
+    /// target face, planes extended past their edges: the smooth branch
+    /// there), or with `None` searches again at every evaluation. For
+    /// checking the stiffness against finite differences without the force
+    /// jumps where a hit point crosses a femoral edge, and for finishing a
+    /// stalled solve on one branch.
+    pub fn hold_contact_faces(&self, ws: &mut KneeWorkspace, at: Option<(f64, &[f64])>) {
+        ws.faces = None;
         if let Some((flexion, z)) = at {
-            self.evaluate(flexion, z, false, false);
-            self.faces = Some(
-                self.contact
+            self.evaluate(ws, flexion, z, false, false);
+            ws.faces = Some(
+                ws.contact
                     .pairs
                     .iter()
-                    .map(|p| p.pair.triangle_contacts().to_vec())
+                    .map(|s| s.triangle_contacts().to_vec())
                     .collect(),
             );
         }
     }
 
     /// Bundle lengths at the pose (flexion, z).
-    pub fn bundle_lengths(&mut self, flexion: f64, z: &[f64]) -> Vec<f64> {
-        self.place(flexion, z);
-        let (model, q, poses) = (&self.model, &self.q, &self.poses);
-        self.bundles
-            .iter_mut()
-            .map(|b| {
-                b.path
-                    .evaluate(model, &model.ligaments[b.ligament].path, q, poses)
-            })
+    pub fn bundle_lengths(&self, ws: &mut KneeWorkspace, flexion: f64, z: &[f64]) -> Vec<f64> {
+        let at = &mut ws.at;
+        self.place_at(at, flexion, z);
+        (0..self.bundles.len())
+            .map(|k| self.bundle_path(at, k))
             .collect()
     }
 
     /// The unit direction (ground) of each bundle's pull on the body of its
     /// last path point, at the pose (flexion, z).
-    pub fn bundle_directions(&mut self, flexion: f64, z: &[f64]) -> Vec<Vector3<f64>> {
-        self.place(flexion, z);
-        let (model, q, poses) = (&self.model, &self.q, &self.poses);
-        self.bundles
-            .iter_mut()
-            .map(|b| {
-                b.path
-                    .evaluate(model, &model.ligaments[b.ligament].path, q, poses);
-                let p = b.path.current_points();
+    pub fn bundle_directions(
+        &self,
+        ws: &mut KneeWorkspace,
+        flexion: f64,
+        z: &[f64],
+    ) -> Vec<Vector3<f64>> {
+        let at = &mut ws.at;
+        self.place_at(at, flexion, z);
+        (0..self.bundles.len())
+            .map(|k| {
+                self.bundle_path(at, k);
+                let p = at.paths[k].current_points();
                 let n = p.len();
                 if n < 2 {
                     Vector3::zeros()

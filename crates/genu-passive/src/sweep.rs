@@ -6,33 +6,41 @@
 //! when the extrapolated start fails); a degree that still fails is
 //! approached in halved flexion steps.
 
-use crate::{Equilibrium, PassiveError, PassiveKnee, SolveOptions};
+use crate::{Equilibrium, KneeWorkspace, PassiveError, PassiveKnee, SolveOptions};
 use std::fmt::Write as _;
 
 /// A sweep's solved poses, and why it stopped early if it did.
 #[derive(Debug)]
 pub struct Sweep {
+    /// The solved angles, in order.
     pub poses: Vec<Equilibrium>,
+    /// Why the sweep stopped before its last angle, if it did.
     pub failure: Option<PassiveError>,
 }
 
 /// Solves every flexion angle from `from_deg` to `to_deg` (inclusive) by
 /// `step_deg`, starting at the model's default pose; stops at the first
-/// angle that does not converge and keeps what it solved.
+/// angle that does not converge and keeps what it solved. The sweep is one
+/// run with its own workspace.
 pub fn sweep(
-    knee: &mut PassiveKnee,
+    knee: &PassiveKnee,
     from_deg: f64,
     to_deg: f64,
     step_deg: f64,
     options: &SolveOptions,
 ) -> Sweep {
     let mut poses = Vec::new();
-    let failure = sweep_into(knee, from_deg, to_deg, step_deg, options, &mut poses).err();
+    let mut ws = knee.workspace();
+    let failure = sweep_into(
+        knee, &mut ws, from_deg, to_deg, step_deg, options, &mut poses,
+    )
+    .err();
     Sweep { poses, failure }
 }
 
 fn sweep_into(
-    knee: &mut PassiveKnee,
+    knee: &PassiveKnee,
+    ws: &mut KneeWorkspace,
     from_deg: f64,
     to_deg: f64,
     step_deg: f64,
@@ -47,7 +55,7 @@ fn sweep_into(
     for i in 0..n {
         let flexion = (from_deg + step_deg * i as f64).to_radians();
         let eq = match out.len() {
-            0 => knee.solve(flexion, &start, options)?,
+            0 => knee.solve(ws, flexion, &start, options)?,
             len => {
                 let prev = &out[len - 1];
                 let guess: Vec<f64> = if len >= 2 {
@@ -61,12 +69,12 @@ fn sweep_into(
                 } else {
                     prev.z.clone()
                 };
-                match knee.solve(flexion, &guess, options) {
+                match knee.solve(ws, flexion, &guess, options) {
                     Ok(e) => e,
-                    Err(_) => match knee.solve(flexion, &prev.z.clone(), options) {
+                    Err(_) => match knee.solve(ws, flexion, &prev.z.clone(), options) {
                         Ok(e) => e,
                         Err(_) => {
-                            continuation(knee, prev.flexion, prev.z.clone(), flexion, options)?
+                            continuation(knee, ws, prev.flexion, prev.z.clone(), flexion, options)?
                         }
                     },
                 }
@@ -79,7 +87,8 @@ fn sweep_into(
 
 /// Halved flexion steps from a solved pose to `target`.
 fn continuation(
-    knee: &mut PassiveKnee,
+    knee: &PassiveKnee,
+    ws: &mut KneeWorkspace,
     from: f64,
     mut z: Vec<f64>,
     target: f64,
@@ -95,7 +104,7 @@ fn continuation(
         } else {
             at + step
         };
-        match knee.solve(next, &z, options) {
+        match knee.solve(ws, next, &z, options) {
             Ok(mut e) => {
                 iterations += e.iterations;
                 evaluations += e.evaluations;

@@ -28,8 +28,9 @@ fn knee(free_patella: bool) -> PassiveKnee {
 /// shifted off equilibrium so that ligaments and contact are loaded unevenly.
 #[test]
 fn stiffness_matches_central_differences() {
-    let mut k = knee(true);
-    let s = sweep::sweep(&mut k, 0.0, 120.0, 2.0, &SolveOptions::default());
+    let k = knee(true);
+    let s = sweep::sweep(&k, 0.0, 120.0, 2.0, &SolveOptions::default());
+    let mut ws = k.workspace();
     assert!(s.failure.is_none(), "{:?}", s.failure);
     let mut worst_exact: f64 = 0.0;
     let mut worst_quasi: f64 = 0.0;
@@ -41,30 +42,30 @@ fn stiffness_matches_central_differences() {
         for (j, v) in zt.iter_mut().enumerate() {
             *v += 5e-5 * (((i * 7 + j * 3) % 5) as f64 - 2.0) / 2.0;
         }
-        let (_, h) = k.residual_and_stiffness(eq.flexion, &zt, true);
-        let (_, hq) = k.residual_and_stiffness(eq.flexion, &zt, false);
+        let (_, h) = k.residual_and_stiffness(&mut ws, eq.flexion, &zt, true);
+        let (_, hq) = k.residual_and_stiffness(&mut ws, eq.flexion, &zt, false);
         // Small: a triangle whose depth is below the step enters or leaves
         // contact within it, and the force's slope jumps by that triangle's
         // stiffness (1e-6 m bias the differences by 1e-3; with 1e-8 m one
         // triangle crossed at 18 and at 90 deg, 9e-5 and 5e-4 off). At 1e-10
         // m the rounding noise of the differences stays near 1e-7.
         let step = 1e-10;
-        let differences = |k: &mut PassiveKnee| {
+        let differences = |ws: &mut genu_passive::KneeWorkspace| {
             let mut fd = h.clone();
             for c in 0..zt.len() {
                 let mut p = zt.clone();
                 p[c] += step;
-                let (tp, _) = k.residual_and_stiffness(eq.flexion, &p, false);
+                let (tp, _) = k.residual_and_stiffness(ws, eq.flexion, &p, false);
                 p[c] -= 2.0 * step;
-                let (tm, _) = k.residual_and_stiffness(eq.flexion, &p, false);
+                let (tm, _) = k.residual_and_stiffness(ws, eq.flexion, &p, false);
                 fd.set_column(c, &((tp - tm) / (2.0 * step)));
             }
             fd
         };
-        let searched = differences(&mut k);
-        k.hold_contact_faces(Some((eq.flexion, &zt)));
-        let fd = differences(&mut k);
-        k.hold_contact_faces(None);
+        let searched = differences(&mut ws);
+        k.hold_contact_faces(&mut ws, Some((eq.flexion, &zt)));
+        let fd = differences(&mut ws);
+        k.hold_contact_faces(&mut ws, None);
         let e = (&h - &fd).norm() / fd.norm();
         let eq_ = (&hq - &fd).norm() / fd.norm();
         let es = (&h - &searched).norm() / searched.norm();
@@ -94,7 +95,7 @@ fn stiffness_matches_central_differences() {
 fn slack_calibration_recovers_known_slack_lengths() {
     let mut k = knee(true);
     let z = k.default_free();
-    let lengths = k.bundle_lengths(0.0, &z);
+    let lengths = k.bundle_lengths(&mut k.workspace(), 0.0, &z);
     let groups = sweep::groups(&k);
     let names: Vec<&str> = groups.iter().map(|(g, _)| g.as_str()).collect();
     // Known x per group in [-10, 10] with every group taut (x > 0 means
@@ -108,7 +109,7 @@ fn slack_calibration_recovers_known_slack_lengths() {
         }
     }
     let truth: Vec<f64> = k.bundles.iter().map(|b| b.law.slack_length()).collect();
-    let targets = k.group_resultants(0.0, &z, &names);
+    let targets = k.group_resultants(&mut k.workspace(), 0.0, &z, &names);
     assert!(
         targets.iter().all(|&t| t > 1.0),
         "every group taut: {targets:?}"
@@ -149,9 +150,9 @@ fn slack_calibration_recovers_known_slack_lengths() {
 /// The tables it writes agree with the committed ones.
 #[test]
 fn passive_flexion_sweep_converges_every_degree() {
-    let mut k = knee(true);
+    let k = knee(true);
     let opts = SolveOptions::default();
-    let s = sweep::sweep(&mut k, 0.0, 130.0, 1.0, &opts);
+    let s = sweep::sweep(&k, 0.0, 130.0, 1.0, &opts);
     assert!(s.failure.is_none(), "{:?}", s.failure);
     assert_eq!(s.poses.len(), 131);
     let ie = |d: usize| s.poses[d].measures.tf.ie.to_degrees();

@@ -68,7 +68,7 @@ fn knee(model: &Model) -> PassiveKnee {
 /// polished to a tolerance tight enough that the equilibrium is one point
 /// (the default one leaves the patella's soft direction free by a few
 /// tenths of a millimetre).
-fn solve(k: &mut PassiveKnee) -> genu_passive::Equilibrium {
+fn solve(k: &PassiveKnee) -> genu_passive::Equilibrium {
     let o = SolveOptions::default();
     let tight = SolveOptions {
         force_tolerance: 1e-7,
@@ -76,21 +76,22 @@ fn solve(k: &mut PassiveKnee) -> genu_passive::Equilibrium {
         relative_tolerance: 0.0,
         ..SolveOptions::default()
     };
-    let e0 = k.solve(0.0, &k.default_free(), &o).unwrap();
-    let e5 = k.solve(5f64.to_radians(), &e0.z, &o).unwrap();
-    k.solve(5f64.to_radians(), &e5.z, &tight).unwrap()
+    let mut ws = k.workspace();
+    let e0 = k.solve(&mut ws, 0.0, &k.default_free(), &o).unwrap();
+    let e5 = k.solve(&mut ws, 5f64.to_radians(), &e0.z, &o).unwrap();
+    k.solve(&mut ws, 5f64.to_radians(), &e5.z, &tight).unwrap()
 }
 
 #[test]
 fn a_fifth_contact_pair_and_a_second_ligament_law_from_the_model_file() {
     let tmp = std::env::temp_dir().join(format!("genu_model_file_{}", std::process::id()));
     let original = genu_model::format::load(&model_dir()).unwrap();
-    let mut plain = knee(&original);
-    let reference = solve(&mut plain);
+    let plain = knee(&original);
+    let reference = solve(&plain);
 
     // Blankevoort's law restated as a fibre law: the same knee.
     let same = edited_model(&tmp.join("half"), 0.5);
-    let mut k = knee(&same);
+    let k = knee(&same);
     let names: Vec<String> = k.site_names();
     assert_eq!(
         names,
@@ -109,7 +110,7 @@ fn a_fifth_contact_pair_and_a_second_ligament_law_from_the_model_file() {
     assert!(mcl
         .iter()
         .all(|&i| matches!(k.bundles[i].law, BundleLaw::CadaverFibre(_))));
-    let e = solve(&mut k);
+    let e = solve(&k);
     assert_eq!(e.sites.len(), 5);
     assert_eq!(e.sites[4].name, "tibia_bone");
     let dz =
@@ -124,8 +125,8 @@ fn a_fifth_contact_pair_and_a_second_ligament_law_from_the_model_file() {
 
     // Its cubic toe: the MCL pulls differently, and the knee moves.
     let cubic = edited_model(&tmp.join("third"), 1.0 / 3.0);
-    let mut k = knee(&cubic);
-    let e = solve(&mut k);
+    let k = knee(&cubic);
+    let e = solve(&k);
     let law = k.bundles[mcl[0]].law;
     let l = e.bundle_lengths[mcl[0]];
     assert!(l > law.slack_length(), "the bundle is taut");

@@ -153,7 +153,7 @@ fn simulate(
             .collect(),
     );
     options.tone = genu_eval::dynamic_mri::muscle_tone(&c.name);
-    let mut fdk = fdk_for(loaded, options)?;
+    let fdk = fdk_for(loaded, options)?;
     let names = fdk.bundle_names();
     let knee = fdk.flexion_coordinate();
     let mut poses = Poses::new(model);
@@ -182,7 +182,7 @@ fn simulate(
         input.loads.push(vec![load]);
     }
     let t0 = std::time::Instant::now();
-    let solved = solve_trial(&mut fdk, &input, None, |_| {});
+    let solved = solve_trial(&fdk, &input, None, |_| {});
     let conv = solved
         .iter()
         .filter(|r| r.as_ref().is_ok_and(|f| f.converged))

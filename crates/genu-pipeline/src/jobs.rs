@@ -106,9 +106,9 @@ pub fn run_jobs(mut jobs: Vec<Job<'_>>, settings: &FdkSettings) -> Result<Vec<Tr
     let runs = settings.pool()?.install(|| {
         jobs.into_par_iter()
             .map(|job| -> Result<TrialRun> {
-                let mut fdk = fdk_for(job.model, options.clone())?;
+                let fdk = fdk_for(job.model, options.clone())?;
                 let t0 = Instant::now();
-                let results = solve_trial(&mut fdk, &job.input, None, |_| bar.inc(1));
+                let results = solve_trial(&fdk, &job.input, None, |_| bar.inc(1));
                 let limits = Limits::default();
                 let flags = flag_frames(&job.model.model, &job.input, &results, &limits);
                 let run = TrialRun {

@@ -27,54 +27,38 @@ pub struct FdkSettings {
 }
 
 impl FdkSettings {
-    /// The library's options with these overrides; an error names a setting
-    /// that is not a positive finite number.
+    /// The library's options with these overrides, validated
+    /// ([`FdkOptions::validate`]): an error names a bad setting.
     pub fn options(&self) -> Result<FdkOptions> {
         let mut o = FdkOptions::default();
-        let positive = |name: &str, v: Option<f64>, into: &mut f64| -> Result<()> {
-            match v {
-                Some(v) if !(v.is_finite() && v > 0.0) => Err(PipelineError::Input(format!(
-                    "{name} must be a positive number, not {v}"
-                ))),
-                Some(v) => {
-                    *into = v;
-                    Ok(())
-                }
-                None => Ok(()),
+        let n = &mut o.newton;
+        for (value, into) in [
+            (self.force_tolerance, &mut n.force_tolerance),
+            (self.moment_tolerance, &mut n.moment_tolerance),
+            (self.relative_tolerance, &mut n.relative_tolerance),
+        ] {
+            if let Some(v) = value {
+                *into = v;
             }
-        };
-        positive(
-            "the force tolerance",
-            self.force_tolerance,
-            &mut o.newton.force_tolerance,
-        )?;
-        positive(
-            "the moment tolerance",
-            self.moment_tolerance,
-            &mut o.newton.moment_tolerance,
-        )?;
-        positive(
-            "the relative tolerance",
-            self.relative_tolerance,
-            &mut o.newton.relative_tolerance,
-        )?;
-        if let Some(limit) = self.frame_time_limit {
-            let mut seconds = 0.0;
-            positive("the frame time limit", Some(limit), &mut seconds)?;
-            o.newton.time_limit = Some(std::time::Duration::from_secs_f64(seconds));
         }
-        match self.max_iterations {
-            Some(0) => {
-                return Err(PipelineError::Input(
-                    "the iteration limit must be at least 1".into(),
+        if let Some(limit) = self.frame_time_limit {
+            // A duration holds no negative or non-finite time: checked where
+            // the seconds become one.
+            let t = std::time::Duration::try_from_secs_f64(limit).map_err(|_| {
+                PipelineError::Input(format!(
+                    "the frame time limit must be a positive number of seconds, not {limit}"
                 ))
-            }
-            Some(n) => o.newton.max_iterations = n,
-            None => {}
+            })?;
+            n.time_limit = Some(t);
+        }
+        if let Some(m) = self.max_iterations {
+            n.max_iterations = m;
         }
         if self.elastic_tendon {
             o.patella = PatellaMode::ElasticTendon;
         }
+        o.validate()
+            .map_err(|e| PipelineError::Input(format!("FDK settings: {e}")))?;
         Ok(o)
     }
 
@@ -119,5 +103,31 @@ mod tests {
         };
         let e = bad.options().expect_err("an error").to_string();
         assert!(e.contains("frame time limit"), "{e}");
+        for (bad, field) in [
+            (
+                FdkSettings {
+                    force_tolerance: Some(f64::NAN),
+                    ..Default::default()
+                },
+                "newton.force_tolerance = NaN",
+            ),
+            (
+                FdkSettings {
+                    max_iterations: Some(0),
+                    ..Default::default()
+                },
+                "newton.max_iterations = 0",
+            ),
+            (
+                FdkSettings {
+                    frame_time_limit: Some(0.0),
+                    ..Default::default()
+                },
+                "newton.time_limit",
+            ),
+        ] {
+            let e = bad.options().expect_err("an error").to_string();
+            assert!(e.contains(field), "{e}");
+        }
     }
 }

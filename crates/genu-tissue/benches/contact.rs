@@ -16,7 +16,7 @@ use cpu_time::CpuTime;
 
 /// The knee's pairs: the tibia against the femoral cartilage, the
 /// patella against the femoral cartilage and bone.
-struct Knee(ModelContact);
+struct Knee(ModelContact, genu_tissue::ContactWorkspace);
 
 impl Knee {
     fn evaluate(
@@ -28,9 +28,10 @@ impl Knee {
         let poses = [x_tf, x_pf, x_pf];
         self.0
             .pairs
-            .iter_mut()
+            .iter()
+            .zip(&mut self.1.pairs)
             .zip(poses)
-            .map(|(p, x)| p.pair.evaluate(x, stiff))
+            .map(|((p, s), x)| p.pair.evaluate(s, x, stiff))
             .collect()
     }
 }
@@ -49,7 +50,9 @@ fn knee_with(options: ContactOptions) -> Knee {
     let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../models/lenhart2015");
     let model = genu_model::format::load(&dir).expect("Lenhart model");
     let mesh = |f: &str| genu_model::format::load_mesh(&dir, f).map_err(|e| e.to_string());
-    Knee(ModelContact::new(&model, mesh, &options).expect("knee contact"))
+    let contact = ModelContact::new(&model, mesh, &options).expect("knee contact");
+    let workspace = contact.workspace();
+    Knee(contact, workspace)
 }
 
 /// Tibia 0.3 mm into the femur and patella 0.5 mm into the trochlea; and the

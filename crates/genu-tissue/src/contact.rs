@@ -109,13 +109,23 @@ fn skew(v: &Vector3<f64>) -> Matrix3<f64> {
 #[derive(Clone, Debug, PartialEq)]
 pub enum PressureLaw {
     /// p = k d with pressure module k (N/m^3).
-    Linear { modulus: f64 },
+    Linear {
+        /// k (N/m^3).
+        modulus: f64,
+    },
     /// Bei and Fregly layer: p = K d / h with K = (1 - nu) E / ((1 + nu)(1 - 2 nu))
     /// (Pa) and one thickness h (m) for every casting triangle.
-    Layer { bulk_modulus: f64, thickness: f64 },
+    Layer {
+        /// K (Pa).
+        bulk_modulus: f64,
+        /// h (m).
+        thickness: f64,
+    },
     /// Layer law with a thickness (m) per casting triangle.
     LayerPerTriangle {
+        /// K (Pa).
         bulk_modulus: f64,
+        /// h per casting triangle (m).
         thickness: Vec<f64>,
     },
 }
@@ -125,6 +135,7 @@ impl PressureLaw {
     pub const DEFAULT_MODULUS: f64 = 9.26e9;
     /// Lenhart model cartilage: E = 5 MPa, nu = 0.45.
     pub const LENHART_YOUNG: f64 = 5e6;
+    /// Lenhart model cartilage's Poisson's ratio.
     pub const LENHART_POISSON: f64 = 0.45;
 
     /// p = 9.26e9 d.
@@ -195,6 +206,7 @@ impl PressureLaw {
 /// both built once. Share it between pairs with `Arc`.
 #[derive(Clone, Debug)]
 pub struct ContactMesh {
+    /// The mesh's name (in errors and reports).
     pub name: String,
     vertices: Vec<Vector3<f64>>,
     triangles: Vec<[u32; 3]>,
@@ -251,6 +263,7 @@ impl ContactMesh {
         })
     }
 
+    /// Number of triangles.
     pub fn triangle_count(&self) -> usize {
         self.triangles.len()
     }
@@ -265,6 +278,7 @@ impl ContactMesh {
         &self.normals
     }
 
+    /// Triangle areas (m^2).
     pub fn areas(&self) -> &[f64] {
         &self.areas
     }
@@ -300,7 +314,9 @@ pub fn thickness_along_normals(
 /// that a solver keeps a well-posed problem when the surfaces separate.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Regulariser {
+    /// Translational stiffness (N/m).
     pub linear: f64,
+    /// Rotational stiffness (N m/rad).
     pub angular: f64,
     /// Reference pose of the casting body in the target frame.
     pub reference: Isometry3<f64>,
@@ -369,8 +385,11 @@ impl Regulariser {
 /// What the regularising spring carried in one evaluation.
 #[derive(Clone, Debug, PartialEq)]
 pub struct RegulariserLoad {
+    /// The spring's energy (J).
     pub energy: f64,
+    /// Its wrench on the casting body, target frame (moment, force).
     pub wrench: Vector6<f64>,
+    /// Its stiffness dQ/dxi.
     pub stiffness: Matrix6<f64>,
 }
 
@@ -380,7 +399,9 @@ pub struct ContactOptions {
     /// Largest penetration depth searched for (m). Deeper casting triangles
     /// are treated as out of contact.
     pub max_depth: f64,
+    /// A weak spring to a reference pose ([`Regulariser`]), or none.
     pub regulariser: Option<Regulariser>,
+    /// The direction of each triangle's force.
     pub force_direction: ForceDirection,
     /// Support radius (m) of the target's smooth surface
     /// ([`crate::smooth::SmoothSurface`]), or None for the faceted target
@@ -398,6 +419,38 @@ impl Default for ContactOptions {
             force_direction: ForceDirection::TargetNormal,
             smoothing: None,
         }
+    }
+}
+
+impl ContactOptions {
+    /// Checks the options: `max_depth` and `smoothing` finite and positive,
+    /// a regulariser's stiffnesses finite and not negative; the error names
+    /// the field and its value.
+    pub fn validate(&self) -> Result<(), TissueError> {
+        let bad = |name: &str, value: f64, message: &str| {
+            Err(TissueError::Parameter {
+                name: name.into(),
+                value,
+                message: message.into(),
+            })
+        };
+        if !(self.max_depth.is_finite() && self.max_depth > 0.0) {
+            return bad("max_depth", self.max_depth, "must be finite and positive");
+        }
+        if let Some(h) = self.smoothing.filter(|h| !(h.is_finite() && *h > 0.0)) {
+            return bad("smoothing", h, "must be finite and positive");
+        }
+        if let Some(r) = &self.regulariser {
+            for (name, value) in [
+                ("regulariser.linear", r.linear),
+                ("regulariser.angular", r.angular),
+            ] {
+                if !(value.is_finite() && value >= 0.0) {
+                    return bad(name, value, "must be finite and not negative");
+                }
+            }
+        }
+        Ok(())
     }
 }
 
@@ -419,8 +472,11 @@ pub enum ForceDirection {
 /// One casting triangle in contact.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct TriangleContact {
+    /// Index of the casting triangle.
     pub casting_triangle: u32,
+    /// Index of the target face it hit (`u32::MAX` on a smooth surface).
     pub target_triangle: u32,
+    /// Index of its site in the pair.
     pub site: u16,
     /// Penetration depth (m).
     pub depth: f64,
@@ -431,6 +487,7 @@ pub struct TriangleContact {
 /// Loads of one contact site (the pair, or one part of it after a split).
 #[derive(Clone, Debug, PartialEq)]
 pub struct SiteResult {
+    /// The site's name.
     pub name: String,
     /// (moment about the target-frame origin, force) on the casting body,
     /// target-frame coordinates.
@@ -441,9 +498,11 @@ pub struct SiteResult {
     pub energy: f64,
     /// Summed area of the casting triangles in contact (m^2).
     pub contact_area: f64,
+    /// Largest pressure (Pa).
     pub peak_pressure: f64,
     /// Total normal load sum p A over the contact area (Pa).
     pub mean_pressure: f64,
+    /// Casting triangles in contact.
     pub triangles_in_contact: usize,
     /// Pressure-weighted mean of the hit points, target frame.
     pub centre_of_pressure: Option<Point3<f64>>,
@@ -479,6 +538,7 @@ impl SiteResult {
 /// All sites of a pair after one evaluation.
 #[derive(Clone, Debug, PartialEq)]
 pub struct PairResult {
+    /// Each site's loads, in the pair's site order.
     pub sites: Vec<SiteResult>,
     /// The regularising spring's load when it acted in this evaluation.
     pub regulariser: Option<RegulariserLoad>,
@@ -494,6 +554,7 @@ impl PairResult {
         w
     }
 
+    /// Sum of the sites' and the regulariser's stiffness.
     pub fn total_stiffness(&self) -> Matrix6<f64> {
         let mut k: Matrix6<f64> = self.sites.iter().map(|s| s.stiffness).sum();
         if let Some(r) = &self.regulariser {
@@ -502,6 +563,7 @@ impl PairResult {
         k
     }
 
+    /// Sum of the sites' and the regulariser's energy (J).
     pub fn total_energy(&self) -> f64 {
         self.sites.iter().map(|s| s.energy).sum::<f64>()
             + self.regulariser.as_ref().map_or(0.0, |r| r.energy)
@@ -598,7 +660,17 @@ pub struct ContactPair {
     site_of: Vec<u16>,
     site_names: Vec<String>,
     options: ContactOptions,
-    // Per-evaluation scratch, kept to avoid allocation.
+    smooth: Option<Arc<SmoothSurface>>,
+}
+
+/// The buffers of one [`ContactPair`]'s evaluations, apart from the pair
+/// (which stays immutable, so that one pair can serve several threads):
+/// each evaluation overwrites them, so no result depends on what was
+/// evaluated before; they are kept only to avoid allocation. After an
+/// evaluation they hold its triangles in contact.
+#[derive(Clone, Debug, Default)]
+pub struct PairScratch {
+    /// Casting centroids and normals in the target frame.
     c_t: Vec<Vector3<f64>>,
     n_t: Vec<Vector3<f64>>,
     seg: Vec<(GVec, GVec)>,
@@ -606,7 +678,25 @@ pub struct ContactPair {
     touched: Vec<u32>,
     hits: Vec<(u32, u32)>,
     contacts: Vec<TriangleContact>,
-    smooth: Option<Arc<SmoothSurface>>,
+}
+
+impl PairScratch {
+    /// Per casting triangle in contact at the last evaluation (for plots,
+    /// and for [`ContactPair::evaluate_on_faces`]).
+    pub fn triangle_contacts(&self) -> &[TriangleContact] {
+        &self.contacts
+    }
+
+    /// Sized for `n` casting triangles (a scratch made for another pair is
+    /// resized, never misread).
+    fn fit(&mut self, n: usize) {
+        if self.c_t.len() != n {
+            self.c_t = vec![Vector3::zeros(); n];
+            self.n_t = vec![Vector3::zeros(); n];
+            self.seg = vec![(GVec::ZERO, GVec::ZERO); n];
+            self.best = vec![(f64::INFINITY, u32::MAX); n];
+        }
+    }
 }
 
 impl ContactPair {
@@ -618,20 +708,7 @@ impl ContactPair {
         law: &PressureLaw,
         options: ContactOptions,
     ) -> Result<Self, TissueError> {
-        if !(options.max_depth > 0.0) {
-            return Err(TissueError::Parameter {
-                name: "max_depth".into(),
-                value: options.max_depth,
-                message: "must be positive".into(),
-            });
-        }
-        if let Some(h) = options.smoothing.filter(|h| !(*h > 0.0)) {
-            return Err(TissueError::Parameter {
-                name: "smoothing".into(),
-                value: h,
-                message: "must be positive".into(),
-            });
-        }
+        options.validate()?;
         let smooth = options.smoothing.map(|h| {
             Arc::new(SmoothSurface::new(
                 &target.centroids,
@@ -658,13 +735,6 @@ impl ContactPair {
             site_of: vec![0; n],
             site_names: vec![name.to_string()],
             options,
-            c_t: vec![Vector3::zeros(); n],
-            seg: vec![(GVec::ZERO, GVec::ZERO); n],
-            n_t: vec![Vector3::zeros(); n],
-            best: vec![(f64::INFINITY, u32::MAX); n],
-            touched: Vec::new(),
-            hits: Vec::new(),
-            contacts: Vec::new(),
             smooth,
         })
     }
@@ -686,14 +756,17 @@ impl ContactPair {
         }
     }
 
+    /// The casting mesh.
     pub fn casting(&self) -> &ContactMesh {
         &self.casting
     }
 
+    /// The target mesh.
     pub fn target(&self) -> &ContactMesh {
         &self.target
     }
 
+    /// The sites' names.
     pub fn site_names(&self) -> &[String] {
         &self.site_names
     }
@@ -711,41 +784,50 @@ impl ContactPair {
         self.site_names = names.iter().map(|s| s.to_string()).collect();
     }
 
-    /// Per casting triangle in contact at the last evaluation (for plots).
-    pub fn triangle_contacts(&self) -> &[TriangleContact] {
-        &self.contacts
+    /// Buffers for this pair's evaluations.
+    pub fn scratch(&self) -> PairScratch {
+        let mut scratch = PairScratch::default();
+        scratch.fit(self.casting.triangle_count());
+        scratch
     }
 
     /// Contact loads at relative pose `x_tc` (casting frame to target
-    /// frame); the stiffness only when `with_stiffness`.
-    pub fn evaluate(&mut self, x_tc: &Isometry3<f64>, with_stiffness: bool) -> PairResult {
+    /// frame); the stiffness only when `with_stiffness`. `scratch` holds
+    /// the buffers (and afterwards the triangles in contact).
+    pub fn evaluate(
+        &self,
+        scratch: &mut PairScratch,
+        x_tc: &Isometry3<f64>,
+        with_stiffness: bool,
+    ) -> PairResult {
+        scratch.fit(self.casting.triangle_count());
         let rot = x_tc.rotation.to_rotation_matrix().into_inner();
         let tr = x_tc.translation.vector;
         if self.smooth.is_some() {
-            self.hits.clear();
+            scratch.hits.clear();
             for i in 0..self.casting.centroids.len() {
-                self.c_t[i] = rot * self.casting.centroids[i] + tr;
-                self.n_t[i] = rot * self.casting.normals[i];
-                self.hits.push((i as u32, u32::MAX));
+                scratch.c_t[i] = rot * self.casting.centroids[i] + tr;
+                scratch.n_t[i] = rot * self.casting.normals[i];
+                scratch.hits.push((i as u32, u32::MAX));
             }
-            return self.accumulate(x_tc, with_stiffness);
+            return self.accumulate(scratch, x_tc, with_stiffness);
         }
         let depth_max = self.options.max_depth;
         for i in 0..self.casting.centroids.len() {
             let c = rot * self.casting.centroids[i] + tr;
             let n = rot * self.casting.normals[i];
-            self.c_t[i] = c;
-            self.n_t[i] = n;
+            scratch.c_t[i] = c;
+            scratch.n_t[i] = n;
             // Search segment c + s (e - c), s in [0, 1], as origin and
             // reciprocal direction for the slab test (no division per test;
             // a zero component becomes a huge reciprocal, which keeps the
             // test conservative).
             let d = -depth_max * n;
             let inv = d.map(|x| if x.abs() < 1e-300 { 1e300 } else { 1.0 / x });
-            self.seg[i] = (to_glam(&c), to_glam(&inv));
+            scratch.seg[i] = (to_glam(&c), to_glam(&inv));
         }
         {
-            let (seg, c_t, n_t) = (&self.seg, &self.c_t, &self.n_t);
+            let (seg, c_t, n_t) = (&scratch.seg, &scratch.c_t, &scratch.n_t);
             let g_rot = GMat::from_cols(
                 to_glam(&rot.column(0).into_owned()),
                 to_glam(&rot.column(1).into_owned()),
@@ -777,9 +859,9 @@ impl ContactPair {
                 let [a, b, c] = target.triangles[ju].map(|v| &target.vertices[v as usize]);
                 let dir = -n_t[iu];
                 if let Some(s) = ray_triangle(&c_t[iu], &dir, a, b, c, depth_max) {
-                    let slot = &mut self.best[iu];
+                    let slot = &mut scratch.best[iu];
                     if slot.1 == u32::MAX {
-                        self.touched.push(i);
+                        scratch.touched.push(i);
                     }
                     if s < slot.0 || slot.1 == u32::MAX {
                         *slot = (s, j);
@@ -787,15 +869,15 @@ impl ContactPair {
                 }
             }
         }
-        self.touched.sort_unstable();
-        self.hits.clear();
-        for &i in &self.touched {
-            let (_, j) = self.best[i as usize];
-            self.best[i as usize] = (f64::INFINITY, u32::MAX);
-            self.hits.push((i, j));
+        scratch.touched.sort_unstable();
+        scratch.hits.clear();
+        for &i in &scratch.touched {
+            let (_, j) = scratch.best[i as usize];
+            scratch.best[i as usize] = (f64::INFINITY, u32::MAX);
+            scratch.hits.push((i, j));
         }
-        self.touched.clear();
-        self.accumulate(x_tc, with_stiffness)
+        scratch.touched.clear();
+        self.accumulate(scratch, x_tc, with_stiffness)
     }
 
     /// Loads at `x_tc` with each casting triangle's target face taken from
@@ -807,23 +889,25 @@ impl ContactPair {
     /// finite differences without the force jumps that occur where a hit
     /// point crosses a target edge.
     pub fn evaluate_on_faces(
-        &mut self,
+        &self,
+        scratch: &mut PairScratch,
         x_tc: &Isometry3<f64>,
         faces: &[TriangleContact],
         with_stiffness: bool,
     ) -> PairResult {
+        scratch.fit(self.casting.triangle_count());
         let rot = x_tc.rotation.to_rotation_matrix().into_inner();
         let tr = x_tc.translation.vector;
-        self.hits.clear();
+        scratch.hits.clear();
         let (n_cast, n_target) = (self.casting.triangle_count(), self.target.triangle_count());
         for f in faces {
             let i = f.casting_triangle as usize;
             if i >= n_cast || (self.smooth.is_none() && f.target_triangle as usize >= n_target) {
                 continue; // not a face pair of this pair's meshes
             }
-            self.c_t[i] = rot * self.casting.centroids[i] + tr;
-            self.n_t[i] = rot * self.casting.normals[i];
-            self.hits.push((
+            scratch.c_t[i] = rot * self.casting.centroids[i] + tr;
+            scratch.n_t[i] = rot * self.casting.normals[i];
+            scratch.hits.push((
                 f.casting_triangle,
                 if self.smooth.is_some() {
                     u32::MAX
@@ -832,7 +916,7 @@ impl ContactPair {
                 },
             ));
         }
-        self.accumulate(x_tc, with_stiffness)
+        self.accumulate(scratch, x_tc, with_stiffness)
     }
 
     /// Chooses the direction of the triangles' forces (default: the target
@@ -841,22 +925,23 @@ impl ContactPair {
         self.options.force_direction = direction;
     }
 
-    /// The loads of the casting triangles in `self.hits` on the smooth
+    /// The loads of the casting triangles in `scratch.hits` on the smooth
     /// target surface: depth d = -f(c) at the centroid c, in contact when
     /// 0 < d <= max_depth and the triangle faces the surface (n . grad f <
     /// 0). With g = grad f, w = dd/dxi = -(c x g, g): the load -p A w is p A
     /// along g through c, and dw/dxi follows from dc/dxi = [-[c], I] and
     /// d(grad d)/dxi = -H dc/dxi (H the Hessian of f).
     fn accumulate_smooth(
-        &mut self,
+        &self,
+        scratch: &mut PairScratch,
         surface: &SmoothSurface,
         sites: &mut [SiteResult],
         cop: &mut [(Vector3<f64>, f64)],
         with_stiffness: bool,
     ) {
-        for &(i, _) in &self.hits {
+        for &(i, _) in &scratch.hits {
             let iu = i as usize;
-            let c = self.c_t[iu];
+            let c = scratch.c_t[iu];
             // Most casting triangles near the target are not in it: their
             // value alone says so.
             if !surface.may_be_inside(&c)
@@ -871,7 +956,7 @@ impl ContactPair {
             };
             let d = -sample.value;
             let g = sample.gradient;
-            if d <= 0.0 || d > self.options.max_depth || self.n_t[iu].dot(&g) >= 0.0 {
+            if d <= 0.0 || d > self.options.max_depth || scratch.n_t[iu].dot(&g) >= 0.0 {
                 continue;
             }
             let k = self.modulus[iu];
@@ -901,7 +986,7 @@ impl ContactPair {
                 dw.fixed_view_mut::<3, 6>(3, 0).copy_from(&dgrad);
                 site.stiffness -= area * (k * w * w.transpose() + p * dw);
             }
-            self.contacts.push(TriangleContact {
+            scratch.contacts.push(TriangleContact {
                 casting_triangle: i,
                 target_triangle: u32::MAX,
                 site: s as u16,
@@ -911,28 +996,33 @@ impl ContactPair {
         }
     }
 
-    /// Sums the loads of the casting triangles in `self.hits` (casting
+    /// Sums the loads of the casting triangles in `scratch.hits` (casting
     /// triangle, first target face crossed), with `c_t`, `n_t` current.
-    fn accumulate(&mut self, x_tc: &Isometry3<f64>, with_stiffness: bool) -> PairResult {
+    fn accumulate(
+        &self,
+        scratch: &mut PairScratch,
+        x_tc: &Isometry3<f64>,
+        with_stiffness: bool,
+    ) -> PairResult {
         let mut sites: Vec<SiteResult> = self
             .site_names
             .iter()
             .map(|n| SiteResult::empty(n))
             .collect();
         let mut cop: Vec<(Vector3<f64>, f64)> = vec![(Vector3::zeros(), 0.0); sites.len()];
-        self.contacts.clear();
-        if let Some(surface) = self.smooth.clone() {
-            self.accumulate_smooth(&surface, &mut sites, &mut cop, with_stiffness);
+        scratch.contacts.clear();
+        if let Some(surface) = &self.smooth {
+            self.accumulate_smooth(scratch, surface, &mut sites, &mut cop, with_stiffness);
         }
-        for &(i, j) in self.hits.iter().filter(|h| h.1 != u32::MAX) {
+        for &(i, j) in scratch.hits.iter().filter(|h| h.1 != u32::MAX) {
             let iu = i as usize;
             let m = self.target.normals[j as usize];
-            let n = self.n_t[iu];
+            let n = scratch.n_t[iu];
             let nm = n.dot(&m);
             if nm >= 0.0 {
                 continue; // the first crossing enters the target: a gap
             }
-            let c = self.c_t[iu];
+            let c = scratch.c_t[iu];
             let q = self.target.vertices[self.target.triangles[j as usize][0] as usize];
             let d = (c - q).dot(&m) / nm;
             if d <= 0.0 {
@@ -995,7 +1085,7 @@ impl ContactPair {
                 tr_ -= a * skew(&m);
                 site.stiffness -= area * (k * w * w.transpose() + p * dw);
             }
-            self.contacts.push(TriangleContact {
+            scratch.contacts.push(TriangleContact {
                 casting_triangle: i,
                 target_triangle: j,
                 site: s as u16,
@@ -1010,7 +1100,7 @@ impl ContactPair {
             }
         }
         let regulariser = self.options.regulariser.as_ref().and_then(|r| {
-            (!r.only_without_contact || self.contacts.is_empty()).then(|| {
+            (!r.only_without_contact || scratch.contacts.is_empty()).then(|| {
                 let mut load = r.load(x_tc);
                 if !with_stiffness {
                     load.stiffness = Matrix6::zeros();
@@ -1129,8 +1219,8 @@ mod tests {
         // the chord sag) are the two discretisation errors.
         let mut errors = Vec::new();
         for (n, rings, segs) in [(30, 40, 120), (60, 80, 240), (120, 160, 480)] {
-            let mut p = pair(n, rings, segs, &PressureLaw::default_linear());
-            let res = p.evaluate(&pressed(delta), false);
+            let p = pair(n, rings, segs, &PressureLaw::default_linear());
+            let res = p.evaluate(&mut p.scratch(), &pressed(delta), false);
             let f = res.sites[0].force();
             // The flat is pushed down, away from the sphere; the side load is
             // only the triangulation's asymmetry.
@@ -1161,9 +1251,9 @@ mod tests {
 
     #[test]
     fn force_is_minus_energy_gradient() {
-        let mut p = pair(60, 40, 120, &PressureLaw::default_linear());
+        let p = pair(60, 40, 120, &PressureLaw::default_linear());
         let x = tilted();
-        let q = p.evaluate(&x, false).sites[0].wrench;
+        let q = p.evaluate(&mut p.scratch(), &x, false).sites[0].wrench;
         assert!(q.norm() > 1.0);
         let h = 1e-8;
         // Units-consistent scale: moments divided by a length of the
@@ -1174,8 +1264,12 @@ mod tests {
             .norm()
             .max(q.fixed_rows::<3>(0).norm() / len);
         for i in 0..6 {
-            let ep = p.evaluate(&perturbed(&x, i, h), false).total_energy();
-            let em = p.evaluate(&perturbed(&x, i, -h), false).total_energy();
+            let ep = p
+                .evaluate(&mut p.scratch(), &perturbed(&x, i, h), false)
+                .total_energy();
+            let em = p
+                .evaluate(&mut p.scratch(), &perturbed(&x, i, -h), false)
+                .total_energy();
             let g = -(ep - em) / (2.0 * h);
             let unit = if i < 3 { len } else { 1.0 };
             assert!(
@@ -1220,9 +1314,9 @@ mod tests {
             PressureLaw::default_linear(),
             PressureLaw::bei_fregly(5e6, 0.45, 2e-3),
         ] {
-            let mut p = pair(60, 40, 120, &law);
+            let p = pair(60, 40, 120, &law);
             let mut eval = |x: &Isometry3<f64>| {
-                let r = p.evaluate(x, true);
+                let r = p.evaluate(&mut p.scratch(), x, true);
                 (r.total_wrench(), r.total_stiffness())
             };
             let err = stiffness_error(&mut eval, &tilted(), 0.01, 1e-9);
@@ -1272,7 +1366,12 @@ mod tests {
         let errors: Vec<f64> = [3e-3, 2e-3, 1e-3]
             .iter()
             .map(|&h| {
-                let f = smooth_pair(h).evaluate(&pressed(delta), false).sites[0].force();
+                let f = {
+                    let p = smooth_pair(h);
+                    p.evaluate(&mut p.scratch(), &pressed(delta), false)
+                }
+                .sites[0]
+                    .force();
                 (-f.z - exact) / exact
             })
             .collect();
@@ -1285,9 +1384,9 @@ mod tests {
                 && errors[2].abs() < 0.01,
             "{errors:?}"
         );
-        let mut p = smooth_pair(1e-3);
+        let p = smooth_pair(1e-3);
         let mut eval = |x: &Isometry3<f64>| {
-            let r = p.evaluate(x, true);
+            let r = p.evaluate(&mut p.scratch(), x, true);
             (r.total_wrench(), r.total_stiffness())
         };
         let err = stiffness_error(&mut eval, &tilted(), 0.01, 1e-9);
@@ -1302,9 +1401,11 @@ mod tests {
             };
             let (mut worst, mut scale) = (0.0f64, 0.0f64);
             for i in 0..300 {
-                let r0 = p.evaluate(&at(i), true);
+                let r0 = p.evaluate(&mut p.scratch(), &at(i), true);
                 let (w0, k0) = (r0.total_wrench(), r0.total_stiffness());
-                let w1 = p.evaluate(&at(i + 1), false).total_wrench();
+                let w1 = p
+                    .evaluate(&mut p.scratch(), &at(i + 1), false)
+                    .total_wrench();
                 let predicted = k0 * step;
                 worst = worst.max((w1 - w0 - predicted).fixed_rows::<3>(3).norm());
                 scale = scale.max(predicted.fixed_rows::<3>(3).norm());
@@ -1329,38 +1430,41 @@ mod tests {
         };
         let f = Arc::new(ContactMesh::new("flat", &flat(0.012, 20)).unwrap());
         let s = Arc::new(ContactMesh::new("sphere", &sphere_cap(0.02, 0.35, 20, 60)).unwrap());
-        let mut p = ContactPair::new("site", f, s, &PressureLaw::default_linear(), opts).unwrap();
+        let p = ContactPair::new("site", f, s, &PressureLaw::default_linear(), opts).unwrap();
         // Separated by 1 mm and twisted: only the spring acts.
         let x = Isometry3::new(
             Vector3::new(1e-3, 2e-3, -0.021),
             Vector3::new(0.1, 0.2, -0.3),
         );
-        let r = p.evaluate(&x, true);
+        let r = p.evaluate(&mut p.scratch(), &x, true);
         let load = r.regulariser.clone().expect("spring must act when apart");
         assert!(r.sites[0].triangles_in_contact == 0);
         assert!(load.wrench.fixed_rows::<3>(3).norm() > 10.0);
         let mut eval = |x: &Isometry3<f64>| {
-            let r = p.evaluate(x, true);
+            let r = p.evaluate(&mut p.scratch(), x, true);
             (r.total_wrench(), r.total_stiffness())
         };
         let err = stiffness_error(&mut eval, &x, 0.02, 1e-7);
         assert!(err < 1e-5, "regulariser stiffness error {err}");
         // In contact it stands aside.
-        assert!(p.evaluate(&pressed(3e-4), false).regulariser.is_none());
+        assert!(p
+            .evaluate(&mut p.scratch(), &pressed(3e-4), false)
+            .regulariser
+            .is_none());
     }
 
     #[test]
     fn target_stiffness_matches_moving_the_target() {
-        let mut p = pair(60, 40, 120, &PressureLaw::default_linear());
+        let p = pair(60, 40, 120, &PressureLaw::default_linear());
         let x = tilted();
-        let r = p.evaluate(&x, true);
+        let r = p.evaluate(&mut p.scratch(), &x, true);
         let kt = target_stiffness(&r.total_wrench(), &r.total_stiffness());
         // Move the target by exp(zeta) in its own (then fixed) frame: the
         // relative pose becomes exp(zeta)^-1 x, and the wrench comes back in
         // the moved frame, so carry it into the fixed one.
         let mut eval = |x_moved: &Isometry3<f64>| {
             let g = x_moved * x.inverse(); // exp(zeta) as built by `perturbed`
-            let r = p.evaluate(&(g.inverse() * x), true);
+            let r = p.evaluate(&mut p.scratch(), &(g.inverse() * x), true);
             let (q, _) = change_frame(&g, &r.total_wrench(), &Matrix6::zeros());
             (q, kt)
         };
@@ -1389,7 +1493,7 @@ mod tests {
 
     #[test]
     fn split_sites_sum_to_the_whole() {
-        let mut whole = pair(60, 40, 120, &PressureLaw::default_linear());
+        let whole = pair(60, 40, 120, &PressureLaw::default_linear());
         let mut split = pair(60, 40, 120, &PressureLaw::default_linear());
         split.split_by_plane(
             &Point3::new(1e-3, 0.0, 0.0),
@@ -1397,8 +1501,8 @@ mod tests {
             ["medial", "lateral"],
         );
         let x = tilted();
-        let a = whole.evaluate(&x, true);
-        let b = split.evaluate(&x, true);
+        let a = whole.evaluate(&mut whole.scratch(), &x, true);
+        let b = split.evaluate(&mut split.scratch(), &x, true);
         assert_eq!(b.sites.len(), 2);
         assert!(b.sites.iter().all(|s| s.triangles_in_contact > 0));
         assert!((a.total_wrench() - b.total_wrench()).norm() < 1e-9 * a.total_wrench().norm());
@@ -1414,9 +1518,9 @@ mod tests {
 
     #[test]
     fn change_frame_keeps_power_and_moves_moments() {
-        let mut p = pair(30, 20, 60, &PressureLaw::default_linear());
+        let p = pair(30, 20, 60, &PressureLaw::default_linear());
         let x = tilted();
-        let r = p.evaluate(&x, true);
+        let r = p.evaluate(&mut p.scratch(), &x, true);
         let (q, k) = (r.total_wrench(), r.total_stiffness());
         let x_ft = Isometry3::new(
             Vector3::new(0.01, -0.02, 0.03),
@@ -1431,12 +1535,52 @@ mod tests {
         assert!((qf.fixed_rows::<3>(0) - x_ft.rotation * m_t).norm() < 1e-9 * m_t.norm().max(1e-3));
         // Re-evaluating in frame F (target moved by x_ft) gives kf.
         let mut eval_f = |x_fc: &Isometry3<f64>| {
-            let r = p.evaluate(&(x_ft.inverse() * x_fc), true);
+            let r = p.evaluate(&mut p.scratch(), &(x_ft.inverse() * x_fc), true);
             change_frame(&x_ft, &r.total_wrench(), &r.total_stiffness())
         };
         let (q2, k2) = eval_f(&(x_ft * x));
         assert!((q2 - qf).norm() < 1e-9 * qf.norm() && (k2 - kf).norm() < 1e-9 * kf.norm());
         let err = stiffness_error(&mut eval_f, &(x_ft * x), 0.01, 1e-9);
         assert!(err < 1e-5, "stiffness in frame F {err}");
+    }
+
+    /// A bad option is an error naming the field and its value when the
+    /// pair is built; the defaults are valid.
+    #[test]
+    fn bad_options_are_errors_naming_the_field() {
+        assert!(ContactOptions::default().validate().is_ok());
+        let flat = Arc::new(ContactMesh::new("flat", &testing::flat(0.02, 4)).unwrap());
+        let law = PressureLaw::default_linear();
+        for (options, field) in [
+            (
+                ContactOptions {
+                    max_depth: 0.0,
+                    ..ContactOptions::default()
+                },
+                "max_depth = 0",
+            ),
+            (
+                ContactOptions {
+                    smoothing: Some(f64::INFINITY),
+                    ..ContactOptions::default()
+                },
+                "smoothing = inf",
+            ),
+            (
+                ContactOptions {
+                    regulariser: Some(Regulariser {
+                        linear: -1.0,
+                        ..Regulariser::weak(Isometry3::identity())
+                    }),
+                    ..ContactOptions::default()
+                },
+                "regulariser.linear = -1",
+            ),
+        ] {
+            let e = ContactPair::new("p", flat.clone(), flat.clone(), &law, options)
+                .expect_err("refused")
+                .to_string();
+            assert!(e.contains(field), "{e}");
+        }
     }
 }

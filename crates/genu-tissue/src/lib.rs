@@ -1,3 +1,4 @@
+#![warn(missing_docs)]
 //! Knee soft tissues for genu: ligament force laws (docs/method.md section 5),
 //! elastic-foundation articular contact with its analytic stiffness
 //! (section 6), and the hygiene checks the contact meshes must pass.
@@ -18,41 +19,59 @@ pub mod smooth;
 
 pub use contact::{
     change_frame, target_stiffness, thickness_along_normals, ContactMesh, ContactOptions,
-    ContactPair, ForceDirection, PairResult, PressureLaw, Regulariser, RegulariserLoad, SiteResult,
-    TriangleContact,
+    ContactPair, ForceDirection, PairResult, PairScratch, PressureLaw, Regulariser,
+    RegulariserLoad, SiteResult, TriangleContact,
 };
 pub use ligament::{
     path_point_forces, read_passive_flexion_fibres, Blankevoort1991, BundleLaw, CadaverFibre,
     FibreRow, LigamentForce, LigamentLaw,
 };
 pub use mesh::{check_mesh, read_stl, Mesh, MeshReport};
-pub use model_contact::{ContactResult, MeshFrame, ModelContact, ModelPair};
+pub use model_contact::{ContactResult, ContactWorkspace, MeshFrame, ModelContact, ModelPair};
 
 use std::path::PathBuf;
 
 /// Errors of this crate; each names the file, line or element at fault.
 #[derive(Debug, thiserror::Error)]
 pub enum TissueError {
+    /// A file cannot be read.
     #[error("{path}: {source}")]
     Io {
+        /// The file.
         path: PathBuf,
+        /// The system's reason.
         #[source]
         source: std::io::Error,
     },
+    /// A line of a file cannot be parsed.
     #[error("{path}: line {line}: {message}")]
     Parse {
+        /// The file.
         path: PathBuf,
+        /// The line (1-based).
         line: usize,
+        /// What is wrong.
         message: String,
     },
+    /// A mesh is unusable.
     #[error("mesh {mesh}: {message}")]
-    Mesh { mesh: String, message: String },
+    Mesh {
+        /// The mesh (file or name).
+        mesh: String,
+        /// What is wrong.
+        message: String,
+    },
+    /// The model's tissue description is inconsistent.
     #[error("model: {0}")]
     Model(String),
+    /// A parameter or option is out of its range.
     #[error("invalid parameter {name} = {value}: {message}")]
     Parameter {
+        /// The parameter, as its struct names it.
         name: String,
+        /// Its value.
         value: f64,
+        /// What it must be.
         message: String,
     },
 }

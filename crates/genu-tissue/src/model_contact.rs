@@ -10,7 +10,7 @@
 //! ([`crate::contact`]'s conventions).
 
 use crate::contact::{
-    ContactMesh, ContactOptions, ContactPair, PairResult, PressureLaw, SiteResult,
+    ContactMesh, ContactOptions, ContactPair, PairResult, PairScratch, PressureLaw, SiteResult,
 };
 use crate::mesh::{Mesh, STL_MERGE_TOLERANCE};
 use crate::TissueError;
@@ -40,11 +40,21 @@ pub struct ModelPair {
     pub target: MeshFrame,
 }
 
-/// Every contact pair of a model, in the model's order.
+/// Every contact pair of a model, in the model's order; immutable once
+/// built (its evaluations' buffers are a [`ContactWorkspace`]).
 #[derive(Clone, Debug)]
 pub struct ModelContact {
     /// The pairs, in [`Model::contact_pairs`] order.
     pub pairs: Vec<ModelPair>,
+}
+
+/// The evaluation buffers of every pair of a [`ModelContact`], in its
+/// order ([`ModelContact::workspace`]); after an evaluation of pair k,
+/// `pairs[k]` holds its triangles in contact.
+#[derive(Clone, Debug, Default)]
+pub struct ContactWorkspace {
+    /// One scratch per pair.
+    pub pairs: Vec<PairScratch>,
 }
 
 /// Loads of one evaluation of every pair, in [`ModelContact::pairs`] order.
@@ -195,6 +205,13 @@ impl ModelContact {
             )));
         }
         Ok(contact)
+    }
+
+    /// Buffers for evaluating these pairs.
+    pub fn workspace(&self) -> ContactWorkspace {
+        ContactWorkspace {
+            pairs: self.pairs.iter().map(|p| p.pair.scratch()).collect(),
+        }
     }
 
     /// The sites' names, pair by pair.

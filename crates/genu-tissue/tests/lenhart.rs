@@ -125,11 +125,12 @@ fn perturbed(x: &Isometry3<f64>, j: usize, h: f64) -> Isometry3<f64> {
 /// direction whose +h and -h searches found exactly the base faces is also
 /// checked against differences of the full `evaluate`. Returns (error of
 /// 1, error of 2, directions skipped in 2, fewest triangles in a site).
-fn check_pose(pair: &mut ContactPair, x: &Isometry3<f64>) -> (f64, f64, usize, usize) {
+fn check_pose(pair: &ContactPair, x: &Isometry3<f64>) -> (f64, f64, usize, usize) {
     const L: f64 = 0.02;
     const H: f64 = 1e-9;
-    let base = pair.evaluate(x, true);
-    let faces = pair.triangle_contacts().to_vec();
+    let mut scratch = pair.scratch();
+    let base = pair.evaluate(&mut scratch, x, true);
+    let faces = scratch.triangle_contacts().to_vec();
     let key = |c: &[genu_tissue::TriangleContact]| -> Vec<(u32, u32)> {
         c.iter()
             .map(|t| (t.casting_triangle, t.target_triangle))
@@ -143,12 +144,12 @@ fn check_pose(pair: &mut ContactPair, x: &Isometry3<f64>) -> (f64, f64, usize, u
     for j in 0..6 {
         let step = if j < 3 { H / L } else { H };
         let (xp, xm) = (perturbed(x, j, step), perturbed(x, j, -step));
-        let p = pair.evaluate(&xp, false);
-        clean[j] &= key(pair.triangle_contacts()) == base_key;
-        let m = pair.evaluate(&xm, false);
-        clean[j] &= key(pair.triangle_contacts()) == base_key;
-        let pf = pair.evaluate_on_faces(&xp, &faces, false);
-        let mf = pair.evaluate_on_faces(&xm, &faces, false);
+        let p = pair.evaluate(&mut scratch, &xp, false);
+        clean[j] &= key(scratch.triangle_contacts()) == base_key;
+        let m = pair.evaluate(&mut scratch, &xm, false);
+        clean[j] &= key(scratch.triangle_contacts()) == base_key;
+        let pf = pair.evaluate_on_faces(&mut scratch, &xp, &faces, false);
+        let mf = pair.evaluate_on_faces(&mut scratch, &xm, &faces, false);
         for s in 0..n_sites {
             full[s].set_column(j, &((p.sites[s].wrench - m.sites[s].wrench) / (2.0 * step)));
             frozen[s].set_column(
@@ -324,13 +325,17 @@ fn layer_law_with_measured_thickness() {
     .iter()
     .enumerate()
     {
-        let (err, err_full, _, n) = check_pose(&mut tf, x);
+        let (err, err_full, _, n) = check_pose(&tf, x);
         assert!(
             n > 0 && err < 1e-5 && err_full < 1e-5,
             "pose {i}: {err:.2e} {err_full:.2e}"
         );
     }
-    let r = tf.evaluate(&Isometry3::translation(0.0, 3e-4, 0.0), false);
+    let r = tf.evaluate(
+        &mut tf.scratch(),
+        &Isometry3::translation(0.0, 3e-4, 0.0),
+        false,
+    );
     for s in &r.sites {
         eprintln!(
             "layer law, tibia 0.3 mm up: {} force {:.0} N, area {:.0} mm^2, peak {:.2} MPa, mean {:.2} MPa",
@@ -361,8 +366,9 @@ fn default_pose_vertex_gap_matches_provenance() {
         gap * 1e3
     );
     assert!((gap - 6e-5).abs() < 5e-6, "gap {gap}");
-    let mut k = knee();
-    let r = k.tf.evaluate(&Isometry3::identity(), false);
+    let k = knee();
+    let r =
+        k.tf.evaluate(&mut k.tf.scratch(), &Isometry3::identity(), false);
     assert!(r.sites.iter().all(|s| s.triangles_in_contact > 0));
 }
 
@@ -387,8 +393,9 @@ fn knee_wrench_is_energy_gradient_and_bounded_against_centroid_forces() {
         (&mut k.pf, patella_default(), Vector3::new(-7e-4, 0.0, 0.0)),
     ] {
         for x in random_poses(&mut rng, &centre, push, 5) {
-            let r = pair.evaluate(&x, false);
-            let faces = pair.triangle_contacts().to_vec();
+            let mut scratch = pair.scratch();
+            let r = pair.evaluate(&mut scratch, &x, false);
+            let faces = scratch.triangle_contacts().to_vec();
             let q = r.total_wrench();
             let scale = q
                 .fixed_rows::<3>(3)
@@ -397,10 +404,10 @@ fn knee_wrench_is_energy_gradient_and_bounded_against_centroid_forces() {
             for j in 0..6 {
                 let step = if j < 3 { 1e-9 / L } else { 1e-9 };
                 let ep = pair
-                    .evaluate_on_faces(&perturbed(&x, j, step), &faces, false)
+                    .evaluate_on_faces(&mut scratch, &perturbed(&x, j, step), &faces, false)
                     .total_energy();
                 let em = pair
-                    .evaluate_on_faces(&perturbed(&x, j, -step), &faces, false)
+                    .evaluate_on_faces(&mut scratch, &perturbed(&x, j, -step), &faces, false)
                     .total_energy();
                 let g = -(ep - em) / (2.0 * step);
                 let unit = if j < 3 { L } else { 1.0 };
@@ -452,19 +459,21 @@ fn model_contact_pairs_and_their_split() {
     let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../models/lenhart2015");
     let mut model = genu_model::format::load(&dir).unwrap();
     let mesh = |f: &str| genu_model::format::load_mesh(&dir, f).map_err(|e| e.to_string());
-    let mut split =
-        genu_tissue::ModelContact::new(&model, mesh, &ContactOptions::default()).unwrap();
+    let split = genu_tissue::ModelContact::new(&model, mesh, &ContactOptions::default()).unwrap();
     assert_eq!(
         split.site_names(),
         ["tf_medial", "tf_lateral", "pf_contact", "patella_bone"]
     );
     model.contact_pairs[0].split = None;
-    let mut whole =
-        genu_tissue::ModelContact::new(&model, mesh, &ContactOptions::default()).unwrap();
+    let whole = genu_tissue::ModelContact::new(&model, mesh, &ContactOptions::default()).unwrap();
     assert_eq!(whole.site_names()[0], "tf_contact");
     let x_t = Isometry3::new(Vector3::new(1e-4, 3e-4, 0.0), Vector3::new(0.0, 0.01, 0.0));
-    let halves = split.pairs[0].pair.evaluate(&x_t, true);
-    let one = whole.pairs[0].pair.evaluate(&x_t, true);
+    let halves = split.pairs[0]
+        .pair
+        .evaluate(&mut split.workspace().pairs[0], &x_t, true);
+    let one = whole.pairs[0]
+        .pair
+        .evaluate(&mut whole.workspace().pairs[0], &x_t, true);
     let (m, l) = (&halves.sites[0], &halves.sites[1]);
     assert!(m.triangles_in_contact > 0 && l.triangles_in_contact > 0);
     assert!(
