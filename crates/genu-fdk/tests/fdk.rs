@@ -515,15 +515,15 @@ fn prescribed_coordinates_recruit_no_muscle_and_tone_acts_on_every_one() {
     let k = 300;
     let z = &s.lunge_45[k].z;
     let at = |recruited: Option<Vec<String>>, tone: f64| {
-        let mut o = FdkOptions {
+        let o = FdkOptions {
             recruited,
             tone,
             strength: genu_muscle::StrengthModel::MaxIsometric,
             ..FdkOptions::default()
         };
-        o.newton.max_iterations = 0;
         let fdk = common::fdk(&s.model, o);
-        fdk.solve_frame(&mut fdk.workspace(), &t.frame(k), z)
+        // No iteration: the frame evaluated at z.
+        fdk.solve_frame_within(&mut fdk.workspace(), &t.frame(k), z, 0)
             .expect("frame")
     };
     let none = at(Some(vec![]), 0.0);

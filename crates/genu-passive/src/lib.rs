@@ -484,8 +484,8 @@ struct Placement {
 /// stiffness (so that the pose of the evaluation is never perturbed and
 /// restored), the contact pairs' buffers, and the contact faces held for a
 /// run ([`PassiveKnee::hold_contact_faces`]). Made by
-/// [`PassiveKnee::workspace`] for one knee as it is then (a knee changed by
-/// a builder method afterwards needs a new workspace); one per thread.
+/// [`PassiveKnee::workspace`] for one knee (after its builder steps; bundles
+/// added or removed later are followed); one per thread.
 #[derive(Clone)]
 pub struct KneeWorkspace {
     at: Placement,
@@ -775,6 +775,11 @@ impl PassiveKnee {
     }
 
     fn place_at(&self, at: &mut Placement, flexion: f64, z: &[f64]) {
+        // Bundles added or removed since the workspace was made: their paths
+        // afresh (each evaluation starts them afresh anyway).
+        if at.paths.len() != self.bundles.len() {
+            at.paths = self.bundles.iter().map(|b| b.path.clone()).collect();
+        }
         at.q[self.flexion] = flexion;
         for (k, &c) in self.tibiofemoral.iter().enumerate() {
             at.q[c] = z[k];
