@@ -802,6 +802,9 @@ impl Fdk {
         let a_z = a.rows(nd, nz).into_owned();
         let mut jac = DMatrix::zeros(nz, nz);
         let mut zp = z.to_vec();
+        // The knee's bundle paths go with the perturbed poses and come back
+        // (genu_passive::KneeWorkspace::swap_paths).
+        ws.knee.swap_paths(&mut ws.probe);
         for i in 0..nz {
             // Forward differences from the evaluation at z (its frozen
             // generalised forces are its own, and only the knee-spanning
@@ -854,6 +857,7 @@ impl Fdk {
             col += &a_z * df;
             jac.set_column(i, &col);
         }
+        ws.knee.swap_paths(&mut ws.probe);
         Ok(jac)
     }
 

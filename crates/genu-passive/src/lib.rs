@@ -480,9 +480,11 @@ struct Placement {
 
 /// Everything an evaluation of a [`PassiveKnee`] changes: the pose of the
 /// last evaluation (base pose, coordinates, body poses, Jacobians, bundle
-/// paths), separate buffers for the perturbed poses of the geometric
-/// stiffness (so that the pose of the evaluation is never perturbed and
-/// restored), the contact pairs' buffers, and the contact faces held for a
+/// paths and their wraps' warm starts, see
+/// [`KneeWorkspace::forget_warm_starts`]), separate buffers for the
+/// perturbed poses of the geometric stiffness (so that the pose of the
+/// evaluation is never perturbed and restored; the paths go with them and
+/// come back), the contact pairs' buffers, and the contact faces held for a
 /// run ([`PassiveKnee::hold_contact_faces`]). Made by
 /// [`PassiveKnee::workspace`] for one knee (after its builder steps; bundles
 /// added or removed later are followed); one per thread.
@@ -504,6 +506,36 @@ impl KneeWorkspace {
     pub fn set_base_pose(&mut self, q: &[f64]) {
         self.at.q.copy_from_slice(q);
         self.probe.q.copy_from_slice(q);
+    }
+
+    /// Starts the bundles' wraps afresh. Each evaluation's wraps start from
+    /// the solution of the workspace's evaluation before (the perturbed
+    /// poses of a stiffness included, in order, as before the workspace
+    /// existed): the ellipsoid solver follows its geodesic, and the last
+    /// bits of its result depend on that start. That warm start is the one
+    /// history a workspace keeps; after this call an evaluation depends on
+    /// its inputs alone. (Started afresh at every evaluation or solve
+    /// instead, the results moved by at most 5e-6 deg and N, but the
+    /// model-file knee's solve at 5 deg stalled at 0.03-0.05 N.)
+    pub fn forget_warm_starts(&mut self) {
+        for p in self.at.paths.iter_mut().chain(&mut self.probe.paths) {
+            p.forget_warm_starts();
+        }
+    }
+
+    /// Swaps the bundles' paths of the evaluated pose with those of the
+    /// perturbed ones, so that one set of paths sees every evaluation in
+    /// order.
+    fn swap_paths_with_probe(&mut self) {
+        std::mem::swap(&mut self.at.paths, &mut self.probe.paths);
+    }
+
+    /// Swaps the bundles' paths with `other`'s: a caller that evaluates
+    /// perturbed poses in a second workspace lends it the paths for them
+    /// and takes them back (FDK's Jacobian), so that the wraps' warm starts
+    /// follow the evaluations in order.
+    pub fn swap_paths(&mut self, other: &mut KneeWorkspace) {
+        std::mem::swap(&mut self.at.paths, &mut other.at.paths);
     }
 
     /// The coordinate vector and body poses of the last evaluation or
@@ -797,13 +829,11 @@ impl PassiveKnee {
         forward_kinematics(&self.model, &at.q, &mut at.poses);
     }
 
-    /// Bundle k's length at the placement's pose (m), its path there; the
-    /// wraps start afresh, so that the path depends on this pose alone.
+    /// Bundle k's length at the placement's pose (m), its path there (its
+    /// wraps warm-started from the placement's last evaluation).
     fn bundle_path(&self, at: &mut Placement, k: usize) -> f64 {
         let b = &self.bundles[k];
-        let path = &mut at.paths[k];
-        path.forget_warm_starts();
-        path.evaluate(
+        at.paths[k].evaluate(
             &self.model,
             &self.model.ligaments[b.ligament].path,
             &at.q,
@@ -1158,6 +1188,8 @@ impl PassiveKnee {
             let mut h = g.transpose() * e;
             if geometric {
                 let step = 1e-6;
+                // The paths go with the perturbed poses and come back.
+                ws.swap_paths_with_probe();
                 let probe = &mut ws.probe;
                 let mut zp = z.to_vec();
                 for i in 0..z.len() {
@@ -1174,6 +1206,7 @@ impl PassiveKnee {
                             + (gp.transpose() * plus - gm.transpose() * minus) / (2.0 * step)),
                     );
                 }
+                ws.swap_paths_with_probe();
             }
             h
         });
