@@ -1,6 +1,8 @@
 //! The passive knee on the Lenhart 2015 model: stiffness against central
-//! differences, slack-length calibration (issue 4, acceptance 4), and the
-//! passive-flexion sweep (acceptance 3).
+//! differences, slack-length calibration (issue 4, acceptance 4), the
+//! passive-flexion sweep (acceptance 3); the knee and its workspace apart
+//! (an evaluation depends on its inputs alone, not on what the workspace
+//! evaluated before), and bad solve options as errors naming the field.
 
 use genu_passive::{sweep, PassiveKnee, SolveOptions};
 use genu_tissue::LigamentLaw;
@@ -28,8 +30,9 @@ fn knee(free_patella: bool) -> PassiveKnee {
 /// shifted off equilibrium so that ligaments and contact are loaded unevenly.
 #[test]
 fn stiffness_matches_central_differences() {
-    let mut k = knee(true);
-    let s = sweep::sweep(&mut k, 0.0, 120.0, 2.0, &SolveOptions::default());
+    let k = knee(true);
+    let s = sweep::sweep(&k, 0.0, 120.0, 2.0, &SolveOptions::default());
+    let mut ws = k.workspace();
     assert!(s.failure.is_none(), "{:?}", s.failure);
     let mut worst_exact: f64 = 0.0;
     let mut worst_quasi: f64 = 0.0;
@@ -41,30 +44,30 @@ fn stiffness_matches_central_differences() {
         for (j, v) in zt.iter_mut().enumerate() {
             *v += 5e-5 * (((i * 7 + j * 3) % 5) as f64 - 2.0) / 2.0;
         }
-        let (_, h) = k.residual_and_stiffness(eq.flexion, &zt, true);
-        let (_, hq) = k.residual_and_stiffness(eq.flexion, &zt, false);
+        let (_, h) = k.residual_and_stiffness(&mut ws, eq.flexion, &zt, true);
+        let (_, hq) = k.residual_and_stiffness(&mut ws, eq.flexion, &zt, false);
         // Small: a triangle whose depth is below the step enters or leaves
         // contact within it, and the force's slope jumps by that triangle's
         // stiffness (1e-6 m bias the differences by 1e-3; with 1e-8 m one
         // triangle crossed at 18 and at 90 deg, 9e-5 and 5e-4 off). At 1e-10
         // m the rounding noise of the differences stays near 1e-7.
         let step = 1e-10;
-        let differences = |k: &mut PassiveKnee| {
+        let differences = |ws: &mut genu_passive::KneeWorkspace| {
             let mut fd = h.clone();
             for c in 0..zt.len() {
                 let mut p = zt.clone();
                 p[c] += step;
-                let (tp, _) = k.residual_and_stiffness(eq.flexion, &p, false);
+                let (tp, _) = k.residual_and_stiffness(ws, eq.flexion, &p, false);
                 p[c] -= 2.0 * step;
-                let (tm, _) = k.residual_and_stiffness(eq.flexion, &p, false);
+                let (tm, _) = k.residual_and_stiffness(ws, eq.flexion, &p, false);
                 fd.set_column(c, &((tp - tm) / (2.0 * step)));
             }
             fd
         };
-        let searched = differences(&mut k);
-        k.hold_contact_faces(Some((eq.flexion, &zt)));
-        let fd = differences(&mut k);
-        k.hold_contact_faces(None);
+        let searched = differences(&mut ws);
+        k.hold_contact_faces(&mut ws, Some((eq.flexion, &zt)));
+        let fd = differences(&mut ws);
+        k.hold_contact_faces(&mut ws, None);
         let e = (&h - &fd).norm() / fd.norm();
         let eq_ = (&hq - &fd).norm() / fd.norm();
         let es = (&h - &searched).norm() / searched.norm();
@@ -94,7 +97,7 @@ fn stiffness_matches_central_differences() {
 fn slack_calibration_recovers_known_slack_lengths() {
     let mut k = knee(true);
     let z = k.default_free();
-    let lengths = k.bundle_lengths(0.0, &z);
+    let lengths = k.bundle_lengths(&mut k.workspace(), 0.0, &z);
     let groups = sweep::groups(&k);
     let names: Vec<&str> = groups.iter().map(|(g, _)| g.as_str()).collect();
     // Known x per group in [-10, 10] with every group taut (x > 0 means
@@ -108,7 +111,7 @@ fn slack_calibration_recovers_known_slack_lengths() {
         }
     }
     let truth: Vec<f64> = k.bundles.iter().map(|b| b.law.slack_length()).collect();
-    let targets = k.group_resultants(0.0, &z, &names);
+    let targets = k.group_resultants(&mut k.workspace(), 0.0, &z, &names);
     assert!(
         targets.iter().all(|&t| t > 1.0),
         "every group taut: {targets:?}"
@@ -149,9 +152,9 @@ fn slack_calibration_recovers_known_slack_lengths() {
 /// The tables it writes agree with the committed ones.
 #[test]
 fn passive_flexion_sweep_converges_every_degree() {
-    let mut k = knee(true);
+    let k = knee(true);
     let opts = SolveOptions::default();
-    let s = sweep::sweep(&mut k, 0.0, 130.0, 1.0, &opts);
+    let s = sweep::sweep(&k, 0.0, 130.0, 1.0, &opts);
     assert!(s.failure.is_none(), "{:?}", s.failure);
     assert_eq!(s.poses.len(), 131);
     let ie = |d: usize| s.poses[d].measures.tf.ie.to_degrees();
@@ -201,4 +204,143 @@ fn passive_flexion_sweep_converges_every_degree() {
         worst < 2e-4,
         "coupling table differs from the committed one by {worst} (rad or m)"
     );
+}
+
+/// Everything one evaluation at (flexion, z) gives, bit for bit: residual
+/// and stiffness with the geometric part (the perturbed poses), then the
+/// generalised forces, tensions, lengths and contact at the pose.
+fn evaluate(
+    k: &PassiveKnee,
+    ws: &mut genu_passive::KneeWorkspace,
+    (flexion, z): (f64, &[f64]),
+) -> Vec<u64> {
+    ws.forget_warm_starts();
+    let (tau, h) = k.residual_and_stiffness(ws, flexion, z, true);
+    let f = k.knee_forces(ws, flexion, z, true);
+    let sites = k.sites_in_tibia(ws, &f.contact);
+    tau.iter()
+        .chain(h.iter())
+        .chain(f.generalised.iter())
+        .chain(f.elastic.iter().flatten())
+        .chain(&f.forces)
+        .chain(&f.lengths)
+        .chain(sites.iter().flat_map(|s| s.force.iter()))
+        .chain(std::iter::once(&f.tendon_force))
+        .map(|x| x.to_bits())
+        .collect()
+}
+
+/// Frame B evaluated in a fresh workspace, and in a workspace that
+/// evaluated B, then A (another flexion, the tibia and patella elsewhere,
+/// other ligament wraps and contact faces), then B again: the same bits,
+/// each evaluation after a reset of the wraps' warm starts (the one
+/// history a workspace keeps, KneeWorkspace::forget_warm_starts); and a
+/// solve, fresh or in the used workspace, the same bits too. Without the
+/// reset (the warm starts carried from one evaluation to the next) B after
+/// A differs in its last bits.
+#[test]
+fn an_evaluation_does_not_depend_on_the_one_before() {
+    let k = knee(true);
+    let home = k.default_free();
+    let shifted = |by: f64| -> Vec<f64> {
+        home.iter()
+            .enumerate()
+            .map(|(i, v)| v + by * (1.0 + (i % 3) as f64))
+            .collect()
+    };
+    let (zb, za) = (shifted(2e-4), shifted(-3e-3));
+    let b = (20f64.to_radians(), zb.as_slice());
+    let a = (65f64.to_radians(), za.as_slice());
+    let fresh = evaluate(&k, &mut k.workspace(), b);
+    let mut used = k.workspace();
+    let first = evaluate(&k, &mut used, b);
+    let at_a = evaluate(&k, &mut used, a);
+    let again = evaluate(&k, &mut used, b);
+    let differing = |x: &[u64]| x.iter().zip(&fresh).filter(|(a, b)| a != b).count();
+    assert!(differing(&at_a) > 0, "A and B are different poses");
+    for (what, x) in [("B in a used workspace", &first), ("B after A", &again)] {
+        assert!(
+            x.len() == fresh.len() && differing(x) == 0,
+            "{what}: {} of {} values differ",
+            differing(x),
+            fresh.len()
+        );
+    }
+    // A solve is a function of its inputs too: full extension from the
+    // model's pose, fresh and in the used workspace.
+    let o = SolveOptions::default();
+    let s1 = k.solve(&mut k.workspace(), 0.0, &home, &o).unwrap();
+    used.forget_warm_starts();
+    let s2 = k.solve(&mut used, 0.0, &home, &o).unwrap();
+    assert_eq!(s1.z, s2.z);
+    assert_eq!(s1.bundle_forces, s2.bundle_forces);
+    assert_eq!(s1.iterations, s2.iterations);
+}
+
+/// Each bad option is refused by the solve, naming its field and value;
+/// the defaults are valid.
+#[test]
+fn bad_solve_options_are_errors_naming_the_field() {
+    assert!(SolveOptions::default().validate().is_ok());
+    let d = SolveOptions::default;
+    let cases = [
+        (
+            SolveOptions {
+                force_tolerance: 0.0,
+                ..d()
+            },
+            "force_tolerance = 0",
+        ),
+        (
+            SolveOptions {
+                moment_tolerance: f64::NAN,
+                ..d()
+            },
+            "moment_tolerance = NaN",
+        ),
+        (
+            SolveOptions {
+                relative_tolerance: -1e-3,
+                ..d()
+            },
+            "relative_tolerance = -0.001",
+        ),
+        (
+            SolveOptions {
+                max_step: f64::INFINITY,
+                ..d()
+            },
+            "max_step = inf",
+        ),
+        (
+            SolveOptions {
+                max_angle_step: -0.1,
+                ..d()
+            },
+            "max_angle_step = -0.1",
+        ),
+        (
+            SolveOptions {
+                max_iterations: 0,
+                ..d()
+            },
+            "max_iterations = 0",
+        ),
+        (
+            SolveOptions {
+                time_limit: Some(std::time::Duration::ZERO),
+                ..d()
+            },
+            "time_limit = 0ns",
+        ),
+    ];
+    let k = knee(true);
+    let mut ws = k.workspace();
+    for (options, named) in cases {
+        let e = k
+            .solve(&mut ws, 0.0, &k.default_free(), &options)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains(named), "{e}");
+    }
 }
