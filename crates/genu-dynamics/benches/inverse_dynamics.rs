@@ -1,7 +1,7 @@
 //! One inverse-dynamics frame of the Lenhart 2015 model (all 25 bodies, 52 coordinates).
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use genu_dynamics::{ExternalLoad, InverseDynamics};
+use genu_dynamics::{ExternalLoad, InverseDynamics, LoadFrame};
 use nalgebra::{Point3, Vector3};
 
 fn bench(c: &mut Criterion) {
@@ -17,6 +17,7 @@ fn bench(c: &mut Criterion) {
         force: Vector3::new(10.0, 700.0, 5.0),
         point: Point3::new(0.1, 0.0, 0.1),
         torque: Vector3::new(0.0, 2.0, 0.0),
+        frame: LoadFrame::Ground,
     }];
     let mut id = InverseDynamics::new(&model);
     c.bench_function("inverse_dynamics_frame", |b| {

@@ -23,13 +23,46 @@ use nalgebra::{Matrix6, Point3, Vector3, Vector6};
 use crate::motion::{body_motions, BodyMotion};
 use crate::DynamicsError;
 
-/// A load on a body, all in ground: a force through `point` and a free moment.
+/// A load on a body: a force through `point` and a free moment, all three
+/// expressed in `frame`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ExternalLoad {
     pub body: BodyId,
     pub force: Vector3<f64>,
     pub point: Point3<f64>,
     pub torque: Vector3<f64>,
+    pub frame: LoadFrame,
+}
+
+/// The frame an [`ExternalLoad`]'s force, point and torque are expressed in.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum LoadFrame {
+    /// Ground (force plates).
+    #[default]
+    Ground,
+    /// The loaded body's own frame: the load moves with the body (a hand or
+    /// a device on a segment; OpenSim's ExternalForce expressed in the body
+    /// it is applied to).
+    Body,
+}
+
+impl ExternalLoad {
+    /// The same load expressed in ground at the body poses `poses`.
+    pub fn in_ground(&self, poses: &Poses) -> ExternalLoad {
+        match self.frame {
+            LoadFrame::Ground => *self,
+            LoadFrame::Body => {
+                let x = poses.body[self.body];
+                ExternalLoad {
+                    force: x.rotation * self.force,
+                    point: x * self.point,
+                    torque: x.rotation * self.torque,
+                    frame: LoadFrame::Ground,
+                    ..*self
+                }
+            }
+        }
+    }
 }
 
 /// Workspace for repeated inverse dynamics on one model (no allocation per
@@ -52,7 +85,8 @@ impl InverseDynamics {
     }
 
     /// Generalised forces for coordinates `q`, rates `qd`, second rates `qdd`
-    /// (model order, SI) under gravity and `loads`. Leaves the poses and body
+    /// (model order, SI) under gravity and `loads` (a load expressed in its
+    /// body moves with the body's pose at `q`). Leaves the poses and body
     /// motions of this state in `self` for callers that need them.
     pub fn solve(
         &mut self,
@@ -108,6 +142,7 @@ impl InverseDynamics {
             }
         }
         for l in loads {
+            let l = l.in_ground(&self.poses);
             let jac = frame_jacobian(model, q, &self.poses, l.body, &l.point);
             let wrench = Vector6::new(
                 l.torque.x, l.torque.y, l.torque.z, l.force.x, l.force.y, l.force.z,

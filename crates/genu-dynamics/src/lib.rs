@@ -27,7 +27,8 @@ pub mod trial;
 use std::path::{Path, PathBuf};
 
 pub use inverse::{
-    inverse_dynamics, residuals, root_joint, ExternalLoad, InverseDynamics, Residuals, RootJoint,
+    inverse_dynamics, residuals, root_joint, ExternalLoad, InverseDynamics, LoadFrame, Residuals,
+    RootJoint,
 };
 pub use motion::{body_motions, BodyMotion};
 pub use trial::{

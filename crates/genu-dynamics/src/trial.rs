@@ -30,7 +30,7 @@ use genu_io::ForcePlate;
 use genu_model::{BodyId, Model, MotionType};
 use nalgebra::Point3;
 
-use crate::inverse::ExternalLoad;
+use crate::inverse::{ExternalLoad, LoadFrame};
 use crate::DynamicsError;
 
 /// Cut-off of the coordinate low-pass before differentiation (Hz).
@@ -228,10 +228,16 @@ pub struct BoundLoad {
     pub name: String,
     pub body: BodyId,
     pub plate: ForcePlate,
+    /// Where the plate's force, point and torque are expressed.
+    pub frame: LoadFrame,
 }
 
 /// Binds each ExternalForce to its body (`applied_to_body`) and its data.
-/// `plates` are those of `genu_io::opensim::read_external_loads_with_data`.
+/// `plates` are those of `genu_io::opensim::read_external_loads_with_data`
+/// (or `read_applied_loads_with_data`). A force, its point and torque
+/// expressed in ground stay there; expressed in the body they are applied
+/// to, they move with it ([`LoadFrame::Body`]); any other frame (or force
+/// and point in different frames) is an error naming the force.
 pub fn bind_loads(
     model: &Model,
     loads: &ExternalLoads,
@@ -253,10 +259,28 @@ pub fn bind_loads(
                     ),
                 )
             })?;
+            let frame = match (
+                f.force_expressed_in_body.as_str(),
+                f.point_expressed_in_body.as_str(),
+            ) {
+                ("ground", "ground") => LoadFrame::Ground,
+                (a, b) if a == f.applied_to_body && b == f.applied_to_body => LoadFrame::Body,
+                (a, b) => {
+                    return Err(DynamicsError::trial(
+                        path,
+                        format!("ExternalForce '{}'", f.name),
+                        format!(
+                            "force expressed in '{a}' and point in '{b}': only ground, or both in the body it is applied to ('{}'), are supported",
+                            f.applied_to_body
+                        ),
+                    ))
+                }
+            };
             Ok(BoundLoad {
                 name: f.name.clone(),
                 body,
                 plate,
+                frame,
             })
         })
         .collect()
@@ -279,6 +303,7 @@ pub fn loads_at(bound: &[BoundLoad], times: &[f64]) -> Vec<Vec<ExternalLoad>> {
                 force: nalgebra::Vector3::new(f[0][i], f[1][i], f[2][i]),
                 point: Point3::new(c[0][i], c[1][i], c[2][i]),
                 torque: nalgebra::Vector3::new(t[0][i], t[1][i], t[2][i]),
+                frame: b.frame,
             });
         }
     }

@@ -11,7 +11,7 @@ use std::path::{Path, PathBuf};
 
 use genu_dynamics::{
     bind_loads, kinematics_from_table, loads_at, residuals, root_joint, ExternalLoad,
-    InverseDynamics, Smoothing, DEFAULT_CUTOFF_HZ,
+    InverseDynamics, LoadFrame, Smoothing, DEFAULT_CUTOFF_HZ,
 };
 use genu_model::{Function, JointKind, Model, MotionType};
 use nalgebra::{Point3, Vector3};
@@ -111,6 +111,7 @@ fn fixture_loads(model: &Model) -> Vec<Vec<ExternalLoad>> {
                     force: Vector3::new(r[f], r[f + 1], r[f + 2]),
                     point: Point3::new(r[p], r[p + 1], r[p + 2]),
                     torque: Vector3::new(r[t], r[t + 1], r[t + 2]),
+                    frame: LoadFrame::Ground,
                 })
                 .collect()
         })

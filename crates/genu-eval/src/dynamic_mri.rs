@@ -743,6 +743,7 @@ pub fn external_load(
         force: x.rotation * frame.tibia_force,
         point: x * frame.tibia_point,
         torque: x.rotation * frame.tibia_torque,
+        frame: genu_dynamics::LoadFrame::Ground,
     })
 }
 

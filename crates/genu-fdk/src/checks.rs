@@ -6,7 +6,7 @@
 //! when the pelvis residual exceeds a stated fraction of body weight, or
 //! when the recruitment is overloaded (activations above 1).
 
-use genu_dynamics::ExternalLoad;
+use genu_dynamics::{ExternalLoad, LoadFrame};
 use genu_kinematics::pose::{forward_kinematics, Poses};
 use genu_model::{BodyId, Model};
 use genu_recruitment::Status;
@@ -163,16 +163,24 @@ fn up(model: &Model) -> Vector3<f64> {
 }
 
 /// Per frame, the first foot on the ground without a measured load, if
-/// any. The feet are the bodies the trial's loads are applied to (an
-/// ExternalLoads file names both feet; a foot no load is ever applied to
-/// cannot be checked). A foot's points are the origins of its body and the
+/// any. The feet are the bodies the trial's ground reactions (loads
+/// expressed in ground) are applied to (an ExternalLoads file names both
+/// feet; a foot no load is ever applied to cannot be checked; a load
+/// expressed in its body, a hand or device on a segment, is no ground
+/// reaction). A foot's points are the origins of its body and the
 /// bodies below it (toes) and their markers; the floor under a foot is the
 /// lowest its lowest point comes in the trial, so marker and origin offsets
 /// above the sole do not matter. The kinematic criterion (low and still),
 /// rather than gait events of the other foot, works for any task.
 pub fn unsupported_feet(model: &Model, input: &TrialInput, limits: &Limits) -> Vec<Option<String>> {
     let n = input.frames();
-    let mut feet: Vec<BodyId> = input.loads.iter().flatten().map(|l| l.body).collect();
+    let mut feet: Vec<BodyId> = input
+        .loads
+        .iter()
+        .flatten()
+        .filter(|l| l.frame == LoadFrame::Ground)
+        .map(|l| l.body)
+        .collect();
     feet.sort_unstable();
     feet.dedup();
     let up = up(model);
@@ -248,11 +256,12 @@ pub fn unsupported_feet(model: &Model, input: &TrialInput, limits: &Limits) -> V
     out
 }
 
-/// The upward force of the loads applied to `foot` or the bodies below it (N).
+/// The upward force of the ground reactions applied to `foot` or the
+/// bodies below it (N).
 fn vertical_load(model: &Model, loads: &[ExternalLoad], foot: BodyId, up: &Vector3<f64>) -> f64 {
     loads
         .iter()
-        .filter(|l| within(model, l.body, foot))
+        .filter(|l| l.frame == LoadFrame::Ground && within(model, l.body, foot))
         .map(|l| up.dot(&l.force))
         .filter(|f| f.is_finite())
         .sum()

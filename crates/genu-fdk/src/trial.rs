@@ -81,6 +81,7 @@ pub fn trial_input(
                     name: p.name.clone(),
                     body,
                     plate,
+                    frame: genu_dynamics::LoadFrame::Ground,
                 });
             }
             bound
@@ -270,7 +271,12 @@ fn between(input: &TrialInput, from: usize, to: usize, t: f64) -> Option<Motion>
             .collect::<Vec<f64>>()
     };
     let (la, lb) = (&input.loads[from], &input.loads[to]);
-    if la.len() != lb.len() || la.iter().zip(lb).any(|(a, b)| a.body != b.body) {
+    if la.len() != lb.len()
+        || la
+            .iter()
+            .zip(lb)
+            .any(|(a, b)| a.body != b.body || a.frame != b.frame)
+    {
         return None;
     }
     let loads = la
@@ -281,6 +287,7 @@ fn between(input: &TrialInput, from: usize, to: usize, t: f64) -> Option<Motion>
             force: a.force + (b.force - a.force) * t,
             point: a.point + (b.point - a.point) * t,
             torque: a.torque + (b.torque - a.torque) * t,
+            frame: a.frame,
         })
         .collect();
     Some((

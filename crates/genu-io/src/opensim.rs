@@ -606,7 +606,30 @@ pub fn read_external_loads(path: impl AsRef<Path>) -> Result<ExternalLoads, IoEr
 pub fn read_external_loads_with_data(
     xml: impl AsRef<Path>,
 ) -> Result<(ExternalLoads, Vec<ForcePlate>), IoError> {
-    let xml = xml.as_ref();
+    read_loads_with_data(xml.as_ref(), false)
+}
+
+/// Loads of an ExternalLoads XML and its data file, as
+/// [`read_external_loads_with_data`], where each force, its point and its
+/// torque may also be expressed in the body the force is applied to (a hand
+/// or a device on a segment, as OpenSim's ExternalForce allows: a
+/// `force_expressed_in_body` and `point_expressed_in_body` naming the
+/// `applied_to_body`). Such a load is no ground reaction: its "plate" holds
+/// the time series in that body's frame (`up` and `centre` mean nothing).
+/// A force and point in different frames, or in another body, are an error
+/// naming the force.
+pub fn read_applied_loads_with_data(
+    xml: impl AsRef<Path>,
+) -> Result<(ExternalLoads, Vec<ForcePlate>), IoError> {
+    read_loads_with_data(xml.as_ref(), true)
+}
+
+/// The loads and their data; `in_body`: forces may be expressed in the body
+/// they are applied to.
+fn read_loads_with_data(
+    xml: &Path,
+    in_body: bool,
+) -> Result<(ExternalLoads, Vec<ForcePlate>), IoError> {
     let loads = read_external_loads(xml)?;
     let file = loads
         .datafile
@@ -623,7 +646,7 @@ pub fn read_external_loads_with_data(
     let plates = loads
         .forces
         .iter()
-        .map(|f| plate_from_table(&table, f, &data_path))
+        .map(|f| load_from_table(&table, f, &data_path, in_body))
         .collect::<Result<Vec<_>, _>>()?;
     Ok((loads, plates))
 }
@@ -634,17 +657,33 @@ pub fn plate_from_table(
     f: &ExternalForce,
     path: &Path,
 ) -> Result<ForcePlate, IoError> {
-    for (what, body) in [
-        ("force", &f.force_expressed_in_body),
-        ("point", &f.point_expressed_in_body),
-    ] {
-        if body != "ground" {
-            return Err(IoError::format(
-                path,
-                format!("ExternalForce '{}'", f.name),
-                format!("{what} expressed in '{body}'; only ground is supported"),
-            ));
-        }
+    load_from_table(table, f, path, false)
+}
+
+/// [`plate_from_table`]; `in_body`: the force, point and torque may instead
+/// all be expressed in the body the force is applied to.
+fn load_from_table(
+    table: &Table,
+    f: &ExternalForce,
+    path: &Path,
+    in_body: bool,
+) -> Result<ForcePlate, IoError> {
+    let (fe, pe) = (&f.force_expressed_in_body, &f.point_expressed_in_body);
+    let in_applied_body = in_body && fe == &f.applied_to_body && pe == &f.applied_to_body;
+    if !(in_applied_body || (fe == "ground" && pe == "ground")) {
+        let allowed = if in_body {
+            format!(
+                "both in ground or both in the body it is applied to ('{}')",
+                f.applied_to_body
+            )
+        } else {
+            "only ground is supported".to_string()
+        };
+        return Err(IoError::format(
+            path,
+            format!("ExternalForce '{}'", f.name),
+            format!("force expressed in '{fe}', point in '{pe}'; {allowed}"),
+        ));
     }
     let col3 = |prefix: &str, required: bool| -> Result<Option<[Vec<f64>; 3]>, IoError> {
         let mut out: [Vec<f64>; 3] = Default::default();
@@ -713,7 +752,27 @@ pub fn plate_from_table(
     crate::check::ground_reaction(path, &plate, |r| {
         format!("row {} (time {} s)", r + 1, table.time[r])
     })?;
-    crate::signal::hold_nan_cop(&mut plate);
+    if in_applied_body {
+        // No ground reaction: its point is given, whatever the force's direction.
+        if let Some(r) = plate
+            .cop
+            .iter()
+            .position(|c| !c.iter().all(|v| v.is_finite()))
+        {
+            return Err(IoError::format(
+                path,
+                format!(
+                    "ExternalForce '{}', row {} (time {} s)",
+                    f.name,
+                    r + 1,
+                    table.time[r]
+                ),
+                "point is not finite",
+            ));
+        }
+    } else {
+        crate::signal::hold_nan_cop(&mut plate);
+    }
     Ok(plate)
 }
 

@@ -97,6 +97,7 @@ pub fn from_mko(
                     name: p.name.clone(),
                     body,
                     plate,
+                    frame: genu_dynamics::LoadFrame::Ground,
                 });
             }
             loads_at(&bound, &kin.times)
