@@ -38,6 +38,8 @@ mod cmd_scale;
 mod cmd_synth;
 #[path = "cmd/validate.rs"]
 mod cmd_validate;
+#[path = "cmd/validate_jam.rs"]
+mod cmd_validate_jam;
 
 #[derive(Parser)]
 #[command(

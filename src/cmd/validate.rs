@@ -20,6 +20,8 @@ pub enum Case {
     DynamicMri(MriArgs),
     /// The implant pose of a gait trial's right cycles against fluoroscopy (genu_eval::fluoroscopy).
     Fluoroscopy(FluoroArgs),
+    /// OpenSim-JAM's ForsimTool cases on the same knee against its results (genu_pipeline::jam).
+    Jam(crate::cmd_validate_jam::JamArgs),
 }
 
 #[derive(clap::Args)]
@@ -69,6 +71,7 @@ pub struct MriArgs {
 pub fn run(args: Args) -> Result<()> {
     match args.case {
         Case::Fluoroscopy(a) => fluoroscopy(&a),
+        Case::Jam(a) => crate::cmd_validate_jam::run(a),
         Case::DynamicMri(a) => {
             genu_pipeline::dynamic_mri::validate(&MriRequest {
                 data: a.data,

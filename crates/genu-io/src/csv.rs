@@ -73,3 +73,45 @@ pub fn write_markers_csv(path: impl AsRef<Path>, markers: &MarkerData) -> Result
     let h: Vec<&str> = header.iter().map(String::as_str).collect();
     write_csv(path, &h, &rows)
 }
+
+/// A numeric CSV table: the header's labels and the rows (each as long as
+/// the header; fields may be padded with spaces; an empty field is NaN).
+/// An unreadable number is an error naming its row and column.
+pub fn read_csv(path: impl AsRef<Path>) -> Result<(Vec<String>, Vec<Vec<f64>>), IoError> {
+    let path = path.as_ref();
+    let text = std::fs::read_to_string(path).map_err(|e| IoError::io(path, e))?;
+    let mut lines = text.lines().filter(|l| !l.trim().is_empty());
+    let header: Vec<String> = lines
+        .next()
+        .ok_or_else(|| IoError::format(path, "line 1", "no header"))?
+        .split(',')
+        .map(|h| h.trim().to_string())
+        .collect();
+    let mut rows = Vec::new();
+    for (r, line) in lines.enumerate() {
+        let fields: Vec<&str> = line.split(',').map(str::trim).collect();
+        if fields.len() != header.len() {
+            return Err(IoError::format(
+                path,
+                format!("row {}", r + 1),
+                format!("{} values for {} columns", fields.len(), header.len()),
+            ));
+        }
+        let row = fields
+            .iter()
+            .zip(&header)
+            .map(|(f, h)| match *f {
+                "" => Ok(f64::NAN),
+                f => f.parse::<f64>().map_err(|_| {
+                    IoError::format(
+                        path,
+                        format!("row {}, column '{h}'", r + 1),
+                        format!("'{f}' is not a number"),
+                    )
+                }),
+            })
+            .collect::<Result<Vec<f64>, _>>()?;
+        rows.push(row);
+    }
+    Ok((header, rows))
+}

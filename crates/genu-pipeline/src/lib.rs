@@ -11,6 +11,7 @@
 //! - [`main_job`]: every trial folder, the evaluation, the dynamic-MRI
 //!   validation, `run.toml` and the report;
 //! - [`dynamic_mri`]: `genu validate dynamic-mri`;
+//! - [`jam`]: `genu validate jam`, OpenSim-JAM's ForsimTool cases;
 //! - [`mko`]: `genu mko` on one trial folder;
 //! - [`mko_results`]: MKO results read back for `genu fdk` and `genu recruit`;
 //! - [`report`]: `genu report`, with the reference the results name;
@@ -24,6 +25,7 @@
 
 pub mod dynamic_mri;
 mod error;
+pub mod jam;
 pub mod jobs;
 pub mod log;
 pub mod main_job;

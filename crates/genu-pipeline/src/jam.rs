@@ -1,0 +1,867 @@
+//! `genu validate jam`: OpenSim-JAM's own ForsimTool problems on the same
+//! knee (docs/method.md section 8.1), solved by genu's FDK with the
+//! reference's boundary conditions, and the predicted knee against the
+//! reference's results.
+//!
+//! Per case folder (`<case>/inputs/forsim_settings.xml` and the files it
+//! names, `<case>/results/<case>_knee_coordinates.csv` and
+//! `<case>_ligament_contact_forces.csv`): every frame of the reference's
+//! results, in order with warm starts ([`solve_trial`]), with
+//! - the coordinates of the prescribed-coordinates file (its angles in
+//!   degrees: ForsimTool's files carry no `inDegrees`, and the reference's
+//!   own results give 25 deg there as 0.436 rad), linearly interpolated at
+//!   the frame times; every other coordinate at its default (ForsimTool
+//!   locks them), the knee's secondary coordinates solved;
+//! - quasi-static equilibrium (qd = qdd = 0), gravity as the model has it;
+//! - every muscle at the settings' `constant_muscle_control` as a constant
+//!   activation (activation dynamics and tendon compliance ignored, as the
+//!   settings state: rigid tendon, force = activation x force-length x
+//!   F_max plus the passive fibre force), none recruited;
+//! - the ExternalLoads of the settings, expressed in ground or in the body
+//!   they act on (the anterior laxity's force on tibia_proximal_r moves
+//!   with the tibia).
+//!
+//! A case with prescribed muscle inputs (`actuator_input_file`: isometric
+//! extension) is not run: genu's FDK has no per-frame prescribed muscle
+//! activation or force yet.
+//!
+//! Compared frames: converged, and where the reference is near
+//! equilibrium: every secondary knee coordinate of the reference moves
+//! slower than [`SpeedLimits`] (central differences of its results).
+
+use std::path::{Path, PathBuf};
+
+use genu_fdk::trial::{solve_trial, TrialInput};
+use genu_fdk::{FdkError, FrameResult};
+use genu_kinematics::{forward_kinematics, Poses};
+use genu_model::Model;
+use rayon::prelude::*;
+
+use crate::jobs::fdk_for;
+use crate::models::LoadedModel;
+use crate::results::Staged;
+use crate::{say, FdkSettings, PipelineError, Result, ResultExt};
+
+/// The reference's ForsimTool cases, in the order of the tables.
+pub const CASES: [&str; 3] = ["passive_flexion", "anterior_laxity", "isometric_extension"];
+
+/// The data folder in the repository: `tests/fixtures/opensim-jam`.
+pub const DEFAULT_DATA: &str = "tests/fixtures/opensim-jam";
+
+/// Where the reference counts as quasi-static: every secondary knee
+/// coordinate slower than these. The ForsimTool runs never come to rest
+/// (the patella creeps at 1-5 deg/s through the holds): at 0.5 deg/s and
+/// 0.1 mm/s no frame of any case qualifies, at 2 deg/s and 1 mm/s only
+/// 8-36 frames per case; 5 deg/s and 5 mm/s keeps the holds and slow
+/// ramps (15, 107 frames of the passive flexion and anterior laxity) and
+/// leaves out the settling after the start and the flexion ramps.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SpeedLimits {
+    /// Rotations (rad/s).
+    pub rotation: f64,
+    /// Translations (m/s).
+    pub translation: f64,
+}
+
+impl Default for SpeedLimits {
+    fn default() -> Self {
+        SpeedLimits {
+            rotation: 5f64.to_radians(),
+            translation: 5e-3,
+        }
+    }
+}
+
+/// The bound on the anterior tibial translation under the load (m).
+pub const TRANSLATION_BOUND: f64 = 0.5e-3;
+
+/// What `genu validate jam` is asked to do.
+#[derive(Debug, Clone)]
+pub struct JamRequest {
+    /// Folder of the case folders ([`DEFAULT_DATA`]).
+    pub data: PathBuf,
+    /// Model folder; None: the embedded default.
+    pub model: Option<PathBuf>,
+    /// Output folder, replaced when complete.
+    pub out: PathBuf,
+    /// The cases to run (names of [`CASES`]).
+    pub cases: Vec<String>,
+    /// FDK settings.
+    pub fdk: FdkSettings,
+    /// Muscle activation instead of the settings' constant control (ablation).
+    pub tone: Option<f64>,
+    /// Gravity off (ablation).
+    pub no_gravity: bool,
+    /// Which reference frames are compared.
+    pub speeds: SpeedLimits,
+}
+
+/// What genu takes from a case's `forsim_settings.xml`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ForsimSettings {
+    /// Activation of every muscle not in the actuator inputs.
+    pub constant_muscle_control: f64,
+    /// The prescribed coordinates file, relative to the settings.
+    pub prescribed_coordinates_file: String,
+    /// The ExternalLoads XML, relative to the settings.
+    pub external_loads_file: Option<String>,
+    /// The prescribed muscle inputs, relative to the settings.
+    pub actuator_input_file: Option<String>,
+}
+
+/// The text of `<name>...</name>` in `xml`, trimmed; None when absent or empty.
+fn tag(xml: &str, name: &str) -> Option<String> {
+    let start = xml.find(&format!("<{name}>"))? + name.len() + 2;
+    let end = start + xml[start..].find(&format!("</{name}>"))?;
+    Some(xml[start..end].trim().to_string()).filter(|s| !s.is_empty())
+}
+
+/// Reads a ForsimTool settings file; settings genu cannot honour (muscle
+/// activation dynamics or tendon compliance) are an error naming them.
+pub fn read_settings(path: &Path) -> Result<ForsimSettings> {
+    let xml = std::fs::read_to_string(path).map_err(crate::error::io("reading", path))?;
+    let bad = |what: String| PipelineError::Input(format!("{}: {what}", path.display()));
+    for flag in ["ignore_activation_dynamics", "ignore_tendon_compliance"] {
+        if tag(&xml, flag).as_deref() != Some("true") {
+            return Err(bad(format!(
+                "{flag} is not true: genu's constant activations have a rigid tendon and no activation dynamics"
+            )));
+        }
+    }
+    let control = tag(&xml, "constant_muscle_control")
+        .ok_or_else(|| bad("no constant_muscle_control".into()))?;
+    let control: f64 = control
+        .parse()
+        .ok()
+        .filter(|c: &f64| (0.0..=1.0).contains(c))
+        .ok_or_else(|| {
+            bad(format!(
+                "constant_muscle_control '{control}' is not between 0 and 1"
+            ))
+        })?;
+    Ok(ForsimSettings {
+        constant_muscle_control: control,
+        prescribed_coordinates_file: tag(&xml, "prescribed_coordinates_file")
+            .ok_or_else(|| bad("no prescribed_coordinates_file".into()))?,
+        external_loads_file: tag(&xml, "external_loads_file"),
+        actuator_input_file: tag(&xml, "actuator_input_file"),
+    })
+}
+
+/// A numeric table with its header (a reference results file).
+#[derive(Debug, Clone)]
+pub struct Table {
+    /// Column labels; the first is `time`.
+    pub header: Vec<String>,
+    /// Rows, each as long as the header.
+    pub rows: Vec<Vec<f64>>,
+}
+
+impl Table {
+    fn read(path: &Path) -> Result<Table> {
+        let (header, rows) =
+            genu_io::csv::read_csv(path).step(|| format!("reading {}", path.display()))?;
+        if header.first().map(String::as_str) != Some("time") || rows.is_empty() {
+            return Err(PipelineError::Input(format!(
+                "{}: expected a time column and rows",
+                path.display()
+            )));
+        }
+        Ok(Table { header, rows })
+    }
+
+    fn column(&self, label: &str) -> Option<Vec<f64>> {
+        let i = self.header.iter().position(|h| h == label)?;
+        Some(self.rows.iter().map(|r| r[i]).collect())
+    }
+
+    fn times(&self) -> Vec<f64> {
+        self.rows.iter().map(|r| r[0]).collect()
+    }
+}
+
+/// One case of the reference: its settings, inputs folder and results.
+#[derive(Debug, Clone)]
+pub struct JamCase {
+    /// The case's name (its folder).
+    pub name: String,
+    /// Its settings.
+    pub settings: ForsimSettings,
+    /// `<case>/inputs`.
+    pub inputs: PathBuf,
+    /// The reference's knee coordinates (`<name>_rad`, `<name>_m`).
+    pub coordinates: Table,
+    /// The reference's bundle forces (`<bundle>_N`) and contact totals.
+    pub forces: Table,
+}
+
+/// Reads a case folder.
+pub fn read_case(data: &Path, name: &str) -> Result<JamCase> {
+    let dir = data.join(name);
+    let inputs = dir.join("inputs");
+    let settings = read_settings(&inputs.join("forsim_settings.xml"))?;
+    let results = dir.join("results");
+    let coordinates = Table::read(&results.join(format!("{name}_knee_coordinates.csv")))?;
+    let forces = Table::read(&results.join(format!("{name}_ligament_contact_forces.csv")))?;
+    // The forces file rounds its times to 1e-8 s.
+    let (a, b) = (coordinates.times(), forces.times());
+    if a.len() != b.len() || a.iter().zip(&b).any(|(x, y)| (x - y).abs() > 1e-6) {
+        return Err(PipelineError::Input(format!(
+            "{}: the coordinates and forces files have different times",
+            results.display()
+        )));
+    }
+    Ok(JamCase {
+        name: name.to_string(),
+        settings,
+        inputs,
+        coordinates,
+        forces,
+    })
+}
+
+/// The driven motion and loads of a case at the reference's times.
+pub fn trial_input(model: &Model, case: &JamCase) -> Result<TrialInput> {
+    let times = case.coordinates.times();
+    let file = case.inputs.join(&case.settings.prescribed_coordinates_file);
+    let mut table =
+        genu_io::opensim::read_sto(&file).step(|| format!("reading {}", file.display()))?;
+    // ForsimTool's files state no unit; their angles are degrees.
+    table.in_degrees.get_or_insert(true);
+    let prescribed =
+        genu_kinematics::motion::coordinates_from_table(model, &table, &file.display().to_string())
+            .step(|| format!("coordinates of {}", file.display()))?;
+    let nc = model.coordinates.len();
+    let columns: Vec<Vec<f64>> = (0..nc)
+        .map(|c| {
+            let x: Vec<f64> = prescribed.iter().map(|q| q[c]).collect();
+            genu_io::signal::resample_linear(&table.time, &x, &times)
+        })
+        .collect();
+    let n = times.len();
+    let q: Vec<Vec<f64>> = (0..n)
+        .map(|k| columns.iter().map(|c| c[k]).collect())
+        .collect();
+    let loads = match &case.settings.external_loads_file {
+        Some(x) => {
+            let xml = case.inputs.join(x);
+            let (ext, data) = genu_io::opensim::read_applied_loads_with_data(&xml)
+                .step(|| format!("reading {}", xml.display()))?;
+            let bound = genu_dynamics::bind_loads(model, &ext, data, &xml)
+                .step(|| format!("binding the loads of {}", xml.display()))?;
+            genu_dynamics::loads_at(&bound, &times)
+        }
+        None => vec![Vec::new(); n],
+    };
+    Ok(TrialInput {
+        name: case.name.clone(),
+        times,
+        qd: vec![vec![0.0; nc]; n],
+        qdd: vec![vec![0.0; nc]; n],
+        q,
+        loads,
+    })
+}
+
+/// One row of `rms.csv`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RmsRow {
+    /// The case.
+    pub case: String,
+    /// A knee coordinate, a ligament group (`ACL`, ...) or `tf_contact`, `pf_contact`.
+    pub quantity: String,
+    /// deg, mm or N.
+    pub unit: &'static str,
+    /// Frames compared.
+    pub frames: usize,
+    /// RMS of predicted - reference over them.
+    pub rms: f64,
+    /// Mean of predicted - reference.
+    pub mean_difference: f64,
+    /// Largest magnitude of the reference over them.
+    pub reference_peak: f64,
+    /// The bound.
+    pub bound: f64,
+}
+
+impl RmsRow {
+    /// Whether the RMS is within the bound.
+    pub fn within(&self) -> bool {
+        self.rms <= self.bound
+    }
+}
+
+/// The anterior translation under a case's external load: a coordinate's
+/// change from the last unloaded frame before the peak load to the peak.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Translation {
+    /// The case.
+    pub case: String,
+    /// `knee_tx_r` (the joint's translation) or `TF AP` (Grood-Suntay).
+    pub measure: String,
+    /// The two frames' times (s) and load magnitudes (N).
+    pub from: (f64, f64),
+    /// See `from`.
+    pub to: (f64, f64),
+    /// Predicted and reference change (m).
+    pub predicted: f64,
+    /// See `predicted`.
+    pub reference: f64,
+}
+
+impl Translation {
+    /// Whether the predicted change is within [`TRANSLATION_BOUND`] of the reference's.
+    pub fn within(&self) -> bool {
+        (self.predicted - self.reference).abs() <= TRANSLATION_BOUND
+    }
+}
+
+/// One simulated case.
+#[derive(Debug, Clone)]
+pub struct CaseRun {
+    /// The case.
+    pub case: String,
+    /// Frames solved, converged, compared.
+    pub frames: usize,
+    /// See `frames`.
+    pub converged: usize,
+    /// See `frames`.
+    pub compared: usize,
+    /// Compared frames that did not converge (never compared, counted).
+    pub compared_unconverged: usize,
+    /// Wall time of the solve (s).
+    pub seconds: f64,
+    /// Its rows of `rms.csv`.
+    pub rms: Vec<RmsRow>,
+    /// The translation under the load, when the case has one.
+    pub translation: Vec<Translation>,
+}
+
+/// `genu validate jam`: the cases into the staged output folder, the
+/// tables printed; returns the runs.
+pub fn validate(req: &JamRequest) -> Result<Vec<CaseRun>> {
+    if !req.data.is_dir() {
+        return Err(PipelineError::Input(format!(
+            "no OpenSim-JAM data folder {} (give --data)",
+            req.data.display()
+        )));
+    }
+    for c in &req.cases {
+        if !CASES.contains(&c.as_str()) {
+            return Err(PipelineError::Input(format!(
+                "unknown case '{c}' (expected one of {})",
+                CASES.join(", ")
+            )));
+        }
+    }
+    let mut loaded = crate::models::load(req.model.as_deref())?;
+    if req.no_gravity {
+        loaded.model.gravity = [0.0; 3];
+    }
+    let cases = req
+        .cases
+        .iter()
+        .map(|c| read_case(&req.data, c))
+        .collect::<Result<Vec<_>>>()?;
+    let staged = Staged::begin(&req.out)?;
+    say!("model: {}", loaded.source);
+    let runs = simulate_all(&loaded, &cases, staged.dir(), req)?;
+    let out = staged.commit()?;
+    for r in &runs {
+        say!(
+            "{}: {} frames, {} converged, {} compared ({} of them unconverged), {:.1} s",
+            r.case,
+            r.frames,
+            r.converged,
+            r.compared,
+            r.compared_unconverged,
+            r.seconds
+        );
+    }
+    print!("{}", rms_csv(runs.iter().flat_map(|r| &r.rms)));
+    print!(
+        "{}",
+        translation_csv(runs.iter().flat_map(|r| &r.translation))
+    );
+    say!("wrote {}", out.display());
+    Ok(runs)
+}
+
+/// Simulates `cases` (those without prescribed muscle inputs) into `out`
+/// and writes `rms.csv` and `translation.csv`.
+pub fn simulate_all(
+    loaded: &LoadedModel,
+    cases: &[JamCase],
+    out: &Path,
+    req: &JamRequest,
+) -> Result<Vec<CaseRun>> {
+    std::fs::create_dir_all(out).map_err(crate::error::io("creating", out))?;
+    let runnable: Vec<&JamCase> = cases
+        .iter()
+        .filter(|c| {
+            let skip = c.settings.actuator_input_file.is_some();
+            if skip {
+                say!(
+                    "{}: not run (prescribed muscle inputs: genu's FDK has no per-frame prescribed muscle activation or force)",
+                    c.name
+                );
+            }
+            !skip
+        })
+        .collect();
+    let runs = req.fdk.pool()?.install(|| {
+        runnable
+            .par_iter()
+            .map(|c| simulate(loaded, c, out, req))
+            .collect::<Result<Vec<_>>>()
+    })?;
+    let write = |name: &str, text: String| {
+        let p = out.join(name);
+        std::fs::write(&p, text).map_err(crate::error::io("writing", &p))
+    };
+    write("rms.csv", rms_csv(runs.iter().flat_map(|r| &r.rms)))?;
+    write(
+        "translation.csv",
+        translation_csv(runs.iter().flat_map(|r| &r.translation)),
+    )?;
+    Ok(runs)
+}
+
+/// The converged frame results (None elsewhere).
+fn converged(solved: &[std::result::Result<FrameResult, FdkError>]) -> Vec<Option<&FrameResult>> {
+    solved
+        .iter()
+        .map(|r| r.as_ref().ok().filter(|f| f.converged))
+        .collect()
+}
+
+/// One case solved, its files written, compared.
+fn simulate(loaded: &LoadedModel, case: &JamCase, out: &Path, req: &JamRequest) -> Result<CaseRun> {
+    let model = &loaded.model;
+    let mut options = req.fdk.options()?;
+    // Nothing recruited: ForsimTool prescribes or locks every other coordinate.
+    options.recruited = Some(Vec::new());
+    options.tone = req.tone.unwrap_or(case.settings.constant_muscle_control);
+    let mut fdk = fdk_for(loaded, options)?;
+    let input = trial_input(model, case)?;
+    let t0 = std::time::Instant::now();
+    let solved = solve_trial(&mut fdk, &input, None, |_| {});
+    let seconds = t0.elapsed().as_secs_f64();
+    let limits = genu_fdk::checks::Limits::default();
+    let flags = genu_fdk::checks::flag_frames(model, &input, &solved, &limits);
+    let bundles = fdk.bundle_names();
+    genu_fdk::output::write_trial(
+        out,
+        model,
+        &bundles,
+        &fdk.site_names(),
+        &input,
+        &solved,
+        &flags,
+        &limits,
+    )
+    .step(|| format!("writing the FDK results of {}", case.name))?;
+    let ok = converged(&solved);
+    let predicted = Predicted::new(model, &bundles, &ok);
+    predicted.write(out, case, model, &bundles)?;
+    let knee = model
+        .knee
+        .as_ref()
+        .ok_or_else(|| PipelineError::Input(format!("model {} has no knee", loaded.source)))?;
+    let flexion = &model.coordinates[fdk.flexion_coordinate()].name;
+    let secondary: Vec<(usize, usize, String)> = case
+        .coordinates
+        .header
+        .iter()
+        .enumerate()
+        .filter_map(|(col, h)| {
+            let name = h.strip_suffix("_rad").or_else(|| h.strip_suffix("_m"))?;
+            let c = model.coordinate(name)?;
+            let joint = &model.coordinates[c].joint;
+            (name != flexion
+                && (*joint == knee.tibiofemoral_joint || *joint == knee.patellofemoral_joint))
+                .then(|| (col, c, joint.clone()))
+        })
+        .collect();
+    let quiet = quasi_static(case, &secondary, model, &req.speeds);
+    let compared: Vec<usize> = (0..input.frames())
+        .filter(|&k| quiet[k] && ok[k].is_some())
+        .collect();
+    let compared_unconverged = (0..input.frames())
+        .filter(|&k| quiet[k] && ok[k].is_none())
+        .count();
+    let mut rms = Vec::new();
+    let row = |quantity: String, unit, pred: &[f64], refv: &[f64], bound: f64| {
+        let d: Vec<f64> = compared.iter().map(|&k| pred[k] - refv[k]).collect();
+        let n = d.len().max(1) as f64;
+        RmsRow {
+            case: case.name.clone(),
+            quantity,
+            unit,
+            frames: d.len(),
+            rms: (d.iter().map(|x| x * x).sum::<f64>() / n).sqrt(),
+            mean_difference: d.iter().sum::<f64>() / n,
+            reference_peak: compared.iter().map(|&k| refv[k].abs()).fold(0.0, f64::max),
+            bound,
+        }
+    };
+    for (col, c, joint) in &secondary {
+        let tf = *joint == knee.tibiofemoral_joint;
+        let rotation = case.coordinates.header[*col].ends_with("_rad");
+        let (scale, unit, bound) = match (rotation, tf) {
+            (true, true) => (180.0 / std::f64::consts::PI, "deg", 1.0),
+            (true, false) => (180.0 / std::f64::consts::PI, "deg", 2.0),
+            (false, true) => (1e3, "mm", 0.5),
+            (false, false) => (1e3, "mm", 1.0),
+        };
+        let refv: Vec<f64> = case
+            .coordinates
+            .rows
+            .iter()
+            .map(|r| r[*col] * scale)
+            .collect();
+        let pred: Vec<f64> = predicted.q.iter().map(|q| q[*c] * scale).collect();
+        rms.push(row(
+            model.coordinates[*c].name.clone(),
+            unit,
+            &pred,
+            &refv,
+            bound,
+        ));
+    }
+    for (group, refv) in reference_groups(&case.forces) {
+        let Some(pred) = predicted.group(model, &bundles, &group) else {
+            continue;
+        };
+        let mut r = row(group, "N", &pred, &refv, 0.0);
+        r.bound = (0.1 * r.reference_peak).max(5.0);
+        rms.push(r);
+    }
+    for (pair, pred) in &predicted.contact {
+        let Some(refv) = reference_contact(&case.forces, pair) else {
+            continue;
+        };
+        let mut r = row(pair.clone(), "N", pred, &refv, 0.0);
+        r.bound = 0.05 * r.reference_peak;
+        rms.push(r);
+    }
+    let translation = translations(model, case, &input, &predicted, knee);
+    Ok(CaseRun {
+        case: case.name.clone(),
+        frames: input.frames(),
+        converged: ok.iter().flatten().count(),
+        compared: compared.len(),
+        compared_unconverged,
+        seconds,
+        rms,
+        translation,
+    })
+}
+
+/// Per frame, whether every secondary coordinate of the reference moves
+/// slower than `limits` (central differences; one-sided at the ends).
+fn quasi_static(
+    case: &JamCase,
+    secondary: &[(usize, usize, String)],
+    model: &Model,
+    limits: &SpeedLimits,
+) -> Vec<bool> {
+    let t = case.coordinates.times();
+    let rows = &case.coordinates.rows;
+    let n = t.len();
+    (0..n)
+        .map(|k| {
+            let (a, b) = (k.saturating_sub(1), (k + 1).min(n - 1));
+            let dt = t[b] - t[a];
+            dt > 0.0
+                && secondary.iter().all(|(col, c, _)| {
+                    let speed = (rows[b][*col] - rows[a][*col]).abs() / dt;
+                    let limit = match model.coordinates[*c].motion {
+                        genu_model::MotionType::Rotational => limits.rotation,
+                        _ => limits.translation,
+                    };
+                    speed < limit
+                })
+        })
+        .collect()
+}
+
+/// genu's predicted time series of a case (NaN at unconverged frames).
+struct Predicted {
+    /// Every model coordinate per frame.
+    q: Vec<Vec<f64>>,
+    /// Bundle forces per frame, in the FDK knee's order.
+    bundles: Vec<Vec<f64>>,
+    /// The rigid patellar tendon's tension per frame.
+    tendon: Vec<f64>,
+    /// Per model contact pair, the magnitude of its sites' summed force.
+    contact: Vec<(String, Vec<f64>)>,
+    /// The Grood-Suntay TF AP per frame (m).
+    tf_ap: Vec<f64>,
+}
+
+impl Predicted {
+    fn new(model: &Model, bundles: &[String], ok: &[Option<&FrameResult>]) -> Predicted {
+        let nan = f64::NAN;
+        let nc = model.coordinates.len();
+        let pick = |f: &dyn Fn(&FrameResult) -> f64| -> Vec<f64> {
+            ok.iter().map(|r| r.map_or(nan, f)).collect()
+        };
+        let contact = model
+            .contact_pairs
+            .iter()
+            .map(|p| {
+                let sites: Vec<String> = match &p.split {
+                    Some(s) => s.sites.to_vec(),
+                    None => vec![p.name.clone()],
+                };
+                let magnitude = pick(&|f: &FrameResult| {
+                    f.sites
+                        .iter()
+                        .filter(|s| sites.contains(&s.name))
+                        .map(|s| s.force)
+                        .reduce(|a, b| a + b)
+                        .map_or(0.0, |f| f.norm())
+                });
+                (p.name.clone(), magnitude)
+            })
+            .collect();
+        Predicted {
+            q: ok
+                .iter()
+                .map(|r| r.map_or_else(|| vec![nan; nc], |f| f.q.clone()))
+                .collect(),
+            bundles: ok
+                .iter()
+                .map(|r| r.map_or_else(|| vec![nan; bundles.len()], |f| f.bundle_forces.clone()))
+                .collect(),
+            tendon: pick(&|f| f.tendon_force),
+            contact,
+            tf_ap: pick(&|f| f.measures.tf.ap),
+        }
+    }
+
+    /// A ligament group's force per frame: its bundles' sum; for a group
+    /// the FDK knee holds as its rigid patellar tendon (model ligaments
+    /// that are no FDK bundle), the tendon's tension; None for a group the
+    /// model lacks.
+    fn group(&self, model: &Model, bundles: &[String], group: &str) -> Option<Vec<f64>> {
+        let of: Vec<usize> = (0..bundles.len())
+            .filter(|&b| genu_passive::group_of(&bundles[b]) == group)
+            .collect();
+        if !of.is_empty() {
+            return Some(
+                self.bundles
+                    .iter()
+                    .map(|f| of.iter().map(|&b| f[b]).sum())
+                    .collect(),
+            );
+        }
+        model
+            .ligaments
+            .iter()
+            .any(|l| genu_passive::group_of(&l.name) == group)
+            .then(|| self.tendon.clone())
+    }
+
+    /// `<case>_knee_coordinates.csv` (the reference's columns, rad and m)
+    /// and `<case>_ligament_contact_forces.csv` (bundles, tendon, contact
+    /// pairs, N), each with the reference's time column and `converged`.
+    fn write(&self, out: &Path, case: &JamCase, model: &Model, bundles: &[String]) -> Result<()> {
+        let times = case.coordinates.times();
+        let converged: Vec<f64> = self
+            .tf_ap
+            .iter()
+            .map(|x| f64::from(u8::from(x.is_finite())))
+            .collect();
+        let write = |file: String, header: Vec<String>, value: &dyn Fn(usize, usize) -> f64| {
+            let rows: Vec<Vec<f64>> = (0..times.len())
+                .map(|k| {
+                    let mut row = vec![times[k]];
+                    row.extend((1..header.len() - 1).map(|i| value(k, i)));
+                    row.push(converged[k]);
+                    row
+                })
+                .collect();
+            let p = out.join(file);
+            let h: Vec<&str> = header.iter().map(String::as_str).collect();
+            genu_io::csv::write_csv(&p, &h, &rows).step(|| format!("writing {}", p.display()))
+        };
+        // The reference's coordinate columns that name model coordinates.
+        let cols: Vec<(String, usize)> = case
+            .coordinates
+            .header
+            .iter()
+            .filter_map(|h| {
+                let name = h.strip_suffix("_rad").or_else(|| h.strip_suffix("_m"))?;
+                Some((h.clone(), model.coordinate(name)?))
+            })
+            .collect();
+        let mut header = vec!["time".to_string()];
+        header.extend(cols.iter().map(|c| c.0.clone()));
+        header.push("converged".into());
+        write(
+            format!("{}_knee_coordinates.csv", case.name),
+            header,
+            &|k, i| self.q[k][cols[i - 1].1],
+        )?;
+        let nb = bundles.len();
+        let mut header = vec!["time".to_string()];
+        header.extend(bundles.iter().map(|b| format!("{b}_N")));
+        header.push("patellar_tendon_N".into());
+        header.extend(self.contact.iter().map(|(p, _)| format!("{p}_force_N")));
+        header.push("converged".into());
+        write(
+            format!("{}_ligament_contact_forces.csv", case.name),
+            header,
+            &|k, i| match i - 1 {
+                b if b < nb => self.bundles[k][b],
+                b if b == nb => self.tendon[k],
+                b => self.contact[b - nb - 1].1[k],
+            },
+        )
+    }
+}
+
+/// The reference's ligament groups (by bundle name, `<bundle>_N` columns)
+/// and their summed force per frame, in the file's order.
+fn reference_groups(forces: &Table) -> Vec<(String, Vec<f64>)> {
+    let mut out: Vec<(String, Vec<f64>)> = Vec::new();
+    for (i, h) in forces.header.iter().enumerate() {
+        let Some(bundle) = h.strip_suffix("_N") else {
+            continue;
+        };
+        let group = genu_passive::group_of(bundle);
+        let values = forces.rows.iter().map(|r| r[i]);
+        match out.iter_mut().find(|(g, _)| *g == group) {
+            Some((_, sum)) => sum.iter_mut().zip(values).for_each(|(s, v)| *s += v),
+            None => out.push((group, values.collect())),
+        }
+    }
+    out
+}
+
+/// The magnitude of a contact pair's casting-mesh total force per frame.
+fn reference_contact(forces: &Table, pair: &str) -> Option<Vec<f64>> {
+    let axis = |a: &str| forces.column(&format!("{pair}.casting.total.contact_force_{a}"));
+    let (x, y, z) = (axis("x")?, axis("y")?, axis("z")?);
+    Some(
+        (0..x.len())
+            .map(|k| (x[k] * x[k] + y[k] * y[k] + z[k] * z[k]).sqrt())
+            .collect(),
+    )
+}
+
+/// The anterior translation under the load: knee_tx_r's change and the
+/// Grood-Suntay TF AP's (the reference's from its coordinates placed in the
+/// model), from the last unloaded frame before the peak load to the peak.
+fn translations(
+    model: &Model,
+    case: &JamCase,
+    input: &TrialInput,
+    predicted: &Predicted,
+    knee: &genu_model::Knee,
+) -> Vec<Translation> {
+    let load: Vec<f64> = input
+        .loads
+        .iter()
+        .map(|l| l.iter().map(|x| x.force.norm()).sum())
+        .collect();
+    let Some(to) = (0..load.len()).max_by(|&a, &b| load[a].total_cmp(&load[b])) else {
+        return Vec::new();
+    };
+    let Some(from) = (0..to).rev().find(|&k| load[k] == 0.0) else {
+        return Vec::new();
+    };
+    if load[to] == 0.0 {
+        return Vec::new();
+    }
+    let tx = "knee_tx_r";
+    let (Some(c), Some(col)) = (
+        model.coordinate(tx),
+        case.coordinates.column(&format!("{tx}_m")),
+    ) else {
+        return Vec::new();
+    };
+    // The reference's Grood-Suntay AP: its coordinates in genu's model.
+    let reference_ap = |k: usize| {
+        let mut q = model.default_coordinates();
+        for (i, h) in case.coordinates.header.iter().enumerate() {
+            let name = h.strip_suffix("_rad").or_else(|| h.strip_suffix("_m"));
+            if let Some(c) = name.and_then(|n| model.coordinate(n)) {
+                q[c] = case.coordinates.rows[k][i];
+            }
+        }
+        let mut poses = Poses::new(model);
+        forward_kinematics(model, &q, &mut poses);
+        genu_kinematics::measures::clinical_measures(knee, &poses)
+            .tf
+            .ap
+    };
+    let t = &input.times;
+    let entry = |measure: &str, predicted: f64, reference: f64| Translation {
+        case: case.name.clone(),
+        measure: measure.to_string(),
+        from: (t[from], load[from]),
+        to: (t[to], load[to]),
+        predicted,
+        reference,
+    };
+    vec![
+        entry(
+            tx,
+            predicted.q[to][c] - predicted.q[from][c],
+            col[to] - col[from],
+        ),
+        entry(
+            "TF AP",
+            predicted.tf_ap[to] - predicted.tf_ap[from],
+            reference_ap(to) - reference_ap(from),
+        ),
+    ]
+}
+
+/// `rms.csv`: one row per case and quantity.
+pub fn rms_csv<'a>(rows: impl IntoIterator<Item = &'a RmsRow>) -> String {
+    let mut s =
+        String::from("case,quantity,unit,frames,rms,mean_difference,reference_peak,bound,within\n");
+    for r in rows {
+        s.push_str(&format!(
+            "{},{},{},{},{:.3},{:+.3},{:.3},{:.3},{}\n",
+            r.case,
+            r.quantity,
+            r.unit,
+            r.frames,
+            r.rms,
+            r.mean_difference,
+            r.reference_peak,
+            r.bound,
+            r.within()
+        ));
+    }
+    s
+}
+
+/// `translation.csv`: the anterior translation under the load (mm).
+pub fn translation_csv<'a>(rows: impl IntoIterator<Item = &'a Translation>) -> String {
+    let mut s = String::from(
+        "case,measure,from_time_s,from_load_n,to_time_s,to_load_n,predicted_mm,reference_mm,difference_mm,bound_mm,within\n",
+    );
+    for r in rows {
+        s.push_str(&format!(
+            "{},{},{:.2},{:.1},{:.2},{:.1},{:.3},{:.3},{:+.3},{:.1},{}\n",
+            r.case,
+            r.measure,
+            r.from.0,
+            r.from.1,
+            r.to.0,
+            r.to.1,
+            r.predicted * 1e3,
+            r.reference * 1e3,
+            (r.predicted - r.reference) * 1e3,
+            TRANSLATION_BOUND * 1e3,
+            r.within()
+        ));
+    }
+    s
+}

@@ -1,0 +1,95 @@
+//! `genu validate jam` on OpenSim-JAM's ForsimTool cases (the committed
+//! fixtures in tests/fixtures/opensim-jam, the embedded Lenhart 2015 knee).
+//!
+//! The anterior laxity case runs in CI (about 11 s of FDK in release): the
+//! anterior tibial translation from 0 to 100 N against the reference's
+//! within the 0.5 mm, every compared frame converged. The passive
+//! flexion is an ignored test (`cargo test -p genu-pipeline --release
+//! --test jam -- --ignored --nocapture`); its figures are printed.
+
+use std::path::{Path, PathBuf};
+
+use genu_pipeline::jam::{self, CaseRun, JamRequest, SpeedLimits, TRANSLATION_BOUND};
+use genu_pipeline::FdkSettings;
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+fn run(case: &str) -> CaseRun {
+    let data = root().join(jam::DEFAULT_DATA);
+    let out = std::env::temp_dir().join(format!("genu_jam_{case}_{}", std::process::id()));
+    let req = JamRequest {
+        data: data.clone(),
+        model: None,
+        out: out.clone(),
+        cases: vec![case.to_string()],
+        fdk: FdkSettings::default(),
+        tone: None,
+        no_gravity: false,
+        speeds: SpeedLimits::default(),
+    };
+    let loaded = genu_pipeline::models::load(None).expect("embedded model");
+    let cases = vec![jam::read_case(&data, case).expect("case")];
+    let mut runs = jam::simulate_all(&loaded, &cases, &out, &req).expect("simulation");
+    for f in [
+        format!("{case}_knee_coordinates.csv"),
+        format!("{case}_ligament_contact_forces.csv"),
+        "rms.csv".into(),
+    ] {
+        assert!(out.join(&f).is_file(), "{f} written");
+    }
+    std::fs::remove_dir_all(&out).ok();
+    assert_eq!(runs.len(), 1);
+    let r = runs.remove(0);
+    eprintln!(
+        "{case}: {} frames, {} converged, {} compared, {:.1} s",
+        r.frames, r.converged, r.compared, r.seconds
+    );
+    eprint!("{}", jam::rms_csv(&r.rms));
+    eprint!("{}", jam::translation_csv(&r.translation));
+    r
+}
+
+/// The anterior laxity: every compared frame converges (and there are
+/// compared frames through the load ramp), and the anterior translation
+/// under 0 -> 100 N (knee_tx_r and Grood-Suntay TF AP) is within 0.5 mm of
+/// the reference's (5.87 mm).
+#[test]
+fn anterior_laxity_translation_is_within_half_a_millimetre_of_the_reference() {
+    let r = run("anterior_laxity");
+    assert_eq!(
+        r.compared_unconverged, 0,
+        "a compared frame did not converge"
+    );
+    assert!(r.compared >= 100, "{} compared frames", r.compared);
+    assert_eq!(r.translation.len(), 2);
+    for t in &r.translation {
+        assert_eq!((t.from.1, t.to.1), (0.0, 100.0), "{t:?}");
+        assert!(
+            (t.reference - 5.9e-3).abs() < 0.2e-3,
+            "reference {} mm",
+            t.reference * 1e3
+        );
+        assert!(
+            (t.predicted - t.reference).abs() <= TRANSLATION_BOUND,
+            "{}: {:.3} mm against the reference's {:.3} mm",
+            t.measure,
+            t.predicted * 1e3,
+            t.reference * 1e3
+        );
+    }
+}
+
+/// The passive flexion 0 -> 90 deg (the figures printed): every compared
+/// frame converges.
+#[test]
+#[ignore = "the passive flexion case: run by scripts/validate_jam.sh"]
+fn passive_flexion_converges_on_every_compared_frame() {
+    let r = run("passive_flexion");
+    assert_eq!(
+        r.compared_unconverged, 0,
+        "a compared frame did not converge"
+    );
+    assert!(r.compared > 0);
+}

@@ -1,0 +1,60 @@
+//! `genu validate jam`: arguments for genu_pipeline::jam.
+
+use std::path::PathBuf;
+
+use anyhow::Result;
+use genu_pipeline::jam::{JamRequest, SpeedLimits, CASES, DEFAULT_DATA};
+
+use crate::cmd_fdk::FdkArgs;
+
+#[derive(clap::Args)]
+pub struct JamArgs {
+    /// Folder of the reference's case folders (<case>/inputs, <case>/results).
+    #[arg(long, default_value = DEFAULT_DATA)]
+    pub data: PathBuf,
+    /// Model folder (default: the embedded Lenhart 2015 knee).
+    #[arg(long)]
+    pub model: Option<PathBuf>,
+    /// Output folder, replaced when complete.
+    #[arg(long, default_value = "results/jam")]
+    pub out: PathBuf,
+    /// Cases to run (default: all of passive_flexion, anterior_laxity, isometric_extension).
+    #[arg(long = "case")]
+    pub cases: Vec<String>,
+    /// Every muscle's activation instead of the settings' constant_muscle_control (ablation).
+    #[arg(long)]
+    pub tone: Option<f64>,
+    /// Gravity off (ablation).
+    #[arg(long)]
+    pub no_gravity: bool,
+    /// Reference frames are compared where every secondary knee rotation is slower than this (deg/s).
+    #[arg(long, default_value_t = SpeedLimits::default().rotation.to_degrees())]
+    pub max_rotation_speed: f64,
+    /// ... and every secondary knee translation slower than this (mm/s).
+    #[arg(long, default_value_t = SpeedLimits::default().translation * 1e3)]
+    pub max_translation_speed: f64,
+    #[command(flatten)]
+    pub fdk: FdkArgs,
+}
+
+pub fn run(a: JamArgs) -> Result<()> {
+    let cases = if a.cases.is_empty() {
+        CASES.iter().map(|c| c.to_string()).collect()
+    } else {
+        a.cases
+    };
+    genu_pipeline::jam::validate(&JamRequest {
+        data: a.data,
+        model: a.model,
+        out: a.out,
+        cases,
+        fdk: a.fdk.settings(),
+        tone: a.tone,
+        no_gravity: a.no_gravity,
+        speeds: SpeedLimits {
+            rotation: a.max_rotation_speed.to_radians(),
+            translation: a.max_translation_speed * 1e-3,
+        },
+    })?;
+    Ok(())
+}
