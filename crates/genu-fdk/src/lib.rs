@@ -73,6 +73,7 @@
 //! (`_fdk_status.csv`).
 
 pub mod checks;
+mod inputs;
 pub mod output;
 pub mod trial;
 
@@ -87,6 +88,7 @@ pub use genu_passive::newton::StopReason;
 use genu_passive::newton::{self, NewtonPoint};
 use genu_passive::{KneeForces, PassiveKnee, PatellaMode, SiteLoad, SolveOptions};
 use genu_recruitment::{FastSolver, Problem, Recruiter, Sensitivity, Solution, Status};
+pub use inputs::MuscleInput;
 use nalgebra::{DMatrix, DVector, Point3, Vector3};
 
 /// Why FDK cannot be set up or a frame cannot be evaluated.
@@ -274,6 +276,8 @@ pub struct Fdk {
     d: DMatrix<f64>,
     /// The Jacobian of the frame's first overloaded evaluation.
     overload_jacobian: Option<DMatrix<f64>>,
+    /// Prescribed muscle inputs ([`Fdk::set_muscle_inputs`]).
+    muscle_inputs: Vec<(usize, MuscleInput)>,
 }
 
 impl Fdk {
@@ -374,6 +378,7 @@ impl Fdk {
             solver: FastSolver::default(),
             d,
             overload_jacobian: None,
+            muscle_inputs: Vec::new(),
             options,
             knee,
         })
@@ -461,7 +466,8 @@ impl Fdk {
                     .passive
                     .iter()
                     .zip(&state.strength)
-                    .map(|(p, n)| p + self.options.tone * n),
+                    .enumerate()
+                    .map(|(m, (p, n))| self.fixed_force(m, *p, *n)),
             ),
             strength: DVector::from_vec(state.strength),
             moment_arms: state.moment_arms,
@@ -930,7 +936,8 @@ impl Fdk {
         let scale = p.overload.unwrap_or(1.0);
         let activations: Vec<f64> = (0..nm)
             .map(|i| {
-                sol.activations.get(i).copied().unwrap_or(f64::NAN) * scale + self.options.tone
+                let recruited = sol.activations.get(i).copied().unwrap_or(f64::NAN) * scale;
+                self.fixed_activation(i, recruited)
             })
             .collect();
         // Pelvis residuals: the free reactions as the generalised forces of

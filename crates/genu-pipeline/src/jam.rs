@@ -21,9 +21,14 @@
 //!   they act on (the anterior laxity's force on tibia_proximal_r moves
 //!   with the tibia).
 //!
-//! A case with prescribed muscle inputs (`actuator_input_file`: isometric
-//! extension) is not run: genu's FDK has no per-frame prescribed muscle
-//! activation or force yet.
+//! - the prescribed muscle inputs of `actuator_input_file` (isometric
+//!   extension: vastus medialis control, vastus lateralis activation,
+//!   vastus intermedius force), interpolated at the frame times, through
+//!   [`genu_fdk::Fdk::set_muscle_inputs`]: a control is taken as the
+//!   activation (quasi-static: the muscle's activation dynamics, a lag of
+//!   tens of milliseconds behind the 1 s ramp, are left out), a force is the
+//!   muscle's total force. Such frames are solved one at a time, each from
+//!   the last converged one's solution.
 //!
 //! Compared frames: converged, and where the reference is near
 //! equilibrium: every secondary knee coordinate of the reference moves
@@ -32,7 +37,7 @@
 use std::path::{Path, PathBuf};
 
 use genu_fdk::trial::{solve_trial, TrialInput};
-use genu_fdk::{FdkError, FrameResult};
+use genu_fdk::{FdkError, FrameResult, MuscleInput};
 use genu_kinematics::{forward_kinematics, Poses};
 use genu_model::Model;
 use rayon::prelude::*;
@@ -51,10 +56,11 @@ pub const DEFAULT_DATA: &str = "tests/fixtures/opensim-jam";
 /// Where the reference counts as quasi-static: every secondary knee
 /// coordinate slower than these. The ForsimTool runs never come to rest
 /// (the patella creeps at 1-5 deg/s through the holds): at 0.5 deg/s and
-/// 0.1 mm/s no frame of any case qualifies, at 2 deg/s and 1 mm/s only
-/// 8-36 frames per case; 5 deg/s and 5 mm/s keeps the holds and slow
-/// ramps (15, 107 frames of the passive flexion and anterior laxity) and
-/// leaves out the settling after the start and the flexion ramps.
+/// 0.1 mm/s no frame of any case qualifies, at 2 deg/s and 1 mm/s 0-36
+/// frames per case; 5 deg/s and 5 mm/s keeps the holds and slow ramps
+/// (15, 107 and 88 frames of the passive flexion, anterior laxity and
+/// isometric extension) and leaves out the settling after the start and
+/// the flexion ramps.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SpeedLimits {
     /// Rotations (rad/s).
@@ -387,7 +393,7 @@ pub fn validate(req: &JamRequest) -> Result<Vec<CaseRun>> {
     Ok(runs)
 }
 
-/// Simulates `cases` (those without prescribed muscle inputs) into `out`
+/// Simulates `cases` into `out`
 /// and writes `rms.csv` and `translation.csv`.
 pub fn simulate_all(
     loaded: &LoadedModel,
@@ -396,21 +402,8 @@ pub fn simulate_all(
     req: &JamRequest,
 ) -> Result<Vec<CaseRun>> {
     std::fs::create_dir_all(out).map_err(crate::error::io("creating", out))?;
-    let runnable: Vec<&JamCase> = cases
-        .iter()
-        .filter(|c| {
-            let skip = c.settings.actuator_input_file.is_some();
-            if skip {
-                say!(
-                    "{}: not run (prescribed muscle inputs: genu's FDK has no per-frame prescribed muscle activation or force)",
-                    c.name
-                );
-            }
-            !skip
-        })
-        .collect();
     let runs = req.fdk.pool()?.install(|| {
-        runnable
+        cases
             .par_iter()
             .map(|c| simulate(loaded, c, out, req))
             .collect::<Result<Vec<_>>>()
@@ -444,8 +437,16 @@ fn simulate(loaded: &LoadedModel, case: &JamCase, out: &Path, req: &JamRequest) 
     options.tone = req.tone.unwrap_or(case.settings.constant_muscle_control);
     let mut fdk = fdk_for(loaded, options)?;
     let input = trial_input(model, case)?;
+    let inputs = match &case.settings.actuator_input_file {
+        Some(f) => muscle_inputs(model, &case.inputs.join(f), &input.times)?,
+        None => Vec::new(),
+    };
     let t0 = std::time::Instant::now();
-    let solved = solve_trial(&mut fdk, &input, None, |_| {});
+    let solved = if inputs.is_empty() {
+        solve_trial(&mut fdk, &input, None, |_| {})
+    } else {
+        solve_with_inputs(&mut fdk, &input, inputs).step(|| case.name.clone())?
+    };
     let seconds = t0.elapsed().as_secs_f64();
     let limits = genu_fdk::checks::Limits::default();
     let flags = genu_fdk::checks::flag_frames(model, &input, &solved, &limits);
@@ -556,6 +557,92 @@ fn simulate(loaded: &LoadedModel, case: &JamCase, out: &Path, req: &JamRequest) 
         rms,
         translation,
     })
+}
+
+/// Per frame, the prescribed muscle inputs of a ForsimTool actuator input
+/// file (columns `<muscle>_control`, `_activation` or `_force`; a control
+/// taken as the activation), interpolated at `times`.
+fn muscle_inputs(
+    model: &Model,
+    file: &Path,
+    times: &[f64],
+) -> Result<Vec<Vec<(usize, MuscleInput)>>> {
+    let table = genu_io::opensim::read_sto(file).step(|| format!("reading {}", file.display()))?;
+    let mut columns = Vec::new();
+    for (i, label) in table.labels.iter().enumerate() {
+        let parsed = [("_control", true), ("_activation", true), ("_force", false)]
+            .iter()
+            .find_map(|(suffix, activation)| label.strip_suffix(suffix).map(|m| (m, *activation)));
+        let (muscle, activation) = parsed.ok_or_else(|| {
+            PipelineError::Input(format!(
+                "{}: column '{label}' is no <muscle>_control, _activation or _force",
+                file.display()
+            ))
+        })?;
+        let m = model
+            .muscles
+            .iter()
+            .position(|x| x.name == muscle)
+            .ok_or_else(|| {
+                PipelineError::Input(format!(
+                    "{}: column '{label}': the model has no muscle '{muscle}'",
+                    file.display()
+                ))
+            })?;
+        let x: Vec<f64> = table.rows.iter().map(|r| r[i]).collect();
+        columns.push((
+            m,
+            activation,
+            genu_io::signal::resample_linear(&table.time, &x, times),
+        ));
+    }
+    Ok((0..times.len())
+        .map(|k| {
+            columns
+                .iter()
+                .map(|(m, activation, v)| {
+                    let input = if *activation {
+                        MuscleInput::Activation(v[k])
+                    } else {
+                        MuscleInput::Force(v[k])
+                    };
+                    (*m, input)
+                })
+                .collect()
+        })
+        .collect())
+}
+
+/// The frames solved one at a time with their muscle inputs, each from the
+/// last converged frame's solution (the first from the model's pose).
+fn solve_with_inputs(
+    fdk: &mut genu_fdk::Fdk,
+    input: &TrialInput,
+    inputs: Vec<Vec<(usize, MuscleInput)>>,
+) -> std::result::Result<Vec<std::result::Result<FrameResult, FdkError>>, FdkError> {
+    let mut z: Option<Vec<f64>> = None;
+    let mut out = Vec::with_capacity(input.frames());
+    for (k, frame_inputs) in inputs.into_iter().enumerate() {
+        fdk.set_muscle_inputs(frame_inputs)?;
+        let one = TrialInput {
+            name: input.name.clone(),
+            times: vec![input.times[k]],
+            q: vec![input.q[k].clone()],
+            qd: vec![input.qd[k].clone()],
+            qdd: vec![input.qdd[k].clone()],
+            loads: vec![input.loads[k].clone()],
+        };
+        let r = solve_trial(fdk, &one, z.as_deref(), |_| {})
+            .pop()
+            .unwrap_or_else(|| Err(FdkError::Input("no frame".into())));
+        if let Ok(f) = &r {
+            if f.converged {
+                z = Some(f.z.clone());
+            }
+        }
+        out.push(r);
+    }
+    Ok(out)
 }
 
 /// Per frame, whether every secondary coordinate of the reference moves
@@ -864,4 +951,45 @@ pub fn translation_csv<'a>(rows: impl IntoIterator<Item = &'a Translation>) -> S
         ));
     }
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn fixture(case: &str) -> PathBuf {
+        Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../..")
+            .join(DEFAULT_DATA)
+            .join(case)
+            .join("inputs/forsim_settings.xml")
+    }
+
+    /// The shipped settings as run; a setting genu cannot honour is an
+    /// error naming it.
+    #[test]
+    fn settings_are_read_and_unsupported_ones_refused() {
+        let s = read_settings(&fixture("anterior_laxity")).expect("settings");
+        assert_eq!(s.constant_muscle_control, 0.02);
+        assert_eq!(s.prescribed_coordinates_file, "prescribed_coordinates.sto");
+        assert_eq!(s.external_loads_file.as_deref(), Some("external_loads.xml"));
+        assert_eq!(s.actuator_input_file, None);
+        let s = read_settings(&fixture("isometric_extension")).expect("settings");
+        assert_eq!(
+            s.actuator_input_file.as_deref(),
+            Some("./muscle_inputs.sto")
+        );
+        assert_eq!(s.external_loads_file, None);
+        let xml = std::fs::read_to_string(fixture("passive_flexion")).unwrap();
+        let bad = xml.replace(
+            "<ignore_tendon_compliance>true",
+            "<ignore_tendon_compliance>false",
+        );
+        let path =
+            std::env::temp_dir().join(format!("genu_jam_settings_{}.xml", std::process::id()));
+        std::fs::write(&path, bad).unwrap();
+        let e = read_settings(&path).unwrap_err().to_string();
+        std::fs::remove_file(&path).ok();
+        assert!(e.contains("ignore_tendon_compliance"), "{e}");
+    }
 }

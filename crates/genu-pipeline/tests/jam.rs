@@ -4,8 +4,9 @@
 //! The anterior laxity case runs in CI (about 11 s of FDK in release): the
 //! anterior tibial translation from 0 to 100 N against the reference's
 //! within the 0.5 mm, every compared frame converged. The passive
-//! flexion is an ignored test (`cargo test -p genu-pipeline --release
-//! --test jam -- --ignored --nocapture`); its figures are printed.
+//! flexion and isometric extension are ignored tests (`cargo test -p
+//! genu-pipeline --release --test jam -- --ignored --nocapture`, about
+//! 20 and 11 s); their figures are printed.
 
 use std::path::{Path, PathBuf};
 
