@@ -186,6 +186,13 @@ impl Table {
     }
 }
 
+/// The coordinate a reference column names (`<coordinate>_rad` or `_m`).
+fn coordinate_of(label: &str) -> Option<&str> {
+    label
+        .strip_suffix("_rad")
+        .or_else(|| label.strip_suffix("_m"))
+}
+
 /// One case of the reference: its settings, inputs folder and results.
 #[derive(Debug, Clone)]
 pub struct JamCase {
@@ -476,7 +483,7 @@ fn simulate(loaded: &LoadedModel, case: &JamCase, out: &Path, req: &JamRequest) 
         .iter()
         .enumerate()
         .filter_map(|(col, h)| {
-            let name = h.strip_suffix("_rad").or_else(|| h.strip_suffix("_m"))?;
+            let name = coordinate_of(h)?;
             let c = model.coordinate(name)?;
             let joint = &model.coordinates[c].joint;
             (name != flexion
@@ -780,7 +787,7 @@ impl Predicted {
             .header
             .iter()
             .filter_map(|h| {
-                let name = h.strip_suffix("_rad").or_else(|| h.strip_suffix("_m"))?;
+                let name = coordinate_of(h)?;
                 Some((h.clone(), model.coordinate(name)?))
             })
             .collect();
@@ -874,7 +881,7 @@ fn translations(
     let reference_ap = |k: usize| {
         let mut q = model.default_coordinates();
         for (i, h) in case.coordinates.header.iter().enumerate() {
-            let name = h.strip_suffix("_rad").or_else(|| h.strip_suffix("_m"));
+            let name = coordinate_of(h);
             if let Some(c) = name.and_then(|n| model.coordinate(n)) {
                 q[c] = case.coordinates.rows[k][i];
             }
