@@ -6,7 +6,7 @@ use std::sync::OnceLock;
 use std::time::Duration;
 
 use genu_fdk::trial::{solve_trial, TrialInput};
-use genu_fdk::{FdkOptions, FrameResult};
+use genu_fdk::{FdkOptions, FrameResult, MuscleInput};
 use genu_model::Model;
 use nalgebra::DMatrix;
 
@@ -532,11 +532,46 @@ fn prescribed_coordinates_recruit_no_muscle_and_tone_acts_on_every_one() {
         );
         assert!((a - 0.02).abs() < 1e-12, "{}: activation {a}", m.name);
     }
+    // Prescribed inputs replace the tone of their muscles only.
+    let mut o = FdkOptions {
+        recruited: Some(vec![]),
+        tone: 0.02,
+        strength: genu_muscle::StrengthModel::MaxIsometric,
+        ..FdkOptions::default()
+    };
+    o.newton.max_iterations = 0;
+    let mut fdk = common::fdk(&s.model, o);
+    fdk.set_muscle_inputs(vec![
+        (0, MuscleInput::Activation(0.5)),
+        (1, MuscleInput::Force(123.0)),
+    ])
+    .expect("inputs");
+    let given = fdk.solve_frame(&t.frame(k), z).expect("frame");
+    let fmax = |m: usize| s.model.muscles[m].max_isometric_force;
+    assert!((given.muscle_forces[0] - 0.5 * fmax(0)).abs() < 1e-9 * fmax(0));
+    assert_eq!((given.activations[0], given.muscle_forces[1]), (0.5, 123.0));
+    assert!(given.activations[1].is_nan());
+    assert_eq!(given.muscle_forces[2..], toned.muscle_forces[2..]);
+    let e = fdk
+        .set_muscle_inputs(vec![(0, MuscleInput::Activation(1.5))])
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains(&s.model.muscles[0].name), "{e}");
     let knee = at(Some(vec!["knee_flex_r".into()]), 0.0);
     assert!(
         knee.muscle_forces.iter().any(|&f| f > 1.0),
         "no muscle extends the knee"
     );
+    let mut recruiting = common::fdk(
+        &s.model,
+        FdkOptions {
+            recruited: Some(vec!["knee_flex_r".into()]),
+            ..FdkOptions::default()
+        },
+    );
+    assert!(recruiting
+        .set_muscle_inputs(vec![(0, MuscleInput::Force(1.0))])
+        .is_err());
     assert!(knee.pelvis.force.iter().all(|x| x.is_nan()));
     let unknown = FdkOptions {
         recruited: Some(vec!["no_such_coordinate".into()]),

@@ -115,3 +115,30 @@ pub fn read_csv(path: impl AsRef<Path>) -> Result<(Vec<String>, Vec<Vec<f64>>), 
     }
     Ok((header, rows))
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// What write_csv writes reads back (NaN as empty); a bad number names
+    /// its row and column.
+    #[test]
+    fn read_csv_reads_what_write_csv_writes_and_names_bad_fields() {
+        let dir = std::env::temp_dir().join(format!("genu_io_csv_{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let p = dir.join("t.csv");
+        let rows = vec![vec![0.0, 1.5], vec![0.01, f64::NAN]];
+        write_csv(&p, &["time", "x_N"], &rows).unwrap();
+        let (header, back) = read_csv(&p).unwrap();
+        assert_eq!(header, ["time", "x_N"]);
+        assert_eq!(back[0], rows[0]);
+        assert!(back[1][1].is_nan() && back[1][0] == 0.01);
+        std::fs::write(&p, "time, x_N\n   0.0,  1\n 0.01, one\n").unwrap();
+        let e = read_csv(&p).unwrap_err().to_string();
+        std::fs::remove_dir_all(&dir).ok();
+        assert!(
+            e.contains("row 2") && e.contains("x_N") && e.contains("one"),
+            "{e}"
+        );
+    }
+}
