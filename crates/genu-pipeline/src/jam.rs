@@ -298,7 +298,7 @@ pub struct RmsRow {
 }
 
 impl RmsRow {
-    /// Whether the RMS is within the bound.
+    /// Whether the RMS is within the bound (false without compared frames).
     pub fn within(&self) -> bool {
         self.rms <= self.bound
     }
@@ -501,7 +501,12 @@ fn simulate(loaded: &LoadedModel, case: &JamCase, out: &Path, req: &JamRequest) 
     let mut rms = Vec::new();
     let row = |quantity: String, unit, pred: &[f64], refv: &[f64], bound: f64| {
         let d: Vec<f64> = compared.iter().map(|&k| pred[k] - refv[k]).collect();
-        let n = d.len().max(1) as f64;
+        // No compared frame: NaN, never a zero that passes its bound.
+        let n = if d.is_empty() {
+            f64::NAN
+        } else {
+            d.len() as f64
+        };
         RmsRow {
             case: case.name.clone(),
             quantity,
