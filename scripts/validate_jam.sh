@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # OpenSim-JAM's ForsimTool cases (genu validate jam): the default run into
-# results/jam, the ignored test of the passive flexion, then the ablations
+# results/jam, the ignored tests (passive flexion, isometric extension),
+# then the ablations
 # that change one ingredient at a time (no muscle tone, no gravity, every
 # frame after the start compared), each into its own folder beside it.
 set -euo pipefail

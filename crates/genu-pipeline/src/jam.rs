@@ -115,27 +115,31 @@ pub struct ForsimSettings {
     pub actuator_input_file: Option<String>,
 }
 
-/// The text of `<name>...</name>` in `xml`, trimmed; None when absent or empty.
-fn tag(xml: &str, name: &str) -> Option<String> {
-    let start = xml.find(&format!("<{name}>"))? + name.len() + 2;
-    let end = start + xml[start..].find(&format!("</{name}>"))?;
-    Some(xml[start..end].trim().to_string()).filter(|s| !s.is_empty())
-}
-
 /// Reads a ForsimTool settings file; settings genu cannot honour (muscle
 /// activation dynamics or tendon compliance) are an error naming them.
 pub fn read_settings(path: &Path) -> Result<ForsimSettings> {
-    let xml = std::fs::read_to_string(path).map_err(crate::error::io("reading", path))?;
+    let text = std::fs::read_to_string(path).map_err(crate::error::io("reading", path))?;
     let bad = |what: String| PipelineError::Input(format!("{}: {what}", path.display()));
+    let root = genu_model::xml::parse(&text)
+        .map_err(|e| bad(format!("line {}: {}", e.line, e.message)))?;
+    let tool = root
+        .child("ForsimTool")
+        .ok_or_else(|| bad("no ForsimTool element".into()))?;
+    // A setting's text; None when absent or empty.
+    let tag = |name: &str| {
+        tool.child_text(name)
+            .filter(|t| !t.is_empty())
+            .map(str::to_string)
+    };
     for flag in ["ignore_activation_dynamics", "ignore_tendon_compliance"] {
-        if tag(&xml, flag).as_deref() != Some("true") {
+        if tag(flag).as_deref() != Some("true") {
             return Err(bad(format!(
                 "{flag} is not true: genu's constant activations have a rigid tendon and no activation dynamics"
             )));
         }
     }
-    let control = tag(&xml, "constant_muscle_control")
-        .ok_or_else(|| bad("no constant_muscle_control".into()))?;
+    let control =
+        tag("constant_muscle_control").ok_or_else(|| bad("no constant_muscle_control".into()))?;
     let control: f64 = control
         .parse()
         .ok()
@@ -147,10 +151,10 @@ pub fn read_settings(path: &Path) -> Result<ForsimSettings> {
         })?;
     Ok(ForsimSettings {
         constant_muscle_control: control,
-        prescribed_coordinates_file: tag(&xml, "prescribed_coordinates_file")
+        prescribed_coordinates_file: tag("prescribed_coordinates_file")
             .ok_or_else(|| bad("no prescribed_coordinates_file".into()))?,
-        external_loads_file: tag(&xml, "external_loads_file"),
-        actuator_input_file: tag(&xml, "actuator_input_file"),
+        external_loads_file: tag("external_loads_file"),
+        actuator_input_file: tag("actuator_input_file"),
     })
 }
 

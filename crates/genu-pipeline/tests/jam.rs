@@ -82,15 +82,18 @@ fn anterior_laxity_translation_is_within_half_a_millimetre_of_the_reference() {
     }
 }
 
-/// The passive flexion 0 -> 90 deg (the figures printed): every compared
-/// frame converges.
+/// The passive flexion 0 -> 90 deg and the isometric extension (the
+/// figures printed): every frame and every compared frame converges.
 #[test]
-#[ignore = "the passive flexion case: run by scripts/validate_jam.sh"]
-fn passive_flexion_converges_on_every_compared_frame() {
-    let r = run("passive_flexion");
-    assert_eq!(
-        r.compared_unconverged, 0,
-        "a compared frame did not converge"
-    );
-    assert!(r.compared > 0);
+#[ignore = "the passive flexion and isometric extension: run by scripts/validate_jam.sh"]
+fn passive_flexion_and_isometric_extension_converge_on_every_frame() {
+    for case in ["passive_flexion", "isometric_extension"] {
+        let r = run(case);
+        assert_eq!(
+            r.compared_unconverged, 0,
+            "{case}: a compared frame did not converge"
+        );
+        assert!(r.compared > 0, "{case}: no compared frame");
+        assert_eq!(r.converged, r.frames, "{case}: a frame did not converge");
+    }
 }
