@@ -46,6 +46,7 @@ fn bench(c: &mut Criterion) {
         qd: input.qd[..200].to_vec(),
         qdd: input.qdd[..200].to_vec(),
         loads: input.loads[..200].to_vec(),
+        muscle_inputs: Vec::new(),
     };
     let solved = solve_trial(&fdk, &head, None, |_| {});
     for k in 1..200 {

@@ -74,6 +74,7 @@
 //! (`_fdk_status.csv`).
 
 pub mod checks;
+mod inputs;
 pub mod output;
 pub mod trial;
 
@@ -88,6 +89,8 @@ pub use genu_passive::newton::StopReason;
 use genu_passive::newton::{self, NewtonPoint};
 use genu_passive::{KneeForces, KneeWorkspace, PassiveKnee, PatellaMode, SiteLoad, SolveOptions};
 use genu_recruitment::{FastSolver, Problem, Recruiter, Sensitivity, Solution, Status};
+pub use inputs::MuscleInput;
+use inputs::{fixed_activation, fixed_force};
 use nalgebra::{DMatrix, DVector, Point3, Vector3};
 
 /// Why FDK cannot be set up or a frame cannot be evaluated.
@@ -254,6 +257,9 @@ pub struct FrameData<'a> {
     pub qdd: &'a [f64],
     /// Measured external loads (ground reactions).
     pub loads: &'a [ExternalLoad],
+    /// Prescribed muscle inputs (model muscle index, input), instead of the
+    /// tone; only without recruitment (see [`MuscleInput`]). Usually empty.
+    pub muscle_inputs: &'a [(usize, MuscleInput)],
 }
 
 /// A solved (or flagged) frame.
@@ -337,6 +343,8 @@ struct Held {
     /// Moment arms at the MKO pose: those of the muscles that do not span
     /// the knee do not depend on z.
     moment_arms: DMatrix<f64>,
+    /// The frame's prescribed muscle inputs.
+    muscle_inputs: Vec<(usize, MuscleInput)>,
 }
 
 /// Whether an evaluation assembles the Jacobian.
@@ -571,6 +579,7 @@ impl Fdk {
                 )));
             }
         }
+        self.check_muscle_inputs(frame.muscle_inputs)?;
         forward_kinematics(model, frame.q, &mut ws.poses);
         ws.paths.evaluate(model, frame.q, &ws.poses, true);
         let state = muscle_state(model, &ws.paths, frame.qd, self.options.strength);
@@ -591,10 +600,12 @@ impl Fdk {
                     .passive
                     .iter()
                     .zip(&state.strength)
-                    .map(|(p, n)| p + self.options.tone * n),
+                    .enumerate()
+                    .map(|(m, (p, n))| fixed_force(frame.muscle_inputs, self.options.tone, m, *p, *n)),
             ),
             strength: DVector::from_vec(state.strength),
             moment_arms: state.moment_arms,
+            muscle_inputs: frame.muscle_inputs.to_vec(),
         })
     }
 
@@ -1097,7 +1108,8 @@ impl Fdk {
         let scale = p.overload.unwrap_or(1.0);
         let activations: Vec<f64> = (0..nm)
             .map(|i| {
-                sol.activations.get(i).copied().unwrap_or(f64::NAN) * scale + self.options.tone
+                let recruited = sol.activations.get(i).copied().unwrap_or(f64::NAN) * scale;
+                fixed_activation(&held.muscle_inputs, self.options.tone, i, recruited)
             })
             .collect();
         // Pelvis residuals: the free reactions as the generalised forces of

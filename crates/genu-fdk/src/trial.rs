@@ -23,6 +23,9 @@ pub struct TrialInput {
     pub qdd: Vec<Vec<f64>>,
     /// External loads per frame.
     pub loads: Vec<Vec<ExternalLoad>>,
+    /// Prescribed muscle inputs per frame ([`crate::FrameData::muscle_inputs`]);
+    /// empty when none is prescribed.
+    pub muscle_inputs: Vec<Vec<(usize, crate::MuscleInput)>>,
 }
 
 impl TrialInput {
@@ -38,6 +41,7 @@ impl TrialInput {
             qd: &self.qd[k],
             qdd: &self.qdd[k],
             loads: &self.loads[k],
+            muscle_inputs: self.muscle_inputs.get(k).map_or(&[], Vec::as_slice),
         }
     }
 }
@@ -89,6 +93,7 @@ pub fn trial_input(
                     name: p.name.clone(),
                     body,
                     plate,
+                    frame: genu_dynamics::LoadFrame::Ground,
                 });
             }
             bound
@@ -107,6 +112,7 @@ pub fn trial_input(
         qd: rows(&kin.qdot),
         qdd: rows(&kin.qddot),
         loads: loads_at(&bound, &fit.times),
+        muscle_inputs: Vec::new(),
     })
 }
 
@@ -229,6 +235,7 @@ fn settle(
                 qd: &rest,
                 qdd: &rest,
                 loads: frame.loads,
+                muscle_inputs: frame.muscle_inputs,
             },
             &z,
         ) {
@@ -262,6 +269,7 @@ fn continuation(
                         qd: &m.1,
                         qdd: &m.2,
                         loads: &m.3,
+                        muscle_inputs: input.frame(to).muscle_inputs,
                     },
                     &z,
                 )
@@ -287,7 +295,12 @@ fn between(input: &TrialInput, from: usize, to: usize, t: f64) -> Option<Motion>
             .collect::<Vec<f64>>()
     };
     let (la, lb) = (&input.loads[from], &input.loads[to]);
-    if la.len() != lb.len() || la.iter().zip(lb).any(|(a, b)| a.body != b.body) {
+    if la.len() != lb.len()
+        || la
+            .iter()
+            .zip(lb)
+            .any(|(a, b)| a.body != b.body || a.frame != b.frame)
+    {
         return None;
     }
     let loads = la
@@ -298,6 +311,7 @@ fn between(input: &TrialInput, from: usize, to: usize, t: f64) -> Option<Motion>
             force: a.force + (b.force - a.force) * t,
             point: a.point + (b.point - a.point) * t,
             torque: a.torque + (b.torque - a.torque) * t,
+            frame: a.frame,
         })
         .collect();
     Some((

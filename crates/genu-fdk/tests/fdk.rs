@@ -6,7 +6,7 @@ use std::sync::OnceLock;
 use std::time::Duration;
 
 use genu_fdk::trial::{solve_trial, TrialInput};
-use genu_fdk::{FdkOptions, FrameResult};
+use genu_fdk::{FdkOptions, FrameResult, MuscleInput};
 use genu_model::Model;
 use nalgebra::DMatrix;
 
@@ -266,6 +266,7 @@ fn a_knee_without_ligaments_and_contact_is_flagged_not_hung() {
         qd: t.qd[..3].to_vec(),
         qdd: t.qdd[..3].to_vec(),
         loads: t.loads[..3].to_vec(),
+        muscle_inputs: Vec::new(),
     };
     let all = solve_trial(&fdk, &short, None, |_| {});
     assert_eq!(all.len(), 3);
@@ -322,6 +323,7 @@ fn a_nan_coordinate_is_an_error_of_its_frame() {
         qd: t.qd[..3].to_vec(),
         qdd: t.qdd[..3].to_vec(),
         loads: t.loads[..3].to_vec(),
+        muscle_inputs: Vec::new(),
     };
     let c = s.model.coordinate("hip_flex_r").expect("hip_flex_r");
     bad.q[1][c] = f64::NAN;
@@ -351,6 +353,7 @@ fn output_files_hold_the_frame_results() {
         qd: t.qd[..n].to_vec(),
         qdd: t.qdd[..n].to_vec(),
         loads: t.loads[..n].to_vec(),
+        muscle_inputs: Vec::new(),
     };
     let results: Vec<Result<FrameResult, genu_fdk::FdkError>> =
         s.lunge_45[..n].iter().cloned().map(Ok).collect();
@@ -550,11 +553,57 @@ fn prescribed_coordinates_recruit_no_muscle_and_tone_acts_on_every_one() {
         );
         assert!((a - 0.02).abs() < 1e-12, "{}: activation {a}", m.name);
     }
+    // Prescribed inputs replace the tone of their muscles only.
+    let fdk = common::fdk(
+        &s.model,
+        FdkOptions {
+            recruited: Some(vec![]),
+            tone: 0.02,
+            strength: genu_muscle::StrengthModel::MaxIsometric,
+            ..FdkOptions::default()
+        },
+    );
+    let with = |inputs: &[(usize, MuscleInput)]| {
+        let frame = genu_fdk::FrameData {
+            muscle_inputs: inputs,
+            ..t.frame(k)
+        };
+        fdk.solve_frame_within(&mut fdk.workspace(), &frame, z, 0)
+    };
+    let given = with(&[
+        (0, MuscleInput::Activation(0.5)),
+        (1, MuscleInput::Force(123.0)),
+    ])
+    .expect("inputs");
+    let fmax = |m: usize| s.model.muscles[m].max_isometric_force;
+    assert!((given.muscle_forces[0] - 0.5 * fmax(0)).abs() < 1e-9 * fmax(0));
+    assert_eq!((given.activations[0], given.muscle_forces[1]), (0.5, 123.0));
+    assert!(given.activations[1].is_nan());
+    assert_eq!(given.muscle_forces[2..], toned.muscle_forces[2..]);
+    let e = with(&[(0, MuscleInput::Activation(1.5))])
+        .err()
+        .expect("activation 1.5")
+        .to_string();
+    assert!(e.contains(&s.model.muscles[0].name), "{e}");
     let knee = at(Some(vec!["knee_flex_r".into()]), 0.0);
     assert!(
         knee.muscle_forces.iter().any(|&f| f > 1.0),
         "no muscle extends the knee"
     );
+    let recruiting = common::fdk(
+        &s.model,
+        FdkOptions {
+            recruited: Some(vec!["knee_flex_r".into()]),
+            ..FdkOptions::default()
+        },
+    );
+    let forced = genu_fdk::FrameData {
+        muscle_inputs: &[(0, MuscleInput::Force(1.0))],
+        ..t.frame(k)
+    };
+    assert!(recruiting
+        .solve_frame_within(&mut recruiting.workspace(), &forced, z, 0)
+        .is_err());
     assert!(knee.pelvis.force.iter().all(|x| x.is_nan()));
     let unknown = FdkOptions {
         recruited: Some(vec!["no_such_coordinate".into()]),

@@ -165,6 +165,7 @@ fn simulate(
         qd: Vec::new(),
         qdd: Vec::new(),
         loads: Vec::new(),
+        muscle_inputs: Vec::new(),
     };
     for f in &c.frames {
         let q = genu_eval::dynamic_mri::driven_coordinates(model, f)

@@ -132,6 +132,7 @@ mod tests {
                 qd: vec![Vec::new(); n],
                 qdd: vec![Vec::new(); n],
                 loads: vec![Vec::new(); n],
+                muscle_inputs: Vec::new(),
             },
             results,
             flags,

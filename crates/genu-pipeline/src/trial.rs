@@ -157,6 +157,7 @@ pub fn fdk(req: &TrialRequest) -> Result<Outcome> {
                 qd: t.kin.qd,
                 qdd: t.kin.qdd,
                 loads: t.loads,
+                muscle_inputs: Vec::new(),
             },
             mko_seconds: 0.0,
         })

@@ -53,8 +53,11 @@ pub enum RecruitError {
     /// A solver option out of its range, by field name.
     #[error("option {field} = {value}: {message}")]
     Option {
+        /// The option's field name.
         field: &'static str,
+        /// Its value as given.
         value: String,
+        /// What the value must be.
         message: &'static str,
     },
 }
