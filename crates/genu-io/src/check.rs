@@ -35,8 +35,14 @@ pub(crate) fn unique_labels(path: &Path, location: &str, labels: &[String]) -> R
     Ok(())
 }
 
-/// Times finite and strictly increasing; with `rate`, their median step at
-/// that rate. `frame` turns a 0-based row into its name in the file.
+/// Times finite and strictly increasing; with `rate`, their mean step at
+/// that rate (within [`RATE_TOLERANCE`]) and every time within half a step
+/// of the uniform grid `t0 + i * mean step`. The mean, not the median: exporters round the time
+/// column (to whole milliseconds, say, so that 120 Hz steps alternate
+/// 0.008 s and 0.009 s), and the grid still catches files whose samples are
+/// irregular. The samples themselves are uniform, so derivatives taken at
+/// the declared rate are right; only the printed times are rounded.
+/// `frame` turns a 0-based row into its name in the file.
 pub(crate) fn times(
     path: &Path,
     times: &[f64],
@@ -61,26 +67,53 @@ pub(crate) fn times(
             ),
         ));
     }
-    if let (Some((field, rate)), Some(dt)) = (rate, median_step(times)) {
-        if ((1.0 / dt) - rate).abs() > RATE_TOLERANCE * rate {
-            return Err(IoError::format(
-                path,
-                field,
-                format!(
-                    "{rate} Hz, but the time column steps {dt:.6} s ({:.3} Hz)",
-                    1.0 / dt
-                ),
-            ));
-        }
+    let Some((field, rate)) = rate else {
+        return Ok(());
+    };
+    let Some(dt) = mean_step(times) else {
+        return Ok(());
+    };
+    if ((1.0 / dt) - rate).abs() > RATE_TOLERANCE * rate {
+        return Err(IoError::format(
+            path,
+            field,
+            format!(
+                "{rate} Hz, but the time column steps {dt:.6} s on average ({:.3} Hz)",
+                1.0 / dt
+            ),
+        ));
+    }
+    // Off the grid by more than half a step: samples dropped or repeated.
+    let off = |i: usize| times[i] - (times[0] + i as f64 * dt);
+    if let Some(i) = (0..times.len()).find(|&i| off(i).abs() > 0.5 * dt) {
+        return Err(IoError::format(
+            path,
+            frame(i),
+            format!(
+                "time {} s is {:.6} s off the uniform grid of the time column's mean step {dt:.6} s (more than half a step): are samples missing or repeated?",
+                times[i],
+                off(i)
+            ),
+        ));
     }
     Ok(())
 }
 
-/// The median time step (exported files sometimes end on an uneven one).
+/// The median time step, for files without a declared rate (exported
+/// ground reactions sometimes end on an uneven step).
 pub(crate) fn median_step(times: &[f64]) -> Option<f64> {
     let mut steps: Vec<f64> = times.windows(2).map(|w| w[1] - w[0]).collect();
     steps.sort_by(f64::total_cmp);
     steps.get(steps.len() / 2).copied()
+}
+
+/// The mean time step over the column (robust to a time column rounded to
+/// fewer digits than the step needs).
+pub(crate) fn mean_step(times: &[f64]) -> Option<f64> {
+    match times {
+        [first, .., last] => Some((last - first) / (times.len() - 1) as f64),
+        _ => None,
+    }
 }
 
 /// Marker magnitudes against the unit the file declares (`unit_field` names

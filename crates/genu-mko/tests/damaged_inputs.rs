@@ -246,6 +246,7 @@ const WHY: &[(Kind, &str, &str)] = &[
         "datarate_disagrees_with_time",
         "DataRate: 100 Hz, but the time column steps 0.005000 s",
     ),
+    (Kind::Trc, "time_off_the_grid", "off the uniform grid"),
     (
         Kind::Trc,
         "duplicated_marker_label",
@@ -453,6 +454,13 @@ fn trc_damages() -> Vec<Damage> {
             f.edit_lines(TRC, TRC_HEADER, |l| {
                 let t = l[50].split('\t').nth(1).unwrap().to_string();
                 l[51] = set_field(&l[51], 1, &t);
+            })
+        }),
+        d("time_off_the_grid", |f| {
+            // 0.6 of a 5 ms step late, still increasing: samples irregular.
+            f.edit_lines(TRC, TRC_HEADER, |l| {
+                let t: f64 = l[100].split('\t').nth(1).unwrap().parse().unwrap();
+                l[100] = set_field(&l[100], 1, &format!("{}", t + 0.003));
             })
         }),
         d("time_nan", set_cell(TRC, TRC_HEADER, 10, 1, "NaN")),
@@ -747,6 +755,40 @@ fn damaged_inputs_end_in_an_error_or_a_flag() {
     for f in [&walk, &lunge, &truth, &models, &meshes, &opensim] {
         std::fs::remove_dir_all(&f.dir).ok();
     }
+}
+
+/// Not damage: a 120 Hz time column rounded to whole milliseconds (steps
+/// alternate 0.008 s and 0.009 s, as in the DM treadmill trial) is read at
+/// its declared rate.
+#[test]
+fn time_column_rounded_to_milliseconds_is_accepted() {
+    let model = model();
+    let mut walk = Folder::copy(&root().join("trials/lenhart2015_walk"), "rounded");
+    let abs = root().join("models/lenhart2015");
+    walk.replace(
+        "trial.toml",
+        "\"../../models/lenhart2015\"",
+        &format!("{:?}", abs.display().to_string()),
+    );
+    walk.replace(TRC, "  200.0 \t  200.0 ", "  120.0 \t  120.0 ");
+    walk.edit_lines(TRC, TRC_HEADER, |l| {
+        let t0: f64 = l[0].split('\t').nth(1).unwrap().parse().unwrap();
+        for (i, line) in l.iter_mut().enumerate() {
+            *line = set_field(line, 1, &format!("{:.3}", t0 + i as f64 / 120.0));
+        }
+    });
+    let steps: std::collections::BTreeSet<String> = {
+        let m = genu_io::opensim::read_trc(walk.path(TRC)).unwrap();
+        assert_eq!(m.rate, 120.0);
+        m.times
+            .windows(2)
+            .map(|w| format!("{:.3}", w[1] - w[0]))
+            .collect()
+    };
+    assert_eq!(steps.into_iter().collect::<Vec<_>>(), ["0.008", "0.009"]);
+    let loaded = load_trial_folder(&model, &walk);
+    std::fs::remove_dir_all(&walk.dir).ok();
+    assert!(loaded.is_ok(), "{loaded:?}");
 }
 
 fn walk_toml_damages() -> Vec<Damage> {

@@ -21,15 +21,12 @@ fn dm_trial_folder_loads_with_never_recorded_markers_missing() {
     assert!(cfg.standing.is_none() && !cfg.calibration.enabled);
     let set = cfg.marker_set(&model, &dir).unwrap();
     for entry in &cfg.dynamic {
-        // The treadmill trial's TRC header says 120 Hz while its time column
-        // steps at 125 Hz: the reader refuses the contradiction, naming it,
-        // until the source's rate is settled.
-        if entry.name == "ngait_tmf_slow1" {
-            let e = load_trial(&cfg, &dir, entry, &set).unwrap_err().to_string();
-            assert!(e.contains("DataRate") && e.contains("125.000 Hz"), "{e}");
-            continue;
-        }
         let data = load_trial(&cfg, &dir, entry, &set).unwrap();
+        // The treadmill trial's time column is rounded to whole milliseconds
+        // (steps of 0.008 s and 0.009 s) on a 120 Hz grid: read at 120 Hz.
+        if entry.name == "ngait_tmf_slow1" {
+            assert_eq!(data.markers.rate, 120.0);
+        }
         assert!(data.markers.n_frames() > 300, "{}", entry.name);
         // Both feet are on plates or belts: one force per foot at least.
         assert!(data.plates.len() >= 2, "{}", entry.name);
