@@ -139,11 +139,11 @@ pub fn fluoroscopy(a: &FluoroArgs) -> Result<()> {
     std::fs::write(a.out.join("rms.csv"), fl::rms_csv(&c.rows))?;
     std::fs::write(
         a.out.join("cycles.csv"),
-        fl::cycles_csv(&measured, &c.simulated),
+        fl::cycles_csv(&measured, &c.simulated, &c.per_cycle),
     )?;
     println!(
         "{}: {} heel strikes at {} N, {} cycles compared, {} left out (gaps), {} of {} frames converged",
-        a.trial, strikes.len(), a.threshold, c.rows.len().saturating_sub(1), c.skipped.len(), times.len(), qs.len()
+        a.trial, strikes.len(), a.threshold, c.per_cycle.len(), c.skipped.len(), times.len(), qs.len()
     );
     print!("{}", fl::rms_csv(&c.rows));
     println!("wrote {}", a.out.display());

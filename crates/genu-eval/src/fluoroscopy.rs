@@ -227,24 +227,46 @@ pub fn rms_csv(rows: &[RmsRow]) -> String {
     s
 }
 
-/// Cycles as CSV for plots: `percent` then per coordinate the measured and
-/// the simulated mean (mm, deg).
-pub fn cycles_csv(measured: &[ImplantPose], simulated: &[ImplantPose]) -> String {
+/// Cycles as CSV for plots: `percent`, then per coordinate the measured,
+/// the simulated mean and each simulated cycle (`cycle<k>_<c>_<unit>`,
+/// numbered from 1 as in the RMS table; mm, deg).
+pub fn cycles_csv(
+    measured: &[ImplantPose],
+    simulated: &[ImplantPose],
+    per_cycle: &[Vec<ImplantPose>],
+) -> String {
     let mut s = String::from("percent");
     for (n, translation) in COORDINATES {
         let u = if translation { "mm" } else { "deg" };
         s.push_str(&format!(",measured_{n}_{u},simulated_{n}_{u}"));
+        for k in 1..=per_cycle.len() {
+            s.push_str(&format!(",cycle{k}_{n}_{u}"));
+        }
     }
     s.push('\n');
     for (k, (m, p)) in measured.iter().zip(simulated).enumerate() {
         s.push_str(&k.to_string());
         let (m, p) = (to_table_units(*m), to_table_units(*p));
+        let cycles: Vec<[f64; 6]> = per_cycle.iter().map(|c| to_table_units(c[k])).collect();
         for c in 0..6 {
             s.push_str(&format!(",{:.4},{:.4}", m[c], p[c]));
+            for cy in &cycles {
+                s.push_str(&format!(",{:.4}", cy[c]));
+            }
         }
         s.push('\n');
     }
     s
+}
+
+/// `poses` with their mean over the cycle subtracted, per coordinate.
+pub fn without_mean(poses: &[ImplantPose]) -> Vec<ImplantPose> {
+    let n = poses.len().max(1) as f64;
+    let mean: [f64; 6] = std::array::from_fn(|c| poses.iter().map(|p| p[c]).sum::<f64>() / n);
+    poses
+        .iter()
+        .map(|p| std::array::from_fn(|c| p[c] - mean[c]))
+        .collect()
 }
 
 /// The vertical ground reaction (N) under the bodies below `body` in the
@@ -313,10 +335,15 @@ pub fn read_converged(path: &Path) -> Result<Vec<bool>, FluoroError> {
 /// A simulation compared with the measured mean cycle.
 #[derive(Debug, Clone)]
 pub struct Comparison {
-    /// The mean cycle's row first, then one per cycle compared.
+    /// The mean cycle's row first ("mean"), then the same without either
+    /// cycle's mean over the cycle ("mean_offset_free": the shape of the
+    /// curves, apart from a constant offset such as a frame placed
+    /// differently), then one per cycle compared.
     pub rows: Vec<RmsRow>,
     /// The simulated mean cycle.
     pub simulated: Vec<ImplantPose>,
+    /// Each cycle compared, normalised, in the order of the rows.
+    pub per_cycle: Vec<Vec<ImplantPose>>,
     /// Cycles left out (start, end) because their frames do not cover them.
     pub skipped: Vec<(f64, f64)>,
 }
@@ -350,6 +377,12 @@ pub fn compare(
             end_s: f64::NAN,
             rms: to_table_units(rms(&simulated, measured)),
         });
+        rows.push(RmsRow {
+            cycle: "mean_offset_free".into(),
+            start_s: f64::NAN,
+            end_s: f64::NAN,
+            rms: to_table_units(rms(&without_mean(&simulated), &without_mean(measured))),
+        });
     }
     for (k, ((t0, t1), p)) in per.iter().enumerate() {
         rows.push(RmsRow {
@@ -362,6 +395,7 @@ pub fn compare(
     Comparison {
         rows,
         simulated,
+        per_cycle: all,
         skipped,
     }
 }

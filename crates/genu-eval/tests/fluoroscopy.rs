@@ -87,11 +87,28 @@ fn rms_of_a_known_offset_and_a_resampled_cycle() {
         })
         .collect();
     let c = fl::compare(&times, &sim, &[0.0, 1.0], &measured, 0.01);
-    assert_eq!(c.rows.len(), 2);
+    assert_eq!(c.rows.len(), 3);
     let r = c.rows[0].rms;
     for (k, want) in [0.0, 2.0, 0.0, 0.0, 0.0, 3.0].iter().enumerate() {
         assert!((r[k] - want).abs() < 1e-9, "{k}: {}", r[k]);
     }
+    // Without each curve's mean the constant offsets vanish.
+    assert_eq!(c.rows[1].cycle, "mean_offset_free");
+    assert!(
+        c.rows[1].rms.iter().all(|v| v.abs() < 1e-9),
+        "{:?}",
+        c.rows[1].rms
+    );
+    assert_eq!(c.rows[2].cycle, "1");
+    // The cycles file holds the measured, the mean and the one cycle.
+    let csv = fl::cycles_csv(&measured, &c.simulated, &c.per_cycle);
+    let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
+    assert_eq!(header.len(), 1 + 6 * 3);
+    assert_eq!(
+        &header[1..4],
+        ["measured_AP_mm", "simulated_AP_mm", "cycle1_AP_mm"]
+    );
+    assert_eq!(csv.lines().count(), 1 + fl::CYCLE_POINTS);
     // A cycle whose frames have a gap is left out.
     let (t2, s2): (Vec<f64>, Vec<fl::ImplantPose>) = times
         .iter()

@@ -1219,7 +1219,7 @@ pub fn fluoroscopy_section(inputs: &Inputs, p: &mut Problems) -> String {
         ));
         return h;
     }
-    h.push_str("<p>The pose of the femoral component frame relative to the tibial component frame over the right gait cycles of the treadmill walking trial (heel strikes at a vertical-force threshold), converged FDK frames only: translations along the tibial component's axes and body-fixed x-y-z rotations. RMS differences to the measured mean cycle, for the simulated mean cycle and for each cycle.</p>");
+    h.push_str("<p>The pose of the femoral component frame relative to the tibial component frame over the right gait cycles of the treadmill walking trial (heel strikes at a vertical-force threshold), converged FDK frames only: translations along the tibial component's axes and body-fixed x-y-z rotations. RMS differences to the measured mean cycle, for the simulated mean cycle (also offset-free: each curve without its mean over the cycle) and for each cycle.</p>");
     let rms = dir.join("rms.csv");
     match read_text_csv(&rms) {
         Ok((header, rows)) => {
@@ -1248,7 +1248,10 @@ pub fn fluoroscopy_section(inputs: &Inputs, p: &mut Problems) -> String {
         }
     };
     h.push_str(&legend(&[
-        ("simulated mean".into(), MODEL_COLOR.into()),
+        (
+            "simulated mean (thin: each cycle)".into(),
+            MODEL_COLOR.into(),
+        ),
         ("measured".into(), REFERENCE_COLOR.into()),
     ]));
     let percent = tab.column("percent").unwrap_or_default();
@@ -1266,15 +1269,27 @@ pub fn fluoroscopy_section(inputs: &Inputs, p: &mut Problems) -> String {
             continue;
         };
         let (name, unit) = m.rsplit_once('_').unwrap_or((m, ""));
+        // Each simulated cycle (cycle<k>_<m>) thin behind the mean.
+        let mut series: Vec<Series> = tab
+            .header
+            .iter()
+            .filter(|c| {
+                c.strip_prefix("cycle")
+                    .and_then(|r| r.split_once('_'))
+                    .is_some_and(|(k, rest)| rest == m && k.parse::<usize>().is_ok())
+            })
+            .filter_map(|c| tab.column(c))
+            .map(|y| Series::line("", MODEL_COLOR, xy(y)).with_style(LineStyle::Thin))
+            .collect();
+        series
+            .push(Series::line("simulated mean", MODEL_COLOR, xy(sim)).with_style(LineStyle::Bold));
+        series.push(Series::line("measured", REFERENCE_COLOR, xy(meas)));
         h.push_str(&svg::render(&Plot::new(
             format!("fluoroscopy_{m}"),
             format!("femoral relative to tibial component: {name}"),
             "gait cycle (%)",
             format!("{name} ({unit})"),
-            vec![
-                Series::line("simulated mean", MODEL_COLOR, xy(sim)),
-                Series::line("measured", REFERENCE_COLOR, xy(meas)),
-            ],
+            series,
         )));
     }
     h.push_str("</div>");

@@ -1122,3 +1122,61 @@ fn one_changed_value_at_45_deg_changes_both_tables_and_nothing_else() {
     }
     std::fs::remove_dir_all(&root).unwrap();
 }
+
+#[test]
+fn the_fluoroscopy_section_shows_its_table_and_each_cycle_behind_the_mean() {
+    use genu_eval::fluoroscopy as fl;
+    let root = synthetic_results("fluoro", false);
+    let dir = root.join("fluoroscopy");
+    std::fs::create_dir_all(&dir).unwrap();
+    let cycle = |shift: f64| -> Vec<fl::ImplantPose> {
+        (0..fl::CYCLE_POINTS)
+            .map(|k| {
+                let s = (k as f64 / 100.0 * std::f64::consts::TAU).sin();
+                [0.004 * s + shift, 0.043, 0.0, 0.0, 0.1 * s, -0.5 + 0.4 * s]
+            })
+            .collect()
+    };
+    let cycles = vec![cycle(0.001), cycle(-0.001)];
+    let c = fl::compare(
+        &(0..=200).map(|k| k as f64 / 100.0).collect::<Vec<_>>(),
+        &[cycles[0].clone(), cycles[1][1..].to_vec()].concat(),
+        &[0.0, 1.0, 2.0],
+        &cycle(0.0),
+        0.05,
+    );
+    assert_eq!(c.per_cycle.len(), 2);
+    std::fs::write(dir.join("rms.csv"), fl::rms_csv(&c.rows)).unwrap();
+    std::fs::write(
+        dir.join("cycles.csv"),
+        fl::cycles_csv(&cycle(0.0), &c.simulated, &c.per_cycle),
+    )
+    .unwrap();
+    let html = std::fs::read_to_string(write_report(&root, None).unwrap()).unwrap();
+    let s = section(&html, "fluoroscopy");
+    assert!(!s.contains("Not yet computed"), "{s}");
+    for row in [
+        "<td>mean</td>",
+        "<td>mean_offset_free</td>",
+        "<td>1</td>",
+        "<td>2</td>",
+    ] {
+        assert!(s.contains(row), "{row}");
+    }
+    // One plot per coordinate; each with its two cycles thin behind the mean.
+    for (name, translation) in fl::COORDINATES {
+        let id = format!(
+            "fluoroscopy_{name}_{}",
+            if translation { "mm" } else { "deg" }
+        );
+        let svg = svg_of(s, &id).unwrap_or_else(|| panic!("no plot {id}"));
+        assert_eq!(paths(svg, "data thin").len(), 2, "{id}");
+        assert!(
+            paths(svg, "data mean")
+                .iter()
+                .all(|n| *n == fl::CYCLE_POINTS),
+            "{id}"
+        );
+    }
+    std::fs::remove_dir_all(&root).unwrap();
+}
