@@ -65,7 +65,8 @@ impl TrialFit {
 /// Solves every frame of `frames` (problem marker order, model ground), each
 /// warm-started from the two before (linear extrapolation, which saves a few
 /// iterations at motion-capture rates; from the one before when that was
-/// flagged); the first from the model's default pose.
+/// flagged, and for the second frame, whose one predecessor is all there
+/// is); the first from the model's default pose.
 pub fn solve_frames(
     model: &Model,
     problem: &Problem,
@@ -95,8 +96,18 @@ pub fn solve_frames(
             }
             problem.clamp(&mut x);
         }
-        let fit = problem.solve_frame(model, meas, &mut x, &mut ws, settings, iters);
-        x_prev = if fit.flag.is_none() {
+        let fit = if f == 0 {
+            let (start, fit) = solve_first_frame(model, problem, meas, &mut ws, settings, iters);
+            x = start;
+            fit
+        } else {
+            problem.solve_frame(model, meas, &mut x, &mut ws, settings, iters)
+        };
+        // The first frame's start is the default pose, no solution: an
+        // extrapolation through it sent a subject facing 180 deg from the
+        // model's default (the DM treadmill trials) onto the equivalent
+        // Euler branch of the pelvis, then 180 deg further every frame.
+        x_prev = if fit.flag.is_none() && f > 0 {
             Some(x_now)
         } else {
             None
@@ -115,6 +126,67 @@ pub fn solve_frames(
         marker_names: problem.markers.iter().map(|m| m.name.clone()).collect(),
         solve_seconds,
     }
+}
+
+/// The free, unclamped rotations of joints on ground (indices into the
+/// free vector): the directions a subject may face in the lab.
+fn ground_rotations(model: &Model, problem: &Problem) -> Vec<usize> {
+    problem
+        .free
+        .iter()
+        .enumerate()
+        .filter(|(_, &c)| {
+            let coord = &model.coordinates[c];
+            coord.motion == MotionType::Rotational
+                && !coord.clamped
+                && model
+                    .joints
+                    .iter()
+                    .any(|j| j.name == coord.joint && j.parent_frame.body_id == 0)
+        })
+        .map(|(i, _)| i)
+        .collect()
+}
+
+/// Solves a trial's first frame from the model's default pose and from the
+/// same with each of `turns` (see [`ground_rotations`]) turned by a quarter,
+/// half and three quarters of a turn, keeping the least RMS (the default
+/// pose on ties), its angles then wrapped into (-180, 180] deg (the same
+/// pose). A subject may face any way in the lab: from the default pose
+/// alone, the DM crouch trial (facing about 180 deg from it) ended in a
+/// local minimum 83 mm RMS from the markers, against 19 mm so.
+fn solve_first_frame(
+    model: &Model,
+    problem: &Problem,
+    meas: &[Option<crate::Vec3>],
+    ws: &mut Workspace,
+    settings: &SolverSettings,
+    iters: usize,
+) -> (Vec<f64>, FrameFit) {
+    use std::f64::consts::{FRAC_PI_2, PI, TAU};
+    let turns = ground_rotations(model, problem);
+    let x0 = problem.initial_x();
+    let starts = std::iter::once(x0.clone()).chain(turns.iter().flat_map(|&i| {
+        let x0 = x0.clone();
+        (1..4).map(move |k| {
+            let mut x = x0.clone();
+            x[i] += k as f64 * FRAC_PI_2;
+            x
+        })
+    }));
+    let mut best: Option<(Vec<f64>, FrameFit)> = None;
+    for mut x in starts {
+        problem.clamp(&mut x);
+        let fit = problem.solve_frame(model, meas, &mut x, ws, settings, iters);
+        if best.as_ref().is_none_or(|(_, b)| fit.rms < b.rms) {
+            best = Some((x, fit));
+        }
+    }
+    let (mut x, fit) = best.expect("the default pose is a start");
+    for &i in &turns {
+        x[i] -= TAU * ((x[i] - PI) / TAU).ceil();
+    }
+    (x, fit)
 }
 
 /// [`solve_frames`] for marker data whose names are those of the problem's markers.

@@ -56,3 +56,34 @@ fn dm_trial_folder_loads_with_never_recorded_markers_missing() {
         );
     }
 }
+
+/// The treadmill trials face about 180 deg from the model's default pose:
+/// MKO reaches them from a turned start and keeps the pelvis continuous
+/// (no Euler-branch jump from frame to frame, which once made the crouch
+/// trial's pelvis angles run 180 deg further every frame).
+#[test]
+fn dm_trials_fit_with_a_continuous_pelvis() {
+    let dir = project("trials/grand_challenge_dm");
+    let cfg = TrialConfig::read(&dir).unwrap();
+    let model = genu_model::format::load(&dir.join(cfg.model.as_deref().unwrap())).unwrap();
+    let p = genu_mko::process_folder(&model, &dir, &cfg).unwrap();
+    for (data, fit, _) in &p.trials {
+        let rms: Vec<f64> = fit.frames.iter().map(|f| f.rms).collect();
+        let mean = rms.iter().sum::<f64>() / rms.len() as f64;
+        // Without a standing calibration about 14-20 mm; the wrong basin was 83 mm.
+        assert!(mean < 0.025, "{}: marker RMS {mean}", data.name);
+        for name in ["pelvis_tilt", "pelvis_list", "pelvis_rot"] {
+            let c = model.coordinate(name).unwrap();
+            let jump = fit
+                .q
+                .windows(2)
+                .map(|w| (w[1][c] - w[0][c]).abs())
+                .fold(0.0, f64::max);
+            assert!(jump < 5f64.to_radians(), "{} {name}: {jump} rad", data.name);
+            assert!(fit
+                .q
+                .iter()
+                .all(|q| q[c].abs() <= 1.5 * std::f64::consts::PI));
+        }
+    }
+}
