@@ -1137,7 +1137,7 @@ fn the_fluoroscopy_section_shows_its_table_and_each_cycle_behind_the_mean() {
             })
             .collect()
     };
-    let cycles = vec![cycle(0.001), cycle(-0.001)];
+    let cycles = [cycle(0.001), cycle(-0.001)];
     let c = fl::compare(
         &(0..=200).map(|k| k as f64 / 100.0).collect::<Vec<_>>(),
         &[cycles[0].clone(), cycles[1][1..].to_vec()].concat(),
