@@ -153,3 +153,68 @@ fn relative_pose_recovers_body_fixed_xyz() {
         assert!((p[k] - w[k]).abs() < 1e-12, "{k}: {} vs {}", p[k], w[k]);
     }
 }
+
+/// The committed validation table (validation/fluoroscopy, written by
+/// `genu validate fluoroscopy`): every RMS row recomputed from the cycles
+/// file beside it, the mean cycle the mean of the cycles.
+#[test]
+fn committed_table_agrees_with_its_cycles() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("validation/fluoroscopy");
+    let read = |f: &str| -> (Vec<String>, Vec<Vec<String>>) {
+        let text = std::fs::read_to_string(dir.join(f)).unwrap();
+        let mut lines = text
+            .lines()
+            .map(|l| l.split(',').map(str::to_string).collect());
+        (lines.next().unwrap(), lines.collect())
+    };
+    let (rh, rows) = read("rms.csv");
+    let (ch, cycles) = read("cycles.csv");
+    assert_eq!(cycles.len(), fl::CYCLE_POINTS);
+    let column = |name: &str| -> Vec<f64> {
+        let i = ch
+            .iter()
+            .position(|h| h == name)
+            .unwrap_or_else(|| panic!("no {name}"));
+        cycles.iter().map(|r| r[i].parse().unwrap()).collect()
+    };
+    let rms = |a: &[f64], b: &[f64]| {
+        (a.iter().zip(b).map(|(x, y)| (x - y).powi(2)).sum::<f64>() / a.len() as f64).sqrt()
+    };
+    let centred = |a: Vec<f64>| {
+        let m = a.iter().sum::<f64>() / a.len() as f64;
+        a.into_iter().map(|x| x - m).collect::<Vec<_>>()
+    };
+    let n_cycles = rows.len() - 2;
+    assert!(n_cycles >= 1);
+    for (c, (name, translation)) in fl::COORDINATES.iter().enumerate() {
+        let col = format!("{name}_{}", if *translation { "mm" } else { "deg" });
+        assert_eq!(rh[3 + c], col);
+        let measured = column(&format!("measured_{col}"));
+        let mean = column(&format!("simulated_{col}"));
+        let per: Vec<Vec<f64>> = (1..=n_cycles)
+            .map(|k| column(&format!("cycle{k}_{col}")))
+            .collect();
+        for (p, m) in mean.iter().enumerate() {
+            let avg = per.iter().map(|cy| cy[p]).sum::<f64>() / n_cycles as f64;
+            assert!((avg - m).abs() < 1e-3, "{col} at {p} %: {avg} vs {m}");
+        }
+        let want = [
+            ("mean".to_string(), rms(&mean, &measured)),
+            (
+                "mean_offset_free".to_string(),
+                rms(&centred(mean.clone()), &centred(measured.clone())),
+            ),
+        ]
+        .into_iter()
+        .chain(
+            per.iter()
+                .enumerate()
+                .map(|(k, cy)| ((k + 1).to_string(), rms(cy, &measured))),
+        );
+        for (row, (cycle, value)) in rows.iter().zip(want) {
+            assert_eq!(row[0], cycle);
+            let v: f64 = row[3 + c].parse().unwrap();
+            assert!((v - value).abs() < 2e-3, "{cycle} {col}: {v} vs {value}");
+        }
+    }
+}
