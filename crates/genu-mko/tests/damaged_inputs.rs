@@ -680,16 +680,7 @@ fn damaged_inputs_end_in_an_error_or_a_flag() {
     let mut suite = Suite {
         results: Vec::new(),
     };
-    let mut walk = Folder::copy(&root().join("trials/lenhart2015_walk"), "walk");
-    // The scratch folder is one level deeper than the trial: the model path
-    // of trial.toml is made absolute.
-    let abs = root().join("models/lenhart2015");
-    walk.replace(
-        "trial.toml",
-        "\"../../models/lenhart2015\"",
-        &format!("{:?}", abs.display().to_string()),
-    );
-    walk.touched.clear();
+    let mut walk = walk_folder("walk");
     let load_walk = |f: &Folder| load_trial_folder(&model, f);
     suite.run(Kind::Trc, &mut walk, &load_walk, trc_damages());
     suite.run(Kind::MotGrf, &mut walk, &load_walk, grf_damages());
@@ -757,19 +748,27 @@ fn damaged_inputs_end_in_an_error_or_a_flag() {
     }
 }
 
-/// Not damage: a 120 Hz time column rounded to whole milliseconds (steps
-/// alternate 0.008 s and 0.009 s, as in the DM treadmill trial) is read at
-/// its declared rate.
-#[test]
-fn time_column_rounded_to_milliseconds_is_accepted() {
-    let model = model();
-    let mut walk = Folder::copy(&root().join("trials/lenhart2015_walk"), "rounded");
+/// A scratch copy of the walking trial folder. It is one level deeper than
+/// the trial: the model path of trial.toml is made absolute.
+fn walk_folder(name: &str) -> Folder {
+    let mut walk = Folder::copy(&root().join("trials/lenhart2015_walk"), name);
     let abs = root().join("models/lenhart2015");
     walk.replace(
         "trial.toml",
         "\"../../models/lenhart2015\"",
         &format!("{:?}", abs.display().to_string()),
     );
+    walk.touched.clear();
+    walk
+}
+
+/// Not damage: a 120 Hz time column rounded to whole milliseconds (steps
+/// alternate 0.008 s and 0.009 s, as in the DM treadmill trial) is read at
+/// its declared rate.
+#[test]
+fn time_column_rounded_to_milliseconds_is_accepted() {
+    let model = model();
+    let mut walk = walk_folder("rounded");
     walk.replace(TRC, "  200.0 \t  200.0 ", "  120.0 \t  120.0 ");
     walk.edit_lines(TRC, TRC_HEADER, |l| {
         let t0: f64 = l[0].split('\t').nth(1).unwrap().parse().unwrap();
