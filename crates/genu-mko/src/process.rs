@@ -148,10 +148,15 @@ fn ground_rotations(model: &Model, problem: &Problem) -> Vec<usize> {
         .collect()
 }
 
+/// RMS (m) a turned start of the first frame must gain over the default
+/// pose's to be kept.
+const TURNED_START_GAIN_M: f64 = 1e-3;
+
 /// Solves a trial's first frame from the model's default pose and from the
 /// same with each of `turns` (see [`ground_rotations`]) turned by a quarter,
-/// half and three quarters of a turn, keeping the least RMS (the default
-/// pose on ties), its angles then wrapped into (-180, 180] deg (the same
+/// half and three quarters of a turn, keeping the least RMS (a turned start
+/// only when it gains [`TURNED_START_GAIN_M`]: an Euler-equivalent pose of
+/// the same RMS is no gain), its angles then wrapped into (-180, 180] deg (the same
 /// pose). A subject may face any way in the lab: from the default pose
 /// alone, the DM crouch trial (facing about 180 deg from it) ended in a
 /// local minimum 83 mm RMS from the markers, against 19 mm so.
@@ -178,7 +183,10 @@ fn solve_first_frame(
     for mut x in starts {
         problem.clamp(&mut x);
         let fit = problem.solve_frame(model, meas, &mut x, ws, settings, iters);
-        if best.as_ref().is_none_or(|(_, b)| fit.rms < b.rms) {
+        if best
+            .as_ref()
+            .is_none_or(|(_, b)| fit.rms < b.rms - TURNED_START_GAIN_M)
+        {
             best = Some((x, fit));
         }
     }
