@@ -20,8 +20,6 @@
 //! tool; with genu-io's Butterworth ([`Smoothing::Butterworth`]) the right
 //! leg is within 0.71 N m RMS and the left hip 1.46 N m (the filters differ).
 
-#![warn(missing_docs)]
-
 pub mod inverse;
 pub mod motion;
 pub mod trial;

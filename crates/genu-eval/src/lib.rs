@@ -1,8 +1,6 @@
 //! Evaluation: the knee's clinical measures (computed below the solvers,
 //! in genu_kinematics::measures) compared with imaging references.
 
-#![warn(missing_docs)]
-
 pub mod dynamic_mri;
 pub mod evaluation;
 pub mod fluoroscopy;

@@ -20,7 +20,10 @@ impl Fdk {
     /// input): only without recruitment (`FdkOptions::recruited =
     /// Some(vec![])`), since a prescribed muscle is no recruitment variable;
     /// indices in the model, activations in [0, 1], forces finite.
-    pub(crate) fn check_muscle_inputs(&self, inputs: &[(usize, MuscleInput)]) -> Result<(), FdkError> {
+    pub(crate) fn check_muscle_inputs(
+        &self,
+        inputs: &[(usize, MuscleInput)],
+    ) -> Result<(), FdkError> {
         let nm = self.knee.model.muscles.len();
         if !inputs.is_empty() && !self.rows.is_empty() {
             return Err(FdkError::Model(

@@ -1,4 +1,3 @@
-#![warn(missing_docs)]
 //! Force-dependent kinematics of the knee (docs/method.md section 8).
 //!
 //! Per frame, knee flexion and every driven coordinate (pelvis, hips,
@@ -601,7 +600,9 @@ impl Fdk {
                     .iter()
                     .zip(&state.strength)
                     .enumerate()
-                    .map(|(m, (p, n))| fixed_force(frame.muscle_inputs, self.options.tone, m, *p, *n)),
+                    .map(|(m, (p, n))| {
+                        fixed_force(frame.muscle_inputs, self.options.tone, m, *p, *n)
+                    }),
             ),
             strength: DVector::from_vec(state.strength),
             moment_arms: state.moment_arms,

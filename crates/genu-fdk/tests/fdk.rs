@@ -581,8 +581,7 @@ fn prescribed_coordinates_recruit_no_muscle_and_tone_acts_on_every_one() {
     assert!(given.activations[1].is_nan());
     assert_eq!(given.muscle_forces[2..], toned.muscle_forces[2..]);
     let e = with(&[(0, MuscleInput::Activation(1.5))])
-        .err()
-        .expect("activation 1.5")
+        .unwrap_err()
         .to_string();
     assert!(e.contains(&s.model.muscles[0].name), "{e}");
     let knee = at(Some(vec!["knee_flex_r".into()]), 0.0);

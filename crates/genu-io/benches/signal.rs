@@ -1,3 +1,5 @@
+//! Speed of the zero-lag 4th-order Butterworth low-pass on 10 s of a 2000 Hz analog channel.
+
 use criterion::{criterion_group, criterion_main, Criterion};
 use genu_io::signal::lowpass;
 

@@ -22,8 +22,6 @@
 //! # let _ = grf; Ok(()) }
 //! ```
 
-#![warn(missing_docs)]
-
 pub mod c3d;
 pub mod check;
 pub mod csv;

@@ -2,8 +2,6 @@
 //! marker positions, analytic Jacobians of points and frames, and muscle and
 //! ligament paths (with wrapping) with their lengths and moment arms.
 
-#![warn(missing_docs)]
-
 pub mod anatomy;
 pub mod knee;
 pub mod measures;

@@ -17,7 +17,6 @@
 //!
 //! SI units inside (m, N, rad); the tables at the edges are in mm and deg.
 
-#![warn(missing_docs)]
 // `!(x > 0.0)` is used on purpose: it also rejects NaN.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 

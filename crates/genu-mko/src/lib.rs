@@ -93,8 +93,6 @@
 //! differences), `<name>_mko_flagged.txt` when frames were flagged, and
 //! `calibrated_markers.toml`.
 
-#![warn(missing_docs)]
-
 pub mod calibrate;
 mod error;
 pub mod lab;

@@ -6,8 +6,6 @@
 //! Files: OpenSim `.osim` import ([`osim`]) and the project's own TOML
 //! format ([`format`]), a folder with `model.toml` and binary STL meshes.
 
-#![warn(missing_docs)]
-
 pub mod format;
 pub mod function;
 pub mod mesh;

@@ -7,8 +7,6 @@
 //! Moment arms are an input (model coordinates x muscles, OpenSim's sign
 //! -dl/dq), so any path model can supply them.
 
-#![warn(missing_docs)]
-
 pub mod assembly;
 pub mod layout;
 pub mod paths;

@@ -1,4 +1,3 @@
-#![warn(missing_docs)]
 //! The passive knee (docs/method.md sections 5, 6 and 10, last item): the
 //! knee-only quasi-static equilibrium under ligaments, cartilage contact and
 //! an external load on the tibia, the passive-flexion sweep of the cadaver

@@ -21,8 +21,6 @@
 //!   reports;
 //! - [`log`]: `--quiet` and `--verbose`.
 
-#![warn(missing_docs)]
-
 pub mod dynamic_mri;
 mod error;
 pub mod jam;

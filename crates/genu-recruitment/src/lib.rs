@@ -39,7 +39,6 @@
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
-#![warn(missing_docs)]
 // Dense numeric kernels index several arrays in step; iterator chains would
 // hide that.
 #![allow(clippy::needless_range_loop)]

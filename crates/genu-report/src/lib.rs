@@ -15,8 +15,6 @@
 //! - `dynamic_mri/<condition>_measures.csv` and `dynamic_mri/rms.csv`
 //! - `fluoroscopy/rms.csv` and `fluoroscopy/cycles.csv` (`genu validate fluoroscopy`)
 
-#![warn(missing_docs)]
-
 pub mod curves;
 pub mod sections;
 pub mod svg;

@@ -12,8 +12,6 @@
 //!
 //! The result is a plain [`genu_model::Model`].
 
-#![warn(missing_docs)]
-
 mod apply;
 mod error;
 pub mod measure;

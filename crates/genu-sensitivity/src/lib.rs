@@ -8,8 +8,6 @@
 //! of the rows give Sobol indices ([`sobol_indices`]), PRCC ([`prcc`]) and
 //! bands ([`band`]). The method is in docs/method.md section 11.
 
-#![warn(missing_docs)]
-
 pub mod indices;
 pub mod plan;
 pub mod space;

@@ -43,8 +43,6 @@
 //! * The true coordinates of every frame (.mot, degrees), of the coordinates
 //!   the MKO solves; all others are at the model's defaults.
 
-#![warn(missing_docs)]
-
 use std::f64::consts::PI;
 use std::path::Path;
 

@@ -1,4 +1,3 @@
-#![warn(missing_docs)]
 //! Knee soft tissues for genu: ligament force laws (docs/method.md section 5),
 //! elastic-foundation articular contact with its analytic stiffness
 //! (section 6), and the hygiene checks the contact meshes must pass.
