@@ -484,6 +484,16 @@ pub struct ContactPair {
     pub target_id: usize,
 }
 
+impl ContactPair {
+    /// The names of its contact sites: the split's two, else the pair's own.
+    pub fn site_names(&self) -> Vec<String> {
+        match &self.split {
+            Some(s) => s.sites.to_vec(),
+            None => vec![self.name.clone()],
+        }
+    }
+}
+
 /// A linear spring-damper on a coordinate (OpenSim SpringGeneralizedForce).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct CoordinateSpring {

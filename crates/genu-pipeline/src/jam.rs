@@ -677,10 +677,7 @@ impl Predicted {
             .contact_pairs
             .iter()
             .map(|p| {
-                let sites: Vec<String> = match &p.split {
-                    Some(s) => s.sites.to_vec(),
-                    None => vec![p.name.clone()],
-                };
+                let sites = p.site_names();
                 let magnitude = pick(&|f: &FrameResult| {
                     f.sites
                         .iter()
