@@ -126,7 +126,8 @@ pub fn trial_input(
 /// flexion raised to the frame's in steps). A frame that does not converge
 /// from the predictor is tried from the last solution, then by
 /// continuation from the previous frame: through the motion and loads
-/// halfway (linear interpolation), then through quarters; after the pass,
+/// halfway (linear interpolation), then through quarters, and last from
+/// the model's pose as a first frame is; after the pass,
 /// a frame still flagged before a converged one is tried from that one's
 /// solution the same way (backwards). A frame whose input is bad is an
 /// `Err` in its slot; the trial goes on. `progress` is called after each
@@ -138,6 +139,7 @@ pub fn solve_trial(
     mut progress: impl FnMut(usize),
 ) -> Vec<Result<FrameResult, FdkError>> {
     let ws = &mut fdk.workspace();
+    let fresh = fdk.default_free();
     let mut z = start
         .map(<[f64]>::to_vec)
         .unwrap_or_else(|| fdk.default_free());
@@ -157,12 +159,25 @@ pub fn solve_trial(
         {
             Some(Ok(f)) if !f.converged => fdk.solve_frame(ws, &input.frame(k), &z),
             Some(other) => other,
-            None if k == 0 && start.is_none() => settle(fdk, ws, input, &z),
+            None if k == 0 && start.is_none() => settle(fdk, ws, input, 0, &z),
             None => fdk.solve_frame(ws, &input.frame(k), &z),
         };
         if previous_converged && r.as_ref().is_ok_and(|f| !f.converged) {
             if let Some(f) = continuation(fdk, ws, input, k - 1, k, &z) {
                 r = Ok(f);
+            }
+        }
+        // Last resort: a fresh start, as for a first frame. Without it a
+        // wrong turn is carried on: the treadmill trial's first stance
+        // (0.45-1.8 s, 163 frames) failed from the last converged
+        // solution, a late-swing one, yet converged on every frame solved
+        // from the model's pose.
+        let settled_already = k == 0 && start.is_none();
+        if !settled_already && r.as_ref().is_ok_and(|f| !f.converged) {
+            if let Ok(f) = settle(fdk, ws, input, k, &fresh) {
+                if f.converged {
+                    r = Ok(f);
+                }
             }
         }
         match &r {
@@ -206,7 +221,8 @@ const PREDICTOR_ITERATIONS: usize = 8;
 /// Largest knee flexion step (rad) from the model's pose to the first frame.
 const SETTLE_STEP: f64 = 5.0 * std::f64::consts::PI / 180.0;
 
-/// The first frame from `z` (the model's pose of the knee): its motion and
+/// Frame `k` from `z` (the model's pose of the knee; a first frame, or a
+/// fresh start): its motion and
 /// loads with the knee flexion raised from the model's default in steps of
 /// at most 5 deg (at rest), each solved from the last, then the frame
 /// itself. The model's pose is an equilibrium near its own flexion only;
@@ -217,9 +233,10 @@ fn settle(
     fdk: &Fdk,
     ws: &mut FdkWorkspace,
     input: &TrialInput,
+    k: usize,
     z: &[f64],
 ) -> Result<FrameResult, FdkError> {
-    let frame = input.frame(0);
+    let frame = input.frame(k);
     let fc = fdk.flexion_coordinate();
     let (from, to) = (fdk.model().default_coordinates()[fc], frame.q[fc]);
     let steps = ((to - from).abs() / SETTLE_STEP).ceil() as usize;

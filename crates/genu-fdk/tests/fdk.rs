@@ -206,6 +206,50 @@ fn offset_start_converges_to_the_same_solution() {
     println!("default tolerance ({:.2} N, {:.3} N m): {} and {} iterations, largest difference {:.2e} m or rad", a.tolerance_force, a.tolerance_moment, a.iterations, b.iterations, gap(&a.z, &b.z));
 }
 
+/// A trial whose warm start is lost (here its first frame's start: the
+/// knee's translations 8 cm off the model's pose) is found again: a frame
+/// that fails from the last solution and by continuation is solved afresh
+/// from the model's pose, as a first frame is, and the trial goes on from
+/// there. Without that every frame failed from the lost start.
+#[test]
+fn a_trial_whose_start_is_lost_is_found_again_from_the_models_pose() {
+    let s = solved();
+    let t = s
+        .inputs
+        .iter()
+        .find(|t| t.name == "lunge_20")
+        .expect("lunge_20");
+    let fdk = common::fdk(&s.model, FdkOptions::default());
+    let lost: Vec<f64> = fdk
+        .default_free()
+        .iter()
+        .enumerate()
+        .map(|(i, z)| z + if fdk.is_force(i) { 0.08 } else { 0.0 })
+        .collect();
+    let from_lost = fdk
+        .solve_frame(&mut fdk.workspace(), &t.frame(0), &lost)
+        .expect("frame input is fine");
+    println!(
+        "first frame from the lost start: converged {}, {:?}",
+        from_lost.converged, from_lost.stop
+    );
+    assert!(!from_lost.converged, "the lost start must fail on its own");
+    let short = TrialInput {
+        name: "short".into(),
+        times: t.times[..4].to_vec(),
+        q: t.q[..4].to_vec(),
+        qd: t.qd[..4].to_vec(),
+        qdd: t.qdd[..4].to_vec(),
+        loads: t.loads[..4].to_vec(),
+        muscle_inputs: Vec::new(),
+    };
+    let all = solve_trial(&fdk, &short, Some(&lost), |_| {});
+    for (k, r) in all.iter().enumerate() {
+        let r = r.as_ref().expect("frame input is fine");
+        assert!(r.converged, "frame {k}: {:?}", r.stop);
+    }
+}
+
 /// Acceptance 6: with every ligament removed and no contact the knee has
 /// no equilibrium; the frame ends flagged, by the iteration limit or the
 /// time limit, with its residual, and the trial goes on. (Muscles alone can
