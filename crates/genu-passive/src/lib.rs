@@ -163,7 +163,7 @@ pub struct SolveOptions {
     /// only linearly at full extension (60 iterations, 4.7 N left) while the
     /// exact one converges quadratically.
     pub geometric_stiffness: bool,
-    /// Wall-time limit of one solve (positive); None for none.
+    /// Limit of one solve's CPU time on its thread (positive); None for none.
     pub time_limit: Option<std::time::Duration>,
 }
 

@@ -4,11 +4,11 @@
 //! [`SolveOptions::max_angle_step`] (rad, angles), then a backtracking line search on the scaled residual norm
 //! (moments scaled by force tolerance over moment tolerance, so that both
 //! weigh as their tolerances); a step that finds no decrease is retried with
-//! Levenberg-Marquardt damping of growing weight. Iteration and wall-time
+//! Levenberg-Marquardt damping of growing weight. Iteration and CPU-time
 //! limits end a solve that cannot converge: it returns its last point,
 //! flagged, never hangs.
 
-use std::time::Instant;
+use cpu_time::ThreadTime;
 
 use nalgebra::{DMatrix, DVector};
 
@@ -107,7 +107,9 @@ pub fn solve<E: NewtonPoint>(
     options: &SolveOptions,
     mut evaluate: impl FnMut(&[f64], bool) -> E,
 ) -> Outcome<E> {
-    let t0 = Instant::now();
+    // The limit counts this thread's CPU time, not wall time, so a frame
+    // fails on time alike on an idle and a loaded machine.
+    let t0 = ThreadTime::now();
     let nz = start.len();
     let ratio = options.force_tolerance / options.moment_tolerance;
     let weights = DVector::from_fn(nz, |i, _| if is_force(i) { 1.0 } else { ratio });

@@ -20,7 +20,7 @@ pub struct FdkSettings {
     pub relative_tolerance: Option<f64>,
     /// Newton iterations per frame at most.
     pub max_iterations: Option<usize>,
-    /// Wall time per frame at most (s).
+    /// CPU time per frame at most (s, the solving thread's).
     pub frame_time_limit: Option<f64>,
     /// Worker threads; None: all cores.
     pub threads: Option<usize>,
