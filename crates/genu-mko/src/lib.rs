@@ -110,7 +110,8 @@ pub use process::{
 };
 pub use solver::{CoordinateSpec, Coupling, FrameFit, Problem, Role, SolverSettings, Workspace};
 pub use trial::{
-    load_trial, CalibrationConfig, LabFrame, MkoConfig, TrialConfig, TrialData, TrialEntry,
+    load_trial, CalibrationConfig, FluoroscopyEntry, LabFrame, MkoConfig, TrialConfig, TrialData,
+    TrialEntry,
 };
 
 /// A point in the model's ground (m).

@@ -56,6 +56,30 @@ pub struct TrialEntry {
     /// Known true coordinates (.mot), for synthetic trials.
     #[serde(default)]
     pub truth: Option<String>,
+    /// Fluoroscopy recorded with the trial (`[dynamic.fluoroscopy]`).
+    #[serde(default)]
+    pub fluoroscopy: Option<FluoroscopyEntry>,
+}
+
+/// Fluoroscopy recorded with a dynamic trial: the measured mean gait cycle
+/// of one model frame's pose relative to another's (`genu validate
+/// fluoroscopy`, and the main job when it runs the trial).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FluoroscopyEntry {
+    /// The measured mean cycle (.sto), relative to the trial folder.
+    pub measured: String,
+    /// The model frame that moves (e.g. femur_implant).
+    pub moving_frame: String,
+    /// The model frame it is measured in (e.g. tibia_implant).
+    pub reference_frame: String,
+    /// Vertical force under the studied foot that marks a heel strike (N).
+    #[serde(default = "heel_strike_force")]
+    pub heel_strike_force: f64,
+}
+
+fn heel_strike_force() -> f64 {
+    15.0
 }
 
 /// `[calibration]` of trial.toml.
@@ -336,6 +360,21 @@ impl TrialConfig {
                     "trial name '{}' cannot name output files",
                     e.name
                 )));
+            }
+            if let Some(f) = &e.fluoroscopy {
+                if !(f.heel_strike_force.is_finite() && f.heel_strike_force > 0.0) {
+                    return Err(fail(format!(
+                        "trial '{}': fluoroscopy heel_strike_force is {} N; it must be positive",
+                        e.name, f.heel_strike_force
+                    )));
+                }
+                if !dir.join(&f.measured).is_file() {
+                    return Err(fail(format!(
+                        "trial '{}': the fluoroscopy file {} is missing",
+                        e.name,
+                        dir.join(&f.measured).display()
+                    )));
+                }
             }
             if entries[..i].iter().any(|o| o.name == e.name) {
                 return Err(fail(format!(

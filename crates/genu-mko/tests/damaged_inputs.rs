@@ -912,6 +912,21 @@ fn walk_toml_damages() -> Vec<Damage> {
                 "cutoff_hz = 6.0",
                 "cutoff_hz = 6.0\nmax_iterations = 0",
             ),
+            (
+                "fluoroscopy_file_missing",
+                "external_loads = \"overground_17_ext_loads.xml\"",
+                "external_loads = \"overground_17_ext_loads.xml\"\n[dynamic.fluoroscopy]\nmeasured = \"fluoro.sto\"\nmoving_frame = \"femur_r\"\nreference_frame = \"tibia_r\"",
+            ),
+            (
+                "fluoroscopy_negative_heel_strike_force",
+                "external_loads = \"overground_17_ext_loads.xml\"",
+                "external_loads = \"overground_17_ext_loads.xml\"\n[dynamic.fluoroscopy]\nmeasured = \"overground_17.trc\"\nmoving_frame = \"femur_r\"\nreference_frame = \"tibia_r\"\nheel_strike_force = -15.0",
+            ),
+            (
+                "unknown_key_in_fluoroscopy",
+                "external_loads = \"overground_17_ext_loads.xml\"",
+                "external_loads = \"overground_17_ext_loads.xml\"\n[dynamic.fluoroscopy]\nmeasured = \"overground_17.trc\"\nmoving_frame = \"femur_r\"\nreference_frame = \"tibia_r\"\nthreshold = 15.0",
+            ),
         ],
     );
     v.extend([

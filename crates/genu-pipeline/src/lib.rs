@@ -8,9 +8,11 @@
 //! - [`jobs`]: calibration and MKO of a trial folder, FDK jobs run in
 //!   parallel, the per-trial files;
 //! - [`trial`]: `genu run` and `genu fdk` on one trial folder;
-//! - [`main_job`]: every trial folder, the evaluation, the dynamic-MRI
-//!   validation, `run.toml` and the report;
+//! - [`main_job`]: every trial folder, the evaluation, the dynamic-MRI and
+//!   fluoroscopy validations, `run.toml` and the report;
 //! - [`dynamic_mri`]: `genu validate dynamic-mri`;
+//! - [`fluoroscopy`]: `genu validate fluoroscopy`, the implant pose of a
+//!   gait trial's cycles against the fluoroscopy recorded with it;
 //! - [`jam`]: `genu validate jam`, OpenSim-JAM's ForsimTool cases;
 //! - [`mko`]: `genu mko` on one trial folder;
 //! - [`mko_results`]: MKO results read back for `genu fdk` and `genu recruit`;
@@ -23,6 +25,7 @@
 
 pub mod dynamic_mri;
 mod error;
+pub mod fluoroscopy;
 pub mod jam;
 pub mod jobs;
 pub mod log;

@@ -218,6 +218,36 @@ pub fn run(job: &MainJob) -> Result<Outcome> {
             t0.elapsed().as_secs_f64()
         );
     }
+    // A folder whose trial.toml records fluoroscopy with a trial it ran.
+    for (dir, name, cfg, loaded) in &folders {
+        let out_dir = out.join("fluoroscopy");
+        let Some(req) = crate::fluoroscopy::request_for(dir, cfg, &out.join(name), &out_dir) else {
+            continue;
+        };
+        if !runs
+            .iter()
+            .any(|r| &r.folder == name && r.input.name == req.trial)
+        {
+            continue;
+        }
+        // A comparison that cannot be made is reported; the runs stay.
+        let s = match crate::fluoroscopy::validate(&loaded.model, &req) {
+            Ok(s) => s,
+            Err(e) => {
+                eprintln!("warning: fluoroscopy of {name}/{}: {e}", req.trial);
+                continue;
+            }
+        };
+        say!(
+            "fluoroscopy of {name}/{}: {} cycles compared ({} left out for gaps), {} of {} frames converged -> {}",
+            req.trial,
+            s.cycles,
+            s.skipped,
+            s.converged.0,
+            s.converged.1,
+            out_dir.display()
+        );
+    }
     let cpu: f64 = runs.iter().map(|r| r.fdk_seconds).sum();
     let models: Vec<&str> = folders.iter().map(|f| f.3.source.as_str()).collect();
     let reference_line = reference_copy
