@@ -432,6 +432,28 @@ pub struct ContactMesh {
     pub min_thickness: f64,
     /// Upper bound of the variable thickness (m).
     pub max_thickness: f64,
+    /// The variable thickness of a triangle whose inward normal meets no
+    /// bone within `max_thickness` (e.g. at the rim).
+    #[serde(default, skip_serializing_if = "MissedThickness::is_default")]
+    pub missed_thickness: MissedThickness,
+}
+
+/// The variable thickness where a triangle's inward normal meets no bone
+/// within `max_thickness`.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum MissedThickness {
+    /// `min_thickness`, as OpenSim-JAM's Smith2018ContactMesh sets it.
+    #[default]
+    MinThickness,
+    /// The median of the mesh's measured thicknesses.
+    Median,
+}
+
+impl MissedThickness {
+    fn is_default(&self) -> bool {
+        *self == Self::default()
+    }
 }
 
 /// Pressure-depth law of an elastic-foundation contact pair (OpenSim-JAM's
@@ -443,6 +465,23 @@ pub enum ContactFormulation {
     Linear,
     /// Blankevoort 1991's layer: pressure grows as -ln(1 - depth/thickness).
     Nonlinear,
+}
+
+/// Which elastic layers a contact pair's pressure law has.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ContactLayers {
+    /// One layer as thick as the two meshes' together, with their mean
+    /// elastic modulus and Poisson's ratio (OpenSim-JAM's
+    /// use_lumped_contact_model = true, its default).
+    #[default]
+    Lumped,
+    /// Each mesh's own layer, in series at one pressure
+    /// (use_lumped_contact_model = false).
+    PerMesh,
+    /// The casting mesh's layer alone on a rigid target (Bei and Fregly's
+    /// single layer; not an OpenSim-JAM option).
+    Casting,
 }
 
 /// Two contact sites of one pair: the casting triangles on either side of a
@@ -473,6 +512,9 @@ pub struct ContactPair {
     pub max_proximity: f64,
     /// The pressure-depth law.
     pub formulation: ContactFormulation,
+    /// The elastic layers the law compresses.
+    #[serde(default)]
+    pub layers: ContactLayers,
     /// The plane dividing the pair into two contact sites, if any.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub split: Option<ContactSplit>,

@@ -976,6 +976,7 @@ pub fn import_str(text: &str, file: &Path) -> Result<Imported, ImportError> {
                 back_mesh_file,
                 min_thickness: ctx.number_or(c, "min_thickness", 0.0)?,
                 max_thickness: ctx.number_or(c, "max_thickness", f64::INFINITY)?,
+                missed_thickness: MissedThickness::MinThickness,
             });
         }
     }
@@ -1043,6 +1044,11 @@ pub fn import_str(text: &str, file: &Path) -> Result<Imported, ImportError> {
                                 format!("elastic_foundation_formulation '{other}' is neither linear nor nonlinear"),
                             ))
                         }
+                    },
+                    layers: if ctx.flag(f, "use_lumped_contact_model", true) {
+                        ContactLayers::Lumped
+                    } else {
+                        ContactLayers::PerMesh
                     },
                     split: None,
                     casting_id: 0,

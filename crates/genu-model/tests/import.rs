@@ -193,6 +193,7 @@ fn converted_model_round_trips_through_toml() {
 fn converted_model_folders_load() {
     for (dir, ligaments) in [
         ("models/lenhart2015", 76),
+        ("models/lenhart2015_jam", 76),
         ("models/grand_challenge_dm", 149),
     ] {
         let m = genu_model::format::load(&project(dir)).unwrap_or_else(|e| panic!("{dir}: {e}"));
@@ -243,4 +244,104 @@ fn knee_anatomical_frames_from_named_model_frames() {
             .to_string();
         assert!(e.contains(word), "{e}");
     }
+}
+
+/// The contact law each pair states: the Lenhart file's pairs are
+/// nonlinear and per mesh; without use_lumped_contact_model a pair is
+/// lumped (OpenSim-JAM's default), and the flag reads as written.
+#[test]
+fn contact_pairs_keep_formulation_and_layers() {
+    let text = lenhart_text();
+    let file = project("models/lenhart2015/opensim/lenhart2015.osim");
+    let pairs = |text: &str| {
+        genu_model::osim::import_str(text, &file)
+            .unwrap()
+            .model
+            .contact_pairs
+            .iter()
+            .map(|p| (p.name.clone(), p.formulation, p.layers))
+            .collect::<Vec<_>>()
+    };
+    use genu_model::ContactFormulation::*;
+    use genu_model::ContactLayers::*;
+    assert_eq!(
+        pairs(&text),
+        [
+            ("tf_contact".to_string(), Nonlinear, PerMesh),
+            ("pf_contact".to_string(), Nonlinear, PerMesh)
+        ]
+    );
+    let flag = "<use_lumped_contact_model>false</use_lumped_contact_model>";
+    let without = text.replacen(flag, "", 1);
+    let lumped = text.replacen(
+        flag,
+        "<use_lumped_contact_model>true</use_lumped_contact_model>",
+        2,
+    );
+    let linear = text.replacen(
+        "<elastic_foundation_formulation>nonlinear",
+        "<elastic_foundation_formulation>linear",
+        1,
+    );
+    assert_eq!(pairs(&without)[0].2, Lumped);
+    assert_eq!(pairs(&without)[1].2, PerMesh);
+    assert!(pairs(&lumped).iter().all(|p| p.2 == Lumped));
+    assert_eq!(pairs(&linear)[0].1, Linear);
+    // OpenSim-JAM's release model: linear and lumped, 10 MPa, 3 mm, as its
+    // file states.
+    let jam = genu_model::format::load(&project("models/lenhart2015_jam")).unwrap();
+    assert!(jam
+        .contact_pairs
+        .iter()
+        .all(|p| p.formulation == Linear && p.layers == Lumped));
+    assert!(jam
+        .contact_meshes
+        .iter()
+        .all(|m| m.elastic_modulus == 10e6 && !m.use_variable_thickness && m.thickness == 3e-3));
+}
+
+/// A model file's contact law keys: `layers` and `missed_thickness` read
+/// as written, default to OpenSim-JAM's (lumped, min_thickness), survive a
+/// round trip, and an unknown value is an error naming it.
+#[test]
+fn contact_law_keys_read_default_and_refuse_unknown_values() {
+    use genu_model::{ContactLayers, MissedThickness};
+    let dir = project("models/lenhart2015");
+    let text = std::fs::read_to_string(dir.join("model.toml")).unwrap();
+    let file = dir.join("model.toml");
+    let parse = |t: &str| genu_model::format::from_toml_str(t, &file);
+    let m = parse(&text).unwrap();
+    assert!(m
+        .contact_pairs
+        .iter()
+        .all(|p| p.layers == ContactLayers::Casting));
+    let tibia = |m: &genu_model::Model| {
+        m.contact_meshes
+            .iter()
+            .find(|c| c.name == "tibia_cartilage")
+            .unwrap()
+            .missed_thickness
+    };
+    assert_eq!(tibia(&m), MissedThickness::Median);
+    let defaults = parse(
+        &text
+            .replace("layers = \"casting\"\n", "")
+            .replace("missed_thickness = \"median\"\n", ""),
+    )
+    .unwrap();
+    assert!(defaults
+        .contact_pairs
+        .iter()
+        .all(|p| p.layers == ContactLayers::Lumped));
+    assert_eq!(tibia(&defaults), MissedThickness::MinThickness);
+    let per_mesh =
+        parse(&text.replacen("layers = \"casting\"", "layers = \"per_mesh\"", 1)).unwrap();
+    assert_eq!(per_mesh.contact_pairs[0].layers, ContactLayers::PerMesh);
+    let again = parse(&genu_model::format::to_toml_string(&per_mesh).unwrap()).unwrap();
+    assert_eq!(again.contact_pairs, per_mesh.contact_pairs);
+    assert_eq!(again.contact_meshes, per_mesh.contact_meshes);
+    let e = parse(&text.replacen("layers = \"casting\"", "layers = \"both\"", 1))
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("both") && e.contains("per_mesh"), "{e}");
 }

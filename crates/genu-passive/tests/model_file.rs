@@ -24,6 +24,7 @@ fn edited_model(dir: &Path, toe_fraction: f64) -> Model {
         min_proximity: 0.0,
         max_proximity: 0.02,
         formulation: ContactFormulation::Linear,
+        layers: genu_model::ContactLayers::Casting,
         split: None,
         casting_id: 0,
         target_id: 0,

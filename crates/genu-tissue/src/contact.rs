@@ -34,7 +34,8 @@
 //!
 //! # Forces: exactly minus the gradient of the energy
 //! The contact energy is E = sum_i A_i e_i(d_i) with e = integral of p, so
-//! E = sum k_i d_i^2 A_i / 2 for the linear laws here. The generalised force
+//! E = sum k_i d_i^2 A_i / 2 for the linear laws (the articular laws'
+//! energies are in [`crate::law`]). The generalised force
 //! is Q = -dE/dxi (xi the relative twist below), so the contact is
 //! conservative and the stiffness is the derivative of an exact gradient.
 //! Per triangle this is a force of magnitude p A / |n . m| along the target
@@ -88,9 +89,11 @@
 //! Jacobian differences, or inner iterations of a solver that re-searches
 //! once per outer step).
 
+use crate::law::{ArticularLaw, Layer, Pressure};
 use crate::mesh::Mesh;
 use crate::smooth::SmoothSurface;
 use crate::TissueError;
+use genu_model::ContactFormulation;
 use nalgebra::{Isometry3, Matrix3, Matrix6, Point3, Vector3, Vector6};
 use parry3d_f64::bounding_volume::Aabb;
 use parry3d_f64::math::{Mat3 as GMat, Vector as GVec};
@@ -128,6 +131,140 @@ pub enum PressureLaw {
         /// h per casting triangle (m).
         thickness: Vec<f64>,
     },
+    /// Smith 2018's articular law ([`crate::law`]): each casting
+    /// triangle's layer against the target's layer under its hit (the hit
+    /// face on a faceted target; the smooth interpolation of the target's
+    /// thickness at the casting centroid on a smooth one), linear or
+    /// nonlinear, lumped, per mesh or the casting layer alone.
+    Articular {
+        /// Formulation and layers.
+        law: ArticularLaw,
+        /// The casting mesh's layer.
+        casting: MeshLayer,
+        /// The target mesh's layer (unused by the casting layer alone).
+        target: MeshLayer,
+    },
+}
+
+/// The elastic layer of one contact mesh.
+#[derive(Clone, Debug, PartialEq)]
+pub struct MeshLayer {
+    /// Young's modulus E (Pa).
+    pub young: f64,
+    /// Poisson's ratio nu, in [0, 0.5).
+    pub poisson: f64,
+    /// Thickness (m): one value for every triangle, or one per triangle.
+    pub thickness: Thickness,
+}
+
+/// A mesh's layer thickness.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Thickness {
+    /// The same thickness (m) under every triangle.
+    Constant(f64),
+    /// One thickness (m) per triangle, in the mesh's order.
+    PerTriangle(Vec<f64>),
+}
+
+impl MeshLayer {
+    /// The layers of `n` triangles, checked: E positive, nu in [0, 0.5),
+    /// thicknesses positive, one per triangle when given per triangle.
+    fn layers(&self, n: usize, role: &str) -> Result<Vec<Layer>, TissueError> {
+        let bad = |name: &str, value: f64, message: &str| TissueError::Parameter {
+            name: format!("{role} {name}"),
+            value,
+            message: message.into(),
+        };
+        if !(self.young > 0.0 && self.young.is_finite()) {
+            return Err(bad(
+                "elastic modulus",
+                self.young,
+                "must be positive and finite",
+            ));
+        }
+        if !(self.poisson >= 0.0 && self.poisson < 0.5) {
+            return Err(bad("Poisson's ratio", self.poisson, "must be in [0, 0.5)"));
+        }
+        let h = match &self.thickness {
+            Thickness::Constant(h) => vec![*h; n],
+            Thickness::PerTriangle(h) if h.len() == n => h.clone(),
+            Thickness::PerTriangle(h) => {
+                return Err(bad(
+                    "thickness count",
+                    h.len() as f64,
+                    &format!("expected one per triangle ({n})"),
+                ))
+            }
+        };
+        h.iter()
+            .map(|&thickness| {
+                if thickness > 0.0 && thickness.is_finite() {
+                    Ok(Layer {
+                        young: self.young,
+                        poisson: self.poisson,
+                        thickness,
+                    })
+                } else {
+                    Err(bad("thickness", thickness, "must be positive and finite"))
+                }
+            })
+            .collect()
+    }
+}
+
+/// A pair's pressure law per casting triangle, ready to evaluate
+/// (immutable model data).
+#[derive(Clone, Debug)]
+enum TriangleLaw {
+    /// p = k_i d, k_i per casting triangle (N/m^3): the linear laws that
+    /// do not depend on the target layer.
+    Linear(Vec<f64>),
+    /// The casting triangles' layers against the target triangles' layers.
+    Articular {
+        law: ArticularLaw,
+        casting: Vec<Layer>,
+        target: Vec<Layer>,
+    },
+}
+
+impl TriangleLaw {
+    /// Casting triangle i at depth d against a target layer of thickness
+    /// `target_thickness` (ignored by the laws without a target layer).
+    fn at(&self, i: usize, d: f64, target_thickness: f64) -> Pressure {
+        match self {
+            TriangleLaw::Linear(k) => Pressure {
+                pressure: k[i] * d,
+                by_depth: k[i],
+                by_target_thickness: 0.0,
+                energy: 0.5 * k[i] * d * d,
+            },
+            TriangleLaw::Articular {
+                law,
+                casting,
+                target,
+            } => {
+                let target = target.first().map_or(casting[i], |t| Layer {
+                    thickness: target_thickness,
+                    ..*t
+                });
+                law.pressure(d, &casting[i], &target)
+            }
+        }
+    }
+
+    /// Whether the law needs the target layer's thickness under each hit.
+    fn uses_target(&self) -> bool {
+        matches!(self, TriangleLaw::Articular { law, .. } if law.uses_target())
+    }
+
+    /// The target layer's thickness under target triangle j (zero for the
+    /// laws without a target layer).
+    fn target_thickness(&self, j: usize) -> f64 {
+        match self {
+            TriangleLaw::Articular { law, target, .. } if law.uses_target() => target[j].thickness,
+            _ => 0.0,
+        }
+    }
 }
 
 impl PressureLaw {
@@ -158,7 +295,39 @@ impl PressureLaw {
         }
     }
 
-    /// Per-triangle modulus dp/dd (N/m^3) for `n` casting triangles.
+    /// The law per triangle for `n` casting and `m` target triangles.
+    fn triangle_law(&self, n: usize, m: usize) -> Result<TriangleLaw, TissueError> {
+        let PressureLaw::Articular {
+            law,
+            casting,
+            target,
+        } = self
+        else {
+            return self.moduli(n).map(TriangleLaw::Linear);
+        };
+        let casting = casting.layers(n, "casting mesh")?;
+        if !law.uses_target() && law.formulation == ContactFormulation::Linear {
+            // p = K_C d / h_C: one modulus per triangle, as the layer laws.
+            return Ok(TriangleLaw::Linear(
+                casting
+                    .iter()
+                    .map(|l| l.aggregate_modulus() / l.thickness)
+                    .collect(),
+            ));
+        }
+        Ok(TriangleLaw::Articular {
+            law: *law,
+            casting,
+            target: if law.uses_target() {
+                target.layers(m, "target mesh")?
+            } else {
+                Vec::new() // the casting layer alone: no target layer
+            },
+        })
+    }
+
+    /// Per-triangle modulus dp/dd (N/m^3) of the linear laws for `n`
+    /// casting triangles.
     fn moduli(&self, n: usize) -> Result<Vec<f64>, TissueError> {
         let check = |name: &str, v: f64| {
             if v > 0.0 && v.is_finite() {
@@ -198,6 +367,7 @@ impl PressureLaw {
                     .map(|&h| Ok(k / check("cartilage thickness", h)?))
                     .collect()
             }
+            PressureLaw::Articular { .. } => unreachable!("handled by triangle_law"),
         }
     }
 }
@@ -656,7 +826,7 @@ pub struct ContactPair {
     target: Arc<ContactMesh>,
     /// Boxes of the search segments c .. c - max_depth n, casting frame.
     casting_bvh: Bvh,
-    modulus: Vec<f64>,
+    law: TriangleLaw,
     site_of: Vec<u16>,
     site_names: Vec<String>,
     options: ContactOptions,
@@ -709,16 +879,21 @@ impl ContactPair {
         options: ContactOptions,
     ) -> Result<Self, TissueError> {
         options.validate()?;
-        let smooth = options.smoothing.map(|h| {
-            Arc::new(SmoothSurface::new(
-                &target.centroids,
-                &target.normals,
-                &target.areas,
-                h,
-            ))
-        });
         let n = casting.triangle_count();
-        let modulus = law.moduli(n)?;
+        let law = law.triangle_law(n, target.triangle_count())?;
+        // The smooth surface carries the target's thickness as a field
+        // where the law uses it.
+        let smooth = options.smoothing.map(|h| {
+            let surface = (&target.centroids, &target.normals, &target.areas);
+            Arc::new(if law.uses_target() {
+                let thickness: Vec<f64> = (0..target.triangle_count())
+                    .map(|j| law.target_thickness(j))
+                    .collect();
+                SmoothSurface::with_values(surface.0, surface.1, surface.2, &thickness, h)
+            } else {
+                SmoothSurface::new(surface.0, surface.1, surface.2, h)
+            })
+        });
         let boxes: Vec<Aabb> = (0..n)
             .map(|i| {
                 let c = casting.centroids[i];
@@ -731,7 +906,7 @@ impl ContactPair {
             casting,
             target,
             casting_bvh,
-            modulus,
+            law,
             site_of: vec![0; n],
             site_names: vec![name.to_string()],
             options,
@@ -959,15 +1134,28 @@ impl ContactPair {
             if d <= 0.0 || d > self.options.max_depth || scratch.n_t[iu].dot(&g) >= 0.0 {
                 continue;
             }
-            let k = self.modulus[iu];
+            // The target's thickness at c and its gradient, where the law
+            // uses it.
+            let (ht, grad_ht) = if self.law.uses_target() {
+                surface.field(&c).unwrap_or((0.0, Vector3::zeros()))
+            } else {
+                (0.0, Vector3::zeros())
+            };
+            let pr = self.law.at(iu, d, ht);
+            let (p, k) = (pr.pressure, pr.by_depth);
             let area = self.casting.areas[iu];
-            let p = k * d;
             let cg = c.cross(&g);
             let w = -Vector6::new(cg.x, cg.y, cg.z, g.x, g.y, g.z);
+            // dp/dxi: through the depth, and through the target thickness
+            // at c (dc/dxi = [-[c], I], so dh_T/dxi = (c x grad h_T, grad h_T)).
+            let ch = c.cross(&grad_ht);
+            let gp = k * w
+                + pr.by_target_thickness
+                    * Vector6::new(ch.x, ch.y, ch.z, grad_ht.x, grad_ht.y, grad_ht.z);
             let s = self.site_of[iu] as usize;
             let site = &mut sites[s];
             site.wrench -= (p * area) * w;
-            site.energy += 0.5 * k * d * d * area;
+            site.energy += pr.energy * area;
             site.contact_area += area;
             site.peak_pressure = site.peak_pressure.max(p);
             site.triangles_in_contact += 1;
@@ -984,7 +1172,7 @@ impl ContactPair {
                 let mut dw = Matrix6::zeros();
                 dw.fixed_view_mut::<3, 6>(0, 0).copy_from(&top);
                 dw.fixed_view_mut::<3, 6>(3, 0).copy_from(&dgrad);
-                site.stiffness -= area * (k * w * w.transpose() + p * dw);
+                site.stiffness -= area * (w * gp.transpose() + p * dw);
             }
             scratch.contacts.push(TriangleContact {
                 casting_triangle: i,
@@ -1028,9 +1216,11 @@ impl ContactPair {
             if d <= 0.0 {
                 continue;
             }
-            let k = self.modulus[iu];
+            // On a faceted target the target layer is the hit face's: its
+            // thickness is constant on the branch, dp/dxi = (dp/dd) w.
+            let pr = self.law.at(iu, d, self.law.target_thickness(j as usize));
+            let (p, k) = (pr.pressure, pr.by_depth);
             let area = self.casting.areas[iu];
-            let p = k * d;
             let x = c - d * n;
             let a = 1.0 / nm;
             // w = dd/dxi = a (x cross m, m): a unit force along m at x.
@@ -1049,7 +1239,7 @@ impl ContactPair {
                 (-(p * area) * w, x)
             };
             site.wrench += load;
-            site.energy += 0.5 * k * d * d * area;
+            site.energy += pr.energy * area;
             site.contact_area += area;
             site.peak_pressure = site.peak_pressure.max(p);
             site.triangles_in_contact += 1;
@@ -1179,6 +1369,7 @@ mod tests {
     use super::testing::*;
     use super::*;
     use crate::mesh::check_mesh;
+    use genu_model::ContactLayers;
     use nalgebra::Translation3;
 
     fn pair(flat_n: usize, rings: usize, segs: usize, law: &PressureLaw) -> ContactPair {
@@ -1419,6 +1610,262 @@ mod tests {
             smooth < 0.05 && faceted > 10.0 * smooth,
             "smooth {smooth}, faceted {faceted}"
         );
+    }
+
+    /// A flat casting layer (side 12 mm, normal +z, z = 0) under a larger
+    /// flat target whose surface lies at z = -d, facing it: every casting
+    /// triangle is compressed by d. Target triangles' thickness is `h_left`
+    /// where their centroid has x < 0, else `h_right`.
+    fn flat_indenter(
+        law: ArticularLaw,
+        casting: Thickness,
+        h_left: f64,
+        h_right: f64,
+        smoothing: Option<f64>,
+    ) -> (ContactPair, Vec<Layer>, Vec<Layer>) {
+        let c = Arc::new(ContactMesh::new("layer", &flat(0.012, 12)).unwrap());
+        let mut t = flat(0.03, 30);
+        for tri in &mut t.triangles {
+            tri.swap(1, 2); // facing -z
+        }
+        let t = Arc::new(ContactMesh::new("indenter", &t).unwrap());
+        let target_h = t
+            .centroids()
+            .iter()
+            .map(|x| if x.x < 0.0 { h_left } else { h_right })
+            .collect();
+        let (cl, tl) = (
+            MeshLayer {
+                young: 5e6,
+                poisson: 0.45,
+                thickness: casting,
+            },
+            MeshLayer {
+                young: 12e6,
+                poisson: 0.3,
+                thickness: Thickness::PerTriangle(target_h),
+            },
+        );
+        let layers = (
+            cl.layers(c.triangle_count(), "c").unwrap(),
+            tl.layers(t.triangle_count(), "t").unwrap(),
+        );
+        let pair = ContactPair::new(
+            "site",
+            c,
+            t,
+            &PressureLaw::Articular {
+                law,
+                casting: cl,
+                target: tl,
+            },
+            ContactOptions {
+                smoothing,
+                ..ContactOptions::default()
+            },
+        )
+        .unwrap();
+        (pair, layers.0, layers.1)
+    }
+
+    /// A flat indenter on a layer: the force is sum p A over the casting
+    /// triangles, each at the known depth, with the pressure of the law's
+    /// closed form (written out here independently of crate::law), for
+    /// every formulation, lumped, per mesh and the casting layer alone,
+    /// constant and variable thickness, the target's thickness taken under
+    /// each hit.
+    #[test]
+    fn flat_indenter_force_is_the_laws_closed_form() {
+        let d = 1.2e-3;
+        let agg = |e: f64, v: f64| (1.0 - v) * e / ((1.0 + v) * (1.0 - 2.0 * v));
+        let (ec, vc, et, vt) = (5e6, 0.45, 12e6, 0.3);
+        let closed =
+            |f: genu_model::ContactFormulation, layers: ContactLayers, hc: f64, ht: f64| {
+                use genu_model::ContactFormulation::*;
+                use ContactLayers::*;
+                let (kc, kt) = (agg(ec, vc), agg(et, vt));
+                match (f, layers) {
+                    (Linear, Lumped) => agg(0.5 * (ec + et), 0.5 * (vc + vt)) * d / (hc + ht),
+                    (Nonlinear, Lumped) => {
+                        -agg(0.5 * (ec + et), 0.5 * (vc + vt)) * (1.0 - d / (hc + ht)).ln()
+                    }
+                    (Linear, Casting) => kc * d / hc,
+                    (Nonlinear, Casting) => -kc * (1.0 - d / hc).ln(),
+                    (Linear, PerMesh) => d / (hc / kc + ht / kt),
+                    (Nonlinear, PerMesh) => {
+                        // Bisection on d = sum h_i (1 - exp(-p / K_i)).
+                        let depth =
+                            |p: f64| hc * (1.0 - (-p / kc).exp()) + ht * (1.0 - (-p / kt).exp());
+                        let (mut lo, mut hi) = (0.0, 1e9);
+                        for _ in 0..200 {
+                            let mid = 0.5 * (lo + hi);
+                            if depth(mid) < d {
+                                lo = mid
+                            } else {
+                                hi = mid
+                            }
+                        }
+                        0.5 * (lo + hi)
+                    }
+                }
+            };
+        let pose = Isometry3::translation(0.0, 0.0, 0.0);
+        for formulation in [
+            genu_model::ContactFormulation::Linear,
+            genu_model::ContactFormulation::Nonlinear,
+        ] {
+            for layers in [
+                ContactLayers::Lumped,
+                ContactLayers::PerMesh,
+                ContactLayers::Casting,
+            ] {
+                let law = ArticularLaw {
+                    formulation,
+                    layers,
+                };
+                let mut forces = Vec::new();
+                for (name, casting, smoothing) in [
+                    ("constant", Thickness::Constant(2e-3), None),
+                    (
+                        "constant, smooth target",
+                        Thickness::Constant(2e-3),
+                        Some(3e-3),
+                    ),
+                    ("variable", Thickness::PerTriangle(Vec::new()), None),
+                ] {
+                    let casting = match casting {
+                        Thickness::PerTriangle(_) => Thickness::PerTriangle(
+                            ContactMesh::new("layer", &flat(0.012, 12))
+                                .unwrap()
+                                .centroids()
+                                .iter()
+                                .map(|x| 2e-3 + 0.1 * x.x)
+                                .collect(),
+                        ),
+                        c => c,
+                    };
+                    // The smooth target's thickness field is one value.
+                    let ht_right = if smoothing.is_some() { 3e-3 } else { 4e-3 };
+                    let (pair, cl, _) = flat_indenter(law, casting, 3e-3, ht_right, smoothing);
+                    let moved = Isometry3::translation(0.0, 0.0, d) * pose;
+                    let r = pair.evaluate(&mut pair.scratch(), &moved, false);
+                    let f = -r.sites[0].force().z;
+                    let cm = pair.casting();
+                    let exact: f64 = (0..cm.triangle_count())
+                        .map(|i| {
+                            let ht = if cm.centroids()[i].x < 0.0 {
+                                3e-3
+                            } else {
+                                ht_right
+                            };
+                            closed(formulation, layers, cl[i].thickness, ht) * cm.areas()[i]
+                        })
+                        .sum();
+                    assert_eq!(r.sites[0].triangles_in_contact, cm.triangle_count());
+                    eprintln!(
+                        "flat indenter, {formulation:?} {layers:?}, {name}: {f:.4} N, closed form {exact:.4} N"
+                    );
+                    assert!((f - exact).abs() < 1e-9 * exact, "{name}: {f} vs {exact}");
+                    forces.push(f);
+                }
+                // Variable thickness changes the force (thinner on x < 0).
+                assert!((forces[2] - forces[0]).abs() > 1e-3 * forces[0]);
+            }
+        }
+    }
+
+    /// The linear layer of the casting mesh alone is the Bei-Fregly layer
+    /// law with a thickness per casting triangle, to the last bit (the main
+    /// job's law, stated in the model file, keeps its results).
+    #[test]
+    fn casting_layer_alone_is_the_layer_law() {
+        let f = Arc::new(ContactMesh::new("flat", &flat(0.012, 60)).unwrap());
+        let s = Arc::new(ContactMesh::new("sphere", &sphere_cap(0.02, 0.35, 40, 120)).unwrap());
+        let h: Vec<f64> = f.centroids().iter().map(|c| 2e-3 + 0.05 * c.x).collect();
+        let layer = |thickness| MeshLayer {
+            young: 5e6,
+            poisson: 0.45,
+            thickness,
+        };
+        let articular = PressureLaw::Articular {
+            law: ArticularLaw {
+                formulation: genu_model::ContactFormulation::Linear,
+                layers: ContactLayers::Casting,
+            },
+            casting: layer(Thickness::PerTriangle(h.clone())),
+            target: layer(Thickness::Constant(1e-3)),
+        };
+        let per_triangle = PressureLaw::LayerPerTriangle {
+            bulk_modulus: PressureLaw::layer_bulk_modulus(5e6, 0.45),
+            thickness: h,
+        };
+        for smoothing in [None, Some(2e-3)] {
+            let options = ContactOptions {
+                smoothing,
+                ..ContactOptions::default()
+            };
+            let [a, b] = [&articular, &per_triangle].map(|law| {
+                let p =
+                    ContactPair::new("site", f.clone(), s.clone(), law, options.clone()).unwrap();
+                p.evaluate(&mut p.scratch(), &tilted(), true)
+            });
+            assert!(a.sites[0].triangles_in_contact > 50);
+            assert_eq!(a, b, "smoothing {smoothing:?}");
+        }
+    }
+
+    /// The nonlinear per-mesh law's stiffness on a sphere, faceted and
+    /// smooth, with the target's thickness varying over its surface (the
+    /// smooth target's thickness field enters dp/dxi).
+    #[test]
+    fn articular_stiffness_matches_finite_differences() {
+        let f = Arc::new(ContactMesh::new("flat", &flat(0.012, 60)).unwrap());
+        let s = Arc::new(ContactMesh::new("sphere", &sphere_cap(0.02, 0.35, 40, 120)).unwrap());
+        let law = PressureLaw::Articular {
+            law: ArticularLaw {
+                formulation: genu_model::ContactFormulation::Nonlinear,
+                layers: ContactLayers::PerMesh,
+            },
+            casting: MeshLayer {
+                young: 5e6,
+                poisson: 0.45,
+                thickness: Thickness::Constant(1e-3),
+            },
+            target: MeshLayer {
+                young: 8e6,
+                poisson: 0.4,
+                thickness: Thickness::PerTriangle(
+                    s.centroids()
+                        .iter()
+                        .map(|c| 1e-3 + 0.1 * c.x + 0.05 * c.y)
+                        .collect(),
+                ),
+            },
+        };
+        for smoothing in [None, Some(2e-3)] {
+            let options = ContactOptions {
+                smoothing,
+                ..ContactOptions::default()
+            };
+            let p = ContactPair::new("site", f.clone(), s.clone(), &law, options).unwrap();
+            let x = tilted();
+            let mut scratch = p.scratch();
+            let faces = p.evaluate(&mut scratch, &x, false);
+            assert!(faces.sites[0].triangles_in_contact > 50);
+            let faces = scratch.triangle_contacts().to_vec();
+            let mut eval = |x: &Isometry3<f64>| {
+                let r = p.evaluate_on_faces(&mut scratch, x, &faces, true);
+                (r.total_wrench(), r.total_stiffness())
+            };
+            let err = stiffness_error(&mut eval, &x, 0.01, 1e-9);
+            eprintln!(
+                "nonlinear per-mesh stiffness, smoothing {smoothing:?}: relative error {err:.2e}"
+            );
+            assert!(
+                err < 1e-5,
+                "smoothing {smoothing:?}: relative stiffness error {err}"
+            );
+        }
     }
 
     #[test]

@@ -11,6 +11,7 @@
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 pub mod contact;
+pub mod law;
 pub mod ligament;
 pub mod mesh;
 pub mod model_contact;
@@ -18,9 +19,10 @@ pub mod smooth;
 
 pub use contact::{
     change_frame, target_stiffness, thickness_along_normals, ContactMesh, ContactOptions,
-    ContactPair, ForceDirection, PairResult, PairScratch, PressureLaw, Regulariser,
-    RegulariserLoad, SiteResult, TriangleContact,
+    ContactPair, ForceDirection, MeshLayer, PairResult, PairScratch, PressureLaw, Regulariser,
+    RegulariserLoad, SiteResult, Thickness, TriangleContact,
 };
+pub use law::{ArticularLaw, Layer, Pressure};
 pub use ligament::{
     path_point_forces, read_passive_flexion_fibres, Blankevoort1991, BundleLaw, CadaverFibre,
     FibreRow, LigamentForce, LigamentLaw,

@@ -10,11 +10,13 @@
 //! ([`crate::contact`]'s conventions).
 
 use crate::contact::{
-    ContactMesh, ContactOptions, ContactPair, PairResult, PairScratch, PressureLaw, SiteResult,
+    ContactMesh, ContactOptions, ContactPair, MeshLayer, PairResult, PairScratch, PressureLaw,
+    SiteResult, Thickness,
 };
+use crate::law::ArticularLaw;
 use crate::mesh::{Mesh, STL_MERGE_TOLERANCE};
 use crate::TissueError;
-use genu_model::{BodyId, ContactFormulation, Model, TriangleMesh};
+use genu_model::{BodyId, MissedThickness, Model, TriangleMesh};
 use nalgebra::{Isometry3, Point3, Vector3};
 use std::sync::Arc;
 
@@ -79,45 +81,46 @@ fn tissue_mesh(m: TriangleMesh) -> Mesh {
     mesh
 }
 
-/// The pressure law of a casting mesh: Bei and Fregly's layer with the
-/// mesh's modulus and Poisson's ratio, and its thickness per triangle
-/// measured to its bone when the model asks for variable thickness
-/// (clamped to the model's limits; the median where no bone lies under a
-/// triangle, e.g. at the rim). The non-linear formulation is evaluated
-/// with the same layer law: genu has no non-linear pressure law yet.
-fn pressure_law(
+/// A mesh's layer: its modulus and Poisson's ratio, and its thickness per
+/// triangle measured to its bone when the model asks for variable
+/// thickness and names a bone (back) mesh: the distance along the inward
+/// normal from the centroid to the first crossing of the bone, raised to
+/// `min_thickness` when thinner; where the normal meets no bone within
+/// `max_thickness` (e.g. at the rim), `min_thickness` as OpenSim-JAM's
+/// Smith2018ContactMesh sets it, or the median of the measured ones, as
+/// the model's `missed_thickness` says. Else the constant `thickness`.
+fn mesh_layer(
     desc: &genu_model::ContactMesh,
-    _formulation: ContactFormulation,
     cartilage: &Mesh,
     bone: Option<&Mesh>,
-) -> Result<PressureLaw, TissueError> {
-    let k = PressureLaw::layer_bulk_modulus(desc.elastic_modulus, desc.poissons_ratio);
+) -> Result<MeshLayer, TissueError> {
+    let layer = |thickness| MeshLayer {
+        young: desc.elastic_modulus,
+        poisson: desc.poissons_ratio,
+        thickness,
+    };
     let Some(bone) = bone.filter(|_| desc.use_variable_thickness) else {
-        return Ok(PressureLaw::Layer {
-            bulk_modulus: k,
-            thickness: desc.thickness,
-        });
+        return Ok(layer(Thickness::Constant(desc.thickness)));
     };
     let c = ContactMesh::new(desc.name.clone(), cartilage)?;
     let b = ContactMesh::new(format!("{} bone", desc.name), bone)?;
     let h = crate::thickness_along_normals(&c, &b, desc.max_thickness);
-    let mut found: Vec<f64> = h.iter().flatten().copied().collect();
-    found.sort_by(f64::total_cmp);
-    let median = found
-        .get(found.len() / 2)
-        .copied()
-        .unwrap_or(desc.thickness);
-    let thickness = h
-        .iter()
-        .map(|h| {
-            h.unwrap_or(median)
-                .clamp(desc.min_thickness, desc.max_thickness)
-        })
-        .collect();
-    Ok(PressureLaw::LayerPerTriangle {
-        bulk_modulus: k,
-        thickness,
-    })
+    let missed = match desc.missed_thickness {
+        MissedThickness::MinThickness => desc.min_thickness,
+        MissedThickness::Median => {
+            let mut found: Vec<f64> = h.iter().flatten().copied().collect();
+            found.sort_by(f64::total_cmp);
+            found
+                .get(found.len() / 2)
+                .copied()
+                .unwrap_or(desc.thickness)
+        }
+    };
+    Ok(layer(Thickness::PerTriangle(
+        h.iter()
+            .map(|h| h.unwrap_or(missed).max(desc.min_thickness))
+            .collect(),
+    )))
 }
 
 impl ModelContact {
@@ -131,7 +134,7 @@ impl ModelContact {
     ) -> Result<Self, TissueError> {
         let n = model.contact_meshes.len();
         let mut surfaces: Vec<Option<(Arc<ContactMesh>, Mesh)>> = vec![None; n];
-        let mut laws: Vec<Option<PressureLaw>> = vec![None; n];
+        let mut layers: Vec<Option<MeshLayer>> = vec![None; n];
         let mut read = |file: &str| {
             mesh(file)
                 .map(tissue_mesh)
@@ -149,22 +152,41 @@ impl ModelContact {
                     surfaces[id] = Some((Arc::new(ContactMesh::new(desc.name.clone(), &m)?), m));
                 }
             }
-            let desc = &model.contact_meshes[p.casting_id];
-            if laws[p.casting_id].is_none() {
-                let bone = desc.back_mesh_file.as_deref().map(&mut read).transpose()?;
-                let cartilage = &surfaces[p.casting_id].as_ref().expect("read above").1;
-                laws[p.casting_id] =
-                    Some(pressure_law(desc, p.formulation, cartilage, bone.as_ref())?);
+            let law = ArticularLaw {
+                formulation: p.formulation,
+                layers: p.layers,
+            };
+            // The target's layer only where the law compresses it.
+            let layered = if law.uses_target() {
+                vec![p.casting_id, p.target_id]
+            } else {
+                vec![p.casting_id]
+            };
+            for id in layered {
+                if layers[id].is_none() {
+                    let desc = &model.contact_meshes[id];
+                    let bone = desc.back_mesh_file.as_deref().map(&mut read).transpose()?;
+                    let cartilage = &surfaces[id].as_ref().expect("read above").1;
+                    layers[id] = Some(mesh_layer(desc, cartilage, bone.as_ref())?);
+                }
             }
             let surface = |id: usize| surfaces[id].as_ref().expect("read above").0.clone();
-            let law = laws[p.casting_id].as_ref().expect("made above");
+            let casting_layer = layers[p.casting_id].clone().expect("made above");
+            let law = PressureLaw::Articular {
+                law,
+                target: layers[p.target_id]
+                    .clone()
+                    .unwrap_or_else(|| casting_layer.clone()),
+                casting: casting_layer,
+            };
             let mut pair = ContactPair::new(
                 &p.name,
                 surface(p.casting_id),
                 surface(p.target_id),
-                law,
+                &law,
                 options.clone(),
-            )?;
+            )
+            .map_err(|e| TissueError::Model(format!("contact pair {}: {e}", p.name)))?;
             let frame = |id: usize| {
                 let f = &model.contact_meshes[id].frame;
                 MeshFrame {

@@ -26,6 +26,9 @@ pub struct SmoothSurface {
     centroids: Vec<Vector3<f64>>,
     normals: Vec<Vector3<f64>>,
     areas: Vec<f64>,
+    /// A scalar per patch (area-weighted mean of its faces' values) for
+    /// [`SmoothSurface::field`]; zero unless given.
+    values: Vec<f64>,
     origin: Vector3<f64>,
     dims: [usize; 3],
     /// Patches of cell k: start[k]..start[k + 1] (stored in cell order).
@@ -133,7 +136,21 @@ impl SmoothSurface {
         areas: &[f64],
         h: f64,
     ) -> SmoothSurface {
-        let (centroids, normals, areas) = patches(centroids, normals, areas, h / 3.0);
+        Self::with_values(centroids, normals, areas, &vec![0.0; areas.len()], h)
+    }
+
+    /// As [`SmoothSurface::new`], with a scalar per face (e.g. the
+    /// cartilage thickness under it) that [`SmoothSurface::field`]
+    /// interpolates with the surface's own weights.
+    pub fn with_values(
+        centroids: &[Vector3<f64>],
+        normals: &[Vector3<f64>],
+        areas: &[f64],
+        values: &[f64],
+        h: f64,
+    ) -> SmoothSurface {
+        let (centroids, normals, areas, values) =
+            patches(centroids, normals, areas, values, h / 3.0);
         let (centroids, normals, areas) = (&centroids[..], &normals[..], &areas[..]);
         let lo = centroids
             .iter()
@@ -165,16 +182,19 @@ impl SmoothSurface {
         let bound = Bound::new(centroids, normals, &lo, &hi, h);
         // Stored in cell order, so that a cell's patches are contiguous.
         let pick = |v: &[Vector3<f64>]| order.iter().map(|&j| v[j as usize]).collect::<Vec<_>>();
-        let (centroids, normals, areas) = (
+        let pick_f = |v: &[f64]| order.iter().map(|&j| v[j as usize]).collect::<Vec<_>>();
+        let (centroids, normals, areas, values) = (
             pick(centroids),
             pick(normals),
-            order.iter().map(|&j| areas[j as usize]).collect(),
+            pick_f(areas),
+            pick_f(&values),
         );
         SmoothSurface {
             h,
             centroids,
             normals,
             areas,
+            values,
             origin: lo,
             dims,
             start: count,
@@ -327,17 +347,49 @@ impl SmoothSurface {
             hessian,
         })
     }
+
+    /// The faces' values of [`SmoothSurface::with_values`] at x,
+    /// v(x) = sum_j w_j(x) v_j / sum_j w_j(x) with the surface's weights,
+    /// and its gradient; None where no patch is within h. Smooth (C2) as
+    /// f is; constant where every nearby face has the same value.
+    pub fn field(&self, x: &Vector3<f64>) -> Option<(f64, Vector3<f64>)> {
+        let h = self.h;
+        let c = -20.0 / (h * h);
+        let (mut w, mut n) = (0.0, 0.0);
+        let (mut dw, mut dn) = (Vector3::zeros(), Vector3::zeros());
+        self.for_each_near(x, |j, u, r2| {
+            let t = r2.sqrt() / h;
+            let s1 = 1.0 - t;
+            let s3 = s1 * s1 * s1;
+            let a = self.areas[j];
+            let wj = a * s3 * s1 * (4.0 * t + 1.0);
+            let gj = u * (c * a * s3);
+            w += wj;
+            n += wj * self.values[j];
+            dw += gj;
+            dn += gj * self.values[j];
+        });
+        if !(w > 0.0) {
+            return None;
+        }
+        let v = n / w;
+        Some((v, (dn - dw * v) / w))
+    }
 }
 
 /// Faces merged by the cell of side `cell` their centroid falls in, and
 /// by orientation (faces whose normals differ by more than 60 deg, e.g. the
 /// two sides of a thin part, stay apart).
+/// A patch's value is the area-weighted mean of its faces' values.
+type Patches = (Vec<Vector3<f64>>, Vec<Vector3<f64>>, Vec<f64>, Vec<f64>);
+
 fn patches(
     centroids: &[Vector3<f64>],
     normals: &[Vector3<f64>],
     areas: &[f64],
+    values: &[f64],
     cell: f64,
-) -> (Vec<Vector3<f64>>, Vec<Vector3<f64>>, Vec<f64>) {
+) -> Patches {
     let mut keyed: Vec<((i64, i64, i64), usize)> = centroids
         .iter()
         .enumerate()
@@ -353,7 +405,7 @@ fn patches(
         })
         .collect();
     keyed.sort_unstable();
-    let (mut cs, mut ns, mut as_) = (Vec::new(), Vec::new(), Vec::new());
+    let (mut cs, mut ns, mut as_, mut vs) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
     let mut start = 0;
     while start < keyed.len() {
         let mut end = start;
@@ -377,14 +429,16 @@ fn patches(
                 .map(|&j| normals[j] * areas[j])
                 .sum::<Vector3<f64>>()
                 .normalize();
+            let v = group.iter().map(|&j| values[j] * areas[j]).sum::<f64>() / area;
             cs.push(c);
             ns.push(n);
             as_.push(area);
+            vs.push(v);
             left = rest;
         }
         start = end;
     }
-    (cs, ns, as_)
+    (cs, ns, as_, vs)
 }
 
 #[cfg(test)]

@@ -495,3 +495,52 @@ fn model_contact_pairs_and_their_split() {
         one.sites[0].triangles_in_contact
     );
 }
+
+/// The laws the model files state, on the Lenhart meshes: the stiffness of
+/// the tibiofemoral and patellofemoral pairs against central differences,
+/// with the smooth target of support radius 3 mm, for the reference's law
+/// (models/lenhart2015_jam: linear, lumped, 3 mm) and the Lenhart .osim's
+/// (nonlinear, per mesh, variable thickness of both cartilages, the
+/// femoral one as a smooth field on the target's surface).
+#[test]
+fn model_file_laws_stiffness_matches_central_differences() {
+    use genu_model::{ContactFormulation, ContactLayers, MissedThickness};
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../models");
+    for (name, osim_law) in [("lenhart2015_jam", false), ("lenhart2015", true)] {
+        let dir = root.join(name);
+        let mut model = genu_model::format::load(&dir).unwrap();
+        if osim_law {
+            for p in &mut model.contact_pairs {
+                p.formulation = ContactFormulation::Nonlinear;
+                p.layers = ContactLayers::PerMesh;
+            }
+            for m in &mut model.contact_meshes {
+                m.missed_thickness = MissedThickness::MinThickness;
+            }
+        }
+        let mesh = |f: &str| genu_model::format::load_mesh(&dir, f).map_err(|e| e.to_string());
+        let options = ContactOptions {
+            smoothing: Some(3e-3),
+            ..ContactOptions::default()
+        };
+        let contact = genu_tissue::ModelContact::new(&model, mesh, &options).unwrap();
+        let mut rng = ChaCha8Rng::seed_from_u64(7);
+        for (k, centre, push) in [
+            (0, Isometry3::identity(), Vector3::new(0.0, 5e-4, 0.0)),
+            (1, patella_default(), Vector3::new(-7e-4, 0.0, 0.0)),
+        ] {
+            let pair = &contact.pairs[k].pair;
+            let mut worst = 0.0f64;
+            for (i, x) in random_poses(&mut rng, &centre, push, 6).iter().enumerate() {
+                let (err, err_full, _, n) = check_pose(pair, x);
+                assert!(n > 0, "{name} pair {k} pose {i}: a site is out of contact");
+                assert!(
+                    err < 1e-5 && err_full < 1e-5,
+                    "{name} pair {k} pose {i}: {err:.2e}, {err_full:.2e}"
+                );
+                worst = worst.max(err).max(err_full);
+            }
+            eprintln!("{name} (osim law {osim_law}), pair {k}: worst relative stiffness error {worst:.2e}");
+        }
+    }
+}
