@@ -3,7 +3,7 @@
 //! casting triangle's and the target's under its hit point, with the
 //! combinations an OpenSim-JAM model file states:
 //!
-//! * formulation: linear (Bei and Fregly 2003, p = K d / h) or nonlinear
+//! * formulation: linear (Bei and Fregly 2004, p = K d / h) or nonlinear
 //!   (Blankevoort et al. 1991, p = -K ln(1 - d / h)), with the aggregate
 //!   modulus K = (1 - nu) E / ((1 + nu)(1 - 2 nu));
 //! * layers ([`ContactLayers`]): lumped, one layer of thickness h_C + h_T
