@@ -3,7 +3,7 @@
 use std::path::PathBuf;
 
 use anyhow::Result;
-use genu_pipeline::jam::{JamRequest, SpeedLimits, CASES, DEFAULT_DATA};
+use genu_pipeline::jam::{JamRequest, SpeedLimits, CASES, DEFAULT_DATA, DEFAULT_MODEL};
 
 use crate::cmd_fdk::FdkArgs;
 
@@ -12,9 +12,9 @@ pub struct JamArgs {
     /// Folder of the reference's case folders (<case>/inputs, <case>/results).
     #[arg(long, default_value = DEFAULT_DATA)]
     pub data: PathBuf,
-    /// Model folder (default: the embedded Lenhart 2015 knee).
-    #[arg(long)]
-    pub model: Option<PathBuf>,
+    /// Model folder (default: OpenSim-JAM's release model, which ran the cases).
+    #[arg(long, default_value = DEFAULT_MODEL)]
+    pub model: PathBuf,
     /// Output folder, replaced when complete.
     #[arg(long, default_value = "results/jam")]
     pub out: PathBuf,

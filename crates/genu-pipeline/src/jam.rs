@@ -52,6 +52,11 @@ pub const CASES: [&str; 3] = ["passive_flexion", "anterior_laxity", "isometric_e
 /// The data folder in the repository: `tests/fixtures/opensim-jam`.
 pub const DEFAULT_DATA: &str = "tests/fixtures/opensim-jam";
 
+/// The model the reference's cases were run with, in the repository:
+/// OpenSim-JAM's release variant of the Lenhart knee with its own contact
+/// law (linear, lumped, 10 MPa, 3 mm).
+pub const DEFAULT_MODEL: &str = "models/lenhart2015_jam";
+
 /// Where the reference counts as quasi-static: every secondary knee
 /// coordinate slower than these. The ForsimTool runs never come to rest
 /// (the patella creeps at 1-5 deg/s through the holds): at 0.5 deg/s and
@@ -85,8 +90,8 @@ pub const TRANSLATION_BOUND: f64 = 0.5e-3;
 pub struct JamRequest {
     /// Folder of the case folders ([`DEFAULT_DATA`]).
     pub data: PathBuf,
-    /// Model folder; None: the embedded default.
-    pub model: Option<PathBuf>,
+    /// Model folder ([`DEFAULT_MODEL`]).
+    pub model: PathBuf,
     /// Output folder, replaced when complete.
     pub out: PathBuf,
     /// The cases to run (names of [`CASES`]).
@@ -371,7 +376,7 @@ pub fn validate(req: &JamRequest) -> Result<Vec<CaseRun>> {
             )));
         }
     }
-    let mut loaded = crate::models::load(req.model.as_deref())?;
+    let mut loaded = crate::models::load(Some(&req.model))?;
     if req.no_gravity {
         loaded.model.gravity = [0.0; 3];
     }

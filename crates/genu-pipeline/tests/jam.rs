@@ -1,12 +1,13 @@
 //! `genu validate jam` on OpenSim-JAM's ForsimTool cases (the committed
-//! fixtures in tests/fixtures/opensim-jam, the embedded Lenhart 2015 knee).
+//! fixtures in tests/fixtures/opensim-jam, OpenSim-JAM's release model
+//! models/lenhart2015_jam, which ran them, with its contact law).
 //!
 //! The anterior laxity case runs in CI (about 11 s of FDK in release): the
 //! anterior tibial translation from 0 to 100 N against the reference's
 //! within the 0.5 mm, every compared frame converged. The passive
 //! flexion and isometric extension are ignored tests (`cargo test -p
 //! genu-pipeline --release --test jam -- --ignored --nocapture`, about
-//! 20 and 11 s); their figures are printed.
+//! 6-11 and 7-8 s); their figures are printed.
 
 use std::path::{Path, PathBuf};
 
@@ -19,10 +20,11 @@ fn root() -> PathBuf {
 
 fn run(case: &str) -> CaseRun {
     let data = root().join(jam::DEFAULT_DATA);
+    let model = root().join(jam::DEFAULT_MODEL);
     let out = std::env::temp_dir().join(format!("genu_jam_{case}_{}", std::process::id()));
     let req = JamRequest {
         data: data.clone(),
-        model: None,
+        model: model.clone(),
         out: out.clone(),
         cases: vec![case.to_string()],
         fdk: FdkSettings::default(),
@@ -30,7 +32,7 @@ fn run(case: &str) -> CaseRun {
         no_gravity: false,
         speeds: SpeedLimits::default(),
     };
-    let loaded = genu_pipeline::models::load(None).expect("embedded model");
+    let loaded = genu_pipeline::models::load(Some(&model)).expect("the reference's model");
     let cases = vec![jam::read_case(&data, case).expect("case")];
     let mut runs = jam::simulate_all(&loaded, &cases, &out, &req).expect("simulation");
     for f in [
