@@ -234,15 +234,7 @@ fn a_trial_whose_start_is_lost_is_found_again_from_the_models_pose() {
         from_lost.converged, from_lost.stop
     );
     assert!(!from_lost.converged, "the lost start must fail on its own");
-    let short = TrialInput {
-        name: "short".into(),
-        times: t.times[..4].to_vec(),
-        q: t.q[..4].to_vec(),
-        qd: t.qd[..4].to_vec(),
-        qdd: t.qdd[..4].to_vec(),
-        loads: t.loads[..4].to_vec(),
-        muscle_inputs: Vec::new(),
-    };
+    let short = first_frames(t, 4);
     let all = solve_trial(&fdk, &short, Some(&lost), |_| {});
     for (k, r) in all.iter().enumerate() {
         let r = r.as_ref().expect("frame input is fine");
@@ -303,15 +295,7 @@ fn a_knee_without_ligaments_and_contact_is_flagged_not_hung() {
         r.elapsed
     );
     // A whole (short) trial goes on past flagged frames.
-    let short = TrialInput {
-        name: "short".into(),
-        times: t.times[..3].to_vec(),
-        q: t.q[..3].to_vec(),
-        qd: t.qd[..3].to_vec(),
-        qdd: t.qdd[..3].to_vec(),
-        loads: t.loads[..3].to_vec(),
-        muscle_inputs: Vec::new(),
-    };
+    let short = first_frames(t, 3);
     let all = solve_trial(&fdk, &short, None, |_| {});
     assert_eq!(all.len(), 3);
     for r in all.iter().flatten() {
@@ -726,5 +710,18 @@ fn bad_fdk_options_are_errors_naming_the_field() {
         .map(|e| e.to_string())
         .unwrap_or_default();
         assert!(e.contains(named), "{named}: {e:?}");
+    }
+}
+
+/// The first `n` frames of trial `t`, as a trial of their own.
+fn first_frames(t: &TrialInput, n: usize) -> TrialInput {
+    TrialInput {
+        name: "short".into(),
+        times: t.times[..n].to_vec(),
+        q: t.q[..n].to_vec(),
+        qd: t.qd[..n].to_vec(),
+        qdd: t.qdd[..n].to_vec(),
+        loads: t.loads[..n].to_vec(),
+        muscle_inputs: Vec::new(),
     }
 }
