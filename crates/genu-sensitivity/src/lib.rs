@@ -6,9 +6,11 @@
 //! its point, row by row, so that a study splits into shards
 //! ([`SamplePlan::shard`]) whose rows equal those of the whole; the outputs
 //! of the rows give Sobol indices ([`sobol_indices`]), PRCC ([`prcc`]) and
-//! bands ([`band`]). The method is in docs/method.md section 11.
+//! bands ([`band`]); [`noise::standard_normal`] gives a row its own random
+//! draws. The method is in docs/method.md section 11.
 
 pub mod indices;
+pub mod noise;
 pub mod plan;
 pub mod space;
 pub mod summary;

@@ -17,7 +17,9 @@
 //!
 //! A parameter's value is drawn from a point of the unit interval by the
 //! inverse of its cumulative distribution, so that one sample plan on the unit
-//! cube serves every distribution.
+//! cube serves every distribution. An optional `apply` table says what the
+//! value acts on, in terms the study's runner defines (this crate keeps it
+//! as written), e.g. `apply = { to = "ligament_stiffness", bundles = ["ACL*"] }`.
 
 use std::path::Path;
 
@@ -85,6 +87,9 @@ pub struct Parameter {
     pub name: String,
     /// Its distribution.
     pub distribution: Distribution,
+    /// What the value acts on, as the study's runner reads it (the file's
+    /// `apply` table; empty when absent).
+    pub apply: toml::Table,
 }
 
 /// A `[[parameter]]` table as written: the distribution's name and the
@@ -98,6 +103,8 @@ struct ParameterEntry {
     high: Option<f64>,
     mean: Option<f64>,
     sd: Option<f64>,
+    #[serde(default)]
+    apply: toml::Table,
 }
 
 impl ParameterEntry {
@@ -142,6 +149,7 @@ impl ParameterEntry {
         Ok(Parameter {
             name: self.name,
             distribution,
+            apply: self.apply,
         })
     }
 }
@@ -241,6 +249,7 @@ mod tests {
         )
         .unwrap();
         assert_eq!(s.len(), 2);
+        assert!(s.parameters()[0].apply.is_empty());
         let v = s.values(&[0.25, 0.975]);
         assert!((v[0] - 0.0).abs() < 1e-15);
         // The 97.5 % quantile of N(2, 0.5): 2 + 1.959964 x 0.5.
@@ -249,6 +258,18 @@ mod tests {
             "{}",
             v[1]
         );
+    }
+
+    #[test]
+    fn the_apply_table_is_kept_as_written() {
+        let s = ParameterSpace::from_toml(
+            "[[parameter]]\nname = \"k\"\ndistribution = \"uniform\"\nlow = 0.5\nhigh = 1.5\n\
+             apply = { to = \"ligament_stiffness\", bundles = [\"ACL*\"] }\n",
+        )
+        .unwrap();
+        let apply = &s.parameters()[0].apply;
+        assert_eq!(apply["to"].as_str(), Some("ligament_stiffness"));
+        assert_eq!(apply["bundles"][0].as_str(), Some("ACL*"));
     }
 
     #[test]
