@@ -105,8 +105,8 @@ pub use calibrate::{calibrate, Calibration};
 pub use error::MkoError;
 pub use markerset::MarkerDef;
 pub use process::{
-    kinematics, load_folder, process_folder, solve_frames, solve_trial, write_outputs,
-    write_processed, Kinematics, LoadedFolder, Processed, TrialFit,
+    kinematics, load_folder, process_folder, process_loaded, solve_frames, solve_trial,
+    write_outputs, write_processed, Kinematics, LoadedFolder, Processed, TrialFit,
 };
 pub use solver::{CoordinateSpec, Coupling, FrameFit, Problem, Role, SolverSettings, Workspace};
 pub use trial::{

@@ -476,7 +476,17 @@ pub fn load_folder(model: &Model, dir: &Path, cfg: &TrialConfig) -> Result<Loade
 /// calibrates on the standing trial (when configured), solves every dynamic
 /// trial (frames flagged by the lab checks stay flagged) and differentiates.
 pub fn process_folder(model: &Model, dir: &Path, cfg: &TrialConfig) -> Result<Processed, MkoError> {
-    let loaded = load_folder(model, dir, cfg)?;
+    process_loaded(model, cfg, load_folder(model, dir, cfg)?)
+}
+
+/// Processes a folder already read ([`load_folder`]): what
+/// [`process_folder`] does after reading, for callers that change the
+/// markers in between (a sensitivity study's marker offsets and noise).
+pub fn process_loaded(
+    model: &Model,
+    cfg: &TrialConfig,
+    loaded: LoadedFolder,
+) -> Result<Processed, MkoError> {
     let (set, spec) = (&loaded.set, &loaded.spec);
     let settings = cfg.mko.solver;
     let mut markers = set.clone();
