@@ -58,6 +58,36 @@ pub fn status_code(s: Status) -> f64 {
     }
 }
 
+/// The ligaments of a knee's bundles ([`genu_passive::group_of`]), in the
+/// order of their first bundle: the columns of `_ligament_forces.csv`
+/// before `patellar_tendon_N`.
+pub fn ligament_groups(bundle_names: &[String]) -> Vec<String> {
+    let mut groups: Vec<String> = Vec::new();
+    for g in bundle_names.iter().map(|b| genu_passive::group_of(b)) {
+        if !groups.contains(&g) {
+            groups.push(g);
+        }
+    }
+    groups
+}
+
+/// A frame's force per ligament of `groups` (its bundles summed, N), then
+/// the patellar tendon's.
+pub fn ligament_forces(groups: &[String], bundle_names: &[String], r: &FrameResult) -> Vec<f64> {
+    groups
+        .iter()
+        .map(|g| {
+            bundle_names
+                .iter()
+                .zip(&r.bundle_forces)
+                .filter(|(b, _)| &genu_passive::group_of(b) == g)
+                .map(|(_, f)| f)
+                .sum::<f64>()
+        })
+        .chain([r.tendon_force])
+        .collect()
+}
+
 /// The clinical measures file's columns after time: TF flexion and the
 /// 17 measures of [`genu_kinematics::measures::MEASURES`].
 pub fn measure_columns() -> Vec<String> {
@@ -115,13 +145,7 @@ pub fn write_trial(
     let nan = f64::NAN;
     // The model's contact sites, in the order of every frame's site list.
     let sites = site_names;
-    // Ligaments in the order of their first bundle.
-    let mut groups: Vec<String> = Vec::new();
-    for g in bundle_names.iter().map(|b| genu_passive::group_of(b)) {
-        if !groups.contains(&g) {
-            groups.push(g);
-        }
-    }
+    let groups = ligament_groups(bundle_names);
     let muscles: Vec<String> = model.muscles.iter().map(|m| m.name.clone()).collect();
     let mut measures = Csv::new(measure_columns().into_iter().skip(1));
     let contact_cols = sites.iter().flat_map(|s| {
@@ -232,15 +256,7 @@ pub fn write_trial(
                 ]
             }),
         );
-        let sums = groups.iter().map(|g| {
-            bundle_names
-                .iter()
-                .zip(&r.bundle_forces)
-                .filter(|(b, _)| &genu_passive::group_of(b) == g)
-                .map(|(_, f)| f)
-                .sum::<f64>()
-        });
-        ligaments.push(t, fx, sums.chain([r.tendon_force]));
+        ligaments.push(t, fx, ligament_forces(&groups, bundle_names, r));
         bundles.push(t, fx, r.bundle_forces.iter().copied());
         forces.push(t, fx, r.muscle_forces.iter().copied());
         activations.push(t, fx, r.activations.iter().copied());

@@ -34,6 +34,28 @@ impl TrialInput {
         self.times.len()
     }
 
+    /// The frames `ks` alone (in that order), e.g. a few frames of a long
+    /// trial for a quick study.
+    pub fn select(&self, ks: &[usize]) -> TrialInput {
+        let pick = |v: &Vec<Vec<f64>>| ks.iter().map(|&k| v[k].clone()).collect();
+        TrialInput {
+            name: self.name.clone(),
+            times: ks.iter().map(|&k| self.times[k]).collect(),
+            q: pick(&self.q),
+            qd: pick(&self.qd),
+            qdd: pick(&self.qdd),
+            loads: ks.iter().map(|&k| self.loads[k].clone()).collect(),
+            // Empty stays empty (none prescribed).
+            muscle_inputs: match self.muscle_inputs.is_empty() {
+                true => Vec::new(),
+                false => ks
+                    .iter()
+                    .map(|&k| self.muscle_inputs.get(k).cloned().unwrap_or_default())
+                    .collect(),
+            },
+        }
+    }
+
     /// Frame k's motion and loads.
     pub fn frame(&self, k: usize) -> FrameData<'_> {
         FrameData {
