@@ -34,6 +34,8 @@ mod cmd_report;
 mod cmd_run_all;
 #[path = "cmd/scale.rs"]
 mod cmd_scale;
+#[path = "cmd/sensitivity.rs"]
+mod cmd_sensitivity;
 #[path = "cmd/synth.rs"]
 mod cmd_synth;
 #[path = "cmd/validate.rs"]
@@ -88,6 +90,8 @@ enum Command {
     Run(cmd_fdk::Args),
     /// Validation cases against measurements (`genu validate dynamic-mri`).
     Validate(cmd_validate::Args),
+    /// Global sensitivity of a trial's FDK outputs to uncertain parameters (Sobol indices or PRCC, bands), in shards (`--shard K/N`, then `genu sensitivity merge`).
+    Sensitivity(cmd_sensitivity::Args),
     /// Scale a model to a subject's standing trial (as OpenSim's ScaleTool), into a new model folder.
     Scale(cmd_scale::Args),
 }
@@ -161,5 +165,6 @@ fn dispatch(command: Command) -> Result<Outcome> {
         Command::Mko(args) => none(cmd_mko::run(args)),
         Command::Synth(args) => none(cmd_synth::run(args)),
         Command::Scale(args) => none(cmd_scale::run(args)),
+        Command::Sensitivity(args) => none(cmd_sensitivity::run(args)),
     }
 }

@@ -82,15 +82,16 @@ pub fn fdk_for(model: &LoadedModel, options: FdkOptions) -> Result<Fdk> {
     .step(|| format!("FDK knee of {}", model.source))
 }
 
-fn progress_bar(total: usize) -> indicatif::ProgressBar {
+/// A progress bar over `total` `units` on stderr (hidden with `--quiet`).
+pub(crate) fn progress_bar(total: usize, units: &str) -> indicatif::ProgressBar {
     if verbosity() == Verbosity::Quiet {
         return indicatif::ProgressBar::hidden();
     }
     let bar = indicatif::ProgressBar::new(total as u64);
     bar.set_style(
-        indicatif::ProgressStyle::with_template(
-            "FDK {bar:40} {pos}/{len} frames  {elapsed_precise} (eta {eta})",
-        )
+        indicatif::ProgressStyle::with_template(&format!(
+            "FDK {{bar:40}} {{pos}}/{{len}} {units}  {{elapsed_precise}} (eta {{eta}})"
+        ))
         .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
     );
     bar
@@ -102,7 +103,7 @@ pub fn run_jobs(mut jobs: Vec<Job<'_>>, settings: &FdkSettings) -> Result<Vec<Tr
     jobs.sort_by_key(|j| std::cmp::Reverse(j.input.frames()));
     let total: usize = jobs.iter().map(|j| j.input.frames()).sum();
     let options = settings.options()?;
-    let bar = progress_bar(total);
+    let bar = progress_bar(total, "frames");
     let runs = settings.pool()?.install(|| {
         jobs.into_par_iter()
             .map(|job| -> Result<TrialRun> {

@@ -14,6 +14,8 @@
 //! - [`jam`]: `genu validate jam`, OpenSim-JAM's ForsimTool cases;
 //! - [`mko`]: `genu mko` on one trial folder;
 //! - [`mko_results`]: MKO results read back for `genu fdk` and `genu recruit`;
+//! - [`sensitivity`]: `genu sensitivity`, a global sensitivity study of one
+//!   trial's FDK outputs, in shards and merged;
 //! - [`report`]: `genu report`, with the reference the results name;
 //! - [`results`]: atomic results folders (written aside, marked incomplete,
 //!   renamed into place when complete);
@@ -32,6 +34,7 @@ pub mod mko_results;
 pub mod models;
 pub mod report;
 pub mod results;
+pub mod sensitivity;
 pub mod settings;
 pub mod summary;
 pub mod trial;
