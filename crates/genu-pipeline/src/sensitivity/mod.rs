@@ -277,8 +277,8 @@ fn read_meshes(loaded: &LoadedModel) -> Result<Vec<(String, TriangleMesh)>> {
 impl Setup {
     fn fdk(&self, model: &Model, tone: Option<f64>, settings: &FdkSettings) -> Result<Fdk> {
         let mut options = settings.options()?;
-        // No wall-time limit per frame unless asked: a limit reached or not
-        // under the machine's load would change the numbers, and a study
+        // No time limit per frame unless asked: a limit reached in one run
+        // and not in another (CPU time varies a little) would change the numbers, and a study
         // gives the same bytes wherever it runs (the iteration cap bounds
         // a frame's work).
         if settings.frame_time_limit.is_none() {
