@@ -374,15 +374,8 @@ fn output_files_hold_the_frame_results() {
         .find(|t| t.name == "lunge_45")
         .expect("lunge_45");
     let n = 5;
-    let input = TrialInput {
-        name: "probe".into(),
-        times: t.times[..n].to_vec(),
-        q: t.q[..n].to_vec(),
-        qd: t.qd[..n].to_vec(),
-        qdd: t.qdd[..n].to_vec(),
-        loads: t.loads[..n].to_vec(),
-        muscle_inputs: Vec::new(),
-    };
+    let mut input = first_frames(t, n);
+    input.name = "probe".into();
     let results: Vec<Result<FrameResult, genu_fdk::FdkError>> =
         s.lunge_45[..n].iter().cloned().map(Ok).collect();
     let fdk = common::fdk(&s.model, FdkOptions::default());

@@ -1,16 +1,11 @@
 //! The main job end to end on a trial folder with the standing trial and
 //! the lunge to 20 deg of the shipped synthetic lunges.
 
-use std::path::{Path, PathBuf};
-
 use genu_pipeline::main_job::{run, MainJob};
 use genu_pipeline::FdkSettings;
 
-fn project(rel: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../..")
-        .join(rel)
-}
+mod common;
+use common::{lunge_20_folder, project};
 
 /// Calibration, MKO, FDK, evaluation, run.toml and a report whose FDK
 /// sections are plotted from the real output files (contact per site,
@@ -22,18 +17,7 @@ fn project(rel: &str) -> PathBuf {
 fn main_job_writes_every_output_and_the_report_plots_them() {
     let root = std::env::temp_dir().join(format!("genu_main_job_{}", std::process::id()));
     let trials = root.join("trials");
-    let dir = trials.join("lunge_folder");
-    std::fs::create_dir_all(&dir).expect("folder");
-    let src = project("trials/synthetic_lunges");
-    let abs = |f: &str| src.join(f).display().to_string().replace('\\', "/");
-    let toml = format!(
-        "model = \"{}\"\nlab_frame = \"z_up\"\nmarker_set = \"{}\"\n[standing]\nname = \"standing\"\nmarkers = \"{}\"\n[[dynamic]]\nname = \"lunge_20\"\nmarkers = \"{}\"\n[calibration]\nenabled = true\ntechnical_weight = 0.0\n[mko]\ncutoff_hz = 6.0\n",
-        project("models/lenhart2015").display().to_string().replace('\\', "/"),
-        abs("markers.toml"),
-        abs("standing.c3d"),
-        abs("lunge_20.c3d")
-    );
-    std::fs::write(dir.join("trial.toml"), toml).expect("trial.toml");
+    lunge_20_folder(&trials);
     let out = root.join("results");
     let stale = out.join("stale_folder");
     std::fs::create_dir_all(&stale).expect("stale folder");

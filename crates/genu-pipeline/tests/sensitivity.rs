@@ -8,28 +8,8 @@ use std::path::{Path, PathBuf};
 use genu_pipeline::sensitivity::{merge, run, Design, FrameSelection, SensitivityRequest};
 use genu_pipeline::FdkSettings;
 
-fn project(rel: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../..")
-        .join(rel)
-}
-
-/// A trial folder with the standing trial and the lunge to 20 deg.
-fn trial_folder(root: &Path) -> PathBuf {
-    let dir = root.join("lunge_folder");
-    std::fs::create_dir_all(&dir).expect("folder");
-    let src = project("trials/synthetic_lunges");
-    let abs = |f: &str| src.join(f).display().to_string().replace('\\', "/");
-    let toml = format!(
-        "model = \"{}\"\nlab_frame = \"z_up\"\nmarker_set = \"{}\"\n[standing]\nname = \"standing\"\nmarkers = \"{}\"\n[[dynamic]]\nname = \"lunge_20\"\nmarkers = \"{}\"\n[calibration]\nenabled = true\ntechnical_weight = 0.0\n[mko]\ncutoff_hz = 6.0\n",
-        project("models/lenhart2015").display().to_string().replace('\\', "/"),
-        abs("markers.toml"),
-        abs("standing.c3d"),
-        abs("lunge_20.c3d")
-    );
-    std::fs::write(dir.join("trial.toml"), toml).expect("trial.toml");
-    dir
-}
+mod common;
+use common::lunge_20_folder as trial_folder;
 
 /// Two model parameters and marker noise (so that every sample runs its
 /// own MKO and draws its own noise).
