@@ -48,7 +48,7 @@ pub struct FdkArgs {
     pub relative_tolerance: Option<f64>,
     #[arg(long, help = with_default("Newton iterations per frame at most", defaults().newton.max_iterations))]
     pub max_iterations: Option<usize>,
-    #[arg(long, help = with_default("CPU time per frame at most (s, the solving thread's)", defaults().newton.time_limit.map_or("none".into(), |d| d.as_secs_f64().to_string())))]
+    #[arg(long, help = with_default("CPU time per frame at most (s, the solving thread's)", defaults().newton.time_limit.map_or("none".into(), |d| format!("{}; none in a sensitivity study, for reproducible bytes", d.as_secs_f64()))))]
     pub frame_time_limit: Option<f64>,
     /// Worker threads (default: all cores).
     #[arg(long)]
