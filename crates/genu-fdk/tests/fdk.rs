@@ -17,6 +17,16 @@ struct Solved {
     lunge_45: Vec<FrameResult>,
 }
 
+impl Solved {
+    /// The shipped lunge trial `name`.
+    fn trial(&self, name: &str) -> &TrialInput {
+        self.inputs
+            .iter()
+            .find(|t| t.name == name)
+            .unwrap_or_else(|| panic!("no trial {name}"))
+    }
+}
+
 fn solved() -> &'static Solved {
     static S: OnceLock<Solved> = OnceLock::new();
     S.get_or_init(|| {
@@ -50,11 +60,7 @@ fn solved() -> &'static Solved {
 #[test]
 fn jacobian_matches_central_differences_at_20_frames() {
     let s = solved();
-    let t = s
-        .inputs
-        .iter()
-        .find(|t| t.name == "lunge_45")
-        .expect("lunge_45");
+    let t = s.trial("lunge_45");
     let fdk = common::fdk(&s.model, FdkOptions::default());
     let mut ws = fdk.workspace();
     let n = t.frames();
@@ -150,11 +156,7 @@ fn every_frame_of_every_lunge_converges() {
 #[test]
 fn offset_start_converges_to_the_same_solution() {
     let s = solved();
-    let t = s
-        .inputs
-        .iter()
-        .find(|t| t.name == "lunge_20")
-        .expect("lunge_20");
+    let t = s.trial("lunge_20");
     let f = t.frame(0);
     let gap = |a: &[f64], b: &[f64]| {
         a.iter()
@@ -214,11 +216,7 @@ fn offset_start_converges_to_the_same_solution() {
 #[test]
 fn a_trial_whose_start_is_lost_is_found_again_from_the_models_pose() {
     let s = solved();
-    let t = s
-        .inputs
-        .iter()
-        .find(|t| t.name == "lunge_20")
-        .expect("lunge_20");
+    let t = s.trial("lunge_20");
     let fdk = common::fdk(&s.model, FdkOptions::default());
     let lost: Vec<f64> = fdk
         .default_free()
@@ -250,11 +248,7 @@ fn a_trial_whose_start_is_lost_is_found_again_from_the_models_pose() {
 #[test]
 fn a_knee_without_ligaments_and_contact_is_flagged_not_hung() {
     let s = solved();
-    let t = s
-        .inputs
-        .iter()
-        .find(|t| t.name == "lunge_20")
-        .expect("lunge_20");
+    let t = s.trial("lunge_20");
     let mut options = FdkOptions::default();
     options.newton.max_iterations = 15;
     options.newton.time_limit = None;
@@ -339,11 +333,7 @@ fn a_knee_without_ligaments_and_contact_is_flagged_not_hung() {
 #[test]
 fn a_nan_coordinate_is_an_error_of_its_frame() {
     let s = solved();
-    let t = s
-        .inputs
-        .iter()
-        .find(|t| t.name == "lunge_20")
-        .expect("lunge_20");
+    let t = s.trial("lunge_20");
     let mut bad = TrialInput {
         name: "bad".into(),
         times: t.times[..3].to_vec(),
@@ -368,11 +358,7 @@ fn a_nan_coordinate_is_an_error_of_its_frame() {
 #[test]
 fn output_files_hold_the_frame_results() {
     let s = solved();
-    let t = s
-        .inputs
-        .iter()
-        .find(|t| t.name == "lunge_45")
-        .expect("lunge_45");
+    let t = s.trial("lunge_45");
     let n = 5;
     let mut input = first_frames(t, n);
     input.name = "probe".into();
@@ -462,11 +448,7 @@ fn output_files_hold_the_frame_results() {
 #[test]
 fn the_12_dof_knee_solves_the_lunge_to_45() {
     let s = solved();
-    let t = s
-        .inputs
-        .iter()
-        .find(|t| t.name == "lunge_45")
-        .expect("lunge_45");
+    let t = s.trial("lunge_45");
     let options = FdkOptions {
         patella: genu_passive::PatellaMode::ElasticTendon,
         ..FdkOptions::default()
@@ -531,11 +513,7 @@ fn the_12_dof_knee_solves_the_lunge_to_45() {
 #[test]
 fn prescribed_coordinates_recruit_no_muscle_and_tone_acts_on_every_one() {
     let s = solved();
-    let t = s
-        .inputs
-        .iter()
-        .find(|t| t.name == "lunge_45")
-        .expect("lunge_45");
+    let t = s.trial("lunge_45");
     let k = 300;
     let z = &s.lunge_45[k].z;
     let at = |recruited: Option<Vec<String>>, tone: f64| {
