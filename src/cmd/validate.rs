@@ -83,7 +83,7 @@ pub fn fluoroscopy(a: &FluoroArgs) -> Result<()> {
         )
     })?;
     req.max_gap = a.max_gap;
-    let s = fl::validate(&loaded.model, &req)?;
+    let s = fl::validate(&loaded.model, &cfg, &req)?;
     println!(
         "{}: {} heel strikes at {} N, {} cycles compared, {} left out (gaps), {} of {} frames converged",
         req.trial, s.strikes, req.entry.heel_strike_force, s.cycles, s.skipped, s.converged.0, s.converged.1

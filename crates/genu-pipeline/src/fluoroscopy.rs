@@ -56,9 +56,12 @@ pub fn entry_of(cfg: &genu_mko::TrialConfig) -> Option<(&str, &FluoroscopyEntry)
 
 /// Compares the converged frames of the trial's FDK results with the
 /// measured mean cycle and writes `rms.csv` and `cycles.csv`.
-pub fn validate(model: &Model, req: &FluoroRequest) -> Result<FluoroSummary> {
-    let cfg = genu_mko::TrialConfig::read(&req.trial_dir)
-        .step(|| format!("trial folder {}", req.trial_dir.display()))?;
+/// `cfg` is the trial folder's trial.toml, as read.
+pub fn validate(
+    model: &Model,
+    cfg: &genu_mko::TrialConfig,
+    req: &FluoroRequest,
+) -> Result<FluoroSummary> {
     let frame = |n: &str| {
         model
             .frame(n)

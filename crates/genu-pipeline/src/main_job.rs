@@ -231,7 +231,7 @@ pub fn run(job: &MainJob) -> Result<Outcome> {
             continue;
         }
         // A comparison that cannot be made is reported; the runs stay.
-        let s = match crate::fluoroscopy::validate(&loaded.model, &req) {
+        let s = match crate::fluoroscopy::validate(&loaded.model, cfg, &req) {
             Ok(s) => s,
             Err(e) => {
                 eprintln!("warning: fluoroscopy of {name}/{}: {e}", req.trial);
