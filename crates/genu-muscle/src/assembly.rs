@@ -249,8 +249,12 @@ pub fn assemble(
     for (k, res) in layout.reserves.iter().enumerate() {
         let row = row_of[res.coordinate];
         let reach: f64 = (0..n).map(|col| c[(row, col)].abs() * strength[col]).sum();
-        let s = res.optimal_force + r[row].abs() + reach;
-        let v = res.volume * (s / res.optimal_force).powf(power);
+        let (s, v) = genu_recruitment::reserve_columns(
+            res.optimal_force,
+            res.volume,
+            r[row].abs() + reach,
+            power,
+        );
         for (sign, col) in [(1.0, n + 2 * k), (-1.0, n + 2 * k + 1)] {
             c[(row, col)] = sign;
             strength[col] = s;

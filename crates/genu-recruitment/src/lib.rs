@@ -4,7 +4,9 @@
 //! min sum_i V_i (f_i / N_i)^p   s.t.  C f + D w = r,  0 <= f_i <= N_i
 //! ```
 //!
-//! with free variables w (reactions, residuals) and p in 2..=5. Two solvers
+//! with free variables w (reactions, residuals) and p in 2..=5: genu's
+//! volume-weighted cubic criterion or COMAK's squared activations
+//! ([`Criterion`]; reserve actuators priced by [`reserve_columns`]). Two solvers
 //! implement [`Recruiter`]: [`FastSolver`] (dual Newton, the default) and
 //! [`ReferenceSolver`] (Clarabel with power cones). Overload is detected and
 //! answered with the min/max criterion ([`solve_min_max`]). [`Sensitivity`]
@@ -43,6 +45,7 @@
 // hide that.
 #![allow(clippy::needless_range_loop)]
 
+mod criterion;
 mod dense;
 mod fast;
 mod problem;
@@ -50,6 +53,7 @@ mod reference;
 mod sensitivity;
 mod solution;
 
+pub use criterion::{reserve_columns, Criterion};
 pub use fast::{FastOptions, FastSolver};
 pub use problem::{Problem, RecruitError, DEFAULT_POWER, POWERS};
 pub use reference::{solve_min_max, ReferenceOptions, ReferenceSolver};

@@ -30,11 +30,11 @@ fn with_reserves(base: Problem, rows: usize, force: f64, rng: &mut impl rand::Rn
         let reach: f64 = (0..n)
             .map(|i| base.c[(row, i)].abs() * base.strength[i])
             .sum();
-        let s = force + r[row].abs() + reach;
+        let (s, v) = genu_recruitment::reserve_columns(force, v_mean, r[row].abs() + reach, p);
         for (sign, col) in [(1.0, n + 2 * row), (-1.0, n + 2 * row + 1)] {
             c[(row, col)] = sign;
             strength[col] = s;
-            volume[col] = v_mean * (s / force).powf(p);
+            volume[col] = v;
         }
     }
     Problem::new(c, base.d, r, strength, volume)
