@@ -21,11 +21,13 @@
 //! zero (quasi-static):
 //!
 //!   A = U^T R,  P = U^T Q,  T = U^T tau;  rows d (driven), z (FDK).
-//!   recruitment: min sum V_i (f_i/N_i)^3,  A_d f + D w = T_d - P_d - A_d f_p,
+//!   recruitment: min sum V_i (f_i/N_i)^3,  A_d f + E g + D w = T_d - P_d - A_d f_p,
 //!   residual:    R(z) = A_z (f + f_p) + P_z - T_z,
 //!
-//! with D the pelvis residuals (free, not in the cost) and f_p the passive
-//! muscle forces. Muscle strength N and passive force f_p are evaluated at
+//! with D the pelvis residuals (free, not in the cost), E the reserve
+//! actuators g ([`FdkOptions::reserves`], in the cost) and f_p the passive
+//! muscle forces; [`FdkOptions::criterion`] chooses COMAK's sum of squared
+//! activations (weights 1, p = 2) instead. Muscle strength N and passive force f_p are evaluated at
 //! the MKO pose of the frame and held while z moves (mm and a few degrees
 //! change fibre lengths by well under 1 %), so that the residual does not
 //! depend on the start. An overloaded recruitment is solved as described at
@@ -82,12 +84,12 @@ use std::time::{Duration, Instant};
 use genu_dynamics::{residuals, root_joint, ExternalLoad, InverseDynamics, Residuals, RootJoint};
 use genu_kinematics::path::ModelPaths;
 use genu_kinematics::{forward_kinematics, Poses};
-use genu_model::{CoordId, Model, TriangleMesh};
+use genu_model::{CoordId, CoordinateSpring, Model, TriangleMesh};
 use genu_muscle::{joint_coordinates, muscle_state, spanned_coordinates, StrengthModel};
 pub use genu_passive::newton::StopReason;
 use genu_passive::newton::{self, NewtonPoint};
 use genu_passive::{KneeForces, KneeWorkspace, PassiveKnee, PatellaMode, SiteLoad, SolveOptions};
-use genu_recruitment::{FastSolver, Problem, Recruiter, Sensitivity, Solution, Status};
+use genu_recruitment::{Criterion, FastSolver, Problem, Recruiter, Sensitivity, Solution, Status};
 pub use inputs::MuscleInput;
 use inputs::{fixed_activation, fixed_force};
 use nalgebra::{DMatrix, DVector, Point3, Vector3};
@@ -127,8 +129,14 @@ pub enum FdkError {
 pub struct FdkOptions {
     /// Tolerances, iteration and time limits, step clipping (m or rad).
     pub newton: SolveOptions,
-    /// Polynomial power of the recruitment criterion.
-    pub power: f64,
+    /// The recruitment criterion: genu's volume-weighted cubic (default)
+    /// or COMAK's squared activations.
+    pub criterion: Criterion,
+    /// Reserve actuators: signed coordinate actuators on driven (recruited)
+    /// coordinates, in the criterion like a muscle of the median weight
+    /// with their optimal force as strength, unbounded (OpenSim's
+    /// CoordinateActuator with unlimited control). Empty by default.
+    pub reserves: Vec<ReserveActuator>,
     /// How muscle strength depends on fibre length and velocity.
     pub strength: StrengthModel,
     /// The patella under its rigid tendon (11 DOF) or elastic tendon (12 DOF).
@@ -150,6 +158,15 @@ pub struct FdkOptions {
     /// Activation every muscle has besides the recruited one (muscle tone:
     /// its force tone x strength acts with the passive forces); default 0.
     pub tone: f64,
+    /// The model's coordinate springs and dampers (OpenSim
+    /// SpringGeneralizedForce) act: off by default. They are the
+    /// reference's numerical dampers for forward integration (OpenSim-JAM's
+    /// knee: 5 N m s/rad on the tibia's rotations, 200 N s/m on its
+    /// translations), with no tissue behind them. On, a quasi-static
+    /// coordinate's speed is its change from the previous frame's solution
+    /// over the time between them ([`FrameData::previous`]; COMAK sets the
+    /// secondary speeds so), a driven one's its measured speed.
+    pub coordinate_springs: bool,
 }
 
 impl Default for FdkOptions {
@@ -170,13 +187,15 @@ impl Default for FdkOptions {
                 time_limit: Some(Duration::from_secs(5)),
                 ..SolveOptions::default()
             },
-            power: genu_recruitment::DEFAULT_POWER,
+            criterion: Criterion::default(),
+            reserves: Vec::new(),
             strength: StrengthModel::ForceLengthVelocity,
             patella: PatellaMode::RigidTendon,
             difference_step: 1e-6,
             range: (0.03, 1.6),
             recruited: None,
             tone: 0.0,
+            coordinate_springs: false,
         }
     }
 }
@@ -184,9 +203,9 @@ impl Default for FdkOptions {
 impl FdkOptions {
     /// Checks every option: the Newton solve's
     /// ([`SolveOptions::validate`]), the criterion's power within
-    /// [`genu_recruitment::POWERS`], the difference step and the range
-    /// finite and positive, the tone in [0, 1). The error names the field
-    /// and its value.
+    /// [`genu_recruitment::POWERS`], the difference step, the range and
+    /// every reserve's optimal force finite and positive, the tone in
+    /// [0, 1). The error names the field and its value.
     pub fn validate(&self) -> Result<(), FdkError> {
         self.newton.validate().map_err(|e| match e {
             genu_passive::PassiveError::Option {
@@ -203,39 +222,48 @@ impl FdkOptions {
         let positive = |v: f64| v.is_finite() && v > 0.0;
         for (field, value, ok, message) in [
             (
-                "power",
-                self.power,
-                genu_recruitment::POWERS.contains(&self.power),
+                "criterion.power".to_string(),
+                self.criterion.power(),
+                self.criterion.validate().is_ok(),
                 "must be within 2..=5",
             ),
             (
-                "difference_step",
+                "difference_step".to_string(),
                 self.difference_step,
                 positive(self.difference_step),
                 "must be finite and positive",
             ),
             (
-                "range.0",
+                "range.0".to_string(),
                 self.range.0,
                 positive(self.range.0),
                 "must be finite and positive",
             ),
             (
-                "range.1",
+                "range.1".to_string(),
                 self.range.1,
                 positive(self.range.1),
                 "must be finite and positive",
             ),
             (
-                "tone",
+                "tone".to_string(),
                 self.tone,
                 (0.0..1.0).contains(&self.tone),
                 "must be in [0, 1)",
             ),
-        ] {
+        ]
+        .into_iter()
+        .chain(self.reserves.iter().enumerate().map(|(k, r)| {
+            (
+                format!("reserves[{k}].optimal_force ({})", r.coordinate),
+                r.optimal_force,
+                positive(r.optimal_force),
+                "must be finite and positive",
+            )
+        })) {
             if !ok {
                 return Err(FdkError::Option {
-                    field: field.into(),
+                    field,
                     value: value.to_string(),
                     message,
                 });
@@ -243,6 +271,15 @@ impl FdkOptions {
         }
         Ok(())
     }
+}
+
+/// A reserve actuator of [`FdkOptions::reserves`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct ReserveActuator {
+    /// The coordinate it acts on, by name (a driven, recruited one).
+    pub coordinate: String,
+    /// Its generalised force at activation 1 (N m or N).
+    pub optimal_force: f64,
 }
 
 /// One frame's driven motion and loads (model coordinate order, SI).
@@ -259,6 +296,18 @@ pub struct FrameData<'a> {
     /// Prescribed muscle inputs (model muscle index, input), instead of the
     /// tone; only without recruitment (see [`MuscleInput`]). Usually empty.
     pub muscle_inputs: &'a [(usize, MuscleInput)],
+    /// The previous frame's solution, for the speed of the quasi-static
+    /// coordinates under [`FdkOptions::coordinate_springs`]; None: at rest.
+    pub previous: Option<Previous<'a>>,
+}
+
+/// The previous frame's solution (see [`FrameData::previous`]).
+#[derive(Debug, Clone, Copy)]
+pub struct Previous<'a> {
+    /// Every model coordinate (m or rad).
+    pub q: &'a [f64],
+    /// Time from it to this frame (s).
+    pub dt: f64,
 }
 
 /// A solved (or flagged) frame.
@@ -292,6 +341,8 @@ pub struct FrameResult {
     pub activations: Vec<f64>,
     /// Largest activation.
     pub max_activation: f64,
+    /// Per [`FdkOptions::reserves`] entry, its generalised force (N m or N).
+    pub reserve_forces: Vec<f64>,
     /// Pelvis residuals of the frame (from the driven equations' free reactions).
     pub pelvis: Residuals,
     /// Per bundle of [`Fdk::bundle_names`] (N).
@@ -344,6 +395,8 @@ struct Held {
     moment_arms: DMatrix<f64>,
     /// The frame's prescribed muscle inputs.
     muscle_inputs: Vec<(usize, MuscleInput)>,
+    /// The previous frame's coordinates and the time since (s).
+    previous: Option<(Vec<f64>, f64)>,
 }
 
 /// Whether an evaluation assembles the Jacobian.
@@ -375,7 +428,14 @@ pub struct Fdk {
     knee_muscles: Vec<usize>,
     /// The muscles' paths as prepared (each workspace evaluates a copy).
     paths: ModelPaths,
-    volume: DVector<f64>,
+    /// The criterion's weight per muscle.
+    weight: DVector<f64>,
+    /// Per reserve: its driven row and optimal force.
+    reserves: Vec<(usize, f64)>,
+    /// The reserves' weight: the median muscle weight.
+    reserve_weight: f64,
+    /// The coordinate springs that act ([`FdkOptions::coordinate_springs`]).
+    springs: Vec<CoordinateSpring>,
     d: DMatrix<f64>,
 }
 
@@ -480,10 +540,32 @@ impl Fdk {
             }
         }
         let paths = ModelPaths::muscles(model).map_err(|e| FdkError::Model(e.to_string()))?;
-        let volume = DVector::from_iterator(
+        let weight = DVector::from_iterator(
             model.muscles.len(),
-            model.muscles.iter().map(genu_muscle::volume),
+            model
+                .muscles
+                .iter()
+                .map(|m| options.criterion.weight(genu_muscle::volume(m))),
         );
+        let reserves = options
+            .reserves
+            .iter()
+            .map(|r| {
+                let row = model
+                    .coordinate(&r.coordinate)
+                    .and_then(|c| rows.iter().position(|x| *x == c))
+                    .ok_or_else(|| {
+                        FdkError::Model(format!(
+                            "reserve on '{}': not a driven, recruited coordinate of the model",
+                            r.coordinate
+                        ))
+                    })?;
+                Ok((row, r.optimal_force))
+            })
+            .collect::<Result<Vec<_>, FdkError>>()?;
+        let mut sorted: Vec<f64> = weight.iter().copied().collect();
+        sorted.sort_by(f64::total_cmp);
+        let reserve_weight = sorted.get(sorted.len() / 2).copied().unwrap_or(1.0);
         Ok(Fdk {
             root,
             free_root,
@@ -491,7 +573,14 @@ impl Fdk {
             quasi_static,
             knee_muscles,
             paths,
-            volume,
+            weight,
+            reserves,
+            reserve_weight,
+            springs: if options.coordinate_springs {
+                model.coordinate_springs.clone()
+            } else {
+                Vec::new()
+            },
             d,
             options,
             knee,
@@ -579,6 +668,15 @@ impl Fdk {
             }
         }
         self.check_muscle_inputs(frame.muscle_inputs)?;
+        if let Some(p) = &frame.previous {
+            if p.q.len() != nc || !(p.dt.is_finite() && p.dt > 0.0) {
+                return Err(FdkError::Input(format!(
+                    "the previous frame has {} coordinates for {nc} and dt {} s (expected > 0)",
+                    p.q.len(),
+                    p.dt
+                )));
+            }
+        }
         forward_kinematics(model, frame.q, &mut ws.poses);
         ws.paths.evaluate(model, frame.q, &ws.poses, true);
         let state = muscle_state(model, &ws.paths, frame.qd, self.options.strength);
@@ -607,6 +705,7 @@ impl Fdk {
             strength: DVector::from_vec(state.strength),
             moment_arms: state.moment_arms,
             muscle_inputs: frame.muscle_inputs.to_vec(),
+            previous: frame.previous.map(|p| (p.q.to_vec(), p.dt)),
         })
     }
 
@@ -661,7 +760,47 @@ impl Fdk {
         Ok(DVector::from_column_slice(tau))
     }
 
-    /// The recruitment problem of the driven rows.
+    /// The coordinate springs' generalised forces at `q` and their
+    /// derivative along each coordinate (the diagonal of d/dq): -k (q -
+    /// rest) - c v, v the driven coordinates' measured speed or a
+    /// quasi-static one's change from the previous frame over dt (zero
+    /// without one).
+    fn spring_forces(&self, q: &[f64], held: &Held) -> (DVector<f64>, DVector<f64>) {
+        let nc = q.len();
+        let (mut f, mut df) = (DVector::zeros(nc), DVector::zeros(nc));
+        for s in &self.springs {
+            let c = s.coord_id;
+            let (v, dv) = if self.quasi_static.contains(&c) {
+                held.previous
+                    .as_ref()
+                    .map_or((0.0, 0.0), |(qp, dt)| ((q[c] - qp[c]) / dt, 1.0 / dt))
+            } else {
+                (held.qd[c], 0.0)
+            };
+            f[c] -= s.stiffness * (q[c] - s.rest_length) + s.viscosity * v;
+            df[c] -= s.stiffness + s.viscosity * dv;
+        }
+        (f, df)
+    }
+
+    /// The driven rows' columns of the recruitment: the muscles' (the
+    /// first rows of `a`) and, when `with_reserves`, each reserve's pair
+    /// (+1, -1 in its row; zero for a derivative, since they do not move).
+    fn columns(&self, a: &DMatrix<f64>, with_reserves: bool) -> DMatrix<f64> {
+        let (nd, nm) = (self.rows.len(), a.ncols());
+        let mut c = DMatrix::zeros(nd, nm + 2 * self.reserves.len());
+        c.columns_mut(0, nm).copy_from(&a.rows(0, nd));
+        if with_reserves {
+            for (k, &(row, _)) in self.reserves.iter().enumerate() {
+                c[(row, nm + 2 * k)] = 1.0;
+                c[(row, nm + 2 * k + 1)] = -1.0;
+            }
+        }
+        c
+    }
+
+    /// The recruitment problem of the driven rows, the reserves priced by
+    /// [`genu_recruitment::reserve_columns`].
     fn problem(
         &self,
         a: &DMatrix<f64>,
@@ -669,17 +808,27 @@ impl Fdk {
         held: &Held,
     ) -> Result<Problem, FdkError> {
         let nd = self.rows.len();
-        let c = a.rows(0, nd).into_owned();
-        let r = rhs.rows(0, nd) - &c * &held.passive;
-        let p = Problem::new(
-            c,
-            self.d.clone(),
-            r,
-            held.strength.clone(),
-            self.volume.clone(),
-        )?
-        .with_power(self.options.power)?;
-        Ok(p)
+        let nm = held.strength.len();
+        let c = self.columns(a, true);
+        let r = rhs.rows(0, nd) - c.columns(0, nm) * &held.passive;
+        let power = self.options.criterion.power();
+        let n = nm + 2 * self.reserves.len();
+        let mut strength = DVector::zeros(n);
+        let mut weight = DVector::zeros(n);
+        strength.rows_mut(0, nm).copy_from(&held.strength);
+        weight.rows_mut(0, nm).copy_from(&self.weight);
+        for (k, &(row, force)) in self.reserves.iter().enumerate() {
+            let reach: f64 = (0..nm).map(|i| c[(row, i)].abs() * held.strength[i]).sum();
+            let (s, v) = genu_recruitment::reserve_columns(
+                force,
+                self.reserve_weight,
+                r[row].abs() + reach,
+                power,
+            );
+            strength.rows_mut(nm + 2 * k, 2).fill(s);
+            weight.rows_mut(nm + 2 * k, 2).fill(v);
+        }
+        Ok(Problem::new(c, self.d.clone(), r, strength, weight)?.with_power(power)?)
     }
 
     /// The residual at z (and its Jacobian when asked).
@@ -700,11 +849,12 @@ impl Fdk {
         let r_m = self.moment_arms(&mut ws.paths, &ws.knee, held.moment_arms.clone());
         let tau = self.inverse_dynamics(&mut ws.id, &ws.knee, held, loads)?;
         let a = u.tr_mul(&r_m);
-        let p = u.tr_mul(&kf.generalised);
+        let (springs, spring_stiffness) = self.spring_forces(ws.knee.state().0, held);
+        let p = u.tr_mul(&(&kf.generalised + &springs));
         let t = u.tr_mul(&tau);
         let problem = self.problem(&a, &(&t - &p), held)?;
         let (problem, solution, overload) = Self::recruit(&mut ws.solver, problem)?;
-        let f_total = &solution.forces + &held.passive;
+        let f_total = solution.forces.rows(0, held.passive.len()) + &held.passive;
         let a_z = a.rows(nd, nz);
         let residual = a_z * &f_total + p.rows(nd, nz) - t.rows(nd, nz);
         let load = kf.contact.sites().map(|s| s.force().norm()).sum();
@@ -727,13 +877,19 @@ impl Fdk {
                 ws.overload_jacobian.clone()
             }
             (true, Some(e)) => {
+                // The springs' own stiffness along z joins the tissues'
+                // (their forces are frozen with the tissues' in the
+                // differences).
+                let g = u.columns(nd, nz);
+                let elastic = e + DMatrix::from_diagonal(&spring_stiffness) * g;
                 let j = self.jacobian(
                     ws,
                     held,
                     loads,
                     z,
                     &kf,
-                    &u.tr_mul(e),
+                    &springs,
+                    &u.tr_mul(&elastic),
                     (&a, &p, &t),
                     &problem,
                     &solution,
@@ -794,6 +950,7 @@ impl Fdk {
         loads: &[ExternalLoad],
         z: &[f64],
         kf: &KneeForces,
+        springs: &DVector<f64>,
         elastic: &DMatrix<f64>,
         base: (&DMatrix<f64>, &DVector<f64>, &DVector<f64>),
         problem: &Problem,
@@ -810,7 +967,8 @@ impl Fdk {
         } else {
             None
         };
-        let f_total = &solution.forces + &held.passive;
+        let nm = held.passive.len();
+        let f_total = solution.forces.rows(0, nm) + &held.passive;
         let a_z = a.rows(nd, nz).into_owned();
         let mut jac = DMatrix::zeros(nz, nz);
         let mut zp = z.to_vec();
@@ -830,7 +988,7 @@ impl Fdk {
                 &zp,
                 &kf.forces,
                 &kf.wrenches,
-            );
+            ) + springs;
             let u = self.directions(&ws.probe, &zp);
             let r_m = self.moment_arms(&mut ws.paths, &ws.probe, held.moment_arms.clone());
             let tau = self.inverse_dynamics(&mut ws.id, &ws.probe, held, loads)?;
@@ -840,8 +998,9 @@ impl Fdk {
             let dp = (php - p0) / h + elastic.column(i);
             let dt = (tp - t0) / h;
             let mut col = da.rows(nd, nz) * &f_total + dp.rows(nd, nz) - dt.rows(nd, nz);
-            let da_d = da.rows(0, nd).into_owned();
-            let dr = (dt.rows(0, nd) - dp.rows(0, nd) - &da_d * &held.passive).into_owned();
+            let da_d = self.columns(&da, false);
+            let dr = (dt.rows(0, nd) - dp.rows(0, nd) - da_d.columns(0, nm) * &held.passive)
+                .into_owned();
             let df = match &sens {
                 Some(s) => {
                     s.along_matrix(&da_d, None)
@@ -866,7 +1025,7 @@ impl Fdk {
                     (solve(h)? - solve(-h)?) / (2.0 * h)
                 }
             };
-            col += &a_z * df;
+            col += &a_z * df.rows(0, nm);
             jac.set_column(i, &col);
         }
         ws.knee.swap_paths(&mut ws.probe);
@@ -1145,6 +1304,12 @@ impl Fdk {
                 sol.status
             },
             max_activation: sol.max_activation * scale + self.options.tone,
+            reserve_forces: (0..self.reserves.len())
+                .map(|k| {
+                    let pair = |j: usize| sol.forces.get(nm + 2 * k + j).map_or(f64::NAN, |x| *x);
+                    pair(0) - pair(1)
+                })
+                .collect(),
             muscle_forces,
             activations,
             pelvis,

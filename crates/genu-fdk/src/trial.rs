@@ -6,7 +6,7 @@ use std::path::Path;
 use genu_dynamics::{loads_at, BoundLoad, ExternalLoad};
 use genu_model::{Model, Side};
 
-use crate::{Fdk, FdkError, FdkWorkspace, FrameData, FrameResult};
+use crate::{Fdk, FdkError, FdkWorkspace, FrameData, FrameResult, Previous};
 
 /// One trial's driven motion and loads, per frame (model order, SI).
 #[derive(Debug, Clone)]
@@ -64,6 +64,7 @@ impl TrialInput {
             qdd: &self.qdd[k],
             loads: &self.loads[k],
             muscle_inputs: self.muscle_inputs.get(k).map_or(&[], Vec::as_slice),
+            previous: None,
         }
     }
 }
@@ -168,7 +169,24 @@ pub fn solve_trial(
     // The solution of the frame before the last, when the two last converged.
     let mut before: Option<Vec<f64>> = None;
     let mut out: Vec<Result<FrameResult, FdkError>> = Vec::with_capacity(input.frames());
+    let springs = fdk.options().coordinate_springs;
+    // The last converged frame's coordinates and time, when the model's
+    // coordinate dampers act (FdkOptions::coordinate_springs).
+    let previous_of = |out: &[Result<FrameResult, FdkError>], k: usize| {
+        out.iter()
+            .enumerate()
+            .take(k)
+            .rev()
+            .find_map(|(j, r)| r.as_ref().ok().filter(|f| f.converged).map(|f| (j, f)))
+            .filter(|_| springs)
+            .map(|(j, f)| (f.q.clone(), input.times[k] - input.times[j]))
+    };
     for k in 0..input.frames() {
+        let previous = previous_of(&out, k);
+        let frame = FrameData {
+            previous: previous.as_ref().map(|(q, dt)| Previous { q, dt: *dt }),
+            ..input.frame(k)
+        };
         let previous_converged = k > 0 && out[k - 1].as_ref().is_ok_and(|f| f.converged);
         let predicted = before.as_ref().map(|b| {
             z.iter()
@@ -177,15 +195,15 @@ pub fn solve_trial(
                 .collect::<Vec<f64>>()
         });
         let mut r = match predicted
-            .map(|guess| fdk.solve_frame_within(ws, &input.frame(k), &guess, PREDICTOR_ITERATIONS))
+            .map(|guess| fdk.solve_frame_within(ws, &frame, &guess, PREDICTOR_ITERATIONS))
         {
-            Some(Ok(f)) if !f.converged => fdk.solve_frame(ws, &input.frame(k), &z),
+            Some(Ok(f)) if !f.converged => fdk.solve_frame(ws, &frame, &z),
             Some(other) => other,
-            None if k == 0 && start.is_none() => settle(fdk, ws, input, 0, &z),
-            None => fdk.solve_frame(ws, &input.frame(k), &z),
+            None if k == 0 && start.is_none() => settle(fdk, ws, &frame, &z),
+            None => fdk.solve_frame(ws, &frame, &z),
         };
         if previous_converged && r.as_ref().is_ok_and(|f| !f.converged) {
-            if let Some(f) = continuation(fdk, ws, input, k - 1, k, &z) {
+            if let Some(f) = continuation(fdk, ws, input, k - 1, k, &frame, &z) {
                 r = Ok(f);
             }
         }
@@ -196,7 +214,7 @@ pub fn solve_trial(
         // from the model's pose.
         let settled_already = k == 0 && start.is_none();
         if !settled_already && r.as_ref().is_ok_and(|f| !f.converged) {
-            if let Ok(f) = settle(fdk, ws, input, k, &fresh) {
+            if let Ok(f) = settle(fdk, ws, &frame, &fresh) {
                 if f.converged {
                     r = Ok(f);
                 }
@@ -221,9 +239,14 @@ pub fn solve_trial(
             continue;
         }
         let z = next.z.clone();
-        let retried = match fdk.solve_frame(ws, &input.frame(k), &z) {
+        let previous = previous_of(&out, k);
+        let frame = FrameData {
+            previous: previous.as_ref().map(|(q, dt)| Previous { q, dt: *dt }),
+            ..input.frame(k)
+        };
+        let retried = match fdk.solve_frame(ws, &frame, &z) {
             Ok(f) if f.converged => Some(f),
-            _ => continuation(fdk, ws, input, k + 1, k, &z),
+            _ => continuation(fdk, ws, input, k + 1, k, &frame, &z),
         };
         if let Some(f) = retried {
             out[k] = Ok(f);
@@ -254,11 +277,9 @@ const SETTLE_STEP: f64 = 5.0 * std::f64::consts::PI / 180.0;
 fn settle(
     fdk: &Fdk,
     ws: &mut FdkWorkspace,
-    input: &TrialInput,
-    k: usize,
+    frame: &FrameData,
     z: &[f64],
 ) -> Result<FrameResult, FdkError> {
-    let frame = input.frame(k);
     let fc = fdk.flexion_coordinate();
     let (from, to) = (fdk.model().default_coordinates()[fc], frame.q[fc]);
     let steps = ((to - from).abs() / SETTLE_STEP).ceil() as usize;
@@ -275,25 +296,27 @@ fn settle(
                 qdd: &rest,
                 loads: frame.loads,
                 muscle_inputs: frame.muscle_inputs,
+                previous: None,
             },
             &z,
         ) {
             Ok(f) if f.converged => z = f.z,
-            _ => return fdk.solve_frame(ws, &frame, &z),
+            _ => return fdk.solve_frame(ws, frame, &z),
         }
     }
-    fdk.solve_frame(ws, &frame, &z)
+    fdk.solve_frame(ws, frame, &z)
 }
 
-/// Solves frame `to` from `z` (the solution of its neighbour `from`)
-/// through the motions and loads between them: halfway, then in quarters;
-/// the converged result, or None.
+/// Solves frame `to` of `input` (as `frame`) from `z` (the solution of its
+/// neighbour `from`) through the motions and loads between them (at
+/// rest): halfway, then in quarters; the converged result, or None.
 fn continuation(
     fdk: &Fdk,
     ws: &mut FdkWorkspace,
     input: &TrialInput,
     from: usize,
     to: usize,
+    frame: &FrameData,
     z: &[f64],
 ) -> Option<FrameResult> {
     [2usize, 4].into_iter().find_map(|steps| {
@@ -308,7 +331,8 @@ fn continuation(
                         qd: &m.1,
                         qdd: &m.2,
                         loads: &m.3,
-                        muscle_inputs: input.frame(to).muscle_inputs,
+                        muscle_inputs: frame.muscle_inputs,
+                        previous: None,
                     },
                     &z,
                 )
@@ -318,9 +342,7 @@ fn continuation(
             }
             z = f.z;
         }
-        fdk.solve_frame(ws, &input.frame(to), &z)
-            .ok()
-            .filter(|f| f.converged)
+        fdk.solve_frame(ws, frame, &z).ok().filter(|f| f.converged)
     })
 }
 

@@ -642,7 +642,23 @@ fn bad_fdk_options_are_errors_naming_the_field() {
     assert!(FdkOptions::default().validate().is_ok());
     let d = FdkOptions::default;
     let cases = [
-        (FdkOptions { power: 1.0, ..d() }, "power = 1"),
+        (
+            FdkOptions {
+                criterion: genu_recruitment::Criterion::VolumeWeighted { power: 1.0 },
+                ..d()
+            },
+            "criterion.power = 1",
+        ),
+        (
+            FdkOptions {
+                reserves: vec![genu_fdk::ReserveActuator {
+                    coordinate: "hip_flex_r".into(),
+                    optimal_force: 0.0,
+                }],
+                ..d()
+            },
+            "reserves[0].optimal_force (hip_flex_r) = 0",
+        ),
         (
             FdkOptions {
                 difference_step: 0.0,
@@ -695,4 +711,97 @@ fn first_frames(t: &TrialInput, n: usize) -> TrialInput {
         loads: t.loads[..n].to_vec(),
         muscle_inputs: Vec::new(),
     }
+}
+
+/// The model's coordinate dampers (FdkOptions::coordinate_springs): at a
+/// lunge frame's solution, with the previous frame's knee_rot_r 1 mrad
+/// behind and dt 0.01 s (0.1 rad/s), the residual gains exactly the
+/// damper's -c v on knee_rot_r's FDK row and nothing on the others, and the
+/// Jacobian -c / dt on its diagonal; at rest (the previous frame equal to
+/// this one) and with the option off nothing changes.
+#[test]
+fn coordinate_dampers_act_with_the_speed_from_the_previous_frame() {
+    let s = solved();
+    let t = s.trial("lunge_45");
+    let k = 300;
+    let z = &s.lunge_45[k].z;
+    let mut q_prev = s.lunge_45[k].q.clone();
+    let rot = s.model.coordinate("knee_rot_r").expect("knee_rot_r");
+    let c = s
+        .model
+        .coordinate_springs
+        .iter()
+        .find(|sp| sp.coord_id == rot)
+        .expect("a damper on knee_rot_r")
+        .viscosity;
+    assert!(c > 0.0);
+    let options = |coordinate_springs| FdkOptions {
+        recruited: Some(vec![]),
+        coordinate_springs,
+        ..FdkOptions::default()
+    };
+    let (on, off) = (
+        common::fdk(&s.model, options(true)),
+        common::fdk(&s.model, options(false)),
+    );
+    let at = |fdk: &genu_fdk::Fdk, previous: Option<genu_fdk::Previous>| {
+        let frame = genu_fdk::FrameData {
+            previous,
+            ..t.frame(k)
+        };
+        fdk.residual_and_jacobian(&mut fdk.workspace(), &frame, z)
+            .expect("residual")
+    };
+    let (r0, j0) = at(&off, None);
+    let rest = genu_fdk::Previous {
+        q: &s.lunge_45[k].q.clone(),
+        dt: 0.01,
+    };
+    let (r_rest, _) = at(&on, Some(rest));
+    assert!(
+        (&r_rest - &r0).amax() < 1e-9,
+        "at rest: {}",
+        (&r_rest - &r0).amax()
+    );
+    let (r_off, _) = at(&off, Some(rest));
+    assert_eq!(r_off, r0);
+    q_prev[rot] -= 1e-3;
+    let moving = genu_fdk::Previous {
+        q: &q_prev,
+        dt: 0.01,
+    };
+    let (r1, j1) = at(&on, Some(moving));
+    let d = &r1 - &r0;
+    let i = d.iamax();
+    assert!(
+        (d[i] + c * 0.1).abs() < 1e-9,
+        "row {i}: {} for {}",
+        d[i],
+        -c * 0.1
+    );
+    let others = d.iter().enumerate().filter(|(j, _)| *j != i);
+    assert!(
+        others.map(|(_, x)| x.abs()).fold(0.0, f64::max) < 1e-9,
+        "{d}"
+    );
+    // The Jacobian's share of the dampers, against central differences of
+    // theirs in the residual (knee_rot_r moves the patella's dampers too,
+    // through the tendon): -c / dt at least on the diagonal.
+    let dj = &j1 - &j0;
+    let h = 1e-7;
+    let residual = |fdk: &genu_fdk::Fdk, x: f64| {
+        let mut zp = z.clone();
+        zp[i] += x;
+        let frame = genu_fdk::FrameData {
+            previous: Some(moving),
+            ..t.frame(k)
+        };
+        fdk.residual(&mut fdk.workspace(), &frame, &zp)
+            .expect("residual")
+    };
+    let share = ((residual(&on, h) - residual(&on, -h)) - (residual(&off, h) - residual(&off, -h)))
+        / (2.0 * h);
+    assert!(dj[(i, i)] <= -c / 0.01 * (1.0 - 1e-9), "{}", dj[(i, i)]);
+    let e = (dj.column(i) - &share).amax();
+    assert!(e < 1e-4 * share.amax(), "{e} of {}", share.amax());
 }
