@@ -14,8 +14,10 @@
 //! - FDK outputs `<trial folder>/<trial>_{contact_forces,ligament_forces,muscle_forces,fdk_status}.csv`
 //! - `dynamic_mri/<condition>_measures.csv` and `dynamic_mri/rms.csv`
 //! - `fluoroscopy/rms.csv` and `fluoroscopy/cycles.csv` (`genu validate fluoroscopy`)
+//! - `jam/rms.csv` and `jam/<case>_compared.csv` (`genu validate jam`)
 
 pub mod curves;
+pub mod jam;
 pub mod sections;
 pub mod svg;
 
@@ -516,7 +518,7 @@ impl Problems {
 }
 
 /// Section ids and titles, in report order (the navigation bar).
-const SECTIONS: [(&str, &str); 11] = [
+const SECTIONS: [(&str, &str); 12] = [
     ("metadata", "Run"),
     ("conventions", "Conventions"),
     ("measures", "Clinical measures"),
@@ -528,6 +530,7 @@ const SECTIONS: [(&str, &str); 11] = [
     ("fdk_status", "Residuals and convergence"),
     ("dynamic_mri", "Dynamic MRI"),
     ("fluoroscopy", "Fluoroscopy"),
+    ("jam", "OpenSim-JAM"),
 ];
 
 /// The lunge trials' clinical measures that could be read.
@@ -632,6 +635,7 @@ pub fn render(inputs: &Inputs) -> String {
     body.push_str(&sections::status_section(inputs, &mut p));
     body.push_str(&sections::mri_section(inputs, &mut p));
     body.push_str(&sections::fluoroscopy_section(inputs, &mut p));
+    body.push_str(&jam::jam_section(inputs, &mut p));
 
     let mut h = String::new();
     h.push_str("<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>genu evaluation report</title><style>");
@@ -785,10 +789,11 @@ fn other_trials_measures(inputs: &Inputs, p: &mut Problems) -> String {
 /// What each comparison of the report can show: (section id, kind, what is
 /// compared). Validation compares the model with the same subject's own
 /// imaging; plausibility compares a virtual subject with a population.
-pub const COMPARISONS: [(&str, &str, &str); 3] = [
+pub const COMPARISONS: [(&str, &str, &str); 4] = [
     ("evaluation", "plausibility", "the synthetic lunges against the biplanar X-ray lunge reference: a virtual subject (the model driven by synthetic markers) against other people, measured in their own anatomical frames. Absolute differences therefore include offsets that come from the frame definitions, not from the kinematics; an offset that stays the same at every condition cancels in the offset-free table and in the ROM rows. Agreement says the model moves like a population's knees, not that it predicts one knee."),
     ("dynamic_mri", "validation", "the dynamic MRI of the Lenhart subject: the subject the model was built from, real imaging of the same knee."),
     ("fluoroscopy", "validation", "the fluoroscopy of the DM subject (when the results hold it): the subject the model was built from, real imaging of the same knee."),
+    ("jam", "parity", "OpenSim-JAM, the reference implementation of the same knee model, on its own problems with its boundary conditions (when the results hold them): agreement says genu solves the model as the reference does, not that either matches a knee."),
 ];
 
 /// The list of [`COMPARISONS`] as HTML.

@@ -121,7 +121,7 @@ fn open_section<'a>(
     (h, Some(tables))
 }
 
-fn missing(what: &str) -> String {
+pub(crate) fn missing(what: &str) -> String {
     format!(
         "<p class=\"missing\">Not yet computed: {}.</p>",
         escape(what)
@@ -1084,8 +1084,35 @@ fn rms_table(rows: &[[String; 7]]) -> String {
     h
 }
 
+/// A CSV table as read, every field as written; rows for which `bold`
+/// holds are set in bold.
+pub(crate) fn text_table(
+    header: &[String],
+    rows: &[Vec<String>],
+    bold: impl Fn(&[String]) -> bool,
+) -> String {
+    let mut h = String::from("<table><tr>");
+    for c in header {
+        let _ = write!(h, "<th>{}</th>", escape(c));
+    }
+    h.push_str("</tr>");
+    for r in rows {
+        h.push_str("<tr>");
+        for v in r {
+            if bold(r) {
+                let _ = write!(h, "<td><b>{}</b></td>", escape(v));
+            } else {
+                let _ = write!(h, "<td>{}</td>", escape(v));
+            }
+        }
+        h.push_str("</tr>");
+    }
+    h.push_str("</table>");
+    h
+}
+
 /// A text CSV (header and fields as written), each row checked for its field count.
-fn read_text_csv(path: &Path) -> Result<(Vec<String>, Vec<Vec<String>>), String> {
+pub(crate) fn read_text_csv(path: &Path) -> Result<(Vec<String>, Vec<Vec<String>>), String> {
     let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
     let (header, records) = crate::csv_records(&text);
     let mut rows = Vec::new();
@@ -1230,21 +1257,7 @@ pub fn fluoroscopy_section(inputs: &Inputs, p: &mut Problems) -> String {
     h.push_str("<p>The pose of the femoral component frame relative to the tibial component frame over the right gait cycles of the treadmill walking trial (heel strikes at a vertical-force threshold), converged FDK frames only: translations along the tibial component's axes and body-fixed x-y-z rotations. RMS differences to the measured mean cycle, for the simulated mean cycle (also offset-free: each curve without its mean over the cycle) and for each cycle.</p>");
     let rms = dir.join("rms.csv");
     match read_text_csv(&rms) {
-        Ok((header, rows)) => {
-            h.push_str("<table><tr>");
-            for c in &header {
-                let _ = write!(h, "<th>{}</th>", escape(c));
-            }
-            h.push_str("</tr>");
-            for r in &rows {
-                h.push_str("<tr>");
-                for v in r {
-                    let _ = write!(h, "<td>{}</td>", escape(v));
-                }
-                h.push_str("</tr>");
-            }
-            h.push_str("</table>");
-        }
+        Ok((header, rows)) => h.push_str(&text_table(&header, &rows, |_| false)),
         Err(e) => h.push_str(&p.note(id, e)),
     }
     let cycles = dir.join("cycles.csv");

@@ -570,8 +570,9 @@ fn every_measure_has_a_plot_with_a_model_band_and_the_table_has_every_row() {
     );
     assert!(html.contains("positive in adduction (varus)"));
     // Without FDK outputs: run.toml, contact, ligament and muscle forces,
-    // residuals and dynamic MRI are each not yet computed, in their own
-    // section; so is the offset-free table this folder lacks.
+    // residuals, dynamic MRI, fluoroscopy and OpenSim-JAM parity are each
+    // not yet computed, in their own section; so is the offset-free table
+    // this folder lacks.
     for id in [
         "metadata",
         "evaluation",
@@ -581,6 +582,7 @@ fn every_measure_has_a_plot_with_a_model_band_and_the_table_has_every_row() {
         "fdk_status",
         "dynamic_mri",
         "fluoroscopy",
+        "jam",
     ] {
         assert_eq!(
             section(&html, id).matches("Not yet computed").count(),
@@ -588,7 +590,7 @@ fn every_measure_has_a_plot_with_a_model_band_and_the_table_has_every_row() {
             "{id}"
         );
     }
-    assert_eq!(html.matches("Not yet computed").count(), 8);
+    assert_eq!(html.matches("Not yet computed").count(), 9);
     assert!(!html.contains(r#"class="error""#));
     std::fs::remove_dir_all(&root).unwrap();
 }
@@ -1178,5 +1180,52 @@ fn the_fluoroscopy_section_shows_its_table_and_each_cycle_behind_the_mean() {
             "{id}"
         );
     }
+    std::fs::remove_dir_all(&root).unwrap();
+}
+
+/// The OpenSim-JAM section reads `jam/rms.csv` (a row outside its bound in
+/// bold) and plots every predicted/reference pair of a case's series file,
+/// the compared frames as points.
+#[test]
+fn the_jam_section_shows_the_table_and_one_plot_per_quantity() {
+    let root = synthetic_results("jam", false);
+    let dir = root.join(genu_report::jam::JAM_DIR);
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::write(
+        dir.join("rms.csv"),
+        "case,quantity,unit,frames,rms,mean_difference,reference_peak,bound,within\n\
+         walking_comak,knee_rot_r,deg,3,0.956,-0.100,7.262,2.000,true\n\
+         walking_comak,tibant_r,% F_max,3,7.250,+1.000,33.227,5.000,false\n",
+    )
+    .unwrap();
+    std::fs::write(
+        dir.join(format!("walking_comak{}", genu_report::jam::COMPARED_SUFFIX)),
+        "time,converged,compared,knee_rot_r_deg_predicted,knee_rot_r_deg_reference,tibant_r_%_predicted,tibant_r_%_reference\n\
+         1.21,1,1,-1.0,-1.2,10.0,15.1\n\
+         1.22,1,0,-1.5,-1.6,11.0,16.0\n\
+         1.23,1,1,-2.0,-1.9,12.0,14.0\n",
+    )
+    .unwrap();
+    let html = std::fs::read_to_string(write_report(&root, None).unwrap()).unwrap();
+    let s = section(&html, "jam");
+    assert!(!s.contains("Not yet computed"), "{s}");
+    assert!(
+        s.contains("<td><b>tibant_r</b></td>"),
+        "the row outside in bold"
+    );
+    assert!(
+        s.contains("<td>knee_rot_r</td>"),
+        "the row within as written"
+    );
+    for plot in ["jam_walking_comak_knee_rot_r", "jam_walking_comak_tibant_r"] {
+        let svg = svg_of(s, plot).unwrap_or_else(|| panic!("no plot {plot}"));
+        assert!(has_data(svg), "{plot} is empty");
+        assert_eq!(
+            svg.matches("<circle").count(),
+            2,
+            "{plot}: the two compared frames"
+        );
+    }
+    assert!(s.contains("tibant_r (% F_max)"));
     std::fs::remove_dir_all(&root).unwrap();
 }
