@@ -1,10 +1,13 @@
 #!/usr/bin/env bash
-# OpenSim-JAM's ForsimTool cases (genu validate jam) on the reference's own
-# model (models/lenhart2015_jam, its contact law): the default run into
-# results/jam, the ignored tests (passive flexion, isometric extension),
-# then the ablations that change one ingredient at a time, each into its
-# own folder beside it: no muscle tone, no gravity, every frame after the
-# start compared; the contact law's formulation (nonlinear), layers (per
+# OpenSim-JAM's cases (genu validate jam: the ForsimTool runs and COMAK's
+# walk) on the reference's own model (models/lenhart2015_jam, its contact
+# law and coordinate dampers): the default run into results/jam, the
+# ignored tests (passive flexion, isometric extension), then the ablations
+# that change one ingredient at a time, each into its own folder beside
+# it: no muscle tone, no gravity, no coordinate dampers (genu's
+# quasi-static equilibrium), every frame after the start compared; the
+# walk with genu's cubic volume-weighted criterion, without reserves, and
+# with COMAK's muscle forces prescribed; the contact law's formulation (nonlinear), layers (per
 # mesh) and thickness (variable, to the back meshes of models/lenhart2015),
 # each from an edited copy of the model file in results/jam_models; and the
 # main job's model and law (models/lenhart2015).
@@ -17,6 +20,12 @@ bin="${CARGO_TARGET_DIR:-target}/release/genu"
 cargo test -p genu-pipeline --release --test jam -- --ignored --nocapture
 "$bin" validate jam --tone 0 --out results/jam_ablation_tone0 "$@"
 "$bin" validate jam --no-gravity --out results/jam_ablation_no_gravity "$@"
+"$bin" validate jam --no-dampers --out results/jam_ablation_no_dampers "$@"
+"$bin" validate jam --no-dampers --max-rotation-speed 1000 --max-translation-speed 1000 \
+    --out results/jam_all_frames_no_dampers "$@"
+for a in volume-weighted no-reserves reference-muscle-forces; do
+    "$bin" validate jam --case walking_comak --$a --out "results/jam_ablation_${a//-/_}" "$@"
+done
 "$bin" validate jam --max-rotation-speed 1000 --max-translation-speed 1000 \
     --out results/jam_all_frames "$@"
 

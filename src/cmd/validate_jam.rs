@@ -18,7 +18,7 @@ pub struct JamArgs {
     /// Output folder, replaced when complete.
     #[arg(long, default_value = "results/jam")]
     pub out: PathBuf,
-    /// Cases to run (default: all of passive_flexion, anterior_laxity, isometric_extension).
+    /// Cases to run (default: all of passive_flexion, anterior_laxity, isometric_extension, walking_comak).
     #[arg(long = "case")]
     pub cases: Vec<String>,
     /// Every muscle's activation instead of the settings' constant_muscle_control (ablation).
@@ -27,12 +27,24 @@ pub struct JamArgs {
     /// Gravity off (ablation).
     #[arg(long)]
     pub no_gravity: bool,
+    /// The model's coordinate dampers (SpringGeneralizedForce) off: genu's quasi-static equilibrium (ablation).
+    #[arg(long)]
+    pub no_dampers: bool,
     /// Reference frames are compared where every secondary knee rotation is slower than this (deg/s).
     #[arg(long, default_value_t = SpeedLimits::default().rotation.to_degrees())]
     pub max_rotation_speed: f64,
     /// ... and every secondary knee translation slower than this (mm/s).
     #[arg(long, default_value_t = SpeedLimits::default().translation * 1e3)]
     pub max_translation_speed: f64,
+    /// The walking case with genu's cubic volume-weighted criterion instead of COMAK's (ablation).
+    #[arg(long)]
+    pub volume_weighted: bool,
+    /// The walking case without the reserve actuators (ablation).
+    #[arg(long)]
+    pub no_reserves: bool,
+    /// The walking case with COMAK's muscle forces prescribed, nothing recruited (ablation).
+    #[arg(long)]
+    pub reference_muscle_forces: bool,
     #[command(flatten)]
     pub fdk: FdkArgs,
 }
@@ -51,10 +63,14 @@ pub fn run(a: JamArgs) -> Result<()> {
         fdk: a.fdk.settings(),
         tone: a.tone,
         no_gravity: a.no_gravity,
+        no_dampers: a.no_dampers,
         speeds: SpeedLimits {
             rotation: a.max_rotation_speed.to_radians(),
             translation: a.max_translation_speed * 1e-3,
         },
+        criterion: a.volume_weighted.then(genu_recruitment::Criterion::default),
+        no_reserves: a.no_reserves,
+        reference_muscle_forces: a.reference_muscle_forces,
     })?;
     Ok(())
 }

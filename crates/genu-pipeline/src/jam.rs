@@ -46,8 +46,14 @@ use crate::models::LoadedModel;
 use crate::results::Staged;
 use crate::{say, FdkSettings, PipelineError, Result, ResultExt};
 
-/// The reference's ForsimTool cases, in the order of the tables.
-pub const CASES: [&str; 3] = ["passive_flexion", "anterior_laxity", "isometric_extension"];
+/// The reference's cases, in the order of the tables: its ForsimTool
+/// runs, then COMAK's walk ([`crate::jam_walking`]).
+pub const CASES: [&str; 4] = [
+    "passive_flexion",
+    "anterior_laxity",
+    "isometric_extension",
+    crate::jam_walking::CASE,
+];
 
 /// The data folder in the repository: `tests/fixtures/opensim-jam`.
 pub const DEFAULT_DATA: &str = "tests/fixtures/opensim-jam";
@@ -102,8 +108,18 @@ pub struct JamRequest {
     pub tone: Option<f64>,
     /// Gravity off (ablation).
     pub no_gravity: bool,
+    /// The model's coordinate dampers off (ablation: genu's quasi-static
+    /// equilibrium; [`genu_fdk::FdkOptions::coordinate_springs`]).
+    pub no_dampers: bool,
     /// Which reference frames are compared.
     pub speeds: SpeedLimits,
+    /// The walking case's criterion instead of COMAK's (ablation).
+    pub criterion: Option<genu_recruitment::Criterion>,
+    /// The walking case without its reserve actuators (ablation).
+    pub no_reserves: bool,
+    /// The walking case with COMAK's muscle forces prescribed instead of
+    /// recruited (ablation: the knee's equilibrium alone).
+    pub reference_muscle_forces: bool,
 }
 
 /// What genu takes from a case's `forsim_settings.xml`.
@@ -264,14 +280,7 @@ pub fn trial_input(model: &Model, case: &JamCase) -> Result<TrialInput> {
         .map(|k| columns.iter().map(|c| c[k]).collect())
         .collect();
     let loads = match &case.settings.external_loads_file {
-        Some(x) => {
-            let xml = case.inputs.join(x);
-            let (ext, data) = genu_io::opensim::read_applied_loads_with_data(&xml)
-                .step(|| format!("reading {}", xml.display()))?;
-            let bound = genu_dynamics::bind_loads(model, &ext, data, &xml)
-                .step(|| format!("binding the loads of {}", xml.display()))?;
-            genu_dynamics::loads_at(&bound, &times)
-        }
+        Some(x) => external_loads(model, &case.inputs.join(x), &times)?,
         None => vec![Vec::new(); n],
     };
     Ok(TrialInput {
@@ -283,6 +292,20 @@ pub fn trial_input(model: &Model, case: &JamCase) -> Result<TrialInput> {
         loads,
         muscle_inputs: Vec::new(),
     })
+}
+
+/// The loads of an OpenSim ExternalLoads file (in ground or in the body
+/// they act on) at `times`.
+pub(crate) fn external_loads(
+    model: &Model,
+    xml: &Path,
+    times: &[f64],
+) -> Result<Vec<Vec<genu_dynamics::ExternalLoad>>> {
+    let (ext, data) = genu_io::opensim::read_applied_loads_with_data(xml)
+        .step(|| format!("reading {}", xml.display()))?;
+    let bound = genu_dynamics::bind_loads(model, &ext, data, xml)
+        .step(|| format!("binding the loads of {}", xml.display()))?;
+    Ok(genu_dynamics::loads_at(&bound, times))
 }
 
 /// One row of `rms.csv`.
@@ -359,35 +382,32 @@ pub struct CaseRun {
     pub translation: Vec<Translation>,
 }
 
+impl JamRequest {
+    /// Every case of `data` on `model` with the reference's boundary
+    /// conditions (no ablation), into `out`.
+    pub fn new(data: PathBuf, model: PathBuf, out: PathBuf, fdk: FdkSettings) -> JamRequest {
+        JamRequest {
+            data,
+            model,
+            out,
+            cases: CASES.iter().map(|c| c.to_string()).collect(),
+            fdk,
+            tone: None,
+            no_gravity: false,
+            no_dampers: false,
+            speeds: SpeedLimits::default(),
+            criterion: None,
+            no_reserves: false,
+            reference_muscle_forces: false,
+        }
+    }
+}
+
 /// `genu validate jam`: the cases into the staged output folder, the
 /// tables printed; returns the runs.
 pub fn validate(req: &JamRequest) -> Result<Vec<CaseRun>> {
-    if !req.data.is_dir() {
-        return Err(PipelineError::Input(format!(
-            "no OpenSim-JAM data folder {} (give --data)",
-            req.data.display()
-        )));
-    }
-    for c in &req.cases {
-        if !CASES.contains(&c.as_str()) {
-            return Err(PipelineError::Input(format!(
-                "unknown case '{c}' (expected one of {})",
-                CASES.join(", ")
-            )));
-        }
-    }
-    let mut loaded = crate::models::load(Some(&req.model))?;
-    if req.no_gravity {
-        loaded.model.gravity = [0.0; 3];
-    }
-    let cases = req
-        .cases
-        .iter()
-        .map(|c| read_case(&req.data, c))
-        .collect::<Result<Vec<_>>>()?;
     let staged = Staged::begin(&req.out)?;
-    say!("model: {}", loaded.source);
-    let runs = simulate_all(&loaded, &cases, staged.dir(), req)?;
+    let runs = simulate_request(req, staged.dir())?;
     let out = staged.commit()?;
     for r in &runs {
         say!(
@@ -409,8 +429,39 @@ pub fn validate(req: &JamRequest) -> Result<Vec<CaseRun>> {
     Ok(runs)
 }
 
-/// Simulates `cases` into `out`
-/// and writes `rms.csv` and `translation.csv`.
+/// The request's model and cases, checked and read, simulated into `out`
+/// ([`simulate_all`]).
+pub fn simulate_request(req: &JamRequest, out: &Path) -> Result<Vec<CaseRun>> {
+    if !req.data.is_dir() {
+        return Err(PipelineError::Input(format!(
+            "no OpenSim-JAM data folder {} (give --data)",
+            req.data.display()
+        )));
+    }
+    for c in &req.cases {
+        if !CASES.contains(&c.as_str()) {
+            return Err(PipelineError::Input(format!(
+                "unknown case '{c}' (expected one of {})",
+                CASES.join(", ")
+            )));
+        }
+    }
+    let mut loaded = crate::models::load(Some(&req.model))?;
+    if req.no_gravity {
+        loaded.model.gravity = [0.0; 3];
+    }
+    let cases = req
+        .cases
+        .iter()
+        .filter(|c| *c != crate::jam_walking::CASE)
+        .map(|c| read_case(&req.data, c))
+        .collect::<Result<Vec<_>>>()?;
+    say!("model: {}", loaded.source);
+    simulate_all(&loaded, &cases, out, req)
+}
+
+/// Simulates `cases` (and the walking case when `req.cases` names it)
+/// into `out` and writes `rms.csv` and `translation.csv`.
 pub fn simulate_all(
     loaded: &LoadedModel,
     cases: &[JamCase],
@@ -418,12 +469,24 @@ pub fn simulate_all(
     req: &JamRequest,
 ) -> Result<Vec<CaseRun>> {
     std::fs::create_dir_all(out).map_err(crate::error::io("creating", out))?;
-    let runs = req.fdk.pool()?.install(|| {
-        cases
-            .par_iter()
-            .map(|c| simulate(loaded, c, out, req))
-            .collect::<Result<Vec<_>>>()
-    })?;
+    let walking = req.cases.iter().any(|c| c == crate::jam_walking::CASE);
+    let (forsim, walk) = req.fdk.pool()?.install(|| {
+        rayon::join(
+            || {
+                cases
+                    .par_iter()
+                    .map(|c| simulate(loaded, c, out, req))
+                    .collect::<Result<Vec<_>>>()
+            },
+            || {
+                walking
+                    .then(|| crate::jam_walking::simulate(loaded, out, req))
+                    .transpose()
+            },
+        )
+    });
+    let mut runs = forsim?;
+    runs.extend(walk?);
     let write = |name: &str, text: String| {
         let p = out.join(name);
         std::fs::write(&p, text).map_err(crate::error::io("writing", &p))
@@ -437,11 +500,41 @@ pub fn simulate_all(
 }
 
 /// The converged frame results (None elsewhere).
-fn converged(solved: &[std::result::Result<FrameResult, FdkError>]) -> Vec<Option<&FrameResult>> {
+pub(crate) fn converged(
+    solved: &[std::result::Result<FrameResult, FdkError>],
+) -> Vec<Option<&FrameResult>> {
     solved
         .iter()
         .map(|r| r.as_ref().ok().filter(|f| f.converged))
         .collect()
+}
+
+/// A case's frames solved in order with warm starts and the FDK's files
+/// written (`genu run`'s per-trial outputs); returns the frames and the
+/// solve's wall time (s).
+pub(crate) fn solve_and_write(
+    fdk: &genu_fdk::Fdk,
+    model: &Model,
+    input: &TrialInput,
+    out: &Path,
+) -> Result<(Vec<std::result::Result<FrameResult, FdkError>>, f64)> {
+    let t0 = std::time::Instant::now();
+    let solved = solve_trial(fdk, input, None, |_| {});
+    let seconds = t0.elapsed().as_secs_f64();
+    let limits = genu_fdk::checks::Limits::default();
+    let flags = genu_fdk::checks::flag_frames(model, input, &solved, &limits);
+    genu_fdk::output::write_trial(
+        out,
+        model,
+        &fdk.bundle_names(),
+        &fdk.site_names(),
+        input,
+        &solved,
+        &flags,
+        &limits,
+    )
+    .step(|| format!("writing the FDK results of {}", input.name))?;
+    Ok((solved, seconds))
 }
 
 /// One case solved, its files written, compared.
@@ -451,28 +544,15 @@ fn simulate(loaded: &LoadedModel, case: &JamCase, out: &Path, req: &JamRequest) 
     // Nothing recruited: ForsimTool prescribes or locks every other coordinate.
     options.recruited = Some(Vec::new());
     options.tone = req.tone.unwrap_or(case.settings.constant_muscle_control);
+    // ForsimTool integrates the model's dampers with everything else.
+    options.coordinate_springs = !req.no_dampers;
     let fdk = fdk_for(loaded, options)?;
     let mut input = trial_input(model, case)?;
     if let Some(f) = &case.settings.actuator_input_file {
         input.muscle_inputs = muscle_inputs(model, &case.inputs.join(f), &input.times)?;
     }
-    let t0 = std::time::Instant::now();
-    let solved = solve_trial(&fdk, &input, None, |_| {});
-    let seconds = t0.elapsed().as_secs_f64();
-    let limits = genu_fdk::checks::Limits::default();
-    let flags = genu_fdk::checks::flag_frames(model, &input, &solved, &limits);
+    let (solved, seconds) = solve_and_write(&fdk, model, &input, out)?;
     let bundles = fdk.bundle_names();
-    genu_fdk::output::write_trial(
-        out,
-        model,
-        &bundles,
-        &fdk.site_names(),
-        &input,
-        &solved,
-        &flags,
-        &limits,
-    )
-    .step(|| format!("writing the FDK results of {}", case.name))?;
     let ok = converged(&solved);
     let predicted = Predicted::new(model, &bundles, &ok);
     predicted.write(out, case, model, &bundles)?;
@@ -503,24 +583,17 @@ fn simulate(loaded: &LoadedModel, case: &JamCase, out: &Path, req: &JamRequest) 
         .filter(|&k| quiet[k] && ok[k].is_none())
         .count();
     let mut rms = Vec::new();
-    let row = |quantity: String, unit, pred: &[f64], refv: &[f64], bound: f64| {
-        let d: Vec<f64> = compared.iter().map(|&k| pred[k] - refv[k]).collect();
-        // No compared frame: NaN, never a zero that passes its bound.
-        let n = if d.is_empty() {
-            f64::NAN
-        } else {
-            d.len() as f64
-        };
-        RmsRow {
-            case: case.name.clone(),
+    let mut series = Vec::new();
+    let mut row = |quantity: String, unit, pred: Vec<f64>, refv: Vec<f64>, bound: f64| {
+        let s = Compared {
             quantity,
             unit,
-            frames: d.len(),
-            rms: (d.iter().map(|x| x * x).sum::<f64>() / n).sqrt(),
-            mean_difference: d.iter().sum::<f64>() / n,
-            reference_peak: compared.iter().map(|&k| refv[k].abs()).fold(0.0, f64::max),
-            bound,
-        }
+            predicted: pred,
+            reference: refv,
+        };
+        let r = s.rms_row(&case.name, &compared, bound);
+        series.push(s);
+        r
     };
     for (col, c, joint) in &secondary {
         let tf = *joint == knee.tibiofemoral_joint;
@@ -541,8 +614,8 @@ fn simulate(loaded: &LoadedModel, case: &JamCase, out: &Path, req: &JamRequest) 
         rms.push(row(
             model.coordinates[*c].name.clone(),
             unit,
-            &pred,
-            &refv,
+            pred,
+            refv,
             bound,
         ));
     }
@@ -550,7 +623,7 @@ fn simulate(loaded: &LoadedModel, case: &JamCase, out: &Path, req: &JamRequest) 
         let Some(pred) = predicted.group(model, &bundles, &group) else {
             continue;
         };
-        let mut r = row(group, "N", &pred, &refv, 0.0);
+        let mut r = row(group, "N", pred, refv, 0.0);
         r.bound = (0.1 * r.reference_peak).max(5.0);
         rms.push(r);
     }
@@ -558,10 +631,11 @@ fn simulate(loaded: &LoadedModel, case: &JamCase, out: &Path, req: &JamRequest) 
         let Some(refv) = reference_contact(&case.forces, pair) else {
             continue;
         };
-        let mut r = row(pair.clone(), "N", pred, &refv, 0.0);
+        let mut r = row(pair.clone(), "N", pred.clone(), refv, 0.0);
         r.bound = 0.05 * r.reference_peak;
         rms.push(r);
     }
+    write_compared(out, &case.name, &input.times, &ok, &compared, &series)?;
     let translation = translations(model, case, &input, &predicted, knee);
     Ok(CaseRun {
         case: case.name.clone(),
@@ -887,6 +961,86 @@ fn translations(
             reference_ap(to) - reference_ap(from),
         ),
     ]
+}
+
+/// A predicted quantity and the reference's, per frame, in the unit of
+/// the tables (NaN at unconverged frames).
+#[derive(Debug, Clone)]
+pub(crate) struct Compared {
+    /// A coordinate, ligament group, contact pair or muscle.
+    pub quantity: String,
+    /// deg, mm, N or % F_max.
+    pub unit: &'static str,
+    /// genu's value per frame.
+    pub predicted: Vec<f64>,
+    /// The reference's.
+    pub reference: Vec<f64>,
+}
+
+impl Compared {
+    /// The row of `rms.csv` over the `compared` frames.
+    pub fn rms_row(&self, case: &str, compared: &[usize], bound: f64) -> RmsRow {
+        let d: Vec<f64> = compared
+            .iter()
+            .map(|&k| self.predicted[k] - self.reference[k])
+            .collect();
+        // No compared frame: NaN, never a zero that passes its bound.
+        let n = if d.is_empty() {
+            f64::NAN
+        } else {
+            d.len() as f64
+        };
+        RmsRow {
+            case: case.to_string(),
+            quantity: self.quantity.clone(),
+            unit: self.unit,
+            frames: d.len(),
+            rms: (d.iter().map(|x| x * x).sum::<f64>() / n).sqrt(),
+            mean_difference: d.iter().sum::<f64>() / n,
+            reference_peak: compared
+                .iter()
+                .map(|&k| self.reference[k].abs())
+                .fold(0.0, f64::max),
+            bound,
+        }
+    }
+}
+
+/// `<case>_compared.csv`: time, `converged` and `compared` (0 or 1) and
+/// per quantity `<quantity>_<unit>_predicted` and `_reference` (units as
+/// in `rms.csv`, `%` for % F_max).
+pub(crate) fn write_compared(
+    out: &Path,
+    case: &str,
+    times: &[f64],
+    converged: &[Option<&FrameResult>],
+    compared: &[usize],
+    series: &[Compared],
+) -> Result<()> {
+    let mut header = vec!["time".to_string(), "converged".into(), "compared".into()];
+    for s in series {
+        let unit = s.unit.split_whitespace().next().unwrap_or(s.unit);
+        for side in ["predicted", "reference"] {
+            header.push(format!("{}_{unit}_{side}", s.quantity));
+        }
+    }
+    let rows: Vec<Vec<f64>> = (0..times.len())
+        .map(|k| {
+            let mut row = vec![
+                times[k],
+                f64::from(u8::from(converged[k].is_some())),
+                f64::from(u8::from(compared.contains(&k))),
+            ];
+            for s in series {
+                row.push(s.predicted[k]);
+                row.push(s.reference[k]);
+            }
+            row
+        })
+        .collect();
+    let p = out.join(format!("{case}{}", genu_report::jam::COMPARED_SUFFIX));
+    let h: Vec<&str> = header.iter().map(String::as_str).collect();
+    genu_io::csv::write_csv(&p, &h, &rows).step(|| format!("writing {}", p.display()))
 }
 
 /// `rms.csv`: one row per case and quantity.

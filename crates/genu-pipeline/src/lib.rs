@@ -13,7 +13,8 @@
 //! - [`dynamic_mri`]: `genu validate dynamic-mri`;
 //! - [`fluoroscopy`]: `genu validate fluoroscopy`, the implant pose of a
 //!   gait trial's cycles against the fluoroscopy recorded with it;
-//! - [`jam`]: `genu validate jam`, OpenSim-JAM's ForsimTool cases;
+//! - [`jam`]: `genu validate jam`, OpenSim-JAM's ForsimTool cases, and
+//!   [`jam_walking`], its COMAK walk;
 //! - [`mko`]: `genu mko` on one trial folder;
 //! - [`mko_results`]: MKO results read back for `genu fdk` and `genu recruit`;
 //! - [`sensitivity`]: `genu sensitivity`, a global sensitivity study of one
@@ -29,6 +30,7 @@ pub mod dynamic_mri;
 mod error;
 pub mod fluoroscopy;
 pub mod jam;
+pub mod jam_walking;
 pub mod jobs;
 pub mod log;
 pub mod main_job;

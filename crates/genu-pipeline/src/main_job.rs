@@ -5,7 +5,9 @@
 //! of `genu run`, the evaluation of the lunge trials against the biplanar
 //! X-ray reference (`evaluation.csv` and `evaluation_offset_free.csv`, valid
 //! frames only: converged and not flagged by genu_fdk::checks), the
-//! dynamic-MRI validation when its data are shipped, the run's metadata
+//! dynamic-MRI validation when its data are shipped, OpenSim-JAM's cases
+//! (`genu validate jam`) when the repository's fixtures are beside the
+//! trials folder, the run's metadata
 //! (`run.toml`, naming the reference table copied beside it) and
 //! `report.html`. The results are written into a fresh folder that
 //! replaces the previous one only when complete ([`crate::results`]), so
@@ -246,6 +248,36 @@ pub fn run(job: &MainJob) -> Result<Outcome> {
             s.converged.0,
             s.converged.1,
             out_dir.display()
+        );
+    }
+    // OpenSim-JAM's cases, when the repository's data are beside the trials.
+    let jam = job.trials.join("..").join(crate::jam::DEFAULT_DATA);
+    if jam.is_dir() {
+        let t0 = Instant::now();
+        say!("OpenSim-JAM parity ({})", jam.display());
+        let dir = out.join(genu_report::jam::JAM_DIR);
+        let req = crate::jam::JamRequest::new(
+            jam,
+            job.trials.join("..").join(crate::jam::DEFAULT_MODEL),
+            dir.clone(),
+            job.fdk.clone(),
+        );
+        let runs = crate::jam::simulate_request(&req, &dir)?;
+        let outside = runs
+            .iter()
+            .flat_map(|r| &r.rms)
+            .filter(|r| !r.within())
+            .count();
+        say!(
+            "      {} cases, {} of {} RMS rows outside their bounds",
+            runs.len(),
+            outside,
+            runs.iter().map(|r| r.rms.len()).sum::<usize>()
+        );
+        let _ = write!(
+            meta,
+            "\n[jam]\nwall_s = {:.3}\n",
+            t0.elapsed().as_secs_f64()
         );
     }
     let cpu: f64 = runs.iter().map(|r| r.fdk_seconds).sum();

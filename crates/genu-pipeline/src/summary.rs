@@ -198,6 +198,7 @@ mod tests {
             muscle_forces: Vec::new(),
             activations: Vec::new(),
             max_activation: 0.5,
+            reserve_forces: Vec::new(),
             pelvis: zero,
             bundle_forces: Vec::new(),
             tendon_force: 0.0,

@@ -18,7 +18,7 @@ fn root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
 }
 
-fn run(case: &str) -> CaseRun {
+fn run(case: &str, no_dampers: bool) -> CaseRun {
     let data = root().join(jam::DEFAULT_DATA);
     let model = root().join(jam::DEFAULT_MODEL);
     let out = std::env::temp_dir().join(format!("genu_jam_{case}_{}", std::process::id()));
@@ -30,7 +30,11 @@ fn run(case: &str) -> CaseRun {
         fdk: FdkSettings::default(),
         tone: None,
         no_gravity: false,
+        no_dampers,
         speeds: SpeedLimits::default(),
+        criterion: None,
+        no_reserves: false,
+        reference_muscle_forces: false,
     };
     let loaded = genu_pipeline::models::load(Some(&model)).expect("the reference's model");
     let cases = vec![jam::read_case(&data, case).expect("case")];
@@ -56,31 +60,44 @@ fn run(case: &str) -> CaseRun {
 
 /// The anterior laxity: every compared frame converges (and there are
 /// compared frames through the load ramp), and the anterior translation
-/// under 0 -> 100 N (knee_tx_r and Grood-Suntay TF AP) is within 0.5 mm of
-/// the reference's (5.87 mm).
+/// under 0 -> 100 N is within 0.5 mm of the reference's (5.87 mm):
+/// knee_tx_r, the reference's own coordinate, with the model's coordinate
+/// dampers as ForsimTool integrates them (the default); knee_tx_r and the
+/// Grood-Suntay TF AP in genu's quasi-static equilibrium (the static
+/// laxity the test measures; the dampers let genu follow the reference's
+/// unsettled rotation through the ramp, which adds 0.2 mm).
 #[test]
 fn anterior_laxity_translation_is_within_half_a_millimetre_of_the_reference() {
-    let r = run("anterior_laxity");
-    assert_eq!(
-        r.compared_unconverged, 0,
-        "a compared frame did not converge"
-    );
-    assert!(r.compared >= 100, "{} compared frames", r.compared);
-    assert_eq!(r.translation.len(), 2);
-    for t in &r.translation {
-        assert_eq!((t.from.1, t.to.1), (0.0, 100.0), "{t:?}");
-        assert!(
-            (t.reference - 5.9e-3).abs() < 0.2e-3,
-            "reference {} mm",
-            t.reference * 1e3
+    for (no_dampers, measures) in [(false, &["knee_tx_r"][..]), (true, &["knee_tx_r", "TF AP"])] {
+        let r = run("anterior_laxity", no_dampers);
+        assert_eq!(
+            r.compared_unconverged, 0,
+            "a compared frame did not converge"
         );
-        assert!(
-            (t.predicted - t.reference).abs() <= TRANSLATION_BOUND,
-            "{}: {:.3} mm against the reference's {:.3} mm",
-            t.measure,
-            t.predicted * 1e3,
-            t.reference * 1e3
-        );
+        assert!(r.compared >= 100, "{} compared frames", r.compared);
+        assert_eq!(r.translation.len(), 2);
+        let checked: Vec<_> = r
+            .translation
+            .iter()
+            .filter(|t| measures.contains(&t.measure.as_str()))
+            .collect();
+        assert_eq!(checked.len(), measures.len(), "{:?}", r.translation);
+        for t in checked {
+            assert_eq!((t.from.1, t.to.1), (0.0, 100.0), "{t:?}");
+            assert!(
+                (t.reference - 5.9e-3).abs() < 0.2e-3,
+                "reference {} mm",
+                t.reference * 1e3
+            );
+            assert!(
+                (t.predicted - t.reference).abs() <= TRANSLATION_BOUND,
+                "{} (dampers {}): {:.3} mm against the reference's {:.3} mm",
+                t.measure,
+                !no_dampers,
+                t.predicted * 1e3,
+                t.reference * 1e3
+            );
+        }
     }
 }
 
@@ -90,7 +107,7 @@ fn anterior_laxity_translation_is_within_half_a_millimetre_of_the_reference() {
 #[ignore = "the passive flexion and isometric extension: run by scripts/validate_jam.sh"]
 fn passive_flexion_and_isometric_extension_converge_on_every_frame() {
     for case in ["passive_flexion", "isometric_extension"] {
-        let r = run(case);
+        let r = run(case, false);
         assert_eq!(
             r.compared_unconverged, 0,
             "{case}: a compared frame did not converge"
