@@ -26,9 +26,9 @@
 //!
 //! with D the pelvis residuals (free, not in the cost), E the reserve
 //! actuators g ([`FdkOptions::reserves`], in the cost) and f_p the passive
-//! muscle forces; [`FdkOptions::criterion`] chooses COMAK's sum of squared
-//! activations (weights 1, p = 2) instead. Muscle strength N and passive force f_p are evaluated at
-//! the MKO pose of the frame and held while z moves (mm and a few degrees
+//! muscle forces; [`FdkOptions::criterion`] chooses COMAK's squared
+//! activations (p = 2, reserves weighted as the largest muscle) instead.
+//! Muscle strength N and passive force f_p are evaluated at the MKO pose of the frame and held while z moves (mm and a few degrees
 //! change fibre lengths by well under 1 %), so that the residual does not
 //! depend on the start. An overloaded recruitment is solved as described at
 //! `Fdk::recruit` (private): min/max, then the cubic optimum within it.
@@ -130,11 +130,11 @@ pub struct FdkOptions {
     /// Tolerances, iteration and time limits, step clipping (m or rad).
     pub newton: SolveOptions,
     /// The recruitment criterion: genu's volume-weighted cubic (default)
-    /// or COMAK's squared activations.
+    /// or COMAK's volume-weighted squares.
     pub criterion: Criterion,
     /// Reserve actuators: signed coordinate actuators on driven (recruited)
-    /// coordinates, in the criterion like a muscle of the median weight
-    /// with their optimal force as strength, unbounded (OpenSim's
+    /// coordinates, in the criterion with the criterion's reserve weight
+    /// ([`Criterion::reserve_weight`]) and their optimal force as strength, unbounded (OpenSim's
     /// CoordinateActuator with unlimited control). Empty by default.
     pub reserves: Vec<ReserveActuator>,
     /// How muscle strength depends on fibre length and velocity.
@@ -542,10 +542,7 @@ impl Fdk {
         let paths = ModelPaths::muscles(model).map_err(|e| FdkError::Model(e.to_string()))?;
         let weight = DVector::from_iterator(
             model.muscles.len(),
-            model
-                .muscles
-                .iter()
-                .map(|m| options.criterion.weight(genu_muscle::volume(m))),
+            model.muscles.iter().map(genu_muscle::volume),
         );
         let reserves = options
             .reserves
@@ -563,9 +560,7 @@ impl Fdk {
                 Ok((row, r.optimal_force))
             })
             .collect::<Result<Vec<_>, FdkError>>()?;
-        let mut sorted: Vec<f64> = weight.iter().copied().collect();
-        sorted.sort_by(f64::total_cmp);
-        let reserve_weight = sorted.get(sorted.len() / 2).copied().unwrap_or(1.0);
+        let reserve_weight = options.criterion.reserve_weight(weight.as_slice());
         Ok(Fdk {
             root,
             free_root,

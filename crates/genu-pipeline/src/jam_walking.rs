@@ -15,9 +15,10 @@
 //! - the muscles recruited for the `primary_coordinates` only (every
 //!   other coordinate is prescribed, as in COMAK), quasi-static in the
 //!   knee's secondary coordinates (COMAK's observed secondary accelerations
-//!   are zero too), with [`Criterion::SquaredActivation`] (COMAK's
-//!   activation exponent 2, no cost function weights: an empty
-//!   `COMAKCostFunctionParameterSet`, `contact_energy_weight` 0);
+//!   are zero too), with [`Criterion::Comak`] (COMAK's activation
+//!   exponent 2 on each muscle's volume normalised by the largest, its
+//!   cost function weights 1: an empty `COMAKCostFunctionParameterSet`,
+//!   `contact_energy_weight` 0);
 //! - the reserve actuators of `force_set_file` on the primary coordinates
 //!   (coordinate actuators with their optimal forces). Those on prescribed
 //!   coordinates carry nothing in COMAK; those on the secondary
@@ -143,7 +144,7 @@ pub fn read_settings(path: &Path) -> Result<ComakSettings> {
         .is_some_and(|s| !s.objects().is_empty())
     {
         return Err(bad(
-            "COMAKCostFunctionParameterSet has weights: genu's COMAK criterion weighs every activation 1".into(),
+            "COMAKCostFunctionParameterSet has weights: genu's COMAK criterion weighs each muscle by its normalised volume alone".into(),
         ));
     }
     if let Some(w) = tag("contact_energy_weight").filter(|w| w.parse::<f64>() != Ok(0.0)) {
@@ -357,7 +358,7 @@ pub fn simulate(loaded: &LoadedModel, out: &Path, req: &JamRequest) -> Result<Ca
     let dir = inputs(&req.data);
     let settings = read_settings(&dir.join("comak_settings.xml"))?;
     let mut options = req.fdk.options()?;
-    options.criterion = req.criterion.unwrap_or(Criterion::SquaredActivation);
+    options.criterion = req.criterion.unwrap_or(Criterion::Comak);
     options.recruited = Some(settings.primary.clone());
     options.tone = req.tone.unwrap_or(MINIMUM_ACTIVATION);
     options.strength = COMAK_STRENGTH;

@@ -1,13 +1,15 @@
-//! `genu validate jam` on OpenSim-JAM's ForsimTool cases (the committed
-//! fixtures in tests/fixtures/opensim-jam, OpenSim-JAM's release model
-//! models/lenhart2015_jam, which ran them, with its contact law).
+//! `genu validate jam` on OpenSim-JAM's cases (the committed fixtures in
+//! tests/fixtures/opensim-jam, OpenSim-JAM's release model
+//! models/lenhart2015_jam, which ran them, with its contact law and
+//! coordinate dampers).
 //!
-//! The anterior laxity case runs in CI (about 11 s of FDK in release): the
-//! anterior tibial translation from 0 to 100 N against the reference's
-//! within the 0.5 mm, every compared frame converged. The passive
-//! flexion and isometric extension are ignored tests (`cargo test -p
-//! genu-pipeline --release --test jam -- --ignored --nocapture`, about
-//! 6-11 and 7-8 s); their figures are printed.
+//! In CI (about 12 s of FDK each in release): the anterior laxity case,
+//! the anterior tibial translation from 0 to 100 N against the
+//! reference's within the 0.5 mm, every compared frame converged;
+//! and COMAK's walk, every coordinate and muscle force within its bound.
+//! The passive flexion and isometric extension are ignored tests (`cargo
+//! test -p genu-pipeline --release --test jam -- --ignored --nocapture`,
+//! about 11-13 s each); their figures are printed.
 
 use std::path::{Path, PathBuf};
 
@@ -36,14 +38,18 @@ fn run(case: &str, no_dampers: bool) -> CaseRun {
         no_reserves: false,
         reference_muscle_forces: false,
     };
-    let loaded = genu_pipeline::models::load(Some(&model)).expect("the reference's model");
-    let cases = vec![jam::read_case(&data, case).expect("case")];
-    let mut runs = jam::simulate_all(&loaded, &cases, &out, &req).expect("simulation");
-    for f in [
-        format!("{case}_knee_coordinates.csv"),
-        format!("{case}_ligament_contact_forces.csv"),
-        "rms.csv".into(),
-    ] {
+    let mut runs = jam::simulate_request(&req, &out).expect("simulation");
+    let written = if case == genu_pipeline::jam_walking::CASE {
+        vec![format!("{case}_compared.csv"), "rms.csv".into()]
+    } else {
+        vec![
+            format!("{case}_knee_coordinates.csv"),
+            format!("{case}_ligament_contact_forces.csv"),
+            format!("{case}_compared.csv"),
+            "rms.csv".into(),
+        ]
+    };
+    for f in written {
         assert!(out.join(&f).is_file(), "{f} written");
     }
     std::fs::remove_dir_all(&out).ok();
@@ -114,5 +120,31 @@ fn passive_flexion_and_isometric_extension_converge_on_every_frame() {
         );
         assert!(r.compared > 0, "{case}: no compared frame");
         assert_eq!(r.converged, r.frames, "{case}: a frame did not converge");
+    }
+}
+
+/// COMAK's walk (acceptance 3): with COMAK's inverse kinematics, criterion,
+/// reserves, muscle model and the model's dampers, every frame converges
+/// and every secondary coordinate and muscle force is within its bound of
+/// COMAK's (TF 2 deg and 1 mm, PF 3 deg and 2 mm, muscles 5 % of F_max
+/// RMS) over every frame COMAK solved.
+#[test]
+fn comak_walking_is_within_the_bounds_of_the_reference() {
+    let r = run(genu_pipeline::jam_walking::CASE, false);
+    assert_eq!(r.frames, 112);
+    assert_eq!(r.converged, r.frames, "a frame did not converge");
+    assert_eq!(r.compared, r.frames);
+    let coordinates = r.rms.iter().filter(|x| x.unit != "% F_max").count();
+    let muscles = r.rms.iter().filter(|x| x.unit == "% F_max").count();
+    assert_eq!((coordinates, muscles), (11, 44), "rows compared");
+    for x in &r.rms {
+        assert!(
+            x.rms.is_finite() && x.rms <= x.bound,
+            "{} {:.3} {} RMS, bound {}",
+            x.quantity,
+            x.rms,
+            x.unit,
+            x.bound
+        );
     }
 }

@@ -1,23 +1,27 @@
 //! Which criterion a caller's problems carry: genu's volume-weighted
-//! polynomial or COMAK's sum of squared activations, and how a reserve
-//! actuator (a signed, unbounded coordinate actuator) is priced in either.
+//! polynomial or OpenSim-JAM COMAK's volume-weighted squared activations,
+//! and how a reserve actuator (a signed, unbounded coordinate actuator) is
+//! priced in either.
 
 use crate::problem::{RecruitError, DEFAULT_POWER, POWERS};
 
-/// The recruitment criterion, in the weights V_i and power p of a [`crate::Problem`].
+/// The recruitment criterion, in the weights V_i and power p of a
+/// [`crate::Problem`] and the weight of a reserve actuator.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Criterion {
     /// sum_i V_i (f_i / N_i)^p with V_i the muscle's volume (genu's
-    /// default, p = 3: docs/method.md section 7).
+    /// default, p = 3: docs/method.md section 7); a reserve weighs as the
+    /// median muscle.
     VolumeWeighted {
         /// The power p, within [`POWERS`].
         power: f64,
     },
-    /// OpenSim-JAM COMAK's: sum_i a_i^2 over the muscles and the reserve
-    /// actuators alike, every weight 1 (its settings' activation exponent
-    /// 2, no muscle weights), a reserve's activation its generalised force
-    /// over its optimal force.
-    SquaredActivation,
+    /// COMAK's: sum_i (V_i / V_max) a_i^2 + sum_r a_r^2, the muscles'
+    /// volumes (F_max l_opt over a specific tension) normalised by the
+    /// largest, a reserve's activation its generalised force over its
+    /// optimal force with weight 1 (its settings' activation exponent 2
+    /// and cost function weights 1).
+    Comak,
 }
 
 impl Default for Criterion {
@@ -33,16 +37,21 @@ impl Criterion {
     pub fn power(&self) -> f64 {
         match self {
             Criterion::VolumeWeighted { power } => *power,
-            Criterion::SquaredActivation => 2.0,
+            Criterion::Comak => 2.0,
         }
     }
 
-    /// A muscle's weight V_i from its volume (m^3).
-    pub fn weight(&self, volume: f64) -> f64 {
-        match self {
-            Criterion::VolumeWeighted { .. } => volume,
-            Criterion::SquaredActivation => 1.0,
-        }
+    /// The reserves' weight on the scale of the muscles' weights (their
+    /// volumes, m^3): the median muscle's (genu), or the largest muscle's,
+    /// whose normalised volume is 1 (COMAK).
+    pub fn reserve_weight(&self, muscle_weights: &[f64]) -> f64 {
+        let mut sorted = muscle_weights.to_vec();
+        sorted.sort_by(f64::total_cmp);
+        let pick = match self {
+            Criterion::VolumeWeighted { .. } => sorted.get(sorted.len() / 2),
+            Criterion::Comak => sorted.last(),
+        };
+        pick.copied().unwrap_or(1.0)
     }
 
     /// Checks the power (within [`POWERS`]).

@@ -5,7 +5,7 @@
 //! ```
 //!
 //! with free variables w (reactions, residuals) and p in 2..=5: genu's
-//! volume-weighted cubic criterion or COMAK's squared activations
+//! volume-weighted cubic criterion or COMAK's volume-weighted squared activations
 //! ([`Criterion`]; reserve actuators priced by [`reserve_columns`]). Two solvers
 //! implement [`Recruiter`]: [`FastSolver`] (dual Newton, the default) and
 //! [`ReferenceSolver`] (Clarabel with power cones). Overload is detected and
