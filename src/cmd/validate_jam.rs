@@ -30,6 +30,9 @@ pub struct JamArgs {
     /// The model's coordinate dampers (SpringGeneralizedForce) off: genu's quasi-static equilibrium (ablation).
     #[arg(long)]
     pub no_dampers: bool,
+    /// The ForsimTool cases' muscles as activation x max isometric force, without force-length-velocity or passive fibre force (ablation).
+    #[arg(long)]
+    pub max_isometric: bool,
     /// Reference frames are compared where every secondary knee rotation is slower than this (deg/s).
     #[arg(long, default_value_t = SpeedLimits::default().rotation.to_degrees())]
     pub max_rotation_speed: f64,
@@ -64,6 +67,7 @@ pub fn run(a: JamArgs) -> Result<()> {
         tone: a.tone,
         no_gravity: a.no_gravity,
         no_dampers: a.no_dampers,
+        max_isometric: a.max_isometric,
         speeds: SpeedLimits {
             rotation: a.max_rotation_speed.to_radians(),
             translation: a.max_translation_speed * 1e-3,

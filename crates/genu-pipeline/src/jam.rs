@@ -111,6 +111,10 @@ pub struct JamRequest {
     /// The model's coordinate dampers off (ablation: genu's quasi-static
     /// equilibrium; [`genu_fdk::FdkOptions::coordinate_springs`]).
     pub no_dampers: bool,
+    /// The ForsimTool cases' muscles as force = activation x max isometric
+    /// force, without force-length-velocity or passive fibre force
+    /// (ablation of the muscle model).
+    pub max_isometric: bool,
     /// Which reference frames are compared.
     pub speeds: SpeedLimits,
     /// The walking case's criterion instead of COMAK's (ablation).
@@ -395,6 +399,7 @@ impl JamRequest {
             tone: None,
             no_gravity: false,
             no_dampers: false,
+            max_isometric: false,
             speeds: SpeedLimits::default(),
             criterion: None,
             no_reserves: false,
@@ -546,6 +551,9 @@ fn simulate(loaded: &LoadedModel, case: &JamCase, out: &Path, req: &JamRequest) 
     options.tone = req.tone.unwrap_or(case.settings.constant_muscle_control);
     // ForsimTool integrates the model's dampers with everything else.
     options.coordinate_springs = !req.no_dampers;
+    if req.max_isometric {
+        options.strength = genu_muscle::StrengthModel::MaxIsometric;
+    }
     let fdk = fdk_for(loaded, options)?;
     let mut input = trial_input(model, case)?;
     if let Some(f) = &case.settings.actuator_input_file {

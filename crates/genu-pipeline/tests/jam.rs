@@ -33,6 +33,7 @@ fn run(case: &str, no_dampers: bool) -> CaseRun {
         tone: None,
         no_gravity: false,
         no_dampers,
+        max_isometric: false,
         speeds: SpeedLimits::default(),
         criterion: None,
         no_reserves: false,
