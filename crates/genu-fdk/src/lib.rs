@@ -83,6 +83,7 @@ use std::time::{Duration, Instant};
 
 use genu_dynamics::{residuals, root_joint, ExternalLoad, InverseDynamics, Residuals, RootJoint};
 use genu_kinematics::path::ModelPaths;
+use genu_kinematics::wrap::WrapFidelity;
 use genu_kinematics::{forward_kinematics, Poses};
 use genu_model::{CoordId, CoordinateSpring, Model, TriangleMesh};
 use genu_muscle::{joint_coordinates, muscle_state, spanned_coordinates, StrengthModel};
@@ -167,6 +168,9 @@ pub struct FdkOptions {
     /// over the time between them ([`FrameData::previous`]; COMAK sets the
     /// secondary speeds so), a driven one's its measured speed.
     pub coordinate_springs: bool,
+    /// The wrap construction of the muscles' and ligaments' paths: genu's
+    /// shortest paths (default) or OpenSim's own ([`WrapFidelity`]).
+    pub wrap: WrapFidelity,
 }
 
 impl Default for FdkOptions {
@@ -196,6 +200,7 @@ impl Default for FdkOptions {
             recruited: None,
             tone: 0.0,
             coordinate_springs: false,
+            wrap: WrapFidelity::Exact,
         }
     }
 }
@@ -539,7 +544,8 @@ impl Fdk {
                 d[(r, col)] = 1.0;
             }
         }
-        let paths = ModelPaths::muscles(model).map_err(|e| FdkError::Model(e.to_string()))?;
+        let mut paths = ModelPaths::muscles(model).map_err(|e| FdkError::Model(e.to_string()))?;
+        paths.set_fidelity(options.wrap);
         let weight = DVector::from_iterator(
             model.muscles.len(),
             model.muscles.iter().map(genu_muscle::volume),
@@ -586,9 +592,14 @@ impl Fdk {
     /// changed by [`Fdk::without_ligaments_and_contact`] needs a new one).
     pub fn workspace(&self) -> FdkWorkspace {
         let model = &self.knee.model;
+        let knee = || {
+            let mut ws = self.knee.workspace();
+            ws.set_wrap_fidelity(self.options.wrap);
+            ws
+        };
         FdkWorkspace {
-            knee: self.knee.workspace(),
-            probe: self.knee.workspace(),
+            knee: knee(),
+            probe: knee(),
             paths: self.paths.clone(),
             poses: Poses::new(model),
             id: InverseDynamics::new(model),

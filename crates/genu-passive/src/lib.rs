@@ -522,6 +522,13 @@ impl KneeWorkspace {
         }
     }
 
+    /// Chooses the bundles' wrap construction ([`genu_kinematics::wrap::WrapFidelity`]).
+    pub fn set_wrap_fidelity(&mut self, fidelity: genu_kinematics::wrap::WrapFidelity) {
+        for p in self.at.paths.iter_mut().chain(&mut self.probe.paths) {
+            p.set_fidelity(fidelity);
+        }
+    }
+
     /// Swaps the bundles' paths of the evaluated pose with those of the
     /// perturbed ones, so that one set of paths sees every evaluation in
     /// order.

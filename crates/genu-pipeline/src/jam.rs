@@ -115,6 +115,9 @@ pub struct JamRequest {
     /// force, without force-length-velocity or passive fibre force
     /// (ablation of the muscle model).
     pub max_isometric: bool,
+    /// OpenSim's own wrap construction for the muscles' and ligaments'
+    /// paths instead of genu's shortest paths (ablation).
+    pub opensim_wrap: bool,
     /// Which reference frames are compared.
     pub speeds: SpeedLimits,
     /// The walking case's criterion instead of COMAK's (ablation).
@@ -400,6 +403,7 @@ impl JamRequest {
             no_gravity: false,
             no_dampers: false,
             max_isometric: false,
+            opensim_wrap: false,
             speeds: SpeedLimits::default(),
             criterion: None,
             no_reserves: false,
@@ -551,6 +555,9 @@ fn simulate(loaded: &LoadedModel, case: &JamCase, out: &Path, req: &JamRequest) 
     options.tone = req.tone.unwrap_or(case.settings.constant_muscle_control);
     // ForsimTool integrates the model's dampers with everything else.
     options.coordinate_springs = !req.no_dampers;
+    if req.opensim_wrap {
+        options.wrap = genu_kinematics::wrap::WrapFidelity::OpenSim;
+    }
     if req.max_isometric {
         options.strength = genu_muscle::StrengthModel::MaxIsometric;
     }

@@ -365,6 +365,9 @@ pub fn simulate(loaded: &LoadedModel, out: &Path, req: &JamRequest) -> Result<Ca
     // COMAK sets the secondary speeds from the previous frame, so the
     // model's dampers act.
     options.coordinate_springs = !req.no_dampers;
+    if req.opensim_wrap {
+        options.wrap = genu_kinematics::wrap::WrapFidelity::OpenSim;
+    }
     options.reserves = match (&settings.force_set_file, req.no_reserves) {
         (Some(f), false) => reserves(&dir.join(f), &settings.primary)?,
         _ => Vec::new(),
