@@ -13,7 +13,7 @@
 
 use std::path::{Path, PathBuf};
 
-use genu_pipeline::jam::{self, CaseRun, JamRequest, SpeedLimits, TRANSLATION_BOUND};
+use genu_pipeline::jam::{self, CaseRun, JamRequest, TRANSLATION_BOUND};
 use genu_pipeline::FdkSettings;
 
 fn root() -> PathBuf {
@@ -25,20 +25,9 @@ fn run(case: &str, no_dampers: bool) -> CaseRun {
     let model = root().join(jam::DEFAULT_MODEL);
     let out = std::env::temp_dir().join(format!("genu_jam_{case}_{}", std::process::id()));
     let req = JamRequest {
-        data: data.clone(),
-        model: model.clone(),
-        out: out.clone(),
         cases: vec![case.to_string()],
-        fdk: FdkSettings::default(),
-        tone: None,
-        no_gravity: false,
         no_dampers,
-        max_isometric: false,
-        opensim_wrap: false,
-        speeds: SpeedLimits::default(),
-        criterion: None,
-        no_reserves: false,
-        reference_muscle_forces: false,
+        ..JamRequest::new(data, model, out.clone(), FdkSettings::default())
     };
     let mut runs = jam::simulate_request(&req, &out).expect("simulation");
     let written = if case == genu_pipeline::jam_walking::CASE {
