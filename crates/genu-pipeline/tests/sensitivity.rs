@@ -170,3 +170,62 @@ fn a_bad_parameter_file_names_the_file_and_the_parameter() {
     }
     std::fs::remove_dir_all(&root).ok();
 }
+
+/// A sample whose own MKO fails (here: marker noise of 1e300 m leaves the
+/// standing pose undetermined) is a missing row, not the end of the
+/// study: every row is written, its frames unconverged with no values at
+/// the nominal times, its scalars empty, and the study completes.
+#[test]
+fn a_sample_whose_mko_fails_is_a_missing_row() {
+    let root = std::env::temp_dir().join(format!("genu_sensitivity_mko_{}", std::process::id()));
+    let dir = trial_folder(&root);
+    let parameters = root.join("parameters.toml");
+    std::fs::write(
+        &parameters,
+        r#"
+[[parameter]]
+name = "muscle_tone"
+distribution = "uniform"
+low = 0.0
+high = 0.05
+apply = { to = "muscle_tone" }
+
+[[parameter]]
+name = "absurd_marker_noise"
+distribution = "uniform"
+low = 1e300
+high = 1e301
+apply = { to = "marker_noise", markers = ["R*"] }
+"#,
+    )
+    .expect("parameters");
+    let mut req = request(&dir, &parameters, root.join("out"), 2);
+    req.samples = 8;
+    let out = run(&req).expect("the study completes");
+    let samples = std::fs::read_to_string(out.join("samples.csv")).expect("samples.csv");
+    let rows: Vec<&str> = samples.lines().skip(1).collect();
+    assert_eq!(rows.len(), 8, "{samples}");
+    assert!(rows.iter().all(|l| l.ends_with(",0,0")), "{samples}");
+    let frames = std::fs::read_to_string(out.join("frames.csv")).expect("frames.csv");
+    let nominal: Vec<String> = frames
+        .lines()
+        .skip(1)
+        .filter(|l| l.starts_with("0,"))
+        .map(|l| l.split(',').nth(2).unwrap().to_string())
+        .collect();
+    assert_eq!(nominal.len(), 3);
+    assert!(
+        nominal.iter().all(|t| t.parse::<f64>().is_ok()),
+        "{nominal:?}"
+    );
+    for l in frames.lines().skip(1) {
+        let f: Vec<&str> = l.split(',').collect();
+        assert_eq!(&f[3..5], ["0", "0"], "{l}");
+        assert!(f[5..].iter().all(|v| v.is_empty()), "{l}");
+    }
+    let scalars = std::fs::read_to_string(out.join("scalars.csv")).expect("scalars.csv");
+    for l in scalars.lines().skip(1) {
+        assert!(l.split(',').skip(1).all(|v| v.is_empty()), "{l}");
+    }
+    std::fs::remove_dir_all(&root).ok();
+}

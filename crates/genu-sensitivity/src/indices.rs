@@ -24,10 +24,16 @@ pub struct SobolIndices {
     pub total: Vec<f64>,
     /// Variance of the output over rows A and B (output unit squared).
     pub variance: f64,
+    /// The base points the estimates are over: those whose every row has
+    /// an output.
+    pub base_points: usize,
 }
 
 /// Sobol indices of the output `y` (one value per row of `plan`, row order).
 /// A constant output has no variance to apportion: every index is then 0.
+/// A non-finite output marks a run that failed: the base points with one
+/// among their rows (A, B and the AB rows) are left out, which keeps the
+/// estimators' pairs intact; fewer than two left is an error.
 pub fn sobol_indices(plan: &SamplePlan, y: &[f64]) -> Result<SobolIndices, SensitivityError> {
     if !plan.is_saltelli() {
         return Err(SensitivityError::Plan {
@@ -35,10 +41,28 @@ pub fn sobol_indices(plan: &SamplePlan, y: &[f64]) -> Result<SobolIndices, Sensi
         });
     }
     check_outputs(plan, y)?;
-    let (n, k) = (plan.base(), plan.dims());
+    let k = plan.dims();
     let at = |role| y[plan.row_of(role)];
-    let ab: Vec<f64> = (0..n)
-        .flat_map(|j| [at(Role::A(j)), at(Role::B(j))])
+    let complete: Vec<usize> = (0..plan.base())
+        .filter(|&j| {
+            [Role::A(j), Role::B(j)]
+                .into_iter()
+                .chain((0..k).map(|i| Role::AB(j, i)))
+                .all(|r| at(r).is_finite())
+        })
+        .collect();
+    let n = complete.len();
+    if n < 2 {
+        return Err(SensitivityError::Plan {
+            message: format!(
+                "{n} of {} base points have an output in every row: too few for Sobol indices",
+                plan.base()
+            ),
+        });
+    }
+    let ab: Vec<f64> = complete
+        .iter()
+        .flat_map(|&j| [at(Role::A(j)), at(Role::B(j))])
         .collect();
     let mean = ab.iter().sum::<f64>() / ab.len() as f64;
     let variance = ab.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (ab.len() - 1) as f64;
@@ -47,7 +71,7 @@ pub fn sobol_indices(plan: &SamplePlan, y: &[f64]) -> Result<SobolIndices, Sensi
     if variance > 0.0 {
         for i in 0..k {
             let (mut s, mut t) = (0.0, 0.0);
-            for j in 0..n {
+            for &j in &complete {
                 let (a, b, abi) = (at(Role::A(j)), at(Role::B(j)), at(Role::AB(j, i)));
                 s += b * (abi - a);
                 t += (a - abi).powi(2);
@@ -60,15 +84,21 @@ pub fn sobol_indices(plan: &SamplePlan, y: &[f64]) -> Result<SobolIndices, Sensi
         first,
         total,
         variance,
+        base_points: n,
     })
 }
 
 /// PRCC of each parameter with the output `y`, from the plan's draws (every
-/// row of a Latin hypercube, the A rows of a Saltelli plan). 0 where a
+/// row of a Latin hypercube, the A rows of a Saltelli plan) that have an
+/// output (a non-finite one marks a failed run, left out). 0 where a
 /// parameter or the output does not vary.
 pub fn prcc(plan: &SamplePlan, y: &[f64]) -> Result<Vec<f64>, SensitivityError> {
     check_outputs(plan, y)?;
-    let rows = plan.draws();
+    let rows: Vec<usize> = plan
+        .draws()
+        .into_iter()
+        .filter(|&r| y[r].is_finite())
+        .collect();
     let k = plan.dims();
     if rows.len() < k + 3 {
         return Err(SensitivityError::Plan {
@@ -107,11 +137,6 @@ fn check_outputs(plan: &SamplePlan, y: &[f64]) -> Result<(), SensitivityError> {
     if y.len() != plan.rows() {
         return Err(SensitivityError::Plan {
             message: format!("{} outputs for a plan of {} rows", y.len(), plan.rows()),
-        });
-    }
-    if let Some(r) = y.iter().position(|v| !v.is_finite()) {
-        return Err(SensitivityError::Plan {
-            message: format!("output of row {r} is {} (a failed run?)", y[r]),
         });
     }
     Ok(())
@@ -170,12 +195,49 @@ mod tests {
     }
 
     #[test]
-    fn outputs_must_match_the_plan_and_be_finite() {
+    fn outputs_must_match_the_plan() {
         let p = SamplePlan::saltelli(4, 2, 0).unwrap();
         assert!(sobol_indices(&p, &[0.0; 15]).is_err());
-        let mut y = vec![1.0; 16];
-        y[3] = f64::NAN;
-        let e = sobol_indices(&p, &y).unwrap_err().to_string();
-        assert!(e.contains("row 3"), "{e}");
+        assert!(prcc(&p, &[0.0; 15]).is_err());
+    }
+
+    /// A failed run (NaN) leaves out its base point whole: one missing row
+    /// of base point 2 or all of its rows give the same indices, over one
+    /// base point fewer, and not those of the complete outputs; with one
+    /// base point left there are no indices.
+    #[test]
+    fn a_failed_run_leaves_out_its_base_point() {
+        let (n, k) = (8, 2);
+        let p = SamplePlan::saltelli(n, k, 7).unwrap();
+        let y: Vec<f64> = (0..p.rows())
+            .map(|r| {
+                let x = p.point(r);
+                x[0] + 2.0 * x[1] * x[1]
+            })
+            .collect();
+        let full = sobol_indices(&p, &y).unwrap();
+        assert_eq!(full.base_points, n);
+        let rows_of_2: Vec<usize> = [Role::A(2), Role::B(2), Role::AB(2, 0), Role::AB(2, 1)]
+            .into_iter()
+            .map(|r| p.row_of(r))
+            .collect();
+        let mut one = y.clone();
+        one[rows_of_2[2]] = f64::NAN;
+        let mut all = y.clone();
+        for &r in &rows_of_2 {
+            all[r] = f64::NAN;
+        }
+        let (a, b) = (
+            sobol_indices(&p, &one).unwrap(),
+            sobol_indices(&p, &all).unwrap(),
+        );
+        assert_eq!(a, b);
+        assert_eq!(a.base_points, n - 1);
+        assert_ne!(a.total, full.total);
+        let mut most = vec![f64::NAN; p.rows()];
+        for r in [Role::A(0), Role::B(0), Role::AB(0, 0), Role::AB(0, 1)] {
+            most[p.row_of(r)] = y[p.row_of(r)];
+        }
+        assert!(sobol_indices(&p, &most).is_err());
     }
 }

@@ -256,6 +256,8 @@ struct Setup {
     folder: Option<genu_mko::LoadedFolder>,
     /// The trial's input when MKO runs once.
     input: Option<TrialInput>,
+    /// The nominal MKO's frame times (s), for a sample whose own MKO fails.
+    times: Vec<f64>,
     trial_dir: PathBuf,
     /// The trial's frames the study solves.
     selection: FrameSelection,
@@ -325,7 +327,29 @@ impl Setup {
         })
     }
 
-    /// One row: its samples.csv line and frames.csv lines.
+    /// The samples.csv line of a row (its values, then its converged and
+    /// valid frame counts).
+    fn sample_line(&self, row: usize, values: &[f64], converged: usize, valid: usize) -> String {
+        let role = match self.plan.role(row) {
+            Role::A(j) => format!("{j},A"),
+            Role::B(j) => format!("{j},B"),
+            Role::AB(j, i) => format!("{j},AB:{}", self.space.parameters()[i].name),
+            Role::Sample(j) => format!("{j},sample"),
+        };
+        let mut sample = format!("{row},{role}");
+        for v in values {
+            sample.push(',');
+            sample.push_str(&num(*v));
+        }
+        sample.push_str(&format!(",{converged},{valid}\n"));
+        sample
+    }
+
+    /// One row: its samples.csv line and frames.csv lines. A sample whose
+    /// own calibration or MKO fails (its marker offsets and noise) is a
+    /// missing row, warned of: every frame unconverged with no values, at
+    /// the nominal frames' times; the study goes on and its summaries
+    /// leave the row out.
     fn row(&self, row: usize, settings: &FdkSettings) -> Result<(String, String)> {
         let values = self.space.values(&self.plan.point(row));
         let (model, tone) = self.applied.model(&self.loaded.model, &values)?;
@@ -336,9 +360,30 @@ impl Setup {
                 let mut folder = folder.clone();
                 self.applied
                     .markers(&mut folder, &values, self.study.seed, row);
-                let processed = genu_mko::process_loaded(&self.loaded.model, &self.cfg, folder)
-                    .step(|| format!("MKO of sample row {row}"))?;
-                own = self.trial_input(&processed)?;
+                let own_input = genu_mko::process_loaded(&self.loaded.model, &self.cfg, folder)
+                    .step(|| format!("MKO of sample row {row}"))
+                    .and_then(|p| self.trial_input(&p));
+                match own_input {
+                    Ok(i) if i.frames() == self.times.len() => own = i,
+                    other => {
+                        let why = match other {
+                            Ok(i) => format!(
+                                "{} frames, not the nominal {}",
+                                i.frames(),
+                                self.times.len()
+                            ),
+                            Err(e) => causes(&e),
+                        };
+                        eprintln!("warning: sample row {row} is missing: {why}");
+                        let mut frames = String::new();
+                        for (k, t) in self.times.iter().enumerate() {
+                            frames.push_str(&format!("{row},{k},{},0,0", num(*t)));
+                            frames.push_str(&",".repeat(self.study.measures.len()));
+                            frames.push('\n');
+                        }
+                        return Ok((self.sample_line(row, &values, 0, 0), frames));
+                    }
+                }
                 &own
             }
             (None, None) => unreachable!("a study has its input or its folder"),
@@ -374,20 +419,23 @@ impl Setup {
             }
             frames.push('\n');
         }
-        let role = match self.plan.role(row) {
-            Role::A(j) => format!("{j},A"),
-            Role::B(j) => format!("{j},B"),
-            Role::AB(j, i) => format!("{j},AB:{}", self.space.parameters()[i].name),
-            Role::Sample(j) => format!("{j},sample"),
-        };
-        let mut sample = format!("{row},{role}");
-        for v in &values {
-            sample.push(',');
-            sample.push_str(&num(*v));
-        }
-        sample.push_str(&format!(",{converged},{valid}\n"));
-        Ok((sample, frames))
+        Ok((self.sample_line(row, &values, converged, valid), frames))
     }
+}
+
+/// An error and its causes, each left out when an earlier message quotes it.
+fn causes(e: &dyn std::error::Error) -> String {
+    let mut text = e.to_string();
+    let mut source = e.source();
+    while let Some(c) = source {
+        let t = c.to_string();
+        if !text.contains(&t) {
+            text.push_str(": ");
+            text.push_str(&t);
+        }
+        source = c.source();
+    }
+    text
 }
 
 /// The header of samples.csv.
@@ -501,6 +549,7 @@ fn setup(req: &SensitivityRequest, cfg: genu_mko::TrialConfig) -> Result<Setup> 
         cfg,
         folder: None,
         input: None,
+        times: Vec::new(),
         trial_dir: req.trial_dir.clone(),
         selection: req.frames,
         loaded,
@@ -527,6 +576,7 @@ fn setup(req: &SensitivityRequest, cfg: genu_mko::TrialConfig) -> Result<Setup> 
         }
     );
     s.study.frames = input.frames();
+    s.times = input.times.clone();
     let fdk = s.fdk(&s.loaded.model, None, &req.fdk)?;
     s.study.measures = measure_columns(&fdk);
     if s.study.mko_per_sample {

@@ -4,7 +4,9 @@
 //!
 //! - which frames converged in every sample (the "common" frames; a frame
 //!   that did not converge in some sample is left out of every scalar, so
-//!   that all samples' scalars are over the same frames);
+//!   that all samples' scalars are over the same frames); a missing row (no
+//!   frame converged: its MKO failed, or every frame did) has no scalars,
+//!   and the indices leave it out (`genu_sensitivity::sobol_indices`);
 //! - `scalars.csv`: per row, two scalars of each output measure: its mean
 //!   over the common frames (`<measure>_mean`) and its value at the common
 //!   frame of largest TF flexion (`<measure>_at_peak_flexion`);
@@ -21,7 +23,7 @@
 use std::io::{BufRead, BufReader};
 use std::path::Path;
 
-use genu_sensitivity::{band, prcc, sobol_indices, ParameterSpace, SamplePlan};
+use genu_sensitivity::{band, prcc, sobol_indices, ParameterSpace, Role, SamplePlan};
 
 use super::{num, Study, FRAMES_FILE};
 use crate::error::io;
@@ -119,11 +121,15 @@ pub fn write(dir: &Path, study: &Study, space: &ParameterSpace, plan: &SamplePla
     let path = dir.join(FRAMES_FILE);
     // Pass 1: the frames that converged in every row, and the frames' times.
     let mut converged = vec![0usize; frames];
+    let mut row_converged = vec![0usize; rows];
     let mut times = vec![f64::NAN; frames];
     let mut seen = 0usize;
     for line in lines(dir, study)? {
         let l = line?;
         converged[l.frame] += usize::from(l.converged);
+        if let Some(c) = row_converged.get_mut(l.row) {
+            *c += usize::from(l.converged);
+        }
         if l.row == 0 {
             times[l.frame] = l.time;
         }
@@ -135,7 +141,9 @@ pub fn write(dir: &Path, study: &Study, space: &ParameterSpace, plan: &SamplePla
             path.display()
         )));
     }
-    let common: Vec<bool> = converged.iter().map(|&c| c == rows).collect();
+    let missing: Vec<bool> = row_converged.iter().map(|&c| c == 0).collect();
+    let ran = missing.iter().filter(|&&m| !m).count();
+    let common: Vec<bool> = converged.iter().map(|&c| ran > 0 && c == ran).collect();
     let n_common = common.iter().filter(|&&c| c).count();
     let outputs = &study.measures[1..];
     // Pass 2: per row, the scalars of every output measure.
@@ -147,11 +155,15 @@ pub fn write(dir: &Path, study: &Study, space: &ParameterSpace, plan: &SamplePla
         let (flex, at) = peak
             .take()
             .unwrap_or((f64::NAN, vec![f64::NAN; outputs.len()]));
-        peak_flexion.push(flex);
+        let row_missing = missing[scalars.len()];
+        peak_flexion.push(if row_missing { f64::NAN } else { flex });
         scalars.push(
             sum.iter()
                 .zip(&at)
-                .flat_map(|(s, a)| [s / n_common as f64, *a])
+                .flat_map(|(s, a)| match row_missing {
+                    true => [f64::NAN; 2],
+                    false => [s / n_common as f64, *a],
+                })
                 .collect(),
         );
         sum.iter_mut().for_each(|s| *s = 0.0);
@@ -189,7 +201,30 @@ pub fn write(dir: &Path, study: &Study, space: &ParameterSpace, plan: &SamplePla
     }
     write_text(&dir.join(SCALARS_FILE), &text)?;
     say_common(n_common, frames, &converged, rows);
-    if n_common > 0 {
+    if ran < rows {
+        eprintln!(
+            "warning: {} of {rows} rows are missing (no frame converged): left out of the scalars and indices",
+            rows - ran
+        );
+    }
+    // A Saltelli estimate needs two base points whose every row ran.
+    let k = space.len();
+    let complete = match plan.is_saltelli() {
+        true => (0..plan.base())
+            .filter(|&j| {
+                let mut roles = vec![Role::A(j), Role::B(j)];
+                roles.extend((0..k).map(|i| Role::AB(j, i)));
+                roles.into_iter().all(|r| !missing[plan.row_of(r)])
+            })
+            .count(),
+        false => 0,
+    };
+    if plan.is_saltelli() && n_common > 0 && complete < 2 {
+        eprintln!(
+            "warning: {complete} of {} base points have every row: no Sobol indices (indices.csv not written)",
+            plan.base()
+        );
+    } else if n_common > 0 {
         write_indices(dir, study, space, plan, &scalars)?;
     }
     write_bands(dir, study, plan, &times)
