@@ -50,6 +50,10 @@ impl Fdk {
 
 /// The force muscle `m` has besides the recruited one, with passive force
 /// `passive` and strength `strength` (N): its prescribed input, else the tone.
+/// A fibre pulls: passive + a N is kept at or above zero, as OpenSim's
+/// rigid-tendon Millard muscle saturates its damping (the passive force of
+/// genu_muscle's Millard2012 model includes the fibre damping, negative
+/// while shortening; with the other models both terms are nonnegative).
 pub(crate) fn fixed_force(
     inputs: &[(usize, MuscleInput)],
     tone: f64,
@@ -58,9 +62,18 @@ pub(crate) fn fixed_force(
     strength: f64,
 ) -> f64 {
     match inputs.iter().find(|(i, _)| *i == m) {
-        Some((_, MuscleInput::Activation(a))) => passive + a * strength,
+        Some((_, MuscleInput::Activation(a))) => pulling(passive + a * strength),
         Some((_, MuscleInput::Force(f))) => *f,
-        None => passive + tone * strength,
+        None => pulling(passive + tone * strength),
+    }
+}
+
+/// `f` kept at or above zero (NaN stays NaN).
+fn pulling(f: f64) -> f64 {
+    if f < 0.0 {
+        0.0
+    } else {
+        f
     }
 }
 

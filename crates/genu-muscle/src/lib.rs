@@ -9,6 +9,7 @@
 
 pub mod assembly;
 pub mod layout;
+pub mod millard;
 pub mod paths;
 pub mod strength;
 

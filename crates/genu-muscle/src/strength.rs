@@ -24,11 +24,24 @@
 //!   eccentric plateau F_ecc = 1.8 with s = (1 + 1/A) / (F_ecc - 1), which
 //!   makes the slope continuous at v~ = 0.
 //!
+//! Millard 2012. [`StrengthModel::Millard2012`] takes the default curves of
+//! OpenSim's Millard2012EquilibriumMuscle instead ([`crate::millard`]), as
+//! the muscle computes them with a rigid tendon: the fibre clamped at its
+//! minimum length (max(l0 l_opt, h / sin(alpha_max))) carries nothing, and
+//! the fibre damping beta v~ F_max (OpenSim's default beta = 0.1) is part of
+//! the passive force, which may then be negative while the fibre shortens;
+//! OpenSim keeps the total fibre force at or above zero (genu_fdk applies
+//! that to the held forces).
+//!
 //! Volume. V = F_max l_opt / sigma with the specific tension
 //! sigma = 27 N/cm^2 ([`SPECIFIC_TENSION`]): PCSA (F_max / sigma) times the
 //! optimal fibre length, in m^3.
 
+use std::sync::OnceLock;
+
 use genu_model::Muscle;
+
+use crate::millard::{Millard2012, MillardCurves};
 
 /// Specific tension sigma (Pa): 27 N/cm^2.
 pub const SPECIFIC_TENSION: f64 = 27.0e4;
@@ -125,9 +138,13 @@ pub struct Strength {
 /// How strength is modelled.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum StrengthModel {
-    /// N = F_max f_L f_V cos(alpha), with the passive force.
+    /// N = F_max f_L f_V cos(alpha), with the passive force: the curves above.
     #[default]
     ForceLengthVelocity,
+    /// N = F_max f_L f_V cos(alpha) with the default curves of OpenSim's
+    /// Millard2012EquilibriumMuscle, damped, rigid tendon ([`crate::millard`]);
+    /// passive F_max (f_PE + beta v~) cos(alpha).
+    Millard2012,
     /// N = F_max, no passive force: the comparison with OpenSim's static
     /// optimisation with muscle physiology off.
     MaxIsometric,
@@ -143,6 +160,7 @@ pub fn strength(m: &Muscle, model: StrengthModel, l_mt: f64, v_mt: f64) -> Stren
             passive: 0.0,
             fibre,
         },
+        StrengthModel::Millard2012 => millard_strength(m, fibre),
         StrengthModel::ForceLengthVelocity => {
             let active = f_max
                 * active_force_length(fibre.norm_length)
@@ -154,5 +172,48 @@ pub fn strength(m: &Muscle, model: StrengthModel, l_mt: f64, v_mt: f64) -> Stren
                 fibre,
             }
         }
+    }
+}
+
+/// OpenSim's default Millard2012EquilibriumMuscle curves as its damped
+/// muscle uses them, built once.
+fn default_millard() -> &'static (Millard2012, MillardCurves) {
+    static CURVES: OnceLock<(Millard2012, MillardCurves)> = OnceLock::new();
+    CURVES.get_or_init(|| {
+        let p = Millard2012::default().damped_muscle();
+        (p, p.curves())
+    })
+}
+
+fn millard_strength(m: &Muscle, fibre: Fibre) -> Strength {
+    let (p, curves) = default_millard();
+    let f_max = m.max_isometric_force;
+    let floor = MIN_STRENGTH_FRACTION * f_max;
+    // OpenSim's minimum fibre length: the active curve's start, or where the
+    // pennation reaches its maximum.
+    let h = m.optimal_fiber_length * m.pennation_angle_at_optimal.sin();
+    let pennation_min = if m.pennation_angle_at_optimal > f64::EPSILON {
+        h / p.maximum_pennation_angle.sin()
+    } else {
+        0.01 * m.optimal_fiber_length
+    };
+    let l_min = (p.min_norm_active_fiber_length * m.optimal_fiber_length).max(pennation_min);
+    // At (or below) it the fibre is clamped: OpenSim sets its velocity to
+    // zero and its force to nothing (the tendon, shorter than its slack
+    // length, buckles).
+    if fibre.length <= l_min {
+        return Strength {
+            strength: floor,
+            passive: 0.0,
+            fibre,
+        };
+    }
+    let f_l = curves.active_force_length(fibre.norm_length).0;
+    let f_v = curves.force_velocity(fibre.norm_velocity).0;
+    let f_pe = curves.passive_force_length(fibre.norm_length).0;
+    Strength {
+        strength: (f_max * f_l * f_v * fibre.cos_pennation).max(floor),
+        passive: f_max * (f_pe + p.fiber_damping * fibre.norm_velocity) * fibre.cos_pennation,
+        fibre,
     }
 }
