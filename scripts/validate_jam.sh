@@ -6,7 +6,8 @@
 # that change one ingredient at a time, each into its own folder beside
 # it: no muscle tone, no gravity, no coordinate dampers (genu's
 # quasi-static equilibrium), the muscles as activation x F_max (no
-# force-length-velocity or passive force), every frame after the start
+# force-length-velocity or passive force), the model's Millard 2012 muscle
+# curves instead of genu's own, every frame after the start
 # compared; the
 # walk with genu's cubic volume-weighted criterion, without reserves, and
 # with COMAK's muscle forces prescribed; the contact law's formulation (nonlinear), layers (per
@@ -24,6 +25,7 @@ cargo test -p genu-pipeline --release --test jam -- --ignored --nocapture
 "$bin" validate jam --no-gravity --out results/jam_ablation_no_gravity "$@"
 "$bin" validate jam --no-dampers --out results/jam_ablation_no_dampers "$@"
 "$bin" validate jam --max-isometric --out results/jam_ablation_max_isometric "$@"
+"$bin" validate jam --millard --out results/jam_millard "$@"
 "$bin" validate jam --no-dampers --max-rotation-speed 1000 --max-translation-speed 1000 \
     --out results/jam_all_frames_no_dampers "$@"
 for a in volume-weighted no-reserves reference-muscle-forces; do

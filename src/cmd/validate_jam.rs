@@ -33,6 +33,9 @@ pub struct JamArgs {
     /// The ForsimTool cases' muscles as activation x max isometric force, without force-length-velocity or passive fibre force (ablation).
     #[arg(long)]
     pub max_isometric: bool,
+    /// The ForsimTool cases' muscles with the default curves of OpenSim's Millard2012EquilibriumMuscle (the model's muscles) instead of genu's own.
+    #[arg(long)]
+    pub millard: bool,
     /// Reference frames are compared where every secondary knee rotation is slower than this (deg/s).
     #[arg(long, default_value_t = SpeedLimits::default().rotation.to_degrees())]
     pub max_rotation_speed: f64,
@@ -68,6 +71,7 @@ pub fn run(a: JamArgs) -> Result<()> {
         no_gravity: a.no_gravity,
         no_dampers: a.no_dampers,
         max_isometric: a.max_isometric,
+        millard: a.millard,
         speeds: SpeedLimits {
             rotation: a.max_rotation_speed.to_radians(),
             translation: a.max_translation_speed * 1e-3,

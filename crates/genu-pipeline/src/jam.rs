@@ -115,6 +115,12 @@ pub struct JamRequest {
     /// force, without force-length-velocity or passive fibre force
     /// (ablation of the muscle model).
     pub max_isometric: bool,
+    /// The ForsimTool cases' muscles with the default curves of OpenSim's
+    /// Millard2012EquilibriumMuscle, which the model's muscles are
+    /// ([`genu_muscle::StrengthModel::Millard2012`]), instead of genu's own
+    /// curves. Not the default: it moves the anterior laxity's translation
+    /// from 0.49 to 0.69 mm from the reference's (docs/method.md section 7).
+    pub millard: bool,
     /// Which reference frames are compared.
     pub speeds: SpeedLimits,
     /// The walking case's criterion instead of COMAK's (ablation).
@@ -400,6 +406,7 @@ impl JamRequest {
             no_gravity: false,
             no_dampers: false,
             max_isometric: false,
+            millard: false,
             speeds: SpeedLimits::default(),
             criterion: None,
             no_reserves: false,
@@ -553,6 +560,10 @@ fn simulate(loaded: &LoadedModel, case: &JamCase, out: &Path, req: &JamRequest) 
     options.coordinate_springs = !req.no_dampers;
     if req.max_isometric {
         options.strength = genu_muscle::StrengthModel::MaxIsometric;
+    } else if req.millard {
+        // The model's muscles: Millard2012EquilibriumMuscles with their
+        // default curves, rigid tendons in ForsimTool's settings.
+        options.strength = genu_muscle::StrengthModel::Millard2012;
     }
     let fdk = fdk_for(loaded, options)?;
     let mut input = trial_input(model, case)?;

@@ -34,6 +34,7 @@ fn run(case: &str, no_dampers: bool) -> CaseRun {
         no_gravity: false,
         no_dampers,
         max_isometric: false,
+        millard: false,
         speeds: SpeedLimits::default(),
         criterion: None,
         no_reserves: false,
