@@ -36,6 +36,9 @@ pub struct JamArgs {
     /// OpenSim's own wrap construction for muscles and ligaments instead of genu's shortest paths (ablation).
     #[arg(long)]
     pub opensim_wrap: bool,
+    /// The ForsimTool cases' muscles with the default curves of OpenSim's Millard2012EquilibriumMuscle (the model's muscles) instead of genu's own.
+    #[arg(long)]
+    pub millard: bool,
     /// Reference frames are compared where every secondary knee rotation is slower than this (deg/s).
     #[arg(long, default_value_t = SpeedLimits::default().rotation.to_degrees())]
     pub max_rotation_speed: f64,
@@ -72,6 +75,7 @@ pub fn run(a: JamArgs) -> Result<()> {
         no_dampers: a.no_dampers,
         max_isometric: a.max_isometric,
         opensim_wrap: a.opensim_wrap,
+        millard: a.millard,
         speeds: SpeedLimits {
             rotation: a.max_rotation_speed.to_radians(),
             translation: a.max_translation_speed * 1e-3,
