@@ -1,12 +1,18 @@
 //! FDK per frame: one warm-started frame of the synthetic lunge to 90 deg
-//! (from the previous frame's solution, as in a trial) at about 20, 45 and
-//! 60 deg of flexion on the way down, single threaded; and one residual
-//! with its Jacobian. Whole-trial timings: `genu run --threads 1` prints
-//! FDK seconds per trial and ms per frame (scripts/fdk_speed.sh).
+//! (from the previous frame's solution, as in a trial) at about 20, 45, 60
+//! and 90 deg of flexion on the way down, single threaded; and one residual
+//! with its Jacobian. Measured in CPU time, so that a machine shared with
+//! other jobs does not count the waits for a core. Whole-trial timings:
+//! `genu run --threads 1` prints FDK seconds per trial and ms per frame
+//! (scripts/fdk_speed.sh).
 
 use std::path::Path;
 
 use criterion::{criterion_group, criterion_main, Criterion};
+
+#[path = "../../genu-tissue/benches/support/cpu_time.rs"]
+mod cpu_time;
+use cpu_time::CpuTime;
 use genu_fdk::trial::{solve_trial, trial_input, TrialInput};
 use genu_fdk::{Fdk, FdkOptions};
 
@@ -32,24 +38,29 @@ fn setup() -> (Fdk, TrialInput) {
     (fdk, input)
 }
 
-fn bench(c: &mut Criterion) {
+fn bench(c: &mut Criterion<CpuTime>) {
     let (fdk, input) = setup();
     let mut ws = fdk.workspace();
     let fc = fdk.flexion_coordinate();
     let flex = |k: usize| input.q[k][fc].to_degrees();
     let mut prev = None;
-    let mut targets = vec![20.0, 45.0, 60.0];
+    let mut targets = vec![20.0, 45.0, 60.0, 90.0];
+    // The trial up to its first frame at 90 deg.
+    let n = (0..input.q.len())
+        .find(|&k| flex(k) >= 90.0)
+        .expect("a frame at 90 deg")
+        + 1;
     let head = TrialInput {
         name: "head".into(),
-        times: input.times[..200].to_vec(),
-        q: input.q[..200].to_vec(),
-        qd: input.qd[..200].to_vec(),
-        qdd: input.qdd[..200].to_vec(),
-        loads: input.loads[..200].to_vec(),
+        times: input.times[..n].to_vec(),
+        q: input.q[..n].to_vec(),
+        qd: input.qd[..n].to_vec(),
+        qdd: input.qdd[..n].to_vec(),
+        loads: input.loads[..n].to_vec(),
         muscle_inputs: Vec::new(),
     };
     let solved = solve_trial(&fdk, &head, None, |_| {});
-    for k in 1..200 {
+    for k in 1..n {
         if let Some(&t) = targets.first() {
             if flex(k) >= t {
                 let z = solved[k - 1].as_ref().expect("frame").z.clone();
@@ -78,7 +89,7 @@ fn bench(c: &mut Criterion) {
 
 criterion_group! {
     name = benches;
-    config = Criterion::default().sample_size(20);
+    config = Criterion::default().sample_size(20).with_measurement(CpuTime);
     targets = bench
 }
 criterion_main!(benches);
