@@ -91,7 +91,7 @@
 
 use crate::law::{ArticularLaw, Layer, Pressure};
 use crate::mesh::Mesh;
-use crate::smooth::SmoothSurface;
+use crate::smooth::{NearPatches, SmoothSurface};
 use crate::TissueError;
 use genu_model::ContactFormulation;
 use nalgebra::{Isometry3, Matrix3, Matrix6, Point3, Vector3, Vector6};
@@ -835,8 +835,10 @@ pub struct ContactPair {
 
 /// The buffers of one [`ContactPair`]'s evaluations, apart from the pair
 /// (which stays immutable, so that one pair can serve several threads):
-/// each evaluation overwrites them, so no result depends on what was
-/// evaluated before; they are kept only to avoid allocation. After an
+/// each evaluation overwrites them (apart from the smooth surface's
+/// search cache, which changes no result), so no result depends on what
+/// was evaluated before; they are kept only to avoid allocation and
+/// searches. After an
 /// evaluation they hold its triangles in contact.
 #[derive(Clone, Debug, Default)]
 pub struct PairScratch {
@@ -848,6 +850,11 @@ pub struct PairScratch {
     touched: Vec<u32>,
     hits: Vec<(u32, u32)>,
     contacts: Vec<TriangleContact>,
+    /// Per casting triangle, the smooth surface's patches near it at an
+    /// earlier evaluation (a search cache: the triangles move little
+    /// between the evaluations of a solve, and results do not depend on it).
+    near: Vec<NearPatches>,
+    found: Vec<(u32, Vector3<f64>, f64)>,
 }
 
 impl PairScratch {
@@ -865,6 +872,7 @@ impl PairScratch {
             self.n_t = vec![Vector3::zeros(); n];
             self.seg = vec![(GVec::ZERO, GVec::ZERO); n];
             self.best = vec![(f64::INFINITY, u32::MAX); n];
+            self.near = vec![NearPatches::default(); n];
         }
     }
 }
@@ -1119,14 +1127,17 @@ impl ContactPair {
             let c = scratch.c_t[iu];
             // Most casting triangles near the target are not in it: their
             // value alone says so.
-            if !surface.may_be_inside(&c)
-                || !surface
-                    .value(&c)
-                    .is_some_and(|f| f < 0.0 && -f <= self.options.max_depth)
-            {
+            if !surface.may_be_inside(&c) {
                 continue;
             }
-            let Some(sample) = surface.sample(&c, with_stiffness) else {
+            let max_depth = self.options.max_depth;
+            let Some(sample) = surface.sample_near(
+                &c,
+                with_stiffness,
+                &mut scratch.near[iu],
+                &mut scratch.found,
+                |f| f < 0.0 && -f <= max_depth,
+            ) else {
                 continue;
             };
             let d = -sample.value;

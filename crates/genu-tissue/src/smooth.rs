@@ -124,6 +124,135 @@ pub struct Sample {
     pub hessian: Matrix3<f64>,
 }
 
+/// How far (a fraction of h) a point may move from where its
+/// [`NearPatches`] were found before they are searched again: the cached
+/// list holds the patches within (1 + NEAR_MARGIN) h, about 40 % more than
+/// within h on a surface, and a casting triangle moves by much less than
+/// 0.5 mm within a frame's solve and between frames of a trial.
+pub const NEAR_MARGIN: f64 = 1.0 / 6.0;
+
+/// The patches near one point, kept between evaluations
+/// ([`SmoothSurface::sample_near`]): a cache of a search, so results never
+/// depend on it.
+#[derive(Debug, Clone, Default)]
+pub struct NearPatches {
+    at: Vector3<f64>,
+    filled: bool,
+    patches: Vec<u32>,
+}
+
+/// The sums of [`SmoothSurface::value`].
+#[derive(Default)]
+struct ValueSum {
+    w: f64,
+    n: f64,
+}
+
+impl ValueSum {
+    #[inline(always)]
+    fn add(&mut self, s: &SmoothSurface, j: usize, u: &Vector3<f64>, r2: f64) {
+        let t = r2.sqrt() / s.h;
+        let s1 = 1.0 - t;
+        let wj = s.areas[j] * (s1 * s1) * (s1 * s1) * (4.0 * t + 1.0);
+        self.w += wj;
+        self.n += wj * s.normals[j].dot(u);
+    }
+
+    fn value(&self) -> Option<f64> {
+        (self.w > 0.0).then(|| self.n / self.w)
+    }
+}
+
+/// The sums of [`SmoothSurface::sample`]. The Hessians of W = sum w_j and
+/// N = sum w_j sigma_j, with H w_j = c_j ((1 - t)^3 I - k_j u u^T),
+/// c_j = -20 A_j / h^2, k_j = 3 (1 - t)^2 / (r h): sum H w_j = a_w I - B_w,
+/// sum sigma_j H w_j = a_n I - B_n, and the cross terms
+/// sum grad w_j m_j^T = C (H N = a_n I - B_n + C + C^T).
+struct SampleSum {
+    with_hessian: bool,
+    w: f64,
+    n: f64,
+    dw: Vector3<f64>,
+    dn: Vector3<f64>,
+    a_w: f64,
+    a_n: f64,
+    b_w: Matrix3<f64>,
+    b_n: Matrix3<f64>,
+    cross: Matrix3<f64>,
+}
+
+impl SampleSum {
+    fn new(with_hessian: bool) -> Self {
+        SampleSum {
+            with_hessian,
+            w: 0.0,
+            n: 0.0,
+            dw: Vector3::zeros(),
+            dn: Vector3::zeros(),
+            a_w: 0.0,
+            a_n: 0.0,
+            b_w: Matrix3::zeros(),
+            b_n: Matrix3::zeros(),
+            cross: Matrix3::zeros(),
+        }
+    }
+
+    #[inline(always)]
+    fn add(&mut self, s: &SmoothSurface, j: usize, u: &Vector3<f64>, r2: f64) {
+        let h = s.h;
+        let h2 = h * h;
+        let r = r2.sqrt();
+        let t = r / h;
+        let s1 = 1.0 - t;
+        let s3 = s1 * s1 * s1;
+        let a = s.areas[j];
+        let m = &s.normals[j];
+        let sigma = m.dot(u);
+        // w = A psi, grad w = -20 A (1 - t)^3 u / h^2.
+        let wj = a * s3 * s1 * (4.0 * t + 1.0);
+        let c = -20.0 * a / h2;
+        let gj = u * (c * s3);
+        self.w += wj;
+        self.n += wj * sigma;
+        self.dw += gj;
+        self.dn += gj * sigma + m * wj;
+        if self.with_hessian {
+            self.a_w += c * s3;
+            self.a_n += c * s3 * sigma;
+            if r > 0.0 {
+                let uu = u * u.transpose();
+                let ck = c * 3.0 * s1 * s1 / (r * h);
+                self.b_w += uu * ck;
+                self.b_n += uu * (ck * sigma);
+            }
+            self.cross += gj * m.transpose();
+        }
+    }
+
+    fn sample(&self) -> Option<Sample> {
+        let w = self.w;
+        if !(w > 0.0) {
+            return None;
+        }
+        let f = self.n / w;
+        let g = (self.dn - self.dw * f) / w;
+        let hessian = if self.with_hessian {
+            // (H N - f H W - g dW^T - dW g^T) / W.
+            let hnw = Matrix3::identity() * (self.a_n - f * self.a_w) - (self.b_n - self.b_w * f)
+                + self.cross
+                + self.cross.transpose();
+            (hnw - g * self.dw.transpose() - self.dw * g.transpose()) / w
+        } else {
+            Matrix3::zeros()
+        };
+        Some(Sample {
+            value: f,
+            gradient: g,
+            hessian,
+        })
+    }
+}
+
 impl SmoothSurface {
     /// The surface of the faces (centroid, outward unit normal, area) with
     /// support radius `h` (m, positive). Faces are first merged into patches
@@ -209,15 +338,23 @@ impl SmoothSurface {
 
     /// Calls `visit(j, x - c_j, |x - c_j|^2)` for every patch j within h
     /// of x; false when x is outside the grid (no patch can be within h).
-    fn for_each_near(
+    fn for_each_near(&self, x: &Vector3<f64>, visit: impl FnMut(usize, Vector3<f64>, f64)) -> bool {
+        self.for_each_within(x, self.h, visit)
+    }
+
+    /// As [`SmoothSurface::for_each_near`] within `radius` (at least h) of
+    /// x. Patches are visited in increasing index (they are stored in cell
+    /// order), whatever the radius.
+    fn for_each_within(
         &self,
         x: &Vector3<f64>,
+        radius: f64,
         mut visit: impl FnMut(usize, Vector3<f64>, f64),
     ) -> bool {
-        let h = self.h;
-        let grid = h / GRID_PER_RADIUS;
+        let h = radius;
+        let grid = self.h / GRID_PER_RADIUS;
         let rel = (x - self.origin) / grid;
-        let reach = GRID_PER_RADIUS;
+        let reach = radius / grid;
         let mut range = [(0usize, 0usize); 3];
         for i in 0..3 {
             let (a, b) = ((rel[i] - reach).floor(), (rel[i] + reach).floor());
@@ -274,78 +411,69 @@ impl SmoothSurface {
     /// f at x alone (cheaper than [`SmoothSurface::sample`]); None where no
     /// patch is within h.
     pub fn value(&self, x: &Vector3<f64>) -> Option<f64> {
-        let (mut w, mut n) = (0.0, 0.0);
-        let h = self.h;
-        self.for_each_near(x, |j, u, r2| {
-            let t = r2.sqrt() / h;
-            let s1 = 1.0 - t;
-            let wj = self.areas[j] * (s1 * s1) * (s1 * s1) * (4.0 * t + 1.0);
-            w += wj;
-            n += wj * self.normals[j].dot(&u);
-        });
-        (w > 0.0).then(|| n / w)
+        let mut sum = ValueSum::default();
+        self.for_each_near(x, |j, u, r2| sum.add(self, j, &u, r2));
+        sum.value()
     }
 
     /// f at x with its gradient (and Hessian when `with_hessian`, else
     /// zero); None where no patch is within h (far from the surface).
     pub fn sample(&self, x: &Vector3<f64>, with_hessian: bool) -> Option<Sample> {
+        let mut sum = SampleSum::new(with_hessian);
+        self.for_each_near(x, |j, u, r2| sum.add(self, j, &u, r2));
+        sum.sample()
+    }
+
+    /// [`SmoothSurface::value`] at x and, where `keep` accepts it,
+    /// [`SmoothSurface::sample`] (bit for bit the same results), from one
+    /// search of the patches within h: `near` holds the patches within
+    /// (1 + NEAR_MARGIN) h of a point it was filled at, and serves every
+    /// x within NEAR_MARGIN h of that point (a triangle that moves little
+    /// between the evaluations of a solve searches the grid once);
+    /// `found` is a buffer. None where `value` is None, `keep` refuses it
+    /// or `sample` is None.
+    pub fn sample_near(
+        &self,
+        x: &Vector3<f64>,
+        with_hessian: bool,
+        near: &mut NearPatches,
+        found: &mut Vec<(u32, Vector3<f64>, f64)>,
+        keep: impl Fn(f64) -> bool,
+    ) -> Option<Sample> {
         let h = self.h;
+        // Any patch within h of x is within (1 + margin) h of `near.at`
+        // when x is within margin h of it; the check's slack covers rounding.
+        let valid =
+            near.filled && (x - near.at).norm_squared() <= (NEAR_MARGIN * h * (1.0 - 1e-6)).powi(2);
+        if !valid {
+            near.patches.clear();
+            let list = &mut near.patches;
+            self.for_each_within(x, (1.0 + NEAR_MARGIN) * h, |j, _, _| list.push(j as u32));
+            near.at = *x;
+            near.filled = true;
+        }
+        // The patches within h, in increasing index as for_each_near visits them.
         let h2 = h * h;
-        let (mut w, mut n) = (0.0, 0.0);
-        let (mut dw, mut dn) = (Vector3::zeros(), Vector3::zeros());
-        // The Hessians of W = sum w_j and N = sum w_j sigma_j, with
-        // H w_j = c_j ((1 - t)^3 I - k_j u u^T), c_j = -20 A_j / h^2,
-        // k_j = 3 (1 - t)^2 / (r h): sum H w_j = a_w I - B_w,
-        // sum sigma_j H w_j = a_n I - B_n, and the cross terms
-        // sum grad w_j m_j^T = C (H N = a_n I - B_n + C + C^T).
-        let (mut a_w, mut a_n) = (0.0, 0.0);
-        let (mut b_w, mut b_n, mut cross) = (Matrix3::zeros(), Matrix3::zeros(), Matrix3::zeros());
-        self.for_each_near(x, |j, u, r2| {
-            let r = r2.sqrt();
-            let t = r / h;
-            let s1 = 1.0 - t;
-            let s3 = s1 * s1 * s1;
-            let a = self.areas[j];
-            let m = &self.normals[j];
-            let sigma = m.dot(&u);
-            // w = A psi, grad w = -20 A (1 - t)^3 u / h^2.
-            let wj = a * s3 * s1 * (4.0 * t + 1.0);
-            let c = -20.0 * a / h2;
-            let gj = u * (c * s3);
-            w += wj;
-            n += wj * sigma;
-            dw += gj;
-            dn += gj * sigma + m * wj;
-            if with_hessian {
-                a_w += c * s3;
-                a_n += c * s3 * sigma;
-                if r > 0.0 {
-                    let uu = u * u.transpose();
-                    let ck = c * 3.0 * s1 * s1 / (r * h);
-                    b_w += uu * ck;
-                    b_n += uu * (ck * sigma);
-                }
-                cross += gj * m.transpose();
+        found.clear();
+        for &j in &near.patches {
+            let u = x - self.centroids[j as usize];
+            let r2 = u.norm_squared();
+            if r2 < h2 {
+                found.push((j, u, r2));
             }
-        });
-        if !(w > 0.0) {
+        }
+        let mut value = ValueSum::default();
+        for (j, u, r2) in found.iter() {
+            value.add(self, *j as usize, u, *r2);
+        }
+        if !value.value().is_some_and(keep) {
             return None;
         }
-        let f = n / w;
-        let g = (dn - dw * f) / w;
-        let hessian = if with_hessian {
-            // (H N - f H W - g dW^T - dW g^T) / W.
-            let hnw =
-                Matrix3::identity() * (a_n - f * a_w) - (b_n - b_w * f) + cross + cross.transpose();
-            (hnw - g * dw.transpose() - dw * g.transpose()) / w
-        } else {
-            Matrix3::zeros()
-        };
-        Some(Sample {
-            value: f,
-            gradient: g,
-            hessian,
-        })
+        let mut sum = SampleSum::new(with_hessian);
+        for (j, u, r2) in found.iter() {
+            sum.add(self, *j as usize, u, *r2);
+        }
+        sum.sample()
     }
 
     /// The faces' values of [`SmoothSurface::with_values`] at x,
@@ -503,6 +631,46 @@ mod tests {
             inside > 1000 && far_skipped * 2 > far,
             "{inside} {far_skipped} {far}"
         );
+    }
+
+    /// A point walking over a sphere cap in steps of 0.03 mm (so that its
+    /// cached patches are reused and, every few steps, searched again):
+    /// sample_near gives value and sample bit for bit, with one search per
+    /// margin's travel.
+    #[test]
+    fn the_cached_search_gives_the_same_bits() {
+        let r = 0.02;
+        let s = surface(&testing::sphere_cap(r, 0.8, 40, 120), 3e-3);
+        let (mut near, mut found) = (NearPatches::default(), Vec::new());
+        let (mut searches, mut last) = (0, Vector3::repeat(f64::NAN));
+        let (mut inside, mut outside) = (0, 0);
+        for k in 0..200 {
+            let a = 0.3 * (k as f64 / 200.0 - 0.5);
+            let x = Vector3::new(a.sin(), 0.1 * a.cos(), -1.0).normalize()
+                * (r + 4e-4 * (0.05 * k as f64).sin());
+            let value = s.value(&x);
+            let got = s.sample_near(&x, true, &mut near, &mut found, |f| f < 0.0);
+            if near.at != last {
+                searches += 1;
+                last = near.at;
+            }
+            match value {
+                Some(f) if f < 0.0 => {
+                    inside += 1;
+                    let (a, b) = (got.expect("inside"), s.sample(&x, true).expect("near"));
+                    assert_eq!(a.value.to_bits(), b.value.to_bits());
+                    assert!(a.gradient.iter().zip(&b.gradient).all(|(p, q)| p == q));
+                    assert!(a.hessian.iter().zip(&b.hessian).all(|(p, q)| p == q));
+                }
+                _ => {
+                    outside += 1;
+                    assert!(got.is_none(), "{x:?}: {value:?}");
+                }
+            }
+        }
+        eprintln!("{inside} inside, {outside} outside, {searches} searches");
+        assert!(inside > 50 && outside > 50, "{inside} {outside}");
+        assert!(searches > 5 && searches < 100, "{searches} searches");
     }
 
     /// On a sphere cap: close to the signed distance, and gradient and
