@@ -854,7 +854,7 @@ pub struct PairScratch {
     /// earlier evaluation (a search cache: the triangles move little
     /// between the evaluations of a solve, and results do not depend on it).
     near: Vec<NearPatches>,
-    found: Vec<(u32, Vector3<f64>, f64)>,
+    found: Vec<(u32, Vector3<f64>, f64, f64)>,
 }
 
 impl PairScratch {

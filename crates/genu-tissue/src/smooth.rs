@@ -26,6 +26,8 @@ pub struct SmoothSurface {
     centroids: Vec<Vector3<f64>>,
     normals: Vec<Vector3<f64>>,
     areas: Vec<f64>,
+    /// -20 A_j / h^2 per patch: the weight gradient's factor.
+    grad_factor: Vec<f64>,
     /// A scalar per patch (area-weighted mean of its faces' values) for
     /// [`SmoothSurface::field`]; zero unless given.
     values: Vec<f64>,
@@ -151,7 +153,12 @@ struct ValueSum {
 impl ValueSum {
     #[inline(always)]
     fn add(&mut self, s: &SmoothSurface, j: usize, u: &Vector3<f64>, r2: f64) {
-        let t = r2.sqrt() / s.h;
+        self.add_at(s, j, u, r2.sqrt() / s.h);
+    }
+
+    /// With t = |u| / h.
+    #[inline(always)]
+    fn add_at(&mut self, s: &SmoothSurface, j: usize, u: &Vector3<f64>, t: f64) {
         let s1 = 1.0 - t;
         let wj = s.areas[j] * (s1 * s1) * (s1 * s1) * (4.0 * t + 1.0);
         self.w += wj;
@@ -176,9 +183,15 @@ struct SampleSum {
     dn: Vector3<f64>,
     a_w: f64,
     a_n: f64,
-    b_w: Matrix3<f64>,
-    b_n: Matrix3<f64>,
+    /// B_w and B_n, symmetric: entries 00, 01, 02, 11, 12, 22.
+    b_w: [f64; 6],
+    b_n: [f64; 6],
     cross: Matrix3<f64>,
+}
+
+/// The symmetric matrix of entries 00, 01, 02, 11, 12, 22.
+fn symmetric(b: &[f64; 6]) -> Matrix3<f64> {
+    Matrix3::new(b[0], b[1], b[2], b[1], b[3], b[4], b[2], b[4], b[5])
 }
 
 impl SampleSum {
@@ -191,18 +204,22 @@ impl SampleSum {
             dn: Vector3::zeros(),
             a_w: 0.0,
             a_n: 0.0,
-            b_w: Matrix3::zeros(),
-            b_n: Matrix3::zeros(),
+            b_w: [0.0; 6],
+            b_n: [0.0; 6],
             cross: Matrix3::zeros(),
         }
     }
 
     #[inline(always)]
     fn add(&mut self, s: &SmoothSurface, j: usize, u: &Vector3<f64>, r2: f64) {
-        let h = s.h;
-        let h2 = h * h;
         let r = r2.sqrt();
-        let t = r / h;
+        self.add_at(s, j, u, r, r / s.h);
+    }
+
+    /// With r = |u| and t = r / h.
+    #[inline(always)]
+    fn add_at(&mut self, s: &SmoothSurface, j: usize, u: &Vector3<f64>, r: f64, t: f64) {
+        let h = s.h;
         let s1 = 1.0 - t;
         let s3 = s1 * s1 * s1;
         let a = s.areas[j];
@@ -210,7 +227,7 @@ impl SampleSum {
         let sigma = m.dot(u);
         // w = A psi, grad w = -20 A (1 - t)^3 u / h^2.
         let wj = a * s3 * s1 * (4.0 * t + 1.0);
-        let c = -20.0 * a / h2;
+        let c = s.grad_factor[j];
         let gj = u * (c * s3);
         self.w += wj;
         self.n += wj * sigma;
@@ -220,10 +237,20 @@ impl SampleSum {
             self.a_w += c * s3;
             self.a_n += c * s3 * sigma;
             if r > 0.0 {
-                let uu = u * u.transpose();
                 let ck = c * 3.0 * s1 * s1 / (r * h);
-                self.b_w += uu * ck;
-                self.b_n += uu * (ck * sigma);
+                let cs = ck * sigma;
+                let uu = [
+                    u.x * u.x,
+                    u.x * u.y,
+                    u.x * u.z,
+                    u.y * u.y,
+                    u.y * u.z,
+                    u.z * u.z,
+                ];
+                for k in 0..6 {
+                    self.b_w[k] += uu[k] * ck;
+                    self.b_n[k] += uu[k] * cs;
+                }
             }
             self.cross += gj * m.transpose();
         }
@@ -238,7 +265,8 @@ impl SampleSum {
         let g = (self.dn - self.dw * f) / w;
         let hessian = if self.with_hessian {
             // (H N - f H W - g dW^T - dW g^T) / W.
-            let hnw = Matrix3::identity() * (self.a_n - f * self.a_w) - (self.b_n - self.b_w * f)
+            let (b_w, b_n) = (symmetric(&self.b_w), symmetric(&self.b_n));
+            let hnw = Matrix3::identity() * (self.a_n - f * self.a_w) - (b_n - b_w * f)
                 + self.cross
                 + self.cross.transpose();
             (hnw - g * self.dw.transpose() - self.dw * g.transpose()) / w
@@ -322,6 +350,7 @@ impl SmoothSurface {
             h,
             centroids,
             normals,
+            grad_factor: areas.iter().map(|a| -20.0 * a / (h * h)).collect(),
             areas,
             values,
             origin: lo,
@@ -437,7 +466,7 @@ impl SmoothSurface {
         x: &Vector3<f64>,
         with_hessian: bool,
         near: &mut NearPatches,
-        found: &mut Vec<(u32, Vector3<f64>, f64)>,
+        found: &mut Vec<(u32, Vector3<f64>, f64, f64)>,
         keep: impl Fn(f64) -> bool,
     ) -> Option<Sample> {
         let h = self.h;
@@ -452,26 +481,28 @@ impl SmoothSurface {
             near.at = *x;
             near.filled = true;
         }
-        // The patches within h, in increasing index as for_each_near visits them.
+        // The patches within h, in increasing index as for_each_near visits
+        // them, with |u| and |u| / h.
         let h2 = h * h;
         found.clear();
         for &j in &near.patches {
             let u = x - self.centroids[j as usize];
             let r2 = u.norm_squared();
             if r2 < h2 {
-                found.push((j, u, r2));
+                let r = r2.sqrt();
+                found.push((j, u, r, r / h));
             }
         }
         let mut value = ValueSum::default();
-        for (j, u, r2) in found.iter() {
-            value.add(self, *j as usize, u, *r2);
+        for (j, u, _, t) in found.iter() {
+            value.add_at(self, *j as usize, u, *t);
         }
         if !value.value().is_some_and(keep) {
             return None;
         }
         let mut sum = SampleSum::new(with_hessian);
-        for (j, u, r2) in found.iter() {
-            sum.add(self, *j as usize, u, *r2);
+        for (j, u, r, t) in found.iter() {
+            sum.add_at(self, *j as usize, u, *r, *t);
         }
         sum.sample()
     }
