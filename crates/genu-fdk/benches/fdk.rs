@@ -65,6 +65,13 @@ fn bench(c: &mut Criterion<CpuTime>) {
             if flex(k) >= t {
                 let z = solved[k - 1].as_ref().expect("frame").z.clone();
                 let frame = input.frame(k);
+                let r = fdk.solve_frame(&mut ws, &frame, &z).expect("solve");
+                eprintln!(
+                    "frame {k} at {:.1} deg: {} iterations, {} evaluations",
+                    flex(k),
+                    r.iterations,
+                    r.evaluations
+                );
                 c.bench_function(
                     &format!("fdk frame at {t:.0} deg (lunge_90 frame {k}, warm start)"),
                     |b| b.iter(|| fdk.solve_frame(&mut ws, &frame, &z).expect("solve")),

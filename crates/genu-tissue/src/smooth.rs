@@ -47,7 +47,9 @@ pub struct SmoothSurface {
 /// near the target are outside it.
 #[derive(Debug, Clone)]
 struct Bound {
-    cell: f64,
+    /// 1 / cell: a point's cell by a product (one rounding from the
+    /// quotient's, far below the bound's 1 nm slack).
+    per_cell: f64,
     origin: Vector3<f64>,
     dims: [usize; 3],
     lower: Vec<f32>,
@@ -93,7 +95,7 @@ impl Bound {
             }
         }
         Bound {
-            cell,
+            per_cell: 1.0 / cell,
             origin,
             dims,
             lower,
@@ -103,7 +105,7 @@ impl Bound {
     /// Whether f at x can be negative (false: surely positive or no patch
     /// within h).
     fn may_be_inside(&self, x: &Vector3<f64>) -> bool {
-        let rel = (x - self.origin) / self.cell;
+        let rel = (x - self.origin) * self.per_cell;
         let mut k = [0usize; 3];
         for i in 0..3 {
             if !(rel[i] >= 0.0) || rel[i] >= self.dims[i] as f64 {
