@@ -25,6 +25,7 @@ RUNS = [
     ("jam_ablation_no_gravity", "gravity off", "rms_ablation_nogravity"),
     ("jam_ablation_max_isometric", "a F_max muscles", "rms_ablation_max_isometric"),
     ("jam_ablation_opensim_wrap", "OpenSim's wrap", "rms_ablation_opensim_wrap"),
+    ("jam_millard", "Millard 2012 muscles", "rms_millard"),
     ("jam_ablation_nonlinear", "nonlinear", "rms_ablation_nonlinear"),
     ("jam_ablation_variable_thickness", "variable thickness", "rms_ablation_variable_thickness"),
     ("jam_main_job_model", "main job's model", "rms_main_job_model"),
