@@ -717,8 +717,12 @@ fn muscle_inputs(
             columns
                 .iter()
                 .map(|(m, activation, v)| {
+                    // OpenSim's Millard muscle clamps its activation at
+                    // the muscle's minimum_activation (0.01 on every muscle
+                    // of the model): a control or activation of 0 still
+                    // pulls with 1 %. A prescribed force replaces the muscle.
                     let input = if *activation {
-                        MuscleInput::Activation(v[k])
+                        MuscleInput::Activation(v[k].max(crate::jam_walking::MINIMUM_ACTIVATION))
                     } else {
                         MuscleInput::Force(v[k])
                     };

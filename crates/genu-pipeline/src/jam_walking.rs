@@ -83,9 +83,10 @@ pub struct WalkingBounds {
 /// file gives every muscle (Millard2012EquilibriumMuscle) a
 /// minimum_activation of 0.01, which genu's model format does not carry,
 /// and COMAK's activations never fall below it (walking_activation.sto:
-/// smallest 0.0100). genu holds it as muscle tone
-/// ([`genu_fdk::FdkOptions::tone`]): the recruited activation comes on top
-/// of it and only that part is in the criterion.
+/// smallest 0.0100). genu holds it as muscle tone in the walk
+/// ([`genu_fdk::FdkOptions::tone`]: the recruited activation comes on top
+/// of it and only that part is in the criterion), and as the floor of the
+/// ForsimTool cases' prescribed activations and controls.
 pub const MINIMUM_ACTIVATION: f64 = 0.01;
 
 /// COMAK's muscle: force = activation x max isometric force, with neither
