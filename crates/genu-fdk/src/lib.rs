@@ -770,8 +770,12 @@ impl Fdk {
     /// derivative along each coordinate (the diagonal of d/dq): -k (q -
     /// rest) - c v, v the driven coordinates' measured speed or a
     /// quasi-static one's change from the previous frame over dt (zero
-    /// without one).
-    fn spring_forces(&self, q: &[f64], held: &Held) -> (DVector<f64>, DVector<f64>) {
+    /// without one). None when no spring acts, so that the default
+    /// evaluation does no work for them.
+    fn spring_forces(&self, q: &[f64], held: &Held) -> Option<(DVector<f64>, DVector<f64>)> {
+        if self.springs.is_empty() {
+            return None;
+        }
         let nc = q.len();
         let (mut f, mut df) = (DVector::zeros(nc), DVector::zeros(nc));
         for s in &self.springs {
@@ -786,7 +790,7 @@ impl Fdk {
             f[c] -= s.stiffness * (q[c] - s.rest_length) + s.viscosity * v;
             df[c] -= s.stiffness + s.viscosity * dv;
         }
-        (f, df)
+        Some((f, df))
     }
 
     /// The driven rows' columns of the recruitment: the muscles' (the
@@ -855,8 +859,11 @@ impl Fdk {
         let r_m = self.moment_arms(&mut ws.paths, &ws.knee, held.moment_arms.clone());
         let tau = self.inverse_dynamics(&mut ws.id, &ws.knee, held, loads)?;
         let a = u.tr_mul(&r_m);
-        let (springs, spring_stiffness) = self.spring_forces(ws.knee.state().0, held);
-        let p = u.tr_mul(&(&kf.generalised + &springs));
+        let springs = self.spring_forces(ws.knee.state().0, held);
+        let p = match &springs {
+            Some((f, _)) => u.tr_mul(&(&kf.generalised + f)),
+            None => u.tr_mul(&kf.generalised),
+        };
         let t = u.tr_mul(&tau);
         let problem = self.problem(&a, &(&t - &p), held)?;
         let (problem, solution, overload) = Self::recruit(&mut ws.solver, problem)?;
@@ -885,17 +892,27 @@ impl Fdk {
             (true, Some(e)) => {
                 // The springs' own stiffness along z joins the tissues'
                 // (their forces are frozen with the tissues' in the
-                // differences).
-                let g = u.columns(nd, nz);
-                let elastic = e + DMatrix::from_diagonal(&spring_stiffness) * g;
+                // differences): diag(dQ/dq) G, G the z columns of U.
+                let with_springs;
+                let elastic = match &springs {
+                    Some((_, df)) => {
+                        let mut g = u.columns(nd, nz).into_owned();
+                        for (mut row, d) in g.row_iter_mut().zip(df.iter()) {
+                            row *= *d;
+                        }
+                        with_springs = e + g;
+                        &with_springs
+                    }
+                    None => e,
+                };
                 let j = self.jacobian(
                     ws,
                     held,
                     loads,
                     z,
                     &kf,
-                    &springs,
-                    &u.tr_mul(&elastic),
+                    springs.as_ref().map(|(f, _)| f),
+                    &u.tr_mul(elastic),
                     (&a, &p, &t),
                     &problem,
                     &solution,
@@ -956,7 +973,7 @@ impl Fdk {
         loads: &[ExternalLoad],
         z: &[f64],
         kf: &KneeForces,
-        springs: &DVector<f64>,
+        springs: Option<&DVector<f64>>,
         elastic: &DMatrix<f64>,
         base: (&DMatrix<f64>, &DVector<f64>, &DVector<f64>),
         problem: &Problem,
@@ -988,13 +1005,16 @@ impl Fdk {
             // The perturbed pose in the probe workspace: the evaluated one
             // stays as it is.
             zp[i] = z[i] + h;
-            let frozen = self.knee.frozen_generalised(
+            let mut frozen = self.knee.frozen_generalised(
                 &mut ws.probe,
                 held.flexion,
                 &zp,
                 &kf.forces,
                 &kf.wrenches,
-            ) + springs;
+            );
+            if let Some(f) = springs {
+                frozen += f;
+            }
             let u = self.directions(&ws.probe, &zp);
             let r_m = self.moment_arms(&mut ws.paths, &ws.probe, held.moment_arms.clone());
             let tau = self.inverse_dynamics(&mut ws.id, &ws.probe, held, loads)?;

@@ -173,12 +173,14 @@ pub fn solve_trial(
     // The last converged frame's coordinates and time, when the model's
     // coordinate dampers act (FdkOptions::coordinate_springs).
     let previous_of = |out: &[Result<FrameResult, FdkError>], k: usize| {
-        out.iter()
+        if !springs {
+            return None;
+        }
+        out[..k]
+            .iter()
             .enumerate()
-            .take(k)
             .rev()
             .find_map(|(j, r)| r.as_ref().ok().filter(|f| f.converged).map(|f| (j, f)))
-            .filter(|_| springs)
             .map(|(j, f)| (f.q.clone(), input.times[k] - input.times[j]))
     };
     for k in 0..input.frames() {

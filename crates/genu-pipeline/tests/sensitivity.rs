@@ -11,23 +11,25 @@ use genu_pipeline::FdkSettings;
 mod common;
 use common::lunge_20_folder as trial_folder;
 
-/// Two model parameters and marker noise (so that every sample runs its
-/// own MKO and draws its own noise).
-const PARAMETERS: &str = r#"
+const ACL_STIFFNESS: &str = r#"
 [[parameter]]
 name = "ACL_stiffness_factor"
 distribution = "uniform"
 low = 0.7
 high = 1.3
 apply = { to = "ligament_stiffness", bundles = ["ACLam*", "ACLpl*"] }
+"#;
 
+const TONE: &str = r#"
 [[parameter]]
 name = "muscle_tone"
 distribution = "uniform"
 low = 0.0
 high = 0.05
 apply = { to = "muscle_tone" }
+"#;
 
+const MARKER_NOISE: &str = r#"
 [[parameter]]
 name = "marker_noise"
 distribution = "uniform"
@@ -35,6 +37,12 @@ low = 0.0
 high = 0.001
 apply = { to = "marker_noise", markers = ["R*"] }
 "#;
+
+/// Two model parameters and marker noise (so that every sample runs its
+/// own MKO and draws its own noise).
+fn parameter_file() -> String {
+    format!("{ACL_STIFFNESS}{TONE}{MARKER_NOISE}")
+}
 
 fn request(
     trial_dir: &Path,
@@ -104,7 +112,7 @@ fn threads_and_shards_give_the_same_bytes() {
     let root = std::env::temp_dir().join(format!("genu_sensitivity_{}", std::process::id()));
     let dir = trial_folder(&root);
     let parameters = root.join("parameters.toml");
-    std::fs::write(&parameters, PARAMETERS).expect("parameters");
+    std::fs::write(&parameters, parameter_file()).expect("parameters");
     let one = run(&request(&dir, &parameters, root.join("one"), 1)).expect("one thread");
     let frames = std::fs::read_to_string(one.join("frames.csv")).expect("frames.csv");
     // A header and 10 rows of 3 frames.
@@ -180,25 +188,9 @@ fn a_sample_whose_mko_fails_is_a_missing_row() {
     let root = std::env::temp_dir().join(format!("genu_sensitivity_mko_{}", std::process::id()));
     let dir = trial_folder(&root);
     let parameters = root.join("parameters.toml");
-    std::fs::write(
-        &parameters,
-        r#"
-[[parameter]]
-name = "muscle_tone"
-distribution = "uniform"
-low = 0.0
-high = 0.05
-apply = { to = "muscle_tone" }
-
-[[parameter]]
-name = "absurd_marker_noise"
-distribution = "uniform"
-low = 1e300
-high = 1e301
-apply = { to = "marker_noise", markers = ["R*"] }
-"#,
-    )
-    .expect("parameters");
+    let absurd = MARKER_NOISE.replace("low = 0.0\nhigh = 0.001", "low = 1e300\nhigh = 1e301");
+    assert_ne!(absurd, MARKER_NOISE);
+    std::fs::write(&parameters, format!("{TONE}{absurd}")).expect("parameters");
     let mut req = request(&dir, &parameters, root.join("out"), 2);
     req.samples = 8;
     let out = run(&req).expect("the study completes");
